@@ -1,0 +1,451 @@
+"""Case files: one TOML file is one problem (read with :mod:`tomllib`, validated field by field).
+
+:func:`load_case` returns a :class:`Case` holding the normalised problem and the built surfaces
+(terrain F = h_c + f + P of Eq. 4, masking M, winds Q, R of Eq. 15) or raises
+:class:`~ocp.errors.CaseError` whose text is one line naming the field and what is wrong.
+
+Conventions: x downrange, y crossrange, in the case's length unit; altitudes in its altitude unit;
+speeds in length units per time unit; heading chi in radians with the paper's sign (Eq. 12:
+y_dot = -V sin(chi) sqrt(1+Fx^2)/sqrt(1+Fx^2+Fy^2), so a positive chi turns toward -y).
+"""
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, field as dc_field
+from pathlib import Path
+
+import numpy as np
+
+from . import dem
+from .errors import CaseError
+from .expr import Expression
+from .terrain import Surface, lattice, sample_on_lattice
+
+SCHEMA_VERSION = 1
+MIN_LATTICE_POINTS = 4  # a cubic spline needs at least 4 points per axis
+TERRAIN_KINDS = ("gaussians", "plane", "expression", "grid", "sample")
+ANALYTIC_KINDS = ("gaussians", "plane", "expression")
+# The positivity of (1-K) + K*M (Eq. 31: H_chichi = that integrand) and the wind bound
+# |w| < vmax are checked on the lattice; values within this margin of the bound are rejected too.
+POSITIVITY_MARGIN = 1e-12
+
+_TOP = {"name", "description", "K", "start", "goal", "vehicle", "terrain", "clearance", "threats",
+        "wind", "fan", "masking", "tf_max"}
+_VEHICLE = {"vmax", "vmin"}
+_SURFACE = {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr",
+            "file", "origin", "scale_xy", "scale_z", "offset_z", "name", "length_unit",
+            "altitude_unit"}
+_DOME = {"height", "x", "y", "sigma2"}
+_WIND = {"u", "v"}
+_FAN = {"headings"}
+
+
+def _check_keys(table, allowed, prefix):
+    for k in table:
+        if k not in allowed:
+            near = difflib.get_close_matches(k, sorted(allowed), n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise CaseError(f"{prefix}{k}", f"unknown key{hint}")
+
+
+def _get(table, key, prefix, kind, required=False, default=None):
+    fq = f"{prefix}{key}"
+    if key not in table:
+        if required:
+            raise CaseError(fq, "missing required field")
+        return default
+    v = table[key]
+    if kind == "number":
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise CaseError(fq, f"must be a number, got {type(v).__name__} {v!r}")
+        if not math.isfinite(v):
+            raise CaseError(fq, f"must be finite, got {v!r}")
+        return float(v)
+    if kind == "int":
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise CaseError(fq, f"must be an integer, got {type(v).__name__} {v!r}")
+        return v
+    if kind == "bool":
+        if not isinstance(v, bool):
+            raise CaseError(fq, f"must be true or false, got {type(v).__name__} {v!r}")
+        return v
+    if kind == "str":
+        if not isinstance(v, str):
+            raise CaseError(fq, f"must be a string, got {type(v).__name__} {v!r}")
+        return v
+    if kind == "point":
+        if (not isinstance(v, list) or len(v) != 2
+                or any(isinstance(a, bool) or not isinstance(a, (int, float)) for a in v)):
+            raise CaseError(fq, f"must be a pair of numbers [x, y], got {v!r}")
+        if not all(math.isfinite(a) for a in v):
+            raise CaseError(fq, f"must be finite, got {v!r}")
+        return (float(v[0]), float(v[1]))
+    if kind == "table":
+        if not isinstance(v, dict):
+            raise CaseError(fq, f"must be a table, got {type(v).__name__}")
+        return v
+    if kind == "extent":
+        if (not isinstance(v, list) or len(v) != 2
+                or any(not isinstance(r, list) or len(r) != 2 for r in v)
+                or any(isinstance(a, bool) or not isinstance(a, (int, float)) for r in v for a in r)):
+            raise CaseError(fq, f"must be [[xmin, xmax], [ymin, ymax]], got {v!r}")
+        (x0, x1), (y0, y1) = v
+        if not all(math.isfinite(a) for a in (x0, x1, y0, y1)):
+            raise CaseError(fq, "must be finite")
+        if not x1 > x0:
+            raise CaseError(fq, f"x range is reversed or empty ([{x0}, {x1}])")
+        if not y1 > y0:
+            raise CaseError(fq, f"y range is reversed or empty ([{y0}, {y1}])")
+        return ((float(x0), float(x1)), (float(y0), float(y1)))
+    raise AssertionError(kind)
+
+
+def _domes(items, prefix):
+    """Gaussian domes height*exp(-((x-x0)^2+(y-y0)^2)/sigma2) (hills of f, threats of P, Eq. 4)."""
+    if not isinstance(items, list):
+        raise CaseError(prefix.rstrip("."), "must be a list of tables {height, x, y, sigma2}")
+    out = []
+    for i, d in enumerate(items):
+        p = f"{prefix}[{i}]."
+        if not isinstance(d, dict):
+            raise CaseError(p.rstrip("."), "must be a table {height, x, y, sigma2}")
+        _check_keys(d, _DOME, p)
+        h = _get(d, "height", p, "number", required=True)
+        x0 = _get(d, "x", p, "number", required=True)
+        y0 = _get(d, "y", p, "number", required=True)
+        s2 = _get(d, "sigma2", p, "number", required=True)
+        if s2 <= 0:
+            raise CaseError(f"{p}sigma2", f"must be > 0, got {s2}")
+        out.append({"height": h, "x": x0, "y": y0, "sigma2": s2})
+    return out
+
+
+def domes_expr(domes):
+    """The closed form of a sum of Gaussian domes, callable on CasADi symbols and numbers."""
+    import casadi as ca
+
+    def f(x, y):
+        total = 0.0
+        for d in domes:
+            total = total + d["height"] * ca.exp(-((x - d["x"]) ** 2 + (y - d["y"]) ** 2) / d["sigma2"])
+        return total
+    return f
+
+
+@dataclass
+class SurfaceSpec:
+    """The normalised description of a surface table ([terrain] or [masking])."""
+    kind: str
+    extent: tuple
+    spacing: float | None
+    exact: bool
+    params: dict
+    closed_form: object = None  # callable f(x, y) for analytic kinds
+    grid: tuple | None = None  # (xg, yg, Z) for grid and sample kinds
+
+    def to_dict(self):
+        d = {"kind": self.kind, "extent": [list(r) for r in self.extent], "exact": self.exact}
+        if self.spacing is not None:
+            d["spacing"] = self.spacing
+        if self.grid is not None:
+            d["lattice"] = [int(self.grid[0].size), int(self.grid[1].size)]
+        d.update(self.params)
+        return d
+
+
+def _surface_spec(t, prefix, base_dir, default_extent=None):
+    _check_keys(t, _SURFACE, prefix)
+    kind = _get(t, "kind", prefix, "str", required=True)
+    if kind not in TERRAIN_KINDS:
+        near = difflib.get_close_matches(kind, TERRAIN_KINDS, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else ""
+        raise CaseError(f"{prefix}kind", f"unknown kind {kind!r} (one of {', '.join(TERRAIN_KINDS)}){hint}")
+    exact = _get(t, "exact", prefix, "bool", default=False)
+    params = {}
+    field_of = lambda k: f"{prefix}{k}"  # noqa: E731
+    if kind in ANALYTIC_KINDS:
+        extent = _get(t, "extent", prefix, "extent", required=default_extent is None) or default_extent
+        spacing = _get(t, "spacing", prefix, "number", required=False, default=None)
+        if spacing is None:
+            spacing = min(extent[0][1] - extent[0][0], extent[1][1] - extent[1][0]) / 100.0
+        if spacing <= 0:
+            raise CaseError(field_of("spacing"), f"must be > 0, got {spacing}")
+        for axis, (a, b) in zip("xy", extent):
+            n = int(round((b - a) / spacing)) + 1
+            if n < MIN_LATTICE_POINTS:
+                raise CaseError(field_of("spacing"),
+                                f"too coarse for a cubic spline: {n} points along {axis} "
+                                f"(need at least {MIN_LATTICE_POINTS})")
+        if kind == "gaussians":
+            base = _get(t, "base", prefix, "number", default=0.0)
+            hills = _domes(t.get("hills", []), f"{prefix}hills")
+            params.update(base=base, hills=hills)
+            dome = domes_expr(hills)
+            closed = lambda x, y, b=base, d=dome: b + d(x, y)  # noqa: E731
+        elif kind == "plane":
+            base = _get(t, "base", prefix, "number", default=0.0)
+            sx = _get(t, "slope_x", prefix, "number", default=0.0)
+            sy = _get(t, "slope_y", prefix, "number", default=0.0)
+            params.update(base=base, slope_x=sx, slope_y=sy)
+            closed = lambda x, y, b=base, a=sx, c=sy: b + a * x + c * y  # noqa: E731
+        else:
+            text = _get(t, "expr", prefix, "str", required=True)
+            e = Expression(text, field_of("expr"))
+            params.update(expr=text)
+            closed = e
+        unused = set(t) - {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr"}
+        if kind != "gaussians":
+            unused |= {"hills"} & set(t)
+        if kind == "expression":
+            unused |= {"base", "slope_x", "slope_y"} & set(t)
+        if unused:
+            k = sorted(unused)[0]
+            raise CaseError(field_of(k), f"not used by kind {kind!r}")
+        return SurfaceSpec(kind, extent, float(spacing), exact, params, closed_form=closed)
+    # gridded kinds
+    if exact:
+        raise CaseError(field_of("exact"), f"kind {kind!r} has no closed form; exact must be false")
+    scale_xy = _get(t, "scale_xy", prefix, "number", default=1.0)
+    scale_z = _get(t, "scale_z", prefix, "number", default=1.0)
+    offset_z = _get(t, "offset_z", prefix, "number", default=0.0)
+    for k, v in (("scale_xy", scale_xy), ("scale_z", scale_z)):
+        if v <= 0:
+            raise CaseError(field_of(k), f"must be > 0, got {v}")
+    if kind == "grid":
+        fname = _get(t, "file", prefix, "str", required=True)
+        path = (Path(base_dir) / fname) if base_dir is not None else Path(fname)
+        origin = _get(t, "origin", prefix, "point", default=None)
+        spacing_npy = _get(t, "spacing", prefix, "number", default=None)
+        if spacing_npy is not None and spacing_npy <= 0:
+            raise CaseError(field_of("spacing"), f"must be > 0, got {spacing_npy}")
+        xg, yg, Z = dem.read_grid_file(path, field_of("file"), origin, spacing_npy)
+        params.update(file=fname)
+    else:
+        name = _get(t, "name", prefix, "str", required=True)
+        lu = _get(t, "length_unit", prefix, "number", default=1000.0)
+        au = _get(t, "altitude_unit", prefix, "number", default=1000.0)
+        for k, v in (("length_unit", lu), ("altitude_unit", au)):
+            if v <= 0:
+                raise CaseError(field_of(k), f"must be > 0, got {v}")
+        xg, yg, Z = dem.read_sample(name, field_of("name"), lu, au)
+        params.update(name=name, length_unit_m=lu, altitude_unit_m=au)
+    xg, yg, Z = xg * scale_xy, yg * scale_xy, Z * scale_z + offset_z
+    params.update(scale_xy=scale_xy, scale_z=scale_z, offset_z=offset_z)
+    data_extent = ((float(xg[0]), float(xg[-1])), (float(yg[0]), float(yg[-1])))
+    extent = _get(t, "extent", prefix, "extent", default=None)
+    if extent is None:
+        extent = data_extent
+    else:  # crop the lattice to the requested window, which must lie inside the data
+        tol = 1e-9 * max(abs(v) for r in data_extent for v in r)
+        for axis, (a, b), (da, db) in zip("xy", extent, data_extent):
+            if a < da - tol or b > db + tol:
+                raise CaseError(field_of("extent"), f"{axis} range [{a}, {b}] is outside the data [{da}, {db}]")
+        ix = (xg >= extent[0][0] - tol) & (xg <= extent[0][1] + tol)
+        iy = (yg >= extent[1][0] - tol) & (yg <= extent[1][1] + tol)
+        xg, yg, Z = xg[ix], yg[iy], Z[np.ix_(ix, iy)]
+        extent = ((float(xg[0]), float(xg[-1])), (float(yg[0]), float(yg[-1])))
+    for axis, g in zip("xy", (xg, yg)):
+        if g.size < MIN_LATTICE_POINTS:
+            raise CaseError(field_of("extent"), f"only {g.size} grid points along {axis} "
+                                                f"(a cubic spline needs {MIN_LATTICE_POINTS})")
+    return SurfaceSpec(kind, extent, None, False, params, grid=(xg, yg, Z))
+
+
+@dataclass
+class Case:
+    """A validated problem. ``F`` is the composite terrain (Eq. 4), ``M`` the masking function in
+    the cost (``M is F`` unless [masking] is given), ``wind_u``/``wind_v`` the winds Q, R (Eq. 15)."""
+    name: str
+    K: float
+    start: tuple
+    goal: tuple
+    vmax: float
+    vmin: float
+    clearance: float
+    terrain: SurfaceSpec
+    threats: list
+    wind: dict
+    masking: SurfaceSpec | None
+    fan_headings: int | None
+    tf_max: float
+    description: str = ""
+    source: str | None = None
+    F: Surface = dc_field(default=None, repr=False)
+    M: Surface = dc_field(default=None, repr=False)
+    wind_u: Expression = dc_field(default=None, repr=False)
+    wind_v: Expression = dc_field(default=None, repr=False)
+
+    @property
+    def extent(self):
+        return self.terrain.extent
+
+    @property
+    def has_wind(self):
+        return not (self.wind["u"] == 0.0 and self.wind["v"] == 0.0)
+
+    def to_dict(self):
+        """The normalised problem, as written into results and printed by ``tfcheck validate``."""
+        d = {"name": self.name, "K": self.K, "start": list(self.start), "goal": list(self.goal),
+             "vehicle": {"vmax": self.vmax, "vmin": self.vmin}, "clearance": self.clearance,
+             "terrain": self.terrain.to_dict(), "threats": self.threats,
+             "wind": dict(self.wind), "tf_max": self.tf_max,
+             "surface": {"F": self.F.kind, "M": "F" if self.M is self.F else self.M.kind,
+                         "lattice": [int(self.F.xg.size), int(self.F.yg.size)]}}
+        if self.masking is not None:
+            d["masking"] = self.masking.to_dict()
+        if self.fan_headings is not None:
+            d["fan"] = {"headings": self.fan_headings}
+        if self.description:
+            d["description"] = self.description
+        return d
+
+
+def _build_surface(spec, label, add=None):
+    """A Surface from a spec; ``add`` is a closed form added to it (h_c + P for the terrain)."""
+    if spec.grid is not None:
+        xg, yg, Z = spec.grid
+        if add is not None:
+            Z = Z + sample_on_lattice(add, xg, yg)
+        return Surface("spline", xg, yg, Z, label=label)
+    closed = spec.closed_form if add is None else (lambda x, y: spec.closed_form(x, y) + add(x, y))
+    xg, yg = lattice(spec.extent, spec.spacing)
+    Z = sample_on_lattice(closed, xg, yg)
+    if spec.exact:
+        return Surface("exact", xg, yg, Z, expr=closed, label=label)
+    return Surface("spline", xg, yg, Z, label=label)
+
+
+def _inside(p, extent):
+    (x0, x1), (y0, y1) = extent
+    return x0 <= p[0] <= x1 and y0 <= p[1] <= y1
+
+
+def parse_case(data, name=None, base_dir=None, source=None):
+    """Validate a case given as a dict (the parsed TOML). Raises CaseError."""
+    try:
+        return _parse_case(data, name, base_dir, source)
+    except CaseError as err:
+        raise err.with_source(source) if source and not err.source else err
+
+
+def _parse_case(data, name, base_dir, source):
+    _check_keys(data, _TOP, "")
+    cname = _get(data, "name", "", "str", default=name or "case")
+    description = _get(data, "description", "", "str", default="")
+    K = _get(data, "K", "", "number", required=True)
+    if not 0.0 <= K <= 1.0:
+        raise CaseError("K", f"must satisfy 0 <= K <= 1 (Eq. 18), got {K}")
+    start = _get(data, "start", "", "point", required=True)
+    goal = _get(data, "goal", "", "point", required=True)
+    veh = _get(data, "vehicle", "", "table", required=True)
+    _check_keys(veh, _VEHICLE, "vehicle.")
+    vmax = _get(veh, "vmax", "vehicle.", "number", required=True)
+    if vmax <= 0:
+        raise CaseError("vehicle.vmax", f"must be > 0, got {vmax}")
+    vmin = _get(veh, "vmin", "vehicle.", "number", default=vmax)
+    if not 0 < vmin <= vmax:
+        raise CaseError("vehicle.vmin", f"must satisfy 0 < vmin <= vmax (Eq. 7), got vmin={vmin}, vmax={vmax}")
+    clearance = _get(data, "clearance", "", "number", default=0.0)
+    terrain = _surface_spec(_get(data, "terrain", "", "table", required=True), "terrain.", base_dir)
+    extent = terrain.extent
+    for key, p in (("start", start), ("goal", goal)):
+        if not _inside(p, extent):
+            raise CaseError(key, f"{list(p)} is outside the terrain extent {[list(r) for r in extent]}")
+    threats = _domes(data.get("threats", []), "threats")
+    wind_t = _get(data, "wind", "", "table", default={})
+    _check_keys(wind_t, _WIND, "wind.")
+    wind = {}
+    wind_expr = {}
+    for k in ("u", "v"):
+        v = wind_t.get(k, 0.0)
+        e = Expression(v, f"wind.{k}")
+        wind[k] = float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+        wind_expr[k] = e
+    masking = None
+    if "masking" in data:
+        masking = _surface_spec(_get(data, "masking", "", "table"), "masking.", base_dir,
+                                default_extent=extent)
+        for key, p in (("start", start), ("goal", goal)):
+            if not _inside(p, masking.extent):
+                raise CaseError("masking.extent", f"does not contain the {key} {list(p)}")
+    fan_t = _get(data, "fan", "", "table", default=None)
+    fan = None
+    if fan_t is not None:
+        _check_keys(fan_t, _FAN, "fan.")
+        fan = _get(fan_t, "headings", "fan.", "int", required=True)
+        if fan < 1:
+            raise CaseError("fan.headings", f"must be >= 1, got {fan}")
+    diag = math.hypot(extent[0][1] - extent[0][0], extent[1][1] - extent[1][0])
+    tf_max = _get(data, "tf_max", "", "number", default=None)
+    if tf_max is None:
+        tf_max = 10.0 * diag / vmax  # ten times the time to fly the diagonal at vmax
+    if tf_max <= 0:
+        raise CaseError("tf_max", f"must be > 0, got {tf_max}")
+
+    # the composite terrain F = h_c + f + P (Eq. 4), one surface
+    P = domes_expr(threats)
+    add = (lambda x, y: clearance + P(x, y)) if (threats or clearance) else None
+    F = _build_surface(terrain, "F", add)
+    M = F if masking is None else _build_surface(masking, "M")
+    case = Case(cname, K, start, goal, vmax, vmin, clearance, terrain, threats, wind, masking, fan,
+                float(tf_max), description, source, F=F, M=M, wind_u=wind_expr["u"], wind_v=wind_expr["v"])
+    _check_lattice(case)
+    return case
+
+
+def _check_lattice(case):
+    """Integrand (1-K) + K*M > 0 (Eq. 17; it is H_chichi, Eq. 31) and |wind| < vmax on the lattice."""
+    M = case.M
+    L = (1.0 - case.K) + case.K * M.Z
+    i, j = np.unravel_index(np.argmin(L), L.shape)
+    if L[i, j] <= POSITIVITY_MARGIN:
+        fld = "masking" if case.masking is not None else "terrain"
+        raise CaseError(fld, f"integrand (1-K) + K*M must be > 0 everywhere (Eq. 17), but its minimum on the "
+                             f"lattice is {L[i, j]:.6g} at (x, y) = ({M.xg[i]:.6g}, {M.yg[j]:.6g})")
+    if case.has_wind:
+        X, Y = np.meshgrid(case.F.xg, case.F.yg, indexing="ij")
+        speed = np.hypot(case.wind_u(X, Y), case.wind_v(X, Y))
+        i, j = np.unravel_index(np.argmax(speed), speed.shape)
+        if not np.isfinite(speed[i, j]):
+            raise CaseError("wind", f"wind is not finite at (x, y) = ({X[i, j]:.6g}, {Y[i, j]:.6g})")
+        if speed[i, j] >= case.vmax * (1.0 - POSITIVITY_MARGIN):
+            raise CaseError("wind", f"wind speed must stay below vmax = {case.vmax:g}, but reaches "
+                                    f"{speed[i, j]:.6g} at (x, y) = ({X[i, j]:.6g}, {Y[i, j]:.6g})")
+
+
+SHIPPED_DIR = Path(__file__).parent / "cases"
+
+
+def shipped_cases():
+    """Names of the cases shipped with the package (``ocp/cases/*.toml``)."""
+    return sorted(p.stem for p in SHIPPED_DIR.glob("*.toml"))
+
+
+def resolve_case_path(ref):
+    """A path to a case file, or the name of a shipped case."""
+    p = Path(ref)
+    if p.is_file() or p.suffix == ".toml" or "/" in str(ref):
+        return p
+    q = SHIPPED_DIR / f"{ref}.toml"
+    if q.is_file():
+        return q
+    return p
+
+
+def load_case(ref):
+    """Read and validate a case file (a path, or the name of a shipped case). Raises CaseError."""
+    path = resolve_case_path(ref)
+    src = str(ref)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        near = difflib.get_close_matches(str(ref), shipped_cases(), n=1)
+        hint = f" (did you mean the shipped case {near[0]!r}?)" if near else ""
+        raise CaseError("case", f"cannot read {str(path)!r}: {exc.strerror}{hint}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise CaseError("case", "is not UTF-8 text", src) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError("case", f"malformed TOML: {exc}", src) from None
+    return parse_case(data, name=path.stem, base_dir=path.parent, source=src)

@@ -1,0 +1,147 @@
+"""Loading gridded terrain: ESRI ASCII grids, ``.npz``/``.npy`` arrays, and the real USGS DEM that
+ships inside matplotlib's sample data.
+
+Every loader returns ``(xg, yg, Z)`` with strictly increasing ``xg`` (downrange) and ``yg``
+(crossrange) and ``Z[i, j]`` the elevation at ``(xg[i], yg[j])``, or raises
+:class:`~ocp.errors.CaseError` naming the field.
+
+Real DEM scaling (``kind = "sample"``)
+--------------------------------------
+The Jacksboro fault DEM is a 3-arc-second lattice in longitude/latitude with elevations in
+metres. Longitude and latitude become metres east and north of the south-west corner with a local
+equirectangular projection about the mid latitude phi_m,
+
+    x = R cos(phi_m) (lon - lon_min) pi/180,     y = R (lat - lat_min) pi/180,    R = 6371008.8 m
+
+(the IUGG mean Earth radius; over the 30 km tile the projection's distortion is below 1e-4).
+They are then divided by the reference length ``length_unit`` (metres, default 1000) and the
+elevations by the reference altitude ``altitude_unit`` (metres, default 1000). With V in
+length units per time unit, J = int (1-K) + K F dt trades one time unit against K/(1-K)
+altitude units held for one time unit: at K = 0.5, one second of flight costs as much as flying
+one ``altitude_unit`` higher for one second.
+"""
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CaseError
+
+EARTH_RADIUS_M = 6371008.8  # IUGG mean radius
+
+
+def _check_axis(v, field, name):
+    if v.ndim != 1 or v.size < 4:
+        raise CaseError(field, f"{name} must be a 1-D array of at least 4 points (got shape {v.shape})")
+    if not np.all(np.isfinite(v)):
+        raise CaseError(field, f"{name} contains NaN or inf")
+    d = np.diff(v)
+    if not (np.all(d > 0) or np.all(d < 0)):
+        raise CaseError(field, f"{name} is not strictly monotonic")
+
+
+def _orient(x, y, Z, field):
+    """Make both axes increasing, flipping Z to match; check shape and finiteness."""
+    _check_axis(x, field, "x coordinates")
+    _check_axis(y, field, "y coordinates")
+    if Z.shape != (x.size, y.size):
+        raise CaseError(field, f"elevation array has shape {Z.shape}, expected ({x.size}, {y.size}) for (x, y)")
+    if not np.all(np.isfinite(Z)):
+        bad = np.argwhere(~np.isfinite(Z))[0]
+        raise CaseError(field, f"elevation contains NaN or inf (first at index {tuple(int(b) for b in bad)})")
+    if x[1] < x[0]:
+        x, Z = x[::-1], Z[::-1, :]
+    if y[1] < y[0]:
+        y, Z = y[::-1], Z[:, ::-1]
+    return x.copy(), y.copy(), np.ascontiguousarray(Z, dtype=float)
+
+
+def read_esri_ascii(path, field):
+    """ESRI ASCII grid: header (ncols, nrows, xllcorner|xllcenter, yllcorner|yllcenter, cellsize,
+    optional NODATA_value), then nrows rows from north to south. Cell centres are used."""
+    try:
+        lines = Path(path).read_text().splitlines()
+    except OSError as exc:
+        raise CaseError(field, f"cannot read grid file {str(path)!r}: {exc.strerror}") from None
+    header, i = {}, 0
+    while i < len(lines) and lines[i].strip() and lines[i].split()[0].lower() in (
+            "ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize", "nodata_value"):
+        k, v = lines[i].split()[:2]
+        try:
+            header[k.lower()] = float(v)
+        except ValueError:
+            raise CaseError(field, f"grid header {k} is not a number: {v!r}") from None
+        i += 1
+    for k in ("ncols", "nrows", "cellsize"):
+        if k not in header:
+            raise CaseError(field, f"grid file {str(path)!r} lacks the header {k}")
+    nc, nr, h = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
+    rows = [ln.split() for ln in lines[i:] if ln.strip()]
+    if len(rows) != nr or any(len(r) != nc for r in rows):
+        lens = sorted({len(r) for r in rows})
+        raise CaseError(field, f"grid is ragged: header says {nr} rows x {nc} columns, "
+                               f"found {len(rows)} rows of lengths {lens}")
+    try:
+        A = np.array(rows, dtype=float)
+    except ValueError:
+        raise CaseError(field, "grid contains a value that is not a number") from None
+    if "nodata_value" in header and np.any(A == header["nodata_value"]):
+        raise CaseError(field, "grid contains NODATA cells; fill them before use")
+    x0 = header.get("xllcenter", header.get("xllcorner", 0.0) + 0.5 * h)
+    y0 = header.get("yllcenter", header.get("yllcorner", 0.0) + 0.5 * h)
+    x = x0 + h * np.arange(nc)
+    y = y0 + h * np.arange(nr)[::-1]  # first row is the northernmost
+    return _orient(x, y, A.T, field)
+
+
+def read_grid_file(path, field, origin=None, spacing=None):
+    """Dispatch on the suffix: ``.asc`` ESRI ASCII; ``.npz`` with arrays z, x, y (z[i, j] at
+    (x[i], y[j])); ``.npy`` a 2-D array z[i, j] with ``origin`` = [x0, y0] and ``spacing``."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaseError(field, f"grid file {str(path)!r} does not exist")
+    suffix = path.suffix.lower()
+    if suffix == ".asc":
+        return read_esri_ascii(path, field)
+    try:
+        data = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise CaseError(field, f"cannot read grid file {str(path)!r}: {exc}") from None
+    if suffix == ".npz":
+        missing = [k for k in ("z", "x", "y") if k not in data.files]
+        if missing:
+            raise CaseError(field, f"npz grid lacks the arrays {missing} (needs z, x, y)")
+        return _orient(np.asarray(data["x"], float), np.asarray(data["y"], float),
+                       np.asarray(data["z"], float), field)
+    if suffix == ".npy":
+        Z = np.asarray(data, float)
+        if Z.ndim != 2:
+            raise CaseError(field, f"npy grid must be 2-D, got shape {Z.shape}")
+        if origin is None or spacing is None:
+            raise CaseError(field, "an .npy grid needs terrain.origin = [x0, y0] and terrain.spacing")
+        x = origin[0] + spacing * np.arange(Z.shape[0])
+        y = origin[1] + spacing * np.arange(Z.shape[1])
+        return _orient(x, y, Z, field)
+    raise CaseError(field, f"unknown grid format {suffix!r} (use .asc, .npz or .npy)")
+
+
+SAMPLES = {"jacksboro": "jacksboro_fault_dem.npz"}
+
+
+def read_sample(name, field, length_unit=1000.0, altitude_unit=1000.0):
+    """A real DEM from matplotlib's sample data, projected to metres and nondimensionalised
+    (see the module docstring). Returns (xg, yg, Z) in length and altitude units."""
+    if name not in SAMPLES:
+        raise CaseError(field, f"unknown sample {name!r} (available: {', '.join(SAMPLES)})")
+    import matplotlib.cbook as cbook
+    with cbook.get_sample_data(SAMPLES[name]) as d:
+        Z = np.asarray(d["elevation"], float)  # rows: latitude from north (ymin field) to south
+        lon0, lon1 = float(d["xmin"]), float(d["xmax"])
+        lat_a, lat_b = float(d["ymin"]), float(d["ymax"])
+    nlat, nlon = Z.shape
+    lon = np.linspace(lon0, lon1, nlon)
+    lat = np.linspace(lat_a, lat_b, nlat)
+    lat_min, lat_mid = min(lat_a, lat_b), 0.5 * (lat_a + lat_b)
+    x = EARTH_RADIUS_M * math.cos(math.radians(lat_mid)) * np.radians(lon - lon0) / length_unit
+    y = EARTH_RADIUS_M * np.radians(lat - lat_min) / length_unit
+    return _orient(x, y, Z.T / altitude_unit, field)

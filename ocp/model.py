@@ -1,0 +1,230 @@
+"""The model of Menon, Kim & Cheng, written once as CasADi expressions and used by both engines.
+
+Symbols follow the paper: state (x, y), heading chi (rad), speed V, weight K (Eq. 18), terrain
+F(x, y) = h_c + f + P (Eq. 4) with partials Fx, Fy, ..., masking M (M = F in the paper), winds
+u = Q(x, y), v = R(x, y) (Eq. 15), costates lambda_x, lambda_y.
+
+Sign convention (the paper's): chi = 0 flies toward +x; a positive chi turns toward -y, because
+y_dot = -V sin(chi) sqrt(1+Fx^2)/sqrt(1+Fx^2+Fy^2) (Eq. 12).
+
+Every function here accepts CasADi SX/MX expressions or floats and only uses CasADi operations,
+so the direct engine calls them on MX (spline terrain) and the indirect engine on SX (a local
+Taylor jet of the terrain, see :func:`jet_fields`). Where our derivation differs from the
+transcript as printed, the printed form lives in :mod:`ocp.paper` and the tests measure the gap.
+"""
+import casadi as ca
+
+from .terrain import closed_form_jet
+
+# Order of the jet vector fed to the jet functions: terrain F to second order, masking M and
+# winds to first order -- all that the exact heading-rate law needs (it differentiates the
+# velocity, which holds Fx and Fy, once in x and y).
+JET_NAMES = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy", "M", "Mx", "My",
+             "u", "ux", "uy", "v", "vx", "vy")
+HEADING_RATE_ROUTES = ("projected", "lambda_x", "lambda_y", "H_chi")
+
+
+def tangent_basis(Fx, Fy):
+    """The x and y components of the tangent-plane axes t1, t2 (Eqs. 8-10).
+
+    Returns (a, b, c) with t1.I = a, t2.I = b, t2.J = -c, so that the still-air velocity is
+    (V (a cos chi + b sin chi), -V c sin chi). The denominators are those of the Hamiltonian
+    (Eq. 19): the transcript's Eq. (11) prints sqrt(1+Fy^2) where Eqs. (8)-(10) give sqrt(1+Fx^2).
+    """
+    s = 1 + Fx ** 2
+    g = 1 + Fx ** 2 + Fy ** 2
+    a = 1 / ca.sqrt(s)
+    b = Fx * Fy / ca.sqrt(s * g)
+    c = ca.sqrt(s) / ca.sqrt(g)
+    return a, b, c
+
+
+def velocity(Fx, Fy, chi, V, u=0.0, v=0.0):
+    """Ground velocity (x_dot, y_dot): Eqs. (11)-(12) with Eq. (19)'s denominators, plus winds (Eq. 15)."""
+    a, b, c = tangent_basis(Fx, Fy)
+    xdot = V * (a * ca.cos(chi) + b * ca.sin(chi)) + u  # Eq. (11) + Q
+    ydot = -V * c * ca.sin(chi) + v  # Eq. (12) + R
+    return xdot, ydot
+
+
+def climb_rate(Fx, Fy, xdot, ydot):
+    """h_dot = Fx x_dot + Fy y_dot = V sin(gamma) (Eqs. 13-14)."""
+    return Fx * xdot + Fy * ydot
+
+
+def integrand(K, M):
+    """The cost rate (1 - K) + K M (Eq. 17); M = F in the paper."""
+    return (1 - K) + K * M
+
+
+def hamiltonian(lam_x, lam_y, K, M, Fx, Fy, chi, V, u=0.0, v=0.0):
+    """H = (1-K) + K M + lambda_x x_dot + lambda_y y_dot (Eq. 19, winds added)."""
+    xdot, ydot = velocity(Fx, Fy, chi, V, u, v)
+    return integrand(K, M) + lam_x * xdot + lam_y * ydot
+
+
+def costates(K, M, Fx, Fy, chi, V, u=0.0, v=0.0):
+    """(lambda_x, lambda_y) from H = 0 (Eq. 22) and H_chi = 0 (Eq. 21), generalised to winds.
+
+    H is linear in lambda: [p; q] lambda = [-L; 0] with p the ground velocity and
+    q = d(velocity)/d chi, which for the still-air part is the velocity at chi + pi/2. Without wind
+    this is Eq. (23) lambda_x = -L sqrt(1+Fx^2) cos(chi)/V and Eq. (24)
+    lambda_y = L [sqrt(1+Fx^2+Fy^2) sin(chi) - Fx Fy cos(chi)] / (V sqrt(1+Fx^2)).
+    """
+    L = integrand(K, M)
+    px, py = velocity(Fx, Fy, chi, V, u, v)
+    qx, qy = velocity(Fx, Fy, chi + ca.pi / 2, V)
+    det = px * qy - py * qx
+    return -L * qy / det, L * qx / det
+
+
+def switching_function(lam_x, lam_y, Fx, Fy, chi):
+    """S = dH/dV (Eq. 27): V enters H linearly through the still-air velocity.
+
+    Along an extremal without wind, S = -((1-K) + K F)/V < 0, so V = V_max by Eq. (26); the
+    transcript's Eq. (28) prints S = +((1-K) + K F)/V (see :mod:`ocp.paper`)."""
+    ex, ey = velocity(Fx, Fy, chi, 1.0)
+    return lam_x * ex + lam_y * ey
+
+
+def h_chichi(lam_x, lam_y, Fx, Fy, chi, V):
+    """H_chichi (Eq. 30): the still-air velocity is linear in (cos chi, sin chi), so its second
+    chi-derivative is minus itself and H_chichi = -lambda . v_air. On an extremal without wind
+    this is (1-K) + K M (Eq. 31); with wind it is (1-K) + K M + lambda . (u, v)."""
+    ex, ey = velocity(Fx, Fy, chi, V)
+    return -(lam_x * ex + lam_y * ey)
+
+
+# --------------------------------------------------------------------------- fields and jets
+class Fields:
+    """The spatial fields the model needs, as CasADi expressions of (x, y):
+    ``F(x, y)``, ``M(x, y)``, ``u(x, y)``, ``v(x, y)``. Derivatives come from AD."""
+
+    def __init__(self, F, M, u, v):
+        self.F, self.M, self.u, self.v = F, M, u, v
+
+
+def case_fields(case):
+    """Fields of a :class:`~ocp.case.Case`: its terrain and masking surfaces (spline surfaces need
+    MX arguments) and its wind expressions."""
+    return Fields(case.F.casadi, case.M.casadi, case.wind_u, case.wind_v)
+
+
+def jet_fields(jet):
+    """Fields defined by a jet vector (:data:`JET_NAMES`) about the origin of local coordinates:
+    F to second order, M, u, v to first order. Differentiating these by AD at (0, 0) gives the
+    same first and second partials as differentiating the true fields at the jet's point."""
+    F, Fx, Fy, Fxx, Fxy, Fyy, M, Mx, My, u, ux, uy, v, vx, vy = (jet[i] for i in range(len(JET_NAMES)))
+    return Fields(
+        lambda X, Y: F + Fx * X + Fy * Y + 0.5 * Fxx * X ** 2 + Fxy * X * Y + 0.5 * Fyy * Y ** 2,
+        lambda X, Y: M + Mx * X + My * Y,
+        lambda X, Y: u + ux * X + uy * Y,
+        lambda X, Y: v + vx * X + vy * Y)
+
+
+def _terrain_gradient(fields, X, Y):
+    F = fields.F(X, Y)
+    g = ca.gradient(F, ca.vertcat(X, Y))
+    return g[0], g[1]
+
+
+def heading_rate(fields, X, Y, chi, V, K, route="projected"):
+    """chi_dot of the exact law: the costates of Eqs. (23)-(24) (wind-generalised, see
+    :func:`costates`) differentiated along the flow and equated with the Euler-Lagrange equations
+    lambda_dot = -dH/d(x, y) (Eq. 20), all by CasADi AD on :func:`velocity` and :func:`integrand`.
+
+    ``route`` picks which costate equation is solved for chi_dot: ``"lambda_x"`` (singular where
+    d lambda_x/d chi = 0, i.e. sin chi = 0), ``"lambda_y"``, ``"projected"`` (the least-squares
+    solution of both, never singular: d lambda/d chi = 0 would need L = 0), or ``"H_chi"``
+    (d/dt H_chi = 0, divided by H_chichi). All four agree on exact arithmetic; the tests check it.
+    X and Y must be symbols (SX or MX) the fields are expressions of.
+    """
+    if route not in HEADING_RATE_ROUTES:
+        raise ValueError(f"unknown heading-rate route {route!r} (one of {', '.join(HEADING_RATE_ROUTES)})")
+    pos = ca.vertcat(X, Y)
+    Fx, Fy = _terrain_gradient(fields, X, Y)
+    M, u, v = fields.M(X, Y), fields.u(X, Y), fields.v(X, Y)
+    xdot, ydot = velocity(Fx, Fy, chi, V, u, v)
+    vel = ca.vertcat(xdot, ydot)
+    Sym = type(X)
+    lx_s, ly_s = Sym.sym("lam_x"), Sym.sym("lam_y")
+    H = hamiltonian(lx_s, ly_s, K, M, Fx, Fy, chi, V, u, v)
+    lam = ca.vertcat(*costates(K, M, Fx, Fy, chi, V, u, v))
+    # Euler-Lagrange right-hand side (Eq. 20), with the costates of Eqs. (23)-(24) substituted
+    lam_dot_el = ca.substitute(-ca.gradient(H, pos), ca.vertcat(lx_s, ly_s), lam)
+    if route == "H_chi":
+        H_chi = ca.jacobian(H, chi)
+        num = ca.jacobian(H_chi, pos) @ vel + ca.jacobian(H_chi, ca.vertcat(lx_s, ly_s)) @ ca.vertcat(
+            *[lam_dot_el[i] for i in range(2)])
+        num = ca.substitute(num, ca.vertcat(lx_s, ly_s), lam)
+        den = ca.substitute(ca.jacobian(H_chi, chi), ca.vertcat(lx_s, ly_s), lam)
+        return -num / den
+    dlam_dpos = ca.jacobian(lam, pos)
+    dlam_dchi = ca.jacobian(lam, chi)
+    rhs = lam_dot_el - dlam_dpos @ vel  # = dlam_dchi * chi_dot
+    if route == "lambda_x":
+        return rhs[0] / dlam_dchi[0]
+    if route == "lambda_y":
+        return rhs[1] / dlam_dchi[1]
+    return ca.dot(dlam_dchi, rhs) / ca.dot(dlam_dchi, dlam_dchi)
+
+
+def _jet_symbols():
+    x, y, chi = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("chi")
+    jet = ca.SX.sym("jet", len(JET_NAMES))
+    K, V = ca.SX.sym("K"), ca.SX.sym("V")
+    X, Y = ca.SX.sym("X"), ca.SX.sym("Y")  # local coordinates about (x, y); evaluated at 0
+    return x, y, chi, jet, K, V, X, Y
+
+
+def _at_point(exprs, X, Y):
+    return [ca.substitute(e, ca.vertcat(X, Y), ca.DM.zeros(2)) for e in exprs]
+
+
+def euler_rhs_function(route="projected"):
+    """``casadi.Function('euler_rhs', [state, jet, K, V], [rhs])``: the Euler solution's right-hand
+    side (x_dot, y_dot, chi_dot, J_dot) for state (x, y, chi), from the jet of the fields at (x, y)
+    -- Eqs. (11), (12), the exact chi_dot, and Eq. (17). SX, cheap, and C-generatable."""
+    x, y, chi, jet, K, V, X, Y = _jet_symbols()
+    fields = jet_fields(jet)
+    Fx, Fy = _terrain_gradient(fields, X, Y)
+    xdot, ydot = velocity(Fx, Fy, chi, V, fields.u(X, Y), fields.v(X, Y))
+    chid = heading_rate(fields, X, Y, chi, V, K, route)
+    Ldot = integrand(K, fields.M(X, Y))
+    out = ca.vertcat(*_at_point([xdot, ydot, chid, Ldot], X, Y))
+    state = ca.vertcat(x, y, chi)
+    return ca.Function("euler_rhs", [state, jet, K, V], [out], ["state", "jet", "K", "V"], ["rhs"])
+
+
+def diagnostics_function():
+    """``casadi.Function('diagnostics', [state, jet, K, V], [...])`` along an Euler solution:
+    costates (Eqs. 23-24), H (Eq. 19; should be 0), H_chi (should be 0), H_chichi (Eqs. 30-31),
+    the switching function S (Eq. 27) and the Euler-Lagrange costate rates (Eq. 20)."""
+    x, y, chi, jet, K, V, X, Y = _jet_symbols()
+    fields = jet_fields(jet)
+    Fx, Fy = _terrain_gradient(fields, X, Y)
+    M, u, v = fields.M(X, Y), fields.u(X, Y), fields.v(X, Y)
+    lam_x, lam_y = costates(K, M, Fx, Fy, chi, V, u, v)
+    H = hamiltonian(lam_x, lam_y, K, M, Fx, Fy, chi, V, u, v)
+    # H_chi and the Euler-Lagrange rates are partials with lambda held fixed
+    lx_s, ly_s = ca.SX.sym("lx"), ca.SX.sym("ly")
+    Hs = hamiltonian(lx_s, ly_s, K, M, Fx, Fy, chi, V, u, v)
+    H_chi = ca.substitute(ca.jacobian(Hs, chi), ca.vertcat(lx_s, ly_s), ca.vertcat(lam_x, lam_y))
+    lam_dot = ca.substitute(-ca.gradient(Hs, ca.vertcat(X, Y)), ca.vertcat(lx_s, ly_s),
+                            ca.vertcat(lam_x, lam_y))
+    Hcc = h_chichi(lam_x, lam_y, Fx, Fy, chi, V)
+    S = switching_function(lam_x, lam_y, Fx, Fy, chi)
+    outs = _at_point([lam_x, lam_y, H, H_chi, Hcc, S, lam_dot[0], lam_dot[1]], X, Y)
+    state = ca.vertcat(x, y, chi)
+    names = ["lam_x", "lam_y", "H", "H_chi", "H_chichi", "S", "lam_x_dot", "lam_y_dot"]
+    return ca.Function("diagnostics", [state, jet, K, V], outs, ["state", "jet", "K", "V"], names)
+
+
+def fields_jet(case, x, y):
+    """The jet vector (:data:`JET_NAMES`) of a case's fields at points (NumPy): shape (..., 15)."""
+    import numpy as np
+    Fj = case.F.jet(x, y)
+    Mj = Fj[..., :3] if case.M is case.F else case.M.jet(x, y)[..., :3]
+    u = closed_form_jet(case.wind_u, x, y, order=1)
+    v = closed_form_jet(case.wind_v, x, y, order=1)
+    return np.concatenate([Fj, Mj, u, v], axis=-1)

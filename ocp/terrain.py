@@ -1,0 +1,128 @@
+"""Surfaces over the (x, y) plane: the composite terrain F = h_c + f + P (Eq. 4) and the masking M.
+
+A :class:`Surface` is either
+
+* ``"spline"``: one bicubic B-spline (knots ``tx``, ``ty``, coefficients ``c`` of shape
+  (len(tx)-4, len(ty)-4)) interpolating the lattice values (``scipy.interpolate``'s
+  not-a-knot interpolating spline, s = 0). Every consumer evaluates *this* spline: scipy (the
+  reference here), ``casadi.bspline`` (the direct engine) and the indirect engine's compiled
+  evaluator, so the engines see the same terrain to rounding; or
+* ``"exact"``: a closed form ``expr(x, y)`` that works on CasADi symbols and numbers.
+
+Both keep the lattice (``xg``, ``yg``, ``Z`` with ``Z[i, j] = S(xg[i], yg[j])``) for checks and
+contour plots. Units: x, y in the case's length unit, values in its altitude unit.
+"""
+import casadi as ca
+import numpy as np
+from scipy.interpolate import RectBivariateSpline
+
+JET = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy")  # the order of :meth:`Surface.jet`'s last axis
+SPLINE_DEGREE = 3  # bicubic: continuous first and second partial derivatives, as the paper requires
+
+
+class Surface:
+    """A smooth scalar field S(x, y) with first and second partial derivatives."""
+
+    def __init__(self, kind, xg, yg, Z, expr=None, label="F"):
+        self.kind = kind
+        self.label = label
+        self.xg = np.asarray(xg, float)
+        self.yg = np.asarray(yg, float)
+        self.Z = np.asarray(Z, float)
+        self.expr = expr
+        self._mx_cache = None
+        if kind == "spline":
+            spl = RectBivariateSpline(self.xg, self.yg, self.Z, kx=SPLINE_DEGREE, ky=SPLINE_DEGREE, s=0)
+            self._scipy = spl
+            self.tx, self.ty = np.asarray(spl.tck[0], float), np.asarray(spl.tck[1], float)
+            self.c = np.asarray(spl.tck[2], float).reshape(len(self.tx) - 4, len(self.ty) - 4)
+        elif kind == "exact":
+            if expr is None:
+                raise ValueError("an exact surface needs its closed form")
+        else:
+            raise ValueError(f"unknown surface kind {kind!r}")
+
+    @property
+    def extent(self):
+        return ((float(self.xg[0]), float(self.xg[-1])), (float(self.yg[0]), float(self.yg[-1])))
+
+    # ---------------------------------------------------------------- CasADi
+    def casadi(self, x, y):
+        """S(x, y) as a CasADi expression. Spline surfaces need MX arguments (``casadi.bspline``)."""
+        if self.kind == "exact":
+            return self.expr(x, y)
+        return self.casadi_function()(x, y)
+
+    def casadi_function(self):
+        """``casadi.Function('S', [x, y], [S])`` (MX for a spline, with AD to any order)."""
+        if self._mx_cache is None:
+            xs, ys = ca.MX.sym("x"), ca.MX.sym("y")
+            if self.kind == "spline":
+                # casadi.bspline wants the coefficients flattened in Fortran order of (nx, ny)
+                coeffs = ca.DM(self.c.ravel(order="F"))
+                e = ca.bspline(ca.vertcat(xs, ys), coeffs, [list(self.tx), list(self.ty)],
+                               [SPLINE_DEGREE, SPLINE_DEGREE], 1, {})
+            else:
+                e = self.expr(xs, ys)
+            self._mx_cache = ca.Function(self.label, [xs, ys], [e])
+        return self._mx_cache
+
+    # ---------------------------------------------------------------- numbers
+    def jet(self, x, y):
+        """Values and partial derivatives at points: array of shape (..., 6) in :data:`JET` order."""
+        xa, ya = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        if self.kind == "spline":
+            out = [self._scipy.ev(xa, ya, dx=i, dy=j)
+                   for i, j in ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))]
+            return np.stack(out, axis=-1)
+        return closed_form_jet(self.expr, xa, ya, order=2)
+
+    def __call__(self, x, y):
+        """S(x, y) at points (NumPy)."""
+        return self.jet(x, y)[..., 0]
+
+
+def lattice(extent, spacing):
+    """Lattice coordinates over ``extent`` with step close to ``spacing``: the end points are kept
+    exactly, the number of intervals per axis is round(length / spacing)."""
+    (x0, x1), (y0, y1) = extent
+    nx = max(int(round((x1 - x0) / spacing)), 1) + 1
+    ny = max(int(round((y1 - y0) / spacing)), 1) + 1
+    return np.linspace(x0, x1, nx), np.linspace(y0, y1, ny)
+
+
+def sample_on_lattice(expr, xg, yg):
+    """Values of a closed form ``expr(x, y)`` on the lattice, Z[i, j] = expr(xg[i], yg[j])."""
+    X, Y = np.meshgrid(xg, yg, indexing="ij")
+    return np.asarray(expr(X, Y), float)
+
+
+_JET_FUNCTIONS = {}
+
+
+def _jet_function(expr, order):
+    key = (id(expr), order)
+    hit = _JET_FUNCTIONS.get(key)
+    if hit is not None and hit[0] is expr:
+        return hit[1]
+    xs, ys = ca.SX.sym("x"), ca.SX.sym("y")
+    e = ca.SX(expr(xs, ys))
+    g = ca.gradient(e, ca.vertcat(xs, ys))
+    outs = [e, g[0], g[1]]
+    if order == 2:
+        h = ca.hessian(e, ca.vertcat(xs, ys))[0]
+        outs += [h[0, 0], h[0, 1], h[1, 1]]
+    fun = ca.Function("jet", [xs, ys], outs)
+    _JET_FUNCTIONS[key] = (expr, fun)
+    return fun
+
+
+def closed_form_jet(expr, x, y, order=2):
+    """Value and partials of a closed form by CasADi AD at points: shape (..., 3) for ``order=1``
+    (S, Sx, Sy), (..., 6) in :data:`JET` order for ``order=2``."""
+    xa, ya = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+    n = 3 if order == 1 else 6
+    if xa.size == 0:
+        return np.zeros(xa.shape + (n,))
+    res = _jet_function(expr, order).map(xa.size)(xa.ravel()[None, :], ya.ravel()[None, :])
+    return np.stack([np.asarray(r).reshape(xa.shape) for r in res], axis=-1)
