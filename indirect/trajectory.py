@@ -1,0 +1,66 @@
+"""The result of one Euler solution (one integration of Eqs. 11, 12 and the heading-rate law from
+a chosen chi(0)), shared by every integrator of the indirect engine.
+
+Events (all located inside a step by dense output and root finding, not at step ends):
+
+* ``"closest"``: closest approach to the goal, where g(t) = (r - goal) . r_dot crosses zero from
+  below. Every closest approach before termination is recorded in ``approaches``; with
+  ``stop_at_closest=True`` the first one terminates the run.
+* ``"left-terrain"``: x or y leaves the terrain extent (terminal; the path ends on the boundary).
+* ``"time-limit"``: t reached ``t_max`` (terminal).
+
+Signed miss distance at a closest approach: the component of (goal - r) across the path,
+``miss = (v_x (g_y - y) - v_y (g_x - x)) / |v|`` -- positive when the goal lies to the left of
+the direction of travel (counter-clockwise in the x-y plane). Because a positive chi turns
+toward -y (Eq. 12), increasing chi(0) swings the path clockwise and lowers the miss.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+STATUSES = ("closest", "left-terrain", "time-limit", "failed")
+
+
+@dataclass
+class Approach:
+    """One closest approach to the goal: time, position, signed miss, cost so far."""
+    t: float
+    x: float
+    y: float
+    miss: float
+    J: float
+
+
+@dataclass
+class Trajectory:
+    """One Euler solution from ``chi0``.
+
+    Arrays have one entry per output node (the step ends, plus the terminal event point):
+    ``t``, ``x``, ``y``, ``chi`` and the running cost ``J`` (Eq. 17). ``dxy_dchi0`` (shape (n, 2))
+    holds d(x, y)/d chi(0) from the variational equations when they were requested, else None.
+    ``status`` is one of :data:`STATUSES`; ``message`` says what happened in words.
+    """
+    chi0: float
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    chi: np.ndarray
+    J: np.ndarray
+    status: str
+    message: str = ""
+    approaches: list = field(default_factory=list)
+    dxy_dchi0: np.ndarray | None = None
+    dchi_dchi0: np.ndarray | None = None
+    nfev: int = 0
+
+    @property
+    def tf(self):
+        return float(self.t[-1])
+
+    @property
+    def J_final(self):
+        return float(self.J[-1])
+
+    @property
+    def first_approach(self):
+        return self.approaches[0] if self.approaches else None
