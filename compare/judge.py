@@ -1,0 +1,145 @@
+"""The verdict: do the two engines agree on a case?
+
+Input: the indirect engine's JSON (``extremals`` sorted by J, each with ``local_min`` and
+``conjugate``), the direct engine's JSON (``solutions`` from its multi-start, and ``warm_starts``:
+one solve started on each indirect extremal), and :class:`~compare.tolerances.Tolerances`.
+
+"disagree" when (a) the direct engine's best solution is not the global candidate (the cheapest
+extremal without a conjugate point) within tolerance, (b) a converged direct minimum has no
+indirect counterpart, or (c) a matched pair differs beyond tolerance. The other flags are
+warnings: extremals with conjugate points (and whether the direct engine, started on them,
+leaves them for a cheaper path -- the paper's extremals A and B), extremals without conjugate
+point that the direct engine cannot hold, reduced Hessians that are not positive definite.
+"""
+import math
+
+from .match import compare_pair, match_solutions, path_distance
+
+PAIR_CHECKS = ("J_rel", "tf_rel", "path", "costate_rel")
+
+
+def _converged(sols):
+    return [s for s in sols if s.get("success")]
+
+
+def _pair_failures(diff, tol):
+    bad = []
+    for k in PAIR_CHECKS:
+        v = diff.get(k)
+        if v is not None and not v <= getattr(tol, k):
+            bad.append(f"{k} = {v:.3g} > {getattr(tol, k):.3g}")
+    for k in ("hamiltonian_direct", "hamiltonian_indirect"):
+        v = diff.get(k)
+        if v is not None and not v <= tol.hamiltonian:
+            bad.append(f"{k} = {v:.3g} > {tol.hamiltonian:.3g}")
+    return bad
+
+
+def judge(indirect, direct, tol, L_ref, H_scale=1.0):
+    """Compare the engines' JSON sections. Returns ``{"verdict", "reasons", "warnings", "flags",
+    "pairs", "global_candidate"}``. ``L_ref`` is the length scale of path distances (the extent's
+    diagonal); ``H_scale`` the size of (1-K) + K M that Hamiltonian residuals are relative to."""
+    extremals = list(indirect.get("extremals", []))
+    direct_sols = _converged(direct.get("solutions", []))
+    warm = [w for w in direct.get("warm_starts", [])]
+    reasons, warnings = [], []
+    flags = {"conjugate_point": [], "direct_cannot_hold": [], "unmatched_direct": [],
+             "reduced_hessian_not_pd": [], "pair_disagreement": []}
+
+    # Hamiltonian residuals relative to the integrand's size
+    def scaled(d):
+        for k in ("hamiltonian_direct", "hamiltonian_indirect"):
+            if d.get(k) is not None:
+                d[k] = float(d[k]) / H_scale
+        return d
+
+    # every converged direct solution: the multi-start ones and the warm-started ones
+    pool = [("multistart", i, s) for i, s in enumerate(direct_sols)]
+    pool += [("warm", w["extremal"], w["solution"]) for w in warm if w["solution"].get("success")]
+    matches = match_solutions([p[2] for p in pool], extremals, L_ref, tol.match_path)
+    pairs = []
+    for (origin, idx, sol), m in zip(pool, matches):
+        entry = {"origin": origin, "index": idx, "J": sol["J"], "extremal": m}
+        if m is None:
+            flags["unmatched_direct"].append({"origin": origin, "index": idx, "J": sol["J"]})
+        else:
+            diff = scaled(compare_pair(sol, extremals[m], L_ref))
+            entry["differences"] = diff
+            bad = _pair_failures(diff, tol)
+            # a pair on an extremal with a conjugate point is only a stationary value: still compared
+            entry["within_tolerance"] = not bad
+            if bad:
+                flags["pair_disagreement"].append({"origin": origin, "index": idx, "extremal": m, "failed": bad})
+        eig = sol.get("reduced_hessian_min_eig")
+        if eig is not None and not eig > tol.reduced_hessian:
+            flags["reduced_hessian_not_pd"].append({"origin": origin, "index": idx, "min_eig": eig})
+        pairs.append(entry)
+
+    # warm starts: does the direct engine hold each extremal?
+    warm_by_ex = {w["extremal"]: w["solution"] for w in warm}
+    for i, ex in enumerate(extremals):
+        sol = warm_by_ex.get(i)
+        held = None
+        if sol is not None and sol.get("success"):
+            held = bool(path_distance(sol["path"], ex["path"]) / L_ref <= tol.match_path)
+        elif sol is not None:
+            held = False
+        info = {"extremal": i, "J": ex["J"], "held_by_direct": held,
+                "direct_J": sol.get("J") if sol and sol.get("success") else None}
+        if ex.get("conjugate"):
+            c = ex["conjugate"]
+            info.update(time=c["time"], x=c["x"], y=c["y"],
+                        direct_leaves_for_cheaper=bool(held is False and info["direct_J"] is not None
+                                                       and info["direct_J"] < ex["J"]))
+            flags["conjugate_point"].append(info)
+        elif held is False:
+            flags["direct_cannot_hold"].append(info)
+
+    # the global candidate: cheapest extremal without a conjugate point
+    cand = next((i for i, ex in enumerate(extremals) if ex.get("local_min")), None)
+    gc = {"extremal": cand, "J": extremals[cand]["J"] if cand is not None else None,
+          "direct_best_is_it": False, "direct_best_J": None}
+    if direct_sols:
+        best_k = min(range(len(pool)), key=lambda k: pool[k][2]["J"])
+        gc["direct_best_J"] = pool[best_k][2]["J"]
+        gc["direct_best_is_it"] = bool(cand is not None and matches[best_k] == cand
+                                   and abs(pool[best_k][2]["J"] - extremals[cand]["J"])
+                                   <= tol.J_rel * abs(extremals[cand]["J"]))
+
+    if not extremals:
+        reasons.append("the indirect engine found no extremal to the goal")
+    elif cand is None:
+        reasons.append("every extremal has a conjugate point: no global candidate")
+    if not direct_sols:
+        reasons.append("the direct engine found no converged solution")
+    if extremals and cand is not None and direct_sols and not gc["direct_best_is_it"]:
+        reasons.append(f"the direct engine's best solution (J = {gc['direct_best_J']:.10g}) is not the global "
+                       f"candidate, extremal {cand} (J = {gc['J']:.10g})")
+    for u in flags["unmatched_direct"]:
+        reasons.append(f"direct minimum ({u['origin']} {u['index']}, J = {u['J']:.10g}) has no indirect counterpart")
+    for p in flags["pair_disagreement"]:
+        reasons.append(f"direct {p['origin']} {p['index']} vs extremal {p['extremal']}: " + "; ".join(p["failed"]))
+    for c in flags["conjugate_point"]:
+        if c["held_by_direct"] is None:
+            leaves = "the direct engine was not started on it"
+        elif c["held_by_direct"]:
+            leaves = "the direct engine, started on it, stays on it"
+        elif c["direct_leaves_for_cheaper"]:
+            leaves = f"the direct engine, started on it, leaves it for a cheaper path (J = {c['direct_J']:.10g})"
+        else:
+            leaves = "the direct engine, started on it, leaves it"
+        warnings.append(f"extremal {c['extremal']} (J = {c['J']:.10g}) has a conjugate point at t = {c['time']:.6g}, "
+                        f"(x, y) = ({c['x']:.6g}, {c['y']:.6g}); {leaves}")
+    for c in flags["direct_cannot_hold"]:
+        warnings.append(f"extremal {c['extremal']} has no conjugate point but the direct engine started on it "
+                        f"does not stay on it")
+    for r in flags["reduced_hessian_not_pd"]:
+        warnings.append(f"direct {r['origin']} {r['index']}: reduced Hessian not positive definite "
+                        f"(min eigenvalue {r['min_eig']:.3g})")
+    return {"verdict": "disagree" if reasons else "agree", "reasons": reasons, "warnings": warnings,
+            "flags": flags, "pairs": pairs, "global_candidate": gc}
+
+
+def extent_diagonal(extent):
+    (x0, x1), (y0, y1) = extent
+    return math.hypot(x1 - x0, y1 - y0)

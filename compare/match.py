@@ -1,0 +1,84 @@
+"""Matching direct minima to indirect extremals and measuring each pair's differences.
+
+Paths are compared after resampling both by arc length onto the same number of points, so that
+two discretisations of one curve (collocation nodes vs integrator steps) compare as curves, not as
+samples at different times. Costates are compared at equal normalised time t / tf.
+"""
+import numpy as np
+
+RESAMPLE_POINTS = 401  # points per path after arc-length resampling; linear interpolation
+# between the engines' nodes adds an error of order h^2 * curvature / 8, far below the tolerances
+
+
+def resample_by_arclength(x, y, n=RESAMPLE_POINTS):
+    """(n, 2) points equally spaced in arc length along the polyline (x, y)."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    seg = np.hypot(np.diff(x), np.diff(y))
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    if s[-1] == 0.0:
+        return np.column_stack([np.full(n, x[0]), np.full(n, y[0])])
+    keep = np.concatenate([[True], seg > 0])
+    u = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(u, s[keep], x[keep]), np.interp(u, s[keep], y[keep])])
+
+
+def path_distance(a, b, n=RESAMPLE_POINTS):
+    """Largest distance between corresponding arc-length points of two paths (dicts with x, y)."""
+    pa = resample_by_arclength(a["x"], a["y"], n)
+    pb = resample_by_arclength(b["x"], b["y"], n)
+    return float(np.max(np.hypot(*(pa - pb).T)))
+
+
+def _rel(a, b):
+    return abs(a - b) / max(abs(b), 1e-300)
+
+
+def costate_difference(direct_sol, extremal):
+    """max |lambda_direct - lambda_indirect| / max |lambda_indirect| at equal t/tf, or None when
+    either side has no costates."""
+    dc = direct_sol.get("costates")
+    ic = extremal.get("costates") or extremal.get("checks", {}).get("costates")
+    if not dc or not ic or not dc.get("t") or "lambda_x" not in ic:
+        return None
+    ti = np.asarray(ic.get("t", extremal["path"]["t"]), float)
+    if ti.size < 2 or len(ic["lambda_x"]) != ti.size:
+        return None
+    td = np.asarray(dc["t"], float)
+    si, sd = ti / ti[-1], td / max(float(direct_sol["tf"]), 1e-300)
+    diff, scale = 0.0, 0.0
+    for k in ("lambda_x", "lambda_y"):
+        li = np.asarray(ic[k], float)
+        ld = np.asarray(dc[k], float)
+        diff = max(diff, float(np.max(np.abs(ld - np.interp(sd, si, li)))))
+        scale = max(scale, float(np.max(np.abs(li))))
+    return diff / max(scale, 1e-300)
+
+
+def compare_pair(direct_sol, extremal, L_ref):
+    """The measured differences of one matched pair (all relative, see :mod:`compare.tolerances`)."""
+    return {
+        "J_rel": _rel(float(direct_sol["J"]), float(extremal["J"])),
+        "tf_rel": _rel(float(direct_sol["tf"]), float(extremal["tf"])),
+        "path": path_distance(direct_sol["path"], extremal["path"]) / L_ref,
+        "costate_rel": costate_difference(direct_sol, extremal),
+        "hamiltonian_direct": direct_sol.get("hamiltonian_max_abs"),
+        "hamiltonian_indirect": (extremal.get("checks") or {}).get("H_max_abs"),
+    }
+
+
+def match_solutions(direct_solutions, extremals, L_ref, match_path):
+    """Pair each converged direct solution with the indirect extremal whose path is nearest, if
+    within ``match_path * L_ref``. Returns a list parallel to ``direct_solutions`` of extremal
+    indices or None."""
+    out = []
+    for sol in direct_solutions:
+        if not sol.get("success", False) or not sol.get("path"):
+            out.append(None)
+            continue
+        best, best_d = None, np.inf
+        for i, ex in enumerate(extremals):
+            d = path_distance(sol["path"], ex["path"]) / L_ref
+            if d < best_d:
+                best, best_d = i, d
+        out.append(best if best_d <= match_path else None)
+    return out

@@ -1,0 +1,95 @@
+"""``tfcheck run``: run the engines on one case, judge agreement, write ``result.json`` and the report.
+
+The result is complete JSON written atomically with ``schema_version``, provenance (tool and
+dependency versions), the tolerances used and the case as normalised::
+
+    {"schema_version": 1, "case": {...}, "provenance": {...}, "tolerances": {...},
+     "indirect": {...}, "direct": {...}, "comparison": {...}, "verdict": "agree" | "disagree",
+     "reasons": [...], "warnings": [...]}
+"""
+import time
+import traceback
+from pathlib import Path
+
+from ocp.case import SCHEMA_VERSION
+from ocp.io import atomic_write_json
+
+from .judge import extent_diagonal, judge
+from .provenance import provenance
+from .tolerances import DEFAULT
+
+ENGINES = ("indirect", "direct")
+HEADING_RATES = ("exact", "paper")
+
+
+def _engine_failure(exc):
+    """An engine that raised is recorded as a failed result (solver failures are results)."""
+    return {"success": False, "status": "internal-error",
+            "message": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=8)}
+
+
+def run_indirect(case, heading_rate="exact", **options):
+    """The indirect engine's JSON section and result object."""
+    from indirect.engine import solve_indirect
+    res = solve_indirect(case, heading_rate=heading_rate, **options)
+    return res.to_json(), res
+
+
+def run_direct(case, warm_paths=(), **options):
+    """The direct engine's JSON section: its multi-start ``solutions`` and one ``warm_starts``
+    entry per indirect extremal path given."""
+    from ocp.direct import DirectProblem, solve_direct
+    res = solve_direct(case, **options)
+    out = res.to_json()
+    out["warm_starts"] = []
+    if warm_paths:
+        opts = {k: v for k, v in options.items() if k in ("collocation", "degree", "intervals", "speed_control")}
+        problem = DirectProblem(case, **opts)
+        for i, path in enumerate(warm_paths):
+            sol = problem.solve(guess=path)
+            out["warm_starts"].append({"extremal": i, "solution": sol.to_json()})
+    return out, res
+
+
+def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
+             direct_options=None, indirect_options=None, report=True):
+    """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
+    report with figures when ``report``) if ``out_dir`` is given. Returns the result dict."""
+    for e in engines:
+        if e not in ENGINES:
+            from ocp.errors import CaseError
+            raise CaseError("--engines", f"unknown engine {e!r} (one of {', '.join(ENGINES)})")
+    result = {"schema_version": SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
+              "tolerances": tol.to_dict(), "timings": {}}
+    objects = {}
+    warm = []
+    if "indirect" in engines:
+        t0 = time.perf_counter()
+        try:
+            result["indirect"], objects["indirect"] = run_indirect(case, heading_rate, **(indirect_options or {}))
+            warm = [{k: e["path"][k] for k in ("t", "x", "y", "chi")} for e in result["indirect"]["extremals"]]
+        except Exception as exc:  # noqa: BLE001 -- recorded, not raised
+            result["indirect"] = {"heading_rate": heading_rate, "extremals": [], **_engine_failure(exc)}
+        result["timings"]["indirect"] = time.perf_counter() - t0
+    if "direct" in engines:
+        t0 = time.perf_counter()
+        try:
+            result["direct"], objects["direct"] = run_direct(case, warm, **(direct_options or {}))
+        except Exception as exc:  # noqa: BLE001
+            result["direct"] = {"solutions": [], "warm_starts": [], **_engine_failure(exc)}
+        result["timings"]["direct"] = time.perf_counter() - t0
+    if "indirect" in engines and "direct" in engines:
+        H_scale = max(abs((1 - case.K) + case.K * float(case.M.Z.max())), 1e-300)
+        cmp = judge(result["indirect"], result["direct"], tol, extent_diagonal(case.extent), H_scale)
+        result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
+        result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
+    else:
+        result["verdict"], result["reasons"], result["warnings"] = None, [], []
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        if report:
+            from .report import write_report
+            result["figures"] = write_report(case, result, objects, out_dir)
+        atomic_write_json(out_dir / "result.json", result)
+    return result

@@ -1,0 +1,58 @@
+"""A run's key numbers, as regression baselines and sweep rows store them, and their comparison."""
+import math
+
+# Regression tolerances (`tfcheck check`): a change beyond these is a regression. They are looser
+# than the engines' agreement tolerances because a baseline must survive harmless changes
+# (compiler, BLAS, platform) yet catch real ones: a perturbation of 1e-6 relative in J is caught.
+REGRESSION_TOL = {"J_rel": 1e-7, "tf_rel": 1e-6, "chi0_abs": 1e-6, "conjugate_time_rel": 1e-4}
+
+
+def summarize(result):
+    """The numbers of one ``result.json`` that a regression check compares."""
+    out = {"case": result["case"]["name"], "verdict": result.get("verdict")}
+    ind = result.get("indirect")
+    if ind is not None:
+        out["indirect"] = [{"J": e["J"], "tf": e["tf"], "chi0": e["chi0"], "local_min": e["local_min"],
+                            "conjugate_time": (e["conjugate"] or {}).get("time")}
+                           for e in ind.get("extremals", [])]
+    d = result.get("direct")
+    if d is not None:
+        sols = [s for s in d.get("solutions", []) if s.get("success")]
+        out["direct"] = [{"J": s["J"], "tf": s["tf"]} for s in sols]
+    return out
+
+
+def _rel(a, b):
+    return abs(a - b) / max(abs(b), 1e-300)
+
+
+def compare_summaries(new, old, tol=REGRESSION_TOL):
+    """List of human-readable regressions of ``new`` against the baseline ``old`` (empty: none)."""
+    name = old.get("case", "?")
+    bad = []
+    if new.get("verdict") != old.get("verdict"):
+        bad.append(f"{name}: verdict {new.get('verdict')!r}, baseline {old.get('verdict')!r}")
+    for eng in ("indirect", "direct"):
+        if (eng in old) != (eng in new):
+            bad.append(f"{name}: {eng} engine {'missing' if eng in old else 'unexpected'}")
+            continue
+        if eng not in old:
+            continue
+        a, b = new[eng], old[eng]
+        if len(a) != len(b):
+            bad.append(f"{name}: {eng}: {len(a)} solutions, baseline {len(b)}")
+        for i, (x, y) in enumerate(zip(a, b)):
+            if _rel(x["J"], y["J"]) > tol["J_rel"]:
+                bad.append(f"{name}: {eng}[{i}].J = {x['J']:.12g}, baseline {y['J']:.12g}")
+            if _rel(x["tf"], y["tf"]) > tol["tf_rel"]:
+                bad.append(f"{name}: {eng}[{i}].tf = {x['tf']:.12g}, baseline {y['tf']:.12g}")
+            if "chi0" in y:
+                dchi = abs(math.remainder(x["chi0"] - y["chi0"], 2 * math.pi))
+                if dchi > tol["chi0_abs"]:
+                    bad.append(f"{name}: {eng}[{i}].chi0 = {x['chi0']:.12g}, baseline {y['chi0']:.12g}")
+            if "local_min" in y and x["local_min"] != y["local_min"]:
+                bad.append(f"{name}: {eng}[{i}].local_min = {x['local_min']}, baseline {y['local_min']}")
+            ct, cb = x.get("conjugate_time"), y.get("conjugate_time")
+            if (ct is None) != (cb is None) or (cb is not None and _rel(ct, cb) > tol["conjugate_time_rel"]):
+                bad.append(f"{name}: {eng}[{i}].conjugate_time = {ct}, baseline {cb}")
+    return bad

@@ -1,0 +1,50 @@
+"""The harness's tolerances, in one place. Every report prints the values it used.
+
+Lengths are relative to the terrain extent's diagonal ``L_ref``; costs and times are relative.
+Override any of them with ``--tol NAME=VALUE`` or ``Tolerances(**values)``.
+"""
+from dataclasses import asdict, dataclass, fields, replace
+
+from ocp.errors import CaseError
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    # Agreement of a matched pair (direct minimum vs indirect extremal):
+    J_rel: float = 1e-6  # |J_d - J_i| / |J_i|; both engines reach ~1e-8 on the shipped cases after refinement
+    tf_rel: float = 1e-5  # |tf_d - tf_i| / tf_i; tf is flatter in the cost than J, so looser
+    path: float = 1e-4  # max distance between the arc-length-resampled paths / L_ref
+    costate_rel: float = 1e-3  # max |lambda_d - lambda_i| / max |lambda_i|; multiplier estimates converge slower than states
+    hamiltonian: float = 1e-5  # max |H| along either solution (H = 0 for free final time, Eq. 22), relative to max (1-K)+K M
+    # Matching: a direct minimum is "the same solution" as an extremal within this path distance
+    match_path: float = 2e-2  # / L_ref: distinct extremals to one goal are separated by far more
+    # Second-order check: a reduced Hessian eigenvalue below this is "not positive definite"
+    reduced_hessian: float = 0.0
+
+    def to_dict(self):
+        return asdict(self)
+
+    def with_overrides(self, items):
+        """``items``: strings ``NAME=VALUE`` (from the command line). Raises CaseError."""
+        names = {f.name for f in fields(self)}
+        values = {}
+        for item in items or ():
+            if "=" not in item:
+                raise CaseError("--tol", f"expected NAME=VALUE, got {item!r}")
+            k, v = item.split("=", 1)
+            if k not in names:
+                import difflib
+                near = difflib.get_close_matches(k, sorted(names), n=1)
+                hint = f" (did you mean {near[0]!r}?)" if near else ""
+                raise CaseError(f"--tol {k}", f"unknown tolerance{hint}; valid: {', '.join(sorted(names))}")
+            try:
+                fv = float(v)
+            except ValueError:
+                raise CaseError(f"--tol {k}", f"must be a number, got {v!r}") from None
+            if not fv >= 0:
+                raise CaseError(f"--tol {k}", f"must be >= 0, got {v!r}")
+            values[k] = fv
+        return replace(self, **values)
+
+
+DEFAULT = Tolerances()

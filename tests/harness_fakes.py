@@ -1,0 +1,56 @@
+"""Synthetic engine outputs for harness tests (the shapes of the engines' JSON), and fake sweep
+runners that worker processes can import."""
+import os
+import time
+
+import numpy as np
+
+
+def arc(bulge, n=60, start=(0.1, 0.5), goal=(0.9, 0.45), tf=1.0):
+    """A path from start to goal bent sideways by ``bulge`` (length units) at its middle."""
+    s = np.linspace(0.0, 1.0, n)
+    x = start[0] + (goal[0] - start[0]) * s
+    y = start[1] + (goal[1] - start[1]) * s + bulge * np.sin(np.pi * s)
+    return {"t": list(tf * s), "x": list(x), "y": list(y), "chi": list(np.zeros(n))}
+
+
+def extremal(J, bulge, conjugate=None, tf=1.0, costates=None):
+    p = arc(bulge, tf=tf)
+    ex = {"chi0": 0.1, "J": J, "tf": tf, "miss": 1e-12, "local_min": conjugate is None,
+          "conjugate": conjugate, "path": p, "checks": {"H_max_abs": 1e-13}}
+    if costates is not None:
+        ex["costates"] = {"t": p["t"], "lambda_x": list(costates[0]), "lambda_y": list(costates[1])}
+    return ex
+
+
+def direct_solution(J, bulge, tf=1.0, success=True, eig=0.5, n=80, costates=None):
+    p = arc(bulge, n=n, tf=tf)
+    p["V"] = [1.0] * n
+    sol = {"J": J, "tf": tf, "success": success, "status": "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded",
+           "iterations": 12, "intervals": 50, "degree": 3, "reduced_hessian_min_eig": eig,
+           "hamiltonian_max_abs": 1e-9, "path": p, "costates": None, "mesh": []}
+    if costates is not None:
+        sol["costates"] = {"t": p["t"], "lambda_x": list(costates[0]), "lambda_y": list(costates[1])}
+    return sol
+
+
+# --- sweep runners (module level, so that spawned workers can import them) -------------------
+def runner_ok(job, engines, out_dir):
+    return {"status": "done", "verdict": "agree", "key": job["key"], "case": job["case"], "K": job["K"],
+            "goal": job["goal"], "summary": {"case": "x", "indirect": [{"J": 1.0 + (job["K"] or 0)}]}}
+
+
+def runner_mixed(job, engines, out_dir):
+    """Crashes the process on K = 0.5, hangs on K = 0.7, works otherwise."""
+    if job["K"] == 0.5:
+        os._exit(7)
+    if job["K"] == 0.7:
+        time.sleep(60)
+    return runner_ok(job, engines, out_dir)
+
+
+def runner_count(job, engines, out_dir):
+    """Records each job it runs in a file (to prove a rerun skips finished jobs)."""
+    with open(os.path.join(out_dir, "ran.txt"), "a") as fh:
+        fh.write(job["key"] + "\n")
+    return runner_ok(job, engines, out_dir)

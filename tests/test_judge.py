@@ -1,0 +1,103 @@
+"""The harness's matching, flags and verdict, on synthetic engine outputs with known answers."""
+import numpy as np
+import pytest
+
+from compare.judge import judge
+from compare.match import path_distance, resample_by_arclength
+from compare.tolerances import DEFAULT, Tolerances
+from harness_fakes import arc, direct_solution, extremal
+from ocp.errors import CaseError
+
+L_REF = np.sqrt(2.0)
+CONJ = {"time": 0.7, "x": 0.6, "y": 0.3}
+
+
+def test_resampling_is_by_arclength():
+    # a polyline with unevenly spaced nodes along a straight segment resamples to even points
+    x = [0.0, 0.1, 0.15, 1.0]
+    p = resample_by_arclength(x, [0.0] * 4, n=5)
+    np.testing.assert_allclose(p[:, 0], [0, 0.25, 0.5, 0.75, 1.0], atol=1e-15)
+
+
+def test_path_distance_independent_of_sampling():
+    a, b = arc(0.1, n=40), arc(0.1, n=400)
+    assert path_distance(a, b) < 1e-3  # the same curve, different nodes: only chord error
+    assert path_distance(arc(0.0), arc(0.1)) == pytest.approx(0.1, rel=2e-2)
+
+
+def test_agree_when_best_direct_is_global_candidate():
+    ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15, conjugate=CONJ)]}
+    dr = {"solutions": [direct_solution(1.0 + 1e-9, 0.1)],
+          "warm_starts": [{"extremal": 0, "solution": direct_solution(1.0 + 1e-9, 0.1)},
+                          {"extremal": 1, "solution": direct_solution(1.0 + 1e-9, 0.1)}]}
+    r = judge(ind, dr, DEFAULT, L_REF)
+    assert r["verdict"] == "agree", r["reasons"]
+    assert r["global_candidate"]["extremal"] == 0 and r["global_candidate"]["direct_best_is_it"]
+    (c,) = r["flags"]["conjugate_point"]
+    assert c["extremal"] == 1 and c["held_by_direct"] is False and c["direct_leaves_for_cheaper"] is True
+    assert any("leaves it for a cheaper path" in w for w in r["warnings"])
+
+
+def test_disagree_when_direct_best_is_not_global():
+    ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15)]}
+    dr = {"solutions": [direct_solution(1.2, -0.15)]}
+    r = judge(ind, dr, DEFAULT, L_REF)
+    assert r["verdict"] == "disagree"
+    assert any("is not the global candidate" in s for s in r["reasons"])
+
+
+def test_disagree_on_unmatched_direct_minimum():
+    ind = {"extremals": [extremal(1.0, 0.1)]}
+    dr = {"solutions": [direct_solution(1.0, 0.1), direct_solution(1.1, -0.3)]}
+    r = judge(ind, dr, DEFAULT, L_REF)
+    assert r["verdict"] == "disagree"
+    assert r["flags"]["unmatched_direct"] == [{"origin": "multistart", "index": 1, "J": 1.1}]
+
+
+def test_disagree_on_pair_beyond_tolerance():
+    ind = {"extremals": [extremal(1.0, 0.1)]}
+    dr = {"solutions": [direct_solution(1.0 + 1e-4, 0.1)]}
+    r = judge(ind, dr, DEFAULT, L_REF)
+    assert r["verdict"] == "disagree"
+    (p,) = r["flags"]["pair_disagreement"]
+    assert p["failed"][0].startswith("J_rel = 0.0001")
+    # the same run with a looser, user-set tolerance agrees
+    loose = DEFAULT.with_overrides(["J_rel=1e-3"])
+    assert judge(ind, dr, loose, L_REF)["verdict"] == "agree"
+
+
+def test_path_and_costate_differences_are_measured():
+    lam = (np.full(60, -1.0), np.full(60, 0.2))
+    ind = {"extremals": [extremal(1.0, 0.1, costates=lam)]}
+    lam_d = (np.full(80, -1.0 - 2e-3), np.full(80, 0.2))
+    dr = {"solutions": [direct_solution(1.0, 0.1 + 1e-3, costates=lam_d)]}
+    r = judge(ind, dr, DEFAULT, L_REF)
+    d = r["pairs"][0]["differences"]
+    assert d["path"] == pytest.approx(1e-3 / L_REF, rel=0.05)
+    assert d["costate_rel"] == pytest.approx(2e-3, rel=1e-9)
+    assert r["verdict"] == "disagree"  # path 7e-4 > 1e-4 and costates 2e-3 > 1e-3
+
+
+def test_warning_flags_do_not_change_verdict():
+    ind = {"extremals": [extremal(1.0, 0.1), extremal(1.3, -0.2)]}
+    dr = {"solutions": [direct_solution(1.0, 0.1, eig=-0.01)],
+          "warm_starts": [{"extremal": 1, "solution": direct_solution(1.0, 0.1)}]}
+    r = judge(ind, dr, DEFAULT, L_REF)
+    assert r["verdict"] == "agree", r["reasons"]
+    assert r["flags"]["reduced_hessian_not_pd"][0]["min_eig"] == -0.01
+    assert r["flags"]["direct_cannot_hold"][0]["extremal"] == 1
+
+
+def test_no_solutions_disagree():
+    r = judge({"extremals": []}, {"solutions": [direct_solution(1.0, 0.0, success=False)]}, DEFAULT, L_REF)
+    assert r["verdict"] == "disagree"
+    assert "the indirect engine found no extremal to the goal" in r["reasons"]
+    assert "the direct engine found no converged solution" in r["reasons"]
+
+
+def test_tolerance_overrides_are_checked():
+    with pytest.raises(CaseError, match="did you mean 'J_rel'"):
+        Tolerances().with_overrides(["J_rell=1"])
+    with pytest.raises(CaseError, match="must be a number"):
+        Tolerances().with_overrides(["J_rel=abc"])
+    assert Tolerances().with_overrides(["path=0.5"]).path == 0.5

@@ -1,0 +1,62 @@
+"""Sweeps: parallel jobs, a crash and a time-out recorded while the rest go on, resume."""
+import json
+
+import pytest
+
+from compare.sweep import load_spec, read_rows, run_sweep
+from ocp.errors import CaseError
+
+
+def _spec(tmp_path, text):
+    p = tmp_path / "spec.toml"
+    p.write_text(text)
+    return p
+
+
+def test_spec_expands_grid(tmp_path):
+    jobs, opts = load_spec(_spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.99]\n'
+                                            '[goal_grid]\nx = [0.6, 0.9, 2]\ny = [0.2, 0.8, 3]\n'))
+    assert len(jobs) == 12 and opts["engines"] == ["indirect", "direct"]
+    assert jobs[0]["goal"] == [0.6, 0.2] and jobs[0]["K"] == 0.0
+
+
+@pytest.mark.parametrize("text, fld", [
+    ('cases = []\n', "sweep.cases"),
+    ('cases = ["two-hills"]\nKs = [1]\n', "sweep.Ks"),
+    ('cases = ["two-hills"]\ngoals = [[1]]\n', "sweep.goals"),
+    ('cases = ["two-hills"]\n[options]\ntime_limit = -1\n', "sweep.options.time_limit"),
+])
+def test_bad_spec(tmp_path, text, fld):
+    with pytest.raises(CaseError) as err:
+        load_spec(_spec(tmp_path, text))
+    assert err.value.field == fld
+
+
+def test_crash_and_timeout_are_recorded_and_the_rest_go_on(tmp_path):
+    from harness_fakes import runner_mixed
+    spec = _spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.5, 0.7, 0.99]\n[options]\ntime_limit = 3\n')
+    rows = run_sweep(spec, tmp_path / "out", workers=2, progress=None, runner=runner_mixed)
+    by_k = {r["K"]: r for r in rows}
+    assert by_k[0.0]["status"] == "done" and by_k[0.99]["status"] == "done"
+    assert by_k[0.5]["status"] == "crashed" and "code 7" in by_k[0.5]["message"]
+    assert by_k[0.7]["status"] == "timeout"
+    assert (tmp_path / "out" / "summary.md").exists() and (tmp_path / "out" / "summary.png").exists()
+    lines = (tmp_path / "out" / "sweep.jsonl").read_text().splitlines()
+    assert len(lines) == 4 and all(json.loads(ln)["key"] for ln in lines)
+
+
+def test_rerun_skips_finished_jobs(tmp_path):
+    from harness_fakes import runner_count
+    spec = _spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.5, 0.99]\n')
+    out = tmp_path / "out"
+    out.mkdir()
+    # an interrupted earlier run: one finished row and a torn last line
+    first = {"status": "done", "verdict": "agree", "key": "two-hills|K=0.0|goal=case", "case": "x", "K": 0.0, "goal": None}
+    (out / "sweep.jsonl").write_text(json.dumps(first) + "\n" + '{"status": "do')
+    run_sweep(spec, out, workers=1, progress=None, runner=runner_count)
+    ran = (out / "ran.txt").read_text().split()
+    assert sorted(ran) == ["two-hills|K=0.5|goal=case", "two-hills|K=0.99|goal=case"]
+    rows = read_rows(out / "sweep.jsonl")
+    assert sorted(r["K"] for r in rows) == [0.0, 0.5, 0.99]
+    run_sweep(spec, out, workers=1, progress=None, runner=runner_count)  # all done: nothing reruns
+    assert len((out / "ran.txt").read_text().split()) == 2
