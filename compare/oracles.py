@@ -123,7 +123,8 @@ def for_case(case):
     if n == "zermelo-constant":
         return zermelo_constant(case.start, case.goal, case.vmax, (case.wind["u"], case.wind["v"]))
     if n == "zermelo-shear":
-        return zermelo_shear(case.start, case.goal, case.vmax, 0.5)
+        shear = float(case.wind_u(0.0, 1.0) - case.wind_u(0.0, 0.0))  # u = s*y
+        return zermelo_shear(case.start, case.goal, case.vmax, shear)
     if n == "sphere":
         d = sphere_distance(case.start, case.goal)
         return {"J": d, "conjugate": sphere_conjugate_point(case.start)}

@@ -1,0 +1,186 @@
+"""Figures of the harness's report (PNG, written atomically). Each function draws one figure from a
+case and its ``result.json`` content and returns the file name it wrote."""
+import io
+from pathlib import Path
+
+import numpy as np
+
+from ocp.io import atomic_write_bytes
+
+EXTREMAL_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
+                    "tab:olive", "tab:cyan")
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def save(fig, path):
+    plt = _plt()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+    return Path(path).name
+
+
+def terrain_axes(ax, case, levels=14):
+    """Labelled contours of the composite terrain F (Eq. 4) with start and goal marked."""
+    F = case.F
+    cs = ax.contour(F.xg, F.yg, F.Z.T, levels=levels, colors="0.55", linewidths=0.6)
+    ax.clabel(cs, fontsize=6, fmt="%.3g")
+    ax.plot(*case.start, "ko", ms=5)
+    ax.annotate("start", case.start, textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.plot(*case.goal, "k*", ms=9)
+    ax.annotate("goal", case.goal, textcoords="offset points", xytext=(4, 4), fontsize=8)
+    (x0, x1), (y0, y1) = case.extent
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (downrange)")
+    ax.set_ylabel("y (crossrange)")
+
+
+def paths_figure(case, result, path):
+    """Terrain contours with the fan, every indirect extremal (conjugate points marked) and the
+    direct solutions (the paper's Figs. 3, 4 and 7 where the case asks for a fan)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    terrain_axes(ax, case)
+    ind = result.get("indirect") or {}
+    for f in ind.get("fan", []) or []:
+        ax.plot(f["x"], f["y"], color="0.35", lw=0.5, alpha=0.7)
+    for i, ex in enumerate(ind.get("extremals", [])):
+        c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
+        style = "-" if ex.get("local_min") else "--"
+        ax.plot(ex["path"]["x"], ex["path"]["y"], style, color=c, lw=2.2,
+                label=f"extremal {i}: J = {ex['J']:.6g}" + ("" if ex.get("local_min") else " (conjugate pt)"))
+        if ex.get("conjugate"):
+            ax.plot(ex["conjugate"]["x"], ex["conjugate"]["y"], "x", color=c, ms=10, mew=2.5)
+    for j, s in enumerate((result.get("direct") or {}).get("solutions", [])):
+        if s.get("success") and s.get("path"):
+            ax.plot(s["path"]["x"], s["path"]["y"], ":", color="k", lw=1.4,
+                    label=f"direct {j}: J = {s['J']:.6g}")
+    ax.set_title(f"{case.name}: K = {case.K:g}" + (", wind" if case.has_wind else ""))
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def altitude_figure(case_results, path):
+    """Altitude F along each case's best extremal against time (the paper's Fig. 6); with the
+    paths over contours beside it (Fig. 5). ``case_results``: list of (case, result)."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6))
+    terrain_axes(a1, case_results[0][0])
+    for k, (case, res) in enumerate(case_results):
+        exs = (res.get("indirect") or {}).get("extremals", [])
+        best = next((e for e in exs if e.get("local_min")), exs[0] if exs else None)
+        if best is None:
+            continue
+        p = best["path"]
+        c = EXTREMAL_COLOURS[k % len(EXTREMAL_COLOURS)]
+        lab = f"K = {case.K:g}: tf = {best['tf']:.4g}, J = {best['J']:.5g}"
+        a1.plot(p["x"], p["y"], color=c, lw=2, label=lab)
+        h = case.F(np.asarray(p["x"]), np.asarray(p["y"]))
+        a2.plot(p["t"], h, color=c, lw=2, label=lab)
+    a1.set_title("minimum time vs maximum masking (Fig. 5)")
+    a1.legend(fontsize=7)
+    a2.set_xlabel("t")
+    a2.set_ylabel("altitude F = h_c + f + P")
+    a2.set_title("altitude along the paths (Fig. 6)")
+    a2.legend(fontsize=7)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def determinant_figure(case, result, path):
+    """D(t) = det[d(x,y)/d chi0, (x_dot, y_dot)] along each extremal, conjugate points marked
+    (the paper's Figs. 8 and 9)."""
+    plt = _plt()
+    exs = (result.get("indirect") or {}).get("extremals", [])
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    for i, ex in enumerate(exs):
+        D = (ex.get("checks") or {}).get("D") or ex.get("D")
+        if not D:
+            continue
+        c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
+        ax.plot(D["t"], D["D"], color=c, label=f"extremal {i} (J = {ex['J']:.6g})")
+        if ex.get("conjugate"):
+            ax.axvline(ex["conjugate"]["time"], color=c, ls=":", lw=1)
+            ax.plot(ex["conjugate"]["time"], 0.0, "x", color=c, ms=9, mew=2)
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("t")
+    ax.set_ylabel("D(t)")
+    ax.set_title(f"{case.name}: conjugate-point determinant")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def overlay_figure(case, result, path):
+    """For each matched pair: the costates of both engines against t/tf, and the Hamiltonian."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    exs = (result.get("indirect") or {}).get("extremals", [])
+    sols = (result.get("direct") or {}).get("solutions", [])
+    pairs = [(p["index"], p["extremal"]) for p in (result.get("comparison") or {}).get("pairs", [])
+             if p["origin"] == "multistart" and p["extremal"] is not None]
+    for k, (j, i) in enumerate(pairs):
+        c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
+        ex, sol = exs[i], sols[j]
+        ic = ex.get("costates") or (ex.get("checks") or {}).get("costates")
+        if ic:
+            t = np.asarray(ic.get("t", ex["path"]["t"])) / ex["tf"]
+            a1.plot(t, ic["lambda_x"], "-", color=c, lw=2, label=f"indirect {i}: lambda_x")
+            a1.plot(t, ic["lambda_y"], "-", color=c, lw=1, label=f"indirect {i}: lambda_y")
+        dc = sol.get("costates")
+        if dc:
+            t = np.asarray(dc["t"]) / sol["tf"]
+            a1.plot(t, dc["lambda_x"], "o", color=c, ms=2.5, label=f"direct {j}: lambda_x")
+            a1.plot(t, dc["lambda_y"], "s", color=c, ms=2.0, label=f"direct {j}: lambda_y")
+        H = sol.get("hamiltonian")
+        if H:
+            a2.semilogy(np.asarray(H["t"]) / sol["tf"], np.maximum(np.abs(H["H"]), 1e-17), color=c,
+                        label=f"direct {j}: |H|")
+        Hi = (ex.get("checks") or {}).get("H")
+        if Hi:
+            a2.semilogy(np.asarray(ex["path"]["t"]) / ex["tf"], np.maximum(np.abs(Hi), 1e-17), "--", color=c,
+                        label=f"indirect {i}: |H|")
+    a1.set_xlabel("t / tf")
+    a1.set_title("costates (Eqs. 23-24 vs collocation multipliers)")
+    a2.set_xlabel("t / tf")
+    a2.set_title("Hamiltonian residual (H = 0, Eq. 22)")
+    for a in (a1, a2):
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=6)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def mesh_figure(case, result, path):
+    """The direct engine's mesh refinement: |J_N - J_final| against N for each solution."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(5.6, 3.8))
+    drew = False
+    for j, s in enumerate((result.get("direct") or {}).get("solutions", [])):
+        mesh = s.get("mesh") or []
+        if len(mesh) < 2:
+            continue
+        N = [m["intervals"] for m in mesh]
+        J = np.array([m["J"] for m in mesh])
+        err = np.abs(J[:-1] - J[-1])
+        ax.loglog(N[:-1], np.maximum(err, 1e-17), "o-", label=f"direct {j}")
+        drew = True
+    ax.set_xlabel("intervals N")
+    ax.set_ylabel("|J_N - J_finest|")
+    ax.set_title(f"{case.name}: mesh convergence")
+    if drew:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save(fig, path)
