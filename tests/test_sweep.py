@@ -60,3 +60,24 @@ def test_rerun_skips_finished_jobs(tmp_path):
     assert sorted(r["K"] for r in rows) == [0.0, 0.5, 0.99]
     run_sweep(spec, out, workers=1, progress=None, runner=runner_count)  # all done: nothing reruns
     assert len((out / "ran.txt").read_text().split()) == 2
+
+
+def test_dask_executor_on_a_local_cluster(tmp_path):
+    """The same sweep through a Dask scheduler (a local cluster started here) gives the same rows."""
+    distributed = pytest.importorskip("dask.distributed")
+    from harness_fakes import runner_ok
+    spec = _spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.5]\ngoals = [[0.9, 0.45], [0.8, 0.2]]\n')
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        rows = run_sweep(spec, tmp_path / "dask", progress=None, executor="dask",
+                         scheduler=cluster.scheduler_address, runner=runner_ok)
+    local = run_sweep(spec, tmp_path / "local", workers=2, progress=None, runner=runner_ok)
+    strip = lambda rs: sorted((r["key"], r["status"], r["verdict"]) for r in rs)  # noqa: E731
+    assert len(rows) == 4 and strip(rows) == strip(local)
+
+
+def test_dask_executor_needs_scheduler(tmp_path):
+    pytest.importorskip("dask.distributed")
+    spec = _spec(tmp_path, 'cases = ["two-hills"]\n')
+    with pytest.raises(CaseError, match="--scheduler"):
+        run_sweep(spec, tmp_path / "o", progress=None, executor="dask", scheduler=None)
