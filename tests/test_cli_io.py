@@ -1,0 +1,96 @@
+"""Atomic writes, the CLI's exit codes and one-line errors, regression checks, the README."""
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+
+from compare.check import check
+from conftest import ROOT
+from ocp.errors import CaseError
+from ocp.io import atomic_write_json, atomic_write_text
+
+CLI = [sys.executable, "-m", "compare.cli"]
+
+
+def _cli(*args, cwd=ROOT):
+    return subprocess.run(CLI + list(args), capture_output=True, text=True, cwd=cwd)
+
+
+def test_atomic_write_leaves_old_file_on_failure(tmp_path):
+    p = tmp_path / "result.json"
+    atomic_write_json(p, {"a": 1})
+
+    class Boom:
+        pass
+    with pytest.raises(TypeError):
+        atomic_write_json(p, {"a": Boom()})  # fails while serialising: nothing half-written
+    assert json.loads(p.read_text()) == {"a": 1}
+    assert [f.name for f in tmp_path.iterdir()] == ["result.json"]  # no temporary left behind
+
+
+def test_json_is_sorted_and_finite(tmp_path):
+    p = tmp_path / "r.json"
+    atomic_write_json(p, {"b": float("nan"), "a": [1.0, float("inf")]})
+    assert p.read_text().index('"a"') < p.read_text().index('"b"')
+    assert json.loads(p.read_text()) == {"a": [1.0, None], "b": None}
+
+
+@pytest.mark.parametrize("args, needle", [
+    (("run", "two-hills", "--out", "OUT", "--engines", "indirect,foo"), "--engines: unknown engine 'foo'"),
+    (("run", "no-such-case", "--out", "OUT"), "cannot read"),
+    (("run", "two-hills", "--out", "OUT", "--tol", "J_rell=1"), "did you mean 'J_rel'"),
+    (("run", "two-hills", "--out", "OUT", "--heading-rate", "printed"), "invalid choice"),
+    (("check", "two-hills", "--baseline", "MISSING.json"), "does not exist"),
+    (("sweep", "MISSING.toml", "--out", "OUT"), "cannot read"),
+    (("frobnicate",), "invalid choice"),
+])
+def test_bad_input_exit_2_one_line(tmp_path, args, needle):
+    args = [a.replace("OUT", str(tmp_path / "out")).replace("MISSING", str(tmp_path / "missing")) for a in args]
+    r = _cli(*args)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()  # nothing half-written
+
+
+def _result(J=1.25, tf=0.8, verdict="agree", name="c"):
+    return {"case": {"name": name}, "verdict": verdict,
+            "indirect": {"extremals": [{"J": J, "tf": tf, "chi0": 0.3, "local_min": True, "conjugate": None},
+                                       {"J": 1.5, "tf": 1.0, "chi0": -0.2, "local_min": False,
+                                        "conjugate": {"time": 0.6, "x": 0, "y": 0}}]},
+            "direct": {"solutions": [{"J": J, "tf": tf, "success": True}]}}
+
+
+def test_regression_check_catches_a_perturbed_result(tmp_path):
+    base = tmp_path / "baseline.json"
+    assert check([_result()], base, update=True) == []
+    assert json.loads(base.read_text())["schema_version"] == 1
+    assert check([_result()], base) == []
+    bad = check([_result(J=1.25 * (1 + 1e-6))], base)  # a 1e-6 relative change in J is a regression
+    assert len(bad) == 2 and all(".J = " in b for b in bad)
+    assert check([_result(verdict="disagree")], base) == ["c: verdict 'disagree', baseline 'agree'"]
+    assert "not in the baseline" in check([_result(name="other")], base)[0]
+    lost = _result()
+    lost["indirect"]["extremals"].pop()
+    assert any("1 solutions, baseline 2" in b for b in check([lost], base))
+
+
+def test_bad_baseline_is_bad_input(tmp_path):
+    p = tmp_path / "b.json"
+    p.write_text("{not json")
+    with pytest.raises(CaseError, match="cannot read"):
+        check([_result()], p)
+
+
+def test_readme_quick_start_is_two_commands():
+    """The README's quick start is exactly two commands, and .ci/run runs exactly those."""
+    text = (ROOT / "README.md").read_text()
+    cmds = re.findall(r"^    \$ (.+)$", text, flags=re.M)
+    assert len(cmds) == 2
+    assert "pip install" in cmds[0] and "tfcheck" in cmds[0]
+    assert "pytest" in cmds[1]
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "sed -n 1p" in ci and "sed -n 2p" in ci
