@@ -228,3 +228,69 @@ def fields_jet(case, x, y):
     u = closed_form_jet(case.wind_u, x, y, order=1)
     v = closed_form_jet(case.wind_v, x, y, order=1)
     return np.concatenate([Fj, Mj, u, v], axis=-1)
+
+
+# --------------------------------------------------------------------------- variational equations
+# The jet one order higher, for the variational equations of the Euler solution: the right-hand
+# side holds F to second order (through Fx, Fy in Eqs. 11-12 and Fxx.. in chi_dot), so its
+# Jacobian with respect to (x, y) needs F to third order and M, u, v to second order.
+JET3_NAMES = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy", "Fxxx", "Fxxy", "Fxyy", "Fyyy",
+              "M", "Mx", "My", "Mxx", "Mxy", "Myy",
+              "u", "ux", "uy", "uxx", "uxy", "uyy",
+              "v", "vx", "vy", "vxx", "vxy", "vyy")
+
+
+def _taylor(c, X, Y):
+    """The Taylor polynomial about the local origin with partials ``c`` = (S, Sx, Sy, Sxx, Sxy,
+    Syy[, Sxxx, Sxxy, Sxyy, Syyy]) (quadratic or cubic)."""
+    p = c[0] + c[1] * X + c[2] * Y + 0.5 * c[3] * X ** 2 + c[4] * X * Y + 0.5 * c[5] * Y ** 2
+    if len(c) == 10:
+        p = p + (c[6] * X ** 3 / 6 + 0.5 * c[7] * X ** 2 * Y + 0.5 * c[8] * X * Y ** 2
+                 + c[9] * Y ** 3 / 6)
+    return p
+
+
+def local_jet(jet3, X, Y):
+    """The :data:`JET_NAMES` jet (15 entries) at the local point (X, Y) of the fields whose
+    :data:`JET3_NAMES` jet at the local origin is ``jet3``: F as its cubic Taylor polynomial,
+    M, u, v as quadratic ones, all partials by CasADi AD. At (0, 0) it is a selection of
+    ``jet3``; its derivatives in (X, Y) at (0, 0) are the exact derivatives of the true jet."""
+    n = {k: i for i, k in enumerate(JET3_NAMES)}
+    pos = ca.vertcat(X, Y)
+
+    def block(name, count):
+        return [jet3[n[name] + i] for i in range(count)]
+
+    out = []
+    PF = _taylor(block("F", 10), X, Y)
+    gF = ca.gradient(PF, pos)
+    hF = ca.jacobian(gF, pos)
+    out += [PF, gF[0], gF[1], hF[0, 0], hF[0, 1], hF[1, 1]]
+    for name in ("M", "u", "v"):
+        P = _taylor(block(name, 6), X, Y)
+        g = ca.gradient(P, pos)
+        out += [P, g[0], g[1]]
+    return ca.vertcat(*out)
+
+
+def variational_rhs_function(rhs_function):
+    """``casadi.Function('variational_rhs', [state, jet3, K, V], [rhs, A])`` for a right-hand side
+    in the layout of :func:`euler_rhs_function` (the exact law) or
+    :func:`ocp.paper.paper_rhs_function` (Eq. 25 as printed).
+
+    ``jet3`` is the :data:`JET3_NAMES` jet of the fields at (x, y) (28 entries); ``rhs`` is
+    (x_dot, y_dot, chi_dot, J_dot) (Eqs. 11, 12, the heading-rate law, Eq. 17) and ``A`` (4 x 3)
+    its Jacobian with respect to (x, y, chi), obtained by AD through the terrain: the right-hand
+    side is evaluated on :func:`local_jet` at the local point (X, Y) and differentiated there.
+    The variational equations of an Euler solution are then
+    d/dt [dx, dy, dchi, dJ]/d chi0 = A [dx, dy, dchi]/d chi0 (J does not feed back)."""
+    state = ca.SX.sym("state", 3)
+    jet3 = ca.SX.sym("jet3", len(JET3_NAMES))
+    K, V = ca.SX.sym("K"), ca.SX.sym("V")
+    X, Y = ca.SX.sym("X"), ca.SX.sym("Y")
+    moved = ca.vertcat(state[0] + X, state[1] + Y, state[2])
+    f = rhs_function(moved, local_jet(jet3, X, Y), K, V)
+    A = ca.horzcat(ca.jacobian(f, X), ca.jacobian(f, Y), ca.jacobian(f, state[2]))
+    f0, A0 = _at_point([f, A], X, Y)
+    return ca.Function("variational_rhs", [state, jet3, K, V], [f0, A0],
+                       ["state", "jet3", "K", "V"], ["rhs", "A"])

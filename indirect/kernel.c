@@ -1,0 +1,557 @@
+/* tfcheck: the compiled Euler-solution integrator of the indirect engine.
+ *
+ * This file is not compiled on its own. indirect/kernel.py writes one translation unit per case:
+ * a configuration block (TF_F_EXACT, TF_M_KIND, workspace sizes), the CasADi-generated C of the
+ * shared model (ocp.model.euler_rhs_function / ocp.paper.paper_rhs_function, the variational
+ * right-hand side ocp.model.variational_rhs_function, the wind jets and, for closed-form
+ * surfaces, the surface jets), then this file. The model's mathematics is therefore never
+ * re-typed here: this file only holds
+ *   (a) a bicubic B-spline evaluator (value and partials to third order, one interval search
+ *       per axis) for spline surfaces,
+ *   (b) the integrators: the fixed-step Kutta-Merson scheme and the adaptive Dormand-Prince
+ *       5(4) pair, on the state (x, y, chi, J) and optionally its derivative by chi(0),
+ *   (c) event location (closest approach, leaving the terrain, time limit): a cubic Hermite
+ *       dense output gives the first guess, then the root is refined on true steps of the
+ *       scheme from the start of the step (Illinois regula falsi).
+ * No global state: every call gets its model and options as arguments.
+ * Layout of the jet vector (28 entries, ocp.model.JET3_NAMES):
+ *   F Fx Fy Fxx Fxy Fyy Fxxx Fxxy Fxyy Fyyy | M Mx My Mxx Mxy Myy | u ux uy uxx uxy uyy | v ...
+ */
+#include <float.h>
+#include <math.h>
+#include <string.h>
+
+#ifndef TF_F_EXACT
+#error "kernel.c must be included after the generated configuration block"
+#endif
+
+#define TF_NJET3 28
+#define TF_NJET 15
+#define TF_NY_MAX 8      /* (x, y, chi, J) and their derivatives by chi(0) */
+#define TF_NEVENT 5      /* closest approach, x < xmin, x > xmax, y < ymin, y > ymax */
+/* Event root refinement stops when the bracket is this many ulps of the time wide. */
+#define TF_EVENT_ULPS 4.0
+#define TF_EVENT_MAXIT 60  /* regula-falsi iterations per event (Illinois: converges in ~5) */
+#define TF_HERMITE_IT 40   /* bisection-free Illinois iterations on the Hermite guess */
+/* The adaptive controller (Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.4). */
+#define TF_SAFETY 0.9
+#define TF_FAC_MIN 0.2
+#define TF_FAC_MAX 10.0
+
+enum { TF_CLOSEST = 0, TF_LEFT = 1, TF_TIME = 2, TF_FAILED = 3, TF_BUFFER_FULL = 4 };
+enum { TF_OK = 0, TF_NONFINITE = 1, TF_UNDERFLOW = 2, TF_MAXSTEPS = 3 };
+enum { TF_KUTTA_MERSON = 0, TF_DOPRI5 = 1 };
+
+typedef struct {
+    const double *tx, *ty, *c; /* knots and coefficients c[i * (nty - 4) + j] (scipy tck order) */
+    long ntx, nty;
+} tf_spline;
+
+typedef struct {
+    tf_spline F, M;
+    double K, V;
+    double goal[2];
+    double xmin, xmax, ymin, ymax;
+} tf_model;
+
+typedef struct {
+    int scheme, variational, stop_at_closest, max_approaches;
+    double dt;      /* Kutta-Merson step; for the adaptive scheme the first trial step */
+    double t_max, rtol, atol;
+    long max_steps;
+} tf_options;
+
+/* ------------------------------------------------------------------ (a) bicubic B-splines */
+static long tf_interval(const double *t, long nt, double x)
+{
+    /* l with t[l] <= x < t[l+1], l in [3, nt-5] (clamped: the end intervals extend outward) */
+    long lo = 3, hi = nt - 4;
+    if (x >= t[hi - 1]) return hi - 1;
+    if (x < t[lo + 1]) return lo;
+    while (hi - lo > 1) {
+        long mid = (lo + hi) / 2;
+        if (x >= t[mid]) lo = mid; else hi = mid;
+    }
+    return lo;
+}
+
+/* ders[k][j]: k-th derivative (k = 0..3) of the cubic B-spline N_{l-3+j}(u), j = 0..3
+ * (Piegl & Tiller, The NURBS Book, Algorithm A2.3, with p = n = 3). */
+static void tf_basis(const double *U, long l, double u, double ders[4][4])
+{
+    double ndu[4][4], left[4], right[4], a[2][4];
+    ndu[0][0] = 1.0;
+    for (int j = 1; j <= 3; j++) {
+        left[j] = u - U[l + 1 - j];
+        right[j] = U[l + j] - u;
+        double saved = 0.0;
+        for (int r = 0; r < j; r++) {
+            ndu[j][r] = right[r + 1] + left[j - r];
+            double temp = ndu[r][j - 1] / ndu[j][r];
+            ndu[r][j] = saved + right[r + 1] * temp;
+            saved = left[j - r] * temp;
+        }
+        ndu[j][j] = saved;
+    }
+    for (int j = 0; j <= 3; j++) ders[0][j] = ndu[j][3];
+    for (int r = 0; r <= 3; r++) {
+        int s1 = 0, s2 = 1;
+        a[0][0] = 1.0;
+        for (int k = 1; k <= 3; k++) {
+            double d = 0.0;
+            int rk = r - k, pk = 3 - k;
+            if (r >= k) {
+                a[s2][0] = a[s1][0] / ndu[pk + 1][rk];
+                d = a[s2][0] * ndu[rk][pk];
+            }
+            int j1 = (rk >= -1) ? 1 : -rk;
+            int j2 = (r - 1 <= pk) ? k - 1 : 3 - r;
+            for (int j = j1; j <= j2; j++) {
+                a[s2][j] = (a[s1][j] - a[s1][j - 1]) / ndu[pk + 1][rk + j];
+                d += a[s2][j] * ndu[rk + j][pk];
+            }
+            if (r <= pk) {
+                a[s2][k] = -a[s1][k - 1] / ndu[pk + 1][r];
+                d += a[s2][k] * ndu[r][pk];
+            }
+            ders[k][r] = d;
+            int tmp = s1; s1 = s2; s2 = tmp;
+        }
+    }
+    double fac = 3.0;
+    for (int k = 1; k <= 3; k++) {
+        for (int j = 0; j <= 3; j++) ders[k][j] *= fac;
+        fac *= (3 - k);
+    }
+}
+
+/* Value and partials of a bicubic spline at (x, y): out = S Sx Sy Sxx Sxy Syy for order 2,
+ * followed by Sxxx Sxxy Sxyy Syyy for order 3. */
+static void tf_spline_jet(const tf_spline *s, double x, double y, int order, double *out)
+{
+    long lx = tf_interval(s->tx, s->ntx, x), ly = tf_interval(s->ty, s->nty, y);
+    long ny = s->nty - 4;
+    double bx[4][4], by[4][4], T[4][4];
+    tf_basis(s->tx, lx, x, bx);
+    tf_basis(s->ty, ly, y, by);
+    const double *c0 = s->c + (lx - 3) * ny + (ly - 3);
+    for (int a = 0; a <= order; a++)
+        for (int j = 0; j < 4; j++) {
+            double acc = 0.0;
+            for (int i = 0; i < 4; i++) acc += c0[i * ny + j] * bx[a][i];
+            T[a][j] = acc;
+        }
+#define TF_DOT(a, b) (T[a][0] * by[b][0] + T[a][1] * by[b][1] + T[a][2] * by[b][2] + T[a][3] * by[b][3])
+    out[0] = TF_DOT(0, 0);
+    out[1] = TF_DOT(1, 0);
+    out[2] = TF_DOT(0, 1);
+    out[3] = TF_DOT(2, 0);
+    out[4] = TF_DOT(1, 1);
+    out[5] = TF_DOT(0, 2);
+    if (order >= 3) {
+        out[6] = TF_DOT(3, 0);
+        out[7] = TF_DOT(2, 1);
+        out[8] = TF_DOT(1, 2);
+        out[9] = TF_DOT(0, 3);
+    }
+#undef TF_DOT
+}
+
+/* ------------------------------------------------------------------ fields and right-hand side */
+static void tf_call2(int (*fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int),
+                     double x, double y, double *out, double *w)
+{
+    const casadi_real *arg[2] = {&x, &y};
+    casadi_real *res[1] = {out};
+    fn(arg, res, 0, w, 0);
+}
+
+/* The JET3 vector of the case's fields at (x, y); order 2 leaves F's third partials at 0. */
+static void tf_fields(const tf_model *m, double x, double y, int order, double *j)
+{
+    double w[TFG_SZ_W];
+#if TF_F_EXACT
+    (void)order;
+    tf_call2(tfg_Fjet, x, y, j, w);
+#else
+    tf_spline_jet(&m->F, x, y, order, j);
+    if (order < 3) j[6] = j[7] = j[8] = j[9] = 0.0;
+#endif
+#if TF_M_KIND == 0
+    memcpy(j + 10, j, 6 * sizeof(double));
+#elif TF_M_KIND == 1
+    tf_spline_jet(&m->M, x, y, 2, j + 10);
+#else
+    tf_call2(tfg_Mjet, x, y, j + 10, w);
+#endif
+    tf_call2(tfg_wind, x, y, j + 16, w);
+}
+
+/* The 15-entry jet of ocp.model.JET_NAMES from the 28-entry JET3 vector. */
+static void tf_jet15(const double *j3, double *j)
+{
+    memcpy(j, j3, 6 * sizeof(double));        /* F .. Fyy */
+    memcpy(j + 6, j3 + 10, 3 * sizeof(double));  /* M Mx My */
+    memcpy(j + 9, j3 + 16, 3 * sizeof(double));  /* u ux uy */
+    memcpy(j + 12, j3 + 22, 3 * sizeof(double)); /* v vx vy */
+}
+
+/* y = (x, y, chi, J[, dx, dy, dchi, dJ]/dchi0); f = dy/dt. With var, the variational equations
+ * d/dt (dz/dchi0) = A (dx, dy, dchi)/dchi0, A = d(rhs)/d(x, y, chi) from the generated code. */
+static void tf_f(const tf_model *m, int var, const double *y, double *f)
+{
+    double j3[TF_NJET3], w[TFG_SZ_W];
+    const casadi_real *arg[4];
+    casadi_real *res[2];
+    tf_fields(m, y[0], y[1], var ? 3 : 2, j3);
+    arg[0] = y;
+    arg[2] = &m->K;
+    arg[3] = &m->V;
+    if (!var) {
+        double j15[TF_NJET];
+        tf_jet15(j3, j15);
+        arg[1] = j15;
+        res[0] = f;
+        tfg_rhs(arg, res, 0, w, 0);
+    } else {
+        double A[12]; /* column-major 4 x 3 */
+        arg[1] = j3;
+        res[0] = f;
+        res[1] = A;
+        tfg_var(arg, res, 0, w, 0);
+        for (int r = 0; r < 4; r++) f[4 + r] = A[r] * y[4] + A[r + 4] * y[5] + A[r + 8] * y[6];
+    }
+}
+
+/* ------------------------------------------------------------------ (b) one step of each scheme */
+/* Merson's 5-stage method (Kutta-Merson); k1 = f(y) is given. 4 new evaluations. */
+static void tf_km_step(const tf_model *m, int var, int n, const double *y, const double *k1,
+                       double h, double *yn)
+{
+    double k2[TF_NY_MAX], k3[TF_NY_MAX], k4[TF_NY_MAX], k5[TF_NY_MAX], z[TF_NY_MAX];
+    for (int i = 0; i < n; i++) z[i] = y[i] + h * k1[i] / 3.0;
+    tf_f(m, var, z, k2);
+    for (int i = 0; i < n; i++) z[i] = y[i] + h * (k1[i] + k2[i]) / 6.0;
+    tf_f(m, var, z, k3);
+    for (int i = 0; i < n; i++) z[i] = y[i] + h * (k1[i] + 3.0 * k3[i]) / 8.0;
+    tf_f(m, var, z, k4);
+    for (int i = 0; i < n; i++) z[i] = y[i] + h * (0.5 * k1[i] - 1.5 * k3[i] + 2.0 * k4[i]);
+    tf_f(m, var, z, k5);
+    for (int i = 0; i < n; i++) yn[i] = y[i] + h * (k1[i] + 4.0 * k4[i] + k5[i]) / 6.0;
+}
+
+/* Dormand & Prince 5(4) (Hairer, Norsett & Wanner, Table II.5.2); k1 given; 5 new evaluations
+ * (the seventh stage is f(yn), evaluated by the caller). err gets h * (b - bhat) . k without k7
+ * when k7 == NULL, else the full estimate. */
+static const double DP_A[6][6] = {
+    {1.0 / 5},
+    {3.0 / 40, 9.0 / 40},
+    {44.0 / 45, -56.0 / 15, 32.0 / 9},
+    {19372.0 / 6561, -25360.0 / 2187, 64448.0 / 6561, -212.0 / 729},
+    {9017.0 / 3168, -355.0 / 33, 46732.0 / 5247, 49.0 / 176, -5103.0 / 18656},
+    {35.0 / 384, 0.0, 500.0 / 1113, 125.0 / 192, -2187.0 / 6784, 11.0 / 84}};
+static const double DP_E[7] = {71.0 / 57600, 0.0, -71.0 / 16695, 71.0 / 1920, -17253.0 / 339200,
+                               22.0 / 525, -1.0 / 40};
+
+static void tf_dp_step(const tf_model *m, int var, int n, const double *y, const double *k1,
+                       double h, double *yn, double K[6][TF_NY_MAX])
+{
+    double z[TF_NY_MAX];
+    memcpy(K[0], k1, n * sizeof(double));
+    for (int s = 1; s < 6; s++) {
+        for (int i = 0; i < n; i++) {
+            double acc = 0.0;
+            for (int r = 0; r < s; r++) acc += DP_A[s - 1][r] * K[r][i];
+            z[i] = y[i] + h * acc;
+        }
+        tf_f(m, var, z, K[s]);
+    }
+    for (int i = 0; i < n; i++) {
+        double acc = 0.0;
+        for (int r = 0; r < 6; r++) acc += DP_A[5][r] * K[r][i];
+        yn[i] = y[i] + h * acc;
+    }
+}
+
+typedef struct {
+    const tf_model *m;
+    const tf_options *o;
+    int n, var;
+    long nfev;
+} tf_ctx;
+
+/* One step of size h from (y, k1) with the chosen scheme, no error control. */
+static void tf_step(tf_ctx *c, const double *y, const double *k1, double h, double *yn)
+{
+    if (c->o->scheme == TF_KUTTA_MERSON) {
+        tf_km_step(c->m, c->var, c->n, y, k1, h, yn);
+        c->nfev += 4;
+    } else {
+        double K[6][TF_NY_MAX];
+        tf_dp_step(c->m, c->var, c->n, y, k1, h, yn, K);
+        c->nfev += 5;
+    }
+}
+
+/* ------------------------------------------------------------------ (c) events */
+/* Event functions, each rising through zero at its event:
+ * 0: g = (r - goal) . r_dot (closest approach); 1..4: leaving x >= xmin, x <= xmax, y >= ymin, y <= ymax. */
+static double tf_event(const tf_model *m, int e, const double *y, const double *f)
+{
+    switch (e) {
+    case 0: return (y[0] - m->goal[0]) * f[0] + (y[1] - m->goal[1]) * f[1];
+    case 1: return m->xmin - y[0];
+    case 2: return y[0] - m->xmax;
+    case 3: return m->ymin - y[1];
+    default: return y[1] - m->ymax;
+    }
+}
+
+/* Cubic Hermite dense output of the components 0, 1 (and their derivative) at s in [0, 1]. */
+static void tf_hermite(const double *y0, const double *f0, const double *y1, const double *f1,
+                       double h, double s, double *p, double *dp)
+{
+    double s2 = s * s, s3 = s2 * s;
+    double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s, h01 = -2 * s3 + 3 * s2, h11 = s3 - s2;
+    double d00 = (6 * s2 - 6 * s) / h, d10 = 3 * s2 - 4 * s + 1, d01 = (-6 * s2 + 6 * s) / h, d11 = 3 * s2 - 2 * s;
+    for (int i = 0; i < 2; i++) {
+        p[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i];
+        dp[i] = d00 * y0[i] + d10 * f0[i] + d01 * y1[i] + d11 * f1[i];
+    }
+}
+
+static double tf_event_hermite(const tf_model *m, int e, const double *y0, const double *f0,
+                               const double *y1, const double *f1, double h, double s)
+{
+    double p[2], dp[2];
+    tf_hermite(y0, f0, y1, f1, h, s, p, dp);
+    return tf_event(m, e, p, dp);
+}
+
+/* Root of event e inside the step [t, t + h] from (y0, f0) to (y1, f1), with
+ * event(y0) < 0 <= event(y1). The Hermite interpolant gives the first guess; the root is then
+ * refined on phi(tau) = event(step(y0, tau)), true steps of the scheme, so that the event state is
+ * as accurate as a step end. Returns tau; ye, fe get the state and its derivative there. */
+static double tf_locate(tf_ctx *c, int e, double t, const double *y0, const double *f0,
+                        const double *y1, const double *f1, double h, double *ye, double *fe)
+{
+    const tf_model *m = c->m;
+    int n = c->n;
+    /* first guess on the Hermite interpolant (no evaluations of the right-hand side) */
+    double a = 0.0, b = 1.0, ga = tf_event(m, e, y0, f0), gb = tf_event(m, e, y1, f1);
+    double fa = ga, fb = gb, s = 0.0;
+    int side = 0;
+    for (int it = 0; it < TF_HERMITE_IT && b - a > 1e-12; it++) {
+        s = (a * fb - b * fa) / (fb - fa);
+        if (!(s > a && s < b)) s = 0.5 * (a + b);
+        double gs = tf_event_hermite(m, e, y0, f0, y1, f1, h, s);
+        if (gs < 0) { a = s; fa = gs; if (side == -1) fb *= 0.5; side = -1; }
+        else { b = s; fb = gs; if (side == 1) fa *= 0.5; side = 1; }
+    }
+    double guess = h * 0.5 * (a + b);
+    /* refinement on true steps */
+    double lo = 0.0, hi = h, glo = ga, ghi = gb;
+    double best = h, gbest = fabs(gb);
+    double tol = TF_EVENT_ULPS * DBL_EPSILON * (fabs(t) + fabs(h));
+    memcpy(ye, y1, n * sizeof(double));
+    memcpy(fe, f1, n * sizeof(double));
+    double tau = guess, yt[TF_NY_MAX], ft[TF_NY_MAX];
+    side = 0;
+    for (int it = 0; it < TF_EVENT_MAXIT; it++) {
+        if (!(tau > lo && tau < hi)) tau = 0.5 * (lo + hi);
+        tf_step(c, y0, f0, tau, yt);
+        tf_f(m, c->var, yt, ft);
+        c->nfev += 1;
+        double g = tf_event(m, e, yt, ft);
+        if (fabs(g) < gbest || (fabs(g) == gbest && tau < best)) { /* keep the best evaluated point */
+            best = tau; gbest = fabs(g);
+            memcpy(ye, yt, n * sizeof(double));
+            memcpy(fe, ft, n * sizeof(double));
+        }
+        if (g == 0.0) break;
+        if (g < 0) { lo = tau; glo = g; if (side == -1) ghi *= 0.5; side = -1; }
+        else { hi = tau; ghi = g; if (side == 1) glo *= 0.5; side = 1; }
+        if (hi - lo <= tol) break;
+        tau = (lo * ghi - hi * glo) / (ghi - glo);
+    }
+    return best;
+}
+
+/* ------------------------------------------------------------------ one trajectory */
+static int tf_finite(const double *v, int n)
+{
+    for (int i = 0; i < n; i++) if (!isfinite(v[i])) return 0;
+    return 1;
+}
+
+/* Row layout of the path buffer: t, x, y, chi, J[, dx, dy, dchi, dJ]. */
+static int tf_store(double *buf, long cap, long *count, int width, double t, const double *y)
+{
+    if (!buf) return 1;
+    if (*count >= cap) return 0;
+    double *row = buf + (*count) * width;
+    row[0] = t;
+    memcpy(row + 1, y, (width - 1) * sizeof(double));
+    (*count)++;
+    return 1;
+}
+
+/* Integrates one Euler solution from chi0. Returns the status (TF_CLOSEST .. TF_BUFFER_FULL);
+ * *reason gets TF_OK or why it failed; approaches rows are (t, x, y, miss, J). final gets
+ * (t, y...) at the end; start is (x0, y0). */
+static int tf_trajectory(const tf_model *m, const tf_options *o, const double *start, double chi0,
+                         double *buf, long cap, long *count, int *reason, long *nfev, int *n_app,
+                         double *app, double *final)
+{
+    tf_ctx c = {m, o, o->variational ? 8 : 4, o->variational, 0};
+    int n = c.n, width = n + 1;
+    double y[TF_NY_MAX] = {0}, f[TF_NY_MAX], y1[TF_NY_MAX], f1[TF_NY_MAX];
+    double ye[TF_NY_MAX], fe[TF_NY_MAX], yb[TF_NY_MAX], fb[TF_NY_MAX];
+    int status = -1;
+    double t = 0.0, h = o->dt, tend = 0.0;
+    long steps = 0;
+    *count = 0;
+    *n_app = 0;
+    *reason = TF_OK;
+    y[0] = start[0];
+    y[1] = start[1];
+    y[2] = chi0;
+    y[3] = 0.0;
+    if (c.var) { y[4] = 0.0; y[5] = 0.0; y[6] = 1.0; y[7] = 0.0; }
+    tf_f(m, c.var, y, f);
+    c.nfev = 1;
+    if (!tf_store(buf, cap, count, width, t, y)) { status = TF_BUFFER_FULL; goto done; }
+    if (!tf_finite(f, n)) { status = TF_FAILED; *reason = TF_NONFINITE; goto done; }
+    while (status < 0) {
+        if (steps >= o->max_steps) { status = TF_FAILED; *reason = TF_MAXSTEPS; tend = t; break; }
+        int last = 0;
+        double tn;
+        if (o->scheme == TF_KUTTA_MERSON) {
+            tn = (double)(steps + 1) * o->dt; /* nodes at i * dt exactly: no drift */
+        } else {
+            tn = t + h;
+        }
+        if (tn >= o->t_max * (1.0 - TF_EVENT_ULPS * DBL_EPSILON)) { tn = o->t_max; last = 1; }
+        double hs = tn - t;
+        if (o->scheme == TF_KUTTA_MERSON) {
+            tf_step(&c, y, f, hs, y1);
+        } else {
+            double K[6][TF_NY_MAX];
+            if (hs <= 10.0 * DBL_EPSILON * fabs(t)) { status = TF_FAILED; *reason = TF_UNDERFLOW; tend = t; break; }
+            tf_dp_step(m, c.var, n, y, f, hs, y1, K);
+            c.nfev += 5;
+            if (tf_finite(y1, n)) { tf_f(m, c.var, y1, f1); c.nfev += 1; }
+            else for (int i = 0; i < n; i++) f1[i] = NAN;
+            /* error norm over (x, y, chi, J) only: the step sequence does not depend on whether
+             * the variational equations are integrated */
+            double err = 0.0;
+            for (int i = 0; i < 4; i++) {
+                double e = 0.0;
+                for (int r = 0; r < 6; r++) e += DP_E[r] * K[r][i];
+                e = hs * (e + DP_E[6] * f1[i]);
+                double sc = o->atol + o->rtol * fmax(fabs(y[i]), fabs(y1[i]));
+                err += (e / sc) * (e / sc);
+            }
+            err = sqrt(err / 4.0);
+            if (!isfinite(err)) err = 1e10;
+            double fac = err > 0 ? TF_SAFETY * pow(err, -0.2) : TF_FAC_MAX;
+            if (err > 1.0) { h = hs * fmax(TF_FAC_MIN, fmin(1.0, fac)); steps++; continue; }
+            h = hs * fmax(TF_FAC_MIN, fmin(TF_FAC_MAX, fac));
+        }
+        steps++;
+        if (o->scheme == TF_KUTTA_MERSON) {
+            if (tf_finite(y1, n)) tf_f(m, c.var, y1, f1);
+            else for (int i = 0; i < n; i++) f1[i] = NAN;
+            c.nfev += 1;
+        }
+        if (!tf_finite(y1, n) || !tf_finite(f1, n)) { status = TF_FAILED; *reason = TF_NONFINITE; tend = t; break; }
+        /* events in (t, tn] */
+        double tau_term = INFINITY;
+        int term = -1;
+        for (int e = 1; e < TF_NEVENT; e++) {
+            if (tf_event(m, e, y, f) < 0 && tf_event(m, e, y1, f1) >= 0) {
+                double tau = tf_locate(&c, e, t, y, f, y1, f1, hs, ye, fe);
+                if (tau < tau_term) { tau_term = tau; term = e; memcpy(yb, ye, sizeof ye); memcpy(fb, fe, sizeof fe); }
+            }
+        }
+        if (tf_event(m, 0, y, f) < 0 && tf_event(m, 0, y1, f1) >= 0) {
+            double tau = tf_locate(&c, 0, t, y, f, y1, f1, hs, ye, fe);
+            if (tau <= tau_term) {
+                if (*n_app < o->max_approaches) {
+                    double *row = app + 5 * (*n_app);
+                    double speed = hypot(fe[0], fe[1]);
+                    row[0] = t + tau;
+                    row[1] = ye[0];
+                    row[2] = ye[1];
+                    /* signed miss across the path, positive with the goal to the left */
+                    row[3] = (fe[0] * (m->goal[1] - ye[1]) - fe[1] * (m->goal[0] - ye[0])) / speed;
+                    row[4] = ye[3];
+                }
+                (*n_app)++;
+                if (o->stop_at_closest) { tau_term = tau; term = 0; memcpy(yb, ye, sizeof ye); }
+            }
+        }
+        if (term >= 0) {
+            tend = t + tau_term;
+            if (!tf_store(buf, cap, count, width, tend, yb)) { status = TF_BUFFER_FULL; break; }
+            memcpy(y, yb, sizeof y);
+            status = term == 0 ? TF_CLOSEST : TF_LEFT;
+            break;
+        }
+        t = tn;
+        memcpy(y, y1, sizeof y);
+        memcpy(f, f1, sizeof f);
+        if (!tf_store(buf, cap, count, width, t, y)) { status = TF_BUFFER_FULL; break; }
+        if (last) { status = TF_TIME; tend = t; }
+    }
+done:
+    final[0] = tend;
+    memcpy(final + 1, y, n * sizeof(double));
+    *nfev = c.nfev;
+    return status;
+}
+
+/* ------------------------------------------------------------------ entry points */
+/* Integrates n Euler solutions into one shared path buffer (rows of width 5, or 9 with the
+ * variational equations; trajectory i occupies rows offset[i] .. offset[i] + count[i] - 1).
+ * buf may be NULL (no paths kept). start is (x0, y0). Returns the number of trajectories
+ * finished: fewer than n when the buffer filled up (call again for the rest). final: n rows of
+ * (t, y[0..nstate-1]) with nstate = 4 or 8. */
+int tf_run(const tf_model *m, const tf_options *o, const double *start, int n, const double *chi0,
+           double *buf, long cap, long *offset, long *count, int *status, int *reason, long *nfev,
+           int *n_app, double *app, double *final)
+{
+    long used = 0;
+    int width = o->variational ? 9 : 5, nfin = o->variational ? 9 : 5;
+    for (int i = 0; i < n; i++) {
+        double *fin = final + (long)i * nfin;
+        offset[i] = used;
+        int st = tf_trajectory(m, o, start, chi0[i], buf ? buf + used * width : 0, cap - used, count + i,
+                               reason + i, nfev + i, n_app + i, app + (long)i * 5 * o->max_approaches, fin);
+        if (st == TF_BUFFER_FULL) return i;
+        status[i] = st;
+        used += count[i];
+    }
+    return n;
+}
+
+/* The JET3 vector (28 per point) of the fields at n points; order 2 or 3 (of F). */
+void tf_eval_fields(const tf_model *m, int n, const double *xy, int order, double *out)
+{
+    for (int i = 0; i < n; i++) tf_fields(m, xy[2 * i], xy[2 * i + 1], order, out + (long)i * TF_NJET3);
+}
+
+/* A spline's jet (10 per point: to third order) at n points: which = 0 for F, 1 for M. */
+void tf_eval_spline(const tf_model *m, int which, int n, const double *xy, double *out)
+{
+    const tf_spline *s = which ? &m->M : &m->F;
+    for (int i = 0; i < n; i++) tf_spline_jet(s, xy[2 * i], xy[2 * i + 1], 3, out + (long)i * 10);
+}
+
+/* The right-hand side at n states (x, y, chi, J[, dx, dy, dchi, dJ]); var selects the variational
+ * system (width 8) over the plain one (width 4). */
+void tf_eval_rhs(const tf_model *m, int var, int n, const double *y, double *out)
+{
+    int w = var ? 8 : 4;
+    for (int i = 0; i < n; i++) tf_f(m, var, y + (long)i * w, out + (long)i * w);
+}

@@ -1,0 +1,391 @@
+"""The compiled Euler-solution integrator of the indirect engine.
+
+An :class:`EulerKernel` integrates Euler solutions of the terrain-following problem -- the state
+(x, y, chi) of Eqs. (11), (12) and a heading-rate law, with V = vmax (Eqs. 26-28) and the running
+cost J of Eq. (17) -- from chosen initial headings chi(0), entirely in compiled code:
+
+* the model comes from CasADi code generation of the shared expressions:
+  :func:`ocp.model.euler_rhs_function` (``heading_rate="exact"``) or
+  :func:`ocp.paper.paper_rhs_function` (``"paper"``, Eq. 25 as printed), the variational
+  right-hand side :func:`ocp.model.variational_rhs_function`, the wind jets and, for closed-form
+  (``exact``) surfaces, the surface jets;
+* spline surfaces are evaluated by the hand-written bicubic B-spline evaluator of
+  ``indirect/kernel.c`` (value and partials to third order in one pass) on the knots and
+  coefficients of :class:`ocp.terrain.Surface` -- the same spline scipy evaluates;
+* the integrator loops and the event location are in ``indirect/kernel.c``.
+
+The C translation unit is generated per case, compiled once with the system C compiler (``$CC``
+or ``gcc``/``cc``) and cached on disk under ``$TFCHECK_CACHE`` (default ``~/.cache/tfcheck``),
+keyed by the SHA-256 of its text, built atomically (a temporary name, then a rename) so that
+parallel processes never load a half-written library.
+
+Conventions (as in :mod:`ocp.model`): lengths in the case's unit, time in length / speed units,
+chi in radians, chi = 0 toward +x, a positive chi turns toward -y (Eq. 12). Events and the signed
+miss distance are those of :mod:`indirect.trajectory`.
+"""
+import ctypes
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ocp import model, paper
+from ocp.terrain import SPLINE_DEGREE
+
+from .trajectory import STATUSES, Approach, Trajectory
+
+HEADING_RATES = ("exact", "paper")
+SCHEMES = ("kutta-merson", "adaptive")
+_SCHEME_CODES = {"kutta-merson": 0, "adaptive": 1}
+
+DEFAULT_STEPS = 100  # Kutta-Merson steps per T_ref = |goal - start| / vmax (the paper used ~70)
+DEFAULT_RTOL = 1e-12  # adaptive scheme: relative local error per step on (x, y, chi, J)
+DEFAULT_ATOL = 1e-14  # adaptive scheme: absolute local error per step on (x, y, chi, J)
+# First trial step of the adaptive scheme, as a fraction of T_ref (the controller adapts it).
+ADAPTIVE_FIRST_STEP = 1e-3
+# Step budget of the adaptive scheme per trajectory (accepted plus rejected steps).
+ADAPTIVE_MAX_STEPS = 1_000_000
+MAX_APPROACHES = 64  # closest approaches recorded per trajectory (all are counted)
+# Rows of the shared path buffer allocated per trajectory at first (it grows on demand).
+PATH_ROWS_GUESS = 256
+COMPILE_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")  # no -ffast-math: IEEE results
+
+_REASONS = {0: "", 1: "the state or its rate became non-finite",
+            2: "the adaptive step size underflowed", 3: "the step budget was exhausted"}
+_KERNEL_C = Path(__file__).with_name("kernel.c")
+
+
+class CompilerNotFoundError(RuntimeError):
+    """No C compiler: the compiled kernel cannot be built (``indirect.reference`` still works)."""
+
+
+# ------------------------------------------------------------------ ctypes mirrors of kernel.c
+class _Spline(ctypes.Structure):
+    _fields_ = [("tx", ctypes.POINTER(ctypes.c_double)), ("ty", ctypes.POINTER(ctypes.c_double)),
+                ("c", ctypes.POINTER(ctypes.c_double)), ("ntx", ctypes.c_long), ("nty", ctypes.c_long)]
+
+
+class _Model(ctypes.Structure):
+    _fields_ = [("F", _Spline), ("M", _Spline), ("K", ctypes.c_double), ("V", ctypes.c_double),
+                ("goal", ctypes.c_double * 2), ("xmin", ctypes.c_double), ("xmax", ctypes.c_double),
+                ("ymin", ctypes.c_double), ("ymax", ctypes.c_double)]
+
+
+class _Options(ctypes.Structure):
+    _fields_ = [("scheme", ctypes.c_int), ("variational", ctypes.c_int),
+                ("stop_at_closest", ctypes.c_int), ("max_approaches", ctypes.c_int),
+                ("dt", ctypes.c_double), ("t_max", ctypes.c_double), ("rtol", ctypes.c_double),
+                ("atol", ctypes.c_double), ("max_steps", ctypes.c_long)]
+
+
+def _ptr(a, ctype=ctypes.c_double):
+    return a.ctypes.data_as(ctypes.POINTER(ctype))
+
+
+# ------------------------------------------------------------------ code generation
+def _surface_jet_function(expr, order, name):
+    """``Function(name, [x, y], [jet])`` of a closed form: (S, Sx, Sy, Sxx, Sxy, Syy) and, for
+    ``order=3``, (Sxxx, Sxxy, Sxyy, Syyy), by CasADi AD (the layout of :data:`ocp.model.JET3_NAMES`)."""
+    xs, ys = ca.SX.sym("x"), ca.SX.sym("y")
+    e = ca.SX(expr(xs, ys))
+    ex, ey = ca.jacobian(e, xs), ca.jacobian(e, ys)
+    exx, exy, eyy = ca.jacobian(ex, xs), ca.jacobian(ex, ys), ca.jacobian(ey, ys)
+    outs = [e, ex, ey, exx, exy, eyy]
+    if order == 3:
+        outs += [ca.jacobian(exx, xs), ca.jacobian(exx, ys), ca.jacobian(exy, ys), ca.jacobian(eyy, ys)]
+    return ca.Function(name, [xs, ys], [ca.densify(ca.vertcat(*outs))])
+
+
+def _renamed(fun, name):
+    args = [ca.SX.sym(f"a{i}", fun.sparsity_in(i)) for i in range(fun.n_in())]
+    # dense outputs: generated C writes only structural nonzeros
+    return ca.Function(name, args, [ca.densify(o) for o in fun.call(args)], {"cse": True})
+
+
+def _m_kind(case):
+    if case.M is case.F:
+        return 0
+    return 1 if case.M.kind == "spline" else 2
+
+
+def generate_source(case, heading_rate="exact"):
+    """The C translation unit of the kernel for ``case``: a configuration block, the CasADi C of
+    the model functions, then ``kernel.c``. Returns the text (deterministic for a given case)."""
+    rhs = model.euler_rhs_function() if heading_rate == "exact" else paper.paper_rhs_function()
+    funs = [_renamed(rhs, "tfg_rhs"), _renamed(model.variational_rhs_function(rhs), "tfg_var")]
+    xs, ys = ca.SX.sym("x"), ca.SX.sym("y")
+    wu = _surface_jet_function(case.wind_u, 2, "u")(xs, ys)
+    wv = _surface_jet_function(case.wind_v, 2, "v")(xs, ys)
+    funs.append(ca.Function("tfg_wind", [xs, ys], [ca.densify(ca.vertcat(wu, wv))]))
+    f_exact = case.F.kind == "exact"
+    if f_exact:
+        funs.append(_surface_jet_function(case.F.expr, 3, "tfg_Fjet"))
+    m_kind = _m_kind(case)
+    if m_kind == 2:
+        funs.append(_surface_jet_function(case.M.expr, 2, "tfg_Mjet"))
+    cg = ca.CodeGenerator("tfg", {"with_header": False, "casadi_real": "double"})
+    for f in funs:
+        cg.add(f)
+    sz_w = max(int(f.sz_w()) for f in funs)
+    head = (f"/* tfcheck kernel for case {case.name!r}, heading rate {heading_rate!r};"
+            f" generated by indirect/kernel.py with CasADi {ca.__version__} */\n"
+            f"#define TF_F_EXACT {int(f_exact)}\n#define TF_M_KIND {m_kind}\n#define TFG_SZ_W {sz_w}\n")
+    return head + cg.dump() + "\n" + _KERNEL_C.read_text()
+
+
+def find_compiler():
+    """The C compiler command: ``$CC`` if set, else ``gcc`` or ``cc`` on PATH; raises
+    :class:`CompilerNotFoundError` naming what is missing."""
+    cand = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
+    for c in cand:
+        path = shutil.which(c)
+        if path:
+            return path
+    raise CompilerNotFoundError(
+        f"the compiled Euler kernel needs a C compiler, but none of {', '.join(cand)} is on PATH "
+        "(install gcc or set CC); indirect.reference (scipy) works without one")
+
+
+def cache_dir():
+    """Where compiled kernels are kept: ``$TFCHECK_CACHE`` or ``~/.cache/tfcheck``."""
+    d = os.environ.get("TFCHECK_CACHE")
+    return Path(d) if d else Path.home() / ".cache" / "tfcheck"
+
+
+def build_library(source):
+    """Path of the shared library compiled from ``source`` (cached by its SHA-256; built
+    atomically). Raises :class:`CompilerNotFoundError`, or RuntimeError with the compiler's
+    output if compilation fails."""
+    key = hashlib.sha256(source.encode()).hexdigest()[:24]
+    d = cache_dir()
+    lib = d / f"kernel-{key}.so"
+    if lib.is_file():
+        return lib
+    cc = find_compiler()
+    d.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=d, prefix=".build-") as tmp:
+        src = Path(tmp) / f"kernel-{key}.c"
+        src.write_text(source)
+        out = Path(tmp) / "kernel.so"
+        res = subprocess.run([cc, *COMPILE_FLAGS, "-o", str(out), str(src), "-lm"],
+                             capture_output=True, text=True)
+        if res.returncode != 0:
+            raise RuntimeError(f"compiling the Euler kernel failed ({cc}):\n{res.stderr[-4000:]}")
+        os.replace(out, lib)
+    return lib
+
+
+# ------------------------------------------------------------------ the kernel
+class EulerKernel:
+    """Compiled Euler solutions of one case.
+
+    Parameters
+    ----------
+    case : ocp.case.Case
+    heading_rate : ``"exact"`` (chi_dot by CasADi AD on the model, winds included) or
+        ``"paper"`` (Eq. 25 as printed; no winds in chi_dot).
+
+    Attributes
+    ----------
+    T_ref : |goal - start| / vmax, the time of the straight flight; the Kutta-Merson step is
+        ``T_ref / steps``.
+    """
+
+    def __init__(self, case, heading_rate="exact"):
+        if heading_rate not in HEADING_RATES:
+            raise ValueError(f"unknown heading_rate {heading_rate!r} (one of {', '.join(HEADING_RATES)})")
+        self.case = case
+        self.heading_rate = heading_rate
+        self.T_ref = math.hypot(case.goal[0] - case.start[0], case.goal[1] - case.start[1]) / case.vmax
+        if not self.T_ref > 0:
+            raise ValueError("start and goal coincide: T_ref = |goal - start| / vmax is zero")
+        self.source = generate_source(case, heading_rate)
+        self.library_path = build_library(self.source)
+        self._lib = ctypes.CDLL(str(self.library_path))
+        self._lib.tf_run.restype = ctypes.c_int
+        self._keep = []
+        self._model = _Model()
+        self._model.F = self._spline(case.F)
+        self._model.M = self._spline(case.M)
+        self._model.K, self._model.V = case.K, case.vmax
+        self._model.goal[0], self._model.goal[1] = case.goal
+        (self._model.xmin, self._model.xmax), (self._model.ymin, self._model.ymax) = case.extent
+        self._start = np.array(case.start, float)
+
+    def _spline(self, surface):
+        s = _Spline()
+        if surface.kind != "spline":
+            return s
+        assert SPLINE_DEGREE == 3
+        tx, ty = np.ascontiguousarray(surface.tx), np.ascontiguousarray(surface.ty)
+        c = np.ascontiguousarray(surface.c, dtype=float)
+        self._keep += [tx, ty, c]
+        s.tx, s.ty, s.c = _ptr(tx), _ptr(ty), _ptr(c)
+        s.ntx, s.nty = tx.size, ty.size
+        return s
+
+    # -------------------------------------------------------------- options
+    def _options(self, scheme, steps, stop_at_closest, variational, t_max, rtol, atol):
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {scheme!r} (one of {', '.join(SCHEMES)})")
+        if int(steps) < 1:
+            raise ValueError(f"steps must be >= 1, got {steps}")
+        t_max = self.case.tf_max if t_max is None else float(t_max)
+        if not t_max > 0:
+            raise ValueError(f"t_max must be > 0, got {t_max}")
+        if not (rtol > 0 and atol > 0):
+            raise ValueError(f"rtol and atol must be > 0, got {rtol}, {atol}")
+        o = _Options()
+        o.scheme = _SCHEME_CODES[scheme]
+        o.variational = int(bool(variational))
+        o.stop_at_closest = int(bool(stop_at_closest))
+        o.max_approaches = MAX_APPROACHES
+        o.t_max, o.rtol, o.atol = t_max, float(rtol), float(atol)
+        if scheme == "kutta-merson":
+            o.dt = self.T_ref / int(steps)
+            o.max_steps = int(math.ceil(t_max / o.dt)) + 2
+        else:
+            o.dt = ADAPTIVE_FIRST_STEP * self.T_ref
+            o.max_steps = ADAPTIVE_MAX_STEPS
+        return o
+
+    def _run(self, chi0s, o, keep_paths):
+        chi0s = np.ascontiguousarray(np.atleast_1d(np.asarray(chi0s, float)))
+        n = chi0s.size
+        width = 9 if o.variational else 5
+        offset = np.zeros(n, np.int64)
+        count = np.zeros(n, np.int64)
+        status = np.full(n, -1, np.int32)
+        reason = np.zeros(n, np.int32)
+        nfev = np.zeros(n, np.int64)
+        n_app = np.zeros(n, np.int32)
+        app = np.full((n, MAX_APPROACHES, 5), np.nan)
+        final = np.zeros((n, width))
+        chunks = []  # (first heading, last heading + 1, buffer)
+        i0 = 0
+        rows = max(PATH_ROWS_GUESS, min(o.max_steps + 2, 4096)) * max(n, 1)
+        while i0 < n:
+            buf = np.empty((rows, width)) if keep_paths else None
+            done = self._lib.tf_run(
+                ctypes.byref(self._model), ctypes.byref(o), _ptr(self._start), ctypes.c_int(n - i0),
+                _ptr(chi0s[i0:]), _ptr(buf) if keep_paths else None, ctypes.c_long(rows if keep_paths else 0),
+                _ptr(offset[i0:], ctypes.c_long), _ptr(count[i0:], ctypes.c_long),
+                _ptr(status[i0:], ctypes.c_int), _ptr(reason[i0:], ctypes.c_int),
+                _ptr(nfev[i0:], ctypes.c_long), _ptr(n_app[i0:], ctypes.c_int),
+                _ptr(app[i0:]), _ptr(final[i0:]))
+            if done == 0:
+                rows *= 2  # one trajectory did not fit in an empty buffer
+                continue
+            chunks.append((i0, i0 + done, buf))
+            i0 += done
+        return dict(chi0=chi0s, offset=offset, count=count, status=status, reason=reason, nfev=nfev,
+                    n_app=n_app, app=app, final=final, chunks=chunks, width=width)
+
+    # -------------------------------------------------------------- public API
+    def shoot(self, chi0, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+              variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+        """One Euler solution from ``chi0`` (rad): a :class:`~indirect.trajectory.Trajectory`.
+
+        ``scheme``: ``"kutta-merson"`` (fixed step T_ref/steps, Merson's 4th-order 5-stage method)
+        or ``"adaptive"`` (Dormand-Prince 5(4) with local error rtol*|y| + atol on (x, y, chi, J)).
+        Runs until the first closest approach (if ``stop_at_closest``), leaving the terrain extent
+        or ``t_max`` (default ``case.tf_max``). ``variational=True`` also integrates
+        d(x, y, chi, J)/d chi0 and fills ``dxy_dchi0`` (n, 2) and ``dchi_dchi0`` (n,)."""
+        return self.fan([chi0], scheme=scheme, steps=steps, stop_at_closest=stop_at_closest,
+                        variational=variational, t_max=t_max, rtol=rtol, atol=atol)[0]
+
+    def fan(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+            variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+        """Euler solutions from each heading of ``chi0s`` (shape (n,), rad), in one compiled call;
+        the same options and results as :meth:`shoot` (bitwise the same numbers)."""
+        o = self._options(scheme, steps, stop_at_closest, variational, t_max, rtol, atol)
+        r = self._run(chi0s, o, keep_paths=True)
+        out = []
+        for lo, hi, buf in r["chunks"]:
+            for i in range(lo, hi):
+                rows = buf[r["offset"][i]:r["offset"][i] + r["count"][i]]
+                out.append(self._trajectory(r, i, rows, bool(o.variational)))
+        return out
+
+    def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+               t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+        """A fast scan without paths: a dict of arrays over ``chi0s`` (shape (n,)):
+
+        ``miss`` signed miss at the first closest approach (NaN if none; positive with the goal
+        to the left of the path), ``t``, ``J``, ``x``, ``y`` at that approach (NaN if none),
+        ``status`` (int codes into :data:`indirect.trajectory.STATUSES`), ``n_approaches``
+        (closest approaches before termination), and ``t_end``, ``x_end``, ``y_end``, ``J_end``
+        at termination, ``nfev``."""
+        o = self._options(scheme, steps, stop_at_closest, False, t_max, rtol, atol)
+        r = self._run(chi0s, o, keep_paths=False)
+        first = r["app"][:, 0, :]
+        has = r["n_app"] > 0
+        nan = np.where(has, 1.0, np.nan)
+        fin = r["final"]
+        return {"miss": first[:, 3] * nan, "t": first[:, 0] * nan, "x": first[:, 1] * nan,
+                "y": first[:, 2] * nan, "J": first[:, 4] * nan, "status": r["status"].copy(),
+                "n_approaches": r["n_app"].astype(np.int64), "t_end": fin[:, 0].copy(),
+                "x_end": fin[:, 1].copy(), "y_end": fin[:, 2].copy(), "J_end": fin[:, 4].copy(),
+                "nfev": r["nfev"].copy()}
+
+    def _trajectory(self, r, i, rows, variational):
+        st = int(r["status"][i])
+        status = STATUSES[st]
+        k = int(r["n_app"][i])
+        apps = [Approach(*(float(v) for v in r["app"][i, j, [0, 1, 2, 3, 4]]))
+                for j in range(min(k, MAX_APPROACHES))]
+        t, x, y, chi, J = (rows[:, c].copy() for c in range(5))
+        if status == "closest":
+            a = apps[0]
+            msg = f"closest approach to the goal at t = {a.t:.12g}, signed miss {a.miss:.6g}"
+        elif status == "left-terrain":
+            msg = f"left the terrain extent at t = {t[-1]:.12g}, (x, y) = ({x[-1]:.9g}, {y[-1]:.9g})"
+        elif status == "time-limit":
+            msg = f"reached the time limit t = {t[-1]:.12g}"
+        else:
+            msg = f"integration failed at t = {t[-1]:.12g}: {_REASONS[int(r['reason'][i])]}"
+        if k > MAX_APPROACHES:
+            msg += f" ({k} closest approaches, the first {MAX_APPROACHES} recorded)"
+        return Trajectory(chi0=float(r["chi0"][i]), t=t, x=x, y=y, chi=chi, J=J, status=status,
+                          message=msg, approaches=apps,
+                          dxy_dchi0=rows[:, 5:7].copy() if variational else None,
+                          dchi_dchi0=rows[:, 7].copy() if variational else None,
+                          nfev=int(r["nfev"][i]))
+
+    # -------------------------------------------------------------- compiled pieces, for tests
+    def fields(self, x, y, order=3):
+        """The :data:`ocp.model.JET3_NAMES` jet (shape (n, 28)) of the case's fields at points, as
+        the compiled kernel sees them (``order=2`` zeroes F's third partials)."""
+        xy = np.ascontiguousarray(np.column_stack([np.ravel(x), np.ravel(y)]), float)
+        out = np.empty((xy.shape[0], len(model.JET3_NAMES)))
+        self._lib.tf_eval_fields(ctypes.byref(self._model), ctypes.c_int(xy.shape[0]), _ptr(xy),
+                                 ctypes.c_int(order), _ptr(out))
+        return out
+
+    def spline_jet(self, x, y, which="F"):
+        """The compiled bicubic evaluator on surface ``which`` ("F" or "M", a spline): shape
+        (n, 10) = (S, Sx, Sy, Sxx, Sxy, Syy, Sxxx, Sxxy, Sxyy, Syyy)."""
+        surf = self.case.F if which == "F" else self.case.M
+        if surf.kind != "spline":
+            raise ValueError(f"surface {which} is not a spline")
+        xy = np.ascontiguousarray(np.column_stack([np.ravel(x), np.ravel(y)]), float)
+        out = np.empty((xy.shape[0], 10))
+        self._lib.tf_eval_spline(ctypes.byref(self._model), ctypes.c_int(0 if which == "F" else 1),
+                                 ctypes.c_int(xy.shape[0]), _ptr(xy), _ptr(out))
+        return out
+
+    def rhs(self, states, variational=False):
+        """The compiled right-hand side at states: shape (n, 4) -> (n, 4) (x_dot, y_dot, chi_dot,
+        J_dot), or with ``variational`` (n, 8) -> (n, 8) including A d(x, y, chi)/d chi0."""
+        w = 8 if variational else 4
+        y = np.ascontiguousarray(np.asarray(states, float).reshape(-1, w))
+        out = np.empty_like(y)
+        self._lib.tf_eval_rhs(ctypes.byref(self._model), ctypes.c_int(int(variational)),
+                              ctypes.c_int(y.shape[0]), _ptr(y), _ptr(out))
+        return out

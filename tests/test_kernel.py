@@ -1,0 +1,346 @@
+"""The compiled Euler-solution kernel (indirect/kernel.py + kernel.c), each claim against an
+independent value: scipy's evaluation of the same spline, the CasADi model functions, closed-form
+straight-line answers, the oracles of tests/oracles.py, an adaptive reference solution, and
+finite differences of whole trajectories."""
+import math
+
+import numpy as np
+import pytest
+from scipy.interpolate import NdBSpline
+from scipy.optimize import brentq
+
+import oracles
+from indirect import kernel as kmod
+from indirect.kernel import CompilerNotFoundError, EulerKernel
+from ocp import model, paper
+from ocp.case import load_case
+
+EPS = np.finfo(float).eps
+# The C evaluator and scipy's FITPACK sum the same B-spline series in different orders: the
+# difference in a k-th partial is rounding of the coefficients amplified by 1/h^k (h the knot
+# spacing); this many ulps of max|c| / h^k bound it.
+SPLINE_ROUNDING_ULPS = 256
+# Compiled right-hand side vs the CasADi function on the same jet: the same expression graph, so
+# only rounding of a few hundred operations (relative to each component's scale).
+RHS_CODEGEN_TOL = 1e-14
+# ... and on the jet from scipy (fields_jet): adds the spline rounding above through the second
+# partials in chi_dot (relative to each component's scale).
+RHS_SPLINE_TOL = 2e-12
+RHS_EXACT_TOL = 1e-13  # closed-form surfaces: both jets by CasADi AD
+STRAIGHT_TOL = 1e-13  # straight lines on flat terrain: every scheme is exact up to rounding
+EVENT_TOL = 1e-12  # event times and positions on straight lines (the brief's bound)
+ORACLE_REL_TOL = 1e-10  # adaptive scheme at rtol = 1e-12 vs closed forms, relative in J and tf
+ORDER_BAND = (3.7, 4.3)  # observed Kutta-Merson order on a smooth (closed-form) surface
+VARIATIONAL_FD_STEP = 1e-6  # central-difference step in chi0 (rad)
+VARIATIONAL_FD_TOL = 1e-7  # relative to max |d(x, y)/d chi0|: FD truncation O(eps^2) + rounding / eps
+MISS_ROOT_XTOL = 1e-14  # brentq tolerance on chi0 when hitting a goal in the oracle tests
+
+HILLS = """
+K = 0.99
+start = [0.1, 0.5]
+goal = [0.9, 0.45]
+[vehicle]
+vmax = 1.0
+[terrain]
+kind = "gaussians"
+extent = [[0.0, 1.0], [0.0, 1.0]]
+spacing = 0.01
+base = 1.0
+exact = {exact}
+hills = [ {{ height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 }},
+          {{ height = 0.4, x = 0.35, y = 0.75, sigma2 = 0.02 }} ]
+{extra}
+"""
+# a separate spline masking and a spatially varying wind: every field path of the kernel
+MASKED = HILLS.format(exact="false", extra="""
+[wind]
+u = "0.05 + 0.1*y"
+v = "-0.05*sin(3*x)"
+[masking]
+kind = "gaussians"
+spacing = 0.02
+base = 1.0
+hills = [ { height = 0.5, x = 0.6, y = 0.3, sigma2 = 0.04 } ]
+""")
+
+
+@pytest.fixture(scope="module")
+def hills():
+    return load_case("two-hills")
+
+
+@pytest.fixture
+def case_from(write_case):
+    def make(text):
+        return load_case(write_case(text))
+    return make
+
+
+def random_points(case, n, rng):
+    (x0, x1), (y0, y1) = case.extent
+    x, y = rng.uniform(x0, x1, n), rng.uniform(y0, y1, n)
+    # the edges and the knots themselves
+    x[:6] = [x0, x1, x0 + 1e-12, x1 - 1e-12, case.F.xg[3], x0]
+    y[:6] = [y0, y1, y1 - 1e-12, y0 + 1e-12, case.F.yg[7], y1]
+    return x, y
+
+
+# ------------------------------------------------------------------ the spline evaluator
+@pytest.mark.parametrize("which", ["F", "M"])
+def test_spline_evaluator_matches_scipy(case_from, which):
+    case = case_from(MASKED)
+    surf = case.F if which == "F" else case.M
+    k = EulerKernel(case)
+    x, y = random_points(case, 400, np.random.default_rng(1))
+    ours = k.spline_jet(x, y, which)
+    ref = surf.jet(x, y)  # scipy RectBivariateSpline.ev: value, first and second partials
+    # third partials: FITPACK's ev allows dx, dy < 3 (Fxxy, Fxyy); Fxxx, Fyyy from NdBSpline
+    ev = surf._scipy.ev
+    nd = NdBSpline((surf.tx, surf.ty), surf.c, 3)
+    xy = np.column_stack([x, y])
+    ref3 = np.column_stack([nd(xy, nu=(3, 0)), ev(x, y, dx=2, dy=1), ev(x, y, dx=1, dy=2),
+                            nd(xy, nu=(0, 3))])
+    h = min(np.diff(np.unique(surf.tx)).min(), np.diff(np.unique(surf.ty)).min())
+    scale = SPLINE_ROUNDING_ULPS * EPS * np.abs(surf.c).max()
+    orders = [0, 1, 1, 2, 2, 2]
+    for col, order in enumerate(orders):
+        np.testing.assert_allclose(ours[:, col], ref[:, col], rtol=0, atol=scale / h ** order)
+    np.testing.assert_allclose(ours[:, 6:], ref3, rtol=0, atol=scale / h ** 3)
+    # and the third partials really are the derivatives of the second (not zeros)
+    assert np.abs(ours[:, 6:]).max() > 1.0
+
+
+# ------------------------------------------------------------------ right-hand side
+RHS_CASES = ["two-hills", "two-hills-wind", "masked", "sphere", "xonly-k0", "zermelo-shear"]
+
+
+def _case(name, case_from):
+    return case_from(MASKED) if name == "masked" else load_case(name)
+
+
+def _states(case, n, rng):
+    x, y = random_points(case, n, rng)
+    return np.column_stack([x, y, rng.uniform(-math.pi, math.pi, n), rng.uniform(0, 2, n)])
+
+
+@pytest.mark.parametrize("law", ["exact", "paper"])
+@pytest.mark.parametrize("name", RHS_CASES)
+def test_compiled_rhs_matches_casadi_model(case_from, name, law):
+    case = _case(name, case_from)
+    k = EulerKernel(case, heading_rate=law)
+    fun = model.euler_rhs_function() if law == "exact" else paper.paper_rhs_function()
+    st = _states(case, 200, np.random.default_rng(2))
+    ours = k.rhs(st)
+    jet_ref = model.fields_jet(case, st[:, 0], st[:, 1])
+    # the kernel's own jet (the 15 entries of JET_NAMES out of its 28-entry JET3 jet)
+    pick = [model.JET3_NAMES.index(nm) for nm in model.JET_NAMES]
+    jet_ours = k.fields(st[:, 0], st[:, 1])[:, pick]
+    f = fun.map(st.shape[0])
+    on_ours = np.asarray(f(st[:, :3].T, jet_ours.T, case.K, case.vmax)).T
+    on_ref = np.asarray(f(st[:, :3].T, jet_ref.T, case.K, case.vmax)).T
+    scale = np.maximum(np.abs(on_ref).max(axis=0), 1.0)
+    assert np.all(np.abs(ours - on_ours) <= RHS_CODEGEN_TOL * scale)
+    tol = RHS_SPLINE_TOL if case.F.kind == "spline" or case.M.kind == "spline" else RHS_EXACT_TOL
+    assert np.all(np.abs(ours - on_ref) <= tol * scale)
+
+
+@pytest.mark.parametrize("name", RHS_CASES)
+def test_compiled_fields_match_fields_jet(case_from, name):
+    case = _case(name, case_from)
+    k = EulerKernel(case)
+    x, y = random_points(case, 200, np.random.default_rng(3))
+    pick = [model.JET3_NAMES.index(nm) for nm in model.JET_NAMES]
+    ours = k.fields(x, y)[:, pick]
+    ref = model.fields_jet(case, x, y)
+    scale = np.maximum(np.abs(ref).max(axis=0), 1.0)
+    tol = RHS_SPLINE_TOL if case.F.kind == "spline" else RHS_EXACT_TOL
+    assert np.all(np.abs(ours - ref) <= tol * scale)
+
+
+def test_variational_rhs_is_the_jacobian(hills):
+    """The compiled variational system against central differences of the compiled right-hand
+    side in (x, y, chi) (the spline is cubic between knots; steps stay inside one interval)."""
+    k = EulerKernel(hills)
+    rng = np.random.default_rng(4)
+    st = _states(hills, 50, rng)
+    dz = rng.normal(size=(50, 3))
+    full = k.rhs(np.column_stack([st, dz, np.zeros(50)]), variational=True)
+    np.testing.assert_array_equal(full[:, :4], k.rhs(st))  # same f with or without variations
+    step = 1e-7
+    fd = (k.rhs(st + step * np.column_stack([dz, np.zeros(50)]))
+          - k.rhs(st - step * np.column_stack([dz, np.zeros(50)]))) / (2 * step)
+    np.testing.assert_allclose(full[:, 4:], fd, rtol=0, atol=1e-5 * np.abs(fd).max())
+
+
+# ------------------------------------------------------------------ straight lines, events
+SCHEMES = ["kutta-merson", "adaptive"]
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_flat_terrain_straight_line_to_the_goal(scheme):
+    case = load_case("flat")
+    exact = oracles.flat(case.start, case.goal, case.vmax, case.K, 1.2)
+    tr = EulerKernel(case).shoot(exact["chi0"], scheme=scheme)
+    assert tr.status == "closest"
+    assert tr.tf == pytest.approx(exact["tf"], rel=STRAIGHT_TOL)
+    assert tr.J_final == pytest.approx(exact["J"], rel=STRAIGHT_TOL)
+    assert abs(tr.first_approach.miss) < EVENT_TOL
+    assert np.all(np.abs(tr.chi - exact["chi0"]) < STRAIGHT_TOL)
+
+
+@pytest.mark.parametrize("delta", [0.1, -0.25])
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_flat_terrain_closest_approach_and_miss_sign(scheme, delta):
+    """chi0 = chi_goal + delta: the line passes the goal at distance d |sin delta| at time
+    d cos(delta) / V. delta > 0 turns the path clockwise (Eq. 12), so the goal lies to the left
+    and the signed miss is +d sin(delta) (indirect.trajectory's convention)."""
+    case = load_case("flat")
+    exact = oracles.flat(case.start, case.goal, case.vmax, case.K, 1.2)
+    d = math.dist(case.start, case.goal)
+    tr = EulerKernel(case).shoot(exact["chi0"] + delta, scheme=scheme)
+    a = tr.first_approach
+    assert tr.status == "closest" and len(tr.approaches) == 1
+    assert a.t == pytest.approx(d * math.cos(delta) / case.vmax, abs=EVENT_TOL)
+    assert a.miss == pytest.approx(d * math.sin(delta), abs=EVENT_TOL)
+    assert math.copysign(1, a.miss) == math.copysign(1, delta)
+    # the approach point is the foot of the perpendicular from the goal
+    th = -(exact["chi0"] + delta)
+    foot = np.add(case.start, d * math.cos(delta) * np.array([math.cos(th), math.sin(th)]))
+    assert math.dist((a.x, a.y), foot) < EVENT_TOL
+    assert a.J == pytest.approx(((1 - case.K) + case.K * 1.2) * a.t, abs=EVENT_TOL)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_flat_terrain_leaves_the_extent_and_hits_time_limit(scheme):
+    case = load_case("flat")  # start (0.1, 0.2), goal (0.8, 0.7), extent [0, 1]^2
+    k = EulerKernel(case)
+    tr = k.shoot(0.0, scheme=scheme, stop_at_closest=False)  # due +x: passes x = 0.8, exits x = 1
+    assert tr.status == "left-terrain"
+    assert tr.tf == pytest.approx(0.9, abs=EVENT_TOL)
+    assert tr.x[-1] == pytest.approx(1.0, abs=EVENT_TOL) and tr.y[-1] == pytest.approx(0.2, abs=EVENT_TOL)
+    assert len(tr.approaches) == 1
+    assert tr.approaches[0].t == pytest.approx(0.7, abs=EVENT_TOL)
+    assert tr.approaches[0].miss == pytest.approx(0.5, abs=EVENT_TOL)  # goal to the left (+y)
+    tr = k.shoot(math.pi / 2, scheme=scheme)  # due -y: exits y = 0 at t = 0.2, no approach
+    assert tr.status == "left-terrain" and not tr.approaches
+    assert tr.tf == pytest.approx(0.2, abs=EVENT_TOL) and abs(tr.y[-1]) < EVENT_TOL
+    tr = k.shoot(0.0, scheme=scheme, t_max=0.3)
+    assert tr.status == "time-limit" and tr.tf == 0.3
+    assert tr.x[-1] == pytest.approx(0.4, abs=STRAIGHT_TOL)
+
+
+# ------------------------------------------------------------------ accuracy
+ORACLE_CASES = {
+    "plane-k0": lambda c: oracles.inclined_plane_k0(c.start, c.goal, c.vmax, 0.3, 0.2),
+    "xonly-k0": lambda c: oracles.catenary_cylinder_k0(c.start, c.goal, c.vmax),
+    "zermelo-constant": lambda c: oracles.zermelo_constant(c.start, c.goal, c.vmax, (0.3, 0.1)),
+    "zermelo-shear": lambda c: oracles.zermelo_shear(c.start, c.goal, c.vmax, 0.5),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ORACLE_CASES))
+def test_adaptive_scheme_reaches_closed_forms(name):
+    """Hit the goal by Brent's method on the signed miss (adaptive scheme), compare J and tf."""
+    case = load_case(name)
+    exact = ORACLE_CASES[name](case)
+    k = EulerKernel(case)
+    chi_line = -math.atan2(case.goal[1] - case.start[1], case.goal[0] - case.start[0])
+    grid = chi_line + np.linspace(-0.6, 0.6, 25)
+    m = k.misses(grid, scheme="adaptive")["miss"]
+    i = np.flatnonzero(np.isfinite(m[:-1]) & np.isfinite(m[1:]) & (np.sign(m[:-1]) != np.sign(m[1:])))
+    assert i.size == 1
+    chi0 = brentq(lambda c: k.misses([c], scheme="adaptive")["miss"][0], grid[i[0]], grid[i[0] + 1],
+                  xtol=MISS_ROOT_XTOL, rtol=4 * EPS)
+    tr = k.shoot(chi0, scheme="adaptive")
+    assert abs(tr.first_approach.miss) < 1e-11
+    assert tr.J_final == pytest.approx(exact["J"], rel=ORACLE_REL_TOL)
+    assert tr.tf == pytest.approx(exact["tf"], rel=ORACLE_REL_TOL)
+    if "chi0" in exact:
+        assert chi0 == pytest.approx(exact["chi0"], abs=1e-9)
+
+
+def test_kutta_merson_is_fourth_order(case_from):
+    """Convergence table on a curved extremal over the two hills (closed-form surface: the rhs is
+    smooth; on the bicubic spline it is only Lipschitz at knot lines, see indirect.bench)."""
+    case = case_from(HILLS.format(exact="true", extra=""))
+    k = EulerKernel(case)
+    opts = dict(stop_at_closest=False, t_max=0.8)
+    ref = k.shoot(0.3, scheme="adaptive", rtol=1e-13, atol=1e-15, **opts)
+    assert ref.status == "time-limit" and abs(ref.chi[-1] - ref.chi[0]) > 1.0  # curved
+    errs = []
+    for steps in (50, 100, 200, 400):
+        tr = k.shoot(0.3, steps=steps, **opts)
+        # J and y: x and chi converge faster here (Merson's method is 5th order on linear
+        # constant-coefficient problems, and their 4th-order error terms happen to be small)
+        errs.append([abs(tr.y[-1] - ref.y[-1]), abs(tr.J[-1] - ref.J[-1])])
+    errs = np.array(errs)
+    orders = np.log2(errs[:-1] / errs[1:])
+    assert np.all((orders > ORDER_BAND[0]) & (orders < ORDER_BAND[1])), orders
+
+
+@pytest.mark.parametrize("law", ["exact", "paper"])
+@pytest.mark.parametrize("name", ["two-hills", "two-hills-wind"])
+def test_variational_equations_match_finite_differences(name, law):
+    """d(x, y, chi)/d chi0 on the fixed Kutta-Merson grid (node times i*dt do not depend on
+    chi0) against central differences of whole trajectories."""
+    case = load_case(name)
+    k = EulerKernel(case, heading_rate=law)
+    opts = dict(stop_at_closest=False, t_max=0.8)
+    tr = k.shoot(0.3, variational=True, **opts)
+    plain = k.shoot(0.3, **opts)
+    np.testing.assert_allclose(tr.x, plain.x, rtol=0, atol=1e-14)
+    h = VARIATIONAL_FD_STEP
+    p, m = k.shoot(0.3 + h, **opts), k.shoot(0.3 - h, **opts)
+    assert tr.t.size == p.t.size == m.t.size
+    fd = np.column_stack([(p.x - m.x) / (2 * h), (p.y - m.y) / (2 * h)])
+    scale = np.abs(fd).max()
+    assert scale > 0.1
+    np.testing.assert_allclose(tr.dxy_dchi0, fd, rtol=0, atol=VARIATIONAL_FD_TOL * scale)
+    np.testing.assert_allclose(tr.dchi_dchi0, (p.chi - m.chi) / (2 * h), rtol=0,
+                               atol=VARIATIONAL_FD_TOL * np.abs(tr.dchi_dchi0).max())
+    assert tr.dxy_dchi0[0].tolist() == [0.0, 0.0] and tr.dchi_dchi0[0] == 1.0
+
+
+# ------------------------------------------------------------------ batching
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_fan_and_misses_equal_repeated_shoot(hills, scheme):
+    k = EulerKernel(hills)
+    chis = np.linspace(-math.pi, math.pi, 23)
+    fan = k.fan(chis, scheme=scheme)
+    m = k.misses(chis, scheme=scheme)
+    for i, c in enumerate(chis):
+        one = k.shoot(c, scheme=scheme)
+        for f in ("t", "x", "y", "chi", "J"):
+            np.testing.assert_array_equal(getattr(fan[i], f), getattr(one, f))
+        assert fan[i].status == one.status
+        assert m["status"][i] == kmod.STATUSES.index(one.status)
+        if one.approaches:
+            a = one.first_approach
+            assert (m["miss"][i], m["t"][i], m["x"][i], m["y"][i], m["J"][i]) == (a.miss, a.t, a.x, a.y, a.J)
+        else:
+            assert np.isnan(m["miss"][i])
+    assert {"closest", "left-terrain"} <= {t.status for t in fan}
+
+
+def test_misses_counts_every_approach():
+    """stop_at_closest=False: the run goes on to the boundary and counts the approaches (flat
+    terrain: due +x passes the goal once, due -y never)."""
+    k = EulerKernel(load_case("flat"))
+    m = k.misses([0.0, math.pi / 2], stop_at_closest=False)
+    assert m["n_approaches"].tolist() == [1, 0]
+    assert m["status"].tolist() == [1, 1]
+
+
+def test_bad_options_list_the_valid_ones(hills):
+    with pytest.raises(ValueError, match="exact, paper"):
+        EulerKernel(hills, heading_rate="printed")
+    k = EulerKernel(hills)
+    with pytest.raises(ValueError, match="kutta-merson, adaptive"):
+        k.shoot(0.0, scheme="rk4")
+
+
+def test_missing_compiler_is_a_clear_error(monkeypatch, tmp_path):
+    monkeypatch.setenv("CC", "no-such-cc-for-tfcheck")
+    monkeypatch.setenv("TFCHECK_CACHE", str(tmp_path))  # nothing cached: it must compile
+    with pytest.raises(CompilerNotFoundError, match="no-such-cc-for-tfcheck"):
+        EulerKernel(load_case("flat"))
