@@ -32,7 +32,12 @@
 /* Event root refinement stops when the bracket is this many ulps of the time wide. */
 #define TF_EVENT_ULPS 4.0
 #define TF_EVENT_MAXIT 60  /* regula-falsi iterations per event (Illinois: converges in ~5) */
-#define TF_HERMITE_IT 40   /* bisection-free Illinois iterations on the Hermite guess */
+#define TF_HERMITE_IT 40   /* Illinois iterations on the Hermite interpolant (first guess) */
+/* A step ended at a knot line may overshoot it by this fraction of the step: the kink then lies
+ * within 1e-9 h of the step's start, and its error contribution (~ jump * (1e-9 h)^2) is far
+ * below rounding. */
+#define TF_KNOT_TOL 1e-9
+#define TF_KNOT_NEWTON_IT 6  /* Newton steps for a knot crossing (2 suffice from the Hermite guess) */
 /* The adaptive controller (Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.4). */
 #define TF_SAFETY 0.9
 #define TF_FAC_MIN 0.2
@@ -278,6 +283,8 @@ typedef struct {
     const tf_options *o;
     int n, var;
     long nfev;
+    int knot_axis;    /* knot-line event (TF_KNOT): 0 for x, 1 for y */
+    double knot, knot_dir; /* the knot line's coordinate and the direction of travel (+-1) */
 } tf_ctx;
 
 /* One step of size h from (y, k1) with the chosen scheme, no error control. */
@@ -295,10 +302,14 @@ static void tf_step(tf_ctx *c, const double *y, const double *k1, double h, doub
 
 /* ------------------------------------------------------------------ (c) events */
 /* Event functions, each rising through zero at its event:
- * 0: g = (r - goal) . r_dot (closest approach); 1..4: leaving x >= xmin, x <= xmax, y >= ymin, y <= ymax. */
-static double tf_event(const tf_model *m, int e, const double *y, const double *f)
+ * 0: g = (r - goal) . r_dot (closest approach); 1..4: leaving x >= xmin, x <= xmax, y >= ymin,
+ * y <= ymax; TF_KNOT: crossing the knot line of the context (adaptive scheme on splines). */
+#define TF_KNOT 5
+static double tf_event(const tf_ctx *c, int e, const double *y, const double *f)
 {
+    const tf_model *m = c->m;
     switch (e) {
+    case TF_KNOT: return c->knot_dir * (y[c->knot_axis] - c->knot);
     case 0: return (y[0] - m->goal[0]) * f[0] + (y[1] - m->goal[1]) * f[1];
     case 1: return m->xmin - y[0];
     case 2: return y[0] - m->xmax;
@@ -320,50 +331,65 @@ static void tf_hermite(const double *y0, const double *f0, const double *y1, con
     }
 }
 
-static double tf_event_hermite(const tf_model *m, int e, const double *y0, const double *f0,
+static double tf_event_hermite(const tf_ctx *c, int e, const double *y0, const double *f0,
                                const double *y1, const double *f1, double h, double s)
 {
     double p[2], dp[2];
     tf_hermite(y0, f0, y1, f1, h, s, p, dp);
-    return tf_event(m, e, p, dp);
+    return tf_event(c, e, p, dp);
 }
 
-/* Root of event e inside the step [t, t + h] from (y0, f0) to (y1, f1), with
- * event(y0) < 0 <= event(y1). The Hermite interpolant gives the first guess; the root is then
- * refined on phi(tau) = event(step(y0, tau)), true steps of the scheme, so that the event state is
- * as accurate as a step end. Returns tau; ye, fe get the state and its derivative there. */
-static double tf_locate(tf_ctx *c, int e, double t, const double *y0, const double *f0,
-                        const double *y1, const double *f1, double h, double *ye, double *fe)
+/* The root in [0, h] of event e on the cubic Hermite interpolant of the step (Illinois regula
+ * falsi; no evaluations of the right-hand side), with event(y0) < 0 <= event(y1). */
+static double tf_hermite_root(const tf_ctx *c, int e, const double *y0, const double *f0,
+                              const double *y1, const double *f1, double h)
 {
-    const tf_model *m = c->m;
-    int n = c->n;
     /* first guess on the Hermite interpolant (no evaluations of the right-hand side) */
-    double a = 0.0, b = 1.0, ga = tf_event(m, e, y0, f0), gb = tf_event(m, e, y1, f1);
+    double a = 0.0, b = 1.0, ga = tf_event(c, e, y0, f0), gb = tf_event(c, e, y1, f1);
     double fa = ga, fb = gb, s = 0.0;
     int side = 0;
     for (int it = 0; it < TF_HERMITE_IT && b - a > 1e-12; it++) {
         s = (a * fb - b * fa) / (fb - fa);
         if (!(s > a && s < b)) s = 0.5 * (a + b);
-        double gs = tf_event_hermite(m, e, y0, f0, y1, f1, h, s);
+        double gs = tf_event_hermite(c, e, y0, f0, y1, f1, h, s);
         if (gs < 0) { a = s; fa = gs; if (side == -1) fb *= 0.5; side = -1; }
         else { b = s; fb = gs; if (side == 1) fa *= 0.5; side = 1; }
     }
-    double guess = h * 0.5 * (a + b);
+    return h * 0.5 * (a + b);
+}
+
+/* Root of event e inside the step [t, t + h] from (y0, f0) to (y1, f1), with
+ * event(y0) < 0 <= event(y1). The Hermite interpolant gives the first guess; the root is then
+ * refined on phi(tau) = event(step(y0, tau)), true steps of the scheme, so that the event state is
+ * as accurate as a step end. Returns tau; ye, fe get the state and its derivative there: the
+ * evaluated point nearest the root or, with crossed, the first one found on the far side
+ * (event >= 0), past the root by at most tol in time (and at least a few ulps). */
+static double tf_locate(tf_ctx *c, int e, double t, const double *y0, const double *f0,
+                        const double *y1, const double *f1, double h, double *ye, double *fe,
+                        int crossed, double tol)
+{
+    const tf_model *m = c->m;
+    int n = c->n;
+    double ga = tf_event(c, e, y0, f0), gb = tf_event(c, e, y1, f1);
+    double guess = tf_hermite_root(c, e, y0, f0, y1, f1, h);
     /* refinement on true steps */
     double lo = 0.0, hi = h, glo = ga, ghi = gb;
     double best = h, gbest = fabs(gb);
-    double tol = TF_EVENT_ULPS * DBL_EPSILON * (fabs(t) + fabs(h));
+    int side;
+    tol = fmax(tol, TF_EVENT_ULPS * DBL_EPSILON * (fabs(t) + fabs(h)));
     memcpy(ye, y1, n * sizeof(double));
     memcpy(fe, f1, n * sizeof(double));
     double tau = guess, yt[TF_NY_MAX], ft[TF_NY_MAX];
     side = 0;
+    (void)m;
     for (int it = 0; it < TF_EVENT_MAXIT; it++) {
         if (!(tau > lo && tau < hi)) tau = 0.5 * (lo + hi);
         tf_step(c, y0, f0, tau, yt);
         tf_f(m, c->var, yt, ft);
         c->nfev += 1;
-        double g = tf_event(m, e, yt, ft);
-        if (fabs(g) < gbest || (fabs(g) == gbest && tau < best)) { /* keep the best evaluated point */
+        double g = tf_event(c, e, yt, ft);
+        if (crossed ? (g >= 0 && tau < best)
+                    : (fabs(g) < gbest || (fabs(g) == gbest && tau < best))) { /* keep the best point */
             best = tau; gbest = fabs(g);
             memcpy(ye, yt, n * sizeof(double));
             memcpy(fe, ft, n * sizeof(double));
@@ -375,6 +401,88 @@ static double tf_locate(tf_ctx *c, int e, double t, const double *y0, const doub
         tau = (lo * ghi - hi * glo) / (ghi - glo);
     }
     return best;
+}
+
+/* Knot lines. Across a knot line of the terrain spline the third partials jump, so the right-hand
+ * side (which holds second partials) has a kink there and a step across it loses the scheme's
+ * order. The adaptive scheme therefore ends a step at the first knot line it would cross
+ * (located like an event), so that every step lies inside one spline cell. The fixed-step
+ * Kutta-Merson scheme is the paper's and is left as it is. */
+static int tf_knot_between(const double *t, long nt, double a, double b, double *knot)
+{
+    /* the first interior knot strictly beyond a in the direction of b, if it is not beyond b */
+    long l = tf_interval(t, nt, a);
+    double k;
+    if (b > a) {
+        k = t[l + 1];
+    } else {
+        k = t[l];
+        if (!(k < a)) k = t[l - 1];
+    }
+    if (k <= t[3] || k >= t[nt - 4]) return 0; /* the spline's ends are the terrain boundary */
+    if (b > a ? (k <= b) : (k >= b)) { *knot = k; return 1; }
+    return 0;
+}
+
+/* The crossing of the context's knot line inside the step: Newton's method on true steps,
+ * phi(tau) = dir (y_axis(step(tau)) - knot) with phi' = dir f_axis, from the Hermite guess, aiming a
+ * quarter of the tolerance past the root; ends on the far side within TF_KNOT_TOL h (else falls
+ * back to the bracketing tf_locate). */
+static double tf_knot_locate(tf_ctx *c, double t, const double *y, const double *f, const double *y1,
+                             const double *f1, double h, double *ye, double *fe)
+{
+    double tau = tf_hermite_root(c, TF_KNOT, y, f, y1, f1, h);
+    double margin = 0.25 * TF_KNOT_TOL * h;
+    int ax = c->knot_axis;
+    for (int it = 0; it < TF_KNOT_NEWTON_IT; it++) {
+        tau = fmin(tau + margin, h);
+        if (!(tau > 0)) break;
+        tf_step(c, y, f, tau, ye);
+        tf_f(c->m, c->var, ye, fe);
+        c->nfev += 1;
+        double g = c->knot_dir * (ye[ax] - c->knot), dg = c->knot_dir * fe[ax];
+        if (g >= 0 && g <= TF_KNOT_TOL * h * dg) return tau;
+        if (!(dg > 0)) break;
+        tau -= g / dg;
+    }
+    return tf_locate(c, TF_KNOT, t, y, f, y1, f1, h, ye, fe, 1, TF_KNOT_TOL * h);
+}
+
+/* Truncates the accepted adaptive step (y, f) -> (y1, f1) of size *hs at the first knot line it
+ * crosses: returns 1 and replaces y1, f1, *hs if it crosses one. */
+static int tf_knot_truncate(tf_ctx *c, double t, const double *y, const double *f, double *y1,
+                            double *f1, double *hs)
+{
+    const tf_spline *sp[2];
+    int ns = 0;
+#if !TF_F_EXACT
+    sp[ns++] = &c->m->F;
+#endif
+#if TF_M_KIND == 1
+    sp[ns++] = &c->m->M;
+#endif
+    double tk = INFINITY, yk[TF_NY_MAX], fk[TF_NY_MAX], ye[TF_NY_MAX], fe[TF_NY_MAX];
+    for (int i = 0; i < ns; i++)
+        for (int axis = 0; axis < 2; axis++) {
+            const double *kt = axis ? sp[i]->ty : sp[i]->tx;
+            long nk = axis ? sp[i]->nty : sp[i]->ntx;
+            double knot;
+            if (y[axis] == y1[axis] || !tf_knot_between(kt, nk, y[axis], y1[axis], &knot)) continue;
+            c->knot_axis = axis;
+            c->knot = knot;
+            c->knot_dir = y1[axis] > y[axis] ? 1.0 : -1.0;
+            double tau = tf_knot_locate(c, t, y, f, y1, f1, *hs, ye, fe);
+            if (tau < tk) {
+                tk = tau;
+                memcpy(yk, ye, sizeof yk);
+                memcpy(fk, fe, sizeof fk);
+            }
+        }
+    if (!(tk < *hs)) return 0;
+    *hs = tk;
+    memcpy(y1, yk, c->n * sizeof(double));
+    memcpy(f1, fk, c->n * sizeof(double));
+    return 1;
 }
 
 /* ------------------------------------------------------------------ one trajectory */
@@ -403,7 +511,7 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
                          double *buf, long cap, long *count, int *reason, long *nfev, int *n_app,
                          double *app, double *final)
 {
-    tf_ctx c = {m, o, o->variational ? 8 : 4, o->variational, 0};
+    tf_ctx c = {m, o, o->variational ? 8 : 4, o->variational, 0, 0, 0.0, 1.0};
     int n = c.n, width = n + 1;
     double y[TF_NY_MAX] = {0}, f[TF_NY_MAX], y1[TF_NY_MAX], f1[TF_NY_MAX];
     double ye[TF_NY_MAX], fe[TF_NY_MAX], yb[TF_NY_MAX], fb[TF_NY_MAX];
@@ -465,17 +573,23 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
             c.nfev += 1;
         }
         if (!tf_finite(y1, n) || !tf_finite(f1, n)) { status = TF_FAILED; *reason = TF_NONFINITE; tend = t; break; }
+#if !TF_F_EXACT || TF_M_KIND == 1
+        if (o->scheme == TF_DOPRI5 && tf_knot_truncate(&c, t, y, f, y1, f1, &hs)) {
+            tn = t + hs;
+            last = 0;
+        }
+#endif
         /* events in (t, tn] */
         double tau_term = INFINITY;
         int term = -1;
         for (int e = 1; e < TF_NEVENT; e++) {
-            if (tf_event(m, e, y, f) < 0 && tf_event(m, e, y1, f1) >= 0) {
-                double tau = tf_locate(&c, e, t, y, f, y1, f1, hs, ye, fe);
+            if (tf_event(&c, e, y, f) < 0 && tf_event(&c, e, y1, f1) >= 0) {
+                double tau = tf_locate(&c, e, t, y, f, y1, f1, hs, ye, fe, 0, 0.0);
                 if (tau < tau_term) { tau_term = tau; term = e; memcpy(yb, ye, sizeof ye); memcpy(fb, fe, sizeof fe); }
             }
         }
-        if (tf_event(m, 0, y, f) < 0 && tf_event(m, 0, y1, f1) >= 0) {
-            double tau = tf_locate(&c, 0, t, y, f, y1, f1, hs, ye, fe);
+        if (tf_event(&c, 0, y, f) < 0 && tf_event(&c, 0, y1, f1) >= 0) {
+            double tau = tf_locate(&c, 0, t, y, f, y1, f1, hs, ye, fe, 0, 0.0);
             if (tau <= tau_term) {
                 if (*n_app < o->max_approaches) {
                     double *row = app + 5 * (*n_app);

@@ -195,7 +195,10 @@ class EulerKernel:
     ----------
     T_ref : |goal - start| / vmax, the time of the straight flight; the Kutta-Merson step is
         ``T_ref / steps``.
+    start, goal : arrays (2,); extent : ((xmin, xmax), (ymin, ymax)); V : vmax.
     """
+
+    name = "kernel"
 
     def __init__(self, case, heading_rate="exact"):
         if heading_rate not in HEADING_RATES:
@@ -217,6 +220,11 @@ class EulerKernel:
         self._model.goal[0], self._model.goal[1] = case.goal
         (self._model.xmin, self._model.xmax), (self._model.ymin, self._model.ymax) = case.extent
         self._start = np.array(case.start, float)
+        # the attributes the search code reads from either shooter (indirect.reference has them)
+        self.start = self._start.copy()
+        self.goal = np.array(case.goal, float)
+        self.extent = case.extent
+        self.V = case.vmax  # V = V_max is optimal (Eqs. 26-28)
 
     def _spline(self, surface):
         s = _Spline()
@@ -318,21 +326,22 @@ class EulerKernel:
         """A fast scan without paths: a dict of arrays over ``chi0s`` (shape (n,)):
 
         ``miss`` signed miss at the first closest approach (NaN if none; positive with the goal
-        to the left of the path), ``t``, ``J``, ``x``, ``y`` at that approach (NaN if none),
-        ``status`` (int codes into :data:`indirect.trajectory.STATUSES`), ``n_approaches``
-        (closest approaches before termination), and ``t_end``, ``x_end``, ``y_end``, ``J_end``
-        at termination, ``nfev``."""
+        to the left of the path), ``t``, ``J``, ``x``, ``y`` at that approach (at termination if
+        there is none, as :class:`indirect.reference.ReferenceShooter` does), ``status`` (int
+        codes into :data:`indirect.trajectory.STATUSES`), ``n_approaches`` (closest approaches
+        before termination: 0 or 1 with ``stop_at_closest``), ``t_end``, ``x_end``, ``y_end``,
+        ``J_end`` at termination, and ``nfev`` (right-hand-side evaluations)."""
         o = self._options(scheme, steps, stop_at_closest, False, t_max, rtol, atol)
         r = self._run(chi0s, o, keep_paths=False)
         first = r["app"][:, 0, :]
         has = r["n_app"] > 0
-        nan = np.where(has, 1.0, np.nan)
         fin = r["final"]
-        return {"miss": first[:, 3] * nan, "t": first[:, 0] * nan, "x": first[:, 1] * nan,
-                "y": first[:, 2] * nan, "J": first[:, 4] * nan, "status": r["status"].copy(),
-                "n_approaches": r["n_app"].astype(np.int64), "t_end": fin[:, 0].copy(),
-                "x_end": fin[:, 1].copy(), "y_end": fin[:, 2].copy(), "J_end": fin[:, 4].copy(),
-                "nfev": r["nfev"].copy()}
+        out = {"miss": np.where(has, first[:, 3], np.nan), "status": r["status"].astype(np.int64),
+               "n_approaches": r["n_app"].astype(np.int64), "nfev": r["nfev"].copy()}
+        for key, col_app, col_fin in (("t", 0, 0), ("x", 1, 1), ("y", 2, 2), ("J", 4, 4)):
+            out[key] = np.where(has, first[:, col_app], fin[:, col_fin])
+            out[f"{key}_end"] = fin[:, col_fin].copy()
+        return out
 
     def _trajectory(self, r, i, rows, variational):
         st = int(r["status"][i])

@@ -317,8 +317,9 @@ def test_fan_and_misses_equal_repeated_shoot(hills, scheme):
         if one.approaches:
             a = one.first_approach
             assert (m["miss"][i], m["t"][i], m["x"][i], m["y"][i], m["J"][i]) == (a.miss, a.t, a.x, a.y, a.J)
-        else:
+        else:  # no approach: the miss is undefined, t, x, y, J are those at termination
             assert np.isnan(m["miss"][i])
+            assert (m["t"][i], m["x"][i], m["y"][i], m["J"][i]) == (one.tf, one.x[-1], one.y[-1], one.J_final)
     assert {"closest", "left-terrain"} <= {t.status for t in fan}
 
 
