@@ -66,7 +66,7 @@ MERGE_J_REL = 1e-5  # two converged solves are one minimum if their J agree to t
 MERGE_PATH_REL = 1e-3  # ... and their paths (resampled on t / tf) to this fraction of the diagonal
 ACTIVE_BOUND_TOL = 1e-7  # a variable bound is active in the second-order check when the scaled
 #   variable is this close to it (IPOPT's interior point stays ~1e-9 off an active bound)
-RANK_TOL = 1e-10  # relative singular-value cut for the rank of the active-constraint Jacobian
+RANK_TOL = 1e-10  # relative cut (on |diag R| or singular values) for the rank of the active Jacobian
 REDUCED_HESSIAN_MAX_VARIABLES = 1200  # the second-order check is dense linear algebra (QR,
 #   ~0.3 s at this size); above it, the check uses the finest refinement level below the limit
 SPEED_AT_BOUND_REL = 1e-6  # "V = vmax held": max (vmax - V) / vmax along the solution below this
@@ -93,7 +93,8 @@ RESULT_MESSAGES = {
 
 PROBLEM_OPTIONS = {"collocation": "legendre", "degree": 3, "intervals": 50, "speed_control": False,
                    "max_iter": IPOPT_MAX_ITER, "ipopt_tol": IPOPT_TOL, "verbose": False,
-                   "ipopt_options": None}
+                   "ipopt_options": None, "spline_lookup": SPLINE_LOOKUP}
+SPLINE_LOOKUPS = ("binary", "linear")
 SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "refine": True,
                  "refine_tol": REFINE_TOL, "refine_by": "intervals",
                  "max_intervals": REFINE_MAX_INTERVALS, "max_degree": REFINE_MAX_DEGREE,
@@ -327,16 +328,19 @@ class _Layout:
         return w
 
 
-def _surface_expr(surface, x, y):
+def _surface_expr(surface, x, y, lookup=SPLINE_LOOKUP):
     """The surface as a CasADi expression: the closed form for ``exact`` surfaces, else the same
     ``casadi.bspline`` as :meth:`ocp.terrain.Surface.casadi_function` (scipy's knots and
-    coefficients, degree 3) but with binary knot lookup (``SPLINE_LOOKUP``), which gives the
-    same values (the tests check) at half the cost of the default linear search."""
+    coefficients, degree 3) with the knot search ``lookup``: "binary" (default) gives the same
+    values (the tests check) at about half the cost of "linear", casadi's default, on a
+    100 x 100 lattice, and its cost does not grow with the lattice."""
+    if lookup not in SPLINE_LOOKUPS:
+        raise ValueError(f"unknown spline_lookup {lookup!r} (one of {', '.join(SPLINE_LOOKUPS)})")
     if surface.kind == "exact":
         return surface.casadi(x, y)
     coeffs = ca.DM(surface.c.ravel(order="F"))
     return ca.bspline(ca.vertcat(x, y), coeffs, [list(surface.tx), list(surface.ty)],
-                      [SPLINE_DEGREE, SPLINE_DEGREE], 1, {"lookup_mode": [SPLINE_LOOKUP] * 2})
+                      [SPLINE_DEGREE, SPLINE_DEGREE], 1, {"lookup_mode": [lookup] * 2})
 
 
 def _sparse_dm(A):
@@ -375,6 +379,7 @@ class DirectProblem:
         self.build_time = time.perf_counter() - t0
         self._warm_solver = None
         self._second_order_functions = None
+        self._cache = {}
 
     # ---------------------------------------------------------------- scaling
     def _scales(self):
@@ -394,23 +399,38 @@ class DirectProblem:
     # ---------------------------------------------------------------- model functions
     def _point_functions(self):
         """The model at one point, from :mod:`ocp.model`: dynamics (Eqs. 11-12, 15), cost rate
-        (Eq. 17) and the diagnostics H (Eq. 19), H_chi (Eq. 21), S (Eq. 27)."""
+        (Eq. 17) and the diagnostics H (Eq. 19), H_chi (Eq. 21), S (Eq. 27).
+
+        The dynamics are a composite: ``terrain_jet(x, y) = (F, F_x, F_y, M)`` (the B-spline and
+        its AD gradient, MX; SX for closed forms) feeding an SX function of the algebra of
+        Eqs. (11)-(12) and (17), which keeps the scalar algebra and its derivatives out of the
+        MX virtual machine (about 30 % less time per IPOPT iteration on two-hills)."""
         case = self.case
-        X, Y, chi, V, K = (ca.MX.sym(n) for n in ("x", "y", "chi", "V", "K"))
-        lx, ly = ca.MX.sym("lambda_x"), ca.MX.sym("lambda_y")
-        F = _surface_expr(case.F, X, Y)
+        lookup = self.options["spline_lookup"]
+        exact = case.F.kind == "exact" and case.M.kind == "exact"
+        Sym = ca.SX if exact else ca.MX
+        X, Y = Sym.sym("x"), Sym.sym("y")
+        F = _surface_expr(case.F, X, Y, lookup)
         grad = ca.gradient(F, ca.vertcat(X, Y))  # terrain gradient by AD of the spline / closed form
-        Fx, Fy = grad[0], grad[1]
-        M = F if case.M is case.F else _surface_expr(case.M, X, Y)
-        u, v = case.wind_u(X, Y), case.wind_v(X, Y)
-        xdot, ydot = model.velocity(Fx, Fy, chi, V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
-        L = model.integrand(K, M)  # Eq. (17)
-        self.dynamics = ca.Function("dynamics", [X, Y, chi, V, K], [ca.vertcat(xdot, ydot), L],
-                                    ["x", "y", "chi", "V", "K"], ["xy_dot", "L"])
-        H = model.hamiltonian(lx, ly, K, M, Fx, Fy, chi, V, u, v)  # Eq. (19)
+        M = F if case.M is case.F else _surface_expr(case.M, X, Y, lookup)
+        self.terrain_jet = ca.Function("terrain_jet", [X, Y], [ca.vertcat(F, grad, M)], ["x", "y"], ["jet"])
+        xs, ys, chi, V, K = (ca.SX.sym(n) for n in ("x", "y", "chi", "V", "K"))
+        jet = ca.SX.sym("jet", 4)
+        u, v = case.wind_u(xs, ys), case.wind_v(xs, ys)
+        xdot, ydot = model.velocity(jet[1], jet[2], chi, V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
+        L = model.integrand(K, jet[3])  # Eq. (17)
+        algebra = ca.Function("algebra", [xs, ys, jet, chi, V, K], [ca.vertcat(xdot, ydot), L])
+        lx, ly = ca.SX.sym("lambda_x"), ca.SX.sym("lambda_y")
+        H = model.hamiltonian(lx, ly, K, jet[3], jet[1], jet[2], chi, V, u, v)  # Eq. (19)
         H_chi = ca.jacobian(H, chi)  # Eq. (21): 0 on an extremal
-        S = model.switching_function(lx, ly, Fx, Fy, chi)  # Eq. (27)
-        self.diagnostics = ca.Function("diagnostics", [X, Y, chi, V, K, lx, ly], [H, H_chi, S],
+        S = model.switching_function(lx, ly, jet[1], jet[2], chi)  # Eq. (27)
+        diag = ca.Function("diag", [xs, ys, jet, chi, V, K, lx, ly], [H, H_chi, S])
+        Xm, Ym, chim, Vm, Km, lxm, lym = (Sym.sym(n) for n in ("x", "y", "chi", "V", "K", "lambda_x", "lambda_y"))
+        jm = self.terrain_jet(Xm, Ym)
+        self.dynamics = ca.Function("dynamics", [Xm, Ym, chim, Vm, Km], algebra(Xm, Ym, jm, chim, Vm, Km),
+                                    ["x", "y", "chi", "V", "K"], ["xy_dot", "L"])
+        self.diagnostics = ca.Function("diagnostics", [Xm, Ym, chim, Vm, Km, lxm, lym],
+                                       diag(Xm, Ym, jm, chim, Vm, Km, lxm, lym),
                                        ["x", "y", "chi", "V", "K", "lambda_x", "lambda_y"],
                                        ["H", "H_chi", "S"])
 
@@ -446,7 +466,7 @@ class DirectProblem:
         self.ng = g.shape[0]
         nlp = {"x": w, "p": p, "f": J / self.J_s, "g": g}
         self._nlp = nlp
-        self.solver = ca.nlpsol("direct", "ipopt", nlp, self._ipopt_opts(warm=False))
+        self._cold_solver = None  # built on first use (refinement levels only need the warm one)
         # bounds
         lbw, ubw = {}, {}
         (ex0, ex1), (ey0, ey1) = case.extent
@@ -481,6 +501,19 @@ class DirectProblem:
         ip.update(o["ipopt_options"] or {})
         return {"ipopt": ip, "print_time": verbose, "error_on_fail": False}
 
+    @property
+    def solver(self):
+        """The IPOPT solver (``casadi.nlpsol``) for cold starts from a guess."""
+        if self._cold_solver is None:
+            self._cold_solver = ca.nlpsol("direct", "ipopt", self._nlp, self._ipopt_opts(warm=False))
+        return self._cold_solver
+
+    def _warm(self):
+        """The solver in IPOPT's warm-start mode (built on first use, then kept)."""
+        if self._warm_solver is None:
+            self._warm_solver = ca.nlpsol("direct_warm", "ipopt", self._nlp, self._ipopt_opts(warm=True))
+        return self._warm_solver
+
     def _unwrap_heading(self, w):
         """The NLP only sees cos(chi) and sin(chi), so IPOPT may return single headings shifted
         by multiples of 2 pi; unwrap them along the time-ordered collocation points (and put
@@ -497,7 +530,7 @@ class DirectProblem:
     def initial_point(self, guess=None):
         """The scaled decision vector for a guess (see :meth:`solve`) and the guess's label."""
         g = _as_path(straight_line_guess(self.case) if guess is None else guess)
-        lay, N, d = self.layout, self.N, self.d
+        lay = self.layout
         t = g["t"] - g["t"][0]
         tf0 = float(t[-1])
         s = t / tf0
@@ -510,12 +543,42 @@ class DirectProblem:
         xs, ys, _, _ = at(np.concatenate([self.tau_start, [1.0]]))
         xc, yc, cc, vc = at(self.tau_coll)
         blocks = {"tf_s": tf0 / self.tf_s,
-                  "X": np.vstack([self._scale_xy(np.c_[xs, ys]).T]),
+                  "X": self._scale_xy(np.c_[xs, ys]).T,
                   "Xc": self._scale_xy(np.c_[xc, yc]).T,
                   "U": np.vstack([cc] + ([np.clip(vc, self.case.vmin, self.case.vmax) / self.case.vmax]
                                          if self.speed_control else []))}
         w0 = lay.pack(blocks)
         return np.clip(w0, self.lbw, self.ubw), g["label"]
+
+    def initial_multipliers(self, sol, w0, K):
+        """Multipliers for a warm start from a solution on another mesh: the costates of ``sol``
+        interpolated in t / tf and mapped by the relations the collocation multipliers satisfy
+        (module docstring): collocation nu_kj = lambda(t_kj) L_s h B_j / J_s, continuity
+        -lambda(t_{k+1}) L_s / J_s, start -lambda(0) L_s / J_s, goal +lambda(tf) L_s / J_s;
+        the speed-bound multipliers from the switching function (Eq. 27),
+        -tf h B_j vmax S / J_s."""
+        N, d, co = self.N, self.d, self.coef
+        s_old = sol.costates["t"] / sol.tf
+        lam = lambda tau: np.vstack([np.interp(tau, s_old, sol.costates[k])  # noqa: E731
+                                     for k in ("lambda_x", "lambda_y")])
+        sc = self.L_s / self.J_s
+        Bw = np.tile(co.B[1:], N)
+        lam_c = lam(self.tau_coll)
+        nu = lam_c * sc * (1.0 / N) * Bw[None, :]
+        mu = -lam(self.tau_start + 1.0 / N) * sc
+        bc = np.concatenate([-lam(np.array([0.0]))[:, 0] * sc, lam(np.array([1.0]))[:, 0] * sc])
+        lam_g0 = np.concatenate([nu.reshape(-1, order="F"), mu.reshape(-1, order="F"), bc])
+        lam_x0 = np.zeros(self.layout.n)
+        if self.speed_control:
+            blk = self.layout.unpack(w0)
+            Xc = self.origin[:, None] + self.L_s * blk["Xc"]
+            tf = float(blk["tf_s"][0, 0]) * self.tf_s
+            S = np.asarray(self.diagnostics.map(N * d)(Xc[0], Xc[1], blk["U"][0], blk["U"][1] * self.case.vmax,
+                                                       K, lam_c[0], lam_c[1])[2]).ravel()
+            lx = self.layout.unpack(lam_x0)
+            lx["U"][1] = -tf * (1.0 / N) * Bw * self.case.vmax * S / self.J_s
+            lam_x0 = self.layout.pack(lx)
+        return lam_g0, lam_x0
 
     # ---------------------------------------------------------------- solving
     def solve(self, guess=None, warm_start=None, K=None, second_order=False):
@@ -532,10 +595,14 @@ class DirectProblem:
                     or warm_start.w.size != self.layout.n:
                 raise ValueError("warm_start must be a DirectSolution of this same problem "
                                  "(same collocation, degree, intervals and speed control)")
-            if self._warm_solver is None:
-                self._warm_solver = ca.nlpsol("direct_warm", "ipopt", self._nlp, self._ipopt_opts(warm=True))
-            solver, label = self._warm_solver, f"warm start from {warm_start.guess or 'a solution'}"
+            solver, label = self._warm(), f"warm start from {warm_start.guess or 'a solution'}"
             args.update(x0=warm_start.w, lam_g0=warm_start.lam_g, lam_x0=warm_start.lam_x)
+        elif isinstance(guess, DirectSolution) and guess.success:
+            # a solution on another mesh: interpolated primal and dual values, IPOPT warm mode
+            w0, label = self.initial_point(guess)
+            lam_g0, lam_x0 = self.initial_multipliers(guess, w0, Kv)
+            solver = self._warm()
+            args.update(x0=w0, lam_g0=lam_g0, lam_x0=lam_x0)
         else:
             solver = self.solver
             w0, label = self.initial_point(guess)
@@ -622,32 +689,36 @@ class DirectProblem:
         """A posteriori accuracy: RK4 through each interval from the collocation state at its
         start, with the collocation control polynomial, against the collocation state at its end.
         Returns the per-interval distance (length units) and the RK4 error estimate."""
-        N, d, co = self.N, self.d, self.coef
-        dyn = self.dynamics.map(N)
-        chiN, VN = chi.reshape(N, d), V.reshape(N, d)
-
-        def integrate(m):
-            s = np.linspace(0.0, 1.0, 2 * m + 1)  # substep ends and midpoints
-            Wc = co.control_weights(s)  # (2m+1, d)
-            dt = tf / N / m
-            z = X[:, :N].copy()
-
-            def f(z, i):
-                return np.asarray(dyn(z[0], z[1], chiN @ Wc[i], VN @ Wc[i], K)[0])
-            for q in range(m):
-                i0, im, i1 = 2 * q, 2 * q + 1, 2 * q + 2
-                k1 = f(z, i0)
-                k2 = f(z + 0.5 * dt * k1, im)
-                k3 = f(z + 0.5 * dt * k2, im)
-                k4 = f(z + dt * k3, i1)
-                z = z + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            return z
+        N, d = self.N, self.d
+        args = (X[:, :N], chi.reshape(N, d).T, V.reshape(N, d).T, tf / N, K)
         with np.errstate(all="ignore"):
-            z_fine = integrate(DEFECT_SUBSTEPS)
-            z_coarse = integrate(DEFECT_SUBSTEPS // 2)
+            z_fine = np.asarray(self._rk4(DEFECT_SUBSTEPS)(*args))
+            z_coarse = np.asarray(self._rk4(DEFECT_SUBSTEPS // 2)(*args))
         defect = np.hypot(*(z_fine - X[:, 1:]))
         err = np.max(np.hypot(*(z_fine - z_coarse))) / 15.0
         return defect, float(err) if np.isfinite(err) else math.nan
+
+    def _rk4(self, m):
+        """``casadi.Function`` mapped over the N intervals: m classical RK4 substeps of the
+        dynamics from z (2,) over one interval of duration dt, with the control polynomial
+        through the d collocation values chi_c, V_c (see Coefficients.control_weights)."""
+        key = ("rk4", m)
+        if key not in self._cache:
+            d = self.d
+            z0, chic, Vc = ca.MX.sym("z", 2), ca.MX.sym("chi_c", d), ca.MX.sym("V_c", d)
+            dt, K = ca.MX.sym("dt"), ca.MX.sym("K")
+            Wc = self.coef.control_weights(np.linspace(0.0, 1.0, 2 * m + 1))  # ends and midpoints
+            f = lambda z, i: self.dynamics(z[0], z[1], ca.dot(ca.DM(Wc[i]), chic),  # noqa: E731
+                                           ca.dot(ca.DM(Wc[i]), Vc), K)[0]
+            z, hs = z0, dt / m
+            for q in range(m):
+                k1 = f(z, 2 * q)
+                k2 = f(z + 0.5 * hs * k1, 2 * q + 1)
+                k3 = f(z + 0.5 * hs * k2, 2 * q + 1)
+                k4 = f(z + hs * k3, 2 * q + 2)
+                z = z + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            self._cache[key] = ca.Function("rk4", [z0, chic, Vc, dt, K], [z]).map(self.N)
+        return self._cache[key]
 
     # ---------------------------------------------------------------- second order
     def reduced_hessian(self, sol, K=None):
@@ -662,8 +733,8 @@ class DirectProblem:
             return {"min_eig": None, "skipped": f"{n} variables > {REDUCED_HESSIAN_MAX_VARIABLES}"}
         Kv = self.case.K if K is None else float(K)
         if self._second_order_functions is None:  # the solver's own exact derivatives
-            self._second_order_functions = (self.solver.get_function("nlp_hess_l"),
-                                            self.solver.get_function("nlp_jac_g"))
+            slv = self._cold_solver or self._warm()
+            self._second_order_functions = (slv.get_function("nlp_hess_l"), slv.get_function("nlp_jac_g"))
         Hfun, Afun = self._second_order_functions
         p = np.array([Kv, 1.0])
         Hu = sp.csc_matrix(Hfun(sol.w, p, 1.0, sol.lam_g).sparse())  # upper triangle of the Hessian
@@ -672,11 +743,15 @@ class DirectProblem:
         active = (np.abs(sol.w - self.lbw) <= ACTIVE_BOUND_TOL) | (np.abs(sol.w - self.ubw) <= ACTIVE_BOUND_TOL)
         E = np.eye(n)[active]
         Aa = np.vstack([A, E])
-        # null space from the complete QR of A^T (rank-revealing by column pivoting)
-        Q, R, _ = scipy.linalg.qr(Aa.T, mode="full", pivoting=True)
+        # null space: the trailing columns of the complete QR of A^T (Householder, no pivoting:
+        # the active Jacobian has full row rank at a regular solution; if the diagonal of R says
+        # otherwise, fall back to the SVD)
+        Q, R = scipy.linalg.qr(Aa.T, mode="full")
         diag = np.abs(np.diag(R))
-        rank = int(np.sum(diag > RANK_TOL * diag[0])) if diag.size else 0
-        Z = Q[:, rank:]
+        if diag.size and np.min(diag) > RANK_TOL * np.max(diag):
+            Z = Q[:, Aa.shape[0]:]
+        else:
+            Z = scipy.linalg.null_space(Aa, rcond=RANK_TOL)
         if Z.shape[1] == 0:
             return {"min_eig": None, "skipped": "no free directions"}
         Hr = Z.T @ Hm @ Z

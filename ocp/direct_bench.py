@@ -1,0 +1,198 @@
+"""Benchmarks of the direct engine (kept apart from the tests; wired into ``tfcheck bench``).
+
+:func:`run_bench` measures, as medians of repeated runs on this machine, each beside a plain
+baseline measured in the same run:
+
+* ``one_solve``: two-hills, N = 100, degree 3, from the straight line, NLP construction included
+  (target <= 0.5 s); baseline: the same transcription written naively with ``casadi.Opti`` (one
+  symbolic variable per node, the dynamics expanded per point, the terrain through
+  ``Surface.casadi_function`` with its default knot search), built and solved per call;
+* ``warm_resolve``: a re-solve of the built NLP from the previous solution (target <= 0.15 s);
+  baseline: the cold solve of the built NLP from the straight line;
+* ``scaling_N``: solve time and IPOPT iterations for N = 50 ... 800 (construction included), the
+  naive Opti baseline beside it up to ``OPTI_MAX_N``;
+* ``scaling_lattice``: two-hills rebuilt on lattices of 26^2 ... 201^2 nodes, N = 100: the
+  engine (binary knot search) beside the same NLP with casadi's default linear knot search.
+
+Writes ``out_dir/bench-direct.json`` (sorted keys, machine and versions) and
+``out_dir/bench-direct.md`` atomically. Timings on a shared machine are noisy: the medians, not
+the minima, are reported, with the number of repeats.
+"""
+import datetime
+import os
+import platform
+import statistics
+import time
+import tomllib
+
+import casadi as ca
+import numpy as np
+
+from . import __version__, model
+from .case import SHIPPED_DIR, parse_case
+from .collocation import Coefficients
+from .direct import IPOPT_TOL, DirectProblem, straight_line_guess
+from .io import atomic_write_json, atomic_write_text
+
+BENCH_CASE = "two-hills"
+TARGET_ONE_SOLVE_S = 0.5  # issue 4: one solve at N = 100, d = 3, construction included
+TARGET_WARM_RESOLVE_S = 0.15  # issue 4: a re-solve of the built NLP from a warm start
+OPTI_MAX_N = 200  # the naive baseline is slow to build; it is measured up to this N
+LATTICE_SPACINGS = (0.04, 0.02, 0.01, 0.005)  # two-hills lattices of 26, 51, 101, 201 nodes a side
+
+
+def _median_time(fn, repeats):
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times, out
+
+
+def _case(spacing=None):
+    data = tomllib.loads((SHIPPED_DIR / f"{BENCH_CASE}.toml").read_text())
+    if spacing is not None:
+        data["terrain"]["spacing"] = spacing
+    return parse_case(data, name=BENCH_CASE)
+
+
+def opti_naive_solve(case, N, degree=3, collocation="legendre"):
+    """The baseline: the same Legendre collocation NLP (same scaling of nothing, same IPOPT
+    tolerance) written as one usually first writes it with ``casadi.Opti``, rebuilt per call.
+    Returns (J, iterations, status)."""
+    co = Coefficients(collocation, degree)
+    Ffun = case.F.casadi_function()
+    opti = ca.Opti()
+    tf = opti.variable()
+    Xk = opti.variable(2)
+    opti.subject_to(Xk == ca.DM(case.start))
+    J = 0
+    guess = straight_line_guess(case)
+    d = co.d
+    for k in range(N):
+        Xc = [opti.variable(2) for _ in range(d)]
+        chi = [opti.variable() for _ in range(d)]
+        Xend = co.D[0] * Xk
+        for j in range(1, d + 1):
+            xp = co.C[0, j - 1] * Xk
+            for r in range(1, d + 1):
+                xp = xp + co.C[r, j - 1] * Xc[r - 1]
+            P = Xc[j - 1]
+            F = Ffun(P[0], P[1])
+            g = ca.gradient(F, P)
+            vx, vy = model.velocity(g[0], g[1], chi[j - 1], case.vmax, case.wind_u(P[0], P[1]),
+                                    case.wind_v(P[0], P[1]))
+            opti.subject_to(tf / N * ca.vertcat(vx, vy) == xp)
+            J = J + co.B[j] * model.integrand(case.K, F) * tf / N
+            Xend = Xend + co.D[j] * Xc[j - 1]
+            s = (k + co.tau[j]) / N
+            opti.set_initial(Xc[j - 1], [np.interp(s, guess["t"] / guess["t"][-1], guess[a]) for a in ("x", "y")])
+            opti.set_initial(chi[j - 1], guess["chi"][0])
+        Xk = opti.variable(2)
+        opti.subject_to(Xk == Xend)
+        opti.set_initial(Xk, [np.interp((k + 1) / N, guess["t"] / guess["t"][-1], guess[a]) for a in ("x", "y")])
+    opti.subject_to(Xk == ca.DM(case.goal))
+    opti.subject_to(tf >= 1e-3)
+    opti.set_initial(tf, guess["t"][-1])
+    opti.minimize(J)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes", "tol": IPOPT_TOL})
+    try:
+        sol = opti.solve()
+        stats = sol.stats()
+        return float(sol.value(J)), int(stats["iter_count"]), str(stats["return_status"])
+    except RuntimeError:
+        stats = opti.stats()
+        return float(opti.debug.value(J)), int(stats.get("iter_count", -1)), str(stats.get("return_status"))
+
+
+def _engine_cold(case, N, **opts):
+    P = DirectProblem(case, intervals=N, **opts)
+    return P, P.solve()
+
+
+def run_bench(out_dir, quick=False):
+    """Run the benchmarks and write ``out_dir/bench-direct.json`` and ``.md``; returns the dict.
+    ``quick`` uses fewer repeats and sizes (for a smoke test), not different code."""
+    repeats = 2 if quick else 5
+    Ns = (50, 100) if quick else (50, 100, 200, 400, 800)
+    spacings = LATTICE_SPACINGS[1:3] if quick else LATTICE_SPACINGS
+    case = _case()
+    res = {}
+    # one solve, construction included
+    med, times, (P, s) = _median_time(lambda: _engine_cold(case, 100), repeats)
+    b_med, b_times, b_out = _median_time(lambda: opti_naive_solve(case, 100), 1 if quick else 3)
+    res["one_solve"] = {"N": 100, "degree": 3, "median_s": med, "times_s": times, "iterations": s.iterations,
+                        "status": s.status, "J": s.J, "target_s": TARGET_ONE_SOLVE_S,
+                        "meets_target": med <= TARGET_ONE_SOLVE_S,
+                        "baseline": {"what": "casadi.Opti, naive per-point transcription, rebuilt per solve",
+                                     "median_s": b_med, "times_s": b_times, "J": b_out[0],
+                                     "iterations": b_out[1], "status": b_out[2]}}
+    # warm re-solve of the built NLP
+    med, times, s2 = _median_time(lambda: P.solve(warm_start=s), repeats)
+    c_med, c_times, s3 = _median_time(lambda: P.solve(), repeats)
+    res["warm_resolve"] = {"N": 100, "median_s": med, "times_s": times, "iterations": s2.iterations,
+                           "status": s2.status, "J": s2.J, "target_s": TARGET_WARM_RESOLVE_S,
+                           "meets_target": med <= TARGET_WARM_RESOLVE_S,
+                           "baseline": {"what": "the built NLP re-solved cold from the straight line",
+                                        "median_s": c_med, "times_s": c_times, "iterations": s3.iterations}}
+    # growth with N
+    rows = []
+    for N in Ns:
+        med, times, (PN, sN) = _median_time(lambda: _engine_cold(case, N), 1 if N >= 400 or quick else 3)
+        row = {"N": N, "median_s": med, "iterations": sN.iterations, "status": sN.status, "J": sN.J,
+               "variables": PN.layout.n, "constraints": PN.ng}
+        if N <= OPTI_MAX_N:
+            b_med, _, b_out = _median_time(lambda: opti_naive_solve(case, N), 1)
+            row["baseline_median_s"], row["baseline_iterations"] = b_med, b_out[1]
+        rows.append(row)
+    res["scaling_N"] = rows
+    # growth with the terrain lattice
+    rows = []
+    for sp in spacings:
+        c = _case(sp)
+        med, _, (_, sl) = _median_time(lambda: _engine_cold(c, 100), repeats)
+        b_med, _, (_, bl) = _median_time(lambda: _engine_cold(c, 100, spline_lookup="linear"), repeats)
+        rows.append({"spacing": sp, "lattice": [int(c.F.xg.size), int(c.F.yg.size)], "median_s": med,
+                     "iterations": sl.iterations, "J": sl.J, "baseline_median_s": b_med,
+                     "baseline_iterations": bl.iterations,
+                     "baseline": "the same NLP with casadi.bspline's default linear knot search"})
+    res["scaling_lattice"] = rows
+    out = {"bench": "direct", "format_version": 1, "quick": bool(quick), "repeats": repeats,
+           "case": BENCH_CASE, "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+           "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+                       "cpu_count": os.cpu_count(), "python": platform.python_version()},
+           "versions": {"tfcheck": __version__, "casadi": ca.__version__, "numpy": np.__version__},
+           "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
+           "results": res}
+    os.makedirs(out_dir, exist_ok=True)
+    atomic_write_json(os.path.join(out_dir, "bench-direct.json"), out)
+    atomic_write_text(os.path.join(out_dir, "bench-direct.md"), bench_markdown(out))
+    return out
+
+
+def bench_markdown(b):
+    """The benchmark dict as a Markdown report."""
+    r = b["results"]
+    o, w = r["one_solve"], r["warm_resolve"]
+    L = [f"# Direct engine benchmark ({b['case']})", "",
+         f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, casadi "
+         f"{b['versions']['casadi']}; medians of {b['repeats']} runs. {b['note']}.", "",
+         "| measurement | engine | target | baseline | baseline is |", "|---|---|---|---|---|",
+         f"| one solve N=100 d=3, construction included | {o['median_s']:.3f} s ({o['iterations']} it) | "
+         f"<= {o['target_s']} s ({'met' if o['meets_target'] else 'missed'}) | {o['baseline']['median_s']:.3f} s "
+         f"({o['baseline']['iterations']} it) | {o['baseline']['what']} |",
+         f"| warm re-solve of the built NLP | {w['median_s']:.3f} s ({w['iterations']} it) | "
+         f"<= {w['target_s']} s ({'met' if w['meets_target'] else 'missed'}) | {w['baseline']['median_s']:.3f} s "
+         f"({w['baseline']['iterations']} it) | {w['baseline']['what']} |", "",
+         "## Solve time against N (degree 3, straight-line start, construction included)", "",
+         "| N | variables | engine | iterations | naive Opti baseline |", "|---|---|---|---|---|"]
+    for row in r["scaling_N"]:
+        base = f"{row['baseline_median_s']:.3f} s ({row['baseline_iterations']} it)" if "baseline_median_s" in row else "not run"
+        L.append(f"| {row['N']} | {row['variables']} | {row['median_s']:.3f} s | {row['iterations']} | {base} |")
+    L += ["", "## Solve time against the terrain lattice (N = 100)", "",
+          "| lattice | engine (binary knot search) | iterations | default linear knot search |", "|---|---|---|---|"]
+    for row in r["scaling_lattice"]:
+        L.append(f"| {row['lattice'][0]} x {row['lattice'][1]} | {row['median_s']:.3f} s | {row['iterations']} | "
+                 f"{row['baseline_median_s']:.3f} s |")
+    return "\n".join(L) + "\n"
