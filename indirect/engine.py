@@ -1,0 +1,239 @@
+"""The indirect engine's public API: :func:`solve_indirect` -> :class:`IndirectResult`.
+
+The paper's method (adjoint-control transformation, one-dimensional search on chi(0)): scan and
+refine every extremal from the case's start to its goal (:mod:`indirect.search`), test each for
+conjugate points (:mod:`indirect.conjugate`), and check the necessary conditions along it:
+H = 0 (Eq. 22) and H_chi = 0 (Eq. 21) with the costates of Eqs. (23)-(24), the Euler-Lagrange
+equations (Eq. 20), Legendre-Clebsch H_chichi > 0 (Eqs. 30-31) and the switching function S
+(Eq. 27) against Eq. (26) and the printed Eq. (28).
+
+Units: the case's length, time and altitude units; angles in radians, chi = 0 toward +x, a
+positive chi turns toward -y (Eq. 12). Failures (no bracket, no extremal reaching the goal) are
+``success=False`` with a ``status`` and ``message``, never exceptions.
+"""
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ocp import model, paper
+from . import conjugate as cj
+from . import search
+from .reference import HEADING_RATES, SCHEMES, ReferenceShooter, rates
+
+SHOOTERS = ("auto", "kernel", "reference")
+STATUS_MESSAGES = {0: "extremals found", 1: "no bracket found", 2: "no extremal reaches the goal"}
+EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
+EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common time grid)
+
+
+def make_shooter(case, heading_rate="exact", shooter="auto"):
+    """(shooter object, name, note): the compiled :class:`indirect.kernel.EulerKernel` when it
+    imports and builds (``"auto"``, ``"kernel"``), else :class:`ReferenceShooter`."""
+    if shooter not in SHOOTERS:
+        raise ValueError(f"unknown shooter {shooter!r} (one of {', '.join(SHOOTERS)})")
+    if heading_rate not in HEADING_RATES:
+        raise ValueError(f"unknown heading rate {heading_rate!r} (one of {', '.join(HEADING_RATES)})")
+    if shooter in ("auto", "kernel"):
+        try:
+            from .kernel import EulerKernel
+            return EulerKernel(case, heading_rate=heading_rate), "kernel", ""
+        except Exception as exc:  # noqa: BLE001 -- a missing compiler falls back, recorded
+            if shooter == "kernel":
+                raise
+            note = f"kernel unavailable ({type(exc).__name__}: {exc}); used the reference shooter"
+            return ReferenceShooter(case, heading_rate), "reference", note
+    return ReferenceShooter(case, heading_rate), "reference", ""
+
+
+def _costate_rate_function():
+    """SX Function (state (3), jet, K, V) -> d(lambda_x, lambda_y)/d(x, y, chi) (2x3): the
+    costates of Eqs. (23)-(24) (:func:`ocp.model.costates`) differentiated along the state."""
+    X, Y, chi = ca.SX.sym("X"), ca.SX.sym("Y"), ca.SX.sym("chi")
+    jet = ca.SX.sym("jet", len(model.JET_NAMES))
+    K, V = ca.SX.sym("K"), ca.SX.sym("V")
+    f = model.jet_fields(jet)
+    g = ca.gradient(f.F(X, Y), ca.vertcat(X, Y))
+    lam = ca.vertcat(*model.costates(K, f.M(X, Y), g[0], g[1], chi, V, f.u(X, Y), f.v(X, Y)))
+    Jl = ca.substitute(ca.jacobian(lam, ca.vertcat(X, Y, chi)), ca.vertcat(X, Y), ca.DM.zeros(2))
+    return ca.Function("costate_rate", [chi, jet, K, V], [Jl])
+
+
+def path_checks(case, shooter, traj):
+    """The necessary-condition checks along a Trajectory (nodes n): dict of numbers and lists.
+
+    ``H``: H along the path (Eq. 19 with Eqs. 23-24; 0 by Eq. 22); ``H_max_abs``,
+    ``H_chi_max_abs`` (Eq. 21); ``euler_lagrange_max_abs``: max |d lambda/dt + dH/d(x, y)|
+    (Eq. 20), d lambda/dt from the costates differentiated along the integrated state (this is
+    where a wrong heading-rate law shows); ``H_chichi_min`` and ``legendre_clebsch`` (Eq. 31:
+    H_chichi = (1-K) + K M > 0 without wind); ``S_min``/``S_max`` (Eq. 27) and
+    ``vmax_optimal`` (S < 0 throughout: V = V_max by Eq. 26); ``S_eq28_printed_min/max`` (the
+    printed Eq. 28, +((1-K)+KM)/V) and ``S_plus_eq28_max_abs`` = max |S + Eq. 28|;
+    ``costates``: {t, lambda_x, lambda_y}."""
+    n = traj.t.size
+    states = np.vstack([traj.x, traj.y, traj.chi])
+    jets = model.fields_jet(case, traj.x, traj.y)
+    diag = model.diagnostics_function().map(n)
+    out = diag.call({"state": states, "jet": jets.T, "K": case.K, "V": case.vmax})
+    d = {k: np.asarray(v, float).ravel() for k, v in out.items()}
+    zd = rates(shooter, np.vstack([traj.x, traj.y, traj.chi, traj.J]))
+    Jl = np.asarray(_costate_rate_function().map(n)(traj.chi[None, :], jets.T, case.K, case.vmax), float)
+    Jl = Jl.reshape(2, n, 3).transpose(1, 0, 2)
+    lam_dot = np.einsum("nij,jn->in", Jl, zd[:3])
+    el = np.abs(lam_dot - np.vstack([d["lam_x_dot"], d["lam_y_dot"]])).max()  # Eq. (20)
+    M = jets[:, model.JET_NAMES.index("M")]
+    S28 = np.array([paper.switching_printed(case.K, m, case.vmax) for m in M])  # Eq. (28) as printed
+    return {
+        "H": d["H"].tolist(),
+        "H_max_abs": float(np.abs(d["H"]).max()),
+        "H_chi_max_abs": float(np.abs(d["H_chi"]).max()),
+        "euler_lagrange_max_abs": float(el),
+        "H_chichi_min": float(d["H_chichi"].min()),
+        "legendre_clebsch": bool(d["H_chichi"].min() > 0),  # Eq. (31), strengthened form
+        "S_min": float(d["S"].min()), "S_max": float(d["S"].max()),
+        "S_sign": "negative" if d["S"].max() < 0 else "positive" if d["S"].min() > 0 else "mixed",
+        "vmax_optimal": bool(d["S"].max() < 0),  # Eq. (26): V = V_max where S < 0
+        "S_eq28_printed_min": float(S28.min()), "S_eq28_printed_max": float(S28.max()),
+        "S_plus_eq28_max_abs": float(np.abs(d["S"] + S28).max()),
+        "costates": {"t": traj.t.tolist(), "lambda_x": d["lam_x"].tolist(), "lambda_y": d["lam_y"].tolist()},
+    }
+
+
+@dataclass
+class Extremal:
+    """One extremal to the goal. ``chi0`` (rad), ``J`` (Eq. 17), ``tf``, ``miss`` (signed, length
+    units), ``local_min`` (no conjugate point in (0, tf)), ``conjugate`` (the first
+    :class:`~indirect.conjugate.ConjugatePoint` or None), ``path`` {t, x, y, chi} (lists),
+    ``costates`` {t, lambda_x, lambda_y}, ``checks`` (see :func:`path_checks`, plus the
+    bisection count against Eq. 29, D(t) and the paper's Eq. 32), and the raw objects."""
+    chi0: float
+    J: float
+    tf: float
+    miss: float
+    local_min: bool
+    conjugate: object
+    path: dict
+    costates: dict
+    checks: dict
+    trajectory: object = None
+    conjugate_test: object = None
+    bisection: object = None
+
+    def to_json(self):
+        c = self.conjugate
+        return {"chi0": self.chi0, "J": self.J, "tf": self.tf, "miss": self.miss, "local_min": self.local_min,
+                "conjugate": None if c is None else {"time": c.time, "x": c.x, "y": c.y},
+                "path": self.path, "costates": self.costates, "checks": self.checks}
+
+
+@dataclass
+class IndirectResult:
+    """Result of :func:`solve_indirect`, after scipy's ``OdeResult``: ``success``, ``status``
+    (0 extremals found, 1 no bracket found, 2 brackets but none reaches the goal), ``message``,
+    ``extremals`` (sorted by J), ``fan`` (list of {chi0, t, x, y, chi, status} or []),
+    ``search`` (the :class:`~indirect.search.SearchResult`, with the scan), ``shooter`` (which
+    integrator ran), ``counts`` and ``timings`` (seconds)."""
+    success: bool
+    status: int
+    message: str
+    heading_rate: str
+    scheme: str
+    shooter: str
+    extremals: list
+    fan: list
+    search: object
+    options: dict
+    counts: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+    def to_json(self):
+        """The ``indirect`` section of ``result.json`` (the issue's schema, plus provenance of the run)."""
+        return {"heading_rate": self.heading_rate,
+                "extremals": [e.to_json() for e in self.extremals],
+                "success": self.success, "status": self.status, "message": self.message,
+                "scheme": self.scheme, "shooter": self.shooter, "options": self.options,
+                "fan": self.fan, "counts": self.counts, "timings": self.timings,
+                "brackets": [{"lo": b.lo, "hi": b.hi, "accepted": b.accepted, "reason": b.reason,
+                              "chi0": b.chi0, "miss": b.miss} for b in self.search.brackets]}
+
+
+def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_scan=search.DEFAULT_SCAN,
+                   scan_scheme="kutta-merson", scan_steps=100, shooter="auto", t_max=None,
+                   fan=True, bisection=True, conjugate=True, paper_delta=True):
+    """Every extremal of ``case`` from start to goal, tested and checked.
+
+    ``heading_rate``: "exact" or "paper" (Eq. 25 as printed). ``scheme``/``steps``: the scheme
+    refining and polishing each extremal ("adaptive", or "kutta-merson" with ``steps`` per T_ref).
+    ``n_scan``, ``scan_scheme``, ``scan_steps``: the heading scan over (-pi, pi].
+    ``shooter``: "auto" (compiled kernel if available), "kernel" or "reference". ``t_max``:
+    time limit (default ``case.tf_max``). ``fan``: also integrate the case's [fan] headings
+    to the terrain boundary. ``bisection``: also run Fig. 2's bisection on each bracket and
+    report its count beside Eq. (29). ``conjugate``/``paper_delta``: D(t) and Eq. (32).
+    """
+    if scheme not in SCHEMES:
+        raise ValueError(f"unknown scheme {scheme!r} (one of {', '.join(SCHEMES)})")
+    if scan_scheme not in SCHEMES:
+        raise ValueError(f"unknown scan scheme {scan_scheme!r} (one of {', '.join(SCHEMES)})")
+    timings = {}
+    t0 = time.perf_counter()
+    sh, sh_name, note = make_shooter(case, heading_rate, shooter)
+    timings["build"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sr = search.find_extremals(sh, n_scan=n_scan, scan_scheme=scan_scheme, scan_steps=scan_steps,
+                               scheme=scheme, steps=steps, t_max=t_max)
+    timings["search"] = time.perf_counter() - t0
+    extremals = []
+    t_conj = t_checks = t_bis = 0.0
+    for hit in sr.extremals:
+        tr = hit.trajectory
+        t1 = time.perf_counter()
+        checks = path_checks(case, sh, tr)
+        t_checks += time.perf_counter() - t1
+        bis = None
+        if bisection:
+            t1 = time.perf_counter()
+            br = hit.bracket
+            # Fig. 2's bisection with the paper's integrator (the scan scheme), on the scan bracket
+            bis = search.bisect(sh, br.lo, br.hi, scheme=scan_scheme, steps=scan_steps, t_max=t_max)
+            t_bis += time.perf_counter() - t1
+            checks["bisection"] = {"success": bis.success, "iterations": bis.iterations,
+                                   "eq29_iterations": bis.eq29_iterations,
+                                   "e_first": bis.errors[0] if bis.errors else None,
+                                   "e_last": bis.errors[-1] if bis.errors else None,
+                                   "bracket": [br.lo, br.hi], "scheme": scan_scheme, "message": bis.message}
+        ct = None
+        local_min, conj = None, None
+        if conjugate:
+            t1 = time.perf_counter()
+            ct = cj.conjugate_test(sh, tr.chi0, hit.tf, scheme=scheme, steps=steps)
+            local_min = ct.local_min if ct.success else None
+            conj = ct.first
+            checks["D"] = {"t": ct.t.tolist(), "D": ct.D.tolist()}
+            checks["conjugate_message"] = ct.message
+            if paper_delta:
+                pdl = cj.paper_delta(sh, tr.chi0, hit.tf, EQ32_EPS, steps=EQ32_STEPS)
+                checks["eq32"] = {"mode": "heading", "eps": EQ32_EPS, "zeros": pdl.zeros,
+                                  "note": "Delta = O(eps^3): zeros of det[r_chi0, r_chi0chi0], not of D"}
+            t_conj += time.perf_counter() - t1
+        path = {"t": tr.t.tolist(), "x": tr.x.tolist(), "y": tr.y.tolist(), "chi": tr.chi.tolist()}
+        extremals.append(Extremal(search._wrap(hit.chi0), hit.J, hit.tf, hit.miss, local_min, conj, path,
+                                  checks["costates"], checks, tr, ct, bis))
+    timings.update(checks=t_checks, bisection=t_bis, conjugate=t_conj)
+    fan_out = []
+    if fan and case.fan_headings:
+        t1 = time.perf_counter()
+        chis = search.scan_headings(case.fan_headings)
+        for tr in sh.fan(chis, scheme=scan_scheme, steps=scan_steps, stop_at_closest=False, t_max=t_max):
+            fan_out.append({"chi0": tr.chi0, "t": tr.t.tolist(), "x": tr.x.tolist(), "y": tr.y.tolist(),
+                            "chi": tr.chi.tolist(), "status": tr.status})
+        timings["fan"] = time.perf_counter() - t1
+    msg = sr.message + (f"; {note}" if note else "")
+    options = {"scheme": scheme, "steps": steps, "n_scan": n_scan, "scan_scheme": scan_scheme,
+               "scan_steps": scan_steps, "t_max": case.tf_max if t_max is None else t_max,
+               "miss_tol": search.MISS_TOL, "goal_tol": search.GOAL_TOL}
+    counts = {"brackets": len(sr.brackets), "extremals": len(extremals), "shots_search": sr.nshots,
+              "scan_headings": n_scan}
+    return IndirectResult(sr.success, sr.status, msg, heading_rate, scheme, sh_name, extremals, fan_out,
+                          sr, options, counts, timings)

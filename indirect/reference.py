@@ -1,0 +1,449 @@
+"""The reference shooter: Euler solutions (Eqs. 11, 12 and a heading-rate law, V = V_max) integrated
+by :func:`scipy.integrate.solve_ivp` or a plain per-step Kutta-Merson, with right-hand sides that
+are CasADi functions of the case's own fields (:func:`ocp.model.case_fields`, MX through the
+exact spline).
+
+This is the project's plain baseline for benchmarks and an independent check of the compiled
+kernel (:mod:`indirect.kernel`); :class:`ReferenceShooter` has the kernel's API
+(``shoot``/``fan``/``misses``) and returns the shared :class:`~indirect.trajectory.Trajectory`.
+
+State z = (x, y, chi, J): position in length units, heading chi in radians (chi = 0 toward +x, a
+positive chi turns toward -y, Eq. 12), running cost J of Eq. (17). Time in the case's time unit.
+
+Variational equations (``variational=True``): w = d(x, y, chi)/d chi(0) obeys w' = A w, w(0) =
+(0, 0, 1), with A = d(x_dot, y_dot, chi_dot)/d(x, y, chi). A is a CasADi jacobian of the
+right-hand side written on the field jet (:func:`ocp.model.euler_rhs_function` or
+:func:`ocp.paper.paper_rhs_function`), chained with the exact partial derivatives of the fields
+(the spline's third partials from the same B-spline coefficients). It is not taken by AD through
+``casadi.bspline`` itself because CasADi 3.8.2 aborts the process ("double free or corruption")
+on any third derivative of a bicubic ``casadi.bspline`` (measured; second derivatives are fine).
+"""
+import math
+
+import casadi as ca
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.interpolate import NdBSpline
+from scipy.optimize import brentq
+
+from ocp import model, paper
+from .trajectory import STATUSES, Approach, Trajectory
+
+SCHEMES = ("kutta-merson", "adaptive")
+HEADING_RATES = ("exact", "paper")
+ADAPTIVE_METHOD = "DOP853"  # scipy's 8th-order Dormand-Prince pair with 7th-order dense output
+DEFAULT_RTOL = 1e-12  # adaptive scheme: relative local error per step (solve_ivp's rtol)
+DEFAULT_ATOL = 1e-14  # adaptive scheme: absolute local error per step, in state units
+DEFAULT_STEPS = 100  # fixed scheme: steps per reference time T_ref = |goal - start| / V_max
+# Event location inside one fixed step (root of the cubic Hermite interpolant): bisection
+# tolerance on the step fraction s in [0, 1]; far below the interpolant's own O(h^4) error.
+EVENT_XTOL = 1e-15
+_VAR0 = (0.0, 0.0, 1.0)  # d(x, y, chi)/d chi(0) at t = 0
+
+
+def _check_name(value, valid, what):
+    if value not in valid:
+        raise ValueError(f"unknown {what} {value!r} (one of {', '.join(valid)})")
+
+
+# ------------------------------------------------------------------------------ field partials
+class FieldPartials:
+    """Exact partial derivatives of a case's fields at points, NumPy-vectorised.
+
+    ``jet_and_gradient(x, y)`` returns the jet of :data:`ocp.model.JET_NAMES` (shape (N, 15)) and
+    its gradient d jet/d(x, y) (shape (N, 15, 2)): F to third order, M and the winds u, v to
+    second order. Spline surfaces use the B-spline coefficients of the case's surface (scipy's
+    :class:`~scipy.interpolate.NdBSpline`, the same spline ``casadi.bspline`` evaluates);
+    closed forms use CasADi AD.
+    """
+
+    def __init__(self, case):
+        self._F = self._partials(case.F, 3)
+        self._M = self._F if case.M is case.F else self._partials(case.M, 2)
+        self._u = self._expr_partials(case.wind_u, 2)
+        self._v = self._expr_partials(case.wind_v, 2)
+
+    @staticmethod
+    def _orders(order):
+        return [(i, k - i) for k in range(order + 1) for i in range(k, -1, -1)]
+
+    def _partials(self, surface, order):
+        if surface.kind == "spline":
+            spl = NdBSpline((surface.tx, surface.ty), surface.c, 3)
+            orders = self._orders(order)
+
+            def ev(x, y):
+                pts = np.stack([x, y], axis=-1)
+                return {o: spl(pts, nu=list(o)) for o in orders}
+            return ev
+        return self._expr_partials(surface.expr, order)
+
+    def _expr_partials(self, expr, order):
+        xs, ys = ca.SX.sym("x"), ca.SX.sym("y")
+        orders = self._orders(order)
+        e = ca.SX(expr(xs, ys))
+        outs = []
+        for i, j in orders:
+            d = e
+            for _ in range(i):
+                d = ca.jacobian(d, xs)
+            for _ in range(j):
+                d = ca.jacobian(d, ys)
+            outs.append(d)
+        fun = ca.Function("partials", [xs, ys], outs)
+
+        def ev(x, y):
+            res = fun.map(x.size)(x[None, :], y[None, :])
+            return {o: np.asarray(r, float).ravel() for o, r in zip(orders, res)}
+        return ev
+
+    def jet_and_gradient(self, x, y):
+        x = np.atleast_1d(np.asarray(x, float))
+        y = np.atleast_1d(np.asarray(y, float))
+        F, M, u, v = self._F(x, y), self._M(x, y), self._u(x, y), self._v(x, y)
+        # jet entries as partial orders (i, j), in JET_NAMES order
+        F_orders = [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]
+        first = [(0, 0), (1, 0), (0, 1)]
+        jet = np.stack([F[o] for o in F_orders] + [M[o] for o in first]
+                       + [u[o] for o in first] + [v[o] for o in first], axis=-1)
+        gx, gy = [], []
+        for P, orders in ((F, F_orders), (M, first), (u, first), (v, first)):
+            for i, j in orders:
+                gx.append(P[(i + 1, j)])
+                gy.append(P[(i, j + 1)])
+        grad = np.stack([np.stack(gx, axis=-1), np.stack(gy, axis=-1)], axis=-1)
+        return jet, grad
+
+
+# ------------------------------------------------------------------------------ the shooter
+class ReferenceShooter:
+    """Euler solutions of one case with scipy / plain Python integration (see module docstring).
+
+    Parameters
+    ----------
+    case : :class:`ocp.case.Case`
+    heading_rate : ``"exact"`` (chi_dot from the costates of Eqs. 23-24 by CasADi AD, winds
+        included, :func:`ocp.model.heading_rate`) or ``"paper"`` (Eq. 25 as printed,
+        :func:`ocp.paper.heading_rate_printed`, no winds in chi_dot).
+    """
+
+    name = "reference"
+
+    def __init__(self, case, heading_rate="exact"):
+        _check_name(heading_rate, HEADING_RATES, "heading rate")
+        self.case = case
+        self.heading_rate = heading_rate
+        self.goal = np.asarray(case.goal, float)
+        self.start = np.asarray(case.start, float)
+        self.extent = case.extent
+        self.V = case.vmax  # V = V_max is optimal (Eqs. 26-28)
+        self.T_ref = float(np.hypot(*(self.goal - self.start))) / self.V
+        self._rhs = self._build_rhs()
+        self._maps = {}
+        self._partials = FieldPartials(case)
+        self._jac_jet = self._build_jet_jacobian()
+
+    # ------------------------------------------------------------------ right-hand sides
+    def _build_rhs(self):
+        """MX Function z (4) -> z_dot (4) on the case's fields (exact spline through casadi.bspline)."""
+        case = self.case
+        fields = model.case_fields(case)
+        X, Y, chi, J = (ca.MX.sym(n) for n in ("x", "y", "chi", "J"))
+        F = fields.F(X, Y)
+        g = ca.gradient(F, ca.vertcat(X, Y))
+        Fx, Fy = g[0], g[1]
+        u, v = fields.u(X, Y), fields.v(X, Y)
+        xdot, ydot = model.velocity(Fx, Fy, chi, self.V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
+        if self.heading_rate == "exact":
+            chid = model.heading_rate(fields, X, Y, chi, self.V, case.K)  # Eqs. (20), (23)-(24)
+        else:
+            Hs = ca.hessian(F, ca.vertcat(X, Y))[0]
+            chid = paper.heading_rate_printed(F, Fx, Fy, Hs[0, 0], Hs[0, 1], case.K, chi, self.V)  # Eq. (25)
+        Ldot = model.integrand(case.K, fields.M(X, Y))  # Eq. (17)
+        z = ca.vertcat(X, Y, chi, J)
+        return ca.Function("reference_rhs", [z], [ca.vertcat(xdot, ydot, chid, Ldot)])
+
+    def _build_jet_jacobian(self):
+        """SX Function (state (3), jet (15)) -> (rhs (4), d rhs[:3]/d state (3x3), d rhs[:3]/d jet (3x15))."""
+        base = model.euler_rhs_function() if self.heading_rate == "exact" else paper.paper_rhs_function()
+        st = ca.SX.sym("state", 3)
+        jet = ca.SX.sym("jet", len(model.JET_NAMES))
+        out = base(st, jet, self.case.K, self.V)
+        return ca.Function("jet_jacobian", [st, jet],
+                           [out, ca.jacobian(out[:3], st), ca.jacobian(out[:3], jet)])
+
+    def _mapped(self, fun, n):
+        key = (fun.name(), n)
+        if key not in self._maps:
+            self._maps[key] = fun.map(n)
+        return self._maps[key]
+
+    def rhs(self, z):
+        """z_dot for states z of shape (4,) or (4, N) (MX case-field function)."""
+        z = np.asarray(z, float)
+        if z.ndim == 1:
+            return np.asarray(self._rhs(z), float).ravel()
+        return np.asarray(self._mapped(self._rhs, z.shape[1])(z), float)
+
+    def jacobian(self, z):
+        """A = d(x_dot, y_dot, chi_dot)/d(x, y, chi) at states z (4, N): shape (N, 3, 3)."""
+        z = np.asarray(z, float)
+        z = z[:, None] if z.ndim == 1 else z
+        n = z.shape[1]
+        jet, grad = self._partials.jet_and_gradient(z[0], z[1])
+        _, Js, Jj = self._mapped(self._jac_jet, n)(z[:3], jet.T)
+        # a mapped matrix output is the horizontal concatenation of the N blocks
+        Js = np.asarray(Js, float).reshape(3, n, 3).transpose(1, 0, 2)
+        Jj = np.asarray(Jj, float).reshape(3, n, len(model.JET_NAMES)).transpose(1, 0, 2)
+        A = Js.copy()
+        A[:, :, :2] += np.einsum("nij,njk->nik", Jj, grad)  # chain rule through the field jet
+        return A
+
+    def _aug_rhs(self, Z):
+        """Right-hand side of (z, w) with w' = A w (variational equations), Z of shape (7, N)."""
+        dz = self.rhs(Z[:4])
+        A = self.jacobian(Z[:4])
+        dw = np.einsum("nij,jn->in", A, Z[4:7])
+        return np.vstack([dz, dw])
+
+    # ------------------------------------------------------------------ event functions
+    def _closest_g(self, z, zdot):
+        """g = (r - goal) . r_dot; a closest approach is g crossing zero from below."""
+        return (z[0] - self.goal[0]) * zdot[0] + (z[1] - self.goal[1]) * zdot[1]
+
+    def _miss(self, z, zdot):
+        """Signed miss (goal - r) across the path, positive with the goal on the left."""
+        vx, vy = zdot[0], zdot[1]
+        return (vx * (self.goal[1] - z[1]) - vy * (self.goal[0] - z[0])) / np.hypot(vx, vy)
+
+    def _boundary(self, z):
+        (x0, x1), (y0, y1) = self.extent
+        return np.array([z[0] - x0, x1 - z[0], z[1] - y0, y1 - z[1]])
+
+    # ------------------------------------------------------------------ public API
+    def shoot(self, chi0, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+              variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+        """One Euler solution from (x, y) = start, chi(0) = chi0 (rad), V = V_max.
+
+        ``scheme``: ``"kutta-merson"`` (fixed step dt = T_ref / ``steps``, Merson's 5-stage
+        method; the last step is shortened to end at ``t_max``) or ``"adaptive"`` (DOP853 with
+        ``rtol``, ``atol``). ``t_max`` defaults to the case's ``tf_max``. Events as described in
+        :mod:`indirect.trajectory`. Returns a :class:`Trajectory`; integration failures are its
+        ``status == "failed"``, never exceptions.
+        """
+        _check_name(scheme, SCHEMES, "scheme")
+        t_max = self.case.tf_max if t_max is None else float(t_max)
+        if scheme == "adaptive":
+            return self._shoot_adaptive(float(chi0), stop_at_closest, variational, t_max, rtol, atol)
+        return self._km_batch(np.array([chi0], float), steps, stop_at_closest, variational, t_max)[0]
+
+    def fan(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+            variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+        """Euler solutions for every heading in ``chi0s`` (shape (N,)): a list of N Trajectory.
+        The fixed scheme runs all headings as one batch (each step one mapped CasADi call)."""
+        _check_name(scheme, SCHEMES, "scheme")
+        chi0s = np.atleast_1d(np.asarray(chi0s, float))
+        t_max = self.case.tf_max if t_max is None else float(t_max)
+        if scheme == "adaptive":
+            return [self._shoot_adaptive(c, stop_at_closest, variational, t_max, rtol, atol) for c in chi0s]
+        return self._km_batch(chi0s, steps, stop_at_closest, variational, t_max)
+
+    def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, t_max=None,
+               rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+        """Signed miss at the FIRST closest approach for every heading (NaN if there is none).
+
+        Returns a dict of arrays of shape (N,): ``miss``, ``t``, ``J``, ``x``, ``y`` (at that
+        approach, else at termination), ``status`` (index into :data:`STATUSES`) and
+        ``n_approaches`` (0 or 1: the run stops at the first approach)."""
+        trajs = self.fan(chi0s, scheme=scheme, steps=steps, stop_at_closest=True, t_max=t_max,
+                         rtol=rtol, atol=atol)
+        return trajectories_to_misses(trajs)
+
+    # ------------------------------------------------------------------ adaptive scheme
+    def _shoot_adaptive(self, chi0, stop_at_closest, variational, t_max, rtol, atol):
+        n = 7 if variational else 4
+        z0 = np.concatenate([self.start, [chi0, 0.0], _VAR0 if variational else []])
+        nfev = [0]
+
+        def f(t, z):
+            nfev[0] += 1
+            if variational:
+                return self._aug_rhs(z[:, None]).ravel()
+            return self.rhs(z[:4])
+
+        def closest(t, z):
+            return self._closest_g(z, self.rhs(z[:4]))
+        closest.terminal = bool(stop_at_closest)
+        closest.direction = 1.0
+        events = [closest]
+        for k in range(4):
+            def bnd(t, z, k=k):
+                return self._boundary(z)[k]
+            bnd.terminal = True
+            bnd.direction = -1.0
+            events.append(bnd)
+        try:
+            with np.errstate(all="ignore"):
+                sol = solve_ivp(f, (0.0, t_max), z0, method=ADAPTIVE_METHOD, rtol=rtol, atol=atol,
+                                events=events)
+        except (ValueError, RuntimeError, ArithmeticError) as exc:  # solver failure is a result
+            return self._failed(chi0, z0, f"integration failed: {exc}")
+        t, Z = sol.t, sol.y
+        if sol.status == -1 or not np.all(np.isfinite(Z)):
+            status, msg = "failed", f"integration failed: {sol.message}"
+        elif sol.status == 1:
+            if stop_at_closest and sol.t_events[0].size and sol.t_events[0][-1] == t[-1]:
+                status, msg = "closest", "stopped at the first closest approach to the goal"
+            else:
+                status, msg = "left-terrain", "left the terrain extent"
+        else:
+            status, msg = "time-limit", f"reached t_max = {t_max:g}"
+        approaches = []
+        for te, ze in zip(sol.t_events[0], sol.y_events[0]):
+            zd = self.rhs(ze[:4])
+            approaches.append(Approach(float(te), float(ze[0]), float(ze[1]),
+                                       float(self._miss(ze, zd)), float(ze[3])))
+        return Trajectory(chi0=chi0, t=t, x=Z[0], y=Z[1], chi=Z[2], J=Z[3], status=status,
+                          message=msg, approaches=approaches,
+                          dxy_dchi0=Z[4:6].T.copy() if variational else None,
+                          dchi_dchi0=Z[6].copy() if variational else None, nfev=nfev[0])
+
+    def _failed(self, chi0, z0, msg):
+        return Trajectory(chi0=chi0, t=np.array([0.0]), x=z0[:1].copy(), y=z0[1:2].copy(),
+                          chi=z0[2:3].copy(), J=np.zeros(1), status="failed", message=msg)
+
+    # ------------------------------------------------------------------ fixed-step Kutta-Merson
+    def _f_batch(self, Z, variational):
+        return self._aug_rhs(Z) if variational else self.rhs(Z)
+
+    def _km_step(self, Z, k1, h, variational):
+        """Merson's method (Kutta-Merson, the paper's integrator): 5 stages, order 4 in general
+        (the paper calls it fifth-order; it is fifth order only for linear problems)."""
+        f = lambda W: self._f_batch(W, variational)  # noqa: E731
+        k2 = f(Z + h * k1 / 3)
+        k3 = f(Z + h * (k1 + k2) / 6)
+        k4 = f(Z + h * (k1 + 3 * k3) / 8)
+        k5 = f(Z + h * (k1 / 2 - 1.5 * k3 + 2 * k4))
+        return Z + h * (k1 + 4 * k4 + k5) / 6
+
+    @staticmethod
+    def _hermite(z0, f0, z1, f1, h, s):
+        """Cubic Hermite interpolant on one step at fraction s: (state, state derivative)."""
+        h00, h10, h01, h11 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s, -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+        d00, d10, d01, d11 = 6 * s ** 2 - 6 * s, 3 * s ** 2 - 4 * s + 1, -6 * s ** 2 + 6 * s, 3 * s ** 2 - 2 * s
+        z = h00 * z0 + h10 * h * f0 + h01 * z1 + h11 * h * f1
+        zd = (d00 * z0 + d10 * h * f0 + d01 * z1 + d11 * h * f1) / h
+        return z, zd
+
+    def _locate(self, fun, lo=0.0, hi=1.0):
+        return brentq(fun, lo, hi, xtol=EVENT_XTOL, rtol=4 * np.finfo(float).eps)
+
+    def _km_batch(self, chi0s, steps, stop_at_closest, variational, t_max):
+        """Fixed-step Kutta-Merson for N headings at once; per-column events located inside the
+        step on the cubic Hermite interpolant of the step's end states and derivatives."""
+        N = chi0s.size
+        nz = 7 if variational else 4
+        Z = np.zeros((nz, N))
+        Z[0], Z[1], Z[2] = self.start[0], self.start[1], chi0s
+        if variational:
+            Z[4:7] = np.array(_VAR0)[:, None]
+        h_nom = self.T_ref / int(steps)
+        n_steps = int(math.ceil(t_max / h_nom - 1e-12))
+        Fz = self._f_batch(Z, variational)
+        ts, Zs = [0.0], [Z.copy()]
+        active = np.ones(N, bool)
+        end = [None] * N  # (step index, t_event, z_event, status)
+        approaches = [[] for _ in range(N)]
+        t = 0.0
+        g_old = self._closest_g(Z, Fz)
+        nfev = 1
+        for k in range(n_steps):
+            if not active.any():
+                break
+            h = min(h_nom, t_max - t)
+            with np.errstate(all="ignore"):
+                Zn = self._km_step(Z, Fz, h, variational)
+                Fn = self._f_batch(Zn, variational)
+            nfev += 5
+            g_new = self._closest_g(Zn, Fn)
+            bnd = self._boundary(Zn)
+            bad = ~np.all(np.isfinite(Zn), axis=0)
+            out = np.any(bnd < 0, axis=0)
+            cross = (g_old < 0) & (g_new >= 0)
+            for j in np.nonzero(active & (bad | out | cross))[0]:
+                if bad[j]:
+                    end[j] = (k, None, None, "failed")
+                    active[j] = False
+                    continue
+                herm = lambda s, j=j: self._hermite(Z[:, j], Fz[:, j], Zn[:, j], Fn[:, j], h, s)  # noqa: E731
+                s_out = 2.0
+                if out[j]:
+                    for b in np.nonzero(bnd[:, j] < 0)[0]:
+                        s_b = self._locate(lambda s, b=b: self._boundary(herm(s)[0])[b])
+                        s_out = min(s_out, s_b)
+                if cross[j]:
+                    s_c = self._locate(lambda s: self._closest_g(*herm(s)))
+                    if s_c <= s_out:
+                        ze = herm(s_c)[0]
+                        zd = self.rhs(ze[:4])
+                        approaches[j].append(Approach(t + s_c * h, float(ze[0]), float(ze[1]),
+                                                      float(self._miss(ze, zd)), float(ze[3])))
+                        if stop_at_closest:
+                            end[j] = (k, t + s_c * h, ze, "closest")
+                            active[j] = False
+                            continue
+                if s_out <= 1.0:
+                    end[j] = (k, t + s_out * h, herm(s_out)[0], "left-terrain")
+                    active[j] = False
+            t += h
+            Z, Fz, g_old = Zn, Fn, g_new
+            ts.append(t)
+            Zs.append(Z.copy())
+        ts = np.array(ts)
+        Zs = np.stack(Zs)  # (n_nodes, nz, N)
+        trajs = []
+        for j in range(N):
+            if end[j] is None:
+                n_keep, te, ze, status = len(ts), None, None, "time-limit"
+            else:
+                k, te, ze, status = end[j]
+                n_keep = k + 1  # nodes up to the start of the step holding the event
+            tt, zz = ts[:n_keep], Zs[:n_keep, :, j]
+            if te is not None:
+                tt = np.append(tt, te)
+                zz = np.vstack([zz, ze[None, :]])
+            msg = {"closest": "stopped at the first closest approach to the goal",
+                   "left-terrain": "left the terrain extent", "time-limit": f"reached t_max = {t_max:g}",
+                   "failed": "integration failed: non-finite state"}[status]
+            trajs.append(Trajectory(chi0=float(chi0s[j]), t=tt, x=zz[:, 0], y=zz[:, 1], chi=zz[:, 2],
+                                    J=zz[:, 3], status=status, message=msg, approaches=approaches[j],
+                                    dxy_dchi0=zz[:, 4:6].copy() if variational else None,
+                                    dchi_dchi0=zz[:, 6].copy() if variational else None,
+                                    nfev=nfev))
+        return trajs
+
+
+def rates(shooter, Z):
+    """(x_dot, y_dot, chi_dot, J_dot) at states Z of shape (4, N) from either shooter's own
+    right-hand side (the kernel's ``rhs`` takes and returns shape (N, 4))."""
+    Z = np.asarray(Z, float)
+    if isinstance(shooter, ReferenceShooter):
+        return shooter.rhs(Z)
+    return np.asarray(shooter.rhs(Z.T), float).T
+
+
+def trajectories_to_misses(trajs):
+    """The ``misses`` dict (see :meth:`ReferenceShooter.misses`) from Trajectories."""
+    n = len(trajs)
+    out = {k: np.full(n, np.nan) for k in ("miss", "t", "J", "x", "y")}
+    out["status"] = np.zeros(n, int)
+    out["n_approaches"] = np.zeros(n, int)
+    for i, tr in enumerate(trajs):
+        out["status"][i] = STATUSES.index(tr.status)
+        out["n_approaches"][i] = len(tr.approaches)
+        a = tr.first_approach
+        if a is not None:
+            out["miss"][i], out["t"][i], out["J"][i], out["x"][i], out["y"][i] = a.miss, a.t, a.J, a.x, a.y
+        else:
+            out["t"][i], out["J"][i], out["x"][i], out["y"][i] = tr.t[-1], tr.J[-1], tr.x[-1], tr.y[-1]
+    return out

@@ -1,0 +1,34 @@
+"""Shared helpers of the indirect-engine tests: shooter factories and constructed cases."""
+import tomllib
+
+import pytest
+
+from ocp.case import parse_case, resolve_case_path
+from indirect.reference import ReferenceShooter
+
+SHOOTERS = ("kernel", "reference")
+
+
+def make_shooter(case, name, heading_rate="exact"):
+    """The compiled kernel (skipped if it cannot build here) or the reference shooter."""
+    if name == "reference":
+        return ReferenceShooter(case, heading_rate)
+    try:
+        from indirect.kernel import EulerKernel
+        return EulerKernel(case, heading_rate=heading_rate)
+    except Exception as exc:  # noqa: BLE001 -- no compiler: the kernel variant is skipped
+        pytest.skip(f"kernel unavailable: {exc}")
+
+
+def modified_case(name, **changes):
+    """A shipped case with top-level fields replaced (e.g. goal, tf_max)."""
+    d = tomllib.loads(resolve_case_path(name).read_text())
+    d.update(changes)
+    return parse_case(d, name=f"{name}-modified")
+
+
+# The sphere case with its goal near the antipode -p/|p|^2 = (-1.6, -0.8) of the start p: both
+# arcs of the great circle through p and the goal stay inside the extent, so exactly two
+# extremals reach the goal: the short arc (J = d, no conjugate point) and the long arc
+# (J = 2 pi - d, through the antipode, its conjugate point).
+SPHERE_NEAR_ANTIPODE_GOAL = [-1.5, -0.9]

@@ -1,0 +1,118 @@
+"""The reference shooter: events located precisely against closed forms on flat terrain, the
+variational matrix against finite differences, the MX case-field right-hand side against the
+jet form, and the reference against the compiled kernel."""
+import math
+
+import numpy as np
+import pytest
+
+from ocp import model
+from ocp.case import load_case
+from indirect.reference import ReferenceShooter, SCHEMES
+from tests import oracles
+from tests.indirect_helpers import make_shooter, modified_case
+
+EVENT_TOL = 1e-12  # event times/positions on flat terrain: rounding of the located root
+FD_STEP = 1e-6  # central-difference step for the variational matrix A
+FD_TOL = 1e-8  # |A - A_fd|: O(FD_STEP^2) truncation and rounding/FD_STEP
+KERNEL_AGREE = 1e-9  # relative J between the reference (DOP853) and kernel (DP5(4)) at rtol 1e-12
+
+
+@pytest.fixture(scope="module")
+def flat():
+    return load_case("flat")
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_closest_approach_at_the_goal_on_flat_terrain(flat, scheme):
+    o = oracles.flat(flat.start, flat.goal, flat.vmax, flat.K, 1.2)
+    tr = ReferenceShooter(flat).shoot(o["chi0"], scheme=scheme)
+    a = tr.first_approach
+    assert tr.status == "closest"
+    assert abs(a.t - o["tf"]) < EVENT_TOL and abs(tr.tf - o["tf"]) < EVENT_TOL
+    assert abs(a.J - o["J"]) < EVENT_TOL * 10
+    assert math.hypot(a.x - flat.goal[0], a.y - flat.goal[1]) < EVENT_TOL
+    assert abs(a.miss) < EVENT_TOL
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_signed_miss_and_leaving_the_terrain(flat, scheme):
+    """A heading 0.1 rad above the goal's (chi lower = counter-clockwise): the goal is on the
+    right, so the miss is negative and equals -|d| sin(0.1); the path then leaves at x = 1."""
+    o = oracles.flat(flat.start, flat.goal, flat.vmax, flat.K, 1.2)
+    d = math.hypot(flat.goal[0] - flat.start[0], flat.goal[1] - flat.start[1])
+    sh = ReferenceShooter(flat)
+    tr = sh.shoot(o["chi0"] - 0.1, scheme=scheme, stop_at_closest=False)
+    assert tr.approaches[0].miss == pytest.approx(-d * math.sin(0.1), abs=EVENT_TOL)
+    assert tr.status == "left-terrain"
+    # the straight line from start at textbook angle theta hits the first boundary
+    th = -(o["chi0"] - 0.1)
+    s = min((1.0 - flat.start[0]) / math.cos(th), (1.0 - flat.start[1]) / math.sin(th))
+    assert tr.x[-1] == pytest.approx(flat.start[0] + s * math.cos(th), abs=EVENT_TOL)
+    assert tr.y[-1] == pytest.approx(flat.start[1] + s * math.sin(th), abs=EVENT_TOL)
+    assert tr.tf == pytest.approx(s / flat.vmax, abs=EVENT_TOL)
+
+
+def test_time_limit(flat):
+    tr = ReferenceShooter(flat).shoot(2.0, scheme="adaptive", t_max=0.05)
+    assert tr.status == "time-limit" and tr.tf == 0.05
+
+
+@pytest.mark.parametrize("name", ["two-hills", "two-hills-wind", "sphere", "zermelo-shear"])
+@pytest.mark.parametrize("law", ["exact", "paper"])
+def test_variational_matrix_against_finite_differences(name, law):
+    sh = ReferenceShooter(load_case(name), law)
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        z = np.array([rng.uniform(0.05, 0.95), rng.uniform(0.05, 0.95), rng.uniform(-3, 3), 0.0])
+        A = sh.jacobian(z)[0]
+        Afd = np.zeros((3, 3))
+        for k in range(3):
+            dz = np.zeros(4)
+            dz[k] = FD_STEP
+            Afd[:, k] = (sh.rhs(z + dz) - sh.rhs(z - dz))[:3] / (2 * FD_STEP)
+        assert np.abs(A - Afd).max() < FD_TOL * max(1.0, np.abs(A).max())
+
+
+def test_case_field_rhs_matches_jet_rhs():
+    """The MX right-hand side through casadi.bspline equals the jet form of ocp.model."""
+    case = load_case("two-hills-wind")
+    sh = ReferenceShooter(case)
+    rhs = model.euler_rhs_function()
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        z = np.array([rng.uniform(0.05, 0.95), rng.uniform(0.05, 0.95), rng.uniform(-3, 3), 0.0])
+        jet = model.fields_jet(case, np.array(z[0]), np.array(z[1]))
+        ref = np.asarray(rhs(z[:3], jet, case.K, case.vmax), float).ravel()
+        np.testing.assert_allclose(sh.rhs(z), ref, rtol=1e-12, atol=1e-12)
+
+
+def test_reference_agrees_with_kernel_on_two_hills():
+    case = load_case("two-hills")
+    ref, ker = ReferenceShooter(case), make_shooter(case, "kernel")
+    chi0 = 0.8081473909171316  # the cheapest extremal's heading (see test_search)
+    a = ref.shoot(chi0, scheme="adaptive").first_approach
+    b = ker.shoot(chi0, scheme="adaptive").first_approach
+    assert abs(a.J - b.J) < KERNEL_AGREE * a.J
+    assert math.hypot(a.x - b.x, a.y - b.y) < 1e-8
+    # the fixed-step scheme: same method and steps, so the step-end nodes agree to rounding; the
+    # event points come from different in-step interpolants (cubic Hermite here), O(h^4) apart
+    ta, tb = ref.shoot(chi0, steps=100), ker.shoot(chi0, steps=100)
+    n = min(ta.t.size, tb.t.size) - 1
+    assert np.abs(ta.t[:n] - tb.t[:n]).max() < 1e-13
+    assert np.abs(ta.x[:n] - tb.x[:n]).max() < 1e-12 and np.abs(ta.J[:n] - tb.J[:n]).max() < 1e-12
+    a, b = ta.first_approach, tb.first_approach
+    assert abs(a.J - b.J) < 1e-9 and math.hypot(a.x - b.x, a.y - b.y) < 1e-9
+
+
+def test_batched_misses_equal_single_shots():
+    case = modified_case("sphere", goal=[-0.2, 1.0])
+    sh = ReferenceShooter(case)
+    chis = np.array([-2.0, 0.3, 1.1, 2.9])
+    m = sh.misses(chis, steps=50)
+    for i, c in enumerate(chis):
+        a = sh.shoot(c, steps=50).first_approach
+        if a is None:
+            assert np.isnan(m["miss"][i])
+        else:
+            assert m["miss"][i] == a.miss and m["J"][i] == a.J
