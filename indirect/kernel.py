@@ -27,6 +27,7 @@ import ctypes
 import hashlib
 import math
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -54,7 +55,12 @@ ADAPTIVE_MAX_STEPS = 1_000_000
 MAX_APPROACHES = 64  # closest approaches recorded per trajectory (all are counted)
 # Rows of the shared path buffer allocated per trajectory at first (it grows on demand).
 PATH_ROWS_GUESS = 256
-COMPILE_FLAGS = ("-O2", "-std=c99", "-fPIC", "-shared")  # no -ffast-math: IEEE results
+# IEEE results: no -ffast-math, and no contraction into fused multiply-adds (ISO C mode implies
+# it; stated explicitly), so -march=native only vectorises and the numbers are bitwise those of
+# a portable build (measured: identical paths; ~30 % faster fans). A library built with
+# -march=native runs only on CPUs like the one that built it, so the cache key includes the CPU.
+COMPILE_FLAGS = ("-O3", "-std=c99", "-ffp-contract=off", "-fPIC", "-shared")
+NATIVE_FLAG = "-march=native"  # dropped if the compiler rejects it
 
 _REASONS = {0: "", 1: "the state or its rate became non-finite",
             2: "the adaptive step size underflowed", 3: "the step budget was exhausted"}
@@ -158,11 +164,28 @@ def cache_dir():
     return Path(d) if d else Path.home() / ".cache" / "tfcheck"
 
 
+def _cpu_signature():
+    """What a -march=native build depends on: the machine type and the CPU's model and flags."""
+    sig = platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith(("model name", "flags", "Features", "CPU part")):
+                    sig += line
+                if line.strip() == "":
+                    break  # the first processor is enough
+    except OSError:
+        sig += platform.processor()
+    return sig
+
+
 def build_library(source):
-    """Path of the shared library compiled from ``source`` (cached by its SHA-256; built
-    atomically). Raises :class:`CompilerNotFoundError`, or RuntimeError with the compiler's
-    output if compilation fails."""
-    key = hashlib.sha256(source.encode()).hexdigest()[:24]
+    """Path of the shared library compiled from ``source`` (cached under :func:`cache_dir` by the
+    SHA-256 of the source, the flags and the CPU; built in a temporary directory and renamed
+    into place, so parallel builders never clash). Raises :class:`CompilerNotFoundError`, or
+    RuntimeError with the compiler's output if compilation fails."""
+    flags = (*COMPILE_FLAGS, NATIVE_FLAG)
+    key = hashlib.sha256("\0".join([source, *flags, _cpu_signature()]).encode()).hexdigest()[:24]
     d = cache_dir()
     lib = d / f"kernel-{key}.so"
     if lib.is_file():
@@ -173,9 +196,11 @@ def build_library(source):
         src = Path(tmp) / f"kernel-{key}.c"
         src.write_text(source)
         out = Path(tmp) / "kernel.so"
-        res = subprocess.run([cc, *COMPILE_FLAGS, "-o", str(out), str(src), "-lm"],
-                             capture_output=True, text=True)
-        if res.returncode != 0:
+        for fl in (flags, COMPILE_FLAGS):
+            res = subprocess.run([cc, *fl, "-o", str(out), str(src), "-lm"], capture_output=True, text=True)
+            if res.returncode == 0:
+                break
+        else:
             raise RuntimeError(f"compiling the Euler kernel failed ({cc}):\n{res.stderr[-4000:]}")
         os.replace(out, lib)
     return lib

@@ -345,3 +345,31 @@ def test_missing_compiler_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setenv("TFCHECK_CACHE", str(tmp_path))  # nothing cached: it must compile
     with pytest.raises(CompilerNotFoundError, match="no-such-cc-for-tfcheck"):
         EulerKernel(load_case("flat"))
+
+
+# ------------------------------------------------------------------ spline knot lines
+ADAPTIVE_SMOOTH_TOL = 1e-11  # length: residual of the miss from its tangent over +-1e-7 rad
+
+
+def test_adaptive_miss_is_smooth_across_spline_knots(hills):
+    """The bicubic spline's third partials jump at knot lines, so the right-hand side has kinks
+    there; the adaptive scheme ends its steps on knot lines. Without that, the miss of the
+    adaptive scheme at rtol 1e-12 is noisy at ~5e-9 in chi0 (measured), too rough for a 1e-10
+    search; with it the miss is smooth to rounding."""
+    k = EulerKernel(hills)
+    d = np.linspace(-1e-7, 1e-7, 11)
+    m = k.misses(0.808 + d, scheme="adaptive")["miss"]
+    assert np.all(np.isfinite(m))
+    fit = np.polyfit(d, m, 1)
+    assert abs(fit[0]) > 1.0  # the miss does depend on chi0
+    assert np.abs(m - np.polyval(fit, d)).max() < ADAPTIVE_SMOOTH_TOL
+
+
+def test_adaptive_converges_with_tolerance_on_spline(hills):
+    """rtol 1e-12 against rtol 1e-13 on the spline terrain: J and the end point agree to ~1e-13."""
+    k = EulerKernel(hills)
+    opts = dict(stop_at_closest=False, t_max=0.8, scheme="adaptive")
+    a = k.shoot(0.3, **opts)
+    b = k.shoot(0.3, rtol=1e-13, atol=1e-15, **opts)
+    assert abs(a.J_final - b.J_final) < 1e-12
+    assert math.hypot(a.x[-1] - b.x[-1], a.y[-1] - b.y[-1]) < 1e-12

@@ -1,0 +1,299 @@
+"""Benchmarks of the compiled Euler kernel (:mod:`indirect.kernel`), each beside a plain baseline
+measured in the same run, and the Kutta-Merson convergence table.
+
+:func:`run` measures on the two-hills case (``ocp/cases/two-hills.toml``):
+
+* one extremal of 100 fixed Kutta-Merson steps (target <= 1 ms) -- baselines: scipy
+  ``solve_ivp`` per shot with a Python right-hand side (:class:`indirect.reference.ReferenceShooter`,
+  DOP853 at :data:`BASELINE_RTOL`), and the reference's own per-step Python Kutta-Merson loop;
+* a fan of 1000 headings to the terrain boundary (target <= 0.2 s) -- baseline: ``solve_ivp``
+  per shot, timed on :data:`FAN_BASELINE_SHOTS` of the headings and scaled to 1000 (marked
+  ``extrapolated``);
+* all extremals to the goal by :func:`indirect.search.find_extremals` (target <= 0.1 s) --
+  baseline: the same search on the reference shooter (Kutta-Merson refinement; one run);
+* the Kutta-Merson convergence table against the adaptive solution, on the bicubic spline
+  terrain and on the closed form of the same hills.
+
+Timings are medians of repeated runs (with min, max and the interquartile range); the machine is
+shared, so they are noisy. Results go to ``out_dir/bench-indirect.json`` (sorted keys, format
+version, machine and versions) and ``out_dir/bench-indirect.md``, written atomically.
+"""
+import datetime
+import math
+import os
+import platform
+import statistics
+import subprocess
+import time
+import tomllib
+
+import casadi
+import numpy as np
+import scipy
+
+from ocp.case import SHIPPED_DIR, load_case, parse_case
+from ocp.io import atomic_write_json, atomic_write_text
+
+from . import kernel as kmod
+from .kernel import EulerKernel
+
+FORMAT_VERSION = 1
+CASE = "two-hills"
+STEPS = 100  # Kutta-Merson steps per T_ref (the paper's extremals took about 70)
+FAN_HEADINGS = 1000
+FAN_BASELINE_SHOTS = 12  # baseline shots timed for the fan (then scaled to FAN_HEADINGS)
+REPEATS = {False: 15, True: 5}  # timing repeats (full, quick)
+# The baseline solve_ivp tolerances for a single shot: about the accuracy of 100 Kutta-Merson
+# steps on this case (the J errors of both are reported beside the timings).
+BASELINE_RTOL = 1e-8
+BASELINE_ATOL = 1e-10
+TARGETS_S = {"one_extremal": 1e-3, "fan_1000": 0.2, "all_extremals": 0.1}  # the issue's targets
+CONVERGENCE_STEPS = (25, 50, 100, 200, 400, 800)
+CONVERGENCE_CHI0 = 0.3  # rad: a curved extremal over the hills (its heading turns by > 1 rad)
+CONVERGENCE_T = 0.8  # compare the states at this time (a time-limit event: no event error)
+REFERENCE_RTOL, REFERENCE_ATOL = 1e-13, 1e-15  # the adaptive reference of the convergence table
+
+
+def _timed(fn, repeats):
+    """Run ``fn`` ``repeats`` times: (last result, timing summary in seconds)."""
+    ts, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    q = np.percentile(ts, [25, 75]) if len(ts) > 1 else (ts[0], ts[0])
+    return out, {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts),
+                 "iqr_s": float(q[1] - q[0]), "repeats": len(ts)}
+
+
+def _baseline_shooter(case):
+    """The reference shooter (scipy solve_ivp, Python right-hand side), or the minimal one here."""
+    try:
+        from .reference import ReferenceShooter
+        return ReferenceShooter(case), "indirect.reference.ReferenceShooter"
+    except ImportError:
+        return _MinimalShooter(case), "indirect.bench._MinimalShooter"
+
+
+class _MinimalShooter:
+    """A plain solve_ivp shooter (used only if indirect.reference is missing): DOP853 on a
+    CasADi MX right-hand side of the case's fields, stopping at the first closest approach or
+    on leaving the terrain; returns (J, tf) in a tiny result with ``J_final`` and ``tf``."""
+
+    def __init__(self, case):
+        import casadi as ca
+        from ocp import model
+        f = model.case_fields(case)
+        X, Y, chi = ca.MX.sym("x"), ca.MX.sym("y"), ca.MX.sym("chi")
+        g = ca.gradient(f.F(X, Y), ca.vertcat(X, Y))
+        xd, yd = model.velocity(g[0], g[1], chi, case.vmax, f.u(X, Y), f.v(X, Y))  # Eqs. (11)-(12)
+        cd = model.heading_rate(f, X, Y, chi, case.vmax, case.K)  # the exact law (Eqs. 20, 23-24)
+        Ld = model.integrand(case.K, f.M(X, Y))  # Eq. (17)
+        self._f = ca.Function("f", [ca.vertcat(X, Y, chi)], [ca.vertcat(xd, yd, cd, Ld)])
+        self.case = case
+
+    def shoot(self, chi0, scheme="adaptive", rtol=1e-8, atol=1e-10, stop_at_closest=True, **_):
+        from types import SimpleNamespace
+        from scipy.integrate import solve_ivp
+        c = self.case
+
+        def rhs(t, z):
+            return np.asarray(self._f(z[:3]), float).ravel()
+
+        def closest(t, z):
+            d = rhs(t, z)
+            return (z[0] - c.goal[0]) * d[0] + (z[1] - c.goal[1]) * d[1]
+        closest.terminal, closest.direction = bool(stop_at_closest), 1.0
+        (x0, x1), (y0, y1) = c.extent
+        evs = [closest]
+        for fn in (lambda t, z: z[0] - x0, lambda t, z: x1 - z[0], lambda t, z: z[1] - y0,
+                   lambda t, z: y1 - z[1]):
+            fn.terminal, fn.direction = True, -1.0
+            evs.append(fn)
+        sol = solve_ivp(rhs, (0, c.tf_max), [c.start[0], c.start[1], chi0, 0.0], method="DOP853",
+                        rtol=rtol, atol=atol, events=evs)
+        return SimpleNamespace(J_final=float(sol.y[3, -1]), tf=float(sol.t[-1]))
+
+    def fan(self, chis, **kw):
+        return [self.shoot(c, **kw) for c in chis]
+
+
+def _exact_variant(name):
+    """The shipped case with its analytic terrain evaluated in closed form (exact = true)."""
+    data = tomllib.loads((SHIPPED_DIR / f"{name}.toml").read_text())
+    data["terrain"]["exact"] = True
+    return parse_case(data, name=f"{name}-exact")
+
+
+def convergence_table(case, steps=CONVERGENCE_STEPS):
+    """Kutta-Merson errors at t = CONVERGENCE_T from chi0 = CONVERGENCE_CHI0 against the adaptive
+    solution (rtol 1e-13), and the observed orders log2(e(N) / e(2N)), per component."""
+    k = EulerKernel(case)
+    opts = dict(stop_at_closest=False, t_max=CONVERGENCE_T)
+    ref = k.shoot(CONVERGENCE_CHI0, scheme="adaptive", rtol=REFERENCE_RTOL, atol=REFERENCE_ATOL, **opts)
+    rows, prev = [], None
+    for n in steps:
+        tr = k.shoot(CONVERGENCE_CHI0, steps=n, **opts)
+        err = {c: abs(float(getattr(tr, c)[-1] - getattr(ref, c)[-1])) for c in ("x", "y", "chi", "J")}
+        row = {"steps": n, "errors": err}
+        if prev is not None:
+            row["orders"] = {c: (math.log2(prev[c] / err[c]) if err[c] > 0 and prev[c] > 0 else None)
+                             for c in err}
+        rows.append(row)
+        prev = err
+    return {"case": case.name, "surface": case.F.kind, "chi0": CONVERGENCE_CHI0, "t": CONVERGENCE_T,
+            "reference": {"scheme": "adaptive", "rtol": REFERENCE_RTOL, "atol": REFERENCE_ATOL,
+                          "nfev": ref.nfev}, "rows": rows}
+
+
+def _machine():
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    try:
+        cc = kmod.find_compiler()
+        ccv = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[0]
+    except (kmod.CompilerNotFoundError, OSError, IndexError):
+        ccv = None
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
+            "casadi": casadi.__version__, "compiler": ccv, "compile_flags": [*kmod.COMPILE_FLAGS, kmod.NATIVE_FLAG],
+            "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+
+
+def _entry(kernel_t, base_t, target, **extra):
+    d = {"kernel": kernel_t, "baseline": base_t, "target_s": target,
+         "meets_target": kernel_t["median_s"] <= target,
+         "speedup": base_t["median_s"] / kernel_t["median_s"] if base_t else None}
+    d.update(extra)
+    return d
+
+
+def run(out_dir, quick=False):
+    """Run the benchmarks, write ``out_dir/bench-indirect.json`` and ``.md``; return the dict."""
+    from . import search
+    reps = REPEATS[bool(quick)]
+    case = load_case(CASE)
+    t0 = time.perf_counter()
+    k = EulerKernel(case)
+    build_s = time.perf_counter() - t0
+    base, base_name = _baseline_shooter(case)
+    results = {"format_version": FORMAT_VERSION, "tool": "tfcheck indirect.bench", "case": CASE,
+               "quick": bool(quick), "machine": _machine(), "kernel_build_s": build_s,
+               "baseline_shooter": base_name, "note": "medians on a shared 2-core machine: noisy"}
+
+    # the extremals, found once (their headings are the workload of the single-shot benchmark)
+    found = search.find_extremals(k, scheme="kutta-merson", steps=STEPS)
+    chi0 = found.extremals[0].chi0 if found.extremals else -math.atan2(
+        case.goal[1] - case.start[1], case.goal[0] - case.start[0])
+    truth = k.shoot(chi0, scheme="adaptive")  # the accuracy yardstick (rtol 1e-12, knot-aligned)
+
+    # 1. one extremal of 100 fixed steps
+    tr, tk = _timed(lambda: k.shoot(chi0, steps=STEPS), max(reps, 50))
+    b_ivp, tb = _timed(lambda: base.shoot(chi0, scheme="adaptive", rtol=BASELINE_RTOL,
+                                          atol=BASELINE_ATOL), reps)
+    one = _entry(tk, tb, TARGETS_S["one_extremal"], chi0=chi0, nfev=tr.nfev, nodes=int(tr.t.size),
+                 us_per_eval=1e6 * tk["median_s"] / tr.nfev,
+                 J_error_kernel=abs(tr.J_final - truth.J_final),
+                 J_error_baseline=abs(b_ivp.J_final - truth.J_final),
+                 baseline_method=f"solve_ivp DOP853 rtol={BASELINE_RTOL:g} atol={BASELINE_ATOL:g}")
+    if hasattr(base, "_km_batch"):
+        b_km, tkm = _timed(lambda: base.shoot(chi0, steps=STEPS), reps)
+        one["baseline_python_kutta_merson"] = tkm
+        one["speedup_vs_python_kutta_merson"] = tkm["median_s"] / tk["median_s"]
+    results["one_extremal"] = one
+
+    # 2. a fan of 1000 headings to the boundary
+    chis = search.scan_headings(FAN_HEADINGS)
+    fan, tf_ = _timed(lambda: k.fan(chis, steps=STEPS, stop_at_closest=False), reps)
+    nfev = sum(t.nfev for t in fan)
+    sub = chis[:: FAN_HEADINGS // FAN_BASELINE_SHOTS][:FAN_BASELINE_SHOTS]
+    _, tsub = _timed(lambda: [base.shoot(c, scheme="adaptive", rtol=BASELINE_RTOL, atol=BASELINE_ATOL,
+                                         stop_at_closest=False) for c in sub], 1)
+    scale = FAN_HEADINGS / sub.size
+    tb_fan = {key: (v * scale if key.endswith("_s") else v) for key, v in tsub.items()}
+    tb_fan["extrapolated_from_shots"] = int(sub.size)
+    _, tm = _timed(lambda: k.misses(chis, steps=STEPS), reps)
+    results["fan_1000"] = _entry(tf_, tb_fan, TARGETS_S["fan_1000"], nfev=nfev,
+                                 us_per_eval=1e6 * tf_["median_s"] / nfev,
+                                 statuses={s: sum(t.status == s for t in fan) for s in kmod.STATUSES},
+                                 misses_scan=tm,
+                                 baseline_method="solve_ivp DOP853 per shot, scaled from a subset")
+
+    # 3. all extremals to the goal
+    res, ts = _timed(lambda: search.find_extremals(k, scheme="kutta-merson", steps=STEPS), reps)
+    res_ad, ts_ad = _timed(lambda: search.find_extremals(k), max(2, reps // 3))
+    if quick:
+        tb_all, n_base = None, None
+    else:
+        bres, tb_all = _timed(lambda: search.find_extremals(base, scheme="kutta-merson", steps=STEPS), 1)
+        n_base = len(bres.extremals)
+    results["all_extremals"] = _entry(
+        ts, tb_all, TARGETS_S["all_extremals"], refinement="kutta-merson, 100 steps",
+        extremals=[{"chi0": h.chi0, "J": h.J, "tf": h.tf, "miss": h.miss} for h in res.extremals],
+        shots=res.nshots, baseline_extremals=n_base,
+        baseline_method="find_extremals on the reference shooter (Python Kutta-Merson), one run",
+        adaptive_refinement={"timing": ts_ad, "shots": res_ad.nshots,
+                             "extremals": [{"chi0": h.chi0, "J": h.J, "miss": h.miss}
+                                           for h in res_ad.extremals]})
+
+    # 4. Kutta-Merson convergence
+    results["convergence"] = [convergence_table(case), convergence_table(_exact_variant(CASE))]
+    out_dir = os.fspath(out_dir)
+    atomic_write_json(os.path.join(out_dir, "bench-indirect.json"), results)
+    atomic_write_text(os.path.join(out_dir, "bench-indirect.md"), render_markdown(results))
+    return results
+
+
+def _ms(t):
+    return f"{1e3 * t['median_s']:.3g} ms (min {1e3 * t['min_s']:.3g}, max {1e3 * t['max_s']:.3g}, n={t['repeats']})"
+
+
+def render_markdown(r):
+    """The benchmark results as a short Markdown report."""
+    m = r["machine"]
+    lines = [f"# Indirect engine: compiled kernel benchmarks ({r['case']})", "",
+             f"{m['date']}, {m['cpu']}, {m['cores']} cores (shared: medians are noisy), "
+             f"Python {m['python']}, CasADi {m['casadi']}, {m['compiler']}; kernel build "
+             f"{r['kernel_build_s']:.2f} s (cached by source hash). Baseline: {r['baseline_shooter']}.", "",
+             "| workload | kernel (median) | baseline (median) | speed-up | target | met |",
+             "|---|---|---|---|---|---|"]
+    for key, label in (("one_extremal", "one extremal, 100 KM steps"), ("fan_1000", "fan of 1000 headings"),
+                       ("all_extremals", "all extremals to the goal")):
+        e = r[key]
+        b = _ms(e["baseline"]) if e["baseline"] else "not run (quick)"
+        if e["baseline"] and e["baseline"].get("extrapolated_from_shots"):
+            b += f", scaled from {e['baseline']['extrapolated_from_shots']} shots"
+        sp = f"{e['speedup']:.0f}x" if e["speedup"] else "-"
+        lines.append(f"| {label} | {_ms(e['kernel'])} | {b} | {sp} | {1e3 * e['target_s']:.3g} ms | "
+                     f"{'yes' if e['meets_target'] else 'NO'} |")
+    o = r["one_extremal"]
+    lines += ["", f"One extremal: {o['nfev']} right-hand-side evaluations, {o['us_per_eval']:.2f} us each; "
+                  f"J error {o['J_error_kernel']:.2g} (kernel, 100 KM steps) vs {o['J_error_baseline']:.2g} "
+                  f"(baseline, {o['baseline_method']})."]
+    if "baseline_python_kutta_merson" in o:
+        lines.append(f"Against the reference's Python Kutta-Merson loop: {_ms(o['baseline_python_kutta_merson'])}, "
+                     f"{o['speedup_vs_python_kutta_merson']:.0f}x.")
+    f = r["fan_1000"]
+    lines.append(f"Fan: {f['nfev']} evaluations, {f['us_per_eval']:.2f} us each; misses-only scan of the "
+                 f"same 1000 headings (to the first closest approach): {_ms(f['misses_scan'])}.")
+    a = r["all_extremals"]
+    lines.append(f"All extremals: {len(a['extremals'])} found with {a['shots']} shots; with adaptive "
+                 f"refinement (rtol 1e-12): {_ms(a['adaptive_refinement']['timing'])}.")
+    for c in r["convergence"]:
+        lines += ["", f"Kutta-Merson convergence, {c['case']} ({c['surface']} surface), chi0 = {c['chi0']}, "
+                      f"states at t = {c['t']} against the adaptive solution (rtol 1e-13):", "",
+                  "| steps | err x | err y | err chi | err J | order y | order J |", "|---|---|---|---|---|---|---|"]
+        for row in c["rows"]:
+            e, o_ = row["errors"], row.get("orders", {})
+            fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+            lines.append(f"| {row['steps']} | {e['x']:.2e} | {e['y']:.2e} | {e['chi']:.2e} | {e['J']:.2e} | "
+                         f"{fmt(o_.get('y'))} | {fmt(o_.get('J'))} |")
+    return "\n".join(lines) + "\n"
