@@ -1,0 +1,352 @@
+"""The direct engine against independent values: closed forms (tests/oracles.py and costates
+derived here), collocation theory (quadrature exactness, convergence orders), symmetry, the
+paper's V = vmax claim (Eqs. 26-28) and H = 0 (Eq. 22)."""
+import json
+import math
+import tomllib
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import oracles
+from ocp.case import SHIPPED_DIR, load_case, parse_case
+from ocp.collocation import SCHEMES, Coefficients
+from ocp.direct import (SPEED_AT_BOUND_REL, DirectProblem, DirectSolution, _surface_expr, bent_guess,
+                        same_solution, solve_direct, straight_line_guess)
+from ocp.io import dumps_json
+
+CLOSED_REL = 1e-9  # issue 4: J and tf within this of the closed forms after refinement
+COSTATE_ABS = 1e-6  # issue 4: costates within this of the exact ones (they are O(1) here)
+
+
+# ------------------------------------------------------------------ problem factories
+def _shipped_with(name, **changes):
+    data = tomllib.loads((SHIPPED_DIR / f"{name}.toml").read_text())
+    for key, value in changes.items():
+        table, _, field = key.rpartition(".")
+        (data[table] if table else data)[field] = value
+    return parse_case(data, name=name)
+
+
+def two_hills_exact():
+    """two-hills with its closed-form terrain (smooth to all orders: the convergence-order case)."""
+    return _shipped_with("two-hills", **{"terrain.exact": True})
+
+
+def one_hill_symmetric():
+    """One hill centred on the start-goal line, symmetric about y = 0.5: the line over the hill
+    is a stationary point by symmetry (a saddle), and the two ways around are mirror minima."""
+    return parse_case({"name": "one-hill", "K": 0.99, "start": [0.1, 0.5], "goal": [0.9, 0.5],
+                       "vehicle": {"vmax": 1.0},
+                       "terrain": {"kind": "gaussians", "extent": [[0, 1], [0, 1]], "spacing": 0.02,
+                                   "base": 1.0, "exact": True,
+                                   "hills": [{"height": 0.6, "x": 0.5, "y": 0.5, "sigma2": 0.03}]}})
+
+
+def _closed_form(name):
+    """The shipped closed-form case and its oracle (parameters read from the case itself)."""
+    c = load_case(name)
+    p, V = c.terrain.params, c.vmax
+    if name == "flat":
+        o = oracles.flat(c.start, c.goal, V, c.K, p["base"])
+    elif name == "plane-k0":
+        o = oracles.inclined_plane_k0(c.start, c.goal, V, p["slope_x"], p["slope_y"])
+    elif name == "xonly-k0":
+        o = oracles.catenary_cylinder_k0(c.start, c.goal, V)
+    elif name == "zermelo-constant":
+        o = oracles.zermelo_constant(c.start, c.goal, V, (c.wind["u"], c.wind["v"]))
+    elif name == "zermelo-shear":
+        o = oracles.zermelo_shear(c.start, c.goal, V, float(c.wind_u(0.0, 1.0)))
+    return c, o
+
+
+def _best(result):
+    assert result.success, result.message
+    return result.solutions[0]
+
+
+def assert_closed_form(sol, o, rel=CLOSED_REL):
+    """The one shared assertion: J and tf against a closed form."""
+    assert sol.success and sol.status == "Solve_Succeeded"
+    assert abs(sol.J - o["J"]) <= rel * o["J"], (sol.J, o["J"])
+    assert abs(sol.tf - o["tf"]) <= rel * o["tf"], (sol.tf, o["tf"])
+
+
+# ------------------------------------------------------------------ collocation coefficients
+@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("d", [1, 2, 3, 4, 5])
+def test_coefficients_against_casadi_and_exactness(scheme, d):
+    co = Coefficients(scheme, d)
+    np.testing.assert_allclose(co.tau_c, ca.collocation_points(d, scheme), atol=1e-14)
+    # quadrature exact to degree 2d-1 (Gauss) / 2d-2 (Radau)
+    top = 2 * d - 1 if scheme == "legendre" else 2 * d - 2
+    for k in range(top + 1):
+        assert abs(co.B[1:] @ co.tau_c ** k - 1.0 / (k + 1)) < 1e-13
+    # C differentiates and D extrapolates every polynomial of degree <= d exactly
+    for k in range(d + 1):
+        vals = co.tau ** k
+        np.testing.assert_allclose(vals @ co.C, k * co.tau_c ** max(k - 1, 0) if k else 0 * co.tau_c, atol=1e-11)
+        assert abs(vals @ co.D - 1.0) < 1e-11
+
+
+def test_spline_lookup_matches_the_model_terrain():
+    """The engine's binary knot search evaluates the very spline of Surface.casadi_function."""
+    c = load_case("two-hills")
+    x, y = ca.MX.sym("x"), ca.MX.sym("y")
+    ours = ca.Function("f", [x, y], [ca.vertcat(e := _surface_expr(c.F, x, y), ca.gradient(e, ca.vertcat(x, y)))])
+    ref_e = c.F.casadi_function()(x, y)
+    ref = ca.Function("g", [x, y], [ca.vertcat(ref_e, ca.gradient(ref_e, ca.vertcat(x, y)))])
+    pts = np.random.default_rng(0).uniform(0.0, 1.0, (2, 200))
+    a, b = np.asarray(ours.map(200)(pts[0], pts[1])), np.asarray(ref.map(200)(pts[0], pts[1]))
+    assert np.max(np.abs(a - b)) < 1e-13
+    assert np.max(np.abs(a[0] - c.F(pts[0], pts[1]))) < 1e-13  # and scipy's spline
+
+
+# ------------------------------------------------------------------ closed forms
+@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("name", ["flat", "plane-k0", "xonly-k0", "zermelo-constant", "zermelo-shear"])
+def test_closed_forms_after_refinement(name, scheme):
+    c, o = _closed_form(name)
+    r = solve_direct(c, collocation=scheme, intervals=6, guesses=[straight_line_guess(c)], second_order=False)
+    sol = _best(r)
+    assert r.status == 0 and sol.refine_converged
+    assert_closed_form(sol, o)
+    assert len(sol.mesh) >= 2 and sol.mesh[-1]["rel_change"] < 1e-8
+    if "chi0" in o:  # headings compared modulo 2 pi
+        dchi = (sol.path["chi"][0] - o["chi0"] + math.pi) % (2 * math.pi) - math.pi
+        assert abs(dchi) < 1e-6
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_costates_flat(scheme):
+    """Flat terrain: lambda = -L/V * unit direction (oracles.flat), at every collocation point."""
+    c, o = _closed_form("flat")
+    sol = DirectProblem(c, collocation=scheme, intervals=10).solve()
+    assert np.max(np.abs(sol.costates["lambda_x"] - o["lambda"][0])) < COSTATE_ABS
+    assert np.max(np.abs(sol.costates["lambda_y"] - o["lambda"][1])) < COSTATE_ABS
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_costates_constant_wind(scheme):
+    """Zermelo with a constant current: with e the unit air heading, H = 1 + lambda . (V e + w)
+    = 0 and H_chi = 0 give lambda = -e / (V + e . w), constant (derived here, not from ocp.model)."""
+    c, o = _closed_form("zermelo-constant")
+    e = np.array([math.cos(o["chi0"]), -math.sin(o["chi0"])])  # chi positive toward -y (Eq. 12)
+    w = np.array([c.wind["u"], c.wind["v"]])
+    lam = -e / (c.vmax + e @ w)
+    sol = _best(solve_direct(c, collocation=scheme, intervals=8, guesses=[straight_line_guess(c)],
+                             second_order=False))
+    assert np.max(np.abs(sol.costates["lambda_x"] - lam[0])) < COSTATE_ABS
+    assert np.max(np.abs(sol.costates["lambda_y"] - lam[1])) < COSTATE_ABS
+
+
+def test_costates_shear_current():
+    """Zermelo with u = s y (Bryson & Ho Sec. 2.7): lambda_x is constant (x does not appear in
+    H), lambda_x = -cos(theta0) / (V + s y0 cos(theta0)) from H = 0 at t = 0."""
+    c, o = _closed_form("zermelo-shear")
+    s = float(c.wind_u(0.0, 1.0))
+    th0 = -o["chi0"]
+    lam_x = -math.cos(th0) / (c.vmax + s * c.start[1] * math.cos(th0))
+    sol = _best(solve_direct(c, intervals=8, guesses=[straight_line_guess(c)], second_order=False))
+    assert np.max(np.abs(sol.costates["lambda_x"] - lam_x)) < COSTATE_ABS
+    assert sol.hamiltonian_max_abs < 1e-7 and sol.h_chi_max_abs < 1e-8
+
+
+# ------------------------------------------------------------------ convergence orders
+def _order(case, scheme, d, Ns, J_ref, guess=None):
+    errs = []
+    for N in Ns:
+        s = DirectProblem(case, collocation=scheme, degree=d, intervals=N).solve(guess=guess)
+        assert s.success
+        errs.append(abs(s.J - J_ref) / J_ref)
+    e = np.array(errs)
+    return np.polyfit(np.log(Ns), np.log(e), 1)[0] * -1, e
+
+
+@pytest.mark.parametrize("scheme,d,Ns,expected", [
+    ("legendre", 1, (4, 8, 16), 2), ("legendre", 2, (2, 4, 8), 4),
+    ("radau", 2, (4, 8, 16), 3), ("radau", 3, (2, 4, 8), 5)])
+def test_convergence_order_zermelo_shear(scheme, d, Ns, expected):
+    """Curved closed form: J error ~ h^(2d) for Legendre, h^(2d-1) for Radau (collocation doc)."""
+    c, o = _closed_form("zermelo-shear")
+    p, e = _order(c, scheme, d, Ns, o["J"])
+    assert abs(p - expected) < 0.2, (p, e)
+
+
+@pytest.fixture(scope="module")
+def two_hills_exact_reference():
+    c = two_hills_exact()
+    s = DirectProblem(c, degree=4, intervals=50).solve(guess=bent_guess(c, -0.3))
+    s = DirectProblem(c, degree=5, intervals=120).solve(guess=s)  # J error ~1e-13
+    assert s.success
+    return c, s
+
+
+@pytest.mark.parametrize("scheme,d,Ns,lo,hi", [
+    ("legendre", 2, (16, 32, 64), 3.5, 4.5),  # theory 2d = 4
+    ("legendre", 3, (12, 24, 48), 5.5, 6.8),  # theory 2d = 6
+    # Radau: theory guarantees 2d-1 (met exactly on zermelo-shear above); on two-hills the
+    # observed order is about 2d (d=2: 4.1-4.5, d=3: 5.7-5.9), so only ">= 2d-1" is asserted
+    ("radau", 2, (16, 32, 64), 2.8, 4.8),
+    ("radau", 3, (12, 24, 48), 4.8, 6.5),
+])
+def test_convergence_order_two_hills(two_hills_exact_reference, scheme, d, Ns, lo, hi):
+    """A curved case with a smooth (closed-form) terrain: the measured order of J against N."""
+    c, ref = two_hills_exact_reference
+    p, e = _order(c, scheme, d, Ns, ref.J, guess=ref)
+    assert lo <= p <= hi, (p, e)
+    assert np.all(np.diff(e) < 0)
+
+
+@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("d", [2, 3, 4])
+def test_schemes_and_degrees_converge_on_two_hills(two_hills_exact_reference, scheme, d):
+    c, ref = two_hills_exact_reference
+    s = DirectProblem(c, collocation=scheme, degree=d, intervals=16).solve(guess=bent_guess(c, -0.3))
+    assert s.success and abs(s.J - ref.J) < 1e-4 * ref.J
+    assert s.defect_max < 1e-4 and s.defect_integration_error < 0.1 * s.defect_max
+
+
+def test_a_posteriori_defect_shrinks_with_the_mesh(two_hills_exact_reference):
+    """Legendre d = 3: the local defect is O(h^(d+1)) at least; doubling N divides it by >= 8."""
+    c, ref = two_hills_exact_reference
+    d1 = DirectProblem(c, intervals=16).solve(guess=ref).defect_max
+    d2 = DirectProblem(c, intervals=32).solve(guess=ref).defect_max
+    assert d2 < d1 / 8
+
+
+# ------------------------------------------------------------------ the paper's claims
+def test_hamiltonian_vanishes_on_two_hills():
+    """Free final time: H = 0 along the extremal (Eq. 22), H_chi = 0 (Eq. 21)."""
+    c = load_case("two-hills")
+    sol = _best(solve_direct(c, intervals=25, guesses=[bent_guess(c, -0.3)], second_order=False))
+    assert sol.refine_converged
+    assert sol.hamiltonian_max_abs < 1e-5  # L ~ 1 here
+    assert sol.h_chi_max_abs < 1e-8
+    assert sol.mesh[-1]["hamiltonian_max_abs"] < sol.mesh[0]["hamiltonian_max_abs"]
+
+
+def test_speed_control_stays_at_vmax():
+    """With V a control in [vmin, vmax], the solution flies at vmax (Eqs. 26-28): the switching
+    function S = dH/dV is negative everywhere, so the upper bound is active."""
+    c = load_case("two-hills")
+    r = solve_direct(c, intervals=20, speed_control=True, refine=False)
+    assert len(r.solutions) == 2
+    for s in r.solutions:
+        assert s.success
+        assert np.min(s.path["V"]) >= c.vmax * (1 - SPEED_AT_BOUND_REL)
+        assert s.speed["S_max"] < 0
+        assert s.to_json()["speed"]["at_vmax"]
+    free = r.solutions[0]
+    fixed = _best(solve_direct(c, intervals=20, refine=False, guesses=[free]))
+    assert abs(free.J - fixed.J) < 1e-8 * fixed.J
+
+
+# ------------------------------------------------------------------ minima, saddles, merging
+def test_multistart_finds_mirror_minima_and_a_saddle():
+    c = one_hill_symmetric()
+    r = solve_direct(c, intervals=20, refine=False)
+    assert r.success and len(r.attempts) == 5 and len(r.solutions) == 3
+    a, b, saddle = r.solutions
+    # the two ways round are mirror images: equal J, y -> 1 - y
+    assert abs(a.J - b.J) < 1e-9 * a.J
+    np.testing.assert_allclose(a.path["y"], 1.0 - b.path["y"], atol=1e-6)
+    assert a.is_local_min and b.is_local_min
+    assert a.reduced_hessian["min_eig"] > 0 and b.reduced_hessian["min_eig"] > 0
+    # the straight line over the hill: IPOPT reports success, the reduced Hessian says saddle
+    assert saddle.success and saddle.guess == "straight"
+    np.testing.assert_allclose(saddle.path["y"], 0.5, atol=1e-9)
+    assert saddle.reduced_hessian["min_eig"] < 0 and saddle.reduced_hessian["n_negative"] == 1
+    assert saddle.is_local_min is False and saddle.J > a.J
+    # merging: the +/- bends of each side landed on the same solution
+    idx = {x["guess"]: x["solution"] for x in r.attempts}
+    assert idx["bent +0.15"] == idx["bent +0.3"] != idx["bent -0.15"] == idx["bent -0.3"]
+    assert not same_solution(a, b, c)
+
+
+def test_two_hills_two_minima_positive_reduced_hessian():
+    c = load_case("two-hills")
+    r = solve_direct(c, intervals=20, refine=False)
+    assert len(r.solutions) == 2 and r.solutions[0].J < r.solutions[1].J
+    for s in r.solutions:
+        assert s.is_local_min and s.reduced_hessian["min_eig"] > 0
+
+
+# ------------------------------------------------------------------ guesses and re-solves
+def test_warm_start_and_given_path_and_heading_wrap():
+    c = load_case("two-hills")
+    P = DirectProblem(c, intervals=20)
+    cold = P.solve(guess=bent_guess(c, -0.3))
+    warm = P.solve(warm_start=cold)
+    assert warm.success and warm.iterations <= 3 and abs(warm.J - cold.J) < 1e-10 * cold.J
+    path = {k: cold.path[k] for k in ("t", "x", "y", "chi")}
+    given = P.solve(guess=path)  # primal only (IPOPT's cold mode): the same minimum
+    assert given.success and abs(given.J - cold.J) < 1e-10 and same_solution(given, cold, c)
+    wrapped = P.solve(guess=dict(path, chi=path["chi"] + 6 * math.pi))
+    assert abs(wrapped.J - cold.J) < 1e-10
+    assert -math.pi < wrapped.path["chi"][1] <= math.pi
+    assert np.max(np.abs(np.diff(wrapped.path["chi"]))) < 1.0  # unwrapped along the path
+    # a solution on another mesh as the guess (multipliers interpolated)
+    fine = DirectProblem(c, intervals=40).solve(guess=cold)
+    assert fine.success and fine.iterations <= 6
+
+
+def test_failure_is_a_result_not_an_exception():
+    c = load_case("two-hills")
+    r = solve_direct(c, intervals=20, max_iter=2)
+    assert not r.success and r.status == -1 and "no start converged" in r.message
+    assert len(r.solutions) == 5
+    for s in r.solutions:
+        assert not s.success and s.status == "Maximum_Iterations_Exceeded" and s.iterations == 2
+        assert s.is_local_min is False and np.isfinite(s.J)
+    json.loads(dumps_json(r.to_json()))
+
+
+def test_unknown_options_list_the_valid_ones():
+    c = load_case("flat")
+    with pytest.raises(ValueError, match="valid options:.*collocation.*refine_tol"):
+        solve_direct(c, colocation="radau")
+    with pytest.raises(ValueError, match="did you mean 'collocation'"):
+        DirectProblem(c, colocation="radau")
+    with pytest.raises(ValueError, match="one of legendre, radau"):
+        DirectProblem(c, collocation="lobatto")
+    with pytest.raises(ValueError, match="warm_start"):
+        DirectProblem(c, intervals=5).solve(warm_start=DirectProblem(c, intervals=6).solve())
+
+
+def test_json_schema_and_sorting():
+    c = load_case("two-hills")
+    r = solve_direct(c, intervals=20, refine=False)
+    d = json.loads(dumps_json(r.to_json()))
+    keys = {"J", "tf", "success", "status", "iterations", "intervals", "degree", "reduced_hessian_min_eig",
+            "hamiltonian_max_abs", "path", "costates", "mesh"}
+    assert [s["J"] for s in d["solutions"]] == sorted(s["J"] for s in d["solutions"])
+    for s in d["solutions"]:
+        assert keys <= set(s)
+        assert set(s["path"]) == {"t", "x", "y", "chi", "V"}
+        assert set(s["costates"]) == {"t", "lambda_x", "lambda_y"}
+        n = len(s["path"]["t"])
+        assert all(len(v) == n for v in s["path"].values()) and n == 20 * 4 + 1
+        assert len(s["costates"]["t"]) == 20 * 3
+        assert s["path"]["x"][0] == pytest.approx(c.start[0], abs=1e-12)
+        assert s["path"]["y"][-1] == pytest.approx(c.goal[1], abs=1e-12)
+        assert np.all(np.diff(s["path"]["t"]) > 0)
+
+
+def test_radau_path_has_no_duplicate_nodes():
+    c = load_case("flat")
+    s = DirectProblem(c, collocation="radau", intervals=5).solve()
+    assert len(s.path["t"]) == 5 * 3 + 1 and np.all(np.diff(s.path["t"]) > 0)
+    assert s.path["t"][-1] == pytest.approx(s.tf)
+    assert isinstance(s, DirectSolution)
+
+
+def test_figures(tmp_path):
+    from ocp.direct_plot import plot_direct, plot_mesh_convergence
+    c = load_case("two-hills")
+    r = solve_direct(c, intervals=20, refine_tol=1e-6, second_order=False)
+    for f, args in ((plot_direct, (c, r)), (plot_mesh_convergence, (r,))):
+        p = tmp_path / f"{f.__name__}.png"
+        assert f(*args, p) == p
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
