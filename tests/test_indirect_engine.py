@@ -1,0 +1,125 @@
+"""The public API: solve_indirect on the sphere near its antipode (two extremals, one with the
+conjugate point), on two-hills (every extremal, local minima, the fan), with the printed law
+Eq. (25) measured against the exact law, the JSON schema, failures as results, and the figures."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ocp.case import load_case
+from ocp.io import dumps_json
+from indirect.engine import solve_indirect
+from indirect.plot import plot_indirect
+from tests import oracles
+from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, modified_case
+
+RESIDUAL_TOL = 1e-12  # |H| and |H_chi| along an extremal (zero by construction, Eqs. 21-22)
+EL_TOL = 1e-9  # Euler-Lagrange residual (Eq. 20) of the exact law along its extremals
+LOCATION_TOL = 1e-6  # conjugate point against the antipode
+EXTREMAL_KEYS = {"chi0", "J", "tf", "miss", "local_min", "conjugate", "path", "checks"}
+
+
+@pytest.fixture(scope="module", params=SHOOTERS)
+def sphere_result(request):
+    case = modified_case("sphere", goal=SPHERE_NEAR_ANTIPODE_GOAL)
+    res = solve_indirect(case, shooter="auto" if request.param == "kernel" else "reference", n_scan=120)
+    if request.param == "kernel" and res.shooter != "kernel":
+        pytest.skip("kernel unavailable")
+    return case, res
+
+
+def test_sphere_extremals_and_conjugate_point(sphere_result):
+    case, res = sphere_result
+    assert res.success and res.status == 0
+    d = oracles.sphere_distance(case.start, case.goal)
+    short, long_ = res.extremals
+    assert short.J == pytest.approx(d, rel=1e-9) and long_.J == pytest.approx(2 * math.pi - d, rel=1e-9)
+    assert short.local_min is True and short.conjugate is None
+    assert long_.local_min is False
+    o = oracles.sphere_conjugate_point(case.start)
+    assert math.hypot(long_.conjugate.x - o["x"], long_.conjugate.y - o["y"]) < LOCATION_TOL
+    for e in res.extremals:
+        c = e.checks
+        assert abs(e.miss) < 1e-10
+        assert c["H_max_abs"] < RESIDUAL_TOL and c["H_chi_max_abs"] < RESIDUAL_TOL
+        assert c["euler_lagrange_max_abs"] < EL_TOL
+        assert c["legendre_clebsch"] and c["vmax_optimal"] and c["S_sign"] == "negative"
+        # no wind: S = -((1-K) + K M)/V, the printed Eq. (28) with the opposite sign
+        assert c["S_plus_eq28_max_abs"] < RESIDUAL_TOL
+        # Eq. (31): H_chichi = (1-K) + K M; M = 2/(1+r^2) > 0 along the path
+        r2 = np.asarray(e.path["x"]) ** 2 + np.asarray(e.path["y"]) ** 2
+        assert c["H_chichi_min"] == pytest.approx((2 / (1 + r2)).min(), rel=1e-9)
+        assert c["bisection"]["success"] and c["bisection"]["iterations"] > 0
+
+
+def test_json_schema(sphere_result):
+    _, res = sphere_result
+    out = json.loads(dumps_json(res.to_json()))
+    assert out["heading_rate"] == "exact"
+    assert [e["J"] for e in out["extremals"]] == sorted(e["J"] for e in out["extremals"])
+    for e in out["extremals"]:
+        assert EXTREMAL_KEYS <= set(e)
+        assert set(e["path"]) == {"t", "x", "y", "chi"}
+        assert len(e["path"]["t"]) == len(e["path"]["x"]) == len(e["checks"]["costates"]["lambda_x"])
+        assert e["conjugate"] is None or set(e["conjugate"]) == {"time", "x", "y"}
+        assert {"H_max_abs", "H_chi_max_abs", "H_chichi_min", "S_min", "S_max", "S_eq28_printed_min",
+                "bisection", "costates", "D"} <= set(e["checks"])
+    assert out["extremals"][1]["conjugate"] is not None and out["extremals"][0]["conjugate"] is None
+
+
+@pytest.fixture(scope="module")
+def two_hills():
+    case = load_case("two-hills")
+    exact = solve_indirect(case)
+    paper = solve_indirect(case, heading_rate="paper")
+    return case, exact, paper
+
+
+def test_two_hills_extremals_local_minima_and_fan(two_hills):
+    case, res, _ = two_hills
+    assert res.success and len(res.extremals) == 5
+    assert [e.local_min for e in res.extremals] == [True, True, False, False, False]
+    assert len(res.fan) == case.fan_headings and all(f["status"] == "left-terrain" for f in res.fan)
+    for e in res.extremals:
+        assert e.checks["euler_lagrange_max_abs"] < EL_TOL
+        assert e.checks["bisection"]["success"]
+
+
+def test_paper_law_against_exact_on_two_hills(two_hills):
+    """Measured: the printed Eq. (25) finds its cheapest extremal at J = 1.120837 against the exact
+    law's 1.057050 (+6.03 %), at chi0 0.630 rad against 0.808, and it violates the Euler-Lagrange
+    equations (Eq. 20) by up to 27.9 along it (the exact law: ~1e-11)."""
+    _, ex, pa = two_hills
+    assert pa.success and pa.heading_rate == "paper"
+    Je, Jp = ex.extremals[0].J, pa.extremals[0].J
+    assert Je == pytest.approx(1.05705013145, rel=1e-9)
+    assert Jp == pytest.approx(1.12083714734, rel=1e-8)
+    assert (Jp - Je) / Je == pytest.approx(0.0603, abs=5e-4)
+    assert pa.extremals[0].chi0 == pytest.approx(0.6303617, abs=1e-6)
+    assert pa.extremals[0].checks["euler_lagrange_max_abs"] == pytest.approx(27.906, rel=1e-3)
+
+
+def test_failure_is_a_result():
+    res = solve_indirect(modified_case("flat", tf_max=0.01), n_scan=36)
+    assert not res.success and res.status == 1 and "no bracket found" in res.message
+    out = res.to_json()
+    assert out["extremals"] == [] and out["success"] is False
+
+
+def test_unknown_options_list_the_valid_ones():
+    case = load_case("flat")
+    with pytest.raises(ValueError, match="adaptive"):
+        solve_indirect(case, scheme="rk4")
+    with pytest.raises(ValueError, match="exact, paper"):
+        solve_indirect(case, heading_rate="printed")
+    with pytest.raises(ValueError, match="reference"):
+        solve_indirect(case, shooter="fortran")
+
+
+def test_figures(two_hills, tmp_path):
+    case, res, _ = two_hills
+    p, d = plot_indirect(case, res, tmp_path / "two-hills.png")
+    for f in (p, d):
+        data = f.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
