@@ -49,6 +49,9 @@ BASELINE_RTOL = 1e-8
 BASELINE_ATOL = 1e-10
 TARGETS_S = {"one_extremal": 1e-3, "fan_1000": 0.2, "all_extremals": 0.1}  # the targets
 CONVERGENCE_STEPS = (25, 50, 100, 200, 400, 800)
+# On the spline the right-hand side is only Lipschitz across knot lines: the table goes further
+# to show how slowly and erratically the fixed-step error falls there.
+CONVERGENCE_STEPS_SPLINE = CONVERGENCE_STEPS + (1600, 3200, 6400)
 CONVERGENCE_CHI0 = 0.3  # rad: a curved extremal over the hills (its heading turns by > 1 rad)
 CONVERGENCE_T = 0.8  # compare the states at this time (a time-limit event: no event error)
 REFERENCE_RTOL, REFERENCE_ATOL = 1e-13, 1e-15  # the adaptive reference of the convergence table
@@ -245,7 +248,8 @@ def run(out_dir, quick=False):
                                            for h in res_ad.extremals]})
 
     # 4. Kutta-Merson convergence
-    results["convergence"] = [convergence_table(case), convergence_table(_exact_variant(CASE))]
+    results["convergence"] = [convergence_table(case, CONVERGENCE_STEPS_SPLINE),
+                              convergence_table(_exact_variant(CASE))]
     out_dir = os.fspath(out_dir)
     atomic_write_json(os.path.join(out_dir, "bench-indirect.json"), results)
     atomic_write_text(os.path.join(out_dir, "bench-indirect.md"), render_markdown(results))

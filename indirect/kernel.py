@@ -55,6 +55,7 @@ ADAPTIVE_MAX_STEPS = 1_000_000
 MAX_APPROACHES = 64  # closest approaches recorded per trajectory (all are counted)
 # Rows of the shared path buffer allocated per trajectory at first (it grows on demand).
 PATH_ROWS_GUESS = 256
+PATH_ROWS_MAX = 1 << 21  # rows of one path buffer (a larger fan runs in several compiled calls)
 # IEEE results: no -ffast-math, and no contraction into fused multiply-adds (ISO C mode implies
 # it; stated explicitly), so -march=native only vectorises and the numbers are bitwise those of
 # a portable build (measured: identical paths; ~30 % faster fans). A library built with
@@ -302,7 +303,7 @@ class EulerKernel:
         final = np.zeros((n, width))
         chunks = []  # (first heading, last heading + 1, buffer)
         i0 = 0
-        rows = max(PATH_ROWS_GUESS, min(o.max_steps + 2, 4096)) * max(n, 1)
+        rows = min(max(PATH_ROWS_GUESS, min(o.max_steps + 2, 4096)) * max(n, 1), PATH_ROWS_MAX)
         while i0 < n:
             buf = np.empty((rows, width)) if keep_paths else None
             done = self._lib.tf_run(

@@ -373,3 +373,17 @@ def test_adaptive_converges_with_tolerance_on_spline(hills):
     b = k.shoot(0.3, rtol=1e-13, atol=1e-15, **opts)
     assert abs(a.J_final - b.J_final) < 1e-12
     assert math.hypot(a.x[-1] - b.x[-1], a.y[-1] - b.y[-1]) < 1e-12
+
+
+def test_fan_survives_a_full_path_buffer(hills, monkeypatch):
+    """A path buffer too small for the fan (or even for one path) is resumed and regrown: the
+    same numbers as one call."""
+    k = EulerKernel(hills)
+    chis = np.linspace(-1.0, 1.0, 9)
+    whole = k.fan(chis)
+    monkeypatch.setattr(kmod, "PATH_ROWS_MAX", 40)  # fewer rows than one path (~100 nodes)
+    parts = k.fan(chis)
+    assert [t.status for t in parts] == [t.status for t in whole]
+    for a, b in zip(parts, whole):
+        np.testing.assert_array_equal(a.x, b.x)
+        np.testing.assert_array_equal(a.J, b.J)
