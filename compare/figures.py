@@ -8,7 +8,7 @@ import numpy as np
 from ocp.io import atomic_write_bytes
 
 EXTREMAL_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
-                    "tab:olive", "tab:cyan")
+                    "tab:olive", "tab:cyan", "tab:red", "tab:gray", "gold", "navy")
 
 
 def _plt():
@@ -109,16 +109,18 @@ def determinant_figure(case, result, path):
         if not D:
             continue
         c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
-        ax.plot(D["t"], D["D"], color=c, label=f"extremal {i} (J = {ex['J']:.6g})")
+        Dv = np.asarray(D["D"], float)
+        scale = max(float(np.max(np.abs(Dv))), 1e-300)  # each curve scaled to its own maximum
+        ax.plot(D["t"], Dv / scale, color=c, label=f"extremal {i} (J = {ex['J']:.6g}), max |D| = {scale:.3g}")
         if ex.get("conjugate"):
             ax.axvline(ex["conjugate"]["time"], color=c, ls=":", lw=1)
             ax.plot(ex["conjugate"]["time"], 0.0, "x", color=c, ms=9, mew=2)
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("t")
-    ax.set_ylabel("D(t)")
-    ax.set_title(f"{case.name}: conjugate-point determinant")
+    ax.set_ylabel("D(t) / max |D|")
+    ax.set_title(f"{case.name}: conjugate-point determinant (x: conjugate point)")
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6, loc="lower left")
     fig.tight_layout()
     return save(fig, path)
 
@@ -130,30 +132,33 @@ def overlay_figure(case, result, path):
     exs = (result.get("indirect") or {}).get("extremals", [])
     sols = (result.get("direct") or {}).get("solutions", [])
     pairs = [(p["index"], p["extremal"]) for p in (result.get("comparison") or {}).get("pairs", [])
-             if p["origin"] == "multistart" and p["extremal"] is not None]
+             if p["origin"] == "direct" and p["extremal"] is not None]
     for k, (j, i) in enumerate(pairs):
         c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
         ex, sol = exs[i], sols[j]
         ic = ex.get("costates") or (ex.get("checks") or {}).get("costates")
         if ic:
             t = np.asarray(ic.get("t", ex["path"]["t"])) / ex["tf"]
-            a1.plot(t, ic["lambda_x"], "-", color=c, lw=2, label=f"indirect {i}: lambda_x")
-            a1.plot(t, ic["lambda_y"], "-", color=c, lw=1, label=f"indirect {i}: lambda_y")
+            a1.plot(t, ic["lambda_x"], "-", color=c, lw=1.8, label=f"extremal {i}: lambda_x")
+            a1.plot(t, ic["lambda_y"], "--", color=c, lw=1.8, label=f"extremal {i}: lambda_y")
         dc = sol.get("costates")
         if dc:
             t = np.asarray(dc["t"]) / sol["tf"]
-            a1.plot(t, dc["lambda_x"], "o", color=c, ms=2.5, label=f"direct {j}: lambda_x")
-            a1.plot(t, dc["lambda_y"], "s", color=c, ms=2.0, label=f"direct {j}: lambda_y")
-        H = sol.get("hamiltonian")
-        if H:
-            a2.semilogy(np.asarray(H["t"]) / sol["tf"], np.maximum(np.abs(H["H"]), 1e-17), color=c,
+            step = max(1, t.size // 30)  # every few collocation points, so the lines stay visible
+            a1.plot(t[::step], np.asarray(dc["lambda_x"])[::step], "o", color="k", mfc="none", ms=4,
+                    label="direct: lambda_x" if k == 0 else None)
+            a1.plot(t[::step], np.asarray(dc["lambda_y"])[::step], "s", color="k", mfc="none", ms=3.5,
+                    label="direct: lambda_y" if k == 0 else None)
+        H = sol.get("hamiltonian")  # at the collocation points, where the costates are
+        if H and dc:
+            a2.semilogy(np.asarray(dc["t"]) / sol["tf"], np.maximum(np.abs(H), 1e-17), color=c,
                         label=f"direct {j}: |H|")
         Hi = (ex.get("checks") or {}).get("H")
         if Hi:
             a2.semilogy(np.asarray(ex["path"]["t"]) / ex["tf"], np.maximum(np.abs(Hi), 1e-17), "--", color=c,
                         label=f"indirect {i}: |H|")
     a1.set_xlabel("t / tf")
-    a1.set_title("costates (Eqs. 23-24 vs collocation multipliers)")
+    a1.set_title("costates: Eqs. 23-24 (lines), collocation multipliers (markers)")
     a2.set_xlabel("t / tf")
     a2.set_title("Hamiltonian residual (H = 0, Eq. 22)")
     for a in (a1, a2):

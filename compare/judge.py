@@ -41,7 +41,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     diagonal); ``H_scale`` the size of (1-K) + K M that Hamiltonian residuals are relative to."""
     extremals = list(indirect.get("extremals", []))
     direct_sols = _converged(direct.get("solutions", []))
-    warm = [w for w in direct.get("warm_starts", [])]
+    warm = [dict(w, solution=_warm_solution(w, direct)) for w in direct.get("warm_starts", [])]
     reasons, warnings = [], []
     flags = {"conjugate_point": [], "direct_cannot_hold": [], "unmatched_direct": [],
              "reduced_hessian_not_pd": [], "pair_disagreement": []}
@@ -53,9 +53,10 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
                 d[k] = float(d[k]) / H_scale
         return d
 
-    # every converged direct solution: the multi-start ones and the warm-started ones
-    pool = [("multistart", i, s) for i, s in enumerate(direct_sols)]
-    pool += [("warm", w["extremal"], w["solution"]) for w in warm if w["solution"].get("success")]
+    # every converged direct solution (and warm-start solutions given inline rather than by index)
+    pool = [("direct", i, s) for i, s in enumerate(direct_sols)]
+    pool += [("warm", w["extremal"], w["solution"]) for w in warm
+             if "solution_index" not in w and w["solution"].get("success")]
     matches = match_solutions([p[2] for p in pool], extremals, L_ref, tol.match_path)
     pairs = []
     for (origin, idx, sol), m in zip(pool, matches):
@@ -138,6 +139,16 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
                         f"(min eigenvalue {r['min_eig']:.3g})")
     return {"verdict": "disagree" if reasons else "agree", "reasons": reasons, "warnings": warnings,
             "flags": flags, "pairs": pairs, "global_candidate": gc}
+
+
+def _warm_solution(w, direct):
+    """A warm start's solution: inline (``solution``) or by index into ``direct["solutions"]``."""
+    if "solution_index" not in w:
+        return w["solution"]
+    i = w["solution_index"]
+    if i is None or not w.get("success", True):
+        return {"success": False, "status": w.get("status"), "J": w.get("J")}
+    return direct["solutions"][i]
 
 
 def extent_diagonal(extent):

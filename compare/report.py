@@ -132,7 +132,8 @@ def law_comparison(case, result_exact, tol=DEFAULT):
     from .run import run_indirect
     from .match import path_distance
     from .judge import extent_diagonal
-    paper, _ = run_indirect(case, heading_rate="paper")
+    from .run import INDIRECT_DEFAULTS
+    paper, _ = run_indirect(case, heading_rate="paper", **INDIRECT_DEFAULTS)
     ex = result_exact.get("indirect", {}).get("extremals", [])
     pe = paper.get("extremals", [])
     rows = []

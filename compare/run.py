@@ -20,6 +20,10 @@ from .tolerances import DEFAULT
 
 ENGINES = ("indirect", "direct")
 HEADING_RATES = ("exact", "paper")
+# The harness searches the first three closest approaches of every heading: an extremal that
+# first brushes past the goal (a local minimum of the distance near the start) and reaches it
+# on its second approach is missed by a first-approach search (seen on two-hills: J = 1.3501).
+INDIRECT_DEFAULTS = {"approaches": 3}
 
 
 def _engine_failure(exc):
@@ -36,18 +40,21 @@ def run_indirect(case, heading_rate="exact", **options):
 
 
 def run_direct(case, warm_paths=(), **options):
-    """The direct engine's JSON section: its multi-start ``solutions`` and one ``warm_starts``
-    entry per indirect extremal path given."""
-    from ocp.direct import DirectProblem, solve_direct
-    res = solve_direct(case, **options)
+    """The direct engine's JSON section. One :func:`ocp.direct.solve_direct` call starts from the
+    engine's multi-start guesses and from every indirect extremal path given; ``solutions`` are
+    the distinct minima, and ``warm_starts`` says, for each extremal, which solution the start on
+    it converged to (``solution_index``; None if it did not converge)."""
+    from ocp.direct import multistart_guesses, solve_direct
+    guesses = multistart_guesses(case) + list(warm_paths)
+    res = solve_direct(case, guesses=guesses, **options)
     out = res.to_json()
+    n_multi = len(guesses) - len(warm_paths)
     out["warm_starts"] = []
-    if warm_paths:
-        opts = {k: v for k, v in options.items() if k in ("collocation", "degree", "intervals", "speed_control")}
-        problem = DirectProblem(case, **opts)
-        for i, path in enumerate(warm_paths):
-            sol = problem.solve(guess=path)
-            out["warm_starts"].append({"extremal": i, "solution": sol.to_json()})
+    for i in range(len(warm_paths)):
+        a = res.attempts[n_multi + i]
+        idx = a.get("solution") if res.success else None
+        out["warm_starts"].append({"extremal": i, "solution_index": idx, "status": a["status"],
+                                   "success": bool(a["success"] and idx is not None), "J": a["J"]})
     return out, res
 
 
@@ -66,7 +73,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     if "indirect" in engines:
         t0 = time.perf_counter()
         try:
-            result["indirect"], objects["indirect"] = run_indirect(case, heading_rate, **(indirect_options or {}))
+            result["indirect"], objects["indirect"] = run_indirect(
+                case, heading_rate, **{**INDIRECT_DEFAULTS, **(indirect_options or {})})
             warm = [{k: e["path"][k] for k in ("t", "x", "y", "chi")} for e in result["indirect"]["extremals"]]
         except Exception as exc:  # noqa: BLE001 -- recorded, not raised
             result["indirect"] = {"heading_rate": heading_rate, "extremals": [], **_engine_failure(exc)}
