@@ -6,8 +6,10 @@
  * right-hand side ocp.model.variational_rhs_function, the wind jets and, for closed-form
  * surfaces, the surface jets), then this file. The model's mathematics is therefore never
  * re-typed here: this file only holds
- *   (a) a bicubic B-spline evaluator (value and partials to third order, one interval search
- *       per axis) for spline surfaces,
+ *   (a) a bicubic B-spline evaluator for spline surfaces: the B-spline is converted once to one
+ *       bicubic polynomial per knot cell (Taylor coefficients about the cell's corner, from the
+ *       B-spline basis and its derivatives); an evaluation is one interval search per axis and
+ *       Horner's rule, giving the value and partials to third order in one pass,
  *   (b) the integrators: the fixed-step Kutta-Merson scheme and the adaptive Dormand-Prince
  *       5(4) pair, on the state (x, y, chi, J) and optionally its derivative by chi(0),
  *   (c) event location (closest approach, leaving the terrain, time limit): a cubic Hermite
@@ -50,6 +52,8 @@ enum { TF_KUTTA_MERSON = 0, TF_DOPRI5 = 1 };
 typedef struct {
     const double *tx, *ty, *c; /* knots and coefficients c[i * (nty - 4) + j] (scipy tck order) */
     long ntx, nty;
+    double *pp;     /* per cell, the 16 Taylor coefficients about its lower corner (tf_spline_prepare) */
+    double gx, gy;  /* cells per unit length along x and y (first guess of the interval search) */
 } tf_spline;
 
 typedef struct {
@@ -78,6 +82,20 @@ static long tf_interval(const double *t, long nt, double x)
         if (x >= t[mid]) lo = mid; else hi = mid;
     }
     return lo;
+}
+
+/* The same interval, starting from the guess of a near-uniform knot vector (g cells per unit
+ * length) and walking to the right cell: the same answer as tf_interval, in O(1) on lattices. */
+static long tf_interval_guess(const double *t, long nt, double g, double x)
+{
+    long last = nt - 5;
+    if (!(x >= t[4])) return 3;      /* also NaN */
+    if (x >= t[last]) return last;
+    double q = 3.0 + (x - t[3]) * g;
+    long l = q < 3.0 ? 3 : (q > (double)last ? last : (long)q);
+    while (l < last && x >= t[l + 1]) l++;
+    while (l > 3 && x < t[l]) l--;
+    return l;
 }
 
 /* ders[k][j]: k-th derivative (k = 0..3) of the cubic B-spline N_{l-3+j}(u), j = 0..3
@@ -130,36 +148,72 @@ static void tf_basis(const double *U, long l, double u, double ders[4][4])
     }
 }
 
+/* Converts the B-spline to one bicubic polynomial per cell: pp[16 * cell + 4 a + b] is the
+ * coefficient of (x - tx[l])^a (y - ty[m])^b, i.e. the partial D^(a,b) S at the cell's lower
+ * corner over a! b!, from the cell's own basis functions (Algorithm A2.3 above). Cells are the
+ * knot intervals l = 3 .. ntx-5 (x) by m = 3 .. nty-5 (y), row-major. */
+void tf_spline_prepare(tf_spline *s)
+{
+    static const double fact[4] = {1.0, 1.0, 2.0, 6.0};
+    long ny = s->nty - 4, ncy = s->nty - 7;
+    for (long l = 3; l <= s->ntx - 5; l++)
+        for (long m = 3; m <= s->nty - 5; m++) {
+            double bx[4][4], by[4][4], T[4][4];
+            tf_basis(s->tx, l, s->tx[l], bx);
+            tf_basis(s->ty, m, s->ty[m], by);
+            const double *c0 = s->c + (l - 3) * ny + (m - 3);
+            for (int a = 0; a < 4; a++)
+                for (int j = 0; j < 4; j++) {
+                    double acc = 0.0;
+                    for (int i = 0; i < 4; i++) acc += c0[i * ny + j] * bx[a][i];
+                    T[a][j] = acc;
+                }
+            double *pp = s->pp + 16 * ((l - 3) * ncy + (m - 3));
+            for (int a = 0; a < 4; a++)
+                for (int b = 0; b < 4; b++) {
+                    double d = 0.0;
+                    for (int j = 0; j < 4; j++) d += T[a][j] * by[b][j];
+                    pp[4 * a + b] = d / (fact[a] * fact[b]);
+                }
+        }
+}
+
 /* Value and partials of a bicubic spline at (x, y): out = S Sx Sy Sxx Sxy Syy for order 2,
- * followed by Sxxx Sxxy Sxyy Syyy for order 3. */
+ * followed by Sxxx Sxxy Sxyy Syyy for order 3. One interval search per axis, then Horner on the
+ * cell's polynomial (tf_spline_prepare). */
 static void tf_spline_jet(const tf_spline *s, double x, double y, int order, double *out)
 {
-    long lx = tf_interval(s->tx, s->ntx, x), ly = tf_interval(s->ty, s->nty, y);
-    long ny = s->nty - 4;
-    double bx[4][4], by[4][4], T[4][4];
-    tf_basis(s->tx, lx, x, bx);
-    tf_basis(s->ty, ly, y, by);
-    const double *c0 = s->c + (lx - 3) * ny + (ly - 3);
-    for (int a = 0; a <= order; a++)
-        for (int j = 0; j < 4; j++) {
-            double acc = 0.0;
-            for (int i = 0; i < 4; i++) acc += c0[i * ny + j] * bx[a][i];
-            T[a][j] = acc;
-        }
-#define TF_DOT(a, b) (T[a][0] * by[b][0] + T[a][1] * by[b][1] + T[a][2] * by[b][2] + T[a][3] * by[b][3])
-    out[0] = TF_DOT(0, 0);
-    out[1] = TF_DOT(1, 0);
-    out[2] = TF_DOT(0, 1);
-    out[3] = TF_DOT(2, 0);
-    out[4] = TF_DOT(1, 1);
-    out[5] = TF_DOT(0, 2);
-    if (order >= 3) {
-        out[6] = TF_DOT(3, 0);
-        out[7] = TF_DOT(2, 1);
-        out[8] = TF_DOT(1, 2);
-        out[9] = TF_DOT(0, 3);
+    long lx = tf_interval_guess(s->tx, s->ntx, s->gx, x), ly = tf_interval_guess(s->ty, s->nty, s->gy, y);
+    const double *a = s->pp + 16 * ((lx - 3) * (s->nty - 7) + (ly - 3));
+    double u = x - s->tx[lx], v = y - s->ty[ly];
+    double P0[4], P1[4], P2[4], P3[4]; /* for each power of u: the polynomial in v and its v-derivatives */
+    for (int i = 0; i < 4; i++) {
+        const double *c = a + 4 * i;
+        P0[i] = ((c[3] * v + c[2]) * v + c[1]) * v + c[0];
+        P1[i] = (3.0 * c[3] * v + 2.0 * c[2]) * v + c[1];
+        P2[i] = 6.0 * c[3] * v + 2.0 * c[2];
+        P3[i] = 6.0 * c[3];
     }
-#undef TF_DOT
+#define TF_H0(P) (((P[3] * u + P[2]) * u + P[1]) * u + P[0])
+#define TF_H1(P) ((3.0 * P[3] * u + 2.0 * P[2]) * u + P[1])
+#define TF_H2(P) (6.0 * P[3] * u + 2.0 * P[2])
+#define TF_H3(P) (6.0 * P[3])
+    out[0] = TF_H0(P0);
+    out[1] = TF_H1(P0);
+    out[2] = TF_H0(P1);
+    out[3] = TF_H2(P0);
+    out[4] = TF_H1(P1);
+    out[5] = TF_H0(P2);
+    if (order >= 3) {
+        out[6] = TF_H3(P0);
+        out[7] = TF_H2(P1);
+        out[8] = TF_H1(P2);
+        out[9] = TF_H0(P3);
+    }
+#undef TF_H0
+#undef TF_H1
+#undef TF_H2
+#undef TF_H3
 }
 
 /* ------------------------------------------------------------------ fields and right-hand side */

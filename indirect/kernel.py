@@ -75,7 +75,8 @@ class CompilerNotFoundError(RuntimeError):
 # ------------------------------------------------------------------ ctypes mirrors of kernel.c
 class _Spline(ctypes.Structure):
     _fields_ = [("tx", ctypes.POINTER(ctypes.c_double)), ("ty", ctypes.POINTER(ctypes.c_double)),
-                ("c", ctypes.POINTER(ctypes.c_double)), ("ntx", ctypes.c_long), ("nty", ctypes.c_long)]
+                ("c", ctypes.POINTER(ctypes.c_double)), ("ntx", ctypes.c_long), ("nty", ctypes.c_long),
+                ("pp", ctypes.POINTER(ctypes.c_double)), ("gx", ctypes.c_double), ("gy", ctypes.c_double)]
 
 
 class _Model(ctypes.Structure):
@@ -241,7 +242,7 @@ class EulerKernel:
         self._keep = []
         self._model = _Model()
         self._model.F = self._spline(case.F)
-        self._model.M = self._spline(case.M)
+        self._model.M = self._spline(case.M) if case.M is not case.F else _Spline()
         self._model.K, self._model.V = case.K, case.vmax
         self._model.goal[0], self._model.goal[1] = case.goal
         (self._model.xmin, self._model.xmax), (self._model.ymin, self._model.ymax) = case.extent
@@ -259,9 +260,13 @@ class EulerKernel:
         assert SPLINE_DEGREE == 3
         tx, ty = np.ascontiguousarray(surface.tx), np.ascontiguousarray(surface.ty)
         c = np.ascontiguousarray(surface.c, dtype=float)
-        self._keep += [tx, ty, c]
-        s.tx, s.ty, s.c = _ptr(tx), _ptr(ty), _ptr(c)
+        pp = np.empty(16 * (tx.size - 7) * (ty.size - 7))  # filled by tf_spline_prepare
+        self._keep += [tx, ty, c, pp]
+        s.tx, s.ty, s.c, s.pp = _ptr(tx), _ptr(ty), _ptr(c), _ptr(pp)
         s.ntx, s.nty = tx.size, ty.size
+        s.gx = (tx.size - 7) / (tx[-4] - tx[3])
+        s.gy = (ty.size - 7) / (ty[-4] - ty[3])
+        self._lib.tf_spline_prepare(ctypes.byref(s))
         return s
 
     # -------------------------------------------------------------- options
@@ -340,6 +345,8 @@ class EulerKernel:
         the same options and results as :meth:`shoot` (bitwise the same numbers)."""
         o = self._options(scheme, steps, stop_at_closest, variational, t_max, rtol, atol)
         r = self._run(chi0s, o, keep_paths=True)
+        for key in ("status", "n_app", "nfev", "chi0"):
+            r[f"{key}_list"] = r[key].tolist()
         out = []
         for lo, hi, buf in r["chunks"]:
             for i in range(lo, hi):
@@ -370,12 +377,11 @@ class EulerKernel:
         return out
 
     def _trajectory(self, r, i, rows, variational):
-        st = int(r["status"][i])
-        status = STATUSES[st]
-        k = int(r["n_app"][i])
-        apps = [Approach(*(float(v) for v in r["app"][i, j, [0, 1, 2, 3, 4]]))
-                for j in range(min(k, MAX_APPROACHES))]
-        t, x, y, chi, J = (rows[:, c].copy() for c in range(5))
+        status = STATUSES[r["status_list"][i]]
+        k = r["n_app_list"][i]
+        apps = [Approach(*row) for row in r["app"][i, :min(k, MAX_APPROACHES)].tolist()]  # (t, x, y, miss, J)
+        cols = rows.T.copy()  # one allocation; t, x, y, chi, J are its rows
+        t, x, y, chi, J = cols[:5]
         if status == "closest":
             a = apps[0]
             msg = f"closest approach to the goal at t = {a.t:.12g}, signed miss {a.miss:.6g}"
@@ -387,11 +393,11 @@ class EulerKernel:
             msg = f"integration failed at t = {t[-1]:.12g}: {_REASONS[int(r['reason'][i])]}"
         if k > MAX_APPROACHES:
             msg += f" ({k} closest approaches, the first {MAX_APPROACHES} recorded)"
-        return Trajectory(chi0=float(r["chi0"][i]), t=t, x=x, y=y, chi=chi, J=J, status=status,
+        return Trajectory(chi0=r["chi0_list"][i], t=t, x=x, y=y, chi=chi, J=J, status=status,
                           message=msg, approaches=apps,
-                          dxy_dchi0=rows[:, 5:7].copy() if variational else None,
-                          dchi_dchi0=rows[:, 7].copy() if variational else None,
-                          nfev=int(r["nfev"][i]))
+                          dxy_dchi0=cols[5:7].T.copy() if variational else None,
+                          dchi_dchi0=cols[7] if variational else None,
+                          nfev=r["nfev_list"][i])
 
     # -------------------------------------------------------------- compiled pieces, for tests
     def fields(self, x, y, order=3):
