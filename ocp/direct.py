@@ -72,7 +72,9 @@ REDUCED_HESSIAN_MAX_VARIABLES = 1200  # the second-order check is dense linear a
 SPEED_AT_BOUND_REL = 1e-6  # "V = vmax held": max (vmax - V) / vmax along the solution below this
 DEFECT_SUBSTEPS = 32  # RK4 substeps per interval for the a posteriori defect; the RK4 error
 #   estimate (the 16- vs 32-step difference / 15) is reported beside it and must be far smaller
-BEND_AMOUNTS = (0.15, 0.3)  # multi-start: paths bent to each side by these fractions of |d|
+BEND_AMOUNTS = (0.15, 0.3, 0.5)  # multi-start: paths bent to each side by these fractions of |d|
+SKEW_PEAKS = (0.3, 0.7)  # ... and bent by the largest amount with the bulge's peak at these
+#   fractions of the way (two-hills has a third minimum that only a skewed start finds)
 GUESS_MARGIN = 1e-3  # bent guesses are kept this fraction of the extent inside its edges
 
 TOLERANCES = {k: v for k, v in dict(globals()).items()
@@ -95,7 +97,7 @@ PROBLEM_OPTIONS = {"collocation": "legendre", "degree": 3, "intervals": 50, "spe
                    "max_iter": IPOPT_MAX_ITER, "ipopt_tol": IPOPT_TOL, "verbose": False,
                    "ipopt_options": None, "spline_lookup": SPLINE_LOOKUP}
 SPLINE_LOOKUPS = ("binary", "linear")
-SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "refine": True,
+SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "skew_peaks": SKEW_PEAKS, "refine": True,
                  "refine_tol": REFINE_TOL, "refine_by": "intervals",
                  "max_intervals": REFINE_MAX_INTERVALS, "max_degree": REFINE_MAX_DEGREE,
                  "second_order": True}
@@ -236,19 +238,24 @@ class DirectResult:
 # ------------------------------------------------------------------------------ guesses
 def straight_line_guess(case, n=101):
     """The straight segment start -> goal flown at vmax: a path dict (t, x, y, chi)."""
-    return bent_guess(case, 0.0, n)
+    return bent_guess(case, 0.0, n=n)
 
 
-def bent_guess(case, amount, n=101):
-    """A path bent to one side of the straight line: r(s) = start + s d + amount |d| sin(pi s) n
-    with n the left normal of d (amount > 0 bends toward +y for d along +x), clipped into the
-    extent; flown at vmax. chi from the flat-terrain relation (x_dot, y_dot) ~ V (cos, -sin)."""
+def bent_guess(case, amount, peak=0.5, n=101):
+    """A path bent to one side of the straight line: r(s) = start + s d + amount |d| sin(pi s^q) n
+    with n the left normal of d (amount > 0 bends toward +y for d along +x) and q chosen so the
+    bulge peaks at s = ``peak`` (q = 1 for 0.5); clipped into the extent; flown at vmax. chi
+    from the flat-terrain relation (x_dot, y_dot) ~ V (cos chi, -sin chi) (Eqs. 11-12)."""
+    if not 0.0 < peak < 1.0:
+        raise ValueError(f"peak must lie in (0, 1), got {peak!r}")
     p0, p1 = np.asarray(case.start, float), np.asarray(case.goal, float)
     d = p1 - p0
     dist = float(np.hypot(*d))
     nrm = np.array([-d[1], d[0]]) / dist if dist > 0 else np.array([0.0, 1.0])
     s = np.linspace(0.0, 1.0, n)
-    r = p0[None, :] + s[:, None] * d[None, :] + amount * dist * np.sin(np.pi * s)[:, None] * nrm[None, :]
+    q = math.log(0.5) / math.log(peak)
+    bulge = amount * dist * np.sin(np.pi * s ** q)
+    r = p0[None, :] + s[:, None] * d[None, :] + bulge[:, None] * nrm[None, :]
     (x0, x1), (y0, y1) = case.extent
     mx, my = GUESS_MARGIN * (x1 - x0), GUESS_MARGIN * (y1 - y0)
     r[:, 0] = np.clip(r[:, 0], x0 + mx, x1 - mx)
@@ -258,14 +265,20 @@ def bent_guess(case, amount, n=101):
     t = np.concatenate([[0.0], np.cumsum(seg)]) / case.vmax
     dr = np.gradient(r, s, axis=0)
     chi = np.unwrap(-np.arctan2(dr[:, 1], dr[:, 0]))  # Eq. (12): positive chi turns toward -y
-    return {"t": t, "x": r[:, 0], "y": r[:, 1], "chi": chi, "label": f"bent {amount:+g}" if amount else "straight"}
+    label = "straight" if not amount else f"bent {amount:+g}" + ("" if peak == 0.5 else f" peak {peak:g}")
+    return {"t": t, "x": r[:, 0], "y": r[:, 1], "chi": chi, "label": label}
 
 
-def multistart_guesses(case, amounts=BEND_AMOUNTS):
-    """The straight line and paths bent to either side by each of ``amounts`` (fractions of |d|)."""
+def multistart_guesses(case, amounts=BEND_AMOUNTS, skew_peaks=SKEW_PEAKS):
+    """The straight line; paths bent to either side by each of ``amounts`` (fractions of |d|);
+    and bent by the largest amount with the bulge's peak at each of ``skew_peaks``."""
     out = [straight_line_guess(case)]
     for a in amounts:
         out += [bent_guess(case, a), bent_guess(case, -a)]
+    if amounts:
+        a = max(amounts)
+        for p in skew_peaks:
+            out += [bent_guess(case, a, p), bent_guess(case, -a, p)]
     return out
 
 
@@ -866,7 +879,7 @@ def solve_direct(case, **options):
     "radau"), ``degree`` (3), ``intervals`` (50, the first mesh), ``speed_control`` (False:
     V = vmax; True: V in [vmin, vmax] is a control), ``guesses`` (None: the straight line and
     paths bent by ``bend_amounts`` to each side; else a list of paths {t, x, y, chi[, V]},
-    DirectSolutions or indirect Trajectories), ``bend_amounts`` ((0.15, 0.3) of |goal - start|),
+    DirectSolutions or indirect Trajectories), ``bend_amounts`` ((0.15, 0.3, 0.5) of |goal - start|),
     ``refine`` (True), ``refine_tol`` (1e-8, on |dJ|/|J| between levels), ``refine_by``
     ("intervals": double N; "degree": raise d by one), ``max_intervals`` (800), ``max_degree``
     (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``, ``ipopt_tol``,
@@ -881,7 +894,8 @@ def solve_direct(case, **options):
     prob_opts = {k: o[k] for k in PROBLEM_OPTIONS if k not in ("degree", "intervals")}
     problems = _Problems(case, prob_opts)
     first = problems.get(o["degree"], o["intervals"])
-    guesses = multistart_guesses(case, o["bend_amounts"]) if o["guesses"] is None else list(o["guesses"])
+    guesses = (multistart_guesses(case, o["bend_amounts"], o["skew_peaks"]) if o["guesses"] is None
+               else list(o["guesses"]))
     if not guesses:
         raise ValueError("guesses must not be empty (None means the default multi-start)")
     sols = [first.solve(guess=g) for g in guesses]

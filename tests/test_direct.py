@@ -232,7 +232,7 @@ def test_speed_control_stays_at_vmax():
     function S = dH/dV is negative everywhere, so the upper bound is active."""
     c = load_case("two-hills")
     r = solve_direct(c, intervals=20, speed_control=True, refine=False)
-    assert len(r.solutions) == 2
+    assert len(r.solutions) == 3
     for s in r.solutions:
         assert s.success
         assert np.min(s.path["V"]) >= c.vmax * (1 - SPEED_AT_BOUND_REL)
@@ -246,7 +246,7 @@ def test_speed_control_stays_at_vmax():
 # ------------------------------------------------------------------ minima, saddles, merging
 def test_multistart_finds_mirror_minima_and_a_saddle():
     c = one_hill_symmetric()
-    r = solve_direct(c, intervals=20, refine=False)
+    r = solve_direct(c, intervals=20, refine=False, bend_amounts=(0.15, 0.3), skew_peaks=())
     assert r.success and len(r.attempts) == 5 and len(r.solutions) == 3
     a, b, saddle = r.solutions
     # the two ways round are mirror images: equal J, y -> 1 - y
@@ -265,12 +265,21 @@ def test_multistart_finds_mirror_minima_and_a_saddle():
     assert not same_solution(a, b, c)
 
 
-def test_two_hills_two_minima_positive_reduced_hessian():
+def test_two_hills_three_minima_positive_reduced_hessian():
+    """South of both hills, between them, north of both: three strict local minima; the third
+    is found only from a start bulging early (skew_peaks)."""
     c = load_case("two-hills")
     r = solve_direct(c, intervals=20, refine=False)
-    assert len(r.solutions) == 2 and r.solutions[0].J < r.solutions[1].J
+    assert len(r.solutions) == 3 and len(r.attempts) == 11
+    assert r.solutions[0].J < r.solutions[1].J < r.solutions[2].J
     for s in r.solutions:
         assert s.is_local_min and s.reduced_hessian["min_eig"] > 0
+    mid = [float(np.interp(0.5, s.path["x"], s.path["y"])) for s in r.solutions]
+    assert mid[0] < 0.3 and 0.5 < mid[1] < 0.7 and mid[2] > 0.75  # y at x = 0.5
+    found = {x["guess"] for x in r.attempts if x.get("solution") == 2}
+    assert found == {"bent +0.5 peak 0.3"}, found
+    few = solve_direct(c, intervals=20, refine=False, skew_peaks=(), second_order=False)
+    assert len(few.solutions) == 2
 
 
 # ------------------------------------------------------------------ guesses and re-solves
@@ -296,7 +305,7 @@ def test_failure_is_a_result_not_an_exception():
     c = load_case("two-hills")
     r = solve_direct(c, intervals=20, max_iter=2)
     assert not r.success and r.status == -1 and "no start converged" in r.message
-    assert len(r.solutions) == 5
+    assert len(r.solutions) == len(r.attempts) == 11
     for s in r.solutions:
         assert not s.success and s.status == "Maximum_Iterations_Exceeded" and s.iterations == 2
         assert s.is_local_min is False and np.isfinite(s.J)
@@ -350,3 +359,25 @@ def test_figures(tmp_path):
         p = tmp_path / f"{f.__name__}.png"
         assert f(*args, p) == p
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
+
+
+def test_refine_by_degree():
+    c, o = _closed_form("zermelo-shear")
+    r = solve_direct(c, intervals=4, degree=2, refine_by="degree", guesses=[straight_line_guess(c)],
+                     second_order=False)
+    sol = _best(r)
+    assert sol.refine_converged and [m["degree"] for m in sol.mesh] == list(range(2, 2 + len(sol.mesh)))
+    assert all(m["intervals"] == 4 for m in sol.mesh)
+    assert_closed_form(sol, o)
+
+
+def test_indirect_trajectory_as_guess():
+    """An indirect ``Trajectory`` (t, x, y, chi arrays) is accepted as a guess."""
+    from indirect.trajectory import Trajectory
+    c = load_case("two-hills")
+    ref = DirectProblem(c, intervals=20).solve(guess=bent_guess(c, -0.3))
+    p = ref.path
+    tr = Trajectory(chi0=float(p["chi"][0]), t=p["t"], x=p["x"], y=p["y"], chi=p["chi"],
+                    J=np.zeros_like(p["t"]), status="closest")
+    sol = DirectProblem(c, intervals=30).solve(guess=tr)
+    assert sol.success and sol.guess == "trajectory" and same_solution(sol, ref, c)

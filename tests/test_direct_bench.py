@@ -1,0 +1,29 @@
+"""The benchmark harness runs and writes its files (no wall-clock thresholds here: timings are
+reported, not asserted)."""
+import json
+
+from ocp.direct_bench import opti_naive_solve, run_bench, _case
+
+
+def test_naive_baseline_solves_the_same_problem():
+    from ocp.direct import DirectProblem
+    c = _case()
+    J, iters, status = opti_naive_solve(c, 20)
+    s = DirectProblem(c, intervals=20).solve()
+    assert status == "Solve_Succeeded" and iters > 0
+    assert abs(J - s.J) < 1e-8 * s.J  # same transcription, same minimum from the same start
+
+
+def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
+    out = run_bench(tmp_path, quick=True)
+    text = (tmp_path / "bench-direct.json").read_text()
+    data = json.loads(text)
+    assert text == json.dumps(data, sort_keys=True, indent=1) + "\n"
+    assert data["results"] == json.loads(json.dumps(out["results"]))
+    r = data["results"]
+    assert {"one_solve", "warm_resolve", "scaling_N", "scaling_lattice"} <= set(r)
+    assert r["one_solve"]["status"] == "Solve_Succeeded" and r["warm_resolve"]["iterations"] <= 3
+    assert all("baseline_median_s" in row for row in r["scaling_lattice"])
+    assert {"casadi", "numpy", "tfcheck"} <= set(data["versions"]) and data["machine"]["cpu_count"]
+    md = (tmp_path / "bench-direct.md").read_text()
+    assert "| one solve N=100" in md and "baseline" in md
