@@ -161,7 +161,8 @@ class IndirectResult:
 
 def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_scan=search.DEFAULT_SCAN,
                    scan_scheme="kutta-merson", scan_steps=100, shooter="auto", t_max=None,
-                   fan=True, bisection=True, conjugate=True, paper_delta=True):
+                   fan=True, bisection=True, conjugate=True, paper_delta=True,
+                   approaches=search.DEFAULT_APPROACHES):
     """Every extremal of ``case`` from start to goal, tested and checked.
 
     ``heading_rate``: "exact" or "paper" (Eq. 25 as printed). ``scheme``/``steps``: the scheme
@@ -171,6 +172,8 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     time limit (default ``case.tf_max``). ``fan``: also integrate the case's [fan] headings
     to the terrain boundary. ``bisection``: also run Fig. 2's bisection on each bracket and
     report its count beside Eq. (29). ``conjugate``/``paper_delta``: D(t) and Eq. (32).
+    ``approaches``: also bracket the 2nd ... k-th closest approaches (see
+    :func:`indirect.search.find_extremals`); 1 searches the first approach only.
     """
     if scheme not in SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r} (one of {', '.join(SCHEMES)})")
@@ -182,7 +185,7 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     timings["build"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     sr = search.find_extremals(sh, n_scan=n_scan, scan_scheme=scan_scheme, scan_steps=scan_steps,
-                               scheme=scheme, steps=steps, t_max=t_max)
+                               scheme=scheme, steps=steps, t_max=t_max, approaches=approaches)
     timings["search"] = time.perf_counter() - t0
     extremals = []
     t_conj = t_checks = t_bis = 0.0
@@ -196,7 +199,8 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
             t1 = time.perf_counter()
             br = hit.bracket
             # Fig. 2's bisection with the paper's integrator (the scan scheme), on the scan bracket
-            bis = search.bisect(sh, br.lo, br.hi, scheme=scan_scheme, steps=scan_steps, t_max=t_max)
+            bis = search.bisect(sh, br.lo, br.hi, scheme=scan_scheme, steps=scan_steps, t_max=t_max,
+                                approach=hit.approach)
             t_bis += time.perf_counter() - t1
             checks["bisection"] = {"success": bis.success, "iterations": bis.iterations,
                                    "eq29_iterations": bis.eq29_iterations,
@@ -232,7 +236,7 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     msg = sr.message + (f"; {note}" if note else "")
     options = {"scheme": scheme, "steps": steps, "n_scan": n_scan, "scan_scheme": scan_scheme,
                "scan_steps": scan_steps, "t_max": case.tf_max if t_max is None else t_max,
-               "miss_tol": search.MISS_TOL, "goal_tol": search.GOAL_TOL}
+               "miss_tol": search.MISS_TOL, "goal_tol": search.GOAL_TOL, "approaches": approaches}
     counts = {"brackets": len(sr.brackets), "extremals": len(extremals), "shots_search": sr.nshots,
               "scan_headings": n_scan}
     return IndirectResult(sr.success, sr.status, msg, heading_rate, scheme, sh_name, extremals, fan_out,

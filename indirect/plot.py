@@ -5,7 +5,8 @@ from pathlib import Path
 import numpy as np
 
 CONTOUR_LEVELS = 12
-COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink")
+COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:pink",
+           "tab:olive", "tab:cyan", "tab:gray")
 
 
 def _plt():

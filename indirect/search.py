@@ -29,18 +29,36 @@ DEFAULT_SCAN = 360  # headings in the scan over (-pi, pi]: a 1-degree grid
 JUMP_MISS = 1e-6
 # rad: half-widths tried, in turn, for the refinement scheme's bracket about the scan scheme's
 # root (the fixed-step root is within ~1e-8 rad of the adaptive one at 100 steps per T_ref)
-_CONFIRM_STEPS = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2)
+_CONFIRM_STEPS = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2)
+DEFAULT_APPROACHES = 3  # closest approaches bracketed per heading (see find_extremals)
+# Local refinement of the scan: a scan interval is subdivided (SCAN_SPLIT parts, at most
+# SCAN_DEPTH times) where the miss changes by more than SCAN_JUMP_FRACTION of the extent's
+# diagonal or an approach appears/disappears between its ends (a jump can hide a crossing next
+# to it in the same interval: on two-hills a 1-degree scan alone misses one), and on both sides
+# of a turning point of the miss whose value is within one neighbouring difference of zero (a
+# pair of crossings can hide between two scan headings).
+SCAN_JUMP_FRACTION = 0.05
+SCAN_SPLIT = 4
+SCAN_DEPTH = 3
 
 
 class _NoApproach(Exception):
     """Internal: a heading inside a bracket has no closest approach (miss undefined)."""
 
 
-def miss_function(shooter, scheme, steps, t_max=None):
-    """chi0 -> (miss, Trajectory) at the first closest approach; NaN miss if there is none."""
+def approach_of(traj, approach=0):
+    """The ``approach``-th closest approach (0: the first) of a Trajectory, or None."""
+    return traj.approaches[approach] if len(traj.approaches) > approach else None
+
+
+def miss_function(shooter, scheme, steps, t_max=None, approach=0):
+    """chi0 -> (miss, Trajectory) at the ``approach``-th closest approach (0: the first, where the
+    run stops; later ones need the run to continue past the earlier approaches); NaN miss if the
+    run has no such approach."""
     def f(chi0):
-        tr = shooter.shoot(float(chi0), scheme=scheme, steps=steps, stop_at_closest=True, t_max=t_max)
-        a = tr.first_approach
+        tr = shooter.shoot(float(chi0), scheme=scheme, steps=steps, stop_at_closest=approach == 0,
+                           t_max=t_max)
+        a = approach_of(tr, approach)
         return (a.miss if a is not None else math.nan), tr
     return f
 
@@ -61,10 +79,10 @@ class BisectionResult:
 
 
 def bisect(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL,
-           max_iter=BISECTION_MAX_ITER, t_max=None):
+           max_iter=BISECTION_MAX_ITER, t_max=None, approach=0):
     """The method of bisections on chi(0) in [lo, hi] (rad), as in the paper's Fig. 2: halve the
     bracket keeping the sign change of the miss until |miss| < ``miss_tol`` (length units)."""
-    f = miss_function(shooter, scheme, steps, t_max)
+    f = miss_function(shooter, scheme, steps, t_max, approach)
     fa, fb = f(lo)[0], f(hi)[0]
     nshots = 2
     if not (np.isfinite(fa) and np.isfinite(fb)) or fa * fb > 0:
@@ -105,9 +123,9 @@ class BrentResult:
     trajectory: object = None
 
 
-def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None):
+def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0):
     """Brent's method on the miss in [lo, hi] (rad) to |miss| < ``miss_tol`` (length units)."""
-    f = miss_function(shooter, scheme, steps, t_max)
+    f = miss_function(shooter, scheme, steps, t_max, approach)
     count = [0]
     last = {}
 
@@ -130,7 +148,7 @@ def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_ma
     except RuntimeError as exc:  # brentq's non-convergence
         return BrentResult(False, f"Brent did not converge: {exc}", math.nan, math.nan, count[0])
     tr = last.get(root) or f(root)[1]
-    m = tr.first_approach.miss
+    m = approach_of(tr, approach).miss
     ok = abs(m) < miss_tol
     msg = "converged" if ok else f"|miss| = {abs(m):.3g} at the end of the bracket (a jump, not a crossing)"
     return BrentResult(ok, msg, float(root), float(m), count[0], tr)
@@ -140,11 +158,13 @@ def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_ma
 @dataclass
 class Bracket:
     """A sign change of the scanned miss between headings ``lo`` and ``hi`` (rad, hi > lo; the
-    wrap-around bracket has hi > pi) and what became of it."""
+    wrap-around bracket has hi > pi) of the miss at the ``approach``-th closest approach (0: the
+    first) and what became of it."""
     lo: float
     hi: float
     miss_lo: float
     miss_hi: float
+    approach: int = 0
     accepted: bool = False
     reason: str = ""
     chi0: float = math.nan
@@ -172,13 +192,15 @@ class SearchResult:
 @dataclass
 class Hit:
     """One extremal to the goal: chi(0) (rad), miss (length), J (Eq. 17) and tf at the goal,
-    and the adaptive Trajectory ending at the goal."""
+    the refinement scheme's Trajectory ending at the goal, and which closest approach
+    (``approach``, 0: the first) reaches it."""
     chi0: float
     miss: float
     J: float
     tf: float
     trajectory: object
     bracket: Bracket
+    approach: int = 0
 
 
 def scan_headings(n):
@@ -186,7 +208,7 @@ def scan_headings(n):
     return -math.pi + 2 * math.pi * np.arange(1, n + 1) / n
 
 
-def find_sign_changes(chis, miss):
+def find_sign_changes(chis, miss, approach=0):
     """Brackets [chis[i], chis[i+1]] (cyclically) over which the finite miss changes sign."""
     out = []
     n = len(chis)
@@ -197,7 +219,7 @@ def find_sign_changes(chis, miss):
             continue
         if a == 0 or (a < 0) != (b < 0):
             hi = chis[j] if j > i else chis[j] + 2 * math.pi
-            out.append(Bracket(float(chis[i]), float(hi), float(a), float(b)))
+            out.append(Bracket(float(chis[i]), float(hi), float(a), float(b), approach))
     return out
 
 
@@ -208,33 +230,92 @@ def _wrap(chi):
 
 
 def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", scan_steps=100,
-                   scheme="adaptive", steps=100, t_max=None, miss_tol=MISS_TOL):
+                   scheme="adaptive", steps=100, t_max=None, miss_tol=MISS_TOL,
+                   approaches=DEFAULT_APPROACHES):
     """Every extremal from the case's start to its goal reached within ``t_max``.
 
-    1. Scan ``n_scan`` headings over (-pi, pi] with the batched ``misses`` (``scan_scheme``).
-    2. Bracket every sign change of the first-closest-approach miss between finite neighbours.
-    3. Refine each by Brent on the scan scheme. A sign change at which the first approach jumps
+    1. Scan ``n_scan`` headings over (-pi, pi] with the batched ``misses`` (``scan_scheme``);
+       with ``approaches`` = k > 1, the scan runs on past the first closest approach and also
+       brackets the 2nd ... k-th ones (extremals that pass by the goal before reaching it, and
+       extremals that come back to it, e.g. after a full great circle on the sphere). Scan
+       intervals with a jump of the miss, or where an approach appears, are subdivided
+       (:data:`SCAN_SPLIT`, :data:`SCAN_DEPTH`).
+    2. Bracket every sign change of the miss between finite neighbours (per approach index).
+    3. Refine each by Brent on the scan scheme. A sign change at which the approach jumps
        branch (or the path starts leaving the domain) ends there with |miss| > :data:`JUMP_MISS`
        and is rejected as "not a crossing", with the jump size.
     4. Bracket the root tightly for ``scheme`` (normally adaptive) and polish by Brent to
        |miss| < ``miss_tol``; keep it only if the closest approach lies within
        :data:`GOAL_TOL` of the goal.
-    Returns a :class:`SearchResult` (extremals sorted by J).
+    Returns a :class:`SearchResult` (extremals sorted by J; each Hit's trajectory ends at the goal).
     """
+    if int(approaches) < 1:
+        raise ValueError(f"approaches must be >= 1, got {approaches}")
+    (x0, x1), (y0, y1) = shooter.case.extent
+    jump = SCAN_JUMP_FRACTION * math.hypot(x1 - x0, y1 - y0)
+
+    def evaluate(c):
+        """Miss matrix (approaches, len(c)) and the first-approach ``misses`` dict."""
+        first = shooter.misses(c, scheme=scan_scheme, steps=scan_steps, t_max=t_max)
+        M = np.full((approaches, c.size), np.nan)
+        M[0] = first["miss"]
+        if approaches > 1:
+            for i, tr in enumerate(shooter.fan(c, scheme=scan_scheme, steps=scan_steps,
+                                               stop_at_closest=False, t_max=t_max)):
+                for k in range(1, approaches):
+                    a = approach_of(tr, k)
+                    if a is not None:
+                        M[k, i] = a.miss
+        return M, first
+
     chis = scan_headings(n_scan)
-    scan = shooter.misses(chis, scheme=scan_scheme, steps=scan_steps)
-    brackets = find_sign_changes(chis, scan["miss"])
-    total = len(chis)
+    M, first = evaluate(chis)
+    scan = {"chi0": chis, **first}
+    total = len(chis) * (2 if approaches > 1 else 1)
+    grid, Mg = chis.copy(), M.copy()
+    for _ in range(SCAN_DEPTH):  # local refinement where a jump may hide a crossing
+        ext = np.append(grid, grid[0] + 2 * math.pi)
+        Me = np.hstack([Mg, Mg[:, :1]])
+        fa, fb = np.isfinite(Me[:, :-1]), np.isfinite(Me[:, 1:])
+        with np.errstate(invalid="ignore"):
+            big = np.abs(Me[:, 1:] - Me[:, :-1]) > jump
+        bad = np.any((fa != fb) | (fa & fb & big), axis=0)
+        # a turning point of the miss close to zero: a pair of crossings may sit in one interval
+        dM = Me[:, 1:] - Me[:, :-1]
+        with np.errstate(invalid="ignore"):
+            turn = (dM[:, :-1] * dM[:, 1:] < 0) & (np.abs(Me[:, 1:-1]) < np.maximum(np.abs(dM[:, :-1]),
+                                                                                       np.abs(dM[:, 1:])))
+        t_any = np.any(turn, axis=0)  # at interior node i+1, between intervals i and i+1
+        bad[:-1] |= t_any
+        bad[1:] |= t_any
+        marked = np.nonzero(bad)[0]
+        if marked.size == 0:
+            break
+        new = np.concatenate([ext[i] + (ext[i + 1] - ext[i]) * np.arange(1, SCAN_SPLIT) / SCAN_SPLIT
+                              for i in marked])
+        new = np.array([_wrap(c) for c in new])
+        Mn, _ = evaluate(new)
+        total += new.size * (2 if approaches > 1 else 1)
+        grid = np.concatenate([grid, new])
+        Mg = np.hstack([Mg, Mn])
+        order = np.argsort(grid, kind="stable")
+        grid, Mg = grid[order], Mg[:, order]
+    scan["refined_chi0"] = grid
+    scan["refined_miss"] = Mg
+    brackets = []
+    for k in range(approaches):
+        brackets += find_sign_changes(grid, Mg[k], k)
     hits = []
     if not brackets:
         n_fin = int(np.isfinite(scan["miss"]).sum())
         return SearchResult(False, 1, f"no bracket found: the miss never changes sign over {n_scan} headings "
-                                      f"({n_fin} reach a closest approach)", [], [],
-                            {"chi0": chis, **scan}, total)
-    f = miss_function(shooter, scheme, steps, t_max)
+                                      f"({n_fin} reach a closest approach)", [], [], scan, total)
     for br in brackets:
+        k = br.approach
+        f = miss_function(shooter, scheme, steps, t_max, k)
         # refine on the (cheap) scan scheme first: a jump ends with a finite |miss| there
-        r = brent(shooter, br.lo, br.hi, scheme=scan_scheme, steps=scan_steps, miss_tol=math.inf, t_max=t_max)
+        r = brent(shooter, br.lo, br.hi, scheme=scan_scheme, steps=scan_steps, miss_tol=math.inf,
+                  t_max=t_max, approach=k)
         br.nshots += r.nshots
         if not r.success or abs(r.miss) > JUMP_MISS:
             br.chi0, br.miss = r.chi0, r.miss
@@ -243,19 +324,21 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
             total += br.nshots
             continue
         # a tight bracket for the refinement scheme around the scan scheme's root
+        # (not clipped to the scan bracket: the refinement scheme's root may lie just outside it)
         found = False
         for d in _CONFIRM_STEPS:
-            lo, hi = max(br.lo, r.chi0 - d), min(br.hi, r.chi0 + d)
+            lo, hi = r.chi0 - d, r.chi0 + d
             a, b = f(lo)[0], f(hi)[0]
             br.nshots += 2
             if np.isfinite(a) and np.isfinite(b) and (a == 0 or b == 0 or (a < 0) != (b < 0)):
                 found = True
                 break
         if not found:
-            br.reason = f"the {scheme} scheme does not confirm the sign change"
+            br.reason = (f"the {scheme} scheme does not confirm the sign change within "
+                         f"{_CONFIRM_STEPS[-1]:g} rad of the {scan_scheme} root {r.chi0:.12g}")
             total += br.nshots
             continue
-        res = brent(shooter, lo, hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max)
+        res = brent(shooter, lo, hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max, approach=k)
         br.nshots += res.nshots
         total += br.nshots
         br.chi0, br.miss = _wrap(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
@@ -263,20 +346,22 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
             br.reason = res.message if abs(res.miss) < JUMP_MISS or not math.isfinite(res.miss) else \
                 f"not a crossing: the miss jumps ({res.message})"
             continue
-        a = res.trajectory.first_approach
+        tr = res.trajectory
+        a = approach_of(tr, k)
         dist = math.hypot(a.x - shooter.goal[0], a.y - shooter.goal[1])
         if dist > GOAL_TOL:
             br.reason = f"closest approach {dist:.3g} from the goal"
             continue
-        if any(abs(_wrap(h.chi0 - br.chi0)) < 1e3 * CHI_XTOL for h in hits):
+        if any(abs(_wrap(h.chi0 - br.chi0)) < 1e3 * CHI_XTOL and h.approach == k for h in hits):
             br.reason = "duplicate of an extremal already found"
             continue
+        if k > 0:  # the path to the goal: the same run, ended at that approach
+            tr = shooter.shoot(res.chi0, scheme=scheme, steps=steps, stop_at_closest=False, t_max=a.t)
+            total += 1
         br.accepted, br.reason = True, "extremal to the goal"
-        hits.append(Hit(br.chi0, a.miss, a.J, a.t, res.trajectory, br))
+        hits.append(Hit(br.chi0, a.miss, a.J, a.t, tr, br, k))
     hits.sort(key=lambda h: h.J)
     if hits:
-        return SearchResult(True, 0, f"{len(hits)} extremal(s) to the goal", hits, brackets,
-                            {"chi0": chis, **scan}, total)
+        return SearchResult(True, 0, f"{len(hits)} extremal(s) to the goal", hits, brackets, scan, total)
     return SearchResult(False, 2, f"{len(brackets)} bracket(s), none reaches the goal: "
-                                  + "; ".join(b.reason for b in brackets), [], brackets,
-                        {"chi0": chis, **scan}, total)
+                                  + "; ".join(b.reason for b in brackets), [], brackets, scan, total)

@@ -23,7 +23,8 @@ EXTREMAL_KEYS = {"chi0", "J", "tf", "miss", "local_min", "conjugate", "path", "c
 @pytest.fixture(scope="module", params=SHOOTERS)
 def sphere_result(request):
     case = modified_case("sphere", goal=SPHERE_NEAR_ANTIPODE_GOAL)
-    res = solve_indirect(case, shooter="auto" if request.param == "kernel" else "reference", n_scan=120)
+    res = solve_indirect(case, shooter="auto" if request.param == "kernel" else "reference", n_scan=120,
+                         approaches=1)
     if request.param == "kernel" and res.shooter != "kernel":
         pytest.skip("kernel unavailable")
     return case, res
@@ -77,13 +78,16 @@ def two_hills():
 
 
 def test_two_hills_extremals_local_minima_and_fan(two_hills):
+    """Measured: of the nine extremals, four are local minima (no zero of D in (0, tf)); two of
+    those reach the goal only at their second closest approach."""
     case, res, _ = two_hills
-    assert res.success and len(res.extremals) == 5
-    assert [e.local_min for e in res.extremals] == [True, True, False, False, False]
+    assert res.success and len(res.extremals) == 9
+    assert [e.local_min for e in res.extremals] == [True, True, True, False, False, True, False, False, False]
     assert len(res.fan) == case.fan_headings and all(f["status"] == "left-terrain" for f in res.fan)
     for e in res.extremals:
         assert e.checks["euler_lagrange_max_abs"] < EL_TOL
         assert e.checks["bisection"]["success"]
+        assert e.local_min == (e.conjugate is None)
 
 
 def test_paper_law_against_exact_on_two_hills(two_hills):

@@ -17,8 +17,9 @@ REL_TOL = 1e-9  # relative error on J against the great-circle distances
 
 @pytest.mark.parametrize("shooter", SHOOTERS)
 def test_sphere_both_great_circle_arcs(shooter):
+    """First closest approaches only: exactly the two arcs of the great circle."""
     case = modified_case("sphere", goal=SPHERE_NEAR_ANTIPODE_GOAL)
-    res = search.find_extremals(make_shooter(case, shooter), n_scan=120)
+    res = search.find_extremals(make_shooter(case, shooter), n_scan=120, approaches=1)
     d = oracles.sphere_distance(case.start, case.goal)
     assert res.success and len(res.extremals) == 2, res.message
     Js = [h.J for h in res.extremals]
@@ -29,26 +30,53 @@ def test_sphere_both_great_circle_arcs(shooter):
         assert abs(h.miss) < search.MISS_TOL
 
 
+def test_sphere_later_approaches_are_whole_turns():
+    """With three closest approaches per heading, the great circle (inside the extent) brings
+    both arcs back to the goal after one and two more full turns: J = d + 2 pi n and
+    2 pi - d + 2 pi n, n = 0, 1, 2, each path ending at the goal."""
+    case = modified_case("sphere", goal=SPHERE_NEAR_ANTIPODE_GOAL)
+    res = search.find_extremals(make_shooter(case, "kernel"), n_scan=120, approaches=3)
+    d = oracles.sphere_distance(case.start, case.goal)
+    expect = sorted([d + 2 * math.pi * n for n in range(3)] + [2 * math.pi - d + 2 * math.pi * n for n in range(3)])
+    assert len(res.extremals) == 6
+    np.testing.assert_allclose([h.J for h in res.extremals], expect, rtol=REL_TOL)
+    assert [h.approach for h in res.extremals] == [0, 0, 1, 1, 2, 2]
+    for h in res.extremals:
+        tr = h.trajectory
+        assert math.hypot(tr.x[-1] - case.goal[0], tr.y[-1] - case.goal[1]) < search.GOAL_TOL
+
+
+# two-hills, K = 0.99 (measured with the kernel): J of every extremal and the closest approach
+# (0: the first) at which it reaches the goal
+TWO_HILLS = [(1.05705013145, 0), (1.27007540832, 0), (1.35011369986, 1), (1.59783740436, 0),
+             (1.94335136145, 0), (2.06018543503, 1), (2.06375425721, 1), (2.43174121005, 1),
+             (2.44651450541, 0)]
+
+
 def test_two_hills_every_extremal():
-    """K = 0.99 on two-hills: five extremals reach the goal from the 1-degree scan (measured;
-    three of them carry conjugate points, see test_indirect_engine). Each sign change that is not
-    a crossing is rejected with the size of its jump."""
+    """Nine extremals reach the goal; four of them only at their second closest approach (they
+    pass by the goal, turn away round a hill and come back), so a first-approach search finds
+    five. The same nine from a 1-degree and a quarter-degree scan, and from a 4-degree scan
+    thanks to the local refinement around jumps. Sign changes that are not crossings are
+    rejected with the size of their jump."""
     case = load_case("two-hills")
     sh = make_shooter(case, "kernel")
     res = search.find_extremals(sh)
-    assert res.success and len(res.extremals) == 5
-    np.testing.assert_allclose([h.J for h in res.extremals],
-                               [1.05705013145, 1.27007540832, 1.59783740436, 1.94335136145, 2.44651450541],
-                               rtol=1e-9)
+    assert res.success
+    np.testing.assert_allclose([h.J for h in res.extremals], [J for J, _ in TWO_HILLS], rtol=1e-9)
+    assert [h.approach for h in res.extremals] == [k for _, k in TWO_HILLS]
     for h in res.extremals:
         assert abs(h.miss) < search.MISS_TOL
-        a = h.trajectory.first_approach
-        assert math.hypot(a.x - case.goal[0], a.y - case.goal[1]) < search.GOAL_TOL
+        tr = h.trajectory
+        assert math.hypot(tr.x[-1] - case.goal[0], tr.y[-1] - case.goal[1]) < search.GOAL_TOL
     rejected = [b for b in res.brackets if not b.accepted]
     assert rejected and all("jumps" in b.reason for b in rejected)
-    # a finer scan finds no more
-    res2 = search.find_extremals(sh, n_scan=1440)
-    assert [round(h.J, 9) for h in res2.extremals] == [round(h.J, 9) for h in res.extremals]
+    for n in (90, 1440):
+        other = search.find_extremals(sh, n_scan=n)
+        np.testing.assert_allclose([h.J for h in other.extremals], [J for J, _ in TWO_HILLS], rtol=1e-9)
+    first_only = search.find_extremals(sh, approaches=1)
+    np.testing.assert_allclose([h.J for h in first_only.extremals], [J for J, k in TWO_HILLS if k == 0],
+                               rtol=1e-9)
 
 
 def test_bisection_count_against_eq29():
