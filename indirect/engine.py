@@ -193,6 +193,8 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
         tr = hit.trajectory
         t1 = time.perf_counter()
         checks = path_checks(case, sh, tr)
+        checks["miss_converged"] = hit.miss_converged  # |miss| < search.MISS_TOL
+        checks["approach"] = hit.approach  # which closest approach reaches the goal (0: the first)
         t_checks += time.perf_counter() - t1
         bis = None
         if bisection:

@@ -21,12 +21,22 @@ from ocp import paper
 MISS_TOL = 1e-10  # length units: |miss| below which chi(0) hits the goal (the issue's target)
 GOAL_TOL = 1e-8  # length units: closest-approach point within this of the goal, else not a hit
 CHI_XTOL = 1e-15  # rad: Brent's bracket-width tolerance (below it the miss is rounding noise)
+# rad: bracket width at which the scan scheme's Brent stops; its root only seeds the refinement
+# scheme's bracket (the fixed-step and adaptive roots differ by ~1e-8 rad at 100 steps per T_ref),
+# and a jump is recognised by a miss that stays large at this width
+SCAN_XTOL = 1e-11
+# Brent stops early once |miss| < BRENT_EARLY * miss_tol (the remaining bracket is then noise)
+BRENT_EARLY = 0.1
+DUPLICATE_CHI = 1e-12  # rad: two refined roots closer than this are the same extremal
 BISECTION_MAX_ITER = 200  # Fig. 2's loop is bounded; 2 pi / 2^60 is already below rounding
 BRENT_MAX_ITER = 200
 DEFAULT_SCAN = 360  # headings in the scan over (-pi, pi]: a 1-degree grid
 # A sign change whose adaptive refinement ends with |miss| above this (length units) is a jump
 # of the first closest approach or of the domain, not a crossing of the goal.
 JUMP_MISS = 1e-6
+# A refined root whose |miss| stays between miss_tol and this (length units) converged to the
+# integrator's noise floor (rough DEM terrain): kept as an extremal with miss_converged False.
+NOISE_MISS = 1e-8
 # rad: half-widths tried, in turn, for the refinement scheme's bracket about the scan scheme's
 # root (the fixed-step root is within ~1e-8 rad of the adaptive one at 100 steps per T_ref)
 _CONFIRM_STEPS = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2)
@@ -44,6 +54,10 @@ SCAN_DEPTH = 3
 
 class _NoApproach(Exception):
     """Internal: a heading inside a bracket has no closest approach (miss undefined)."""
+
+
+class _Converged(Exception):
+    """Internal: Brent reached |miss| < BRENT_EARLY * miss_tol at heading args[0]."""
 
 
 def approach_of(traj, approach=0):
@@ -123,8 +137,10 @@ class BrentResult:
     trajectory: object = None
 
 
-def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0):
-    """Brent's method on the miss in [lo, hi] (rad) to |miss| < ``miss_tol`` (length units)."""
+def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0,
+          xtol=CHI_XTOL):
+    """Brent's method on the miss in [lo, hi] (rad) to |miss| < ``miss_tol`` (length units),
+    stopping early below ``BRENT_EARLY * miss_tol`` or at a bracket width ``xtol`` (rad)."""
     f = miss_function(shooter, scheme, steps, t_max, approach)
     count = [0]
     last = {}
@@ -135,13 +151,17 @@ def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_ma
         if not np.isfinite(m):
             raise _NoApproach(c)
         last[c] = tr
+        if abs(m) < BRENT_EARLY * miss_tol:
+            raise _Converged(c)
         return m
     try:
         ga, gb = g(lo), g(hi)
         if ga * gb > 0:
             return BrentResult(False, f"no sign change on [{lo:.17g}, {hi:.17g}]", math.nan, math.nan, count[0])
         root = lo if ga == 0 else hi if gb == 0 else brentq(
-            g, lo, hi, xtol=CHI_XTOL, rtol=4 * np.finfo(float).eps, maxiter=BRENT_MAX_ITER)
+            g, lo, hi, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=BRENT_MAX_ITER)
+    except _Converged as exc:
+        root = exc.args[0]
     except _NoApproach as exc:
         return BrentResult(False, f"no closest approach at chi0 = {exc.args[0]:.17g} inside the bracket",
                            math.nan, math.nan, count[0])
@@ -152,6 +172,51 @@ def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_ma
     ok = abs(m) < miss_tol
     msg = "converged" if ok else f"|miss| = {abs(m):.3g} at the end of the bracket (a jump, not a crossing)"
     return BrentResult(ok, msg, float(root), float(m), count[0], tr)
+
+
+def _miss_batch(shooter, chis, scheme, steps, t_max, approach):
+    """Misses at the ``approach``-th closest approach for headings ``chis`` (one batched call)."""
+    if approach == 0:
+        return np.asarray(shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max)["miss"], float)
+    out = np.full(chis.size, np.nan)
+    for i, tr in enumerate(shooter.fan(chis, scheme=scheme, steps=steps, stop_at_closest=False, t_max=t_max)):
+        a = approach_of(tr, approach)
+        if a is not None:
+            out[i] = a.miss
+    return out
+
+
+def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_XTOL):
+    """Bisection of many brackets at once (each iteration one batched ``misses``/``fan`` call)
+    to width ``xtol`` (rad): a list of :class:`BrentResult` (``chi0`` the last midpoint, ``miss``
+    its miss: ~0 at a crossing, the jump's size at a discontinuity, NaN if a midpoint has no
+    such approach)."""
+    lo = np.array([b.lo for b in brackets], float)
+    hi = np.array([b.hi for b in brackets], float)
+    flo = np.array([b.miss_lo for b in brackets], float)
+    alive = np.ones(lo.size, bool)
+    mid = 0.5 * (lo + hi)
+    fm = np.full(lo.size, np.nan)
+    n_iter = int(math.ceil(math.log2(max((hi - lo).max(), xtol) / xtol)))
+    for _ in range(n_iter):
+        idx = np.nonzero(alive)[0]
+        if idx.size == 0:
+            break
+        mid[idx] = 0.5 * (lo[idx] + hi[idx])
+        fm[idx] = _miss_batch(shooter, mid[idx], scheme, steps, t_max, approach)
+        bad = ~np.isfinite(fm[idx])
+        alive[idx[bad]] = False
+        ok = idx[~bad]
+        same = (fm[ok] < 0) == (flo[ok] < 0)
+        lo[ok] = np.where(same, mid[ok], lo[ok])
+        flo[ok] = np.where(same, fm[ok], flo[ok])
+        hi[ok] = np.where(same, hi[ok], mid[ok])
+        alive[ok[fm[ok] == 0]] = False
+    out = []
+    for i in range(lo.size):
+        msg = "converged" if np.isfinite(fm[i]) else f"no closest approach at chi0 = {mid[i]:.17g} inside the bracket"
+        out.append(BrentResult(bool(np.isfinite(fm[i])), msg, float(mid[i]), float(fm[i]), n_iter))
+    return out
 
 
 # ---------------------------------------------------------------------------- every extremal
@@ -201,6 +266,7 @@ class Hit:
     trajectory: object
     bracket: Bracket
     approach: int = 0
+    miss_converged: bool = True  # |miss| < miss_tol; False: kept at the scheme's noise floor
 
 
 def scan_headings(n):
@@ -310,24 +376,32 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         n_fin = int(np.isfinite(scan["miss"]).sum())
         return SearchResult(False, 1, f"no bracket found: the miss never changes sign over {n_scan} headings "
                                       f"({n_fin} reach a closest approach)", [], [], scan, total)
+    seeds = {}
+    for k in range(approaches):
+        group = [br for br in brackets if br.approach == k]
+        if group:
+            for br, r in zip(group, bisect_batch(shooter, group, scan_scheme, scan_steps, t_max, k)):
+                seeds[id(br)] = r
+                br.nshots += r.nshots
+    total += sum(br.nshots for br in brackets)
     for br in brackets:
         k = br.approach
         f = miss_function(shooter, scheme, steps, t_max, k)
-        # refine on the (cheap) scan scheme first: a jump ends with a finite |miss| there
-        r = brent(shooter, br.lo, br.hi, scheme=scan_scheme, steps=scan_steps, miss_tol=math.inf,
-                  t_max=t_max, approach=k)
-        br.nshots += r.nshots
-        if not r.success or abs(r.miss) > JUMP_MISS:
+        n0 = br.nshots
+        # refined on the (cheap) scan scheme first, all brackets at once: a jump ends with a
+        # finite |miss| there
+        r = seeds[id(br)]
+        if not math.isfinite(r.miss) or abs(r.miss) > JUMP_MISS:
             br.chi0, br.miss = r.chi0, r.miss
             br.reason = (f"not a crossing: the miss jumps by {abs(r.miss):.3g} at chi0 = {r.chi0:.12g} "
-                         f"({scan_scheme})" if r.success else r.message)
-            total += br.nshots
+                         f"({scan_scheme})" if math.isfinite(r.miss) else r.message)
             continue
         # a tight bracket for the refinement scheme around the scan scheme's root
         # (not clipped to the scan bracket: the refinement scheme's root may lie just outside it)
         found = False
-        for d in _CONFIRM_STEPS:
-            lo, hi = r.chi0 - d, r.chi0 + d
+        windows = [(r.chi0 - d, r.chi0 + d) for d in _CONFIRM_STEPS]
+        windows.insert(_CONFIRM_STEPS.index(1e-4) + 1, (br.lo, br.hi))  # the scan bracket itself
+        for lo, hi in windows:
             a, b = f(lo)[0], f(hi)[0]
             br.nshots += 2
             if np.isfinite(a) and np.isfinite(b) and (a == 0 or b == 0 or (a < 0) != (b < 0)):
@@ -336,30 +410,37 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         if not found:
             br.reason = (f"the {scheme} scheme does not confirm the sign change within "
                          f"{_CONFIRM_STEPS[-1]:g} rad of the {scan_scheme} root {r.chi0:.12g}")
-            total += br.nshots
+            total += br.nshots - n0
             continue
         res = brent(shooter, lo, hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max, approach=k)
         br.nshots += res.nshots
-        total += br.nshots
+        total += br.nshots - n0
         br.chi0, br.miss = _wrap(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
+        noisy = False
         if not res.success:
-            br.reason = res.message if abs(res.miss) < JUMP_MISS or not math.isfinite(res.miss) else \
-                f"not a crossing: the miss jumps ({res.message})"
-            continue
+            if res.trajectory is not None and abs(res.miss) < NOISE_MISS:
+                noisy = True  # converged to the scheme's noise floor above miss_tol: kept, flagged
+            else:
+                br.reason = res.message if not math.isfinite(res.miss) else \
+                    f"not a crossing: the miss jumps ({res.message})"
+                continue
         tr = res.trajectory
         a = approach_of(tr, k)
         dist = math.hypot(a.x - shooter.goal[0], a.y - shooter.goal[1])
         if dist > GOAL_TOL:
             br.reason = f"closest approach {dist:.3g} from the goal"
             continue
-        if any(abs(_wrap(h.chi0 - br.chi0)) < 1e3 * CHI_XTOL and h.approach == k for h in hits):
+        if any(abs(_wrap(h.chi0 - br.chi0)) < DUPLICATE_CHI and h.approach == k for h in hits):
             br.reason = "duplicate of an extremal already found"
             continue
         if k > 0:  # the path to the goal: the same run, ended at that approach
             tr = shooter.shoot(res.chi0, scheme=scheme, steps=steps, stop_at_closest=False, t_max=a.t)
             total += 1
-        br.accepted, br.reason = True, "extremal to the goal"
-        hits.append(Hit(br.chi0, a.miss, a.J, a.t, tr, br, k))
+        br.accepted = True
+        br.reason = "extremal to the goal" + (
+            f" (|miss| = {abs(a.miss):.2g} above the {miss_tol:g} target: the {scheme} scheme's noise)"
+            if noisy else "")
+        hits.append(Hit(br.chi0, a.miss, a.J, a.t, tr, br, k, not noisy))
     hits.sort(key=lambda h: h.J)
     if hits:
         return SearchResult(True, 0, f"{len(hits)} extremal(s) to the goal", hits, brackets, scan, total)
