@@ -283,15 +283,29 @@ def multistart_guesses(case, amounts=BEND_AMOUNTS, skew_peaks=SKEW_PEAKS):
 
 
 def _as_path(guess):
-    """A guess as a path dict with sorted t (DirectSolution, or dict with t, x, y, chi[, V])."""
+    """A guess as a path dict {t, x, y, chi[, V], label[, costates]} with increasing t.
+
+    Accepted: a :class:`DirectSolution` (its path, and its costates when it converged); an
+    indirect ``Extremal`` (anything with ``path`` and ``costates`` dicts); an indirect
+    ``Trajectory`` (anything with t, x, y, chi arrays); or a dict with keys t, x, y, chi and
+    optionally V and ``costates`` = {t, lambda_x, lambda_y}. With costates the solve runs in
+    IPOPT's warm-start mode with multipliers built from them (:meth:`DirectProblem.initial_multipliers`)."""
     if isinstance(guess, DirectSolution):
-        return dict(guess.path, label=f"refined from N={guess.intervals} d={guess.degree}")
+        g = dict(guess.path, label=f"refined from N={guess.intervals} d={guess.degree}")
+        if guess.success:
+            g["costates"] = guess.costates
+        return g
+    if not isinstance(guess, dict) and hasattr(guess, "path") and hasattr(guess, "costates"):
+        g = dict(guess.path, label="extremal")
+        if guess.costates:
+            g["costates"] = guess.costates
+        return _as_path(g)
     if hasattr(guess, "t") and hasattr(guess, "chi") and not isinstance(guess, dict):  # a Trajectory
         return {"t": np.asarray(guess.t), "x": np.asarray(guess.x), "y": np.asarray(guess.y),
                 "chi": np.asarray(guess.chi), "label": "trajectory"}
     if not isinstance(guess, dict):
-        raise ValueError("a guess is a dict with keys t, x, y, chi (and optionally V), "
-                         f"a DirectSolution or a Trajectory, got {type(guess).__name__}")
+        raise ValueError("a guess is a dict with keys t, x, y, chi (and optionally V, costates), "
+                         f"a DirectSolution, an Extremal or a Trajectory, got {type(guess).__name__}")
     missing = [k for k in ("t", "x", "y", "chi") if k not in guess]
     if missing:
         raise ValueError(f"a guess path needs keys t, x, y, chi; missing {', '.join(missing)}")
@@ -304,6 +318,15 @@ def _as_path(guess):
     if not np.all(np.diff(g["t"]) > 0):
         raise ValueError("a guess path's t must increase strictly")
     g["label"] = str(guess.get("label", "given path"))
+    cs = guess.get("costates")
+    if cs is not None:
+        try:
+            c = {k: np.asarray(cs[k], float) for k in ("t", "lambda_x", "lambda_y")}
+        except (KeyError, TypeError):
+            raise ValueError("a guess's costates need keys t, lambda_x, lambda_y") from None
+        if c["t"].size < 2 or any(v.shape != c["t"].shape for v in c.values()) or np.any(np.diff(c["t"]) < 0):
+            raise ValueError("a guess's costates need at least 2 points, equal lengths and sorted t")
+        g["costates"] = c
     return g
 
 
@@ -563,16 +586,17 @@ class DirectProblem:
         w0 = lay.pack(blocks)
         return np.clip(w0, self.lbw, self.ubw), g["label"]
 
-    def initial_multipliers(self, sol, w0, K):
-        """Multipliers for a warm start from a solution on another mesh: the costates of ``sol``
-        interpolated in t / tf and mapped by the relations the collocation multipliers satisfy
+    def initial_multipliers(self, costates, tf, w0, K):
+        """Multipliers for a warm start from a path with costates (a solution on another mesh,
+        or an indirect extremal): ``costates`` {t, lambda_x, lambda_y} of a path of duration
+        ``tf``, interpolated in t / tf and mapped by the relations the collocation multipliers satisfy
         (module docstring): collocation nu_kj = lambda(t_kj) L_s h B_j / J_s, continuity
         -lambda(t_{k+1}) L_s / J_s, start -lambda(0) L_s / J_s, goal +lambda(tf) L_s / J_s;
         the speed-bound multipliers from the switching function (Eq. 27),
         -tf h B_j vmax S / J_s."""
         N, d, co = self.N, self.d, self.coef
-        s_old = sol.costates["t"] / sol.tf
-        lam = lambda tau: np.vstack([np.interp(tau, s_old, sol.costates[k])  # noqa: E731
+        s_old = np.asarray(costates["t"], float) / tf
+        lam = lambda tau: np.vstack([np.interp(tau, s_old, np.asarray(costates[k], float))  # noqa: E731
                                      for k in ("lambda_x", "lambda_y")])
         sc = self.L_s / self.J_s
         Bw = np.tile(co.B[1:], N)
@@ -610,16 +634,16 @@ class DirectProblem:
                                  "(same collocation, degree, intervals and speed control)")
             solver, label = self._warm(), f"warm start from {warm_start.guess or 'a solution'}"
             args.update(x0=warm_start.w, lam_g0=warm_start.lam_g, lam_x0=warm_start.lam_x)
-        elif isinstance(guess, DirectSolution) and guess.success:
-            # a solution on another mesh: interpolated primal and dual values, IPOPT warm mode
-            w0, label = self.initial_point(guess)
-            lam_g0, lam_x0 = self.initial_multipliers(guess, w0, Kv)
-            solver = self._warm()
-            args.update(x0=w0, lam_g0=lam_g0, lam_x0=lam_x0)
         else:
-            solver = self.solver
-            w0, label = self.initial_point(guess)
+            g = _as_path(straight_line_guess(self.case) if guess is None else guess)
+            w0, label = self.initial_point(g)
             args.update(x0=w0)
+            if "costates" in g:  # primal and dual values from the guess, IPOPT's warm mode
+                tf_g = float(g["t"][-1] - g["t"][0])
+                args["lam_g0"], args["lam_x0"] = self.initial_multipliers(g["costates"], tf_g, w0, Kv)
+                solver = self._warm()
+            else:
+                solver = self.solver
         t0 = time.perf_counter()
         try:
             out = solver(**args)

@@ -381,3 +381,18 @@ def test_indirect_trajectory_as_guess():
                     J=np.zeros_like(p["t"]), status="closest")
     sol = DirectProblem(c, intervals=30).solve(guess=tr)
     assert sol.success and sol.guess == "trajectory" and same_solution(sol, ref, c)
+
+
+def test_guess_with_costates_uses_them():
+    """A path with costates (here a coarser solution's, as a plain dict) starts IPOPT's warm mode:
+    a handful of iterations instead of a cold start's, and the same minimum."""
+    c = load_case("two-hills")
+    coarse = DirectProblem(c, intervals=20).solve(guess=bent_guess(c, -0.3))
+    P = DirectProblem(c, intervals=40)
+    path = {k: coarse.path[k] for k in ("t", "x", "y", "chi")}
+    cold = P.solve(guess=path)
+    warm = P.solve(guess=dict(path, costates=coarse.costates))
+    assert warm.success and same_solution(warm, cold, c) and abs(warm.J - cold.J) < 1e-10
+    assert warm.iterations <= 6 < cold.iterations
+    with pytest.raises(ValueError, match="costates need keys"):
+        P.solve(guess=dict(path, costates={"t": [0, 1]}))

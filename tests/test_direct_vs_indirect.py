@@ -1,6 +1,8 @@
 """Issue 4: on two-hills the refined direct J agrees with the indirect engine's extremals (both
 exist now). Each indirect extremal that is a local minimum (no conjugate point) is the start of a
-direct solve; the refined direct minimum must match its J to 1e-8 relative and its tf to 1e-7."""
+direct solve (its path and costates: IPOPT's warm mode); the refined direct minimum must match its
+J to 1e-8 relative and its tf to 1e-7, and the reduced Hessian must confirm a strict minimum --
+the direct counterpart of the conjugate-point test agreeing with it."""
 import pytest
 
 from ocp.case import load_case
@@ -24,10 +26,10 @@ def test_direct_matches_every_indirect_minimum(two_hills_both):
     minima = [e for e in ri.extremals if e.local_min]
     assert len(minima) >= 2
     for e in minima:
-        path = {k: e.path[k] for k in ("t", "x", "y", "chi")}
-        r = solve_direct(c, guesses=[path], second_order=False)
+        r = solve_direct(c, guesses=[e])
         s = r.solutions[0]
-        assert r.status == 0 and s.refine_converged
+        assert r.status == 0 and s.refine_converged and s.guess == "extremal"
+        assert s.is_local_min and s.reduced_hessian["min_eig"] > 0
         assert abs(s.J - e.J) <= AGREE_J_REL * e.J, (s.J, e.J)
         assert abs(s.tf - e.tf) <= AGREE_TF_REL * e.tf, (s.tf, e.tf)
 
