@@ -355,7 +355,7 @@ class EulerKernel:
         return out
 
     def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
-               t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+               t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1):
         """A fast scan without paths: a dict of arrays over ``chi0s`` (shape (n,)):
 
         ``miss`` signed miss at the first closest approach (NaN if none; positive with the goal
@@ -363,7 +363,13 @@ class EulerKernel:
         there is none, as :class:`indirect.reference.ReferenceShooter` does), ``status`` (int
         codes into :data:`indirect.trajectory.STATUSES`), ``n_approaches`` (closest approaches
         before termination: 0 or 1 with ``stop_at_closest``), ``t_end``, ``x_end``, ``y_end``,
-        ``J_end`` at termination, and ``nfev`` (right-hand-side evaluations)."""
+        ``J_end`` at termination, and ``nfev`` (right-hand-side evaluations).
+
+        With ``approaches`` = k > 1 (which needs ``stop_at_closest=False`` to see more than one),
+        also ``approach_miss``, ``approach_t``, ``approach_x``, ``approach_y``, ``approach_J`` of
+        shape (n, k): the first k closest approaches of each heading (NaN where there are fewer)."""
+        if not 1 <= int(approaches) <= MAX_APPROACHES:
+            raise ValueError(f"approaches must be in [1, {MAX_APPROACHES}], got {approaches}")
         o = self._options(scheme, steps, stop_at_closest, False, t_max, rtol, atol)
         r = self._run(chi0s, o, keep_paths=False)
         first = r["app"][:, 0, :]
@@ -374,6 +380,11 @@ class EulerKernel:
         for key, col_app, col_fin in (("t", 0, 0), ("x", 1, 1), ("y", 2, 2), ("J", 4, 4)):
             out[key] = np.where(has, first[:, col_app], fin[:, col_fin])
             out[f"{key}_end"] = fin[:, col_fin].copy()
+        if approaches > 1:
+            k = int(approaches)
+            seen = np.arange(k)[None, :] < r["n_app"][:, None]
+            for key, col in (("miss", 3), ("t", 0), ("x", 1), ("y", 2), ("J", 4)):
+                out[f"approach_{key}"] = np.where(seen, r["app"][:, :k, col], np.nan)
         return out
 
     def _trajectory(self, r, i, rows, variational):

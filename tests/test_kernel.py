@@ -332,6 +332,22 @@ def test_misses_counts_every_approach():
     assert m["status"].tolist() == [1, 1]
 
 
+def test_misses_reports_later_approaches(hills):
+    """approaches=k: the first k closest approaches of each heading, as the fan records them."""
+    k = EulerKernel(hills)
+    chis = np.linspace(-math.pi, math.pi, 40, endpoint=False)
+    m = k.misses(chis, stop_at_closest=False, approaches=3)
+    fan = k.fan(chis, stop_at_closest=False)
+    assert max(len(t.approaches) for t in fan) >= 2  # some paths pass the goal twice
+    for i, tr in enumerate(fan):
+        for j in range(3):
+            if j < len(tr.approaches):
+                a = tr.approaches[j]
+                assert (m["approach_miss"][i, j], m["approach_t"][i, j], m["approach_J"][i, j]) == (a.miss, a.t, a.J)
+            else:
+                assert np.isnan(m["approach_miss"][i, j])
+
+
 def test_bad_options_list_the_valid_ones(hills):
     with pytest.raises(ValueError, match="exact, paper"):
         EulerKernel(hills, heading_rate="printed")
