@@ -6,8 +6,10 @@ samples at different times. Costates are compared at equal normalised time t / t
 """
 import numpy as np
 
-RESAMPLE_POINTS = 401  # points per path after arc-length resampling; linear interpolation
-# between the engines' nodes adds an error of order h^2 * curvature / 8, far below the tolerances
+RESAMPLE_POINTS = 401  # points per path after arc-length resampling
+DENSE_POINTS = 4001  # a path is first interpolated by cubic splines in t onto this many points: an
+# adaptive integrator's nodes can be 0.1 apart, where linear interpolation would err by
+# h^2 curvature / 8 ~ 1e-3; the cubic's O(h^4) error is ~1e-7, below every path tolerance
 
 
 def resample_by_arclength(x, y, n=RESAMPLE_POINTS):
@@ -22,10 +24,27 @@ def resample_by_arclength(x, y, n=RESAMPLE_POINTS):
     return np.column_stack([np.interp(u, s[keep], x[keep]), np.interp(u, s[keep], y[keep])])
 
 
+def densify(path, n=DENSE_POINTS):
+    """(x, y) of a path dict interpolated by cubic splines in ``t`` onto ``n`` points (when it has
+    at least 4 nodes with increasing t), else its nodes as they are."""
+    from scipy.interpolate import CubicSpline
+    x, y = np.asarray(path["x"], float), np.asarray(path["y"], float)
+    t = np.asarray(path.get("t", []), float)
+    if t.size != x.size or t.size < 4:
+        return x, y
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    t, x, y = t[keep], x[keep], y[keep]
+    if t.size < 4:
+        return x, y
+    tt = np.linspace(t[0], t[-1], n)
+    return CubicSpline(t, x)(tt), CubicSpline(t, y)(tt)
+
+
 def path_distance(a, b, n=RESAMPLE_POINTS):
-    """Largest distance between corresponding arc-length points of two paths (dicts with x, y)."""
-    pa = resample_by_arclength(a["x"], a["y"], n)
-    pb = resample_by_arclength(b["x"], b["y"], n)
+    """Largest distance between corresponding arc-length points of two paths (dicts with t, x, y),
+    each first interpolated densely in t (:func:`densify`)."""
+    pa = resample_by_arclength(*densify(a), n)
+    pb = resample_by_arclength(*densify(b), n)
     return float(np.max(np.hypot(*(pa - pb).T)))
 
 

@@ -13,7 +13,8 @@ class Tolerances:
     # Agreement of a matched pair (direct minimum vs indirect extremal):
     J_rel: float = 1e-6  # |J_d - J_i| / |J_i|; both engines reach ~1e-8 on the shipped cases after refinement
     tf_rel: float = 1e-5  # |tf_d - tf_i| / tf_i; tf is flatter in the cost than J, so looser
-    path: float = 1e-4  # max distance between the arc-length-resampled paths / L_ref
+    path: float = 1e-6  # max distance between the arc-length-resampled paths / L_ref; measured 1e-10 on
+    # the closed-form cases and 1.2e-7 on two-hills (paths densified by cubic splines in t first)
     costate_rel: float = 1e-3  # max |lambda_d - lambda_i| / max |lambda_i|; multiplier estimates converge slower than states
     hamiltonian: float = 1e-5  # max |H| along either solution (H = 0 for free final time, Eq. 22), relative to max (1-K)+K M
     # Matching: a direct minimum is "the same solution" as an extremal within this path distance

@@ -1,0 +1,90 @@
+"""End to end on the real engines: `tfcheck run` writes complete results, judges, flags conjugate
+points, and its exit code follows the verdict."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+from compare.oracles import sphere_conjugate_point
+from compare.run import run_case
+from conftest import ROOT
+from ocp.case import load_case
+
+CLI = [sys.executable, "-m", "compare.cli"]
+
+
+@pytest.fixture(scope="module")
+def flat_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("flat")
+    r = subprocess.run(CLI + ["run", "flat", "--out", str(out)], capture_output=True, text=True, cwd=ROOT)
+    return r, out
+
+
+def test_run_agrees_and_writes_complete_result(flat_run):
+    r, out = flat_run
+    assert r.returncode == 0, r.stderr
+    res = json.loads((out / "result.json").read_text())
+    assert res["schema_version"] == 1 and res["verdict"] == "agree" and res["reasons"] == []
+    assert set(res["provenance"]["versions"]) == {"casadi", "numpy", "scipy", "matplotlib"}
+    assert res["case"]["name"] == "flat" and res["tolerances"]["J_rel"] == 1e-6
+    (ex,) = res["indirect"]["extremals"]
+    (sol,) = [s for s in res["direct"]["solutions"] if s["success"]]
+    # both against the closed form J = (1-K+K F)|d|/V = (0.5 + 0.6) * sqrt(0.74)
+    assert ex["J"] == pytest.approx(1.1 * 0.74 ** 0.5, rel=1e-12)
+    assert sol["J"] == pytest.approx(1.1 * 0.74 ** 0.5, rel=1e-9)
+    for f in ("report.md", "paths.png"):
+        assert (out / f).stat().st_size > 0
+    assert "Verdict: **agree**" in (out / "report.md").read_text()
+
+
+def test_run_disagrees_with_exit_3_beyond_tolerance(tmp_path):
+    r = subprocess.run(CLI + ["run", "flat", "--out", str(tmp_path), "--tol", "J_rel=0", "--tol", "tf_rel=0",
+                              "--no-report"], capture_output=True, text=True, cwd=ROOT)
+    res = json.loads((tmp_path / "result.json").read_text())
+    if res["comparison"]["pairs"][0]["differences"]["J_rel"] == 0.0:
+        pytest.skip("the engines agree to the last bit on this machine")
+    assert r.returncode == 3, r.stderr
+    assert res["verdict"] == "disagree" and any("J_rel = " in s for s in res["reasons"])
+    assert not (tmp_path / "report.md").exists()
+
+
+def test_internal_error_is_exit_1_one_line(monkeypatch, capsys):
+    import compare.cli as cli
+    import compare.run as run
+
+    def boom(*a, **k):
+        raise RuntimeError("simulated bug")
+    monkeypatch.setattr(run, "run_case", boom)
+    assert cli.main(["run", "flat", "--out", "/nonexistent/never"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "internal error: RuntimeError: simulated bug" in err[0]
+
+
+def test_engine_failure_is_a_result_not_a_crash(monkeypatch):
+    import indirect.engine as ie
+
+    def broken(*a, **k):
+        raise RuntimeError("integrator exploded")
+    monkeypatch.setattr(ie, "solve_indirect", broken)
+    res = run_case(load_case("flat"), out_dir=None)
+    assert res["indirect"]["status"] == "internal-error" and "integrator exploded" in res["indirect"]["message"]
+    assert res["verdict"] == "disagree"
+    assert "the indirect engine found no extremal to the goal" in res["reasons"]
+
+
+def test_sphere_conjugate_points_flagged_and_direct_leaves_them():
+    """On the stereographic sphere every extremal from p that passes the antipode -p/|p|^2 has its
+    conjugate point there; started on such an extremal the direct engine leaves it for the short
+    great-circle arc."""
+    case = load_case("sphere")
+    res = run_case(case, out_dir=None)
+    assert res["verdict"] == "agree", res["reasons"]
+    anti = sphere_conjugate_point(case.start)
+    flags = res["comparison"]["flags"]["conjugate_point"]
+    assert flags, "no conjugate point flagged"
+    for c in flags:
+        assert c["x"] == pytest.approx(anti["x"], abs=1e-6) and c["y"] == pytest.approx(anti["y"], abs=1e-6)
+        assert c["direct_leaves_for_cheaper"] is True
+    gc = res["comparison"]["global_candidate"]
+    assert gc["extremal"] == 0 and gc["direct_best_is_it"]
