@@ -194,10 +194,20 @@ def run_report(case_refs, out, tol=DEFAULT, progress=None, title="tfcheck report
         Ks = sorted({c.K for c, _ in group})
         if len(Ks) > 1:
             name = "time-vs-masking-" + group[0][0].name + ".png"
-            figures.altitude_figure(sorted(group, key=lambda cr: cr[0].K), out / name)
+            group = sorted(group, key=lambda cr: cr[0].K)
+            figures.altitude_figure(group, out / name)
             L += [f"## Minimum time against maximum masking ({', '.join(c.name for c, _ in group)})", "",
-                  "The K = 0 path is nearly straight; the high-K path seeks lower ground (the paper's Figs. 5 and 6).",
-                  "", f"![time vs masking]({name})", ""]
+                  "The paper's Figs. 5 and 6: the best extremal for each K over the same terrain, and the "
+                  "altitude flown along it.", "", "| K | tf | mean altitude | max altitude |", "|---|---|---|---|"]
+            for c, r in group:
+                exs = (r.get("indirect") or {}).get("extremals", [])
+                best = next((e for e in exs if e.get("local_min")), None)
+                if best is not None:
+                    h = c.F(np.asarray(best["path"]["x"]), np.asarray(best["path"]["y"]))
+                    t = np.asarray(best["path"]["t"])
+                    mean = float(np.sum(0.5 * (h[1:] + h[:-1]) * np.diff(t)) / t[-1])
+                    L.append(f"| {c.K:g} | {best['tf']:.6g} | {mean:.6g} | {float(h.max()):.6g} |")
+            L += ["", f"![time vs masking]({name})", ""]
     if compare_laws:
         sel = [(c, r) for c, r in runs if c.name == "two-hills"] or runs[:1]
         for c, r in sel:
