@@ -121,8 +121,9 @@ class DirectSolution:
     starts, the collocation points and the end; at interval starts that are not collocation
     points chi and V come from the interval's control polynomial); ``costates`` has t,
     lambda_x, lambda_y at the collocation points, where also ``hamiltonian`` (H, Eq. 19; 0 for
-    free tf, Eq. 22), ``h_chi`` (dH/dchi; 0 by Eq. 21) and ``switching`` (S = dH/dV, Eq. 27) are
-    given. ``defect`` is the a posteriori accuracy: the distance between the collocation state
+    free tf, Eq. 22), ``h_chi`` (dH/dchi; 0 by Eq. 21), ``switching`` (S = dH/dV, Eq. 27) and
+    ``h_chichi`` (Eq. 30; the paper's Eq. 31 says (1-K) + K F > 0 without wind) are given.
+    ``defect`` is the a posteriori accuracy: the distance between the collocation state
     at each interval end and the RK4 integral of the dynamics from the interval start with the
     interpolated control (length units), ``defect_max`` its maximum. ``mesh`` is the refinement
     table (one dict per level). ``status`` is IPOPT's return status.
@@ -144,9 +145,11 @@ class DirectSolution:
     hamiltonian: np.ndarray
     h_chi: np.ndarray
     switching: np.ndarray
+    h_chichi: np.ndarray
     defect: np.ndarray
     defect_max: float
     defect_integration_error: float
+    vmax: float = math.nan
     guess: str = ""
     mesh: list = field(default_factory=list)
     refine_converged: bool | None = None
@@ -179,10 +182,12 @@ class DirectSolution:
 
     @property
     def speed(self):
-        """With speed control: the range of V and whether V = vmax held (Eqs. 26-28)."""
+        """The range of V, the largest switching function S = dH/dV (Eq. 27; S < 0 means
+        V = vmax is optimal by Eq. 26) and whether V = vmax held within SPEED_AT_BOUND_REL."""
         V = self.path["V"]
-        return {"V_min": float(np.min(V)), "V_max": float(np.max(V)),
-                "S_max": float(np.max(self.switching)) if self.switching.size else math.nan}
+        return {"V_min": float(np.min(V)), "V_max": float(np.max(V)), "vmax": self.vmax,
+                "S_max": float(np.max(self.switching)) if self.switching.size else math.nan,
+                "at_vmax": bool(np.min(V) >= self.vmax * (1 - SPEED_AT_BOUND_REL))}
 
     def to_json(self):
         """The solution in the issue's schema (JSON-ready dict), with extra diagnostic fields."""
@@ -199,11 +204,10 @@ class DirectSolution:
              "costates": {k: np.asarray(v).tolist() for k, v in self.costates.items()},
              "hamiltonian": np.asarray(self.hamiltonian).tolist(),
              "h_chi": np.asarray(self.h_chi).tolist(),
+             "h_chichi_min": float(np.min(self.h_chichi)) if self.h_chichi.size else None,
              "mesh": [dict(m) for m in self.mesh]}
         if self.speed_control:
-            sp_ = self.speed
-            sp_["at_vmax"] = bool(sp_["V_min"] >= max(self.path["V"]) * (1 - SPEED_AT_BOUND_REL))
-            d["speed"] = sp_
+            d["speed"] = self.speed
         return d
 
 
@@ -460,7 +464,8 @@ class DirectProblem:
         H = model.hamiltonian(lx, ly, K, jet[3], jet[1], jet[2], chi, V, u, v)  # Eq. (19)
         H_chi = ca.jacobian(H, chi)  # Eq. (21): 0 on an extremal
         S = model.switching_function(lx, ly, jet[1], jet[2], chi)  # Eq. (27)
-        diag = ca.Function("diag", [xs, ys, jet, chi, V, K, lx, ly], [H, H_chi, S])
+        H_cc = model.h_chichi(lx, ly, jet[1], jet[2], chi, V)  # Eqs. (30)-(31): Legendre-Clebsch
+        diag = ca.Function("diag", [xs, ys, jet, chi, V, K, lx, ly], [H, H_chi, S, H_cc])
         Xm, Ym, chim, Vm, Km, lxm, lym = (Sym.sym(n) for n in ("x", "y", "chi", "V", "K", "lambda_x", "lambda_y"))
         jm = self.terrain_jet(Xm, Ym)
         self.dynamics = ca.Function("dynamics", [Xm, Ym, chim, Vm, Km], algebra(Xm, Ym, jm, chim, Vm, Km),
@@ -468,7 +473,7 @@ class DirectProblem:
         self.diagnostics = ca.Function("diagnostics", [Xm, Ym, chim, Vm, Km, lxm, lym],
                                        diag(Xm, Ym, jm, chim, Vm, Km, lxm, lym),
                                        ["x", "y", "chi", "V", "K", "lambda_x", "lambda_y"],
-                                       ["H", "H_chi", "S"])
+                                       ["H", "H_chi", "S", "H_chichi"])
 
     def _build_nlp(self):
         N, d, lay, co = self.N, self.d, self.layout, self.coef
@@ -492,7 +497,7 @@ class DirectProblem:
         D0, Dc = float(co.D[0]), _sparse_dm(sp.kron(I_N, co.D[1:, None]))  # (N d, N)
         Bq = _sparse_dm(sp.kron(np.ones((N, 1)), co.B[1:, None]))  # (N d, 1) quadrature weights
         Xdot_poly = Xs[:, :N] @ C0 + Xc @ Cc  # = h dX/dtau at the collocation points
-        g_coll = tf * vel / self.L_s - Xdot_poly / h  # collocation equations (scaled)
+        g_coll = tf * vel / self.L_s - Xdot_poly / h  # collocation of Eqs. (11)-(12) + (15), scaled
         g_cont = Xs[:, 1:] - (Xs[:, :N] * D0 + Xc @ Dc)  # continuity
         g_bc = ca.vertcat(Xs[:, 0], Xs[:, N])  # start and goal (their values go in lbg = ubg)
         J = tf * h * (L @ Bq)  # Eq. (17) by the collocation quadrature
@@ -711,16 +716,16 @@ class DirectProblem:
         lam = nu * self.J_s / (self.L_s * (1.0 / N) * Bw[None, :])
         t_coll = self.tau_coll * tf
         costates = {"t": t_coll, "lambda_x": lam[0], "lambda_y": lam[1]}
-        H, H_chi, S = (np.asarray(r).ravel() for r in
+        H, H_chi, S, H_cc = (np.asarray(r).ravel() for r in
                        self.diagnostics.map(N * d)(Xc[0], Xc[1], chi, V, K, lam[0], lam[1]))
         defect, integ_err = self._defect(X, chi, V, tf, K)
         return DirectSolution(
             J=J, tf=tf, success=success, status=status, message=message, iterations=iters,
             solve_time=solve_time, constraint_violation=viol, collocation=self.scheme, degree=d,
             intervals=N, speed_control=self.speed_control, path=path, costates=costates,
-            hamiltonian=H, h_chi=H_chi, switching=S, defect=defect,
+            hamiltonian=H, h_chi=H_chi, switching=S, h_chichi=H_cc, defect=defect,
             defect_max=float(np.max(defect)) if np.all(np.isfinite(defect)) else math.nan,
-            defect_integration_error=integ_err, guess=label, w=w, lam_g=lam_g, lam_x=lam_x)
+            defect_integration_error=integ_err, vmax=case.vmax, guess=label, w=w, lam_g=lam_g, lam_x=lam_x)
 
     def _defect(self, X, chi, V, tf, K):
         """A posteriori accuracy: RK4 through each interval from the collocation state at its
@@ -901,13 +906,16 @@ def solve_direct(case, **options):
 
     Options (unknown names raise ValueError listing these): ``collocation`` ("legendre" or
     "radau"), ``degree`` (3), ``intervals`` (50, the first mesh), ``speed_control`` (False:
-    V = vmax; True: V in [vmin, vmax] is a control), ``guesses`` (None: the straight line and
-    paths bent by ``bend_amounts`` to each side; else a list of paths {t, x, y, chi[, V]},
-    DirectSolutions or indirect Trajectories), ``bend_amounts`` ((0.15, 0.3, 0.5) of |goal - start|),
-    ``refine`` (True), ``refine_tol`` (1e-8, on |dJ|/|J| between levels), ``refine_by``
-    ("intervals": double N; "degree": raise d by one), ``max_intervals`` (800), ``max_degree``
-    (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``, ``ipopt_tol``,
-    ``ipopt_options`` (dict passed to IPOPT), ``verbose`` (False: IPOPT silent).
+    V = vmax; True: V in [vmin, vmax] is a control), ``guesses`` (None: the multi-start of
+    :func:`multistart_guesses` -- the straight line, paths bent by ``bend_amounts`` ((0.15,
+    0.3, 0.5) of |goal - start|) to each side, and by the largest amount bulging early and late
+    (``skew_peaks``, (0.3, 0.7)); else a list of paths {t, x, y, chi[, V][, costates]},
+    DirectSolutions, indirect Extremals or Trajectories -- with costates a start uses IPOPT's
+    warm mode), ``refine`` (True), ``refine_tol`` (1e-8, on |dJ|/|J| between levels),
+    ``refine_by`` ("intervals": double N; "degree": raise d by one), ``max_intervals`` (800),
+    ``max_degree`` (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``
+    (500), ``ipopt_tol`` (1e-11), ``ipopt_options`` (dict passed to IPOPT), ``verbose`` (False:
+    IPOPT silent), ``spline_lookup`` ("binary"; "linear" is casadi's default knot search).
 
     Returns a :class:`DirectResult`; non-convergence is a status in it, never an exception.
     """

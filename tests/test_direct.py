@@ -396,3 +396,15 @@ def test_guess_with_costates_uses_them():
     assert warm.iterations <= 6 < cold.iterations
     with pytest.raises(ValueError, match="costates need keys"):
         P.solve(guess=dict(path, costates={"t": [0, 1]}))
+
+
+def test_legendre_clebsch_h_chichi_equals_the_integrand():
+    """Eq. (31): along an extremal without wind H_chichi = (1-K) + K F > 0, here evaluated from
+    the multiplier costates and compared with scipy's spline at the collocation points."""
+    c = load_case("two-hills")
+    P = DirectProblem(c, intervals=40)
+    s = P.solve(guess=bent_guess(c, -0.3))
+    Xc = P.origin[:, None] + P.L_s * P.layout.unpack(s.w)["Xc"]
+    L = (1 - c.K) + c.K * c.F(Xc[0], Xc[1])
+    assert np.max(np.abs(s.h_chichi - L)) < 1e-4 and np.min(s.h_chichi) > 0
+    assert s.to_json()["h_chichi_min"] == pytest.approx(float(np.min(s.h_chichi)))
