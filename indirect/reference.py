@@ -248,16 +248,18 @@ class ReferenceShooter:
             return [self._shoot_adaptive(c, stop_at_closest, variational, t_max, rtol, atol) for c in chi0s]
         return self._km_batch(chi0s, steps, stop_at_closest, variational, t_max)
 
-    def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, t_max=None,
-               rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+    def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True, t_max=None,
+               rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1):
         """Signed miss at the FIRST closest approach for every heading (NaN if there is none).
 
         Returns a dict of arrays of shape (N,): ``miss``, ``t``, ``J``, ``x``, ``y`` (at that
         approach, else at termination), ``status`` (index into :data:`STATUSES`) and
-        ``n_approaches`` (0 or 1: the run stops at the first approach)."""
-        trajs = self.fan(chi0s, scheme=scheme, steps=steps, stop_at_closest=True, t_max=t_max,
+        ``n_approaches``. With ``approaches`` = k > 1 (and ``stop_at_closest=False``) also
+        ``approach_miss``, ``approach_t``, ``approach_x``, ``approach_y``, ``approach_J`` of shape
+        (N, k): the first k closest approaches (NaN where there are fewer), as the kernel does."""
+        trajs = self.fan(chi0s, scheme=scheme, steps=steps, stop_at_closest=stop_at_closest, t_max=t_max,
                          rtol=rtol, atol=atol)
-        return trajectories_to_misses(trajs)
+        return trajectories_to_misses(trajs, approaches)
 
     # ------------------------------------------------------------------ adaptive scheme
     def _shoot_adaptive(self, chi0, stop_at_closest, variational, t_max, rtol, atol):
@@ -432,12 +434,16 @@ def rates(shooter, Z):
     return np.asarray(shooter.rhs(Z.T), float).T
 
 
-def trajectories_to_misses(trajs):
+def trajectories_to_misses(trajs, approaches=1):
     """The ``misses`` dict (see :meth:`ReferenceShooter.misses`) from Trajectories."""
     n = len(trajs)
     out = {k: np.full(n, np.nan) for k in ("miss", "t", "J", "x", "y")}
     out["status"] = np.zeros(n, int)
     out["n_approaches"] = np.zeros(n, int)
+    k = int(approaches)
+    if k > 1:
+        for key in ("miss", "t", "x", "y", "J"):
+            out[f"approach_{key}"] = np.full((n, k), np.nan)
     for i, tr in enumerate(trajs):
         out["status"][i] = STATUSES.index(tr.status)
         out["n_approaches"][i] = len(tr.approaches)
@@ -446,4 +452,8 @@ def trajectories_to_misses(trajs):
             out["miss"][i], out["t"][i], out["J"][i], out["x"][i], out["y"][i] = a.miss, a.t, a.J, a.x, a.y
         else:
             out["t"][i], out["J"][i], out["x"][i], out["y"][i] = tr.t[-1], tr.J[-1], tr.x[-1], tr.y[-1]
+        if k > 1:
+            for j, ap in enumerate(tr.approaches[:k]):
+                for key in ("miss", "t", "x", "y", "J"):
+                    out[f"approach_{key}"][i, j] = getattr(ap, key)
     return out

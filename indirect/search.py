@@ -28,6 +28,10 @@ SCAN_XTOL = 1e-11
 # Brent stops early once |miss| < BRENT_EARLY * miss_tol (the remaining bracket is then noise)
 BRENT_EARLY = 0.1
 DUPLICATE_CHI = 1e-12  # rad: two refined roots closer than this are the same extremal
+SECANT_MAX_ITER = 4  # secant steps tried before falling back to a bracket and Brent
+# rad: a secant root is this bracket's only if it lies in the scan bracket widened by this much
+# (else it may be a neighbour's root, and the bracketed Brent decides)
+SECANT_MARGIN = 1e-4
 BISECTION_MAX_ITER = 200  # Fig. 2's loop is bounded; 2 pi / 2^60 is already below rounding
 BRENT_MAX_ITER = 200
 DEFAULT_SCAN = 360  # headings in the scan over (-pi, pi]: a 1-degree grid
@@ -135,6 +139,36 @@ class BrentResult:
     miss: float
     nshots: int
     trajectory: object = None
+    slope: float = math.nan  # d miss / d chi0 (length units per rad) where known
+
+
+def secant(shooter, chi0, slope, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0,
+           max_iter=SECANT_MAX_ITER):
+    """Secant iteration on the miss from ``chi0`` (rad) with the first step taken along a known
+    ``slope`` (d miss/d chi0, e.g. from the scan scheme's final bracket, which differs from the
+    refinement scheme's by the schemes' error only): typically two shots to |miss| < miss_tol.
+    Unbracketed, so its answer is only accepted when it converges (else use :func:`brent`)."""
+    f = miss_function(shooter, scheme, steps, t_max, approach)
+    x0, (m0, tr0) = chi0, f(chi0)
+    n = 1
+    if not (np.isfinite(m0) and np.isfinite(slope) and slope != 0):
+        return BrentResult(False, "no usable start", math.nan, m0, n)
+    if abs(m0) < miss_tol:
+        return BrentResult(True, "converged", x0, m0, n, tr0)
+    s = slope
+    for _ in range(max_iter):
+        x1 = x0 - m0 / s
+        m1, tr1 = f(x1)
+        n += 1
+        if not np.isfinite(m1):
+            break
+        if abs(m1) < miss_tol:
+            return BrentResult(True, "converged", x1, m1, n, tr1)
+        if x1 == x0 or m1 == m0:
+            break
+        s = (m1 - m0) / (x1 - x0)
+        x0, m0 = x1, m1
+    return BrentResult(False, "secant did not converge", x0, m0, n)
 
 
 def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0,
@@ -178,12 +212,9 @@ def _miss_batch(shooter, chis, scheme, steps, t_max, approach):
     """Misses at the ``approach``-th closest approach for headings ``chis`` (one batched call)."""
     if approach == 0:
         return np.asarray(shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max)["miss"], float)
-    out = np.full(chis.size, np.nan)
-    for i, tr in enumerate(shooter.fan(chis, scheme=scheme, steps=steps, stop_at_closest=False, t_max=t_max)):
-        a = approach_of(tr, approach)
-        if a is not None:
-            out[i] = a.miss
-    return out
+    m = shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max, stop_at_closest=False,
+                       approaches=approach + 1)
+    return np.asarray(m["approach_miss"], float)[:, approach].copy()
 
 
 def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_XTOL):
@@ -194,6 +225,7 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_
     lo = np.array([b.lo for b in brackets], float)
     hi = np.array([b.hi for b in brackets], float)
     flo = np.array([b.miss_lo for b in brackets], float)
+    fhi = np.array([b.miss_hi for b in brackets], float)
     alive = np.ones(lo.size, bool)
     mid = 0.5 * (lo + hi)
     fm = np.full(lo.size, np.nan)
@@ -210,12 +242,14 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_
         same = (fm[ok] < 0) == (flo[ok] < 0)
         lo[ok] = np.where(same, mid[ok], lo[ok])
         flo[ok] = np.where(same, fm[ok], flo[ok])
+        fhi[ok] = np.where(same, fhi[ok], fm[ok])
         hi[ok] = np.where(same, hi[ok], mid[ok])
         alive[ok[fm[ok] == 0]] = False
     out = []
     for i in range(lo.size):
         msg = "converged" if np.isfinite(fm[i]) else f"no closest approach at chi0 = {mid[i]:.17g} inside the bracket"
-        out.append(BrentResult(bool(np.isfinite(fm[i])), msg, float(mid[i]), float(fm[i]), n_iter))
+        slope = (fhi[i] - flo[i]) / (hi[i] - lo[i]) if hi[i] > lo[i] else math.nan
+        out.append(BrentResult(bool(np.isfinite(fm[i])), msg, float(mid[i]), float(fm[i]), n_iter, slope=slope))
     return out
 
 
@@ -322,17 +356,12 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
 
     def evaluate(c):
         """Miss matrix (approaches, len(c)) and the first-approach ``misses`` dict."""
-        first = shooter.misses(c, scheme=scan_scheme, steps=scan_steps, t_max=t_max)
-        M = np.full((approaches, c.size), np.nan)
-        M[0] = first["miss"]
-        if approaches > 1:
-            for i, tr in enumerate(shooter.fan(c, scheme=scan_scheme, steps=scan_steps,
-                                               stop_at_closest=False, t_max=t_max)):
-                for k in range(1, approaches):
-                    a = approach_of(tr, k)
-                    if a is not None:
-                        M[k, i] = a.miss
-        return M, first
+        if approaches == 1:
+            first = shooter.misses(c, scheme=scan_scheme, steps=scan_steps, t_max=t_max)
+            return first["miss"][None, :].copy(), first
+        first = shooter.misses(c, scheme=scan_scheme, steps=scan_steps, t_max=t_max, stop_at_closest=False,
+                               approaches=approaches)
+        return np.asarray(first["approach_miss"], float).T.copy(), first
 
     chis = scan_headings(n_scan)
     M, first = evaluate(chis)
@@ -396,25 +425,15 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
             br.reason = (f"not a crossing: the miss jumps by {abs(r.miss):.3g} at chi0 = {r.chi0:.12g} "
                          f"({scan_scheme})" if math.isfinite(r.miss) else r.message)
             continue
-        # a tight bracket for the refinement scheme around the scan scheme's root
-        # (not clipped to the scan bracket: the refinement scheme's root may lie just outside it)
-        found = False
-        windows = [(r.chi0 - d, r.chi0 + d) for d in _CONFIRM_STEPS]
-        windows.insert(_CONFIRM_STEPS.index(1e-4) + 1, (br.lo, br.hi))  # the scan bracket itself
-        for lo, hi in windows:
-            a, b = f(lo)[0], f(hi)[0]
-            br.nshots += 2
-            if np.isfinite(a) and np.isfinite(b) and (a == 0 or b == 0 or (a < 0) != (b < 0)):
-                found = True
-                break
-        if not found:
-            br.reason = (f"the {scheme} scheme does not confirm the sign change within "
-                         f"{_CONFIRM_STEPS[-1]:g} rad of the {scan_scheme} root {r.chi0:.12g}")
-            total += br.nshots - n0
-            continue
-        res = brent(shooter, lo, hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max, approach=k)
+        # secant from the scan scheme's root along its slope (normally two shots) ...
+        res = secant(shooter, r.chi0, r.slope, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max,
+                     approach=k)
         br.nshots += res.nshots
+        if not res.success or not br.lo - SECANT_MARGIN <= res.chi0 <= br.hi + SECANT_MARGIN:
+            res = _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme)
         total += br.nshots - n0
+        if res is None:
+            continue
         br.chi0, br.miss = _wrap(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
         noisy = False
         if not res.success:
@@ -446,3 +465,25 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         return SearchResult(True, 0, f"{len(hits)} extremal(s) to the goal", hits, brackets, scan, total)
     return SearchResult(False, 2, f"{len(brackets)} bracket(s), none reaches the goal: "
                                   + "; ".join(b.reason for b in brackets), [], brackets, scan, total)
+
+
+def _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme):
+    """... else a bracket for the refinement scheme about the scan scheme's root ``r`` (not
+    clipped to the scan bracket: the refinement scheme's root may lie just outside it), then
+    Brent. None (with ``br.reason`` set) when no bracket is found."""
+    found = False
+    windows = [(r.chi0 - d, r.chi0 + d) for d in _CONFIRM_STEPS]
+    windows.insert(_CONFIRM_STEPS.index(1e-4) + 1, (br.lo, br.hi))  # the scan bracket itself
+    for lo, hi in windows:
+        a, b = f(lo)[0], f(hi)[0]
+        br.nshots += 2
+        if np.isfinite(a) and np.isfinite(b) and (a == 0 or b == 0 or (a < 0) != (b < 0)):
+            found = True
+            break
+    if not found:
+        br.reason = (f"the {scheme} scheme does not confirm the sign change within "
+                     f"{_CONFIRM_STEPS[-1]:g} rad of the {scan_scheme} root {r.chi0:.12g}")
+        return None
+    res = brent(shooter, lo, hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max, approach=k)
+    br.nshots += res.nshots
+    return res
