@@ -64,7 +64,9 @@ typedef struct {
 } tf_model;
 
 typedef struct {
-    int scheme, variational, stop_at_closest, max_approaches;
+    int scheme, variational;
+    int stop_after;  /* terminate at this closest approach (1: the first; 0: never) */
+    int max_approaches;
     double dt;      /* Kutta-Merson step; for the adaptive scheme the first trial step */
     double t_max, rtol, atol;
     long max_steps;
@@ -656,7 +658,7 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
                     row[4] = ye[3];
                 }
                 (*n_app)++;
-                if (o->stop_at_closest) { tau_term = tau; term = 0; memcpy(yb, ye, sizeof ye); }
+                if (o->stop_after > 0 && *n_app >= o->stop_after) { tau_term = tau; term = 0; memcpy(yb, ye, sizeof ye); }
             }
         }
         if (term >= 0) {

@@ -87,7 +87,7 @@ class _Model(ctypes.Structure):
 
 class _Options(ctypes.Structure):
     _fields_ = [("scheme", ctypes.c_int), ("variational", ctypes.c_int),
-                ("stop_at_closest", ctypes.c_int), ("max_approaches", ctypes.c_int),
+                ("stop_after", ctypes.c_int), ("max_approaches", ctypes.c_int),
                 ("dt", ctypes.c_double), ("t_max", ctypes.c_double), ("rtol", ctypes.c_double),
                 ("atol", ctypes.c_double), ("max_steps", ctypes.c_long)]
 
@@ -283,7 +283,7 @@ class EulerKernel:
         o = _Options()
         o.scheme = _SCHEME_CODES[scheme]
         o.variational = int(bool(variational))
-        o.stop_at_closest = int(bool(stop_at_closest))
+        o.stop_after = int(bool(stop_at_closest))
         o.max_approaches = MAX_APPROACHES
         o.t_max, o.rtol, o.atol = t_max, float(rtol), float(atol)
         if scheme == "kutta-merson":
@@ -355,7 +355,7 @@ class EulerKernel:
         return out
 
     def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
-               t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1):
+               t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1, stop_after=None):
         """A fast scan without paths: a dict of arrays over ``chi0s`` (shape (n,)):
 
         ``miss`` signed miss at the first closest approach (NaN if none; positive with the goal
@@ -367,10 +367,17 @@ class EulerKernel:
 
         With ``approaches`` = k > 1 (which needs ``stop_at_closest=False`` to see more than one),
         also ``approach_miss``, ``approach_t``, ``approach_x``, ``approach_y``, ``approach_J`` of
-        shape (n, k): the first k closest approaches of each heading (NaN where there are fewer)."""
+        shape (n, k): the first k closest approaches of each heading (NaN where there are fewer).
+        ``stop_after`` = j ends each run at its j-th closest approach (status ``"closest"``;
+        overrides ``stop_at_closest``): ``approaches=3, stop_after=3`` is the cheapest way to
+        the first three approaches."""
         if not 1 <= int(approaches) <= MAX_APPROACHES:
             raise ValueError(f"approaches must be in [1, {MAX_APPROACHES}], got {approaches}")
         o = self._options(scheme, steps, stop_at_closest, False, t_max, rtol, atol)
+        if stop_after is not None:
+            if not 1 <= int(stop_after) <= MAX_APPROACHES:
+                raise ValueError(f"stop_after must be in [1, {MAX_APPROACHES}], got {stop_after}")
+            o.stop_after = int(stop_after)
         r = self._run(chi0s, o, keep_paths=False)
         first = r["app"][:, 0, :]
         has = r["n_app"] > 0

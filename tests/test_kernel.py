@@ -346,6 +346,13 @@ def test_misses_reports_later_approaches(hills):
                 assert (m["approach_miss"][i, j], m["approach_t"][i, j], m["approach_J"][i, j]) == (a.miss, a.t, a.J)
             else:
                 assert np.isnan(m["approach_miss"][i, j])
+    # stopping at the third approach gives the same first three, and ends there
+    s = k.misses(chis, approaches=3, stop_after=3)
+    for key in ("approach_miss", "approach_t", "approach_J"):
+        np.testing.assert_array_equal(s[key], m[key])
+    three = m["n_approaches"] >= 3
+    assert three.any()
+    assert np.all(s["status"][three] == 0) and np.all(s["t_end"][three] == m["approach_t"][three, 2])
 
 
 def test_bad_options_list_the_valid_ones(hills):
