@@ -42,6 +42,10 @@ T_XTOL = 1e-13  # time units: bracket width at which a zero of D(t) is considere
 COSTATE_NEWTON_TOL = 1e-13  # rad: Newton step on chi(0) below which a costate perturbation is solved
 COSTATE_NEWTON_MAX = 30
 COSTATE_FD_STEP = 1e-7  # rad: step of the central difference d lambda/d chi0 in that Newton solve
+# the Newton solve has failed (no heading gives the perturbed costate) if its residual stays
+# above this fraction of the perturbation
+COSTATE_RESIDUAL = 1e-3
+END_TIME_RTOL = 1e-12  # a variational run ending this close (relative) to tf has reached tf
 
 
 @dataclass
@@ -96,7 +100,7 @@ def conjugate_test(shooter, chi0, tf, scheme="adaptive", steps=100, rtol=VARIATI
     nshots = [1]
     msg = "no zero of D in (0, tf)"
     ok = True
-    if tr.t[-1] < tf * (1 - 1e-12):
+    if tr.t[-1] < tf * (1 - END_TIME_RTOL):
         ok, msg = False, f"the extremal ended at t = {tr.t[-1]:.6g} < tf ({tr.status})"
 
     def D_at(t):
@@ -165,7 +169,7 @@ def costate_perturbation(shooter, chi0, index, eps):
         step = (lam(chi)[index] - target) / slope
         chi -= step
         if abs(step) < COSTATE_NEWTON_TOL:
-            return chi - chi0 if abs(lam(chi)[index] - target) < 1e-3 * abs(eps) else math.nan
+            return chi - chi0 if abs(lam(chi)[index] - target) < COSTATE_RESIDUAL * abs(eps) else math.nan
     return math.nan
 
 

@@ -155,8 +155,9 @@ class IndirectResult:
                 "success": self.success, "status": self.status, "message": self.message,
                 "scheme": self.scheme, "shooter": self.shooter, "options": self.options,
                 "fan": self.fan, "counts": self.counts, "timings": self.timings,
-                "brackets": [{"lo": b.lo, "hi": b.hi, "accepted": b.accepted, "reason": b.reason,
-                              "chi0": b.chi0, "miss": b.miss} for b in self.search.brackets]}
+                "brackets": [{"lo": b.lo, "hi": b.hi, "approach": b.approach, "accepted": b.accepted,
+                              "reason": b.reason, "chi0": b.chi0, "miss": b.miss} for b in self.search.brackets],
+                "scan": {"chi0": self.search.scan["chi0"], "miss": self.search.scan["miss"]}}
 
 
 def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_scan=search.DEFAULT_SCAN,

@@ -38,6 +38,8 @@ DEFAULT_STEPS = 100  # fixed scheme: steps per reference time T_ref = |goal - st
 # Event location inside one fixed step (root of the cubic Hermite interpolant): bisection
 # tolerance on the step fraction s in [0, 1]; far below the interpolant's own O(h^4) error.
 EVENT_XTOL = 1e-15
+# steps: t_max / dt within this of an integer counts as that integer (no sliver of a last step)
+STEP_COUNT_SLACK = 1e-12
 _VAR0 = (0.0, 0.0, 1.0)  # d(x, y, chi)/d chi(0) at t = 0
 
 
@@ -350,7 +352,7 @@ class ReferenceShooter:
         if variational:
             Z[4:7] = np.array(_VAR0)[:, None]
         h_nom = self.T_ref / int(steps)
-        n_steps = int(math.ceil(t_max / h_nom - 1e-12))
+        n_steps = int(math.ceil(t_max / h_nom - STEP_COUNT_SLACK))
         Fz = self._f_batch(Z, variational)
         ts, Zs = [0.0], [Z.copy()]
         active = np.ones(N, bool)

@@ -116,3 +116,16 @@ def test_batched_misses_equal_single_shots():
             assert np.isnan(m["miss"][i])
         else:
             assert m["miss"][i] == a.miss and m["J"][i] == a.J
+
+
+def test_later_approaches_match_the_kernel():
+    """misses(..., stop_at_closest=False, approaches=3): the same first three closest approaches
+    as the kernel on the sphere (Kutta-Merson; the in-step interpolants differ at O(h^4))."""
+    case = modified_case("sphere", goal=[-1.5, -0.9])
+    chis = np.array([-1.77, 1.37, 2.5])
+    a = ReferenceShooter(case).misses(chis, steps=100, stop_at_closest=False, approaches=3, t_max=25.0)
+    b = make_shooter(case, "kernel").misses(chis, steps=100, stop_at_closest=False, approaches=3, t_max=25.0)
+    assert np.array_equal(np.isnan(a["approach_miss"]), np.isnan(b["approach_miss"]))
+    assert np.isfinite(a["approach_miss"]).sum() >= 6
+    np.testing.assert_allclose(a["approach_miss"], b["approach_miss"], atol=1e-8, equal_nan=True)
+    np.testing.assert_allclose(a["approach_J"], b["approach_J"], atol=1e-8, equal_nan=True)
