@@ -233,6 +233,13 @@ def run(out_dir, quick=False):
     # 3. all extremals to the goal
     res, ts = _timed(lambda: search.find_extremals(k, scheme="kutta-merson", steps=STEPS), reps)
     res_ad, ts_ad = _timed(lambda: search.find_extremals(k), max(2, reps // 3))
+    try:  # extremals that reach the goal at their first closest approach only
+        res_1, ts_1 = _timed(lambda: search.find_extremals(k, scheme="kutta-merson", steps=STEPS,
+                                                           approaches=1), reps)
+        first_only = {"timing": ts_1, "shots": res_1.nshots, "extremals": len(res_1.extremals),
+                      "meets_target": ts_1["median_s"] <= TARGETS_S["all_extremals"]}
+    except TypeError:  # a search without the approaches option
+        first_only = None
     if quick:
         tb_all, n_base = None, None
     else:
@@ -241,7 +248,7 @@ def run(out_dir, quick=False):
     results["all_extremals"] = _entry(
         ts, tb_all, TARGETS_S["all_extremals"], refinement="kutta-merson, 100 steps",
         extremals=[{"chi0": h.chi0, "J": h.J, "tf": h.tf, "miss": h.miss} for h in res.extremals],
-        shots=res.nshots, baseline_extremals=n_base,
+        shots=res.nshots, baseline_extremals=n_base, first_approach_only=first_only,
         baseline_method="find_extremals on the reference shooter (Python Kutta-Merson), one run",
         adaptive_refinement={"timing": ts_ad, "shots": res_ad.nshots,
                              "extremals": [{"chi0": h.chi0, "J": h.J, "miss": h.miss}
@@ -291,6 +298,10 @@ def render_markdown(r):
     a = r["all_extremals"]
     lines.append(f"All extremals: {len(a['extremals'])} found with {a['shots']} shots; with adaptive "
                  f"refinement (rtol 1e-12): {_ms(a['adaptive_refinement']['timing'])}.")
+    if a.get("first_approach_only"):
+        f1 = a["first_approach_only"]
+        lines.append(f"Only the extremals that reach the goal at their first closest approach: "
+                     f"{f1['extremals']} found with {f1['shots']} shots in {_ms(f1['timing'])}.")
     for c in r["convergence"]:
         lines += ["", f"Kutta-Merson convergence, {c['case']} ({c['surface']} surface), chi0 = {c['chi0']}, "
                       f"states at t = {c['t']} against the adaptive solution (rtol 1e-13):", "",
