@@ -17,7 +17,8 @@ def _plt():
 
 
 def plot_indirect(case, result, path):
-    """Write ``path`` (PNG): contours of F (labelled), the fan (thin), the extremals (thick,
+    """Write ``path`` (PNG): contours of F (labelled; of the masking M where F is flat), the fan
+    (thin), the extremals (thick,
     labelled with J; dashed when not a local minimum, conjugate points marked x), start (o) and
     goal (*); and ``<stem>-D.png`` beside it with D(t) per extremal. Returns both paths."""
     plt = _plt()
@@ -25,11 +26,14 @@ def plot_indirect(case, result, path):
     path.parent.mkdir(parents=True, exist_ok=True)
     (x0, x1), (y0, y1) = case.extent
     X, Y = np.meshgrid(np.linspace(x0, x1, 161), np.linspace(y0, y1, 161), indexing="ij")
-    Z = case.F(X, Y)
+    Z, label = case.F(X, Y), "F"
+    if np.ptp(Z) == 0 and case.M is not case.F:  # flat terrain: show the masking M instead
+        Z, label = case.M(X, Y), "M"
     fig, ax = plt.subplots(figsize=(6.6, 6.0))
     if np.ptp(Z) > 0:
         cs = ax.contour(X, Y, Z, levels=CONTOUR_LEVELS, colors="0.6", linewidths=0.7)
         ax.clabel(cs, fontsize=7, fmt="%.3g")
+        ax.text(0.01, 0.01, f"contours: {label}", transform=ax.transAxes, fontsize=7, color="0.4")
     for f in result.fan:
         ax.plot(f["x"], f["y"], color="0.3", lw=0.5, alpha=0.8)
     for i, e in enumerate(result.extremals):
