@@ -129,3 +129,18 @@ def test_later_approaches_match_the_kernel():
     assert np.isfinite(a["approach_miss"]).sum() >= 6
     np.testing.assert_allclose(a["approach_miss"], b["approach_miss"], atol=1e-8, equal_nan=True)
     np.testing.assert_allclose(a["approach_J"], b["approach_J"], atol=1e-8, equal_nan=True)
+
+
+def test_kutta_merson_is_fourth_order():
+    """Merson's method is order 4 (the paper's "fifth-order" holds for linear problems only): the
+    state at a fixed time on zermelo-shear (chi varies) against the adaptive solution; measured
+    orders 4.0001 and 3.996 for 10 -> 20 -> 40 steps per T_ref."""
+    case = load_case("zermelo-shear")
+    sh = ReferenceShooter(case)
+    ref = sh.shoot(-0.8, scheme="adaptive", stop_at_closest=False, t_max=0.6)
+    errs = []
+    for steps in (10, 20, 40):
+        tr = sh.shoot(-0.8, steps=steps, stop_at_closest=False, t_max=0.6)
+        errs.append(math.hypot(tr.x[-1] - ref.x[-1], tr.y[-1] - ref.y[-1]) + abs(tr.chi[-1] - ref.chi[-1]))
+    orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    assert all(3.7 < p < 4.3 for p in orders), orders
