@@ -408,3 +408,15 @@ def test_legendre_clebsch_h_chichi_equals_the_integrand():
     L = (1 - c.K) + c.K * c.F(Xc[0], Xc[1])
     assert np.max(np.abs(s.h_chichi - L)) < 1e-4 and np.min(s.h_chichi) > 0
     assert s.to_json()["h_chichi_min"] == pytest.approx(float(np.min(s.h_chichi)))
+
+
+def test_K_is_a_parameter_of_the_built_nlp():
+    """One NLP, re-solved for several weights K (Eq. 17): flat terrain, J = ((1-K) + K F) |d| / V."""
+    c, _ = _closed_form("flat")
+    P = DirectProblem(c, intervals=6)
+    for K in (0.0, 0.3, 1.0):
+        o = oracles.flat(c.start, c.goal, c.vmax, K, c.terrain.params["base"])
+        s = P.solve(K=K)
+        assert_closed_form(s, o, rel=1e-12)
+    with pytest.raises(ValueError, match="0 <= K <= 1"):
+        P.solve(K=1.5)
