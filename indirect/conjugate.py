@@ -40,7 +40,7 @@ VARIATIONAL_RTOL = 1e-10
 VARIATIONAL_ATOL = 1e-12
 T_XTOL = 1e-13  # time units: bracket width at which a zero of D(t) is considered located
 COSTATE_NEWTON_TOL = 1e-13  # rad: Newton step on chi(0) below which a costate perturbation is solved
-COSTATE_NEWTON_MAX = 30
+COSTATE_NEWTON_MAX = 30  # Newton iterations for a costate perturbation (quadratic: ~5 suffice)
 COSTATE_FD_STEP = 1e-7  # rad: step of the central difference d lambda/d chi0 in that Newton solve
 # the Newton solve has failed (no heading gives the perturbed costate) if its residual stays
 # above this fraction of the perturbation

@@ -11,7 +11,6 @@ Units: the case's length, time and altitude units; angles in radians, chi = 0 to
 positive chi turns toward -y (Eq. 12). Failures (no bracket, no extremal reaching the goal) are
 ``success=False`` with a ``status`` and ``message``, never exceptions.
 """
-import math
 import time
 from dataclasses import dataclass, field
 
@@ -24,7 +23,6 @@ from . import search
 from .reference import HEADING_RATES, SCHEMES, ReferenceShooter, rates
 
 SHOOTERS = ("auto", "kernel", "reference")
-STATUS_MESSAGES = {0: "extremals found", 1: "no bracket found", 2: "no extremal reaches the goal"}
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
 EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common time grid)
 

@@ -33,7 +33,7 @@ SECANT_MAX_ITER = 4  # secant steps tried before falling back to a bracket and B
 # (else it may be a neighbour's root, and the bracketed Brent decides)
 SECANT_MARGIN = 1e-4
 BISECTION_MAX_ITER = 200  # Fig. 2's loop is bounded; 2 pi / 2^60 is already below rounding
-BRENT_MAX_ITER = 200
+BRENT_MAX_ITER = 200  # scipy brentq iteration cap (it needs ~50 at most on a 2 pi bracket)
 DEFAULT_SCAN = 360  # headings in the scan over (-pi, pi]: a 1-degree grid
 # A sign change whose adaptive refinement ends with |miss| above this (length units) is a jump
 # of the first closest approach or of the domain, not a crossing of the goal.
