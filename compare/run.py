@@ -75,7 +75,10 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         try:
             result["indirect"], objects["indirect"] = run_indirect(
                 case, heading_rate, **{**INDIRECT_DEFAULTS, **(indirect_options or {})})
-            warm = [{k: e["path"][k] for k in ("t", "x", "y", "chi")} for e in result["indirect"]["extremals"]]
+            # each extremal's path and costates (Eqs. 23-24): with the costates the direct engine
+            # starts IPOPT's multipliers warm too, and holds shallow minima it would slide off cold
+            warm = [{**{k: e["path"][k] for k in ("t", "x", "y", "chi")}, "costates": e.get("costates")}
+                    for e in result["indirect"]["extremals"]]
         except Exception as exc:  # noqa: BLE001 -- recorded, not raised
             result["indirect"] = {"heading_rate": heading_rate, "extremals": [], **_engine_failure(exc)}
         result["timings"]["indirect"] = time.perf_counter() - t0
