@@ -47,7 +47,6 @@ import scipy.sparse as sp
 
 from . import model
 from .collocation import SCHEMES, Coefficients
-from .terrain import SPLINE_DEGREE
 
 # ------------------------------------------------------------------------------ tolerances
 # Every number below bounds one thing; results carry the values used (DirectResult.tolerances).
@@ -378,9 +377,7 @@ def _surface_expr(surface, x, y, lookup=SPLINE_LOOKUP):
         raise ValueError(f"unknown spline_lookup {lookup!r} (one of {', '.join(SPLINE_LOOKUPS)})")
     if surface.kind == "exact":
         return surface.casadi(x, y)
-    coeffs = ca.DM(surface.c.ravel(order="F"))
-    return ca.bspline(ca.vertcat(x, y), coeffs, [list(surface.tx), list(surface.ty)],
-                      [SPLINE_DEGREE, SPLINE_DEGREE], 1, {"lookup_mode": [lookup] * 2})
+    return surface.bspline(x, y, lookup)
 
 
 def _sparse_dm(A):

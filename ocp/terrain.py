@@ -58,14 +58,19 @@ class Surface:
         if self._mx_cache is None:
             xs, ys = ca.MX.sym("x"), ca.MX.sym("y")
             if self.kind == "spline":
-                # casadi.bspline wants the coefficients flattened in Fortran order of (nx, ny)
-                coeffs = ca.DM(self.c.ravel(order="F"))
-                e = ca.bspline(ca.vertcat(xs, ys), coeffs, [list(self.tx), list(self.ty)],
-                               [SPLINE_DEGREE, SPLINE_DEGREE], 1, {})
+                e = self.bspline(xs, ys)
             else:
                 e = self.expr(xs, ys)
             self._mx_cache = ca.Function(self.label, [xs, ys], [e])
         return self._mx_cache
+
+    def bspline(self, x, y, lookup="linear"):
+        """The spline as a ``casadi.bspline`` expression of MX ``x``, ``y``: scipy's knots and
+        coefficients (flattened in Fortran order of (nx, ny), as casadi.bspline wants them), with
+        the knot search ``lookup`` ("linear", casadi's default, or "binary": the same values)."""
+        coeffs = ca.DM(self.c.ravel(order="F"))
+        return ca.bspline(ca.vertcat(x, y), coeffs, [list(self.tx), list(self.ty)],
+                          [SPLINE_DEGREE, SPLINE_DEGREE], 1, {"lookup_mode": [lookup, lookup]})
 
     # ---------------------------------------------------------------- numbers
     def jet(self, x, y):
