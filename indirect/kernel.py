@@ -12,7 +12,12 @@ cost J of Eq. (17) -- from chosen initial headings chi(0), entirely in compiled 
 * spline surfaces are evaluated by the hand-written bicubic B-spline evaluator of
   ``indirect/kernel.c`` (value and partials to third order in one pass) on the knots and
   coefficients of :class:`ocp.terrain.Surface` -- the same spline scipy evaluates;
-* the integrator loops and the event location are in ``indirect/kernel.c``.
+* the integrator loops and the event location are in ``indirect/kernel.c``: the fixed-step
+  Kutta-Merson scheme (the paper's; 4th order, measured) and an adaptive Dormand-Prince 5(4)
+  pair whose steps end on the spline's knot lines (across them the right-hand side, which holds
+  second partials, has kinks: unaligned steps lose the order and make the miss noisy at ~5e-9);
+  events are bracketed on the cubic Hermite interpolant of each step and refined on true steps
+  of the scheme, so an event state is as accurate as a step end.
 
 The C translation unit is generated per case, compiled once with the system C compiler (``$CC``
 or ``gcc``/``cc``) and cached on disk under ``$TFCHECK_CACHE`` (default ``~/.cache/tfcheck``),
@@ -331,8 +336,11 @@ class EulerKernel:
               variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
         """One Euler solution from ``chi0`` (rad): a :class:`~indirect.trajectory.Trajectory`.
 
-        ``scheme``: ``"kutta-merson"`` (fixed step T_ref/steps, Merson's 4th-order 5-stage method)
-        or ``"adaptive"`` (Dormand-Prince 5(4) with local error rtol*|y| + atol on (x, y, chi, J)).
+        ``scheme``: ``"kutta-merson"`` (fixed step T_ref/steps, Merson's 4th-order 5-stage method;
+        path nodes at t = i T_ref/steps exactly) or ``"adaptive"`` (Dormand-Prince 5(4), local
+        error per step below rtol*|y| + atol in the RMS norm over (x, y, chi, J) -- the
+        variations are integrated on the same steps but not error-controlled -- steps ending on
+        spline knot lines).
         Runs until the first closest approach (if ``stop_at_closest``), leaving the terrain extent
         or ``t_max`` (default ``case.tf_max``). ``variational=True`` also integrates
         d(x, y, chi, J)/d chi0 and fills ``dxy_dchi0`` (n, 2) and ``dchi_dchi0`` (n,)."""
