@@ -51,7 +51,7 @@ def test_disagree_on_unmatched_direct_minimum():
     dr = {"solutions": [direct_solution(1.0, 0.1), direct_solution(1.1, -0.3)]}
     r = judge(ind, dr, DEFAULT, L_REF)
     assert r["verdict"] == "disagree"
-    assert r["flags"]["unmatched_direct"] == [{"origin": "multistart", "index": 1, "J": 1.1}]
+    assert r["flags"]["unmatched_direct"] == [{"origin": "direct", "index": 1, "J": 1.1}]
 
 
 def test_disagree_on_pair_beyond_tolerance():
