@@ -35,6 +35,10 @@
 #define TF_EVENT_ULPS 4.0
 #define TF_EVENT_MAXIT 60  /* regula-falsi iterations per event (Illinois: converges in ~5) */
 #define TF_HERMITE_IT 40   /* Illinois iterations on the Hermite interpolant (first guess) */
+#define TF_HERMITE_STOL 1e-12 /* ... stopped at this width in the step fraction (a guess only) */
+/* The adaptive step has underflowed when it is below this many ulps of the time. */
+#define TF_UNDERFLOW_ULPS 10.0
+#define TF_ERR_NONFINITE 1e10 /* error norm given to a step whose estimate is not finite (reject) */
 /* A step ended at a knot line may overshoot it by this fraction of the step: the kink then lies
  * within 1e-9 h of the step's start, and its error contribution (~ jump * (1e-9 h)^2) is far
  * below rounding. */
@@ -404,7 +408,7 @@ static double tf_hermite_root(const tf_ctx *c, int e, const double *y0, const do
     double a = 0.0, b = 1.0, ga = tf_event(c, e, y0, f0), gb = tf_event(c, e, y1, f1);
     double fa = ga, fb = gb, s = 0.0;
     int side = 0;
-    for (int it = 0; it < TF_HERMITE_IT && b - a > 1e-12; it++) {
+    for (int it = 0; it < TF_HERMITE_IT && b - a > TF_HERMITE_STOL; it++) {
         s = (a * fb - b * fa) / (fb - fa);
         if (!(s > a && s < b)) s = 0.5 * (a + b);
         double gs = tf_event_hermite(c, e, y0, f0, y1, f1, h, s);
@@ -601,7 +605,7 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
             tf_step(&c, y, f, hs, y1);
         } else {
             double K[6][TF_NY_MAX];
-            if (hs <= 10.0 * DBL_EPSILON * fabs(t)) { status = TF_FAILED; *reason = TF_UNDERFLOW; tend = t; break; }
+            if (hs <= TF_UNDERFLOW_ULPS * DBL_EPSILON * fabs(t)) { status = TF_FAILED; *reason = TF_UNDERFLOW; tend = t; break; }
             tf_dp_step(m, c.var, n, y, f, hs, y1, K);
             c.nfev += 5;
             if (tf_finite(y1, n)) { tf_f(m, c.var, y1, f1); c.nfev += 1; }
@@ -617,7 +621,7 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
                 err += (e / sc) * (e / sc);
             }
             err = sqrt(err / 4.0);
-            if (!isfinite(err)) err = 1e10;
+            if (!isfinite(err)) err = TF_ERR_NONFINITE;
             double fac = err > 0 ? TF_SAFETY * pow(err, -0.2) : TF_FAC_MAX;
             if (err > 1.0) { h = hs * fmax(TF_FAC_MIN, fmin(1.0, fac)); steps++; continue; }
             h = hs * fmax(TF_FAC_MIN, fmin(TF_FAC_MAX, fac));

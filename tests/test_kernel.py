@@ -34,6 +34,14 @@ ORDER_BAND = (3.7, 4.3)  # observed Kutta-Merson order on a smooth (closed-form)
 VARIATIONAL_FD_STEP = 1e-6  # central-difference step in chi0 (rad)
 VARIATIONAL_FD_TOL = 1e-7  # relative to max |d(x, y)/d chi0|: FD truncation O(eps^2) + rounding / eps
 MISS_ROOT_XTOL = 1e-14  # brentq tolerance on chi0 when hitting a goal in the oracle tests
+HIT_MISS_TOL = 1e-11  # length: |miss| after that root finding (the adaptive scheme's noise ~1e-13)
+ORACLE_CHI0_TOL = 1e-9  # rad: chi0 of the hit against a closed-form heading
+JACOBIAN_FD_STEP = 1e-7  # central-difference step on the state for the variational rhs
+JACOBIAN_FD_TOL = 1e-5  # relative to max |A dz|: FD truncation (step^2 x third derivatives) + rounding / step
+# paths with and without the variational equations: the variational code computes f from its own
+# expression graph, so they may differ by rounding (they agree bitwise here)
+VAR_PLAIN_TOL = 1e-14
+ADAPTIVE_SELF_TOL = 1e-12  # J and end point, rtol 1e-12 against rtol 1e-13 on the spline
 
 HILLS = """
 K = 0.99
@@ -166,10 +174,10 @@ def test_variational_rhs_is_the_jacobian(hills):
     dz = rng.normal(size=(50, 3))
     full = k.rhs(np.column_stack([st, dz, np.zeros(50)]), variational=True)
     np.testing.assert_array_equal(full[:, :4], k.rhs(st))  # same f with or without variations
-    step = 1e-7
+    step = JACOBIAN_FD_STEP
     fd = (k.rhs(st + step * np.column_stack([dz, np.zeros(50)]))
           - k.rhs(st - step * np.column_stack([dz, np.zeros(50)]))) / (2 * step)
-    np.testing.assert_allclose(full[:, 4:], fd, rtol=0, atol=1e-5 * np.abs(fd).max())
+    np.testing.assert_allclose(full[:, 4:], fd, rtol=0, atol=JACOBIAN_FD_TOL * np.abs(fd).max())
 
 
 # ------------------------------------------------------------------ straight lines, events
@@ -252,11 +260,11 @@ def test_adaptive_scheme_reaches_closed_forms(name):
     chi0 = brentq(lambda c: k.misses([c], scheme="adaptive")["miss"][0], grid[i[0]], grid[i[0] + 1],
                   xtol=MISS_ROOT_XTOL, rtol=4 * EPS)
     tr = k.shoot(chi0, scheme="adaptive")
-    assert abs(tr.first_approach.miss) < 1e-11
+    assert abs(tr.first_approach.miss) < HIT_MISS_TOL
     assert tr.J_final == pytest.approx(exact["J"], rel=ORACLE_REL_TOL)
     assert tr.tf == pytest.approx(exact["tf"], rel=ORACLE_REL_TOL)
     if "chi0" in exact:
-        assert chi0 == pytest.approx(exact["chi0"], abs=1e-9)
+        assert chi0 == pytest.approx(exact["chi0"], abs=ORACLE_CHI0_TOL)
 
 
 def test_kutta_merson_is_fourth_order(case_from):
@@ -288,7 +296,7 @@ def test_variational_equations_match_finite_differences(name, law):
     opts = dict(stop_at_closest=False, t_max=0.8)
     tr = k.shoot(0.3, variational=True, **opts)
     plain = k.shoot(0.3, **opts)
-    np.testing.assert_allclose(tr.x, plain.x, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(tr.x, plain.x, rtol=0, atol=VAR_PLAIN_TOL)
     h = VARIATIONAL_FD_STEP
     p, m = k.shoot(0.3 + h, **opts), k.shoot(0.3 - h, **opts)
     assert tr.t.size == p.t.size == m.t.size
@@ -394,8 +402,8 @@ def test_adaptive_converges_with_tolerance_on_spline(hills):
     opts = dict(stop_at_closest=False, t_max=0.8, scheme="adaptive")
     a = k.shoot(0.3, **opts)
     b = k.shoot(0.3, rtol=1e-13, atol=1e-15, **opts)
-    assert abs(a.J_final - b.J_final) < 1e-12
-    assert math.hypot(a.x[-1] - b.x[-1], a.y[-1] - b.y[-1]) < 1e-12
+    assert abs(a.J_final - b.J_final) < ADAPTIVE_SELF_TOL
+    assert math.hypot(a.x[-1] - b.x[-1], a.y[-1] - b.y[-1]) < ADAPTIVE_SELF_TOL
 
 
 def test_fan_survives_a_full_path_buffer(hills, monkeypatch):
