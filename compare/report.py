@@ -13,7 +13,7 @@ import numpy as np
 
 from ocp.io import atomic_write_text
 
-from . import figures
+from ocp import plotting as figures
 from .oracles import for_case
 from .tolerances import DEFAULT
 
@@ -115,7 +115,7 @@ def write_report(case, result, objects, out_dir):
             figs["conjugate-point determinant D(t)"] = figures.determinant_figure(case, result, out_dir / "determinant.png")
     if result.get("comparison"):
         figs["costates and Hamiltonian"] = figures.overlay_figure(case, result, out_dir / "overlay.png")
-    if any(len(s.get("mesh") or []) > 1 for s in (result.get("direct") or {}).get("solutions", [])):
+    if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
         figs["direct mesh convergence"] = figures.mesh_figure(case, result, out_dir / "mesh.png")
     text = [f"# tfcheck: {case.name}", "", EXPLAIN, _tolerance_line(result), "", case_section(case, result, figs)]
     atomic_write_text(out_dir / "report.md", "\n".join(text) + "\n")
@@ -132,8 +132,7 @@ def law_comparison(case, result_exact, tol=DEFAULT):
     from .run import run_indirect
     from .match import path_distance
     from .judge import extent_diagonal
-    from .run import INDIRECT_DEFAULTS
-    paper, _ = run_indirect(case, heading_rate="paper", **INDIRECT_DEFAULTS)
+    paper, _ = run_indirect(case, heading_rate="paper")
     ex = result_exact.get("indirect", {}).get("extremals", [])
     pe = paper.get("extremals", [])
     rows = []

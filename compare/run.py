@@ -20,10 +20,6 @@ from .tolerances import DEFAULT
 
 ENGINES = ("indirect", "direct")
 HEADING_RATES = ("exact", "paper")
-# The harness searches the first three closest approaches of every heading: an extremal that
-# first brushes past the goal (a local minimum of the distance near the start) and reaches it
-# on its second approach is missed by a first-approach search (seen on two-hills: J = 1.3501).
-INDIRECT_DEFAULTS = {"approaches": 3}
 
 
 def _engine_failure(exc):
@@ -73,8 +69,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     if "indirect" in engines:
         t0 = time.perf_counter()
         try:
-            result["indirect"], objects["indirect"] = run_indirect(
-                case, heading_rate, **{**INDIRECT_DEFAULTS, **(indirect_options or {})})
+            result["indirect"], objects["indirect"] = run_indirect(case, heading_rate, **(indirect_options or {}))
             # each extremal's path and costates (Eqs. 23-24): with the costates the direct engine
             # starts IPOPT's multipliers warm too, and holds shallow minima it would slide off cold
             warm = [{**{k: e["path"][k] for k in ("t", "x", "y", "chi")}, "costates": e.get("costates")}

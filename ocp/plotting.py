@@ -1,11 +1,15 @@
-"""Figures of the harness's report (PNG, written atomically). Each function draws one figure from a
-case and its ``result.json`` content and returns the file name it wrote."""
+"""Every figure of tfcheck, drawn from a case and the JSON content of a result (so a stored
+``result.json`` can be redrawn): the engines' own plot functions and the harness's report use
+these. PNGs are written atomically (:mod:`ocp.io`) with matplotlib's Agg backend (no display).
+Each function returns the file name it wrote."""
 import io
 from pathlib import Path
 
 import numpy as np
 
-from ocp.io import atomic_write_bytes
+from .io import atomic_write_bytes
+
+CONTOUR_LEVELS = 14  # terrain contour levels drawn (labelled)
 
 EXTREMAL_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
                     "tab:olive", "tab:cyan", "tab:red", "tab:gray", "gold", "navy")
@@ -27,11 +31,16 @@ def save(fig, path):
     return Path(path).name
 
 
-def terrain_axes(ax, case, levels=14):
-    """Labelled contours of the composite terrain F (Eq. 4) with start and goal marked."""
-    F = case.F
-    cs = ax.contour(F.xg, F.yg, F.Z.T, levels=levels, colors="0.55", linewidths=0.6)
-    ax.clabel(cs, fontsize=6, fmt="%.3g")
+def terrain_axes(ax, case, levels=CONTOUR_LEVELS):
+    """Labelled contours of the composite terrain F (Eq. 4) -- or of the masking M where F is
+    flat (the `sphere` case) -- with start and goal marked and the paper's axes."""
+    S, label = case.F, "F"
+    if np.ptp(S.Z) == 0 and case.M is not case.F:
+        S, label = case.M, "M"
+    if np.ptp(S.Z) > 0:
+        cs = ax.contour(S.xg, S.yg, S.Z.T, levels=levels, colors="0.55", linewidths=0.6)
+        ax.clabel(cs, fontsize=6, fmt="%.3g")
+        ax.text(0.01, 0.01, f"contours: {label}", transform=ax.transAxes, fontsize=7, color="0.4")
     ax.plot(*case.start, "ko", ms=5)
     ax.annotate("start", case.start, textcoords="offset points", xytext=(4, 4), fontsize=8)
     ax.plot(*case.goal, "k*", ms=9)
@@ -99,28 +108,26 @@ def altitude_figure(case_results, path):
 
 
 def determinant_figure(case, result, path):
-    """D(t) = det[d(x,y)/d chi0, (x_dot, y_dot)] along each extremal, conjugate points marked
-    (the paper's Figs. 8 and 9)."""
+    """D(t) = det[d(x,y)/d chi0, (x_dot, y_dot)] along each extremal, one panel each, with the
+    conjugate point marked (the paper's Figs. 8 and 9)."""
     plt = _plt()
-    exs = (result.get("indirect") or {}).get("extremals", [])
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    exs = [e for e in (result.get("indirect") or {}).get("extremals", [])
+           if (e.get("checks") or {}).get("D") or e.get("D")]
+    n = max(len(exs), 1)
+    fig, axes = plt.subplots(n, 1, figsize=(6.4, 1.9 * n + 0.6), squeeze=False, sharex=True)
     for i, ex in enumerate(exs):
+        ax = axes[i, 0]
         D = (ex.get("checks") or {}).get("D") or ex.get("D")
-        if not D:
-            continue
         c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
-        Dv = np.asarray(D["D"], float)
-        scale = max(float(np.max(np.abs(Dv))), 1e-300)  # each curve scaled to its own maximum
-        ax.plot(D["t"], Dv / scale, color=c, label=f"extremal {i} (J = {ex['J']:.6g}), max |D| = {scale:.3g}")
+        ax.plot(D["t"], D["D"], color=c)
+        ax.axhline(0.0, color="k", lw=0.6)
         if ex.get("conjugate"):
-            ax.axvline(ex["conjugate"]["time"], color=c, ls=":", lw=1)
-            ax.plot(ex["conjugate"]["time"], 0.0, "x", color=c, ms=9, mew=2)
-    ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xlabel("t")
-    ax.set_ylabel("D(t) / max |D|")
-    ax.set_title(f"{case.name}: conjugate-point determinant (x: conjugate point)")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=6, loc="lower left")
+            ax.plot(ex["conjugate"]["time"], 0.0, "x", color="k", ms=10, mew=2)
+        ax.set_ylabel("D(t)")
+        ax.set_title(f"extremal {i}: J = {ex['J']:.8g}, tf = {ex['tf']:.6g}, " + (
+            f"conjugate point at t = {ex['conjugate']['time']:.6g}" if ex.get("conjugate") else "no conjugate point"),
+            fontsize=9)
+    axes[-1, 0].set_xlabel("t")
     fig.tight_layout()
     return save(fig, path)
 
@@ -169,23 +176,34 @@ def overlay_figure(case, result, path):
 
 
 def mesh_figure(case, result, path):
-    """The direct engine's mesh refinement: |J_N - J_final| against N for each solution."""
+    """The direct engine's mesh refinement: |J_N - J_prev| / |J_N| against N (or the degree) for
+    each solution's refinement table, log-log, with the refinement tolerance."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(5.6, 3.8))
-    drew = False
-    for j, s in enumerate((result.get("direct") or {}).get("solutions", [])):
-        mesh = s.get("mesh") or []
-        if len(mesh) < 2:
+    fig, ax = plt.subplots(figsize=(6.0, 4.2))
+    d = result.get("direct") or {}
+    opts = d.get("options") or {}
+    by_degree = opts.get("refine_by") == "degree"
+    ticks = set()
+    for j, s in enumerate(d.get("solutions", [])):
+        rows = [m for m in s.get("mesh") or [] if m.get("rel_change")]
+        if not rows:
             continue
-        N = [m["intervals"] for m in mesh]
-        J = np.array([m["J"] for m in mesh])
-        err = np.abs(J[:-1] - J[-1])
-        ax.loglog(N[:-1], np.maximum(err, 1e-17), "o-", label=f"direct {j}")
-        drew = True
-    ax.set_xlabel("intervals N")
-    ax.set_ylabel("|J_N - J_finest|")
-    ax.set_title(f"{case.name}: mesh convergence")
-    if drew:
+        xs = [m["degree"] if by_degree else m["intervals"] for m in rows]
+        ticks.update(xs)
+        ax.plot(xs, [m["rel_change"] for m in rows], "o-", label=f"direct {j}: J = {s['J']:.10g}")
+    if opts.get("refine_tol"):
+        ax.axhline(opts["refine_tol"], color="k", ls=":", lw=1, label="refine_tol")
+    ax.set_yscale("log")
+    if not by_degree and ticks:
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(sorted(ticks), [str(t) for t in sorted(ticks)])
+        ax.minorticks_off()
+    ax.set_xlabel("degree d" if by_degree else "intervals N")
+    ax.set_ylabel("|J_N - J_prev| / |J_N|")
+    name = f"{case.name}: " if case is not None else ""
+    ax.set_title(f"{name}direct mesh refinement ({opts.get('collocation', '')})", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7)
     fig.tight_layout()
     return save(fig, path)
