@@ -235,6 +235,7 @@ static void tf_call2(int (*fn)(const casadi_real **, casadi_real **, casadi_int 
 static void tf_fields(const tf_model *m, double x, double y, int order, double *j)
 {
     double w[TFG_SZ_W];
+    (void)m; /* unused when every field is a closed form */
 #if TF_F_EXACT
     (void)order;
     tf_call2(tfg_Fjet, x, y, j, w);
@@ -293,7 +294,7 @@ static void tf_f(const tf_model *m, int var, const double *y, double *f)
 static void tf_km_step(const tf_model *m, int var, int n, const double *y, const double *k1,
                        double h, double *yn)
 {
-    double k2[TF_NY_MAX], k3[TF_NY_MAX], k4[TF_NY_MAX], k5[TF_NY_MAX], z[TF_NY_MAX];
+    double k2[TF_NY_MAX], k3[TF_NY_MAX], k4[TF_NY_MAX], k5[TF_NY_MAX], z[TF_NY_MAX] = {0};
     for (int i = 0; i < n; i++) z[i] = y[i] + h * k1[i] / 3.0;
     tf_f(m, var, z, k2);
     for (int i = 0; i < n; i++) z[i] = y[i] + h * (k1[i] + k2[i]) / 6.0;
@@ -441,7 +442,6 @@ static double tf_locate(tf_ctx *c, int e, double t, const double *y0, const doub
     memcpy(fe, f1, n * sizeof(double));
     double tau = guess, yt[TF_NY_MAX], ft[TF_NY_MAX];
     side = 0;
-    (void)m;
     for (int it = 0; it < TF_EVENT_MAXIT; it++) {
         if (!(tau > lo && tau < hi)) tau = 0.5 * (lo + hi);
         tf_step(c, y0, f0, tau, yt);
