@@ -9,7 +9,8 @@ extremal without a conjugate point) within tolerance, (b) a converged direct min
 indirect counterpart, or (c) a matched pair differs beyond tolerance. The other flags are
 warnings: extremals with conjugate points (and whether the direct engine, started on them,
 leaves them for a cheaper path -- the paper's extremals A and B), extremals without conjugate
-point that the direct engine cannot hold, reduced Hessians that are not positive definite.
+point that the direct engine cannot hold, reduced Hessians that are not positive definite,
+Hamiltonian residuals above tolerance (one engine not fully converged).
 """
 import math
 
@@ -28,11 +29,14 @@ def _pair_failures(diff, tol):
         v = diff.get(k)
         if v is not None and not v <= getattr(tol, k):
             bad.append(f"{k} = {v:.3g} > {getattr(tol, k):.3g}")
-    for k in ("hamiltonian_direct", "hamiltonian_indirect"):
-        v = diff.get(k)
-        if v is not None and not v <= tol.hamiltonian:
-            bad.append(f"{k} = {v:.3g} > {tol.hamiltonian:.3g}")
     return bad
+
+
+def _hamiltonian_warnings(diff, tol):
+    """|H| residuals above tolerance: a sign that one engine is not fully converged. Reported as
+    warnings -- the verdict is about the engines' *differences* (J, tf, path, costates)."""
+    return [f"{k} = {diff[k]:.3g} > {tol.hamiltonian:.3g}" for k in ("hamiltonian_direct", "hamiltonian_indirect")
+            if diff.get(k) is not None and not diff[k] <= tol.hamiltonian]
 
 
 def judge(indirect, direct, tol, L_ref, H_scale=1.0):
@@ -44,7 +48,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     warm = [dict(w, solution=_warm_solution(w, direct)) for w in direct.get("warm_starts", [])]
     reasons, warnings = [], []
     flags = {"conjugate_point": [], "direct_cannot_hold": [], "unmatched_direct": [],
-             "reduced_hessian_not_pd": [], "pair_disagreement": []}
+             "reduced_hessian_not_pd": [], "pair_disagreement": [], "hamiltonian_residual": []}
 
     # Hamiltonian residuals relative to the integrand's size
     def scaled(d):
@@ -71,6 +75,9 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
             entry["within_tolerance"] = not bad
             if bad:
                 flags["pair_disagreement"].append({"origin": origin, "index": idx, "extremal": m, "failed": bad})
+            hw = _hamiltonian_warnings(diff, tol)
+            if hw:
+                flags["hamiltonian_residual"].append({"origin": origin, "index": idx, "extremal": m, "exceeded": hw})
         eig = sol.get("reduced_hessian_min_eig")
         if eig is not None and not eig > tol.reduced_hessian:
             flags["reduced_hessian_not_pd"].append({"origin": origin, "index": idx, "min_eig": eig})
@@ -134,6 +141,9 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     for c in flags["direct_cannot_hold"]:
         warnings.append(f"extremal {c['extremal']} has no conjugate point but the direct engine started on it "
                         f"does not stay on it")
+    for h in flags["hamiltonian_residual"]:
+        warnings.append(f"{h['origin']} {h['index']} vs extremal {h['extremal']}: Hamiltonian residual "
+                        + "; ".join(h["exceeded"]))
     for r in flags["reduced_hessian_not_pd"]:
         warnings.append(f"direct {r['origin']} {r['index']}: reduced Hessian not positive definite "
                         f"(min eigenvalue {r['min_eig']:.3g})")

@@ -5,7 +5,8 @@ The boundary-condition error is the signed miss at the first closest approach to
 (:mod:`indirect.trajectory`): the component of (goal - r) across the path, in length units,
 positive with the goal on the left of the direction of travel; it replaces the paper's
 crossrange error e_y = y(t_f) - y_f of Eq. (29). Increasing chi(0) swings the path clockwise
-(a positive chi turns toward -y, Eq. 12) and so lowers the miss.
+(a positive chi turns toward -y, Eq. 12), leaving the goal further to its left: it raises the
+miss (on flat terrain miss = d sin(chi0 - chi_goal)).
 
 Every function here returns a result object; "no bracket", "not continuous", "did not converge"
 are statuses with messages, never exceptions.

@@ -12,7 +12,8 @@ Events (all located inside a step by dense output and root finding, not at step 
 Signed miss distance at a closest approach: the component of (goal - r) across the path,
 ``miss = (v_x (g_y - y) - v_y (g_x - x)) / |v|`` -- positive when the goal lies to the left of
 the direction of travel (counter-clockwise in the x-y plane). Because a positive chi turns
-toward -y (Eq. 12), increasing chi(0) swings the path clockwise and lowers the miss.
+toward -y (Eq. 12), increasing chi(0) swings the path clockwise, leaving the goal further to
+its left: it raises the miss (flat terrain: miss = d sin(chi0 - chi_goal)).
 """
 from dataclasses import dataclass, field
 

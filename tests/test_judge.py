@@ -101,3 +101,14 @@ def test_tolerance_overrides_are_checked():
     with pytest.raises(CaseError, match="must be a number"):
         Tolerances().with_overrides(["J_rel=abc"])
     assert Tolerances().with_overrides(["path=0.5"]).path == 0.5
+
+
+def test_hamiltonian_residual_is_a_warning():
+    ind = {"extremals": [extremal(1.0, 0.1)]}
+    sol = direct_solution(1.0, 0.1)
+    sol["hamiltonian_max_abs"] = 3e-4
+    r = judge(ind, {"solutions": [sol]}, DEFAULT, L_REF)
+    assert r["verdict"] == "agree"
+    (h,) = r["flags"]["hamiltonian_residual"]
+    assert h["exceeded"] == ["hamiltonian_direct = 0.0003 > 1e-05"]
+    assert any("Hamiltonian residual" in w for w in r["warnings"])

@@ -418,3 +418,14 @@ def test_fan_survives_a_full_path_buffer(hills, monkeypatch):
     for a, b in zip(parts, whole):
         np.testing.assert_array_equal(a.x, b.x)
         np.testing.assert_array_equal(a.J, b.J)
+
+
+def test_miss_sign_convention_on_flat_terrain():
+    """Increasing chi(0) raises the signed miss: on flat terrain miss = d sin(chi0 - chi_goal)."""
+    c = load_case("flat")
+    k = EulerKernel(c)
+    d = np.hypot(c.goal[0] - c.start[0], c.goal[1] - c.start[1])
+    chi_goal = -np.arctan2(c.goal[1] - c.start[1], c.goal[0] - c.start[0])
+    delta = np.array([-0.01, 0.0, 0.02])
+    m = k.misses(chi_goal + delta)["miss"]
+    np.testing.assert_allclose(m, d * np.sin(delta), atol=1e-13)
