@@ -251,17 +251,26 @@ class ReferenceShooter:
         return self._km_batch(chi0s, steps, stop_at_closest, variational, t_max)
 
     def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True, t_max=None,
-               rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1):
+               rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1, stop_after=None):
         """Signed miss at the FIRST closest approach for every heading (NaN if there is none).
 
         Returns a dict of arrays of shape (N,): ``miss``, ``t``, ``J``, ``x``, ``y`` (at that
         approach, else at termination), ``status`` (index into :data:`STATUSES`) and
         ``n_approaches``. With ``approaches`` = k > 1 (and ``stop_at_closest=False``) also
         ``approach_miss``, ``approach_t``, ``approach_x``, ``approach_y``, ``approach_J`` of shape
-        (N, k): the first k closest approaches (NaN where there are fewer), as the kernel does."""
+        (N, k): the first k closest approaches (NaN where there are fewer), as the kernel does.
+        ``stop_after`` = j: as the kernel, each run counts as ended at its j-th approach (here the
+        runs go on to the end and are cut afterwards: the same approaches, no time saved)."""
+        if stop_after is not None:
+            stop_at_closest = False
         trajs = self.fan(chi0s, scheme=scheme, steps=steps, stop_at_closest=stop_at_closest, t_max=t_max,
                          rtol=rtol, atol=atol)
-        return trajectories_to_misses(trajs, approaches)
+        out = trajectories_to_misses(trajs, approaches)
+        if stop_after is not None:
+            reached = out["n_approaches"] >= int(stop_after)
+            out["status"][reached] = STATUSES.index("closest")
+            out["n_approaches"] = np.minimum(out["n_approaches"], int(stop_after))
+        return out
 
     # ------------------------------------------------------------------ adaptive scheme
     def _shoot_adaptive(self, chi0, stop_at_closest, variational, t_max, rtol, atol):

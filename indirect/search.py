@@ -214,7 +214,7 @@ def _miss_batch(shooter, chis, scheme, steps, t_max, approach):
     if approach == 0:
         return np.asarray(shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max)["miss"], float)
     m = shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max, stop_at_closest=False,
-                       approaches=approach + 1)
+                       approaches=approach + 1, stop_after=approach + 1)
     return np.asarray(m["approach_miss"], float)[:, approach].copy()
 
 
@@ -360,8 +360,9 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         if approaches == 1:
             first = shooter.misses(c, scheme=scan_scheme, steps=scan_steps, t_max=t_max)
             return first["miss"][None, :].copy(), first
+        # runs end at their last wanted approach (not at the terrain's edge): the same misses, cheaper
         first = shooter.misses(c, scheme=scan_scheme, steps=scan_steps, t_max=t_max, stop_at_closest=False,
-                               approaches=approaches)
+                               approaches=approaches, stop_after=approaches)
         return np.asarray(first["approach_miss"], float).T.copy(), first
 
     chis = scan_headings(n_scan)
