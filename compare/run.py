@@ -97,5 +97,5 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         if report:
             from .report import write_report
             result["figures"] = write_report(case, result, objects, out_dir)
-        atomic_write_json(out_dir / "result.json", result)
+        atomic_write_json(out_dir / "result.json", result, compact=True)
     return result

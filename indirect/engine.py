@@ -123,7 +123,8 @@ class Extremal:
         c = self.conjugate
         return {"chi0": self.chi0, "J": self.J, "tf": self.tf, "miss": self.miss, "local_min": self.local_min,
                 "conjugate": None if c is None else {"time": c.time, "x": c.x, "y": c.y},
-                "path": self.path, "costates": self.costates, "checks": self.checks}
+                "path": self.path, "costates": self.costates,
+                "checks": {k: v for k, v in self.checks.items() if k != "costates"}}  # costates: once, above
 
 
 @dataclass

@@ -11,6 +11,7 @@ def atomic_write_bytes(path, data):
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -24,17 +25,26 @@ def atomic_write_bytes(path, data):
         raise
 
 
+def _umask():
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_text(path, text):
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def dumps_json(obj):
-    """JSON with sorted keys and a trailing newline (NaN/inf written as null)."""
+def dumps_json(obj, compact=False):
+    """JSON with sorted keys and a trailing newline (NaN/inf written as null); ``compact`` drops
+    the indentation (results hold long arrays: a third of the size)."""
+    if compact:
+        return json.dumps(_finite(obj), sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
     return json.dumps(_finite(obj), sort_keys=True, indent=1, allow_nan=False) + "\n"
 
 
-def atomic_write_json(path, obj):
-    atomic_write_text(path, dumps_json(obj))
+def atomic_write_json(path, obj, compact=False):
+    atomic_write_text(path, dumps_json(obj, compact))
 
 
 def _finite(obj):

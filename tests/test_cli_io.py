@@ -94,3 +94,12 @@ def test_readme_quick_start_is_two_commands():
     assert "pytest" in cmds[1]
     ci = (ROOT / ".ci" / "run").read_text()
     assert "sed -n 1p" in ci and "sed -n 2p" in ci
+
+
+def test_atomic_write_has_usual_permissions(tmp_path):
+    import os
+    p = tmp_path / "r.json"
+    atomic_write_json(p, {"a": 1})
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)
