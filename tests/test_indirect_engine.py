@@ -62,10 +62,10 @@ def test_json_schema(sphere_result):
     for e in out["extremals"]:
         assert EXTREMAL_KEYS <= set(e)
         assert set(e["path"]) == {"t", "x", "y", "chi"}
-        assert len(e["path"]["t"]) == len(e["path"]["x"]) == len(e["checks"]["costates"]["lambda_x"])
+        assert len(e["path"]["t"]) == len(e["path"]["x"]) == len(e["costates"]["lambda_x"])
         assert e["conjugate"] is None or set(e["conjugate"]) == {"time", "x", "y"}
         assert {"H_max_abs", "H_chi_max_abs", "H_chichi_min", "S_min", "S_max", "S_eq28_printed_min",
-                "bisection", "costates", "D"} <= set(e["checks"])
+                "bisection", "D"} <= set(e["checks"])
     assert out["extremals"][1]["conjugate"] is not None and out["extremals"][0]["conjugate"] is None
 
 
