@@ -211,10 +211,15 @@ def run_report(case_refs, out, tol=DEFAULT, progress=None, title="tfcheck report
         sel = [(c, r) for c, r in runs if c.name == "two-hills"] or runs[:1]
         for c, r in sel:
             paper, rows = law_comparison(c, r, tol)
+            fig = figures.law_figure(c, r["indirect"], paper, out / f"laws-{c.name}.png")
             L += [f"## The printed Eq. (25) against the exact heading-rate law ({c.name})", "",
                   "The same search run with chi_dot from Eq. (25) exactly as printed. The exact law is "
                   "chi_dot from differentiating the costates (Eqs. 23-24) along the flow and equating with "
-                  "Eq. (20). Each exact extremal is paired with the nearest printed-law extremal to the same goal.", "",
+                  "Eq. (20). Each exact extremal is paired with the nearest printed-law extremal to the same "
+                  "goal (one printed-law extremal can be the nearest to several). The printed law is not an "
+                  "extremal law: its paths violate the Euler-Lagrange equations (see the indirect engine's "
+                  "`euler_lagrange_max_abs` check), so its costs are those of other paths, not of minima.", "",
+                  f"![laws]({fig})", "",
                   f"Printed law: {len(paper.get('extremals', []))} extremal(s); exact law: {len(rows)}.", "",
                   "| exact extremal | J exact | J printed law | rel diff | path distance / L |", "|---|---|---|---|---|"]
             for i, e, p, d in rows:

@@ -57,7 +57,7 @@ def paths_figure(case, result, path):
     """Terrain contours with the fan, every indirect extremal (conjugate points marked) and the
     direct solutions (the paper's Figs. 3, 4 and 7 where the case asks for a fan)."""
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    fig, ax = plt.subplots(figsize=(9.0, 6.0))
     terrain_axes(ax, case)
     ind = result.get("indirect") or {}
     for f in ind.get("fan", []) or []:
@@ -74,8 +74,29 @@ def paths_figure(case, result, path):
             ax.plot(s["path"]["x"], s["path"]["y"], ":", color="k", lw=1.4,
                     label=f"direct {j}: J = {s['J']:.6g}")
     ax.set_title(f"{case.name}: K = {case.K:g}" + (", wind" if case.has_wind else ""))
+    _legend_outside(ax)
+    fig.tight_layout()
+    return save(fig, path)
+
+
+def _legend_outside(ax):
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+
+
+def law_figure(case, exact, printed, path):
+    """The extremals of the exact heading-rate law (solid) and of the printed Eq. (25) (dashed)
+    to the same goal. ``exact``, ``printed``: indirect JSON sections."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9.0, 6.0))
+    terrain_axes(ax, case)
+    for label, sec, style in (("exact law", exact, "-"), ("printed Eq. (25)", printed, "--")):
+        for i, ex in enumerate(sec.get("extremals", [])):
+            ax.plot(ex["path"]["x"], ex["path"]["y"], style, lw=1.8 if style == "-" else 1.4,
+                    color="tab:blue" if style == "-" else "tab:red",
+                    label=f"{label}: J = {ex['J']:.6g}" + ("" if ex.get("local_min") else " (conjugate pt)"))
+    ax.set_title(f"{case.name}: exact heading-rate law (blue) against the printed Eq. (25) (red)")
+    _legend_outside(ax)
     fig.tight_layout()
     return save(fig, path)
 
