@@ -25,7 +25,7 @@ def _plt():
 def save(fig, path):
     plt = _plt()
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")  # "tight": legends outside the axes fit
     plt.close(fig)
     atomic_write_bytes(path, buf.getvalue())
     return Path(path).name
@@ -118,11 +118,12 @@ def altitude_figure(case_results, path):
         a1.plot(p["x"], p["y"], color=c, lw=2, label=lab)
         h = case.F(np.asarray(p["x"]), np.asarray(p["y"]))
         a2.plot(p["t"], h, color=c, lw=2, label=lab)
-    a1.set_title("minimum time vs maximum masking (Fig. 5)")
+    several = len({c.K for c, _ in case_results}) > 1
+    a1.set_title("minimum time vs maximum masking (Fig. 5)" if several else "the best extremal")
     a1.legend(fontsize=7)
     a2.set_xlabel("t")
     a2.set_ylabel("altitude F = h_c + f + P")
-    a2.set_title("altitude along the paths (Fig. 6)")
+    a2.set_title("altitude along the paths (Fig. 6)" if several else "altitude along it")
     a2.legend(fontsize=7)
     fig.tight_layout()
     return save(fig, path)

@@ -81,3 +81,19 @@ def test_dask_executor_needs_scheduler(tmp_path):
     spec = _spec(tmp_path, 'cases = ["two-hills"]\n')
     with pytest.raises(CaseError, match="--scheduler"):
         run_sweep(spec, tmp_path / "o", progress=None, executor="dask", scheduler=None)
+
+
+def test_real_sweep_over_K_and_goals(tmp_path):
+    """The real engines in worker processes: flat terrain over two K values and two goals; the
+    indirect J matches the closed form ((1-K) + K F) |d| / V for each job."""
+    import math
+    spec = _spec(tmp_path, 'cases = ["flat"]\nK = [0.0, 1.0]\ngoals = [[0.8, 0.7], [0.5, 0.9]]\n'
+                           '[options]\nengines = ["indirect"]\ntime_limit = 300\n')
+    rows = run_sweep(spec, tmp_path / "out", workers=2, progress=None)
+    assert len(rows) == 4 and all(r["status"] == "done" for r in rows), rows
+    for r in rows:
+        d = math.hypot(r["goal"][0] - 0.1, r["goal"][1] - 0.2)
+        L = (1 - r["K"]) + r["K"] * 1.2
+        assert r["summary"]["indirect"][0]["J"] == pytest.approx(L * d, rel=1e-12)
+    text = (tmp_path / "out" / "summary.md").read_text()
+    assert text.count("| flat |") == 4
