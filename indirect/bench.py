@@ -22,7 +22,6 @@ import datetime
 import math
 import os
 import platform
-import statistics
 import subprocess
 import time
 import tomllib
@@ -33,6 +32,7 @@ import scipy
 
 from ocp.case import SHIPPED_DIR, load_case, parse_case
 from ocp.io import atomic_write_json, atomic_write_text
+from ocp.timing import timed
 
 from . import kernel as kmod
 from .kernel import EulerKernel
@@ -57,16 +57,7 @@ CONVERGENCE_T = 0.8  # compare the states at this time (a time-limit event: no e
 REFERENCE_RTOL, REFERENCE_ATOL = 1e-13, 1e-15  # the adaptive reference of the convergence table
 
 
-def _timed(fn, repeats):
-    """Run ``fn`` ``repeats`` times: (last result, timing summary in seconds)."""
-    ts, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    q = np.percentile(ts, [25, 75]) if len(ts) > 1 else (ts[0], ts[0])
-    return out, {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts),
-                 "iqr_s": float(q[1] - q[0]), "repeats": len(ts)}
+_timed = timed  # (last result, {median_s, min_s, max_s, iqr_s, repeats, samples})
 
 
 def _baseline_shooter(case):

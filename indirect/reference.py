@@ -274,7 +274,6 @@ class ReferenceShooter:
 
     # ------------------------------------------------------------------ adaptive scheme
     def _shoot_adaptive(self, chi0, stop_at_closest, variational, t_max, rtol, atol):
-        n = 7 if variational else 4
         z0 = np.concatenate([self.start, [chi0, 0.0], _VAR0 if variational else []])
         nfev = [0]
 

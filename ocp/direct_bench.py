@@ -21,12 +21,12 @@ the minima, are reported, with the number of repeats.
 import datetime
 import os
 import platform
-import statistics
-import time
 import tomllib
 
 import casadi as ca
 import numpy as np
+
+from .timing import timed
 
 from . import __version__, model
 from .case import SHIPPED_DIR, parse_case
@@ -42,12 +42,8 @@ LATTICE_SPACINGS = (0.04, 0.02, 0.01, 0.005)  # two-hills lattices of 26, 51, 10
 
 
 def _median_time(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), times, out
+    out, t = timed(fn, repeats)
+    return t["median_s"], t["samples"], out
 
 
 def _case(spacing=None):

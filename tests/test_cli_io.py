@@ -9,7 +9,7 @@ import pytest
 from compare.check import check
 from conftest import ROOT
 from ocp.errors import CaseError
-from ocp.io import atomic_write_json, atomic_write_text
+from ocp.io import atomic_write_json
 
 CLI = [sys.executable, "-m", "compare.cli"]
 
