@@ -15,12 +15,14 @@
  *   (c) event location (closest approach, leaving the terrain, time limit): a cubic Hermite
  *       dense output gives the first guess, then the root is refined on true steps of the
  *       scheme from the start of the step (Illinois regula falsi).
- * No global state: every call gets its model and options as arguments.
+ * No global state: every call gets its model and options as arguments, and every work array
+ * lives on the stack, so headings can run on several threads (tf_run_threads).
  * Layout of the jet vector (28 entries, ocp.model.JET3_NAMES):
  *   F Fx Fy Fxx Fxy Fyy Fxxx Fxxy Fxyy Fyyy | M Mx My Mxx Mxy Myy | u ux uy uxx uxy uyy | v ...
  */
 #include <float.h>
 #include <math.h>
+#include <pthread.h>
 #include <string.h>
 
 #ifndef TF_F_EXACT
@@ -705,6 +707,55 @@ int tf_run(const tf_model *m, const tf_options *o, const double *start, int n, c
         if (st == TF_BUFFER_FULL) return i;
         status[i] = st;
         used += count[i];
+    }
+    return n;
+}
+
+/* tf_run without paths (buf = 0), the headings split into contiguous slices over nthreads
+ * threads. Each heading is computed exactly as by tf_run (same code, same order of operations),
+ * so the results are bitwise those of one thread. */
+typedef struct {
+    const tf_model *m;
+    const tf_options *o;
+    const double *start, *chi0;
+    int i0, i1;
+    long *count, *nfev;
+    int *status, *reason, *n_app;
+    double *app, *final;
+} tf_slice;
+
+static void *tf_slice_run(void *arg)
+{
+    tf_slice *s = (tf_slice *)arg;
+    int nfin = s->o->variational ? 9 : 5;
+    for (int i = s->i0; i < s->i1; i++)
+        s->status[i] = tf_trajectory(s->m, s->o, s->start, s->chi0[i], 0, 0, s->count + i, s->reason + i,
+                                     s->nfev + i, s->n_app + i, s->app + (long)i * 5 * s->o->max_approaches,
+                                     s->final + (long)i * nfin);
+    return 0;
+}
+
+#define TF_MAX_THREADS 64
+int tf_run_threads(const tf_model *m, const tf_options *o, const double *start, int n, const double *chi0,
+                   long *count, int *status, int *reason, long *nfev, int *n_app, double *app, double *final,
+                   int nthreads)
+{
+    pthread_t th[TF_MAX_THREADS];
+    tf_slice sl[TF_MAX_THREADS];
+    int started[TF_MAX_THREADS];
+    if (nthreads > TF_MAX_THREADS) nthreads = TF_MAX_THREADS;
+    if (nthreads > n) nthreads = n;
+    if (nthreads < 1) nthreads = 1;
+    for (int k = 0; k < nthreads; k++) {
+        sl[k] = (tf_slice){m, o, start, chi0, (int)((long)n * k / nthreads), (int)((long)n * (k + 1) / nthreads),
+                           count, nfev, status, reason, n_app, app, final};
+        /* slice 0 runs on the calling thread; a thread that cannot start runs here too */
+        started[k] = k > 0 && pthread_create(&th[k], 0, tf_slice_run, &sl[k]) == 0;
+    }
+    tf_slice_run(&sl[0]);
+    for (int k = 1; k < nthreads; k++) {
+        if (started[k]) pthread_join(th[k], 0);
+        else tf_slice_run(&sl[k]);
     }
     return n;
 }

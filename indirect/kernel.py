@@ -59,13 +59,18 @@ ADAPTIVE_FIRST_STEP = 1e-3
 ADAPTIVE_MAX_STEPS = 1_000_000
 MAX_APPROACHES = 64  # closest approaches recorded per trajectory (all are counted)
 # Rows of the shared path buffer allocated per trajectory at first (it grows on demand).
+# Batches without paths (scans, searches) run on this many threads: each heading is independent
+# and computed by the same code, so the results are bitwise those of one thread. Set
+# TFCHECK_THREADS to override (1: no threads).
+THREADS = max(1, int(os.environ.get("TFCHECK_THREADS", "0")) or (os.cpu_count() or 1))
+THREAD_MIN_HEADINGS = 4  # below this a batch runs on the calling thread only
 PATH_ROWS_GUESS = 256
 PATH_ROWS_MAX = 1 << 21  # rows of one path buffer (a larger fan runs in several compiled calls)
 # IEEE results: no -ffast-math, and no contraction into fused multiply-adds (ISO C mode implies
 # it; stated explicitly), so -march=native only vectorises and the numbers are bitwise those of
 # a portable build (measured: identical paths; ~30 % faster fans). A library built with
 # -march=native runs only on CPUs like the one that built it, so the cache key includes the CPU.
-COMPILE_FLAGS = ("-O3", "-std=c99", "-ffp-contract=off", "-fPIC", "-shared")
+COMPILE_FLAGS = ("-O3", "-std=c99", "-ffp-contract=off", "-fPIC", "-shared", "-pthread")
 NATIVE_FLAG = "-march=native"  # dropped if the compiler rejects it
 
 _REASONS = {0: "", 1: "the state or its rate became non-finite",
@@ -312,6 +317,15 @@ class EulerKernel:
         app = np.full((n, MAX_APPROACHES, 5), np.nan)
         final = np.zeros((n, width))
         chunks = []  # (first heading, last heading + 1, buffer)
+        if not keep_paths:
+            threads = THREADS if n >= THREAD_MIN_HEADINGS else 1
+            self._lib.tf_run_threads(
+                ctypes.byref(self._model), ctypes.byref(o), _ptr(self._start), ctypes.c_int(n), _ptr(chi0s),
+                _ptr(count, ctypes.c_long), _ptr(status, ctypes.c_int), _ptr(reason, ctypes.c_int),
+                _ptr(nfev, ctypes.c_long), _ptr(n_app, ctypes.c_int), _ptr(app), _ptr(final), ctypes.c_int(threads))
+            chunks.append((0, n, None))
+            return dict(chi0=chi0s, offset=offset, count=count, status=status, reason=reason, nfev=nfev,
+                        n_app=n_app, app=app, final=final, chunks=chunks, width=width)
         i0 = 0
         rows = min(max(PATH_ROWS_GUESS, min(o.max_steps + 2, 4096)) * max(n, 1), PATH_ROWS_MAX)
         while i0 < n:

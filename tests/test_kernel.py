@@ -429,3 +429,16 @@ def test_miss_sign_convention_on_flat_terrain():
     delta = np.array([-0.01, 0.0, 0.02])
     m = k.misses(chi_goal + delta)["miss"]
     np.testing.assert_allclose(m, d * np.sin(delta), atol=1e-13)
+
+
+def test_threaded_batches_are_bitwise_single_threaded(monkeypatch):
+    """Scans run on several threads; each heading is computed by the same code, so every output
+    equals the one-thread run bit for bit."""
+    k = EulerKernel(load_case("two-hills"))
+    chis = np.linspace(-np.pi, np.pi, 101)[1:]
+    monkeypatch.setattr(kmod, "THREADS", 1)
+    a = k.misses(chis, stop_at_closest=False, approaches=3, stop_after=3)
+    monkeypatch.setattr(kmod, "THREADS", 3)
+    b = k.misses(chis, stop_at_closest=False, approaches=3, stop_after=3)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
