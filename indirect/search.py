@@ -26,6 +26,12 @@ CHI_XTOL = 1e-15  # rad: Brent's bracket-width tolerance (below it the miss is r
 # scheme's bracket (the fixed-step and adaptive roots differ by ~1e-8 rad at 100 steps per T_ref),
 # and a jump is recognised by a miss that stays large at this width
 SCAN_XTOL = 1e-11
+# The batched refinement of the scan's brackets tries this many Illinois regula-falsi steps
+# first (superlinear: a crossing reaches FALSI_MISS in about six), ending a bracket once its
+# |miss| < FALSI_MISS (length units, far below JUMP_MISS); brackets still open are jumps, and
+# bisect on to SCAN_XTOL
+FALSI_ITERATIONS = 10
+FALSI_MISS = 1e-13
 # Brent stops early once |miss| < BRENT_EARLY * miss_tol (the remaining bracket is then noise)
 BRENT_EARLY = 0.1
 DUPLICATE_CHI = 1e-12  # rad: two refined roots closer than this are the same extremal
@@ -219,10 +225,12 @@ def _miss_batch(shooter, chis, scheme, steps, t_max, approach):
 
 
 def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_XTOL):
-    """Bisection of many brackets at once (each iteration one batched ``misses``/``fan`` call)
-    to width ``xtol`` (rad): a list of :class:`BrentResult` (``chi0`` the last midpoint, ``miss``
-    its miss: ~0 at a crossing, the jump's size at a discontinuity, NaN if a midpoint has no
-    such approach)."""
+    """Refine many brackets at once (each iteration one batched ``misses`` call): first up to
+    :data:`FALSI_ITERATIONS` Illinois regula-falsi steps, which end a crossing once
+    |miss| < :data:`FALSI_MISS`; then bisection (the paper's Fig. 2) to width ``xtol`` (rad) for
+    the brackets still open -- those are jumps, whose miss stays large. Returns a list of
+    :class:`BrentResult` (``chi0`` the last trial heading, ``miss`` its miss: ~0 at a crossing,
+    the jump's size at a discontinuity, NaN if a trial heading has no such approach)."""
     lo = np.array([b.lo for b in brackets], float)
     hi = np.array([b.hi for b in brackets], float)
     flo = np.array([b.miss_lo for b in brackets], float)
@@ -230,27 +238,44 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_
     alive = np.ones(lo.size, bool)
     mid = 0.5 * (lo + hi)
     fm = np.full(lo.size, np.nan)
-    n_iter = int(math.ceil(math.log2(max((hi - lo).max(), xtol) / xtol)))
-    for _ in range(n_iter):
-        idx = np.nonzero(alive)[0]
+    iters = np.zeros(lo.size, int)
+    kept = np.zeros(lo.size, int)  # +1: lo kept last step, -1: hi kept (Illinois halves a twice-kept end)
+    n_bisect = int(math.ceil(math.log2(max((hi - lo).max(), xtol) / xtol)))
+    for it in range(FALSI_ITERATIONS + n_bisect):
+        idx = np.nonzero(alive & (hi - lo > xtol))[0]
         if idx.size == 0:
             break
-        mid[idx] = 0.5 * (lo[idx] + hi[idx])
-        fm[idx] = _miss_batch(shooter, mid[idx], scheme, steps, t_max, approach)
+        falsi = it < FALSI_ITERATIONS
+        with np.errstate(all="ignore"):
+            x = hi[idx] - fhi[idx] * (hi[idx] - lo[idx]) / (fhi[idx] - flo[idx]) if falsi else None
+        m = 0.5 * (lo[idx] + hi[idx])
+        if falsi:
+            inside = np.isfinite(x) & (x > lo[idx]) & (x < hi[idx])
+            m = np.where(inside, x, m)
+        mid[idx] = m
+        fm[idx] = _miss_batch(shooter, m, scheme, steps, t_max, approach)
+        iters[idx] += 1
         bad = ~np.isfinite(fm[idx])
         alive[idx[bad]] = False
         ok = idx[~bad]
-        same = (fm[ok] < 0) == (flo[ok] < 0)
+        same = (fm[ok] < 0) == (flo[ok] < 0)  # the trial replaces lo
+        if falsi:  # Illinois: an end kept twice in a row has its value halved
+            fhi[ok] = np.where(same & (kept[ok] == -1), 0.5 * fhi[ok], fhi[ok])
+            flo[ok] = np.where(~same & (kept[ok] == 1), 0.5 * flo[ok], flo[ok])
+        kept[ok] = np.where(same, -1, 1)
         lo[ok] = np.where(same, mid[ok], lo[ok])
         flo[ok] = np.where(same, fm[ok], flo[ok])
         fhi[ok] = np.where(same, fhi[ok], fm[ok])
         hi[ok] = np.where(same, hi[ok], mid[ok])
-        alive[ok[fm[ok] == 0]] = False
+        done = fm[ok] == 0
+        if falsi:
+            done |= np.abs(fm[ok]) < FALSI_MISS
+        alive[ok[done]] = False
     out = []
     for i in range(lo.size):
         msg = "converged" if np.isfinite(fm[i]) else f"no closest approach at chi0 = {mid[i]:.17g} inside the bracket"
         slope = (fhi[i] - flo[i]) / (hi[i] - lo[i]) if hi[i] > lo[i] else math.nan
-        out.append(BrentResult(bool(np.isfinite(fm[i])), msg, float(mid[i]), float(fm[i]), n_iter, slope=slope))
+        out.append(BrentResult(bool(np.isfinite(fm[i])), msg, float(mid[i]), float(fm[i]), int(iters[i]), slope=slope))
     return out
 
 

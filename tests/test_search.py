@@ -114,3 +114,19 @@ def test_no_bracket_is_a_result():
     assert res.scan["chi0"].size == 36 and np.all(np.isnan(res.scan["miss"]))
     r = search.bisect(make_shooter(case, "kernel"), 0.0, 1.0)
     assert not r.success and "no sign change" in r.message
+
+
+def test_batched_refinement_ends_crossings_by_regula_falsi():
+    """On flat terrain the miss is d sin(chi0 - chi_goal): the batched Illinois steps reach
+    |miss| < FALSI_MISS in a few iterations, at the closed-form heading."""
+    from indirect.kernel import EulerKernel
+    from indirect.search import FALSI_ITERATIONS, FALSI_MISS, Bracket, bisect_batch
+    c = load_case("flat")
+    k = EulerKernel(c)
+    chi_goal = -math.atan2(c.goal[1] - c.start[1], c.goal[0] - c.start[0])
+    d = math.hypot(c.goal[0] - c.start[0], c.goal[1] - c.start[1])
+    lo, hi = chi_goal - 0.013, chi_goal + 0.004
+    br = Bracket(lo, hi, d * math.sin(lo - chi_goal), d * math.sin(hi - chi_goal))
+    (r,) = bisect_batch(k, [br], "kutta-merson", 100, None)
+    assert abs(r.miss) < FALSI_MISS and r.nshots <= FALSI_ITERATIONS
+    assert r.chi0 == pytest.approx(chi_goal, abs=1e-12)
