@@ -401,7 +401,11 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         fa, fb = np.isfinite(Me[:, :-1]), np.isfinite(Me[:, 1:])
         with np.errstate(invalid="ignore"):
             big = np.abs(Me[:, 1:] - Me[:, :-1]) > jump
-        bad = np.any((fa != fb) | (fa & fb & big), axis=0)
+        jumpy = np.any((fa != fb) | (fa & fb & big), axis=0)
+        # features cluster at a jump (an approach that appears or vanishes bends its neighbours'
+        # misses sharply: on two-hills-threat a pair of crossings sits one interval away from
+        # one), so the intervals next to a jump are subdivided too
+        bad = jumpy | np.roll(jumpy, 1) | np.roll(jumpy, -1)
         # a turning point of the miss close to zero: a pair of crossings may sit in one interval
         dM = Me[:, 1:] - Me[:, :-1]
         with np.errstate(invalid="ignore"):

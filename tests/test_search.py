@@ -130,3 +130,18 @@ def test_batched_refinement_ends_crossings_by_regula_falsi():
     (r,) = bisect_batch(k, [br], "kutta-merson", 100, None)
     assert abs(r.miss) < FALSI_MISS and r.nshots <= FALSI_ITERATIONS
     assert r.chi0 == pytest.approx(chi_goal, abs=1e-12)
+
+
+def test_extremal_set_does_not_depend_on_scan_density():
+    """two-hills-threat has a pair of crossings of the second approach one scan interval from a
+    jump of the first: every scan density finds the same 15 extremals (the jump's neighbours are
+    subdivided too)."""
+    from indirect.kernel import EulerKernel
+    k = EulerKernel(load_case("two-hills-threat"))
+    sets = []
+    for n in (120, 360, 720):
+        r = search.find_extremals(k, n_scan=n)
+        sets.append(np.round(sorted(h.J for h in r.extremals), 9))
+    assert len(sets[0]) == 15
+    for s in sets[1:]:
+        np.testing.assert_array_equal(s, sets[0])
