@@ -460,7 +460,10 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         res = secant(shooter, r.chi0, r.slope, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max,
                      approach=k)
         br.nshots += res.nshots
-        if not res.success or not br.lo - SECANT_MARGIN <= res.chi0 <= br.hi + SECANT_MARGIN:
+        # ... unless it failed, left its bracket, or landed on an extremal already found: then
+        # the bracketed method decides
+        dup = res.success and any(abs(_wrap(h.chi0 - res.chi0)) < DUPLICATE_CHI and h.approach == k for h in hits)
+        if not res.success or dup or not br.lo - SECANT_MARGIN <= res.chi0 <= br.hi + SECANT_MARGIN:
             res = _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme)
         total += br.nshots - n0
         if res is None:
