@@ -12,7 +12,6 @@ leaves them for a cheaper path -- the paper's extremals A and B), extremals with
 point that the direct engine cannot hold, reduced Hessians that are not positive definite,
 Hamiltonian residuals above tolerance (one engine not fully converged).
 """
-import math
 
 from .match import compare_pair, match_solutions, path_distance
 
@@ -159,8 +158,3 @@ def _warm_solution(w, direct):
     if i is None or not w.get("success", True):
         return {"success": False, "status": w.get("status"), "J": w.get("J")}
     return direct["solutions"][i]
-
-
-def extent_diagonal(extent):
-    (x0, x1), (y0, y1) = extent
-    return math.hypot(x1 - x0, y1 - y0)

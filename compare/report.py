@@ -131,12 +131,11 @@ def law_comparison(case, result_exact, tol=DEFAULT):
     """The printed Eq. (25) against the exact law on one case: each law's extremals to the goal."""
     from .run import run_indirect
     from .match import path_distance
-    from .judge import extent_diagonal
     paper, _ = run_indirect(case, heading_rate="paper")
     ex = result_exact.get("indirect", {}).get("extremals", [])
     pe = paper.get("extremals", [])
     rows = []
-    L_ref = extent_diagonal(case.extent)
+    L_ref = case.diagonal
     for i, e in enumerate(ex):
         if not pe:
             rows.append((i, e, None, None))

@@ -14,12 +14,11 @@ from pathlib import Path
 from ocp.case import SCHEMA_VERSION
 from ocp.io import atomic_write_json
 
-from .judge import extent_diagonal, judge
+from .judge import judge
 from .provenance import provenance
 from .tolerances import DEFAULT
 
 ENGINES = ("indirect", "direct")
-HEADING_RATES = ("exact", "paper")
 
 
 def _engine_failure(exc):
@@ -86,7 +85,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         result["timings"]["direct"] = time.perf_counter() - t0
     if "indirect" in engines and "direct" in engines:
         H_scale = max(abs((1 - case.K) + case.K * float(case.M.Z.max())), 1e-300)
-        cmp = judge(result["indirect"], result["direct"], tol, extent_diagonal(case.extent), H_scale)
+        cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, H_scale)
         result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
         result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
     else:

@@ -377,8 +377,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     """
     if int(approaches) < 1:
         raise ValueError(f"approaches must be >= 1, got {approaches}")
-    (x0, x1), (y0, y1) = shooter.case.extent
-    jump = SCAN_JUMP_FRACTION * math.hypot(x1 - x0, y1 - y0)
+    jump = SCAN_JUMP_FRACTION * shooter.case.diagonal
 
     def evaluate(c):
         """Miss matrix (approaches, len(c)) and the first-approach ``misses`` dict."""

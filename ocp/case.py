@@ -285,6 +285,11 @@ class Case:
         return self.terrain.extent
 
     @property
+    def diagonal(self):
+        """Length of the terrain extent's diagonal: the length scale of path tolerances."""
+        return extent_diagonal(self.extent)
+
+    @property
     def has_wind(self):
         return not (self.wind["u"] == 0.0 and self.wind["v"] == 0.0)
 
@@ -318,6 +323,12 @@ def _build_surface(spec, label, add=None):
     if spec.exact:
         return Surface("exact", xg, yg, Z, expr=closed, label=label)
     return Surface("spline", xg, yg, Z, label=label)
+
+
+def extent_diagonal(extent):
+    """Length of the diagonal of ``extent`` = ((xmin, xmax), (ymin, ymax))."""
+    (x0, x1), (y0, y1) = extent
+    return math.hypot(x1 - x0, y1 - y0)
 
 
 def _inside(p, extent):
@@ -380,7 +391,7 @@ def _parse_case(data, name, base_dir, source):
         fan = _get(fan_t, "headings", "fan.", "int", required=True)
         if fan < 1:
             raise CaseError("fan.headings", f"must be >= 1, got {fan}")
-    diag = math.hypot(extent[0][1] - extent[0][0], extent[1][1] - extent[1][0])
+    diag = extent_diagonal(extent)
     tf_max = _get(data, "tf_max", "", "number", default=None)
     if tf_max is None:
         tf_max = 10.0 * diag / vmax  # ten times the time to fly the diagonal at vmax

@@ -814,10 +814,8 @@ def _path_distance(a, b):
 def same_solution(a, b, case):
     """Two solutions are the same local minimum: J within MERGE_J_REL and paths within
     MERGE_PATH_REL of the extent's diagonal."""
-    (x0, x1), (y0, y1) = case.extent
-    diag = math.hypot(x1 - x0, y1 - y0)
     return (abs(a.J - b.J) <= MERGE_J_REL * max(abs(a.J), abs(b.J))
-            and _path_distance(a, b) <= MERGE_PATH_REL * diag)
+            and _path_distance(a, b) <= MERGE_PATH_REL * case.diagonal)
 
 
 def _merge(solutions, case):
