@@ -56,10 +56,8 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
                 d[k] = float(d[k]) / H_scale
         return d
 
-    # every converged direct solution (and warm-start solutions given inline rather than by index)
+    # every converged direct solution (the warm starts' solutions are among them, by index)
     pool = [("direct", i, s) for i, s in enumerate(direct_sols)]
-    pool += [("warm", w["extremal"], w["solution"]) for w in warm
-             if "solution_index" not in w and w["solution"].get("success")]
     matches = match_solutions([p[2] for p in pool], extremals, L_ref, tol.match_path)
     pairs = []
     for (origin, idx, sol), m in zip(pool, matches):
@@ -151,9 +149,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
 
 
 def _warm_solution(w, direct):
-    """A warm start's solution: inline (``solution``) or by index into ``direct["solutions"]``."""
-    if "solution_index" not in w:
-        return w["solution"]
+    """A warm start's solution, by its index into ``direct["solutions"]``."""
     i = w["solution_index"]
     if i is None or not w.get("success", True):
         return {"success": False, "status": w.get("status"), "J": w.get("J")}

@@ -28,8 +28,8 @@ def test_path_distance_independent_of_sampling():
 def test_agree_when_best_direct_is_global_candidate():
     ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15, conjugate=CONJ)]}
     dr = {"solutions": [direct_solution(1.0 + 1e-9, 0.1)],
-          "warm_starts": [{"extremal": 0, "solution": direct_solution(1.0 + 1e-9, 0.1)},
-                          {"extremal": 1, "solution": direct_solution(1.0 + 1e-9, 0.1)}]}
+          "warm_starts": [{"extremal": 0, "solution_index": 0, "success": True},
+                          {"extremal": 1, "solution_index": 0, "success": True}]}
     r = judge(ind, dr, DEFAULT, L_REF)
     assert r["verdict"] == "agree", r["reasons"]
     assert r["global_candidate"]["extremal"] == 0 and r["global_candidate"]["direct_best_is_it"]
@@ -81,7 +81,7 @@ def test_path_and_costate_differences_are_measured():
 def test_warning_flags_do_not_change_verdict():
     ind = {"extremals": [extremal(1.0, 0.1), extremal(1.3, -0.2)]}
     dr = {"solutions": [direct_solution(1.0, 0.1, eig=-0.01)],
-          "warm_starts": [{"extremal": 1, "solution": direct_solution(1.0, 0.1)}]}
+          "warm_starts": [{"extremal": 1, "solution_index": 0, "success": True}]}
     r = judge(ind, dr, DEFAULT, L_REF)
     assert r["verdict"] == "agree", r["reasons"]
     assert r["flags"]["reduced_hessian_not_pd"][0]["min_eig"] == -0.01
