@@ -711,52 +711,56 @@ int tf_run(const tf_model *m, const tf_options *o, const double *start, int n, c
     return n;
 }
 
-/* tf_run without paths (buf = 0), the headings split into contiguous slices over nthreads
- * threads. Each heading is computed exactly as by tf_run (same code, same order of operations),
- * so the results are bitwise those of one thread. */
+/* tf_run without paths (buf = 0) on nthreads threads; stop_each (may be NULL) gives each heading
+ * its own stop_after (overriding o->stop_after). The headings are handed out one at a time
+ * from a shared counter (dynamic scheduling: their costs differ by an order of magnitude, so
+ * contiguous slices leave one thread idle). Each heading is computed exactly as by tf_run (same
+ * code, same order of operations, own output rows), so the results are bitwise those of one
+ * thread whatever the assignment. */
 typedef struct {
     const tf_model *m;
     const tf_options *o;
     const double *start, *chi0;
-    int i0, i1;
+    const int *stop_each;
+    int n;
+    int next;  /* the next heading to hand out (__atomic builtins) */
     long *count, *nfev;
     int *status, *reason, *n_app;
     double *app, *final;
-} tf_slice;
+} tf_pool;
 
-static void *tf_slice_run(void *arg)
+static void *tf_pool_run(void *arg)
 {
-    tf_slice *s = (tf_slice *)arg;
+    tf_pool *s = (tf_pool *)arg;
     int nfin = s->o->variational ? 9 : 5;
-    for (int i = s->i0; i < s->i1; i++)
-        s->status[i] = tf_trajectory(s->m, s->o, s->start, s->chi0[i], 0, 0, s->count + i, s->reason + i,
+    for (;;) {
+        int i = __atomic_fetch_add(&s->next, 1, __ATOMIC_RELAXED);
+        if (i >= s->n) break;
+        tf_options oi = *s->o;
+        if (s->stop_each) oi.stop_after = s->stop_each[i];
+        s->status[i] = tf_trajectory(s->m, &oi, s->start, s->chi0[i], 0, 0, s->count + i, s->reason + i,
                                      s->nfev + i, s->n_app + i, s->app + (long)i * 5 * s->o->max_approaches,
                                      s->final + (long)i * nfin);
+    }
     return 0;
 }
 
 #define TF_MAX_THREADS 64
 int tf_run_threads(const tf_model *m, const tf_options *o, const double *start, int n, const double *chi0,
-                   long *count, int *status, int *reason, long *nfev, int *n_app, double *app, double *final,
-                   int nthreads)
+                   const int *stop_each, long *count, int *status, int *reason, long *nfev, int *n_app,
+                   double *app, double *final, int nthreads)
 {
     pthread_t th[TF_MAX_THREADS];
-    tf_slice sl[TF_MAX_THREADS];
     int started[TF_MAX_THREADS];
+    tf_pool pool = {m, o, start, chi0, stop_each, n, 0, count, nfev, status, reason, n_app, app, final};
     if (nthreads > TF_MAX_THREADS) nthreads = TF_MAX_THREADS;
     if (nthreads > n) nthreads = n;
     if (nthreads < 1) nthreads = 1;
-    for (int k = 0; k < nthreads; k++) {
-        sl[k] = (tf_slice){m, o, start, chi0, (int)((long)n * k / nthreads), (int)((long)n * (k + 1) / nthreads),
-                           count, nfev, status, reason, n_app, app, final};
-        /* slice 0 runs on the calling thread; a thread that cannot start runs here too */
-        started[k] = k > 0 && pthread_create(&th[k], 0, tf_slice_run, &sl[k]) == 0;
-    }
-    tf_slice_run(&sl[0]);
-    for (int k = 1; k < nthreads; k++) {
+    /* the calling thread works too; a thread that cannot start is simply not needed */
+    for (int k = 1; k < nthreads; k++) started[k] = pthread_create(&th[k], 0, tf_pool_run, &pool) == 0;
+    tf_pool_run(&pool);
+    for (int k = 1; k < nthreads; k++)
         if (started[k]) pthread_join(th[k], 0);
-        else tf_slice_run(&sl[k]);
-    }
     return n;
 }
 

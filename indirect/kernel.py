@@ -44,7 +44,7 @@ import numpy as np
 from ocp import model, paper
 from ocp.terrain import SPLINE_DEGREE
 
-from .trajectory import STATUSES, Approach, Trajectory
+from .trajectory import STATUSES, Approach, Trajectory, check_stop_after
 
 HEADING_RATES = ("exact", "paper")
 SCHEMES = ("kutta-merson", "adaptive")
@@ -304,9 +304,11 @@ class EulerKernel:
             o.max_steps = ADAPTIVE_MAX_STEPS
         return o
 
-    def _run(self, chi0s, o, keep_paths):
+    def _run(self, chi0s, o, keep_paths, stop_each=None):
         chi0s = np.ascontiguousarray(np.atleast_1d(np.asarray(chi0s, float)))
         n = chi0s.size
+        if stop_each is not None:
+            stop_each = np.ascontiguousarray(stop_each, np.int32)
         width = 9 if o.variational else 5
         offset = np.zeros(n, np.int64)
         count = np.zeros(n, np.int64)
@@ -321,7 +323,7 @@ class EulerKernel:
             threads = THREADS if n >= THREAD_MIN_HEADINGS else 1
             self._lib.tf_run_threads(
                 ctypes.byref(self._model), ctypes.byref(o), _ptr(self._start), ctypes.c_int(n), _ptr(chi0s),
-                _ptr(count, ctypes.c_long), _ptr(status, ctypes.c_int), _ptr(reason, ctypes.c_int),
+                None if stop_each is None else _ptr(stop_each, ctypes.c_int), _ptr(count, ctypes.c_long), _ptr(status, ctypes.c_int), _ptr(reason, ctypes.c_int),
                 _ptr(nfev, ctypes.c_long), _ptr(n_app, ctypes.c_int), _ptr(app), _ptr(final), ctypes.c_int(threads))
             chunks.append((0, n, None))
             return dict(chi0=chi0s, offset=offset, count=count, status=status, reason=reason, nfev=nfev,
@@ -392,15 +394,17 @@ class EulerKernel:
         shape (n, k): the first k closest approaches of each heading (NaN where there are fewer).
         ``stop_after`` = j ends each run at its j-th closest approach (status ``"closest"``;
         overrides ``stop_at_closest``): ``approaches=3, stop_after=3`` is the cheapest way to
-        the first three approaches."""
+        the first three approaches. An array of shape (n,) gives each heading its own j (one
+        batch for headings that need different approaches)."""
         if not 1 <= int(approaches) <= MAX_APPROACHES:
             raise ValueError(f"approaches must be in [1, {MAX_APPROACHES}], got {approaches}")
         o = self._options(scheme, steps, stop_at_closest, False, t_max, rtol, atol)
+        stop_each = None
         if stop_after is not None:
-            if not 1 <= int(stop_after) <= MAX_APPROACHES:
-                raise ValueError(f"stop_after must be in [1, {MAX_APPROACHES}], got {stop_after}")
-            o.stop_after = int(stop_after)
-        r = self._run(chi0s, o, keep_paths=False)
+            stop_each = check_stop_after(stop_after, np.size(chi0s), MAX_APPROACHES)
+            if stop_each.ndim == 0:
+                o.stop_after, stop_each = int(stop_each), None
+        r = self._run(chi0s, o, keep_paths=False, stop_each=stop_each)
         first = r["app"][:, 0, :]
         has = r["n_app"] > 0
         fin = r["final"]

@@ -27,7 +27,7 @@ from scipy.interpolate import NdBSpline
 from scipy.optimize import brentq
 
 from ocp import model, paper
-from .trajectory import STATUSES, Approach, Trajectory
+from .trajectory import STATUSES, Approach, Trajectory, check_stop_after
 
 SCHEMES = ("kutta-merson", "adaptive")
 HEADING_RATES = ("exact", "paper")
@@ -260,16 +260,22 @@ class ReferenceShooter:
         ``approach_miss``, ``approach_t``, ``approach_x``, ``approach_y``, ``approach_J`` of shape
         (N, k): the first k closest approaches (NaN where there are fewer), as the kernel does.
         ``stop_after`` = j: as the kernel, each run counts as ended at its j-th approach (here the
-        runs go on to the end and are cut afterwards: the same approaches, no time saved)."""
+        runs go on to the end and are cut afterwards: the same approaches, no time saved); one
+        per heading (shape (N,)) as well."""
         if stop_after is not None:
             stop_at_closest = False
         trajs = self.fan(chi0s, scheme=scheme, steps=steps, stop_at_closest=stop_at_closest, t_max=t_max,
                          rtol=rtol, atol=atol)
         out = trajectories_to_misses(trajs, approaches)
         if stop_after is not None:
-            reached = out["n_approaches"] >= int(stop_after)
+            stop = np.broadcast_to(check_stop_after(stop_after, len(trajs)), (len(trajs),))
+            reached = out["n_approaches"] >= stop
             out["status"][reached] = STATUSES.index("closest")
-            out["n_approaches"] = np.minimum(out["n_approaches"], int(stop_after))
+            out["n_approaches"] = np.minimum(out["n_approaches"], stop)
+            if approaches > 1:  # approaches after the j-th are not seen (the kernel stops there)
+                gone = np.arange(int(approaches))[None, :] >= stop[:, None]
+                for key in ("miss", "t", "x", "y", "J"):
+                    out[f"approach_{key}"][gone] = np.nan
         return out
 
     # ------------------------------------------------------------------ adaptive scheme

@@ -52,15 +52,20 @@ NOISE_MISS = 1e-8
 # root (the fixed-step root is within ~1e-8 rad of the adaptive one at 100 steps per T_ref)
 _CONFIRM_STEPS = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2)
 DEFAULT_APPROACHES = 3  # closest approaches bracketed per heading (see find_extremals)
-# Local refinement of the scan: a scan interval is subdivided (SCAN_SPLIT parts, at most
-# SCAN_DEPTH times) where the miss changes by more than SCAN_JUMP_FRACTION of the extent's
-# diagonal or an approach appears/disappears between its ends (a jump can hide a crossing next
-# to it in the same interval: on two-hills a 1-degree scan alone misses one), and on both sides
-# of a turning point of the miss whose value is within one neighbouring difference of zero (a
-# pair of crossings can hide between two scan headings).
+# Local refinement of the scan: a scan interval is subdivided where the miss changes by more
+# than SCAN_JUMP_FRACTION of the extent's diagonal or an approach appears/disappears between its
+# ends (a jump can hide a crossing next to it in the same interval: on two-hills a 1-degree scan
+# alone misses one), together with the intervals on both sides of it, and on both sides of a
+# turning point of the miss whose value is within one neighbouring difference of zero (a pair of
+# crossings can hide between two scan headings). The first pass cuts each marked interval into
+# SCAN_SPLIT parts, the SCAN_DEPTH - 1 later passes halve the intervals still marked: each jump
+# is located to 1/24 of the scan spacing. Measured on every shipped case: the same extremals from
+# scans of 90 to 1000 headings (16 densities); the former rule (quarters, three passes, 1/64)
+# found the same with 48 % more shots on two-hills.
 SCAN_JUMP_FRACTION = 0.05
-SCAN_SPLIT = 4
-SCAN_DEPTH = 3
+SCAN_SPLIT = 3
+SCAN_SPLIT_LATER = 2
+SCAN_DEPTH = 4
 
 
 class _NoApproach(Exception):
@@ -216,16 +221,19 @@ def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_ma
 
 
 def _miss_batch(shooter, chis, scheme, steps, t_max, approach):
-    """Misses at the ``approach``-th closest approach for headings ``chis`` (one batched call)."""
-    if approach == 0:
+    """Misses at the ``approach``-th closest approach for headings ``chis`` (one batched call);
+    ``approach`` is one index for all, or one per heading (each run then ends at its own)."""
+    k = np.broadcast_to(np.asarray(approach, np.int64), np.shape(chis))
+    if not np.any(k):
         return np.asarray(shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max)["miss"], float)
     m = shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max, stop_at_closest=False,
-                       approaches=approach + 1, stop_after=approach + 1)
-    return np.asarray(m["approach_miss"], float)[:, approach].copy()
+                       approaches=int(k.max()) + 1, stop_after=k + 1)
+    return np.asarray(m["approach_miss"], float)[np.arange(k.size), k]
 
 
-def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_XTOL):
-    """Refine many brackets at once (each iteration one batched ``misses`` call): first up to
+def bisect_batch(shooter, brackets, scheme, steps, t_max, xtol=SCAN_XTOL):
+    """Refine many brackets at once, each on its own ``approach`` (each iteration one batched
+    ``misses`` call for all of them): first up to
     :data:`FALSI_ITERATIONS` Illinois regula-falsi steps, which end a crossing once
     |miss| < :data:`FALSI_MISS`; then bisection (the paper's Fig. 2) to width ``xtol`` (rad) for
     the brackets still open -- those are jumps, whose miss stays large. Returns a list of
@@ -233,6 +241,7 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_
     the jump's size at a discontinuity, NaN if a trial heading has no such approach)."""
     lo = np.array([b.lo for b in brackets], float)
     hi = np.array([b.hi for b in brackets], float)
+    approach = np.array([b.approach for b in brackets], np.int64)
     flo = np.array([b.miss_lo for b in brackets], float)
     fhi = np.array([b.miss_hi for b in brackets], float)
     alive = np.ones(lo.size, bool)
@@ -253,7 +262,7 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, approach=0, xtol=SCAN_
             inside = np.isfinite(x) & (x > lo[idx]) & (x < hi[idx])
             m = np.where(inside, x, m)
         mid[idx] = m
-        fm[idx] = _miss_batch(shooter, m, scheme, steps, t_max, approach)
+        fm[idx] = _miss_batch(shooter, m, scheme, steps, t_max, approach[idx])
         iters[idx] += 1
         bad = ~np.isfinite(fm[idx])
         alive[idx[bad]] = False
@@ -336,16 +345,18 @@ def scan_headings(n):
 
 def find_sign_changes(chis, miss, approach=0):
     """Brackets [chis[i], chis[i+1]] (cyclically) over which the finite miss changes sign."""
+    chis, miss = np.asarray(chis, float), np.asarray(miss, float)
+    n = chis.size
+    if n == 0:
+        return []
+    a, b = miss, np.roll(miss, -1)
+    with np.errstate(invalid="ignore"):
+        change = np.isfinite(a) & np.isfinite(b) & ((a == 0) | ((a < 0) != (b < 0)))
     out = []
-    n = len(chis)
-    for i in range(n):
+    for i in np.nonzero(change)[0].tolist():
         j = (i + 1) % n
-        a, b = miss[i], miss[j]
-        if not (np.isfinite(a) and np.isfinite(b)):
-            continue
-        if a == 0 or (a < 0) != (b < 0):
-            hi = chis[j] if j > i else chis[j] + 2 * math.pi
-            out.append(Bracket(float(chis[i]), float(hi), float(a), float(b), approach))
+        hi = chis[j] if j > i else chis[j] + 2 * math.pi
+        out.append(Bracket(float(chis[i]), float(hi), float(a[i]), float(b[i]), approach))
     return out
 
 
@@ -353,6 +364,15 @@ def _wrap(chi):
     """Heading in (-pi, pi]."""
     w = math.remainder(chi, 2 * math.pi)
     return math.pi if w == -math.pi else w
+
+
+def _wrap_near(chis):
+    """Headings within one turn of (-pi, pi] (in (-3 pi, 3 pi]) wrapped into it: bitwise as
+    :func:`_wrap` (x -+ 2 pi is exact there, Sterbenz's lemma), without a Python loop."""
+    w = np.array(chis, float)
+    w[w > math.pi] -= 2 * math.pi
+    w[w <= -math.pi] += 2 * math.pi
+    return w
 
 
 def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", scan_steps=100,
@@ -394,7 +414,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     scan = {"chi0": chis, **first}
     total = len(chis) * (2 if approaches > 1 else 1)
     grid, Mg = chis.copy(), M.copy()
-    for _ in range(SCAN_DEPTH):  # local refinement where a jump may hide a crossing
+    for level in range(SCAN_DEPTH):  # local refinement where a jump may hide a crossing
         ext = np.append(grid, grid[0] + 2 * math.pi)
         Me = np.hstack([Mg, Mg[:, :1]])
         fa, fb = np.isfinite(Me[:, :-1]), np.isfinite(Me[:, 1:])
@@ -416,9 +436,10 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         marked = np.nonzero(bad)[0]
         if marked.size == 0:
             break
-        new = np.concatenate([ext[i] + (ext[i + 1] - ext[i]) * np.arange(1, SCAN_SPLIT) / SCAN_SPLIT
+        sp = SCAN_SPLIT if level == 0 else SCAN_SPLIT_LATER
+        new = np.concatenate([ext[i] + (ext[i + 1] - ext[i]) * np.arange(1, sp) / sp
                               for i in marked])
-        new = np.array([_wrap(c) for c in new])
+        new = _wrap_near(new)
         Mn, _ = evaluate(new)
         total += new.size * (2 if approaches > 1 else 1)
         grid = np.concatenate([grid, new])
@@ -436,12 +457,9 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         return SearchResult(False, 1, f"no bracket found: the miss never changes sign over {n_scan} headings "
                                       f"({n_fin} reach a closest approach)", [], [], scan, total)
     seeds = {}
-    for k in range(approaches):
-        group = [br for br in brackets if br.approach == k]
-        if group:
-            for br, r in zip(group, bisect_batch(shooter, group, scan_scheme, scan_steps, t_max, k)):
-                seeds[id(br)] = r
-                br.nshots += r.nshots
+    for br, r in zip(brackets, bisect_batch(shooter, brackets, scan_scheme, scan_steps, t_max)):
+        seeds[id(br)] = r
+        br.nshots += r.nshots
     total += sum(br.nshots for br in brackets)
     for br in brackets:
         k = br.approach
@@ -453,7 +471,9 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         if not math.isfinite(r.miss) or abs(r.miss) > JUMP_MISS:
             br.chi0, br.miss = r.chi0, r.miss
             br.reason = (f"not a crossing: the miss jumps by {abs(r.miss):.3g} at chi0 = {r.chi0:.12g} "
-                         f"({scan_scheme})" if math.isfinite(r.miss) else r.message)
+                         f"({scan_scheme})" if math.isfinite(r.miss) else
+                         f"not a crossing: approach {k + 1} appears or vanishes inside the bracket "
+                         f"({r.message}, {scan_scheme})")
             continue
         # secant from the scan scheme's root along its slope (normally two shots) ...
         res = secant(shooter, r.chi0, r.slope, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max,

@@ -65,3 +65,18 @@ class Trajectory:
     @property
     def first_approach(self):
         return self.approaches[0] if self.approaches else None
+
+
+def check_stop_after(stop_after, n, largest=64):
+    """``stop_after`` of the shooters' ``misses``: an int j, or one per heading (shape (n,)), each
+    in [1, ``largest``]. Returns it as an int array (0-d for one j); ValueError naming what is
+    wrong otherwise."""
+    s = np.asarray(stop_after)
+    if s.ndim > 1 or (s.ndim == 1 and s.size != n):
+        raise ValueError(f"stop_after must be an int or one per heading ({n}), got shape {s.shape}")
+    if s.dtype.kind not in "iu" and not (s.dtype.kind == "f" and np.all(s == np.round(s))):
+        raise ValueError(f"stop_after must be integers, got {stop_after!r}")
+    s = s.astype(np.int64)
+    if s.size and not (s.min() >= 1 and s.max() <= largest):
+        raise ValueError(f"stop_after must be in [1, {largest}], got {stop_after!r}")
+    return s

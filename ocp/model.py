@@ -47,6 +47,14 @@ def velocity(Fx, Fy, chi, V, u=0.0, v=0.0):
     return xdot, ydot
 
 
+def velocity_chi(Fx, Fy, chi, V):
+    """d(velocity)/d chi: the still-air velocity of Eqs. (11)-(12) differentiated by the heading
+    (the velocity at chi + pi/2, written with sin and cos of chi itself: no rounding of the shifted
+    angle, and the trigonometry is shared with the velocity's)."""
+    a, b, c = tangent_basis(Fx, Fy)
+    return V * (b * ca.cos(chi) - a * ca.sin(chi)), -V * c * ca.cos(chi)
+
+
 def climb_rate(Fx, Fy, xdot, ydot):
     """h_dot = Fx x_dot + Fy y_dot = V sin(gamma) (Eqs. 13-14)."""
     return Fx * xdot + Fy * ydot
@@ -67,13 +75,13 @@ def costates(K, M, Fx, Fy, chi, V, u=0.0, v=0.0):
     """(lambda_x, lambda_y) from H = 0 (Eq. 22) and H_chi = 0 (Eq. 21), generalised to winds.
 
     H is linear in lambda: [p; q] lambda = [-L; 0] with p the ground velocity and
-    q = d(velocity)/d chi, which for the still-air part is the velocity at chi + pi/2. Without wind
+    q = d(velocity)/d chi (:func:`velocity_chi`; winds do not depend on chi). Without wind
     this is Eq. (23) lambda_x = -L sqrt(1+Fx^2) cos(chi)/V and Eq. (24)
     lambda_y = L [sqrt(1+Fx^2+Fy^2) sin(chi) - Fx Fy cos(chi)] / (V sqrt(1+Fx^2)).
     """
     L = integrand(K, M)
     px, py = velocity(Fx, Fy, chi, V, u, v)
-    qx, qy = velocity(Fx, Fy, chi + ca.pi / 2, V)
+    qx, qy = velocity_chi(Fx, Fy, chi, V)
     det = px * qy - py * qx
     return -L * qy / det, L * qx / det
 

@@ -442,3 +442,30 @@ def test_threaded_batches_are_bitwise_single_threaded(monkeypatch):
     b = k.misses(chis, stop_at_closest=False, approaches=3, stop_after=3)
     for key in a:
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def test_stop_after_per_heading_equals_separate_batches(hills):
+    """stop_after given per heading: each heading's approaches, status and end equal (bit for bit)
+    those of a batch run with that heading's stop_after, so brackets of different approaches can
+    share one batched call."""
+    k = EulerKernel(hills)
+    chis = np.linspace(-math.pi, math.pi, 30, endpoint=False)
+    each = np.arange(chis.size) % 3 + 1
+    mixed = k.misses(chis, stop_at_closest=False, approaches=3, stop_after=each)
+    for j in (1, 2, 3):
+        sel = each == j
+        alone = k.misses(chis[sel], stop_at_closest=False, approaches=3, stop_after=j)
+        for key in ("approach_miss", "approach_t", "status", "n_approaches", "t_end", "nfev"):
+            np.testing.assert_array_equal(mixed[key][sel], alone[key], err_msg=f"{key}, stop_after={j}")
+    # stop_after=1 is stop_at_closest
+    first = k.misses(chis)
+    np.testing.assert_array_equal(k.misses(chis, stop_at_closest=False, stop_after=np.ones(30, int))["miss"],
+                                  first["miss"])
+
+
+@pytest.mark.parametrize("bad, match", [([1, 2], r"one per heading \(3\)"), (0, r"in \[1, 64\]"),
+                                        ([1, 2, 99], r"in \[1, 64\]"), (1.5, "integers")])
+def test_bad_stop_after_is_a_clear_error(hills, bad, match):
+    k = EulerKernel(hills)
+    with pytest.raises(ValueError, match=match):
+        k.misses([0.0, 0.1, 0.2], stop_at_closest=False, approaches=2, stop_after=bad)

@@ -53,6 +53,19 @@ def test_costates_match_printed_eqs_23_24():
         np.testing.assert_allclose(ours, printed, rtol=1e-13, atol=1e-14)
 
 
+def test_velocity_chi_is_the_heading_derivative_of_the_velocity():
+    """model.velocity_chi (used by the costates) is d(velocity)/d chi by AD, to rounding, at
+    random slopes and headings."""
+    Fx, Fy, chi, V = (ca.SX.sym(n) for n in ("Fx", "Fy", "chi", "V"))
+    ad = ca.Function("ad", [Fx, Fy, chi, V], [ca.jacobian(ca.vertcat(*model.velocity(Fx, Fy, chi, V)), chi)])
+    ours = ca.Function("ours", [Fx, Fy, chi, V], [ca.vertcat(*model.velocity_chi(Fx, Fy, chi, V))])
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        args = (*rng.normal(size=2), rng.uniform(-np.pi, np.pi), rng.uniform(0.5, 2.0))
+        np.testing.assert_allclose(ours(*args).full().ravel(), ad(*args).full().ravel(), rtol=0,
+                                   atol=IDENTITY_TOL)
+
+
 def test_flat_terrain_is_straight_line_kinematics():
     rng = np.random.default_rng(12)
     rhs = model.euler_rhs_function()

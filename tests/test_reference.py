@@ -131,6 +131,24 @@ def test_later_approaches_match_the_kernel():
     np.testing.assert_allclose(a["approach_J"], b["approach_J"], atol=1e-8, equal_nan=True)
 
 
+def test_per_heading_stop_after_matches_the_kernel():
+    """stop_after one per heading: the reference cuts each run at its own j-th approach (later
+    ones are NaN) as the kernel does, within the schemes' interpolation difference."""
+    case = modified_case("sphere", goal=[-1.5, -0.9])
+    chis = np.array([-1.77, 1.37, 2.5, -1.77])
+    each = np.array([1, 2, 3, 2])
+    kw = dict(steps=100, stop_at_closest=False, approaches=3, t_max=25.0, stop_after=each)
+    a = ReferenceShooter(case).misses(chis, **kw)
+    b = make_shooter(case, "kernel").misses(chis, **kw)
+    assert np.array_equal(np.isnan(a["approach_miss"]), np.isnan(b["approach_miss"]))
+    assert np.isnan(a["approach_miss"][0, 1:]).all() and np.isnan(a["approach_miss"][3, 2])
+    full = ReferenceShooter(case).misses(chis, steps=100, stop_at_closest=False, approaches=3, t_max=25.0)
+    expected = np.minimum(full["n_approaches"], each).tolist()
+    assert expected == [1, 2, 1, 2]  # the third heading passes the goal once before t_max
+    assert a["n_approaches"].tolist() == b["n_approaches"].tolist() == expected
+    np.testing.assert_allclose(a["approach_miss"], b["approach_miss"], atol=1e-8, equal_nan=True)
+
+
 def test_kutta_merson_is_fourth_order():
     """Merson's method is order 4 (the paper's "fifth-order" holds for linear problems only): the
     state at a fixed time on zermelo-shear (chi varies) against the adaptive solution; measured

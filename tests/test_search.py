@@ -58,7 +58,7 @@ def test_two_hills_every_extremal():
     pass by the goal, turn away round a hill and come back), so a first-approach search finds
     five. The same nine from a 1-degree and a quarter-degree scan, and from a 4-degree scan
     thanks to the local refinement around jumps. Sign changes that are not crossings are
-    rejected with the size of their jump."""
+    rejected, with the size of their jump or the heading where the approach vanishes."""
     case = load_case("two-hills")
     sh = make_shooter(case, "kernel")
     res = search.find_extremals(sh)
@@ -70,7 +70,7 @@ def test_two_hills_every_extremal():
         tr = h.trajectory
         assert math.hypot(tr.x[-1] - case.goal[0], tr.y[-1] - case.goal[1]) < search.GOAL_TOL
     rejected = [b for b in res.brackets if not b.accepted]
-    assert rejected and all("jumps" in b.reason for b in rejected)
+    assert rejected and all(b.reason.startswith("not a crossing") for b in rejected)
     for n in (90, 1440):
         other = search.find_extremals(sh, n_scan=n)
         np.testing.assert_allclose([h.J for h in other.extremals], [J for J, _ in TWO_HILLS], rtol=1e-9)
@@ -130,6 +130,21 @@ def test_batched_refinement_ends_crossings_by_regula_falsi():
     (r,) = bisect_batch(k, [br], "kutta-merson", 100, None)
     assert abs(r.miss) < FALSI_MISS and r.nshots <= FALSI_ITERATIONS
     assert r.chi0 == pytest.approx(chi_goal, abs=1e-12)
+
+
+def test_batched_refinement_mixes_approaches():
+    """bisect_batch refines brackets of different approaches in one series of batched calls:
+    each result equals that of the bracket refined alone."""
+    from indirect.kernel import EulerKernel
+    k = EulerKernel(load_case("two-hills"))
+    res = search.find_extremals(k, approaches=3)
+    brackets = [search.Bracket(b.lo, b.hi, b.miss_lo, b.miss_hi, b.approach) for b in res.brackets]
+    assert len({b.approach for b in brackets}) == 3
+    together = search.bisect_batch(k, brackets, "kutta-merson", 100, None)
+    for b, r in zip(brackets, together):
+        (alone,) = search.bisect_batch(k, [b], "kutta-merson", 100, None)
+        assert (r.chi0, r.nshots) == (alone.chi0, alone.nshots)
+        assert r.miss == alone.miss or (np.isnan(r.miss) and np.isnan(alone.miss))
 
 
 def test_extremal_set_does_not_depend_on_scan_density():
