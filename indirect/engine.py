@@ -200,15 +200,17 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
         if bisection:
             t1 = time.perf_counter()
             br = hit.bracket
-            # Fig. 2's bisection with the paper's integrator (the scan scheme), on the scan bracket
-            bis = search.bisect(sh, br.lo, br.hi, scheme=scan_scheme, steps=scan_steps, t_max=t_max,
+            # Fig. 2's bisection on the hit's bracket, with the integrator whose sign change it is
+            # (the paper's, i.e. the scan scheme, unless a local rescan of the refinement scheme
+            # found it)
+            bis = search.bisect(sh, br.lo, br.hi, scheme=br.scheme, steps=br.steps, t_max=t_max,
                                 approach=hit.approach)
             t_bis += time.perf_counter() - t1
             checks["bisection"] = {"success": bis.success, "iterations": bis.iterations,
                                    "eq29_iterations": bis.eq29_iterations,
                                    "e_first": bis.errors[0] if bis.errors else None,
                                    "e_last": bis.errors[-1] if bis.errors else None,
-                                   "bracket": [br.lo, br.hi], "scheme": scan_scheme, "message": bis.message}
+                                   "bracket": [br.lo, br.hi], "scheme": br.scheme, "message": bis.message}
         ct = None
         local_min, conj = None, None
         if conjugate:

@@ -51,6 +51,10 @@ NOISE_MISS = 1e-8
 # rad: half-widths tried, in turn, for the refinement scheme's bracket about the scan scheme's
 # root (the fixed-step root is within ~1e-8 rad of the adaptive one at 100 steps per T_ref)
 _CONFIRM_STEPS = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2)
+# Headings of a local rescan with the refinement scheme, made where that scheme refines a sign
+# change of the scan onto an extremal already found (see find_extremals): its window is at most
+# 2 * 3e-2 rad (_CONFIRM_STEPS), so 64 headings keep its spacing below 1e-3 rad.
+RESCAN_MAX = 64
 DEFAULT_APPROACHES = 3  # closest approaches bracketed per heading (see find_extremals)
 # Local refinement of the scan: a scan interval is subdivided where the miss changes by more
 # than SCAN_JUMP_FRACTION of the extent's diagonal or an approach appears/disappears between its
@@ -293,7 +297,8 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, xtol=SCAN_XTOL):
 class Bracket:
     """A sign change of the scanned miss between headings ``lo`` and ``hi`` (rad, hi > lo; the
     wrap-around bracket has hi > pi) of the miss at the ``approach``-th closest approach (0: the
-    first) and what became of it."""
+    first) and what became of it. ``scheme`` and ``steps``: the integrator whose miss changes
+    sign over it (the scan's, or the refinement scheme's for a bracket of a local rescan)."""
     lo: float
     hi: float
     miss_lo: float
@@ -304,6 +309,8 @@ class Bracket:
     chi0: float = math.nan
     miss: float = math.nan
     nshots: int = 0
+    scheme: str = "kutta-merson"
+    steps: int = 100
 
 
 @dataclass
@@ -343,8 +350,9 @@ def scan_headings(n):
     return -math.pi + 2 * math.pi * np.arange(1, n + 1) / n
 
 
-def find_sign_changes(chis, miss, approach=0):
-    """Brackets [chis[i], chis[i+1]] (cyclically) over which the finite miss changes sign."""
+def find_sign_changes(chis, miss, approach=0, cyclic=True):
+    """Brackets [chis[i], chis[i+1]] (cyclically over a full turn, unless ``cyclic`` is False)
+    over which the finite miss changes sign."""
     chis, miss = np.asarray(chis, float), np.asarray(miss, float)
     n = chis.size
     if n == 0:
@@ -352,6 +360,8 @@ def find_sign_changes(chis, miss, approach=0):
     a, b = miss, np.roll(miss, -1)
     with np.errstate(invalid="ignore"):
         change = np.isfinite(a) & np.isfinite(b) & ((a == 0) | ((a < 0) != (b < 0)))
+    if not cyclic:
+        change[-1] = False
     out = []
     for i in np.nonzero(change)[0].tolist():
         j = (i + 1) % n
@@ -451,6 +461,8 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     brackets = []
     for k in range(approaches):
         brackets += find_sign_changes(grid, Mg[k], k)
+    for br in brackets:
+        br.scheme, br.steps = scan_scheme, scan_steps
     hits = []
     if not brackets:
         n_fin = int(np.isfinite(scan["miss"]).sum())
@@ -461,6 +473,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         seeds[id(br)] = r
         br.nshots += r.nshots
     total += sum(br.nshots for br in brackets)
+    extra, rescanned = [], []  # brackets found by local rescans; the windows rescanned
     for br in brackets:
         k = br.approach
         f = miss_function(shooter, scheme, steps, t_max, k)
@@ -479,40 +492,44 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         res = secant(shooter, r.chi0, r.slope, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max,
                      approach=k)
         br.nshots += res.nshots
+        window = None
         # ... unless it failed, left its bracket, or landed on an extremal already found: then
         # the bracketed method decides
-        dup = res.success and any(abs(_wrap(h.chi0 - res.chi0)) < DUPLICATE_CHI and h.approach == k for h in hits)
+        dup = res.success and _known(hits, res.chi0, k)
         if not res.success or dup or not br.lo - SECANT_MARGIN <= res.chi0 <= br.hi + SECANT_MARGIN:
-            res = _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme)
+            res, window = _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme)
         total += br.nshots - n0
         if res is None:
             continue
-        br.chi0, br.miss = _wrap(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
-        noisy = False
-        if not res.success:
-            if res.trajectory is not None and abs(res.miss) < NOISE_MISS:
-                noisy = True  # converged to the scheme's noise floor above miss_tol: kept, flagged
-            else:
-                br.reason = res.message if not math.isfinite(res.miss) else \
-                    f"not a crossing: the miss jumps ({res.message})"
-                continue
-        tr = res.trajectory
-        a = approach_of(tr, k)
-        dist = math.hypot(a.x - shooter.goal[0], a.y - shooter.goal[1])
-        if dist > GOAL_TOL:
-            br.reason = f"closest approach {dist:.3g} from the goal"
+        hit, total = _accept(shooter, br, res, hits, k, scheme, steps, miss_tol, total)
+        if hit is not None or not br.reason.startswith("duplicate") or window is None:
             continue
-        if any(abs(_wrap(h.chi0 - br.chi0)) < DUPLICATE_CHI and h.approach == k for h in hits):
-            br.reason = "duplicate of an extremal already found"
+        # The refinement scheme put this sign change on an extremal already found: the two schemes
+        # disagree here (on rough DEM terrain the fixed-step roots sit ~3e-3 rad from the adaptive
+        # ones, and three roots lie within 0.01 rad on jacksboro). The refinement scheme's own sign
+        # changes over the window that held its root decide.
+        if any(w[0] <= window[0] and window[1] <= w[1] and wk == k for w, wk in rescanned):
             continue
-        if k > 0:  # the path to the goal: the same run, ended at that approach
-            tr = shooter.shoot(res.chi0, scheme=scheme, steps=steps, stop_at_closest=False, t_max=a.t)
-            total += 1
-        br.accepted = True
-        br.reason = "extremal to the goal" + (
-            f" (|miss| = {abs(a.miss):.2g} above the {miss_tol:g} target: the {scheme} scheme's noise)"
-            if noisy else "")
-        hits.append(Hit(br.chi0, a.miss, a.J, a.t, tr, br, k, not noisy))
+        rescanned.append((window, k))
+        subs = _rescan(shooter, br, window, scheme, steps, t_max, k)
+        total += br.nshots - n0
+        found = 0
+        for sub in subs:
+            if _known(hits, 0.5 * (sub.lo + sub.hi), k, sub.hi - sub.lo):
+                continue  # holds a root already found (a bracket is narrower than root spacing here)
+            res = brent(shooter, sub.lo, sub.hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max,
+                        approach=k)
+            sub.nshots += res.nshots
+            total += res.nshots
+            hit, total = _accept(shooter, sub, res, hits, k, scheme, steps, miss_tol, total)
+            extra.append(sub)
+            if hit is not None:
+                found += 1
+                sub.reason += (f" (from the {scheme} scheme's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
+                               f"around the bracket [{br.lo:.9g}, {br.hi:.9g}])")
+        br.reason += (f"; the {scheme} scheme's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
+                      f"({len(subs)} sign changes) found {found} more")
+    brackets += extra
     hits.sort(key=lambda h: h.J)
     if hits:
         return SearchResult(True, 0, f"{len(hits)} extremal(s) to the goal", hits, brackets, scan, total)
@@ -536,7 +553,64 @@ def _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme
     if not found:
         br.reason = (f"the {scheme} scheme does not confirm the sign change within "
                      f"{_CONFIRM_STEPS[-1]:g} rad of the {scan_scheme} root {r.chi0:.12g}")
-        return None
+        return None, None
     res = brent(shooter, lo, hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max, approach=k)
     br.nshots += res.nshots
-    return res
+    return res, (lo, hi)
+
+
+def _known(hits, chi0, k, width=0.0):
+    """Whether an extremal of approach ``k`` already found lies within ``DUPLICATE_CHI`` (or
+    within ``width`` / 2 when given: a bracket's half-width) of heading ``chi0``."""
+    tol = max(DUPLICATE_CHI, 0.5 * width)
+    return any(h.approach == k and abs(_wrap(h.chi0 - chi0)) <= tol for h in hits)
+
+
+def _accept(shooter, br, res, hits, k, scheme, steps, miss_tol, total):
+    """The checks a refined root ``res`` must pass to be an extremal to the goal: converged (or at
+    the scheme's noise floor, flagged), its closest approach within GOAL_TOL of the goal, and not
+    one already found. Sets the bracket's fate; appends and returns the Hit (else None), with the
+    updated shot count."""
+    br.chi0, br.miss = _wrap(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
+    noisy = False
+    if not res.success:
+        if res.trajectory is not None and abs(res.miss) < NOISE_MISS:
+            noisy = True  # converged to the scheme's noise floor above miss_tol: kept, flagged
+        else:
+            br.reason = res.message if not math.isfinite(res.miss) else \
+                f"not a crossing: the miss jumps ({res.message})"
+            return None, total
+    tr = res.trajectory
+    a = approach_of(tr, k)
+    dist = math.hypot(a.x - shooter.goal[0], a.y - shooter.goal[1])
+    if dist > GOAL_TOL:
+        br.reason = f"closest approach {dist:.3g} from the goal"
+        return None, total
+    if _known(hits, br.chi0, k):
+        br.reason = "duplicate of an extremal already found"
+        return None, total
+    if k > 0:  # the path to the goal: the same run, ended at that approach
+        tr = shooter.shoot(res.chi0, scheme=scheme, steps=steps, stop_at_closest=False, t_max=a.t)
+        total += 1
+    br.accepted = True
+    br.reason = "extremal to the goal" + (
+        f" (|miss| = {abs(a.miss):.2g} above the {miss_tol:g} target: the {scheme} scheme's noise)"
+        if noisy else "")
+    hit = Hit(br.chi0, a.miss, a.J, a.t, tr, br, k, not noisy)
+    hits.append(hit)
+    return hit, total
+
+
+def _rescan(shooter, br, window, scheme, steps, t_max, k):
+    """The sign changes of the refinement ``scheme``'s miss (approach ``k``) over ``window``
+    (rad), on a grid as fine as the scan bracket ``br`` (at most :data:`RESCAN_MAX` headings,
+    one batched call): a list of :class:`Bracket`."""
+    lo, hi = window
+    n = int(min(RESCAN_MAX, max(3, math.ceil((hi - lo) / (br.hi - br.lo)) + 1)))
+    chis = np.linspace(lo, hi, n)
+    miss = _miss_batch(shooter, chis, scheme, steps, t_max, k)
+    br.nshots += n
+    subs = find_sign_changes(chis, miss, k, cyclic=False)
+    for sub in subs:
+        sub.scheme, sub.steps = scheme, steps
+    return subs

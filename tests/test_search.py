@@ -160,3 +160,29 @@ def test_extremal_set_does_not_depend_on_scan_density():
     assert len(sets[0]) == 15
     for s in sets[1:]:
         np.testing.assert_array_equal(s, sets[0])
+
+
+def test_rough_terrain_rescans_where_the_schemes_disagree():
+    """jacksboro (a DEM): the fixed-step scan's roots sit ~2.5e-3 rad from the adaptive ones and
+    three roots lie within 0.01 rad, so the adaptive refinement of one scan bracket lands on an
+    extremal already found. The adaptive scheme's own local rescan recovers the missing one
+    (J = 179.2315 at chi0 = -0.018278): the same five extremals from every scan density. Fig. 2's
+    bisection runs in the scheme whose sign change each bracket is (on the scan's brackets it
+    finds the fixed-step root, up to 2.5e-3 rad from the adaptive one here)."""
+    from indirect.kernel import EulerKernel
+    k = EulerKernel(load_case("jacksboro"))
+    sets = []
+    for n in (100, 360):
+        r = search.find_extremals(k, n_scan=n)
+        sets.append(np.round([h.J for h in r.extremals], 7))
+        # the default density needs the rescan (a 100-heading scan happens to bracket all five)
+        assert any("rescan" in b.reason and b.accepted for b in r.brackets) == (n == 360)
+        for h in r.extremals:
+            b = h.bracket
+            bis = search.bisect(k, b.lo, b.hi, scheme=b.scheme, steps=b.steps, approach=h.approach)
+            assert bis.success and b.lo <= bis.chi0 <= b.hi
+            if b.scheme == "adaptive":  # a rescan's bracket: the refinement scheme's own root
+                assert abs(bis.chi0 - h.chi0) < 1e-8
+    assert len(sets[0]) == 5
+    np.testing.assert_array_equal(sets[0], sets[1])
+    assert sets[0][3] == pytest.approx(179.2315, abs=1e-4)
