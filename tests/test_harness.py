@@ -39,13 +39,15 @@ def test_run_agrees_and_writes_complete_result(flat_run):
 
 
 def test_run_disagrees_with_exit_3_beyond_tolerance(tmp_path):
-    r = subprocess.run(CLI + ["run", "flat", "--out", str(tmp_path), "--tol", "J_rel=0", "--tol", "tf_rel=0",
-                              "--no-report"], capture_output=True, text=True, cwd=ROOT)
+    """A zero path tolerance cannot hold: the engines' paths are different discretisations (the
+    direct one a collocation polynomial, the indirect one an integrator's nodes), so their
+    distance is never exactly zero and the run must end "disagree" with exit code 3."""
+    r = subprocess.run(CLI + ["run", "flat", "--out", str(tmp_path), "--tol", "path=0", "--no-report"],
+                       capture_output=True, text=True, cwd=ROOT)
     res = json.loads((tmp_path / "result.json").read_text())
-    if res["comparison"]["pairs"][0]["differences"]["J_rel"] == 0.0:
-        pytest.skip("the engines agree to the last bit on this machine")
+    assert res["comparison"]["pairs"][0]["differences"]["path"] > 0.0
     assert r.returncode == 3, r.stderr
-    assert res["verdict"] == "disagree" and any("J_rel = " in s for s in res["reasons"])
+    assert res["verdict"] == "disagree" and any("path = " in s for s in res["reasons"])
     assert not (tmp_path / "report.md").exists()
 
 
