@@ -155,7 +155,8 @@ class IndirectResult:
                 "scheme": self.scheme, "shooter": self.shooter, "options": self.options,
                 "fan": self.fan, "counts": self.counts, "timings": self.timings,
                 "brackets": [{"lo": b.lo, "hi": b.hi, "approach": b.approach, "accepted": b.accepted,
-                              "reason": b.reason, "chi0": b.chi0, "miss": b.miss} for b in self.search.brackets],
+                              "reason": b.reason, "chi0": b.chi0, "miss": b.miss, "scheme": b.scheme}
+                             for b in self.search.brackets],
                 "scan": {"chi0": self.search.scan["chi0"], "miss": self.search.scan["miss"]}}
 
 
