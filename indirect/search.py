@@ -447,8 +447,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         if marked.size == 0:
             break
         sp = SCAN_SPLIT if level == 0 else SCAN_SPLIT_LATER
-        new = np.concatenate([ext[i] + (ext[i + 1] - ext[i]) * np.arange(1, sp) / sp
-                              for i in marked])
+        new = (ext[marked, None] + (ext[marked + 1] - ext[marked])[:, None] * np.arange(1, sp) / sp).ravel()
         new = _wrap_near(new)
         Mn, _ = evaluate(new)
         total += new.size * (2 if approaches > 1 else 1)
