@@ -34,7 +34,7 @@ _TOP = {"name", "description", "K", "start", "goal", "vehicle", "terrain", "clea
 _VEHICLE = {"vmax", "vmin"}
 _SURFACE = {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr",
             "file", "origin", "scale_xy", "scale_z", "offset_z", "name", "length_unit",
-            "altitude_unit", "stride"}
+            "altitude_unit", "stride", "smooth"}
 _DOME = {"height", "x", "y", "sigma2"}
 _WIND = {"u", "v"}
 _FAN = {"headings"}
@@ -232,10 +232,15 @@ def _surface_spec(t, prefix, base_dir, default_extent=None):
     stride = _get(t, "stride", prefix, "int", default=1)
     if stride < 1:
         raise CaseError(field_of("stride"), f"must be >= 1, got {stride}")
+    smooth = _get(t, "smooth", prefix, "number", default=0.0)
+    if not smooth >= 0:
+        raise CaseError(field_of("smooth"), f"must be >= 0 (a length), got {smooth}")
+    xg, yg, Z = xg * scale_xy, yg * scale_xy, Z * scale_z + offset_z
+    if smooth > 0:  # a Gaussian low-pass of the whole lattice, before it is thinned or cropped
+        Z = dem.smooth_lattice(xg, yg, Z, smooth, field_of("smooth"))
     # every stride-th lattice point along each axis: a coarser DEM, as the paper's 1000 ft lattice
     xg, yg, Z = xg[::stride], yg[::stride], Z[::stride, ::stride]
-    xg, yg, Z = xg * scale_xy, yg * scale_xy, Z * scale_z + offset_z
-    params.update(scale_xy=scale_xy, scale_z=scale_z, offset_z=offset_z, stride=stride)
+    params.update(scale_xy=scale_xy, scale_z=scale_z, offset_z=offset_z, stride=stride, smooth=smooth)
     data_extent = ((float(xg[0]), float(xg[-1])), (float(yg[0]), float(yg[-1])))
     extent = _get(t, "extent", prefix, "extent", default=None)
     if extent is None:

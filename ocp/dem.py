@@ -145,3 +145,33 @@ def read_sample(name, field, length_unit=1000.0, altitude_unit=1000.0):
     x = EARTH_RADIUS_M * math.cos(math.radians(lat_mid)) * np.radians(lon - lon0) / length_unit
     y = EARTH_RADIUS_M * np.radians(lat - lat_min) / length_unit
     return _orient(x, y, Z.T / altitude_unit, field)
+
+
+# Gaussian smoothing of a lattice (``smooth = sigma`` in a gridded [terrain] or [masking] table)
+SMOOTH_TRUNCATE = 6.0  # kernel radius in standard deviations: the discarded tails weigh < 2e-9
+# A lattice is evenly spaced when its steps differ from their mean by less than this fraction
+# (DEM lattices are linspace-built; 1e-6 allows their rounding and a projection's last digits)
+UNIFORM_RTOL = 1e-6
+
+
+def lattice_step(g, field, name):
+    """The step of an evenly spaced axis ``g``, else CaseError naming ``field``."""
+    d = np.diff(g)
+    h = float(d.mean())
+    if np.max(np.abs(d - h)) > UNIFORM_RTOL * h:
+        raise CaseError(field, f"needs an evenly spaced lattice; the {name} steps range over "
+                               f"[{d.min():.6g}, {d.max():.6g}]")
+    return h
+
+
+def smooth_lattice(xg, yg, Z, sigma, field):
+    """Z convolved with the Gaussian exp(-(dx^2 + dy^2) / (2 sigma^2)) (``sigma`` in the lattice's
+    length units): features shorter than about 2 pi sigma are damped -- a sinusoid of wavelength
+    lambda keeps the fraction exp(-2 pi^2 sigma^2 / lambda^2) of its amplitude -- and planes stay
+    planes. The lattice is mirrored at its edges (scipy's "reflect"), so within about 3 sigma of
+    the data's edge the surface is flattened toward zero slope; the case's extent can crop that
+    band away (smoothing is applied to the whole lattice before ``stride`` and ``extent``)."""
+    from scipy.ndimage import gaussian_filter
+    hx, hy = lattice_step(xg, field, "x"), lattice_step(yg, field, "y")
+    return gaussian_filter(np.asarray(Z, float), sigma=(sigma / hx, sigma / hy), mode="reflect",
+                           truncate=SMOOTH_TRUNCATE)

@@ -13,7 +13,7 @@ from ocp.errors import CaseError
 
 def test_shipped_cases_validate():
     names = shipped_cases()
-    assert {"two-hills", "two-hills-k0", "two-hills-wind", "two-hills-threat", "jacksboro",
+    assert {"two-hills", "two-hills-k0", "two-hills-wind", "two-hills-threat", "jacksboro", "jacksboro-smooth",
             "flat", "plane-k0", "xonly-k0", "zermelo-constant", "zermelo-shear", "sphere"} <= set(names)
     for n in names:
         c = load_case(n)
@@ -151,6 +151,47 @@ def test_grid_formats_agree(tmp_path):
                                              "scale_z": 3.0, "offset_z": 1.0}}, base_dir=tmp_path)
     np.testing.assert_allclose(scaled.F.xg, 2 * xg)
     np.testing.assert_allclose(scaled.F.Z, 3 * Z + 1.0)
+
+
+SMOOTH_TOL = 1e-7  # relative: the sampled, 6-sigma-truncated kernel against the continuous Gaussian
+
+
+def test_smoothing_damps_a_sinusoid_by_the_closed_form(tmp_path):
+    """smooth = sigma: a Gaussian low-pass of the lattice. z = sin(2 pi x / lam) + (plane) keeps
+    exp(-2 pi^2 sigma^2 / lam^2) of the sinusoid's amplitude (the Gaussian's Fourier transform)
+    and the plane unchanged, away from the mirrored edges; in the case's length units (after
+    scale_xy), before stride."""
+    h, lam, sigma = 0.05, 1.0, 0.15
+    xg, yg = np.arange(0.0, 6.0 + h / 2, h), np.arange(0.0, 4.0 + h / 2, h)
+    X, Y = np.meshgrid(xg, yg, indexing="ij")
+    Z = np.sin(2 * np.pi * X / lam) + 0.3 * X - 0.2 * Y + 1.0
+    np.savez(tmp_path / "g.npz", z=Z, x=xg / 2, y=yg / 2)  # scale_xy = 2 restores the lengths
+    base = {"K": 0.0, "start": [2.0, 1.5], "goal": [4.0, 2.5], "vehicle": {"vmax": 1.0}}
+    c = parse_case({**base, "terrain": {"kind": "grid", "file": "g.npz", "scale_xy": 2.0, "smooth": sigma}},
+                   base_dir=tmp_path)
+    inner = (X > 1.0) & (X < 5.0) & (Y > 1.0) & (Y < 3.0)  # > 6 sigma from every edge
+    expected = np.exp(-2 * np.pi ** 2 * sigma ** 2 / lam ** 2) * np.sin(2 * np.pi * X / lam) + 0.3 * X - 0.2 * Y + 1.0
+    assert np.exp(-2 * np.pi ** 2 * sigma ** 2 / lam ** 2) == pytest.approx(0.6414, abs=1e-4)
+    np.testing.assert_allclose(c.F.Z[inner], expected[inner], rtol=0, atol=SMOOTH_TOL)
+    assert c.terrain.params["smooth"] == sigma
+    # smoothing happens on the full lattice, before stride thins it
+    c2 = parse_case({**base, "terrain": {"kind": "grid", "file": "g.npz", "scale_xy": 2.0, "smooth": sigma,
+                                         "stride": 2}}, base_dir=tmp_path)
+    np.testing.assert_array_equal(c2.F.Z, c.F.Z[::2, ::2])
+
+
+@pytest.mark.parametrize("terrain, needle", [
+    ({"kind": "grid", "file": "g.npz", "smooth": -0.1}, "terrain.smooth: must be >= 0"),
+    ({"kind": "grid", "file": "g.npz", "smooth": "wide"}, "terrain.smooth: must be a number"),
+    ({"kind": "grid", "file": "uneven.npz", "smooth": 0.1}, "terrain.smooth: needs an evenly spaced lattice"),
+    ({"kind": "gaussians", "smooth": 0.1, "extent": [[0, 5], [0, 4]]}, "terrain.smooth: not used by kind 'gaussians'"),
+])
+def test_bad_smoothing(tmp_path, terrain, needle):
+    np.savez(tmp_path / "g.npz", z=np.ones((6, 5)), x=np.arange(6.0), y=np.arange(5.0))
+    np.savez(tmp_path / "uneven.npz", z=np.ones((6, 5)), x=np.array([0, 1, 2, 3.5, 4, 5.0]), y=np.arange(5.0))
+    base = {"K": 0.0, "start": [1.0, 1.0], "goal": [4.0, 3.0], "vehicle": {"vmax": 1.0}}
+    with pytest.raises(CaseError, match=needle):
+        parse_case({**base, "terrain": terrain}, base_dir=tmp_path)
 
 
 def test_real_dem_scaling():
