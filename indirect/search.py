@@ -394,15 +394,19 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
        with ``approaches`` = k > 1, the scan runs on past the first closest approach and also
        brackets the 2nd ... k-th ones (extremals that pass by the goal before reaching it, and
        extremals that come back to it, e.g. after a full great circle on the sphere). Scan
-       intervals with a jump of the miss, or where an approach appears, are subdivided
-       (:data:`SCAN_SPLIT`, :data:`SCAN_DEPTH`).
+       intervals with a jump of the miss, or where an approach appears, are subdivided with
+       their neighbours (:data:`SCAN_SPLIT`, :data:`SCAN_SPLIT_LATER`, :data:`SCAN_DEPTH`).
     2. Bracket every sign change of the miss between finite neighbours (per approach index).
-    3. Refine each by Brent on the scan scheme. A sign change at which the approach jumps
-       branch (or the path starts leaving the domain) ends there with |miss| > :data:`JUMP_MISS`
-       and is rejected as "not a crossing", with the jump size.
-    4. Bracket the root tightly for ``scheme`` (normally adaptive) and polish by Brent to
-       |miss| < ``miss_tol``; keep it only if the closest approach lies within
-       :data:`GOAL_TOL` of the goal.
+    3. Refine all brackets at once on the scan scheme (:func:`bisect_batch`: regula falsi, then
+       bisection). A sign change at which the approach jumps branch (or the path starts leaving
+       the domain) ends there with |miss| > :data:`JUMP_MISS` and is rejected as "not a
+       crossing", with the jump size.
+    4. Polish each root for ``scheme`` (normally adaptive) to |miss| < ``miss_tol``: a secant
+       from the scan root, else a tight bracket about it and Brent; keep it only if the closest
+       approach lies within :data:`GOAL_TOL` of the goal and it is not one already found.
+    5. Where step 4 lands on an extremal already found, the two schemes disagree about the
+       roots there: ``scheme`` rescans the window that held its root (:data:`RESCAN_MAX`
+       headings) and polishes every new sign change of its own.
     Returns a :class:`SearchResult` (extremals sorted by J; each Hit's trajectory ends at the goal).
     """
     if int(approaches) < 1:
