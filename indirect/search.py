@@ -49,7 +49,8 @@ JUMP_MISS = 1e-6
 # integrator's noise floor (rough DEM terrain): kept as an extremal with miss_converged False.
 NOISE_MISS = 1e-8
 # rad: half-widths tried, in turn, for the refinement scheme's bracket about the scan scheme's
-# root (the fixed-step root is within ~1e-8 rad of the adaptive one at 100 steps per T_ref)
+# root (on smooth terrain the fixed-step root is within ~1e-8 rad of the adaptive one at 100
+# steps per T_ref; on the jacksboro DEM up to 2.5e-3 rad away)
 _CONFIRM_STEPS = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2)
 # Headings of a local rescan with the refinement scheme, made where that scheme refines a sign
 # change of the scan onto an extremal already found (see find_extremals): its window is at most
