@@ -187,7 +187,9 @@ def two_hills_exact_reference():
     ("legendre", 2, (16, 32, 64), 3.5, 4.5),  # theory 2d = 4
     ("legendre", 3, (12, 24, 48), 5.5, 6.8),  # theory 2d = 6
     # Radau: theory guarantees 2d-1 (met exactly on zermelo-shear above); on two-hills the
-    # observed order is about 2d (d=2: 4.1-4.5, d=3: 5.7-5.9), so only ">= 2d-1" is asserted
+    # fitted order over these meshes is about 2d (d=2: 4.1-4.5, d=3: 5.7-5.9) because the
+    # h^(2d-1) term is small there (test_radau_two_hills_is_asymptotically_order_2d_minus_1),
+    # so only ">= 2d-1" is asserted
     ("radau", 2, (16, 32, 64), 2.8, 4.8),
     ("radau", 3, (12, 24, 48), 4.8, 6.5),
 ])
@@ -197,6 +199,23 @@ def test_convergence_order_two_hills(two_hills_exact_reference, scheme, d, Ns, l
     p, e = _order(c, scheme, d, Ns, ref.J, guess=ref)
     assert lo <= p <= hi, (p, e)
     assert np.all(np.diff(e) < 0)
+
+
+def test_radau_two_hills_is_asymptotically_order_2d_minus_1(two_hills_exact_reference):
+    """Radau d = 2 on two-hills: the slope fitted over N = 16-64 reads about 4 = 2d, one more
+    than theory's 2d-1 = 3. The errors are e(N) = a/N^4 + b/N^3 with b of the opposite sign and
+    about 170 times smaller than a (measured a = -0.339, b = 0.00199): the h^3 term overtakes
+    the h^4 term only near N = 170, so it is theory's order, seen before its asymptote. The model
+    fitted to N = 32, 64, 128 predicts e(16) to 1% (measured 0.9%)."""
+    c, ref = two_hills_exact_reference
+    Ns = np.array([16, 32, 64, 128])
+    e = np.array([(DirectProblem(c, collocation="radau", degree=2, intervals=int(N)).solve(guess=ref).J - ref.J)
+                  / ref.J for N in Ns])
+    fit = Ns[1:]
+    a, b = np.linalg.lstsq(np.column_stack([fit ** -4.0, fit ** -3.0]) / e[1:, None], np.ones(3), rcond=None)[0]
+    assert a < 0 < b
+    assert 120 < -a / b < 240  # where b/N^3 overtakes a/N^4
+    assert (a / 16 ** 4 + b / 16 ** 3) / e[0] == pytest.approx(1.0, abs=0.03)
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)
