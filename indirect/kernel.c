@@ -510,7 +510,7 @@ static double tf_knot_locate(tf_ctx *c, double t, const double *y, const double 
     return tf_locate(c, TF_KNOT, t, y, f, y1, f1, h, ye, fe, 1, TF_KNOT_TOL * h);
 }
 
-/* Truncates the accepted adaptive step (y, f) -> (y1, f1) of size *hs at the first knot line it
+/* Truncates the trial adaptive step (y, f) -> (y1, f1) of size *hs at the first knot line it
  * crosses: returns 1 and replaces y1, f1, *hs if it crosses one. */
 static int tf_knot_truncate(tf_ctx *c, double t, const double *y, const double *f, double *y1,
                             double *f1, double *hs)
@@ -612,6 +612,19 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
             c.nfev += 5;
             if (tf_finite(y1, n)) { tf_f(m, c.var, y1, f1); c.nfev += 1; }
             else for (int i = 0; i < n; i++) f1[i] = NAN;
+#if !TF_F_EXACT || TF_M_KIND == 1
+            /* A trial step across a knot line is cut at the line before its error is judged: the
+             * kink inside it would inflate the estimate and have the step rejected over and over
+             * (measured on two-hills: 8.8 rejections per crossing, half of all evaluations). The
+             * cut step lies inside one spline cell, and its own error estimate decides. */
+            if (tf_finite(y1, n) && tf_finite(f1, n) && tf_knot_truncate(&c, t, y, f, y1, f1, &hs)) {
+                tn = t + hs;
+                last = 0;
+                tf_dp_step(m, c.var, n, y, f, hs, y1, K); /* the located step again, with its stages */
+                tf_f(m, c.var, y1, f1);
+                c.nfev += 6;
+            }
+#endif
             /* error norm over (x, y, chi, J) only: the step sequence does not depend on whether
              * the variational equations are integrated */
             double err = 0.0;
@@ -635,12 +648,6 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
             c.nfev += 1;
         }
         if (!tf_finite(y1, n) || !tf_finite(f1, n)) { status = TF_FAILED; *reason = TF_NONFINITE; tend = t; break; }
-#if !TF_F_EXACT || TF_M_KIND == 1
-        if (o->scheme == TF_DOPRI5 && tf_knot_truncate(&c, t, y, f, y1, f1, &hs)) {
-            tn = t + hs;
-            last = 0;
-        }
-#endif
         /* events in (t, tn] */
         double tau_term = INFINITY;
         int term = -1;

@@ -406,6 +406,22 @@ def test_adaptive_converges_with_tolerance_on_spline(hills):
     assert math.hypot(a.x[-1] - b.x[-1], a.y[-1] - b.y[-1]) < ADAPTIVE_SELF_TOL
 
 
+ADAPTIVE_KNOT_NFEV = 8000  # right-hand sides for the path below at rtol 1e-12 (measured 5065)
+
+
+def test_adaptive_cuts_trial_steps_at_knot_lines_before_judging_them(hills):
+    """A trial step across a knot line is cut at the line before its error is judged: the kink
+    inside the uncut step inflates the estimate (judged uncut, the steps were rejected 8.8 times
+    per crossing and this path took 12559 evaluations). The same solution as at rtol 1e-14, to
+    1e-12 in J and 1e-10 in the miss."""
+    k = EulerKernel(hills)
+    a = k.shoot(0.808, scheme="adaptive")
+    b = k.shoot(0.808, scheme="adaptive", rtol=1e-14, atol=1e-14)
+    assert a.nfev < ADAPTIVE_KNOT_NFEV
+    assert abs(a.approaches[0].J - b.approaches[0].J) < 1e-12
+    assert abs(a.approaches[0].miss - b.approaches[0].miss) < 1e-10
+
+
 def test_fan_survives_a_full_path_buffer(hills, monkeypatch):
     """A path buffer too small for the fan (or even for one path) is resumed and regrown: the
     same numbers as one call."""
