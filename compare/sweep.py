@@ -102,15 +102,13 @@ def load_spec(path):
 
 def _job_case(job):
     """The job's case with its overrides applied (validated like any case)."""
-    import tomllib as _t
-    from ocp.case import parse_case, resolve_case_path
-    p = resolve_case_path(job["case"])
-    data = _t.loads(p.read_text())
+    from ocp.case import load_case
+    changes = {}
     if job["K"] is not None:
-        data["K"] = float(job["K"])
+        changes["K"] = float(job["K"])
     if job["goal"] is not None:
-        data["goal"] = list(job["goal"])
-    return parse_case(data, name=p.stem, base_dir=p.parent, source=job["key"])
+        changes["goal"] = list(job["goal"])
+    return load_case(job["case"], changes, source=job["key"])
 
 
 def run_job(job, engines, out_dir):

@@ -24,13 +24,12 @@ import os
 import platform
 import subprocess
 import time
-import tomllib
 
 import casadi
 import numpy as np
 import scipy
 
-from ocp.case import SHIPPED_DIR, load_case, parse_case
+from ocp.case import load_case
 from ocp.io import atomic_write_json, atomic_write_text
 from ocp.timing import timed
 
@@ -114,9 +113,7 @@ class _MinimalShooter:
 
 def _exact_variant(name):
     """The shipped case with its analytic terrain evaluated in closed form (exact = true)."""
-    data = tomllib.loads((SHIPPED_DIR / f"{name}.toml").read_text())
-    data["terrain"]["exact"] = True
-    return parse_case(data, name=f"{name}-exact")
+    return load_case(name, {"terrain.exact": True})
 
 
 def convergence_table(case, steps=CONVERGENCE_STEPS):

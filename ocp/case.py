@@ -453,10 +453,14 @@ def resolve_case_path(ref):
     return p
 
 
-def load_case(ref):
-    """Read and validate a case file (a path, or the name of a shipped case). Raises CaseError."""
+def load_case(ref, changes=None, source=None):
+    """Read and validate a case file (a path, or the name of a shipped case). Raises CaseError.
+
+    ``changes`` replaces fields of the file before validation, a dotted key reaching into a table
+    (``{"K": 0.5, "goal": [0.6, 0.2], "terrain.exact": True}``): a variant, validated like any
+    case. ``source`` names the case in error messages (default: ``ref``)."""
     path = resolve_case_path(ref)
-    src = str(ref)
+    src = str(ref) if source is None else source
     try:
         raw = path.read_bytes()
     except OSError as exc:
@@ -469,4 +473,10 @@ def load_case(ref):
         raise CaseError("case", "is not UTF-8 text", src) from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("case", f"malformed TOML: {exc}", src) from None
+    for key, value in (changes or {}).items():
+        *tables, leaf = key.split(".")
+        table = data
+        for t in tables:
+            table = table.setdefault(t, {})
+        table[leaf] = value
     return parse_case(data, name=path.stem, base_dir=path.parent, source=src)

@@ -21,7 +21,6 @@ the minima, are reported, with the number of repeats.
 import datetime
 import os
 import platform
-import tomllib
 
 import casadi as ca
 import numpy as np
@@ -29,7 +28,7 @@ import numpy as np
 from .timing import timed
 
 from . import __version__, model
-from .case import SHIPPED_DIR, parse_case
+from .case import load_case
 from .collocation import Coefficients
 from .direct import IPOPT_TOL, DirectProblem, straight_line_guess
 from .io import atomic_write_json, atomic_write_text
@@ -47,10 +46,7 @@ def _median_time(fn, repeats):
 
 
 def _case(spacing=None):
-    data = tomllib.loads((SHIPPED_DIR / f"{BENCH_CASE}.toml").read_text())
-    if spacing is not None:
-        data["terrain"]["spacing"] = spacing
-    return parse_case(data, name=BENCH_CASE)
+    return load_case(BENCH_CASE, None if spacing is None else {"terrain.spacing": spacing})
 
 
 def opti_naive_solve(case, N, degree=3, collocation="legendre"):

@@ -1,9 +1,8 @@
 """Shared helpers of the indirect-engine tests: shooter factories and constructed cases."""
-import tomllib
 
 import pytest
 
-from ocp.case import parse_case, resolve_case_path
+from ocp.case import load_case
 from indirect.reference import ReferenceShooter
 
 SHOOTERS = ("kernel", "reference")
@@ -22,9 +21,7 @@ def make_shooter(case, name, heading_rate="exact"):
 
 def modified_case(name, **changes):
     """A shipped case with top-level fields replaced (e.g. goal, tf_max)."""
-    d = tomllib.loads(resolve_case_path(name).read_text())
-    d.update(changes)
-    return parse_case(d, name=f"{name}-modified")
+    return load_case(name, changes)
 
 
 # The sphere case with its goal near the antipode -p/|p|^2 = (-1.6, -0.8) of the start p: both

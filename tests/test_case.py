@@ -22,6 +22,16 @@ def test_shipped_cases_validate():
         assert d["K"] == c.K and d["start"] == list(c.start)
 
 
+def test_variants_of_a_case_are_validated_like_any_case():
+    """load_case(ref, changes): fields replaced before validation, dotted keys reaching into
+    tables; a bad replacement is refused naming the field."""
+    c = load_case("two-hills", {"K": 0.3, "terrain.exact": True, "fan.headings": 12})
+    assert c.K == 0.3 and c.F.kind == "exact" and c.fan_headings == 12
+    assert load_case("two-hills").K == 0.99  # the file itself is untouched
+    with pytest.raises(CaseError, match="terrain.spacing: must be > 0"):
+        load_case("two-hills", {"terrain.spacing": -1.0})
+
+
 def test_defaults(write_case):
     c = load_case(write_case(BASE_CASE, "mycase.toml"))
     assert c.name == "mycase"  # default: the file's stem

@@ -3,14 +3,13 @@ derived here), collocation theory (quadrature exactness, convergence orders), sy
 paper's V = vmax claim (Eqs. 26-28) and H = 0 (Eq. 22)."""
 import json
 import math
-import tomllib
 
 import casadi as ca
 import numpy as np
 import pytest
 
 import oracles
-from ocp.case import SHIPPED_DIR, load_case, parse_case
+from ocp.case import load_case, parse_case
 from ocp.collocation import SCHEMES, Coefficients
 from ocp.direct import (SPEED_AT_BOUND_REL, DirectProblem, DirectSolution, _surface_expr, bent_guess,
                         same_solution, solve_direct, straight_line_guess)
@@ -21,17 +20,9 @@ COSTATE_ABS = 1e-6  # issue 4: costates within this of the exact ones (they are 
 
 
 # ------------------------------------------------------------------ problem factories
-def _shipped_with(name, **changes):
-    data = tomllib.loads((SHIPPED_DIR / f"{name}.toml").read_text())
-    for key, value in changes.items():
-        table, _, field = key.rpartition(".")
-        (data[table] if table else data)[field] = value
-    return parse_case(data, name=name)
-
-
 def two_hills_exact():
     """two-hills with its closed-form terrain (smooth to all orders: the convergence-order case)."""
-    return _shipped_with("two-hills", **{"terrain.exact": True})
+    return load_case("two-hills", {"terrain.exact": True})
 
 
 def one_hill_symmetric():

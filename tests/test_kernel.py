@@ -43,45 +43,16 @@ JACOBIAN_FD_TOL = 1e-5  # relative to max |A dz|: FD truncation (step^2 x third 
 VAR_PLAIN_TOL = 1e-14
 ADAPTIVE_SELF_TOL = 1e-12  # J and end point, rtol 1e-12 against rtol 1e-13 on the spline
 
-HILLS = """
-K = 0.99
-start = [0.1, 0.5]
-goal = [0.9, 0.45]
-[vehicle]
-vmax = 1.0
-[terrain]
-kind = "gaussians"
-extent = [[0.0, 1.0], [0.0, 1.0]]
-spacing = 0.01
-base = 1.0
-exact = {exact}
-hills = [ {{ height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 }},
-          {{ height = 0.4, x = 0.35, y = 0.75, sigma2 = 0.02 }} ]
-{extra}
-"""
-# a separate spline masking and a spatially varying wind: every field path of the kernel
-MASKED = HILLS.format(exact="false", extra="""
-[wind]
-u = "0.05 + 0.1*y"
-v = "-0.05*sin(3*x)"
-[masking]
-kind = "gaussians"
-spacing = 0.02
-base = 1.0
-hills = [ { height = 0.5, x = 0.6, y = 0.3, sigma2 = 0.04 } ]
-""")
+# two-hills with a separate spline masking and a spatially varying wind: every field path of
+# the kernel
+MASKED = {"wind": {"u": "0.05 + 0.1*y", "v": "-0.05*sin(3*x)"},
+          "masking": {"kind": "gaussians", "spacing": 0.02, "base": 1.0,
+                      "hills": [{"height": 0.5, "x": 0.6, "y": 0.3, "sigma2": 0.04}]}}
 
 
 @pytest.fixture(scope="module")
 def hills():
     return load_case("two-hills")
-
-
-@pytest.fixture
-def case_from(write_case):
-    def make(text):
-        return load_case(write_case(text))
-    return make
 
 
 def random_points(case, n, rng):
@@ -95,8 +66,8 @@ def random_points(case, n, rng):
 
 # ------------------------------------------------------------------ the spline evaluator
 @pytest.mark.parametrize("which", ["F", "M"])
-def test_spline_evaluator_matches_scipy(case_from, which):
-    case = case_from(MASKED)
+def test_spline_evaluator_matches_scipy(which):
+    case = load_case("two-hills", MASKED)
     surf = case.F if which == "F" else case.M
     k = EulerKernel(case)
     x, y = random_points(case, 400, np.random.default_rng(1))
@@ -122,8 +93,8 @@ def test_spline_evaluator_matches_scipy(case_from, which):
 RHS_CASES = ["two-hills", "two-hills-wind", "masked", "sphere", "xonly-k0", "zermelo-shear"]
 
 
-def _case(name, case_from):
-    return case_from(MASKED) if name == "masked" else load_case(name)
+def _case(name):
+    return load_case("two-hills", MASKED) if name == "masked" else load_case(name)
 
 
 def _states(case, n, rng):
@@ -133,8 +104,8 @@ def _states(case, n, rng):
 
 @pytest.mark.parametrize("law", ["exact", "paper"])
 @pytest.mark.parametrize("name", RHS_CASES)
-def test_compiled_rhs_matches_casadi_model(case_from, name, law):
-    case = _case(name, case_from)
+def test_compiled_rhs_matches_casadi_model(name, law):
+    case = _case(name)
     k = EulerKernel(case, heading_rate=law)
     fun = model.euler_rhs_function() if law == "exact" else paper.paper_rhs_function()
     st = _states(case, 200, np.random.default_rng(2))
@@ -153,8 +124,8 @@ def test_compiled_rhs_matches_casadi_model(case_from, name, law):
 
 
 @pytest.mark.parametrize("name", RHS_CASES)
-def test_compiled_fields_match_fields_jet(case_from, name):
-    case = _case(name, case_from)
+def test_compiled_fields_match_fields_jet(name):
+    case = _case(name)
     k = EulerKernel(case)
     x, y = random_points(case, 200, np.random.default_rng(3))
     pick = [model.JET3_NAMES.index(nm) for nm in model.JET_NAMES]
@@ -267,10 +238,10 @@ def test_adaptive_scheme_reaches_closed_forms(name):
         assert chi0 == pytest.approx(exact["chi0"], abs=ORACLE_CHI0_TOL)
 
 
-def test_kutta_merson_is_fourth_order(case_from):
+def test_kutta_merson_is_fourth_order():
     """Convergence table on a curved extremal over the two hills (closed-form surface: the rhs is
     smooth; on the bicubic spline it is only Lipschitz at knot lines, see indirect.bench)."""
-    case = case_from(HILLS.format(exact="true", extra=""))
+    case = load_case("two-hills", {"terrain.exact": True})
     k = EulerKernel(case)
     opts = dict(stop_at_closest=False, t_max=0.8)
     ref = k.shoot(0.3, scheme="adaptive", rtol=1e-13, atol=1e-15, **opts)
