@@ -11,6 +11,7 @@ Units: the case's length, time and altitude units; angles in radians, chi = 0 to
 positive chi turns toward -y (Eq. 12). Failures (no bracket, no extremal reaching the goal) are
 ``success=False`` with a ``status`` and ``message``, never exceptions.
 """
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -46,6 +47,7 @@ def make_shooter(case, heading_rate="exact", shooter="auto"):
     return ReferenceShooter(case, heading_rate), "reference", ""
 
 
+@functools.cache  # built once per process, not once per extremal
 def _costate_rate_function():
     """SX Function (state (3), jet, K, V) -> d(lambda_x, lambda_y)/d(x, y, chi) (2x3): the
     costates of Eqs. (23)-(24) (:func:`ocp.model.costates`) differentiated along the state."""

@@ -12,6 +12,8 @@ so the direct engine calls them on MX (spline terrain) and the indirect engine o
 Taylor jet of the terrain, see :func:`jet_fields`). Where our derivation differs from the
 transcript as printed, the printed form lives in :mod:`ocp.paper` and the tests measure the gap.
 """
+import functools
+
 import casadi as ca
 
 from .terrain import closed_form_jet
@@ -204,6 +206,7 @@ def euler_rhs_function(route="projected"):
     return ca.Function("euler_rhs", [state, jet, K, V], [out], ["state", "jet", "K", "V"], ["rhs"])
 
 
+@functools.cache  # built once per process (about 8 ms): every extremal's checks call it
 def diagnostics_function():
     """``casadi.Function('diagnostics', [state, jet, K, V], [...])`` along an Euler solution:
     costates (Eqs. 23-24), H (Eq. 19; should be 0), H_chi (should be 0), H_chichi (Eqs. 30-31),
