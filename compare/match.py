@@ -40,12 +40,21 @@ def densify(path, n=DENSE_POINTS):
     return CubicSpline(t, x)(tt), CubicSpline(t, y)(tt)
 
 
+def path_curve(path, n=RESAMPLE_POINTS):
+    """A path (dict with t, x, y) as ``n`` points equally spaced in arc length, after it is
+    interpolated densely in t (:func:`densify`): what :func:`path_distance` compares."""
+    return resample_by_arclength(*densify(path), n)
+
+
+def curve_distance(pa, pb):
+    """Largest distance between corresponding points of two :func:`path_curve` results."""
+    return float(np.max(np.hypot(*(pa - pb).T)))
+
+
 def path_distance(a, b, n=RESAMPLE_POINTS):
     """Largest distance between corresponding arc-length points of two paths (dicts with t, x, y),
     each first interpolated densely in t (:func:`densify`)."""
-    pa = resample_by_arclength(*densify(a), n)
-    pb = resample_by_arclength(*densify(b), n)
-    return float(np.max(np.hypot(*(pa - pb).T)))
+    return curve_distance(path_curve(a, n), path_curve(b, n))
 
 
 def _rel(a, b):
@@ -90,13 +99,15 @@ def match_solutions(direct_solutions, extremals, L_ref, match_path):
     within ``match_path * L_ref``. Returns a list parallel to ``direct_solutions`` of extremal
     indices or None."""
     out = []
+    curves = [path_curve(ex["path"]) for ex in extremals]  # each extremal resampled once
     for sol in direct_solutions:
         if not sol.get("success", False) or not sol.get("path"):
             out.append(None)
             continue
         best, best_d = None, np.inf
-        for i, ex in enumerate(extremals):
-            d = path_distance(sol["path"], ex["path"]) / L_ref
+        curve = path_curve(sol["path"])
+        for i, c in enumerate(curves):
+            d = curve_distance(curve, c) / L_ref
             if d < best_d:
                 best, best_d = i, d
         out.append(best if best_d <= match_path else None)
