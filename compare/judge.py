@@ -123,7 +123,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     for u in flags["unmatched_direct"]:
         reasons.append(f"direct minimum ({u['origin']} {u['index']}, J = {u['J']:.10g}) has no indirect counterpart")
     for p in flags["pair_disagreement"]:
-        reasons.append(f"direct {p['origin']} {p['index']} vs extremal {p['extremal']}: " + "; ".join(p["failed"]))
+        reasons.append(f"{p['origin']} {p['index']} vs extremal {p['extremal']}: " + "; ".join(p["failed"]))
     for c in flags["conjugate_point"]:
         if c["held_by_direct"] is None:
             leaves = "the direct engine was not started on it"
@@ -142,7 +142,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
         warnings.append(f"{h['origin']} {h['index']} vs extremal {h['extremal']}: Hamiltonian residual "
                         + "; ".join(h["exceeded"]))
     for r in flags["reduced_hessian_not_pd"]:
-        warnings.append(f"direct {r['origin']} {r['index']}: reduced Hessian not positive definite "
+        warnings.append(f"{r['origin']} {r['index']}: reduced Hessian not positive definite "
                         f"(min eigenvalue {r['min_eig']:.3g})")
     return {"verdict": "disagree" if reasons else "agree", "reasons": reasons, "warnings": warnings,
             "flags": flags, "pairs": pairs, "global_candidate": gc}
