@@ -47,12 +47,8 @@ def _direct_options(args):
 
 
 def _engines(text):
-    from .run import ENGINES
-    names = [e.strip() for e in text.split(",") if e.strip()]
-    for e in names:
-        if e not in ENGINES:
-            raise CaseError("--engines", f"unknown engine {e!r} (one of {', '.join(ENGINES)})")
-    return tuple(names)
+    from .run import check_engines
+    return check_engines([e.strip() for e in text.split(",") if e.strip()])
 
 
 def _exit_for(result):
@@ -141,11 +137,11 @@ def cmd_check(args):
     if not args.update_baseline:
         read_baseline(args.baseline)  # a missing or malformed baseline is bad input: fail before running
     cases = [load_case(c) for c in args.cases]
+    engines, tol = _engines(args.engines), _tolerances(args)  # bad input fails before any output
     results = []
     for case in cases:
         sys.stderr.write(f"running {case.name} ...\n")
-        results.append(run_case(case, engines=_engines(args.engines), out_dir=None, tol=_tolerances(args),
-                                report=False))
+        results.append(run_case(case, engines=engines, out_dir=None, tol=tol, report=False))
     bad = check(results, args.baseline, update=args.update_baseline)
     if args.update_baseline:
         print(f"wrote baseline {args.baseline} ({len(results)} case(s))")

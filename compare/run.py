@@ -21,6 +21,15 @@ from .tolerances import DEFAULT
 ENGINES = ("indirect", "direct")
 
 
+def check_engines(engines):
+    """The engine names as a tuple, each one of :data:`ENGINES` (else CaseError naming --engines)."""
+    for e in engines:
+        if e not in ENGINES:
+            from ocp.errors import CaseError
+            raise CaseError("--engines", f"unknown engine {e!r} (one of {', '.join(ENGINES)})")
+    return tuple(engines)
+
+
 def _engine_failure(exc):
     """An engine that raised is recorded as a failed result (solver failures are results)."""
     return {"success": False, "status": "internal-error",
@@ -57,10 +66,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
              direct_options=None, indirect_options=None, report=True):
     """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
     report with figures when ``report``) if ``out_dir`` is given. Returns the result dict."""
-    for e in engines:
-        if e not in ENGINES:
-            from ocp.errors import CaseError
-            raise CaseError("--engines", f"unknown engine {e!r} (one of {', '.join(ENGINES)})")
+    engines = check_engines(engines)
     result = {"schema_version": SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
               "tolerances": tol.to_dict(), "timings": {}}
     objects = {}
