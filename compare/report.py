@@ -130,18 +130,21 @@ def _tolerance_line(result):
 def law_comparison(case, result_exact, tol=DEFAULT):
     """The printed Eq. (25) against the exact law on one case: each law's extremals to the goal."""
     from .run import run_indirect
-    from .match import path_distance
+    from .match import curve_distance, path_curve
     paper, _ = run_indirect(case, heading_rate="paper")
     ex = result_exact.get("indirect", {}).get("extremals", [])
     pe = paper.get("extremals", [])
+    curves = [path_curve(p["path"]) for p in pe]  # each printed-law path resampled once
     rows = []
     L_ref = case.diagonal
     for i, e in enumerate(ex):
         if not pe:
             rows.append((i, e, None, None))
             continue
-        k = min(range(len(pe)), key=lambda k: path_distance(pe[k]["path"], e["path"]))
-        rows.append((i, e, pe[k], path_distance(pe[k]["path"], e["path"]) / L_ref))
+        c = path_curve(e["path"])
+        d = [curve_distance(pc, c) for pc in curves]
+        k = int(np.argmin(d))
+        rows.append((i, e, pe[k], d[k] / L_ref))
     return paper, rows
 
 
