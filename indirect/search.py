@@ -515,8 +515,9 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         if any(w[0] <= window[0] and window[1] <= w[1] and wk == k for w, wk in rescanned):
             continue
         rescanned.append((window, k))
+        n1 = br.nshots
         subs = _rescan(shooter, br, window, scheme, steps, t_max, k)
-        total += br.nshots - n0
+        total += br.nshots - n1  # the rescan's headings (the shots before it are counted above)
         found = 0
         for sub in subs:
             if _known(hits, 0.5 * (sub.lo + sub.hi), k, sub.hi - sub.lo):
