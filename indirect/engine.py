@@ -21,7 +21,8 @@ import numpy as np
 from ocp import model, paper
 from . import conjugate as cj
 from . import search
-from .reference import HEADING_RATES, SCHEMES, ReferenceShooter, rates
+from .reference import ReferenceShooter, rates
+from .trajectory import HEADING_RATES, SCHEMES, check_name
 
 SHOOTERS = ("auto", "kernel", "reference")
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
@@ -31,10 +32,8 @@ EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common t
 def make_shooter(case, heading_rate="exact", shooter="auto"):
     """(shooter object, name, note): the compiled :class:`indirect.kernel.EulerKernel` when it
     imports and builds (``"auto"``, ``"kernel"``), else :class:`ReferenceShooter`."""
-    if shooter not in SHOOTERS:
-        raise ValueError(f"unknown shooter {shooter!r} (one of {', '.join(SHOOTERS)})")
-    if heading_rate not in HEADING_RATES:
-        raise ValueError(f"unknown heading rate {heading_rate!r} (one of {', '.join(HEADING_RATES)})")
+    check_name(shooter, SHOOTERS, "shooter")
+    check_name(heading_rate, HEADING_RATES, "heading rate")
     if shooter in ("auto", "kernel"):
         try:
             from .kernel import EulerKernel
@@ -178,10 +177,8 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     ``approaches``: also bracket the 2nd ... k-th closest approaches (see
     :func:`indirect.search.find_extremals`); 1 searches the first approach only.
     """
-    if scheme not in SCHEMES:
-        raise ValueError(f"unknown scheme {scheme!r} (one of {', '.join(SCHEMES)})")
-    if scan_scheme not in SCHEMES:
-        raise ValueError(f"unknown scan scheme {scan_scheme!r} (one of {', '.join(SCHEMES)})")
+    check_name(scheme, SCHEMES, "scheme")
+    check_name(scan_scheme, SCHEMES, "scan scheme")
     timings = {}
     t0 = time.perf_counter()
     sh, sh_name, note = make_shooter(case, heading_rate, shooter)

@@ -44,15 +44,11 @@ import numpy as np
 from ocp import model, paper
 from ocp.terrain import SPLINE_DEGREE
 
-from .trajectory import STATUSES, Approach, Trajectory, check_stop_after
+from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
+                         Approach, Trajectory, check_name, check_stop_after)
 
-HEADING_RATES = ("exact", "paper")
-SCHEMES = ("kutta-merson", "adaptive")
 _SCHEME_CODES = {"kutta-merson": 0, "adaptive": 1}
 
-DEFAULT_STEPS = 100  # Kutta-Merson steps per T_ref = |goal - start| / vmax (the paper used ~70)
-DEFAULT_RTOL = 1e-12  # adaptive scheme: relative local error per step on (x, y, chi, J)
-DEFAULT_ATOL = 1e-14  # adaptive scheme: absolute local error per step on (x, y, chi, J)
 # First trial step of the adaptive scheme, as a fraction of T_ref (the controller adapts it).
 ADAPTIVE_FIRST_STEP = 1e-3
 # Step budget of the adaptive scheme per trajectory (accepted plus rejected steps).
@@ -238,8 +234,7 @@ class EulerKernel:
     name = "kernel"
 
     def __init__(self, case, heading_rate="exact"):
-        if heading_rate not in HEADING_RATES:
-            raise ValueError(f"unknown heading_rate {heading_rate!r} (one of {', '.join(HEADING_RATES)})")
+        check_name(heading_rate, HEADING_RATES, "heading rate")
         self.case = case
         self.heading_rate = heading_rate
         self.T_ref = math.hypot(case.goal[0] - case.start[0], case.goal[1] - case.start[1]) / case.vmax
@@ -281,8 +276,7 @@ class EulerKernel:
 
     # -------------------------------------------------------------- options
     def _options(self, scheme, steps, stop_at_closest, variational, t_max, rtol, atol):
-        if scheme not in SCHEMES:
-            raise ValueError(f"unknown scheme {scheme!r} (one of {', '.join(SCHEMES)})")
+        check_name(scheme, SCHEMES, "scheme")
         if int(steps) < 1:
             raise ValueError(f"steps must be >= 1, got {steps}")
         t_max = self.case.tf_max if t_max is None else float(t_max)

@@ -27,25 +27,16 @@ from scipy.interpolate import NdBSpline
 from scipy.optimize import brentq
 
 from ocp import model, paper
-from .trajectory import STATUSES, Approach, Trajectory, check_stop_after
+from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
+                         Approach, Trajectory, check_name, check_stop_after)
 
-SCHEMES = ("kutta-merson", "adaptive")
-HEADING_RATES = ("exact", "paper")
 ADAPTIVE_METHOD = "DOP853"  # scipy's 8th-order Dormand-Prince pair with 7th-order dense output
-DEFAULT_RTOL = 1e-12  # adaptive scheme: relative local error per step (solve_ivp's rtol)
-DEFAULT_ATOL = 1e-14  # adaptive scheme: absolute local error per step, in state units
-DEFAULT_STEPS = 100  # fixed scheme: steps per reference time T_ref = |goal - start| / V_max
 # Event location inside one fixed step (root of the cubic Hermite interpolant): bisection
 # tolerance on the step fraction s in [0, 1]; far below the interpolant's own O(h^4) error.
 EVENT_XTOL = 1e-15
 # steps: t_max / dt within this of an integer counts as that integer (no sliver of a last step)
 STEP_COUNT_SLACK = 1e-12
 _VAR0 = (0.0, 0.0, 1.0)  # d(x, y, chi)/d chi(0) at t = 0
-
-
-def _check_name(value, valid, what):
-    if value not in valid:
-        raise ValueError(f"unknown {what} {value!r} (one of {', '.join(valid)})")
 
 
 # ------------------------------------------------------------------------------ field partials
@@ -132,7 +123,7 @@ class ReferenceShooter:
     name = "reference"
 
     def __init__(self, case, heading_rate="exact"):
-        _check_name(heading_rate, HEADING_RATES, "heading rate")
+        check_name(heading_rate, HEADING_RATES, "heading rate")
         self.case = case
         self.heading_rate = heading_rate
         self.goal = np.asarray(case.goal, float)
@@ -233,7 +224,7 @@ class ReferenceShooter:
         :mod:`indirect.trajectory`. Returns a :class:`Trajectory`; integration failures are its
         ``status == "failed"``, never exceptions.
         """
-        _check_name(scheme, SCHEMES, "scheme")
+        check_name(scheme, SCHEMES, "scheme")
         t_max = self.case.tf_max if t_max is None else float(t_max)
         if scheme == "adaptive":
             return self._shoot_adaptive(float(chi0), stop_at_closest, variational, t_max, rtol, atol)
@@ -243,7 +234,7 @@ class ReferenceShooter:
             variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
         """Euler solutions for every heading in ``chi0s`` (shape (N,)): a list of N Trajectory.
         The fixed scheme runs all headings as one batch (each step one mapped CasADi call)."""
-        _check_name(scheme, SCHEMES, "scheme")
+        check_name(scheme, SCHEMES, "scheme")
         chi0s = np.atleast_1d(np.asarray(chi0s, float))
         t_max = self.case.tf_max if t_max is None else float(t_max)
         if scheme == "adaptive":

@@ -21,6 +21,20 @@ import numpy as np
 
 STATUSES = ("closest", "left-terrain", "time-limit", "failed")
 
+# The options both shooters (indirect.kernel.EulerKernel, indirect.reference.ReferenceShooter)
+# take, with the same names and defaults
+SCHEMES = ("kutta-merson", "adaptive")
+HEADING_RATES = ("exact", "paper")
+DEFAULT_STEPS = 100  # Kutta-Merson steps per T_ref = |goal - start| / vmax (the paper used ~70)
+DEFAULT_RTOL = 1e-12  # adaptive scheme: relative local error per step on (x, y, chi, J)
+DEFAULT_ATOL = 1e-14  # adaptive scheme: absolute local error per step on (x, y, chi, J)
+
+
+def check_name(value, valid, what):
+    """ValueError "unknown <what> <value> (one of ...)" unless ``value`` is in ``valid``."""
+    if value not in valid:
+        raise ValueError(f"unknown {what} {value!r} (one of {', '.join(valid)})")
+
 
 @dataclass
 class Approach:
