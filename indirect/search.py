@@ -159,33 +159,45 @@ class BrentResult:
     slope: float = math.nan  # d miss / d chi0 (length units per rad) where known
 
 
-def secant(shooter, chi0, slope, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0,
-           max_iter=SECANT_MAX_ITER):
-    """Secant iteration on the miss from ``chi0`` (rad) with the first step taken along a known
-    ``slope`` (d miss/d chi0, e.g. from the scan scheme's final bracket, which differs from the
-    refinement scheme's by the schemes' error only): typically two shots to |miss| < miss_tol.
-    Unbracketed, so its answer is only accepted when it converges (else use :func:`brent`)."""
-    f = miss_function(shooter, scheme, steps, t_max, approach)
-    x0, (m0, tr0) = chi0, f(chi0)
-    n = 1
-    if not (np.isfinite(m0) and np.isfinite(slope) and slope != 0):
-        return BrentResult(False, "no usable start", math.nan, m0, n)
-    if abs(m0) < miss_tol:
-        return BrentResult(True, "converged", x0, m0, n, tr0)
-    s = slope
+def secant_batch(shooter, chi0s, slopes, approaches, scheme="adaptive", steps=100, miss_tol=MISS_TOL,
+                 t_max=None, max_iter=SECANT_MAX_ITER):
+    """Secant iterations on the miss from each heading of ``chi0s`` (rad) at once, the first
+    step of each taken along its known slope (``slopes``, d miss/d chi0 in length units per rad,
+    e.g. from the scan scheme's final bracket, which differs from the refinement scheme's by the
+    schemes' error only): two to four shots each to |miss| < miss_tol on two-hills, where the
+    Kutta-Merson roots miss by up to 3e-3 under the adaptive scheme. Heading i follows its own
+    ``approaches[i]``-th closest approach; every iteration is one batched ``misses`` call (no
+    paths) for the iterations still running. Unbracketed, so an answer is only accepted when it
+    converges (else use :func:`brent`). Returns a list of :class:`BrentResult` without
+    trajectories (``chi0`` the last heading tried, ``miss`` its miss)."""
+    x0 = np.array(chi0s, float)
+    k = np.asarray(approaches, np.int64)
+    s = np.array(slopes, float)
+    m0 = _miss_batch(shooter, x0, scheme, steps, t_max, k)
+    n = np.ones(x0.size, int)
+    state = np.where(np.abs(m0) < miss_tol, 1, 0)  # 0 running, 1 converged, -1 failed
+    state[~(np.isfinite(m0) & np.isfinite(s) & (s != 0)) & (state == 0)] = -2  # -2: no usable start
     for _ in range(max_iter):
-        x1 = x0 - m0 / s
-        m1, tr1 = f(x1)
-        n += 1
-        if not np.isfinite(m1):
+        idx = np.nonzero(state == 0)[0]
+        if idx.size == 0:
             break
-        if abs(m1) < miss_tol:
-            return BrentResult(True, "converged", x1, m1, n, tr1)
-        if x1 == x0 or m1 == m0:
-            break
-        s = (m1 - m0) / (x1 - x0)
-        x0, m0 = x1, m1
-    return BrentResult(False, "secant did not converge", x0, m0, n)
+        x1 = x0[idx] - m0[idx] / s[idx]
+        m1 = _miss_batch(shooter, x1, scheme, steps, t_max, k[idx])
+        n[idx] += 1
+        bad = ~np.isfinite(m1)
+        conv = ~bad & (np.abs(m1) < miss_tol)
+        stuck = ~bad & ~conv & ((x1 == x0[idx]) | (m1 == m0[idx]))
+        with np.errstate(all="ignore"):
+            s_new = (m1 - m0[idx]) / (x1 - x0[idx])
+        go = ~bad & ~stuck  # a failed iteration ends on its previous heading
+        s[idx[go]] = s_new[go]
+        x0[idx[go]], m0[idx[go]] = x1[go], m1[go]
+        state[idx[conv]] = 1
+        state[idx[bad | stuck]] = -1
+    state[state == 0] = -1
+    msg = {1: "converged", -1: "secant did not converge", -2: "no usable start"}
+    return [BrentResult(bool(st == 1), msg[int(st)], float(x) if st != -2 else math.nan, float(m), int(c))
+            for st, x, m, c in zip(state, x0, m0, n)]
 
 
 def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0,
@@ -249,6 +261,7 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, xtol=SCAN_XTOL):
     approach = np.array([b.approach for b in brackets], np.int64)
     flo = np.array([b.miss_lo for b in brackets], float)
     fhi = np.array([b.miss_hi for b in brackets], float)
+    ylo, yhi = flo.copy(), fhi.copy()  # the ends' misses (flo, fhi: Illinois-weighted)
     alive = np.ones(lo.size, bool)
     mid = 0.5 * (lo + hi)
     fm = np.full(lo.size, np.nan)
@@ -280,6 +293,8 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, xtol=SCAN_XTOL):
         lo[ok] = np.where(same, mid[ok], lo[ok])
         flo[ok] = np.where(same, fm[ok], flo[ok])
         fhi[ok] = np.where(same, fhi[ok], fm[ok])
+        ylo[ok] = np.where(same, fm[ok], ylo[ok])
+        yhi[ok] = np.where(same, yhi[ok], fm[ok])
         hi[ok] = np.where(same, hi[ok], mid[ok])
         done = fm[ok] == 0
         if falsi:
@@ -288,7 +303,9 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, xtol=SCAN_XTOL):
     out = []
     for i in range(lo.size):
         msg = "converged" if np.isfinite(fm[i]) else f"no closest approach at chi0 = {mid[i]:.17g} inside the bracket"
-        slope = (fhi[i] - flo[i]) / (hi[i] - lo[i]) if hi[i] > lo[i] else math.nan
+        # the final bracket's chord, of the misses themselves (Illinois' halved end values
+        # would bend it: on two-hills that cost the secant polish one more batch)
+        slope = (yhi[i] - ylo[i]) / (hi[i] - lo[i]) if hi[i] > lo[i] else math.nan
         out.append(BrentResult(bool(np.isfinite(fm[i])), msg, float(mid[i]), float(fm[i]), int(iters[i]), slope=slope))
     return out
 
@@ -403,7 +420,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
        the domain) ends there with |miss| > :data:`JUMP_MISS` and is rejected as "not a
        crossing", with the jump size.
     4. Polish each root for ``scheme`` (normally adaptive) to |miss| < ``miss_tol``: a secant
-       from the scan root, else a tight bracket about it and Brent; keep it only if the closest
+       from the scan root, all roots at once (:func:`secant_batch`), else a tight bracket about it and Brent; keep it only if the closest
        approach lies within :data:`GOAL_TOL` of the goal and it is not one already found.
     5. Where step 4 lands on an extremal already found, the two schemes disagree about the
        roots there: ``scheme`` rescans the window that held its root (:data:`RESCAN_MAX`
@@ -477,31 +494,38 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         seeds[id(br)] = r
         br.nshots += r.nshots
     total += sum(br.nshots for br in brackets)
+    # a secant from the scan scheme's root along its slope, for every crossing at once (normally
+    # two shots each); a jump ends the scan scheme's refinement with a finite |miss| > JUMP_MISS
+    crossings = [br for br in brackets if abs(seeds[id(br)].miss) <= JUMP_MISS]  # NaN compares False
+    polished = dict(zip(map(id, crossings), secant_batch(
+        shooter, [seeds[id(b)].chi0 for b in crossings], [seeds[id(b)].slope for b in crossings],
+        [b.approach for b in crossings], scheme=scheme, steps=steps, miss_tol=miss_tol,
+        t_max=t_max) if crossings else []))
     extra, rescanned = [], []  # brackets found by local rescans; the windows rescanned
     for br in brackets:
         k = br.approach
         f = miss_function(shooter, scheme, steps, t_max, k)
         n0 = br.nshots
-        # refined on the (cheap) scan scheme first, all brackets at once: a jump ends with a
-        # finite |miss| there
         r = seeds[id(br)]
-        if not math.isfinite(r.miss) or abs(r.miss) > JUMP_MISS:
+        if id(br) not in polished:
             br.chi0, br.miss = r.chi0, r.miss
             br.reason = (f"not a crossing: the miss jumps by {abs(r.miss):.3g} at chi0 = {r.chi0:.12g} "
                          f"({scan_scheme})" if math.isfinite(r.miss) else
                          f"not a crossing: approach {k + 1} appears or vanishes inside the bracket "
                          f"({r.message}, {scan_scheme})")
             continue
-        # secant from the scan scheme's root along its slope (normally two shots) ...
-        res = secant(shooter, r.chi0, r.slope, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max,
-                     approach=k)
+        res = polished[id(br)]
         br.nshots += res.nshots
         window = None
-        # ... unless it failed, left its bracket, or landed on an extremal already found: then
-        # the bracketed method decides
+        # the secant's root, unless it failed, left its bracket, or landed on an extremal already
+        # found: then the bracketed method decides
         dup = res.success and _known(hits, res.chi0, k)
         if not res.success or dup or not br.lo - SECANT_MARGIN <= res.chi0 <= br.hi + SECANT_MARGIN:
             res, window = _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme)
+        else:  # the converged heading's path (the batch kept none): one more shot
+            m, tr = f(res.chi0)
+            br.nshots += 1
+            res = BrentResult(abs(m) < miss_tol, res.message, res.chi0, m, res.nshots + 1, tr)
         total += br.nshots - n0
         if res is None:
             continue

@@ -132,6 +132,46 @@ def test_batched_refinement_ends_crossings_by_regula_falsi():
     assert r.chi0 == pytest.approx(chi_goal, abs=1e-12)
 
 
+@pytest.mark.parametrize("below, above", [(0.013, 0.004), (0.01, 0.4)])
+def test_batched_refinement_slope_is_the_chord_of_the_misses(below, above):
+    """The slope handed to the secant polish is the final bracket's chord of the misses
+    themselves: on flat terrain (miss = d sin(chi0 - chi_goal)) it is d cos(0) = d to the
+    bracket's O(width^2). Illinois' halved end values would give d / 2 on these brackets."""
+    from indirect.kernel import EulerKernel
+    from indirect.search import Bracket, bisect_batch
+    c = load_case("flat")
+    chi_goal = -math.atan2(c.goal[1] - c.start[1], c.goal[0] - c.start[0])
+    d = math.hypot(c.goal[0] - c.start[0], c.goal[1] - c.start[1])
+    lo, hi = chi_goal - below, chi_goal + above
+    (r,) = bisect_batch(EulerKernel(c), [Bracket(lo, hi, d * math.sin(-below), d * math.sin(above))],
+                        "kutta-merson", 100, None)
+    assert r.slope == pytest.approx(d, rel=1e-6)
+
+
+def test_secant_batch_polishes_every_root_as_brent_does():
+    """The batched secant polish, started from the Kutta-Merson roots of every two-hills
+    crossing with their chord slopes, reaches |miss| < MISS_TOL on the adaptive scheme at the
+    headings Brent finds in a bracket about each (both end with |miss| < MISS_TOL, so they may
+    differ by 2 MISS_TOL / |d miss/d chi0|, bounded here with twice that); each heading's result is the one it gets alone, and a start
+    without a usable slope fails alone, as a result."""
+    from indirect.kernel import EulerKernel
+    k = EulerKernel(load_case("two-hills"))
+    res = search.find_extremals(k, scheme="kutta-merson")
+    hits = res.extremals
+    assert len(hits) == 9
+    starts = [h.chi0 for h in hits] + [hits[0].chi0]
+    slopes = [(b.miss_hi - b.miss_lo) / (b.hi - b.lo) for b in (h.bracket for h in hits)] + [math.nan]
+    ks = [h.approach for h in hits] + [0]
+    out = search.secant_batch(k, starts, slopes, ks, scheme="adaptive")
+    assert not out[-1].success and out[-1].message == "no usable start"
+    for h, r, s in zip(hits, out, slopes):
+        assert r.success and abs(r.miss) < search.MISS_TOL and r.nshots <= 1 + search.SECANT_MAX_ITER
+        b = search.brent(k, h.chi0 - 1e-2, h.chi0 + 1e-2, scheme="adaptive", approach=h.approach)
+        assert b.success and r.chi0 == pytest.approx(b.chi0, abs=4 * search.MISS_TOL / abs(s))
+        (alone,) = search.secant_batch(k, [h.chi0], [s], [h.approach], scheme="adaptive")
+        assert (alone.chi0, alone.miss, alone.nshots) == (r.chi0, r.miss, r.nshots)
+
+
 def test_batched_refinement_mixes_approaches():
     """bisect_batch refines brackets of different approaches in one series of batched calls:
     each result equals that of the bracket refined alone."""
