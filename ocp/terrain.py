@@ -14,7 +14,8 @@ contour plots. Units: x, y in the case's length unit, values in its altitude uni
 """
 import casadi as ca
 import numpy as np
-from scipy.interpolate import RectBivariateSpline
+from scipy.interpolate import BSpline, RectBivariateSpline
+from scipy.sparse.linalg import splu
 
 JET = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy")  # the order of :meth:`Surface.jet`'s last axis
 SPLINE_DEGREE = 3  # bicubic: continuous first and second partial derivatives, as the paper requires
@@ -31,6 +32,7 @@ class Surface:
         self.Z = np.asarray(Z, float)
         self.expr = expr
         self._mx_cache = None
+        self._gradient_splines = None
         if kind == "spline":
             spl = RectBivariateSpline(self.xg, self.yg, self.Z, kx=SPLINE_DEGREE, ky=SPLINE_DEGREE, s=0)
             self._scipy = spl
@@ -72,6 +74,32 @@ class Surface:
         return ca.bspline(ca.vertcat(x, y), coeffs, [list(self.tx), list(self.ty)],
                           [SPLINE_DEGREE, SPLINE_DEGREE], 1, {"lookup_mode": [lookup, lookup]})
 
+    def gradient_bsplines(self, x, y, lookup="linear"):
+        """(S_x, S_y) of the spline as two ``casadi.bspline`` expressions of MX ``x``, ``y``,
+        each the exact partial derivative raised back to degree 3 in the direction it was taken
+        (:func:`derivative_raised`): the same numbers as AD through :meth:`bspline` (to
+        rounding), but their second derivatives -- the third derivatives of S, which an exact
+        Hessian of anything built on the gradient needs -- are splines of degree >= 1.
+
+        Why: CasADi 3.8.2 aborts the process ("double free or corruption") when it evaluates a
+        B-spline of degree 0 exactly at an interior knot, and AD through :meth:`bspline` gives
+        S_xxx and S_yyy as such splines, so the direct engine's IPOPT Hessian died wherever a
+        collocation point sat on a lattice line (measured: a gridded plane flown along a lattice
+        column). Minimal reproducer::
+
+            t = [0.0] * 4 + [0.25, 0.5, 0.75] + [1.0] * 4; x = casadi.MX.sym("x")
+            e = casadi.bspline(x, casadi.DM([0, 1, 4, 2, 5, 3, 6]), [t], [3], 1, {})
+            casadi.Function("f", [x], [casadi.jacobian(casadi.jacobian(casadi.jacobian(e, x), x), x)])(0.5)
+        """
+        if self._gradient_splines is None:
+            cx, tx3 = derivative_raised(self.tx, self.c, axis=0)
+            cy, ty3 = derivative_raised(self.ty, self.c, axis=1)
+            self._gradient_splines = ((ca.DM(cx.ravel(order="F")), [list(tx3), list(self.ty)]),
+                                      (ca.DM(cy.ravel(order="F")), [list(self.tx), list(ty3)]))
+        deg = [SPLINE_DEGREE, SPLINE_DEGREE]
+        opts = {"lookup_mode": [lookup, lookup]}
+        return tuple(ca.bspline(ca.vertcat(x, y), c, knots, deg, 1, opts) for c, knots in self._gradient_splines)
+
     # ---------------------------------------------------------------- numbers
     def jet(self, x, y):
         """Values and partial derivatives at points: array of shape (..., 6) in :data:`JET` order."""
@@ -85,6 +113,32 @@ class Surface:
     def __call__(self, x, y):
         """S(x, y) at points (NumPy)."""
         return self.jet(x, y)[..., 0]
+
+
+def derivative_raised(t, c, axis, p=SPLINE_DEGREE):
+    """The partial derivative along ``axis`` of the tensor B-spline with knots ``t`` on that axis,
+    degree ``p`` and coefficients ``c``, as a spline of the same degree ``p`` on that axis:
+    (coefficients, knots). The derivative is the degree p-1 spline with coefficients
+    p (c_{i+1} - c_i) / (t_{i+p+1} - t_{i+1}) on the knots t[1:-1]; raising it to degree p keeps
+    its smoothness by adding one to the multiplicity of every distinct knot. The raised
+    coefficients interpolate the derivative at the Greville points of the new basis, which
+    reproduces it exactly (it lies in the new spline space; Schoenberg-Whitney holds since no
+    knot has multiplicity above p), so the two differ by rounding only (tested)."""
+    c = np.moveaxis(np.asarray(c, float), axis, 0)
+    t = np.asarray(t, float)
+    n = c.shape[0]
+    shape = (n - 1,) + (1,) * (c.ndim - 1)
+    d = p * np.diff(c, axis=0) / (t[p + 1:n + p] - t[1:n]).reshape(shape)  # degree p - 1
+    t_low = t[1:-1]
+    knots, mult = np.unique(t_low, return_counts=True)
+    t_new = np.repeat(knots, mult + 1)
+    m = len(t_new) - p - 1
+    greville = np.array([t_new[j + 1:j + p + 1].mean() for j in range(m)])
+    A = BSpline.design_matrix(greville, t_new, p).tocsc()
+    B = BSpline.design_matrix(greville, t_low, p - 1)
+    rhs = (B @ d.reshape(n - 1, -1)).reshape((m,) + c.shape[1:])
+    raised = splu(A).solve(np.asarray(rhs.reshape(m, -1)))
+    return np.moveaxis(raised.reshape((m,) + c.shape[1:]), 0, axis), t_new
 
 
 def lattice(extent, spacing):

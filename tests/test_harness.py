@@ -38,6 +38,37 @@ def test_run_agrees_and_writes_complete_result(flat_run):
     assert "Verdict: **agree**" in (out / "report.md").read_text()
 
 
+# plane-k0's plane without its closed form (a spline), turned so that the path runs up the
+# lattice column x = 0.5
+PLANE_ON_A_LATTICE_COLUMN = {"terrain.exact": False, "terrain.slope_x": 0.0, "start": [0.5, 0.1],
+                             "goal": [0.5, 0.9]}
+
+
+def test_run_on_a_lattice_column_of_a_gridded_plane():
+    """A gridded (spline) plane flown along the lattice column x = 0.5: every collocation point
+    of the straight-line start sits on a knot line, where CasADi 3.8.2 aborted the whole run
+    (its degree-0 B-spline at a knot, reached by AD of the terrain gradient in IPOPT's Hessian;
+    see ocp.terrain.Surface.gradient_bsplines). Run in a child process, so that a regression
+    reports instead of killing the test session. Both engines agree on the closed form of a
+    plane at K = 0: J = tf = sqrt(dy^2 + (F_y dy)^2) / V."""
+    code = f"""if 1:
+        import json
+        from compare.run import run_case
+        from ocp.case import load_case
+        case = load_case("plane-k0", {PLANE_ON_A_LATTICE_COLUMN!r})
+        assert case.F.kind == "spline" and 0.5 in set(case.F.tx)
+        r = run_case(case, report=False)
+        print(json.dumps({{"verdict": r["verdict"], "indirect": [e["J"] for e in r["indirect"]["extremals"]],
+                          "direct": [s["J"] for s in r["direct"]["solutions"] if s["success"]]}}))
+    """
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    exact = (0.8 ** 2 + (0.2 * 0.8) ** 2) ** 0.5
+    assert res["indirect"] == [pytest.approx(exact, rel=1e-9)]
+    assert res["direct"][0] == pytest.approx(exact, rel=1e-9) and res["verdict"] == "agree"
+
+
 def test_run_disagrees_with_exit_3_beyond_tolerance(tmp_path):
     """A zero path tolerance cannot hold: the engines' paths are different discretisations (the
     direct one a collocation polynomial, the indirect one an integrator's nodes), so their

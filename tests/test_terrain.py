@@ -67,6 +67,75 @@ def test_casadi_bspline_matches_scipy_to_rounding():
     assert np.all(np.abs(got - ref).max(axis=0) <= 1e-13 * np.maximum(scale, 1.0))
 
 
+# The gradient splines' third derivatives come from raised-degree coefficients fitted by a
+# sparse solve: measured 1.7e-12 of their largest value on two-hills (rounding in the fit);
+# the values themselves agree with scipy's partials to a few ulps.
+GRADIENT_SPLINE_RTOL = 1e-13
+THIRD_DERIVATIVE_RTOL = 1e-10
+
+
+def _nonuniform_spline():
+    """A spline on an uneven lattice (the raising must not assume equal knot spacing)."""
+    xg = np.sort(np.r_[0.0, 1.0, np.random.default_rng(5).uniform(0.0, 1.0, 30)])
+    yg = np.linspace(0.0, 1.0, 26) ** 1.5
+    return Surface("spline", xg, yg, sample_on_lattice(EXACT, xg, yg))
+
+
+@pytest.mark.parametrize("make", [lambda: _spline(0.01), _nonuniform_spline])
+def test_gradient_splines_are_the_splines_partial_derivatives(make):
+    """Surface.gradient_bsplines (the direct engine's terrain gradient) gives scipy's S_x, S_y to
+    rounding, at random points and exactly on knots, and its second derivatives are S's third
+    partials (scipy NdBSpline on the same knots and coefficients) away from knot lines."""
+    from scipy.interpolate import NdBSpline
+    s = make()
+    x, y = ca.MX.sym("x"), ca.MX.sym("y")
+    gx, gy = s.gradient_bsplines(x, y, "binary")
+    pos = ca.vertcat(x, y)
+    fun = ca.Function("g", [x, y], [gx, gy, ca.hessian(gx, pos)[0], ca.hessian(gy, pos)[0]])
+    P = _points(300, seed=6)
+    kx, ky = s.tx[4:-4], s.ty[4:-4]
+    on_knots = np.c_[np.resize(kx, 40), np.resize(ky, 40)]
+    Q = np.r_[P, on_knots]
+    got = np.array([[float(fun(px, py)[i]) for i in (0, 1)] for px, py in Q])
+    ref = s.jet(Q[:, 0], Q[:, 1])[:, 1:3]
+    assert np.abs(got - ref).max() <= GRADIENT_SPLINE_RTOL * np.abs(ref).max()
+    nd = NdBSpline((s.tx, s.ty), s.c, 3)
+    third = {ij: nd(P, nu=list(ij)) for ij in ((3, 0), (2, 1), (1, 2), (0, 3))}
+    hx = np.array([fun(px, py)[2].full() for px, py in P])
+    hy = np.array([fun(px, py)[3].full() for px, py in P])
+    ref_hx = np.stack([np.stack([third[3, 0], third[2, 1]], -1), np.stack([third[2, 1], third[1, 2]], -1)], 1)
+    ref_hy = np.stack([np.stack([third[2, 1], third[1, 2]], -1), np.stack([third[1, 2], third[0, 3]], -1)], 1)
+    scale = max(np.abs(ref_hx).max(), np.abs(ref_hy).max())
+    assert max(np.abs(hx - ref_hx).max(), np.abs(hy - ref_hy).max()) <= THIRD_DERIVATIVE_RTOL * scale
+
+
+def test_gradient_splines_hessian_evaluates_on_knot_lines():
+    """The exact Hessian through the gradient splines evaluates with both coordinates on knot
+    lines, where AD through casadi.bspline needs a degree-0 spline at a knot (CasADi 3.8.2 aborts
+    the process there). Run in a child process, so a regression reports instead of killing the
+    test session; the Hessian is finite and equals the one-sided limit from above (the spline's
+    right-continuous convention), to rounding."""
+    import subprocess
+    import sys
+    code = """if 1:
+        import math, casadi as ca, numpy as np
+        from tests.test_terrain import _spline
+        s = _spline(0.01)
+        x, y = ca.MX.sym("x"), ca.MX.sym("y")
+        gx, gy = s.gradient_bsplines(x, y, "binary")
+        h = ca.Function("h", [x, y], [ca.hessian(gx + 2 * gy, ca.vertcat(x, y))[0]])
+        kx, ky = float(s.tx[20]), float(s.ty[33])
+        at = h(kx, ky).full()
+        above = h(math.nextafter(kx, 2.0), math.nextafter(ky, 2.0)).full()
+        assert np.all(np.isfinite(at)), at
+        assert np.abs(at - above).max() <= 1e-9 * np.abs(above).max(), (at, above)
+        print("ok")
+    """
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=__import__("pathlib").Path(__file__).resolve().parents[1])
+    assert r.returncode == 0 and r.stdout.strip() == "ok", (r.returncode, r.stderr[-2000:])
+
+
 def test_exact_surface_jet_against_finite_differences():
     s = _exact()
     P = np.random.default_rng(4).uniform(0.1, 0.9, (50, 2))
