@@ -112,7 +112,8 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
                                    <= tol.J_rel * abs(extremals[cand]["J"]))
 
     if not extremals:
-        reasons.append("the indirect engine found no extremal to the goal")
+        why = indirect.get("message")
+        reasons.append("the indirect engine found no extremal to the goal" + (f" ({why})" if why else ""))
     elif cand is None:
         reasons.append("every extremal has a conjugate point: no global candidate")
     if not direct_sols:

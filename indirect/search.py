@@ -56,6 +56,11 @@ _CONFIRM_STEPS = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2)
 # change of the scan onto an extremal already found (see find_extremals): its window is at most
 # 2 * 3e-2 rad (_CONFIRM_STEPS), so 64 headings keep its spacing below 1e-3 rad.
 RESCAN_MAX = 64
+# A goal closer than this fraction of the extent's diagonal to the terrain's edge is named in a
+# "no bracket" message: near the edge, paths passing the goal on the outer side stop at the edge
+# before their closest approach (measured: a goal 1e-7 inside the edge of the unit square finds
+# no bracket, one 1e-3 inside agrees with the direct engine).
+EDGE_NOTE_FRACTION = 0.01
 DEFAULT_APPROACHES = 3  # closest approaches bracketed per heading (see find_extremals)
 # Local refinement of the scan: a scan interval is subdivided where the miss changes by more
 # than SCAN_JUMP_FRACTION of the extent's diagonal or an approach appears/disappears between its
@@ -488,7 +493,8 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     if not brackets:
         n_fin = int(np.isfinite(scan["miss"]).sum())
         return SearchResult(False, 1, f"no bracket found: the miss never changes sign over {n_scan} headings "
-                                      f"({n_fin} reach a closest approach)", [], [], scan, total)
+                                      f"({n_fin} reach a closest approach)" + _edge_note(shooter),
+                            [], [], scan, total)
     seeds = {}
     for br, r in zip(brackets, bisect_batch(shooter, brackets, scan_scheme, scan_steps, t_max)):
         seeds[id(br)] = r
@@ -563,7 +569,20 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     if hits:
         return SearchResult(True, 0, f"{len(hits)} extremal(s) to the goal", hits, brackets, scan, total)
     return SearchResult(False, 2, f"{len(brackets)} bracket(s), none reaches the goal: "
-                                  + "; ".join(b.reason for b in brackets), [], brackets, scan, total)
+                                  + "; ".join(b.reason for b in brackets) + _edge_note(shooter),
+                        [], brackets, scan, total)
+
+
+def _edge_note(shooter):
+    """For a search that found no extremal: how far the goal is from the terrain's edge, when it
+    is closer than EDGE_NOTE_FRACTION of the diagonal (else "")."""
+    (x0, x1), (y0, y1) = shooter.case.extent
+    gx, gy = shooter.goal
+    edge = min(gx - x0, x1 - gx, gy - y0, y1 - gy)
+    if edge >= EDGE_NOTE_FRACTION * shooter.case.diagonal:
+        return ""
+    return (f"; the goal is {edge:.3g} from the terrain's edge: paths passing it on the outer side "
+            f"leave the terrain before their closest approach, so the miss is undefined there")
 
 
 def _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme):

@@ -358,6 +358,8 @@ def _parse_case(data, name, base_dir, source):
         raise CaseError("K", f"must satisfy 0 <= K <= 1 (Eq. 18), got {K}")
     start = _get(data, "start", "", "point", required=True)
     goal = _get(data, "goal", "", "point", required=True)
+    if tuple(goal) == tuple(start):
+        raise CaseError("goal", f"{list(goal)} is the start: the problem has no flight to optimise")
     veh = _get(data, "vehicle", "", "table", required=True)
     _check_keys(veh, _VEHICLE, "vehicle.")
     vmax = _get(veh, "vmax", "vehicle.", "number", required=True)

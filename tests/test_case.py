@@ -79,6 +79,7 @@ BAD = [
     ("vmin above vmax", _mutate("vmax = 1.0", "vmax = 1.0\nvmin = 2.0"), "vehicle.vmin", "0 < vmin <= vmax"),
     ("start outside", _mutate("start = [0.1, 0.5]", "start = [1.1, 0.5]"), "start", "outside the terrain extent"),
     ("goal outside", _mutate("goal = [0.9, 0.45]", "goal = [0.9, -0.45]"), "goal", "outside the terrain extent"),
+    ("goal is the start", _mutate("goal = [0.9, 0.45]", "goal = [0.1, 0.5]"), "goal", "is the start"),
     ("extent reversed", _mutate("[[0.0, 1.0], [0.0, 1.0]]", "[[1.0, 0.0], [0.0, 1.0]]"), "terrain.extent", "reversed or empty"),
     ("extent empty", _mutate("[[0.0, 1.0], [0.0, 1.0]]", "[[0.0, 1.0], [0.5, 0.5]]"), "terrain.extent", "reversed or empty"),
     ("spacing too coarse", _mutate("spacing = 0.05", "spacing = 0.4"), "terrain.spacing", "too coarse for a cubic spline"),

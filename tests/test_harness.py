@@ -103,7 +103,8 @@ def test_engine_failure_is_a_result_not_a_crash(monkeypatch):
     res = run_case(load_case("flat"), out_dir=None)
     assert res["indirect"]["status"] == "internal-error" and "integrator exploded" in res["indirect"]["message"]
     assert res["verdict"] == "disagree"
-    assert "the indirect engine found no extremal to the goal" in res["reasons"]
+    assert ("the indirect engine found no extremal to the goal (RuntimeError: integrator exploded)"
+            in res["reasons"])
 
 
 def test_sphere_conjugate_points_flagged_and_direct_leaves_them():

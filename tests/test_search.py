@@ -114,6 +114,19 @@ def test_no_bracket_is_a_result():
     assert res.scan["chi0"].size == 36 and np.all(np.isnan(res.scan["miss"]))
     r = search.bisect(make_shooter(case, "kernel"), 0.0, 1.0)
     assert not r.success and "no sign change" in r.message
+    assert "edge" not in res.message  # flat's goal is far inside its extent
+
+
+@pytest.mark.parametrize("inside, found", [(1e-7, False), (1e-3, True)])
+def test_goal_near_the_terrain_edge(inside, found):
+    """A goal 1e-7 inside the edge of two-hills' square: paths passing it on the outer side stop
+    at the edge before their closest approach, the sign changes found are jumps, not crossings,
+    and the message says how far the goal is from the edge. 1e-3 inside, the extremals are found."""
+    from indirect.kernel import EulerKernel
+    res = search.find_extremals(EulerKernel(load_case("two-hills", {"goal": [1.0 - inside, 0.5]})))
+    assert res.success is found
+    if not found:
+        assert res.status == 2 and f"the goal is {inside:.3g} from the terrain's edge" in res.message
 
 
 def test_batched_refinement_ends_crossings_by_regula_falsi():
