@@ -5,27 +5,25 @@ refine every extremal from the case's start to its goal (:mod:`indirect.search`)
 conjugate points (:mod:`indirect.conjugate`), and check the necessary conditions along it:
 H = 0 (Eq. 22) and H_chi = 0 (Eq. 21) with the costates of Eqs. (23)-(24), the Euler-Lagrange
 equations (Eq. 20), Legendre-Clebsch H_chichi > 0 (Eqs. 30-31) and the switching function S
-(Eq. 27) against Eq. (26) and the printed Eq. (28).
+(Eq. 27) against Eq. (26) and the printed Eq. (28) (:mod:`indirect.conditions`).
 
 Units: the case's length, time and altitude units; angles in radians, chi = 0 toward +x, a
 positive chi turns toward -y (Eq. 12). Failures (no bracket, no extremal reaching the goal) are
 ``success=False`` with a ``status`` and ``message``, never exceptions.
 """
-import functools
 import time
 from dataclasses import dataclass, field
 
-import casadi as ca
-import numpy as np
-
-from ocp import model, paper
 from . import conjugate as cj
 from . import search
-from .reference import ReferenceShooter, rates
+from .reference import ReferenceShooter
 from .trajectory import HEADING_RATES, SCHEMES, check_name
 
 SHOOTERS = ("auto", "kernel", "reference")
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
+# What result.json keeps of each fan path's necessary conditions (Trajectory.conditions() has
+# them all, costates included, node by node)
+FAN_CONDITIONS = ("H_max_abs", "H_chi_max_abs", "euler_lagrange_max_abs", "H_chichi_min", "S_max")
 EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common time grid)
 
 
@@ -46,66 +44,12 @@ def make_shooter(case, heading_rate="exact", shooter="auto"):
     return ReferenceShooter(case, heading_rate), "reference", ""
 
 
-@functools.cache  # built once per process, not once per extremal
-def _costate_rate_function():
-    """SX Function (state (3), jet, K, V) -> d(lambda_x, lambda_y)/d(x, y, chi) (2x3): the
-    costates of Eqs. (23)-(24) (:func:`ocp.model.costates`) differentiated along the state."""
-    X, Y, chi = ca.SX.sym("X"), ca.SX.sym("Y"), ca.SX.sym("chi")
-    jet = ca.SX.sym("jet", len(model.JET_NAMES))
-    K, V = ca.SX.sym("K"), ca.SX.sym("V")
-    f = model.jet_fields(jet)
-    g = ca.gradient(f.F(X, Y), ca.vertcat(X, Y))
-    lam = ca.vertcat(*model.costates(K, f.M(X, Y), g[0], g[1], chi, V, f.u(X, Y), f.v(X, Y)))
-    Jl = ca.substitute(ca.jacobian(lam, ca.vertcat(X, Y, chi)), ca.vertcat(X, Y), ca.DM.zeros(2))
-    return ca.Function("costate_rate", [chi, jet, K, V], [Jl])
-
-
-def path_checks(case, shooter, traj):
-    """The necessary-condition checks along a Trajectory (nodes n): dict of numbers and lists.
-
-    ``H``: H along the path (Eq. 19 with Eqs. 23-24; 0 by Eq. 22); ``H_max_abs``,
-    ``H_chi_max_abs`` (Eq. 21); ``euler_lagrange_max_abs``: max |d lambda/dt + dH/d(x, y)|
-    (Eq. 20), d lambda/dt from the costates differentiated along the integrated state (this is
-    where a wrong heading-rate law shows); ``H_chichi_min`` and ``legendre_clebsch`` (Eq. 31:
-    H_chichi = (1-K) + K M > 0 without wind); ``S_min``/``S_max`` (Eq. 27) and
-    ``vmax_optimal`` (S < 0 throughout: V = V_max by Eq. 26); ``S_eq28_printed_min/max`` (the
-    printed Eq. 28, +((1-K)+KM)/V) and ``S_plus_eq28_max_abs`` = max |S + Eq. 28|;
-    ``costates``: {t, lambda_x, lambda_y}."""
-    n = traj.t.size
-    states = np.vstack([traj.x, traj.y, traj.chi])
-    jets = model.fields_jet(case, traj.x, traj.y)
-    diag = model.diagnostics_function().map(n)
-    out = diag.call({"state": states, "jet": jets.T, "K": case.K, "V": case.vmax})
-    d = {k: np.asarray(v, float).ravel() for k, v in out.items()}
-    zd = rates(shooter, np.vstack([traj.x, traj.y, traj.chi, traj.J]))
-    Jl = np.asarray(_costate_rate_function().map(n)(traj.chi[None, :], jets.T, case.K, case.vmax), float)
-    Jl = Jl.reshape(2, n, 3).transpose(1, 0, 2)
-    lam_dot = np.einsum("nij,jn->in", Jl, zd[:3])
-    el = np.abs(lam_dot - np.vstack([d["lam_x_dot"], d["lam_y_dot"]])).max()  # Eq. (20)
-    M = jets[:, model.JET_NAMES.index("M")]
-    S28 = np.array([paper.switching_printed(case.K, m, case.vmax) for m in M])  # Eq. (28) as printed
-    return {
-        "H": d["H"].tolist(),
-        "H_max_abs": float(np.abs(d["H"]).max()),
-        "H_chi_max_abs": float(np.abs(d["H_chi"]).max()),
-        "euler_lagrange_max_abs": float(el),
-        "H_chichi_min": float(d["H_chichi"].min()),
-        "legendre_clebsch": bool(d["H_chichi"].min() > 0),  # Eq. (31), strengthened form
-        "S_min": float(d["S"].min()), "S_max": float(d["S"].max()),
-        "S_sign": "negative" if d["S"].max() < 0 else "positive" if d["S"].min() > 0 else "mixed",
-        "vmax_optimal": bool(d["S"].max() < 0),  # Eq. (26): V = V_max where S < 0
-        "S_eq28_printed_min": float(S28.min()), "S_eq28_printed_max": float(S28.max()),
-        "S_plus_eq28_max_abs": float(np.abs(d["S"] + S28).max()),
-        "costates": {"t": traj.t.tolist(), "lambda_x": d["lam_x"].tolist(), "lambda_y": d["lam_y"].tolist()},
-    }
-
-
 @dataclass
 class Extremal:
     """One extremal to the goal. ``chi0`` (rad), ``J`` (Eq. 17), ``tf``, ``miss`` (signed, length
     units), ``local_min`` (no conjugate point in (0, tf)), ``conjugate`` (the first
     :class:`~indirect.conjugate.ConjugatePoint` or None), ``path`` {t, x, y, chi} (lists),
-    ``costates`` {t, lambda_x, lambda_y}, ``checks`` (see :func:`path_checks`, plus the
+    ``costates`` {t, lambda_x, lambda_y}, ``checks`` (see :func:`indirect.conditions.path_checks`, plus the
     bisection count against Eq. 29, D(t) and the paper's Eq. 32), and the raw objects."""
     chi0: float
     J: float
@@ -132,7 +76,8 @@ class Extremal:
 class IndirectResult:
     """Result of :func:`solve_indirect`, after scipy's ``OdeResult``: ``success``, ``status``
     (0 extremals found, 1 no bracket found, 2 brackets but none reaches the goal), ``message``,
-    ``extremals`` (sorted by J), ``fan`` (list of {chi0, t, x, y, chi, status} or []),
+    ``extremals`` (sorted by J), ``fan`` (list of {chi0, t, x, y, chi, status, J, tf} and the
+    residuals named in :data:`FAN_CONDITIONS`, or []),
     ``search`` (the :class:`~indirect.search.SearchResult`, with the scan), ``shooter`` (which
     integrator ran), ``counts`` and ``timings`` (seconds)."""
     success: bool
@@ -192,7 +137,7 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     for hit in sr.extremals:
         tr = hit.trajectory
         t1 = time.perf_counter()
-        checks = path_checks(case, sh, tr)
+        checks = dict(tr.conditions())
         checks["miss_converged"] = hit.miss_converged  # |miss| < search.MISS_TOL
         checks["approach"] = hit.approach  # which closest approach reaches the goal (0: the first)
         t_checks += time.perf_counter() - t1
@@ -234,8 +179,10 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
         t1 = time.perf_counter()
         chis = search.scan_headings(case.fan_headings)
         for tr in sh.fan(chis, scheme=scan_scheme, steps=scan_steps, stop_at_closest=False, t_max=t_max):
+            c = tr.conditions() if tr.t.size > 1 else None  # a failed start has no path to check
             fan_out.append({"chi0": tr.chi0, "t": tr.t.tolist(), "x": tr.x.tolist(), "y": tr.y.tolist(),
-                            "chi": tr.chi.tolist(), "status": tr.status})
+                            "chi": tr.chi.tolist(), "status": tr.status, "J": tr.J_final, "tf": tr.tf,
+                            **({k: c[k] for k in FAN_CONDITIONS} if c else {})})
         timings["fan"] = time.perf_counter() - t1
     msg = sr.message + (f"; {note}" if note else "")
     options = {"scheme": scheme, "steps": steps, "n_scan": n_scan, "scan_scheme": scan_scheme,

@@ -435,7 +435,7 @@ class EulerKernel:
                           message=msg, approaches=apps,
                           dxy_dchi0=cols[5:7].T.copy() if variational else None,
                           dchi_dchi0=cols[7] if variational else None,
-                          nfev=r["nfev_list"][i])
+                          nfev=r["nfev_list"][i], shooter=self)
 
     # -------------------------------------------------------------- compiled pieces, for tests
     def fields(self, x, y, order=3):

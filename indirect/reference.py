@@ -318,11 +318,13 @@ class ReferenceShooter:
         return Trajectory(chi0=chi0, t=t, x=Z[0], y=Z[1], chi=Z[2], J=Z[3], status=status,
                           message=msg, approaches=approaches,
                           dxy_dchi0=Z[4:6].T.copy() if variational else None,
-                          dchi_dchi0=Z[6].copy() if variational else None, nfev=nfev[0])
+                          dchi_dchi0=Z[6].copy() if variational else None, nfev=nfev[0],
+                          shooter=self)
 
     def _failed(self, chi0, z0, msg):
         return Trajectory(chi0=chi0, t=np.array([0.0]), x=z0[:1].copy(), y=z0[1:2].copy(),
-                          chi=z0[2:3].copy(), J=np.zeros(1), status="failed", message=msg)
+                          chi=z0[2:3].copy(), J=np.zeros(1), status="failed", message=msg,
+                          shooter=self)
 
     # ------------------------------------------------------------------ fixed-step Kutta-Merson
     def _f_batch(self, Z, variational):
@@ -431,7 +433,7 @@ class ReferenceShooter:
                                     J=zz[:, 3], status=status, message=msg, approaches=approaches[j],
                                     dxy_dchi0=zz[:, 4:6].copy() if variational else None,
                                     dchi_dchi0=zz[:, 6].copy() if variational else None,
-                                    nfev=nfev))
+                                    nfev=nfev, shooter=self))
         return trajs
 
 

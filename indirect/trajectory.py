@@ -53,7 +53,9 @@ class Trajectory:
     Arrays have one entry per output node (the step ends, plus the terminal event point):
     ``t``, ``x``, ``y``, ``chi`` and the running cost ``J`` (Eq. 17). ``dxy_dchi0`` (shape (n, 2))
     holds d(x, y)/d chi(0) from the variational equations when they were requested, else None.
-    ``status`` is one of :data:`STATUSES`; ``message`` says what happened in words.
+    ``status`` is one of :data:`STATUSES`; ``message`` says what happened in words. ``shooter``
+    is the shooter that integrated it: :meth:`conditions` evaluates the costates (Eqs. 23-24) and
+    the necessary conditions along the path with it, on first use.
     """
     chi0: float
     t: np.ndarray
@@ -67,6 +69,23 @@ class Trajectory:
     dxy_dchi0: np.ndarray | None = None
     dchi_dchi0: np.ndarray | None = None
     nfev: int = 0
+    shooter: object = field(default=None, repr=False, compare=False)
+    _conditions: dict = field(default=None, init=False, repr=False, compare=False)
+
+    def conditions(self):
+        """The necessary conditions along this Euler solution, a dict (see
+        :func:`indirect.conditions.path_checks`): ``costates`` {t, lambda_x, lambda_y} of
+        Eqs. (23)-(24), ``H`` and ``H_chi`` at every node (Eqs. 19, 21; 0 to rounding, since the
+        costates solve H = 0 and H_chi = 0), ``euler_lagrange_max_abs`` (Eq. 20), ``H_chichi_min``
+        (Eq. 31), ``S_min``/``S_max`` (Eq. 27) and the printed Eq. (28). Computed on first use
+        (about 1 ms for a few hundred nodes) and kept."""
+        if self._conditions is None:
+            if self.shooter is None:
+                raise ValueError("this Trajectory was not made by a shooter: no case to evaluate "
+                                 "its conditions on (use indirect.conditions.path_checks)")
+            from .conditions import path_checks  # the model's CasADi functions: loaded on demand
+            self._conditions = path_checks(self.shooter.case, self.shooter, self)
+        return self._conditions
 
     @property
     def tf(self):

@@ -12,7 +12,7 @@ from ocp.io import dumps_json
 from indirect.engine import solve_indirect
 from indirect.plot import plot_indirect
 from tests import oracles
-from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, modified_case
+from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter, modified_case
 
 RESIDUAL_TOL = 1e-12  # |H| and |H_chi| along an extremal (zero by construction, Eqs. 21-22)
 EL_TOL = 1e-9  # Euler-Lagrange residual (Eq. 20) of the exact law along its extremals
@@ -88,6 +88,40 @@ def test_two_hills_extremals_local_minima_and_fan(two_hills):
         assert e.checks["euler_lagrange_max_abs"] < EL_TOL
         assert e.checks["bisection"]["success"]
         assert e.local_min == (e.conjugate is None)
+
+
+def test_fan_paths_carry_cost_and_conditions(two_hills):
+    """Every fan path (an Euler solution, not an extremal to the goal) carries J, tf and the
+    residuals of its necessary conditions: H and H_chi vanish to rounding by construction of the
+    costates (Eqs. 23-24), and the Euler-Lagrange equations (Eq. 20) hold along every solution of
+    the exact law, extremal to the goal or not; with the printed Eq. (25) they do not."""
+    case, ex, pa = two_hills
+    for f in ex.fan:
+        assert f["J"] > 0 and f["tf"] == f["t"][-1] and f["status"] == "left-terrain"
+        assert f["H_max_abs"] < RESIDUAL_TOL and f["H_chi_max_abs"] < RESIDUAL_TOL
+        assert f["euler_lagrange_max_abs"] < EL_TOL
+        assert f["S_max"] < 0 < f["H_chichi_min"]  # V = vmax (Eq. 26) and Legendre-Clebsch (Eq. 31)
+    assert max(f["euler_lagrange_max_abs"] for f in pa.fan) > 1.0
+
+
+@pytest.mark.parametrize("shooter", SHOOTERS)
+def test_trajectory_conditions_along_any_euler_solution(shooter):
+    """Trajectory.conditions(): the costates along a non-extremal path are those of Eqs. (23)-(24)
+    at each node (flat terrain, no wind: lambda = -L (cos chi, -sin chi) / V with
+    L = (1-K) + K F), with H = H_chi = 0 and the Euler-Lagrange residual to rounding; the two
+    shooters agree. A Trajectory made by hand has no shooter and says so."""
+    from indirect.trajectory import Trajectory
+    case = load_case("flat")
+    tr = make_shooter(case, shooter).shoot(0.4, stop_at_closest=False)
+    c = tr.conditions()
+    assert c is tr.conditions()  # computed once
+    L = (1 - case.K) + case.K * case.F(tr.x, tr.y)
+    np.testing.assert_allclose(c["costates"]["lambda_x"], -L * np.cos(tr.chi) / case.vmax, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(c["costates"]["lambda_y"], L * np.sin(tr.chi) / case.vmax, rtol=0, atol=1e-14)
+    assert len(c["H"]) == len(c["H_chi"]) == tr.t.size
+    assert max(np.abs(c["H"]).max(), np.abs(c["H_chi"]).max(), c["euler_lagrange_max_abs"]) < RESIDUAL_TOL
+    with pytest.raises(ValueError, match="not made by a shooter"):
+        Trajectory(0.0, tr.t, tr.x, tr.y, tr.chi, tr.J, "closest").conditions()
 
 
 def test_paper_law_against_exact_on_two_hills(two_hills):
