@@ -106,6 +106,19 @@ class IndirectResult:
                 "scan": {"chi0": self.search.scan["chi0"], "miss": self.search.scan["miss"]}}
 
 
+def paper_law_note(case, heading_rate):
+    """What the printed Eq. (25) leaves out of this case, as a message suffix ("" if nothing):
+    it has no wind terms, and it is written on F alone (the paper's masking is M = F)."""
+    if heading_rate != "paper":
+        return ""
+    missing = (["winds (they move the vehicle)"] if case.has_wind else []) + (
+        ["separate masking M (it is in the cost)"] if case.M is not case.F else [])
+    if not missing:
+        return ""
+    return (f"; the printed Eq. (25) has no terms for this case's {' or '.join(missing)}: chi_dot "
+            f"ignores them, so these paths are not this case's extremals")
+
+
 def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_scan=search.DEFAULT_SCAN,
                    scan_scheme="kutta-merson", scan_steps=100, shooter="auto", t_max=None,
                    fan=True, bisection=True, conjugate=True, paper_delta=True,
@@ -184,7 +197,7 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
                             "chi": tr.chi.tolist(), "status": tr.status, "J": tr.J_final, "tf": tr.tf,
                             **({k: c[k] for k in FAN_CONDITIONS} if c else {})})
         timings["fan"] = time.perf_counter() - t1
-    msg = sr.message + (f"; {note}" if note else "")
+    msg = sr.message + (f"; {note}" if note else "") + paper_law_note(case, heading_rate)
     options = {"scheme": scheme, "steps": steps, "n_scan": n_scan, "scan_scheme": scan_scheme,
                "scan_steps": scan_steps, "t_max": case.tf_max if t_max is None else t_max,
                "miss_tol": search.MISS_TOL, "goal_tol": search.GOAL_TOL, "approaches": approaches}

@@ -124,6 +124,21 @@ def test_trajectory_conditions_along_any_euler_solution(shooter):
         Trajectory(0.0, tr.t, tr.x, tr.y, tr.chi, tr.J, "closest").conditions()
 
 
+@pytest.mark.parametrize("name, says", [("two-hills", None), ("zermelo-constant", "winds"),
+                                        ("sphere", "separate masking M")])
+def test_paper_law_says_what_it_leaves_out(name, says):
+    """Eq. (25) as printed has no wind terms and is written on F alone: a run of it on a case
+    with winds or a separate masking M says so in its message; the exact law's never does."""
+    case = load_case(name)
+    pa = solve_indirect(case, heading_rate="paper", fan=False, bisection=False, conjugate=False, n_scan=90)
+    ex = solve_indirect(case, fan=False, bisection=False, conjugate=False, n_scan=90)
+    assert "Eq. (25)" not in ex.message
+    if says is None:
+        assert "Eq. (25)" not in pa.message
+    else:
+        assert f"the printed Eq. (25) has no terms for this case's {says}" in pa.message
+
+
 def test_paper_law_against_exact_on_two_hills(two_hills):
     """Measured: the printed Eq. (25) finds its cheapest extremal at J = 1.120837 against the exact
     law's 1.057050 (+6.03 %), at chi0 0.630 rad against 0.808, and it violates the Euler-Lagrange
