@@ -7,6 +7,7 @@ one line on stderr and exit code 2. Exit codes: 0 success (or "agree"), 1 intern
 import argparse
 import sys
 
+from ocp.collocation import MAX_DEGREE, MIN_DEGREE
 from ocp.errors import CaseError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE = 0, 1, 2, 3
@@ -35,6 +36,32 @@ def _tolerances(args):
     return DEFAULT.with_overrides(getattr(args, "tol", None))
 
 
+def _output_dir(path):
+    """Create the output folder ``path`` now, before any work: a folder that cannot be made is
+    bad input (exit 2), not an internal error after the engines have run."""
+    from pathlib import Path
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CaseError("--out", f"cannot create the folder {str(out)!r}: {err.strerror or err}") from None
+    return out
+
+
+def _int_in(lo, hi=None):
+    """An argparse type: an integer in [lo, hi] (hi None: no upper bound)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(
+                f"must be an integer {'>= ' + str(lo) if hi is None else f'in [{lo}, {hi}]'}, got {v}")
+        return v
+    return parse
+
+
 def _direct_options(args):
     opts = {}
     for k in ("collocation", "degree", "intervals"):
@@ -61,7 +88,8 @@ def cmd_run(args):
     case = load_case(args.case)
     tol = _tolerances(args)
     engines = _engines(args.engines)
-    result = run_case(case, engines=engines, out_dir=args.out, tol=tol, heading_rate=args.heading_rate,
+    out = _output_dir(args.out)
+    result = run_case(case, engines=engines, out_dir=out, tol=tol, heading_rate=args.heading_rate,
                       direct_options=_direct_options(args), report=not args.no_report)
     _say_result(case.name, result, args.out)
     return _exit_for(result)
@@ -87,8 +115,10 @@ def cmd_demo(args):
     import datetime
     from pathlib import Path
     from .report import run_report
-    out = Path(args.out) if args.out else Path.cwd() / datetime.datetime.now().strftime("tfcheck-demo-%Y%m%d-%H%M%S")
-    worst = run_report(DEMO_CASES, out, tol=_tolerances(args), progress=sys.stderr, title="tfcheck demo")
+    tol = _tolerances(args)
+    out = _output_dir(args.out if args.out else
+                      Path.cwd() / datetime.datetime.now().strftime("tfcheck-demo-%Y%m%d-%H%M%S"))
+    worst = run_report(DEMO_CASES, out, tol=tol, progress=sys.stderr, title="tfcheck demo")
     print(f"report: {out / 'report.md'}")
     return worst
 
@@ -97,16 +127,20 @@ def cmd_report(args):
     from pathlib import Path
     from ocp.case import shipped_cases
     from .report import run_report
+    from ocp.case import load_case
     cases = args.cases or shipped_cases()
-    worst = run_report(cases, Path(args.out), tol=_tolerances(args), progress=sys.stderr,
+    for c in cases:
+        load_case(c)  # a bad case is bad input before anything runs
+    tol = _tolerances(args)
+    out = _output_dir(args.out)
+    worst = run_report(cases, out, tol=tol, progress=sys.stderr,
                        title="tfcheck validation report", compare_laws=True)
-    print(f"report: {Path(args.out) / 'report.md'}")
+    print(f"report: {Path(out) / 'report.md'}")
     return worst
 
 
 def cmd_bench(args):
-    from pathlib import Path
-    out = Path(args.out)
+    out = _output_dir(args.out)
     done = []
     if args.engine in ("all", "indirect"):
         from indirect import bench as ib
@@ -123,7 +157,9 @@ def cmd_bench(args):
 
 def cmd_sweep(args):
     from .sweep import run_sweep
-    rows = run_sweep(args.spec, args.out, workers=args.workers, progress=sys.stderr,
+    from .sweep import load_spec
+    load_spec(args.spec)  # a bad spec is bad input before the output folder is made
+    rows = run_sweep(args.spec, _output_dir(args.out), workers=args.workers, progress=sys.stderr,
                      executor=args.executor, scheduler=args.scheduler)
     print(f"{len(rows)} jobs; summary: {args.out}/summary.md")
     bad = [r for r in rows if r["status"] != "done" or r.get("verdict") == "disagree"]
@@ -182,8 +218,8 @@ def build_parser():
     r.add_argument("--heading-rate", default="exact", choices=["exact", "paper"],
                    help="indirect engine's chi_dot: exact law (default) or Eq. (25) as printed")
     r.add_argument("--collocation", choices=["legendre", "radau"])
-    r.add_argument("--degree", type=int)
-    r.add_argument("--intervals", type=int)
+    r.add_argument("--degree", type=_int_in(MIN_DEGREE, MAX_DEGREE), help="direct engine: collocation degree")
+    r.add_argument("--intervals", type=_int_in(1), help="direct engine: intervals of the first mesh")
     r.add_argument("--speed-control", action="store_true", help="direct engine: V in [vmin, vmax] as a second control")
     r.add_argument("--no-report", action="store_true", help="write result.json only")
     _add_tol(r)
@@ -201,7 +237,7 @@ def build_parser():
     s = sub.add_parser("sweep", help="a batch over cases, K values and goals, in parallel")
     s.add_argument("spec", metavar="SPEC")
     s.add_argument("--out", required=True, metavar="DIR")
-    s.add_argument("--workers", type=int, default=1)
+    s.add_argument("--workers", type=_int_in(1), default=1)
     s.add_argument("--executor", default="process", choices=["process", "dask"])
     s.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (with --executor dask)")
     c = sub.add_parser("check", help="compare runs against a stored baseline; exit 3 on a regression")

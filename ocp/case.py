@@ -467,7 +467,9 @@ def load_case(ref, changes=None, source=None):
         raw = path.read_bytes()
     except OSError as exc:
         near = difflib.get_close_matches(str(ref), shipped_cases(), n=1)
-        hint = f" (did you mean the shipped case {near[0]!r}?)" if near else ""
+        hint = f" (did you mean the shipped case {near[0]!r}?)" if near else (
+            " (nor is it a shipped case: `tfcheck cases` lists them)" if path == Path(ref) and not path.suffix
+            and "/" not in str(ref) else "")
         raise CaseError("case", f"cannot read {str(path)!r}: {exc.strerror}{hint}") from None
     try:
         data = tomllib.loads(raw.decode("utf-8"))

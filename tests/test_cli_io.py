@@ -45,9 +45,18 @@ def test_json_is_sorted_and_finite(tmp_path):
     (("check", "two-hills", "--baseline", "MISSING.json"), "does not exist"),
     (("sweep", "MISSING.toml", "--out", "OUT"), "cannot read"),
     (("frobnicate",), "invalid choice"),
+    (("run", "two-hills", "--out", "OUT", "--intervals", "0"), "argument --intervals: must be an integer >= 1, got 0"),
+    (("run", "two-hills", "--out", "OUT", "--degree", "9"), "argument --degree: must be an integer in [1, 7], got 9"),
+    (("sweep", "MISSING.toml", "--out", "OUT", "--workers", "zero"), "argument --workers: must be an integer"),
+    # a folder under a regular file cannot be made: refused before the engines run
+    (("run", "two-hills", "--engines", "indirect", "--out", "FILE/out"), "--out: cannot create the folder"),
+    (("bench", "--out", "FILE/out"), "--out: cannot create the folder"),
+    (("report", "no-such-case", "--out", "OUT"), "nor is it a shipped case"),
 ])
 def test_bad_input_exit_2_one_line(tmp_path, args, needle):
-    args = [a.replace("OUT", str(tmp_path / "out")).replace("MISSING", str(tmp_path / "missing")) for a in args]
+    (tmp_path / "file").write_text("a regular file")
+    args = [a.replace("OUT", str(tmp_path / "out")).replace("MISSING", str(tmp_path / "missing"))
+            .replace("FILE", str(tmp_path / "file")) for a in args]
     r = _cli(*args)
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
