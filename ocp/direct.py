@@ -24,9 +24,9 @@ scaled variables,
 are built once per (case, scheme, degree, N) as one CasADi ``nlpsol`` with the dynamics as a
 single-point ``casadi.Function`` mapped over all collocation points; IPOPT uses the exact
 Hessian of the Lagrangian. The terrain is the case's own surface: the CasADi B-spline of the
-scipy spline, with its gradient as the exact partial-derivative splines
-(:meth:`ocp.terrain.Surface.gradient_bsplines`: AD through the spline itself makes IPOPT's
-Hessian abort on knot lines in CasADi 3.8.2), or the closed form differentiated by AD when the
+scipy spline and its exact gradient as one 3-output spline
+(:meth:`ocp.terrain.Surface.jet_bspline`: AD through the spline itself makes IPOPT's Hessian
+abort on knot lines in CasADi 3.8.2), or the closed form differentiated by AD when the
 case says ``exact = true``.
 
 Costates: with the Lagrangian f + nu^T g (CasADi's sign), the multiplier nu_kj of the
@@ -383,14 +383,15 @@ def _surface_expr(surface, x, y, lookup=SPLINE_LOOKUP):
     return surface.bspline(x, y, lookup)
 
 
-def _surface_gradient(surface, x, y, value, lookup=SPLINE_LOOKUP):
-    """(S_x, S_y) as a CasADi column: AD of ``value`` (the expression of :func:`_surface_expr`)
-    for closed forms; for splines the exact partial-derivative splines of
-    :meth:`ocp.terrain.Surface.gradient_bsplines`, whose own second derivatives (which IPOPT's
-    exact Hessian takes) never need CasADi's degree-0 B-spline evaluation that aborts on a knot."""
+def _surface_jet(surface, x, y, lookup=SPLINE_LOOKUP):
+    """(S, S_x, S_y) as a CasADi column: the closed form and its AD gradient for ``exact``
+    surfaces; for splines the one 3-output spline of :meth:`ocp.terrain.Surface.jet_bspline`,
+    whose second derivatives (which IPOPT's exact Hessian takes) never need CasADi's degree-0
+    B-spline evaluation that aborts on a knot."""
     if surface.kind == "exact":
-        return ca.gradient(value, ca.vertcat(x, y))
-    return ca.vertcat(*surface.gradient_bsplines(x, y, lookup))
+        value = surface.casadi(x, y)
+        return ca.vertcat(value, ca.gradient(value, ca.vertcat(x, y)))
+    return surface.jet_bspline(x, y, lookup)
 
 
 def _sparse_dm(A):
@@ -452,7 +453,7 @@ class DirectProblem:
         (Eq. 17) and the diagnostics H (Eq. 19), H_chi (Eq. 21), S (Eq. 27).
 
         The dynamics are a composite: ``terrain_jet(x, y) = (F, F_x, F_y, M)`` (the B-spline and
-        its partial-derivative splines, MX; SX and AD for closed forms) feeding an SX function of the algebra of
+        its exact gradient as one 3-output spline, MX; SX and AD for closed forms) feeding an SX function of the algebra of
         Eqs. (11)-(12) and (17), which keeps the scalar algebra and its derivatives out of the
         MX virtual machine (about 30 % less time per IPOPT iteration on two-hills)."""
         case = self.case
@@ -460,10 +461,9 @@ class DirectProblem:
         exact = case.F.kind == "exact" and case.M.kind == "exact"
         Sym = ca.SX if exact else ca.MX
         X, Y = Sym.sym("x"), Sym.sym("y")
-        F = _surface_expr(case.F, X, Y, lookup)
-        grad = _surface_gradient(case.F, X, Y, F, lookup)  # the terrain gradient, for Eqs. (11)-(12)
-        M = F if case.M is case.F else _surface_expr(case.M, X, Y, lookup)
-        self.terrain_jet = ca.Function("terrain_jet", [X, Y], [ca.vertcat(F, grad, M)], ["x", "y"], ["jet"])
+        jet = _surface_jet(case.F, X, Y, lookup)  # F and its gradient, for Eqs. (11)-(12)
+        M = jet[0] if case.M is case.F else _surface_expr(case.M, X, Y, lookup)
+        self.terrain_jet = ca.Function("terrain_jet", [X, Y], [ca.vertcat(jet, M)], ["x", "y"], ["jet"])
         xs, ys, chi, V, K = (ca.SX.sym(n) for n in ("x", "y", "chi", "V", "K"))
         jet = ca.SX.sym("jet", 4)
         u, v = case.wind_u(xs, ys), case.wind_v(xs, ys)

@@ -32,7 +32,7 @@ class Surface:
         self.Z = np.asarray(Z, float)
         self.expr = expr
         self._mx_cache = None
-        self._gradient_splines = None
+        self._jet_spline = None
         if kind == "spline":
             spl = RectBivariateSpline(self.xg, self.yg, self.Z, kx=SPLINE_DEGREE, ky=SPLINE_DEGREE, s=0)
             self._scipy = spl
@@ -74,31 +74,31 @@ class Surface:
         return ca.bspline(ca.vertcat(x, y), coeffs, [list(self.tx), list(self.ty)],
                           [SPLINE_DEGREE, SPLINE_DEGREE], 1, {"lookup_mode": [lookup, lookup]})
 
-    def gradient_bsplines(self, x, y, lookup="linear"):
-        """(S_x, S_y) of the spline as two ``casadi.bspline`` expressions of MX ``x``, ``y``,
-        each the exact partial derivative raised back to degree 3 in the direction it was taken
-        (:func:`derivative_raised`): the same numbers as AD through :meth:`bspline` (to
-        rounding), but their second derivatives -- the third derivatives of S, which an exact
-        Hessian of anything built on the gradient needs -- are splines of degree >= 1.
+    def jet_bspline(self, x, y, lookup="linear"):
+        """(S, S_x, S_y) of the spline as one 3-output ``casadi.bspline`` expression of MX ``x``,
+        ``y`` (a 3 x 1 column): S and its exact partial derivatives, all re-represented as
+        bicubics on the knots with every interior knot doubled (:func:`doubled_knots`,
+        :func:`refit`). The same numbers as :meth:`bspline` and AD through it (to rounding,
+        tested), and the second derivatives of S_x and S_y -- the third derivatives of S, which
+        an exact Hessian of anything built on the gradient needs -- are splines of degree >= 1.
+        One knot search and one basis evaluation serve all three outputs: on two-hills the
+        Hessian and Jacobian of (S, S_x, S_y) cost 35 % less than by AD through :meth:`bspline`.
 
-        Why: CasADi 3.8.2 aborts the process ("double free or corruption") when it evaluates a
-        B-spline of degree 0 exactly at an interior knot, and AD through :meth:`bspline` gives
-        S_xxx and S_yyy as such splines, so the direct engine's IPOPT Hessian died wherever a
-        collocation point sat on a lattice line (measured: a gridded plane flown along a lattice
-        column). Minimal reproducer::
+        Why not AD through :meth:`bspline`: CasADi 3.8.2 aborts the process ("double free or
+        corruption") when it evaluates a B-spline of degree 0 exactly at an interior knot, and AD
+        gives S_xxx and S_yyy as such splines, so the direct engine's IPOPT Hessian died wherever
+        a collocation point sat on a lattice line (measured: a gridded plane flown along a
+        lattice column). Minimal reproducer::
 
             t = [0.0] * 4 + [0.25, 0.5, 0.75] + [1.0] * 4; x = casadi.MX.sym("x")
             e = casadi.bspline(x, casadi.DM([0, 1, 4, 2, 5, 3, 6]), [t], [3], 1, {})
             casadi.Function("f", [x], [casadi.jacobian(casadi.jacobian(casadi.jacobian(e, x), x), x)])(0.5)
         """
-        if self._gradient_splines is None:
-            cx, tx3 = derivative_raised(self.tx, self.c, axis=0)
-            cy, ty3 = derivative_raised(self.ty, self.c, axis=1)
-            self._gradient_splines = ((ca.DM(cx.ravel(order="F")), [list(tx3), list(self.ty)]),
-                                      (ca.DM(cy.ravel(order="F")), [list(self.tx), list(ty3)]))
-        deg = [SPLINE_DEGREE, SPLINE_DEGREE]
-        opts = {"lookup_mode": [lookup, lookup]}
-        return tuple(ca.bspline(ca.vertcat(x, y), c, knots, deg, 1, opts) for c, knots in self._gradient_splines)
+        if self._jet_spline is None:
+            self._jet_spline = jet_coefficients(self.tx, self.ty, self.c)
+        coeffs, knots = self._jet_spline
+        return ca.bspline(ca.vertcat(x, y), coeffs, knots, [SPLINE_DEGREE, SPLINE_DEGREE], 3,
+                          {"lookup_mode": [lookup, lookup]})
 
     # ---------------------------------------------------------------- numbers
     def jet(self, x, y):
@@ -115,30 +115,47 @@ class Surface:
         return self.jet(x, y)[..., 0]
 
 
-def derivative_raised(t, c, axis, p=SPLINE_DEGREE):
-    """The partial derivative along ``axis`` of the tensor B-spline with knots ``t`` on that axis,
-    degree ``p`` and coefficients ``c``, as a spline of the same degree ``p`` on that axis:
-    (coefficients, knots). The derivative is the degree p-1 spline with coefficients
-    p (c_{i+1} - c_i) / (t_{i+p+1} - t_{i+1}) on the knots t[1:-1]; raising it to degree p keeps
-    its smoothness by adding one to the multiplicity of every distinct knot. The raised
-    coefficients interpolate the derivative at the Greville points of the new basis, which
-    reproduces it exactly (it lies in the new spline space; Schoenberg-Whitney holds since no
-    knot has multiplicity above p), so the two differ by rounding only (tested)."""
+def doubled_knots(t, p=SPLINE_DEGREE):
+    """The knot vector ``t`` (degree ``p``, ends of multiplicity p + 1) with every interior knot
+    doubled: its degree-p splines contain those of ``t`` and the derivatives of those raised back
+    to degree p (C^(p-2) at the knots, as the derivative is)."""
+    knots = np.unique(t)
+    mult = np.where((knots == t[0]) | (knots == t[-1]), p + 1, 2)
+    return np.repeat(knots, mult)
+
+
+def refit(t_src, p_src, c, t_dst, axis, p=SPLINE_DEGREE):
+    """Coefficients along ``axis`` of the tensor spline with knots ``t_src`` and degree ``p_src``
+    on that axis (coefficients ``c``), re-represented on knots ``t_dst`` with degree ``p``,
+    whose spline space must contain the source's (more knots, or a higher degree with
+    multiplicities raised to match). Interpolation at the Greville points of the new basis
+    reproduces a function of that space exactly (Schoenberg-Whitney holds when no knot has
+    multiplicity above p), so the two differ by rounding only (tested)."""
     c = np.moveaxis(np.asarray(c, float), axis, 0)
-    t = np.asarray(t, float)
-    n = c.shape[0]
-    shape = (n - 1,) + (1,) * (c.ndim - 1)
-    d = p * np.diff(c, axis=0) / (t[p + 1:n + p] - t[1:n]).reshape(shape)  # degree p - 1
-    t_low = t[1:-1]
-    knots, mult = np.unique(t_low, return_counts=True)
-    t_new = np.repeat(knots, mult + 1)
-    m = len(t_new) - p - 1
-    greville = np.array([t_new[j + 1:j + p + 1].mean() for j in range(m)])
-    A = BSpline.design_matrix(greville, t_new, p).tocsc()
-    B = BSpline.design_matrix(greville, t_low, p - 1)
-    rhs = (B @ d.reshape(n - 1, -1)).reshape((m,) + c.shape[1:])
-    raised = splu(A).solve(np.asarray(rhs.reshape(m, -1)))
-    return np.moveaxis(raised.reshape((m,) + c.shape[1:]), 0, axis), t_new
+    m = len(t_dst) - p - 1
+    greville = np.array([t_dst[j + 1:j + p + 1].mean() for j in range(m)])
+    A = BSpline.design_matrix(greville, t_dst, p).tocsc()
+    B = BSpline.design_matrix(greville, t_src, p_src)
+    out = splu(A).solve(np.asarray(B @ c.reshape(c.shape[0], -1)))
+    return np.moveaxis(out.reshape((m,) + c.shape[1:]), 0, axis)
+
+
+def jet_coefficients(tx, ty, c, p=SPLINE_DEGREE):
+    """(coefficients, knots) of (S, S_x, S_y) for the tensor spline (``tx``, ``ty``, ``c``,
+    degree ``p``) as one 3-output spline of degree p on :func:`doubled_knots` of both axes, in
+    ``casadi.bspline``'s layout (output index fastest, then x, then y). S_x is the degree p-1
+    spline with coefficients p (c_{i+1} - c_i) / (t_{i+p+1} - t_{i+1}) on tx[1:-1] (likewise
+    S_y), raised to degree p by :func:`refit`."""
+    tx, ty, c = np.asarray(tx, float), np.asarray(ty, float), np.asarray(c, float)
+    tx2, ty2 = doubled_knots(tx, p), doubled_knots(ty, p)
+    nx, ny = c.shape
+    cx = p * np.diff(c, axis=0) / (tx[p + 1:nx + p] - tx[1:nx])[:, None]  # S_x: degree p-1 in x
+    cy = p * np.diff(c, axis=1) / (ty[p + 1:ny + p] - ty[1:ny])[None, :]  # S_y: degree p-1 in y
+    S = refit(ty, p, refit(tx, p, c, tx2, 0, p), ty2, 1, p)
+    Sx = refit(ty, p, refit(tx[1:-1], p - 1, cx, tx2, 0, p), ty2, 1, p)
+    Sy = refit(ty[1:-1], p - 1, refit(tx, p, cy, tx2, 0, p), ty2, 1, p)
+    coeffs = np.stack([S, Sx, Sy])  # (3, nx2, ny2)
+    return ca.DM(coeffs.ravel(order="F")), [list(tx2), list(ty2)]
 
 
 def lattice(extent, spacing):
