@@ -315,19 +315,31 @@ class Case:
         return d
 
 
-def _build_surface(spec, label, add=None):
-    """A Surface from a spec; ``add`` is a closed form added to it (h_c + P for the terrain)."""
+def _build_surface(spec, label, field, add=None):
+    """A Surface from a spec; ``add`` is a closed form added to it (h_c + P for the terrain).
+    A value that is not finite on the lattice is bad input in ``field``."""
     if spec.grid is not None:
         xg, yg, Z = spec.grid
         if add is not None:
             Z = Z + sample_on_lattice(add, xg, yg)
+        _check_finite(Z, xg, yg, field)
         return Surface("spline", xg, yg, Z, label=label)
     closed = spec.closed_form if add is None else (lambda x, y: spec.closed_form(x, y) + add(x, y))
     xg, yg = lattice(spec.extent, spec.spacing)
-    Z = sample_on_lattice(closed, xg, yg)
+    with np.errstate(all="ignore"):  # reported below, with the place
+        Z = np.broadcast_to(sample_on_lattice(closed, xg, yg), (xg.size, yg.size))
+    _check_finite(Z, xg, yg, field)
     if spec.exact:
         return Surface("exact", xg, yg, Z, expr=closed, label=label)
     return Surface("spline", xg, yg, Z, label=label)
+
+
+def _check_finite(Z, xg, yg, field):
+    bad = ~np.isfinite(Z)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise CaseError(field, f"the surface is {Z[i, j]} at (x, y) = ({xg[i]:.6g}, {yg[j]:.6g}), not finite "
+                               f"({int(bad.sum())} of its {Z.size} lattice points are not)")
 
 
 def extent_diagonal(extent):
@@ -408,8 +420,8 @@ def _parse_case(data, name, base_dir, source):
     # the composite terrain F = h_c + f + P (Eq. 4), one surface
     P = domes_expr(threats)
     add = (lambda x, y: clearance + P(x, y)) if (threats or clearance) else None
-    F = _build_surface(terrain, "F", add)
-    M = F if masking is None else _build_surface(masking, "M")
+    F = _build_surface(terrain, "F", "terrain", add)
+    M = F if masking is None else _build_surface(masking, "M", "masking")
     case = Case(cname, K, start, goal, vmax, vmin, clearance, terrain, threats, wind, masking, fan,
                 float(tf_max), description, source, F=F, M=M, wind_u=wind_expr["u"], wind_v=wind_expr["v"])
     _check_lattice(case)

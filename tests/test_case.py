@@ -80,6 +80,9 @@ BAD = [
     ("start outside", _mutate("start = [0.1, 0.5]", "start = [1.1, 0.5]"), "start", "outside the terrain extent"),
     ("goal outside", _mutate("goal = [0.9, 0.45]", "goal = [0.9, -0.45]"), "goal", "outside the terrain extent"),
     ("goal is the start", _mutate("goal = [0.9, 0.45]", "goal = [0.1, 0.5]"), "goal", "is the start"),
+    ("expression not finite", _mutate('kind = "gaussians"', 'kind = "expression"\nexpr = "1 + sqrt(x - 0.3)"').replace(
+        "base = 1.0\nhills = [ { height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 } ]\n", ""),
+     "terrain", "the surface is nan at (x, y) = (0, 0), not finite (126 of its 441 lattice points are not)"),
     ("extent reversed", _mutate("[[0.0, 1.0], [0.0, 1.0]]", "[[1.0, 0.0], [0.0, 1.0]]"), "terrain.extent", "reversed or empty"),
     ("extent empty", _mutate("[[0.0, 1.0], [0.0, 1.0]]", "[[0.0, 1.0], [0.5, 0.5]]"), "terrain.extent", "reversed or empty"),
     ("spacing too coarse", _mutate("spacing = 0.05", "spacing = 0.4"), "terrain.spacing", "too coarse for a cubic spline"),
