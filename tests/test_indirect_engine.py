@@ -17,6 +17,7 @@ from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, make_sho
 RESIDUAL_TOL = 1e-12  # |H| and |H_chi| along an extremal (zero by construction, Eqs. 21-22)
 EL_TOL = 1e-9  # Euler-Lagrange residual (Eq. 20) of the exact law along its extremals
 LOCATION_TOL = 1e-6  # conjugate point against the antipode
+COSTATE_ATOL = 1e-14  # costates (|lambda| ~ 1) against their closed form: rounding only
 EXTREMAL_KEYS = {"chi0", "J", "tf", "miss", "local_min", "conjugate", "path", "checks"}
 
 
@@ -116,8 +117,8 @@ def test_trajectory_conditions_along_any_euler_solution(shooter):
     c = tr.conditions()
     assert c is tr.conditions()  # computed once
     L = (1 - case.K) + case.K * case.F(tr.x, tr.y)
-    np.testing.assert_allclose(c["costates"]["lambda_x"], -L * np.cos(tr.chi) / case.vmax, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(c["costates"]["lambda_y"], L * np.sin(tr.chi) / case.vmax, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(c["costates"]["lambda_x"], -L * np.cos(tr.chi) / case.vmax, rtol=0, atol=COSTATE_ATOL)
+    np.testing.assert_allclose(c["costates"]["lambda_y"], L * np.sin(tr.chi) / case.vmax, rtol=0, atol=COSTATE_ATOL)
     assert len(c["H"]) == len(c["H_chi"]) == tr.t.size
     assert max(np.abs(c["H"]).max(), np.abs(c["H_chi"]).max(), c["euler_lagrange_max_abs"]) < RESIDUAL_TOL
     with pytest.raises(ValueError, match="not made by a shooter"):

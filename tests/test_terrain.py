@@ -73,6 +73,9 @@ def test_casadi_bspline_matches_scipy_to_rounding():
 # close knots (rounding in the fit, amplified by differentiating twice over short intervals).
 JET_SPLINE_RTOL = 1e-13
 DERIVATIVE_RTOL = 1e-10
+# On a knot line the Hessian is the one-sided limit from above: one ulp further it differs only
+# by rounding of the second derivatives (measured 4e-16 relative).
+ONE_SIDED_RTOL = 1e-9
 
 
 def _nonuniform_spline():
@@ -125,7 +128,7 @@ def test_jet_spline_hessian_evaluates_on_knot_lines():
     import sys
     code = """if 1:
         import math, casadi as ca, numpy as np
-        from tests.test_terrain import _spline
+        from tests.test_terrain import ONE_SIDED_RTOL, _spline
         s = _spline(0.01)
         x, y = ca.MX.sym("x"), ca.MX.sym("y")
         jet = s.jet_bspline(x, y, "binary")
@@ -134,7 +137,7 @@ def test_jet_spline_hessian_evaluates_on_knot_lines():
         at = h(kx, ky).full()
         above = h(math.nextafter(kx, 2.0), math.nextafter(ky, 2.0)).full()
         assert np.all(np.isfinite(at)), at
-        assert np.abs(at - above).max() <= 1e-9 * np.abs(above).max(), (at, above)
+        assert np.abs(at - above).max() <= ONE_SIDED_RTOL * np.abs(above).max(), (at, above)
         print("ok")
     """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
