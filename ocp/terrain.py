@@ -82,7 +82,8 @@ class Surface:
         tested), and the second derivatives of S_x and S_y -- the third derivatives of S, which
         an exact Hessian of anything built on the gradient needs -- are splines of degree >= 1.
         One knot search and one basis evaluation serve all three outputs: on two-hills the
-        Hessian and Jacobian of (S, S_x, S_y) cost 35 % less than by AD through :meth:`bspline`.
+        Hessian and Jacobian of (S, S_x, S_y) cost about 30 % less than by AD through
+        :meth:`bspline` (IPOPT's Hessian evaluation 5.2 -> 3.7 ms at N = 100).
 
         Why not AD through :meth:`bspline`: CasADi 3.8.2 aborts the process ("double free or
         corruption") when it evaluates a B-spline of degree 0 exactly at an interior knot, and AD
@@ -119,7 +120,9 @@ def doubled_knots(t, p=SPLINE_DEGREE):
     """The knot vector ``t`` (degree ``p``, ends of multiplicity p + 1) with every interior knot
     doubled: its degree-p splines contain those of ``t`` and the derivatives of those raised back
     to degree p (C^(p-2) at the knots, as the derivative is)."""
-    knots = np.unique(t)
+    knots, count = np.unique(t, return_counts=True)
+    if np.any(count[1:-1] > 1):  # scipy's interpolating splines have simple interior knots
+        raise ValueError("doubled_knots expects simple interior knots")
     mult = np.where((knots == t[0]) | (knots == t[-1]), p + 1, 2)
     return np.repeat(knots, mult)
 
