@@ -21,10 +21,10 @@ from .trajectory import HEADING_RATES, SCHEMES, check_name
 
 SHOOTERS = ("auto", "kernel", "reference")
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
+EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common time grid)
 # What result.json keeps of each fan path's necessary conditions (Trajectory.conditions() has
 # them all, costates included, node by node)
 FAN_CONDITIONS = ("H_max_abs", "H_chi_max_abs", "euler_lagrange_max_abs", "H_chichi_min", "S_max")
-EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common time grid)
 
 
 def make_shooter(case, heading_rate="exact", shooter="auto"):
@@ -49,8 +49,8 @@ class Extremal:
     """One extremal to the goal. ``chi0`` (rad), ``J`` (Eq. 17), ``tf``, ``miss`` (signed, length
     units), ``local_min`` (no conjugate point in (0, tf)), ``conjugate`` (the first
     :class:`~indirect.conjugate.ConjugatePoint` or None), ``path`` {t, x, y, chi} (lists),
-    ``costates`` {t, lambda_x, lambda_y}, ``checks`` (see :func:`indirect.conditions.path_checks`, plus the
-    bisection count against Eq. 29, D(t) and the paper's Eq. 32), and the raw objects."""
+    ``costates`` {t, lambda_x, lambda_y}, ``checks`` (see :func:`indirect.conditions.path_checks`,
+    plus the bisection count against Eq. 29, D(t) and the paper's Eq. 32), and the raw objects."""
     chi0: float
     J: float
     tf: float

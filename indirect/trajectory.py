@@ -15,7 +15,7 @@ the direction of travel (counter-clockwise in the x-y plane). Because a positive
 toward -y (Eq. 12), increasing chi(0) swings the path clockwise, leaving the goal further to
 its left: it raises the miss (flat terrain: miss = d sin(chi0 - chi_goal)).
 """
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
@@ -69,8 +69,11 @@ class Trajectory:
     dxy_dchi0: np.ndarray | None = None
     dchi_dchi0: np.ndarray | None = None
     nfev: int = 0
-    shooter: object = field(default=None, repr=False, compare=False)
-    _conditions: dict = field(default=None, init=False, repr=False, compare=False)
+    shooter: InitVar[object] = None  # kept as an attribute, not a field (asdict, ==, repr skip it)
+
+    def __post_init__(self, shooter):
+        self.shooter = shooter
+        self._conditions = None
 
     def conditions(self):
         """The necessary conditions along this Euler solution, a dict (see
