@@ -10,7 +10,8 @@ measured in the same run, and the Kutta-Merson convergence table.
   per shot, timed on :data:`FAN_BASELINE_SHOTS` of the headings and scaled to 1000 (marked
   ``extrapolated``);
 * all extremals to the goal by :func:`indirect.search.find_extremals` (target <= 0.1 s) --
-  baseline: the same search on the reference shooter (Kutta-Merson refinement; one run);
+  baselines: the same search on the reference shooter (Kutta-Merson refinement; one run), and
+  solve_ivp per shot scaled by the search's shot count (a lower bound);
 * the Kutta-Merson convergence table against the adaptive solution, on the bicubic spline
   terrain and on the closed form of the same hills.
 
@@ -240,7 +241,13 @@ def run(out_dir, quick=False):
         baseline_method="find_extremals on the reference shooter (Python Kutta-Merson), one run",
         adaptive_refinement={"timing": ts_ad, "shots": res_ad.nshots,
                              "extremals": [{"chi0": h.chi0, "J": h.J, "miss": h.miss}
-                                           for h in res_ad.extremals]})
+                                           for h in res_ad.extremals]},
+        # the plain baseline of the issue, solve_ivp per shot, scaled: the search's shots times
+        # the measured solve_ivp shot to the first closest approach (a lower bound: scan shots
+        # run on to the third approach)
+        baseline_solve_ivp_scaled={"median_s": res.nshots * tb["median_s"], "shots": res.nshots,
+                                   "shot_median_s": tb["median_s"],
+                                   "speedup": res.nshots * tb["median_s"] / ts["median_s"]})
 
     # 4. Kutta-Merson convergence
     results["convergence"] = [convergence_table(case, CONVERGENCE_STEPS_SPLINE),
@@ -286,6 +293,11 @@ def render_markdown(r):
     a = r["all_extremals"]
     lines.append(f"All extremals: {len(a['extremals'])} found with {a['shots']} shots; with adaptive "
                  f"refinement (rtol 1e-12): {_ms(a['adaptive_refinement']['timing'])}.")
+    if a.get("baseline_solve_ivp_scaled"):
+        v = a["baseline_solve_ivp_scaled"]
+        lines.append(f"Against solve_ivp per shot (the plain baseline), scaled: {v['shots']} shots x "
+                     f"{1e3 * v['shot_median_s']:.3g} ms = {v['median_s']:.3g} s (a lower bound: scan shots "
+                     f"run on to the third closest approach), {v['speedup']:.0f}x.")
     if a.get("first_approach_only"):
         f1 = a["first_approach_only"]
         lines.append(f"Only the extremals that reach the goal at their first closest approach: "
