@@ -45,7 +45,7 @@ from ocp import model, paper
 from ocp.terrain import SPLINE_DEGREE
 
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
-                         Approach, Trajectory, check_name, check_stop_after)
+                         Approach, Trajectory, check_name, check_stop_after, stop_count)
 
 _SCHEME_CODES = {"kutta-merson": 0, "adaptive": 1}
 
@@ -275,7 +275,7 @@ class EulerKernel:
         return s
 
     # -------------------------------------------------------------- options
-    def _options(self, scheme, steps, stop_at_closest, variational, t_max, rtol, atol):
+    def _options(self, scheme, steps, stop, variational, t_max, rtol, atol):
         check_name(scheme, SCHEMES, "scheme")
         if int(steps) < 1:
             raise ValueError(f"steps must be >= 1, got {steps}")
@@ -287,7 +287,7 @@ class EulerKernel:
         o = _Options()
         o.scheme = _SCHEME_CODES[scheme]
         o.variational = int(bool(variational))
-        o.stop_after = int(bool(stop_at_closest))
+        o.stop_after = int(stop)  # the closest approach that ends a run (0: none)
         o.max_approaches = MAX_APPROACHES
         o.t_max, o.rtol, o.atol = t_max, float(rtol), float(atol)
         if scheme == "kutta-merson":
@@ -343,7 +343,7 @@ class EulerKernel:
 
     # -------------------------------------------------------------- public API
     def shoot(self, chi0, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
-              variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+              variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """One Euler solution from ``chi0`` (rad): a :class:`~indirect.trajectory.Trajectory`.
 
         ``scheme``: ``"kutta-merson"`` (fixed step T_ref/steps, Merson's 4th-order 5-stage method;
@@ -351,17 +351,19 @@ class EulerKernel:
         error per step below rtol*|y| + atol in the RMS norm over (x, y, chi, J) -- the
         variations are integrated on the same steps but not error-controlled -- steps ending on
         spline knot lines).
-        Runs until the first closest approach (if ``stop_at_closest``), leaving the terrain extent
-        or ``t_max`` (default ``case.tf_max``). ``variational=True`` also integrates
-        d(x, y, chi, J)/d chi0 and fills ``dxy_dchi0`` (n, 2) and ``dchi_dchi0`` (n,)."""
+        Runs until the first closest approach (if ``stop_at_closest``; the j-th with
+        ``stop_after`` = j), leaving the terrain extent or ``t_max`` (default ``case.tf_max``).
+        ``variational=True`` also integrates d(x, y, chi, J)/d chi0 and fills ``dxy_dchi0``
+        (n, 2) and ``dchi_dchi0`` (n,)."""
         return self.fan([chi0], scheme=scheme, steps=steps, stop_at_closest=stop_at_closest,
-                        variational=variational, t_max=t_max, rtol=rtol, atol=atol)[0]
+                        variational=variational, t_max=t_max, rtol=rtol, atol=atol, stop_after=stop_after)[0]
 
     def fan(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
-            variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+            variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """Euler solutions from each heading of ``chi0s`` (shape (n,), rad), in one compiled call;
         the same options and results as :meth:`shoot` (bitwise the same numbers)."""
-        o = self._options(scheme, steps, stop_at_closest, variational, t_max, rtol, atol)
+        o = self._options(scheme, steps, stop_count(stop_at_closest, stop_after, MAX_APPROACHES),
+                          variational, t_max, rtol, atol)
         r = self._run(chi0s, o, keep_paths=True)
         for key in ("status", "n_app", "nfev", "chi0"):
             r[f"{key}_list"] = r[key].tolist()
@@ -392,7 +394,7 @@ class EulerKernel:
         batch for headings that need different approaches)."""
         if not 1 <= int(approaches) <= MAX_APPROACHES:
             raise ValueError(f"approaches must be in [1, {MAX_APPROACHES}], got {approaches}")
-        o = self._options(scheme, steps, stop_at_closest, False, t_max, rtol, atol)
+        o = self._options(scheme, steps, int(bool(stop_at_closest)), False, t_max, rtol, atol)
         stop_each = None
         if stop_after is not None:
             stop_each = check_stop_after(stop_after, np.size(chi0s), MAX_APPROACHES)
@@ -420,9 +422,10 @@ class EulerKernel:
         apps = [Approach(*row) for row in r["app"][i, :min(k, MAX_APPROACHES)].tolist()]  # (t, x, y, miss, J)
         cols = rows.T.copy()  # one allocation; t, x, y, chi, J are its rows
         t, x, y, chi, J = cols[:5]
-        if status == "closest":
-            a = apps[0]
-            msg = f"closest approach to the goal at t = {a.t:.12g}, signed miss {a.miss:.6g}"
+        if status == "closest":  # the run ended at its last recorded approach
+            a = apps[-1]
+            which = "closest approach" if len(apps) == 1 else f"closest approach {len(apps)}"
+            msg = f"{which} to the goal at t = {a.t:.12g}, signed miss {a.miss:.6g}"
         elif status == "left-terrain":
             msg = f"left the terrain extent at t = {t[-1]:.12g}, (x, y) = ({x[-1]:.9g}, {y[-1]:.9g})"
         elif status == "time-limit":

@@ -31,7 +31,7 @@ from scipy.optimize import brentq
 
 from ocp import model, paper
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
-                         Approach, Trajectory, check_name, check_stop_after)
+                         Approach, Trajectory, check_name, check_stop_after, stop_count)
 
 ADAPTIVE_METHOD = "DOP853"  # scipy's 8th-order Dormand-Prince pair with 7th-order dense output
 # Event location inside one fixed step (root of the cubic Hermite interpolant): bisection
@@ -218,31 +218,30 @@ class ReferenceShooter:
 
     # ------------------------------------------------------------------ public API
     def shoot(self, chi0, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
-              variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+              variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """One Euler solution from (x, y) = start, chi(0) = chi0 (rad), V = V_max.
 
         ``scheme``: ``"kutta-merson"`` (fixed step dt = T_ref / ``steps``, Merson's 5-stage
         method; the last step is shortened to end at ``t_max``) or ``"adaptive"`` (DOP853 with
         ``rtol``, ``atol``). ``t_max`` defaults to the case's ``tf_max``. Events as described in
-        :mod:`indirect.trajectory`. Returns a :class:`Trajectory`; integration failures are its
-        ``status == "failed"``, never exceptions.
+        :mod:`indirect.trajectory`; ``stop_after`` = j ends the run at its j-th closest approach
+        (overriding ``stop_at_closest``, which is j = 1). Returns a :class:`Trajectory`;
+        integration failures are its ``status == "failed"``, never exceptions.
         """
-        check_name(scheme, SCHEMES, "scheme")
-        t_max = self.case.tf_max if t_max is None else float(t_max)
-        if scheme == "adaptive":
-            return self._shoot_adaptive(float(chi0), stop_at_closest, variational, t_max, rtol, atol)
-        return self._km_batch(np.array([chi0], float), steps, stop_at_closest, variational, t_max)[0]
+        return self.fan([chi0], scheme=scheme, steps=steps, stop_at_closest=stop_at_closest,
+                        variational=variational, t_max=t_max, rtol=rtol, atol=atol, stop_after=stop_after)[0]
 
     def fan(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
-            variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL):
+            variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """Euler solutions for every heading in ``chi0s`` (shape (N,)): a list of N Trajectory.
         The fixed scheme runs all headings as one batch (each step one mapped CasADi call)."""
         check_name(scheme, SCHEMES, "scheme")
+        stop = stop_count(stop_at_closest, stop_after)
         chi0s = np.atleast_1d(np.asarray(chi0s, float))
         t_max = self.case.tf_max if t_max is None else float(t_max)
         if scheme == "adaptive":
-            return [self._shoot_adaptive(c, stop_at_closest, variational, t_max, rtol, atol) for c in chi0s]
-        return self._km_batch(chi0s, steps, stop_at_closest, variational, t_max)
+            return [self._shoot_adaptive(float(c), stop, variational, t_max, rtol, atol) for c in chi0s]
+        return self._km_batch(chi0s, steps, stop, variational, t_max)
 
     def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True, t_max=None,
                rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1, stop_after=None):
@@ -273,7 +272,7 @@ class ReferenceShooter:
         return out
 
     # ------------------------------------------------------------------ adaptive scheme
-    def _shoot_adaptive(self, chi0, stop_at_closest, variational, t_max, rtol, atol):
+    def _shoot_adaptive(self, chi0, stop, variational, t_max, rtol, atol):
         z0 = np.concatenate([self.start, [chi0, 0.0], _VAR0 if variational else []])
         nfev = [0]
 
@@ -285,7 +284,7 @@ class ReferenceShooter:
 
         def closest(t, z):
             return self._closest_g(z, self.rhs(z[:4]))
-        closest.terminal = bool(stop_at_closest)
+        closest.terminal = int(stop) if stop else False  # scipy: ends at that many occurrences
         closest.direction = 1.0
         events = [closest]
         for k in range(4):
@@ -304,8 +303,8 @@ class ReferenceShooter:
         if sol.status == -1 or not np.all(np.isfinite(Z)):
             status, msg = "failed", f"integration failed: {sol.message}"
         elif sol.status == 1:
-            if stop_at_closest and sol.t_events[0].size and sol.t_events[0][-1] == t[-1]:
-                status, msg = "closest", "stopped at the first closest approach to the goal"
+            if stop and sol.t_events[0].size >= stop and sol.t_events[0][-1] == t[-1]:
+                status, msg = "closest", _stopped_message(stop)
             else:
                 status, msg = "left-terrain", "left the terrain extent"
         else:
@@ -352,7 +351,7 @@ class ReferenceShooter:
     def _locate(self, fun, lo=0.0, hi=1.0):
         return brentq(fun, lo, hi, xtol=EVENT_XTOL, rtol=4 * np.finfo(float).eps)
 
-    def _km_batch(self, chi0s, steps, stop_at_closest, variational, t_max):
+    def _km_batch(self, chi0s, steps, stop, variational, t_max):
         """Fixed-step Kutta-Merson for N headings at once; per-column events located inside the
         step on the cubic Hermite interpolant of the step's end states and derivatives."""
         N = chi0s.size
@@ -402,7 +401,7 @@ class ReferenceShooter:
                         zd = self.rhs(ze[:4])
                         approaches[j].append(Approach(t + s_c * h, float(ze[0]), float(ze[1]),
                                                       float(self._miss(ze, zd)), float(ze[3])))
-                        if stop_at_closest:
+                        if stop and len(approaches[j]) >= stop:
                             end[j] = (k, t + s_c * h, ze, "closest")
                             active[j] = False
                             continue
@@ -426,7 +425,7 @@ class ReferenceShooter:
             if te is not None:
                 tt = np.append(tt, te)
                 zz = np.vstack([zz, ze[None, :]])
-            msg = {"closest": "stopped at the first closest approach to the goal",
+            msg = {"closest": _stopped_message(stop),
                    "left-terrain": "left the terrain extent", "time-limit": f"reached t_max = {t_max:g}",
                    "failed": "integration failed: non-finite state"}[status]
             trajs.append(Trajectory(chi0=float(chi0s[j]), t=tt, x=zz[:, 0], y=zz[:, 1], chi=zz[:, 2],
@@ -435,6 +434,11 @@ class ReferenceShooter:
                                     dchi_dchi0=zz[:, 6].copy() if variational else None,
                                     nfev=nfev, shooter=self))
         return trajs
+
+
+def _stopped_message(stop):
+    return ("stopped at the first closest approach to the goal" if stop == 1 else
+            f"stopped at closest approach {stop} to the goal")
 
 
 def rates(shooter, Z):

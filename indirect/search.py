@@ -92,12 +92,10 @@ def approach_of(traj, approach=0):
 
 
 def miss_function(shooter, scheme, steps, t_max=None, approach=0):
-    """chi0 -> (miss, Trajectory) at the ``approach``-th closest approach (0: the first, where the
-    run stops; later ones need the run to continue past the earlier approaches); NaN miss if the
-    run has no such approach."""
+    """chi0 -> (miss, Trajectory) at the ``approach``-th closest approach (0: the first), where
+    the run stops (so the Trajectory ends there); NaN miss if the run has no such approach."""
     def f(chi0):
-        tr = shooter.shoot(float(chi0), scheme=scheme, steps=steps, stop_at_closest=approach == 0,
-                           t_max=t_max)
+        tr = shooter.shoot(float(chi0), scheme=scheme, steps=steps, stop_after=approach + 1, t_max=t_max)
         a = approach_of(tr, approach)
         return (a.miss if a is not None else math.nan), tr
     return f
@@ -535,7 +533,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         total += br.nshots - n0
         if res is None:
             continue
-        hit, total = _accept(shooter, br, res, hits, k, scheme, steps, miss_tol, total)
+        hit = _accept(shooter, br, res, hits, k, scheme, miss_tol)
         if hit is not None or not br.reason.startswith("duplicate") or window is None:
             continue
         # The refinement scheme put this sign change on an extremal already found: the two schemes
@@ -556,7 +554,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
                         approach=k)
             sub.nshots += res.nshots
             total += res.nshots
-            hit, total = _accept(shooter, sub, res, hits, k, scheme, steps, miss_tol, total)
+            hit = _accept(shooter, sub, res, hits, k, scheme, miss_tol)
             extra.append(sub)
             if hit is not None:
                 found += 1
@@ -614,11 +612,10 @@ def _known(hits, chi0, k, width=0.0):
     return any(h.approach == k and abs(_wrap(h.chi0 - chi0)) <= tol for h in hits)
 
 
-def _accept(shooter, br, res, hits, k, scheme, steps, miss_tol, total):
+def _accept(shooter, br, res, hits, k, scheme, miss_tol):
     """The checks a refined root ``res`` must pass to be an extremal to the goal: converged (or at
     the scheme's noise floor, flagged), its closest approach within GOAL_TOL of the goal, and not
-    one already found. Sets the bracket's fate; appends and returns the Hit (else None), with the
-    updated shot count."""
+    one already found. Sets the bracket's fate; appends and returns the Hit (else None)."""
     br.chi0, br.miss = _wrap(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
     noisy = False
     if not res.success:
@@ -627,26 +624,23 @@ def _accept(shooter, br, res, hits, k, scheme, steps, miss_tol, total):
         else:
             br.reason = res.message if not math.isfinite(res.miss) else \
                 f"not a crossing: the miss jumps ({res.message})"
-            return None, total
+            return None
     tr = res.trajectory
     a = approach_of(tr, k)
     dist = math.hypot(a.x - shooter.goal[0], a.y - shooter.goal[1])
     if dist > GOAL_TOL:
         br.reason = f"closest approach {dist:.3g} from the goal"
-        return None, total
+        return None
     if _known(hits, br.chi0, k):
         br.reason = "duplicate of an extremal already found"
-        return None, total
-    if k > 0:  # the path to the goal: the same run, ended at that approach
-        tr = shooter.shoot(res.chi0, scheme=scheme, steps=steps, stop_at_closest=False, t_max=a.t)
-        total += 1
-    br.accepted = True
+        return None
+    br.accepted = True  # the run ended at approach k (miss_function): its path is the path to the goal
     br.reason = "extremal to the goal" + (
         f" (|miss| = {abs(a.miss):.2g} above the {miss_tol:g} target: the {scheme} scheme's noise)"
         if noisy else "")
     hit = Hit(br.chi0, a.miss, a.J, a.t, tr, br, k, not noisy)
     hits.append(hit)
-    return hit, total
+    return hit
 
 
 def _rescan(shooter, br, window, scheme, steps, t_max, k):

@@ -103,6 +103,17 @@ class Trajectory:
         return self.approaches[0] if self.approaches else None
 
 
+def stop_count(stop_at_closest, stop_after, largest=64):
+    """The closest approach at which a path run ends (0: none) for the shooters' ``shoot`` and
+    ``fan``: ``stop_after`` (an int j >= 1, checked) overrides ``stop_at_closest`` (1 or 0)."""
+    if stop_after is None:
+        return int(bool(stop_at_closest))
+    s = check_stop_after(stop_after, 1, largest)
+    if s.ndim:
+        raise ValueError(f"stop_after of a path run must be one int, got {stop_after!r}")
+    return int(s)
+
+
 def check_stop_after(stop_after, n, largest=64):
     """``stop_after`` of the shooters' ``misses``: an int j, or one per heading (shape (n,)), each
     in [1, ``largest``]. Returns it as an int array (0-d for one j); ValueError naming what is

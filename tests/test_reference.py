@@ -149,6 +149,32 @@ def test_per_heading_stop_after_matches_the_kernel():
     np.testing.assert_allclose(a["approach_miss"], b["approach_miss"], atol=1e-8, equal_nan=True)
 
 
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_path_runs_stop_at_their_jth_approach(scheme):
+    """shoot(..., stop_after=j), both shooters: the path ends at the j-th closest approach (status
+    "closest", j approaches recorded, the last node is that approach), which is the j-th approach
+    of the run that does not stop; the shooters agree within their schemes' difference. A j that
+    is not one positive int is refused."""
+    case = modified_case("sphere", goal=[-1.5, -0.9])
+    for name in ("reference", "kernel"):
+        sh = make_shooter(case, name)
+        full = sh.shoot(-1.77, scheme=scheme, stop_at_closest=False, t_max=25.0)
+        assert len(full.approaches) >= 2
+        tr = sh.shoot(-1.77, scheme=scheme, stop_after=2, t_max=25.0)
+        a = tr.approaches[-1]
+        assert tr.status == "closest" and len(tr.approaches) == 2
+        assert (tr.t[-1], tr.x[-1], tr.y[-1], tr.J[-1]) == pytest.approx((a.t, a.x, a.y, a.J), abs=EVENT_TOL)
+        assert (a.t, a.x, a.y, a.miss) == pytest.approx(
+            (full.approaches[1].t, full.approaches[1].x, full.approaches[1].y, full.approaches[1].miss),
+            abs=EVENT_TOL)
+        if name == "reference":
+            ref = a
+    assert (a.t, a.miss, a.J) == pytest.approx((ref.t, ref.miss, ref.J), abs=1e-8)
+    for bad in (0, [1, 2], 1.5):
+        with pytest.raises(ValueError, match="stop_after"):
+            make_shooter(case, "kernel").shoot(-1.77, stop_after=bad)
+
+
 def test_kutta_merson_is_fourth_order():
     """Merson's method is order 4 (the paper's "fifth-order" holds for linear problems only): the
     state at a fixed time on zermelo-shear (chi varies) against the adaptive solution; measured
