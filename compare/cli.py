@@ -44,7 +44,8 @@ def _output_dir(path):
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
-        raise CaseError("--out", f"cannot create the folder {str(out)!r}: {err.strerror or err}") from None
+        raise CaseError("--out", f"cannot create the folder {str(out)!r}: {err.strerror or err}") \
+            from None
     return out
 
 
@@ -114,28 +115,26 @@ def _say_result(name, result, out):
 def cmd_demo(args):
     import datetime
     from pathlib import Path
+    from ocp.case import load_case
     from .report import run_report
+    cases = [load_case(c) for c in DEMO_CASES]
     tol = _tolerances(args)
     out = _output_dir(args.out if args.out else
                       Path.cwd() / datetime.datetime.now().strftime("tfcheck-demo-%Y%m%d-%H%M%S"))
-    worst = run_report(DEMO_CASES, out, tol=tol, progress=sys.stderr, title="tfcheck demo")
+    worst = run_report(cases, out, tol=tol, progress=sys.stderr, title="tfcheck demo")
     print(f"report: {out / 'report.md'}")
     return worst
 
 
 def cmd_report(args):
-    from pathlib import Path
-    from ocp.case import shipped_cases
+    from ocp.case import load_case, shipped_cases
     from .report import run_report
-    from ocp.case import load_case
-    cases = args.cases or shipped_cases()
-    for c in cases:
-        load_case(c)  # a bad case is bad input before anything runs
+    cases = [load_case(c) for c in args.cases or shipped_cases()]  # bad input before anything runs
     tol = _tolerances(args)
     out = _output_dir(args.out)
     worst = run_report(cases, out, tol=tol, progress=sys.stderr,
                        title="tfcheck validation report", compare_laws=True)
-    print(f"report: {Path(out) / 'report.md'}")
+    print(f"report: {out / 'report.md'}")
     return worst
 
 
@@ -156,8 +155,7 @@ def cmd_bench(args):
 
 
 def cmd_sweep(args):
-    from .sweep import run_sweep
-    from .sweep import load_spec
+    from .sweep import load_spec, run_sweep
     load_spec(args.spec)  # a bad spec is bad input before the output folder is made
     rows = run_sweep(args.spec, _output_dir(args.out), workers=args.workers, progress=sys.stderr,
                      executor=args.executor, scheduler=args.scheduler)
@@ -218,7 +216,8 @@ def build_parser():
     r.add_argument("--heading-rate", default="exact", choices=["exact", "paper"],
                    help="indirect engine's chi_dot: exact law (default) or Eq. (25) as printed")
     r.add_argument("--collocation", choices=["legendre", "radau"])
-    r.add_argument("--degree", type=_int_in(MIN_DEGREE, MAX_DEGREE), help="direct engine: collocation degree")
+    r.add_argument("--degree", type=_int_in(MIN_DEGREE, MAX_DEGREE),
+                   help="direct engine: collocation degree")
     r.add_argument("--intervals", type=_int_in(1), help="direct engine: intervals of the first mesh")
     r.add_argument("--speed-control", action="store_true", help="direct engine: V in [vmin, vmax] as a second control")
     r.add_argument("--no-report", action="store_true", help="write result.json only")

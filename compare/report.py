@@ -148,19 +148,18 @@ def law_comparison(case, result_exact, tol=DEFAULT):
     return paper, rows
 
 
-def run_report(case_refs, out, tol=DEFAULT, progress=None, title="tfcheck report", compare_laws=False):
-    """Run every case into ``out/<case>/`` and write ``out/report.md``. Returns the worst exit
-    code (0 agree, 3 some disagreement)."""
-    from ocp.case import load_case
+def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", compare_laws=False):
+    """Run every case (loaded :class:`ocp.case.Case` objects, so that a bad one fails before any
+    runs) into ``out/<case>/`` and write ``out/report.md``. Returns the worst exit code (0 agree,
+    3 some disagreement)."""
     from .run import run_case
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = []
-    for ref in case_refs:
-        case = load_case(ref)
+    for case in cases:
         t0 = time.perf_counter()
         if progress:
-            progress.write(f"[{len(runs) + 1}/{len(case_refs)}] {case.name} ...")
+            progress.write(f"[{len(runs) + 1}/{len(cases)}] {case.name} ...")
             progress.flush()
         result = run_case(case, out_dir=out / case.name, tol=tol)
         runs.append((case, result))

@@ -35,7 +35,8 @@ def path_checks(case, shooter, traj):
     """The necessary-condition checks along a Trajectory (nodes n): dict of numbers and lists.
 
     ``H``, ``H_chi``: H (Eq. 19) and H_chi (Eq. 21) at every node with the costates of
-    Eqs. (23)-(24) (0 by Eqs. 21-22), their ``H_max_abs``, ``H_chi_max_abs``; ``euler_lagrange_max_abs``: max |d lambda/dt + dH/d(x, y)|
+    Eqs. (23)-(24) (0 by Eqs. 21-22), their ``H_max_abs``, ``H_chi_max_abs``;
+    ``euler_lagrange_max_abs``: max |d lambda/dt + dH/d(x, y)|
     (Eq. 20), d lambda/dt from the costates differentiated along the integrated state (this is
     where a wrong heading-rate law shows); ``H_chichi_min`` and ``legendre_clebsch`` (Eq. 31:
     H_chichi = (1-K) + K M > 0 without wind); ``S_min``/``S_max`` (Eq. 27) and

@@ -423,8 +423,9 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
        the domain) ends there with |miss| > :data:`JUMP_MISS` and is rejected as "not a
        crossing", with the jump size.
     4. Polish each root for ``scheme`` (normally adaptive) to |miss| < ``miss_tol``: a secant
-       from the scan root, all roots at once (:func:`secant_batch`), else a tight bracket about it and Brent; keep it only if the closest
-       approach lies within :data:`GOAL_TOL` of the goal and it is not one already found.
+       from the scan root, all roots at once (:func:`secant_batch`), else a tight bracket about
+       it and Brent; keep it only if the closest approach lies within :data:`GOAL_TOL` of the
+       goal and it is not one already found.
     5. Where step 4 lands on an extremal already found, the two schemes disagree about the
        roots there: ``scheme`` rescans the window that held its root (:data:`RESCAN_MAX`
        headings) and polishes every new sign change of its own.
@@ -498,8 +499,8 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         seeds[id(br)] = r
         br.nshots += r.nshots
     total += sum(br.nshots for br in brackets)
-    # a secant from the scan scheme's root along its slope, for every crossing at once (normally
-    # two shots each); a jump ends the scan scheme's refinement with a finite |miss| > JUMP_MISS
+    # a secant from the scan scheme's root along its slope, for every crossing at once (two to
+    # four shots each on two-hills); a jump ends the scan scheme's refinement with a finite |miss| > JUMP_MISS
     crossings = [br for br in brackets if abs(seeds[id(br)].miss) <= JUMP_MISS]  # NaN compares False
     polished = dict(zip(map(id, crossings), secant_batch(
         shooter, [seeds[id(b)].chi0 for b in crossings], [seeds[id(b)].slope for b in crossings],

@@ -322,8 +322,7 @@ def _build_surface(spec, label, field, add=None):
         xg, yg, Z = spec.grid
         if add is not None:
             Z = Z + sample_on_lattice(add, xg, yg)
-        _check_finite(Z, xg, yg, field)
-        return Surface("spline", xg, yg, Z, label=label)
+        return Surface("spline", xg, yg, Z, label=label)  # grid values: checked finite on reading
     closed = spec.closed_form if add is None else (lambda x, y: spec.closed_form(x, y) + add(x, y))
     xg, yg = lattice(spec.extent, spec.spacing)
     with np.errstate(all="ignore"):  # reported below, with the place
@@ -338,8 +337,8 @@ def _check_finite(Z, xg, yg, field):
     bad = ~np.isfinite(Z)
     if bad.any():
         i, j = np.argwhere(bad)[0]
-        raise CaseError(field, f"the surface is {Z[i, j]} at (x, y) = ({xg[i]:.6g}, {yg[j]:.6g}), not finite "
-                               f"({int(bad.sum())} of its {Z.size} lattice points are not)")
+        raise CaseError(field, f"the surface is {Z[i, j]} at (x, y) = ({xg[i]:.6g}, {yg[j]:.6g}), "
+                               f"not finite ({int(bad.sum())} of its {Z.size} lattice points are not)")
 
 
 def extent_diagonal(extent):
@@ -480,8 +479,8 @@ def load_case(ref, changes=None, source=None):
     except OSError as exc:
         near = difflib.get_close_matches(str(ref), shipped_cases(), n=1)
         hint = f" (did you mean the shipped case {near[0]!r}?)" if near else (
-            " (nor is it a shipped case: `tfcheck cases` lists them)" if path == Path(ref) and not path.suffix
-            and "/" not in str(ref) else "")
+            " (nor is it a shipped case: `tfcheck cases` lists them)"
+            if path == Path(ref) and not path.suffix and "/" not in str(ref) else "")
         raise CaseError("case", f"cannot read {str(path)!r}: {exc.strerror}{hint}") from None
     try:
         data = tomllib.loads(raw.decode("utf-8"))

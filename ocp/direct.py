@@ -389,7 +389,7 @@ def _surface_jet(surface, x, y, lookup=SPLINE_LOOKUP):
     whose second derivatives (which IPOPT's exact Hessian takes) never need CasADi's degree-0
     B-spline evaluation that aborts on a knot."""
     if surface.kind == "exact":
-        value = surface.casadi(x, y)
+        value = _surface_expr(surface, x, y, lookup)
         return ca.vertcat(value, ca.gradient(value, ca.vertcat(x, y)))
     return surface.jet_bspline(x, y, lookup)
 
@@ -453,17 +453,17 @@ class DirectProblem:
         (Eq. 17) and the diagnostics H (Eq. 19), H_chi (Eq. 21), S (Eq. 27).
 
         The dynamics are a composite: ``terrain_jet(x, y) = (F, F_x, F_y, M)`` (the B-spline and
-        its exact gradient as one 3-output spline, MX; SX and AD for closed forms) feeding an SX function of the algebra of
-        Eqs. (11)-(12) and (17), which keeps the scalar algebra and its derivatives out of the
+        its exact gradient as one 3-output spline, MX; SX and AD for closed forms) feeding an SX
+        function of the algebra of Eqs. (11)-(12) and (17), which keeps the scalar algebra and its derivatives out of the
         MX virtual machine (about 30 % less time per IPOPT iteration on two-hills)."""
         case = self.case
         lookup = self.options["spline_lookup"]
         exact = case.F.kind == "exact" and case.M.kind == "exact"
         Sym = ca.SX if exact else ca.MX
         X, Y = Sym.sym("x"), Sym.sym("y")
-        jet = _surface_jet(case.F, X, Y, lookup)  # F and its gradient, for Eqs. (11)-(12)
-        M = jet[0] if case.M is case.F else _surface_expr(case.M, X, Y, lookup)
-        self.terrain_jet = ca.Function("terrain_jet", [X, Y], [ca.vertcat(jet, M)], ["x", "y"], ["jet"])
+        F_jet = _surface_jet(case.F, X, Y, lookup)  # F and its gradient, for Eqs. (11)-(12)
+        M = F_jet[0] if case.M is case.F else _surface_expr(case.M, X, Y, lookup)
+        self.terrain_jet = ca.Function("terrain_jet", [X, Y], [ca.vertcat(F_jet, M)], ["x", "y"], ["jet"])
         xs, ys, chi, V, K = (ca.SX.sym(n) for n in ("x", "y", "chi", "V", "K"))
         jet = ca.SX.sym("jet", 4)
         u, v = case.wind_u(xs, ys), case.wind_v(xs, ys)
