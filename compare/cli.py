@@ -7,7 +7,7 @@ one line on stderr and exit code 2. Exit codes: 0 success (or "agree"), 1 intern
 import argparse
 import sys
 
-from ocp.collocation import MAX_DEGREE, MIN_DEGREE
+from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
 from ocp.errors import CaseError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE = 0, 1, 2, 3
@@ -116,7 +116,7 @@ def cmd_demo(args):
     import datetime
     from pathlib import Path
     from ocp.case import load_case
-    from .report import run_report
+    from .batch import run_report
     cases = [load_case(c) for c in DEMO_CASES]
     tol = _tolerances(args)
     out = _output_dir(args.out if args.out else
@@ -128,7 +128,7 @@ def cmd_demo(args):
 
 def cmd_report(args):
     from ocp.case import load_case, shipped_cases
-    from .report import run_report
+    from .batch import run_report
     cases = [load_case(c) for c in args.cases or shipped_cases()]  # bad input before anything runs
     tol = _tolerances(args)
     out = _output_dir(args.out)
@@ -146,7 +146,7 @@ def cmd_bench(args):
         ib.run(out, quick=args.quick)
         done.append(out / "bench-indirect.md")
     if args.engine in ("all", "direct"):
-        from ocp import direct_bench as db
+        from ocp.direct import bench as db
         db.run_bench(out, quick=args.quick)
         done.append(out / "bench-direct.md")
     for p in done:

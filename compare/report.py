@@ -1,19 +1,19 @@
 """The validation report: ``report.md`` with PNG figures beside it, readable without the paper.
 
 :func:`write_report` writes one case's figures and ``report.md`` into its folder;
-:func:`run_report` runs several cases (each into ``OUT/<case>/``) and writes ``OUT/report.md``:
-the verdicts and a summary table first, then the closed-form checks, the minimum-time against
-maximum-masking comparison (Figs. 5-6) where a terrain has both K values, the printed Eq. (25)
-against the exact law, and each case's section.
+:func:`write_batch_report` writes ``OUT/report.md`` over cases already run (by
+:mod:`compare.batch`, each into ``OUT/<case>/``): the verdicts and a summary table first, then
+the closed-form checks, the minimum-time against maximum-masking comparison (Figs. 5-6) where a
+terrain has both K values, the printed Eq. (25) against the exact law, and each case's section.
+It renders only: it runs no engine.
 """
-import time
 from pathlib import Path
 
 import numpy as np
 
 from ocp.io import atomic_write_text
 
-from ocp import plotting as figures
+from . import figures
 from .oracles import for_case
 from .tolerances import DEFAULT
 
@@ -127,44 +127,13 @@ def _tolerance_line(result):
     return "Tolerances: " + ", ".join(f"{k} = {v:g}" for k, v in sorted(tol.items()))
 
 
-def law_comparison(case, result_exact, tol=DEFAULT):
-    """The printed Eq. (25) against the exact law on one case: each law's extremals to the goal."""
-    from .run import run_indirect
-    from .match import curve_distance, path_curve
-    paper, _ = run_indirect(case, heading_rate="paper")
-    ex = result_exact.get("indirect", {}).get("extremals", [])
-    pe = paper.get("extremals", [])
-    curves = [path_curve(p["path"]) for p in pe]  # each printed-law path resampled once
-    rows = []
-    L_ref = case.diagonal
-    for i, e in enumerate(ex):
-        if not pe:
-            rows.append((i, e, None, None))
-            continue
-        c = path_curve(e["path"])
-        d = [curve_distance(pc, c) for pc in curves]
-        k = int(np.argmin(d))
-        rows.append((i, e, pe[k], d[k] / L_ref))
-    return paper, rows
-
-
-def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", compare_laws=False):
-    """Run every case (loaded :class:`ocp.case.Case` objects, so that a bad one fails before any
-    runs) into ``out/<case>/`` and write ``out/report.md``. Returns the worst exit code (0 agree,
-    3 some disagreement)."""
-    from .run import run_case
+def write_batch_report(runs, out, title="tfcheck report", laws=()):
+    """``out/report.md`` over the cases already run (``runs``: (case, result) pairs, each case's
+    own report in ``out/<case>/``): verdicts and summary, closed forms, the time-against-masking
+    figure where a terrain has two K values, and for each of ``laws`` -- (case, exact result,
+    printed-law indirect section, rows of :func:`compare.batch.law_comparison`) -- the section on
+    the printed Eq. (25)."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    runs = []
-    for case in cases:
-        t0 = time.perf_counter()
-        if progress:
-            progress.write(f"[{len(runs) + 1}/{len(cases)}] {case.name} ...")
-            progress.flush()
-        result = run_case(case, out_dir=out / case.name, tol=tol)
-        runs.append((case, result))
-        if progress:
-            progress.write(f" {result.get('verdict')} ({time.perf_counter() - t0:.1f} s)\n")
     L = [f"# {title}", "", EXPLAIN, _tolerance_line(runs[0][1]) if runs else "", "",
          "## Verdicts", "", SUMMARY_HEADER]
     L += [case_summary_row(c, r) for c, r in runs]
@@ -208,27 +177,23 @@ def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", c
                     mean = float(np.sum(0.5 * (h[1:] + h[:-1]) * np.diff(t)) / t[-1])
                     L.append(f"| {c.K:g} | {best['tf']:.6g} | {mean:.6g} | {float(h.max()):.6g} |")
             L += ["", f"![time vs masking]({name})", ""]
-    if compare_laws:
-        sel = [(c, r) for c, r in runs if c.name == "two-hills"] or runs[:1]
-        for c, r in sel:
-            paper, rows = law_comparison(c, r, tol)
-            fig = figures.law_figure(c, r["indirect"], paper, out / f"laws-{c.name}.png")
-            L += [f"## The printed Eq. (25) against the exact heading-rate law ({c.name})", "",
-                  "The same search run with chi_dot from Eq. (25) exactly as printed. The exact law is "
-                  "chi_dot from differentiating the costates (Eqs. 23-24) along the flow and equating with "
-                  "Eq. (20). Each exact extremal is paired with the nearest printed-law extremal to the same "
-                  "goal (one printed-law extremal can be the nearest to several). The printed law is not an "
-                  "extremal law: its paths violate the Euler-Lagrange equations (see the indirect engine's "
-                  "`euler_lagrange_max_abs` check), so its costs are those of other paths, not of minima.", "",
-                  f"![laws]({fig})", "",
-                  f"Printed law: {len(paper.get('extremals', []))} extremal(s); exact law: {len(rows)}.", "",
-                  "| exact extremal | J exact | J printed law | rel diff | path distance / L |", "|---|---|---|---|---|"]
-            for i, e, p, d in rows:
-                L.append(f"| {i} | {e['J']:.10g} | {_fmt(p and p['J'], '.10g')} | "
-                         f"{_fmt(p and abs(p['J'] - e['J']) / e['J'], '.2e')} | {_fmt(d, '.2e')} |")
-            L.append("")
+    for c, r, paper, rows in laws:
+        fig = figures.law_figure(c, r["indirect"], paper, out / f"laws-{c.name}.png")
+        L += [f"## The printed Eq. (25) against the exact heading-rate law ({c.name})", "",
+              "The same search run with chi_dot from Eq. (25) exactly as printed. The exact law is "
+              "chi_dot from differentiating the costates (Eqs. 23-24) along the flow and equating with "
+              "Eq. (20). Each exact extremal is paired with the nearest printed-law extremal to the same "
+              "goal (one printed-law extremal can be the nearest to several). The printed law is not an "
+              "extremal law: its paths violate the Euler-Lagrange equations (see the indirect engine's "
+              "`euler_lagrange_max_abs` check), so its costs are those of other paths, not of minima.", "",
+              f"![laws]({fig})", "",
+              f"Printed law: {len(paper.get('extremals', []))} extremal(s); exact law: {len(rows)}.", "",
+              "| exact extremal | J exact | J printed law | rel diff | path distance / L |", "|---|---|---|---|---|"]
+        for i, e, p, d in rows:
+            L.append(f"| {i} | {e['J']:.10g} | {_fmt(p and p['J'], '.10g')} | "
+                     f"{_fmt(p and abs(p['J'] - e['J']) / e['J'], '.2e')} | {_fmt(d, '.2e')} |")
+        L.append("")
     L += ["## Cases", ""]
     for c, r in runs:
         L += [case_section(c, r, r.get("figures", {}), level="###", link_prefix=f"{c.name}/"), ""]
     atomic_write_text(out / "report.md", "\n".join(L) + "\n")
-    return 3 if any(r.get("verdict") == "disagree" for _, r in runs) else 0

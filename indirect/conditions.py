@@ -14,7 +14,6 @@ import casadi as ca
 import numpy as np
 
 from ocp import model, paper
-from .reference import rates
 
 
 @functools.cache  # built once per process, not once per extremal
@@ -49,7 +48,7 @@ def path_checks(case, shooter, traj):
     diag = model.diagnostics_function().map(n)
     out = diag.call({"state": states, "jet": jets.T, "K": case.K, "V": case.vmax})
     d = {k: np.asarray(v, float).ravel() for k, v in out.items()}
-    zd = rates(shooter, np.vstack([traj.x, traj.y, traj.chi, traj.J]))
+    zd = shooter.rhs(np.vstack([traj.x, traj.y, traj.chi, traj.J]))
     Jl = np.asarray(_costate_rate_function().map(n)(traj.chi[None, :], jets.T, case.K, case.vmax), float)
     Jl = Jl.reshape(2, n, 3).transpose(1, 0, 2)
     lam_dot = np.einsum("nij,jn->in", Jl, zd[:3])

@@ -31,7 +31,6 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ocp import model
-from .reference import rates
 
 # Adaptive runs with the variational equations: local error bounds on (x, y, chi, J) and on
 # d(x, y, chi)/d chi0. Looser than the shooting default because the spline's third partials
@@ -79,7 +78,7 @@ class ConjugateResult:
 def determinant(shooter, traj):
     """D(t) = x_chi0 y_dot - y_chi0 x_dot at the nodes of a variational Trajectory: shape (n,)."""
     Z = np.vstack([traj.x, traj.y, traj.chi, traj.J])
-    zd = rates(shooter, Z)
+    zd = shooter.rhs(Z)
     return traj.dxy_dchi0[:, 0] * zd[1] - traj.dxy_dchi0[:, 1] * zd[0]
 
 
@@ -211,7 +210,7 @@ def finite_difference_determinant(shooter, chi0, tf, h, steps=400):
                         variational=True, t_max=tf)
     n = min(len(runs[0].t), len(runs[1].t), len(nom.t)) - 1  # common grid, without an event node
     Z = np.vstack([nom.x[:n], nom.y[:n], nom.chi[:n], nom.J[:n]])
-    zd = rates(shooter, Z)
+    zd = shooter.rhs(Z)
     dx = (runs[0].x[:n] - runs[1].x[:n]) / (2 * h)
     dy = (runs[0].y[:n] - runs[1].y[:n]) / (2 * h)
     D_fd = dx * zd[1] - dy * zd[0]

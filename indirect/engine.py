@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass, field
 
 from . import conjugate as cj
-from . import search
+from . import roots, search
 from .reference import ReferenceShooter
 from .trajectory import HEADING_RATES, SCHEMES, check_name
 
@@ -161,7 +161,7 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
             # Fig. 2's bisection on the hit's bracket, with the integrator whose sign change it is
             # (the paper's, i.e. the scan scheme, unless a local rescan of the refinement scheme
             # found it)
-            bis = search.bisect(sh, br.lo, br.hi, scheme=br.scheme, steps=br.steps, t_max=t_max,
+            bis = roots.bisect(sh, br.lo, br.hi, scheme=br.scheme, steps=br.steps, t_max=t_max,
                                 approach=hit.approach)
             t_bis += time.perf_counter() - t1
             checks["bisection"] = {"success": bis.success, "iterations": bis.iterations,

@@ -44,6 +44,7 @@ import numpy as np
 from ocp import model, paper
 from ocp.terrain import SPLINE_DEGREE
 
+from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
                          Approach, Trajectory, check_name, check_stop_after, stop_count)
 
@@ -215,8 +216,8 @@ def build_library(source):
 
 
 # ------------------------------------------------------------------ the kernel
-class EulerKernel:
-    """Compiled Euler solutions of one case.
+class EulerKernel(Shooter):
+    """Compiled Euler solutions of one case (a :class:`~indirect.shooter.Shooter`).
 
     Parameters
     ----------
@@ -463,11 +464,13 @@ class EulerKernel:
         return out
 
     def rhs(self, states, variational=False):
-        """The compiled right-hand side at states: shape (n, 4) -> (n, 4) (x_dot, y_dot, chi_dot,
-        J_dot), or with ``variational`` (n, 8) -> (n, 8) including A d(x, y, chi)/d chi0."""
+        """The compiled right-hand side at states, one state a column (:class:`~indirect.shooter.Shooter`):
+        shape (4,) or (4, n) -> the same shape (x_dot, y_dot, chi_dot, J_dot), or with
+        ``variational`` (8,) or (8, n), including A d(x, y, chi)/d chi0."""
+        z = np.asarray(states, float)
         w = 8 if variational else 4
-        y = np.ascontiguousarray(np.asarray(states, float).reshape(-1, w))
+        y = np.ascontiguousarray(z.reshape(w, -1).T)  # the C side wants one state a row
         out = np.empty_like(y)
         self._lib.tf_eval_rhs(ctypes.byref(self._model), ctypes.c_int(int(variational)),
                               ctypes.c_int(y.shape[0]), _ptr(y), _ptr(out))
-        return out
+        return out.T.reshape(z.shape)

@@ -30,6 +30,7 @@ from scipy.interpolate import NdBSpline
 from scipy.optimize import brentq
 
 from ocp import model, paper
+from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
                          Approach, Trajectory, check_name, check_stop_after, stop_count)
 
@@ -112,8 +113,9 @@ class FieldPartials:
 
 
 # ------------------------------------------------------------------------------ the shooter
-class ReferenceShooter:
-    """Euler solutions of one case with scipy / plain Python integration (see module docstring).
+class ReferenceShooter(Shooter):
+    """Euler solutions of one case with scipy / plain Python integration (see module docstring;
+    a :class:`~indirect.shooter.Shooter`).
 
     Parameters
     ----------
@@ -439,15 +441,6 @@ class ReferenceShooter:
 def _stopped_message(stop):
     return ("stopped at the first closest approach to the goal" if stop == 1 else
             f"stopped at closest approach {stop} to the goal")
-
-
-def rates(shooter, Z):
-    """(x_dot, y_dot, chi_dot, J_dot) at states Z of shape (4, N) from either shooter's own
-    right-hand side (the kernel's ``rhs`` takes and returns shape (N, 4))."""
-    Z = np.asarray(Z, float)
-    if isinstance(shooter, ReferenceShooter):
-        return shooter.rhs(Z)
-    return np.asarray(shooter.rhs(Z.T), float).T
 
 
 def trajectories_to_misses(trajs, approaches=1):

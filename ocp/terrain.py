@@ -19,6 +19,7 @@ from scipy.sparse.linalg import splu
 
 JET = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy")  # the order of :meth:`Surface.jet`'s last axis
 SPLINE_DEGREE = 3  # bicubic: continuous first and second partial derivatives, as the paper requires
+SPLINE_LOOKUPS = ("binary", "linear")  # knot searches of casadi.bspline (see Surface.casadi_expr)
 
 
 class Surface:
@@ -100,6 +101,28 @@ class Surface:
         coeffs, knots = self._jet_spline
         return ca.bspline(ca.vertcat(x, y), coeffs, knots, [SPLINE_DEGREE, SPLINE_DEGREE], 3,
                           {"lookup_mode": [lookup, lookup]})
+
+    def casadi_expr(self, x, y, lookup="binary"):
+        """The surface as a CasADi expression: the closed form for ``exact`` surfaces, else the same
+        ``casadi.bspline`` as :meth:`casadi_function` (scipy's knots and coefficients, degree 3)
+        with the knot search ``lookup``: "binary" (default) gives the same values (the tests
+        check) at about half the cost of "linear", casadi's default, on a 100 x 100 lattice, and
+        its cost does not grow with the lattice."""
+        if lookup not in SPLINE_LOOKUPS:
+            raise ValueError(f"unknown spline_lookup {lookup!r} (one of {', '.join(SPLINE_LOOKUPS)})")
+        if self.kind == "exact":
+            return self.casadi(x, y)
+        return self.bspline(x, y, lookup)
+
+    def casadi_jet(self, x, y, lookup="binary"):
+        """(S, S_x, S_y) as a CasADi column: the closed form and its AD gradient for ``exact``
+        surfaces; for splines the one 3-output spline of :meth:`jet_bspline`, whose second
+        derivatives (which IPOPT's exact Hessian takes) never need CasADi's degree-0 B-spline
+        evaluation that aborts on a knot."""
+        if self.kind == "exact":
+            value = self.casadi_expr(x, y, lookup)
+            return ca.vertcat(value, ca.gradient(value, ca.vertcat(x, y)))
+        return self.jet_bspline(x, y, lookup)
 
     # ---------------------------------------------------------------- numbers
     def jet(self, x, y):

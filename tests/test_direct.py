@@ -10,9 +10,10 @@ import pytest
 
 import oracles
 from ocp.case import load_case, parse_case
-from ocp.collocation import SCHEMES, Coefficients
-from ocp.direct import (SPEED_AT_BOUND_REL, DirectProblem, DirectSolution, _surface_expr, bent_guess,
-                        same_solution, solve_direct, straight_line_guess)
+from ocp.direct.collocation import SCHEMES, Coefficients
+from ocp.direct import (DirectProblem, DirectSolution, bent_guess, same_solution, solve_direct,
+                        straight_line_guess)
+from ocp.direct.options import SPEED_AT_BOUND_REL
 from ocp.io import dumps_json
 
 CLOSED_REL = 1e-9  # issue 4: J and tf within this of the closed forms after refinement
@@ -85,7 +86,7 @@ def test_spline_lookup_matches_the_model_terrain():
     """The engine's binary knot search evaluates the very spline of Surface.casadi_function."""
     c = load_case("two-hills")
     x, y = ca.MX.sym("x"), ca.MX.sym("y")
-    ours = ca.Function("f", [x, y], [ca.vertcat(e := _surface_expr(c.F, x, y), ca.gradient(e, ca.vertcat(x, y)))])
+    ours = ca.Function("f", [x, y], [ca.vertcat(e := c.F.casadi_expr(x, y), ca.gradient(e, ca.vertcat(x, y)))])
     ref_e = c.F.casadi_function()(x, y)
     ref = ca.Function("g", [x, y], [ca.vertcat(ref_e, ca.gradient(ref_e, ca.vertcat(x, y)))])
     pts = np.random.default_rng(0).uniform(0.0, 1.0, (2, 200))
@@ -362,7 +363,7 @@ def test_radau_path_has_no_duplicate_nodes():
 
 
 def test_figures(tmp_path):
-    from ocp.direct_plot import plot_direct, plot_mesh_convergence
+    from compare.figures import plot_direct, plot_mesh_convergence
     c = load_case("two-hills")
     r = solve_direct(c, intervals=20, refine_tol=1e-6, second_order=False)
     for f, args in ((plot_direct, (c, r)), (plot_mesh_convergence, (r,))):

@@ -2,7 +2,7 @@
 reported, not asserted)."""
 import json
 
-from ocp.direct_bench import opti_naive_solve, run_bench, _case
+from ocp.direct.bench import opti_naive_solve, run_bench, _case
 
 
 def test_naive_baseline_solves_the_same_problem():

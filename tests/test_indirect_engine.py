@@ -10,7 +10,7 @@ import pytest
 from ocp.case import load_case
 from ocp.io import dumps_json
 from indirect.engine import solve_indirect
-from indirect.plot import plot_indirect
+from compare.figures import plot_indirect
 from tests import oracles
 from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter, modified_case
 

@@ -109,7 +109,7 @@ def test_compiled_rhs_matches_casadi_model(name, law):
     k = EulerKernel(case, heading_rate=law)
     fun = model.euler_rhs_function() if law == "exact" else paper.paper_rhs_function()
     st = _states(case, 200, np.random.default_rng(2))
-    ours = k.rhs(st)
+    ours = k.rhs(st.T).T
     jet_ref = model.fields_jet(case, st[:, 0], st[:, 1])
     # the kernel's own jet (the 15 entries of JET_NAMES out of its 28-entry JET3 jet)
     pick = [model.JET3_NAMES.index(nm) for nm in model.JET_NAMES]
@@ -143,11 +143,11 @@ def test_variational_rhs_is_the_jacobian(hills):
     rng = np.random.default_rng(4)
     st = _states(hills, 50, rng)
     dz = rng.normal(size=(50, 3))
-    full = k.rhs(np.column_stack([st, dz, np.zeros(50)]), variational=True)
-    np.testing.assert_array_equal(full[:, :4], k.rhs(st))  # same f with or without variations
+    full = k.rhs(np.column_stack([st, dz, np.zeros(50)]).T, variational=True).T
+    np.testing.assert_array_equal(full[:, :4], k.rhs(st.T).T)  # same f with or without variations
     step = JACOBIAN_FD_STEP
-    fd = (k.rhs(st + step * np.column_stack([dz, np.zeros(50)]))
-          - k.rhs(st - step * np.column_stack([dz, np.zeros(50)]))) / (2 * step)
+    fd = (k.rhs((st + step * np.column_stack([dz, np.zeros(50)])).T)
+          - k.rhs((st - step * np.column_stack([dz, np.zeros(50)])).T)).T / (2 * step)
     np.testing.assert_allclose(full[:, 4:], fd, rtol=0, atol=JACOBIAN_FD_TOL * np.abs(fd).max())
 
 

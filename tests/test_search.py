@@ -8,7 +8,7 @@ import pytest
 
 from ocp.case import load_case
 from ocp.paper import bisection_iterations
-from indirect import search
+from indirect import roots, search
 from tests import oracles
 from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter, modified_case
 
@@ -85,7 +85,7 @@ def test_bisection_count_against_eq29():
     case = load_case("flat")
     o = oracles.flat(case.start, case.goal, case.vmax, case.K, 1.2)
     sh = make_shooter(case, "kernel")
-    r = search.bisect(sh, o["chi0"] - 0.05, o["chi0"] + 0.0123, scheme="adaptive")
+    r = roots.bisect(sh, o["chi0"] - 0.05, o["chi0"] + 0.0123, scheme="adaptive")
     assert r.success and abs(r.miss) < search.MISS_TOL
     assert r.eq29_iterations == pytest.approx(bisection_iterations(r.errors[0], r.errors[-1]))
     assert abs(r.iterations - r.eq29_iterations) < 3.0
@@ -96,8 +96,8 @@ def test_brent_is_faster_than_bisection():
     case = load_case("two-hills")
     sh = make_shooter(case, "kernel")
     lo, hi = 0.7679448708775052, 0.837758040957278  # bracket of the cheapest extremal
-    b = search.brent(sh, lo, hi)
-    r = search.bisect(sh, lo, hi)
+    b = roots.brent(sh, lo, hi)
+    r = roots.bisect(sh, lo, hi)
     assert b.success and r.success
     assert abs(b.miss) < search.MISS_TOL and abs(r.miss) < search.MISS_TOL
     assert b.nshots < 0.6 * r.nshots  # measured: 17 shots against 33 (Brent runs on to xtol 1e-15)
@@ -112,7 +112,7 @@ def test_no_bracket_is_a_result():
     assert not res.success and res.status == 1
     assert "no bracket found" in res.message
     assert res.scan["chi0"].size == 36 and np.all(np.isnan(res.scan["miss"]))
-    r = search.bisect(make_shooter(case, "kernel"), 0.0, 1.0)
+    r = roots.bisect(make_shooter(case, "kernel"), 0.0, 1.0)
     assert not r.success and "no sign change" in r.message
     assert "edge" not in res.message  # flat's goal is far inside its extent
 
@@ -133,7 +133,8 @@ def test_batched_refinement_ends_crossings_by_regula_falsi():
     """On flat terrain the miss is d sin(chi0 - chi_goal): the batched Illinois steps reach
     |miss| < FALSI_MISS in a few iterations, at the closed-form heading."""
     from indirect.kernel import EulerKernel
-    from indirect.search import FALSI_ITERATIONS, FALSI_MISS, Bracket, bisect_batch
+    from indirect.roots import FALSI_ITERATIONS, FALSI_MISS, bisect_batch
+    from indirect.search import Bracket
     c = load_case("flat")
     k = EulerKernel(c)
     chi_goal = -math.atan2(c.goal[1] - c.start[1], c.goal[0] - c.start[0])
@@ -151,7 +152,8 @@ def test_batched_refinement_slope_is_the_chord_of_the_misses(below, above):
     themselves: on flat terrain (miss = d sin(chi0 - chi_goal)) it is d cos(0) = d to the
     bracket's O(width^2). Illinois' halved end values would give d / 2 on these brackets."""
     from indirect.kernel import EulerKernel
-    from indirect.search import Bracket, bisect_batch
+    from indirect.roots import bisect_batch
+    from indirect.search import Bracket
     c = load_case("flat")
     chi_goal = -math.atan2(c.goal[1] - c.start[1], c.goal[0] - c.start[0])
     d = math.hypot(c.goal[0] - c.start[0], c.goal[1] - c.start[1])
@@ -175,13 +177,13 @@ def test_secant_batch_polishes_every_root_as_brent_does():
     starts = [h.chi0 for h in hits] + [hits[0].chi0]
     slopes = [(b.miss_hi - b.miss_lo) / (b.hi - b.lo) for b in (h.bracket for h in hits)] + [math.nan]
     ks = [h.approach for h in hits] + [0]
-    out = search.secant_batch(k, starts, slopes, ks, scheme="adaptive")
+    out = roots.secant_batch(k, starts, slopes, ks, scheme="adaptive")
     assert not out[-1].success and out[-1].message == "no usable start"
     for h, r, s in zip(hits, out, slopes):
-        assert r.success and abs(r.miss) < search.MISS_TOL and r.nshots <= 1 + search.SECANT_MAX_ITER
-        b = search.brent(k, h.chi0 - 1e-2, h.chi0 + 1e-2, scheme="adaptive", approach=h.approach)
+        assert r.success and abs(r.miss) < search.MISS_TOL and r.nshots <= 1 + roots.SECANT_MAX_ITER
+        b = roots.brent(k, h.chi0 - 1e-2, h.chi0 + 1e-2, scheme="adaptive", approach=h.approach)
         assert b.success and r.chi0 == pytest.approx(b.chi0, abs=4 * search.MISS_TOL / abs(s))
-        (alone,) = search.secant_batch(k, [h.chi0], [s], [h.approach], scheme="adaptive")
+        (alone,) = roots.secant_batch(k, [h.chi0], [s], [h.approach], scheme="adaptive")
         assert (alone.chi0, alone.miss, alone.nshots) == (r.chi0, r.miss, r.nshots)
 
 
@@ -193,9 +195,9 @@ def test_batched_refinement_mixes_approaches():
     res = search.find_extremals(k, approaches=3)
     brackets = [search.Bracket(b.lo, b.hi, b.miss_lo, b.miss_hi, b.approach) for b in res.brackets]
     assert len({b.approach for b in brackets}) == 3
-    together = search.bisect_batch(k, brackets, "kutta-merson", 100, None)
+    together = roots.bisect_batch(k, brackets, "kutta-merson", 100, None)
     for b, r in zip(brackets, together):
-        (alone,) = search.bisect_batch(k, [b], "kutta-merson", 100, None)
+        (alone,) = roots.bisect_batch(k, [b], "kutta-merson", 100, None)
         assert (r.chi0, r.nshots) == (alone.chi0, alone.nshots)
         assert r.miss == alone.miss or (np.isnan(r.miss) and np.isnan(alone.miss))
 
@@ -232,7 +234,7 @@ def test_rough_terrain_rescans_where_the_schemes_disagree():
         assert any("rescan" in b.reason and b.accepted for b in r.brackets) == (n == 360)
         for h in r.extremals:
             b = h.bracket
-            bis = search.bisect(k, b.lo, b.hi, scheme=b.scheme, steps=b.steps, approach=h.approach)
+            bis = roots.bisect(k, b.lo, b.hi, scheme=b.scheme, steps=b.steps, approach=h.approach)
             assert bis.success and b.lo <= bis.chi0 <= b.hi
             if b.scheme == "adaptive":  # a rescan's bracket: the refinement scheme's own root
                 assert abs(bis.chi0 - h.chi0) < 1e-8

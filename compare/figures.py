@@ -1,13 +1,13 @@
 """Every figure of tfcheck, drawn from a case and the JSON content of a result (so a stored
-``result.json`` can be redrawn): the engines' own plot functions and the harness's report use
-these. PNGs are written atomically (:mod:`ocp.io`) with matplotlib's Agg backend (no display).
+``result.json`` can be redrawn): the harness's report uses these, and :func:`plot_indirect`,
+:func:`plot_direct`, :func:`plot_mesh_convergence` draw an engine's result object directly. PNGs are written atomically (:mod:`ocp.io`) with matplotlib's Agg backend (no display).
 Each function returns the file name it wrote."""
 import io
 from pathlib import Path
 
 import numpy as np
 
-from .io import atomic_write_bytes
+from ocp.io import atomic_write_bytes
 
 CONTOUR_LEVELS = 14  # terrain contour levels drawn (labelled)
 
@@ -229,3 +229,35 @@ def mesh_figure(case, result, path):
         ax.legend(fontsize=7)
     fig.tight_layout()
     return save(fig, path)
+
+
+# ------------------------------------------------------------------ an engine's result object
+def plot_indirect(case, result, path):
+    """The indirect engine's figures (:class:`~indirect.engine.IndirectResult`): write ``path``
+    (PNG): contours of F (of the masking M where F is flat), the fan (thin), the extremals
+    (thick, labelled with J; dashed when not a local minimum, conjugate points marked x), start
+    and goal -- the paper's Figs. 3, 4, 7; and ``<stem>-D.png`` beside it with D(t) per
+    extremal and its conjugate point (Figs. 8, 9). Returns both paths."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"indirect": result.to_json()}
+    dpath = path.with_name(path.stem + "-D.png")
+    paths_figure(case, data, path)
+    determinant_figure(case, data, dpath)
+    return path, dpath
+
+
+def plot_direct(case, result, path_png):
+    """The solutions of a :class:`~ocp.direct.DirectResult` over the terrain F of ``case``
+    (contours labelled with F in the case's altitude unit), start and goal marked. Returns
+    ``path_png``."""
+    paths_figure(case, {"direct": result.to_json()}, Path(path_png))
+    return path_png
+
+
+def plot_mesh_convergence(result, path_png):
+    """|J_N - J_prev| / |J_N| against the number of intervals (or the degree) for each
+    solution's refinement table of a :class:`~ocp.direct.DirectResult`, on log-log axes, with
+    the refine_tol line. Returns ``path_png``."""
+    mesh_figure(None, {"direct": result.to_json()}, Path(path_png))
+    return path_png

@@ -25,13 +25,15 @@ import platform
 import casadi as ca
 import numpy as np
 
-from .timing import timed
+from ..timing import timed
 
-from . import __version__, model
-from .case import load_case
+from .. import __version__, model
+from ..case import load_case
+from ..io import atomic_write_json, atomic_write_text
 from .collocation import Coefficients
-from .direct import IPOPT_TOL, DirectProblem, straight_line_guess
-from .io import atomic_write_json, atomic_write_text
+from .guesses import straight_line_guess
+from .options import IPOPT_TOL
+from .transcription import DirectProblem
 
 BENCH_CASE = "two-hills"
 TARGET_ONE_SOLVE_S = 0.5  # issue 4: one solve at N = 100, d = 3, construction included

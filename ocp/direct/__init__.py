@@ -1,0 +1,37 @@
+"""The direct engine: orthogonal collocation of the terrain-following problem, solved by IPOPT.
+
+    from ocp.direct import solve_direct, DirectProblem
+
+The modules, in the order the maths runs: :mod:`~ocp.direct.collocation` (the coefficients C, D,
+B of one interval), :mod:`~ocp.direct.options` (option tables and tolerances),
+:mod:`~ocp.direct.guesses` (initial paths), :mod:`~ocp.direct.transcription` (the NLP,
+:class:`DirectProblem`, and its module docstring: the equations, scaling and the costates),
+:mod:`~ocp.direct.postprocess` (path, costates, H, defect), :mod:`~ocp.direct.second_order`
+(the reduced Hessian), :mod:`~ocp.direct.result` (:class:`DirectSolution`,
+:class:`DirectResult`), :mod:`~ocp.direct.driver` (:func:`solve_direct`: multi-start, merging,
+refinement). :mod:`~ocp.direct.bench` and :mod:`~ocp.direct.plot` are its benchmark and figures.
+
+The names below are loaded on first use, so that importing ``ocp.direct.collocation`` (as the
+command line does for its option checks) does not build CasADi functions or import SciPy.
+"""
+_EXPORTS = {
+    "solve_direct": "driver", "same_solution": "driver",
+    "DirectProblem": "transcription",
+    "DirectSolution": "result", "DirectResult": "result",
+    "straight_line_guess": "guesses", "bent_guess": "guesses", "multistart_guesses": "guesses",
+    "TOLERANCES": "options", "RESULT_MESSAGES": "options",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from . import driver, guesses, options, result, transcription
+    modules = {"driver": driver, "guesses": guesses, "options": options, "result": result,
+               "transcription": transcription}
+    return getattr(modules[_EXPORTS[name]], name)
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

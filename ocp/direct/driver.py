@@ -1,0 +1,166 @@
+"""The direct engine's driver: :func:`solve_direct` solves a case from several starts, merges
+the starts that reached one minimum, refines each distinct minimum's mesh and checks its second
+order."""
+import numpy as np
+
+from .guesses import multistart_guesses
+from .options import (MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES,
+                      REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, TOLERANCES, _check_options)
+from .result import DirectResult
+from .transcription import DirectProblem
+
+
+def _path_distance(a, b):
+    """Max distance between two solutions' paths resampled on t / tf."""
+    s = np.linspace(0.0, 1.0, 201)
+    pa = [np.interp(s, a.path["t"] / a.tf, a.path[k]) for k in ("x", "y")]
+    pb = [np.interp(s, b.path["t"] / b.tf, b.path[k]) for k in ("x", "y")]
+    return float(np.max(np.hypot(pa[0] - pb[0], pa[1] - pb[1])))
+
+
+def same_solution(a, b, case):
+    """Two solutions are the same local minimum: J within MERGE_J_REL and paths within
+    MERGE_PATH_REL of the extent's diagonal."""
+    return (abs(a.J - b.J) <= MERGE_J_REL * max(abs(a.J), abs(b.J))
+            and _path_distance(a, b) <= MERGE_PATH_REL * case.diagonal)
+
+
+def _merge(solutions, case):
+    """Distinct solutions (the lowest-J representative of each group), sorted by J, and for each
+    input the index of its representative."""
+    order = sorted(range(len(solutions)), key=lambda i: solutions[i].J)
+    kept, index = [], {}
+    for i in order:
+        for m, s in enumerate(kept):
+            if same_solution(solutions[i], s, case):
+                index[i] = m
+                break
+        else:
+            index[i] = len(kept)
+            kept.append(solutions[i])
+    return kept, [index[i] for i in range(len(solutions))]
+
+
+def _mesh_row(sol, prev_J):
+    rel = abs(sol.J - prev_J) / abs(sol.J) if prev_J is not None and sol.J != 0 else None
+    return {"intervals": sol.intervals, "degree": sol.degree, "J": sol.J, "tf": sol.tf,
+            "rel_change": rel, "status": sol.status, "success": sol.success,
+            "iterations": sol.iterations, "solve_time": sol.solve_time,
+            "defect_max": sol.defect_max, "hamiltonian_max_abs": sol.hamiltonian_max_abs}
+
+
+class _Problems:
+    """DirectProblem cache keyed by (degree, intervals): built once, reused by every start."""
+
+    def __init__(self, case, options):
+        self.case, self.options, self.cache = case, options, {}
+
+    def get(self, degree, intervals):
+        key = (degree, intervals)
+        if key not in self.cache:
+            self.cache[key] = DirectProblem(self.case, **dict(self.options, degree=degree, intervals=intervals))
+        return self.cache[key]
+
+
+def _refine(problems, sol, o):
+    """Mesh refinement from a converged solution: double N (or raise the degree by one), solve
+    from the previous level's path, until |dJ| / |J| < refine_tol. Returns the finest converged
+    solution, with the convergence table in ``mesh`` and ``refine_converged`` set, and the list
+    of converged levels (coarse to fine)."""
+    mesh = [_mesh_row(sol, None)]
+    cur, converged, levels = sol, False, [sol]
+    while True:
+        if o["refine_by"] == "intervals":
+            nd, nN = cur.degree, cur.intervals * 2
+            if nN > o["max_intervals"]:
+                break
+        else:
+            nd, nN = cur.degree + 1, cur.intervals
+            if nd > o["max_degree"]:
+                break
+        nxt = problems.get(nd, nN).solve(guess=cur)
+        mesh.append(_mesh_row(nxt, cur.J))
+        if not nxt.success:
+            break
+        prev, cur = cur, nxt
+        levels.append(cur)
+        if abs(cur.J - prev.J) <= o["refine_tol"] * abs(cur.J):
+            converged = True
+            break
+    cur.mesh, cur.refine_converged = mesh, converged
+    cur.guess = sol.guess
+    return cur, levels
+
+
+def _second_order(problems, levels):
+    """The reduced-Hessian check on the finest converged level small enough for the dense
+    linear algebra (REDUCED_HESSIAN_MAX_VARIABLES); the dict says which level was used."""
+    for s in reversed(levels):
+        prob = problems.get(s.degree, s.intervals)
+        if prob.layout.n <= REDUCED_HESSIAN_MAX_VARIABLES:
+            return prob.reduced_hessian(s)
+    return {"min_eig": None, "skipped": f"every converged level has more than "
+                                        f"{REDUCED_HESSIAN_MAX_VARIABLES} variables"}
+
+
+def solve_direct(case, **options):
+    """Solve a case by direct collocation from several starts; refine each distinct minimum.
+
+    Options (unknown names raise ValueError listing these): ``collocation`` ("legendre" or
+    "radau"), ``degree`` (3), ``intervals`` (50, the first mesh), ``speed_control`` (False:
+    V = vmax; True: V in [vmin, vmax] is a control), ``guesses`` (None: the multi-start of
+    :func:`multistart_guesses` -- the straight line, paths bent by ``bend_amounts`` ((0.15,
+    0.3, 0.5) of |goal - start|) to each side, and by the largest amount bulging early and late
+    (``skew_peaks``, (0.3, 0.7)); else a list of paths {t, x, y, chi[, V][, costates]},
+    DirectSolutions, indirect Extremals or Trajectories -- with costates a start uses IPOPT's
+    warm mode), ``refine`` (True), ``refine_tol`` (1e-8, on |dJ|/|J| between levels),
+    ``refine_by`` ("intervals": double N; "degree": raise d by one), ``max_intervals`` (800),
+    ``max_degree`` (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``
+    (500), ``ipopt_tol`` (1e-11), ``ipopt_options`` (dict passed to IPOPT), ``verbose`` (False:
+    IPOPT silent), ``spline_lookup`` ("binary"; "linear" is casadi's default knot search).
+
+    Returns a :class:`DirectResult`; non-convergence is a status in it, never an exception.
+    """
+    _check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
+    o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
+    if o["refine_by"] not in REFINE_MODES:
+        raise ValueError(f"unknown refine_by {o['refine_by']!r} (one of {', '.join(REFINE_MODES)})")
+    prob_opts = {k: o[k] for k in PROBLEM_OPTIONS if k not in ("degree", "intervals")}
+    problems = _Problems(case, prob_opts)
+    first = problems.get(o["degree"], o["intervals"])
+    guesses = (multistart_guesses(case, o["bend_amounts"], o["skew_peaks"]) if o["guesses"] is None
+               else list(o["guesses"]))
+    if not guesses:
+        raise ValueError("guesses must not be empty (None means the default multi-start)")
+    sols = [first.solve(guess=g) for g in guesses]
+    attempts = [{"guess": s.guess, "status": s.status, "success": s.success, "J": s.J,
+                 "iterations": s.iterations, "solve_time": s.solve_time} for s in sols]
+    ok = [i for i, s in enumerate(sols) if s.success]
+    if not ok:
+        failed = sorted(sols, key=lambda s: (not np.isfinite(s.J), s.J))
+        for s in failed:
+            s.mesh = [_mesh_row(s, None)]
+        return DirectResult(False, -1, RESULT_MESSAGES[-1], failed, attempts, o, dict(TOLERANCES))
+    distinct, idx = _merge([sols[i] for i in ok], case)
+    if o["refine"]:
+        refined = [_refine(problems, s, o) for s in distinct]
+        levels = {id(r[0]): r[1] for r in refined}
+        distinct, idx2 = _merge([r[0] for r in refined], case)  # two coarse minima may refine to one
+        idx = [idx2[i] for i in idx]
+    else:
+        levels = {id(s): [s] for s in distinct}
+        for s in distinct:
+            s.mesh, s.refine_converged = [_mesh_row(s, None)], None
+    for a, i in zip((attempts[i] for i in ok), idx):
+        a["solution"] = i
+    if o["second_order"]:
+        for s in distinct:
+            s.reduced_hessian = _second_order(problems, levels[id(s)])
+    order = sorted(range(len(distinct)), key=lambda i: distinct[i].J)
+    remap = {old: new for new, old in enumerate(order)}
+    distinct = [distinct[i] for i in order]
+    for a in attempts:
+        if "solution" in a:
+            a["solution"] = remap[a["solution"]]
+    status = 0 if (not o["refine"] or all(s.refine_converged for s in distinct)) else 1
+    return DirectResult(True, status, RESULT_MESSAGES[status], distinct, attempts, o, dict(TOLERANCES))

@@ -1,0 +1,66 @@
+"""The direct engine's options and tolerances: every number that bounds one thing, the option
+tables of :class:`~ocp.direct.transcription.DirectProblem` and :func:`~ocp.direct.driver.solve_direct`,
+IPOPT's success statuses and the result messages."""
+import difflib
+
+# Every number below bounds one thing; results carry the values used (DirectResult.tolerances).
+IPOPT_TOL = 1e-11  # IPOPT's scaled NLP error (dual infeasibility, complementarity) at success:
+#   the cost is scaled to O(1), so J is resolved to ~1e-11 relative, below the 1e-9 test bound
+IPOPT_CONSTR_VIOL_TOL = 1e-12  # largest collocation residual at success, in scaled states
+#   (1 = the terrain extent), i.e. 1e-12 of the extent: well below the defect of any mesh used
+IPOPT_MAX_ITER = 500  # iterations per solve; a good start converges in 10-40
+REFINE_TOL = 1e-8  # mesh refinement stops when |J_N - J_{N/2}| / |J_N| falls below this
+REFINE_MAX_INTERVALS = 800  # mesh refinement never goes beyond this many intervals
+REFINE_MAX_DEGREE = 7  # refinement by degree never goes beyond this degree
+TF_LOWER_FRACTION = 0.5  # tf >= this fraction of |goal - start| / (vmax + max wind): the true
+#   minimum time is at least |d| / (vmax + max wind) (the horizontal air speed is <= V), so
+#   the bound keeps tf away from zero without ever being active at a solution
+MERGE_J_REL = 1e-5  # two converged solves are one minimum if their J agree to this (relative) ...
+MERGE_PATH_REL = 1e-3  # ... and their paths (resampled on t / tf) to this fraction of the diagonal
+ACTIVE_BOUND_TOL = 1e-7  # a variable bound is active in the second-order check when the scaled
+#   variable is this close to it (IPOPT's interior point stays ~1e-9 off an active bound)
+RANK_TOL = 1e-10  # relative cut (on |diag R| or singular values) for the rank of the active Jacobian
+REDUCED_HESSIAN_MAX_VARIABLES = 1200  # the second-order check is dense linear algebra (QR,
+#   ~0.3 s at this size); above it, the check uses the finest refinement level below the limit
+SPEED_AT_BOUND_REL = 1e-6  # "V = vmax held": max (vmax - V) / vmax along the solution below this
+DEFECT_SUBSTEPS = 32  # RK4 substeps per interval for the a posteriori defect; the RK4 error
+#   estimate (the 16- vs 32-step difference / 15) is reported beside it and must be far smaller
+BEND_AMOUNTS = (0.15, 0.3, 0.5)  # multi-start: paths bent to each side by these fractions of |d|
+SKEW_PEAKS = (0.3, 0.7)  # ... and bent by the largest amount with the bulge's peak at these
+#   fractions of the way (two-hills has a third minimum that only a skewed start finds)
+GUESS_MARGIN = 1e-3  # bent guesses are kept this fraction of the extent inside its edges
+
+TOLERANCES = {k: v for k, v in dict(globals()).items()
+              if k.isupper() and isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+SPLINE_LOOKUP = "binary"  # knot search of casadi.bspline (scipy's knots are not equally spaced;
+#   one of ocp.terrain.SPLINE_LOOKUPS, checked by Surface.casadi_expr)
+
+# IPOPT return statuses that are a converged solution (the rest are failures, kept as results)
+SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+# DirectResult.status codes, as in scipy's solve_ivp: a table of messages
+RESULT_MESSAGES = {
+    0: "converged: every solution solved and its mesh refinement met refine_tol",
+    1: "converged, but the mesh refinement of at least one solution stopped before refine_tol "
+       "(max_intervals or max_degree reached, or a refined solve failed)",
+    -1: "no start converged: the solutions listed are the last iterates of the failed solves",
+}
+
+PROBLEM_OPTIONS = {"collocation": "legendre", "degree": 3, "intervals": 50, "speed_control": False,
+                   "max_iter": IPOPT_MAX_ITER, "ipopt_tol": IPOPT_TOL, "verbose": False,
+                   "ipopt_options": None, "spline_lookup": SPLINE_LOOKUP}
+SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "skew_peaks": SKEW_PEAKS, "refine": True,
+                 "refine_tol": REFINE_TOL, "refine_by": "intervals",
+                 "max_intervals": REFINE_MAX_INTERVALS, "max_degree": REFINE_MAX_DEGREE,
+                 "second_order": True}
+REFINE_MODES = ("intervals", "degree")
+
+
+def _check_options(given, valid, where):
+    for k in given:
+        if k not in valid:
+            near = difflib.get_close_matches(k, sorted(valid), n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise ValueError(f"{where}: unknown option {k!r}{hint}; valid options: {', '.join(sorted(valid))}")
+

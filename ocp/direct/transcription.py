@@ -1,0 +1,386 @@
+"""The direct engine's transcription: orthogonal collocation of the terrain-following problem, solved by IPOPT.
+
+Problem (Menon, Kim & Cheng): minimise
+
+    J = integral_0^tf (1 - K) + K M(x, y) dt                                     (Eq. 17)
+
+subject to the ground velocity of :func:`ocp.model.velocity` -- Eqs. (11)-(12) on the terrain
+gradient (F_x, F_y) plus the winds (u, v) of Eq. (15) -- with (x, y)(0) = start,
+(x, y)(tf) = goal, tf free, 0 <= K <= 1 (Eq. 18). Controls: the heading chi (rad, unbounded;
+chi = 0 flies toward +x and a positive chi turns toward -y, Eq. 12) and, with
+``speed_control=True``, the speed V in [vmin, vmax] (Eq. 7); otherwise V = vmax.
+
+Transcription: time is scaled to tau = t / tf in [0, 1] with tf a decision variable bounded below
+by a fraction of the shortest possible flight time; [0, 1] is cut into N equal intervals of
+length h = 1 / N; on each, the state is the degree-d Lagrange polynomial through the interval
+start and the d collocation points (Legendre or Radau, see :mod:`ocp.direct.collocation` for C, D, B)
+and the controls are free values at the collocation points. The collocation equations, in the
+scaled variables,
+
+    tf f(X_kj, U_kj) / L_s - sum_r C[r, j] X_kr / h = 0       (state derivative = dynamics)
+    X_{k+1} - sum_r D[r] X_kr = 0                               (continuity)
+    J / J_s = tf h sum_kj B[j] ((1 - K) + K M(X_kj)) / J_s      (Eq. 17 by quadrature)
+
+are built once per (case, scheme, degree, N) as one CasADi ``nlpsol`` with the dynamics as a
+single-point ``casadi.Function`` mapped over all collocation points; IPOPT uses the exact
+Hessian of the Lagrangian. The terrain is the case's own surface: the CasADi B-spline of the
+scipy spline and its exact gradient as one 3-output spline
+(:meth:`ocp.terrain.Surface.jet_bspline`: AD through the spline itself makes IPOPT's Hessian
+abort on knot lines in CasADi 3.8.2), or the closed form differentiated by AD when the
+case says ``exact = true``.
+
+Costates: with the Lagrangian f + nu^T g (CasADi's sign), the multiplier nu_kj of the
+collocation equation at point (k, j) approximates h B[j] lambda(t_kj) times the scales, so
+lambda(t_kj) = nu_kj J_s / (L_s h B[j]) (Benson et al., J. Guid. Control Dyn. 29, 2006; Garg et
+al., Automatica 46, 2010), where lambda is the costate of H = L + lambda . f (Eq. 19), the
+convention of :func:`ocp.model.hamiltonian`.
+
+Units: x, y in the case's length unit, t and tf in its time unit (length / speed), J in time
+units (the integrand is dimensionless), costates in J per length.
+"""
+import math
+import time
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from .. import model
+from .collocation import SCHEMES, Coefficients
+from .guesses import _as_path, straight_line_guess
+from .options import (IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION,
+                      _check_options)
+from .postprocess import make_solution
+from .result import DirectSolution
+from .second_order import reduced_hessian
+
+
+class _Layout:
+    """Where each block lives in the decision vector w = [tf_s, X, Xc, U] (all scaled):
+    ``tf_s`` (1), ``X`` (2, N+1) the interval-start states, ``Xc`` (2, N d) the collocation
+    states, ``U`` (nu, N d) the controls (chi, then V / vmax with speed control)."""
+
+    def __init__(self, N, d, nu):
+        self.N, self.d, self.nu = N, d, nu
+        self.shapes = {"tf_s": (1, 1), "X": (2, N + 1), "Xc": (2, N * d), "U": (nu, N * d)}
+        self.offsets, o = {}, 0
+        for k, (r, c) in self.shapes.items():
+            self.offsets[k] = (o, o + r * c)
+            o += r * c
+        self.n = o
+
+    def unpack(self, w):
+        """Blocks of w (MX or NumPy), each reshaped column-major to its shape."""
+        out = {}
+        for k, (a, b) in self.offsets.items():
+            r, c = self.shapes[k]
+            if isinstance(w, np.ndarray):
+                out[k] = w[a:b].reshape((r, c), order="F")
+            else:
+                out[k] = ca.reshape(w[a:b], r, c)
+        return out
+
+    def pack(self, blocks):
+        """The inverse of :meth:`unpack` for NumPy blocks."""
+        w = np.zeros(self.n)
+        for k, (a, b) in self.offsets.items():
+            w[a:b] = np.asarray(blocks[k], float).reshape(-1, order="F")
+        return w
+
+
+def _sparse_dm(A):
+    return ca.DM(sp.csc_matrix(A))
+
+
+class DirectProblem:
+    """The collocation NLP of one case, scheme, degree and N, built once and solved many times.
+
+    ``DirectProblem(case, collocation="legendre", degree=3, intervals=50, speed_control=False,
+    max_iter=500, ipopt_tol=1e-11, verbose=False, ipopt_options=None)``; unknown options raise
+    ValueError listing the valid ones. :meth:`solve` takes a guess (a path dict with t, x, y, chi
+    [, V], a :class:`DirectSolution` or an indirect ``Trajectory``; default the straight line) or
+    a ``warm_start`` (a solution of this same problem: its primal and dual values seed IPOPT's
+    warm-start mode). ``K`` can be changed per solve (it is an NLP parameter).
+    """
+
+    def __init__(self, case, **options):
+        _check_options(options, PROBLEM_OPTIONS, "DirectProblem")
+        o = dict(PROBLEM_OPTIONS, **options)
+        if o["collocation"] not in SCHEMES:
+            raise ValueError(f"unknown collocation {o['collocation']!r} (one of {', '.join(SCHEMES)})")
+        if int(o["intervals"]) != o["intervals"] or o["intervals"] < 1:
+            raise ValueError(f"intervals must be a positive integer, got {o['intervals']!r}")
+        self.case, self.options = case, o
+        self.scheme, self.N = o["collocation"], int(o["intervals"])
+        self.coef = Coefficients(self.scheme, o["degree"])
+        self.d = self.coef.d
+        self.speed_control = bool(o["speed_control"])
+        self.nu = 2 if self.speed_control else 1
+        self.layout = _Layout(self.N, self.d, self.nu)
+        t0 = time.perf_counter()
+        self._scales()
+        self._point_functions()
+        self._build_nlp()
+        self.build_time = time.perf_counter() - t0
+        self._warm_solver = None
+        self._second_order_functions = None
+        self._cache = {}
+
+    # ---------------------------------------------------------------- scaling
+    def _scales(self):
+        case = self.case
+        (x0, x1), (y0, y1) = case.extent
+        self.origin = np.array([x0, y0])
+        self.L_s = max(x1 - x0, y1 - y0)  # length scale: the extent
+        dist = float(np.hypot(case.goal[0] - case.start[0], case.goal[1] - case.start[1]))
+        X, Y = np.meshgrid(case.F.xg, case.F.yg, indexing="ij")
+        wmax = float(np.max(np.hypot(np.broadcast_to(case.wind_u(X, Y), X.shape),
+                                     np.broadcast_to(case.wind_v(X, Y), X.shape)))) if case.has_wind else 0.0
+        self.tf_s = max(dist, 1e-3 * self.L_s) / case.vmax  # time scale: the straight flight
+        self.tf_lb = TF_LOWER_FRACTION * max(dist, 1e-6 * self.L_s) / (case.vmax + wmax)
+        Lstart = (1 - case.K) + case.K * float(case.M(*case.start))
+        self.J_s = max(Lstart, 1e-3) * self.tf_s  # cost scale: Eq. (17) along the straight flight
+
+    # ---------------------------------------------------------------- model functions
+    def _point_functions(self):
+        """The model at one point, from :mod:`ocp.model`: dynamics (Eqs. 11-12, 15), cost rate
+        (Eq. 17) and the diagnostics H (Eq. 19), H_chi (Eq. 21), S (Eq. 27).
+
+        The dynamics are a composite: ``terrain_jet(x, y) = (F, F_x, F_y, M)`` (the B-spline and
+        its exact gradient as one 3-output spline, MX; SX and AD for closed forms) feeding an SX
+        function of the algebra of Eqs. (11)-(12) and (17), which keeps the scalar algebra and its derivatives out of the
+        MX virtual machine (about 30 % less time per IPOPT iteration on two-hills)."""
+        case = self.case
+        lookup = self.options["spline_lookup"]
+        exact = case.F.kind == "exact" and case.M.kind == "exact"
+        Sym = ca.SX if exact else ca.MX
+        X, Y = Sym.sym("x"), Sym.sym("y")
+        F_jet = case.F.casadi_jet(X, Y, lookup)  # F and its gradient, for Eqs. (11)-(12)
+        M = F_jet[0] if case.M is case.F else case.M.casadi_expr(X, Y, lookup)
+        self.terrain_jet = ca.Function("terrain_jet", [X, Y], [ca.vertcat(F_jet, M)], ["x", "y"], ["jet"])
+        xs, ys, chi, V, K = (ca.SX.sym(n) for n in ("x", "y", "chi", "V", "K"))
+        jet = ca.SX.sym("jet", 4)
+        u, v = case.wind_u(xs, ys), case.wind_v(xs, ys)
+        xdot, ydot = model.velocity(jet[1], jet[2], chi, V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
+        L = model.integrand(K, jet[3])  # Eq. (17)
+        algebra = ca.Function("algebra", [xs, ys, jet, chi, V, K], [ca.vertcat(xdot, ydot), L])
+        lx, ly = ca.SX.sym("lambda_x"), ca.SX.sym("lambda_y")
+        H = model.hamiltonian(lx, ly, K, jet[3], jet[1], jet[2], chi, V, u, v)  # Eq. (19)
+        H_chi = ca.jacobian(H, chi)  # Eq. (21): 0 on an extremal
+        S = model.switching_function(lx, ly, jet[1], jet[2], chi)  # Eq. (27)
+        H_cc = model.h_chichi(lx, ly, jet[1], jet[2], chi, V)  # Eqs. (30)-(31): Legendre-Clebsch
+        diag = ca.Function("diag", [xs, ys, jet, chi, V, K, lx, ly], [H, H_chi, S, H_cc])
+        Xm, Ym, chim, Vm, Km, lxm, lym = (Sym.sym(n) for n in ("x", "y", "chi", "V", "K", "lambda_x", "lambda_y"))
+        jm = self.terrain_jet(Xm, Ym)
+        self.dynamics = ca.Function("dynamics", [Xm, Ym, chim, Vm, Km], algebra(Xm, Ym, jm, chim, Vm, Km),
+                                    ["x", "y", "chi", "V", "K"], ["xy_dot", "L"])
+        self.diagnostics = ca.Function("diagnostics", [Xm, Ym, chim, Vm, Km, lxm, lym],
+                                       diag(Xm, Ym, jm, chim, Vm, Km, lxm, lym),
+                                       ["x", "y", "chi", "V", "K", "lambda_x", "lambda_y"],
+                                       ["H", "H_chi", "S", "H_chichi"])
+
+    def _build_nlp(self):
+        N, d, lay, co = self.N, self.d, self.layout, self.coef
+        case = self.case
+        h = 1.0 / N
+        w = ca.MX.sym("w", lay.n)
+        p = ca.MX.sym("p", 2)  # NLP parameters: K (Eq. 17) and the fixed speed V / vmax
+        blk = lay.unpack(w)
+        tf = blk["tf_s"] * self.tf_s
+        Xs, Xc, U = blk["X"], blk["Xc"], blk["U"]
+        chi = U[0, :]
+        Vs = U[1, :] if self.speed_control else ca.repmat(p[1], 1, N * d)
+        xc = self.origin[0] + self.L_s * Xc[0, :]
+        yc = self.origin[1] + self.L_s * Xc[1, :]
+        dyn = self.dynamics.map(N * d)
+        vel, L = dyn(xc, yc, chi, Vs * case.vmax, p[0])
+        # sum_r C[r, j] X_kr for all (k, j) at once: block-diagonal copies of C (the maths' C)
+        I_N = sp.identity(N, format="csc")
+        C0 = _sparse_dm(sp.kron(I_N, co.C[0:1, :]))  # (N, N d): the interval-start term
+        Cc = _sparse_dm(sp.kron(I_N, co.C[1:, :]))  # (N d, N d): the collocation-state terms
+        D0, Dc = float(co.D[0]), _sparse_dm(sp.kron(I_N, co.D[1:, None]))  # (N d, N)
+        Bq = _sparse_dm(sp.kron(np.ones((N, 1)), co.B[1:, None]))  # (N d, 1) quadrature weights
+        Xdot_poly = Xs[:, :N] @ C0 + Xc @ Cc  # = h dX/dtau at the collocation points
+        g_coll = tf * vel / self.L_s - Xdot_poly / h  # collocation of Eqs. (11)-(12) + (15), scaled
+        g_cont = Xs[:, 1:] - (Xs[:, :N] * D0 + Xc @ Dc)  # continuity
+        g_bc = ca.vertcat(Xs[:, 0], Xs[:, N])  # start and goal (their values go in lbg = ubg)
+        J = tf * h * (L @ Bq)  # Eq. (17) by the collocation quadrature
+        g = ca.vertcat(ca.vec(g_coll), ca.vec(g_cont), g_bc)
+        self._g_rows = {"coll": (0, 2 * N * d), "cont": (2 * N * d, 2 * N * d + 2 * N),
+                        "bc": (2 * N * d + 2 * N, 2 * N * d + 2 * N + 4)}
+        self.ng = g.shape[0]
+        nlp = {"x": w, "p": p, "f": J / self.J_s, "g": g}
+        self._nlp = nlp
+        self._cold_solver = None  # built on first use (refinement levels only need the warm one)
+        # bounds
+        lbw, ubw = {}, {}
+        (ex0, ex1), (ey0, ey1) = case.extent
+        lo = np.array([0.0, 0.0])
+        hi = (np.array([ex1 - ex0, ey1 - ey0])) / self.L_s
+        lbw["tf_s"], ubw["tf_s"] = self.tf_lb / self.tf_s, case.tf_max / self.tf_s
+        lbw["X"], ubw["X"] = np.repeat(lo[:, None], N + 1, 1), np.repeat(hi[:, None], N + 1, 1)
+        lbw["Xc"], ubw["Xc"] = np.repeat(lo[:, None], N * d, 1), np.repeat(hi[:, None], N * d, 1)
+        lbu = [-np.inf] + ([case.vmin / case.vmax] if self.speed_control else [])
+        ubu = [np.inf] + ([1.0] if self.speed_control else [])
+        lbw["U"] = np.repeat(np.array(lbu)[:, None], N * d, 1)
+        ubw["U"] = np.repeat(np.array(ubu)[:, None], N * d, 1)
+        self.lbw, self.ubw = lay.pack(lbw), lay.pack(ubw)
+        self.lbg = np.zeros(self.ng)
+        a, b = self._g_rows["bc"]
+        self.lbg[a:b] = np.concatenate([self._scale_xy(case.start), self._scale_xy(case.goal)])
+        self.ubg = self.lbg.copy()
+        # time fractions of the nodes
+        k = np.arange(N)
+        self.tau_coll = ((k[:, None] + co.tau_c[None, :]) * h).ravel()  # (N d,) in [0, 1]
+        self.tau_start = k * h
+
+    def _ipopt_opts(self, warm):
+        o = self.options
+        verbose = bool(o["verbose"])
+        ip = {"print_level": 5 if verbose else 0, "sb": "yes", "tol": float(o["ipopt_tol"]),
+              "constr_viol_tol": IPOPT_CONSTR_VIOL_TOL, "max_iter": int(o["max_iter"]),
+              "hessian_approximation": "exact", "linear_solver": "mumps"}
+        if warm:
+            ip.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
+                       "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6})
+        ip.update(o["ipopt_options"] or {})
+        return {"ipopt": ip, "print_time": verbose, "error_on_fail": False}
+
+    @property
+    def solver(self):
+        """The IPOPT solver (``casadi.nlpsol``) for cold starts from a guess."""
+        if self._cold_solver is None:
+            self._cold_solver = ca.nlpsol("direct", "ipopt", self._nlp, self._ipopt_opts(warm=False))
+        return self._cold_solver
+
+    def _warm(self):
+        """The solver in IPOPT's warm-start mode (built on first use, then kept)."""
+        if self._warm_solver is None:
+            self._warm_solver = ca.nlpsol("direct_warm", "ipopt", self._nlp, self._ipopt_opts(warm=True))
+        return self._warm_solver
+
+    def _unwrap_heading(self, w):
+        """The NLP only sees cos(chi) and sin(chi), so IPOPT may return single headings shifted
+        by multiples of 2 pi; unwrap them along the time-ordered collocation points (and put
+        chi(t_01) in (-pi, pi]). The multipliers are unchanged by this shift."""
+        blk = self.layout.unpack(np.array(w, float))
+        chi = np.unwrap(blk["U"][0])
+        blk["U"][0] = chi - 2 * np.pi * np.round(chi[0] / (2 * np.pi))
+        return self.layout.pack(blk)
+
+    def _scale_xy(self, p):
+        return (np.asarray(p, float) - self.origin) / self.L_s
+
+    # ---------------------------------------------------------------- guesses
+    def initial_point(self, guess=None):
+        """The scaled decision vector for a guess (see :meth:`solve`) and the guess's label."""
+        g = _as_path(straight_line_guess(self.case) if guess is None else guess)
+        lay = self.layout
+        t = g["t"] - g["t"][0]
+        tf0 = float(t[-1])
+        s = t / tf0
+        chi = np.unwrap(g["chi"])
+        V = g["V"] if "V" in g else np.full_like(s, self.case.vmax)
+
+        def at(tau):
+            return (np.interp(tau, s, g["x"]), np.interp(tau, s, g["y"]),
+                    np.interp(tau, s, chi), np.interp(tau, s, V))
+        xs, ys, _, _ = at(np.concatenate([self.tau_start, [1.0]]))
+        xc, yc, cc, vc = at(self.tau_coll)
+        blocks = {"tf_s": tf0 / self.tf_s,
+                  "X": self._scale_xy(np.c_[xs, ys]).T,
+                  "Xc": self._scale_xy(np.c_[xc, yc]).T,
+                  "U": np.vstack([cc] + ([np.clip(vc, self.case.vmin, self.case.vmax) / self.case.vmax]
+                                         if self.speed_control else []))}
+        w0 = lay.pack(blocks)
+        return np.clip(w0, self.lbw, self.ubw), g["label"]
+
+    def initial_multipliers(self, costates, tf, w0, K):
+        """Multipliers for a warm start from a path with costates (a solution on another mesh,
+        or an indirect extremal): ``costates`` {t, lambda_x, lambda_y} of a path of duration
+        ``tf``, interpolated in t / tf and mapped by the relations the collocation multipliers satisfy
+        (module docstring): collocation nu_kj = lambda(t_kj) L_s h B_j / J_s, continuity
+        -lambda(t_{k+1}) L_s / J_s, start -lambda(0) L_s / J_s, goal +lambda(tf) L_s / J_s;
+        the speed-bound multipliers from the switching function (Eq. 27),
+        -tf h B_j vmax S / J_s."""
+        N, d, co = self.N, self.d, self.coef
+        s_old = np.asarray(costates["t"], float) / tf
+        lam = lambda tau: np.vstack([np.interp(tau, s_old, np.asarray(costates[k], float))  # noqa: E731
+                                     for k in ("lambda_x", "lambda_y")])
+        sc = self.L_s / self.J_s
+        Bw = np.tile(co.B[1:], N)
+        lam_c = lam(self.tau_coll)
+        nu = lam_c * sc * (1.0 / N) * Bw[None, :]
+        mu = -lam(self.tau_start + 1.0 / N) * sc
+        bc = np.concatenate([-lam(np.array([0.0]))[:, 0] * sc, lam(np.array([1.0]))[:, 0] * sc])
+        lam_g0 = np.concatenate([nu.reshape(-1, order="F"), mu.reshape(-1, order="F"), bc])
+        lam_x0 = np.zeros(self.layout.n)
+        if self.speed_control:
+            blk = self.layout.unpack(w0)
+            Xc = self.origin[:, None] + self.L_s * blk["Xc"]
+            tf = float(blk["tf_s"][0, 0]) * self.tf_s
+            S = np.asarray(self.diagnostics.map(N * d)(Xc[0], Xc[1], blk["U"][0], blk["U"][1] * self.case.vmax,
+                                                       K, lam_c[0], lam_c[1])[2]).ravel()
+            lx = self.layout.unpack(lam_x0)
+            lx["U"][1] = -tf * (1.0 / N) * Bw * self.case.vmax * S / self.J_s
+            lam_x0 = self.layout.pack(lx)
+        return lam_g0, lam_x0
+
+    # ---------------------------------------------------------------- solving
+    def solve(self, guess=None, warm_start=None, K=None, second_order=False):
+        """Solve from ``guess`` (default: the straight line) or from ``warm_start`` (a
+        :class:`DirectSolution` of this problem). Never raises on non-convergence: the result's
+        ``success`` and ``status`` say what IPOPT did. ``K`` overrides the case's weight."""
+        Kv = self.case.K if K is None else float(K)
+        if not 0.0 <= Kv <= 1.0:
+            raise ValueError(f"K must satisfy 0 <= K <= 1 (Eq. 18), got {K!r}")
+        p = np.array([Kv, 1.0])
+        args = {"lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg, "p": p}
+        if warm_start is not None:
+            if not isinstance(warm_start, DirectSolution) or warm_start.w is None \
+                    or warm_start.w.size != self.layout.n:
+                raise ValueError("warm_start must be a DirectSolution of this same problem "
+                                 "(same collocation, degree, intervals and speed control)")
+            solver, label = self._warm(), f"warm start from {warm_start.guess or 'a solution'}"
+            args.update(x0=warm_start.w, lam_g0=warm_start.lam_g, lam_x0=warm_start.lam_x)
+        else:
+            g = _as_path(straight_line_guess(self.case) if guess is None else guess)
+            w0, label = self.initial_point(g)
+            args.update(x0=w0)
+            if "costates" in g:  # primal and dual values from the guess, IPOPT's warm mode
+                tf_g = float(g["t"][-1] - g["t"][0])
+                args["lam_g0"], args["lam_x0"] = self.initial_multipliers(g["costates"], tf_g, w0, Kv)
+                solver = self._warm()
+            else:
+                solver = self.solver
+        t0 = time.perf_counter()
+        try:
+            out = solver(**args)
+            stats = solver.stats()
+            status = str(stats.get("return_status", "unknown"))
+            iters = int(stats.get("iter_count", -1))
+            w = np.asarray(out["x"]).ravel()
+            lam_g = np.asarray(out["lam_g"]).ravel()
+            lam_x = np.asarray(out["lam_x"]).ravel()
+            gval = np.asarray(out["g"]).ravel()
+            message = f"IPOPT: {status}"
+        except RuntimeError as err:  # an evaluation error inside CasADi: a failed result
+            status, iters = "CasADi_Error", -1
+            w = args.get("x0", np.zeros(self.layout.n))
+            lam_g, lam_x = np.zeros(self.ng), np.zeros(self.layout.n)
+            gval = np.full(self.ng, np.nan)
+            message = f"CasADi error: {str(err).splitlines()[0] if str(err) else type(err).__name__}"
+        solve_time = time.perf_counter() - t0
+        w = self._unwrap_heading(w)
+        success = status in SUCCESS_STATUSES
+        viol = float(np.max(np.maximum(np.maximum(self.lbg - gval, gval - self.ubg), 0.0))) \
+            if np.all(np.isfinite(gval)) else math.nan
+        sol = make_solution(self, w, lam_g, lam_x, Kv, success, status, message, iters, solve_time,
+                                  viol * self.L_s, label)
+        if second_order and success:
+            sol.reduced_hessian = self.reduced_hessian(sol, Kv)
+        return sol
+
+    def reduced_hessian(self, sol, K=None):
+        """The second-order check at ``sol`` (:func:`ocp.direct.second_order.reduced_hessian`)."""
+        return reduced_hessian(self, sol, K)
