@@ -456,3 +456,20 @@ def test_bad_stop_after_is_a_clear_error(hills, bad, match):
     k = EulerKernel(hills)
     with pytest.raises(ValueError, match=match):
         k.misses([0.0, 0.1, 0.2], stop_at_closest=False, approaches=2, stop_after=bad)
+
+
+def test_both_shooters_share_one_interface_and_one_rhs_shape(hills):
+    """The kernel and the reference shooter are both :class:`indirect.shooter.Shooter`s, and
+    their ``rhs`` takes states one per column -- shape (4, n) or (4,) -- and returns that shape
+    with the same numbers (the kernel's spline evaluator against scipy's, as above)."""
+    from indirect.reference import ReferenceShooter
+    from indirect.shooter import Shooter
+    k, ref = EulerKernel(hills), ReferenceShooter(hills)
+    assert isinstance(k, Shooter) and isinstance(ref, Shooter)
+    Z = _states(hills, 30, np.random.default_rng(5)).T  # (4, 30)
+    a, b = k.rhs(Z), ref.rhs(Z)
+    assert a.shape == b.shape == (4, 30)
+    scale = np.maximum(np.abs(b).max(axis=1, keepdims=True), 1.0)
+    assert np.all(np.abs(a - b) <= RHS_SPLINE_TOL * scale)
+    assert k.rhs(Z[:, 0]).shape == ref.rhs(Z[:, 0]).shape == (4,)
+    np.testing.assert_array_equal(k.rhs(Z[:, 0]), a[:, 0])  # one state: the same numbers
