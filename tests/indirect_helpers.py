@@ -6,6 +6,9 @@ from ocp.case import load_case
 from indirect.reference import ReferenceShooter
 
 SHOOTERS = ("kernel", "reference")
+# the same, with the reference variant in the slow tier: for tests that take seconds on the
+# reference shooter (scipy per shot); the kernel variant proves the same numbers in the default tier
+SHOOTERS_SLOW_REFERENCE = ("kernel", pytest.param("reference", marks=pytest.mark.slow))
 
 
 def make_shooter(case, name, heading_rate="exact"):

@@ -105,6 +105,17 @@ def test_readme_quick_start_is_two_commands():
     assert "sed -n 1p" in ci and "sed -n 2p" in ci
 
 
+def test_two_test_tiers_and_ci_runs_both():
+    """The default run leaves out the tests marked slow (pyproject's addopts), the marker is
+    registered, and .ci/run also runs the slow tier and fails on "no tests collected" (exit 5)."""
+    import tomllib
+    ini = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert "-m 'not slow'" in ini["addopts"]
+    assert any(m.startswith("slow:") for m in ini["markers"])
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "pytest -q -m slow" in ci and '"$rc" -eq 5' in ci
+
+
 def test_atomic_write_has_usual_permissions(tmp_path):
     import os
     p = tmp_path / "r.json"

@@ -10,7 +10,7 @@ import pytest
 from ocp.case import load_case
 from indirect import conjugate as cj
 from tests import oracles
-from tests.indirect_helpers import SHOOTERS, make_shooter
+from tests.indirect_helpers import SHOOTERS, SHOOTERS_SLOW_REFERENCE, make_shooter
 
 LOCATION_TOL = 1e-6  # length units: conjugate point against the antipode (the target)
 J_TOL = 1e-6  # J at the conjugate point against pi
@@ -30,7 +30,7 @@ def sphere():
     return load_case("sphere")
 
 
-@pytest.mark.parametrize("shooter", SHOOTERS)
+@pytest.mark.parametrize("shooter", SHOOTERS_SLOW_REFERENCE)
 @pytest.mark.parametrize("chi0,tf", SPHERE_RUNS)
 def test_sphere_conjugate_point_is_the_antipode(sphere, shooter, chi0, tf):
     sh = make_shooter(sphere, shooter)
@@ -54,7 +54,7 @@ def test_flat_terrain_has_no_conjugate_point(shooter):
     np.testing.assert_allclose(res.D, case.vmax ** 2 * res.t, rtol=1e-9, atol=1e-13)
 
 
-@pytest.mark.parametrize("shooter", SHOOTERS)
+@pytest.mark.parametrize("shooter", SHOOTERS_SLOW_REFERENCE)
 @pytest.mark.parametrize("name,chi0,tf,h", [("two-hills", 0.8081473909171316, 1.0030189357545163, 1e-6),
                                             ("two-hills", -0.7240951982779444, 1.3599247775033187, 1e-6),
                                             ("sphere", 2.3, 3.5, 1e-5)])

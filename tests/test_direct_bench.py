@@ -2,6 +2,8 @@
 reported, not asserted)."""
 import json
 
+import pytest
+
 from ocp.direct.bench import opti_naive_solve, run_bench, _case
 
 
@@ -14,6 +16,7 @@ def test_naive_baseline_solves_the_same_problem():
     assert abs(J - s.J) < 1e-8 * s.J  # same transcription, same minimum from the same start
 
 
+@pytest.mark.slow  # the bench's quick run
 def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
     out = run_bench(tmp_path, quick=True)
     text = (tmp_path / "bench-direct.json").read_text()

@@ -8,6 +8,8 @@ import pytest
 from ocp.case import load_case
 from ocp.direct import solve_direct
 
+pytestmark = pytest.mark.slow  # both engines on a whole case, every minimum refined
+
 AGREE_J_REL = 1e-8  # issue 4: "the refined J agrees with the indirect engine's best extremal to 1e-8"
 AGREE_TF_REL = 1e-7  # tf is flatter in the cost than J
 

@@ -21,6 +21,7 @@ def flat_run(tmp_path_factory):
     return r, out
 
 
+@pytest.mark.slow  # a whole case end to end
 def test_run_agrees_and_writes_complete_result(flat_run):
     r, out = flat_run
     assert r.returncode == 0, r.stderr
@@ -44,6 +45,7 @@ PLANE_ON_A_LATTICE_COLUMN = {"terrain.exact": False, "terrain.slope_x": 0.0, "st
                              "goal": [0.5, 0.9]}
 
 
+@pytest.mark.slow  # a whole case end to end
 def test_run_on_a_lattice_column_of_a_gridded_plane():
     """A gridded (spline) plane flown along the lattice column x = 0.5: every collocation point
     of the straight-line start sits on a knot line, where CasADi 3.8.2 aborted the whole run
@@ -69,6 +71,7 @@ def test_run_on_a_lattice_column_of_a_gridded_plane():
     assert res["direct"][0] == pytest.approx(exact, rel=1e-9) and res["verdict"] == "agree"
 
 
+@pytest.mark.slow  # a whole case end to end
 def test_run_disagrees_with_exit_3_beyond_tolerance(tmp_path):
     """A zero path tolerance cannot hold: the engines' paths are different discretisations (the
     direct one a collocation polynomial, the indirect one an integrator's nodes), so their
@@ -94,6 +97,7 @@ def test_internal_error_is_exit_1_one_line(monkeypatch, capsys):
     assert len(err) == 1 and "internal error: RuntimeError: simulated bug" in err[0]
 
 
+@pytest.mark.slow  # a whole case end to end
 def test_engine_failure_is_a_result_not_a_crash(monkeypatch):
     import indirect.engine as ie
 
@@ -107,6 +111,7 @@ def test_engine_failure_is_a_result_not_a_crash(monkeypatch):
             in res["reasons"])
 
 
+@pytest.mark.slow  # a whole case end to end
 def test_sphere_conjugate_points_flagged_and_direct_leaves_them():
     """On the stereographic sphere every extremal from p that passes the antipode -p/|p|^2 has its
     conjugate point there; started on such an extremal the direct engine leaves it for the short

@@ -7,6 +7,7 @@ import pytest
 from indirect.bench import run
 
 
+@pytest.mark.slow  # the bench's quick run
 def test_run_quick_writes_sorted_json_and_markdown(tmp_path):
     out = run(tmp_path, quick=True)
     text = (tmp_path / "bench-indirect.json").read_text()

@@ -12,7 +12,8 @@ from ocp.io import dumps_json
 from indirect.engine import solve_indirect
 from compare.figures import plot_indirect
 from tests import oracles
-from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter, modified_case
+from tests.indirect_helpers import (SHOOTERS, SHOOTERS_SLOW_REFERENCE, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter,
+                                   modified_case)
 
 RESIDUAL_TOL = 1e-12  # |H| and |H_chi| along an extremal (zero by construction, Eqs. 21-22)
 EL_TOL = 1e-9  # Euler-Lagrange residual (Eq. 20) of the exact law along its extremals
@@ -21,7 +22,7 @@ COSTATE_ATOL = 1e-14  # costates (|lambda| ~ 1) against their closed form: round
 EXTREMAL_KEYS = {"chi0", "J", "tf", "miss", "local_min", "conjugate", "path", "checks"}
 
 
-@pytest.fixture(scope="module", params=SHOOTERS)
+@pytest.fixture(scope="module", params=SHOOTERS_SLOW_REFERENCE)
 def sphere_result(request):
     case = modified_case("sphere", goal=SPHERE_NEAR_ANTIPODE_GOAL)
     res = solve_indirect(case, shooter="auto" if request.param == "kernel" else "reference", n_scan=120,

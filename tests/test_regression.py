@@ -4,7 +4,11 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from conftest import ROOT
+
+pytestmark = pytest.mark.slow  # every shipped case end to end, in a subprocess
 
 BASELINE = ROOT / "tests" / "data" / "baseline.json"
 CASES = sorted(json.loads(BASELINE.read_text())["cases"])

@@ -32,6 +32,7 @@ def test_bad_spec(tmp_path, text, fld):
     assert err.value.field == fld
 
 
+@pytest.mark.slow  # a sweep of whole cases in worker processes
 def test_crash_and_timeout_are_recorded_and_the_rest_go_on(tmp_path):
     from harness_fakes import runner_mixed
     spec = _spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.5, 0.7, 0.99]\n[options]\ntime_limit = 3\n')
@@ -62,6 +63,7 @@ def test_rerun_skips_finished_jobs(tmp_path):
     assert len((out / "ran.txt").read_text().split()) == 2
 
 
+@pytest.mark.slow  # a sweep of whole cases in worker processes
 def test_dask_executor_on_a_local_cluster(tmp_path):
     """The same sweep through a Dask scheduler (a local cluster started here) gives the same rows."""
     distributed = pytest.importorskip("dask.distributed")
@@ -83,6 +85,7 @@ def test_dask_executor_needs_scheduler(tmp_path):
         run_sweep(spec, tmp_path / "o", progress=None, executor="dask", scheduler=None)
 
 
+@pytest.mark.slow  # a sweep of whole cases in worker processes
 def test_real_sweep_over_K_and_goals(tmp_path):
     """The real engines in worker processes: flat terrain over two K values and two goals; the
     indirect J matches the closed form ((1-K) + K F) |d| / V for each job."""
