@@ -376,7 +376,7 @@ class DirectProblem:
         viol = float(np.max(np.maximum(np.maximum(self.lbg - gval, gval - self.ubg), 0.0))) \
             if np.all(np.isfinite(gval)) else math.nan
         sol = make_solution(self, w, lam_g, lam_x, Kv, success, status, message, iters, solve_time,
-                                  viol * self.L_s, label)
+                            viol * self.L_s, label)
         if second_order and success:
             sol.reduced_hessian = self.reduced_hessian(sol, Kv)
         return sol
