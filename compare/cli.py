@@ -1,16 +1,21 @@
 """The ``tfcheck`` command line: argparse subcommands and a dispatch table.
 
 The library raises :class:`~ocp.errors.CaseError` for bad input; only this module turns it into
-one line on stderr and exit code 2. Exit codes: 0 success (or "agree"), 1 internal error,
-2 bad input, 3 disagreement found.
+one line on stderr and exit code 2. Exit codes: 0 success (or "agree", or a run of one engine,
+which has no verdict), 1 internal error, 2 bad input, 3 disagreement (or regression) found,
+4 time limit reached (``tfcheck run --time-limit``), 130 interrupted (Ctrl-C or SIGTERM).
+Summaries and the paths written go to stdout; progress, warnings and errors to stderr.
 """
 import argparse
+import signal
 import sys
 
 from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
 from ocp.errors import CaseError
 
-EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE = 0, 1, 2, 3
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shells' convention; SIGTERM ends the same way
+CASE_HELP = "a case file (TOML, see README 'Case files'), or the name of a shipped case (`tfcheck cases`)"
 
 
 def cmd_validate(args):
@@ -37,16 +42,8 @@ def _tolerances(args):
 
 
 def _output_dir(path):
-    """Create the output folder ``path`` now, before any work: a folder that cannot be made is
-    bad input (exit 2), not an internal error after the engines have run."""
-    from pathlib import Path
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise CaseError("--out", f"cannot create the folder {str(out)!r}: {err.strerror or err}") \
-            from None
-    return out
+    from ocp.io import make_output_dir
+    return make_output_dir(path)
 
 
 def _int_in(lo, hi=None):
@@ -76,11 +73,27 @@ def _direct_options(args):
 
 def _engines(text):
     from .run import check_engines
-    return check_engines([e.strip() for e in text.split(",") if e.strip()])
+    names = [e.strip() for e in text.split(",")]
+    if not any(names) or not all(names):
+        raise CaseError("--engines", f"must be a comma-separated list of engines (indirect, direct), got {text!r}")
+    return check_engines(names)
 
 
 def _exit_for(result):
+    if result.get("status") == "timeout":
+        return EXIT_TIMEOUT
     return EXIT_DISAGREE if result.get("verdict") == "disagree" else EXIT_OK
+
+
+def _positive_seconds(text):
+    """An argparse type: a positive, finite number of seconds."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not 0 < v < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
+    return v
 
 
 def cmd_run(args):
@@ -89,27 +102,39 @@ def cmd_run(args):
     case = load_case(args.case)
     tol = _tolerances(args)
     engines = _engines(args.engines)
+    if args.time_limit is not None:
+        from .timed import check_time_limit
+        check_time_limit(args.time_limit)
     out = _output_dir(args.out)
     result = run_case(case, engines=engines, out_dir=out, tol=tol, heading_rate=args.heading_rate,
-                      direct_options=_direct_options(args), report=not args.no_report)
-    _say_result(case.name, result, args.out)
+                      direct_options=_direct_options(args), report=not args.no_report,
+                      time_limit=args.time_limit)
+    _say_result(case.name, result, out, report=not args.no_report)
     return _exit_for(result)
 
 
-def _say_result(name, result, out):
+def _say_result(name, result, out, report=True):
+    """The run's summary on stdout: counts, verdict, reasons, the files written."""
     v = result.get("verdict")
     parts = [f"{name}:"]
     if "indirect" in result:
         parts.append(f"{len(result['indirect'].get('extremals', []))} extremal(s)")
     if "direct" in result:
         parts.append(f"{sum(1 for s in result['direct'].get('solutions', []) if s.get('success'))} direct minimum(s)")
-    if v:
+    if result.get("status") == "timeout":
+        parts.append(f"TIMEOUT after {result['time_limit']:g} s (what finished is in result.json)")
+    elif v:
         parts.append(f"verdict {v.upper()}")
-    sys.stderr.write(" ".join(parts) + "\n")
+    else:
+        parts.append("no verdict (one engine)")
+    print(" ".join(parts))
     for r in result.get("reasons", []):
-        sys.stderr.write(f"  reason: {r}\n")
-    if out:
-        sys.stderr.write(f"  wrote {out}/result.json\n")
+        print(f"  reason: {r}")
+    for w in result.get("warnings", []):
+        sys.stderr.write(f"  warning: {w}\n")
+    print(f"result: {out / 'result.json'}")
+    if report:
+        print(f"report: {out / 'report.md'}")
 
 
 def cmd_demo(args):
@@ -155,11 +180,19 @@ def cmd_bench(args):
 
 
 def cmd_sweep(args):
-    from .sweep import load_spec, run_sweep
-    load_spec(args.spec)  # a bad spec is bad input before the output folder is made
-    rows = run_sweep(args.spec, _output_dir(args.out), workers=args.workers, progress=sys.stderr,
-                     executor=args.executor, scheduler=args.scheduler)
-    print(f"{len(rows)} jobs; summary: {args.out}/summary.md")
+    from pathlib import Path
+    from .sweep import run_sweep
+    # bad input (executor/scheduler, the spec, every job, an unreachable scheduler, the folder)
+    # is found by run_sweep before anything is written
+    rows = run_sweep(args.spec, args.out, workers=args.workers, progress=sys.stderr,
+                     executor=args.executor, scheduler=args.scheduler, retry=not args.no_retry,
+                     single_thread=False if args.threaded_workers else None)
+    counts = {}
+    for r in rows:
+        lab = r.get("verdict") if r["status"] == "done" and r.get("verdict") else r["status"]
+        counts[lab] = counts.get(lab, 0) + 1
+    print(f"{len(rows)} jobs: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
+    print(f"summary: {Path(args.out) / 'summary.md'}")
     bad = [r for r in rows if r["status"] != "done" or r.get("verdict") == "disagree"]
     return EXIT_DISAGREE if bad else EXIT_OK
 
@@ -199,70 +232,114 @@ class _Parser(argparse.ArgumentParser):
 
 def _add_tol(p):
     p.add_argument("--tol", action="append", metavar="NAME=VALUE",
-                   help="override an agreement tolerance (see README), repeatable")
+                   help="override an agreement tolerance (README 'Default tolerances'), repeatable")
+
+
+class _Help(argparse.HelpFormatter):
+    """Help that shows each option's default (flags, and options whose default is the engine's
+    own, say it in their text)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if (action.default not in (None, False, argparse.SUPPRESS) and "%(default)" not in text
+                and "default" not in text and action.option_strings):
+            text += " (default: %(default)s)"
+        return text
+
+
+OUT_HELP = "output folder (created if missing) for result.json, report.md and the figures"
 
 
 def build_parser():
-    p = _Parser(prog="tfcheck", description="Terrain-following optimal trajectories, solved two ways and compared.")
-    p.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    v = sub.add_parser("validate", help="check case files and print the normalised problem (JSON)")
-    v.add_argument("cases", nargs="+", metavar="CASE", help="a case file, or the name of a shipped case")
-    sub.add_parser("cases", help="list the shipped cases")
-    r = sub.add_parser("run", help="run the engines on one case, judge agreement, write result.json and a report")
-    r.add_argument("case", metavar="CASE")
-    r.add_argument("--out", required=True, metavar="DIR")
-    r.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct (default both)")
+    from ocp import __version__
+    # --debug is accepted before and after the subcommand (SUPPRESS: a subcommand's absent flag
+    # does not reset the top-level one)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                        help="show tracebacks of internal errors")
+    p = _Parser(prog="tfcheck", parents=[common], formatter_class=_Help,
+                description="Terrain-following optimal trajectories, solved two ways and compared. "
+                            "Exit codes: 0 agree (or one engine run), 1 internal error, 2 bad input, "
+                            "3 disagreement or regression, 4 time limit reached, 130 interrupted.")
+    p.add_argument("--version", action="version", version=f"tfcheck {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+
+    def add(name, help_text):
+        return sub.add_parser(name, help=help_text, description=help_text, parents=[common], formatter_class=_Help)
+    v = add("validate", "check case files and print the normalised problem (JSON)")
+    v.add_argument("cases", nargs="+", metavar="CASE", help=CASE_HELP)
+    add("cases", "list the shipped cases")
+    r = add("run", "run the engines on one case, judge agreement, write result.json and a report")
+    r.add_argument("case", metavar="CASE", help=CASE_HELP)
+    r.add_argument("--out", required=True, metavar="DIR", help=OUT_HELP)
+    r.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct")
     r.add_argument("--heading-rate", default="exact", choices=["exact", "paper"],
-                   help="indirect engine's chi_dot: exact law (default) or Eq. (25) as printed")
-    r.add_argument("--collocation", choices=["legendre", "radau"])
+                   help="indirect engine's chi_dot: the exact law or Eq. (25) as printed")
+    r.add_argument("--collocation", choices=["legendre", "radau"], help="direct engine (default: legendre)")
     r.add_argument("--degree", type=_int_in(MIN_DEGREE, MAX_DEGREE),
-                   help="direct engine: collocation degree")
-    r.add_argument("--intervals", type=_int_in(1), help="direct engine: intervals of the first mesh")
+                   help="direct engine: collocation degree (default: 3)")
+    r.add_argument("--intervals", type=_int_in(1), help="direct engine: intervals of the first mesh (default: 50)")
     r.add_argument("--speed-control", action="store_true", help="direct engine: V in [vmin, vmax] as a second control")
+    r.add_argument("--time-limit", type=_positive_seconds, metavar="SECONDS",
+                   help="stop the engines after this long: result.json says status timeout and keeps what "
+                        "finished, exit code 4 (default: no limit)")
     r.add_argument("--no-report", action="store_true", help="write result.json only")
     _add_tol(r)
-    d = sub.add_parser("demo", help="run the shipped default cases end to end and write the report")
-    d.add_argument("--out", metavar="DIR", help="default: a new folder in the working directory")
+    d = add("demo", "run the shipped default cases end to end and write the report")
+    d.add_argument("--out", metavar="DIR", help=OUT_HELP + " (default: a new folder tfcheck-demo-<date> here)")
     _add_tol(d)
-    rp = sub.add_parser("report", help="regenerate the validation report over the shipped cases")
-    rp.add_argument("cases", nargs="*", metavar="CASE", help="default: every shipped case")
-    rp.add_argument("--out", default="reports", metavar="DIR")
+    rp = add("report", "regenerate the validation report over the shipped cases")
+    rp.add_argument("cases", nargs="*", metavar="CASE", help=CASE_HELP + " (default: every shipped case)")
+    rp.add_argument("--out", default="reports", metavar="DIR", help=OUT_HELP)
     _add_tol(rp)
-    b = sub.add_parser("bench", help="benchmarks (medians, beside plain baselines) written to DIR")
-    b.add_argument("--out", default="reports", metavar="DIR")
-    b.add_argument("--engine", default="all", choices=["all", "indirect", "direct"])
+    b = add("bench", "benchmarks (medians, beside plain baselines) written to DIR")
+    b.add_argument("--out", default="reports", metavar="DIR", help="output folder for bench-*.md")
+    b.add_argument("--engine", default="all", choices=["all", "indirect", "direct"], help="which benchmarks")
     b.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
-    s = sub.add_parser("sweep", help="a batch over cases, K values and goals, in parallel")
-    s.add_argument("spec", metavar="SPEC")
-    s.add_argument("--out", required=True, metavar="DIR")
-    s.add_argument("--workers", type=_int_in(1), default=1)
-    s.add_argument("--executor", default="process", choices=["process", "dask"])
-    s.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (with --executor dask)")
-    c = sub.add_parser("check", help="compare runs against a stored baseline; exit 3 on a regression")
-    c.add_argument("cases", nargs="+", metavar="CASE")
-    c.add_argument("--baseline", required=True, metavar="FILE")
+    s = add("sweep", "a batch over cases, K values and goals, in parallel")
+    s.add_argument("spec", metavar="SPEC", help="a sweep spec (TOML, see README 'Sweeps')")
+    s.add_argument("--out", required=True, metavar="DIR",
+                   help="output folder (created if missing; reused to resume) for sweep.jsonl, "
+                        "summary.md, summary.png and jobs/KEY/result.json")
+    s.add_argument("--workers", type=_int_in(1), default=1, help="jobs run at once (process executor)")
+    s.add_argument("--executor", default="process", choices=["process", "dask"],
+                   help="where the jobs run: child processes here, or tasks on a Dask cluster")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (only with --executor dask)")
+    s.add_argument("--no-retry", action="store_true", help="on a rerun, keep failed and timed-out jobs as they are")
+    s.add_argument("--threaded-workers", action="store_true",
+                   help="let each of several workers use every core (default: one BLAS/kernel thread each)")
+    c = add("check", "compare runs against a stored baseline; exit 3 on a regression")
+    c.add_argument("cases", nargs="+", metavar="CASE", help=CASE_HELP)
+    c.add_argument("--baseline", required=True, metavar="FILE", help="the baseline JSON file")
     c.add_argument("--update-baseline", action="store_true", help="create or rewrite the baseline")
-    c.add_argument("--engines", default="indirect,direct")
+    c.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct")
     _add_tol(c)
     return p
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    debug = getattr(args, "debug", False)
+    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run like Ctrl-C
     try:
         return COMMANDS[args.command](args)
     except CaseError as err:
         sys.stderr.write(f"tfcheck: error: {err}\n")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        sys.stderr.write("tfcheck: interrupted\n")
-        return EXIT_INTERNAL
+    except KeyboardInterrupt:  # workers are stopped where they are started (finally clauses)
+        sys.stderr.write("\ntfcheck: interrupted\n")
+        return EXIT_INTERRUPTED
     except Exception as exc:  # an internal error: one line, exit 1 (--debug shows the traceback)
-        if args.debug:
+        if debug:
             raise
         sys.stderr.write(f"tfcheck: internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)\n")
         return EXIT_INTERNAL
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -62,34 +62,57 @@ def run_direct(case, warm_paths=(), **options):
     return out, res
 
 
-def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
-             direct_options=None, indirect_options=None, report=True):
-    """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
-    report with figures when ``report``) if ``out_dir`` is given. Returns the result dict."""
-    engines = check_engines(engines)
-    result = {"schema_version": SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
-              "tolerances": tol.to_dict(), "timings": {}}
-    objects = {}
-    warm = []
+def run_engines(case, engines, heading_rate="exact", direct_options=None, indirect_options=None,
+                emit=None):
+    """The engines' JSON sections, ``{engine: section}``, and their timings. ``emit(engine,
+    section, seconds)`` is called as each engine finishes (how a time-limited child reports what
+    finished). An engine that raises is recorded as a failed section, not raised."""
+    sections, timings, warm = {}, {}, []
     if "indirect" in engines:
         t0 = time.perf_counter()
         try:
-            result["indirect"], objects["indirect"] = run_indirect(case, heading_rate, **(indirect_options or {}))
+            sections["indirect"], _ = run_indirect(case, heading_rate, **(indirect_options or {}))
             # each extremal's path and costates (Eqs. 23-24): with the costates the direct engine
             # starts IPOPT's multipliers warm too, and holds shallow minima it would slide off cold
             warm = [{**{k: e["path"][k] for k in ("t", "x", "y", "chi")}, "costates": e.get("costates")}
-                    for e in result["indirect"]["extremals"]]
+                    for e in sections["indirect"]["extremals"]]
         except Exception as exc:  # noqa: BLE001 -- recorded, not raised
-            result["indirect"] = {"heading_rate": heading_rate, "extremals": [], **_engine_failure(exc)}
-        result["timings"]["indirect"] = time.perf_counter() - t0
+            sections["indirect"] = {"heading_rate": heading_rate, "extremals": [], **_engine_failure(exc)}
+        timings["indirect"] = time.perf_counter() - t0
+        if emit:
+            emit("indirect", sections["indirect"], timings["indirect"])
     if "direct" in engines:
         t0 = time.perf_counter()
         try:
-            result["direct"], objects["direct"] = run_direct(case, warm, **(direct_options or {}))
+            sections["direct"], _ = run_direct(case, warm, **(direct_options or {}))
         except Exception as exc:  # noqa: BLE001
-            result["direct"] = {"solutions": [], "warm_starts": [], **_engine_failure(exc)}
-        result["timings"]["direct"] = time.perf_counter() - t0
-    if "indirect" in engines and "direct" in engines:
+            sections["direct"] = {"solutions": [], "warm_starts": [], **_engine_failure(exc)}
+        timings["direct"] = time.perf_counter() - t0
+        if emit:
+            emit("direct", sections["direct"], timings["direct"])
+    return sections, timings
+
+
+def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
+             direct_options=None, indirect_options=None, report=True, time_limit=None):
+    """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
+    report with figures when ``report``) if ``out_dir`` is given. Returns the result dict, whose
+    ``status`` is "complete", or "timeout" when ``time_limit`` (seconds) ran out first: the
+    engines then run in a child process that is stopped at the limit (:mod:`compare.timed`), and
+    the result holds the sections that finished (the rest say ``"status": "timeout"``), no verdict."""
+    engines = check_engines(engines)
+    result = {"schema_version": SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
+              "tolerances": tol.to_dict(), "status": "complete"}
+    args = (case, engines, heading_rate, direct_options, indirect_options)
+    if time_limit is None:
+        sections, timings = run_engines(*args)
+    else:
+        from .timed import run_engines_timed
+        sections, timings, finished = run_engines_timed(args, time_limit)
+        if not finished:
+            result.update(status="timeout", time_limit=float(time_limit))
+    result.update(sections, timings=timings)
+    if result["status"] == "complete" and "indirect" in engines and "direct" in engines:
         H_scale = max(abs((1 - case.K) + case.K * float(case.M.Z.max())), 1e-300)
         cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, H_scale)
         result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
@@ -101,6 +124,6 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         out_dir.mkdir(parents=True, exist_ok=True)
         if report:
             from .report import write_report
-            result["figures"] = write_report(case, result, objects, out_dir)
+            result["figures"] = write_report(case, result, {}, out_dir)
         atomic_write_json(out_dir / "result.json", result, compact=True)
     return result

@@ -12,15 +12,19 @@ A sweep spec is a TOML file::
     engines = ["indirect", "direct"]   # default both
     time_limit = 300                   # seconds per job (default 600)
 
-Each job (case x K x goal) runs in its own process; its row is appended to ``DIR/sweep.jsonl``
-as soon as it finishes (``status``: ``"done"``, ``"error"`` with the message, ``"timeout"``, or
-``"crashed"`` with the exit code), and the rest go on. A rerun skips jobs already in the file.
-At the end ``DIR/summary.md`` and ``DIR/summary.png`` (verdicts over the swept parameters) are
-written atomically.
+Every job (case x K x goal) is loaded and validated before any runs (a bad one is a CaseError
+naming the job and the field), and is keyed by the hash of its normalised case
+(:func:`ocp.case.case_hash`, lattice values included) and of the options that change its result
+(the engines). Each job runs in its own child process (:mod:`compare.jobs`); its row is appended
+to ``DIR/sweep.jsonl`` as soon as it ends (``status``: ``"done"``, ``"error"`` with the message,
+``"timeout"`` or ``"crashed"`` with the exit code) and its ``result.json`` is kept in
+``DIR/jobs/KEY/``. A rerun skips the jobs whose latest row for the same key is ``"done"``,
+retries the failed and timed-out ones (unless ``retry=False``), and runs edited jobs afresh
+(their key changed). ``DIR/summary.md`` and ``DIR/summary.png`` show the spec's current jobs.
 """
+import hashlib
 import itertools
 import json
-import multiprocessing as mp
 import os
 import sys
 import time
@@ -31,27 +35,46 @@ import numpy as np
 
 from ocp.errors import CaseError
 
+from . import jobs as jobmod
+
 SPEC_KEYS = {"cases", "K", "goals", "goal_grid", "options"}
 OPTION_KEYS = {"engines", "time_limit"}
 DEFAULT_TIME_LIMIT = 600.0  # seconds per job
-POLL_SECONDS = 0.05  # how often the parent checks its workers
+EXECUTORS = ("process", "dask")
+DASK_CONNECT_TIMEOUT = 10.0  # seconds to reach a Dask scheduler before it is called unreachable
+GOAL_DIGITS = 12  # goal-grid points rounded to this many significant digits (0.6, not 0.6000000000000001)
+KEY_HEX = 16  # hex digits of a job's key kept (64 bits): the folder name under DIR/jobs/
 
 
-def load_spec(path):
-    """Parse and check a sweep spec; returns the list of jobs and the options. Raises CaseError."""
+def _num(v):
+    """A number as a person wrote it: 0.6, 1, 2.5e-07."""
+    return f"{v:.{GOAL_DIGITS}g}"
+
+
+def _read_spec(path):
     import difflib
-    from ocp.case import resolve_case_path
-    path = Path(path)
     try:
-        spec = tomllib.loads(path.read_text())
+        spec = tomllib.loads(Path(path).read_bytes().decode("utf-8-sig"))
     except OSError as exc:
         raise CaseError("sweep", f"cannot read {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise CaseError("sweep", "is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("sweep", f"malformed TOML: {exc}") from None
     for k in spec:
         if k not in SPEC_KEYS:
             near = difflib.get_close_matches(k, sorted(SPEC_KEYS), n=1)
             raise CaseError(f"sweep.{k}", "unknown key" + (f" (did you mean {near[0]!r}?)" if near else ""))
+    return spec
+
+
+def _is_num(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _spec_axes(spec, path):
+    """(case refs, K values or [None], goals or [None]) of a parsed spec."""
+    from ocp.case import resolve_case_path
     cases = spec.get("cases")
     if not isinstance(cases, list) or not cases or not all(isinstance(c, str) for c in cases):
         raise CaseError("sweep.cases", "must be a non-empty list of case names or paths")
@@ -62,8 +85,7 @@ def load_spec(path):
             p = path.parent / c
         refs.append(str(p))
     Ks = spec.get("K", [None])
-    if not isinstance(Ks, list) or not Ks or not all(
-            k is None or (isinstance(k, (int, float)) and not isinstance(k, bool)) for k in Ks):
+    if not isinstance(Ks, list) or not Ks or not all(k is None or _is_num(k) for k in Ks):
         raise CaseError("sweep.K", "must be a non-empty list of numbers")
     goals = [None]
     if "goals" in spec and "goal_grid" in spec:
@@ -71,70 +93,86 @@ def load_spec(path):
     if "goals" in spec:
         g = spec["goals"]
         if not isinstance(g, list) or not g or not all(
-                isinstance(p, list) and len(p) == 2 and all(isinstance(v, (int, float)) for v in p) for p in g):
+                isinstance(p, list) and len(p) == 2 and all(_is_num(v) for v in p) for p in g):
             raise CaseError("sweep.goals", "must be a list of [x, y] pairs")
-        goals = [tuple(map(float, p)) for p in g]
+        goals = [[float(v) for v in p] for p in g]
     if "goal_grid" in spec:
         gg = spec["goal_grid"]
         axes = []
         for ax in ("x", "y"):
             v = gg.get(ax) if isinstance(gg, dict) else None
-            if not (isinstance(v, list) and len(v) == 3 and isinstance(v[2], int) and v[2] >= 1):
+            if not (isinstance(v, list) and len(v) == 3 and _is_num(v[0]) and _is_num(v[1])
+                    and isinstance(v[2], int) and not isinstance(v[2], bool) and v[2] >= 1):
                 raise CaseError(f"sweep.goal_grid.{ax}", "must be [start, stop, count]")
-            axes.append(np.linspace(float(v[0]), float(v[1]), v[2]))
-        goals = [(float(a), float(b)) for a in axes[0] for b in axes[1]]
+            axes.append([float(_num(a)) for a in np.linspace(float(v[0]), float(v[1]), v[2])])
+        goals = [[a, b] for a in axes[0] for b in axes[1]]
+    return refs, Ks, goals
+
+
+def _options(spec):
     opts = spec.get("options", {})
+    if not isinstance(opts, dict):
+        raise CaseError("sweep.options", "must be a table")
     for k in opts:
         if k not in OPTION_KEYS:
-            raise CaseError(f"sweep.options.{k}", "unknown key")
+            raise CaseError(f"sweep.options.{k}", f"unknown key (one of {', '.join(sorted(OPTION_KEYS))})")
     engines = opts.get("engines", ["indirect", "direct"])
-    if not isinstance(engines, list) or not set(engines) <= {"indirect", "direct"} or not engines:
-        raise CaseError("sweep.options.engines", "must be a list from ['indirect', 'direct']")
+    if (not isinstance(engines, list) or not engines or not all(isinstance(e, str) for e in engines)
+            or not set(engines) <= {"indirect", "direct"}):
+        raise CaseError("sweep.options.engines", "must be a non-empty list from ['indirect', 'direct']")
     tl = opts.get("time_limit", DEFAULT_TIME_LIMIT)
-    if isinstance(tl, bool) or not isinstance(tl, (int, float)) or tl <= 0:
+    if not _is_num(tl) or not (0 < tl < float("inf")):
         raise CaseError("sweep.options.time_limit", "must be a positive number of seconds")
-    jobs = []
-    for ref, K, goal in itertools.product(refs, Ks, goals):
-        key = f"{Path(ref).stem}|K={K if K is not None else 'case'}|goal={list(goal) if goal else 'case'}"
-        jobs.append({"key": key, "case": ref, "K": K, "goal": list(goal) if goal else None})
-    return jobs, {"engines": engines, "time_limit": float(tl)}
+    return {"engines": sorted(set(engines), key=["indirect", "direct"].index), "time_limit": float(tl)}
 
 
-def _job_case(job):
-    """The job's case with its overrides applied (validated like any case)."""
+def job_key(case, engines):
+    """The key of a job: the hash of its normalised case and of the options that change its result."""
+    from ocp.case import case_hash
+    text = json.dumps({"case": case_hash(case), "engines": list(engines)}, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:KEY_HEX]
+
+
+def load_spec(path):
+    """Parse a sweep spec and load and validate every job's case. Returns ``(jobs, options)``;
+    raises CaseError (for a bad job: ``sweep job LABEL: FIELD: ...``). A job is a dict with
+    ``key``, ``label`` (the case's stem, and the swept K and goal as given), ``case`` (its path),
+    ``changes`` (for :func:`ocp.case.load_case`), the effective ``K`` and ``goal`` and ``swept``."""
     from ocp.case import load_case
-    changes = {}
-    if job["K"] is not None:
-        changes["K"] = float(job["K"])
-    if job["goal"] is not None:
-        changes["goal"] = list(job["goal"])
-    return load_case(job["case"], changes, source=job["key"])
+    path = Path(path)
+    spec = _read_spec(path)
+    refs, Ks, goals = _spec_axes(spec, path)
+    opts = _options(spec)
+    jobs, seen = [], set()
+    for ref, K, goal in itertools.product(refs, Ks, goals):
+        changes, label = {}, Path(ref).stem
+        if K is not None:
+            changes["K"] = float(K)
+            label += f" K={_num(K)}"
+        if goal is not None:
+            changes["goal"] = list(goal)
+            label += f" goal=[{_num(goal[0])}, {_num(goal[1])}]"
+        case = load_case(ref, changes, source=f"sweep job {label}")
+        key = job_key(case, opts["engines"])
+        if key in seen:  # the same problem twice (e.g. K swept to the case's own value): run once
+            continue
+        seen.add(key)
+        jobs.append({"key": key, "label": label, "case": ref, "changes": changes, "K": case.K,
+                     "goal": list(case.goal), "swept": {"K": K is not None, "goal": goal is not None}})
+    return jobs, opts
 
 
 def run_job(job, engines, out_dir):
-    """Run one job in this process; returns its JSONL row (never raises for a bad case)."""
+    """Run one job in this process (a child's runner): writes ``out_dir/result.json`` and returns
+    the job's row."""
+    from ocp.case import load_case
     from .run import run_case
     from .summary import summarize
     t0 = time.perf_counter()
-    try:
-        case = _job_case(job)
-        result = run_case(case, engines=engines, out_dir=None)
-        row = {"status": "done", "verdict": result.get("verdict"), "summary": summarize(result)}
-    except CaseError as err:
-        row = {"status": "error", "message": str(err)}
-    row.update(key=job["key"], case=job["case"], K=job["K"], goal=job["goal"],
-               seconds=round(time.perf_counter() - t0, 3))
-    return row
-
-
-def _worker(job, engines, out_dir, conn, runner=None):
-    try:
-        row = (runner or run_job)(job, engines, out_dir)
-    except Exception as exc:  # an internal error in one job is recorded; the sweep goes on
-        row = {"status": "error", "message": f"internal error: {type(exc).__name__}: {exc}",
-               "key": job["key"], "case": job["case"], "K": job["K"], "goal": job["goal"]}
-    conn.send(row)
-    conn.close()
+    case = load_case(job["case"], job["changes"], source=f"sweep job {job['label']}")
+    result = run_case(case, engines=engines, out_dir=out_dir, report=False)
+    return jobmod.job_row(job, status="done", verdict=result.get("verdict"), summary=summarize(result),
+                          seconds=round(time.perf_counter() - t0, 3))
 
 
 def read_rows(jsonl):
@@ -144,9 +182,11 @@ def read_rows(jsonl):
         return rows
     for line in Path(jsonl).read_text().splitlines():
         try:
-            rows.append(json.loads(line))
+            r = json.loads(line)
         except json.JSONDecodeError:
             continue
+        if isinstance(r, dict) and "key" in r:
+            rows.append(r)
     return rows
 
 
@@ -181,143 +221,126 @@ def _progress(done, total, stream):
         stream.write("\n")
 
 
-def run_sweep(spec_path, out_dir, workers=1, progress=sys.stderr, executor="process", scheduler=None,
-              runner=None):
-    """Run (or resume) a sweep. Returns the list of all rows. ``runner(job, engines, out_dir) -> row``
-    replaces :func:`run_job` (a module-level function, so that worker processes can import it)."""
-    jobs, opts = load_spec(spec_path)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    jsonl = out_dir / "sweep.jsonl"
-    _drop_torn_tail(jsonl)
-    finished = {r["key"] for r in read_rows(jsonl)}
-    todo = [j for j in jobs if j["key"] not in finished]
-    total, done = len(jobs), len(jobs) - len(todo)
-    _progress(done, total, progress)
+def check_executor(executor, scheduler):
+    """``--executor``/``--scheduler`` consistency (CaseError): dask needs a scheduler, and a
+    scheduler is only for dask."""
+    if executor not in EXECUTORS:
+        raise CaseError("--executor", f"unknown executor {executor!r} (one of {', '.join(EXECUTORS)})")
     if executor == "dask":
-        done = _run_dask(todo, opts, out_dir, jsonl, scheduler, done, total, progress, runner or run_job)
-    elif executor == "process":
-        _run_processes(todo, opts, out_dir, jsonl, max(1, int(workers)), done, total, progress, runner)
-    else:
-        raise CaseError("--executor", f"unknown executor {executor!r} (one of process, dask)")
-    rows = read_rows(jsonl)
+        if not scheduler:
+            raise CaseError("--scheduler", "the dask executor needs --scheduler ADDRESS")
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise CaseError("--executor", "dask is not installed (pip install 'tfcheck[dask]')") from None
+    elif scheduler:
+        raise CaseError("--scheduler", "is only used with --executor dask")
+
+
+def _connect(scheduler):
+    from distributed import Client
+    try:
+        return Client(scheduler, timeout=DASK_CONNECT_TIMEOUT)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise CaseError("--scheduler", f"cannot reach a Dask scheduler at {scheduler!r} within "
+                                       f"{DASK_CONNECT_TIMEOUT:g} s ({type(exc).__name__})") from None
+
+
+def run_sweep(spec_path, out_dir, workers=1, progress=sys.stderr, executor="process", scheduler=None,
+              runner=None, retry=True, single_thread=None):
+    """Run (or resume) a sweep. Returns the rows of the spec's current jobs (the latest row of
+    each). ``runner(job, engines, out_dir) -> row`` replaces :func:`run_job` (a module-level
+    function, which each child imports). ``single_thread`` (None: when more than one job runs at
+    once) gives each child one BLAS and kernel thread. Bad input raises CaseError before anything
+    is written; an interrupt (KeyboardInterrupt) stops every child first and keeps the rows
+    written."""
+    from ocp.io import make_output_dir
+    check_executor(executor, scheduler)
+    jobs, opts = load_spec(spec_path)
+    client = _connect(scheduler) if executor == "dask" else None
+    try:
+        out_dir = make_output_dir(out_dir)
+        jsonl = out_dir / "sweep.jsonl"
+        _drop_torn_tail(jsonl)
+        last = {r["key"]: r for r in read_rows(jsonl)}
+        finished = [j for j in jobs if last.get(j["key"], {}).get("status") == "done"]
+        failed = [j for j in jobs if j["key"] in last and last[j["key"]].get("status") != "done"]
+        fresh = [j for j in jobs if j["key"] not in last]
+        todo = fresh + (failed if retry else [])
+        if progress is not None and (finished or failed):
+            kept = "" if retry or not failed else f", kept {len(failed)} failed (--no-retry)"
+            progress.write(f"skipped {len(finished)} finished, retrying {len(failed) if retry else 0}{kept}\n")
+        total, done = len(jobs), len(jobs) - len(todo)
+        _progress(done, total, progress)
+        runner = runner or run_job
+        if client is not None:
+            nthreads = sum(client.nthreads().values())
+            single = nthreads > 1 if single_thread is None else single_thread
+            _run_dask(client, todo, opts, out_dir, jsonl, done, total, progress, runner, single)
+        else:
+            workers = max(1, int(workers))
+            single = workers > 1 if single_thread is None else single_thread
+            _run_processes(todo, opts, out_dir, jsonl, workers, done, total, progress, runner, single)
+    finally:
+        if client is not None:
+            client.close()
+    last = {r["key"]: r for r in read_rows(jsonl)}
+    rows = [last[j["key"]] for j in jobs if j["key"] in last]
+    from .sweep_summary import write_summary
     write_summary(rows, out_dir)
     return rows
 
 
-def _run_processes(todo, opts, out_dir, jsonl, workers, done, total, progress, runner=None):
-    ctx = mp.get_context("spawn")  # no inherited CasADi/BLAS state; same on every platform
+def _run_processes(todo, opts, out_dir, jsonl, workers, done, total, progress, runner, single):
     queue = list(todo)
-    running = []  # (proc, conn, job, t_start)
-    while queue or running:
-        while queue and len(running) < workers:
-            job = queue.pop(0)
-            parent, child = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=_worker, args=(job, opts["engines"], str(out_dir), child, runner),
-                               daemon=True)
-            proc.start()
-            child.close()
-            running.append((proc, parent, job, time.monotonic()))
-        time.sleep(POLL_SECONDS)
-        still = []
-        for proc, conn, job, t0 in running:
-            row = None
-            if conn.poll():
-                try:
-                    row = conn.recv()
-                except EOFError:
-                    row = None
-            if row is None and not proc.is_alive():
-                proc.join()
-                row = {"status": "crashed", "message": f"worker exited with code {proc.exitcode}",
-                       "key": job["key"], "case": job["case"], "K": job["K"], "goal": job["goal"]}
-            if row is None and time.monotonic() - t0 > opts["time_limit"]:
-                proc.kill()
-                proc.join()
-                row = {"status": "timeout", "message": f"exceeded the time limit of {opts['time_limit']:g} s",
-                       "key": job["key"], "case": job["case"], "K": job["K"], "goal": job["goal"]}
-            if row is None:
-                still.append((proc, conn, job, t0))
-                continue
-            proc.join(timeout=5)
-            _append(jsonl, row)
-            done += 1
-            _progress(done, total, progress)
-        running = still
+    running = []
+    try:
+        while queue or running:
+            while queue and len(running) < workers:
+                job = queue.pop(0)
+                work = out_dir / "jobs" / job["key"]
+                (work / "result.json").unlink(missing_ok=True)
+                running.append(jobmod.start(job, opts["engines"], work, opts["time_limit"], runner, single))
+            time.sleep(jobmod.POLL_SECONDS)
+            still = []
+            for j in running:
+                row = j.poll()
+                if row is None:
+                    still.append(j)
+                    continue
+                _append(jsonl, row)
+                done += 1
+                _progress(done, total, progress)
+            running = still
+    finally:  # an interrupt (or any error) stops every child before it propagates
+        for j in running:
+            j.stop()
     return done
 
 
-def _run_dask(todo, opts, out_dir, jsonl, scheduler, done, total, progress, runner):
+def _run_dask(client, todo, opts, out_dir, jsonl, done, total, progress, runner, single):
+    """Each job is a Dask task that runs it in a child process on its worker (:func:`jobs.run_isolated`),
+    so the time limit counts from the job's start on a worker and a job over it is killed there."""
+    from distributed import Event, as_completed
+    from ocp.io import atomic_write_text
+    stop = f"tfcheck-stop-{os.getpid()}-{time.time_ns()}"
+    name = runner if isinstance(runner, str) else jobmod.runner_name(runner)
+    futures = {client.submit(jobmod.run_isolated, job, opts["engines"], opts["time_limit"], name, single, stop,
+                             pure=False, key=f"tfcheck-{job['key']}-{time.time_ns()}"): job for job in todo}
     try:
-        from dask.distributed import Client, as_completed
-    except ImportError:
-        raise CaseError("--executor", "dask is not installed (pip install 'tfcheck[dask]')") from None
-    if not scheduler:
-        raise CaseError("--scheduler", "the dask executor needs --scheduler ADDRESS")
-    with Client(scheduler, timeout="30s") as client:
-        futures = {client.submit(runner, job, opts["engines"], str(out_dir), pure=False, key=f"tfcheck-{i}-{job['key']}"): job
-                   for i, job in enumerate(todo)}
         for fut in as_completed(futures):
             job = futures[fut]
             try:
-                row = fut.result(timeout=opts["time_limit"])
-            except Exception as exc:
-                row = {"status": "error", "message": f"{type(exc).__name__}: {exc}", "key": job["key"],
-                       "case": job["case"], "K": job["K"], "goal": job["goal"]}
+                row, text = fut.result()
+            except Exception as exc:  # noqa: BLE001 -- a lost worker is recorded, the rest go on
+                row, text = jobmod.job_row(job, status="error", message=f"{type(exc).__name__}: {exc}"), None
+            if text is not None:
+                atomic_write_text(out_dir / "jobs" / job["key"] / "result.json", text)
             _append(jsonl, row)
             done += 1
             _progress(done, total, progress)
+    except BaseException:
+        Event(stop, client=client).set()  # running tasks stop their children
+        client.cancel(list(futures))
+        raise
     return done
-
-
-def write_summary(rows, out_dir):
-    """``summary.md`` (a table of every job) and ``summary.png`` (verdicts over goals, per K)."""
-    from ocp.io import atomic_write_bytes, atomic_write_text
-    lines = ["# Sweep summary", "", f"{len(rows)} jobs: " + ", ".join(
-        f"{sum(1 for r in rows if _label(r) == lab)} {lab}" for lab in sorted({_label(r) for r in rows})), "",
-        "| case | K | goal | status | verdict | best J (indirect) | best J (direct) | s |",
-        "|---|---|---|---|---|---|---|---|"]
-    for r in sorted(rows, key=lambda r: r["key"]):
-        s = r.get("summary") or {}
-        bi = min((e["J"] for e in s.get("indirect", [])), default=None)
-        bd = min((e["J"] for e in s.get("direct", [])), default=None)
-        fmt = lambda v: "" if v is None else f"{v:.8g}"  # noqa: E731
-        lines.append(f"| {Path(r['case']).stem} | {r['K'] if r['K'] is not None else ''} | "
-                     f"{r['goal'] if r['goal'] else ''} | {r['status']} | {r.get('verdict') or ''} | "
-                     f"{fmt(bi)} | {fmt(bd)} | {r.get('seconds', '')} |")
-        if r["status"] != "done":
-            lines.append(f"|  |  |  | {r.get('message', '')} |  |  |  |  |")
-    atomic_write_text(Path(out_dir) / "summary.md", "\n".join(lines) + "\n")
-    import io
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    Ks = sorted({r["K"] for r in rows if r["K"] is not None}) or [None]
-    fig, axes = plt.subplots(1, len(Ks), figsize=(4.2 * len(Ks), 4), squeeze=False)
-    colours = {"agree": "tab:green", "disagree": "tab:red", "timeout": "tab:orange",
-               "error": "tab:gray", "crashed": "black", "done": "tab:blue"}
-    for ax, K in zip(axes[0], Ks):
-        sel = [r for r in rows if r["K"] == K]
-        for lab, col in colours.items():
-            pts = [r["goal"] for r in sel if _label(r) == lab and r["goal"]]
-            if pts:
-                P = np.array(pts)
-                ax.scatter(P[:, 0], P[:, 1], c=col, label=lab, s=40, edgecolors="k", linewidths=0.4)
-        ax.set_title(f"K = {K}" if K is not None else "K from case")
-        ax.set_xlabel("goal x")
-        ax.set_ylabel("goal y")
-        ax.set_aspect("equal", adjustable="datalim")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="best")
-    fig.suptitle("Sweep verdicts by goal")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(Path(out_dir) / "summary.png", buf.getvalue())
-
-
-def _label(row):
-    if row["status"] != "done":
-        return row["status"]
-    return row.get("verdict") or "done"

@@ -341,6 +341,19 @@ def _check_finite(Z, xg, yg, field):
                                f"not finite ({int(bad.sum())} of its {Z.size} lattice points are not)")
 
 
+def case_hash(case):
+    """SHA-256 (hex) of the normalised problem: :meth:`Case.to_dict` and the lattice values of F
+    and M (so an edited grid file changes it, not only an edited case file). Sweeps key their
+    jobs by it; baselines record it."""
+    import hashlib
+    from .io import dumps_json
+    h = hashlib.sha256(dumps_json(case.to_dict(), compact=True).encode())
+    for s in (case.F,) if case.M is case.F else (case.F, case.M):
+        for a in (s.xg, s.yg, s.Z):
+            h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
 def extent_diagonal(extent):
     """Length of the diagonal of ``extent`` = ((xmin, xmax), (ymin, ymax))."""
     (x0, x1), (y0, y1) = extent
@@ -481,7 +494,7 @@ def load_case(ref, changes=None, source=None):
         hint = f" (did you mean the shipped case {near[0]!r}?)" if near else (
             " (nor is it a shipped case: `tfcheck cases` lists them)"
             if path == Path(ref) and not path.suffix and "/" not in str(ref) else "")
-        raise CaseError("case", f"cannot read {str(path)!r}: {exc.strerror}{hint}") from None
+        raise CaseError("case", f"cannot read {str(path)!r}: {exc.strerror}{hint}", source) from None
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:

@@ -64,3 +64,28 @@ def _finite(obj):
     if isinstance(obj, np.bool_):
         return bool(obj)
     return obj
+
+
+def make_output_dir(path, field="--out"):
+    """Create the output folder ``path`` now, before any work, and check that it can be written:
+    a folder that cannot be made or written is bad input (CaseError naming ``field``), not an
+    internal error after the engines have run."""
+    from .errors import CaseError
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CaseError(field, f"cannot create the folder {str(out)!r}: {err.strerror or err}") from None
+    check_writable(out, field)
+    return out
+
+
+def check_writable(folder, field):
+    """CaseError naming ``field`` unless a file can be created in ``folder`` (tried, then removed)."""
+    from .errors import CaseError
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".tfcheck-write-test.", dir=folder)
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as err:
+        raise CaseError(field, f"cannot write in the folder {str(folder)!r}: {err.strerror or err}") from None

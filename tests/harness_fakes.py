@@ -34,10 +34,11 @@ def direct_solution(J, bulge, tf=1.0, success=True, eig=0.5, n=80, costates=None
     return sol
 
 
-# --- sweep runners (module level, so that spawned workers can import them) -------------------
+# --- sweep runners (module level, so that the children can import them) ----------------------
 def runner_ok(job, engines, out_dir):
-    return {"status": "done", "verdict": "agree", "key": job["key"], "case": job["case"], "K": job["K"],
-            "goal": job["goal"], "summary": {"case": "x", "indirect": [{"J": 1.0 + (job["K"] or 0)}]}}
+    from compare.jobs import job_row
+    return job_row(job, status="done", verdict="agree",
+                   summary={"case": "x", "indirect": [{"J": 1.0 + (job["K"] or 0)}]})
 
 
 def runner_mixed(job, engines, out_dir):
@@ -50,7 +51,31 @@ def runner_mixed(job, engines, out_dir):
 
 
 def runner_count(job, engines, out_dir):
-    """Records each job it runs in a file (to prove a rerun skips finished jobs)."""
-    with open(os.path.join(out_dir, "ran.txt"), "a") as fh:
-        fh.write(job["key"] + "\n")
+    """Records each job it runs in a file in the sweep folder's parent (to prove what a rerun runs)."""
+    with open(os.path.join(out_dir, "..", "..", "..", "ran.txt"), "a") as fh:
+        fh.write(job["label"] + "\n")
+    return runner_ok(job, engines, out_dir)
+
+
+def runner_fail_on(job, engines, out_dir):
+    """Fails (an error row) on the jobs named in the file FAIL in the sweep folder's parent, else works."""
+    fail = os.path.join(out_dir, "..", "..", "..", "FAIL")
+    if os.path.exists(fail) and job["label"] in open(fail).read().splitlines():
+        raise RuntimeError("asked to fail")
+    return runner_count(job, engines, out_dir)
+
+
+def runner_threads(job, engines, out_dir):
+    """Reports the thread settings the child started with."""
+    import indirect.kernel as kernel
+    row = runner_ok(job, engines, out_dir)
+    row["threads"] = {"OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+                      "kernel": kernel.THREADS}
+    return row
+
+
+def runner_slow(job, engines, out_dir):
+    """Sleeps 30 s, writing a marker file first (for interrupt tests)."""
+    open(os.path.join(out_dir, "started"), "w").close()
+    time.sleep(30)
     return runner_ok(job, engines, out_dir)

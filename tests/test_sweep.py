@@ -6,6 +6,8 @@ import pytest
 from compare.sweep import load_spec, read_rows, run_sweep
 from ocp.errors import CaseError
 
+from conftest import ROOT
+
 
 def _spec(tmp_path, text):
     p = tmp_path / "spec.toml"
@@ -32,7 +34,7 @@ def test_bad_spec(tmp_path, text, fld):
     assert err.value.field == fld
 
 
-@pytest.mark.slow  # a sweep of whole cases in worker processes
+@pytest.mark.slow
 def test_crash_and_timeout_are_recorded_and_the_rest_go_on(tmp_path):
     from harness_fakes import runner_mixed
     spec = _spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.5, 0.7, 0.99]\n[options]\ntime_limit = 3\n')
@@ -46,24 +48,100 @@ def test_crash_and_timeout_are_recorded_and_the_rest_go_on(tmp_path):
     assert len(lines) == 4 and all(json.loads(ln)["key"] for ln in lines)
 
 
-def test_rerun_skips_finished_jobs(tmp_path):
-    from harness_fakes import runner_count
-    spec = _spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.5, 0.99]\n')
+def _labels(path):
+    return sorted(path.read_text().splitlines()) if path.exists() else []
+
+
+def test_rerun_skips_finished_retries_failed_and_follows_edits(tmp_path, capsys):
+    """Jobs are keyed by the hash of the normalised case: a rerun skips finished jobs, retries
+    failed ones (not with retry=False), runs an edited case afresh, and the summary shows only
+    the spec's current jobs."""
+    from harness_fakes import runner_fail_on
+    case = tmp_path / "c.toml"
+    case.write_text((ROOT / "ocp" / "cases" / "flat.toml").read_text())
+    spec = _spec(tmp_path, 'cases = ["c.toml"]\nK = [0.0, 0.5, 0.99]\n')
     out = tmp_path / "out"
-    out.mkdir()
-    # an interrupted earlier run: one finished row and a torn last line
-    first = {"status": "done", "verdict": "agree", "key": "two-hills|K=0.0|goal=case", "case": "x", "K": 0.0, "goal": None}
-    (out / "sweep.jsonl").write_text(json.dumps(first) + "\n" + '{"status": "do')
-    run_sweep(spec, out, workers=1, progress=None, runner=runner_count)
-    ran = (out / "ran.txt").read_text().split()
-    assert sorted(ran) == ["two-hills|K=0.5|goal=case", "two-hills|K=0.99|goal=case"]
-    rows = read_rows(out / "sweep.jsonl")
-    assert sorted(r["K"] for r in rows) == [0.0, 0.5, 0.99]
-    run_sweep(spec, out, workers=1, progress=None, runner=runner_count)  # all done: nothing reruns
-    assert len((out / "ran.txt").read_text().split()) == 2
+    (tmp_path / "FAIL").write_text("c K=0.5\n")
+    rows = run_sweep(spec, out, workers=1, progress=None, runner=runner_fail_on)
+    assert sorted(r["status"] for r in rows) == ["done", "done", "error"]
+    assert _labels(tmp_path / "ran.txt") == ["c K=0", "c K=0.99"]
+    (tmp_path / "FAIL").unlink()
+    (tmp_path / "ran.txt").unlink()
+    import io
+    msg = io.StringIO()
+    rows = run_sweep(spec, out, workers=1, progress=msg, runner=runner_fail_on, retry=False)
+    assert "skipped 2 finished, retrying 0, kept 1 failed" in msg.getvalue()
+    assert not (tmp_path / "ran.txt").exists()
+    msg = io.StringIO()
+    rows = run_sweep(spec, out, workers=1, progress=msg, runner=runner_fail_on)
+    assert msg.getvalue().startswith("skipped 2 finished, retrying 1\n")
+    assert _labels(tmp_path / "ran.txt") == ["c K=0.5"] and all(r["status"] == "done" for r in rows)
+    # an edit of the case file changes every key: all three run again; the old rows stay in the
+    # file but the summary shows the current jobs only
+    case.write_text(case.read_text().replace("vmax = 1.0", "vmax = 2.0"))
+    (tmp_path / "ran.txt").unlink()
+    rows = run_sweep(spec, out, workers=1, progress=None, runner=runner_fail_on)
+    assert _labels(tmp_path / "ran.txt") == ["c K=0", "c K=0.5", "c K=0.99"] and len(rows) == 3
+    assert len(read_rows(out / "sweep.jsonl")) == 7
+    summary = (out / "summary.md").read_text()
+    assert "3 jobs: 3 agree" in summary and summary.count("| c |") == 3
 
 
-@pytest.mark.slow  # a sweep of whole cases in worker processes
+def test_torn_last_line_is_dropped(tmp_path):
+    from harness_fakes import runner_ok
+    spec = _spec(tmp_path, 'cases = ["flat"]\nK = [0.0, 0.5]\n')
+    out = tmp_path / "out"
+    run_sweep(spec, out, progress=None, runner=runner_ok)
+    with open(out / "sweep.jsonl", "a") as fh:
+        fh.write('{"status": "do')
+    rows = run_sweep(spec, out, progress=None, runner=runner_ok)
+    assert len(rows) == 2 and (out / "sweep.jsonl").read_text().endswith("}\n")
+
+
+def test_labels_print_goals_as_given_and_K_is_the_cases(tmp_path):
+    jobs, _ = load_spec(_spec(tmp_path, 'cases = ["two-hills"]\n[goal_grid]\nx = [0.6, 0.9, 4]\ny = [0.2, 0.8, 3]\n'))
+    labels = [j["label"] for j in jobs]
+    assert "two-hills goal=[0.7, 0.5]" in labels and "two-hills goal=[0.9, 0.8]" in labels
+    assert not any("000000" in lab for lab in labels)
+    assert {j["K"] for j in jobs} == {0.99}  # the case's K, not swept
+    assert jobs[1]["goal"] == [0.6, 0.5]
+
+
+@pytest.mark.parametrize("text, field", [
+    ('cases = ["no-such-case"]\n', "sweep job no-such-case: case: cannot read"),
+    ('cases = ["two-hills"]\nK = [0.5, 1.5]\n', "sweep job two-hills K=1.5: K: must satisfy 0 <= K <= 1"),
+    ('cases = ["two-hills"]\ngoals = [[0.9, 0.45], [3.0, 0.5]]\n', "sweep job two-hills goal=[3, 0.5]: goal:"),
+    ('cases = ["two-hills"]\ngoals = [[0.1, 0.5]]\n', "sweep job two-hills goal=[0.1, 0.5]: goal:"),
+])
+def test_every_job_is_validated_before_any_runs(tmp_path, text, field):
+    """A bad job is a CaseError naming the job and field, and nothing is written."""
+    from harness_fakes import runner_count
+    with pytest.raises(CaseError) as err:
+        run_sweep(_spec(tmp_path, text), tmp_path / "out", progress=None, runner=runner_count)
+    assert str(err.value).startswith(field) and "\n" not in str(err.value)
+    assert not (tmp_path / "out").exists() and not (tmp_path / "ran.txt").exists()
+
+
+def test_jobs_keep_their_result_json(tmp_path):
+    spec = _spec(tmp_path, 'cases = ["flat"]\n[options]\nengines = ["indirect"]\n')
+    rows = run_sweep(spec, tmp_path / "out", progress=None)
+    res = json.loads((tmp_path / "out" / "jobs" / rows[0]["key"] / "result.json").read_text())
+    assert res["case"]["name"] == "flat" and res["indirect"]["extremals"][0]["J"] == rows[0]["summary"]["indirect"][0]["J"]
+
+
+@pytest.mark.parametrize("workers, expected", [(1, (None, None)), (2, ("1", 1))])
+def test_several_workers_run_single_threaded(tmp_path, workers, expected):
+    from harness_fakes import runner_threads
+    import indirect.kernel as kernel
+    spec = _spec(tmp_path, 'cases = ["flat"]\nK = [0.0, 0.5]\n')
+    rows = run_sweep(spec, tmp_path / "out", workers=workers, progress=None, runner=runner_threads)
+    for r in rows:
+        got = (r["threads"]["OPENBLAS_NUM_THREADS"], r["threads"]["kernel"])
+        assert got == (expected[0] or __import__("os").environ.get("OPENBLAS_NUM_THREADS"),
+                       expected[1] or kernel.THREADS)
+
+
+@pytest.mark.slow
 def test_dask_executor_on_a_local_cluster(tmp_path):
     """The same sweep through a Dask scheduler (a local cluster started here) gives the same rows."""
     distributed = pytest.importorskip("dask.distributed")
@@ -78,14 +156,55 @@ def test_dask_executor_on_a_local_cluster(tmp_path):
     assert len(rows) == 4 and strip(rows) == strip(local)
 
 
-def test_dask_executor_needs_scheduler(tmp_path):
+@pytest.mark.slow
+def test_dask_time_limit_is_enforced(tmp_path):
+    """A job that hangs on a Dask worker is stopped at the time limit (counted from its start on
+    the worker) and recorded as a timeout; the crash is recorded too, the rest go on."""
+    distributed = pytest.importorskip("dask.distributed")
+    import time
+    from harness_fakes import runner_mixed
+    spec = _spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.5, 0.7]\n[options]\ntime_limit = 3\n')
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True,
+                                  dashboard_address=None) as cluster:
+        t0 = time.monotonic()
+        rows = run_sweep(spec, tmp_path / "dask", progress=None, executor="dask",
+                         scheduler=cluster.scheduler_address, runner=runner_mixed)
+        elapsed = time.monotonic() - t0
+    by_k = {r["K"]: r for r in rows}
+    assert by_k[0.7]["status"] == "timeout" and "time limit of 3 s" in by_k[0.7]["message"]
+    assert by_k[0.5]["status"] == "crashed" and by_k[0.0]["status"] == "done"
+    assert elapsed < 60  # the hanging job sleeps 60 s: it was stopped, not waited for
+
+
+@pytest.mark.parametrize("executor, scheduler, field", [
+    ("dask", None, "--scheduler: the dask executor needs"),
+    ("process", "tcp://127.0.0.1:8786", "--scheduler: is only used with --executor dask"),
+])
+def test_executor_and_scheduler_must_agree(tmp_path, executor, scheduler, field):
     pytest.importorskip("dask.distributed")
     spec = _spec(tmp_path, 'cases = ["two-hills"]\n')
-    with pytest.raises(CaseError, match="--scheduler"):
-        run_sweep(spec, tmp_path / "o", progress=None, executor="dask", scheduler=None)
+    with pytest.raises(CaseError) as err:
+        run_sweep(spec, tmp_path / "o", progress=None, executor=executor, scheduler=scheduler)
+    assert str(err.value).startswith(field) and not (tmp_path / "o").exists()
 
 
-@pytest.mark.slow  # a sweep of whole cases in worker processes
+@pytest.mark.slow
+def test_unreachable_scheduler_is_bad_input(tmp_path, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    import socket
+    import compare.sweep as sweep
+    monkeypatch.setattr(sweep, "DASK_CONNECT_TIMEOUT", 2.0)
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    spec = _spec(tmp_path, 'cases = ["two-hills"]\n')
+    with pytest.raises(CaseError) as err:
+        run_sweep(spec, tmp_path / "o", progress=None, executor="dask", scheduler=f"tcp://127.0.0.1:{port}")
+    assert str(err.value).startswith(f"--scheduler: cannot reach a Dask scheduler at 'tcp://127.0.0.1:{port}' within 2 s")
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.slow
 def test_real_sweep_over_K_and_goals(tmp_path):
     """The real engines in worker processes: flat terrain over two K values and two goals; the
     indirect J matches the closed form ((1-K) + K F) |d| / V for each job."""
@@ -100,3 +219,56 @@ def test_real_sweep_over_K_and_goals(tmp_path):
         assert r["summary"]["indirect"][0]["J"] == pytest.approx(L * d, rel=1e-12)
     text = (tmp_path / "out" / "summary.md").read_text()
     assert text.count("| flat |") == 4
+
+
+def _children(pid):
+    try:
+        return [int(p) for p in open(f"/proc/{pid}/task/{pid}/children").read().split()]
+    except OSError:
+        return []
+
+
+def _alive(pid):
+    try:
+        return open(f"/proc/{pid}/stat").read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_interrupt_stops_workers_and_keeps_finished_rows(tmp_path, sig):
+    """A real signal to a real `tfcheck sweep`: once one job has finished and the next is
+    running, the signal ends the sweep with exit 130 on its own line, the running worker is
+    gone, and the finished row is kept."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    if not os.path.exists("/proc/self/task"):
+        pytest.skip("needs /proc to list the child processes")
+    spec = _spec(tmp_path, 'cases = ["flat", "jacksboro-smooth"]\n[options]\nengines = ["direct"]\n')
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "compare.cli", "sweep", str(spec), "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        kids = []
+        while time.monotonic() < deadline:
+            rows = read_rows(out / "sweep.jsonl")
+            kids = _children(proc.pid)
+            if rows and kids:
+                break
+            time.sleep(0.2)
+        assert rows and kids, "the first job did not finish in time"
+        time.sleep(1.0)
+        proc.send_signal(getattr(signal, sig))
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, stderr
+    assert stderr.splitlines()[-1] == "tfcheck: interrupted"
+    assert not any(_alive(k) for k in kids)
+    rows = read_rows(out / "sweep.jsonl")
+    assert len(rows) == 1 and rows[0]["status"] == "done" and rows[0]["label"] == "flat"

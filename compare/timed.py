@@ -1,0 +1,92 @@
+"""``run_case(..., time_limit=)``: the engines in a child process that is stopped at the deadline.
+
+Why a child process: neither engine can be stopped cleanly from outside mid-solve (IPOPT's
+``max_wall_time`` bounds one solve, not a multi-start of many, and the indirect search runs in
+compiled code), and a thread cannot be killed. The child is *forked*, so it inherits the loaded
+case (surfaces, compiled kernel) without pickling it; it writes no file -- each engine's JSON
+section comes back through a pipe as the engine finishes -- so killing it at any instant cannot
+leave a half-written or corrupt file. The parent keeps what arrived before the deadline and
+marks the rest ``"status": "timeout"``. Fork is POSIX-only: elsewhere a time limit is refused.
+"""
+import multiprocessing as mp
+import time
+
+from ocp.errors import CaseError
+
+POLL_SECONDS = 0.05  # how often the parent checks the child
+KILL_GRACE_SECONDS = 2.0  # after SIGTERM at the deadline, the child is killed
+
+
+def check_time_limit(time_limit, field="--time-limit"):
+    """A positive, finite number of seconds (CaseError naming ``field`` otherwise)."""
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float)) or not 0 < time_limit < float("inf"):
+        raise CaseError(field, f"must be a positive number of seconds, got {time_limit!r}")
+    if "fork" not in mp.get_all_start_methods():
+        raise CaseError(field, "needs a POSIX system (the engines run in a forked child process)")
+    return float(time_limit)
+
+
+def _child(conn, args):
+    from .run import run_engines
+
+    def emit(name, section, seconds):
+        conn.send((name, section, seconds))
+    try:
+        run_engines(*args, emit=emit)
+    finally:
+        conn.send(None)
+        conn.close()
+
+
+def _timeout_section(engine, time_limit):
+    base = {"success": False, "status": "timeout",
+            "message": f"stopped at the time limit of {time_limit:g} s before this engine finished"}
+    return {"extremals": [], **base} if engine == "indirect" else {"solutions": [], "warm_starts": [], **base}
+
+
+def run_engines_timed(args, time_limit):
+    """:func:`compare.run.run_engines` on ``args`` within ``time_limit`` seconds. Returns
+    ``(sections, timings, finished)``; on a timeout the unfinished engines' sections say so."""
+    time_limit = check_time_limit(time_limit, "time_limit")
+    engines = args[1]
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(child, args), daemon=True)
+    t0 = time.monotonic()
+    proc.start()
+    child.close()
+    sections, timings, expired = {}, {}, False
+    try:
+        while True:
+            if time.monotonic() - t0 >= time_limit:
+                expired = True
+                break
+            if parent.poll(POLL_SECONDS):
+                try:
+                    msg = parent.recv()
+                except EOFError:  # the child died (a crash in an engine): record what arrived
+                    break
+                if msg is None:
+                    break
+                name, section, seconds = msg
+                sections[name], timings[name] = section, seconds
+            elif not proc.is_alive() and not parent.poll():
+                break
+    finally:
+        if proc.is_alive():
+            proc.terminate()
+            proc.join(KILL_GRACE_SECONDS)
+            if proc.is_alive():
+                proc.kill()
+        proc.join()
+        parent.close()
+    for e in engines:
+        if e not in sections:
+            sections[e] = _timeout_section(e, time_limit) if expired else _crash_section(e, proc.exitcode)
+    return sections, timings, not expired
+
+
+def _crash_section(engine, code):
+    base = {"success": False, "status": "internal-error",
+            "message": f"the engine's process ended with exit code {code} before it finished"}
+    return {"extremals": [], **base} if engine == "indirect" else {"solutions": [], "warm_starts": [], **base}
