@@ -52,6 +52,12 @@ def test_json_is_sorted_and_finite(tmp_path):
     (("run", "two-hills", "--engines", "indirect", "--out", "FILE/out"), "--out: cannot create the folder"),
     (("bench", "--out", "FILE/out"), "--out: cannot create the folder"),
     (("report", "no-such-case", "--out", "OUT"), "nor is it a shipped case"),
+    (("run", "two-hills", "--out", "OUT", "--engines", ""), "--engines: must be a comma-separated list"),
+    (("run", "two-hills", "--out", "OUT", "--engines", "indirect,"), "--engines: must be a comma-separated list"),
+    (("run", "two-hills", "--out", "OUT", "--time-limit", "-1"), "argument --time-limit: must be a positive"),
+    (("run", "two-hills", "--out", "OUT", "--time-limit", "inf"), "argument --time-limit: must be a positive"),
+    (("sweep", "MISSING.toml", "--out", "OUT", "--executor", "dask"), "--scheduler: the dask executor needs"),
+    (("sweep", "MISSING.toml", "--out", "OUT", "--scheduler", "tcp://h:1"), "--scheduler: is only used with"),
 ])
 def test_bad_input_exit_2_one_line(tmp_path, args, needle):
     (tmp_path / "file").write_text("a regular file")
@@ -123,3 +129,34 @@ def test_atomic_write_has_usual_permissions(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)
+
+
+@pytest.mark.slow
+def test_version_help_and_debug_after_the_subcommand():
+    from ocp import __version__
+    r = _cli("--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"tfcheck {__version__}"
+    for cmd in ("validate", "cases", "run", "demo", "report", "bench", "sweep", "check"):
+        h = _cli(cmd, "--help")
+        text = " ".join(h.stdout.split())
+        assert h.returncode == 0 and "--debug" in text, cmd
+        if cmd in ("validate", "run", "report", "check"):
+            assert "or the name of a shipped case" in text, cmd  # what CASE is
+        if cmd in ("run", "demo", "report", "sweep"):
+            assert "output folder (created if missing" in text, cmd  # what --out is
+    assert "(default: indirect,direct)" in " ".join(_cli("run", "--help").stdout.split())
+    assert "(default: 1)" in _cli("sweep", "--help").stdout
+    for args in (("--debug", "validate", "flat"), ("validate", "flat", "--debug")):
+        assert _cli(*args).returncode == 0
+
+
+@pytest.mark.slow
+def test_one_engine_run_summary_on_stdout(tmp_path):
+    """One engine: exit 0 and verdict null; the summary and the paths written on stdout."""
+    r = _cli("run", "flat", "--engines", "indirect", "--out", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("flat: 1 extremal(s) no verdict (one engine)")
+    assert f"result: {tmp_path / 'o' / 'result.json'}" in r.stdout
+    assert f"report: {tmp_path / 'o' / 'report.md'}" in r.stdout and (tmp_path / "o" / "report.md").exists()
+    res = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert res["verdict"] is None and res["status"] == "complete"
