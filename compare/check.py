@@ -1,48 +1,148 @@
 """``tfcheck check``: compare runs against stored results, for users' CI.
 
-The baseline is a JSON file ``{"schema_version": 1, "tolerances": {...}, "cases": {name: summary}}``
-(see :func:`compare.summary.summarize`). ``--update-baseline`` creates or rewrites it.
+The baseline is a JSON file ``{"schema_version": 1, "tolerances": {...}, "cases": {name: entry}}``
+where an entry is a run's summary (:func:`compare.summary.summarize`) plus ``case_hash`` (the
+hash of the normalised case, :func:`ocp.case.case_hash`) and ``tool_version`` (the tfcheck that
+wrote it). ``--update-baseline`` creates or rewrites the entries of the cases run. A baseline of
+the wrong shape, a case it does not hold and an update whose folder cannot be written are bad
+input, found by :func:`preflight` before any engine runs.
 """
 import json
+import math
 from pathlib import Path
 
 from ocp.case import SCHEMA_VERSION
 from ocp.errors import CaseError
-from ocp.io import atomic_write_json
+from ocp.io import atomic_write_json, check_writable
 
 from .summary import REGRESSION_TOL, compare_summaries, summarize
 
+# The shape of a baseline entry: field -> kind ("number", "bool", "number?" = number or null,
+# "str?"); lists of solutions per engine
+_SOLUTION_FIELDS = {"indirect": {"J": "number", "tf": "number", "chi0": "number", "local_min": "bool",
+                                 "conjugate_time": "number?"},
+                    "direct": {"J": "number", "tf": "number"}}
+_ENTRY_FIELDS = {"case": "str?", "verdict": "str?", "case_hash": "str?", "tool_version": "str?"}
+
+
+def _kind_ok(v, kind):
+    if kind.endswith("?") and v is None:
+        return True
+    kind = kind.rstrip("?")
+    if kind == "number":
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if kind == "bool":
+        return isinstance(v, bool)
+    return isinstance(v, str)
+
+
+_KIND_TEXT = {"number": "a finite number", "bool": "true or false", "str": "a string"}
+
+
+def _shape_error(p, where, what):
+    return CaseError("--baseline", f"{str(p)!r} is not a tfcheck baseline: {where}: {what}")
+
+
+def _check_entry(p, name, entry):
+    where = f"cases.{name}"
+    if not isinstance(entry, dict):
+        raise _shape_error(p, where, f"must be a table, got {type(entry).__name__}")
+    for k, kind in _ENTRY_FIELDS.items():
+        if k in entry and not _kind_ok(entry[k], kind):
+            raise _shape_error(p, f"{where}.{k}", f"must be {_KIND_TEXT[kind.rstrip('?')]} or null")
+    for eng, fields in _SOLUTION_FIELDS.items():
+        if eng not in entry:
+            continue
+        sols = entry[eng]
+        if not isinstance(sols, list):
+            raise _shape_error(p, f"{where}.{eng}", f"must be a list, got {type(sols).__name__}")
+        for i, s in enumerate(sols):
+            if not isinstance(s, dict):
+                raise _shape_error(p, f"{where}.{eng}[{i}]", f"must be a table, got {type(s).__name__}")
+            for k, kind in fields.items():
+                if k not in s:
+                    raise _shape_error(p, f"{where}.{eng}[{i}].{k}", "missing")
+                if not _kind_ok(s[k], kind):
+                    got = f"{type(s[k]).__name__} {s[k]!r}"[:60]
+                    raise _shape_error(p, f"{where}.{eng}[{i}].{k}",
+                                       f"must be {_KIND_TEXT[kind.rstrip('?')]}, got {got}")
+
 
 def read_baseline(path):
+    """The baseline at ``path``, its shape checked (CaseError naming the first bad field)."""
     p = Path(path)
     try:
         data = json.loads(p.read_text())
     except FileNotFoundError:
         raise CaseError("--baseline", f"{str(p)!r} does not exist (create it with --update-baseline)") from None
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise CaseError("--baseline", f"cannot read {str(p)!r}: {exc}") from None
     if not isinstance(data, dict) or data.get("schema_version") != SCHEMA_VERSION or "cases" not in data:
         raise CaseError("--baseline", f"{str(p)!r} is not a tfcheck baseline (schema_version {SCHEMA_VERSION})")
+    if not isinstance(data["cases"], dict):
+        raise _shape_error(p, "cases", f"must be a table, got {type(data['cases']).__name__}")
+    tols = data.get("tolerances", {})
+    if not isinstance(tols, dict):
+        raise _shape_error(p, "tolerances", "must be a table")
+    for k, v in tols.items():
+        if k not in REGRESSION_TOL:
+            raise _shape_error(p, f"tolerances.{k}", f"unknown (one of {', '.join(sorted(REGRESSION_TOL))})")
+        if not _kind_ok(v, "number") or v < 0:
+            raise _shape_error(p, f"tolerances.{k}", "must be a number >= 0")
+    for name, entry in data["cases"].items():
+        _check_entry(p, name, entry)
     return data
 
 
-def check(results, baseline_path, update=False, tol=REGRESSION_TOL):
-    """``results``: result dicts of the runs. Returns the list of regressions (empty: none).
-    With ``update`` the baseline is (re)written from ``results`` and nothing is compared."""
+def preflight(names, baseline_path, update=False):
+    """Everything about the baseline that can be wrong, checked before any engine runs: its
+    shape, that it holds every case ``names`` (when comparing), and (``update``) that its folder
+    can be written. Returns the baseline's data (None when updating a file not yet there)."""
+    p = Path(baseline_path)
     if update:
-        old = {}
-        if Path(baseline_path).exists():
-            old = read_baseline(baseline_path)["cases"]
-        old.update({r["case"]["name"]: summarize(r) for r in results})
-        atomic_write_json(baseline_path, {"schema_version": SCHEMA_VERSION, "tolerances": dict(tol), "cases": old})
-        return []
-    base = read_baseline(baseline_path)
+        folder = p.parent
+        if not folder.is_dir():
+            raise CaseError("--baseline", f"the folder {str(folder)!r} does not exist")
+        check_writable(folder, "--baseline")
+        return read_baseline(p) if p.exists() else None
+    data = read_baseline(p)
+    for n in names:
+        if n not in data["cases"]:
+            raise CaseError("--baseline", f"{str(p)!r} has no case {n!r} (add it with --update-baseline)")
+    return data
+
+
+def entry(result, case_hash=None):
+    """A baseline entry for one run: its summary, the case's hash and the tool's version."""
+    from ocp import __version__
+    return {**summarize(result), "case_hash": case_hash, "tool_version": __version__}
+
+
+def check(results, baseline_path, update=False, tol=REGRESSION_TOL, hashes=None):
+    """``results``: result dicts of the runs; ``hashes``: {case name: case hash}. Returns
+    ``(regressions, notes)``: lists of one-line messages; notes say what changed beside the
+    numbers (the case file since the baseline was written, the tool's version). A case missing
+    from the baseline is a CaseError. With ``update`` the baseline's entries for ``results`` are
+    (re)written and nothing is compared."""
+    hashes = hashes or {}
+    p = Path(baseline_path)
+    if update:
+        old = read_baseline(p)["cases"] if p.exists() else {}
+        old.update({r["case"]["name"]: entry(r, hashes.get(r["case"]["name"])) for r in results})
+        atomic_write_json(p, {"schema_version": SCHEMA_VERSION, "tolerances": dict(tol), "cases": old})
+        return [], []
+    base = preflight([r["case"]["name"] for r in results], p)
     tol = {**tol, **base.get("tolerances", {})}
-    bad = []
+    bad, notes = [], []
     for r in results:
         name = r["case"]["name"]
-        if name not in base["cases"]:
-            bad.append(f"{name}: not in the baseline (add it with --update-baseline)")
-            continue
-        bad += compare_summaries(summarize(r), base["cases"][name], tol)
-    return bad
+        old = base["cases"][name]
+        h_old, h_new = old.get("case_hash"), hashes.get(name)
+        if h_old and h_new and h_old != h_new:
+            notes.append(f"{name}: the case changed since the baseline was written "
+                         f"(case hash {h_new[:12]}, baseline {h_old[:12]})")
+        from ocp import __version__
+        if old.get("tool_version") and old["tool_version"] != __version__:
+            notes.append(f"{name}: the baseline was written by tfcheck {old['tool_version']}, this is {__version__}")
+        bad += compare_summaries(summarize(r), old, tol)
+    return bad, notes

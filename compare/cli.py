@@ -198,21 +198,24 @@ def cmd_sweep(args):
 
 
 def cmd_check(args):
-    from ocp.case import load_case
-    from .check import check, read_baseline
+    from ocp.case import case_hash, load_case
+    from .check import check, preflight
     from .run import run_case
-    if not args.update_baseline:
-        read_baseline(args.baseline)  # a missing or malformed baseline is bad input: fail before running
     cases = [load_case(c) for c in args.cases]
-    engines, tol = _engines(args.engines), _tolerances(args)  # bad input fails before any output
+    engines, tol = _engines(args.engines), _tolerances(args)
+    # a baseline of the wrong shape, a case it lacks, an unwritable folder: before any engine runs
+    preflight([c.name for c in cases], args.baseline, update=args.update_baseline)
     results = []
     for case in cases:
         sys.stderr.write(f"running {case.name} ...\n")
         results.append(run_case(case, engines=engines, out_dir=None, tol=tol, report=False))
-    bad = check(results, args.baseline, update=args.update_baseline)
+    bad, notes = check(results, args.baseline, update=args.update_baseline,
+                       hashes={c.name: case_hash(c) for c in cases})
     if args.update_baseline:
         print(f"wrote baseline {args.baseline} ({len(results)} case(s))")
         return EXIT_OK
+    for n in notes:
+        print(f"NOTE {n}")
     for b in bad:
         print(f"REGRESSION {b}")
     print(f"{len(results)} case(s) checked, {len(bad)} regression(s)")

@@ -42,17 +42,23 @@ def compare_summaries(new, old, tol=REGRESSION_TOL):
         if len(a) != len(b):
             bad.append(f"{name}: {eng}: {len(a)} solutions, baseline {len(b)}")
         for i, (x, y) in enumerate(zip(a, b)):
-            if _rel(x["J"], y["J"]) > tol["J_rel"]:
-                bad.append(f"{name}: {eng}[{i}].J = {x['J']:.12g}, baseline {y['J']:.12g}")
-            if _rel(x["tf"], y["tf"]) > tol["tf_rel"]:
-                bad.append(f"{name}: {eng}[{i}].tf = {x['tf']:.12g}, baseline {y['tf']:.12g}")
+            tag = f"{name}: {eng}[{i}]"
+            for k, tk in (("J", "J_rel"), ("tf", "tf_rel")):
+                d = _rel(x[k], y[k])
+                if d > tol[tk]:
+                    bad.append(f"{tag}.{k} = {x[k]:.12g}, baseline {y[k]:.12g} "
+                               f"(relative difference {d:.2g} > {tk} = {tol[tk]:.2g})")
             if "chi0" in y:
                 dchi = abs(math.remainder(x["chi0"] - y["chi0"], 2 * math.pi))
                 if dchi > tol["chi0_abs"]:
-                    bad.append(f"{name}: {eng}[{i}].chi0 = {x['chi0']:.12g}, baseline {y['chi0']:.12g}")
+                    bad.append(f"{tag}.chi0 = {x['chi0']:.12g}, baseline {y['chi0']:.12g} "
+                               f"(difference {dchi:.2g} rad > chi0_abs = {tol['chi0_abs']:.2g})")
             if "local_min" in y and x["local_min"] != y["local_min"]:
-                bad.append(f"{name}: {eng}[{i}].local_min = {x['local_min']}, baseline {y['local_min']}")
+                bad.append(f"{tag}.local_min = {x['local_min']}, baseline {y['local_min']}")
             ct, cb = x.get("conjugate_time"), y.get("conjugate_time")
-            if (ct is None) != (cb is None) or (cb is not None and _rel(ct, cb) > tol["conjugate_time_rel"]):
-                bad.append(f"{name}: {eng}[{i}].conjugate_time = {ct}, baseline {cb}")
+            if (ct is None) != (cb is None):
+                bad.append(f"{tag}.conjugate_time = {ct}, baseline {cb}")
+            elif cb is not None and _rel(ct, cb) > tol["conjugate_time_rel"]:
+                bad.append(f"{tag}.conjugate_time = {ct:.12g}, baseline {cb:.12g} (relative difference "
+                           f"{_rel(ct, cb):.2g} > conjugate_time_rel = {tol['conjugate_time_rel']:.2g})")
     return bad

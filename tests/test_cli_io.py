@@ -81,16 +81,107 @@ def _result(J=1.25, tf=0.8, verdict="agree", name="c"):
 
 def test_regression_check_catches_a_perturbed_result(tmp_path):
     base = tmp_path / "baseline.json"
-    assert check([_result()], base, update=True) == []
-    assert json.loads(base.read_text())["schema_version"] == 1
-    assert check([_result()], base) == []
-    bad = check([_result(J=1.25 * (1 + 1e-6))], base)  # a 1e-6 relative change in J is a regression
-    assert len(bad) == 2 and all(".J = " in b for b in bad)
-    assert check([_result(verdict="disagree")], base) == ["c: verdict 'disagree', baseline 'agree'"]
-    assert "not in the baseline" in check([_result(name="other")], base)[0]
+    assert check([_result()], base, update=True, hashes={"c": "ab" * 32}) == ([], [])
+    stored = json.loads(base.read_text())
+    assert stored["schema_version"] == 1 and stored["cases"]["c"]["case_hash"] == "ab" * 32
+    from ocp import __version__
+    assert stored["cases"]["c"]["tool_version"] == __version__
+    assert check([_result()], base) == ([], [])
+    bad, _ = check([_result(J=1.25 * (1 + 1e-6))], base)  # a 1e-6 relative change in J is a regression
+    assert len(bad) == 2 and all(".J = " in b and "(relative difference 1e-06 > J_rel = 1e-07)" in b for b in bad)
+    assert check([_result(verdict="disagree")], base)[0] == ["c: verdict 'disagree', baseline 'agree'"]
     lost = _result()
     lost["indirect"]["extremals"].pop()
-    assert any("1 solutions, baseline 2" in b for b in check([lost], base))
+    assert any("1 solutions, baseline 2" in b for b in check([lost], base)[0])
+
+
+def test_a_case_missing_from_the_baseline_is_reported_as_such(tmp_path):
+    base = tmp_path / "baseline.json"
+    check([_result()], base, update=True)
+    with pytest.raises(CaseError, match="has no case 'other' \\(add it with --update-baseline\\)"):
+        check([_result(name="other")], base)
+
+
+def test_the_baseline_says_when_the_case_changed(tmp_path):
+    base = tmp_path / "baseline.json"
+    check([_result()], base, update=True, hashes={"c": "ab" * 32})
+    bad, notes = check([_result()], base, hashes={"c": "cd" * 32})
+    assert bad == [] and notes == ["c: the case changed since the baseline was written "
+                                   "(case hash cdcdcdcdcdcd, baseline abababababab)"]
+    assert check([_result()], base, hashes={"c": "ab" * 32}) == ([], [])
+
+
+def test_case_hash_follows_the_lattice(write_case, tmp_path):
+    """The hash changes with the problem: with an edited grid file, not only the case file."""
+    import numpy as np
+    from conftest import BASE_CASE
+    from ocp.case import case_hash, load_case
+    a = case_hash(load_case(write_case(BASE_CASE)))
+    assert case_hash(load_case(write_case(BASE_CASE))) == a
+    assert case_hash(load_case(write_case(BASE_CASE), {"K": 0.25})) != a
+    z = np.add.outer(np.linspace(0, 1, 5), np.linspace(0, 1, 5))
+    np.save(tmp_path / "g.npy", z)
+    grid = BASE_CASE.split("[terrain]")[0] + '[terrain]\nkind = "grid"\nfile = "g.npy"\norigin = [0.0, 0.0]\nspacing = 0.25\n'
+    h1 = case_hash(load_case(write_case(grid)))
+    np.save(tmp_path / "g.npy", z * 1.001)
+    assert case_hash(load_case(write_case(grid))) != h1
+
+
+def _good_baseline():
+    return {"schema_version": 1, "cases": {"flat": {"case": "flat", "verdict": "agree",
+            "indirect": [{"J": 1.0, "tf": 1.0, "chi0": 0.1, "local_min": True, "conjugate_time": None}],
+            "direct": [{"J": 1.0, "tf": 1.0}]}}}
+
+
+@pytest.mark.parametrize("edit, needle", [
+    (lambda d: d["cases"]["flat"]["indirect"][0].pop("J"), "cases.flat.indirect[0].J: missing"),
+    (lambda d: d["cases"]["flat"]["direct"][0].update(J="1.0"), "cases.flat.direct[0].J: must be a finite number, got str"),
+    (lambda d: d["cases"].update(flat=[1, 2]), "cases.flat: must be a table, got list"),
+    (lambda d: d["cases"]["flat"].update(indirect={"J": 1}), "cases.flat.indirect: must be a list, got dict"),
+    (lambda d: d.update(cases=[]), "cases: must be a table, got list"),
+    (lambda d: d.update(tolerances={"J_rel": "x"}), "tolerances.J_rel: must be a number >= 0"),
+])
+def test_a_baseline_of_the_wrong_shape_is_bad_input(tmp_path, edit, needle):
+    from compare.check import preflight, read_baseline
+    p = tmp_path / "b.json"
+    d = _good_baseline()
+    p.write_text(json.dumps(d))
+    read_baseline(p)
+    edit(d)
+    p.write_text(json.dumps(d))
+    with pytest.raises(CaseError) as err:
+        preflight(["flat"], p)
+    assert needle in str(err.value) and "\n" not in str(err.value)
+    with pytest.raises(CaseError):  # an update over a malformed file is refused too
+        preflight(["flat"], p, update=True)
+
+
+@pytest.mark.parametrize("where, needle", [("FILE/b.json", "does not exist"),
+                                           ("/proc/tfcheck-b.json", "cannot write in the folder")])
+def test_an_unwritable_update_folder_is_bad_input(tmp_path, where, needle):
+    from compare.check import preflight
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(CaseError, match=needle):
+        preflight(["flat"], where.replace("FILE", str(tmp_path / "file")), update=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["shape", "missing-case", "unwritable"])
+def test_cli_baseline_problems_before_any_engine_runs(tmp_path, kind):
+    p = tmp_path / "b.json"
+    d = _good_baseline()
+    args = ["check", "flat", "--baseline", str(p)]
+    if kind == "shape":
+        d["cases"]["flat"]["indirect"][0]["J"] = "1.0"
+    elif kind == "missing-case":
+        args[1] = "plane-k0"
+    else:
+        args = ["check", "flat", "--baseline", str(tmp_path / "file" / "b.json"), "--update-baseline"]
+        (tmp_path / "file").write_text("x")
+    p.write_text(json.dumps(d))
+    r = _cli(*args)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "running" not in r.stderr and r.stderr.startswith("tfcheck: error: --baseline: ")
 
 
 def test_bad_baseline_is_bad_input(tmp_path):
