@@ -24,9 +24,15 @@ def cmd_validate(args):
     out = []
     for ref in args.cases:
         case = load_case(ref)
+        _say_case_warnings(case)
         out.append(case.to_dict())
     sys.stdout.write(dumps_json(out[0] if len(out) == 1 else out))
     return EXIT_OK
+
+
+def _say_case_warnings(case):
+    for w in case.warnings:
+        sys.stderr.write(f"tfcheck: warning: {case.source or case.name}: {w}\n")
 
 
 def cmd_cases(args):
@@ -100,6 +106,7 @@ def cmd_run(args):
     from ocp.case import load_case
     from .run import run_case
     case = load_case(args.case)
+    _say_case_warnings(case)
     tol = _tolerances(args)
     engines = _engines(args.engines)
     if args.time_limit is not None:
@@ -131,7 +138,8 @@ def _say_result(name, result, out, report=True):
     for r in result.get("reasons", []):
         print(f"  reason: {r}")
     for w in result.get("warnings", []):
-        sys.stderr.write(f"  warning: {w}\n")
+        if w not in result.get("case_warnings", []):  # those were said before the run
+            sys.stderr.write(f"  warning: {w}\n")
     print(f"result: {out / 'result.json'}")
     if report:
         print(f"report: {out / 'report.md'}")

@@ -119,6 +119,9 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
     else:
         result["verdict"], result["reasons"], result["warnings"] = None, [], []
+    if case.warnings:  # doubts about the case itself (a goal near the edge), before the engines'
+        result["case_warnings"] = list(case.warnings)
+        result["warnings"] = list(case.warnings) + result["warnings"]
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)

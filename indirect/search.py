@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ocp.case import GOAL_EDGE_FRACTION
+
 from .roots import (MISS_TOL, BrentResult, miss_batch, approach_of, bisect_batch, brent, miss_function,
                     secant_batch)
 
@@ -43,8 +45,8 @@ RESCAN_MAX = 64
 # A goal closer than this fraction of the extent's diagonal to the terrain's edge is named in a
 # "no bracket" message: near the edge, paths passing the goal on the outer side stop at the edge
 # before their closest approach (measured: a goal 1e-7 inside the edge of the unit square finds
-# no bracket, one 1e-3 inside agrees with the direct engine).
-EDGE_NOTE_FRACTION = 0.01
+# no bracket, one 1e-3 inside agrees with the direct engine). Case files warn about such goals.
+EDGE_NOTE_FRACTION = GOAL_EDGE_FRACTION
 DEFAULT_APPROACHES = 3  # closest approaches bracketed per heading (see find_extremals)
 # Local refinement of the scan: a scan interval is subdivided where the miss changes by more
 # than SCAN_JUMP_FRACTION of the extent's diagonal or an approach appears/disappears between its

@@ -28,6 +28,22 @@ ANALYTIC_KINDS = ("gaussians", "plane", "expression")
 # The positivity of (1-K) + K*M (Eq. 31: H_chichi = that integrand) and the wind bound
 # |w| < vmax are checked on the lattice; values within this margin of the bound are rejected too.
 POSITIVITY_MARGIN = 1e-12
+# The largest lattice accepted: 1001 x 1001 points. Measured (two-hills): the direct engine's NLP
+# construction on its terrain spline takes 0.33 s at 201 x 201 and 1.7 s, 0.14 GB more memory, at
+# 401 x 401, growing about in proportion to the points; at this limit about 11 s and 0.9 GB.
+MAX_LATTICE_POINTS = 1001 * 1001
+_COST_REF_POINTS, _COST_REF_SECONDS, _COST_REF_GB = 401 * 401, 1.7, 0.14
+# Magnitudes the model can hold: heights, slopes on the lattice, speeds and coordinates up to
+# this size. The exact heading-rate law and the costates (Eqs. 20-25) multiply up to three such
+# factors (e.g. (1 + Fx^2 + Fy^2)^(3/2), V^2 Fxx), which stay below 1e300 < 1.8e308; beyond it
+# the engines would overflow to inf with pages of warnings instead of answers.
+MAX_MAGNITUDE = 1e100
+# A goal on the terrain's edge is refused, and one closer to it than this fraction of the extent's
+# diagonal is warned about (Case.warnings; `tfcheck validate` and `run` print them): the indirect
+# engine's paths stop at the edge, before their closest approach to such a goal, so its extremals
+# may not be found (measured on two-hills' unit square: a goal 1e-7 inside the edge finds no
+# bracket and the run ends "disagree"; 1e-3 inside, 0.07 % of the diagonal, it agrees).
+GOAL_EDGE_FRACTION = 0.01
 
 _TOP = {"name", "description", "K", "start", "goal", "vehicle", "terrain", "clearance", "threats",
         "wind", "fan", "masking", "tf_max"}
@@ -55,6 +71,8 @@ def _get(table, key, prefix, kind, required=False, default=None):
             raise CaseError(fq, "missing required field")
         return default
     v = table[key]
+    if isinstance(v, float) and not math.isfinite(v):  # TOML's inf and nan, wherever they are given
+        raise CaseError(fq, f"must be finite, got {v!r}")
     if kind == "number":
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise CaseError(fq, f"must be a number, got {type(v).__name__} {v!r}")
@@ -170,12 +188,16 @@ def _surface_spec(t, prefix, base_dir, default_extent=None):
             spacing = min(extent[0][1] - extent[0][0], extent[1][1] - extent[1][0]) / 100.0
         if spacing <= 0:
             raise CaseError(field_of("spacing"), f"must be > 0, got {spacing}")
+        counts = []
         for axis, (a, b) in zip("xy", extent):
-            n = int(round((b - a) / spacing)) + 1
+            n = (b - a) / spacing  # a float first: a tiny spacing must not overflow int()
+            n = round(n) + 1 if n < 1e18 else math.inf
             if n < MIN_LATTICE_POINTS:
                 raise CaseError(field_of("spacing"),
                                 f"too coarse for a cubic spline: {n} points along {axis} "
                                 f"(need at least {MIN_LATTICE_POINTS})")
+            counts.append(n)
+        check_lattice_size(*counts, field_of("spacing"))
         if kind == "gaussians":
             base = _get(t, "base", prefix, "number", default=0.0)
             hills = _domes(t.get("hills", []), f"{prefix}hills")
@@ -240,6 +262,10 @@ def _surface_spec(t, prefix, base_dir, default_extent=None):
         Z = dem.smooth_lattice(xg, yg, Z, smooth, field_of("smooth"))
     # every stride-th lattice point along each axis: a coarser DEM, as the paper's 1000 ft lattice
     xg, yg, Z = xg[::stride], yg[::stride], Z[::stride, ::stride]
+    for axis, g in zip("xy", (xg, yg)):
+        if stride > 1 and g.size < MIN_LATTICE_POINTS:
+            raise CaseError(field_of("stride"), f"{stride} leaves {g.size} lattice points along {axis} "
+                                                f"(a cubic spline needs {MIN_LATTICE_POINTS})")
     params.update(scale_xy=scale_xy, scale_z=scale_z, offset_z=offset_z, stride=stride, smooth=smooth)
     data_extent = ((float(xg[0]), float(xg[-1])), (float(yg[0]), float(yg[-1])))
     extent = _get(t, "extent", prefix, "extent", default=None)
@@ -258,7 +284,23 @@ def _surface_spec(t, prefix, base_dir, default_extent=None):
         if g.size < MIN_LATTICE_POINTS:
             raise CaseError(field_of("extent"), f"only {g.size} grid points along {axis} "
                                                 f"(a cubic spline needs {MIN_LATTICE_POINTS})")
+    check_lattice_size(xg.size, yg.size, field_of("stride"))
     return SurfaceSpec(kind, extent, None, False, params, grid=(xg, yg, Z))
+
+
+def check_lattice_size(nx, ny, field):
+    """CaseError naming ``field`` when an nx x ny lattice is above :data:`MAX_LATTICE_POINTS`,
+    with what it would cost."""
+    n = nx * ny
+    if n <= MAX_LATTICE_POINTS:
+        return
+    scale = n / _COST_REF_POINTS
+    cost = (f"it would take about {scale * _COST_REF_SECONDS:.3g} s and {scale * _COST_REF_GB:.3g} GB to build "
+            f"the direct engine's terrain spline (measured {_COST_REF_SECONDS} s, {_COST_REF_GB} GB at 401 x 401)"
+            if math.isfinite(n) and scale < 1e12 else "it cannot be held in memory")
+    size = f"{nx} x {ny} = {n:.4g}" if math.isfinite(n) else "an unbounded number of"
+    raise CaseError(field, f"the lattice would have {size} points, above the limit of {MAX_LATTICE_POINTS} "
+                           f"(1001 x 1001): {cost}; use a coarser spacing or stride, or a smaller extent")
 
 
 @dataclass
@@ -280,6 +322,7 @@ class Case:
     tf_max: float
     description: str = ""
     source: str | None = None
+    warnings: list = dc_field(default_factory=list)  # one-line notes on a usable but doubtful case
     F: Surface = dc_field(default=None, repr=False)
     M: Surface = dc_field(default=None, repr=False)
     wind_u: Expression = dc_field(default=None, repr=False)
@@ -398,6 +441,9 @@ def _parse_case(data, name, base_dir, source):
     for key, p in (("start", start), ("goal", goal)):
         if not _inside(p, extent):
             raise CaseError(key, f"{list(p)} is outside the terrain extent {[list(r) for r in extent]}")
+    warnings = _goal_edge_warnings(goal, extent)
+    _check_magnitude("vehicle.vmax", vmax)
+    _check_magnitude("terrain.extent", max(abs(v) for r in extent for v in r))
     threats = _domes(data.get("threats", []), "threats")
     wind_t = _get(data, "wind", "", "table", default={})
     _check_keys(wind_t, _WIND, "wind.")
@@ -435,14 +481,55 @@ def _parse_case(data, name, base_dir, source):
     F = _build_surface(terrain, "F", "terrain", add)
     M = F if masking is None else _build_surface(masking, "M", "masking")
     case = Case(cname, K, start, goal, vmax, vmin, clearance, terrain, threats, wind, masking, fan,
-                float(tf_max), description, source, F=F, M=M, wind_u=wind_expr["u"], wind_v=wind_expr["v"])
+                float(tf_max), description, source, warnings, F=F, M=M, wind_u=wind_expr["u"], wind_v=wind_expr["v"])
     _check_lattice(case)
     return case
+
+
+def _goal_edge_warnings(goal, extent):
+    """A goal on the edge is a CaseError; within GOAL_EDGE_FRACTION of the diagonal, a warning."""
+    (x0, x1), (y0, y1) = extent
+    dist = {f"x = {x0:g}": goal[0] - x0, f"x = {x1:g}": x1 - goal[0],
+            f"y = {y0:g}": goal[1] - y0, f"y = {y1:g}": y1 - goal[1]}
+    edge, d = min(dist.items(), key=lambda kv: kv[1])
+    why = ("the indirect engine's paths stop at the edge before their closest approach to it; move the goal "
+           "inward or enlarge the extent")
+    if d <= 0:
+        raise CaseError("goal", f"{list(goal)} is on the terrain's edge {edge}: {why}")
+    limit = GOAL_EDGE_FRACTION * extent_diagonal(extent)
+    if d < limit:
+        return [f"goal: {list(goal)} is {d:.3g} from the terrain's edge {edge}, closer than "
+                f"{GOAL_EDGE_FRACTION:.0%} of the diagonal ({limit:.3g}): extremals passing it on the "
+                f"outer side may not be found, as {why}"]
+    return []
+
+
+def _check_magnitude(field, value, where=""):
+    if not abs(value) <= MAX_MAGNITUDE:
+        raise CaseError(field, f"{value:.3g}{where} is beyond {MAX_MAGNITUDE:.0e}, where the model's products "
+                               f"of heights, slopes and speeds overflow double precision; choose other units")
+
+
+def _check_surface_magnitudes(S, field):
+    """Heights and lattice slopes of a surface within :data:`MAX_MAGNITUDE`."""
+    Z = S.Z
+    i, j = np.unravel_index(np.argmax(np.abs(Z)), Z.shape)
+    _check_magnitude(field, float(Z[i, j]), f" (the surface at (x, y) = ({S.xg[i]:.6g}, {S.yg[j]:.6g}))")
+    with np.errstate(all="ignore"):
+        for axis, slope in (("x", np.diff(Z, axis=0) / np.diff(S.xg)[:, None]),
+                            ("y", np.diff(Z, axis=1) / np.diff(S.yg)[None, :])):
+            a = np.abs(slope)
+            k = np.unravel_index(np.argmax(np.where(np.isfinite(a), a, np.inf)), a.shape)
+            _check_magnitude(field, float(slope[k]), f" (the slope along {axis} near (x, y) = "
+                                                     f"({S.xg[k[0]]:.6g}, {S.yg[k[1]]:.6g}))")
 
 
 def _check_lattice(case):
     """Integrand (1-K) + K*M > 0 (Eq. 17; it is H_chichi, Eq. 31) and |wind| < vmax on the lattice."""
     M = case.M
+    _check_surface_magnitudes(case.F, "terrain")
+    if M is not case.F:
+        _check_surface_magnitudes(M, "masking")
     L = (1.0 - case.K) + case.K * M.Z
     i, j = np.unravel_index(np.argmin(L), L.shape)
     if L[i, j] <= POSITIVITY_MARGIN:
@@ -479,6 +566,32 @@ def resolve_case_path(ref):
     return p
 
 
+def _as_toml(value):
+    """A change's value as TOML would give it: tuples become lists (at any depth)."""
+    if isinstance(value, (list, tuple)):
+        return [_as_toml(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _as_toml(v) for k, v in value.items()}
+    return value
+
+
+def _apply_changes(data, changes, src):
+    """``changes`` ({dotted key: value}) applied to the parsed TOML; a key that passes through a
+    value that is not a table is a CaseError naming it (unknown keys are refused by validation)."""
+    if not isinstance(changes, dict):
+        raise CaseError("changes", f"must be a dict of dotted keys, got {type(changes).__name__}", src)
+    for key, value in changes.items():
+        if not isinstance(key, str) or not key or any(not part for part in key.split(".")):
+            raise CaseError("changes", f"{key!r} is not a dotted key", src)
+        *tables, leaf = key.split(".")
+        table = data
+        for depth, t in enumerate(tables):
+            table = table.setdefault(t, {})
+            if not isinstance(table, dict):
+                raise CaseError(".".join(tables[:depth + 1]), f"is not a table, so {key!r} cannot be set", src)
+        table[leaf] = _as_toml(value)
+
+
 def load_case(ref, changes=None, source=None):
     """Read and validate a case file (a path, or the name of a shipped case). Raises CaseError.
 
@@ -496,15 +609,10 @@ def load_case(ref, changes=None, source=None):
             if path == Path(ref) and not path.suffix and "/" not in str(ref) else "")
         raise CaseError("case", f"cannot read {str(path)!r}: {exc.strerror}{hint}", source) from None
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        data = tomllib.loads(raw.decode("utf-8-sig"))  # a byte-order mark is accepted (stripped)
     except UnicodeDecodeError:
         raise CaseError("case", "is not UTF-8 text", src) from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("case", f"malformed TOML: {exc}", src) from None
-    for key, value in (changes or {}).items():
-        *tables, leaf = key.split(".")
-        table = data
-        for t in tables:
-            table = table.setdefault(t, {})
-        table[leaf] = value
+    _apply_changes(data, changes or {}, src)
     return parse_case(data, name=path.stem, base_dir=path.parent, source=src)

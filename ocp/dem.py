@@ -60,9 +60,11 @@ def read_esri_ascii(path, field):
     """ESRI ASCII grid: header (ncols, nrows, xllcorner|xllcenter, yllcorner|yllcenter, cellsize,
     optional NODATA_value), then nrows rows from north to south. Cell centres are used."""
     try:
-        lines = Path(path).read_text().splitlines()
+        lines = Path(path).read_text(encoding="utf-8-sig").splitlines()
     except OSError as exc:
         raise CaseError(field, f"cannot read grid file {str(path)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise CaseError(field, f"grid file {str(path)!r} is not text (an ESRI ASCII grid)") from None
     header, i = {}, 0
     while i < len(lines) and lines[i].strip() and lines[i].split()[0].lower() in (
             "ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize", "nodata_value"):
@@ -75,7 +77,13 @@ def read_esri_ascii(path, field):
     for k in ("ncols", "nrows", "cellsize"):
         if k not in header:
             raise CaseError(field, f"grid file {str(path)!r} lacks the header {k}")
-    nc, nr, h = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
+    nc, nr, h = header["ncols"], header["nrows"], header["cellsize"]
+    if not (h > 0 and math.isfinite(h)):
+        raise CaseError(f"{field} (header cellsize)", f"cellsize must be a positive number, got {h:g}")
+    for k, v in (("ncols", nc), ("nrows", nr)):
+        if not (v >= 1 and v == int(v)):
+            raise CaseError(f"{field} (header {k})", f"{k} must be a positive integer, got {v:g}")
+    nc, nr = int(nc), int(nr)
     rows = [ln.split() for ln in lines[i:] if ln.strip()]
     if len(rows) != nr or any(len(r) != nc for r in rows):
         lens = sorted({len(r) for r in rows})

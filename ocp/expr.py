@@ -26,14 +26,52 @@ _CONSTS = {"pi": math.pi, "e": math.e}
 _BINOPS = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
            ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
            ast.Pow: lambda a, b: a ** b}
+_OP_NAMES = {ast.Add: "a sum", ast.Sub: "a difference", ast.Mult: "a product", ast.Div: "a quotient",
+             ast.Pow: "a power"}
 MAX_EXPR_LENGTH = 2000  # characters; a guard against pathological inputs, not a maths limit
+# Nesting depth of the syntax tree (operators and calls inside one another). The builder recurses
+# once per level; Python's default recursion limit (1000) is reached near 330 nested unary minus
+# signs, so deeper trees are refused up front with a message instead of a RecursionError.
+MAX_EXPR_DEPTH = 100
+_NOT_FINITE_NAMES = {"inf", "nan", "infinity"}
+
+
+def _depth(tree):
+    """Nesting depth of ``tree``, iteratively (a recursive walk would fail where _build would)."""
+    deepest, stack = 0, [(tree, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        if d > MAX_EXPR_DEPTH:
+            break
+        stack.extend((c, d + 1) for c in ast.iter_child_nodes(node))
+    return deepest
+
+
+def _arith(fn, a, b, field, what):
+    """``fn(a, b)`` where overflow or division by zero of constants is bad input, not a crash."""
+    try:
+        v = fn(a, b)
+    except (OverflowError, ZeroDivisionError) as exc:
+        raise CaseError(field, f"{what} of constants is not finite ({exc.args[-1] if exc.args else exc})") from None
+    if isinstance(v, complex):
+        raise CaseError(field, f"{what} of constants is not a real number ({a!r} ** {b!r})")
+    if isinstance(v, float) and not math.isfinite(v):
+        raise CaseError(field, f"{what} of constants is not finite ({v!r})")
+    return v
 
 
 def _build(node, x, y, field):
     if isinstance(node, ast.Expression):
         return _build(node.body, x, y, field)
     if isinstance(node, ast.Constant) and type(node.value) in (int, float):
-        return float(node.value)
+        try:
+            v = float(node.value)
+        except OverflowError:
+            v = math.inf
+        if not math.isfinite(v):
+            raise CaseError(field, "a number in the expression is not finite (it overflows double precision)")
+        return v
     if isinstance(node, ast.Name):
         if node.id == "x":
             return x
@@ -41,12 +79,15 @@ def _build(node, x, y, field):
             return y
         if node.id in _CONSTS:
             return _CONSTS[node.id]
+        if node.id.lower() in _NOT_FINITE_NAMES:
+            raise CaseError(field, f"{node.id!r} is not finite: expressions take finite numbers only")
         raise CaseError(field, f"unknown name {node.id!r} in expression (allowed: x, y, pi, e)")
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
         v = _build(node.operand, x, y, field)
         return -v if isinstance(node.op, ast.USub) else v
     if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-        return _BINOPS[type(node.op)](_build(node.left, x, y, field), _build(node.right, x, y, field))
+        a, b = _build(node.left, x, y, field), _build(node.right, x, y, field)
+        return _arith(_BINOPS[type(node.op)], a, b, field, _OP_NAMES[type(node.op)])
     if isinstance(node, ast.Call):
         if not isinstance(node.func, ast.Name):
             raise CaseError(field, "only plain function calls are allowed in expressions")
@@ -76,6 +117,8 @@ class Expression:
     def __init__(self, text, field):
         if isinstance(text, bool) or not isinstance(text, (str, int, float)):
             raise CaseError(field, f"must be a number or an expression string, got {type(text).__name__}")
+        if isinstance(text, float) and not math.isfinite(text):
+            raise CaseError(field, f"must be finite, got {text!r}")
         self.text = str(text)
         self.field = field
         if len(self.text) > MAX_EXPR_LENGTH:
@@ -83,7 +126,11 @@ class Expression:
         try:
             self._tree = ast.parse(self.text.strip(), mode="eval")
         except SyntaxError as exc:
-            raise CaseError(field, f"cannot parse expression {self.text!r}: {exc.msg}") from None
+            raise CaseError(field, f"cannot parse expression {self.text[:60]!r}: {exc.msg}") from None
+        except (RecursionError, MemoryError):
+            raise CaseError(field, "expression nested too deeply to parse") from None
+        if _depth(self._tree) > MAX_EXPR_DEPTH:
+            raise CaseError(field, f"expression nested more than {MAX_EXPR_DEPTH} levels deep")
         xs, ys = ca.SX.sym("x"), ca.SX.sym("y")
         expr = _build(self._tree, xs, ys, field)  # validates the whole tree once
         self._fun = ca.Function("expr", [xs, ys], [ca.SX(expr)])
