@@ -6,14 +6,18 @@ one solve started on each indirect extremal), and :class:`~compare.tolerances.To
 
 "disagree" when (a) the direct engine's best solution is not the global candidate (the cheapest
 extremal without a conjugate point) within tolerance, (b) a converged direct minimum has no
-indirect counterpart, or (c) a matched pair differs beyond tolerance. The other flags are
+indirect counterpart (no extremal whose path is within ``match_path`` and whose J is within
+``match_J_rel``: on a rough DEM distinct minima lie close together, and a nearby path at another
+cost is another solution), or (c) a matched pair differs beyond tolerance. When most direct
+solutions stopped at the mesh cap without meeting refine_tol, a warning says the terrain is
+under-resolved for the spline. The other flags are
 warnings: extremals with conjugate points (and whether the direct engine, started on them,
 leaves them for a cheaper path -- the paper's extremals A and B), extremals without conjugate
 point that the direct engine cannot hold, reduced Hessians that are not positive definite,
 Hamiltonian residuals above tolerance (one engine not fully converged).
 """
 
-from .match import compare_pair, match_solutions, path_distance
+from .match import compare_pair, is_same_solution, match_solutions, path_distance
 
 PAIR_CHECKS = ("J_rel", "tf_rel", "path", "costate_rel")
 
@@ -47,7 +51,8 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     warm = [dict(w, solution=_warm_solution(w, direct)) for w in direct.get("warm_starts", [])]
     reasons, warnings = [], []
     flags = {"conjugate_point": [], "direct_cannot_hold": [], "unmatched_direct": [],
-             "reduced_hessian_not_pd": [], "pair_disagreement": [], "hamiltonian_residual": []}
+             "reduced_hessian_not_pd": [], "pair_disagreement": [], "hamiltonian_residual": [],
+             "under_resolved": under_resolved(direct)}
 
     # Hamiltonian residuals relative to the integrand's size
     def scaled(d):
@@ -58,7 +63,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
 
     # every converged direct solution (the warm starts' solutions are among them, by index)
     pool = [("direct", i, s) for i, s in enumerate(direct_sols)]
-    matches = match_solutions([p[2] for p in pool], extremals, L_ref, tol.match_path)
+    matches = match_solutions([p[2] for p in pool], extremals, L_ref, tol.match_path, tol.match_J_rel)
     pairs = []
     for (origin, idx, sol), m in zip(pool, matches):
         entry = {"origin": origin, "index": idx, "J": sol["J"], "extremal": m}
@@ -86,7 +91,8 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
         sol = warm_by_ex.get(i)
         held = None
         if sol is not None and sol.get("success"):
-            held = bool(path_distance(sol["path"], ex["path"]) / L_ref <= tol.match_path)
+            held = bool(is_same_solution(sol, ex, path_distance(sol["path"], ex["path"]) / L_ref,
+                                         tol.match_path, tol.match_J_rel))
         elif sol is not None:
             held = False
         info = {"extremal": i, "J": ex["J"], "held_by_direct": held,
@@ -121,8 +127,11 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     if extremals and cand is not None and direct_sols and not gc["direct_best_is_it"]:
         reasons.append(f"the direct engine's best solution (J = {gc['direct_best_J']:.10g}) is not the global "
                        f"candidate, extremal {cand} (J = {gc['J']:.10g})")
+    J_min = min((ex["J"] for ex in extremals), default=None)
     for u in flags["unmatched_direct"]:
-        reasons.append(f"direct minimum ({u['origin']} {u['index']}, J = {u['J']:.10g}) has no indirect counterpart")
+        cheaper = " (cheaper than every extremal)" if J_min is not None and u["J"] < J_min else ""
+        reasons.append(f"direct minimum ({u['origin']} {u['index']}, J = {u['J']:.10g}){cheaper} has no indirect "
+                       f"counterpart")
     for p in flags["pair_disagreement"]:
         reasons.append(f"{p['origin']} {p['index']} vs extremal {p['extremal']}: " + "; ".join(p["failed"]))
     for c in flags["conjugate_point"]:
@@ -142,11 +151,33 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     for h in flags["hamiltonian_residual"]:
         warnings.append(f"{h['origin']} {h['index']} vs extremal {h['extremal']}: Hamiltonian residual "
                         + "; ".join(h["exceeded"]))
+    ur = flags["under_resolved"]
+    if ur:
+        warnings.append(f"{ur['capped']} of {ur['solutions']} direct solutions stopped at the mesh cap "
+                        f"({ur['cap']}) without meeting refine_tol: the terrain is under-resolved for the spline "
+                        f"(its curvature varies within a collocation interval). Low-pass it (terrain.smooth) or "
+                        f"thin it (terrain.stride): on the Jacksboro DEM's full lattice, smooth = 0.15 km turned "
+                        f"\"disagree\" into \"agree\" (the shipped case jacksboro-smooth)")
     for r in flags["reduced_hessian_not_pd"]:
         warnings.append(f"{r['origin']} {r['index']}: reduced Hessian not positive definite "
                         f"(min eigenvalue {r['min_eig']:.3g})")
     return {"verdict": "disagree" if reasons else "agree", "reasons": reasons, "warnings": warnings,
             "flags": flags, "pairs": pairs, "global_candidate": gc}
+
+
+def under_resolved(direct):
+    """When most converged direct solutions stopped refining at the mesh cap (``max_intervals``
+    or ``max_degree``) with every refined solve converged but refine_tol not met: ``{"capped",
+    "solutions", "cap"}``; else None."""
+    sols = _converged(direct.get("solutions", []))
+    capped = [s for s in sols if s.get("refine_converged") is False
+              and all(m.get("success") for m in s.get("mesh") or [])]
+    if not sols or 2 * len(capped) <= len(sols):
+        return None
+    o = direct.get("options") or {}
+    cap = (f"max_degree = {o.get('max_degree')}" if o.get("refine_by") == "degree"
+           else f"max_intervals = {o.get('max_intervals')}")
+    return {"capped": len(capped), "solutions": len(sols), "cap": cap}
 
 
 def _warm_solution(w, direct):

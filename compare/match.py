@@ -4,6 +4,8 @@ Paths are compared after resampling both by arc length onto the same number of p
 two discretisations of one curve (collocation nodes vs integrator steps) compare as curves, not as
 samples at different times. Costates are compared at equal normalised time t / tf.
 """
+import math
+
 import numpy as np
 
 RESAMPLE_POINTS = 401  # points per path after arc-length resampling
@@ -94,10 +96,18 @@ def compare_pair(direct_sol, extremal, L_ref):
     }
 
 
-def match_solutions(direct_solutions, extremals, L_ref, match_path):
-    """Pair each converged direct solution with the indirect extremal whose path is nearest, if
-    within ``match_path * L_ref``. Returns a list parallel to ``direct_solutions`` of extremal
-    indices or None."""
+def is_same_solution(sol, extremal, distance, match_path, match_J_rel):
+    """Whether a direct solution at path ``distance`` (/ L_ref) from ``extremal`` is that extremal:
+    both its path within ``match_path`` and its J within ``match_J_rel`` (J is stationary on an
+    extremal, so the same solution found two ways differs in J only at second order in the path)."""
+    return distance <= match_path and _rel(float(sol["J"]), float(extremal["J"])) <= match_J_rel
+
+
+def match_solutions(direct_solutions, extremals, L_ref, match_path, match_J_rel=math.inf):
+    """Pair each converged direct solution with the nearest (in path) indirect extremal that is
+    the same solution by :func:`is_same_solution`, or None: a path near an extremal's at a
+    clearly different cost is another stationary path, not this one. Returns a list parallel to
+    ``direct_solutions`` of extremal indices or None."""
     out = []
     curves = [path_curve(ex["path"]) for ex in extremals]  # each extremal resampled once
     for sol in direct_solutions:
@@ -108,7 +118,7 @@ def match_solutions(direct_solutions, extremals, L_ref, match_path):
         curve = path_curve(sol["path"])
         for i, c in enumerate(curves):
             d = curve_distance(curve, c) / L_ref
-            if d < best_d:
+            if d < best_d and is_same_solution(sol, extremals[i], d, match_path, match_J_rel):
                 best, best_d = i, d
-        out.append(best if best_d <= match_path else None)
+        out.append(best)
     return out

@@ -27,6 +27,10 @@ def check_time_limit(time_limit, field="--time-limit"):
 
 
 def _child(conn, args):
+    import signal
+    # the parent owns interrupts: it stops this child (SIGTERM, then SIGKILL), which ends quietly
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     from .run import run_engines
 
     def emit(name, section, seconds):

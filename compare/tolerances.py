@@ -17,8 +17,14 @@ class Tolerances:
     # the closed-form cases and 1.2e-7 on two-hills (paths densified by cubic splines in t first)
     costate_rel: float = 1e-3  # max |lambda_d - lambda_i| / max |lambda_i|; multiplier estimates converge slower than states
     hamiltonian: float = 1e-5  # max |H| along either solution (H = 0 for free final time, Eq. 22), relative to max (1-K)+K M
-    # Matching: a direct minimum is "the same solution" as an extremal within this path distance
+    # Matching: a direct minimum is "the same solution" as an extremal when both hold: its path
+    # is within match_path of the extremal's and its J within match_J_rel of the extremal's.
     match_path: float = 2e-2  # / L_ref: distinct extremals to one goal are separated by far more
+    # J is stationary at an extremal, so one solution computed two ways differs in J at second
+    # order in the path difference: measured <= 2.3e-9 relative over every shipped case. On a
+    # rough DEM distinct local minima lie within match_path of each other with J 1e-3 apart (the
+    # Jacksboro DEM's raw lattice); 1e-4 separates the two by more than a factor of 10 each way.
+    match_J_rel: float = 1e-4
     # Second-order check: a reduced Hessian eigenvalue below this is "not positive definite"
     reduced_hessian: float = 0.0
 

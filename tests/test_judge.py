@@ -56,11 +56,11 @@ def test_disagree_on_unmatched_direct_minimum():
 
 def test_disagree_on_pair_beyond_tolerance():
     ind = {"extremals": [extremal(1.0, 0.1)]}
-    dr = {"solutions": [direct_solution(1.0 + 1e-4, 0.1)]}
+    dr = {"solutions": [direct_solution(1.0 + 1e-5, 0.1)]}
     r = judge(ind, dr, DEFAULT, L_REF)
     assert r["verdict"] == "disagree"
     (p,) = r["flags"]["pair_disagreement"]
-    assert p["failed"][0].startswith("J_rel = 0.0001")
+    assert p["failed"][0].startswith("J_rel = 1e-05")
     # the same run with a looser, user-set tolerance agrees
     loose = DEFAULT.with_overrides(["J_rel=1e-3"])
     assert judge(ind, dr, loose, L_REF)["verdict"] == "agree"
@@ -112,3 +112,40 @@ def test_hamiltonian_residual_is_a_warning():
     (h,) = r["flags"]["hamiltonian_residual"]
     assert h["exceeded"] == ["hamiltonian_direct = 0.0003 > 1e-05"]
     assert any("Hamiltonian residual" in w for w in r["warnings"])
+
+
+def test_a_nearby_cheaper_direct_minimum_is_not_matched():
+    """A rough DEM's situation: a direct minimum 1.4 % of the diagonal from the cheapest extremal
+    (within match_path) with J 0.1 % below every extremal's is another local minimum -- "a direct
+    minimum with no indirect counterpart" -- not a pair that disagrees in J. Paired by path alone
+    (the rule before), it was reported as "direct 0 vs extremal 0: J_rel = 0.001 > 1e-06"."""
+    ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15)]}
+    sol = direct_solution(0.999, 0.1 + 0.02)
+    assert path_distance(sol["path"], ind["extremals"][0]["path"]) / L_REF < DEFAULT.match_path
+    r = judge(ind, {"solutions": [sol]}, DEFAULT, L_REF)
+    assert r["verdict"] == "disagree" and r["flags"]["pair_disagreement"] == []
+    assert r["flags"]["unmatched_direct"] == [{"origin": "direct", "index": 0, "J": 0.999}]
+    assert "direct minimum (direct 0, J = 0.999) (cheaper than every extremal) has no indirect counterpart" in r["reasons"]
+    # the same path at the extremal's J to within match_J_rel is a pair (whose J_rel is then judged)
+    near = direct_solution(1.0 * (1 + 0.5 * DEFAULT.match_J_rel), 0.1 + 0.02)
+    r = judge(ind, {"solutions": [near]}, DEFAULT, L_REF)
+    assert r["pairs"][0]["extremal"] == 0 and r["flags"]["unmatched_direct"] == []
+
+
+def _capped(J, bulge, converged=False):
+    s = direct_solution(J, bulge)
+    s["refine_converged"] = converged
+    s["mesh"] = [{"intervals": n, "success": True, "rel_change": None if n == 50 else 1e-6} for n in (50, 100, 200, 400, 800)]
+    return s
+
+
+def test_most_solutions_at_the_mesh_cap_say_the_terrain_is_under_resolved():
+    ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15)]}
+    dr = {"solutions": [_capped(1.0, 0.1), _capped(1.2, -0.15)], "options": {"refine_by": "intervals", "max_intervals": 800}}
+    r = judge(ind, dr, DEFAULT, L_REF)
+    assert r["flags"]["under_resolved"] == {"capped": 2, "solutions": 2, "cap": "max_intervals = 800"}
+    (w,) = [w for w in r["warnings"] if "under-resolved" in w]
+    assert w.startswith("2 of 2 direct solutions stopped at the mesh cap (max_intervals = 800) without meeting refine_tol")
+    assert "terrain.smooth" in w and "terrain.stride" in w and "jacksboro-smooth" in w
+    dr["solutions"][1] = _capped(1.2, -0.15, converged=True)  # one of two is not "most"
+    assert judge(ind, dr, DEFAULT, L_REF)["flags"]["under_resolved"] is None

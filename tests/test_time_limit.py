@@ -54,5 +54,5 @@ def test_cli_time_limit_exits_4(tmp_path):
     r = subprocess.run([sys.executable, "-m", "compare.cli", "run", "two-hills", "--out", str(tmp_path / "o"),
                         "--time-limit", "0.5", "--no-report"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 4, r.stdout + r.stderr
-    assert "TIMEOUT after 0.5 s" in r.stdout
+    assert "TIMEOUT after 0.5 s" in r.stdout and "Traceback" not in r.stderr
     assert json.loads((tmp_path / "o" / "result.json").read_text())["status"] == "timeout"
