@@ -107,8 +107,11 @@ def start(job, engines, work, time_limit, runner, single_thread):
         proc = subprocess.Popen([sys.executable, "-m", "compare.jobs"], stdin=subprocess.PIPE, stdout=log,
                                 stderr=subprocess.STDOUT, env=env, cwd=str(work),
                                 start_new_session=True)  # Ctrl-C reaches the parent, which stops it
-    proc.stdin.write(payload.encode())
-    proc.stdin.close()
+    try:
+        proc.stdin.write(payload.encode())
+        proc.stdin.close()
+    except BrokenPipeError:  # the child died at once: poll() records it as crashed, with its output
+        pass
     return Job(job, proc, work, time_limit)
 
 

@@ -21,9 +21,10 @@ class Tolerances:
     # is within match_path of the extremal's and its J within match_J_rel of the extremal's.
     match_path: float = 2e-2  # / L_ref: distinct extremals to one goal are separated by far more
     # J is stationary at an extremal, so one solution computed two ways differs in J at second
-    # order in the path difference: measured <= 2.3e-9 relative over every shipped case. On a
-    # rough DEM distinct local minima lie within match_path of each other with J 1e-3 apart (the
-    # Jacksboro DEM's raw lattice); 1e-4 separates the two by more than a factor of 10 each way.
+    # order in the path difference: measured <= 2.3e-9 relative over every shipped case, and
+    # <= 2.5e-8 on the Jacksboro DEM's raw 3-arc-second lattice (direct solutions at the mesh cap).
+    # There, distinct local minima lie within match_path of each other at J 3.4e-3 apart (a direct
+    # minimum 1.7 % of the diagonal from an extremal); 1e-4 separates the two by over 30x each way.
     match_J_rel: float = 1e-4
     # Second-order check: a reduced Hessian eigenvalue below this is "not positive definite"
     reduced_hessian: float = 0.0
