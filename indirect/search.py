@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ocp.case import GOAL_EDGE_FRACTION
+from ocp.limits import GOAL_EDGE_FRACTION
 
 from .roots import (MISS_TOL, BrentResult, miss_batch, approach_of, bisect_batch, brent, miss_function,
                     secant_batch)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from conftest import BASE_CASE, ROOT
-from ocp.case import MAX_LATTICE_POINTS, load_case
+from ocp.case import load_case
+from ocp.limits import MAX_LATTICE_POINTS
 from ocp.errors import CaseError
 
 EXPR_CASE = BASE_CASE.replace('kind = "gaussians"', 'kind = "expression"\nexpr = EXPR').replace(

@@ -121,7 +121,8 @@ def test_case_hash_follows_the_lattice(write_case, tmp_path):
     assert case_hash(load_case(write_case(BASE_CASE), {"K": 0.25})) != a
     z = np.add.outer(np.linspace(0, 1, 5), np.linspace(0, 1, 5))
     np.save(tmp_path / "g.npy", z)
-    grid = BASE_CASE.split("[terrain]")[0] + '[terrain]\nkind = "grid"\nfile = "g.npy"\norigin = [0.0, 0.0]\nspacing = 0.25\n'
+    grid = (BASE_CASE.split("[terrain]")[0]
+            + '[terrain]\nkind = "grid"\nfile = "g.npy"\norigin = [0.0, 0.0]\nspacing = 0.25\n')
     h1 = case_hash(load_case(write_case(grid)))
     np.save(tmp_path / "g.npy", z * 1.001)
     assert case_hash(load_case(write_case(grid))) != h1
@@ -135,7 +136,8 @@ def _good_baseline():
 
 @pytest.mark.parametrize("edit, needle", [
     (lambda d: d["cases"]["flat"]["indirect"][0].pop("J"), "cases.flat.indirect[0].J: missing"),
-    (lambda d: d["cases"]["flat"]["direct"][0].update(J="1.0"), "cases.flat.direct[0].J: must be a finite number, got str"),
+    (lambda d: d["cases"]["flat"]["direct"][0].update(J="1.0"),
+     "cases.flat.direct[0].J: must be a finite number, got str"),
     (lambda d: d["cases"].update(flat=[1, 2]), "cases.flat: must be a table, got list"),
     (lambda d: d["cases"]["flat"].update(indirect={"J": 1}), "cases.flat.indirect: must be a list, got dict"),
     (lambda d: d.update(cases=[]), "cases: must be a table, got list"),

@@ -125,7 +125,8 @@ def test_a_nearby_cheaper_direct_minimum_is_not_matched():
     r = judge(ind, {"solutions": [sol]}, DEFAULT, L_REF)
     assert r["verdict"] == "disagree" and r["flags"]["pair_disagreement"] == []
     assert r["flags"]["unmatched_direct"] == [{"origin": "direct", "index": 0, "J": 0.999}]
-    assert "direct minimum (direct 0, J = 0.999) (cheaper than every extremal) has no indirect counterpart" in r["reasons"]
+    assert ("direct minimum (direct 0, J = 0.999) (cheaper than every extremal) has no indirect counterpart"
+            in r["reasons"])
     # the same path at the extremal's J to within match_J_rel is a pair (whose J_rel is then judged)
     near = direct_solution(1.0 * (1 + 0.5 * DEFAULT.match_J_rel), 0.1 + 0.02)
     r = judge(ind, {"solutions": [near]}, DEFAULT, L_REF)
@@ -135,17 +136,20 @@ def test_a_nearby_cheaper_direct_minimum_is_not_matched():
 def _capped(J, bulge, converged=False):
     s = direct_solution(J, bulge)
     s["refine_converged"] = converged
-    s["mesh"] = [{"intervals": n, "success": True, "rel_change": None if n == 50 else 1e-6} for n in (50, 100, 200, 400, 800)]
+    s["mesh"] = [{"intervals": n, "success": True, "rel_change": None if n == 50 else 1e-6}
+                 for n in (50, 100, 200, 400, 800)]
     return s
 
 
 def test_most_solutions_at_the_mesh_cap_say_the_terrain_is_under_resolved():
     ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15)]}
-    dr = {"solutions": [_capped(1.0, 0.1), _capped(1.2, -0.15)], "options": {"refine_by": "intervals", "max_intervals": 800}}
+    dr = {"solutions": [_capped(1.0, 0.1), _capped(1.2, -0.15)],
+          "options": {"refine_by": "intervals", "max_intervals": 800}}
     r = judge(ind, dr, DEFAULT, L_REF)
     assert r["flags"]["under_resolved"] == {"capped": 2, "solutions": 2, "cap": "max_intervals = 800"}
     (w,) = [w for w in r["warnings"] if "under-resolved" in w]
-    assert w.startswith("2 of 2 direct solutions stopped at the mesh cap (max_intervals = 800) without meeting refine_tol")
+    assert w.startswith("2 of 2 direct solutions stopped at the mesh cap (max_intervals = 800) "
+                        "without meeting refine_tol")
     assert "terrain.smooth" in w and "terrain.stride" in w and "jacksboro-smooth" in w
     dr["solutions"][1] = _capped(1.2, -0.15, converged=True)  # one of two is not "most"
     assert judge(ind, dr, DEFAULT, L_REF)["flags"]["under_resolved"] is None

@@ -126,7 +126,8 @@ def test_jobs_keep_their_result_json(tmp_path):
     spec = _spec(tmp_path, 'cases = ["flat"]\n[options]\nengines = ["indirect"]\n')
     rows = run_sweep(spec, tmp_path / "out", progress=None)
     res = json.loads((tmp_path / "out" / "jobs" / rows[0]["key"] / "result.json").read_text())
-    assert res["case"]["name"] == "flat" and res["indirect"]["extremals"][0]["J"] == rows[0]["summary"]["indirect"][0]["J"]
+    assert res["case"]["name"] == "flat"
+    assert res["indirect"]["extremals"][0]["J"] == rows[0]["summary"]["indirect"][0]["J"]
 
 
 @pytest.mark.parametrize("workers, expected", [(1, (None, None)), (2, ("1", 1))])
@@ -200,7 +201,8 @@ def test_unreachable_scheduler_is_bad_input(tmp_path, monkeypatch):
     spec = _spec(tmp_path, 'cases = ["two-hills"]\n')
     with pytest.raises(CaseError) as err:
         run_sweep(spec, tmp_path / "o", progress=None, executor="dask", scheduler=f"tcp://127.0.0.1:{port}")
-    assert str(err.value).startswith(f"--scheduler: cannot reach a Dask scheduler at 'tcp://127.0.0.1:{port}' within 2 s")
+    assert str(err.value).startswith(
+        f"--scheduler: cannot reach a Dask scheduler at 'tcp://127.0.0.1:{port}' within 2 s")
     assert not (tmp_path / "o").exists()
 
 

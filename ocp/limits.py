@@ -1,0 +1,123 @@
+"""What a case may hold: the limits a problem must stay within to be solved, checked on its
+lattice after it is built (each failure a :class:`~ocp.errors.CaseError` naming the field).
+
+Every check here is bad input that used to reach the engines: an integrand that is not positive
+(Eq. 31), winds as fast as the vehicle, surfaces that are not finite, magnitudes that overflow
+the model, lattices too large to build, goals on the terrain's edge.
+"""
+import math
+
+import numpy as np
+
+from .errors import CaseError
+
+# The positivity of (1-K) + K*M (Eq. 31: H_chichi = that integrand) and the wind bound
+# |w| < vmax are checked on the lattice; values within this margin of the bound are rejected too.
+POSITIVITY_MARGIN = 1e-12
+# The largest lattice accepted: 1001 x 1001 points. Measured (two-hills): the direct engine's NLP
+# construction on its terrain spline takes 0.33 s at 201 x 201 and 1.7 s, 0.14 GB more memory, at
+# 401 x 401, growing about in proportion to the points; at this limit about 11 s and 0.9 GB.
+MAX_LATTICE_POINTS = 1001 * 1001
+_COST_REF_POINTS, _COST_REF_SECONDS, _COST_REF_GB = 401 * 401, 1.7, 0.14
+# Magnitudes the model can hold: heights, slopes on the lattice, speeds and coordinates up to
+# this size. The exact heading-rate law and the costates (Eqs. 20-25) multiply up to three such
+# factors (e.g. (1 + Fx^2 + Fy^2)^(3/2), V^2 Fxx), which stay below 1e300 < 1.8e308; beyond it
+# the engines would overflow to inf with pages of warnings instead of answers.
+MAX_MAGNITUDE = 1e100
+# A goal on the terrain's edge is refused, and one closer to it than this fraction of the extent's
+# diagonal is warned about (Case.warnings; `tfcheck validate` and `run` print them): the indirect
+# engine's paths stop at the edge, before their closest approach to such a goal, so its extremals
+# may not be found (measured on two-hills' unit square: a goal 1e-7 inside the edge finds no
+# bracket and the run ends "disagree"; 1e-3 inside, 0.07 % of the diagonal, it agrees).
+GOAL_EDGE_FRACTION = 0.01
+
+
+def extent_diagonal(extent):
+    """Length of the diagonal of ``extent`` = ((xmin, xmax), (ymin, ymax))."""
+    (x0, x1), (y0, y1) = extent
+    return math.hypot(x1 - x0, y1 - y0)
+
+
+def check_lattice_size(nx, ny, field):
+    """CaseError naming ``field`` when an nx x ny lattice is above :data:`MAX_LATTICE_POINTS`,
+    with what it would cost."""
+    n = nx * ny
+    if n <= MAX_LATTICE_POINTS:
+        return
+    scale = n / _COST_REF_POINTS
+    cost = (f"it would take about {scale * _COST_REF_SECONDS:.3g} s and {scale * _COST_REF_GB:.3g} GB to build "
+            f"the direct engine's terrain spline (measured {_COST_REF_SECONDS} s, {_COST_REF_GB} GB at 401 x 401)"
+            if math.isfinite(n) and scale < 1e12 else "it cannot be held in memory")
+    size = f"{nx} x {ny} = {n:.4g}" if math.isfinite(n) else "an unbounded number of"
+    raise CaseError(field, f"the lattice would have {size} points, above the limit of {MAX_LATTICE_POINTS} "
+                           f"(1001 x 1001): {cost}; use a coarser spacing or stride, or a smaller extent")
+
+
+def check_finite(Z, xg, yg, field):
+    """CaseError naming ``field`` when a lattice value is not finite, with the first place."""
+    bad = ~np.isfinite(Z)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise CaseError(field, f"the surface is {Z[i, j]} at (x, y) = ({xg[i]:.6g}, {yg[j]:.6g}), "
+                               f"not finite ({int(bad.sum())} of its {Z.size} lattice points are not)")
+
+
+def goal_edge_warnings(goal, extent):
+    """A goal on the edge is a CaseError; within GOAL_EDGE_FRACTION of the diagonal, a warning."""
+    (x0, x1), (y0, y1) = extent
+    dist = {f"x = {x0:g}": goal[0] - x0, f"x = {x1:g}": x1 - goal[0],
+            f"y = {y0:g}": goal[1] - y0, f"y = {y1:g}": y1 - goal[1]}
+    edge, d = min(dist.items(), key=lambda kv: kv[1])
+    why = ("the indirect engine's paths stop at the edge before their closest approach to it; move the goal "
+           "inward or enlarge the extent")
+    if d <= 0:
+        raise CaseError("goal", f"{list(goal)} is on the terrain's edge {edge}: {why}")
+    limit = GOAL_EDGE_FRACTION * extent_diagonal(extent)
+    if d < limit:
+        return [f"goal: {list(goal)} is {d:.3g} from the terrain's edge {edge}, closer than "
+                f"{GOAL_EDGE_FRACTION:.0%} of the diagonal ({limit:.3g}): extremals passing it on the "
+                f"outer side may not be found, as {why}"]
+    return []
+
+
+def check_magnitude(field, value, where=""):
+    if not abs(value) <= MAX_MAGNITUDE:
+        raise CaseError(field, f"{value:.3g}{where} is beyond {MAX_MAGNITUDE:.0e}, where the model's products "
+                               f"of heights, slopes and speeds overflow double precision; choose other units")
+
+
+def check_surface_magnitudes(S, field):
+    """Heights and lattice slopes of a surface within :data:`MAX_MAGNITUDE`."""
+    Z = S.Z
+    i, j = np.unravel_index(np.argmax(np.abs(Z)), Z.shape)
+    check_magnitude(field, float(Z[i, j]), f" (the surface at (x, y) = ({S.xg[i]:.6g}, {S.yg[j]:.6g}))")
+    with np.errstate(all="ignore"):
+        for axis, slope in (("x", np.diff(Z, axis=0) / np.diff(S.xg)[:, None]),
+                            ("y", np.diff(Z, axis=1) / np.diff(S.yg)[None, :])):
+            a = np.abs(slope)
+            k = np.unravel_index(np.argmax(np.where(np.isfinite(a), a, np.inf)), a.shape)
+            check_magnitude(field, float(slope[k]), f" (the slope along {axis} near (x, y) = "
+                                                     f"({S.xg[k[0]]:.6g}, {S.yg[k[1]]:.6g}))")
+
+
+def check_case_lattice(case):
+    """Integrand (1-K) + K*M > 0 (Eq. 17; it is H_chichi, Eq. 31) and |wind| < vmax on the lattice."""
+    M = case.M
+    check_surface_magnitudes(case.F, "terrain")
+    if M is not case.F:
+        check_surface_magnitudes(M, "masking")
+    L = (1.0 - case.K) + case.K * M.Z
+    i, j = np.unravel_index(np.argmin(L), L.shape)
+    if L[i, j] <= POSITIVITY_MARGIN:
+        fld = "masking" if case.masking is not None else "terrain"
+        raise CaseError(fld, f"integrand (1-K) + K*M must be > 0 everywhere (Eq. 17), but its minimum on the "
+                             f"lattice is {L[i, j]:.6g} at (x, y) = ({M.xg[i]:.6g}, {M.yg[j]:.6g})")
+    if case.has_wind:
+        X, Y = np.meshgrid(case.F.xg, case.F.yg, indexing="ij")
+        speed = np.hypot(case.wind_u(X, Y), case.wind_v(X, Y))
+        i, j = np.unravel_index(np.argmax(speed), speed.shape)
+        if not np.isfinite(speed[i, j]):
+            raise CaseError("wind", f"wind is not finite at (x, y) = ({X[i, j]:.6g}, {Y[i, j]:.6g})")
+        if speed[i, j] >= case.vmax * (1.0 - POSITIVITY_MARGIN):
+            raise CaseError("wind", f"wind speed must stay below vmax = {case.vmax:g}, but reaches "
+                                    f"{speed[i, j]:.6g} at (x, y) = ({X[i, j]:.6g}, {Y[i, j]:.6g})")
