@@ -93,7 +93,7 @@ def _log_tail(work):
 
 def start(job, engines, work, time_limit, runner, single_thread):
     """Start ``job`` in a child process writing into the folder ``work``; returns a :class:`Job`."""
-    work = Path(work)
+    work = Path(work).resolve()  # the child runs in it: a relative path would mean another folder
     work.mkdir(parents=True, exist_ok=True)
     (work / "row.json").unlink(missing_ok=True)
     env = dict(os.environ)

@@ -122,9 +122,12 @@ def test_every_job_is_validated_before_any_runs(tmp_path, text, field):
     assert not (tmp_path / "out").exists() and not (tmp_path / "ran.txt").exists()
 
 
-def test_jobs_keep_their_result_json(tmp_path):
+def test_jobs_keep_their_result_json(tmp_path, monkeypatch):
+    """A real job, with the output folder given relative to the working directory."""
     spec = _spec(tmp_path, 'cases = ["flat"]\n[options]\nengines = ["indirect"]\n')
-    rows = run_sweep(spec, tmp_path / "out", progress=None)
+    monkeypatch.chdir(tmp_path)
+    rows = run_sweep("spec.toml", "out", progress=None)
+    assert rows[0]["status"] == "done", rows
     res = json.loads((tmp_path / "out" / "jobs" / rows[0]["key"] / "result.json").read_text())
     assert res["case"]["name"] == "flat"
     assert res["indirect"]["extremals"][0]["J"] == rows[0]["summary"]["indirect"][0]["J"]
