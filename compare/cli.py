@@ -335,7 +335,9 @@ def _interrupt(signum, frame):
 def main(argv=None):
     args = build_parser().parse_args(argv)
     debug = getattr(args, "debug", False)
-    previous = signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM ends a run like Ctrl-C
+    import threading
+    main_thread = threading.current_thread() is threading.main_thread()  # handlers need it
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None  # SIGTERM as Ctrl-C
     try:
         return COMMANDS[args.command](args)
     except CaseError as err:
@@ -350,7 +352,8 @@ def main(argv=None):
         sys.stderr.write(f"tfcheck: internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)\n")
         return EXIT_INTERNAL
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

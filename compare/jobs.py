@@ -10,8 +10,8 @@ atomic renames, killing it at any instant leaves no half-written file.
 A child is a plain subprocess (not :mod:`multiprocessing`), so a Dask worker, which is a daemonic
 process, can start one too (:func:`run_isolated`), and its environment is set before it imports
 anything: with several jobs at once each child runs its BLAS and the indirect kernel on one
-thread (:data:`SINGLE_THREAD_ENV`; measured on this 2-core machine: a sweep of 2 workers took
-40 s with threaded children and 33 s with single-threaded ones, issue 13).
+thread (:data:`SINGLE_THREAD_ENV`; measured on this 2-core machine, 4 two-hills jobs on 2
+workers: median 34 s single-threaded against 49 s threaded, alternated three times).
 """
 import json
 import os

@@ -108,7 +108,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         sections, timings = run_engines(*args)
     else:
         from .timed import run_engines_timed
-        sections, timings, finished = run_engines_timed(args, time_limit)
+        sections, timings, finished = run_engines_timed(run_engines, args, time_limit)
         if not finished:
             result.update(status="timeout", time_limit=float(time_limit))
     result.update(sections, timings=timings)

@@ -26,12 +26,11 @@ def check_time_limit(time_limit, field="--time-limit"):
     return float(time_limit)
 
 
-def _child(conn, args):
+def _child(conn, run_engines, args):
     import signal
     # the parent owns interrupts: it stops this child (SIGTERM, then SIGKILL), which ends quietly
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    from .run import run_engines
 
     def emit(name, section, seconds):
         conn.send((name, section, seconds))
@@ -48,14 +47,15 @@ def _timeout_section(engine, time_limit):
     return {"extremals": [], **base} if engine == "indirect" else {"solutions": [], "warm_starts": [], **base}
 
 
-def run_engines_timed(args, time_limit):
-    """:func:`compare.run.run_engines` on ``args`` within ``time_limit`` seconds. Returns
-    ``(sections, timings, finished)``; on a timeout the unfinished engines' sections say so."""
+def run_engines_timed(run_engines, args, time_limit):
+    """``run_engines(*args, emit=...)`` (:func:`compare.run.run_engines`) within ``time_limit``
+    seconds. Returns ``(sections, timings, finished)``; on a timeout the unfinished engines'
+    sections say so."""
     time_limit = check_time_limit(time_limit, "time_limit")
     engines = args[1]
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, args), daemon=True)
+    proc = ctx.Process(target=_child, args=(child, run_engines, args), daemon=True)
     t0 = time.monotonic()
     proc.start()
     child.close()
