@@ -277,3 +277,80 @@ def test_interrupt_stops_workers_and_keeps_finished_rows(tmp_path, sig):
     assert not any(_alive(k) for k in kids)
     rows = read_rows(out / "sweep.jsonl")
     assert len(rows) == 1 and rows[0]["status"] == "done" and rows[0]["label"] == "flat"
+
+
+def _descendants(pid):
+    """Every live process below ``pid`` (from /proc's parent links)."""
+    import os
+    parent = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = open(f"/proc/{d}/stat").read()
+                parent[int(d)] = int(stat.rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                pass
+    out, frontier = set(), {pid}
+    while frontier:
+        frontier = {p for p, pp in parent.items() if pp in frontier and p not in out}
+        out |= frontier
+    return {p for p in out if _alive(p)}
+
+
+def _cmdline(pid):
+    try:
+        return open(f"/proc/{pid}/cmdline", "rb").read()
+    except OSError:
+        return b""
+
+
+DASK_DRIVER = """
+import signal, sys
+sys.path.insert(0, {tests!r})
+from distributed import LocalCluster
+from compare.sweep import run_sweep
+from harness_fakes import runner_slow
+signal.signal(signal.SIGINT, signal.default_int_handler)
+if __name__ == "__main__":
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=True, dashboard_address=None) as c:
+        try:
+            run_sweep("spec.toml", "out", progress=None, executor="dask", scheduler=c.scheduler_address,
+                      runner=runner_slow)
+        except KeyboardInterrupt:
+            print("interrupted", flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_interrupting_a_dask_sweep_stops_the_jobs_on_the_workers(tmp_path):
+    """Ctrl-C during a Dask sweep: the tasks' job processes on the worker are stopped (they would
+    sleep 30 s), through the sweep's stop event, before the cluster goes."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    pytest.importorskip("dask.distributed")
+    if not os.path.exists("/proc/self/stat"):
+        pytest.skip("needs /proc")
+    _spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.5]\n')
+    (tmp_path / "drive.py").write_text(DASK_DRIVER.format(tests=str(ROOT / "tests")))
+    proc = subprocess.Popen([sys.executable, "drive.py"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline, jobs = time.monotonic() + 90, set()
+        while time.monotonic() < deadline and len(jobs) < 2:
+            jobs = {p for p in _descendants(proc.pid) if b"compare.jobs" in _cmdline(p)}
+            time.sleep(0.3)
+        assert len(jobs) == 2, "the two jobs did not start"
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        while time.monotonic() - t0 < 20 and any(_alive(p) for p in jobs):
+            time.sleep(0.2)
+        assert not any(_alive(p) for p in jobs)
+        assert time.monotonic() - t0 < 20  # stopped, not run to the end of their 30 s
+        stdout, _ = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert "interrupted" in stdout
+    assert read_rows(tmp_path / "out" / "sweep.jsonl") == []
