@@ -124,7 +124,7 @@ def test_every_job_is_validated_before_any_runs(tmp_path, text, field):
 
 def test_jobs_keep_their_result_json(tmp_path, monkeypatch):
     """A real job, with the output folder given relative to the working directory."""
-    spec = _spec(tmp_path, 'cases = ["flat"]\n[options]\nengines = ["indirect"]\n')
+    _spec(tmp_path, 'cases = ["flat"]\n[options]\nengines = ["indirect"]\n')
     monkeypatch.chdir(tmp_path)
     rows = run_sweep("spec.toml", "out", progress=None)
     assert rows[0]["status"] == "done", rows
