@@ -13,6 +13,8 @@ import sys
 from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
 from ocp.errors import CaseError
 
+from .referee import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID  # no agd import
+
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shells' convention; SIGTERM ends the same way
 CASE_HELP = "a case file (TOML, see README 'Case files'), or the name of a shipped case (`tfcheck cases`)"
@@ -86,6 +88,8 @@ def _engines(text):
 
 
 def _exit_for(result):
+    if "referee" in result:
+        parts.append(f"global {result['referee'].get('global')}")
     if result.get("status") == "timeout":
         return EXIT_TIMEOUT
     return EXIT_DISAGREE if result.get("verdict") == "disagree" else EXIT_OK
@@ -105,7 +109,14 @@ def _positive_seconds(text):
 def cmd_run(args):
     from ocp.case import load_case
     from .run import run_case
+    referee = args.referee or args.referee_grid is not None
+    if referee:  # a missing optional dependency is bad input, found before anything runs
+        from .referee import require_referee
+        require_referee()
     case = load_case(args.case)
+    if referee:
+        from .referee import check_grid
+        check_grid(args.referee_grid or REFEREE_DEFAULT_GRID, case)  # a grid memory cannot hold: exit 2
     _say_case_warnings(case)
     tol = _tolerances(args)
     engines = _engines(args.engines)
@@ -115,7 +126,8 @@ def cmd_run(args):
     out = _output_dir(args.out)
     result = run_case(case, engines=engines, out_dir=out, tol=tol, heading_rate=args.heading_rate,
                       direct_options=_direct_options(args), report=not args.no_report,
-                      time_limit=args.time_limit)
+                      time_limit=args.time_limit, referee=referee,
+                      referee_options={"grid": args.referee_grid})
     _say_result(case.name, result, out, report=not args.no_report)
     return _exit_for(result)
 
@@ -172,6 +184,10 @@ def cmd_report(args):
 
 
 def cmd_bench(args):
+    from .referee import referee_available, require_referee
+    if args.engine == "referee":
+        require_referee()  # bad input before anything runs
+    referee = args.engine == "referee" or (args.engine == "all" and referee_available()[0])
     out = _output_dir(args.out)
     done = []
     if args.engine in ("all", "indirect"):
@@ -182,6 +198,12 @@ def cmd_bench(args):
         from ocp.direct import bench as db
         db.run_bench(out, quick=args.quick)
         done.append(out / "bench-direct.md")
+    if referee:
+        from . import referee_bench as rb
+        rb.run_bench(out, quick=args.quick)
+        done.append(out / "bench-referee.md")
+    elif args.engine == "all":
+        sys.stderr.write(f"skipped the referee's benchmark: {referee_available()[1]}\n")
     for p in done:
         print(f"wrote {p}")
     return EXIT_OK
@@ -295,6 +317,11 @@ def build_parser():
                    help="stop the engines after this long: result.json says status timeout and keeps what "
                         "finished, exit code 4 (default: no limit)")
     r.add_argument("--no-report", action="store_true", help="write result.json only")
+    r.add_argument("--referee", action="store_true",
+                   help="also run the global referee (fast marching; needs pip install \".[referee]\")")
+    r.add_argument("--referee-grid", type=_int_in(REFEREE_MIN_GRID), metavar="N",
+                   help=f"referee: points per axis of its fine grid (default {REFEREE_DEFAULT_GRID}; "
+                        f"implies --referee)")
     _add_tol(r)
     d = add("demo", "run the shipped default cases end to end and write the report")
     d.add_argument("--out", metavar="DIR", help=OUT_HELP + " (default: a new folder tfcheck-demo-<date> here)")
@@ -305,7 +332,8 @@ def build_parser():
     _add_tol(rp)
     b = add("bench", "benchmarks (medians, beside plain baselines) written to DIR")
     b.add_argument("--out", default="reports", metavar="DIR", help="output folder for bench-*.md")
-    b.add_argument("--engine", default="all", choices=["all", "indirect", "direct"], help="which benchmarks")
+    b.add_argument("--engine", default="all", choices=["all", "indirect", "direct", "referee"],
+                   help="which benchmarks (all: the referee's too when agd/hfmpy are installed)")
     b.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
     s = add("sweep", "a batch over cases, K values and goals, in parallel")
     s.add_argument("spec", metavar="SPEC", help="a sweep spec (TOML, see README 'Sweeps')")

@@ -31,13 +31,14 @@ def save(fig, path):
     return Path(path).name
 
 
-def terrain_axes(ax, case, levels=CONTOUR_LEVELS):
+def terrain_axes(ax, case, levels=CONTOUR_LEVELS, contours=True):
     """Labelled contours of the composite terrain F (Eq. 4) -- or of the masking M where F is
-    flat (the `sphere` case) -- with start and goal marked and the paper's axes."""
+    flat (the `sphere` case) -- with start and goal marked and the paper's axes (``contours``
+    False: the markers and axes only)."""
     S, label = case.F, "F"
     if np.ptp(S.Z) == 0 and case.M is not case.F:
         S, label = case.M, "M"
-    if np.ptp(S.Z) > 0:
+    if contours and np.ptp(S.Z) > 0:
         cs = ax.contour(S.xg, S.yg, S.Z.T, levels=levels, colors="0.55", linewidths=0.6)
         ax.clabel(cs, fontsize=6, fmt="%.3g")
         ax.text(0.01, 0.01, f"contours: {label}", transform=ax.transAxes, fontsize=7, color="0.4")

@@ -15,6 +15,7 @@ from ocp.io import atomic_write_text
 
 from . import figures
 from .oracles import for_case
+from .referee_plot import referee_figure, referee_lines, summary_cell
 from .tolerances import DEFAULT
 
 EXPLAIN = """\
@@ -47,11 +48,13 @@ def case_summary_row(case, result):
     d = (pair or {}).get("differences", {})
     return (f"| {case.name} | {case.K:g} | {len(exs)} | {sum(1 for e in exs if e.get('conjugate'))} | "
             f"{len(sols)} | {_fmt(gc.get('J'), '.10g')} | {_fmt(gc.get('direct_best_J'), '.10g')} | "
-            f"{_fmt(d.get('J_rel'), '.1e')} | {_fmt(d.get('path'), '.1e')} | **{result.get('verdict') or '-'}** |")
+            f"{_fmt(d.get('J_rel'), '.1e')} | {_fmt(d.get('path'), '.1e')} | {summary_cell(result)} | "
+            f"**{result.get('verdict') or '-'}** |")
 
 
 SUMMARY_HEADER = ("| case | K | extremals | with conjugate pt | direct minima | J global candidate | "
-                  "J direct best | dJ rel | path dist / L | verdict |\n|---|---|---|---|---|---|---|---|---|---|")
+                  "J direct best | dJ rel | path dist / L | global (referee, dJ rel) | verdict |\n"
+                  "|---|---|---|---|---|---|---|---|---|---|---|")
 
 
 def case_section(case, result, figs, level="##", link_prefix=""):
@@ -97,6 +100,7 @@ def case_section(case, result, figs, level="##", link_prefix=""):
                      f"{_fmt(d.get('tf_rel'), '.1e')} | {_fmt(d.get('path'), '.1e')} | "
                      f"{_fmt(d.get('costate_rel'), '.1e')} | {_fmt(p.get('within_tolerance'))} |")
         L.append("")
+    L += referee_lines(result)
     oracle = for_case(case)
     if oracle is not None:
         L += ["Closed form: " + ", ".join(f"{k} = {v:.12g}" for k, v in oracle.items() if isinstance(v, float)), ""]
@@ -115,6 +119,9 @@ def write_report(case, result, objects, out_dir):
             figs["conjugate-point determinant D(t)"] = figures.determinant_figure(case, result, out_dir / "determinant.png")
     if result.get("comparison"):
         figs["costates and Hamiltonian"] = figures.overlay_figure(case, result, out_dir / "overlay.png")
+    if (result.get("referee") or {}).get("available") and objects.get("referee") is not None:
+        figs["global referee: value function and geodesic"] = referee_figure(
+            case, result, objects["referee"], out_dir / "referee.png")
     if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
         figs["direct mesh convergence"] = figures.mesh_figure(case, result, out_dir / "mesh.png")
     text = [f"# tfcheck: {case.name}", "", EXPLAIN, _tolerance_line(result), "", case_section(case, result, figs)]

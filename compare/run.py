@@ -43,29 +43,35 @@ def run_indirect(case, heading_rate="exact", **options):
     return res.to_json(), res
 
 
-def run_direct(case, warm_paths=(), **options):
+def run_direct(case, warm_paths=(), referee_path=None, **options):
     """The direct engine's JSON section. One :func:`ocp.direct.solve_direct` call starts from the
-    engine's multi-start guesses and from every indirect extremal path given; ``solutions`` are
-    the distinct minima, and ``warm_starts`` says, for each extremal, which solution the start on
-    it converged to (``solution_index``; None if it did not converge)."""
+    engine's multi-start guesses, from every indirect extremal path given and from the referee's
+    geodesic if given; ``solutions`` are the distinct minima, ``warm_starts`` says, for each
+    extremal, which solution the start on it converged to (``solution_index``; None if it did not
+    converge), ``referee_start`` the same for the geodesic."""
     from ocp.direct import multistart_guesses, solve_direct
-    guesses = multistart_guesses(case) + list(warm_paths)
+    extra = [] if referee_path is None else [referee_path]
+    guesses = multistart_guesses(case) + list(warm_paths) + extra
     res = solve_direct(case, guesses=guesses, **options)
     out = res.to_json()
-    n_multi = len(guesses) - len(warm_paths)
-    out["warm_starts"] = []
-    for i in range(len(warm_paths)):
-        a = res.attempts[n_multi + i]
+    n_multi = len(guesses) - len(warm_paths) - len(extra)
+
+    def start(k):
+        a = res.attempts[k]
         idx = a.get("solution") if res.success else None
-        out["warm_starts"].append({"extremal": i, "solution_index": idx, "status": a["status"],
-                                   "success": bool(a["success"] and idx is not None), "J": a["J"]})
+        return {"solution_index": idx, "status": a["status"],
+                "success": bool(a["success"] and idx is not None), "J": a["J"]}
+    out["warm_starts"] = [{"extremal": i, **start(n_multi + i)} for i in range(len(warm_paths))]
+    if extra:
+        out["referee_start"] = start(len(guesses) - 1)
     return out, res
 
 
 def run_engines(case, engines, heading_rate="exact", direct_options=None, indirect_options=None,
-                emit=None):
-    """The engines' JSON sections, ``{engine: section}``, and their timings. ``emit(engine,
-    section, seconds)`` is called as each engine finishes (how a time-limited child reports what
+                referee_path=None, emit=None):
+    """The engines' JSON sections, ``{engine: section}``, and their timings. ``referee_path``: the
+    global referee's geodesic, one more start of the direct engine. ``emit(engine, section,
+    seconds)`` is called as each engine finishes (how a time-limited child reports what
     finished). An engine that raises is recorded as a failed section, not raised."""
     sections, timings, warm = {}, {}, []
     if "indirect" in engines:
@@ -84,7 +90,7 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
     if "direct" in engines:
         t0 = time.perf_counter()
         try:
-            sections["direct"], _ = run_direct(case, warm, **(direct_options or {}))
+            sections["direct"], _ = run_direct(case, warm, referee_path, **(direct_options or {}))
         except Exception as exc:  # noqa: BLE001
             sections["direct"] = {"solutions": [], "warm_starts": [], **_engine_failure(exc)}
         timings["direct"] = time.perf_counter() - t0
@@ -94,16 +100,34 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
 
 
 def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
-             direct_options=None, indirect_options=None, report=True, time_limit=None):
+             direct_options=None, indirect_options=None, report=True, time_limit=None,
+             referee=False, referee_options=None):
     """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
     report with figures when ``report``) if ``out_dir`` is given. Returns the result dict, whose
     ``status`` is "complete", or "timeout" when ``time_limit`` (seconds) ran out first: the
     engines then run in a child process that is stopped at the limit (:mod:`compare.timed`), and
-    the result holds the sections that finished (the rest say ``"status": "timeout"``), no verdict."""
+    the result holds the sections that finished (the rest say ``"status": "timeout"``), no verdict.
+
+    ``referee=True`` first runs the global referee (:mod:`compare.referee`, before the engines and
+    outside the time limit; ``referee_options`` see :func:`compare.referee.referee_options`),
+    judged against the extremals into ``result["referee"]``. CaseError when agd/hfmpy are missing."""
     engines = check_engines(engines)
     result = {"schema_version": SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
               "tolerances": tol.to_dict(), "status": "complete"}
-    args = (case, engines, heading_rate, direct_options, indirect_options)
+    objects, geodesic = {}, None
+    if referee:  # before the engines: its geodesic seeds the scan and starts the direct engine
+        from .referee import referee_options as check_options, require_referee, solve_referee
+        ref_opts = check_options(referee_options)
+        require_referee()
+        t0 = time.perf_counter()
+        objects["referee"] = solve_referee(case, ref_opts["grid"])
+        result["referee"] = objects["referee"].to_json()
+        referee_s = time.perf_counter() - t0
+        if ref_opts["seed_scan"] and objects["referee"].available:
+            indirect_options = {**(indirect_options or {}), "seed_headings": objects["referee"].seed_headings()}
+        if ref_opts["start_direct"]:
+            geodesic = objects["referee"].guess
+    args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
     if time_limit is None:
         sections, timings = run_engines(*args)
     else:
@@ -112,6 +136,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         if not finished:
             result.update(status="timeout", time_limit=float(time_limit))
     result.update(sections, timings=timings)
+    if referee:
+        result["timings"]["referee"] = referee_s
     if result["status"] == "complete" and "indirect" in engines and "direct" in engines:
         H_scale = max(abs((1 - case.K) + case.K * float(case.M.Z.max())), 1e-300)
         cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, H_scale)
@@ -119,6 +145,9 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
     else:
         result["verdict"], result["reasons"], result["warnings"] = None, [], []
+    if referee and result["status"] == "complete" and "indirect" in result:
+        from .referee import judge_into
+        judge_into(result, objects["referee"], tol, case.diagonal)
     if case.warnings:  # doubts about the case itself (a goal near the edge), before the engines'
         result["case_warnings"] = list(case.warnings)
         result["warnings"] = list(case.warnings) + result["warnings"]
@@ -127,6 +156,6 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         out_dir.mkdir(parents=True, exist_ok=True)
         if report:
             from .report import write_report
-            result["figures"] = write_report(case, result, {}, out_dir)
+            result["figures"] = write_report(case, result, objects, out_dir)
         atomic_write_json(out_dir / "result.json", result, compact=True)
     return result

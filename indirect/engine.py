@@ -122,7 +122,7 @@ def paper_law_note(case, heading_rate):
 def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_scan=search.DEFAULT_SCAN,
                    scan_scheme="kutta-merson", scan_steps=100, shooter="auto", t_max=None,
                    fan=True, bisection=True, conjugate=True, paper_delta=True,
-                   approaches=search.DEFAULT_APPROACHES):
+                   approaches=search.DEFAULT_APPROACHES, seed_headings=()):
     """Every extremal of ``case`` from start to goal, tested and checked.
 
     ``heading_rate``: "exact" or "paper" (Eq. 25 as printed). ``scheme``/``steps``: the scheme
@@ -134,6 +134,8 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     report its count beside Eq. (29). ``conjugate``/``paper_delta``: D(t) and Eq. (32).
     ``approaches``: also bracket the 2nd ... k-th closest approaches (see
     :func:`indirect.search.find_extremals`); 1 searches the first approach only.
+    ``seed_headings``: chi(0) values (rad) scanned besides the ``n_scan`` (the global referee's,
+    :meth:`compare.referee.RefereeResult.seed_headings`).
     """
     check_name(scheme, SCHEMES, "scheme")
     check_name(scan_scheme, SCHEMES, "scan scheme")
@@ -143,7 +145,8 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     timings["build"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     sr = search.find_extremals(sh, n_scan=n_scan, scan_scheme=scan_scheme, scan_steps=scan_steps,
-                               scheme=scheme, steps=steps, t_max=t_max, approaches=approaches)
+                               scheme=scheme, steps=steps, t_max=t_max, approaches=approaches,
+                               extra_headings=seed_headings)
     timings["search"] = time.perf_counter() - t0
     extremals = []
     t_conj = t_checks = t_bis = 0.0
@@ -200,7 +203,8 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     msg = sr.message + (f"; {note}" if note else "") + paper_law_note(case, heading_rate)
     options = {"scheme": scheme, "steps": steps, "n_scan": n_scan, "scan_scheme": scan_scheme,
                "scan_steps": scan_steps, "t_max": case.tf_max if t_max is None else t_max,
-               "miss_tol": search.MISS_TOL, "goal_tol": search.GOAL_TOL, "approaches": approaches}
+               "miss_tol": search.MISS_TOL, "goal_tol": search.GOAL_TOL, "approaches": approaches,
+               "seed_headings": [float(c) for c in seed_headings]}
     counts = {"brackets": len(sr.brackets), "extremals": len(extremals), "shots_search": sr.nshots,
               "scan_headings": n_scan}
     return IndirectResult(sr.success, sr.status, msg, heading_rate, scheme, sh_name, extremals, fan_out,

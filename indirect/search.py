@@ -159,10 +159,11 @@ def _wrap_near(chis):
 
 def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", scan_steps=100,
                    scheme="adaptive", steps=100, t_max=None, miss_tol=MISS_TOL,
-                   approaches=DEFAULT_APPROACHES):
+                   approaches=DEFAULT_APPROACHES, extra_headings=()):
     """Every extremal from the case's start to its goal reached within ``t_max``.
 
-    1. Scan ``n_scan`` headings over (-pi, pi] with the batched ``misses`` (``scan_scheme``);
+    1. Scan ``n_scan`` headings over (-pi, pi] and the ``extra_headings`` (e.g. about the global
+       referee's geodesic, :mod:`compare.referee`) with the batched ``misses`` (``scan_scheme``);
        with ``approaches`` = k > 1, the scan runs on past the first closest approach and also
        brackets the 2nd ... k-th ones (extremals that pass by the goal before reaching it, and
        extremals that come back to it, e.g. after a full great circle on the sphere). Scan
@@ -197,6 +198,8 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         return np.asarray(first["approach_miss"], float).T.copy(), first
 
     chis = scan_headings(n_scan)
+    if len(extra_headings):
+        chis = np.unique(np.concatenate([chis, _wrap_near(np.asarray(extra_headings, float))]))
     M, first = evaluate(chis)
     scan = {"chi0": chis, **first}
     total = len(chis) * (2 if approaches > 1 else 1)

@@ -138,6 +138,21 @@ class Surface:
         """S(x, y) at points (NumPy)."""
         return self.jet(x, y)[..., 0]
 
+    def grid_jet(self, xs, ys, order=1):
+        """(S, S_x, S_y) (``order=1``, shape (len(xs), len(ys), 3)) or S alone (``order=0``,
+        shape (len(xs), len(ys), 1)) on the tensor grid of the increasing coordinates ``xs``,
+        ``ys``: the spline by scipy's grid evaluation (one basis evaluation per row and column:
+        at 801 x 801 0.16-0.39 s against 2.2-2.3 s point by point, bitwise the same values),
+        a closed form by AD."""
+        xs, ys = np.asarray(xs, float), np.asarray(ys, float)
+        if self.kind == "spline":
+            parts = ((0, 0), (1, 0), (0, 1))[:1 + 2 * order]
+            return np.stack([self._scipy(xs, ys, dx=i, dy=j, grid=True) for i, j in parts], axis=-1)
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        if order == 0:
+            return np.broadcast_to(sample_on_lattice(self.expr, xs, ys), X.shape)[..., None]
+        return closed_form_jet(self.expr, X, Y, order=1)
+
 
 def doubled_knots(t, p=SPLINE_DEGREE):
     """The knot vector ``t`` (degree ``p``, ends of multiplicity p + 1) with every interior knot

@@ -1,0 +1,105 @@
+"""Benchmark of the global referee (kept apart from the tests; ``tfcheck bench --engine referee``).
+
+:func:`run_bench` measures, as medians of repeated runs on this machine, :func:`compare.referee.
+solve_referee` at the default grid on the two-hill cases (target: about 2 s with an error
+estimate below 1e-5, issue 12). Its sampling of the case on the fine grid (the spline's grid
+evaluation) is measured beside a plain baseline in the same run: the same fields sampled point by
+point (``Surface.jet`` at every node, as a first version would; the issue measured 2.5-4 s at
+801^2). The physical floor of the method is the fine grid's march itself (HFM's own
+``FMCPUTime`` plus ``StencilCPUTime``), reported beside.
+
+Writes ``out_dir/bench-referee.json`` (sorted keys, machine and versions) and
+``out_dir/bench-referee.md`` atomically. Timings on a shared machine are noisy: medians, with
+the repeats and the spread.
+"""
+import os
+
+import numpy as np
+
+from ocp.case import load_case
+from ocp.io import atomic_write_json, atomic_write_text
+from ocp.timing import timed
+
+from . import referee as R
+from . import referee_metric as rm
+from .provenance import provenance
+
+BENCH_CASES = ("two-hills", "two-hills-k0", "two-hills-wind", "two-hills-threat")
+TARGET_S = 2.0  # issue 12: "within about 2 s" at the default grid
+TARGET_ERROR = 1e-5  # issue 12: the error estimate at the default grid
+
+
+def _pointwise_sample(case, grid):
+    """The baseline's sampling: F, F_x, F_y (and M) by ``Surface.jet`` at every node."""
+    X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
+    jet = case.F.jet(X, Y)
+    M = jet[..., 0] if case.M is case.F else case.M(X, Y)
+    Fx, Fy = jet[..., 1], jet[..., 2]
+    u = v = None
+    if case.has_wind:
+        u, v = rm._wind_on(case, X, Y)
+    return rm.GridMetric(grid, jet[..., 0], 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy,
+                         (1.0 - case.K) + case.K * M, u, v)
+
+
+def _hfm_floor(case, points):
+    """HFM's own CPU time for the fine grid's march and stencils (s)."""
+    grid = rm.aligned_grids(case, points)[1]
+    model, metric = rm.hfm_metric(rm.sample(case, grid), case.vmax)
+    out = R._run_hfm(model, metric, grid, grid.to_grid(*case.goal))
+    return float(out["FMCPUTime"] + out["StencilCPUTime"])
+
+
+def run_bench(out_dir, quick=False):
+    """Run the benchmark and write ``out_dir/bench-referee.json`` and ``.md``; returns the dict.
+    ``quick`` (a smoke test) uses one repeat, two cases and a 201-point grid, not other code."""
+    repeats = 1 if quick else 3
+    points = 201 if quick else R.DEFAULT_GRID
+    rows = []
+    for name in BENCH_CASES[:2] if quick else BENCH_CASES:
+        case = load_case(name)
+        ref, t = timed(lambda: R.solve_referee(case, points), repeats)
+        fine = rm.aligned_grids(case, points)[1]
+        gm, ts = timed(lambda: rm.sample(case, fine), repeats)
+        gb, tb = timed(lambda: _pointwise_sample(case, fine), repeats)
+        same = float(max(np.max(np.abs(gm.a11 - gb.a11)), np.max(np.abs(gm.w - gb.w))))
+        rows.append({"case": name, "grid": ref.grid, "median_s": t["median_s"], "min_s": t["min_s"],
+                     "max_s": t["max_s"], "repeats": t["repeats"], "J": ref.J,
+                     "error_estimate": ref.error_estimate, "timings": ref.timings,
+                     "meets_target": bool(t["median_s"] <= TARGET_S and ref.error_estimate < TARGET_ERROR),
+                     "floor_hfm_cpu_s": _hfm_floor(case, points),
+                     "sample_s": ts["median_s"],
+                     "baseline": {"what": "the fine grid's fields sampled point by point (Surface.jet)",
+                                  "median_s": tb["median_s"], "min_s": tb["min_s"], "max_s": tb["max_s"],
+                                  "max_abs_difference": same}})
+    import agd
+    prov = provenance()  # tool, Python, dependency versions, machine, date (as result.json's)
+    prov["versions"]["agd"] = getattr(agd, "__version__", "?")
+    out = {"bench": "referee", "format_version": 1, "quick": bool(quick), "repeats": repeats, "grid": points,
+           "provenance": prov, "target_s": TARGET_S, "target_error": TARGET_ERROR,
+           "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
+           "results": rows}
+    os.makedirs(out_dir, exist_ok=True)
+    atomic_write_json(os.path.join(out_dir, "bench-referee.json"), out)
+    atomic_write_text(os.path.join(out_dir, "bench-referee.md"), bench_markdown(out))
+    return out
+
+
+def bench_markdown(b):
+    """The benchmark as a Markdown table."""
+    p = b["provenance"]
+    L = [f"# Referee benchmark ({p['date']}, {p['machine']['platform']}, {p['machine']['cpus']} CPUs, "
+         f"agd {p['versions']['agd']})", "",
+         f"solve_referee at {b['grid']} points per axis (both grids, sampling and geodesic included), "
+         f"median of {b['repeats']} (min-max); target {b['target_s']:g} s with an error estimate below "
+         f"{b['target_error']:g}. Sampling the fine grid (the spline's grid evaluation) beside the "
+         f"baseline measured in the same run, the same fields point by point. Floor: HFM's own CPU time "
+         f"for the fine grid's stencils and march. {b['note']}.", "",
+         "| case | grid | referee s | floor (HFM CPU) s | sampling s | baseline: point by point s | "
+         "error estimate | meets target |", "|---|---|---|---|---|---|---|---|"]
+    for r in b["results"]:
+        L.append(f"| {r['case']} | {r['grid'][0]} x {r['grid'][1]} | {r['median_s']:.2f} ({r['min_s']:.2f}-"
+                 f"{r['max_s']:.2f}) | {r['floor_hfm_cpu_s']:.2f} | {r['sample_s']:.3f} | "
+                 f"{r['baseline']['median_s']:.2f} ({r['baseline']['min_s']:.2f}-{r['baseline']['max_s']:.2f}) | "
+                 f"{r['error_estimate']:.1e} | {'yes' if r['meets_target'] else 'no'} |")
+    return "\n".join(L) + "\n"

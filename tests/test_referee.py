@@ -1,0 +1,290 @@
+"""The global referee (compare/referee.py): fast marching on the problem's metric, against
+closed forms, the indirect engine's global candidate, its own convergence order, and each of its
+verdicts made to happen. Tests that run the eikonal solver use the ``hfm`` fixture (skipped
+without agd/hfmpy unless TFCHECK_REQUIRE_REFEREE=1); the default tier uses coarse grids.
+
+Measured here (Rander2, order 2, factoring over the domain; grid = fine points per axis):
+two-hills 201: J 1.4e-5 from the candidate, estimate 9.7e-5, geodesic 1.1e-4 diagonals from
+extremal 0; 401: 1.9e-6, 2.1e-5, 9.0e-5. two-hills-wind 201: 1.8e-5, 1.3e-4, 7.3e-5. sphere 201:
+6.1e-5, estimate 5.7e-4. flat, plane-k0, zermelo-constant: exact to 2e-13 (constant metrics).
+"""
+import math
+
+import numpy as np
+import pytest
+
+from compare import oracles
+from compare import referee_metric as rm
+from compare.cli import main
+from compare.match import path_distance
+from compare.referee import (DEFAULT_GRID, GLOBAL_STATES, check_grid, judge_referee, solve_referee)
+from compare.run import run_case
+from compare.tolerances import DEFAULT
+from ocp import model
+from ocp.case import load_case
+from ocp.errors import CaseError
+from referee_helpers import hfm  # noqa: F401 -- the fixture
+
+SECTION_FIELDS = {"available", "message", "J", "J_path", "error_estimate", "grid", "global", "extremal",
+                  "path", "timings"}
+CONSTANT_METRIC_REL = 1e-12  # a constant metric: the semi-Lagrangian scheme is exact (measured
+# <= 2.1e-13 at 201^2, rounding accumulated over the march)
+PATH_MATCH = 5e-4  # geodesic vs the global candidate's path / diagonal at 201^2 (measured
+# 1.1e-4 on two-hills, 7.3e-5 with wind: the ODE backtracking's first-order flow)
+
+
+
+
+def band(ref):
+    """The referee's error as the judge uses it: max(error_estimate, J_rel) * J (on two-hills-k0
+    at the default grid the estimate, 2.2e-7, is below the scheme's irregular convergence: the
+    candidate sits 4.3e-7 away; J_rel = 1e-6 covers it)."""
+    return max(ref["error_estimate"], DEFAULT.J_rel) * abs(ref["J"])
+
+
+# ----------------------------------------------------------------------- geometry, no agd needed
+def test_model_velocities_lie_on_the_referee_ellipse():
+    """The referee solves the engines' problem: every ground velocity of ocp.model.velocity
+    (Eqs. 11-12, winds of Eq. 15) satisfies (v - W)^T (I + grad F grad F^T) (v - W) = V^2."""
+    rng = np.random.default_rng(12)
+    for _ in range(200):
+        Fx, Fy, chi = rng.normal(0, 1.5), rng.normal(0, 1.5), rng.uniform(-math.pi, math.pi)
+        V, u, v = rng.uniform(0.5, 2.0), rng.normal(0, 0.2), rng.normal(0, 0.2)
+        xd, yd = (float(c) for c in model.velocity(Fx, Fy, chi, V, u, v))
+        a = np.array([xd - u, yd - v])
+        A = np.eye(2) + np.outer([Fx, Fy], [Fx, Fy])
+        assert a @ A @ a == pytest.approx(V ** 2, rel=1e-13)
+
+
+def test_headings_invert_the_model_velocity():
+    """chi from a ground direction (referee_metric.headings) flies that direction by ocp.model."""
+    case = load_case("two-hills-wind")
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x0, y0 = rng.uniform(0.2, 0.8, 2)
+        th = rng.uniform(-math.pi, math.pi)
+        x, y = np.array([x0, x0 + 1e-3 * math.cos(th)]), np.array([y0, y0 + 1e-3 * math.sin(th)])
+        chi = rm.headings(case, x, y)[0]
+        jet = case.F.jet(x0, y0)
+        xd, yd = (float(c) for c in model.velocity(jet[1], jet[2], chi, case.vmax, 0.1, 0.0))
+        assert math.atan2(yd, xd) == pytest.approx(th, abs=1e-12)
+
+
+@pytest.mark.parametrize("name", ["flat", "zermelo-constant"])
+def test_path_cost_of_the_straight_line_is_the_closed_form(name):
+    """Eq. (3)'s step time integrated along the straight segment = the closed form (flat:
+    w |d| / V; Zermelo, constant current: |d - w T| = V T)."""
+    case = load_case(name)
+    x, y = np.linspace(case.start[0], case.goal[0], 7), np.linspace(case.start[1], case.goal[1], 7)
+    J, tf = rm.path_cost(case, x, y)
+    assert J == pytest.approx(oracles.for_case(case)["J"], rel=1e-14)
+
+
+def test_aligned_grids_put_start_and_goal_on_nodes_and_halve_the_steps():
+    case = load_case("two-hills")
+    c, f = rm.aligned_grids(case, 201)
+    for g in (c, f):
+        assert (g.xs[g.start_index[0]], g.ys[g.start_index[1]]) == pytest.approx(case.start, abs=1e-15)
+        assert (g.xs[g.goal_index[0]], g.ys[g.goal_index[1]]) == pytest.approx(case.goal, abs=1e-15)
+        assert g.xs[0] >= 0.0 and g.xs[-1] <= 1.0 and g.ys[0] >= 0.0 and g.ys[-1] <= 1.0
+    assert (c.hx / f.hx, c.hy / f.hy) == pytest.approx((2.0, 2.0), rel=1e-14)
+    assert max(f.dims) in (200, 201, 202)
+
+
+def test_grid_option_is_checked_before_anything_runs(monkeypatch):
+    with pytest.raises(CaseError, match="--referee-grid"):
+        check_grid(20)
+    import compare.referee as R
+    monkeypatch.setattr(R, "_available_memory", lambda: 1e8)
+    with pytest.raises(CaseError, match="needs about .* GB of memory, more than"):
+        check_grid(DEFAULT_GRID)
+
+
+def test_cli_refuses_referee_without_its_packages(monkeypatch, tmp_path, capsys):
+    """Without agd/hfmpy: exit 2, one line saying how to install, before anything runs (the
+    output folder is not even made)."""
+    import compare.referee as R
+    monkeypatch.setattr(R, "referee_available", lambda: (False, "missing"))
+    out = tmp_path / "out"
+    assert main(["run", "flat", "--out", str(out), "--referee"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--referee" in err[0] and 'pip install "tfcheck[referee]"' in err[0]
+    assert not out.exists()
+    with pytest.raises(CaseError, match="--referee"):
+        run_case(load_case("flat"), referee=True)
+
+
+def test_cli_refuses_a_grid_memory_cannot_hold(monkeypatch, tmp_path, capsys):
+    import compare.referee as R
+    monkeypatch.setattr(R, "referee_available", lambda: (True, ""))
+    monkeypatch.setattr(R, "_available_memory", lambda: 1e8)
+    out = tmp_path / "out"
+    assert main(["run", "flat", "--out", str(out), "--referee-grid", "2001"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--referee-grid: 2001 points per axis needs about" in err[0]
+    assert not out.exists()
+
+
+# ----------------------------------------------------------------------- with the eikonal solver
+def test_zermelo_randers_is_agds_from_zermelo(hfm):
+    from agd import Metrics
+    rng = np.random.default_rng(5)
+    L = rng.normal(size=(2, 2, 50))
+    m = np.einsum("ik...,jk...->ij...", L, L) + 0.5 * np.eye(2)[:, :, None]
+    W = rng.normal(size=(2, 50))
+    W *= 0.9 / np.sqrt(np.einsum("i...,ij...,j...->...", W, m, W))  # W^T m W = 0.81 < 1
+    z = Metrics.Rander.from_Zermelo(m, W)
+    M, om = rm.zermelo_randers(m, W)
+    assert np.max(np.abs(M - z.m)) <= 1e-12 * np.max(np.abs(z.m))
+    assert np.max(np.abs(om - z.w)) <= 1e-12 * np.max(np.abs(z.w))
+
+
+@pytest.mark.parametrize("name, changes", [
+    ("flat", {}), ("flat", {"K": 0.0}), ("flat", {"K": 1.0, "vehicle.vmax": 2.5}),
+    ("plane-k0", {}), ("zermelo-constant", {}), ("zermelo-constant", {"vehicle.vmax": 0.5})])
+def test_constant_metrics_are_exact(hfm, name, changes):
+    """flat (Riemannian, isotropic: J = ((1-K) + K F) |d| / V for any K and V), plane-k0 (constant
+    anisotropic) and Zermelo with a constant current (Randers): the metric is constant, the
+    fast-marching value is the closed form the engines are tested against."""
+    case = load_case(name, changes)
+    r = solve_referee(case, 41)
+    exact = oracles.for_case(case)["J"]
+    assert r.available
+    assert abs(r.J - exact) <= CONSTANT_METRIC_REL * exact
+    assert r.error_estimate <= CONSTANT_METRIC_REL
+    assert exact <= r.J_path <= exact * (1 + 1e-3)  # the backtracked geodesic flown: a real path
+    assert r.path["x"][0] == case.start[0] and r.path["y"][-1] == case.goal[1]
+
+
+def test_sphere_distance_within_the_error_estimate(hfm):
+    """M = 2/(1+x^2+y^2), K = 1: J is the great-circle distance of the stereographic images."""
+    case = load_case("sphere")
+    r = solve_referee(case, 201)
+    exact = oracles.sphere_distance(case.start, case.goal)
+    assert abs(r.J - exact) <= r.error_estimate * exact  # measured 6.1e-5 against 5.7e-4
+    assert r.J_path >= exact * (1 - 1e-12)
+
+
+@pytest.mark.parametrize("name", ["two-hills", "two-hills-wind"])
+def test_two_hills_confirmed_against_the_global_candidate(hfm, name):
+    """The referee's J within its error estimate of the indirect engine's global candidate, its
+    geodesic within PATH_MATCH diagonals of that extremal's path: "confirmed"."""
+    case = load_case(name)
+    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201}, report=False)
+    ref, ex = res["referee"], res["indirect"]["extremals"]
+    assert set(ref) == SECTION_FIELDS
+    assert ref["global"] == "confirmed" and ref["extremal"] == 0
+    assert abs(ref["J"] - ex[0]["J"]) <= band(ref)
+    assert path_distance(ref["path"], ex[0]["path"]) / case.diagonal <= PATH_MATCH
+    assert ref["J_path"] >= ex[0]["J"] * (1 - DEFAULT.J_rel)  # an upper bound, to the candidate's accuracy
+    assert ref["grid"] == [201, 201] and res["verdict"] is None and not res["reasons"]
+    # the geodesic's heading was offered to the scan
+    assert len(res["indirect"]["options"]["seed_headings"]) == 5
+
+
+def test_error_estimate_shrinks_at_the_claimed_order(hfm):
+    """Order 2 (referee.SCHEME_ORDER): on two-hills the estimate falls by 2^p from 201 to 401
+    points per axis with p = 2.2 measured."""
+    case = load_case("two-hills")
+    e1, e2 = (solve_referee(case, n).error_estimate for n in (201, 401))
+    p = math.log2(e1 / e2)
+    assert 1.8 <= p <= 2.6
+
+
+def test_tie_between_mirror_image_extremals(hfm):
+    """One hill on the line between start and goal: the two paths around it are mirror images
+    with equal J, so the referee cannot tell which is global: "tie", naming both."""
+    case = load_case("two-hills", {"goal": [0.9, 0.5], "terrain.exact": True, "fan.headings": 1,
+                                   "terrain.hills": [{"height": 0.6, "x": 0.5, "y": 0.5, "sigma2": 0.02}]})
+    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 101}, report=False)
+    ex = [e for e in res["indirect"]["extremals"] if e["local_min"]]
+    assert abs(ex[0]["J"] - ex[1]["J"]) <= 1e-9 * ex[0]["J"]
+    assert res["referee"]["global"] == "tie"
+    assert any("tie: extremals 0, 1" in w for w in res["warnings"])
+
+
+def test_refuted_when_the_search_misses_the_global_extremal(hfm):
+    """The indirect section without its global extremal (what a search that misses it returns):
+    the referee finds the cheaper path beyond its error, names where it goes, and refutes."""
+    case = load_case("two-hills")
+    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201}, report=False)
+    missed = dict(res["indirect"], extremals=res["indirect"]["extremals"][1:])
+    ref = dict(res["referee"])
+    reasons, _ = judge_referee(ref, missed, DEFAULT, case.diagonal)
+    assert ref["global"] == "refuted" and ref["extremal"] is None
+    assert len(reasons) == 1 and "extremal 0 (J = 1.270075408" in reasons[0]
+    assert f"J = {res['referee']['J']:.10g}" in reasons[0] and "passes through (x, y) = (" in reasons[0]
+
+
+def test_refuted_printed_law_candidate_makes_the_verdict_disagree(hfm):
+    """Eq. (25) as printed finds a best path 6% above the true minimum: the referee refutes it."""
+    case = load_case("two-hills")
+    res = run_case(case, engines=("indirect",), heading_rate="paper", referee=True,
+                   referee_options={"grid": 201}, report=False)
+    assert res["referee"]["global"] == "refuted" and res["verdict"] == "disagree"
+    assert any(r.startswith("referee: the global candidate") for r in res["reasons"])
+
+
+def test_every_state_is_one_of_four():
+    ref = {"available": False, "message": "x"}
+    reasons, warnings = judge_referee(ref, {"extremals": []}, DEFAULT, 1.0)
+    assert ref["global"] == "unavailable" and ref["global"] in GLOBAL_STATES and warnings and not reasons
+
+
+def test_quick_bench_writes_its_files(hfm, tmp_path):
+    """tfcheck bench --engine referee --quick: both files, the pointwise baseline's fields equal
+    to the grid evaluation's (the same surface), medians and spreads present."""
+    import json
+    assert main(["bench", "--engine", "referee", "--quick", "--out", str(tmp_path)]) == 0
+    b = json.loads((tmp_path / "bench-referee.json").read_text())
+    assert b["bench"] == "referee" and b["grid"] == 201 and len(b["results"]) == 2
+    for r in b["results"]:
+        assert r["baseline"]["max_abs_difference"] <= 1e-12
+        assert r["min_s"] <= r["median_s"] <= r["max_s"] and r["floor_hfm_cpu_s"] > 0
+    assert "| two-hills | " in (tmp_path / "bench-referee.md").read_text()
+
+
+def test_bench_refuses_the_referee_without_its_packages(monkeypatch, tmp_path, capsys):
+    import compare.referee as R
+    monkeypatch.setattr(R, "referee_available", lambda: (False, "missing"))
+    assert main(["bench", "--engine", "referee", "--out", str(tmp_path / "b")]) == 2
+    assert not (tmp_path / "b").exists() and "--referee" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------- slow tier
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["two-hills", "two-hills-k0", "two-hills-wind", "two-hills-threat"])
+def test_default_grid_on_the_two_hill_cases(hfm, name):
+    """At the default grid the error estimate is below 1e-5 and the candidate within it."""
+    case = load_case(name)
+    res = run_case(case, engines=("indirect",), referee=True, report=False)
+    ref, ex = res["referee"], res["indirect"]["extremals"]
+    assert ref["global"] == "confirmed"
+    assert ref["error_estimate"] < 1e-5
+    assert abs(ref["J"] - ex[0]["J"]) <= band(ref)
+    assert path_distance(ref["path"], ex[0]["path"]) / case.diagonal <= PATH_MATCH
+
+
+@pytest.mark.slow
+def test_run_with_both_engines_and_the_referee(hfm, tmp_path):
+    """End to end: the direct engine started on the geodesic converges to the global candidate;
+    the report has the referee's figure and its cell in the verdicts table."""
+    out = tmp_path / "run"
+    assert main(["run", "two-hills", "--out", str(out), "--referee-grid", "401"]) == 0
+    import json
+    res = json.loads((out / "result.json").read_text())
+    st = res["direct"]["referee_start"]
+    assert st["success"] and res["direct"]["solutions"][st["solution_index"]]["J"] == pytest.approx(
+        res["indirect"]["extremals"][0]["J"], rel=DEFAULT.J_rel)
+    assert (out / "referee.png").is_file() and "Global referee" in (out / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_refuted_run_exits_3_and_says_what_the_geodesic_start_found(hfm, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "two-hills", "--out", str(out), "--heading-rate", "paper",
+                 "--referee-grid", "201"]) == 3
+    err = capsys.readouterr().err
+    assert "referee: the global candidate" in err
+    assert "the direct engine started on the referee's geodesic converged to J = 1.0570501" in err
+    assert "it finds the cheaper minimum" in err
