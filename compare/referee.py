@@ -274,8 +274,9 @@ def judge_referee(ref, indirect, tol, L_ref):
         ref["global"] = "unavailable"
         return [], [f"referee unavailable: {ref.get('message')}"]
     ex = list(indirect.get("extremals", []))
-    geo = {"success": True, "path": ref["path"]}
-    m = match_solutions([geo], ex, L_ref, tol.match_path)[0] if ex else None
+    geo = {"success": True, "path": ref["path"], "J": ref["J"]}
+    m = match_solutions([geo], ex, L_ref, tol.match_path)[0] if ex else None  # by path alone: J is
+    # judged below against the referee's own error, not the engines' match_J_rel
     ref["extremal"] = m
     J, J_path = ref["J"], ref["J_path"]
     band = max(ref["error_estimate"], tol.J_rel) * abs(J)

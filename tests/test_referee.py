@@ -284,7 +284,7 @@ def test_refuted_run_exits_3_and_says_what_the_geodesic_start_found(hfm, tmp_pat
     out = tmp_path / "run"
     assert main(["run", "two-hills", "--out", str(out), "--heading-rate", "paper",
                  "--referee-grid", "201"]) == 3
-    err = capsys.readouterr().err
+    err = capsys.readouterr().out  # the run's summary and reasons go to stdout
     assert "referee: the global candidate" in err
     assert "the direct engine started on the referee's geodesic converged to J = 1.0570501" in err
     assert "it finds the cheaper minimum" in err
