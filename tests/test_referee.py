@@ -182,6 +182,21 @@ def test_two_hills_confirmed_against_the_global_candidate(hfm, name):
     assert len(res["indirect"]["options"]["seed_headings"]) == 5
 
 
+def test_seeded_scan_finds_what_a_sparse_scan_steps_over(hfm):
+    """With 6 scan headings (first approaches) on two-hills-threat the plain scan finds 4
+    extremals; the referee's geodesic heading (+-0.02 rad) joins the scan and 6 are found, the
+    global candidate among them either way (README, The global referee)."""
+    from indirect.engine import solve_indirect
+    case = load_case("two-hills-threat")
+    seeds = solve_referee(case, 201).seed_headings()
+    opts = dict(n_scan=6, approaches=1, fan=False, paper_delta=False, bisection=False, conjugate=False)
+    plain = solve_indirect(case, **opts)
+    seeded = solve_indirect(case, seed_headings=seeds, **opts)
+    assert all(np.isclose(seeded.search.scan["chi0"], c, rtol=0, atol=1e-15).any() for c in seeds)
+    assert (len(plain.extremals), len(seeded.extremals)) == (4, 6)
+    assert seeded.extremals[0].J == pytest.approx(plain.extremals[0].J, rel=1e-12)
+
+
 def test_error_estimate_shrinks_at_the_claimed_order(hfm):
     """Order 2 (referee.SCHEME_ORDER): on two-hills the estimate falls by 2^p from 201 to 401
     points per axis with p = 2.2 measured."""
