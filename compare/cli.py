@@ -88,8 +88,6 @@ def _engines(text):
 
 
 def _exit_for(result):
-    if "referee" in result:
-        parts.append(f"global {result['referee'].get('global')}")
     if result.get("status") == "timeout":
         return EXIT_TIMEOUT
     return EXIT_DISAGREE if result.get("verdict") == "disagree" else EXIT_OK
@@ -140,6 +138,8 @@ def _say_result(name, result, out, report=True):
         parts.append(f"{len(result['indirect'].get('extremals', []))} extremal(s)")
     if "direct" in result:
         parts.append(f"{sum(1 for s in result['direct'].get('solutions', []) if s.get('success'))} direct minimum(s)")
+    if "referee" in result:
+        parts.append(f"global {result['referee'].get('global')}")
     if result.get("status") == "timeout":
         parts.append(f"TIMEOUT after {result['time_limit']:g} s (what finished is in result.json)")
     elif v:

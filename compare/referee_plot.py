@@ -9,18 +9,21 @@ PLOT_NODES = 401  # the value function is drawn from at most this many nodes per
 
 
 def referee_figure(case, result, referee, path):
-    """Write the figure to ``path``: filled terrain F (Eq. 4), value-function level sets
-    J(x, y) from the start (grey, labelled; time units), the referee's geodesic (black dashed) and
-    every extremal (solid: no conjugate point, dashed: with one). Returns the file name."""
+    """Write the figure to ``path``: filled terrain F (Eq. 4; the masking M where F is flat),
+    value-function level sets J(x, y) from the start (grey, labelled; time units), the referee's
+    geodesic (black dashed) and every extremal (solid: no conjugate point, dashed: with one).
+    Returns the file name."""
     plt = figures._plt()
     fig, ax = plt.subplots(figsize=(9.0, 6.0))
     g = referee.fine
     step = max(1, int(np.ceil(max(g.dims) / PLOT_NODES)))
     xs, ys = g.xs[::step], g.ys[::step]
-    F = case.F.grid_jet(xs, ys, order=0)[..., 0]
+    F, label = case.F.grid_jet(xs, ys, order=0)[..., 0], "terrain F (altitude units)"
+    if np.ptp(F) == 0 and case.M is not case.F:  # flat terrain: the masking M carries the cost (sphere)
+        F, label = case.M.grid_jet(xs, ys, order=0)[..., 0], "masking M (altitude units)"
     if np.ptp(F) > 0:
         cf = ax.contourf(xs, ys, F.T, levels=12, cmap="YlOrBr", alpha=0.45)
-        fig.colorbar(cf, ax=ax, shrink=0.8, pad=0.02, label="terrain F (altitude units)")
+        fig.colorbar(cf, ax=ax, shrink=0.8, pad=0.02, label=label)
     U = np.asarray(referee.values)[::step, ::step]
     finite = U[np.isfinite(U)]
     cs = ax.contour(xs, ys, U.T, levels=np.linspace(0, float(finite.max()), VALUE_LEVELS + 1)[1:],

@@ -197,6 +197,18 @@ def test_seeded_scan_finds_what_a_sparse_scan_steps_over(hfm):
     assert seeded.extremals[0].J == pytest.approx(plain.extremals[0].J, rel=1e-12)
 
 
+def test_cli_run_with_the_referee_on_a_closed_form(hfm, tmp_path, capsys):
+    """tfcheck run flat --engines indirect --referee-grid 41: exit 0, the state in the summary, the
+    figure and the referee section written."""
+    import json
+    out = tmp_path / "run"
+    assert main(["run", "flat", "--engines", "indirect", "--referee-grid", "41", "--out", str(out)]) == 0
+    assert "global confirmed" in capsys.readouterr().out
+    res = json.loads((out / "result.json").read_text())
+    assert set(res["referee"]) == SECTION_FIELDS and res["referee"]["grid"] == [41, 41]
+    assert (out / "referee.png").is_file()
+
+
 def test_error_estimate_shrinks_at_the_claimed_order(hfm):
     """Order 2 (referee.SCHEME_ORDER): on two-hills the estimate falls by 2^p from 201 to 401
     points per axis with p = 2.2 measured."""
