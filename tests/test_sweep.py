@@ -253,7 +253,14 @@ def test_interrupt_stops_workers_and_keeps_finished_rows(tmp_path, sig):
     import time
     if not os.path.exists("/proc/self/task"):
         pytest.skip("needs /proc to list the child processes")
-    spec = _spec(tmp_path, 'cases = ["flat", "jacksboro-smooth"]\n[options]\nengines = ["direct"]\n')
+    # the second job must still be running a second after the first has finished, on any machine:
+    # the raw 3-arc-second Jacksboro lattice, whose direct solves refine to the mesh cap (tens of
+    # seconds), not a case that a faster engine might finish within the wait
+    (tmp_path / "jacksboro-raw.toml").write_text(
+        'K = 0.5\nstart = [10.0, 12.0]\ngoal = [20.0, 16.0]\n[vehicle]\nvmax = 0.05\n'
+        '[terrain]\nkind = "sample"\nname = "jacksboro"\nlength_unit = 1000.0\n'
+        'altitude_unit = 1000.0\nextent = [[9.0, 21.0], [8.0, 20.0]]\n')
+    spec = _spec(tmp_path, 'cases = ["flat", "jacksboro-raw.toml"]\n[options]\nengines = ["direct"]\n')
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "compare.cli", "sweep", str(spec), "--out", str(out)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
