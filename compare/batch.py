@@ -2,7 +2,8 @@
 own report, and write the batch's ``OUT/report.md`` (rendered by :mod:`compare.report`).
 
 With ``compare_laws`` the indirect engine also runs two-hills with the printed Eq. (25) as its
-heading-rate law (:func:`law_comparison`), for the report's section on it.
+heading-rate law (:func:`law_comparison`), for the report's section on it; the record is kept in
+``OUT/laws-<case>.json`` so that ``tfcheck report --from`` redraws it without solving.
 """
 import time
 from pathlib import Path
@@ -10,31 +11,37 @@ from pathlib import Path
 import numpy as np
 
 from .match import curve_distance, path_curve
-from .report import write_batch_report
+from .report import REPORT_SCHEMA_VERSION, worst_exit, write_batch_report
 from .run import run_case, run_indirect
 from .tolerances import DEFAULT
 
 
-def law_comparison(case, result_exact, tol=DEFAULT):
-    """The printed Eq. (25) against the exact law on one case: each law's extremals to the goal."""
+def law_comparison(case, result_exact):
+    """The printed Eq. (25) against the exact law on one case: the printed law's extremals to
+    the goal and, for each exact extremal i, the nearest printed-law extremal k and their path
+    distance / diagonal. Returns the JSON record ``{"printed": {"extremals": [...]}, "pairs":
+    [[i, k or None, distance or None], ...]}`` kept in ``OUT/laws-<case>.json``."""
     paper, _ = run_indirect(case, heading_rate="paper")
     ex = result_exact.get("indirect", {}).get("extremals", [])
     pe = paper.get("extremals", [])
     curves = [path_curve(p["path"]) for p in pe]  # each printed-law path resampled once
-    rows = []
-    L_ref = case.diagonal
+    pairs = []
     for i, e in enumerate(ex):
         if not pe:
-            rows.append((i, e, None, None))
+            pairs.append([i, None, None])
             continue
         c = path_curve(e["path"])
         d = [curve_distance(pc, c) for pc in curves]
         k = int(np.argmin(d))
-        rows.append((i, e, pe[k], d[k] / L_ref))
-    return paper, rows
+        pairs.append([i, k, d[k] / case.diagonal])
+    return {"schema_version": REPORT_SCHEMA_VERSION, "case": case.name,
+            "printed": {"extremals": [{k: e[k] for k in ("J", "tf", "chi0", "local_min", "path")} for e in pe],
+                        "message": paper.get("message", "")},
+            "pairs": pairs}
 
 
-def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", compare_laws=False):
+def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", compare_laws=False,
+               formats=("png",), dpi=None):
     """Run every case (loaded :class:`ocp.case.Case` objects, so that a bad one fails before any
     runs) into ``out/<case>/`` and write ``out/report.md``. Returns the worst exit code (0 agree,
     3 some disagreement)."""
@@ -46,13 +53,16 @@ def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", c
         if progress:
             progress.write(f"[{len(runs) + 1}/{len(cases)}] {case.name} ...")
             progress.flush()
-        result = run_case(case, out_dir=out / case.name, tol=tol)
+        result = run_case(case, out_dir=out / case.name, tol=tol, figure_format=formats, dpi=dpi)
         runs.append((case, result))
         if progress:
             progress.write(f" {result.get('verdict')} ({time.perf_counter() - t0:.1f} s)\n")
     laws = []
     if compare_laws:
         sel = [(c, r) for c, r in runs if c.name == "two-hills"] or runs[:1]
-        laws = [(c, r, *law_comparison(c, r, tol)) for c, r in sel]
-    write_batch_report(runs, out, title, laws)
-    return 3 if any(r.get("verdict") == "disagree" for _, r in runs) else 0
+        laws = [law_comparison(c, r) for c, r in sel]
+    results = [r for _, r in runs]
+    write_batch_report(results, out, title, laws, formats, dpi)
+    return worst_exit(results)
+
+

@@ -87,6 +87,23 @@ def _engines(text):
     return check_engines(names)
 
 
+def _formats(text):
+    """``--figure-format``: a comma-separated list of png, svg, pdf (PNG first when present)."""
+    from .figure_base import FORMATS
+    fmts = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in fmts if f not in FORMATS]
+    if bad or not fmts:
+        raise CaseError("--figure-format", f"{text!r}: give one or more of {', '.join(FORMATS)}, comma-separated")
+    return tuple(sorted(dict.fromkeys(fmts), key=lambda f: f != "png"))
+
+
+def _add_figure_options(p):
+    p.add_argument("--figure-format", default="png", metavar="FMT[,FMT]",
+                   help="figure formats: png, svg, pdf, comma-separated")
+    p.add_argument("--dpi", type=_int_in(20, 1200), default=None,
+                   help="resolution of PNG figures (default: 150)")
+
+
 def _exit_for(result):
     if result.get("status") == "timeout":
         return EXIT_TIMEOUT
@@ -121,11 +138,12 @@ def cmd_run(args):
     if args.time_limit is not None:
         from .timed import check_time_limit
         check_time_limit(args.time_limit)
+    formats = _formats(args.figure_format)
     out = _output_dir(args.out)
     result = run_case(case, engines=engines, out_dir=out, tol=tol, heading_rate=args.heading_rate,
                       direct_options=_direct_options(args), report=not args.no_report,
                       time_limit=args.time_limit, referee=referee,
-                      referee_options={"grid": args.referee_grid})
+                      referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi)
     _say_result(case.name, result, out, report=not args.no_report)
     return _exit_for(result)
 
@@ -173,12 +191,20 @@ def cmd_demo(args):
 
 def cmd_report(args):
     from ocp.case import load_case, shipped_cases
+    formats = _formats(args.figure_format)
+    if args.from_dir is not None:  # redraw stored results: nothing is solved
+        from .report import redraw
+        if args.cases or args.out is not None or args.tol:
+            raise CaseError("--from", "redraws the stored results in place: give no CASE, --out or --tol with it")
+        worst = redraw(args.from_dir, formats, args.dpi)
+        print(f"report: {args.from_dir}/report.md")
+        return worst
     from .batch import run_report
     cases = [load_case(c) for c in args.cases or shipped_cases()]  # bad input before anything runs
     tol = _tolerances(args)
-    out = _output_dir(args.out)
-    worst = run_report(cases, out, tol=tol, progress=sys.stderr,
-                       title="tfcheck validation report", compare_laws=True)
+    out = _output_dir(args.out or "reports")
+    worst = run_report(cases, out, tol=tol, progress=sys.stderr, title="tfcheck validation report",
+                       compare_laws=True, formats=formats, dpi=args.dpi)
     print(f"report: {out / 'report.md'}")
     return worst
 
@@ -204,6 +230,10 @@ def cmd_bench(args):
         done.append(out / "bench-referee.md")
     elif args.engine == "all":
         sys.stderr.write(f"skipped the referee's benchmark: {referee_available()[1]}\n")
+    if args.engine in ("all", "figures"):
+        from . import figures_bench as fb
+        fb.run(out, quick=args.quick)
+        done.append(out / "bench-figures.md")
     for p in done:
         print(f"wrote {p}")
     return EXIT_OK
@@ -322,17 +352,21 @@ def build_parser():
     r.add_argument("--referee-grid", type=_int_in(REFEREE_MIN_GRID), metavar="N",
                    help=f"referee: points per axis of its fine grid (default {REFEREE_DEFAULT_GRID}; "
                         f"implies --referee)")
+    _add_figure_options(r)
     _add_tol(r)
     d = add("demo", "run the shipped default cases end to end and write the report")
     d.add_argument("--out", metavar="DIR", help=OUT_HELP + " (default: a new folder tfcheck-demo-<date> here)")
     _add_tol(d)
     rp = add("report", "regenerate the validation report over the shipped cases")
     rp.add_argument("cases", nargs="*", metavar="CASE", help=CASE_HELP + " (default: every shipped case)")
-    rp.add_argument("--out", default="reports", metavar="DIR", help=OUT_HELP)
+    rp.add_argument("--out", default=None, metavar="DIR", help=OUT_HELP + " (default: reports)")
+    rp.add_argument("--from", dest="from_dir", metavar="DIR",
+                    help="redraw the figures and report of the stored result(s) in DIR, solving nothing")
+    _add_figure_options(rp)
     _add_tol(rp)
     b = add("bench", "benchmarks (medians, beside plain baselines) written to DIR")
     b.add_argument("--out", default="reports", metavar="DIR", help="output folder for bench-*.md")
-    b.add_argument("--engine", default="all", choices=["all", "indirect", "direct", "referee"],
+    b.add_argument("--engine", default="all", choices=["all", "indirect", "direct", "referee", "figures"],
                    help="which benchmarks (all: the referee's too when agd/hfmpy are installed)")
     b.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
     s = add("sweep", "a batch over cases, K values and goals, in parallel")

@@ -1,264 +1,337 @@
-"""Every figure of tfcheck, drawn from a case and the JSON content of a result (so a stored
-``result.json`` can be redrawn): the harness's report uses these, and :func:`plot_indirect`,
-:func:`plot_direct`, :func:`plot_mesh_convergence` draw an engine's result object directly. PNGs are written atomically (:mod:`ocp.io`) with matplotlib's Agg backend (no display).
-Each function returns the file name it wrote."""
-import io
+"""Every figure of tfcheck, drawn from the JSON content of a result alone (its ``case``,
+``indirect``, ``direct``, ``comparison`` and ``figure_data`` sections), so that a stored
+``result.json`` is redrawn without solving again (``tfcheck report --from DIR``): the terrain map
+and the paths over it, the altitude along them, a case's whole set (:func:`draw_case`), and
+:func:`plot_indirect`, :func:`plot_direct`, :func:`plot_mesh_convergence` for an engine's result
+object. :mod:`compare.figure_base` holds what the figures share (:func:`figure_data`, the one
+place that evaluates the terrain for drawing, once per case), :mod:`compare.figure_checks` the
+figures that check the solutions (D(t), costates and Hamiltonian, mesh).
+"""
+import math
 from pathlib import Path
 
 import numpy as np
 
-from ocp.io import atomic_write_bytes
+from .figure_base import (DPI, FORMATS, FONT, MAP_POINTS, EXTREMAL_COLOURS, FAN_COLOUR, THREAT_COLOUR,
+                          CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
+                          direct_matches, few_ticks, figure_data, halo, legend, legend_width, save, title, unit)
+from .figure_checks import determinant_figures, mesh_figure, overlay_figure
 
-CONTOUR_LEVELS = 14  # terrain contour levels drawn (labelled)
+__all__ = ["DPI", "FORMATS", "MAP_POINTS", "figure_data", "save", "paths_figure", "law_figure", "altitude_figure",
+           "determinant_figures", "overlay_figure", "mesh_figure", "draw_case", "plot_indirect", "plot_direct",
+           "plot_mesh_convergence"]
 
-EXTREMAL_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
-                    "tab:olive", "tab:cyan", "tab:red", "tab:gray", "gold", "navy")
 
-
-def _plt():
+# ------------------------------------------------------------------ the terrain map
+def _cmap():
+    """The elevation colours: matplotlib's `Greys` from 0.06 to 0.5 (near white low, mid grey
+    high; lightness falls monotonically, so it reads in print and for colour-blind readers),
+    under which the coloured paths keep their contrast."""
+    from matplotlib.colors import ListedColormap
     import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
+    return ListedColormap(matplotlib.colormaps["Greys"](np.linspace(0.06, 0.5, 256)))
 
 
-def save(fig, path):
-    plt = _plt()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")  # "tight": legends outside the axes fit
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
-    return Path(path).name
-
-
-def terrain_axes(ax, case, levels=CONTOUR_LEVELS, contours=True):
-    """Labelled contours of the composite terrain F (Eq. 4) -- or of the masking M where F is
-    flat (the `sphere` case) -- with start and goal marked and the paper's axes (``contours``
-    False: the markers and axes only)."""
-    S, label = case.F, "F"
-    if np.ptp(S.Z) == 0 and case.M is not case.F:
-        S, label = case.M, "M"
-    if contours and np.ptp(S.Z) > 0:
-        cs = ax.contour(S.xg, S.yg, S.Z.T, levels=levels, colors="0.55", linewidths=0.6)
-        ax.clabel(cs, fontsize=6, fmt="%.3g")
-        ax.text(0.01, 0.01, f"contours: {label}", transform=ax.transAxes, fontsize=7, color="0.4")
-    ax.plot(*case.start, "ko", ms=5)
-    ax.annotate("start", case.start, textcoords="offset points", xytext=(4, 4), fontsize=8)
-    ax.plot(*case.goal, "k*", ms=9)
-    ax.annotate("goal", case.goal, textcoords="offset points", xytext=(4, 4), fontsize=8)
-    (x0, x1), (y0, y1) = case.extent
+def terrain_axes(fig, ax, cax, result, hillshade=True, contours=True):
+    """The elevation map under labelled-by-colour-bar contours (``contours`` False: none), start
+    and goal, axes labelled with units. ``cax``: the colour bar's axes (None: no colour bar)."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import LightSource, Normalize
+    from matplotlib.ticker import MaxNLocator
+    c, ext, _ = case_info(result)
+    m = (result.get("figure_data") or {}).get("map")
+    (x0, x1), (y0, y1) = ext
+    if m is not None:
+        x, y, Z = np.asarray(m["x"], float), np.asarray(m["y"], float), np.asarray(m["z"], float)
+        lo, hi = float(Z.min()), float(Z.max())
+        if hi > lo:
+            cmap, norm = _cmap(), Normalize(lo, hi)
+            uniform = np.allclose(np.diff(x), x[1] - x[0]) and np.allclose(np.diff(y), y[1] - y[0])
+            shade = hillshade and uniform  # a lattice with uneven steps is drawn as cells, unshaded
+            if shade:
+                # vertical exaggeration: the steepest slope shaded as about 1:1
+                gx, gy = np.gradient(Z, x, y)
+                ve = 1.0 / max(float(np.hypot(gx, gy).max()), 1e-300)
+                rgba = LightSource(azdeg=315, altdeg=45).shade(
+                    Z.T, cmap=cmap, norm=norm, blend_mode="soft", vert_exag=ve,
+                    dx=float(x[1] - x[0]), dy=float(y[1] - y[0]), fraction=0.6)
+            if uniform:
+                img = rgba if shade else Z.T
+                ax.imshow(img, origin="lower", extent=(x[0], x[-1], y[0], y[-1]), cmap=cmap, norm=norm,
+                          interpolation="bilinear", aspect="auto", zorder=0)
+            else:
+                ax.pcolormesh(x, y, Z.T, cmap=cmap, norm=norm, shading="nearest", zorder=0)
+            levels = MaxNLocator(CONTOUR_LEVELS).tick_values(lo, hi)
+            k = max(1, math.ceil(max(x.size, y.size) / CONTOUR_POINTS))
+            cs = ax.contour(x[::k], y[::k], Z[::k, ::k].T, levels=levels, colors="k", linewidths=0.35,
+                            alpha=0.45, zorder=1) if contours else None
+            if cax is not None:
+                cb = fig.colorbar(ScalarMappable(norm, cmap), cax=cax, ticks=levels[::2])
+                if cs is not None:
+                    cb.add_lines(cs)
+                what = "terrain F = h_c + f + P" if m["label"] == "F" else "masking M"
+                cb.set_label(what + unit(result, "altitude"), fontsize=FONT + 1)
+                cb.ax.tick_params(labelsize=FONT)
+        elif cax is not None:
+            cax.set_axis_off()
+    ax.plot(*c.get("start", (np.nan, np.nan)), "o", color="k", mfc="w", mew=1.5, ms=6, zorder=6)
+    ax.annotate("start", c.get("start", (0, 0)), textcoords="offset points", xytext=(-6, 6), ha="right",
+                fontsize=FONT, zorder=6, path_effects=halo(0.0))
+    ax.plot(*c.get("goal", (np.nan, np.nan)), "*", color="k", mfc="w", mew=1.2, ms=11, zorder=6)
+    ax.annotate("goal", c.get("goal", (0, 0)), textcoords="offset points", xytext=(6, 6),
+                fontsize=FONT, zorder=6, path_effects=halo(0.0))
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (downrange)")
-    ax.set_ylabel("y (crossrange)")
+    lu = unit(result, "length")
+    ax.set_xlabel(f"x, downrange{lu}", fontsize=FONT + 1)
+    ax.set_ylabel(f"y, crossrange{lu}", fontsize=FONT + 1)
+    ax.tick_params(labelsize=FONT)
+    few_ticks(ax)
 
 
-def paths_figure(case, result, path):
-    """Terrain contours with the fan, every indirect extremal (conjugate points marked) and the
-    direct solutions (the paper's Figs. 3, 4 and 7 where the case asks for a fan)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(9.0, 6.0))
-    terrain_axes(ax, case)
+def _map_box(result, map_width):
+    """Width and height (inches) of the map axes at the extent's aspect, at most 5.2 in high."""
+    _, ext, _ = case_info(result)
+    (x0, x1), (y0, y1) = ext
+    aspect = (y1 - y0) / (x1 - x0)
+    w, h = map_width, map_width * aspect
+    if h > 5.2:
+        h, w = 5.2, 5.2 / aspect
+    return w, h
+
+
+MAP_LEFT, MAP_BOTTOM, MAP_TOP = 0.62, 0.5, 0.32  # inches around the map axes
+CBAR_GAP, CBAR_W, CBAR_LABELS = 0.12, 0.14, 0.72  # colour bar: gap, width, room for its labels
+
+
+def map_sheet(result, legend_labels, map_width=4.6, right=0.0):
+    """A sheet with the map axes at its data aspect, a colour bar beside it and, to the right,
+    ``right`` inches more plus room for a legend of ``legend_labels``. Returns (sheet, ax, cax,
+    x in inches where the room to the right starts)."""
+    w, h = _map_box(result, map_width)
+    cb_x = MAP_LEFT + w + CBAR_GAP
+    x_right = cb_x + CBAR_W + CBAR_LABELS
+    width = x_right + right + (legend_width(legend_labels) if legend_labels else 0.0) + 0.1
+    sheet = Sheet(width, MAP_BOTTOM + h + MAP_TOP)
+    ax = sheet.add(MAP_LEFT, MAP_BOTTOM, w, h)
+    cax = sheet.add(cb_x, MAP_BOTTOM, CBAR_W, h)
+    return sheet, ax, cax, x_right
+
+
+def extremal_style(i, e):
+    """(line width, line style) of extremal i: solid for a local minimum, dashed past a
+    conjugate point; from the 13th on (the colours repeat) long-dash and dash-dot instead."""
+    again = i >= len(EXTREMAL_COLOURS)
+    if e.get("local_min"):
+        return 2.0, (0, (7, 2)) if again else "-"
+    return 1.5, (0, (5, 1.5, 1, 1.5)) if again else (0, (4, 1.6))
+
+
+def extremal_label(i, e):
+    tag = "" if e.get("local_min") else ", conjugate pt"
+    return f"extremal {i}: J = {e['J']:.6g}{tag}"
+
+
+def _path_items(result):
+    """The paths figure's legend labels (so the sheet can be sized before drawing)."""
     ind = result.get("indirect") or {}
-    for f in ind.get("fan", []) or []:
-        ax.plot(f["x"], f["y"], color="0.35", lw=0.5, alpha=0.7)
-    for i, ex in enumerate(ind.get("extremals", [])):
-        c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
-        style = "-" if ex.get("local_min") else "--"
-        ax.plot(ex["path"]["x"], ex["path"]["y"], style, color=c, lw=2.2,
-                label=f"extremal {i}: J = {ex['J']:.6g}" + ("" if ex.get("local_min") else " (conjugate pt)"))
-        if ex.get("conjugate"):
-            ax.plot(ex["conjugate"]["x"], ex["conjugate"]["y"], "x", color=c, ms=10, mew=2.5)
-    for j, s in enumerate((result.get("direct") or {}).get("solutions", [])):
-        if s.get("success") and s.get("path"):
-            ax.plot(s["path"]["x"], s["path"]["y"], ":", color="k", lw=1.4,
-                    label=f"direct {j}: J = {s['J']:.6g}")
-    ax.set_title(f"{case.name}: K = {case.K:g}" + (", wind" if case.has_wind else ""))
-    _legend_outside(ax)
-    fig.tight_layout()
-    return save(fig, path)
+    c = result.get("case") or {}
+    labels = []
+    if ind.get("fan"):
+        labels.append(f"fan: {len(ind['fan'])} Euler solutions")
+    labels += [extremal_label(i, e) for i, e in enumerate(ind.get("extremals", []))]
+    if any(e.get("conjugate") for e in ind.get("extremals", [])):
+        labels.append("conjugate point")
+    match = direct_matches(result)
+    for j, s in direct_drawn(result):
+        labels.append(f"direct {j}: J = {s['J']:.6g}" + (f" (extremal {match[j]})" if match.get(j) is not None else ""))
+    if c.get("threats"):
+        labels.append("threat dome: P > height/e inside")
+    return labels
 
 
-def _legend_outside(ax):
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+def paths_figure(result, hillshade=True):
+    """The fan (thin, grey), every indirect extremal (coloured; solid: local minimum, dashed:
+    past a conjugate point, marked x), the direct solutions (black-edged markers, one shape
+    each) and the threat domes (circles where P falls to 1/e of its height) over the elevation
+    map: the paper's Figs. 3, 4 and 7. Returns the Figure."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+    labels = _path_items(result)
+    sheet, ax, cax, leg_x = map_sheet(result, labels)
+    terrain_axes(sheet.fig, ax, cax, result, hillshade)
+    c, _, windy = case_info(result)
+    ind = result.get("indirect") or {}
+    handles = []
+    fan = ind.get("fan") or []
+    if fan:  # one collection: one artist, not one per heading
+        from matplotlib.collections import LineCollection
+        ax.add_collection(LineCollection([np.column_stack((f["x"], f["y"])) for f in fan], colors=FAN_COLOUR,
+                                         linewidths=0.6, alpha=0.6, zorder=2), autolim=False)
+        handles.append(Line2D([], [], color=FAN_COLOUR, lw=0.6, alpha=0.6))
+    exs = ind.get("extremals", [])
+    for i, e in enumerate(exs):
+        lw, ls = extremal_style(i, e)
+        ax.plot(e["path"]["x"], e["path"]["y"], color=colour(i), lw=lw, ls=ls, zorder=3, path_effects=halo(lw))
+        handles.append(Line2D([], [], color=colour(i), lw=lw, ls=ls))
+    conj = [(i, e["conjugate"]) for i, e in enumerate(exs) if e.get("conjugate")]
+    for i, cp in conj:
+        ax.plot(cp["x"], cp["y"], "X", color=colour(i), mec="k", mew=0.8, ms=9, zorder=5)
+    if conj:
+        handles.append(Line2D([], [], ls="", marker="X", color="0.6", mec="k", mew=0.8, ms=9))
+    match = direct_matches(result)
+    for k, (j, s) in enumerate(direct_drawn(result)):
+        n = len(s["path"]["x"])
+        (ln,) = ax.plot(s["path"]["x"], s["path"]["y"], ls="", marker=direct_marker(result, j), color="k",
+                        mfc="w" if match.get(j) is None else colour(match[j]), mew=0.9, ms=5.5,
+                        markevery=(k % 3 * max(n // 33, 1), max(n // 11, 1)), zorder=4)
+        handles.append(ln)
+    threats = c.get("threats") or []
+    for t in threats:
+        ax.add_patch(Circle((t["x"], t["y"]), math.sqrt(t["sigma2"]), fc=(0.55, 0.0, 0.0, 0.05), ec=THREAT_COLOUR,
+                            lw=1.2, ls="-.", hatch="//", hatch_linewidth=0.5, zorder=2.5))
+        ax.plot(t["x"], t["y"], "+", color=THREAT_COLOUR, ms=8, mew=1.5, zorder=4)
+    if threats:
+        from matplotlib.patches import Patch
+        handles.append(Patch(fc=(0.55, 0.0, 0.0, 0.05), ec=THREAT_COLOUR, lw=1.2, ls="-.", hatch="//",
+                             hatch_linewidth=0.5))
+    title(ax, f"{c.get('name', '')}: K = {c.get('K', float('nan')):g}" + (", with wind" if windy else ""), size=FONT + 2)
+    top = ax.get_position().y1 * sheet.h
+    legend(sheet, top, leg_x, handles, labels)
+    return sheet.fig
 
 
-def law_figure(case, exact, printed, path):
-    """The extremals of the exact heading-rate law (solid) and of the printed Eq. (25) (dashed)
-    to the same goal. ``exact``, ``printed``: indirect JSON sections."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(9.0, 6.0))
-    terrain_axes(ax, case)
-    for label, sec, style in (("exact law", exact, "-"), ("printed Eq. (25)", printed, "--")):
-        for i, ex in enumerate(sec.get("extremals", [])):
-            ax.plot(ex["path"]["x"], ex["path"]["y"], style, lw=1.8 if style == "-" else 1.4,
-                    color="tab:blue" if style == "-" else "tab:red",
-                    label=f"{label}: J = {ex['J']:.6g}" + ("" if ex.get("local_min") else " (conjugate pt)"))
-    ax.set_title(f"{case.name}: exact heading-rate law (blue) against the printed Eq. (25) (red)")
-    _legend_outside(ax)
-    fig.tight_layout()
-    return save(fig, path)
+def law_figure(result, printed):
+    """The extremals of the exact heading-rate law (blue, solid) and of the printed Eq. (25)
+    (red, dashed) to the same goal, one legend entry per law (the report's table pairs them).
+    ``printed``: the printed law's indirect JSON section."""
+    from matplotlib.lines import Line2D
+    laws = (("exact law", (result.get("indirect") or {}).get("extremals", []), "tab:blue", 1.8, "-"),
+            ("printed Eq. (25)", printed.get("extremals", []), "tab:red", 1.4, (0, (4, 1.6))))
+    labels = [f"{name}: {len(exs)} extremal(s)" + (f", J = {min(e['J'] for e in exs):.6g} to {max(e['J'] for e in exs):.6g}"
+                                                   if exs else "") for name, exs, *_ in laws]
+    sheet, ax, cax, leg_x = map_sheet(result, labels)
+    terrain_axes(sheet.fig, ax, cax, result)
+    handles = []
+    for _, exs, col, lw, ls in laws:
+        for e in exs:
+            ax.plot(e["path"]["x"], e["path"]["y"], color=col, lw=lw, ls=ls, zorder=3, path_effects=halo(lw))
+        handles.append(Line2D([], [], color=col, lw=lw, ls=ls))
+    title(ax, f"{result['case']['name']}: exact heading-rate law against the printed Eq. (25)", size=FONT + 2)
+    legend(sheet, ax.get_position().y1 * sheet.h, leg_x, handles, labels)
+    return sheet.fig
 
 
-def altitude_figure(case_results, path):
-    """Altitude F along each case's best extremal against time (the paper's Fig. 6); with the
-    paths over contours beside it (Fig. 5). ``case_results``: list of (case, result)."""
-    plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.6))
-    terrain_axes(a1, case_results[0][0])
-    for k, (case, res) in enumerate(case_results):
-        exs = (res.get("indirect") or {}).get("extremals", [])
-        best = next((e for e in exs if e.get("local_min")), exs[0] if exs else None)
-        if best is None:
-            continue
-        p = best["path"]
-        c = EXTREMAL_COLOURS[k % len(EXTREMAL_COLOURS)]
-        lab = f"K = {case.K:g}: tf = {best['tf']:.4g}, J = {best['J']:.5g}"
-        a1.plot(p["x"], p["y"], color=c, lw=2, label=lab)
-        h = case.F(np.asarray(p["x"]), np.asarray(p["y"]))
-        a2.plot(p["t"], h, color=c, lw=2, label=lab)
-    several = len({c.K for c, _ in case_results}) > 1
-    a1.set_title("minimum time vs maximum masking (Fig. 5)" if several else "the best extremal")
-    a1.legend(fontsize=7)
-    a2.set_xlabel("t")
-    a2.set_ylabel("altitude F = h_c + f + P")
-    a2.set_title("altitude along the paths (Fig. 6)" if several else "altitude along it")
-    a2.legend(fontsize=7)
-    fig.tight_layout()
-    return save(fig, path)
-
-
-def determinant_figure(case, result, path):
-    """D(t) = det[d(x,y)/d chi0, (x_dot, y_dot)] along each extremal, one panel each, with the
-    conjugate point marked (the paper's Figs. 8 and 9)."""
-    plt = _plt()
-    exs = [e for e in (result.get("indirect") or {}).get("extremals", [])
-           if (e.get("checks") or {}).get("D") or e.get("D")]
-    n = max(len(exs), 1)
-    fig, axes = plt.subplots(n, 1, figsize=(6.4, 1.9 * n + 0.6), squeeze=False, sharex=True)
-    for i, ex in enumerate(exs):
-        ax = axes[i, 0]
-        D = (ex.get("checks") or {}).get("D") or ex.get("D")
-        c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
-        ax.plot(D["t"], D["D"], color=c)
-        ax.axhline(0.0, color="k", lw=0.6)
-        if ex.get("conjugate"):
-            ax.plot(ex["conjugate"]["time"], 0.0, "x", color="k", ms=10, mew=2)
-        ax.set_ylabel("D(t)")
-        ax.set_title(f"extremal {i}: J = {ex['J']:.8g}, tf = {ex['tf']:.6g}, " + (
-            f"conjugate point at t = {ex['conjugate']['time']:.6g}" if ex.get("conjugate") else "no conjugate point"),
-            fontsize=9)
-    axes[-1, 0].set_xlabel("t")
-    fig.tight_layout()
-    return save(fig, path)
-
-
-def overlay_figure(case, result, path):
-    """For each matched pair: the costates of both engines against t/tf, and the Hamiltonian."""
-    plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+# ------------------------------------------------------------------ along the paths
+def _best(result):
     exs = (result.get("indirect") or {}).get("extremals", [])
-    sols = (result.get("direct") or {}).get("solutions", [])
-    pairs = [(p["index"], p["extremal"]) for p in (result.get("comparison") or {}).get("pairs", [])
-             if p["origin"] == "direct" and p["extremal"] is not None]
-    for k, (j, i) in enumerate(pairs):
-        c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
-        ex, sol = exs[i], sols[j]
-        ic = ex.get("costates") or (ex.get("checks") or {}).get("costates")
-        if ic:
-            t = np.asarray(ic.get("t", ex["path"]["t"])) / ex["tf"]
-            a1.plot(t, ic["lambda_x"], "-", color=c, lw=1.8, label=f"extremal {i}: lambda_x")
-            a1.plot(t, ic["lambda_y"], "--", color=c, lw=1.8, label=f"extremal {i}: lambda_y")
-        dc = sol.get("costates")
-        if dc:
-            t = np.asarray(dc["t"]) / sol["tf"]
-            step = max(1, t.size // 30)  # every few collocation points, so the lines stay visible
-            a1.plot(t[::step], np.asarray(dc["lambda_x"])[::step], "o", color="k", mfc="none", ms=4,
-                    label="direct: lambda_x" if k == 0 else None)
-            a1.plot(t[::step], np.asarray(dc["lambda_y"])[::step], "s", color="k", mfc="none", ms=3.5,
-                    label="direct: lambda_y" if k == 0 else None)
-        H = sol.get("hamiltonian")  # at the collocation points, where the costates are
-        if H and dc:
-            a2.semilogy(np.asarray(dc["t"]) / sol["tf"], np.maximum(np.abs(H), 1e-17), color=c,
-                        label=f"direct {j}: |H|")
-        Hi = (ex.get("checks") or {}).get("H")
-        if Hi:
-            a2.semilogy(np.asarray(ex["path"]["t"]) / ex["tf"], np.maximum(np.abs(Hi), 1e-17), "--", color=c,
-                        label=f"indirect {i}: |H|")
-    a1.set_xlabel("t / tf")
-    a1.set_title("costates: Eqs. 23-24 (lines), collocation multipliers (markers)")
-    a2.set_xlabel("t / tf")
-    a2.set_title("Hamiltonian residual (H = 0, Eq. 22)")
-    for a in (a1, a2):
-        if a.get_legend_handles_labels()[0]:
-            a.legend(fontsize=6)
-    fig.tight_layout()
-    return save(fig, path)
+    i = next((k for k, e in enumerate(exs) if e.get("local_min")), 0 if exs else None)
+    return i
 
 
-def mesh_figure(case, result, path):
-    """The direct engine's mesh refinement: |J_N - J_prev| / |J_N| against N (or the degree) for
-    each solution's refinement table, log-log, with the refinement tolerance."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.0, 4.2))
-    d = result.get("direct") or {}
-    opts = d.get("options") or {}
-    by_degree = opts.get("refine_by") == "degree"
-    ticks = set()
-    for j, s in enumerate(d.get("solutions", [])):
-        rows = [m for m in s.get("mesh") or [] if m.get("rel_change")]
-        if not rows:
-            continue
-        xs = [m["degree"] if by_degree else m["intervals"] for m in rows]
-        ticks.update(xs)
-        ax.plot(xs, [m["rel_change"] for m in rows], "o-", label=f"direct {j}: J = {s['J']:.10g}")
-    if opts.get("refine_tol"):
-        ax.axhline(opts["refine_tol"], color="k", ls=":", lw=1, label="refine_tol")
-    ax.set_yscale("log")
-    if not by_degree and ticks:
-        ax.set_xscale("log", base=2)
-        ax.set_xticks(sorted(ticks), [str(t) for t in sorted(ticks)])
-        ax.minorticks_off()
-    ax.set_xlabel("degree d" if by_degree else "intervals N")
-    ax.set_ylabel("|J_N - J_prev| / |J_N|")
-    name = f"{case.name}: " if case is not None else ""
-    ax.set_title(f"{name}direct mesh refinement ({opts.get('collocation', '')})", fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    return save(fig, path)
+def altitude_figure(results):
+    """Altitude F against time along the extremals (the paper's Fig. 6). One result: every
+    extremal that is a local minimum, coloured as in the paths figure. Several results over one
+    terrain (different K): the best extremal of each, beside them on the map (Fig. 5)."""
+    several = len(results) > 1
+    if several:
+        rows = [(r, _best(r), colour(k), f"K = {r['case']['K']:g}") for k, r in enumerate(results)]
+    else:
+        r = results[0]
+        exs = (r.get("indirect") or {}).get("extremals", [])
+        rows = [(r, i, colour(i), f"extremal {i}") for i, e in enumerate(exs) if e.get("local_min")]
+    rows = [row for row in rows if row[1] is not None]
+    labels = []
+    for r, i, _, name in rows:
+        e = r["indirect"]["extremals"][i]
+        labels.append(f"{name}: tf = {e['tf']:.4g}, J = {e['J']:.5g}")
+    if several:
+        sheet, ax_map, cax, x_alt = map_sheet(results[0], labels, map_width=3.6, right=0.6 + 4.0 + 0.15)
+        terrain_axes(sheet.fig, ax_map, cax, results[0])
+        title(ax_map, "best extremal per K (Fig. 5)", size=FONT + 2)
+        x_alt += 0.6
+        ax = sheet.add(x_alt, MAP_BOTTOM, 4.0, sheet.h - MAP_BOTTOM - MAP_TOP)
+    else:
+        sheet = Sheet(0.7 + 4.6 + 0.15 + legend_width(labels), 3.4)
+        x_alt = 0.7
+        ax = sheet.add(x_alt, 0.5, 4.6, 2.6)
+    for r, i, col, _ in rows:
+        e = r["indirect"]["extremals"][i]
+        alt = (r.get("figure_data") or {}).get("altitude") or []
+        if i < len(alt):
+            ax.plot(e["path"]["t"], alt[i], color=col, lw=1.8)
+        if several:
+            ax_map.plot(e["path"]["x"], e["path"]["y"], color=col, lw=1.8, zorder=3, path_effects=halo(1.8))
+    r0 = results[0]
+    ax.set_xlabel("t", fontsize=FONT + 1)
+    ax.set_ylabel("altitude F = h_c + f + P" + unit(r0, "altitude"), fontsize=FONT + 1)
+    ax.tick_params(labelsize=FONT)
+    few_ticks(ax)
+    ax.grid(True, alpha=0.3)
+    title(ax, "altitude along the paths (Fig. 6)" if several else
+           f"{r0['case']['name']}: altitude along the locally minimising extremals", size=FONT + 2)
+    top = ax.get_position().y1 * sheet.h
+    legend(sheet, top, x_alt + ax.get_position().width * sheet.w + 0.15, ax.get_lines(), labels)
+    return sheet.fig
+
+
+# ------------------------------------------------------------------ a case's set
+def draw_case(result, out_dir, formats=("png",), dpi=DPI):
+    """Every figure of one case into ``out_dir``: {title: [file names]} (PNG first when asked)."""
+    out_dir = Path(out_dir)
+    exs = (result.get("indirect") or {}).get("extremals", [])
+    figs = {"paths over terrain": save(paths_figure(result), out_dir, "paths", formats, dpi)}
+    alt = (result.get("figure_data") or {}).get("altitude") or []
+    if any(e.get("local_min") for e in exs) and any(np.ptp(a) > 0 for a in alt):  # not on flat F (sphere)
+        figs["altitude along the extremals"] = save(altitude_figure([result]), out_dir, "altitude", formats, dpi)
+    dets = determinant_figures(result)
+    for k, f in enumerate(dets):
+        title = "conjugate-point determinant D(t)" + (f" ({k + 1})" if len(dets) > 1 else "")
+        figs[title] = save(f, out_dir, "determinant" + (f"-{k + 1}" if k else ""), formats, dpi)
+    if (result.get("comparison") or {}).get("pairs"):
+        figs["costates and Hamiltonian"] = save(overlay_figure(result), out_dir, "overlay", formats, dpi)
+    if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
+        figs["direct mesh convergence"] = save(mesh_figure(result), out_dir, "mesh", formats, dpi)
+    return figs
 
 
 # ------------------------------------------------------------------ an engine's result object
-def plot_indirect(case, result, path):
+def _suffix(path):
+    return path.suffix.lstrip(".").lower() or "png"
+
+
+def plot_indirect(case, result, path, dpi=DPI):
     """The indirect engine's figures (:class:`~indirect.engine.IndirectResult`): write ``path``
-    (PNG): contours of F (of the masking M where F is flat), the fan (thin), the extremals
-    (thick, labelled with J; dashed when not a local minimum, conjugate points marked x), start
-    and goal -- the paper's Figs. 3, 4, 7; and ``<stem>-D.png`` beside it with D(t) per
-    extremal and its conjugate point (Figs. 8, 9). Returns both paths."""
+    (its suffix the format: .png, .svg or .pdf) -- the elevation map of F (of the masking M
+    where F is flat) with its colour bar, the fan, the extremals (labelled with J; dashed past a
+    conjugate point, which is marked), start and goal: the paper's Figs. 3, 4, 7 -- and
+    ``<stem>-D<suffix>`` beside it with D(t) per extremal (Figs. 8, 9). Returns both paths."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = {"indirect": result.to_json()}
-    dpath = path.with_name(path.stem + "-D.png")
-    paths_figure(case, data, path)
-    determinant_figure(case, data, dpath)
-    return path, dpath
+    data = {"case": case.to_dict(), "indirect": result.to_json()}
+    data["figure_data"] = figure_data(case, data)
+    save(paths_figure(data), path.parent, path.stem, (_suffix(path),), dpi)
+    dets = determinant_figures(data)
+    if dets:
+        save(dets[0], path.parent, path.stem + "-D", (_suffix(path),), dpi)
+    return path, path.with_name(f"{path.stem}-D.{_suffix(path)}")
 
 
-def plot_direct(case, result, path_png):
-    """The solutions of a :class:`~ocp.direct.DirectResult` over the terrain F of ``case``
-    (contours labelled with F in the case's altitude unit), start and goal marked. Returns
-    ``path_png``."""
-    paths_figure(case, {"direct": result.to_json()}, Path(path_png))
-    return path_png
+def plot_direct(case, result, path, dpi=DPI):
+    """The solutions of a :class:`~ocp.direct.DirectResult` (one marker shape each) over the
+    elevation map of ``case``, start and goal marked; ``path``'s suffix is the format. Returns
+    ``path``."""
+    path = Path(path)
+    data = {"case": case.to_dict(), "direct": result.to_json()}
+    data["figure_data"] = figure_data(case, data)
+    save(paths_figure(data), path.parent, path.stem, (_suffix(path),), dpi)
+    return path
 
 
-def plot_mesh_convergence(result, path_png):
+def plot_mesh_convergence(result, path, dpi=DPI):
     """|J_N - J_prev| / |J_N| against the number of intervals (or the degree) for each
     solution's refinement table of a :class:`~ocp.direct.DirectResult`, on log-log axes, with
-    the refine_tol line. Returns ``path_png``."""
-    mesh_figure(None, {"direct": result.to_json()}, Path(path_png))
-    return path_png
+    the refine_tol line. Returns ``path``."""
+    path = Path(path)
+    save(mesh_figure({"direct": result.to_json()}), path.parent, path.stem, (_suffix(path),), dpi)
+    return path

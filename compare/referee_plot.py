@@ -1,49 +1,47 @@
-"""The referee's figure: level sets of the value function over the terrain, with the geodesic to
-the goal and every indirect extremal (drawn from the result's JSON and the referee's grids)."""
+"""The referee's figure: level sets of the value function over the elevation map, with the
+geodesic to the goal and every indirect extremal (drawn from the result's JSON, the terrain map
+of its ``figure_data``, and the referee's grids, which result.json does not keep)."""
 import numpy as np
 
-from . import figures
+from .figure_base import DPI, FONT, colour, halo, legend, save, title
+from .figures import extremal_label, extremal_style, map_sheet, terrain_axes
 
 VALUE_LEVELS = 16  # level sets of the value function drawn (labelled)
 PLOT_NODES = 401  # the value function is drawn from at most this many nodes per axis (subsampled)
+REFEREE_TITLE = "global referee: value function and geodesic"
 
 
-def referee_figure(case, result, referee, path):
-    """Write the figure to ``path``: filled terrain F (Eq. 4; the masking M where F is flat),
-    value-function level sets J(x, y) from the start (grey, labelled; time units), the referee's
-    geodesic (black dashed) and every extremal (solid: no conjugate point, dashed: with one).
-    Returns the file name."""
-    plt = figures._plt()
-    fig, ax = plt.subplots(figsize=(9.0, 6.0))
+def referee_figure(result, referee, out_dir, formats=("png",), dpi=DPI):
+    """Write ``out_dir/referee.<fmt>``: the elevation map (F, Eq. 4; the masking M where F is
+    flat), value-function level sets J(x, y) from the start (dark, labelled; time units), the
+    referee's geodesic (black dashed) and every extremal (as in the paths figure). Returns the
+    file names."""
+    from matplotlib.lines import Line2D
+    ref = result["referee"]
+    exs = (result.get("indirect") or {}).get("extremals", [])
+    geo_label = f"referee geodesic: J = {ref['J']:.7g} (rel. error est. {ref['error_estimate']:.1g})"
+    labels = [extremal_label(i, e) for i, e in enumerate(exs)] + [geo_label, "value function J(x, y) from the start"]
+    sheet, ax, cax, leg_x = map_sheet(result, labels)
+    terrain_axes(sheet.fig, ax, cax, result, contours=False)
     g = referee.fine
     step = max(1, int(np.ceil(max(g.dims) / PLOT_NODES)))
-    xs, ys = g.xs[::step], g.ys[::step]
-    F, label = case.F.grid_jet(xs, ys, order=0)[..., 0], "terrain F (altitude units)"
-    if np.ptp(F) == 0 and case.M is not case.F:  # flat terrain: the masking M carries the cost (sphere)
-        F, label = case.M.grid_jet(xs, ys, order=0)[..., 0], "masking M (altitude units)"
-    if np.ptp(F) > 0:
-        cf = ax.contourf(xs, ys, F.T, levels=12, cmap="YlOrBr", alpha=0.45)
-        fig.colorbar(cf, ax=ax, shrink=0.8, pad=0.02, label=label)
+    xs, ys = np.asarray(g.xs)[::step], np.asarray(g.ys)[::step]
     U = np.asarray(referee.values)[::step, ::step]
     finite = U[np.isfinite(U)]
     cs = ax.contour(xs, ys, U.T, levels=np.linspace(0, float(finite.max()), VALUE_LEVELS + 1)[1:],
-                    colors="0.3", linewidths=0.6)
-    ax.clabel(cs, fontsize=6, fmt="%.3g")
-    for i, ex in enumerate((result.get("indirect") or {}).get("extremals", [])):
-        c = figures.EXTREMAL_COLOURS[i % len(figures.EXTREMAL_COLOURS)]
-        ax.plot(ex["path"]["x"], ex["path"]["y"], "-" if ex.get("local_min") else "--", color=c, lw=2.6,
-                label=f"extremal {i}: J = {ex['J']:.7g}" + ("" if ex.get("local_min") else " (conjugate pt)"))
-    ref = result["referee"]
-    ax.plot(ref["path"]["x"], ref["path"]["y"], "--", color="k", lw=1.6, dashes=(3, 3),  # gaps show the extremal under it
-            label=f"referee geodesic: J = {ref['J']:.7g} (rel. error est. {ref['error_estimate']:.1g})")
-    figures.terrain_axes(ax, case, contours=False)
-    ax.set_title(f"{case.name}: value function from the start (grey level sets, time units), "
-                 f"{g.dims[0]} x {g.dims[1]} grid; global: {ref['global']}", fontsize=9)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.18, 1.0), fontsize=7, frameon=False)
-    fig.tight_layout()
-    return figures.save(fig, path)
-
-
+                    colors="#3b2a5a", linewidths=0.6, zorder=1.5)
+    ax.clabel(cs, fontsize=FONT - 2, fmt="%.3g")
+    handles = []
+    for i, e in enumerate(exs):
+        lw, ls = extremal_style(i, e)
+        ax.plot(e["path"]["x"], e["path"]["y"], color=colour(i), lw=lw, ls=ls, zorder=3, path_effects=halo(lw))
+        handles.append(Line2D([], [], color=colour(i), lw=lw, ls=ls))
+    ax.plot(ref["path"]["x"], ref["path"]["y"], color="k", lw=1.6, dashes=(3, 3), zorder=4)  # gaps show the extremal under it
+    handles += [Line2D([], [], color="k", lw=1.6, dashes=(3, 3)), Line2D([], [], color="#3b2a5a", lw=0.6)]
+    title(ax, f"{result['case']['name']}: value function from the start, {g.dims[0]} x {g.dims[1]} grid; "
+              f"global: {ref['global']}", size=FONT + 1)
+    legend(sheet, ax.get_position().y1 * sheet.h, leg_x, handles, labels)
+    return save(sheet.fig, out_dir, "referee", formats, dpi)
 def referee_lines(result):
     """Markdown lines of the referee's paragraph in a case's report section ([] without one)."""
     ref = result.get("referee")

@@ -1,22 +1,28 @@
-"""The validation report: ``report.md`` with PNG figures beside it, readable without the paper.
+"""The validation report: ``report.md`` with figures beside it, readable without the paper.
 
-:func:`write_report` writes one case's figures and ``report.md`` into its folder;
+It renders only: it runs no engine. Everything here works from results (the JSON of
+``result.json``), so a stored run is redrawn without solving (:func:`redraw`, ``tfcheck report
+--from DIR``). :func:`write_report` writes one case's figures and ``report.md`` into its folder;
 :func:`write_batch_report` writes ``OUT/report.md`` over cases already run (by
-:mod:`compare.batch`, each into ``OUT/<case>/``): the verdicts and a summary table first, then
-the closed-form checks, the minimum-time against maximum-masking comparison (Figs. 5-6) where a
-terrain has both K values, the printed Eq. (25) against the exact law, and each case's section.
-It renders only: it runs no engine.
+:mod:`compare.batch`, each into ``OUT/<case>/``), which opens with the verdict table (one line
+per case, with where the engines disagree), then the closed-form checks, the minimum-time
+against maximum-masking comparison (Figs. 5-6) where a terrain has both K values, the printed
+Eq. (25) against the exact law, and each case's section. ``OUT/report.json`` lists the cases and
+the files of the batch report (the printed-law run is kept in ``OUT/laws-<case>.json``).
 """
+import json
 from pathlib import Path
 
 import numpy as np
 
-from ocp.io import atomic_write_text
+from ocp.errors import CaseError
+from ocp.io import atomic_write_json, atomic_write_text
 
 from . import figures
-from .oracles import for_case
-from .referee_plot import referee_figure, referee_lines, summary_cell
+from .referee_plot import REFEREE_TITLE, referee_figure, referee_lines, summary_cell
 from .tolerances import DEFAULT
+
+REPORT_SCHEMA_VERSION = 1  # OUT/report.json and OUT/laws-<case>.json
 
 EXPLAIN = """\
 **How to read this.** Each case is solved twice: by the *indirect* engine (the paper's method:
@@ -39,29 +45,77 @@ def _fmt(v, spec=".6g"):
     return format(v, spec)
 
 
-def case_summary_row(case, result):
+def _counts(result):
     exs = (result.get("indirect") or {}).get("extremals", [])
     sols = [s for s in (result.get("direct") or {}).get("solutions", []) if s.get("success")]
+    return exs, sols
+
+
+def _where(result, width=160):
+    """Where the engines disagree (the first reason), else what to look at (warnings), in a line."""
+    reasons, warnings = result.get("reasons") or [], result.get("warnings") or []
+    if reasons:
+        text = reasons[0] + (f" (+{len(reasons) - 1} more)" if len(reasons) > 1 else "")
+    elif warnings:
+        conj = sum("conjugate point" in w for w in warnings)
+        text = (f"{conj} warning(s): extremals with a conjugate point" if conj == len(warnings)
+                else f"{len(warnings)} warning(s), the first: {warnings[0]}")
+    else:
+        text = "-"
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def _verdict(result):
+    if result.get("verdict"):
+        return result["verdict"]
+    return "timeout" if result.get("status") == "timeout" else "one engine"
+
+
+def case_summary_row(result, link=None, referee=False):
+    """One line of the verdict table (``referee``: with the global referee's column)."""
+    c = result["case"]
+    exs, sols = _counts(result)
     gc = (result.get("comparison") or {}).get("global_candidate") or {}
     pair = next((p for p in (result.get("comparison") or {}).get("pairs", [])
                  if p.get("extremal") == gc.get("extremal") and p.get("differences")), None)
     d = (pair or {}).get("differences", {})
-    return (f"| {case.name} | {case.K:g} | {len(exs)} | {sum(1 for e in exs if e.get('conjugate'))} | "
-            f"{len(sols)} | {_fmt(gc.get('J'), '.10g')} | {_fmt(gc.get('direct_best_J'), '.10g')} | "
-            f"{_fmt(d.get('J_rel'), '.1e')} | {_fmt(d.get('path'), '.1e')} | {summary_cell(result)} | "
-            f"**{result.get('verdict') or '-'}** |")
+    name = f"[{c['name']}]({link})" if link else c["name"]
+    return (f"| {name} | {c['K']:g} | **{_verdict(result)}** | {len(exs)} "
+            f"({sum(1 for e in exs if e.get('conjugate'))}) | {len(sols)} | {_fmt(gc.get('J'), '.10g')} | "
+            f"{_fmt(gc.get('direct_best_J'), '.10g')} | {_fmt(d.get('J_rel'), '.1e')} | {_fmt(d.get('path'), '.1e')} | "
+            + (f"{summary_cell(result)} | " if referee else "") + f"{_where(result)} |")
 
 
-SUMMARY_HEADER = ("| case | K | extremals | with conjugate pt | direct minima | J global candidate | "
-                  "J direct best | dJ rel | path dist / L | global (referee, dJ rel) | verdict |\n"
-                  "|---|---|---|---|---|---|---|---|---|---|---|")
+def summary_header(results):
+    """The verdict table's header; the referee's column only when one of ``results`` has one."""
+    cols = (["case", "K", "verdict", "extremals (with conjugate pt)", "direct minima", "J global candidate",
+             "J direct best", "dJ rel", "path dist / L"] + (["global (referee, dJ rel)"] if _has_referee(results) else [])
+            + ["where not, or what to look at"])
+    return "| " + " | ".join(cols) + " |\n" + "|---" * len(cols) + "|"
 
 
-def case_section(case, result, figs, level="##", link_prefix=""):
+def _has_referee(results):
+    return any(r.get("referee") for r in results)
+
+
+def verdict_line(results):
+    """"N cases: a agree, b disagree" with the disagreeing cases named."""
+    v = [_verdict(r) for r in results]
+    bad = [r["case"]["name"] for r in results if r.get("verdict") == "disagree"]
+    parts = [f"{v.count('agree')} agree", f"{v.count('disagree')} disagree"]
+    if v.count("timeout"):
+        parts.append(f"{v.count('timeout')} stopped at the time limit")
+    if v.count("one engine"):
+        parts.append(f"{v.count('one engine')} run on one engine")
+    return (f"**{len(results)} case(s): {', '.join(parts)}**" + (f" ({', '.join(bad)})" if bad else "") + ".")
+
+
+def case_section(result, figs, level="##", link_prefix=""):
     """Markdown of one case: its verdict, reasons, warnings, tables and figures."""
-    L = [f"{level} {case.name}", ""]
-    if case.description:
-        L += [case.description, ""]
+    c = result["case"]
+    L = [f"{level} {c['name']}", ""]
+    if c.get("description"):
+        L += [c["description"], ""]
     L += [f"Verdict: **{result.get('verdict') or 'single engine'}**", ""]
     for r in result.get("reasons", []):
         L.append(f"- reason: {r}")
@@ -101,30 +155,30 @@ def case_section(case, result, figs, level="##", link_prefix=""):
                      f"{_fmt(d.get('costate_rel'), '.1e')} | {_fmt(p.get('within_tolerance'))} |")
         L.append("")
     L += referee_lines(result)
-    oracle = for_case(case)
-    if oracle is not None:
+    oracle = result.get("closed_form")
+    if oracle:
         L += ["Closed form: " + ", ".join(f"{k} = {v:.12g}" for k, v in oracle.items() if isinstance(v, float)), ""]
-    for title, name in figs.items():
-        L += [f"![{title}]({link_prefix}{name})", ""]
+    for title, names in figs.items():
+        names = [names] if isinstance(names, str) else names
+        L += [f"![{title}]({link_prefix}{names[0]})" + "".join(
+            f" ([{n.rsplit('.', 1)[-1]}]({link_prefix}{n}))" for n in names[1:]), ""]
     return "\n".join(L)
 
 
-def write_report(case, result, objects, out_dir):
-    """One case's figures and ``report.md`` in ``out_dir``. Returns {title: file name}."""
+def write_report(result, out_dir, formats=("png",), dpi=None, referee=None, kept=None):
+    """One case's figures (each of ``formats``) and ``report.md`` in ``out_dir``, from its
+    result alone -- and the referee's figure from ``referee`` (its grids, which result.json does
+    not keep; ``kept``: {title: names} of figures kept from an earlier drawing instead). Returns
+    {title: [file names]}."""
     out_dir = Path(out_dir)
-    figs = {"paths over terrain": figures.paths_figure(case, result, out_dir / "paths.png")}
-    if result.get("indirect", {}).get("extremals"):
-        figs["altitude along the best extremal"] = figures.altitude_figure([(case, result)], out_dir / "altitude.png")
-        if any((e.get("checks") or {}).get("D") or e.get("D") for e in result["indirect"]["extremals"]):
-            figs["conjugate-point determinant D(t)"] = figures.determinant_figure(case, result, out_dir / "determinant.png")
-    if result.get("comparison"):
-        figs["costates and Hamiltonian"] = figures.overlay_figure(case, result, out_dir / "overlay.png")
-    if (result.get("referee") or {}).get("available") and objects.get("referee") is not None:
-        figs["global referee: value function and geodesic"] = referee_figure(
-            case, result, objects["referee"], out_dir / "referee.png")
-    if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
-        figs["direct mesh convergence"] = figures.mesh_figure(case, result, out_dir / "mesh.png")
-    text = [f"# tfcheck: {case.name}", "", EXPLAIN, _tolerance_line(result), "", case_section(case, result, figs)]
+    dpi = dpi or figures.DPI
+    figs = figures.draw_case(result, out_dir, formats, dpi)
+    if referee is not None and (result.get("referee") or {}).get("available"):
+        figs[REFEREE_TITLE] = referee_figure(result, referee, out_dir, formats, dpi)
+    figs.update(kept or {})
+    text = [f"# tfcheck: {result['case']['name']}", "", verdict_line([result]), "", summary_header([result]),
+            case_summary_row(result, referee=_has_referee([result])), "", EXPLAIN, _tolerance_line(result), "",
+            case_section(result, figs)]
     atomic_write_text(out_dir / "report.md", "\n".join(text) + "\n")
     return figs
 
@@ -134,73 +188,163 @@ def _tolerance_line(result):
     return "Tolerances: " + ", ".join(f"{k} = {v:g}" for k, v in sorted(tol.items()))
 
 
-def write_batch_report(runs, out, title="tfcheck report", laws=()):
-    """``out/report.md`` over the cases already run (``runs``: (case, result) pairs, each case's
-    own report in ``out/<case>/``): verdicts and summary, closed forms, the time-against-masking
-    figure where a terrain has two K values, and for each of ``laws`` -- (case, exact result,
-    printed-law indirect section, rows of :func:`compare.batch.law_comparison`) -- the section on
-    the printed Eq. (25)."""
-    out = Path(out)
-    L = [f"# {title}", "", EXPLAIN, _tolerance_line(runs[0][1]) if runs else "", "",
-         "## Verdicts", "", SUMMARY_HEADER]
-    L += [case_summary_row(c, r) for c, r in runs]
-    L.append("")
-    # closed forms
-    cf = [(c, r, for_case(c)) for c, r in runs if for_case(c) is not None]
-    if cf:
-        L += ["## Closed-form cases", "", "Each engine's best solution against the exact value.", "",
-              "| case | exact J | indirect J | rel err | direct J | rel err | exact tf | indirect tf | direct tf |",
-              "|---|---|---|---|---|---|---|---|---|"]
-        for c, r, o in cf:
-            exs = (r.get("indirect") or {}).get("extremals", [])
-            sols = [s for s in (r.get("direct") or {}).get("solutions", []) if s.get("success")]
-            ib = exs[0] if exs else None
-            db = sols[0] if sols else None
-            rel = lambda v: None if v is None else abs(v - o["J"]) / abs(o["J"])  # noqa: E731
-            L.append(f"| {c.name} | {o['J']:.12g} | {_fmt(ib and ib['J'], '.12g')} | {_fmt(ib and rel(ib['J']), '.1e')} | "
-                     f"{_fmt(db and db['J'], '.12g')} | {_fmt(db and rel(db['J']), '.1e')} | {_fmt(o.get('tf'), '.12g')} | "
-                     f"{_fmt(ib and ib['tf'], '.12g')} | {_fmt(db and db['tf'], '.12g')} |")
-        L.append("")
-    # Figs. 5-6: same terrain, different K
+def _laws_section(result, laws, out, formats, dpi):
+    name = result["case"]["name"]
+    figs = figures.save(figures.law_figure(result, laws["printed"]), out, f"laws-{name}", formats, dpi)
+    ex = result["indirect"]["extremals"]
+    pe = laws["printed"]["extremals"]
+    L = [f"## The printed Eq. (25) against the exact heading-rate law ({name})", "",
+         "The same search run with chi_dot from Eq. (25) exactly as printed. The exact law is "
+         "chi_dot from differentiating the costates (Eqs. 23-24) along the flow and equating with "
+         "Eq. (20). Each exact extremal is paired with the nearest printed-law extremal to the same "
+         "goal (one printed-law extremal can be the nearest to several). The printed law is not an "
+         "extremal law: its paths violate the Euler-Lagrange equations (see the indirect engine's "
+         "`euler_lagrange_max_abs` check), so its costs are those of other paths, not of minima.", "",
+         f"![laws]({figs[0]})", "",
+         f"Printed law: {len(pe)} extremal(s); exact law: {len(laws['pairs'])}.", "",
+         "| exact extremal | J exact | J printed law | rel diff | path distance / L |", "|---|---|---|---|---|"]
+    for i, k, d in laws["pairs"]:
+        e, p = ex[i], (pe[k] if k is not None else None)
+        L.append(f"| {i} | {e['J']:.10g} | {_fmt(p and p['J'], '.10g')} | "
+                 f"{_fmt(p and abs(p['J'] - e['J']) / e['J'], '.2e')} | {_fmt(d, '.2e')} |")
+    return L + [""], figs
+
+
+def _masking_sections(results, out, formats, dpi):
+    """Figs. 5-6 for every terrain run at several K: the best extremal of each, and its altitude."""
     by_terrain = {}
-    for c, r in runs:
-        key = (repr(c.terrain.to_dict()), tuple(c.start), tuple(c.goal), repr(c.wind), repr(c.threats))
-        by_terrain.setdefault(key, []).append((c, r))
+    for r in results:
+        c = r["case"]
+        key = json.dumps([c["terrain"], c["start"], c["goal"], c["wind"], c["threats"]], sort_keys=True)
+        by_terrain.setdefault(key, []).append(r)
+    L, files = [], []
     for group in by_terrain.values():
-        Ks = sorted({c.K for c, _ in group})
-        if len(Ks) > 1:
-            name = "time-vs-masking-" + group[0][0].name + ".png"
-            group = sorted(group, key=lambda cr: cr[0].K)
-            figures.altitude_figure(group, out / name)
-            L += [f"## Minimum time against maximum masking ({', '.join(c.name for c, _ in group)})", "",
-                  "The paper's Figs. 5 and 6: the best extremal for each K over the same terrain, and the "
-                  "altitude flown along it.", "", "| K | tf | mean altitude | max altitude |", "|---|---|---|---|"]
-            for c, r in group:
-                exs = (r.get("indirect") or {}).get("extremals", [])
-                best = next((e for e in exs if e.get("local_min")), None)
-                if best is not None:
-                    h = c.F(np.asarray(best["path"]["x"]), np.asarray(best["path"]["y"]))
-                    t = np.asarray(best["path"]["t"])
-                    mean = float(np.sum(0.5 * (h[1:] + h[:-1]) * np.diff(t)) / t[-1])
-                    L.append(f"| {c.K:g} | {best['tf']:.6g} | {mean:.6g} | {float(h.max()):.6g} |")
-            L += ["", f"![time vs masking]({name})", ""]
-    for c, r, paper, rows in laws:
-        fig = figures.law_figure(c, r["indirect"], paper, out / f"laws-{c.name}.png")
-        L += [f"## The printed Eq. (25) against the exact heading-rate law ({c.name})", "",
-              "The same search run with chi_dot from Eq. (25) exactly as printed. The exact law is "
-              "chi_dot from differentiating the costates (Eqs. 23-24) along the flow and equating with "
-              "Eq. (20). Each exact extremal is paired with the nearest printed-law extremal to the same "
-              "goal (one printed-law extremal can be the nearest to several). The printed law is not an "
-              "extremal law: its paths violate the Euler-Lagrange equations (see the indirect engine's "
-              "`euler_lagrange_max_abs` check), so its costs are those of other paths, not of minima.", "",
-              f"![laws]({fig})", "",
-              f"Printed law: {len(paper.get('extremals', []))} extremal(s); exact law: {len(rows)}.", "",
-              "| exact extremal | J exact | J printed law | rel diff | path distance / L |", "|---|---|---|---|---|"]
-        for i, e, p, d in rows:
-            L.append(f"| {i} | {e['J']:.10g} | {_fmt(p and p['J'], '.10g')} | "
-                     f"{_fmt(p and abs(p['J'] - e['J']) / e['J'], '.2e')} | {_fmt(d, '.2e')} |")
-        L.append("")
+        if len({r["case"]["K"] for r in group}) < 2:
+            continue
+        stem = "time-vs-masking-" + group[0]["case"]["name"]  # named after the first case run
+        group = sorted(group, key=lambda r: r["case"]["K"])
+        names = figures.save(figures.altitude_figure(group), out, stem, formats, dpi)
+        files += names
+        L += [f"## Minimum time against maximum masking ({', '.join(r['case']['name'] for r in group)})", "",
+              "The paper's Figs. 5 and 6: the best extremal for each K over the same terrain, and the "
+              "altitude flown along it.", "", "| K | tf | mean altitude | max altitude |", "|---|---|---|---|"]
+        for r in group:
+            exs = (r.get("indirect") or {}).get("extremals", [])
+            i = next((k for k, e in enumerate(exs) if e.get("local_min")), None)
+            if i is not None:
+                h = np.asarray(r["figure_data"]["altitude"][i], float)
+                t = np.asarray(exs[i]["path"]["t"], float)
+                mean = float(np.sum(0.5 * (h[1:] + h[:-1]) * np.diff(t)) / t[-1])
+                L.append(f"| {r['case']['K']:g} | {exs[i]['tf']:.6g} | {mean:.6g} | {float(h.max()):.6g} |")
+        L += ["", f"![time vs masking]({names[0]})", ""]
+    return L, files
+
+
+def _closed_form_section(results):
+    cf = [r for r in results if r.get("closed_form")]
+    if not cf:
+        return []
+    L = ["## Closed-form cases", "", "Each engine's best solution against the exact value.", "",
+         "| case | exact J | indirect J | rel err | direct J | rel err | exact tf | indirect tf | direct tf |",
+         "|---|---|---|---|---|---|---|---|---|"]
+    for r in cf:
+        o = r["closed_form"]
+        exs, sols = _counts(r)
+        ib = exs[0] if exs else None
+        db = sols[0] if sols else None
+        rel = lambda v: None if v is None else abs(v - o["J"]) / abs(o["J"])  # noqa: E731
+        L.append(f"| {r['case']['name']} | {o['J']:.12g} | {_fmt(ib and ib['J'], '.12g')} | {_fmt(ib and rel(ib['J']), '.1e')} | "
+                 f"{_fmt(db and db['J'], '.12g')} | {_fmt(db and rel(db['J']), '.1e')} | {_fmt(o.get('tf'), '.12g')} | "
+                 f"{_fmt(ib and ib['tf'], '.12g')} | {_fmt(db and db['tf'], '.12g')} |")
+    return L + [""]
+
+
+def write_batch_report(results, out, title, laws=(), formats=("png",), dpi=None):
+    """``out/report.md`` over the results of ``out/<case>/`` (and its figures, and
+    ``out/report.json``): the verdict table first. ``laws``: records of
+    :func:`compare.batch.law_comparison`.
+    Files of an earlier summary there that this one does not rewrite are removed."""
+    out = Path(out)
+    dpi = dpi or figures.DPI
+    old = _read_manifest(out)
+    L = [f"# {title}", "", verdict_line(results), "", summary_header(results)]
+    L += [case_summary_row(r, link=f"{r['case']['name']}/report.md", referee=_has_referee(results)) for r in results]
+    L += ["", EXPLAIN, _tolerance_line(results[0]) if results else "", ""]
+    L += _closed_form_section(results)
+    more, files = _masking_sections(results, out, formats, dpi)
+    L += more
+    by_name = {r["case"]["name"]: r for r in results}
+    for rec in laws:
+        more, names = _laws_section(by_name[rec["case"]], rec, out, formats, dpi)
+        L += more
+        files += names
+        atomic_write_json(out / f"laws-{rec['case']}.json", rec, compact=True)
+        files.append(f"laws-{rec['case']}.json")
     L += ["## Cases", ""]
-    for c, r in runs:
-        L += [case_section(c, r, r.get("figures", {}), level="###", link_prefix=f"{c.name}/"), ""]
+    for r in results:
+        L += [case_section(r, r.get("figures", {}), level="###", link_prefix=f"{r['case']['name']}/"), ""]
     atomic_write_text(out / "report.md", "\n".join(L) + "\n")
+    files += ["report.md", "report.json"]
+    atomic_write_json(out / "report.json", {"schema_version": REPORT_SCHEMA_VERSION, "title": title,
+                                            "cases": [r["case"]["name"] for r in results], "files": files})
+    for n in sorted(set(old.get("files", [])) - set(files)):
+        if "/" not in n:
+            (out / n).unlink(missing_ok=True)
+
+
+def _read_manifest(out):
+    try:
+        data = json.loads((Path(out) / "report.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def worst_exit(results):
+    return 3 if any(r.get("verdict") == "disagree" for r in results) else 0
+
+
+def redraw(from_dir, formats=("png",), dpi=None):
+    """Redraw the figures and report(s) of stored results, solving nothing: ``from_dir`` holds
+    one run (``result.json``) or a report (``report.json`` and ``<case>/result.json``). Results
+    without figure data (schema 1) are bad input. Returns the worst exit code."""
+    from .outdir import previous_files, remove_stale
+    d = Path(from_dir)
+    if (d / "result.json").is_file():
+        dirs, manifest = [d], None
+    elif (d / "report.json").is_file():
+        manifest = _read_manifest(d)
+        dirs = [d / n for n in manifest.get("cases", [])]
+    else:
+        raise CaseError("--from", f"{str(d)!r} holds neither a result.json nor a report (report.json)")
+    results = [_load_result(sub / "result.json") for sub in dirs]  # every file read before any is written
+    laws = [_load_json(d / n, "--from") for n in (manifest or {}).get("files", [])
+            if n.startswith("laws-") and n.endswith(".json")]
+    for sub, result in zip(dirs, results):
+        before = previous_files(sub, result["case"]["name"])
+        # the referee's figure is drawn from its grids, which result.json does not hold: kept as drawn
+        kept = {t: n for t, n in (result.get("figures") or {}).items()
+                if t == REFEREE_TITLE and all((sub / x).exists() for x in ([n] if isinstance(n, str) else n))}
+        result["figures"] = write_report(result, sub, formats, dpi, kept=kept)
+        atomic_write_json(sub / "result.json", result, compact=True)
+        remove_stale(sub, before, result)
+    if manifest is not None:
+        write_batch_report(results, d, manifest.get("title", "tfcheck report"), laws, formats, dpi)
+    return worst_exit(results)
+
+
+def _load_json(p, field):
+    try:
+        return json.loads(Path(p).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise CaseError(field, f"cannot read {str(p)!r}: {err}") from None
+
+
+def _load_result(p):
+    r = _load_json(p, "--from")
+    if not isinstance(r, dict) or "case" not in r:
+        raise CaseError("--from", f"{str(p)!r} is not a tfcheck result")
+    if "figure_data" not in r:
+        raise CaseError("--from", f"{str(p)!r} has schema_version {r.get('schema_version')} without figure data "
+                                  "(written before schema 2): run the case again")
+    return r

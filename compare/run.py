@@ -3,15 +3,19 @@
 The result is complete JSON written atomically with ``schema_version``, provenance (tool and
 dependency versions), the tolerances used and the case as normalised::
 
-    {"schema_version": 1, "case": {...}, "provenance": {...}, "tolerances": {...},
+    {"schema_version": 2, "case": {...}, "provenance": {...}, "tolerances": {...},
      "indirect": {...}, "direct": {...}, "comparison": {...}, "verdict": "agree" | "disagree",
-     "reasons": [...], "warnings": [...]}
+     "reasons": [...], "warnings": [...], "figure_data": {...}, "figures": {title: [files]}}
+
+``figure_data`` (since schema 2) is what the figures need besides the engines' sections (the
+terrain map and the altitude along each extremal, :func:`compare.figure_base.figure_data`), so
+that ``tfcheck report --from DIR`` redraws them without solving; ``figures`` lists the files
+drawn; ``closed_form`` is the closed-form answer of a shipped closed-form case (else null).
 """
 import time
 import traceback
 from pathlib import Path
 
-from ocp.case import SCHEMA_VERSION
 from ocp.io import atomic_write_json
 
 from .judge import judge
@@ -19,6 +23,7 @@ from .provenance import provenance
 from .tolerances import DEFAULT
 
 ENGINES = ("indirect", "direct")
+RESULT_SCHEMA_VERSION = 2  # 2: figure_data and closed_form added, figures lists every file of every format
 
 
 def check_engines(engines):
@@ -101,9 +106,12 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
 
 def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
              direct_options=None, indirect_options=None, report=True, time_limit=None,
-             referee=False, referee_options=None):
+             referee=False, referee_options=None, figure_format=("png",), dpi=None):
     """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
-    report with figures when ``report``) if ``out_dir`` is given. Returns the result dict, whose
+    report with figures in each of ``figure_format`` at ``dpi``, default
+    :data:`compare.figure_base.DPI`, when ``report``) if ``out_dir`` is given; files of an earlier
+    run of the same case there that this run does not rewrite are removed, a folder holding
+    another case's run is refused before any engine runs. Returns the result dict, whose
     ``status`` is "complete", or "timeout" when ``time_limit`` (seconds) ran out first: the
     engines then run in a child process that is stopped at the limit (:mod:`compare.timed`), and
     the result holds the sections that finished (the rest say ``"status": "timeout"``), no verdict.
@@ -112,7 +120,10 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     outside the time limit; ``referee_options`` see :func:`compare.referee.referee_options`),
     judged against the extremals into ``result["referee"]``. CaseError when agd/hfmpy are missing."""
     engines = check_engines(engines)
-    result = {"schema_version": SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
+    if out_dir is not None:
+        from .outdir import check_out_dir
+        check_out_dir(out_dir, case.name)  # another case's run there: bad input, before any engine runs
+    result = {"schema_version": RESULT_SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
               "tolerances": tol.to_dict(), "status": "complete"}
     objects, geodesic = {}, None
     if referee:  # before the engines: its geodesic seeds the scan and starts the direct engine
@@ -139,8 +150,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     if referee:
         result["timings"]["referee"] = referee_s
     if result["status"] == "complete" and "indirect" in engines and "direct" in engines:
-        H_scale = max(abs((1 - case.K) + case.K * float(case.M.Z.max())), 1e-300)
-        cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, H_scale)
+        cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale)
         result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
         result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
     else:
@@ -152,10 +162,18 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         result["case_warnings"] = list(case.warnings)
         result["warnings"] = list(case.warnings) + result["warnings"]
     if out_dir is not None:
+        from .figure_base import figure_data
+        from .oracles import for_case
+        from .outdir import previous_files, remove_stale
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
+        before = previous_files(out_dir, case.name)
+        result["figure_data"] = figure_data(case, result)
+        result["closed_form"] = for_case(case)  # the report's closed-form check, kept for --from
+        result["figures"] = {}
         if report:
             from .report import write_report
-            result["figures"] = write_report(case, result, objects, out_dir)
+            result["figures"] = write_report(result, out_dir, figure_format, dpi, referee=objects.get("referee"))
         atomic_write_json(out_dir / "result.json", result, compact=True)
+        remove_stale(out_dir, before, result)
     return result

@@ -305,6 +305,12 @@ class Case:
         return extent_diagonal(self.extent)
 
     @property
+    def hamiltonian_scale(self):
+        """max((1-K) + K M) on the lattice: the size of the integrand (Eq. 17), which Hamiltonian
+        residuals are measured against (H sums terms of this size, Eq. 19)."""
+        return max(abs((1.0 - self.K) + self.K * float(self.M.Z.max())), 1e-300)
+
+    @property
     def has_wind(self):
         return not (self.wind["u"] == 0.0 and self.wind["v"] == 0.0)
 

@@ -13,6 +13,11 @@ def timed(fn, repeats):
         t0 = time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t0)
+    return out, summary(ts)
+
+
+def summary(ts):
+    """The summary of :func:`timed` for recorded samples ``ts`` (seconds)."""
     q = np.percentile(ts, [25, 75]) if len(ts) > 1 else (ts[0], ts[0])
-    return out, {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts),
-                 "iqr_s": float(q[1] - q[0]), "repeats": len(ts), "samples": ts}
+    return {"median_s": statistics.median(ts), "min_s": min(ts), "max_s": max(ts),
+            "iqr_s": float(q[1] - q[0]), "repeats": len(ts), "samples": ts}

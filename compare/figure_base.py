@@ -1,0 +1,218 @@
+"""What every figure of tfcheck shares: the figure data computed once per case
+(:func:`figure_data`), the sheet laid out once in inches (:class:`Sheet`), saving in each format
+(:func:`save`), the colours, markers, fonts and legend helpers. The figures themselves are in
+:mod:`compare.figures` (the terrain map and the paths over it, the altitude, a case's set) and
+:mod:`compare.figure_checks` (D(t), the costates and Hamiltonian, the mesh).
+
+Figures are :class:`matplotlib.figure.Figure` objects saved straight through the non-interactive
+canvases (Agg for PNG, the SVG and PDF backends): matplotlib is imported only when a figure is
+drawn, pyplot never (no backend is chosen or probed, the user's session is left alone). Every
+figure is laid out once in inches: no ``tight_layout`` or ``bbox_inches`` pass, each of which
+redraws the whole figure. Files are written atomically (:mod:`ocp.io`); SVG and PDF carry no
+date, so a redraw is bytewise the same."""
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ocp.io import atomic_write_bytes
+
+MAP_POINTS = 201  # the map's lattice, at most this many points a side: a 5-inch axes at 150 dpi is
+# 750 pixels, so 200 samples (bilinearly interpolated) are 3-4 pixels each, below what the eye
+# resolves on a smooth surface; the case's own lattice is used whenever it is no finer
+CONTOUR_POINTS = 101  # contours are traced on every k-th map point, at most this many a side:
+# linear interpolation puts a contour h^2 |F''| / (8 |grad F|) off, estimated at 101 points on
+# two-hills (|F''| <= 40, |grad F| about 3) as 2e-4 of the extent, a tenth of a pixel; the
+# tracing cost grows with the lattice
+CONTOUR_LEVELS = 12  # about this many contour levels (rounded by MaxNLocator), shared with the colour bar
+DPI = 150  # default PNG resolution (--dpi)
+FORMATS = ("png", "svg", "pdf")  # --figure-format choices
+ROUNDING_ULPS = 16  # the rounding floor of |H| / H_scale: H sums three terms of size <= H_scale,
+# each a few dozen flops, so its rounding error is a few eps (measured: <= 1.4 eps on two-hills);
+# 16 eps is drawn as the floor, values below it are rounding, not residuals
+DET_PANELS = 12  # at most this many D(t) strips a figure (readable at 0.62 in each); more: more figures
+FONT = 8  # points: tick labels and legends; titles and axis labels one point larger
+
+EXTREMAL_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
+                    "tab:olive", "tab:cyan", "tab:red", "tab:gray", "darkgoldenrod", "navy")
+THREAT_COLOUR = "darkred"  # with a hatch, apart from the red of an extremal
+FAN_COLOUR = "#6b7fa3"  # slate: lighter than every extremal, and apart from the black contours
+DIRECT_MARKERS = ("o", "s", "^", "D", "v", "P", "h", "<", ">", "p", "*", "X")
+
+
+def colour(i):
+    return EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
+
+
+# ------------------------------------------------------------------ data (once per case)
+def figure_data(case, result):
+    """The figures' view of the terrain: ``{"map": {label, x, y, z}, "altitude": [F along the
+    path of extremal i, at its nodes], "units": {length, altitude}}``. ``z[i][j]`` is the
+    surface at (x[i], y[j]): the composite terrain F (Eq. 4), or the masking M where F is flat
+    (the `sphere` case). Units are names (``"km"``) for real DEMs, None for unit-free cases."""
+    S, label = case.F, "F"
+    if np.ptp(S.Z) == 0 and case.M is not case.F:
+        S, label = case.M, "M"
+    if S.xg.size <= MAP_POINTS and S.yg.size <= MAP_POINTS:
+        x, y, Z = S.xg, S.yg, S.Z
+    else:
+        (x0, x1), (y0, y1) = S.extent
+        x = np.linspace(x0, x1, min(S.xg.size, MAP_POINTS))
+        y = np.linspace(y0, y1, min(S.yg.size, MAP_POINTS))
+        Z = S(*np.meshgrid(x, y, indexing="ij"))
+    exs = (result.get("indirect") or {}).get("extremals", [])
+    alt = [case.F(np.asarray(e["path"]["x"]), np.asarray(e["path"]["y"])) for e in exs]
+    return {"map": {"label": label, "x": x, "y": y, "z": np.broadcast_to(Z, (x.size, y.size))},
+            "altitude": alt, "units": _units(case.terrain),
+            "H_scale": case.hamiltonian_scale}
+
+
+def _units(spec):
+    def name(metres):
+        return {1.0: "m", 1000.0: "km"}.get(float(metres), f"{metres:g} m")
+    if spec.kind == "sample":
+        return {"length": name(spec.params["length_unit_m"]), "altitude": name(spec.params["altitude_unit_m"])}
+    return {"length": None, "altitude": None}
+
+
+def unit(result, which):
+    u = ((result.get("figure_data") or {}).get("units") or {}).get(which)
+    return f" ({u})" if u else ""
+
+
+# ------------------------------------------------------------------ matplotlib, lazily
+def _mpl():
+    """matplotlib's Figure class (imported on first use; pyplot and GUI backends never)."""
+    from matplotlib.figure import Figure
+    return Figure
+
+
+class Sheet:
+    """A figure laid out once, in inches: ``add(left, bottom, width, height)`` places an axes."""
+
+    def __init__(self, width, height):
+        self.fig = _mpl()(figsize=(width, height))
+        self.w, self.h = width, height
+
+    def add(self, left, bottom, width, height, **kw):
+        return self.fig.add_axes((left / self.w, bottom / self.h, width / self.w, height / self.h), **kw)
+
+
+PNG_COMPRESS_LEVEL = 1  # zlib level of the PNGs: levels 1-6 differ by 10 % in size (RGB) and 2x
+# in encoding time (measured on the two-hills paths figure: 0.08 against 0.14 s)
+
+
+def save(fig, out_dir, stem, formats=("png",), dpi=DPI):
+    """Write ``fig`` as ``out_dir/stem.<fmt>`` for each format (atomically); returns the names.
+    PNGs are opaque RGB (the figure is drawn on white), so the alpha channel is not encoded."""
+    names = []
+    for fmt in formats:
+        buf = io.BytesIO()
+        if fmt == "png":
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from PIL import Image
+            fig.set_dpi(dpi)
+            canvas = FigureCanvasAgg(fig)
+            canvas.draw()
+            rgb = np.asarray(canvas.buffer_rgba())[..., :3]
+            Image.fromarray(np.ascontiguousarray(rgb)).save(buf, format="png", dpi=(dpi, dpi),
+                                                            compress_level=PNG_COMPRESS_LEVEL)
+        else:  # no dates, and SVG ids from a fixed salt: a redraw is bytewise the same
+            from matplotlib import rc_context
+            meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(fmt)
+            with rc_context({"svg.hashsalt": "tfcheck"}):
+                fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta)
+        atomic_write_bytes(Path(out_dir) / f"{stem}.{fmt}", buf.getvalue())
+        names.append(f"{stem}.{fmt}")
+    return names
+
+
+def _em(text):
+    """Width of ``text`` in em of DejaVu Sans (matplotlib's default font), from its advance
+    widths: digits 0.636, space 0.318, upper case about 0.70, lower case and punctuation about
+    0.56 on average (a slight overestimate: a legend must not be cut)."""
+    return sum(0.636 if ch.isdigit() else 0.318 if ch == " " else 0.70 if ch.isupper() else 0.56 for ch in text)
+
+
+def legend_width(labels, fontsize=FONT):
+    """Inches a one-column legend of ``labels`` needs: the widest label, the handle (2.6 em)
+    and the gaps beside it and a margin (1.6 em)."""
+    return (max((_em(s) for s in labels), default=0.0) + 4.2) * fontsize / 72.0
+
+
+def case_info(result):
+    c = result.get("case") or {}
+    ext = c.get("terrain", {}).get("extent") or [[0.0, 1.0], [0.0, 1.0]]
+    wind = c.get("wind") or {}
+    windy = not (wind.get("u", 0.0) == 0.0 and wind.get("v", 0.0) == 0.0)
+    return c, ext, windy
+
+
+# ------------------------------------------------------------------ shared drawing helpers
+def legend(sheet, ax_top_inches, x_inches, handles, labels, **kw):
+    if handles:
+        sheet.fig.legend(handles, labels, loc="upper left", fontsize=FONT, frameon=False,
+                         bbox_to_anchor=(x_inches / sheet.w, ax_top_inches / sheet.h), borderaxespad=0.0,
+                         handlelength=2.6, **kw)
+
+
+SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")
+
+
+def log_axis(axis):
+    """Decade tick labels as 10 with Unicode superscripts: the default mathtext labels cost a
+    parse each (0.13 s for a case's figures in a fresh process)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    axis.set_major_locator(LogLocator(base=10.0, numticks=8))
+    axis.set_major_formatter(FuncFormatter(
+        lambda v, _: f"10{str(int(round(math.log10(v)))).translate(SUPERSCRIPT)}" if v > 0 else ""))
+    axis.set_minor_formatter(NullFormatter())
+
+
+TICKS = 6  # at most about this many major ticks on a linear axis: every tick is five artists
+# (two marks, a grid line, two labels) built at each draw; 5-6 instead of matplotlib's 7-9 save
+# about 10 % of a case's drawing time and leave every axis readable (at 5 some had two)
+
+
+def few_ticks(*axes, which="xy"):
+    """At most :data:`TICKS` major ticks (at 1, 2, 2.5, 5 times a power of ten) on the linear
+    axes ``which`` of each of ``axes``."""
+    from matplotlib.ticker import MaxNLocator
+    for ax in axes:
+        for name in which:
+            getattr(ax, name + "axis").set_major_locator(MaxNLocator(TICKS, steps=[1, 2, 2.5, 5, 10]))
+
+
+def title(ax, text, size=FONT + 1, **kw):
+    """A title above the axes as plain text: ``Axes.set_title`` would measure every tick label
+    (of the axes and of all that share it) at each draw to keep clear of them."""
+    from matplotlib.transforms import ScaledTranslation
+    lift = ScaledTranslation(0.0, 3.0 / 72.0, ax.figure.dpi_scale_trans)  # 3 points above the frame
+    ax.text(kw.pop("x", 0.5), 1.0, text, transform=ax.transAxes + lift, ha=kw.pop("ha", "center"), va="bottom",
+            fontsize=size, **kw).set_in_layout(False)
+    return ax
+
+
+def halo(lw):
+    from matplotlib import patheffects
+    return [patheffects.withStroke(linewidth=lw + 1.6, foreground="w", alpha=0.85)]
+
+
+def direct_drawn(result):
+    """(index, solution) of the direct solutions drawn: the converged ones with a path."""
+    return [(j, s) for j, s in enumerate((result.get("direct") or {}).get("solutions", []))
+            if s.get("success") and s.get("path")]
+
+
+def direct_marker(result, j):
+    """Direct solution j's marker: one shape per drawn solution, the same in every figure."""
+    drawn = [jj for jj, _ in direct_drawn(result)]
+    return DIRECT_MARKERS[(drawn.index(j) if j in drawn else j) % len(DIRECT_MARKERS)]
+
+
+def direct_matches(result):
+    return {p["index"]: p["extremal"] for p in (result.get("comparison") or {}).get("pairs", [])
+            if p.get("origin") == "direct"}
+
+

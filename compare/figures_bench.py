@@ -1,0 +1,167 @@
+"""Benchmark of the figures (``tfcheck bench --engine figures``; kept apart from the tests).
+
+One case (two-hills, both engines; ``quick``: the indirect engine only) is solved once, untimed;
+then, as medians of alternating repeats in the same process (so both see the same machine):
+
+* ``case_set``: every figure of the case as ``tfcheck run`` draws it (:func:`compare.figures.draw_case`,
+  PNG at the default 150 dpi), target <= :data:`TARGET_CASE_SET_S`; baseline: the figure path
+  before issue 10 (:mod:`compare.figures_baseline`: pyplot, tight layouts, labelled contours
+  redrawn per figure, RGBA PNG at 110 dpi), on the same result;
+* ``case_set_110dpi``: the same set at the baseline's 110 dpi (pixels are part of the cost);
+* ``per_figure``: each figure's share (build, then encode and write);
+* ``cold_process``: a fresh interpreter that imports the figures module, reads result.json and
+  draws the set -- matplotlib's import, font loading and the first draw included -- beside one
+  that only imports and reads (so the difference is what the figures add to ``tfcheck run``).
+
+The floor: PNG encoding touches every pixel (about 3.5 million for two-hills' set at 150 dpi,
+about 0.07 s at zlib level 1 here) and about 150 strings of text are rasterised (about 1 ms each);
+the rest is matplotlib building and drawing artists, which the layout keeps to one pass.
+
+Writes ``out_dir/bench-figures.json`` (sorted keys) and ``.md`` atomically.
+"""
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ocp.io import atomic_write_json, atomic_write_text
+from ocp.timing import summary
+
+CASE = "two-hills"
+TARGET_CASE_SET_S = 0.7  # issue 10: all figures of one case
+REPEATS = {False: 7, True: 2}
+COLD_REPEATS = {False: 3, True: 1}
+
+
+def _solve(quick):
+    from ocp.case import load_case
+    from .run import run_case
+    case = load_case(CASE)
+    engines = ("indirect",) if quick else ("indirect", "direct")
+    with tempfile.TemporaryDirectory() as d:
+        run_case(case, engines=engines, out_dir=d, report=False)
+        text = (Path(d) / "result.json").read_text()
+    return case, json.loads(text), text
+
+
+def _alternating(fns, repeats):
+    """Time each of ``fns`` (name -> callable) ``repeats`` times, alternating between them:
+    wall-clock summaries, each with ``cpu`` (this process's CPU time: on a machine shared with
+    other jobs, the better estimate of the quiet wall time, drawing being single-threaded)."""
+    wall = {k: [] for k in fns}
+    cpu = {k: [] for k in fns}
+    for _ in range(repeats):
+        for k, fn in fns.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            fn()
+            wall[k].append(time.perf_counter() - t0)
+            cpu[k].append(time.process_time() - c0)
+    return {k: {**summary(wall[k]), "cpu": summary(cpu[k])} for k in fns}
+
+
+def _cold(result_path, out_dir, draw, repeats):
+    code = ("import json, sys; from compare import figures as plotting; r = json.load(open(sys.argv[1]))"
+            + ("; plotting.draw_case(r, sys.argv[2])" if draw else ""))
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code, str(result_path), str(out_dir)], check=True,
+                       cwd=Path(__file__).resolve().parents[1])
+        ts.append(time.perf_counter() - t0)
+    return summary(ts)
+
+
+def run(out_dir, quick=False):
+    """Run the benchmark and write ``out_dir/bench-figures.json`` and ``.md``; returns the dict."""
+    from . import figures as plotting
+    from . import figures_baseline as old
+    case, result, text = _solve(quick)
+    reps = REPEATS[bool(quick)]
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        new_dir, old_dir, dpi_dir = tmp / "new", tmp / "old", tmp / "new110"
+        for d in (new_dir, old_dir, dpi_dir):
+            d.mkdir()
+        plotting.draw_case(result, new_dir)  # warm: fonts, colour maps, first-use imports
+        old.draw_case(case, result, old_dir)
+        sets = _alternating({"new": lambda: plotting.draw_case(result, new_dir),
+                             "baseline": lambda: old.draw_case(case, result, old_dir),
+                             "new_110dpi": lambda: plotting.draw_case(result, dpi_dir, dpi=110)}, reps)
+        figs = {"paths": lambda: plotting.paths_figure(result), "altitude": lambda: plotting.altitude_figure([result]),
+                "determinant": lambda: plotting.determinant_figures(result)[0]}
+        if result.get("comparison"):
+            figs["overlay"] = lambda: plotting.overlay_figure(result)
+        if result.get("direct"):
+            figs["mesh"] = lambda: plotting.mesh_figure(result)
+        per = {}
+        for name, build in figs.items():
+            holder = {}
+            t = _alternating({"build": lambda: holder.__setitem__("f", build()),
+                              "save": lambda: plotting.save(holder["f"], new_dir, name)}, reps)
+            per[name] = {"build": t["build"], "save": t["save"]}
+        sizes = {p.name: p.stat().st_size for p in sorted(new_dir.iterdir())}
+        rpath = tmp / "result.json"
+        rpath.write_text(text)
+        (tmp / "cold").mkdir()
+        cold = {"draw": _cold(rpath, tmp / "cold", True, COLD_REPEATS[bool(quick)]),
+                "import_only": _cold(rpath, tmp / "cold", False, COLD_REPEATS[bool(quick)])}
+    n_ext = len((result.get("indirect") or {}).get("extremals", []))
+    out = {"bench": "figures", "format_version": 1, "quick": bool(quick), "case": CASE,
+           "engines": ["indirect"] if quick else ["indirect", "direct"], "extremals": n_ext,
+           "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+           "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
+                       "python": platform.python_version(),
+                       "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None},
+           "versions": _versions(),
+           "note": "medians of alternating repeats on a shared machine (other jobs running): noisy",
+           "results": {"case_set": {**sets["new"], "target_s": TARGET_CASE_SET_S,
+                                    "meets_target": sets["new"]["median_s"] <= TARGET_CASE_SET_S,
+                                    "files": sizes, "dpi": plotting.DPI},
+                       "baseline": {**sets["baseline"], "what": "the figure path before issue 10 "
+                                    "(compare.figures_baseline), 110 dpi RGBA PNGs"},
+                       "case_set_110dpi": sets["new_110dpi"], "per_figure": per, "cold_process": cold}}
+    out["results"]["speedup"] = sets["baseline"]["median_s"] / sets["new"]["median_s"]
+    out["results"]["speedup_cpu"] = sets["baseline"]["cpu"]["median_s"] / sets["new"]["cpu"]["median_s"]
+    os.makedirs(out_dir, exist_ok=True)
+    atomic_write_json(os.path.join(out_dir, "bench-figures.json"), out)
+    atomic_write_text(os.path.join(out_dir, "bench-figures.md"), markdown(out))
+    return out
+
+
+def _versions():
+    from importlib.metadata import version
+    return {k: version(k) for k in ("matplotlib", "numpy", "pillow")}
+
+
+def _s(t):
+    text = f"{t['median_s']:.3f} s (min {t['min_s']:.3f}, max {t['max_s']:.3f}, n = {t['repeats']})"
+    return text + (f"; CPU {t['cpu']['median_s']:.3f} s" if "cpu" in t else "")
+
+
+def markdown(b):
+    """The benchmark dict as a Markdown report."""
+    r = b["results"]
+    c = r["case_set"]
+    L = [f"# Figures benchmark ({b['case']}, engines: {', '.join(b['engines'])}, {b['extremals']} extremals)", "",
+         f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, load average "
+         f"{b['machine']['loadavg']}, matplotlib {b['versions']['matplotlib']}; {b['note']}.", "",
+         "| workload | tfcheck | target | baseline, same run | speed-up |", "|---|---|---|---|---|",
+         f"| all figures of the case, PNG {c['dpi']} dpi | {_s(c)} | <= {c['target_s']} s "
+         f"({'met' if c['meets_target'] else 'missed'}; CPU time {'meets' if c['cpu']['median_s'] <= c['target_s'] else 'misses'} it) "
+         f"| {_s(r['baseline'])} | {r['speedup']:.1f}x (CPU {r['speedup_cpu']:.1f}x) |",
+         f"| the same at 110 dpi (the baseline's) | {_s(r['case_set_110dpi'])} | | | "
+         f"{r['baseline']['median_s'] / r['case_set_110dpi']['median_s']:.1f}x |",
+         f"| a fresh process: import, read result.json, draw | {_s(r['cold_process']['draw'])} | | "
+         f"import and read only: {_s(r['cold_process']['import_only'])} | |", "",
+         f"Baseline: {r['baseline']['what']}. CPU: this process's CPU time over the same repeats (wall time on a "
+         "shared machine counts other jobs' time too; the drawing is single-threaded).", "", "## Per figure (medians)", "",
+         "| figure | build | encode and write | file |", "|---|---|---|---|"]
+    for name, t in r["per_figure"].items():
+        L.append(f"| {name} | {1e3 * t['build']['median_s']:.0f} ms | {1e3 * t['save']['median_s']:.0f} ms | "
+                 f"{c['files'].get(name + '.png', 0) / 1024:.0f} KiB |")
+    return "\n".join(L) + "\n"
