@@ -10,10 +10,13 @@ import argparse
 import signal
 import sys
 
-from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
+from indirect.trajectory import HEADING_RATES
+from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE, SCHEMES
 from ocp.errors import CaseError
 
+from .engines import ENGINES, check_engines
 from .referee import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID  # no agd import
+from .sweep import EXECUTORS
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shells' convention; SIGTERM ends the same way
@@ -80,7 +83,6 @@ def _direct_options(args):
 
 
 def _engines(text):
-    from .run import check_engines
     names = [e.strip() for e in text.split(",")]
     if not any(names) or not all(names):
         raise CaseError("--engines", f"must be a comma-separated list of engines (indirect, direct), got {text!r}")
@@ -336,9 +338,9 @@ def build_parser():
     r.add_argument("case", metavar="CASE", help=CASE_HELP)
     r.add_argument("--out", required=True, metavar="DIR", help=OUT_HELP)
     r.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct")
-    r.add_argument("--heading-rate", default="exact", choices=["exact", "paper"],
+    r.add_argument("--heading-rate", default="exact", choices=HEADING_RATES,
                    help="indirect engine's chi_dot: the exact law or Eq. (25) as printed")
-    r.add_argument("--collocation", choices=["legendre", "radau"], help="direct engine (default: legendre)")
+    r.add_argument("--collocation", choices=SCHEMES, help="direct engine (default: legendre)")
     r.add_argument("--degree", type=_int_in(MIN_DEGREE, MAX_DEGREE),
                    help="direct engine: collocation degree (default: 3)")
     r.add_argument("--intervals", type=_int_in(1), help="direct engine: intervals of the first mesh (default: 50)")
@@ -366,7 +368,7 @@ def build_parser():
     _add_tol(rp)
     b = add("bench", "benchmarks (medians, beside plain baselines) written to DIR")
     b.add_argument("--out", default="reports", metavar="DIR", help="output folder for bench-*.md")
-    b.add_argument("--engine", default="all", choices=["all", "indirect", "direct", "referee", "figures"],
+    b.add_argument("--engine", default="all", choices=("all",) + ENGINES + ("referee", "figures"),
                    help="which benchmarks (all: the referee's too when agd/hfmpy are installed)")
     b.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
     s = add("sweep", "a batch over cases, K values and goals, in parallel")
@@ -375,7 +377,7 @@ def build_parser():
                    help="output folder (created if missing; reused to resume) for sweep.jsonl, "
                         "summary.md, summary.png and jobs/KEY/result.json")
     s.add_argument("--workers", type=_int_in(1), default=1, help="jobs run at once (process executor)")
-    s.add_argument("--executor", default="process", choices=["process", "dask"],
+    s.add_argument("--executor", default="process", choices=EXECUTORS,
                    help="where the jobs run: child processes here, or tasks on a Dask cluster")
     s.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (only with --executor dask)")
     s.add_argument("--no-retry", action="store_true", help="on a rerun, keep failed and timed-out jobs as they are")

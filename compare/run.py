@@ -18,21 +18,12 @@ from pathlib import Path
 
 from ocp.io import atomic_write_json
 
+from .engines import ENGINES, check_engines  # noqa: F401 -- check_engines: this module's API too
 from .judge import judge
 from .provenance import provenance
 from .tolerances import DEFAULT
 
-ENGINES = ("indirect", "direct")
 RESULT_SCHEMA_VERSION = 2  # 2: figure_data and closed_form added, figures lists every file of every format
-
-
-def check_engines(engines):
-    """The engine names as a tuple, each one of :data:`ENGINES` (else CaseError naming --engines)."""
-    for e in engines:
-        if e not in ENGINES:
-            from ocp.errors import CaseError
-            raise CaseError("--engines", f"unknown engine {e!r} (one of {', '.join(ENGINES)})")
-    return tuple(engines)
 
 
 def _engine_failure(exc):

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp.errors import CaseError
+from ocp.options import check_choice, check_options
 
 from . import jobs as jobmod
 
@@ -52,7 +53,6 @@ def _num(v):
 
 
 def _read_spec(path):
-    import difflib
     try:
         spec = tomllib.loads(Path(path).read_bytes().decode("utf-8-sig"))
     except OSError as exc:
@@ -61,10 +61,7 @@ def _read_spec(path):
         raise CaseError("sweep", "is not UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("sweep", f"malformed TOML: {exc}") from None
-    for k in spec:
-        if k not in SPEC_KEYS:
-            near = difflib.get_close_matches(k, sorted(SPEC_KEYS), n=1)
-            raise CaseError(f"sweep.{k}", "unknown key" + (f" (did you mean {near[0]!r}?)" if near else ""))
+    check_options(spec, SPEC_KEYS, what="key", error=CaseError, field_prefix="sweep.")
     return spec
 
 
@@ -224,8 +221,7 @@ def _progress(done, total, stream):
 def check_executor(executor, scheduler):
     """``--executor``/``--scheduler`` consistency (CaseError): dask needs a scheduler, and a
     scheduler is only for dask."""
-    if executor not in EXECUTORS:
-        raise CaseError("--executor", f"unknown executor {executor!r} (one of {', '.join(EXECUTORS)})")
+    check_choice(executor, EXECUTORS, "executor", CaseError, "--executor")
     if executor == "dask":
         if not scheduler:
             raise CaseError("--scheduler", "the dask executor needs --scheduler ADDRESS")

@@ -6,6 +6,7 @@ Override any of them with ``--tol NAME=VALUE`` or ``Tolerances(**values)``.
 from dataclasses import asdict, dataclass, fields, replace
 
 from ocp.errors import CaseError
+from ocp.options import check_options
 
 
 @dataclass(frozen=True)
@@ -40,11 +41,7 @@ class Tolerances:
             if "=" not in item:
                 raise CaseError("--tol", f"expected NAME=VALUE, got {item!r}")
             k, v = item.split("=", 1)
-            if k not in names:
-                import difflib
-                near = difflib.get_close_matches(k, sorted(names), n=1)
-                hint = f" (did you mean {near[0]!r}?)" if near else ""
-                raise CaseError(f"--tol {k}", f"unknown tolerance{hint}; valid: {', '.join(sorted(names))}")
+            check_options([k], names, what="tolerance", error=CaseError, field_prefix="--tol ")
             try:
                 fv = float(v)
             except ValueError:

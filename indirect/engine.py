@@ -14,10 +14,12 @@ positive chi turns toward -y (Eq. 12). Failures (no bracket, no extremal reachin
 import time
 from dataclasses import dataclass, field
 
+from ocp.options import check_choice, check_options
+
 from . import conjugate as cj
 from . import roots, search
 from .reference import ReferenceShooter
-from .trajectory import HEADING_RATES, SCHEMES, check_name
+from .trajectory import DEFAULT_STEPS, HEADING_RATES, SCHEMES
 
 SHOOTERS = ("auto", "kernel", "reference")
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
@@ -25,13 +27,18 @@ EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common t
 # What result.json keeps of each fan path's necessary conditions (Trajectory.conditions() has
 # them all, costates included, node by node)
 FAN_CONDITIONS = ("H_max_abs", "H_chi_max_abs", "euler_lagrange_max_abs", "H_chichi_min", "S_max")
+# solve_indirect's options and their defaults, the one table they are checked against
+OPTIONS = {"heading_rate": "exact", "scheme": "adaptive", "steps": DEFAULT_STEPS, "n_scan": search.DEFAULT_SCAN,
+           "scan_scheme": "kutta-merson", "scan_steps": DEFAULT_STEPS, "shooter": "auto", "t_max": None,
+           "fan": True, "bisection": True, "conjugate": True, "paper_delta": True,
+           "approaches": search.DEFAULT_APPROACHES, "seed_headings": ()}
 
 
 def make_shooter(case, heading_rate="exact", shooter="auto"):
     """(shooter object, name, note): the compiled :class:`indirect.kernel.EulerKernel` when it
     imports and builds (``"auto"``, ``"kernel"``), else :class:`ReferenceShooter`."""
-    check_name(shooter, SHOOTERS, "shooter")
-    check_name(heading_rate, HEADING_RATES, "heading rate")
+    check_choice(shooter, SHOOTERS, "shooter")
+    check_choice(heading_rate, HEADING_RATES, "heading rate")
     if shooter in ("auto", "kernel"):
         try:
             from .kernel import EulerKernel
@@ -119,11 +126,10 @@ def paper_law_note(case, heading_rate):
             f"ignores them, so these paths are not this case's extremals")
 
 
-def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_scan=search.DEFAULT_SCAN,
-                   scan_scheme="kutta-merson", scan_steps=100, shooter="auto", t_max=None,
-                   fan=True, bisection=True, conjugate=True, paper_delta=True,
-                   approaches=search.DEFAULT_APPROACHES, seed_headings=()):
+def solve_indirect(case, **options):
     """Every extremal of ``case`` from start to goal, tested and checked.
+
+    Options (:data:`OPTIONS`, with their defaults; an unknown name raises ValueError listing them):
 
     ``heading_rate``: "exact" or "paper" (Eq. 25 as printed). ``scheme``/``steps``: the scheme
     refining and polishing each extremal ("adaptive", or "kutta-merson" with ``steps`` per T_ref).
@@ -137,8 +143,14 @@ def solve_indirect(case, heading_rate="exact", scheme="adaptive", steps=100, n_s
     ``seed_headings``: chi(0) values (rad) scanned besides the ``n_scan`` (the global referee's,
     :meth:`compare.referee.RefereeResult.seed_headings`).
     """
-    check_name(scheme, SCHEMES, "scheme")
-    check_name(scan_scheme, SCHEMES, "scan scheme")
+    check_options(options, OPTIONS, "solve_indirect")
+    o = {**OPTIONS, **options}
+    heading_rate, scheme, steps, n_scan = o["heading_rate"], o["scheme"], o["steps"], o["n_scan"]
+    scan_scheme, scan_steps, shooter, t_max = o["scan_scheme"], o["scan_steps"], o["shooter"], o["t_max"]
+    fan, bisection, conjugate, paper_delta = o["fan"], o["bisection"], o["conjugate"], o["paper_delta"]
+    approaches, seed_headings = o["approaches"], o["seed_headings"]
+    check_choice(scheme, SCHEMES, "scheme")
+    check_choice(scan_scheme, SCHEMES, "scan scheme")
     timings = {}
     t0 = time.perf_counter()
     sh, sh_name, note = make_shooter(case, heading_rate, shooter)

@@ -42,11 +42,12 @@ import casadi as ca
 import numpy as np
 
 from ocp import model, paper
+from ocp.options import check_choice
 from ocp.terrain import SPLINE_DEGREE
 
 from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
-                         Approach, Trajectory, check_name, check_stop_after, stop_count)
+                         Approach, Trajectory, check_stop_after, stop_count)
 
 _SCHEME_CODES = {"kutta-merson": 0, "adaptive": 1}
 
@@ -235,7 +236,7 @@ class EulerKernel(Shooter):
     name = "kernel"
 
     def __init__(self, case, heading_rate="exact"):
-        check_name(heading_rate, HEADING_RATES, "heading rate")
+        check_choice(heading_rate, HEADING_RATES, "heading rate")
         self.case = case
         self.heading_rate = heading_rate
         self.T_ref = math.hypot(case.goal[0] - case.start[0], case.goal[1] - case.start[1]) / case.vmax
@@ -277,7 +278,7 @@ class EulerKernel(Shooter):
 
     # -------------------------------------------------------------- options
     def _options(self, scheme, steps, stop, variational, t_max, rtol, atol):
-        check_name(scheme, SCHEMES, "scheme")
+        check_choice(scheme, SCHEMES, "scheme")
         if int(steps) < 1:
             raise ValueError(f"steps must be >= 1, got {steps}")
         t_max = self.case.tf_max if t_max is None else float(t_max)

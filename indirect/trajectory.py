@@ -30,12 +30,6 @@ DEFAULT_RTOL = 1e-12  # adaptive scheme: relative local error per step on (x, y,
 DEFAULT_ATOL = 1e-14  # adaptive scheme: absolute local error per step on (x, y, chi, J)
 
 
-def check_name(value, valid, what):
-    """ValueError "unknown <what> <value> (one of ...)" unless ``value`` is in ``valid``."""
-    if value not in valid:
-        raise ValueError(f"unknown {what} {value!r} (one of {', '.join(valid)})")
-
-
 @dataclass
 class Approach:
     """One closest approach to the goal: time, position, signed miss, cost so far."""

@@ -19,6 +19,7 @@ import numpy as np
 from . import dem
 from .errors import CaseError
 from .expr import Expression
+from .options import check_choice, check_options
 from .limits import (check_case_lattice, check_finite, check_lattice_size, check_magnitude, extent_diagonal,
                      goal_edge_warnings)
 from .terrain import Surface, lattice, sample_on_lattice
@@ -39,11 +40,7 @@ _FAN = {"headings"}
 
 
 def _check_keys(table, allowed, prefix):
-    for k in table:
-        if k not in allowed:
-            near = difflib.get_close_matches(k, sorted(allowed), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
-            raise CaseError(f"{prefix}{k}", f"unknown key{hint}")
+    check_options(table, allowed, what="key", error=CaseError, field_prefix=prefix)
 
 
 def _get(table, key, prefix, kind, required=False, default=None):
@@ -156,10 +153,7 @@ class SurfaceSpec:
 def _surface_spec(t, prefix, base_dir, default_extent=None):
     _check_keys(t, _SURFACE, prefix)
     kind = _get(t, "kind", prefix, "str", required=True)
-    if kind not in TERRAIN_KINDS:
-        near = difflib.get_close_matches(kind, TERRAIN_KINDS, n=1)
-        hint = f"; did you mean {near[0]!r}?" if near else ""
-        raise CaseError(f"{prefix}kind", f"unknown kind {kind!r} (one of {', '.join(TERRAIN_KINDS)}){hint}")
+    check_choice(kind, TERRAIN_KINDS, "kind", CaseError, f"{prefix}kind")
     exact = _get(t, "exact", prefix, "bool", default=False)
     params = {}
     field_of = lambda k: f"{prefix}{k}"  # noqa: E731

@@ -16,6 +16,7 @@ import functools
 
 import casadi as ca
 
+from .options import check_choice
 from .terrain import closed_form_jet
 
 # Order of the jet vector fed to the jet functions: terrain F to second order, masking M and
@@ -149,8 +150,7 @@ def heading_rate(fields, X, Y, chi, V, K, route="projected"):
     (d/dt H_chi = 0, divided by H_chichi). All four agree on exact arithmetic; the tests check it.
     X and Y must be symbols (SX or MX) the fields are expressions of.
     """
-    if route not in HEADING_RATE_ROUTES:
-        raise ValueError(f"unknown heading-rate route {route!r} (one of {', '.join(HEADING_RATE_ROUTES)})")
+    check_choice(route, HEADING_RATE_ROUTES, "heading-rate route")
     pos = ca.vertcat(X, Y)
     Fx, Fy = _terrain_gradient(fields, X, Y)
     M, u, v = fields.M(X, Y), fields.u(X, Y), fields.v(X, Y)

@@ -17,6 +17,8 @@ import numpy as np
 from scipy.interpolate import BSpline, RectBivariateSpline
 from scipy.sparse.linalg import splu
 
+from .options import check_choice
+
 JET = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy")  # the order of :meth:`Surface.jet`'s last axis
 SPLINE_DEGREE = 3  # bicubic: continuous first and second partial derivatives, as the paper requires
 SPLINE_LOOKUPS = ("binary", "linear")  # knot searches of casadi.bspline (see Surface.casadi_expr)
@@ -108,8 +110,7 @@ class Surface:
         with the knot search ``lookup``: "binary" (default) gives the same values (the tests
         check) at about half the cost of "linear", casadi's default, on a 100 x 100 lattice, and
         its cost does not grow with the lattice."""
-        if lookup not in SPLINE_LOOKUPS:
-            raise ValueError(f"unknown spline_lookup {lookup!r} (one of {', '.join(SPLINE_LOOKUPS)})")
+        check_choice(lookup, SPLINE_LOOKUPS, "spline_lookup")
         if self.kind == "exact":
             return self.casadi(x, y)
         return self.bspline(x, y, lookup)

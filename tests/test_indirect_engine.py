@@ -179,3 +179,9 @@ def test_figures(two_hills, tmp_path):
     for f in (p, d):
         data = f.read_bytes()
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_unknown_option_names_are_value_errors_listing_the_table():
+    # solve_indirect checks its names against one table, as solve_direct does
+    with pytest.raises(ValueError, match=r"unknown option 'shceme' \(did you mean 'scheme'\?\); valid options: .*n_scan"):
+        solve_indirect(load_case("flat"), shceme="adaptive")

@@ -24,14 +24,15 @@ import numpy as np
 from numpy.polynomial import legendre as npleg
 from numpy.polynomial import polynomial as nppoly
 
+from ..options import check_choice
+
 SCHEMES = ("legendre", "radau")
 MIN_DEGREE, MAX_DEGREE = 1, 7  # the Lagrange bases are built in the power basis, accurate to ~1e-13
 
 
 def collocation_points(scheme, d):
     """The d collocation points tau_1 < ... < tau_d in (0, 1] of ``scheme`` (see module doc)."""
-    if scheme not in SCHEMES:
-        raise ValueError(f"unknown collocation {scheme!r} (one of {', '.join(SCHEMES)})")
+    check_choice(scheme, SCHEMES, "collocation")
     if not (MIN_DEGREE <= int(d) <= MAX_DEGREE) or int(d) != d:
         raise ValueError(f"degree must be an integer in [{MIN_DEGREE}, {MAX_DEGREE}], got {d!r}")
     d = int(d)

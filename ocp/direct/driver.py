@@ -4,8 +4,9 @@ order."""
 import numpy as np
 
 from .guesses import multistart_guesses
+from ..options import check_choice, check_options
 from .options import (MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES,
-                      REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, TOLERANCES, _check_options)
+                      REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, TOLERANCES)
 from .result import DirectResult
 from .transcription import DirectProblem
 
@@ -121,10 +122,9 @@ def solve_direct(case, **options):
 
     Returns a :class:`DirectResult`; non-convergence is a status in it, never an exception.
     """
-    _check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
+    check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
     o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
-    if o["refine_by"] not in REFINE_MODES:
-        raise ValueError(f"unknown refine_by {o['refine_by']!r} (one of {', '.join(REFINE_MODES)})")
+    check_choice(o["refine_by"], REFINE_MODES, "refine_by")
     prob_opts = {k: o[k] for k in PROBLEM_OPTIONS if k not in ("degree", "intervals")}
     problems = _Problems(case, prob_opts)
     first = problems.get(o["degree"], o["intervals"])

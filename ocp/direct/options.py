@@ -1,7 +1,6 @@
 """The direct engine's options and tolerances: every number that bounds one thing, the option
 tables of :class:`~ocp.direct.transcription.DirectProblem` and :func:`~ocp.direct.driver.solve_direct`,
 IPOPT's success statuses and the result messages."""
-import difflib
 
 # Every number below bounds one thing; results carry the values used (DirectResult.tolerances).
 IPOPT_TOL = 1e-11  # IPOPT's scaled NLP error (dual infeasibility, complementarity) at success:
@@ -55,12 +54,4 @@ SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "skew_peaks": SK
                  "max_intervals": REFINE_MAX_INTERVALS, "max_degree": REFINE_MAX_DEGREE,
                  "second_order": True}
 REFINE_MODES = ("intervals", "degree")
-
-
-def _check_options(given, valid, where):
-    for k in given:
-        if k not in valid:
-            near = difflib.get_close_matches(k, sorted(valid), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else ""
-            raise ValueError(f"{where}: unknown option {k!r}{hint}; valid options: {', '.join(sorted(valid))}")
 

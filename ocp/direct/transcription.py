@@ -48,8 +48,8 @@ import scipy.sparse as sp
 from .. import model
 from .collocation import SCHEMES, Coefficients
 from .guesses import _as_path, straight_line_guess
-from .options import (IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION,
-                      _check_options)
+from ..options import check_choice, check_options
+from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION
 from .postprocess import make_solution
 from .result import DirectSolution
 from .second_order import reduced_hessian
@@ -104,10 +104,9 @@ class DirectProblem:
     """
 
     def __init__(self, case, **options):
-        _check_options(options, PROBLEM_OPTIONS, "DirectProblem")
+        check_options(options, PROBLEM_OPTIONS, "DirectProblem")
         o = dict(PROBLEM_OPTIONS, **options)
-        if o["collocation"] not in SCHEMES:
-            raise ValueError(f"unknown collocation {o['collocation']!r} (one of {', '.join(SCHEMES)})")
+        check_choice(o["collocation"], SCHEMES, "collocation")
         if int(o["intervals"]) != o["intervals"] or o["intervals"] < 1:
             raise ValueError(f"intervals must be a positive integer, got {o['intervals']!r}")
         self.case, self.options = case, o
