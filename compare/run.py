@@ -24,11 +24,14 @@ from .provenance import provenance
 from .tolerances import DEFAULT
 
 RESULT_SCHEMA_VERSION = 2  # 2: figure_data and closed_form added, figures lists every file of every format
+# The status of an engine section whose engine raised (negative: a failure, as the engines' own
+# failure statuses are; the engines use -1 and -2)
+ENGINE_RAISED = -9
 
 
 def _engine_failure(exc):
     """An engine that raised is recorded as a failed result (solver failures are results)."""
-    return {"success": False, "status": "internal-error",
+    return {"success": False, "status": ENGINE_RAISED,
             "message": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=8)}
 
 

@@ -82,7 +82,8 @@ class Extremal:
 @dataclass
 class IndirectResult:
     """Result of :func:`solve_indirect`, after scipy's ``OdeResult``: ``success``, ``status``
-    (0 extremals found, 1 no bracket found, 2 brackets but none reaches the goal), ``message``,
+    (a key of :data:`indirect.search.STATUS_MESSAGES`: 0 extremals found, -1 no bracket found,
+    -2 brackets but none reaches the goal; failures negative), ``message``,
     ``extremals`` (sorted by J), ``fan`` (list of {chi0, t, x, y, chi, status, J, tf} and the
     residuals named in :data:`FAN_CONDITIONS`, or []),
     ``search`` (the :class:`~indirect.search.SearchResult`, with the scan), ``shooter`` (which

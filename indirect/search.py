@@ -48,6 +48,11 @@ RESCAN_MAX = 64
 # no bracket, one 1e-3 inside agrees with the direct engine). Case files warn about such goals.
 EDGE_NOTE_FRACTION = GOAL_EDGE_FRACTION
 DEFAULT_APPROACHES = 3  # closest approaches bracketed per heading (see find_extremals)
+# SearchResult.status (and IndirectResult.status), as in scipy's solve_ivp: 0 success, failures
+# negative. Each message starts with its status's text and goes on with the counts and reasons.
+STATUS_MESSAGES = {0: "extremal(s) to the goal",
+                   -1: "no bracket found",
+                   -2: "no bracket reaches the goal"}
 # Local refinement of the scan: a scan interval is subdivided where the miss changes by more
 # than SCAN_JUMP_FRACTION of the extent's diagonal or an approach appears/disappears between its
 # ends (a jump can hide a crossing next to it in the same interval: on two-hills a 1-degree scan
@@ -91,8 +96,8 @@ class SearchResult:
 
     ``extremals``: list of :class:`Hit`, sorted by J ascending. ``brackets``: every sign change
     with its fate. ``scan``: the scanned headings and the ``misses`` dict of the shooter.
-    ``status``: 0 found at least one, 1 no bracket found, 2 brackets found but none reached
-    the goal."""
+    ``status``: a key of :data:`STATUS_MESSAGES` (0 found at least one, -1 no bracket found,
+    -2 brackets found but none reached the goal)."""
     success: bool
     status: int
     message: str
@@ -245,7 +250,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     hits = []
     if not brackets:
         n_fin = int(np.isfinite(scan["miss"]).sum())
-        return SearchResult(False, 1, f"no bracket found: the miss never changes sign over {n_scan} headings "
+        return SearchResult(False, -1, f"{STATUS_MESSAGES[-1]}: the miss never changes sign over {n_scan} headings "
                                       f"({n_fin} reach a closest approach)" + _edge_note(shooter),
                             [], [], scan, total)
     seeds = {}
@@ -320,8 +325,8 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     brackets += extra
     hits.sort(key=lambda h: h.J)
     if hits:
-        return SearchResult(True, 0, f"{len(hits)} extremal(s) to the goal", hits, brackets, scan, total)
-    return SearchResult(False, 2, f"{len(brackets)} bracket(s), none reaches the goal: "
+        return SearchResult(True, 0, f"{len(hits)} {STATUS_MESSAGES[0]}", hits, brackets, scan, total)
+    return SearchResult(False, -2, f"{STATUS_MESSAGES[-2]} ({len(brackets)} bracket(s)): "
                                   + "; ".join(b.reason for b in brackets) + _edge_note(shooter),
                         [], brackets, scan, total)
 

@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from compare.oracles import sphere_conjugate_point
-from compare.run import run_case
+from compare.run import ENGINE_RAISED, run_case
 from conftest import ROOT
 from ocp.case import load_case
 
@@ -105,7 +105,7 @@ def test_engine_failure_is_a_result_not_a_crash(monkeypatch):
         raise RuntimeError("integrator exploded")
     monkeypatch.setattr(ie, "solve_indirect", broken)
     res = run_case(load_case("flat"), out_dir=None)
-    assert res["indirect"]["status"] == "internal-error" and "integrator exploded" in res["indirect"]["message"]
+    assert res["indirect"]["status"] == ENGINE_RAISED and "integrator exploded" in res["indirect"]["message"]
     assert res["verdict"] == "disagree"
     assert ("the indirect engine found no extremal to the goal (RuntimeError: integrator exploded)"
             in res["reasons"])

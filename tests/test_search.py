@@ -109,7 +109,7 @@ def test_no_bracket_is_a_result():
     NaN, so the search reports 'no bracket found' and returns the scan it made."""
     case = modified_case("flat", tf_max=0.01)
     res = search.find_extremals(make_shooter(case, "kernel"), n_scan=36)
-    assert not res.success and res.status == 1
+    assert not res.success and res.status == -1
     assert "no bracket found" in res.message
     assert res.scan["chi0"].size == 36 and np.all(np.isnan(res.scan["miss"]))
     r = roots.bisect(make_shooter(case, "kernel"), 0.0, 1.0)
@@ -126,7 +126,7 @@ def test_goal_near_the_terrain_edge(inside, found):
     res = search.find_extremals(EulerKernel(load_case("two-hills", {"goal": [1.0 - inside, 0.5]})))
     assert res.success is found
     if not found:
-        assert res.status == 2 and f"the goal is {inside:.3g} from the terrain's edge" in res.message
+        assert res.status == -2 and f"the goal is {inside:.3g} from the terrain's edge" in res.message
 
 
 def test_batched_refinement_ends_crossings_by_regula_falsi():
