@@ -184,8 +184,14 @@ def write_report(result, out_dir, formats=("png",), dpi=None, referee=None, kept
 
 
 def _tolerance_line(result):
+    """The harness's tolerances, then each engine's as its run used them."""
     tol = result.get("tolerances") or DEFAULT.to_dict()
-    return "Tolerances: " + ", ".join(f"{k} = {v:g}" for k, v in sorted(tol.items()))
+    line = "Tolerances: " + ", ".join(f"{k} = {v:g}" for k, v in sorted(tol.items()))
+    for eng in ("indirect", "direct"):
+        et = (result.get(eng) or {}).get("tolerances")
+        if et:
+            line += f". {eng.capitalize()} engine: " + ", ".join(f"{k} = {v:g}" for k, v in sorted(et.items()))
+    return line
 
 
 def _laws_section(result, laws, out, formats, dpi):

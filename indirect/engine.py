@@ -12,14 +12,14 @@ positive chi turns toward -y (Eq. 12). Failures (no bracket, no extremal reachin
 ``success=False`` with a ``status`` and ``message``, never exceptions.
 """
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 from ocp.options import check_choice, check_options
 
 from . import conjugate as cj
 from . import roots, search
 from .reference import ReferenceShooter
-from .trajectory import DEFAULT_STEPS, HEADING_RATES, SCHEMES
+from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES
 
 SHOOTERS = ("auto", "kernel", "reference")
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
@@ -31,7 +31,27 @@ FAN_CONDITIONS = ("H_max_abs", "H_chi_max_abs", "euler_lagrange_max_abs", "H_chi
 OPTIONS = {"heading_rate": "exact", "scheme": "adaptive", "steps": DEFAULT_STEPS, "n_scan": search.DEFAULT_SCAN,
            "scan_scheme": "kutta-merson", "scan_steps": DEFAULT_STEPS, "shooter": "auto", "t_max": None,
            "fan": True, "bisection": True, "conjugate": True, "paper_delta": True,
-           "approaches": search.DEFAULT_APPROACHES, "seed_headings": ()}
+           "approaches": search.DEFAULT_APPROACHES, "seed_headings": (),
+           "miss_tol": roots.MISS_TOL}
+
+
+@dataclass(frozen=True)
+class IndirectTolerances:
+    """The indirect engine's tolerances as one :func:`solve_indirect` call used them
+    (``IndirectResult.tolerances``; ``result.json`` and the report print them): ``miss_tol``
+    (length units: |miss| at which chi(0) hits the goal; the caller's option), ``goal_tol`` (length
+    units: a closest approach this near the goal is a hit), ``adaptive_rtol``/``adaptive_atol``
+    (the adaptive scheme's local error per step on (x, y, chi, J)) and ``variational_rtol``/
+    ``variational_atol`` (the same for the runs of D(t), Eq. 32's rigorous replacement)."""
+    miss_tol: float = roots.MISS_TOL
+    goal_tol: float = search.GOAL_TOL
+    adaptive_rtol: float = DEFAULT_RTOL
+    adaptive_atol: float = DEFAULT_ATOL
+    variational_rtol: float = cj.VARIATIONAL_RTOL
+    variational_atol: float = cj.VARIATIONAL_ATOL
+
+    def to_dict(self):
+        return asdict(self)
 
 
 def make_shooter(case, heading_rate="exact", shooter="auto"):
@@ -87,7 +107,8 @@ class IndirectResult:
     ``extremals`` (sorted by J), ``fan`` (list of {chi0, t, x, y, chi, status, J, tf} and the
     residuals named in :data:`FAN_CONDITIONS`, or []),
     ``search`` (the :class:`~indirect.search.SearchResult`, with the scan), ``shooter`` (which
-    integrator ran), ``counts`` and ``timings`` (seconds)."""
+    integrator ran), ``options`` and ``tolerances`` (:class:`IndirectTolerances`) in effect,
+    ``counts`` and ``timings`` (seconds)."""
     success: bool
     status: int
     message: str
@@ -98,6 +119,7 @@ class IndirectResult:
     fan: list
     search: object
     options: dict
+    tolerances: IndirectTolerances = field(default_factory=IndirectTolerances)
     counts: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
 
@@ -107,6 +129,7 @@ class IndirectResult:
                 "extremals": [e.to_json() for e in self.extremals],
                 "success": self.success, "status": self.status, "message": self.message,
                 "scheme": self.scheme, "shooter": self.shooter, "options": self.options,
+                "tolerances": self.tolerances.to_dict(),
                 "fan": self.fan, "counts": self.counts, "timings": self.timings,
                 "brackets": [{"lo": b.lo, "hi": b.hi, "approach": b.approach, "accepted": b.accepted,
                               "reason": b.reason, "chi0": b.chi0, "miss": b.miss, "scheme": b.scheme}
@@ -142,7 +165,8 @@ def solve_indirect(case, **options):
     ``approaches``: also bracket the 2nd ... k-th closest approaches (see
     :func:`indirect.search.find_extremals`); 1 searches the first approach only.
     ``seed_headings``: chi(0) values (rad) scanned besides the ``n_scan`` (the global referee's,
-    :meth:`compare.referee.RefereeResult.seed_headings`).
+    :meth:`compare.referee.RefereeResult.seed_headings`). ``miss_tol`` (length units, default
+    :data:`indirect.roots.MISS_TOL`): |miss| at which chi(0) hits the goal.
     """
     check_options(options, OPTIONS, "solve_indirect")
     o = {**OPTIONS, **options}
@@ -150,6 +174,7 @@ def solve_indirect(case, **options):
     scan_scheme, scan_steps, shooter, t_max = o["scan_scheme"], o["scan_steps"], o["shooter"], o["t_max"]
     fan, bisection, conjugate, paper_delta = o["fan"], o["bisection"], o["conjugate"], o["paper_delta"]
     approaches, seed_headings = o["approaches"], o["seed_headings"]
+    tolerances = IndirectTolerances(miss_tol=float(o["miss_tol"]))
     check_choice(scheme, SCHEMES, "scheme")
     check_choice(scan_scheme, SCHEMES, "scan scheme")
     timings = {}
@@ -158,8 +183,8 @@ def solve_indirect(case, **options):
     timings["build"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     sr = search.find_extremals(sh, n_scan=n_scan, scan_scheme=scan_scheme, scan_steps=scan_steps,
-                               scheme=scheme, steps=steps, t_max=t_max, approaches=approaches,
-                               extra_headings=seed_headings)
+                               scheme=scheme, steps=steps, t_max=t_max, miss_tol=tolerances.miss_tol,
+                               approaches=approaches, extra_headings=seed_headings)
     timings["search"] = time.perf_counter() - t0
     extremals = []
     t_conj = t_checks = t_bis = 0.0
@@ -167,7 +192,7 @@ def solve_indirect(case, **options):
         tr = hit.trajectory
         t1 = time.perf_counter()
         checks = dict(tr.conditions())
-        checks["miss_converged"] = hit.miss_converged  # |miss| < search.MISS_TOL
+        checks["miss_converged"] = hit.miss_converged  # |miss| < miss_tol
         checks["approach"] = hit.approach  # which closest approach reaches the goal (0: the first)
         t_checks += time.perf_counter() - t1
         bis = None
@@ -177,8 +202,8 @@ def solve_indirect(case, **options):
             # Fig. 2's bisection on the hit's bracket, with the integrator whose sign change it is
             # (the paper's, i.e. the scan scheme, unless a local rescan of the refinement scheme
             # found it)
-            bis = roots.bisect(sh, br.lo, br.hi, scheme=br.scheme, steps=br.steps, t_max=t_max,
-                                approach=hit.approach)
+            bis = roots.bisect(sh, br.lo, br.hi, scheme=br.scheme, steps=br.steps,
+                               miss_tol=tolerances.miss_tol, t_max=t_max, approach=hit.approach)
             t_bis += time.perf_counter() - t1
             checks["bisection"] = {"success": bis.success, "iterations": bis.iterations,
                                    "eq29_iterations": bis.eq29_iterations,
@@ -216,9 +241,8 @@ def solve_indirect(case, **options):
     msg = sr.message + (f"; {note}" if note else "") + paper_law_note(case, heading_rate)
     options = {"scheme": scheme, "steps": steps, "n_scan": n_scan, "scan_scheme": scan_scheme,
                "scan_steps": scan_steps, "t_max": case.tf_max if t_max is None else t_max,
-               "miss_tol": search.MISS_TOL, "goal_tol": search.GOAL_TOL, "approaches": approaches,
-               "seed_headings": [float(c) for c in seed_headings]}
+               "approaches": approaches, "seed_headings": [float(c) for c in seed_headings]}
     counts = {"brackets": len(sr.brackets), "extremals": len(extremals), "shots_search": sr.nshots,
               "scan_headings": n_scan}
     return IndirectResult(sr.success, sr.status, msg, heading_rate, scheme, sh_name, extremals, fan_out,
-                          sr, options, counts, timings)
+                          sr, options, tolerances, counts, timings)

@@ -431,3 +431,14 @@ def test_K_is_a_parameter_of_the_built_nlp():
         assert_closed_form(s, o, rel=1e-12)
     with pytest.raises(ValueError, match="0 <= K <= 1"):
         P.solve(K=1.5)
+
+
+def test_the_result_records_the_tolerances_in_effect_a_callers_override_included():
+    from ocp.direct import DirectTolerances
+    c = load_case("flat")
+    r = solve_direct(c, guesses=[straight_line_guess(c)], refine=False, second_order=False,
+                     refine_tol=1e-6, ipopt_options={"constr_viol_tol": 1e-10})
+    assert r.tolerances == DirectTolerances(refine_tol=1e-6, ipopt_constr_viol_tol=1e-10)
+    assert DirectTolerances().ipopt_tol == 1e-11 and r.tolerances.ipopt_tol == 1e-11  # the default held
+    out = json.loads(json.dumps(r.to_json()))
+    assert out["tolerances"]["refine_tol"] == 1e-6 and out["tolerances"]["ipopt_constr_viol_tol"] == 1e-10

@@ -185,3 +185,12 @@ def test_unknown_option_names_are_value_errors_listing_the_table():
     # solve_indirect checks its names against one table, as solve_direct does
     with pytest.raises(ValueError, match=r"unknown option 'shceme' \(did you mean 'scheme'\?\); valid options: .*n_scan"):
         solve_indirect(load_case("flat"), shceme="adaptive")
+
+
+def test_the_result_records_the_tolerances_in_effect_a_callers_miss_tol_included():
+    from indirect.engine import IndirectTolerances
+    res = solve_indirect(load_case("flat"), fan=False, bisection=False, conjugate=False, n_scan=36,
+                         miss_tol=1e-9)
+    assert res.tolerances == IndirectTolerances(miss_tol=1e-9) and IndirectTolerances().miss_tol == 1e-10
+    assert res.success and all(abs(e.miss) < 1e-9 for e in res.extremals)
+    assert json.loads(dumps_json(res.to_json()))["tolerances"]["miss_tol"] == 1e-9

@@ -6,7 +6,7 @@ import numpy as np
 from .guesses import multistart_guesses
 from ..options import check_choice, check_options
 from .options import (MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES,
-                      REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, TOLERANCES)
+                      REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, DirectTolerances)
 from .result import DirectResult
 from .transcription import DirectProblem
 
@@ -140,7 +140,7 @@ def solve_direct(case, **options):
         failed = sorted(sols, key=lambda s: (not np.isfinite(s.J), s.J))
         for s in failed:
             s.mesh = [_mesh_row(s, None)]
-        return DirectResult(False, -1, RESULT_MESSAGES[-1], failed, attempts, o, dict(TOLERANCES))
+        return DirectResult(False, -1, RESULT_MESSAGES[-1], failed, attempts, o, DirectTolerances.in_effect(o))
     distinct, idx = _merge([sols[i] for i in ok], case)
     if o["refine"]:
         refined = [_refine(problems, s, o) for s in distinct]
@@ -163,4 +163,4 @@ def solve_direct(case, **options):
         if "solution" in a:
             a["solution"] = remap[a["solution"]]
     status = 0 if (not o["refine"] or all(s.refine_converged for s in distinct)) else 1
-    return DirectResult(True, status, RESULT_MESSAGES[status], distinct, attempts, o, dict(TOLERANCES))
+    return DirectResult(True, status, RESULT_MESSAGES[status], distinct, attempts, o, DirectTolerances.in_effect(o))

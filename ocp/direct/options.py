@@ -1,6 +1,7 @@
 """The direct engine's options and tolerances: every number that bounds one thing, the option
 tables of :class:`~ocp.direct.transcription.DirectProblem` and :func:`~ocp.direct.driver.solve_direct`,
 IPOPT's success statuses and the result messages."""
+from dataclasses import asdict, dataclass
 
 # Every number below bounds one thing; results carry the values used (DirectResult.tolerances).
 IPOPT_TOL = 1e-11  # IPOPT's scaled NLP error (dual infeasibility, complementarity) at success:
@@ -29,8 +30,36 @@ SKEW_PEAKS = (0.3, 0.7)  # ... and bent by the largest amount with the bulge's p
 #   fractions of the way (two-hills has a third minimum that only a skewed start finds)
 GUESS_MARGIN = 1e-3  # bent guesses are kept this fraction of the extent inside its edges
 
-TOLERANCES = {k: v for k, v in dict(globals()).items()
-              if k.isupper() and isinstance(v, (int, float)) and not isinstance(v, bool)}
+
+
+@dataclass(frozen=True)
+class DirectTolerances:
+    """The numbers above as one solve used them (``DirectResult.tolerances``; ``result.json``
+    and the report print them): a caller's ``ipopt_tol``, ``refine_tol`` or IPOPT ``tol`` /
+    ``constr_viol_tol`` (in ``ipopt_options``) replaces the default. See :meth:`in_effect`."""
+    ipopt_tol: float = IPOPT_TOL
+    ipopt_constr_viol_tol: float = IPOPT_CONSTR_VIOL_TOL
+    refine_tol: float = REFINE_TOL
+    merge_J_rel: float = MERGE_J_REL
+    merge_path_rel: float = MERGE_PATH_REL
+    active_bound_tol: float = ACTIVE_BOUND_TOL
+    rank_tol: float = RANK_TOL
+    speed_at_bound_rel: float = SPEED_AT_BOUND_REL
+    tf_lower_fraction: float = TF_LOWER_FRACTION
+    guess_margin: float = GUESS_MARGIN
+    defect_substeps: int = DEFECT_SUBSTEPS
+    reduced_hessian_max_variables: int = REDUCED_HESSIAN_MAX_VARIABLES
+
+    @classmethod
+    def in_effect(cls, options):
+        """The tolerances a solve with ``options`` (solve_direct's, completed) runs with."""
+        ip = options.get("ipopt_options") or {}
+        return cls(ipopt_tol=float(ip.get("tol", options["ipopt_tol"])),
+                   ipopt_constr_viol_tol=float(ip.get("constr_viol_tol", IPOPT_CONSTR_VIOL_TOL)),
+                   refine_tol=float(options["refine_tol"]))
+
+    def to_dict(self):
+        return asdict(self)
 
 SPLINE_LOOKUP = "binary"  # knot search of casadi.bspline (scipy's knots are not equally spaced;
 #   one of ocp.terrain.SPLINE_LOOKUPS, checked by Surface.casadi_expr)

@@ -116,7 +116,8 @@ class DirectResult:
     ``message``: its text; ``solutions``: the distinct converged local minima (saddles included,
     flagged by ``is_local_min``) sorted by J -- or, when nothing converged, the failed solves'
     last iterates; ``attempts``: one summary per start (guess, status, J, the solution it merged
-    into); ``options`` and ``tolerances``: what was used.
+    into); ``options`` and ``tolerances`` (a
+    :class:`~ocp.direct.options.DirectTolerances`): what was used.
     """
     success: bool
     status: int
@@ -124,7 +125,7 @@ class DirectResult:
     solutions: list
     attempts: list
     options: dict
-    tolerances: dict
+    tolerances: object
 
     def to_json(self):
         """``{"solutions": [...], "success", "status", "message", "attempts", "options",
@@ -133,4 +134,4 @@ class DirectResult:
                 "status": self.status, "message": self.message, "attempts": self.attempts,
                 "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options.items()
                             if k != "guesses"},
-                "tolerances": dict(self.tolerances)}
+                "tolerances": self.tolerances.to_dict()}
