@@ -18,15 +18,12 @@ from pathlib import Path
 
 from ocp.io import atomic_write_json
 
-from .engines import ENGINES, check_engines  # noqa: F401 -- check_engines: this module's API too
+from .engines import ENGINE_RAISED, ENGINES, check_engines  # noqa: F401 -- ENGINES: this module's API too
 from .judge import judge
 from .provenance import provenance
 from .tolerances import DEFAULT
 
 RESULT_SCHEMA_VERSION = 2  # 2: figure_data and closed_form added, figures lists every file of every format
-# The status of an engine section whose engine raised (negative: a failure, as the engines' own
-# failure statuses are; the engines use -1 and -2)
-ENGINE_RAISED = -9
 
 
 def _engine_failure(exc):

@@ -13,6 +13,8 @@ import time
 
 from ocp.errors import CaseError
 
+from .engines import ENGINE_CRASHED, ENGINE_TIMED_OUT
+
 POLL_SECONDS = 0.05  # how often the parent checks the child
 KILL_GRACE_SECONDS = 2.0  # after SIGTERM at the deadline, the child is killed
 
@@ -42,7 +44,7 @@ def _child(conn, run_engines, args):
 
 
 def _timeout_section(engine, time_limit):
-    base = {"success": False, "status": "timeout",
+    base = {"success": False, "status": ENGINE_TIMED_OUT,
             "message": f"stopped at the time limit of {time_limit:g} s before this engine finished"}
     return {"extremals": [], **base} if engine == "indirect" else {"solutions": [], "warm_starts": [], **base}
 
@@ -91,6 +93,6 @@ def run_engines_timed(run_engines, args, time_limit):
 
 
 def _crash_section(engine, code):
-    base = {"success": False, "status": "internal-error",
+    base = {"success": False, "status": ENGINE_CRASHED,
             "message": f"the engine's process ended with exit code {code} before it finished"}
     return {"extremals": [], **base} if engine == "indirect" else {"solutions": [], "warm_starts": [], **base}

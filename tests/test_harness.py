@@ -7,7 +7,8 @@ import sys
 import pytest
 
 from compare.oracles import sphere_conjugate_point
-from compare.run import ENGINE_RAISED, run_case
+from compare.engines import ENGINE_RAISED
+from compare.run import run_case
 from conftest import ROOT
 from ocp.case import load_case
 

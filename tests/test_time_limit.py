@@ -8,6 +8,7 @@ import time
 import pytest
 
 import compare.run as run_mod
+from compare.engines import ENGINE_TIMED_OUT
 from compare.run import run_case
 from conftest import ROOT
 from ocp.case import load_case
@@ -28,7 +29,7 @@ def test_a_run_past_its_limit_keeps_what_finished(tmp_path, monkeypatch):
     res = run_case(load_case("flat"), out_dir=tmp_path, report=False, time_limit=3)
     assert time.monotonic() - t0 < 30
     assert res["status"] == "timeout" and res["time_limit"] == 3 and res["verdict"] is None
-    assert res["direct"]["status"] == "timeout" and not res["direct"]["success"]
+    assert res["direct"]["status"] == ENGINE_TIMED_OUT and not res["direct"]["success"]
     J = res["indirect"]["extremals"][0]["J"]
     assert J == pytest.approx(((1 - 0.5) + 0.5 * 1.2) * ((0.8 - 0.1) ** 2 + (0.7 - 0.2) ** 2) ** 0.5, rel=1e-12)
     on_disk = json.loads((tmp_path / "result.json").read_text())
