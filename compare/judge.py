@@ -42,6 +42,18 @@ def _hamiltonian_warnings(diff, tol):
             if diff.get(k) is not None and not diff[k] <= tol.hamiltonian]
 
 
+class Comparison(dict):
+    """What :func:`judge` returns: a dict (``verdict``, ``reasons``, ``warnings``, ``flags``,
+    ``pairs``, ``global_candidate``) with a repr of a few lines for a REPL."""
+
+    def __repr__(self):
+        gc = self.get("global_candidate") or {}
+        return (f"Comparison(verdict={self.get('verdict')!r}, reasons={len(self.get('reasons', []))}, "
+                f"warnings={len(self.get('warnings', []))}, pairs={len(self.get('pairs', []))},\n"
+                f"           global_candidate={gc.get('extremal')} (J={gc.get('J')}), "
+                f"direct_best_J={gc.get('direct_best_J')}, direct_best_is_it={gc.get('direct_best_is_it')})")
+
+
 def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     """Compare the engines' JSON sections. Returns ``{"verdict", "reasons", "warnings", "flags",
     "pairs", "global_candidate"}``. ``L_ref`` is the length scale of path distances (the extent's
@@ -161,8 +173,8 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     for r in flags["reduced_hessian_not_pd"]:
         warnings.append(f"{r['origin']} {r['index']}: reduced Hessian not positive definite "
                         f"(min eigenvalue {r['min_eig']:.3g})")
-    return {"verdict": "disagree" if reasons else "agree", "reasons": reasons, "warnings": warnings,
-            "flags": flags, "pairs": pairs, "global_candidate": gc}
+    return Comparison(verdict="disagree" if reasons else "agree", reasons=reasons, warnings=warnings,
+                      flags=flags, pairs=pairs, global_candidate=gc)
 
 
 def under_resolved(direct):

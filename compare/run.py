@@ -26,6 +26,24 @@ from .tolerances import DEFAULT
 RESULT_SCHEMA_VERSION = 2  # 2: figure_data and closed_form added, figures lists every file of every format
 
 
+class RunResult(dict):
+    """What :func:`run_case` returns: the ``result.json`` dict itself (JSON-ready, every key as
+    documented above), with a repr of a few lines for a REPL: the verdict and each engine's count
+    and best J."""
+
+    def __repr__(self):
+        lines = [f"RunResult(case={self['case'].get('name')!r}, status={self.get('status')!r}, "
+                 f"verdict={self.get('verdict')!r}, reasons={len(self.get('reasons') or [])}, "
+                 f"warnings={len(self.get('warnings') or [])},"]
+        for eng, key in (("indirect", "extremals"), ("direct", "solutions")):
+            sec = self.get(eng)
+            if sec is not None:
+                items = sec.get(key) or []
+                best = f", best J={items[0]['J']:.10g}" if items else ""
+                lines.append(f"          {eng}: status={sec.get('status')}, {len(items)} {key}{best},")
+        return "\n".join(lines)[:-1] + ")"
+
+
 def _engine_failure(exc):
     """An engine that raised is recorded as a failed result (solver failures are results)."""
     return {"success": False, "status": ENGINE_RAISED,
@@ -105,7 +123,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     another case's run is refused before any engine runs. Returns the result dict, whose
     ``status`` is "complete", or "timeout" when ``time_limit`` (seconds) ran out first: the
     engines then run in a child process that is stopped at the limit (:mod:`compare.timed`), and
-    the result holds the sections that finished (the rest say ``"status": "timeout"``), no verdict.
+    the result holds the sections that finished (the rest have status
+    :data:`~compare.engines.ENGINE_TIMED_OUT`), no verdict. The dict is a :class:`RunResult`.
 
     ``referee=True`` first runs the global referee (:mod:`compare.referee`, before the engines and
     outside the time limit; ``referee_options`` see :func:`compare.referee.referee_options`),
@@ -114,8 +133,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     if out_dir is not None:
         from .outdir import check_out_dir
         check_out_dir(out_dir, case.name)  # another case's run there: bad input, before any engine runs
-    result = {"schema_version": RESULT_SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
-              "tolerances": tol.to_dict(), "status": "complete"}
+    result = RunResult({"schema_version": RESULT_SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
+                        "tolerances": tol.to_dict(), "status": "complete"})
     objects, geodesic = {}, None
     if referee:  # before the engines: its geodesic seeds the scan and starts the direct engine
         from .referee import referee_options as check_options, require_referee, solve_referee

@@ -66,8 +66,8 @@ class ConjugateResult:
     message: str
     local_min: bool
     points: list
-    t: np.ndarray
-    D: np.ndarray
+    t: np.ndarray = field(repr=False)
+    D: np.ndarray = field(repr=False)
     nshots: int = 0
 
     @property
@@ -133,8 +133,8 @@ class PaperDelta:
     of Delta after t = 0 (``zeros``: node-interval midpoints, time units)."""
     mode: str
     eps: float
-    t: np.ndarray
-    delta: np.ndarray
+    t: np.ndarray = field(repr=False)
+    delta: np.ndarray = field(repr=False)
     dchi: tuple
     zeros: list = field(default_factory=list)
 

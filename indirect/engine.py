@@ -11,8 +11,11 @@ Units: the case's length, time and altitude units; angles in radians, chi = 0 to
 positive chi turns toward -y (Eq. 12). Failures (no bracket, no extremal reaching the goal) are
 ``success=False`` with a ``status`` and ``message``, never exceptions.
 """
+import math
 import time
 from dataclasses import asdict, dataclass, field
+
+import numpy as np
 
 from ocp.options import check_choice, check_options
 
@@ -75,8 +78,9 @@ def make_shooter(case, heading_rate="exact", shooter="auto"):
 class Extremal:
     """One extremal to the goal. ``chi0`` (rad), ``J`` (Eq. 17), ``tf``, ``miss`` (signed, length
     units), ``local_min`` (no conjugate point in (0, tf)), ``conjugate`` (the first
-    :class:`~indirect.conjugate.ConjugatePoint` or None), ``path`` {t, x, y, chi} (lists),
-    ``costates`` {t, lambda_x, lambda_y}, ``checks`` (see :func:`indirect.conditions.path_checks`,
+    :class:`~indirect.conjugate.ConjugatePoint` or None), ``path`` {t, x, y, chi} (arrays of
+    shape (n,), as :class:`~ocp.direct.DirectSolution`'s; lists in :meth:`to_json`),
+    ``costates`` {t, lambda_x, lambda_y} (arrays, as the direct solutions'), ``checks`` (see :func:`indirect.conditions.path_checks`,
     plus the bisection count against Eq. 29, D(t) and the paper's Eq. 32), and the raw objects."""
     chi0: float
     J: float
@@ -91,11 +95,18 @@ class Extremal:
     conjugate_test: object = None
     bisection: object = None
 
+    def __repr__(self):
+        c = self.conjugate
+        conj = "None" if c is None else f"t={c.time:.6g} at ({c.x:.6g}, {c.y:.6g})"
+        return (f"Extremal(J={self.J:.10g}, tf={self.tf:.10g}, chi0={self.chi0:.10g}, miss={self.miss:.3g},\n"
+                f"         local_min={self.local_min}, conjugate={conj}, path: {len(self.path['t'])} nodes)")
+
     def to_json(self):
         c = self.conjugate
         return {"chi0": self.chi0, "J": self.J, "tf": self.tf, "miss": self.miss, "local_min": self.local_min,
                 "conjugate": None if c is None else {"time": c.time, "x": c.x, "y": c.y},
-                "path": self.path, "costates": self.costates,
+                "path": {k: np.asarray(v).tolist() for k, v in self.path.items()},
+                "costates": {k: np.asarray(v).tolist() for k, v in self.costates.items()},
                 "checks": {k: v for k, v in self.checks.items() if k != "costates"}}  # costates: once, above
 
 
@@ -123,6 +134,14 @@ class IndirectResult:
     counts: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
 
+    def __repr__(self):
+        best = (f"best J={self.extremals[0].J:.10g} (chi0={self.extremals[0].chi0:.6g}, "
+                f"local_min={self.extremals[0].local_min})" if self.extremals else "none")
+        return (f"IndirectResult(success={self.success}, status={self.status}, message={self.message!r},\n"
+                f"               extremals={len(self.extremals)}, {best},\n"
+                f"               fan={len(self.fan)} paths, shots={self.counts.get('shots_search')}, "
+                f"shooter={self.shooter!r}, heading_rate={self.heading_rate!r})")
+
     def to_json(self):
         """The ``indirect`` section of ``result.json`` (the issue's schema, plus provenance of the run)."""
         return {"heading_rate": self.heading_rate,
@@ -134,7 +153,8 @@ class IndirectResult:
                 "brackets": [{"lo": b.lo, "hi": b.hi, "approach": b.approach, "accepted": b.accepted,
                               "reason": b.reason, "chi0": b.chi0, "miss": b.miss, "scheme": b.scheme}
                              for b in self.search.brackets],
-                "scan": {"chi0": self.search.scan["chi0"], "miss": self.search.scan["miss"]}}
+                "scan": {"chi0": np.asarray(self.search.scan["chi0"]).tolist(),
+                         "miss": [m if math.isfinite(m) else None for m in np.asarray(self.search.scan["miss"]).tolist()]}}
 
 
 def paper_law_note(case, heading_rate):
@@ -224,9 +244,10 @@ def solve_indirect(case, **options):
                 checks["eq32"] = {"mode": "heading", "eps": EQ32_EPS, "zeros": pdl.zeros,
                                   "note": "Delta = O(eps^3): zeros of det[r_chi0, r_chi0chi0], not of D"}
             t_conj += time.perf_counter() - t1
-        path = {"t": tr.t.tolist(), "x": tr.x.tolist(), "y": tr.y.tolist(), "chi": tr.chi.tolist()}
+        path = {"t": tr.t.copy(), "x": tr.x.copy(), "y": tr.y.copy(), "chi": tr.chi.copy()}
         extremals.append(Extremal(search._wrap(hit.chi0), hit.J, hit.tf, hit.miss, local_min, conj, path,
-                                  checks["costates"], checks, tr, ct, bis))
+                                  {k: np.asarray(v, float) for k, v in checks["costates"].items()},
+                                  checks, tr, ct, bis))
     timings.update(checks=t_checks, bisection=t_bis, conjugate=t_conj)
     fan_out = []
     if fan and case.fan_headings:

@@ -9,7 +9,7 @@ returns a result object; "no bracket", "did not converge" are statuses with mess
 exceptions.
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import brentq
@@ -68,7 +68,7 @@ class BisectionResult:
     chi0: float
     miss: float
     iterations: int
-    errors: list
+    errors: list = field(repr=False)
     eq29_iterations: float
     nshots: int
 
@@ -115,7 +115,7 @@ class BrentResult:
     chi0: float
     miss: float
     nshots: int
-    trajectory: object = None
+    trajectory: object = field(default=None, repr=False)
     slope: float = math.nan  # d miss / d chi0 (length units per rad) where known
 
 

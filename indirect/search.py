@@ -103,8 +103,12 @@ class SearchResult:
     message: str
     extremals: list
     brackets: list
-    scan: dict = field(default_factory=dict)
+    scan: dict = field(default_factory=dict, repr=False)
     nshots: int = 0
+
+    def __repr__(self):
+        return (f"SearchResult(success={self.success}, status={self.status}, message={self.message!r},\n"
+                f"             extremals={len(self.extremals)}, brackets={len(self.brackets)}, nshots={self.nshots})")
 
 
 @dataclass
@@ -116,8 +120,8 @@ class Hit:
     miss: float
     J: float
     tf: float
-    trajectory: object
-    bracket: Bracket
+    trajectory: object = field(repr=False)
+    bracket: Bracket = field(repr=False)
     approach: int = 0
     miss_converged: bool = True  # |miss| < miss_tol; False: kept at the scheme's noise floor
 

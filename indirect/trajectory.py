@@ -69,6 +69,11 @@ class Trajectory:
         self.shooter = shooter
         self._conditions = None
 
+    def __repr__(self):
+        return (f"Trajectory(chi0={self.chi0:.10g}, status={self.status!r}, tf={self.tf:.10g}, "
+                f"J_final={self.J_final:.10g},\n           {self.t.size} nodes, "
+                f"{len(self.approaches)} closest approach(es), nfev={self.nfev})")
+
     def conditions(self):
         """The necessary conditions along this Euler solution, a dict (see
         :func:`indirect.conditions.path_checks`): ``costates`` {t, lambda_x, lambda_y} of

@@ -55,6 +55,13 @@ class DirectSolution:
     lam_g: np.ndarray = field(default=None, repr=False)
     lam_x: np.ndarray = field(default=None, repr=False)
 
+    def __repr__(self):
+        return (f"DirectSolution(J={self.J:.10g}, tf={self.tf:.10g}, success={self.success}, "
+                f"status={self.status!r}, iterations={self.iterations},\n"
+                f"               {self.collocation} d={self.degree} N={self.intervals}, "
+                f"is_local_min={self.is_local_min}, defect_max={self.defect_max:.3g}, "
+                f"path: {len(self.path['t'])} nodes)")
+
     @property
     def hamiltonian_max_abs(self):
         return float(np.max(np.abs(self.hamiltonian))) if self.hamiltonian.size else math.nan
@@ -126,6 +133,12 @@ class DirectResult:
     attempts: list
     options: dict
     tolerances: object
+
+    def __repr__(self):
+        best = (f"best J={self.solutions[0].J:.10g} (tf={self.solutions[0].tf:.10g}, "
+                f"is_local_min={self.solutions[0].is_local_min})" if self.solutions else "none")
+        return (f"DirectResult(success={self.success}, status={self.status}, message={self.message!r},\n"
+                f"             solutions={len(self.solutions)}, {best}, attempts={len(self.attempts)})")
 
     def to_json(self):
         """``{"solutions": [...], "success", "status", "message", "attempts", "options",
