@@ -1,6 +1,7 @@
 """``tfcheck check``: compare runs against stored results, for users' CI.
 
-The baseline is a JSON file ``{"schema_version": 1, "tolerances": {...}, "cases": {name: entry}}``
+The baseline is a JSON file ``{"schema_version": 3, "provenance": {...}, "tolerances": {...},
+"cases": {name: entry}}`` (versions since :data:`ocp.provenance.BASELINE_OLDEST` are read)
 where an entry is a run's summary (:func:`compare.summary.summarize`) plus ``case_hash`` (the
 hash of the normalised case, :func:`ocp.case.case_hash`) and ``tool_version`` (the tfcheck that
 wrote it). ``--update-baseline`` creates or rewrites the entries of the cases run. A baseline of
@@ -11,9 +12,9 @@ import json
 import math
 from pathlib import Path
 
-from ocp.case import SCHEMA_VERSION
 from ocp.errors import CaseError
 from ocp.io import atomic_write_json, check_writable
+from ocp.provenance import BASELINE_OLDEST, FORMAT_VERSION, provenance
 
 from .summary import REGRESSION_TOL, compare_summaries, summarize
 
@@ -77,8 +78,11 @@ def read_baseline(path):
         raise CaseError("--baseline", f"{str(p)!r} does not exist (create it with --update-baseline)") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise CaseError("--baseline", f"cannot read {str(p)!r}: {exc}") from None
-    if not isinstance(data, dict) or data.get("schema_version") != SCHEMA_VERSION or "cases" not in data:
-        raise CaseError("--baseline", f"{str(p)!r} is not a tfcheck baseline (schema_version {SCHEMA_VERSION})")
+    version = data.get("schema_version") if isinstance(data, dict) else None
+    if (isinstance(version, bool) or not isinstance(version, int) or not BASELINE_OLDEST <= version <= FORMAT_VERSION
+            or "cases" not in data):
+        raise CaseError("--baseline", f"{str(p)!r} is not a tfcheck baseline (schema_version "
+                                      f"{BASELINE_OLDEST} to {FORMAT_VERSION})")
     if not isinstance(data["cases"], dict):
         raise _shape_error(p, "cases", f"must be a table, got {type(data['cases']).__name__}")
     tols = data.get("tolerances", {})
@@ -129,7 +133,8 @@ def check(results, baseline_path, update=False, tol=REGRESSION_TOL, hashes=None)
     if update:
         old = read_baseline(p)["cases"] if p.exists() else {}
         old.update({r["case"]["name"]: entry(r, hashes.get(r["case"]["name"])) for r in results})
-        atomic_write_json(p, {"schema_version": SCHEMA_VERSION, "tolerances": dict(tol), "cases": old})
+        atomic_write_json(p, {"schema_version": FORMAT_VERSION, "provenance": provenance(), "tolerances": dict(tol),
+                              "cases": old})
         return [], []
     base = preflight([r["case"]["name"] for r in results], p)
     tol = {**tol, **base.get("tolerances", {})}

@@ -212,7 +212,6 @@ def direct_marker(result, j):
 
 
 def direct_matches(result):
-    return {p["index"]: p["extremal"] for p in (result.get("comparison") or {}).get("pairs", [])
-            if p.get("origin") == "direct"}
+    return {p["index"]: p["extremal"] for p in (result.get("comparison") or {}).get("pairs", [])}
 
 

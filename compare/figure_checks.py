@@ -118,7 +118,7 @@ def overlay_figure(result):
     exs = (result.get("indirect") or {}).get("extremals", [])
     sols = (result.get("direct") or {}).get("solutions", [])
     pairs = [(p["index"], p["extremal"]) for p in (result.get("comparison") or {}).get("pairs", [])
-             if p["origin"] == "direct" and p["extremal"] is not None]
+             if p["extremal"] is not None]
     c = result["case"]
     H_scale = (result.get("figure_data") or {}).get("H_scale", 1.0)
     floor = ROUNDING_ULPS * np.finfo(float).eps

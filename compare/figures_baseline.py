@@ -145,7 +145,7 @@ def overlay_figure(case, result, path):
     exs = (result.get("indirect") or {}).get("extremals", [])
     sols = (result.get("direct") or {}).get("solutions", [])
     pairs = [(p["index"], p["extremal"]) for p in (result.get("comparison") or {}).get("pairs", [])
-             if p["origin"] == "direct" and p["extremal"] is not None]
+             if p["extremal"] is not None]
     for k, (j, i) in enumerate(pairs):
         c = EXTREMAL_COLOURS[i % len(EXTREMAL_COLOURS)]
         ex, sol = exs[i], sols[j]

@@ -74,13 +74,13 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
         return d
 
     # every converged direct solution (the warm starts' solutions are among them, by index)
-    pool = [("direct", i, s) for i, s in enumerate(direct_sols)]
-    matches = match_solutions([p[2] for p in pool], extremals, L_ref, tol.match_path, tol.match_J_rel)
+    pool = list(enumerate(direct_sols))
+    matches = match_solutions(direct_sols, extremals, L_ref, tol.match_path, tol.match_J_rel)
     pairs = []
-    for (origin, idx, sol), m in zip(pool, matches):
-        entry = {"origin": origin, "index": idx, "J": sol["J"], "extremal": m}
+    for (idx, sol), m in zip(pool, matches):
+        entry = {"index": idx, "J": sol["J"], "extremal": m}
         if m is None:
-            flags["unmatched_direct"].append({"origin": origin, "index": idx, "J": sol["J"]})
+            flags["unmatched_direct"].append({"index": idx, "J": sol["J"]})
         else:
             diff = scaled(compare_pair(sol, extremals[m], L_ref))
             entry["differences"] = diff
@@ -88,13 +88,13 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
             # a pair on an extremal with a conjugate point is only a stationary value: still compared
             entry["within_tolerance"] = not bad
             if bad:
-                flags["pair_disagreement"].append({"origin": origin, "index": idx, "extremal": m, "failed": bad})
+                flags["pair_disagreement"].append({"index": idx, "extremal": m, "failed": bad})
             hw = _hamiltonian_warnings(diff, tol)
             if hw:
-                flags["hamiltonian_residual"].append({"origin": origin, "index": idx, "extremal": m, "exceeded": hw})
+                flags["hamiltonian_residual"].append({"index": idx, "extremal": m, "exceeded": hw})
         eig = sol.get("reduced_hessian_min_eig")
         if eig is not None and not eig > tol.reduced_hessian:
-            flags["reduced_hessian_not_pd"].append({"origin": origin, "index": idx, "min_eig": eig})
+            flags["reduced_hessian_not_pd"].append({"index": idx, "min_eig": eig})
         pairs.append(entry)
 
     # warm starts: does the direct engine hold each extremal?
@@ -123,10 +123,10 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     gc = {"extremal": cand, "J": extremals[cand]["J"] if cand is not None else None,
           "direct_best_is_it": False, "direct_best_J": None}
     if direct_sols:
-        best_k = min(range(len(pool)), key=lambda k: pool[k][2]["J"])
-        gc["direct_best_J"] = pool[best_k][2]["J"]
+        best_k = min(range(len(pool)), key=lambda k: pool[k][1]["J"])
+        gc["direct_best_J"] = pool[best_k][1]["J"]
         gc["direct_best_is_it"] = bool(cand is not None and matches[best_k] == cand
-                                   and abs(pool[best_k][2]["J"] - extremals[cand]["J"])
+                                   and abs(pool[best_k][1]["J"] - extremals[cand]["J"])
                                    <= tol.J_rel * abs(extremals[cand]["J"]))
 
     if not extremals:
@@ -142,10 +142,10 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
     J_min = min((ex["J"] for ex in extremals), default=None)
     for u in flags["unmatched_direct"]:
         cheaper = " (cheaper than every extremal)" if J_min is not None and u["J"] < J_min else ""
-        reasons.append(f"direct minimum ({u['origin']} {u['index']}, J = {u['J']:.10g}){cheaper} has no indirect "
+        reasons.append(f"direct minimum (direct {u['index']}, J = {u['J']:.10g}){cheaper} has no indirect "
                        f"counterpart")
     for p in flags["pair_disagreement"]:
-        reasons.append(f"{p['origin']} {p['index']} vs extremal {p['extremal']}: " + "; ".join(p["failed"]))
+        reasons.append(f"direct {p['index']} vs extremal {p['extremal']}: " + "; ".join(p["failed"]))
     for c in flags["conjugate_point"]:
         if c["held_by_direct"] is None:
             leaves = "the direct engine was not started on it"
@@ -161,7 +161,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
         warnings.append(f"extremal {c['extremal']} has no conjugate point but the direct engine started on it "
                         f"does not stay on it")
     for h in flags["hamiltonian_residual"]:
-        warnings.append(f"{h['origin']} {h['index']} vs extremal {h['extremal']}: Hamiltonian residual "
+        warnings.append(f"direct {h['index']} vs extremal {h['extremal']}: Hamiltonian residual "
                         + "; ".join(h["exceeded"]))
     ur = flags["under_resolved"]
     if ur:
@@ -171,7 +171,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
                         f"thin it (terrain.stride): on the Jacksboro DEM's full lattice, smooth = 0.15 km turned "
                         f"\"disagree\" into \"agree\" (the shipped case jacksboro-smooth)")
     for r in flags["reduced_hessian_not_pd"]:
-        warnings.append(f"{r['origin']} {r['index']}: reduced Hessian not positive definite "
+        warnings.append(f"direct {r['index']}: reduced Hessian not positive definite "
                         f"(min eigenvalue {r['min_eig']:.3g})")
     return Comparison(verdict="disagree" if reasons else "agree", reasons=reasons, warnings=warnings,
                       flags=flags, pairs=pairs, global_candidate=gc)

@@ -18,11 +18,11 @@ import numpy as np
 
 from ocp.case import load_case
 from ocp.io import atomic_write_json, atomic_write_text
+from ocp.provenance import FORMAT_VERSION, provenance
 from ocp.timing import timed
 
 from . import referee as R
 from . import referee_metric as rm
-from .provenance import provenance
 
 BENCH_CASES = ("two-hills", "two-hills-k0", "two-hills-wind", "two-hills-threat")
 TARGET_S = 2.0  # issue 12: "within about 2 s" at the default grid
@@ -75,7 +75,7 @@ def run_bench(out_dir, quick=False):
     import agd
     prov = provenance()  # tool, Python, dependency versions, machine, date (as result.json's)
     prov["versions"]["agd"] = getattr(agd, "__version__", "?")
-    out = {"bench": "referee", "format_version": 1, "quick": bool(quick), "repeats": repeats, "grid": points,
+    out = {"bench": "referee", "schema_version": FORMAT_VERSION, "quick": bool(quick), "repeats": repeats, "grid": points,
            "provenance": prov, "target_s": TARGET_S, "target_error": TARGET_ERROR,
            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
            "results": rows}

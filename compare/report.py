@@ -17,12 +17,13 @@ import numpy as np
 
 from ocp.errors import CaseError
 from ocp.io import atomic_write_json, atomic_write_text
+from ocp.provenance import FORMAT_VERSION
 
 from . import figures
 from .referee_plot import REFEREE_TITLE, referee_figure, referee_lines, summary_cell
 from .tolerances import DEFAULT
 
-REPORT_SCHEMA_VERSION = 1  # OUT/report.json and OUT/laws-<case>.json
+REPORT_SCHEMA_VERSION = FORMAT_VERSION  # OUT/report.json and OUT/laws-<case>.json: the one format version
 
 EXPLAIN = """\
 **How to read this.** Each case is solved twice: by the *indirect* engine (the paper's method:
@@ -146,11 +147,11 @@ def case_section(result, figs, level="##", link_prefix=""):
         L.append("")
     pairs = (result.get("comparison") or {}).get("pairs", [])
     if pairs:
-        L += ["| direct (origin, index) | matched extremal | dJ rel | dtf rel | path dist / L | costate rel | within tol |",
+        L += ["| direct solution | matched extremal | dJ rel | dtf rel | path dist / L | costate rel | within tol |",
               "|---|---|---|---|---|---|---|"]
         for p in pairs:
             d = p.get("differences") or {}
-            L.append(f"| {p['origin']} {p['index']} | {_fmt(p['extremal'])} | {_fmt(d.get('J_rel'), '.1e')} | "
+            L.append(f"| direct {p['index']} | {_fmt(p['extremal'])} | {_fmt(d.get('J_rel'), '.1e')} | "
                      f"{_fmt(d.get('tf_rel'), '.1e')} | {_fmt(d.get('path'), '.1e')} | "
                      f"{_fmt(d.get('costate_rel'), '.1e')} | {_fmt(p.get('within_tolerance'))} |")
         L.append("")

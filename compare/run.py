@@ -3,7 +3,7 @@
 The result is complete JSON written atomically with ``schema_version``, provenance (tool and
 dependency versions), the tolerances used and the case as normalised::
 
-    {"schema_version": 2, "case": {...}, "provenance": {...}, "tolerances": {...},
+    {"schema_version": 3, "case": {...}, "provenance": {...}, "tolerances": {...},
      "indirect": {...}, "direct": {...}, "comparison": {...}, "verdict": "agree" | "disagree",
      "reasons": [...], "warnings": [...], "figure_data": {...}, "figures": {title: [files]}}
 
@@ -17,14 +17,11 @@ import traceback
 from pathlib import Path
 
 from ocp.io import atomic_write_json
+from ocp.provenance import FORMAT_VERSION, provenance
 
 from .engines import ENGINE_RAISED, ENGINES, check_engines  # noqa: F401 -- ENGINES: this module's API too
 from .judge import judge
-from .provenance import provenance
 from .tolerances import DEFAULT
-
-RESULT_SCHEMA_VERSION = 2  # 2: figure_data and closed_form added, figures lists every file of every format
-
 
 class RunResult(dict):
     """What :func:`run_case` returns: the ``result.json`` dict itself (JSON-ready, every key as
@@ -133,7 +130,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     if out_dir is not None:
         from .outdir import check_out_dir
         check_out_dir(out_dir, case.name)  # another case's run there: bad input, before any engine runs
-    result = RunResult({"schema_version": RESULT_SCHEMA_VERSION, "case": case.to_dict(), "provenance": provenance(),
+    result = RunResult({"schema_version": FORMAT_VERSION, "case": case.to_dict(), "provenance": provenance(),
                         "tolerances": tol.to_dict(), "status": "complete"})
     objects, geodesic = {}, None
     if referee:  # before the engines: its geodesic seeds the scan and starts the direct engine

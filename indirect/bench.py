@@ -16,28 +16,24 @@ measured in the same run, and the Kutta-Merson convergence table.
   terrain and on the closed form of the same hills.
 
 Timings are medians of repeated runs (with min, max and the interquartile range); the machine is
-shared, so they are noisy. Results go to ``out_dir/bench-indirect.json`` (sorted keys, format
-version, machine and versions) and ``out_dir/bench-indirect.md``, written atomically.
+shared, so they are noisy. Results go to ``out_dir/bench-indirect.json`` (sorted keys,
+``schema_version`` and :func:`ocp.provenance.provenance`, with the kernel's compiler) and ``out_dir/bench-indirect.md``, written atomically.
 """
-import datetime
 import math
 import os
-import platform
 import subprocess
 import time
 
-import casadi
 import numpy as np
-import scipy
 
 from ocp.case import load_case
 from ocp.io import atomic_write_json, atomic_write_text
+from ocp.provenance import FORMAT_VERSION, provenance
 from ocp.timing import timed
 
 from . import kernel as kmod
 from .kernel import EulerKernel
 
-FORMAT_VERSION = 1
 CASE = "two-hills"
 STEPS = 100  # Kutta-Merson steps per T_ref (the paper's extremals took about 70)
 FAN_HEADINGS = 1000
@@ -138,26 +134,14 @@ def convergence_table(case, steps=CONVERGENCE_STEPS):
                           "nfev": ref.nfev}, "rows": rows}
 
 
-def _machine():
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
+def _compiler():
+    """The kernel's compiler (its --version line, or None) and flags, beside the provenance."""
     try:
         cc = kmod.find_compiler()
         ccv = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout.splitlines()[0]
     except (kmod.CompilerNotFoundError, OSError, IndexError):
         ccv = None
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "numpy": np.__version__, "scipy": scipy.__version__,
-            "casadi": casadi.__version__, "compiler": ccv, "compile_flags": [*kmod.COMPILE_FLAGS, kmod.NATIVE_FLAG],
-            "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
-            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+    return {"compiler": ccv, "compile_flags": [*kmod.COMPILE_FLAGS, kmod.NATIVE_FLAG]}
 
 
 def _entry(kernel_t, base_t, target, **extra):
@@ -177,8 +161,8 @@ def run(out_dir, quick=False):
     k = EulerKernel(case)
     build_s = time.perf_counter() - t0
     base, base_name = _baseline_shooter(case)
-    results = {"format_version": FORMAT_VERSION, "tool": "tfcheck indirect.bench", "case": CASE,
-               "quick": bool(quick), "machine": _machine(), "kernel_build_s": build_s,
+    results = {"schema_version": FORMAT_VERSION, "provenance": provenance(), "bench": "indirect", "case": CASE,
+               "quick": bool(quick), **_compiler(), "kernel_build_s": build_s,
                "baseline_shooter": base_name, "note": "medians on a shared 2-core machine: noisy"}
 
     # the extremals, found once (their headings are the workload of the single-shot benchmark)
@@ -264,10 +248,10 @@ def _ms(t):
 
 def render_markdown(r):
     """The benchmark results as a short Markdown report."""
-    m = r["machine"]
+    p, m = r["provenance"], r["provenance"]["machine"]
     lines = [f"# Indirect engine: compiled kernel benchmarks ({r['case']})", "",
-             f"{m['date']}, {m['cpu']}, {m['cores']} cores (shared: medians are noisy), "
-             f"Python {m['python']}, CasADi {m['casadi']}, {m['compiler']}; kernel build "
+             f"{p['date']}, {m['cpu']}, {m['cpus']} cores (shared: medians are noisy), "
+             f"Python {p['python']}, CasADi {p['versions']['casadi']}, {r['compiler']}; kernel build "
              f"{r['kernel_build_s']:.2f} s (cached by source hash). Baseline: {r['baseline_shooter']}.", "",
              "| workload | kernel (median) | baseline (median) | speed-up | target | met |",
              "|---|---|---|---|---|---|"]

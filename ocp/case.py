@@ -24,7 +24,6 @@ from .limits import (check_case_lattice, check_finite, check_lattice_size, check
                      goal_edge_warnings)
 from .terrain import Surface, lattice, sample_on_lattice
 
-SCHEMA_VERSION = 1
 MIN_LATTICE_POINTS = 4  # a cubic spline needs at least 4 points per axis
 TERRAIN_KINDS = ("gaussians", "plane", "expression", "grid", "sample")
 ANALYTIC_KINDS = ("gaussians", "plane", "expression")

@@ -83,7 +83,8 @@ def test_regression_check_catches_a_perturbed_result(tmp_path):
     base = tmp_path / "baseline.json"
     assert check([_result()], base, update=True, hashes={"c": "ab" * 32}) == ([], [])
     stored = json.loads(base.read_text())
-    assert stored["schema_version"] == 1 and stored["cases"]["c"]["case_hash"] == "ab" * 32
+    assert stored["schema_version"] == 3 and stored["cases"]["c"]["case_hash"] == "ab" * 32
+    assert stored["provenance"]["tool"] == "tfcheck"
     from ocp import __version__
     assert stored["cases"]["c"]["tool_version"] == __version__
     assert check([_result()], base) == ([], [])
@@ -142,6 +143,7 @@ def _good_baseline():
     (lambda d: d["cases"]["flat"].update(indirect={"J": 1}), "cases.flat.indirect: must be a list, got dict"),
     (lambda d: d.update(cases=[]), "cases: must be a table, got list"),
     (lambda d: d.update(tolerances={"J_rel": "x"}), "tolerances.J_rel: must be a number >= 0"),
+    (lambda d: d.update(schema_version=4), "is not a tfcheck baseline (schema_version 1 to 3)"),  # a newer format
 ])
 def test_a_baseline_of_the_wrong_shape_is_bad_input(tmp_path, edit, needle):
     from compare.check import preflight, read_baseline

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from ocp.direct.bench import opti_naive_solve, run_bench, _case
+from ocp.provenance import FORMAT_VERSION
 
 
 def test_naive_baseline_solves_the_same_problem():
@@ -27,6 +28,6 @@ def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
     assert {"one_solve", "warm_resolve", "scaling_N", "scaling_lattice"} <= set(r)
     assert r["one_solve"]["status"] == "Solve_Succeeded" and r["warm_resolve"]["iterations"] <= 3
     assert all("baseline_median_s" in row for row in r["scaling_lattice"])
-    assert {"casadi", "numpy", "tfcheck"} <= set(data["versions"]) and data["machine"]["cpu_count"]
+    assert data["schema_version"] == FORMAT_VERSION and data["provenance"]["machine"]["cpus"]
     md = (tmp_path / "bench-direct.md").read_text()
     assert "| one solve N=100" in md and "baseline" in md

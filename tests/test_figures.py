@@ -12,6 +12,7 @@ import pytest
 
 from compare.outdir import check_out_dir, previous_files, remove_stale
 from compare.report import redraw, write_batch_report
+from ocp.provenance import FORMAT_VERSION
 from conftest import ROOT, BASE_CASE
 from harness_fakes import direct_solution, extremal
 from compare import figure_checks, figures as plotting
@@ -54,7 +55,7 @@ def fake_result(name="fake", n_ext=3, conj=(1,), verdict="agree", reasons=(), th
     X, Y = np.meshgrid(x, x, indexing="ij")
     Z = 1.0 + 0.6 * np.exp(-((X - 0.5) ** 2 + (Y - 0.45) ** 2) / 0.03)
     th = [{"height": 0.3, "x": 0.6, "y": 0.25, "sigma2": 0.01}] if threats else []
-    return {"schema_version": 2,
+    return {"schema_version": FORMAT_VERSION,
             "case": {"name": name, "K": 0.99, "start": [0.1, 0.5], "goal": [0.9, 0.45], "threats": th,
                      "terrain": {"kind": "gaussians", "extent": [[0.0, 1.0], [0.0, 1.0]]},
                      "wind": {"u": 0.0, "v": 0.0}, "vehicle": {"vmax": 1.0, "vmin": 1.0}},

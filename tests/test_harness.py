@@ -27,7 +27,7 @@ def test_run_agrees_and_writes_complete_result(flat_run):
     r, out = flat_run
     assert r.returncode == 0, r.stderr
     res = json.loads((out / "result.json").read_text())
-    assert res["schema_version"] == 2 and res["verdict"] == "agree" and res["reasons"] == []
+    assert res["schema_version"] == 3 and res["verdict"] == "agree" and res["reasons"] == []
     assert set(res["provenance"]["versions"]) == {"casadi", "numpy", "scipy", "matplotlib"}
     assert res["case"]["name"] == "flat" and res["tolerances"]["J_rel"] == 1e-6
     (ex,) = res["indirect"]["extremals"]

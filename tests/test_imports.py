@@ -101,6 +101,7 @@ def test_the_graph_finds_what_it_should():
     g = import_graph()
     assert "ocp.model" in g["ocp.direct.transcription"]  # "from .. import model"
     assert "ocp.io" in g["compare.run"]  # "from ocp.io import atomic_write_json"
+    assert "ocp.provenance" in g["compare.run"]  # "from ocp.provenance import FORMAT_VERSION, provenance"
     assert "indirect.engine" in g["compare.run"]  # a function-level import
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set()}) is None

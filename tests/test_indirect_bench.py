@@ -5,6 +5,7 @@ import json
 import pytest
 
 from indirect.bench import run
+from ocp.provenance import FORMAT_VERSION
 
 
 @pytest.mark.slow  # the bench's quick run
@@ -18,10 +19,7 @@ def test_run_quick_writes_sorted_json_and_markdown(tmp_path):
     assert {"one_extremal", "fan_1000", "all_extremals", "convergence"} <= set(r)
     a = r["all_extremals"]
     assert len(a["extremals"]) == 9 and len(a["adaptive_refinement"]["extremals"]) == 9
-    # the scaled solve_ivp baseline is the search's shot count times the measured shot
-    v = a["baseline_solve_ivp_scaled"]
-    assert v["shots"] == a["shots"] and v["median_s"] == pytest.approx(v["shots"] * v["shot_median_s"], rel=1e-12)
-    assert v["shot_median_s"] == r["one_extremal"]["baseline"]["median_s"]
+    assert data["schema_version"] == FORMAT_VERSION and data["provenance"]["machine"]["cpus"]
     assert r["fan_1000"]["statuses"]["left-terrain"] == 1000
     md = (tmp_path / "bench-indirect.md").read_text()
     for needle in ("| one extremal, 100 KM steps", "| fan of 1000 headings", "| all extremals to the goal",

@@ -51,7 +51,7 @@ def test_disagree_on_unmatched_direct_minimum():
     dr = {"solutions": [direct_solution(1.0, 0.1), direct_solution(1.1, -0.3)]}
     r = judge(ind, dr, DEFAULT, L_REF)
     assert r["verdict"] == "disagree"
-    assert r["flags"]["unmatched_direct"] == [{"origin": "direct", "index": 1, "J": 1.1}]
+    assert r["flags"]["unmatched_direct"] == [{"index": 1, "J": 1.1}]
 
 
 def test_disagree_on_pair_beyond_tolerance():
@@ -124,7 +124,7 @@ def test_a_nearby_cheaper_direct_minimum_is_not_matched():
     assert path_distance(sol["path"], ind["extremals"][0]["path"]) / L_REF < DEFAULT.match_path
     r = judge(ind, {"solutions": [sol]}, DEFAULT, L_REF)
     assert r["verdict"] == "disagree" and r["flags"]["pair_disagreement"] == []
-    assert r["flags"]["unmatched_direct"] == [{"origin": "direct", "index": 0, "J": 0.999}]
+    assert r["flags"]["unmatched_direct"] == [{"index": 0, "J": 0.999}]
     assert ("direct minimum (direct 0, J = 0.999) (cheaper than every extremal) has no indirect counterpart"
             in r["reasons"])
     # the same path at the extremal's J to within match_J_rel is a pair (whose J_rel is then judged)

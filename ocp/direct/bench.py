@@ -18,18 +18,17 @@ Writes ``out_dir/bench-direct.json`` (sorted keys, machine and versions) and
 ``out_dir/bench-direct.md`` atomically. Timings on a shared machine are noisy: the medians, not
 the minima, are reported, with the number of repeats.
 """
-import datetime
 import os
-import platform
 
 import casadi as ca
 import numpy as np
 
 from ..timing import timed
 
-from .. import __version__, model
+from .. import model
 from ..case import load_case
 from ..io import atomic_write_json, atomic_write_text
+from ..provenance import FORMAT_VERSION, provenance
 from .collocation import Coefficients
 from .guesses import straight_line_guess
 from .options import IPOPT_TOL
@@ -152,11 +151,8 @@ def run_bench(out_dir, quick=False):
                      "baseline_iterations": bl.iterations,
                      "baseline": "the same NLP with casadi.bspline's default linear knot search"})
     res["scaling_lattice"] = rows
-    out = {"bench": "direct", "format_version": 1, "quick": bool(quick), "repeats": repeats,
-           "case": BENCH_CASE, "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-           "machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-                       "cpu_count": os.cpu_count(), "python": platform.python_version()},
-           "versions": {"tfcheck": __version__, "casadi": ca.__version__, "numpy": np.__version__},
+    out = {"bench": "direct", "schema_version": FORMAT_VERSION, "provenance": provenance(),
+           "quick": bool(quick), "repeats": repeats, "case": BENCH_CASE,
            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
            "results": res}
     os.makedirs(out_dir, exist_ok=True)
@@ -170,8 +166,8 @@ def bench_markdown(b):
     r = b["results"]
     o, w = r["one_solve"], r["warm_resolve"]
     L = [f"# Direct engine benchmark ({b['case']})", "",
-         f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, casadi "
-         f"{b['versions']['casadi']}; medians of {b['repeats']} runs. {b['note']}.", "",
+         f"{b['provenance']['date']}, {b['provenance']['machine']['platform']}, "
+         f"{b['provenance']['machine']['cpus']} CPUs, casadi {b['provenance']['versions']['casadi']}; medians of {b['repeats']} runs. {b['note']}.", "",
          "| measurement | engine | target | baseline | baseline is |", "|---|---|---|---|---|",
          f"| one solve N=100 d=3, construction included | {o['median_s']:.3f} s ({o['iterations']} it) | "
          f"<= {o['target_s']} s ({'met' if o['meets_target'] else 'missed'}) | {o['baseline']['median_s']:.3f} s "

@@ -1,0 +1,60 @@
+"""Where a file came from, and which format it is in: one function and one version number for
+every JSON file tfcheck writes (``result.json``, regression baselines, ``bench-indirect.json``,
+``bench-direct.json``, ``bench-referee.json``), as pyperf keeps its format versions.
+
+Each file carries ``"schema_version": FORMAT_VERSION`` and ``"provenance": provenance()``."""
+import datetime
+import os
+import platform
+import sys
+
+# The formats so far, oldest first: version -> what changed (the files each change touched).
+FORMAT_HISTORY = {
+    1: "result.json, baselines (schema_version) and the benches (format_version) as first written",
+    2: "result.json: figure_data (the terrain map, the altitude along each extremal, H's scale) and "
+       "closed_form added; figures lists every file of every format",
+    3: "result.json: indirect.status failures negative (-1 no bracket, -2 none reaches the goal; were "
+       "1, 2), an engine section the harness wrote -9 raised / -10 crashed / -11 timed out (were "
+       "'internal-error', 'timeout'); indirect.tolerances added (miss_tol and goal_tol moved there "
+       "from indirect.options); direct.tolerances named as ocp.direct.DirectTolerances' fields "
+       "(were upper-case module constants, defaults only); comparison.pairs and flags without "
+       "'origin' (always 'direct'). Benches: schema_version (was format_version) and provenance "
+       "(were machine and versions). Baselines: provenance added, read as before. report.json and "
+       "laws-<case>.json: this version (were 1)",
+}
+FORMAT_VERSION = max(FORMAT_HISTORY)
+BASELINE_OLDEST = 1  # the oldest format whose baselines read the same as this one's
+
+
+def _cpu_model():
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def provenance():
+    """Tool and dependency versions, machine (platform, CPU model, core count, load average) and
+    the date (UTC, ISO 8601), as a JSON-ready dict."""
+    from importlib.metadata import version
+
+    import casadi
+    import numpy
+    import scipy
+
+    from . import __version__
+    return {
+        "tool": "tfcheck", "tool_version": __version__,
+        "python": sys.version.split()[0],
+        "versions": {"casadi": casadi.__version__, "numpy": numpy.__version__,
+                     "scipy": scipy.__version__,
+                     "matplotlib": version("matplotlib")},  # its import (0.1-0.4 s) only when drawing
+        "machine": {"platform": platform.platform(), "processor": platform.machine(),
+                    "cpu": _cpu_model(), "cpus": os.cpu_count(),
+                    "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None},
+        "date": datetime.datetime.now(datetime.timezone.utc).replace(microsecond=0).isoformat(),
+    }
