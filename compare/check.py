@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ocp.errors import CaseError
 from ocp.io import atomic_write_json, check_writable
+from ocp.options import check_options
 from ocp.provenance import BASELINE_OLDEST, FORMAT_VERSION, provenance
 
 from .summary import REGRESSION_TOL, compare_summaries, summarize
@@ -88,9 +89,9 @@ def read_baseline(path):
     tols = data.get("tolerances", {})
     if not isinstance(tols, dict):
         raise _shape_error(p, "tolerances", "must be a table")
+    check_options(tols, REGRESSION_TOL, what="tolerance", field_prefix="tolerances.",
+                  error=lambda field, message: _shape_error(p, field, message))
     for k, v in tols.items():
-        if k not in REGRESSION_TOL:
-            raise _shape_error(p, f"tolerances.{k}", f"unknown (one of {', '.join(sorted(REGRESSION_TOL))})")
         if not _kind_ok(v, "number") or v < 0:
             raise _shape_error(p, f"tolerances.{k}", "must be a number >= 0")
     for name, entry in data["cases"].items():

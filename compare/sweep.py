@@ -110,9 +110,7 @@ def _options(spec):
     opts = spec.get("options", {})
     if not isinstance(opts, dict):
         raise CaseError("sweep.options", "must be a table")
-    for k in opts:
-        if k not in OPTION_KEYS:
-            raise CaseError(f"sweep.options.{k}", f"unknown key (one of {', '.join(sorted(OPTION_KEYS))})")
+    check_options(opts, OPTION_KEYS, what="key", error=CaseError, field_prefix="sweep.options.")
     engines = opts.get("engines", ["indirect", "direct"])
     if (not isinstance(engines, list) or not engines or not all(isinstance(e, str) for e in engines)
             or not set(engines) <= {"indirect", "direct"}):

@@ -6,7 +6,7 @@ compiled code), and a thread cannot be killed. The child is *forked*, so it inhe
 case (surfaces, compiled kernel) without pickling it; it writes no file -- each engine's JSON
 section comes back through a pipe as the engine finishes -- so killing it at any instant cannot
 leave a half-written or corrupt file. The parent keeps what arrived before the deadline and
-marks the rest ``"status": "timeout"``. Fork is POSIX-only: elsewhere a time limit is refused.
+marks the rest with status :data:`~compare.engines.ENGINE_TIMED_OUT`. Fork is POSIX-only: elsewhere a time limit is refused.
 """
 import multiprocessing as mp
 import time
