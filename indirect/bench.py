@@ -17,14 +17,13 @@ measured in the same run, and the Kutta-Merson convergence table.
 
 Timings are medians of repeated runs (with min, max and the interquartile range); the machine is
 shared, so they are noisy. Results go to ``out_dir/bench-indirect.json`` (sorted keys,
-``schema_version`` and :func:`ocp.provenance.provenance`, with the kernel's compiler) and ``out_dir/bench-indirect.md``, written atomically.
+``schema_version`` and :func:`ocp.provenance.provenance`, with the kernel's compiler) and
+``out_dir/bench-indirect.md``, written atomically.
 """
 import math
 import os
 import subprocess
 import time
-
-import numpy as np
 
 from ocp.case import load_case
 from ocp.io import atomic_write_json, atomic_write_text
@@ -33,6 +32,7 @@ from ocp.timing import timed
 
 from . import kernel as kmod
 from .kernel import EulerKernel
+from .reference import ReferenceShooter
 
 CASE = "two-hills"
 STEPS = 100  # Kutta-Merson steps per T_ref (the paper's extremals took about 70)
@@ -54,58 +54,6 @@ REFERENCE_RTOL, REFERENCE_ATOL = 1e-13, 1e-15  # the adaptive reference of the c
 
 
 _timed = timed  # (last result, {median_s, min_s, max_s, iqr_s, repeats, samples})
-
-
-def _baseline_shooter(case):
-    """The reference shooter (scipy solve_ivp, Python right-hand side), or the minimal one here."""
-    try:
-        from .reference import ReferenceShooter
-        return ReferenceShooter(case), "indirect.reference.ReferenceShooter"
-    except ImportError:
-        return _MinimalShooter(case), "indirect.bench._MinimalShooter"
-
-
-class _MinimalShooter:
-    """A plain solve_ivp shooter (used only if indirect.reference is missing): DOP853 on a
-    CasADi MX right-hand side of the case's fields, stopping at the first closest approach or
-    on leaving the terrain; returns (J, tf) in a tiny result with ``J_final`` and ``tf``."""
-
-    def __init__(self, case):
-        import casadi as ca
-        from ocp import model
-        f = model.case_fields(case)
-        X, Y, chi = ca.MX.sym("x"), ca.MX.sym("y"), ca.MX.sym("chi")
-        g = ca.gradient(f.F(X, Y), ca.vertcat(X, Y))
-        xd, yd = model.velocity(g[0], g[1], chi, case.vmax, f.u(X, Y), f.v(X, Y))  # Eqs. (11)-(12)
-        cd = model.heading_rate(f, X, Y, chi, case.vmax, case.K)  # the exact law (Eqs. 20, 23-24)
-        Ld = model.integrand(case.K, f.M(X, Y))  # Eq. (17)
-        self._f = ca.Function("f", [ca.vertcat(X, Y, chi)], [ca.vertcat(xd, yd, cd, Ld)])
-        self.case = case
-
-    def shoot(self, chi0, scheme="adaptive", rtol=1e-8, atol=1e-10, stop_at_closest=True, **_):
-        from types import SimpleNamespace
-        from scipy.integrate import solve_ivp
-        c = self.case
-
-        def rhs(t, z):
-            return np.asarray(self._f(z[:3]), float).ravel()
-
-        def closest(t, z):
-            d = rhs(t, z)
-            return (z[0] - c.goal[0]) * d[0] + (z[1] - c.goal[1]) * d[1]
-        closest.terminal, closest.direction = bool(stop_at_closest), 1.0
-        (x0, x1), (y0, y1) = c.extent
-        evs = [closest]
-        for fn in (lambda t, z: z[0] - x0, lambda t, z: x1 - z[0], lambda t, z: z[1] - y0,
-                   lambda t, z: y1 - z[1]):
-            fn.terminal, fn.direction = True, -1.0
-            evs.append(fn)
-        sol = solve_ivp(rhs, (0, c.tf_max), [c.start[0], c.start[1], chi0, 0.0], method="DOP853",
-                        rtol=rtol, atol=atol, events=evs)
-        return SimpleNamespace(J_final=float(sol.y[3, -1]), tf=float(sol.t[-1]))
-
-    def fan(self, chis, **kw):
-        return [self.shoot(c, **kw) for c in chis]
 
 
 def _exact_variant(name):
@@ -160,7 +108,7 @@ def run(out_dir, quick=False):
     t0 = time.perf_counter()
     k = EulerKernel(case)
     build_s = time.perf_counter() - t0
-    base, base_name = _baseline_shooter(case)
+    base, base_name = ReferenceShooter(case), "indirect.reference.ReferenceShooter"
     results = {"schema_version": FORMAT_VERSION, "provenance": provenance(), "bench": "indirect", "case": CASE,
                "quick": bool(quick), **_compiler(), "kernel_build_s": build_s,
                "baseline_shooter": base_name, "note": "medians on a shared 2-core machine: noisy"}
@@ -180,10 +128,9 @@ def run(out_dir, quick=False):
                  J_error_kernel=abs(tr.J_final - truth.J_final),
                  J_error_baseline=abs(b_ivp.J_final - truth.J_final),
                  baseline_method=f"solve_ivp DOP853 rtol={BASELINE_RTOL:g} atol={BASELINE_ATOL:g}")
-    if hasattr(base, "_km_batch"):
-        b_km, tkm = _timed(lambda: base.shoot(chi0, steps=STEPS), reps)
-        one["baseline_python_kutta_merson"] = tkm
-        one["speedup_vs_python_kutta_merson"] = tkm["median_s"] / tk["median_s"]
+    _, tkm = _timed(lambda: base.shoot(chi0, steps=STEPS), reps)
+    one["baseline_python_kutta_merson"] = tkm
+    one["speedup_vs_python_kutta_merson"] = tkm["median_s"] / tk["median_s"]
     results["one_extremal"] = one
 
     # 2. a fan of 1000 headings to the boundary
@@ -206,13 +153,10 @@ def run(out_dir, quick=False):
     # 3. all extremals to the goal
     res, ts = _timed(lambda: search.find_extremals(k, scheme="kutta-merson", steps=STEPS), reps)
     res_ad, ts_ad = _timed(lambda: search.find_extremals(k), max(2, reps // 3))
-    try:  # extremals that reach the goal at their first closest approach only
-        res_1, ts_1 = _timed(lambda: search.find_extremals(k, scheme="kutta-merson", steps=STEPS,
-                                                           approaches=1), reps)
-        first_only = {"timing": ts_1, "shots": res_1.nshots, "extremals": len(res_1.extremals),
-                      "meets_target": ts_1["median_s"] <= TARGETS_S["all_extremals"]}
-    except TypeError:  # a search without the approaches option
-        first_only = None
+    # extremals that reach the goal at their first closest approach only
+    res_1, ts_1 = _timed(lambda: search.find_extremals(k, scheme="kutta-merson", steps=STEPS, approaches=1), reps)
+    first_only = {"timing": ts_1, "shots": res_1.nshots, "extremals": len(res_1.extremals),
+                  "meets_target": ts_1["median_s"] <= TARGETS_S["all_extremals"]}
     if quick:
         tb_all, n_base = None, None
     else:

@@ -791,3 +791,12 @@ void tf_eval_rhs(const tf_model *m, int var, int n, const double *y, double *out
     int w = var ? 8 : 4;
     for (int i = 0; i < n; i++) tf_f(m, var, y + (long)i * w, out + (long)i * w);
 }
+
+/* The sizes of the structures shared with Python (indirect/kernel.py compares them with its
+ * ctypes mirrors at load: a mismatch is an error there, not silent memory corruption). */
+void tf_struct_sizes(long *out)
+{
+    out[0] = (long)sizeof(tf_spline);
+    out[1] = (long)sizeof(tf_model);
+    out[2] = (long)sizeof(tf_options);
+}

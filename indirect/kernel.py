@@ -104,6 +104,40 @@ def _ptr(a, ctype=ctypes.c_double):
     return a.ctypes.data_as(ctypes.POINTER(ctype))
 
 
+_D, _I, _L = (ctypes.POINTER(t) for t in (ctypes.c_double, ctypes.c_int, ctypes.c_long))
+_MODEL, _OPTIONS = ctypes.POINTER(_Model), ctypes.POINTER(_Options)
+# Every function of kernel.c that Python calls: (restype, argtypes), as declared there
+_SIGNATURES = {
+    "tf_spline_prepare": (None, [ctypes.POINTER(_Spline)]),
+    "tf_run": (ctypes.c_int, [_MODEL, _OPTIONS, _D, ctypes.c_int, _D, _D, ctypes.c_long, _L, _L, _I, _I, _L,
+                              _I, _D, _D]),
+    "tf_run_threads": (ctypes.c_int, [_MODEL, _OPTIONS, _D, ctypes.c_int, _D, _I, _L, _I, _I, _L, _I, _D, _D,
+                                      ctypes.c_int]),
+    "tf_eval_fields": (None, [_MODEL, ctypes.c_int, _D, ctypes.c_int, _D]),
+    "tf_eval_spline": (None, [_MODEL, ctypes.c_int, ctypes.c_int, _D, _D]),
+    "tf_eval_rhs": (None, [_MODEL, ctypes.c_int, ctypes.c_int, _D, _D]),
+    "tf_struct_sizes": (None, [_L]),
+}
+_STRUCTS = (_Spline, _Model, _Options)  # in the order tf_struct_sizes reports them
+
+
+def load_library(path):
+    """The compiled kernel at ``path`` with every function's ``restype`` and ``argtypes``
+    declared (:data:`_SIGNATURES`), after checking that the C structures have the sizes of their
+    ctypes mirrors (RuntimeError naming the first that differs)."""
+    lib = ctypes.CDLL(str(path))
+    for name, (restype, argtypes) in _SIGNATURES.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = restype, argtypes
+    sizes = np.zeros(len(_STRUCTS), np.int64)
+    lib.tf_struct_sizes(_ptr(sizes, ctypes.c_long))
+    for struct, size in zip(_STRUCTS, sizes.tolist()):
+        if ctypes.sizeof(struct) != size:
+            raise RuntimeError(f"{path}: the C structure of {struct.__name__} has {size} bytes, its ctypes "
+                               f"mirror in indirect/kernel.py {ctypes.sizeof(struct)}: they must be changed together")
+    return lib
+
+
 # ------------------------------------------------------------------ code generation
 def _surface_jet_function(expr, order, name):
     """``Function(name, [x, y], [jet])`` of a closed form: (S, Sx, Sy, Sxx, Sxy, Syy) and, for
@@ -244,8 +278,7 @@ class EulerKernel(Shooter):
             raise ValueError("start and goal coincide: T_ref = |goal - start| / vmax is zero")
         self.source = generate_source(case, heading_rate)
         self.library_path = build_library(self.source)
-        self._lib = ctypes.CDLL(str(self.library_path))
-        self._lib.tf_run.restype = ctypes.c_int
+        self._lib = load_library(self.library_path)
         self._keep = []
         self._model = _Model()
         self._model.F = self._spline(case.F)
@@ -327,10 +360,10 @@ class EulerKernel(Shooter):
         i0 = 0
         rows = min(max(PATH_ROWS_GUESS, min(o.max_steps + 2, 4096)) * max(n, 1), PATH_ROWS_MAX)
         while i0 < n:
-            buf = np.empty((rows, width)) if keep_paths else None
+            buf = np.empty((rows, width))
             done = self._lib.tf_run(
                 ctypes.byref(self._model), ctypes.byref(o), _ptr(self._start), ctypes.c_int(n - i0),
-                _ptr(chi0s[i0:]), _ptr(buf) if keep_paths else None, ctypes.c_long(rows if keep_paths else 0),
+                _ptr(chi0s[i0:]), _ptr(buf), ctypes.c_long(rows),
                 _ptr(offset[i0:], ctypes.c_long), _ptr(count[i0:], ctypes.c_long),
                 _ptr(status[i0:], ctypes.c_int), _ptr(reason[i0:], ctypes.c_int),
                 _ptr(nfev[i0:], ctypes.c_long), _ptr(n_app[i0:], ctypes.c_int),

@@ -473,3 +473,21 @@ def test_both_shooters_share_one_interface_and_one_rhs_shape(hills):
     assert np.all(np.abs(a - b) <= RHS_SPLINE_TOL * scale)
     assert k.rhs(Z[:, 0]).shape == ref.rhs(Z[:, 0]).shape == (4,)
     np.testing.assert_array_equal(k.rhs(Z[:, 0]), a[:, 0])  # one state: the same numbers
+
+
+def test_every_exported_c_function_has_its_ctypes_signature_declared():
+    import re
+    src = kmod._KERNEL_C.read_text()
+    exported = set(re.findall(r"^(?:int|void|long|double) (tf_\w+)\(", src, re.M))  # not static
+    assert exported == set(kmod._SIGNATURES)
+    for name, (_, argtypes) in kmod._SIGNATURES.items():  # one ctypes type per C parameter
+        params = re.search(rf"^(?:int|void|long|double) {name}\(([^)]*)\)", src, re.M).group(1)
+        assert len(argtypes) == params.count(",") + 1, name
+
+
+def test_a_struct_whose_size_differs_from_the_c_side_is_refused_at_load(hills, monkeypatch):
+    k = EulerKernel(hills)
+    kmod.load_library(k.library_path)  # the mirrors agree with kernel.c
+    monkeypatch.setattr(kmod, "_STRUCTS", (kmod._Options, kmod._Model, kmod._Spline))
+    with pytest.raises(RuntimeError, match="the C structure of _Options has .* bytes, its ctypes mirror"):
+        kmod.load_library(k.library_path)
