@@ -1,5 +1,6 @@
 """Closed-form answers for the shipped closed-form cases, derived independently of the engines
-(no tfcheck engine or model code is used here: tests and the validation report compare against them). Each returns a dict with at least ``J`` and ``tf`` (and ``chi0``,
+(no tfcheck engine or model code is used here: tests and the validation report compare against them).
+Each returns a dict with at least ``J`` and ``tf`` (and ``chi0``,
 the initial heading in the paper's convention, where it is elementary).
 
 Convention: chi = 0 toward +x, positive chi toward -y (Eq. 12), so a textbook heading theta

@@ -19,7 +19,7 @@ from pathlib import Path
 from ocp.io import atomic_write_json
 from ocp.provenance import FORMAT_VERSION, provenance
 
-from .engines import ENGINE_RAISED, ENGINES, check_engines  # noqa: F401 -- ENGINES: this module's API too
+from .engines import ENGINE_RAISED, ENGINES, check_engines
 from .judge import judge
 from .tolerances import DEFAULT
 

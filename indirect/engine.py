@@ -80,7 +80,8 @@ class Extremal:
     units), ``local_min`` (no conjugate point in (0, tf)), ``conjugate`` (the first
     :class:`~indirect.conjugate.ConjugatePoint` or None), ``path`` {t, x, y, chi} (arrays of
     shape (n,), as :class:`~ocp.direct.DirectSolution`'s; lists in :meth:`to_json`),
-    ``costates`` {t, lambda_x, lambda_y} (arrays, as the direct solutions'), ``checks`` (see :func:`indirect.conditions.path_checks`,
+    ``costates`` {t, lambda_x, lambda_y} (arrays, as the direct solutions'), ``checks`` (see
+    :func:`indirect.conditions.path_checks`,
     plus the bisection count against Eq. 29, D(t) and the paper's Eq. 32), and the raw objects."""
     chi0: float
     J: float

@@ -352,7 +352,8 @@ class EulerKernel(Shooter):
             threads = THREADS if n >= THREAD_MIN_HEADINGS else 1
             self._lib.tf_run_threads(
                 ctypes.byref(self._model), ctypes.byref(o), _ptr(self._start), ctypes.c_int(n), _ptr(chi0s),
-                None if stop_each is None else _ptr(stop_each, ctypes.c_int), _ptr(count, ctypes.c_long), _ptr(status, ctypes.c_int), _ptr(reason, ctypes.c_int),
+                None if stop_each is None else _ptr(stop_each, ctypes.c_int), _ptr(count, ctypes.c_long),
+                _ptr(status, ctypes.c_int), _ptr(reason, ctypes.c_int),
                 _ptr(nfev, ctypes.c_long), _ptr(n_app, ctypes.c_int), _ptr(app), _ptr(final), ctypes.c_int(threads))
             chunks.append((0, n, None))
             return dict(chi0=chi0s, offset=offset, count=count, status=status, reason=reason, nfev=nfev,

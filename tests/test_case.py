@@ -96,7 +96,8 @@ BAD = [
      "terrain", "minimum on the lattice is"),
     ("wind too strong", BASE_CASE + '[wind]\nu = "1.2*x"\n', "wind", "wind speed must stay below vmax"),
     ("grid file missing", _mutate('kind = "gaussians"', 'kind = "grid"\nfile = "nope.asc"').replace(
-        "extent = [[0.0, 1.0], [0.0, 1.0]]\nspacing = 0.05\nbase = 1.0\nhills = [ { height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 } ]\n", ""),
+        "extent = [[0.0, 1.0], [0.0, 1.0]]\nspacing = 0.05\nbase = 1.0\n"
+        "hills = [ { height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 } ]\n", ""),
      "terrain.file", "does not exist"),
 ]
 

@@ -167,8 +167,8 @@ def test_secant_batch_polishes_every_root_as_brent_does():
     """The batched secant polish, started from the Kutta-Merson roots of every two-hills
     crossing with their chord slopes, reaches |miss| < MISS_TOL on the adaptive scheme at the
     headings Brent finds in a bracket about each (both end with |miss| < MISS_TOL, so they may
-    differ by 2 MISS_TOL / |d miss/d chi0|, bounded here with twice that); each heading's result is the one it gets alone, and a start
-    without a usable slope fails alone, as a result."""
+    differ by 2 MISS_TOL / |d miss/d chi0|, bounded here with twice that); each heading's result is the
+    one it gets alone, and a start without a usable slope fails alone, as a result."""
     from indirect.kernel import EulerKernel
     k = EulerKernel(load_case("two-hills"))
     res = search.find_extremals(k, scheme="kutta-merson")

@@ -167,7 +167,8 @@ def bench_markdown(b):
     o, w = r["one_solve"], r["warm_resolve"]
     L = [f"# Direct engine benchmark ({b['case']})", "",
          f"{b['provenance']['date']}, {b['provenance']['machine']['platform']}, "
-         f"{b['provenance']['machine']['cpus']} CPUs, casadi {b['provenance']['versions']['casadi']}; medians of {b['repeats']} runs. {b['note']}.", "",
+         f"{b['provenance']['machine']['cpus']} CPUs, casadi {b['provenance']['versions']['casadi']}; "
+         f"medians of {b['repeats']} runs. {b['note']}.", "",
          "| measurement | engine | target | baseline | baseline is |", "|---|---|---|---|---|",
          f"| one solve N=100 d=3, construction included | {o['median_s']:.3f} s ({o['iterations']} it) | "
          f"<= {o['target_s']} s ({'met' if o['meets_target'] else 'missed'}) | {o['baseline']['median_s']:.3f} s "

@@ -60,7 +60,8 @@ def _as_path(guess):
     indirect ``Extremal`` (anything with ``path`` and ``costates`` dicts); an indirect
     ``Trajectory`` (anything with t, x, y, chi arrays); or a dict with keys t, x, y, chi and
     optionally V and ``costates`` = {t, lambda_x, lambda_y}. With costates the solve runs in
-    IPOPT's warm-start mode with multipliers built from them (:meth:`~ocp.direct.transcription.DirectProblem.initial_multipliers`)."""
+    IPOPT's warm-start mode with multipliers built from them
+    (:meth:`~ocp.direct.transcription.DirectProblem.initial_multipliers`)."""
     if isinstance(guess, DirectSolution):
         g = dict(guess.path, label=f"refined from N={guess.intervals} d={guess.degree}")
         if guess.success:
