@@ -9,7 +9,7 @@ import pytest
 
 from ocp.case import load_case
 from indirect import conjugate as cj
-from tests import oracles
+from compare import oracles
 from tests.indirect_helpers import SHOOTERS, SHOOTERS_SLOW_REFERENCE, make_shooter
 
 LOCATION_TOL = 1e-6  # length units: conjugate point against the antipode (the target)
@@ -47,7 +47,7 @@ def test_sphere_conjugate_point_is_the_antipode(sphere, shooter, chi0, tf):
 @pytest.mark.parametrize("shooter", SHOOTERS)
 def test_flat_terrain_has_no_conjugate_point(shooter):
     case = load_case("flat")
-    o = oracles.flat(case.start, case.goal, case.vmax, case.K, 1.2)
+    o = oracles.for_case(case)
     res = cj.conjugate_test(make_shooter(case, shooter), o["chi0"], o["tf"])
     assert res.success and res.local_min and not res.points
     # D(t) = +V^2 t on flat terrain: r = r0 + V t (cos chi, -sin chi), r_chi0 = V t (-sin, -cos)

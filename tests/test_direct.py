@@ -1,4 +1,4 @@
-"""The direct engine against independent values: closed forms (tests/oracles.py and costates
+"""The direct engine against independent values: closed forms (compare/oracles.py and costates
 derived here), collocation theory (quadrature exactness, convergence orders), symmetry, the
 paper's V = vmax claim (Eqs. 26-28) and H = 0 (Eq. 22)."""
 import json
@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import oracles
+from compare import oracles
 from ocp.case import load_case, parse_case
 from ocp.direct.collocation import SCHEMES, Coefficients
 from ocp.direct import (DirectProblem, DirectSolution, bent_guess, same_solution, solve_direct,
@@ -37,20 +37,9 @@ def one_hill_symmetric():
 
 
 def _closed_form(name):
-    """The shipped closed-form case and its oracle (parameters read from the case itself)."""
+    """The shipped closed-form case and its oracle (compare.oracles.for_case)."""
     c = load_case(name)
-    p, V = c.terrain.params, c.vmax
-    if name == "flat":
-        o = oracles.flat(c.start, c.goal, V, c.K, p["base"])
-    elif name == "plane-k0":
-        o = oracles.inclined_plane_k0(c.start, c.goal, V, p["slope_x"], p["slope_y"])
-    elif name == "xonly-k0":
-        o = oracles.catenary_cylinder_k0(c.start, c.goal, V)
-    elif name == "zermelo-constant":
-        o = oracles.zermelo_constant(c.start, c.goal, V, (c.wind["u"], c.wind["v"]))
-    elif name == "zermelo-shear":
-        o = oracles.zermelo_shear(c.start, c.goal, V, float(c.wind_u(0.0, 1.0)))
-    return c, o
+    return c, oracles.for_case(c)
 
 
 def _best(result):
@@ -96,18 +85,7 @@ def test_spline_lookup_matches_the_model_terrain():
 
 
 # ------------------------------------------------------------------ closed forms
-@pytest.mark.parametrize("scheme", SCHEMES)
-@pytest.mark.parametrize("name", ["flat", "plane-k0", "xonly-k0", "zermelo-constant", "zermelo-shear"])
-def test_closed_forms_after_refinement(name, scheme):
-    c, o = _closed_form(name)
-    r = solve_direct(c, collocation=scheme, intervals=6, guesses=[straight_line_guess(c)], second_order=False)
-    sol = _best(r)
-    assert r.status == 0 and sol.refine_converged
-    assert_closed_form(sol, o)
-    assert len(sol.mesh) >= 2 and sol.mesh[-1]["rel_change"] < 1e-8
-    if "chi0" in o:  # headings compared modulo 2 pi
-        dchi = (sol.path["chi"][0] - o["chi0"] + math.pi) % (2 * math.pi) - math.pi
-        assert abs(dchi) < 1e-6
+# (J and tf after refinement on every closed form, both schemes: tests/test_closed_forms.py)
 
 
 @pytest.mark.parametrize("scheme", SCHEMES)

@@ -11,7 +11,7 @@ from ocp.case import load_case
 from ocp.io import dumps_json
 from indirect.engine import solve_indirect
 from compare.figures import plot_indirect
-from tests import oracles
+from compare import oracles
 from tests.indirect_helpers import (SHOOTERS, SHOOTERS_SLOW_REFERENCE, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter,
                                    modified_case)
 

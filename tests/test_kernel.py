@@ -1,15 +1,14 @@
 """The compiled Euler-solution kernel (indirect/kernel.py + kernel.c), each claim against an
 independent value: scipy's evaluation of the same spline, the CasADi model functions, closed-form
-straight-line answers, the oracles of tests/oracles.py, an adaptive reference solution, and
+straight-line answers, the oracles of compare/oracles.py, an adaptive reference solution, and
 finite differences of whole trajectories."""
 import math
 
 import numpy as np
 import pytest
 from scipy.interpolate import NdBSpline
-from scipy.optimize import brentq
 
-import oracles
+from compare import oracles
 from indirect import kernel as kmod
 from indirect.kernel import CompilerNotFoundError, EulerKernel
 from ocp import model, paper
@@ -29,13 +28,9 @@ RHS_SPLINE_TOL = 2e-12
 RHS_EXACT_TOL = 1e-13  # closed-form surfaces: both jets by CasADi AD
 STRAIGHT_TOL = 1e-13  # straight lines on flat terrain: every scheme is exact up to rounding
 EVENT_TOL = 1e-12  # event times and positions on straight lines (the brief's bound)
-ORACLE_REL_TOL = 1e-10  # adaptive scheme at rtol = 1e-12 vs closed forms, relative in J and tf
 ORDER_BAND = (3.7, 4.3)  # observed Kutta-Merson order on a smooth (closed-form) surface
 VARIATIONAL_FD_STEP = 1e-6  # central-difference step in chi0 (rad)
 VARIATIONAL_FD_TOL = 1e-7  # relative to max |d(x, y)/d chi0|: FD truncation O(eps^2) + rounding / eps
-MISS_ROOT_XTOL = 1e-14  # brentq tolerance on chi0 when hitting a goal in the oracle tests
-HIT_MISS_TOL = 1e-11  # length: |miss| after that root finding (the adaptive scheme's noise ~1e-13)
-ORACLE_CHI0_TOL = 1e-9  # rad: chi0 of the hit against a closed-form heading
 JACOBIAN_FD_STEP = 1e-7  # central-difference step on the state for the variational rhs
 JACOBIAN_FD_TOL = 1e-5  # relative to max |A dz|: FD truncation (step^2 x third derivatives) + rounding / step
 # paths with and without the variational equations: the variational code computes f from its own
@@ -158,7 +153,7 @@ SCHEMES = ["kutta-merson", "adaptive"]
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_flat_terrain_straight_line_to_the_goal(scheme):
     case = load_case("flat")
-    exact = oracles.flat(case.start, case.goal, case.vmax, case.K, 1.2)
+    exact = oracles.for_case(case)
     tr = EulerKernel(case).shoot(exact["chi0"], scheme=scheme)
     assert tr.status == "closest"
     assert tr.tf == pytest.approx(exact["tf"], rel=STRAIGHT_TOL)
@@ -174,7 +169,7 @@ def test_flat_terrain_closest_approach_and_miss_sign(scheme, delta):
     d cos(delta) / V. delta > 0 turns the path clockwise (Eq. 12), so the goal lies to the left
     and the signed miss is +d sin(delta) (indirect.trajectory's convention)."""
     case = load_case("flat")
-    exact = oracles.flat(case.start, case.goal, case.vmax, case.K, 1.2)
+    exact = oracles.for_case(case)
     d = math.dist(case.start, case.goal)
     tr = EulerKernel(case).shoot(exact["chi0"] + delta, scheme=scheme)
     a = tr.first_approach
@@ -209,33 +204,7 @@ def test_flat_terrain_leaves_the_extent_and_hits_time_limit(scheme):
 
 
 # ------------------------------------------------------------------ accuracy
-ORACLE_CASES = {
-    "plane-k0": lambda c: oracles.inclined_plane_k0(c.start, c.goal, c.vmax, 0.3, 0.2),
-    "xonly-k0": lambda c: oracles.catenary_cylinder_k0(c.start, c.goal, c.vmax),
-    "zermelo-constant": lambda c: oracles.zermelo_constant(c.start, c.goal, c.vmax, (0.3, 0.1)),
-    "zermelo-shear": lambda c: oracles.zermelo_shear(c.start, c.goal, c.vmax, 0.5),
-}
-
-
-@pytest.mark.parametrize("name", sorted(ORACLE_CASES))
-def test_adaptive_scheme_reaches_closed_forms(name):
-    """Hit the goal by Brent's method on the signed miss (adaptive scheme), compare J and tf."""
-    case = load_case(name)
-    exact = ORACLE_CASES[name](case)
-    k = EulerKernel(case)
-    chi_line = -math.atan2(case.goal[1] - case.start[1], case.goal[0] - case.start[0])
-    grid = chi_line + np.linspace(-0.6, 0.6, 25)
-    m = k.misses(grid, scheme="adaptive")["miss"]
-    i = np.flatnonzero(np.isfinite(m[:-1]) & np.isfinite(m[1:]) & (np.sign(m[:-1]) != np.sign(m[1:])))
-    assert i.size == 1
-    chi0 = brentq(lambda c: k.misses([c], scheme="adaptive")["miss"][0], grid[i[0]], grid[i[0] + 1],
-                  xtol=MISS_ROOT_XTOL, rtol=4 * EPS)
-    tr = k.shoot(chi0, scheme="adaptive")
-    assert abs(tr.first_approach.miss) < HIT_MISS_TOL
-    assert tr.J_final == pytest.approx(exact["J"], rel=ORACLE_REL_TOL)
-    assert tr.tf == pytest.approx(exact["tf"], rel=ORACLE_REL_TOL)
-    if "chi0" in exact:
-        assert chi0 == pytest.approx(exact["chi0"], abs=ORACLE_CHI0_TOL)
+# (the adaptive scheme against every closed form, through the search: tests/test_closed_forms.py)
 
 
 def test_kutta_merson_is_fourth_order():

@@ -9,7 +9,7 @@ import pytest
 from ocp import model
 from ocp.case import load_case
 from indirect.reference import ReferenceShooter, SCHEMES
-from tests import oracles
+from compare import oracles
 from tests.indirect_helpers import make_shooter, modified_case
 
 EVENT_TOL = 1e-12  # event times/positions on flat terrain: rounding of the located root
@@ -25,7 +25,7 @@ def flat():
 
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_closest_approach_at_the_goal_on_flat_terrain(flat, scheme):
-    o = oracles.flat(flat.start, flat.goal, flat.vmax, flat.K, 1.2)
+    o = oracles.for_case(flat)
     tr = ReferenceShooter(flat).shoot(o["chi0"], scheme=scheme)
     a = tr.first_approach
     assert tr.status == "closest"
@@ -39,7 +39,7 @@ def test_closest_approach_at_the_goal_on_flat_terrain(flat, scheme):
 def test_signed_miss_and_leaving_the_terrain(flat, scheme):
     """A heading 0.1 rad above the goal's (chi lower = counter-clockwise): the goal is on the
     right, so the miss is negative and equals -|d| sin(0.1); the path then leaves at x = 1."""
-    o = oracles.flat(flat.start, flat.goal, flat.vmax, flat.K, 1.2)
+    o = oracles.for_case(flat)
     d = math.hypot(flat.goal[0] - flat.start[0], flat.goal[1] - flat.start[1])
     sh = ReferenceShooter(flat)
     tr = sh.shoot(o["chi0"] - 0.1, scheme=scheme, stop_at_closest=False)

@@ -9,7 +9,7 @@ import pytest
 from ocp.case import load_case
 from ocp.paper import bisection_iterations
 from indirect import roots, search
-from tests import oracles
+from compare import oracles
 from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter, modified_case
 
 REL_TOL = 1e-9  # relative error on J against the great-circle distances
@@ -83,7 +83,7 @@ def test_bisection_count_against_eq29():
     """Flat terrain: the miss is -|d| sin(chi0 - chi*), nearly linear, as Eq. (29) assumes.
     Measured: 27 iterations where Eq. (29) predicts 27.8 (from |e_1| and |e_N|)."""
     case = load_case("flat")
-    o = oracles.flat(case.start, case.goal, case.vmax, case.K, 1.2)
+    o = oracles.for_case(case)
     sh = make_shooter(case, "kernel")
     r = roots.bisect(sh, o["chi0"] - 0.05, o["chi0"] + 0.0123, scheme="adaptive")
     assert r.success and abs(r.miss) < search.MISS_TOL
