@@ -152,7 +152,8 @@ def markdown(b):
          f"{b['machine']['loadavg']}, matplotlib {b['versions']['matplotlib']}; {b['note']}.", "",
          "| workload | tfcheck | target | baseline, same run | speed-up |", "|---|---|---|---|---|",
          f"| all figures of the case, PNG {c['dpi']} dpi | {_s(c)} | <= {c['target_s']} s "
-         f"({'met' if c['meets_target'] else 'missed'}; CPU time {'meets' if c['cpu']['median_s'] <= c['target_s'] else 'misses'} it) "
+         f"({'met' if c['meets_target'] else 'missed'}; "
+         f"CPU time {'meets' if c['cpu']['median_s'] <= c['target_s'] else 'misses'} it) "
          f"| {_s(r['baseline'])} | {r['speedup']:.1f}x (CPU {r['speedup_cpu']:.1f}x) |",
          f"| the same at 110 dpi (the baseline's) | {_s(r['case_set_110dpi'])} | | | "
          f"{r['baseline']['median_s'] / r['case_set_110dpi']['median_s']:.1f}x |",
