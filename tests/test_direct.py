@@ -307,7 +307,7 @@ def test_unknown_options_list_the_valid_ones():
         solve_direct(c, colocation="radau")
     with pytest.raises(ValueError, match="did you mean 'collocation'"):
         DirectProblem(c, colocation="radau")
-    with pytest.raises(ValueError, match="one of legendre, radau"):
+    with pytest.raises(ValueError, match="one of trapezoidal, hermite-simpson, legendre, radau"):
         DirectProblem(c, collocation="lobatto")
     with pytest.raises(ValueError, match="warm_start"):
         DirectProblem(c, intervals=5).solve(warm_start=DirectProblem(c, intervals=6).solve())

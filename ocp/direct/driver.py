@@ -8,6 +8,7 @@ from ..options import check_choice, check_options
 from .options import (MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES,
                       REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, DirectTolerances)
 from .result import DirectResult
+from .schemes import DEGREE_FREE, check_transcription
 from .transcription import DirectProblem
 
 
@@ -57,6 +58,8 @@ class _Problems:
         self.case, self.options, self.cache = case, options, {}
 
     def get(self, degree, intervals):
+        if self.options["collocation"] in DEGREE_FREE:
+            degree = None  # the fixed stencils have no degree (their solutions report None)
         key = (degree, intervals)
         if key not in self.cache:
             self.cache[key] = DirectProblem(self.case, **dict(self.options, degree=degree, intervals=intervals))
@@ -105,17 +108,19 @@ def _second_order(problems, levels):
 
 
 def solve_direct(case, **options):
-    """Solve a case by direct collocation from several starts; refine each distinct minimum.
+    """Solve a case by a direct transcription from several starts; refine each distinct minimum.
 
-    Options (unknown names raise ValueError listing these): ``collocation`` ("legendre" or
-    "radau"), ``degree`` (3), ``intervals`` (50, the first mesh), ``speed_control`` (False:
+    Options (unknown names raise ValueError listing these): ``collocation`` ("legendre",
+    "radau", "trapezoidal" or "hermite-simpson"; :mod:`ocp.direct.schemes`), ``degree`` (3;
+    legendre and radau only), ``intervals`` (50, the first mesh), ``speed_control`` (False:
     V = vmax; True: V in [vmin, vmax] is a control), ``guesses`` (None: the multi-start of
     :func:`multistart_guesses` -- the straight line, paths bent by ``bend_amounts`` ((0.15,
     0.3, 0.5) of |goal - start|) to each side, and by the largest amount bulging early and late
     (``skew_peaks``, (0.3, 0.7)); else a list of paths {t, x, y, chi[, V][, costates]},
     DirectSolutions, indirect Extremals or Trajectories -- with costates a start uses IPOPT's
     warm mode), ``refine`` (True), ``refine_tol`` (1e-8, on |dJ|/|J| between levels),
-    ``refine_by`` ("intervals": double N; "degree": raise d by one), ``max_intervals`` (800),
+    ``refine_by`` ("intervals": double N; "degree": raise d by one, collocation only),
+    ``max_intervals`` (800),
     ``max_degree`` (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``
     (500), ``ipopt_tol`` (1e-11), ``ipopt_options`` (dict passed to IPOPT), ``verbose`` (False:
     IPOPT silent), ``spline_lookup`` ("binary"; "linear" is casadi's default knot search).
@@ -125,6 +130,10 @@ def solve_direct(case, **options):
     check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
     o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
     check_choice(o["refine_by"], REFINE_MODES, "refine_by")
+    check_transcription(o["collocation"], o["degree"])
+    if o["refine_by"] == "degree" and o["collocation"] in DEGREE_FREE:
+        raise ValueError(f"refine_by='degree' needs a collocation with a degree; {o['collocation']} has none "
+                         "(refine_by='intervals')")
     prob_opts = {k: o[k] for k in PROBLEM_OPTIONS if k not in ("degree", "intervals")}
     problems = _Problems(case, prob_opts)
     first = problems.get(o["degree"], o["intervals"])

@@ -29,11 +29,18 @@ scipy spline and its exact gradient as one 3-output spline
 abort on knot lines in CasADi 3.8.2), or the closed form differentiated by AD when the
 case says ``exact = true``.
 
+The other transcriptions (trapezoidal; Hermite-Simpson in Betts' separated form) have states
+and controls at the mesh nodes too (the block ``Un`` of the decision vector) and their own
+defect rows and quadrature; :mod:`ocp.direct.schemes` holds each transcription as data (the
+interval's own points, the defect rows A F - E X / h, continuity, weights), and builds the
+defect expressions, so the NLP above is assembled the same way for all four.
+
 Costates: with the Lagrangian f + nu^T g (CasADi's sign), the multiplier nu_kj of the
 collocation equation at point (k, j) approximates h B[j] lambda(t_kj) times the scales, so
 lambda(t_kj) = nu_kj J_s / (L_s h B[j]) (Benson et al., J. Guid. Control Dyn. 29, 2006; Garg et
 al., Automatica 46, 2010), where lambda is the costate of H = L + lambda . f (Eq. 19), the
-convention of :func:`ocp.model.hamiltonian`.
+convention of :func:`ocp.model.hamiltonian`; the same rule, control stationarity, gives every
+transcription's estimate (:meth:`ocp.direct.schemes.Scheme.costates`).
 
 Units: x, y in the case's length unit, t and tf in its time unit (length / speed), J in time
 units (the integrand is dimensionless), costates in J per length.
@@ -46,23 +53,27 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import model
-from .collocation import SCHEMES, Coefficients
 from .guesses import _as_path, straight_line_guess
-from ..options import check_choice, check_options
+from ..options import check_options
 from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION
 from .postprocess import make_solution
 from .result import DirectSolution
+from .schemes import _sparse_dm, check_transcription, make_scheme
 from .second_order import reduced_hessian
 
 
 class _Layout:
-    """Where each block lives in the decision vector w = [tf_s, X, Xc, U] (all scaled):
-    ``tf_s`` (1), ``X`` (2, N+1) the interval-start states, ``Xc`` (2, N d) the collocation
-    states, ``U`` (nu, N d) the controls (chi, then V / vmax with speed control)."""
+    """Where each block lives in the decision vector w = [tf_s, X, Xc, U(, Un)] (all scaled):
+    ``tf_s`` (1), ``X`` (2, N+1) the mesh-node states, ``Xc`` (2, N m) the states at each
+    interval's own points (the collocation points; the Hermite-Simpson midpoints), ``U``
+    (nu, N m) the controls there (chi, then V / vmax with speed control) and, for transcriptions
+    with controls at the nodes (trapezoidal, Hermite-Simpson), ``Un`` (nu, N+1)."""
 
-    def __init__(self, N, d, nu):
-        self.N, self.d, self.nu = N, d, nu
-        self.shapes = {"tf_s": (1, 1), "X": (2, N + 1), "Xc": (2, N * d), "U": (nu, N * d)}
+    def __init__(self, N, m, nu, node_controls=False):
+        self.N, self.m, self.nu = N, m, nu
+        self.shapes = {"tf_s": (1, 1), "X": (2, N + 1), "Xc": (2, N * m), "U": (nu, N * m)}
+        if node_controls:
+            self.shapes["Un"] = (nu, N + 1)
         self.offsets, o = {}, 0
         for k, (r, c) in self.shapes.items():
             self.offsets[k] = (o, o + r * c)
@@ -88,15 +99,13 @@ class _Layout:
         return w
 
 
-def _sparse_dm(A):
-    return ca.DM(sp.csc_matrix(A))
-
-
 class DirectProblem:
     """The collocation NLP of one case, scheme, degree and N, built once and solved many times.
 
     ``DirectProblem(case, collocation="legendre", degree=3, intervals=50, speed_control=False,
-    max_iter=500, ipopt_tol=1e-11, verbose=False, ipopt_options=None)``; unknown options raise
+    max_iter=500, ipopt_tol=1e-11, verbose=False, ipopt_options=None)``; ``collocation`` is one
+    of :data:`ocp.direct.schemes.TRANSCRIPTIONS` (``degree`` is ignored for trapezoidal and
+    hermite-simpson, whose solutions report degree None); unknown options raise
     ValueError listing the valid ones. :meth:`solve` takes a guess (a path dict with t, x, y, chi
     [, V], a :class:`DirectSolution` or an indirect ``Trajectory``; default the straight line) or
     a ``warm_start`` (a solution of this same problem: its primal and dual values seed IPOPT's
@@ -106,16 +115,17 @@ class DirectProblem:
     def __init__(self, case, **options):
         check_options(options, PROBLEM_OPTIONS, "DirectProblem")
         o = dict(PROBLEM_OPTIONS, **options)
-        check_choice(o["collocation"], SCHEMES, "collocation")
+        check_transcription(o["collocation"], o["degree"])
         if int(o["intervals"]) != o["intervals"] or o["intervals"] < 1:
             raise ValueError(f"intervals must be a positive integer, got {o['intervals']!r}")
         self.case, self.options = case, o
         self.scheme, self.N = o["collocation"], int(o["intervals"])
-        self.coef = Coefficients(self.scheme, o["degree"])
-        self.d = self.coef.d
+        self.tr = make_scheme(self.scheme, o["degree"])  # the transcription's per-interval data
+        self.coef = self.tr.coef  # collocation coefficients (None for the fixed stencils)
+        self.d, self.m = self.tr.degree, self.tr.m  # degree (None: fixed stencil), own points
         self.speed_control = bool(o["speed_control"])
         self.nu = 2 if self.speed_control else 1
-        self.layout = _Layout(self.N, self.d, self.nu)
+        self.layout = _Layout(self.N, self.m, self.nu, self.tr.node_controls)
         t0 = time.perf_counter()
         self._scales()
         self._point_functions()
@@ -179,7 +189,7 @@ class DirectProblem:
                                        ["H", "H_chi", "S", "H_chichi"])
 
     def _build_nlp(self):
-        N, d, lay, co = self.N, self.d, self.layout, self.coef
+        N, m, lay, tr = self.N, self.m, self.layout, self.tr
         case = self.case
         h = 1.0 / N
         w = ca.MX.sym("w", lay.n)
@@ -187,26 +197,27 @@ class DirectProblem:
         blk = lay.unpack(w)
         tf = blk["tf_s"] * self.tf_s
         Xs, Xc, U = blk["X"], blk["Xc"], blk["U"]
-        chi = U[0, :]
-        Vs = U[1, :] if self.speed_control else ca.repmat(p[1], 1, N * d)
-        xc = self.origin[0] + self.L_s * Xc[0, :]
-        yc = self.origin[1] + self.L_s * Xc[1, :]
-        dyn = self.dynamics.map(N * d)
-        vel, L = dyn(xc, yc, chi, Vs * case.vmax, p[0])
-        # sum_r C[r, j] X_kr for all (k, j) at once: block-diagonal copies of C (the maths' C)
-        I_N = sp.identity(N, format="csc")
-        C0 = _sparse_dm(sp.kron(I_N, co.C[0:1, :]))  # (N, N d): the interval-start term
-        Cc = _sparse_dm(sp.kron(I_N, co.C[1:, :]))  # (N d, N d): the collocation-state terms
-        D0, Dc = float(co.D[0]), _sparse_dm(sp.kron(I_N, co.D[1:, None]))  # (N d, N)
-        Bq = _sparse_dm(sp.kron(np.ones((N, 1)), co.B[1:, None]))  # (N d, 1) quadrature weights
-        Xdot_poly = Xs[:, :N] @ C0 + Xc @ Cc  # = h dX/dtau at the collocation points
-        g_coll = tf * vel / self.L_s - Xdot_poly / h  # collocation of Eqs. (11)-(12) + (15), scaled
-        g_cont = Xs[:, 1:] - (Xs[:, :N] * D0 + Xc @ Dc)  # continuity
+
+        def rates(Xp, Up, n):
+            """Scaled dynamics tf f / L_s (Eqs. 11-12 + 15) and cost rate (Eq. 17) at n points."""
+            Vs = Up[1, :] if self.speed_control else ca.repmat(p[1], 1, n)
+            xp = self.origin[0] + self.L_s * Xp[0, :]
+            yp = self.origin[1] + self.L_s * Xp[1, :]
+            vel, L = self.dynamics.map(n)(xp, yp, Up[0, :], Vs * case.vmax, p[0])
+            return tf * vel / self.L_s, L
+        F_own, L_own = rates(Xc, U, N * m) if m else (None, None)
+        F_node, L_node = rates(Xs, blk["Un"], N + 1) if tr.node_controls else (None, None)
+        blocks = tr.defects(Xs, Xc, F_own, F_node, h)  # defects (and continuity), ocp.direct.schemes
         g_bc = ca.vertcat(Xs[:, 0], Xs[:, N])  # start and goal (their values go in lbg = ubg)
-        J = tf * h * (L @ Bq)  # Eq. (17) by the collocation quadrature
-        g = ca.vertcat(ca.vec(g_coll), ca.vec(g_cont), g_bc)
-        self._g_rows = {"coll": (0, 2 * N * d), "cont": (2 * N * d, 2 * N * d + 2 * N),
-                        "bc": (2 * N * d + 2 * N, 2 * N * d + 2 * N + 4)}
+        if self.coef is not None:  # Eq. (17) by the collocation quadrature
+            J = tf * h * (L_own @ _sparse_dm(sp.kron(np.ones((N, 1)), self.coef.B[1:, None])))
+        else:  # Eq. (17) by the trapezoidal or Simpson rule over the control points
+            J = tf * h * ((ca.horzcat(L_node, L_own) if m else L_node) @ ca.DM(tr.weights(N)))
+        g = ca.vertcat(*[ca.vec(e) for _, e in blocks], g_bc)
+        self._g_rows, r0 = {}, 0
+        for name, e in blocks + [("bc", g_bc)]:
+            self._g_rows[name] = (r0, r0 + e.numel())
+            r0 += e.numel()
         self.ng = g.shape[0]
         nlp = {"x": w, "p": p, "f": J / self.J_s, "g": g}
         self._nlp = nlp
@@ -218,11 +229,13 @@ class DirectProblem:
         hi = (np.array([ex1 - ex0, ey1 - ey0])) / self.L_s
         lbw["tf_s"], ubw["tf_s"] = self.tf_lb / self.tf_s, case.tf_max / self.tf_s
         lbw["X"], ubw["X"] = np.repeat(lo[:, None], N + 1, 1), np.repeat(hi[:, None], N + 1, 1)
-        lbw["Xc"], ubw["Xc"] = np.repeat(lo[:, None], N * d, 1), np.repeat(hi[:, None], N * d, 1)
+        lbw["Xc"], ubw["Xc"] = np.repeat(lo[:, None], N * m, 1), np.repeat(hi[:, None], N * m, 1)
         lbu = [-np.inf] + ([case.vmin / case.vmax] if self.speed_control else [])
         ubu = [np.inf] + ([1.0] if self.speed_control else [])
-        lbw["U"] = np.repeat(np.array(lbu)[:, None], N * d, 1)
-        ubw["U"] = np.repeat(np.array(ubu)[:, None], N * d, 1)
+        for key, n in (("U", N * m), ("Un", N + 1)):
+            if key in lay.shapes:
+                lbw[key] = np.repeat(np.array(lbu)[:, None], n, 1)
+                ubw[key] = np.repeat(np.array(ubu)[:, None], n, 1)
         self.lbw, self.ubw = lay.pack(lbw), lay.pack(ubw)
         self.lbg = np.zeros(self.ng)
         a, b = self._g_rows["bc"]
@@ -230,8 +243,15 @@ class DirectProblem:
         self.ubg = self.lbg.copy()
         # time fractions of the nodes
         k = np.arange(N)
-        self.tau_coll = ((k[:, None] + co.tau_c[None, :]) * h).ravel()  # (N d,) in [0, 1]
+        self.tau_coll = ((k[:, None] + tr.tau_own[None, :]) * h).ravel()  # (N m,) own points in [0, 1]
         self.tau_start = k * h
+        self.tau_ctrl = tr.control_points(N)  # every control point, in the engine's order
+
+    def _controls(self, blk):
+        """(chi, V / vmax or None) at every control point (:meth:`Scheme.control_points` order)
+        from the unpacked blocks."""
+        U = np.hstack([blk["Un"], blk["U"]]) if "Un" in blk else blk["U"]
+        return U[0], (U[1] if self.speed_control else None)
 
     def _ipopt_opts(self, warm):
         o = self.options
@@ -263,8 +283,15 @@ class DirectProblem:
         by multiples of 2 pi; unwrap them along the time-ordered collocation points (and put
         chi(t_01) in (-pi, pi]). The multipliers are unchanged by this shift."""
         blk = self.layout.unpack(np.array(w, float))
-        chi = np.unwrap(blk["U"][0])
-        blk["U"][0] = chi - 2 * np.pi * np.round(chi[0] / (2 * np.pi))
+        if "Un" not in blk:
+            chi = np.unwrap(blk["U"][0])
+            blk["U"][0] = chi - 2 * np.pi * np.round(chi[0] / (2 * np.pi))
+            return self.layout.pack(blk)
+        order = np.argsort(self.tau_ctrl, kind="stable")  # nodes and own points in time order
+        chi = np.empty(self.tau_ctrl.size)
+        chi[order] = np.unwrap(self._controls(blk)[0][order])
+        chi -= 2 * np.pi * np.round(chi[0] / (2 * np.pi))
+        blk["Un"][0], blk["U"][0] = chi[:self.N + 1], chi[self.N + 1:]
         return self.layout.pack(blk)
 
     def _scale_xy(self, p):
@@ -286,44 +313,58 @@ class DirectProblem:
                     np.interp(tau, s, chi), np.interp(tau, s, V))
         xs, ys, _, _ = at(np.concatenate([self.tau_start, [1.0]]))
         xc, yc, cc, vc = at(self.tau_coll)
+        def controls(c, v):
+            return np.vstack([c] + ([np.clip(v, self.case.vmin, self.case.vmax) / self.case.vmax]
+                                    if self.speed_control else []))
         blocks = {"tf_s": tf0 / self.tf_s,
                   "X": self._scale_xy(np.c_[xs, ys]).T,
                   "Xc": self._scale_xy(np.c_[xc, yc]).T,
-                  "U": np.vstack([cc] + ([np.clip(vc, self.case.vmin, self.case.vmax) / self.case.vmax]
-                                         if self.speed_control else []))}
+                  "U": controls(cc, vc)}
+        if "Un" in lay.shapes:  # controls at the mesh nodes (trapezoidal, Hermite-Simpson)
+            _, _, cn, vn = at(np.concatenate([self.tau_start, [1.0]]))
+            blocks["Un"] = controls(cn, vn)
         w0 = lay.pack(blocks)
         return np.clip(w0, self.lbw, self.ubw), g["label"]
 
     def initial_multipliers(self, costates, tf, w0, K):
         """Multipliers for a warm start from a path with costates (a solution on another mesh,
         or an indirect extremal): ``costates`` {t, lambda_x, lambda_y} of a path of duration
-        ``tf``, interpolated in t / tf and mapped by the relations the collocation multipliers satisfy
-        (module docstring): collocation nu_kj = lambda(t_kj) L_s h B_j / J_s, continuity
-        -lambda(t_{k+1}) L_s / J_s, start -lambda(0) L_s / J_s, goal +lambda(tf) L_s / J_s;
-        the speed-bound multipliers from the switching function (Eq. 27),
-        -tf h B_j vmax S / J_s."""
-        N, d, co = self.N, self.d, self.coef
+        ``tf``, interpolated in t / tf and mapped by the relations the defect multipliers satisfy
+        (module docstring; :meth:`ocp.direct.schemes.Scheme.multipliers`): collocation
+        nu_kj = lambda(t_kj) L_s h B_j / J_s, continuity -lambda(t_{k+1}) L_s / J_s, start
+        -lambda(0) L_s / J_s, goal +lambda(tf) L_s / J_s; the speed-bound multipliers from the
+        switching function (Eq. 27), -tf h w_p vmax S / J_s at each control point p."""
+        N = self.N
         s_old = np.asarray(costates["t"], float) / tf
         lam = lambda tau: np.vstack([np.interp(tau, s_old, np.asarray(costates[k], float))  # noqa: E731
                                      for k in ("lambda_x", "lambda_y")])
         sc = self.L_s / self.J_s
-        Bw = np.tile(co.B[1:], N)
-        lam_c = lam(self.tau_coll)
-        nu = lam_c * sc * (1.0 / N) * Bw[None, :]
-        mu = -lam(self.tau_start + 1.0 / N) * sc
-        bc = np.concatenate([-lam(np.array([0.0]))[:, 0] * sc, lam(np.array([1.0]))[:, 0] * sc])
-        lam_g0 = np.concatenate([nu.reshape(-1, order="F"), mu.reshape(-1, order="F"), bc])
+        lam_c = lam(self.tau_ctrl)
+        parts = [self.tr.multipliers(lam_c, N, sc).reshape(-1, order="F")]
+        if "cont" in self._g_rows:
+            parts.append((-lam(self.tau_start + 1.0 / N) * sc).reshape(-1, order="F"))
+        parts.append(np.concatenate([-lam(np.array([0.0]))[:, 0] * sc, lam(np.array([1.0]))[:, 0] * sc]))
+        lam_g0 = np.concatenate(parts)
         lam_x0 = np.zeros(self.layout.n)
         if self.speed_control:
             blk = self.layout.unpack(w0)
-            Xc = self.origin[:, None] + self.L_s * blk["Xc"]
+            Xp = self.origin[:, None] + self.L_s * self._states_at_controls(blk)
             tf = float(blk["tf_s"][0, 0]) * self.tf_s
-            S = np.asarray(self.diagnostics.map(N * d)(Xc[0], Xc[1], blk["U"][0], blk["U"][1] * self.case.vmax,
-                                                       K, lam_c[0], lam_c[1])[2]).ravel()
+            chi, V = self._controls(blk)
+            S = np.asarray(self.diagnostics.map(lam_c.shape[1])(Xp[0], Xp[1], chi, V * self.case.vmax,
+                                                                K, lam_c[0], lam_c[1])[2]).ravel()
             lx = self.layout.unpack(lam_x0)
-            lx["U"][1] = -tf * (1.0 / N) * Bw * self.case.vmax * S / self.J_s
+            mult = -tf * (1.0 / N) * self.tr.weights(N) * self.case.vmax * S / self.J_s
+            if "Un" in lx:
+                lx["Un"][1], lx["U"][1] = mult[:N + 1], mult[N + 1:]
+            else:
+                lx["U"][1] = mult
             lam_x0 = self.layout.pack(lx)
         return lam_g0, lam_x0
+
+    def _states_at_controls(self, blk):
+        """The (scaled) states at every control point, in :meth:`Scheme.control_points` order."""
+        return np.hstack([blk["X"], blk["Xc"]]) if "Un" in blk else blk["Xc"]
 
     # ---------------------------------------------------------------- solving
     def solve(self, guess=None, warm_start=None, K=None, second_order=False):

@@ -1,0 +1,255 @@
+"""Transcription schemes of one interval, as data: which variables an interval owns, its defect
+constraints and its cost quadrature.
+
+Every transcription of the direct engine is written in one form. On interval k of the scaled
+time tau in [0, 1] (length h = 1 / N), the state has values at the mesh nodes X_k, X_{k+1}
+(shared with the neighbours) and at the interval's own points ``tau_own`` (fractions of the
+interval); the controls and the dynamics F = tf f(x, u) / L_s live at the interval's control
+points ``tau_ctrl``: its own points, plus the two mesh nodes when ``node_controls`` (a node's
+control is then shared by the two intervals that meet there). The constraints of interval k are
+
+    A @ F_ctrl - E @ [X_k, X_own, X_{k+1}] / h = 0      (defects, in units of a derivative)
+    G @ [X_k, X_own, X_{k+1}] = 0                        (continuity, collocation only)
+
+and the cost (Eq. 17) is J = tf h sum_k sum_p w_p L(x_p, u_p) over the control points.
+
+* Legendre / Radau collocation of degree d (:class:`ocp.direct.collocation.Coefficients`): own points
+  the d collocation points, A = I, E = C, G = [-D, 1], w = B.
+* Trapezoidal: no own points, controls at the nodes, A = [1/2, 1/2], E = [-1, 1],
+  w = [1/2, 1/2]: x_{k+1} - x_k = h (f_k + f_{k+1}) / 2.
+* Hermite-Simpson, separated form (Betts, Practical Methods for Optimal Control, 2nd ed.,
+  Sec. 4.6.6): the midpoint state and control are variables, two rows per interval,
+  Simpson x_{k+1} - x_k = h (f_k + 4 f_m + f_{k+1}) / 6 and Hermite
+  x_m = (x_k + x_{k+1}) / 2 + h (f_k - f_{k+1}) / 8; w = [1, 4, 1] / 6 (Simpson's rule).
+
+Costates. With the Lagrangian f + nu^T g (CasADi's sign), stationarity in the control u_p is
+h w_p L_u + sum_rows nu_row A[row, p] f_u = 0 (summed over both intervals at a shared node), so
+
+    lambda_p = sum_rows nu_row A[row, p] / (h w_p)        (times J_s / L_s for the scaling)
+
+makes H_u = L_u + lambda . f_u = 0 hold exactly at every control point (Eq. 21 with H of
+Eq. 19). For collocation (A = I, w = B) this is the engine's lambda = nu / (h B_j) (Benson et
+al., J. Guid. Control Dyn. 29, 2006; Garg et al., Automatica 46, 2010); for the trapezoid it is
+the average of the two neighbouring defect multipliers over h (each is h times the costate at
+its interval's midpoint, Betts Sec. 4.11); for Hermite-Simpson the Simpson multiplier over h at
+a midpoint, and at a node the Simpson and Hermite multipliers of both neighbours.
+
+At the two end nodes of the schemes with node controls the estimate is taken instead from the
+multipliers of the boundary conditions x(0) = start, x(tf) = goal (lambda(0) = -nu_start,
+lambda(tf) = +nu_goal, the relation the warm start uses too): at the trapezoid's end nodes the
+control-stationarity estimate above is one multiplier over h, i.e. the costate at t = h/2, an
+O(h) error (measured 1.4e-2 at N = 8, halving with h), where the boundary multipliers are O(h^2)
+(3.0e-4, quartering). The trapezoid's end controls solve H_u = 0 with that midpoint costate, so
+they are themselves O(h) off, and H_chi with the better costate shows it there (an artifact of
+the trapezoid, not of the estimate). Measured (tests/test_transcriptions.py): order 2 for both
+node-control schemes in general (two-hills with its closed-form terrain: 2.0 and 1.9, where
+Hermite-Simpson's J and path are order 4): the Simpson multipliers satisfy a second-order
+discretisation of the adjoint equation. On zermelo-shear Hermite-Simpson's costates show order
+4, because there lambda is linear in t and the O(h^2) term, proportional to lambda'', vanishes.
+"""
+import numpy as np
+
+from ..options import check_choice
+from .collocation import MAX_DEGREE, MIN_DEGREE, SCHEMES, Coefficients
+
+TRANSCRIPTIONS = ("trapezoidal", "hermite-simpson") + SCHEMES  # SCHEMES: legendre, radau
+DEGREE_FREE = ("trapezoidal", "hermite-simpson")  # fixed stencils: no degree option
+
+
+# CasADi and SciPy are imported where the NLP is built, not at import: the command line reads
+# TRANSCRIPTIONS for its option checks without loading them
+def _sparse_dm(A):
+    import casadi as ca
+    import scipy.sparse as sp
+    return ca.DM(sp.csc_matrix(A))
+
+
+class Scheme:
+    """The per-interval data of one transcription (module docstring): ``tau_own`` (m,),
+    ``node_controls``, ``tau_ctrl`` (q,), ``A`` (rows, q), ``E`` (rows, m + 2), ``G`` (continuity
+    rows, m + 2) or None, ``w`` (q,), and the orders expected in J and in the path."""
+
+    def __init__(self, name, degree, tau_own, node_controls, A, E, G, w, order_J, order_path, coef=None):
+        self.name, self.degree, self.coef = name, degree, coef
+        self.tau_own = np.asarray(tau_own, float)
+        self.node_controls = bool(node_controls)
+        self.tau_ctrl = np.concatenate(([[0.0]] if node_controls else []) + [self.tau_own]
+                                       + ([[1.0]] if node_controls else []))
+        self.A, self.E = np.asarray(A, float), np.asarray(E, float)
+        self.G = None if G is None else np.asarray(G, float)
+        self.w = np.asarray(w, float)
+        self.order_J, self.order_path = order_J, order_path
+
+    @property
+    def m(self):
+        """Own state (and control) points per interval."""
+        return self.tau_own.size
+
+    @property
+    def q(self):
+        """Control points per interval (the own points and, with node controls, both nodes)."""
+        return self.tau_ctrl.size
+
+    # ------------------------------------------------------------------ one interval
+    def control_weights(self, s):
+        """Weights W (len(s), q) with u(s) = W @ u_ctrl: the Lagrange polynomial through the
+        interval's control points (degree q - 1; for collocation the degree d - 1 polynomial of
+        :meth:`Coefficients.control_weights`, extrapolating to s = 0; linear for the trapezoid,
+        quadratic for Hermite-Simpson, as Betts interpolates them)."""
+        if self.coef is not None:
+            return self.coef.control_weights(s)
+        s = np.atleast_1d(np.asarray(s, float))
+        W = np.ones((s.size, self.q))
+        for j, tj in enumerate(self.tau_ctrl):
+            for r, tr in enumerate(self.tau_ctrl):
+                if r != j:
+                    W[:, j] *= (s - tr) / (tj - tr)
+        return W
+
+    # ------------------------------------------------------------------ the whole mesh
+    def control_points(self, N):
+        """Time fractions (in [0, 1]) of the mesh's control points in the engine's order: the
+        N + 1 nodes first when ``node_controls``, then the own points interval by interval."""
+        h = 1.0 / N
+        own = ((np.arange(N)[:, None] + self.tau_own[None, :]) * h).ravel()
+        return np.concatenate([np.arange(N + 1) * h, own]) if self.node_controls else own
+
+    def interval_controls(self, N):
+        """Index array (N, q) into :meth:`control_points`: interval k's control points in time order."""
+        own = np.arange(N * self.m).reshape(N, self.m)
+        if not self.node_controls:
+            return own
+        k = np.arange(N)[:, None]
+        return np.hstack([k, N + 1 + own, k + 1])
+
+    def weights(self, N):
+        """Quadrature weight of each control point (:meth:`control_points` order), summed over
+        the intervals sharing it; J = tf h sum_p weights_p L_p."""
+        wg = np.zeros(self.control_points(N).size)
+        np.add.at(wg, self.interval_controls(N), np.broadcast_to(self.w, (N, self.q)))
+        return wg
+
+    def _global_A(self, N):
+        """Sparse (control points, N rows) matrix of the defect rows' F coefficients, columns
+        interval-major (column k * rows + a)."""
+        import scipy.sparse as sp
+        r = self.A.shape[0]
+        ic = self.interval_controls(N)
+        rows = np.concatenate([np.tile(ic[k], r) for k in range(N)])  # A row-major: row a, point p
+        cols = np.concatenate([np.repeat(k * r + np.arange(r), self.q) for k in range(N)])
+        vals = np.tile(self.A.ravel(), N)
+        return sp.csc_matrix((vals, (rows, cols)), shape=(ic.max() + 1 if ic.size else 0, N * r))
+
+    def defects(self, Xs, Xc, F_own, F_node, h):
+        """The defect and continuity blocks as CasADi expressions, a list of (name, (2, n))
+        in the NLP's order: ``Xs`` (2, N+1) node states, ``Xc`` (2, N m) own states, ``F_own``
+        (2, N m) and ``F_node`` (2, N+1) or None the scaled dynamics tf f / L_s."""
+        import casadi as ca
+        import scipy.sparse as sp
+        N = Xs.shape[1] - 1
+        if self.coef is not None:  # collocation: the engine's construction, unchanged
+            co, I_N = self.coef, sp.identity(N, format="csc")
+            C0 = _sparse_dm(sp.kron(I_N, co.C[0:1, :]))  # (N, N d): the interval-start term
+            Cc = _sparse_dm(sp.kron(I_N, co.C[1:, :]))  # (N d, N d): the collocation-state terms
+            D0, Dc = float(co.D[0]), _sparse_dm(sp.kron(I_N, co.D[1:, None]))  # (N d, N)
+            Xdot_poly = Xs[:, :N] @ C0 + Xc @ Cc  # = h dX/dtau at the collocation points
+            return [("coll", F_own - Xdot_poly / h),  # collocation of Eqs. (11)-(12) + (15)
+                    ("cont", Xs[:, 1:] - (Xs[:, :N] * D0 + Xc @ Dc))]  # continuity
+        F = ca.horzcat(F_node, F_own) if self.m else F_node
+        r, m = self.A.shape[0], self.m
+        # E on [X_k, X_own, X_{k+1}] as one sparse map from [nodes, own states] to the rows
+        rows_, cols_, vals_ = [], [], []
+        for k in range(N):
+            idx = [k] + [N + 1 + k * m + j for j in range(m)] + [k + 1]
+            for a in range(r):
+                for p, i in enumerate(idx):
+                    if self.E[a, p]:
+                        rows_.append(i)
+                        cols_.append(k * r + a)
+                        vals_.append(self.E[a, p])
+        Eg = sp.csc_matrix((vals_, (rows_, cols_)), shape=(N + 1 + N * m, N * r))
+        X = ca.horzcat(Xs, Xc) if m else Xs
+        return [("coll", F @ _sparse_dm(self._global_A(N)) - X @ _sparse_dm(Eg) / h)]
+
+    def costates(self, nu, N, J_s, L_s, nu_bc=None):
+        """lambda (2, control points) from the multipliers ``nu`` (2, N rows) of the "coll"
+        block of an NLP whose cost is scaled by ``J_s`` and states by ``L_s`` (module
+        docstring); with node controls, the two end nodes take theirs from ``nu_bc`` (4,), the
+        multipliers of x(0) = start and x(tf) = goal: lambda(0) = -nu_start, lambda(tf) = +nu_goal."""
+        if self.coef is not None:
+            return nu * J_s / (L_s * (1.0 / N) * np.tile(self.coef.B[1:], N)[None, :])
+        lam = (self._global_A(N) @ nu.T).T * J_s / (L_s * (1.0 / N) * self.weights(N)[None, :])
+        if nu_bc is not None:
+            lam[:, 0], lam[:, N] = -nu_bc[:2] * J_s / L_s, nu_bc[2:] * J_s / L_s
+        return lam
+
+    def multipliers(self, lam, N, scale):
+        """An estimate of the "coll" block's multipliers (2, N rows) from costates ``lam`` at
+        the control points (the inverse of :meth:`costates`, for warm starts): collocation
+        nu = h B lambda; trapezoid nu_k = h (lambda_k + lambda_{k+1}) / 2 (the midpoint
+        costate); Hermite-Simpson Simpson rows h lambda_m, Hermite rows 0 (their multipliers are
+        -(2/3) h^2 dlambda/dt at the midpoint: second order small); all times ``scale``
+        (L_s / J_s)."""
+        h = 1.0 / N
+        if self.coef is not None:
+            return lam * scale * h * np.tile(self.coef.B[1:], N)[None, :]
+        if self.name == "trapezoidal":
+            return scale * h * 0.5 * (lam[:, :N] + lam[:, 1:N + 1])
+        nu = np.zeros((2, 2 * N))
+        nu[:, 0::2] = scale * h * lam[:, N + 1:]  # Simpson rows: the midpoint costates
+        return nu
+
+
+def collocation_scheme(name, d):
+    """Legendre or Radau collocation of degree d (:class:`ocp.direct.collocation.Coefficients`)."""
+    co = Coefficients(name, d)
+    E = np.zeros((d, d + 2))
+    E[:, :d + 1] = co.C.T  # row j: sum_r C[r, j] X_r over the start and own points
+    G = np.zeros((1, d + 2))
+    G[0, :d + 1] = -co.D
+    G[0, -1] = 1.0  # X_{k+1} - sum_r D[r] X_r
+    order_J = 2 * d if name == "legendre" else 2 * d - 1
+    return Scheme(name, d, co.tau_c, False, np.eye(d), E, G, co.B[1:], order_J, d + 1, coef=co)
+
+
+def trapezoidal():
+    return Scheme("trapezoidal", None, [], True, [[0.5, 0.5]], [[-1.0, 1.0]], None, [0.5, 0.5], 2, 2)
+
+
+def hermite_simpson():
+    A = [[1 / 6, 4 / 6, 1 / 6], [1 / 8, 0.0, -1 / 8]]  # Simpson, Hermite
+    E = [[-1.0, 0.0, 1.0], [-0.5, 1.0, -0.5]]
+    return Scheme("hermite-simpson", None, [0.5], True, A, E, None, [1 / 6, 4 / 6, 1 / 6], 4, 4)
+
+
+def check_transcription(name, degree=None):
+    """ValueError naming what is wrong unless ``name`` is a transcription and, for collocation,
+    ``degree`` an integer in [MIN_DEGREE, MAX_DEGREE] (ignored for the fixed stencils)."""
+    check_choice(name, TRANSCRIPTIONS, "collocation")
+    if name not in DEGREE_FREE and (isinstance(degree, bool) or not isinstance(degree, (int, np.integer))
+                                     or not MIN_DEGREE <= int(degree) <= MAX_DEGREE):
+        raise ValueError(f"degree must be an integer in [{MIN_DEGREE}, {MAX_DEGREE}], got {degree!r}")
+
+
+def make_scheme(name, degree=3):
+    """The :class:`Scheme` of a transcription (``degree`` only for legendre and radau).
+
+    Orders expected on smooth problems (h = 1 / N) in J (a quadrature of the states) and in the
+    path at every node: trapezoidal 2 and 2; Hermite-Simpson 4 and 4 (Simpson's rule with the
+    Hermite midpoint is the 3-stage Lobatto IIIA method, order 4, and the midpoint state is the
+    cubic Hermite interpolant, also O(h^4)); Legendre of degree d: J 2d (superconvergence at
+    the mesh points), path d + 1 (the collocation polynomial between them: Hairer, Norsett &
+    Wanner, Solving ODEs I, Thm. II.7.10); Radau: J 2d - 1, path d + 1. Measured on
+    zermelo-shear (tests/test_transcriptions.py)."""
+    check_transcription(name, degree)
+    if name == "trapezoidal":
+        return trapezoidal()
+    if name == "hermite-simpson":
+        return hermite_simpson()
+    return collocation_scheme(name, int(degree))
+
+
+def theory_orders(name, degree=None):
+    """(order of J, order of the path) expected for a transcription (see :func:`make_scheme`)."""
+    s = make_scheme(name, degree if name not in DEGREE_FREE else None)
+    return s.order_J, s.order_path

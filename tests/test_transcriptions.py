@@ -1,0 +1,163 @@
+"""The four transcriptions of the direct engine against independent values: their convergence
+orders in J and in the path on the closed-form zermelo-shear case (Bryson & Ho Sec. 2.7, the
+oracle in compare/oracles.py), their costate estimates against the closed form and against the
+indirect engine's costates (Eqs. 23-24, exact to ~1e-12), and the KKT identity behind the
+estimates (H_chi = 0 at every control point)."""
+import math
+
+import numpy as np
+import pytest
+
+import oracles
+from ocp.case import load_case
+from ocp.direct import DirectProblem, solve_direct, straight_line_guess
+from ocp.direct.schemes import TRANSCRIPTIONS, make_scheme, theory_orders
+
+ORDER_TOL = 0.15  # |fitted - theory| allowed; measured within 0.03 on these meshes (below)
+H_CHI_ABS = 1e-9  # H_chi at the control points: zero by the KKT conditions to IPOPT's tolerance
+
+
+def zermelo_shear():
+    c = load_case("zermelo-shear")
+    return c, oracles.zermelo_shear(c.start, c.goal, c.vmax, float(c.wind_u(0.0, 1.0)))
+
+
+def zermelo_path(case, o, s):
+    """The closed-form path at time fractions s (Bryson & Ho: tan theta = tan theta0 - shear t,
+    H = 0 gives V sec theta + shear y = C; x from the integral in compare.oracles.zermelo_shear)."""
+    sh, V = float(case.wind_u(0.0, 1.0)), case.vmax
+    th0 = -o["chi0"]
+    th = np.arctan(np.tan(th0) - sh * s * o["tf"])
+    C = sh * case.start[1] + V / math.cos(th0)
+    G = lambda a: (V / 2) * (np.log(1 / np.cos(a) + np.tan(a)) - np.tan(a) / np.cos(a)) + C * np.tan(a)  # noqa: E731
+    return np.vstack([case.start[0] - (G(th) - G(th0)) / sh, (C - V / np.cos(th)) / sh])
+
+
+def zermelo_costates(case, o, s):
+    """x does not appear in H, so lambda_x is constant, -cos(theta0) / (V + shear y0 cos theta0)
+    (H = 0 at t = 0); H_theta = 0 gives lambda_y = lambda_x tan(theta) = lambda_x (tan theta0 -
+    shear t) (with chi = -theta, Eq. 12)."""
+    sh, th0 = float(case.wind_u(0.0, 1.0)), -o["chi0"]
+    lx = -math.cos(th0) / (case.vmax + sh * case.start[1] * math.cos(th0))
+    return np.vstack([np.full_like(s, lx), lx * (math.tan(th0) - sh * s * o["tf"])])
+
+
+def errors(case, o, sol):
+    """(J error, path error / diagonal, costate error) against the closed form at every node."""
+    s = sol.path["t"] / sol.tf
+    path = np.max(np.hypot(*(np.vstack([sol.path["x"], sol.path["y"]]) - zermelo_path(case, o, s))))
+    lam = np.vstack([sol.costates["lambda_x"], sol.costates["lambda_y"]])
+    lam_err = np.max(np.abs(lam - zermelo_costates(case, o, sol.costates["t"] / sol.tf)))
+    return abs(sol.J - o["J"]) / o["J"], path / case.diagonal, lam_err
+
+
+def fitted(Ns, e):
+    return -np.polyfit(np.log(Ns), np.log(e), 1)[0]
+
+
+# measured fitted orders (J, path) over these meshes: trapezoidal 1.96 / 1.98, hermite-simpson
+# 4.00 / 3.97, legendre d=2 4.00 / 2.98, radau d=2 3.00 / 2.98; errors above the rounding floors
+# (J 1e-12, path 1e-10) on every mesh listed
+@pytest.mark.parametrize("name, d, Ns", [
+    ("trapezoidal", None, (8, 16, 32, 64)), ("hermite-simpson", None, (4, 8, 16)),
+    ("legendre", 2, (4, 8, 16, 32)), ("radau", 2, (4, 8, 16, 32))])
+def test_orders_in_J_and_path_on_zermelo_shear(name, d, Ns):
+    c, o = zermelo_shear()
+    eJ, ep = [], []
+    for N in Ns:
+        s = DirectProblem(c, collocation=name, degree=d or 3, intervals=N).solve()
+        assert s.success, s.status
+        e = errors(c, o, s)
+        eJ.append(e[0])
+        ep.append(e[1])
+    thJ, thp = theory_orders(name, d)
+    assert abs(fitted(Ns, eJ) - thJ) < ORDER_TOL, (eJ, fitted(Ns, eJ))
+    assert abs(fitted(Ns, ep) - thp) < ORDER_TOL, (ep, fitted(Ns, ep))
+
+
+@pytest.mark.parametrize("name, Ns, order", [("trapezoidal", (8, 16, 32, 64), 2), ("hermite-simpson", (4, 8, 16), 4)])
+def test_costate_estimates_converge_to_the_closed_form(name, Ns, order):
+    """lambda from the defect multipliers (and, at the end nodes, the boundary multipliers;
+    ocp.direct.schemes): order 2 (trapezoid) and 4 (Hermite-Simpson) at every node against the
+    closed form (measured 1.98 and 4.0). Hermite-Simpson's 4 is particular to this case: here
+    lambda is linear in t, and the estimate's O(h^2) error term vanishes with lambda''; on a
+    curved costate it is order 2 (test_hermite_simpson_costates_are_second_order_in_general)."""
+    c, o = zermelo_shear()
+    e = [errors(c, o, DirectProblem(c, collocation=name, intervals=N).solve())[2] for N in Ns]
+    assert abs(fitted(Ns, e) - order) < ORDER_TOL, e
+
+
+@pytest.mark.parametrize("name", TRANSCRIPTIONS)
+def test_every_transcription_has_every_comparison_column(name):
+    """H_chi = 0 at every control point (the costate estimate is built so that the control's KKT
+    condition is Eq. 21), H = 0 (Eq. 22) to the discretisation error, the a posteriori defect,
+    and the JSON a result.json holds."""
+    c, o = zermelo_shear()
+    s = DirectProblem(c, collocation=name, intervals=16).solve()
+    assert s.success
+    inner = slice(1, -1) if name == "trapezoidal" else slice(None)  # its end controls are O(h) off
+    assert np.max(np.abs(s.h_chi[inner])) < H_CHI_ABS
+    assert s.hamiltonian_max_abs < 1e-4
+    assert s.costates["t"].size == s.hamiltonian.size == s.h_chichi.size == s.switching.size
+    assert np.all(np.isfinite(s.defect)) and s.defect.size == 16 and s.defect_max < 1e-3
+    assert s.defect_integration_error < 0.1 * s.defect_max
+    j = s.to_json()
+    for k in ("J", "tf", "path", "costates", "hamiltonian_max_abs", "defect_max", "collocation", "degree"):
+        assert k in j
+    assert j["collocation"] == name
+    assert (j["degree"] is None) == (make_scheme(name, 3).degree is None)
+
+
+@pytest.mark.parametrize("name", ["trapezoidal", "hermite-simpson"])
+def test_costates_against_the_indirect_engine(name):
+    """The multiplier costates against the indirect engine's (Eqs. 23-24 along the extremal)."""
+    from indirect.engine import solve_indirect
+    c, _ = zermelo_shear()
+    e = solve_indirect(c, fan=False, conjugate=False, bisection=False).extremals[0]
+    s = DirectProblem(c, collocation=name, intervals=32).solve()
+    ti = np.asarray(e.costates["t"]) / e.tf
+    for k in ("lambda_x", "lambda_y"):  # both are linear in t here: interpolation is exact
+        ref = np.interp(s.costates["t"] / s.tf, ti, np.asarray(e.costates[k]))
+        tol = 1e-4 if name == "trapezoidal" else 1e-9  # measured 2.0e-5 and 4.9e-11
+        assert np.max(np.abs(s.costates[k] - ref)) < tol
+
+
+def test_solve_direct_takes_every_transcription():
+    """The whole driver (multi-start, refinement to 1e-8, second order) on each new
+    transcription reaches the closed form."""
+    c, o = zermelo_shear()
+    for name in ("trapezoidal", "hermite-simpson"):
+        r = solve_direct(c, collocation=name, intervals=16, guesses=[straight_line_guess(c)])
+        s = r.solutions[0]
+        assert r.success and s.collocation == name
+        tol = 1e-7 if name == "trapezoidal" else 1e-10  # refine_tol 1e-8 on |dJ|/J; order 2 vs 4
+        assert abs(s.J - o["J"]) < tol * o["J"], (name, s.J - o["J"], s.intervals)
+        assert s.is_local_min
+
+
+def test_bad_transcription_and_degree_options():
+    c, _ = zermelo_shear()
+    with pytest.raises(ValueError, match="unknown collocation 'simpson'"):
+        DirectProblem(c, collocation="simpson")
+    with pytest.raises(ValueError, match="degree"):
+        DirectProblem(c, collocation="legendre", degree=9)
+    with pytest.raises(ValueError, match="refine_by"):
+        solve_direct(c, collocation="trapezoidal", refine_by="degree")
+
+
+@pytest.mark.slow
+def test_hermite_simpson_costates_are_second_order_in_general():
+    """On two-hills with its closed-form terrain (costates curved in t) the multiplier costates
+    converge at order 2 for both node-control schemes (measured 2.0 trapezoidal, 1.9 Hermite-
+    Simpson, whose J and path are order 4 here: 3.93), against the indirect engine's costates.
+    The Simpson multipliers satisfy a second-order discretisation of the adjoint equation (to
+    leading order sigma_k - sigma_{k-1} = h^2 lambda'(t_k), a central difference), so sigma / h
+    is the midpoint costate to O(h^2) only."""
+    from compare.study import Truth
+    c = load_case("two-hills", {"terrain.exact": True})
+    truth = Truth(c)
+    g = {k: np.asarray(truth.extremal.path[k]) for k in ("t", "x", "y", "chi")}
+    for name in ("trapezoidal", "hermite-simpson"):
+        Ns = (16, 32, 64)
+        e = [truth.errors(DirectProblem(c, collocation=name, intervals=N).solve(guess=g))["costate_error"] for N in Ns]
+        assert abs(fitted(Ns, e) - 2) < 0.2, (name, e)
