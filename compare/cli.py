@@ -11,7 +11,8 @@ import signal
 import sys
 
 from indirect.trajectory import HEADING_RATES
-from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE, SCHEMES
+from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
+from ocp.direct.schemes import TRANSCRIPTIONS
 from ocp.errors import CaseError
 
 from .engines import ENGINES, check_engines
@@ -259,6 +260,26 @@ def cmd_sweep(args):
     return EXIT_DISAGREE if bad else EXIT_OK
 
 
+def cmd_study(args):
+    from ocp.case import load_case
+    from .study import DEFAULT_DEGREES, DEFAULT_INTERVALS, check_options, parse_list, run_study, write_study
+    opts = check_options(  # bad input before anything runs
+        parse_list(args.transcriptions, "--transcriptions") if args.transcriptions else list(TRANSCRIPTIONS),
+        parse_list(args.degrees, "--degrees", int) if args.degrees else list(DEFAULT_DEGREES),
+        parse_list(args.intervals, "--intervals", int) if args.intervals else list(DEFAULT_INTERVALS))
+    case = load_case(args.case)
+    out = _output_dir(args.out)
+    study = run_study(case, *opts, progress=sys.stderr)
+    write_study(study, out)
+    for o in study["orders"]:
+        d = "" if o["degree"] is None else f" d={o['degree']}"
+        fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+        sys.stderr.write(f"  {o['transcription']}{d}: J order {fmt(o['J_order'])} (theory {o['J_theory']}), "
+                         f"path order {fmt(o['path_order'])} (theory {o['path_theory']})\n")
+    print(f"study: {out / 'study.md'}")
+    return EXIT_OK
+
+
 def cmd_check(args):
     from ocp.case import case_hash, load_case
     from .check import check, preflight
@@ -286,7 +307,8 @@ def cmd_check(args):
 
 DEMO_CASES = ("two-hills", "two-hills-k0")
 COMMANDS = {"validate": cmd_validate, "cases": cmd_cases, "run": cmd_run, "demo": cmd_demo,
-            "report": cmd_report, "bench": cmd_bench, "sweep": cmd_sweep, "check": cmd_check}
+            "report": cmd_report, "bench": cmd_bench, "sweep": cmd_sweep, "check": cmd_check,
+            "study": cmd_study}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -340,9 +362,10 @@ def build_parser():
     r.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct")
     r.add_argument("--heading-rate", default="exact", choices=HEADING_RATES,
                    help="indirect engine's chi_dot: the exact law or Eq. (25) as printed")
-    r.add_argument("--collocation", choices=SCHEMES, help="direct engine (default: legendre)")
+    r.add_argument("--collocation", choices=list(TRANSCRIPTIONS),
+                   help="direct engine: the transcription (default: legendre)")
     r.add_argument("--degree", type=_int_in(MIN_DEGREE, MAX_DEGREE),
-                   help="direct engine: collocation degree (default: 3)")
+                   help="direct engine: collocation degree, legendre and radau only (default: 3)")
     r.add_argument("--intervals", type=_int_in(1), help="direct engine: intervals of the first mesh (default: 50)")
     r.add_argument("--speed-control", action="store_true", help="direct engine: V in [vmin, vmax] as a second control")
     r.add_argument("--time-limit", type=_positive_seconds, metavar="SECONDS",
@@ -383,6 +406,16 @@ def build_parser():
     s.add_argument("--no-retry", action="store_true", help="on a rerun, keep failed and timed-out jobs as they are")
     s.add_argument("--threaded-workers", action="store_true",
                    help="let each of several workers use every core (default: one BLAS/kernel thread each)")
+    st = add("study", "accuracy against cost of the direct transcriptions and the indirect integrators, "
+                      "against the indirect truth: study.json, study.md and figures")
+    st.add_argument("case", metavar="CASE", help=CASE_HELP)
+    st.add_argument("--out", required=True, metavar="DIR",
+                    help="output folder (created if missing) for study.json, study.md and the PNGs")
+    st.add_argument("--transcriptions", metavar="LIST",
+                    help=f"comma list from {', '.join(TRANSCRIPTIONS)} (default: all)")
+    st.add_argument("--degrees", metavar="LIST", help="comma list of collocation degrees for legendre and "
+                                                       f"radau, in [{MIN_DEGREE}, {MAX_DEGREE}] (default: 3)")
+    st.add_argument("--intervals", metavar="LIST", help="comma list of N >= 1 (default: 8,16,32,64,128)")
     c = add("check", "compare runs against a stored baseline; exit 3 on a regression")
     c.add_argument("cases", nargs="+", metavar="CASE", help=CASE_HELP)
     c.add_argument("--baseline", required=True, metavar="FILE", help="the baseline JSON file")

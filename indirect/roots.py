@@ -16,6 +16,8 @@ from scipy.optimize import brentq
 
 from ocp import paper
 
+from .trajectory import DEFAULT_RTOL
+
 MISS_TOL = 1e-10  # length units: |miss| below which chi(0) hits the goal (the issue's target)
 CHI_XTOL = 1e-15  # rad: Brent's bracket-width tolerance (below it the miss is rounding noise)
 # rad: bracket width at which the scan scheme's Brent stops; its root only seeds the refinement
@@ -48,11 +50,13 @@ def approach_of(traj, approach=0):
     return traj.approaches[approach] if len(traj.approaches) > approach else None
 
 
-def miss_function(shooter, scheme, steps, t_max=None, approach=0):
+def miss_function(shooter, scheme, steps, t_max=None, approach=0, rtol=DEFAULT_RTOL):
     """chi0 -> (miss, Trajectory) at the ``approach``-th closest approach (0: the first), where
-    the run stops (so the Trajectory ends there); NaN miss if the run has no such approach."""
+    the run stops (so the Trajectory ends there); NaN miss if the run has no such approach.
+    ``rtol``: the adaptive scheme's relative tolerance (its absolute one is the shooters')."""
     def f(chi0):
-        tr = shooter.shoot(float(chi0), scheme=scheme, steps=steps, stop_after=approach + 1, t_max=t_max)
+        tr = shooter.shoot(float(chi0), scheme=scheme, steps=steps, stop_after=approach + 1, t_max=t_max,
+                           rtol=rtol)
         a = approach_of(tr, approach)
         return (a.miss if a is not None else math.nan), tr
     return f
@@ -161,10 +165,11 @@ def secant_batch(shooter, chi0s, slopes, approaches, scheme="adaptive", steps=10
 
 
 def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0,
-          xtol=CHI_XTOL):
+          xtol=CHI_XTOL, rtol=DEFAULT_RTOL):
     """Brent's method on the miss in [lo, hi] (rad) to |miss| < ``miss_tol`` (length units),
-    stopping early below ``BRENT_EARLY * miss_tol`` or at a bracket width ``xtol`` (rad)."""
-    f = miss_function(shooter, scheme, steps, t_max, approach)
+    stopping early below ``BRENT_EARLY * miss_tol`` or at a bracket width ``xtol`` (rad);
+    ``rtol`` is the adaptive scheme's relative tolerance."""
+    f = miss_function(shooter, scheme, steps, t_max, approach, rtol)
     count = [0]
     last = {}
 
