@@ -44,10 +44,14 @@ def _runner(name):
     return obj
 
 
+# The method axes a sweep spec may set under [options] (run_case's options), in summary order
+METHOD_AXES = ("collocation", "degree", "intervals", "heading_rate", "scheme")
+
+
 def job_row(job, **fields):
     """A row of ``sweep.jsonl`` for ``job`` (its identifying fields) with ``fields`` added."""
     return {"key": job["key"], "label": job["label"], "case": job["case"], "K": job["K"],
-            "goal": job["goal"], "swept": job["swept"], **fields}
+            "goal": job["goal"], "swept": job["swept"], "method": job.get("method") or {}, **fields}
 
 
 class Job:

@@ -11,16 +11,22 @@ A sweep spec is a TOML file::
     [options]
     engines = ["indirect", "direct"]   # default both
     time_limit = 300                   # seconds per job (default 600)
+    collocation = ["trapezoidal", "legendre"]   # method axes: a value or a list each
+    degree = [2, 3]                    # (collocation degree; dropped for trapezoidal and
+    intervals = 50                     #  hermite-simpson, which have none), the direct engine's
+    heading_rate = "exact"             # first mesh, the indirect engine's law and its
+    scheme = ["adaptive", "kutta-merson"]       # refinement scheme
 
-Every job (case x K x goal) is loaded and validated before any runs (a bad one is a CaseError
-naming the job and the field), and is keyed by the hash of its normalised case
+Every job (case x K x goal x every method axis) is loaded and validated before any runs (a bad
+one is a CaseError naming the job and the field), and is keyed by the hash of its normalised case
 (:func:`ocp.case.case_hash`, lattice values included) and of the options that change its result
-(the engines). Each job runs in its own child process (:mod:`compare.jobs`); its row is appended
+(the engines and the method axes it sets). Each job runs in its own child process (:mod:`compare.jobs`); its row is appended
 to ``DIR/sweep.jsonl`` as soon as it ends (``status``: ``"done"``, ``"error"`` with the message,
 ``"timeout"`` or ``"crashed"`` with the exit code) and its ``result.json`` is kept in
 ``DIR/jobs/KEY/``. A rerun skips the jobs whose latest row for the same key is ``"done"``,
 retries the failed and timed-out ones (unless ``retry=False``), and runs edited jobs afresh
-(their key changed). ``DIR/summary.md`` and ``DIR/summary.png`` show the spec's current jobs.
+(their key changed). ``DIR/summary.md`` (the method axes as columns), ``DIR/summary.csv`` (one row per job, for pandas
+or a spreadsheet) and ``DIR/summary.png`` show the spec's current jobs.
 """
 import hashlib
 import itertools
@@ -39,7 +45,8 @@ from ocp.options import check_choice, check_options
 from . import jobs as jobmod
 
 SPEC_KEYS = {"cases", "K", "goals", "goal_grid", "options"}
-OPTION_KEYS = {"engines", "time_limit"}
+METHOD_AXES = jobmod.METHOD_AXES  # collocation, degree, intervals, heading_rate, scheme
+OPTION_KEYS = {"engines", "time_limit", *METHOD_AXES}
 DEFAULT_TIME_LIMIT = 600.0  # seconds per job
 EXECUTORS = ("process", "dask")
 DASK_CONNECT_TIMEOUT = 10.0  # seconds to reach a Dask scheduler before it is called unreachable
@@ -118,13 +125,55 @@ def _options(spec):
     tl = opts.get("time_limit", DEFAULT_TIME_LIMIT)
     if not _is_num(tl) or not (0 < tl < float("inf")):
         raise CaseError("sweep.options.time_limit", "must be a positive number of seconds")
-    return {"engines": sorted(set(engines), key=["indirect", "direct"].index), "time_limit": float(tl)}
+    return {"engines": sorted(set(engines), key=["indirect", "direct"].index), "time_limit": float(tl),
+            "methods": {a: _method_axis(a, opts[a]) for a in METHOD_AXES if a in opts}}
 
 
-def job_key(case, engines):
-    """The key of a job: the hash of its normalised case and of the options that change its result."""
+def _method_axis(axis, value):
+    """A method axis of ``[options]`` as a non-empty list of checked values (CaseError naming it)."""
+    from indirect.trajectory import HEADING_RATES, SCHEMES
+    from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
+    from ocp.direct.schemes import TRANSCRIPTIONS
+    values = value if isinstance(value, list) else [value]
+    where = f"sweep.options.{axis}"
+    if not values:
+        raise CaseError(where, "must be a value or a non-empty list")
+    names = {"collocation": TRANSCRIPTIONS, "heading_rate": HEADING_RATES, "scheme": SCHEMES}
+    for v in values:
+        if axis in names and v not in names[axis]:
+            raise CaseError(where, f"unknown value {v!r} (one of {', '.join(names[axis])})")
+        if axis in ("degree", "intervals"):
+            lo, hi = (MIN_DEGREE, MAX_DEGREE) if axis == "degree" else (1, None)
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
+                raise CaseError(where, f"must be integers {'in [%d, %d]' % (lo, hi) if hi else '>= 1'}, got {v!r}")
+    return values
+
+
+def _method(method):
+    """A job's method axes, the degree dropped where the collocation has none."""
+    from ocp.direct.schemes import DEGREE_FREE
+    if method.get("collocation") in DEGREE_FREE:
+        method.pop("degree", None)
+    return method
+
+
+def run_options(method):
+    """run_case keyword arguments of a job's method axes."""
+    method = method or {}
+    out = {"direct_options": {k: method[k] for k in ("collocation", "degree", "intervals") if k in method}}
+    if "heading_rate" in method:
+        out["heading_rate"] = method["heading_rate"]
+    if "scheme" in method:
+        out["indirect_options"] = {"scheme": method["scheme"]}
+    return out
+
+
+def job_key(case, engines, method=None):
+    """The key of a job: the hash of its normalised case and of the options that change its result
+    (the engines, and the method axes when the spec sets any)."""
     from ocp.case import case_hash
-    text = json.dumps({"case": case_hash(case), "engines": list(engines)}, sort_keys=True)
+    what = {"case": case_hash(case), "engines": list(engines), **({"method": method} if method else {})}
+    text = json.dumps(what, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:KEY_HEX]
 
 
@@ -139,7 +188,9 @@ def load_spec(path):
     refs, Ks, goals = _spec_axes(spec, path)
     opts = _options(spec)
     jobs, seen = [], set()
-    for ref, K, goal in itertools.product(refs, Ks, goals):
+    axes = opts["methods"]
+    for ref, K, goal, *values in itertools.product(refs, Ks, goals, *axes.values()):
+        method = _method(dict(zip(axes, values)))
         changes, label = {}, Path(ref).stem
         if K is not None:
             changes["K"] = float(K)
@@ -147,13 +198,15 @@ def load_spec(path):
         if goal is not None:
             changes["goal"] = list(goal)
             label += f" goal=[{_num(goal[0])}, {_num(goal[1])}]"
+        label += "".join(f" {a}={v}" for a, v in method.items())
         case = load_case(ref, changes, source=f"sweep job {label}")
-        key = job_key(case, opts["engines"])
+        key = job_key(case, opts["engines"], method)
         if key in seen:  # the same problem twice (e.g. K swept to the case's own value): run once
             continue
         seen.add(key)
         jobs.append({"key": key, "label": label, "case": ref, "changes": changes, "K": case.K,
-                     "goal": list(case.goal), "swept": {"K": K is not None, "goal": goal is not None}})
+                     "goal": list(case.goal), "swept": {"K": K is not None, "goal": goal is not None},
+                     "method": method})
     return jobs, opts
 
 
@@ -165,7 +218,7 @@ def run_job(job, engines, out_dir):
     from .summary import summarize
     t0 = time.perf_counter()
     case = load_case(job["case"], job["changes"], source=f"sweep job {job['label']}")
-    result = run_case(case, engines=engines, out_dir=out_dir, report=False)
+    result = run_case(case, engines=engines, out_dir=out_dir, report=False, **run_options(job.get("method")))
     return jobmod.job_row(job, status="done", verdict=result.get("verdict"), summary=summarize(result),
                           seconds=round(time.perf_counter() - t0, 3))
 

@@ -1,9 +1,12 @@
-"""A sweep's ``summary.md`` (a table of the spec's current jobs) and ``summary.png`` (verdicts over
-the goals, one panel per K)."""
+"""A sweep's ``summary.md`` (a table of the spec's current jobs, the method axes as columns),
+``summary.csv`` (the same rows, one per job) and ``summary.png`` (verdicts over the goals, one
+panel per K)."""
 import io
 from pathlib import Path
 
 import numpy as np
+
+from .jobs import METHOD_AXES
 
 COLOURS = {"agree": "tab:green", "disagree": "tab:red", "timeout": "tab:orange",
            "error": "tab:gray", "crashed": "black", "done": "tab:blue", "interrupted": "tab:purple"}
@@ -20,26 +23,58 @@ def _fmt(v):
     return "" if v is None else f"{v:.8g}"
 
 
+def _best_J(row, engine):
+    return min((e["J"] for e in (row.get("summary") or {}).get(engine, [])), default=None)
+
+
+def _axes(rows):
+    return [a for a in METHOD_AXES if any(a in (r.get("method") or {}) for r in rows)]
+
+
+def summary_csv(rows):
+    """One CSV row per job (columns :data:`CSV_COLUMNS`, empty where a value does not apply),
+    sorted by label; floats with 17 significant digits (they read back exactly)."""
+    import csv
+    columns = ("key", "label", "case", "K", "goal_x", "goal_y", *METHOD_AXES, "status", "verdict",
+               "best_J_indirect", "best_J_direct", "extremals", "direct_minima", "seconds", "message")
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in sorted(rows, key=lambda r: r.get("label", r["key"])):
+        m, s, g = r.get("method") or {}, r.get("summary") or {}, r.get("goal") or [None, None]
+        vals = {"key": r["key"], "label": r.get("label"), "case": Path(r["case"]).stem, "K": r.get("K"),
+                "goal_x": g[0], "goal_y": g[1], **{a: m.get(a) for a in METHOD_AXES}, "status": r["status"],
+                "verdict": r.get("verdict"), "best_J_indirect": _best_J(r, "indirect"),
+                "best_J_direct": _best_J(r, "direct"),
+                "extremals": len(s["indirect"]) if "indirect" in s else None,
+                "direct_minima": len(s["direct"]) if "direct" in s else None,
+                "seconds": r.get("seconds"), "message": r.get("message")}
+        w.writerow(["" if vals[c] is None else (f"{vals[c]:.17g}" if isinstance(vals[c], float) else vals[c])
+                    for c in columns])
+    return buf.getvalue()
+
+
 def write_summary(rows, out_dir):
     """``rows``: the latest row of each current job. K and goal are the job's effective values
     (the case's own when the spec does not sweep them)."""
     from ocp.io import atomic_write_bytes, atomic_write_text
     labels = sorted({label(r) for r in rows})
+    axes = _axes(rows)
     lines = ["# Sweep summary", "", f"{len(rows)} jobs: " + ", ".join(
         f"{sum(1 for r in rows if label(r) == lab)} {lab}" for lab in labels), "",
-        "| job | case | K | goal | status | verdict | best J (indirect) | best J (direct) | s |",
-        "|---|---|---|---|---|---|---|---|---|"]
+        "| job | case | K | goal | " + "".join(f"{a} | " for a in axes)
+        + "status | verdict | best J (indirect) | best J (direct) | s |",
+        "|---|---|---|---|" + "---|" * len(axes) + "---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: r.get("label", r["key"])):
-        s = r.get("summary") or {}
-        bi = min((e["J"] for e in s.get("indirect", [])), default=None)
-        bd = min((e["J"] for e in s.get("direct", [])), default=None)
-        goal = r.get("goal")
+        goal, m = r.get("goal"), r.get("method") or {}
         lines.append(f"| [{r['key']}](jobs/{r['key']}/) | {Path(r['case']).stem} | {r.get('K', '')} | "
-                     f"{goal if goal else ''} | {r['status']} | {r.get('verdict') or ''} | "
-                     f"{_fmt(bi)} | {_fmt(bd)} | {r.get('seconds', '')} |")
+                     f"{goal if goal else ''} | " + "".join(f"{m.get(a, '')} | " for a in axes)
+                     + f"{r['status']} | {r.get('verdict') or ''} | "
+                     f"{_fmt(_best_J(r, 'indirect'))} | {_fmt(_best_J(r, 'direct'))} | {r.get('seconds', '')} |")
         if r["status"] != "done":
-            lines.append(f"|  |  |  |  | {r.get('message', '')} |  |  |  |  |")
+            lines.append("|  |  |  |  | " + "|  " * len(axes) + f"| {r.get('message', '')} |  |  |  |  |")
     atomic_write_text(Path(out_dir) / "summary.md", "\n".join(lines) + "\n")
+    atomic_write_text(Path(out_dir) / "summary.csv", summary_csv(rows))
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
