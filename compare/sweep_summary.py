@@ -32,8 +32,8 @@ def _axes(rows):
 
 
 def summary_csv(rows):
-    """One CSV row per job (columns :data:`CSV_COLUMNS`, empty where a value does not apply),
-    sorted by label; floats with 17 significant digits (they read back exactly)."""
+    """One CSV row per job (the columns below, empty where a value does not apply),
+    sorted by label; floats as Python's shortest repr (they read back exactly)."""
     import csv
     columns = ("key", "label", "case", "K", "goal_x", "goal_y", *METHOD_AXES, "status", "verdict",
                "best_J_indirect", "best_J_direct", "extremals", "direct_minima", "seconds", "message")
@@ -49,7 +49,7 @@ def summary_csv(rows):
                 "extremals": len(s["indirect"]) if "indirect" in s else None,
                 "direct_minima": len(s["direct"]) if "direct" in s else None,
                 "seconds": r.get("seconds"), "message": r.get("message")}
-        w.writerow(["" if vals[c] is None else (f"{vals[c]:.17g}" if isinstance(vals[c], float) else vals[c])
+        w.writerow(["" if vals[c] is None else (repr(float(vals[c])) if isinstance(vals[c], float) else vals[c])
                     for c in columns])
     return buf.getvalue()
 
