@@ -13,7 +13,8 @@ from ocp.case import load_case
 from ocp.direct import DirectProblem, solve_direct, straight_line_guess
 from ocp.direct.schemes import TRANSCRIPTIONS, make_scheme, theory_orders
 
-ORDER_TOL = 0.15  # |fitted - theory| allowed; measured within 0.03 on these meshes (below)
+ORDER_TOL = 0.15  # |fitted - theory| allowed; measured within 0.05 on these meshes (below): the
+#   pre-asymptotic error terms, a third of the tolerance
 H_CHI_ABS = 1e-9  # H_chi at the control points: zero by the KKT conditions to IPOPT's tolerance
 
 
@@ -55,8 +56,8 @@ def fitted(Ns, e):
     return -np.polyfit(np.log(Ns), np.log(e), 1)[0]
 
 
-# measured fitted orders (J, path) over these meshes: trapezoidal 1.96 / 1.98, hermite-simpson
-# 4.00 / 3.97, legendre d=2 4.00 / 2.98, radau d=2 3.00 / 2.98; errors above the rounding floors
+# measured fitted orders (J, path) over these meshes: trapezoidal 1.96 / 1.97, hermite-simpson
+# 4.00 / 3.96, legendre d=2 4.00 / 2.97, radau d=2 3.00 / 2.97; errors above the rounding floors
 # (J 1e-12, path 1e-10) on every mesh listed
 @pytest.mark.parametrize("name, d, Ns", [
     ("trapezoidal", None, (8, 16, 32, 64)), ("hermite-simpson", None, (4, 8, 16)),
@@ -79,7 +80,7 @@ def test_orders_in_J_and_path_on_zermelo_shear(name, d, Ns):
 def test_costate_estimates_converge_to_the_closed_form(name, Ns, order):
     """lambda from the defect multipliers (and, at the end nodes, the boundary multipliers;
     ocp.direct.schemes): order 2 (trapezoid) and 4 (Hermite-Simpson) at every node against the
-    closed form (measured 1.98 and 4.0). Hermite-Simpson's 4 is particular to this case: here
+    closed form (measured 1.96 and 3.97). Hermite-Simpson's 4 is particular to this case: here
     lambda is linear in t, and the estimate's O(h^2) error term vanishes with lambda''; on a
     curved costate it is order 2 (test_hermite_simpson_costates_are_second_order_in_general)."""
     c, o = zermelo_shear()
