@@ -18,7 +18,7 @@ elsewhere it is kept, marked ``same_minimum = false`` and left out of the fits. 
     costate_error = max |lambda - lambda*| / max |lambda*| (at equal t / tf),
 
 and the fitted order of an error is the least-squares slope of -log(error) against log(N) over
-the rows above the error's rounding floor (:data:`FLOORS`). The indirect side: the truth's
+the rows above the error's floor (:func:`floors_for`: rounding, or the truth's own error). The indirect side: the truth's
 extremal refined by Brent from its scan bracket with Kutta-Merson at fixed steps and with the
 adaptive scheme at several tolerances (J error against shots and time).
 """
@@ -44,6 +44,19 @@ TIME_REPEATS = 3  # each timed solve is repeated (bitwise the same result) and t
 # tolerance 1e-12 of the extent, amplified by the path's sensitivity), costate_error about
 # 6.7e-12 N (lambda = nu / (h w): the multipliers' rounding divided by h).
 FLOORS = {"J_error": 1e-12, "path_error": 1e-10, "costate_error_per_interval": 3e-11}
+TRUTH_FLOOR_FACTOR = 10  # ... and errors below this many times the truth's own measured error
+#   (truth.checks: J re-solved at rtol 1e-14, the path at twice the steps) stay out too
+
+
+def floors_for(truth_checks):
+    """The study's floors: :data:`FLOORS`, raised to TRUTH_FLOOR_FACTOR times the truth's own
+    error where that is larger (on a spline terrain its path is good to ~5e-10, not 1e-14)."""
+    J_truth = max(v for v in (truth_checks.get("J_rel_change_at_rtol_1e-14"), truth_checks.get("J_fine_path_rel"),
+                              0.0) if v is not None and math.isfinite(v))
+    path_truth = truth_checks.get("path_change_at_2x_steps") or 0.0
+    return {"J_error": max(FLOORS["J_error"], TRUTH_FLOOR_FACTOR * J_truth),
+            "path_error": max(FLOORS["path_error"], TRUTH_FLOOR_FACTOR * path_truth),
+            "costate_error_per_interval": FLOORS["costate_error_per_interval"]}
 MIN_FIT_POINTS = 2  # a fitted order needs at least this many rows above the floor
 
 
@@ -252,37 +265,39 @@ def fit_order(N, err, floor):
     return float(p), [int(N[keep].min()), int(N[keep].max())], int(keep.sum())
 
 
-def orders(rows):
+def orders(rows, floors=None):
     """Fitted J, path and costate orders per (transcription, degree), beside theory, from the
-    rows on the truth's minimum only."""
+    rows on the truth's minimum only, above ``floors`` (default :data:`FLOORS`)."""
+    fl = FLOORS if floors is None else floors
     from ocp.direct.schemes import theory_orders
     out = []
     keys = list(dict.fromkeys((r["transcription"], r["degree"]) for r in rows))
     for t, d in keys:
         sel = [r for r in rows if (r["transcription"], r["degree"]) == (t, d) and r["success"] and r["same_minimum"]]
         N = [r["intervals"] for r in sel]
-        pJ, rJ, nJ = fit_order(N, [r["J_error"] for r in sel], FLOORS["J_error"])
-        pp, rp, npth = fit_order(N, [r["path_error"] for r in sel], FLOORS["path_error"])
+        pJ, rJ, nJ = fit_order(N, [r["J_error"] for r in sel], fl["J_error"])
+        pp, rp, npth = fit_order(N, [r["path_error"] for r in sel], fl["path_error"])
         pc, rc, nc = fit_order(N, [r["costate_error"] for r in sel],
-                               [FLOORS["costate_error_per_interval"] * n for n in N])
+                               [fl["costate_error_per_interval"] * n for n in N])
         thJ, thp = theory_orders(t, d)
         excluded = sum(1 for r in rows if (r["transcription"], r["degree"]) == (t, d) and not (
             r["success"] and r["same_minimum"]))
         out.append({"transcription": t, "degree": d, "J_order": pJ, "J_theory": thJ, "J_N_range": rJ,
-                    "J_points": nJ, "J_floor": FLOORS["J_error"], "path_order": pp, "path_theory": thp,
-                    "path_N_range": rp, "path_points": npth, "path_floor": FLOORS["path_error"],
+                    "J_points": nJ, "J_floor": fl["J_error"], "path_order": pp, "path_theory": thp,
+                    "path_N_range": rp, "path_points": npth, "path_floor": fl["path_error"],
                     "costate_order": pc, "costate_N_range": rc,
-                    "costate_floor_per_interval": FLOORS["costate_error_per_interval"],
+                    "costate_floor_per_interval": fl["costate_error_per_interval"],
                     "rows_excluded": excluded})
     return out
 
 
-def indirect_order(rows):
+def indirect_order(rows, floors=None):
     """Kutta-Merson's fitted order of J_error in the steps (theory 4: Merson's method)."""
+    fl = FLOORS if floors is None else floors
     sel = [r for r in rows if r["scheme"] == "kutta-merson" and r["success"]]
-    p, rng, n = fit_order([r["steps"] for r in sel], [r["J_error"] for r in sel], FLOORS["J_error"])
+    p, rng, n = fit_order([r["steps"] for r in sel], [r["J_error"] for r in sel], fl["J_error"])
     return {"scheme": "kutta-merson", "J_order": p, "J_theory": 4, "steps_range": rng, "points": n,
-            "floor": FLOORS["J_error"]}
+            "floor": fl["J_error"]}
 
 
 # ------------------------------------------------------------------------------ the study
@@ -307,15 +322,17 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=DEFA
     say("  indirect integrators ...")
     ind = indirect_rows(truth)
     splines = [S for S in (case.F, case.M) if S.kind == "spline"]
+    knots = min((float(np.min(np.diff(np.unique(k)))) for S in splines for k in (S.tx, S.ty)), default=None)
+    floors = floors_for(truth.checks)
     return {"schema_version": FORMAT_VERSION, "case": case.to_dict(), "provenance": provenance(),
             "options": {"transcriptions": list(transcriptions), "degrees": list(degrees),
                         "intervals": list(intervals), "guess": "given path" if guess is not None else
                         "straight line, else the truth's path", "time_repeats": TIME_REPEATS,
                         "match_path": DEFAULT.match_path, "solver": "ipopt"},
-            "floors": dict(FLOORS), "truth": truth.to_json(),
-            "terrain": {"spline": bool(splines), "knot_spacing": min(
-                (float(np.min(np.diff(np.unique(np.concatenate([S.tx, S.ty]))))) for S in splines), default=None)}, "rows": rows, "orders": orders(rows),
-            "indirect": {"rows": ind, "order": indirect_order(ind), "bracket": list(truth.bracket),
+            "floors": floors, "truth": truth.to_json(),
+            "terrain": {"spline": bool(splines), "knot_spacing": knots},
+            "rows": rows, "orders": orders(rows, floors),
+            "indirect": {"rows": ind, "order": indirect_order(ind, floors), "bracket": list(truth.bracket),
                          "km_steps": list(KM_STEPS), "adaptive_rtols": list(ADAPTIVE_RTOLS)},
             "seconds": time.perf_counter() - t0}
 

@@ -180,8 +180,9 @@ def write_markdown(study, out_dir):
     fl = study["floors"]
     L += ["", "## Orders", "",
           "Least-squares slopes of -log(error) against log(N) over the rows on the truth's minimum whose "
-          f"error is above its rounding floor (J error {fl['J_error']:g}, path error {fl['path_error']:g}, "
-          f"costate error {fl['costate_error_per_interval']:g} N: the multipliers' rounding is divided by h). "
+          f"error is above its floor (J error {fl['J_error']:.2g}, path error {fl['path_error']:.2g}: the "
+          "solvers' rounding, or ten times the truth's own error where that is larger; costate error "
+          f"{fl['costate_error_per_interval']:g} N: the multipliers' rounding is divided by h). "
           "Theory (h = 1/N): trapezoidal 2 and 2; Hermite-Simpson 4 and 4; Legendre degree d: J 2d, path d + 1; "
           "Radau: J 2d - 1, path d + 1 (the path error is taken at every node, where the collocation "
           "polynomial between mesh points is order d + 1).", "",
