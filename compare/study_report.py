@@ -194,8 +194,9 @@ def write_markdown(study, out_dir):
                  f"{_fmt(o['J_order'], '.2f')} | {o['J_theory']} | {rng(o['J_N_range'])} | "
                  f"{_fmt(o['path_order'], '.2f')} | {o['path_theory']} | {rng(o['path_N_range'])} | "
                  f"{_fmt(o['costate_order'], '.2f')} | {rng(o['costate_N_range'])} | {o['rows_excluded']} |")
-    L += ["", "A '-' order: fewer than two rows above the floor (the transcription is at rounding level on "
-          "every mesh of this study)."]
+    if any(o[k] is None for o in study["orders"] for k in ("J_order", "path_order")):
+        L += ["", "A '-' order: fewer than two rows above the floor (the transcription is at its floor on "
+              "nearly every mesh of this study)."]
     ter = study.get("terrain") or {}
     if ter.get("spline"):
         L += ["", f"**This case's terrain is a bicubic spline** (knots {ter['knot_spacing']:.3g} apart at the "
