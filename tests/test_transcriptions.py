@@ -162,3 +162,26 @@ def test_hermite_simpson_costates_are_second_order_in_general():
         Ns = (16, 32, 64)
         e = [truth.errors(DirectProblem(c, collocation=name, intervals=N).solve(guess=g))["costate_error"] for N in Ns]
         assert abs(fitted(Ns, e) - 2) < 0.2, (name, e)
+
+
+@pytest.mark.parametrize("name", TRANSCRIPTIONS)
+@pytest.mark.parametrize("speed_control", [False, True])
+def test_linear_structure_reproduces_the_nlp(name, speed_control):
+    """Scheme.linear_structure, the transcription as constant data (g = G w + E vec(q_v),
+    f = c . q_L with the model q at each control point), equals the NLP the engine builds, at a
+    random point: g to 2.2e-14 (rows of size 1/h), f to 4.4e-16 measured."""
+    import casadi as ca
+    c = load_case("two-hills")
+    P = DirectProblem(c, collocation=name, intervals=7, speed_control=speed_control)
+    G, E, cq, index, g_rows = P.tr.linear_structure(P.N, P.layout.offsets, P.nu, P.J_s)
+    assert g_rows == P._g_rows
+    w = np.random.default_rng(1).uniform(0.1, 0.9, P.layout.n)
+    p = np.array([c.K, 0.9])
+    f_nlp, g_nlp = (np.asarray(v).ravel() for v in ca.Function("fg", [P._nlp["x"], P._nlp["p"]],
+                                                                 [P._nlp["f"], P._nlp["g"]])(w, p))
+    Z, tf = w[index], w[0] * P.tf_s
+    V = (Z[:, 3] if speed_control else np.full(len(Z), p[1])) * c.vmax
+    vel, L = (np.asarray(a) for a in P.dynamics.map(len(Z))(P.origin[0] + P.L_s * Z[:, 0],
+                                                            P.origin[1] + P.L_s * Z[:, 1], Z[:, 2], V, c.K))
+    assert np.max(np.abs(G @ w + E @ (tf * vel / P.L_s).reshape(-1, order="F") - g_nlp)) < 1e-13
+    assert abs(cq @ (tf * L.ravel()) - f_nlp[0]) < 1e-14

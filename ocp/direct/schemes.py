@@ -156,20 +156,63 @@ class Scheme:
             return [("coll", F_own - Xdot_poly / h),  # collocation of Eqs. (11)-(12) + (15)
                     ("cont", Xs[:, 1:] - (Xs[:, :N] * D0 + Xc @ Dc))]  # continuity
         F = ca.horzcat(F_node, F_own) if self.m else F_node
-        r, m = self.A.shape[0], self.m
-        # E on [X_k, X_own, X_{k+1}] as one sparse map from [nodes, own states] to the rows
-        rows_, cols_, vals_ = [], [], []
-        for k in range(N):
-            idx = [k] + [N + 1 + k * m + j for j in range(m)] + [k + 1]
-            for a in range(r):
-                for p, i in enumerate(idx):
-                    if self.E[a, p]:
-                        rows_.append(i)
-                        cols_.append(k * r + a)
-                        vals_.append(self.E[a, p])
-        Eg = sp.csc_matrix((vals_, (rows_, cols_)), shape=(N + 1 + N * m, N * r))
-        X = ca.horzcat(Xs, Xc) if m else Xs
-        return [("coll", F @ _sparse_dm(self._global_A(N)) - X @ _sparse_dm(Eg) / h)]
+        X = ca.horzcat(Xs, Xc) if self.m else Xs
+        return [("coll", F @ _sparse_dm(self._global_A(N)) - X @ _sparse_dm(self._global_state(self.E, N)) / h)]
+
+    def _global_state(self, rows, N):
+        """Sparse (state points, N len(rows)) matrix of per-interval state coefficients ``rows``
+        (E or G, on [X_k, X_own, X_{k+1}]) over the mesh's state points [nodes 0..N, own
+        points interval by interval], columns interval-major (k * len(rows) + a)."""
+        import scipy.sparse as sp
+        r, m = rows.shape[0], self.m
+        idx = np.hstack([np.arange(N)[:, None], N + 1 + np.arange(N * m).reshape(N, m), np.arange(1, N + 1)[:, None]])
+        a, p = np.nonzero(rows)
+        k = np.repeat(np.arange(N), a.size)
+        return sp.csc_matrix((np.tile(rows[a, p], N), (idx[k, np.tile(p, N)], k * r + np.tile(a, N))),
+                             shape=(N + 1 + N * m, N * r))
+
+    def linear_structure(self, N, offsets, nu, J_s):
+        """The NLP of this transcription as constant data, g = G w + E vec(q_v), f = c . q_L, with
+        q_v = tf f / L_s and q_L = tf L at the control points (in :meth:`control_points` order):
+        ``G`` (ng, n) the state terms of the defect rows (-E / h), the continuity rows and the
+        start/goal rows; ``E`` (ng, 2 P) the defects' coefficients A of each point's q_v;
+        ``c`` (P,) = h w_p / J_s; ``var_index`` (P, 2 + nu): each point's (X, Y, chi[, V]) in w;
+        ``g_rows``: the row ranges "coll" [, "cont"], "bc". ``offsets``: the decision vector's
+        blocks {name: (start, end)} (X (2, N+1), Xc (2, N m), U (nu, N m), Un (nu, N+1)), each
+        packed column-major. The same rows as :meth:`defects` builds as expressions."""
+        import scipy.sparse as sp
+        h, r, m = 1.0 / N, self.A.shape[0], self.m
+        n_state = N + 1 + N * m
+        state_off = np.where(np.arange(n_state) <= N, offsets["X"][0] + 2 * np.arange(n_state),
+                             offsets["Xc"][0] + 2 * (np.arange(n_state) - N - 1))  # x of state point s
+        blocks = [("coll", -self._global_state(self.E, N).tocoo() / h)]
+        if self.G is not None:
+            blocks.append(("cont", self._global_state(self.G, N).tocoo()))
+        rows, cols, vals, g_rows, r0 = [], [], [], {}, 0
+        for name, Mc in blocks:
+            for comp in range(2):
+                rows.append(r0 + 2 * Mc.col + comp)
+                cols.append(state_off[Mc.row] + comp)
+                vals.append(Mc.data)
+            g_rows[name] = (r0, r0 + 2 * Mc.shape[1])
+            r0 += 2 * Mc.shape[1]
+        rows.append(r0 + np.arange(4))  # start X[:, 0] and goal X[:, N]
+        cols.append(offsets["X"][0] + np.array([0, 1, 2 * N, 2 * N + 1]))
+        vals.append(np.ones(4))
+        g_rows["bc"] = (r0, r0 + 4)
+        ng, n = r0 + 4, max(b for _, b in offsets.values())
+        G = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(ng, n))
+        A = self._global_A(N).tocoo()
+        E = sp.csc_matrix((np.concatenate([A.data, A.data]), (np.concatenate([2 * A.col, 2 * A.col + 1]),
+                                                              np.concatenate([2 * A.row, 2 * A.row + 1]))),
+                          shape=(ng, 2 * A.shape[0]))
+        P = A.shape[0]
+        node = np.arange(P) < (N + 1 if self.node_controls else 0)
+        own = np.arange(P) - (N + 1 if self.node_controls else 0)
+        sx = np.where(node, offsets["X"][0] + 2 * np.arange(P), offsets["Xc"][0] + 2 * own)
+        ux = np.where(node, offsets["Un"][0] + nu * np.arange(P) if "Un" in offsets else 0, offsets["U"][0] + nu * own)
+        var_index = np.stack([sx, sx + 1] + [ux + j for j in range(nu)], axis=1)
+        return G, E, h * self.weights(N) / J_s, var_index, g_rows
 
     def costates(self, nu, N, J_s, L_s, nu_bc=None):
         """lambda (2, control points) from the multipliers ``nu`` (2, N rows) of the "coll"
