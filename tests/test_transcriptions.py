@@ -78,11 +78,10 @@ def test_orders_in_J_and_path_on_zermelo_shear(name, d, Ns):
 
 @pytest.mark.parametrize("name, Ns, order", [("trapezoidal", (8, 16, 32, 64), 2), ("hermite-simpson", (4, 8, 16), 4)])
 def test_costate_estimates_converge_to_the_closed_form(name, Ns, order):
-    """lambda from the defect multipliers (and, at the end nodes, the boundary multipliers;
-    ocp.direct.schemes): order 2 (trapezoid) and 4 (Hermite-Simpson) at every node against the
-    closed form (measured 1.96 and 3.97). Hermite-Simpson's 4 is particular to this case: here
-    lambda is linear in t, and the estimate's O(h^2) error term vanishes with lambda''; on a
-    curved costate it is order 2 (test_hermite_simpson_costates_are_second_order_in_general)."""
+    """lambda from the multipliers by state stationarity at the nodes (the boundary multipliers
+    at the ends) and Hermite interpolation at the midpoints (ocp.direct.schemes): order 2
+    (trapezoid) and 4 (Hermite-Simpson) at every node against the closed form (measured 1.96
+    and 3.97; on a curved costate too: test_node_costates_have_the_schemes_order)."""
     c, o = zermelo_shear()
     e = [errors(c, o, DirectProblem(c, collocation=name, intervals=N).solve())[2] for N in Ns]
     assert abs(fitted(Ns, e) - order) < ORDER_TOL, e
@@ -90,9 +89,11 @@ def test_costate_estimates_converge_to_the_closed_form(name, Ns, order):
 
 @pytest.mark.parametrize("name", TRANSCRIPTIONS)
 def test_every_transcription_has_every_comparison_column(name):
-    """H_chi = 0 at every control point (the costate estimate is built so that the control's KKT
-    condition is Eq. 21), H = 0 (Eq. 22) to the discretisation error, the a posteriori defect,
-    and the JSON a result.json holds."""
+    """H_chi = 0 at every control point (Eq. 21; for collocation the costate estimate is built
+    from the control's KKT condition; for the node-control schemes the node costates come from
+    the state's, which agrees with it at interior nodes here, where lambda is linear in t, but
+    not at the trapezoid's end nodes, whose controls are O(h) off), H = 0 (Eq. 22) to the
+    discretisation error, the a posteriori defect, and the JSON a result.json holds."""
     c, o = zermelo_shear()
     s = DirectProblem(c, collocation=name, intervals=16).solve()
     assert s.success
@@ -147,21 +148,19 @@ def test_bad_transcription_and_degree_options():
 
 
 @pytest.mark.slow
-def test_hermite_simpson_costates_are_second_order_in_general():
-    """On two-hills with its closed-form terrain (costates curved in t) the multiplier costates
-    converge at order 2 for both node-control schemes (measured 2.0 trapezoidal, 1.9 Hermite-
-    Simpson, whose J and path are order 4 here: 3.93), against the indirect engine's costates.
-    The Simpson multipliers satisfy a second-order discretisation of the adjoint equation (to
-    leading order sigma_k - sigma_{k-1} = h^2 lambda'(t_k), a central difference), so sigma / h
-    is the midpoint costate to O(h^2) only."""
+def test_node_costates_have_the_schemes_order():
+    """On two-hills with its closed-form terrain (costates curved in t) against the indirect
+    engine's costates: Hermite-Simpson order 4 (measured 3.87, 3.99 over N = 16-64; its
+    control-stationarity combination, a stage value of the adjoint, is order 2 there: 4.0e-3,
+    1.1e-3, 2.7e-4), the trapezoid order 2 (1.90, 2.00)."""
     from compare.study import Truth
     c = load_case("two-hills", {"terrain.exact": True})
     truth = Truth(c)
     g = {k: np.asarray(truth.extremal.path[k]) for k in ("t", "x", "y", "chi")}
-    for name in ("trapezoidal", "hermite-simpson"):
+    for name, order in (("trapezoidal", 2), ("hermite-simpson", 4)):
         Ns = (16, 32, 64)
         e = [truth.errors(DirectProblem(c, collocation=name, intervals=N).solve(guess=g))["costate_error"] for N in Ns]
-        assert abs(fitted(Ns, e) - 2) < 0.2, (name, e)
+        assert abs(fitted(Ns, e) - order) < 0.2, (name, e)
 
 
 @pytest.mark.parametrize("name", TRANSCRIPTIONS)

@@ -37,7 +37,10 @@ def make_solution(prob, w, lam_g, lam_x, K, success, status, message, iters, sol
     a, b = prob._g_rows["coll"]
     nu = lam_g[a:b].reshape(2, -1, order="F")
     a, b = prob._g_rows["bc"]
-    lam = tr.costates(nu, N, prob.J_s, prob.L_s, lam_g[a:b])
+    jac = None
+    if tr.node_controls:  # the nodes' costates by state stationarity need the model's Jacobians there
+        jac = (tf, *node_jacobians(prob, X, chi[:N + 1], V[:N + 1], K))
+    lam = tr.costates(nu, N, prob.J_s, prob.L_s, lam_g[a:b], jac)
     H, H_chi, S, H_cc = (np.asarray(r).ravel() for r in
                          prob.diagnostics.map(chi.size)(Xp[0], Xp[1], chi, V, K, lam[0], lam[1]))
     order = np.argsort(prob.tau_ctrl, kind="stable")  # the identity for collocation
@@ -75,6 +78,21 @@ def collocation_path(prob, X, Xc, chi, V, tf):
     x_nodes, y_nodes, c_nodes, v_nodes = (c[order] for c in cols)
     return {"t": np.array(t_s[order] * tf), "x": np.array(x_nodes), "y": np.array(y_nodes),
             "chi": np.array(c_nodes), "V": np.array(v_nodes)}
+
+
+def node_jacobians(prob, X, chi, V, K):
+    """(f_x (n, 2, 2), L_x (2, n)): d(x_dot, y_dot) / d(x, y) and dL / d(x, y) (Eqs. 11-12, 15,
+    17) at the points X (2, n) with controls chi, V (n,), by AD of the engine's dynamics."""
+    n = X.shape[1]
+    key = ("node_jacobians", n)
+    if key not in prob._cache:
+        x, y, c, v, k = (ca.MX.sym(s) for s in ("x", "y", "chi", "V", "K"))
+        vel, L = prob.dynamics(x, y, c, v, k)
+        z = ca.vertcat(x, y)
+        f = ca.Function("node_jacobians", [x, y, c, v, k], [ca.jacobian(vel, z), ca.gradient(L, z)])
+        prob._cache[key] = f.map(n)
+    fx, Lx = (np.asarray(o) for o in prob._cache[key](X[0], X[1], chi, V, K))
+    return fx.reshape(2, n, 2).transpose(1, 0, 2), Lx
 
 
 def a_posteriori_defect(prob, X, chi, V, tf, K):

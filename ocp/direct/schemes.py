@@ -29,23 +29,24 @@ h w_p L_u + sum_rows nu_row A[row, p] f_u = 0 (summed over both intervals at a s
 
 makes H_u = L_u + lambda . f_u = 0 hold exactly at every control point (Eq. 21 with H of
 Eq. 19). For collocation (A = I, w = B) this is the engine's lambda = nu / (h B_j) (Benson et
-al., J. Guid. Control Dyn. 29, 2006; Garg et al., Automatica 46, 2010); for the trapezoid it is
-the average of the two neighbouring defect multipliers over h (each is h times the costate at
-its interval's midpoint, Betts Sec. 4.11); for Hermite-Simpson the Simpson multiplier over h at
-a midpoint, and at a node the Simpson and Hermite multipliers of both neighbours.
+al., J. Guid. Control Dyn. 29, 2006; Garg et al., Automatica 46, 2010), and it is what the
+collocation transcriptions report.
 
-At the two end nodes of the schemes with node controls the estimate is taken instead from the
-multipliers of the boundary conditions x(0) = start, x(tf) = goal (lambda(0) = -nu_start,
-lambda(tf) = +nu_goal, the relation the warm start uses too): at the trapezoid's end nodes the
-control-stationarity estimate above is one multiplier over h, i.e. the costate at t = h/2, an
-O(h) error (measured 1.4e-2 at N = 8, halving with h), where the boundary multipliers are O(h^2)
-(3.0e-4, quartering). The trapezoid's end controls solve H_u = 0 with that midpoint costate, so
-they are themselves O(h) off, and H_chi with the better costate shows it there (an artifact of
-the trapezoid, not of the estimate). Measured (tests/test_transcriptions.py): order 2 for both
-node-control schemes in general (two-hills with its closed-form terrain: 2.0 and 1.9, where
-Hermite-Simpson's J and path are order 4): the Simpson multipliers satisfy a second-order
-discretisation of the adjoint equation. On zermelo-shear Hermite-Simpson's costates show order
-4, because there lambda is linear in t and the O(h^2) term, proportional to lambda'', vanishes.
+For the schemes with node controls that combination is a *stage* value of the discrete adjoint
+and converges slowly: at the trapezoid's end nodes it is the costate at t = h/2 (O(h)); for
+Hermite-Simpson, whose adjoint is the Lobatto IIIB scheme, it is O(h^2) at nodes and midpoints
+(measured 4.0e-3, 1.1e-3, 2.7e-4 at N = 16, 32, 64 on two-hills with its closed-form terrain,
+where J and the path are order 4). So these two report instead the discrete adjoint's *step*
+values: the costate at node k from stationarity in the node state x_k (:meth:`Scheme.node_costates`:
+the terms of interval k, with the model's Jacobians f_x, L_x at the node; at k = 0 this is the
+boundary multiplier -nu_start exactly, and lambda(tf) = +nu_goal), and at the midpoints the
+cubic Hermite interpolant of the node costates with their rates from the adjoint equation
+(Eq. 20). Measured on the same case: Hermite-Simpson 2.1e-4, 1.4e-5, 9.0e-7 (order 3.9), the
+trapezoid order 2 (tests/test_transcriptions.py). The node controls solve H_u = 0 with the
+stage values, so with these costates H_chi shows how far the controls are from optimal there:
+O(h^2) for Hermite-Simpson, O(h) at the trapezoid's end nodes (its end controls are the
+controls at t = h/2); 1e-12 on zermelo-shear, where lambda is linear in t and both estimates
+agree at interior nodes.
 """
 import numpy as np
 
@@ -214,16 +215,54 @@ class Scheme:
         var_index = np.stack([sx, sx + 1] + [ux + j for j in range(nu)], axis=1)
         return G, E, h * self.weights(N) / J_s, var_index, g_rows
 
-    def costates(self, nu, N, J_s, L_s, nu_bc=None):
+    def costates(self, nu, N, J_s, L_s, nu_bc=None, node_jacobians=None):
         """lambda (2, control points) from the multipliers ``nu`` (2, N rows) of the "coll"
         block of an NLP whose cost is scaled by ``J_s`` and states by ``L_s`` (module
-        docstring); with node controls, the two end nodes take theirs from ``nu_bc`` (4,), the
-        multipliers of x(0) = start and x(tf) = goal: lambda(0) = -nu_start, lambda(tf) = +nu_goal."""
+        docstring). Collocation: control stationarity, nu / (h B_j). With node controls and
+        ``node_jacobians`` = (tf, f_x (N+1, 2, 2), L_x (2, N+1)), the model's state Jacobians at
+        the nodes (physical units), and ``nu_bc`` (4,), the multipliers of x(0) = start and
+        x(tf) = goal: the nodes by state stationarity (:meth:`node_costates`) and the own points
+        (the Hermite-Simpson midpoints) by the cubic Hermite interpolant of the node costates
+        and their rates from the adjoint equation (Eq. 20); without them, control stationarity
+        everywhere, sum nu A / (h w_p)."""
         if self.coef is not None:
             return nu * J_s / (L_s * (1.0 / N) * np.tile(self.coef.B[1:], N)[None, :])
-        lam = (self._global_A(N) @ nu.T).T * J_s / (L_s * (1.0 / N) * self.weights(N)[None, :])
-        if nu_bc is not None:
-            lam[:, 0], lam[:, N] = -nu_bc[:2] * J_s / L_s, nu_bc[2:] * J_s / L_s
+        if node_jacobians is None or nu_bc is None:
+            return (self._global_A(N) @ nu.T).T * J_s / (L_s * (1.0 / N) * self.weights(N)[None, :])
+        tf, fx, Lx = node_jacobians
+        lam_n = self.node_costates(nu * J_s / L_s, nu_bc * J_s / L_s, N, tf, fx, Lx)
+        if not self.m:
+            return lam_n
+        rate = -(Lx + np.einsum("kji,jk->ik", fx, lam_n))  # d lambda / dt = -H_x (Eq. 20)
+        s, ht = self.tau_own, tf / N
+        h00, h10 = 2 * s ** 3 - 3 * s ** 2 + 1, s ** 3 - 2 * s ** 2 + s  # cubic Hermite basis
+        h01, h11 = -2 * s ** 3 + 3 * s ** 2, s ** 3 - s ** 2
+        own = (lam_n[:, :N, None] * h00 + ht * rate[:, :N, None] * h10
+               + lam_n[:, 1:, None] * h01 + ht * rate[:, 1:, None] * h11)  # (2, N, m)
+        return np.hstack([lam_n, own.reshape(2, N * self.m)])
+
+    def node_costates(self, nu, nu_bc, N, tf, fx, Lx):
+        """The costates at the N + 1 mesh nodes from stationarity of the Lagrangian in the node
+        states: at node k the terms of interval k (its left end) are lambda_k, those of interval
+        k - 1 minus lambda_k (their sum is the KKT condition), so
+
+            lambda_k = sum_a nu_ak (A[a, 0] tf f_x^T - E[a, 0] / h) + tf h w_0 L_x    (node k)
+
+        (at k = 0 this is -nu_start exactly, the boundary multiplier) and lambda_N = +nu_goal.
+        ``nu`` (2, N rows) and ``nu_bc`` (4,) in physical units (J per length); ``fx``
+        (N+1, 2, 2) = d f / d(x, y) and ``Lx`` (2, N+1) = dL / d(x, y) at the nodes. This is the
+        discrete adjoint itself: for Hermite-Simpson (Lobatto IIIA) it is order 4 at the nodes,
+        where the control-stationarity combination, a stage value of the adjoint Lobatto IIIB
+        scheme, is order 2 (measured on two-hills with its closed-form terrain)."""
+        h, r = 1.0 / N, self.A.shape[0]
+        nu = nu.reshape(2, N, r)  # columns interval-major: k r + a
+        lam = np.zeros((2, N + 1))
+        start = 0  # the interval's start node is its first control point and first state point
+        for a in range(r):
+            lam[:, :N] += tf * self.A[a, start] * np.einsum("kji,jk->ik", fx[:N], nu[:, :, a]) \
+                - self.E[a, start] / h * nu[:, :, a]
+        lam[:, :N] += tf * h * self.w[start] * Lx[:, :N]
+        lam[:, N] = nu_bc[2:]
         return lam
 
     def multipliers(self, lam, N, scale):
