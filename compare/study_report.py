@@ -81,7 +81,7 @@ def error_vs_N_figure(study, path):
             _plot_group(ax, N, [r[key] for r in rows], ok, colour, marker, ls, label)
     for ax, key, title in zip(axes, ("J_error", "path_error"),
                               ("J error |J - J*| / J*", "path error max |r - r*| / diagonal")):
-        _floor(ax, study["floors"][key], "rounding floor")
+        _floor(ax, study["floors"][key], "floor: rounding or the truth's error")
         ax.set_xlabel("intervals N")
         ax.set_ylabel(title)
         ax.set_title(f"{title.split(' error')[0]} error against N")
@@ -124,7 +124,7 @@ def work_precision_figure(study, path):
                 axes[1].annotate(txt, (r["rhs_evaluations"], r["J_error"]), textcoords="offset points",
                                  xytext=side, fontsize=6, color=colour, ha="left" if side[0] > 0 else "right")
     for a in axes:
-        _floor(a, study["floors"]["J_error"], "rounding floor")
+        _floor(a, study["floors"]["J_error"], "floor: rounding or the truth's error")
         a.grid(True, which="major", alpha=0.3)
         a.set_ylabel("J error |J - J*| / J*")
     ax.set_xlabel("solve time (s, median of repeats; NLP construction excluded)")
