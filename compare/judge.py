@@ -164,7 +164,12 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
         warnings.append(f"direct {h['index']} vs extremal {h['extremal']}: Hamiltonian residual "
                         + "; ".join(h["exceeded"]))
     ur = flags["under_resolved"]
-    if ur:
+    if ur and ur.get("collocation") == "trapezoidal":  # the cap is the transcription's, not the terrain's
+        warnings.append(f"{ur['capped']} of {ur['solutions']} direct solutions stopped at the mesh cap "
+                        f"({ur['cap']}) without meeting refine_tol: the trapezoidal transcription is order 2, "
+                        f"so a tight refine_tol needs more intervals than the cap on any terrain (hermite-simpson "
+                        f"or collocation reach it on far coarser meshes)")
+    elif ur:
         warnings.append(f"{ur['capped']} of {ur['solutions']} direct solutions stopped at the mesh cap "
                         f"({ur['cap']}) without meeting refine_tol: the terrain is under-resolved for the spline "
                         f"(its curvature varies within a collocation interval). Low-pass it (terrain.smooth) or "
@@ -189,7 +194,7 @@ def under_resolved(direct):
     o = direct.get("options") or {}
     cap = (f"max_degree = {o.get('max_degree')}" if o.get("refine_by") == "degree"
            else f"max_intervals = {o.get('max_intervals')}")
-    return {"capped": len(capped), "solutions": len(sols), "cap": cap}
+    return {"capped": len(capped), "solutions": len(sols), "cap": cap, "collocation": o.get("collocation")}
 
 
 def _warm_solution(w, direct):
