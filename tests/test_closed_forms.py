@@ -3,7 +3,9 @@ mapping, for_case): J and tf, and chi(0) where the oracle gives it, through one 
 
 The indirect engine: the search (adaptive refinement) with either shooter, the compiled kernel and
 the reference (scipy per shot). The direct engine: Legendre or Radau collocation, refined from a
-coarse mesh until J changes by less than refine_tol."""
+coarse mesh until J changes by less than refine_tol, and Hermite-Simpson the same way (the
+trapezoid, order 2, reaches refine_tol only beyond the mesh cap: its orders are tested in
+tests/test_transcriptions.py)."""
 import math
 
 import pytest
@@ -21,7 +23,8 @@ CASES = ("flat", "plane-k0", "xonly-k0", "zermelo-constant", "zermelo-shear")
 # engine's J is resolved to refine_tol = 1e-8 (measured: 5e-14 relative, xonly-k0 4e-11) and its
 # first heading is a value of the first interval's control polynomial
 VARIANTS = {("indirect", "kernel"): (1e-10, 1e-9), ("indirect", "reference"): (1e-10, 1e-9),
-            ("direct", "legendre"): (1e-9, 1e-6), ("direct", "radau"): (1e-9, 1e-6)}
+            ("direct", "legendre"): (1e-9, 1e-6), ("direct", "radau"): (1e-9, 1e-6),
+            ("direct", "hermite-simpson"): (1e-9, 1e-6)}
 N_SCAN = 72  # a 5-degree scan: these cases have a single extremal
 
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-import oracles
+from compare import oracles
 from ocp.case import load_case
 from ocp.direct import DirectProblem, solve_direct, straight_line_guess
 from ocp.direct.schemes import TRANSCRIPTIONS, make_scheme, theory_orders

@@ -182,7 +182,7 @@ class Scheme:
         blocks {name: (start, end)} (X (2, N+1), Xc (2, N m), U (nu, N m), Un (nu, N+1)), each
         packed column-major. The same rows as :meth:`defects` builds as expressions."""
         import scipy.sparse as sp
-        h, r, m = 1.0 / N, self.A.shape[0], self.m
+        h, m = 1.0 / N, self.m
         n_state = N + 1 + N * m
         state_off = np.where(np.arange(n_state) <= N, offsets["X"][0] + 2 * np.arange(n_state),
                              offsets["Xc"][0] + 2 * (np.arange(n_state) - N - 1))  # x of state point s
