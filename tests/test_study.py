@@ -70,7 +70,8 @@ def test_study_end_to_end_on_zermelo_shear(tmp_path):
                  "--degrees", "2"]) == 0
     text = (out / "study.json").read_text()
     st = json.loads(text)
-    assert st["schema_version"] == 1 and list(st) == sorted(st)
+    from ocp.provenance import FORMAT_VERSION
+    assert st["schema_version"] == FORMAT_VERSION and list(st) == sorted(st)
     for k in ("case", "truth", "rows", "orders", "indirect", "provenance"):
         assert k in st
     o = oracles.for_case(load_case("zermelo-shear"))
