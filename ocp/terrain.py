@@ -12,6 +12,8 @@ A :class:`Surface` is either
 Both keep the lattice (``xg``, ``yg``, ``Z`` with ``Z[i, j] = S(xg[i], yg[j])``) for checks and
 contour plots. Units: x, y in the case's length unit, values in its altitude unit.
 """
+import math
+
 import casadi as ca
 import numpy as np
 from scipy.interpolate import BSpline, RectBivariateSpline
@@ -22,6 +24,8 @@ from .options import check_choice
 JET = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy")  # the order of :meth:`Surface.jet`'s last axis
 SPLINE_DEGREE = 3  # bicubic: continuous first and second partial derivatives, as the paper requires
 SPLINE_LOOKUPS = ("binary", "linear")  # knot searches of casadi.bspline (see Surface.casadi_expr)
+CELL_WIDTH = 20  # one row of the cell table (:func:`cell_table`): 16 polynomial coefficients,
+#   the cell's centre (x, y) and its inverse widths (1/hx, 1/hy)
 
 
 class Surface:
@@ -36,6 +40,7 @@ class Surface:
         self.expr = expr
         self._mx_cache = None
         self._jet_spline = None
+        self._cells = self._cells_mx = None
         if kind == "spline":
             spl = RectBivariateSpline(self.xg, self.yg, self.Z, kx=SPLINE_DEGREE, ky=SPLINE_DEGREE, s=0)
             self._scipy = spl
@@ -125,6 +130,26 @@ class Surface:
             return ca.vertcat(value, ca.gradient(value, ca.vertcat(x, y)))
         return self.jet_bspline(x, y, lookup)
 
+    def cell_table(self):
+        """The spline as one polynomial per knot cell: :func:`cell_table` of its knots and
+        coefficients (computed on first use, then kept)."""
+        if self._cells is None:
+            self._cells = cell_table(self.tx, self.ty, self.c)
+        return self._cells
+
+    def cells_mx(self, X, Y):
+        """The cell-table rows (CELL_WIDTH, n) of the knot cells holding the points (X, Y) (MX rows
+        of shape (1, n)): data selected by a knot search (``casadi.low``) and an index, so its
+        derivative with respect to X, Y is structurally zero. With :func:`cell_polynomial` on these
+        rows the spline is SX algebra (see :func:`cell_table`)."""
+        bx, by, rows = self.cell_table()
+        if self._cells_mx is None:  # the table as one MX constant, built once
+            self._cells_mx = ca.MX(ca.DM(rows.reshape(-1)))
+        ix, iy = ca.low(ca.DM(bx), X), ca.low(ca.DM(by), Y)
+        idx = ca.repmat(CELL_WIDTH * (ix * (len(by) - 1) + iy), CELL_WIDTH, 1) \
+            + ca.repmat(ca.DM(np.arange(float(CELL_WIDTH))), 1, X.shape[1])
+        return self._cells_mx[idx]
+
     # ---------------------------------------------------------------- numbers
     def jet(self, x, y):
         """Values and partial derivatives at points: array of shape (..., 6) in :data:`JET` order."""
@@ -198,6 +223,70 @@ def jet_coefficients(tx, ty, c, p=SPLINE_DEGREE):
     Sy = refit(ty[1:-1], p - 1, refit(tx, p, cy, tx2, 0, p), ty2, 1, p)
     coeffs = np.stack([S, Sx, Sy])  # (3, nx2, ny2)
     return ca.DM(coeffs.ravel(order="F")), [list(tx2), list(ty2)]
+
+
+def _derivative_pieces(t, p=SPLINE_DEGREE):
+    """For m = 0..p: (D_m, B_m) with D_m the coefficient map of the m-th derivative spline
+    (repeated differences: S^(m) = sum_i (D_m c)_i B_{i,p-m} on t[m:len(t)-m]) and B_m its basis
+    at the cell centres (nc, number of basis functions), with the breakpoints b."""
+    t = np.asarray(t, float)
+    b = np.unique(t)
+    mid = 0.5 * (b[:-1] + b[1:])
+    nb = len(t) - p - 1
+    out, D = [], np.eye(nb)
+    for m in range(p + 1):
+        if m:
+            q = p - m + 1  # degree before this differentiation
+            n_prev = D.shape[0]
+            span = t[m + q:m + q + n_prev - 1] - t[m:m + n_prev - 1]
+            D = q * (D[1:] - D[:-1]) / span[:, None]
+        tm = t[m:len(t) - m]
+        out.append((D, BSpline.design_matrix(mid, tm, p - m).toarray()))
+    return b, out
+
+
+def cell_table(tx, ty, c, p=SPLINE_DEGREE):
+    """The tensor spline (``tx``, ``ty``, ``c``, degree p = 3) as one bicubic polynomial per knot
+    cell: ``(bx, by, rows)`` with the breakpoints of each axis and ``rows`` of shape
+    (ncx * ncy, CELL_WIDTH), row ix * ncy + iy for cell (ix, iy):
+    ``[P_00, P_01, ..., P_33, x_c, y_c, 1/hx, 1/hy]`` where on that cell
+    S(x, y) = sum_mn P_mn u^m v^n, u = (x - x_c)/hx, v = (y - y_c)/hy (centre and widths of the
+    cell): P_mn is the Taylor coefficient at the centre, d^(m+n) S / dx^m dy^n hx^m hy^n / (m! n!),
+    from the derivative splines' coefficients (differences of c taken first, as fitpack does, so
+    the large terms of a derivative do not cancel in rounding). The same function as the spline
+    (tested against scipy to rounding, third partials included) but as data:
+    :func:`cell_polynomial` evaluates a row as plain algebra, so a consumer differentiates
+    polynomials instead of B-splines (no degree-0 spline anywhere, see
+    :meth:`Surface.jet_bspline`)."""
+    if p != 3:
+        raise ValueError("the cell table is bicubic")
+    bx, ax = _derivative_pieces(tx, p)
+    by, ay = _derivative_pieces(ty, p)
+    hx, hy = np.diff(bx), np.diff(by)
+    c = np.asarray(c, float)
+    ncx, ncy = len(hx), len(hy)
+    P = np.empty((ncx, ncy, 4, 4))
+    for m, (Dx, Bx) in enumerate(ax):
+        cm = Dx @ c  # differences along x first ...
+        for n, (Dy, By) in enumerate(ay):
+            d = Bx @ (cm @ Dy.T) @ By.T  # ... then along y, then the basis: the (m, n) partial at the centres
+            P[:, :, m, n] = d * (hx[:, None] ** m / math.factorial(m)) * (hy[None, :] ** n / math.factorial(n))
+    geo = [np.broadcast_to(v, (ncx, ncy)) for v in (0.5 * (bx[:-1] + bx[1:])[:, None],
+                                                     0.5 * (by[:-1] + by[1:])[None, :],
+                                                     (1.0 / hx)[:, None], (1.0 / hy)[None, :])]
+    rows = np.concatenate([P.reshape(ncx, ncy, 16), np.stack(geo, axis=-1)], axis=-1)
+    return bx, by, np.ascontiguousarray(rows.reshape(ncx * ncy, CELL_WIDTH))
+
+
+def cell_polynomial(row, x, y):
+    """S(x, y) from a cell-table row (CELL_WIDTH entries, see :func:`cell_table`) by Horner's
+    rule in u and v: CasADi SX/MX or NumPy."""
+    u = (x - row[16]) * row[18]
+    v = (y - row[17]) * row[19]
+    value = 0
+    for m in (3, 2, 1, 0):
+        value = value * u + (((row[4 * m + 3] * v + row[4 * m + 2]) * v + row[4 * m + 1]) * v + row[4 * m])
+    return value
 
 
 def lattice(extent, spacing):

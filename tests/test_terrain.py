@@ -160,3 +160,57 @@ def test_lattice_keeps_end_points():
     xg, yg = lattice(((0.0, 1.0), (-2.0, 1.0)), 0.3)
     assert xg[0] == 0.0 and xg[-1] == 1.0 and yg[0] == -2.0 and yg[-1] == 1.0
     assert xg.size == 4 and yg.size == 11
+
+
+def _cell_jet(s, P):
+    """Value, gradient, Hessian and third partials from the cell table (MX knot search, SX
+    polynomial) at points P (n, 2)."""
+    from ocp.terrain import CELL_WIDTH, cell_polynomial
+    x, y, row = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("row", CELL_WIDTH)
+    pos = ca.vertcat(x, y)
+    F = cell_polynomial(row, x, y)
+    g = ca.gradient(F, pos)
+    h = ca.hessian(F, pos)[0]
+    third = [ca.gradient(h[0, 0], pos), ca.gradient(h[1, 1], pos)]  # (xxx, xxy), (xyy, yyy)
+    pt = ca.Function("pt", [x, y, row], [ca.vertcat(F, g, h[0, 0], h[0, 1], h[1, 1], third[0], third[1])])
+    X, Y = ca.MX.sym("X", 1, len(P)), ca.MX.sym("Y", 1, len(P))
+    fun = ca.Function("jet", [X, Y], [pt.map(len(P))(X, Y, s.cells_mx(X, Y))])
+    return np.asarray(fun(P[:, 0][None, :], P[:, 1][None, :])).T
+
+
+# The cell table's Taylor coefficients come from the derivative splines' coefficients (ocp.terrain.
+# cell_table). Measured against scipy, of the largest value of each (spacing 0.01 / the uneven
+# lattice): S 6e-16 / 6e-16, S_x and S_y 7e-15 / 4e-15, second partials 1.4e-13 / 1.9e-13, third
+# partials 2.9e-12 / 5.2e-12.
+CELL_TABLE_RTOL = 1e-13  # S and its gradient: a few tens of ulps of the largest value
+CELL_SECOND_RTOL = 1e-11  # second partials, and the third ones (differentiated over short cells)
+
+
+@pytest.mark.parametrize("make", [lambda: _spline(0.01), _nonuniform_spline])
+def test_cell_table_is_the_spline(make):
+    """The cell table (one bicubic per knot cell, the direct engine's terrain) is scipy's spline:
+    value and gradient to rounding, second partials, at random points and exactly on knots (the
+    spline is C^2 there, so either cell gives them); third partials against scipy's NdBSpline on
+    the same knots and coefficients away from knot lines (they jump across them)."""
+    from scipy.interpolate import NdBSpline
+    s = make()
+    P = _points(300, seed=7)
+    on_knots = np.c_[np.resize(s.tx[4:-4], 40), np.resize(s.ty[4:-4], 40)]
+    Q = np.r_[P, on_knots]
+    got, ref = _cell_jet(s, Q), s.jet(Q[:, 0], Q[:, 1])
+    scale = np.abs(ref).max(axis=0)
+    assert np.all(np.abs(got[:, :3] - ref[:, :3]).max(axis=0) <= CELL_TABLE_RTOL * scale[:3])
+    assert np.all(np.abs(got[:, 3:6] - ref[:, 3:6]).max(axis=0) <= CELL_SECOND_RTOL * scale[3:6])
+    nd = NdBSpline((s.tx, s.ty), s.c, 3)
+    third = np.stack([nd(P, nu=list(ij)) for ij in ((3, 0), (2, 1), (1, 2), (0, 3))], axis=1)
+    assert np.abs(got[:300, 6:] - third).max() <= CELL_SECOND_RTOL * np.abs(third).max()
+
+
+def test_cell_lookup_has_no_derivative():
+    """The knot search and the table index are data selection: the derivative of the selected rows
+    with respect to the points is structurally zero, so every derivative of the terrain is the
+    polynomial's (otherwise IPOPT's derivatives would differentiate the lookup)."""
+    s = _spline(0.05)
+    X, Y = ca.MX.sym("X", 1, 5), ca.MX.sym("Y", 1, 5)
+    rows = s.cells_mx(X, Y)
+    assert ca.jacobian(ca.vec(rows), ca.vertcat(X.T, Y.T)).nnz() == 0
