@@ -124,6 +124,30 @@ def _positive_seconds(text):
     return v
 
 
+PHASE_LABELS = {"indirect": "indirect engine", "direct": "direct engine", "judge": "judging",
+                "figures": "report and figures", "json": "result.json"}
+
+
+class TerminalProgress:
+    """``tfcheck run``'s progress on a terminal: each phase and, when it ends, its time, on
+    ``stream`` (stderr). Silent when the stream is not a terminal (pipes, files, CI logs), so
+    that what a script captures is only the result lines."""
+
+    def __init__(self, stream):
+        self.stream = stream
+        self.active = bool(getattr(stream, "isatty", lambda: False)())
+
+    def __call__(self, phase, seconds):
+        if not self.active:
+            return
+        label = PHASE_LABELS.get(phase, phase)
+        if seconds is None:
+            self.stream.write(f"  {label} ...")
+        else:
+            self.stream.write(f"\r  {label}: {seconds:.2f} s\n")
+        self.stream.flush()
+
+
 def cmd_run(args):
     from ocp.case import load_case
     from .run import run_case
@@ -146,7 +170,8 @@ def cmd_run(args):
     result = run_case(case, engines=engines, out_dir=out, tol=tol, heading_rate=args.heading_rate,
                       direct_options=_direct_options(args), report=not args.no_report,
                       time_limit=args.time_limit, referee=referee,
-                      referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi)
+                      referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi,
+                      progress=TerminalProgress(sys.stderr))
     _say_result(case.name, result, out, report=not args.no_report)
     return _exit_for(result)
 

@@ -78,14 +78,20 @@ def run_direct(case, warm_paths=(), referee_path=None, **options):
     return out, res
 
 
+PHASES = ("indirect", "direct", "judge", "figures", "json")  # in the order run_case runs them
+
+
 def run_engines(case, engines, heading_rate="exact", direct_options=None, indirect_options=None,
-                referee_path=None, emit=None):
+                referee_path=None, emit=None, progress=None):
     """The engines' JSON sections, ``{engine: section}``, and their timings. ``referee_path``: the
     global referee's geodesic, one more start of the direct engine. ``emit(engine, section,
     seconds)`` is called as each engine finishes (how a time-limited child reports what
-    finished). An engine that raises is recorded as a failed section, not raised."""
+    finished); ``progress(engine, None)`` as each starts. An engine that raises is recorded as a
+    failed section, not raised."""
     sections, timings, warm = {}, {}, []
     if "indirect" in engines:
+        if progress:
+            progress("indirect", None)
         t0 = time.perf_counter()
         try:
             sections["indirect"], _ = run_indirect(case, heading_rate, **(indirect_options or {}))
@@ -99,6 +105,8 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
         if emit:
             emit("indirect", sections["indirect"], timings["indirect"])
     if "direct" in engines:
+        if progress:
+            progress("direct", None)
         t0 = time.perf_counter()
         try:
             sections["direct"], _ = run_direct(case, warm, referee_path, **(direct_options or {}))
@@ -110,9 +118,31 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
     return sections, timings
 
 
+class _Phase:
+    """``with _Phase(timings, progress, name):`` times one phase into ``timings[name]`` (the JSON's
+    own writing is not stored: the file cannot hold it) and tells ``progress(name, None)`` at its
+    start and ``progress(name, seconds)`` at its end."""
+
+    def __init__(self, timings, progress, name):
+        self.timings, self.progress, self.name = timings, progress, name
+
+    def __enter__(self):
+        if self.progress:
+            self.progress(self.name, None)
+        self.t0 = time.perf_counter()
+
+    def __exit__(self, *exc):
+        dt = time.perf_counter() - self.t0
+        if self.name != "json":
+            self.timings[self.name] = dt
+        if self.progress:
+            self.progress(self.name, dt)
+        return False
+
+
 def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
              direct_options=None, indirect_options=None, report=True, time_limit=None,
-             referee=False, referee_options=None, figure_format=("png",), dpi=None):
+             referee=False, referee_options=None, figure_format=("png",), dpi=None, progress=None):
     """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
     report with figures in each of ``figure_format`` at ``dpi``, default
     :data:`compare.figure_base.DPI`, when ``report``) if ``out_dir`` is given; files of an earlier
@@ -125,7 +155,11 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
 
     ``referee=True`` first runs the global referee (:mod:`compare.referee`, before the engines and
     outside the time limit; ``referee_options`` see :func:`compare.referee.referee_options`),
-    judged against the extremals into ``result["referee"]``. CaseError when agd/hfmpy are missing."""
+    judged against the extremals into ``result["referee"]``. CaseError when agd/hfmpy are missing.
+
+    ``timings`` holds the seconds of each phase that ran (the engines, judge, figures).
+    ``progress(phase, seconds)``, if given, is called as each phase of :data:`PHASES` starts
+    (seconds None; not for the engines of a time-limited run, which run in a child) and ends."""
     engines = check_engines(engines)
     if out_dir is not None:
         from .outdir import check_out_dir
@@ -147,19 +181,23 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
             geodesic = objects["referee"].guess
     args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
     if time_limit is None:
-        sections, timings = run_engines(*args)
+        sections, timings = run_engines(*args, emit=progress and (lambda e, _, t: progress(e, t)),
+                                        progress=progress)
     else:
         from .timed import run_engines_timed
         sections, timings, finished = run_engines_timed(run_engines, args, time_limit)
         if not finished:
             result.update(status="timeout", time_limit=float(time_limit))
+        for e in (e for e in ENGINES if e in timings and progress):
+            progress(e, timings[e])
     result.update(sections, timings=timings)
     if referee:
         result["timings"]["referee"] = referee_s
     if result["status"] == "complete" and "indirect" in engines and "direct" in engines:
-        cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale)
-        result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
-        result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
+        with _Phase(result["timings"], progress, "judge"):
+            cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale)
+            result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
+            result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
     else:
         result["verdict"], result["reasons"], result["warnings"] = None, [], []
     if referee and result["status"] == "complete" and "indirect" in result:
@@ -180,7 +218,9 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         result["figures"] = {}
         if report:
             from .report import write_report
-            result["figures"] = write_report(result, out_dir, figure_format, dpi, referee=objects.get("referee"))
-        atomic_write_json(out_dir / "result.json", result, compact=True)
+            with _Phase(result["timings"], progress, "figures"):
+                result["figures"] = write_report(result, out_dir, figure_format, dpi, referee=objects.get("referee"))
+        with _Phase(result["timings"], progress, "json"):
+            atomic_write_json(out_dir / "result.json", result, compact=True)
         remove_stale(out_dir, before, result)
     return result

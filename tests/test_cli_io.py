@@ -255,3 +255,32 @@ def test_one_engine_run_summary_on_stdout(tmp_path):
     assert f"report: {tmp_path / 'o' / 'report.md'}" in r.stdout and (tmp_path / "o" / "report.md").exists()
     res = json.loads((tmp_path / "o" / "result.json").read_text())
     assert res["verdict"] is None and res["status"] == "complete"
+
+
+def test_run_progress_names_each_phase_and_its_time_on_a_terminal_only(tmp_path):
+    """run_case tells its progress callback each phase that runs, at its start (None) and end (its
+    seconds, the same as result["timings"]); the CLI's TerminalProgress writes them only to a
+    terminal and stays silent on a pipe."""
+    import io
+
+    from compare.cli import TerminalProgress
+    from compare.run import run_case
+    from ocp.case import load_case
+    calls = []
+    result = run_case(load_case("flat"), engines=("indirect",), out_dir=tmp_path, report=False,
+                      progress=lambda phase, seconds: calls.append((phase, seconds)))
+    assert [c[0] for c in calls] == ["indirect", "indirect", "json", "json"]
+    assert calls[0][1] is None and calls[1][1] == result["timings"]["indirect"] and calls[3][1] > 0
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+    tty, pipe = Terminal(), io.StringIO()
+    for stream in (tty, pipe):
+        show = TerminalProgress(stream)
+        for phase, seconds in calls:
+            show(phase, seconds)
+    assert pipe.getvalue() == ""
+    lines = tty.getvalue().split("\n")
+    assert lines[0].startswith("  indirect engine ...\r  indirect engine: ") and lines[0].endswith(" s")
+    assert lines[1].startswith("  result.json ...\r  result.json: ") and lines[2] == ""
