@@ -237,31 +237,39 @@ def cmd_report(args):
     return worst
 
 
+BENCHES = (  # --engine name: (module, function, report file); "all" runs them in this order
+    ("indirect", "indirect.bench", "run", "bench-indirect.md"),
+    ("direct", "ocp.direct.bench", "run_bench", "bench-direct.md"),
+    ("run", "compare.bench", "run_bench", "bench-run.md"),
+    ("sweep", "compare.bench", "sweep_bench", "bench-sweep.md"))
+
+
+BENCHES = (  # --engine name: (module, function, report file); "all" runs them in this order
+    ("indirect", "indirect.bench", "run", "bench-indirect.md"),
+    ("direct", "ocp.direct.bench", "run_bench", "bench-direct.md"),
+    ("run", "compare.bench", "run_bench", "bench-run.md"),
+    ("sweep", "compare.bench", "sweep_bench", "bench-sweep.md"),
+    ("figures", "compare.figures_bench", "run", "bench-figures.md"))
+
+
 def cmd_bench(args):
+    import importlib
     from .referee import referee_available, require_referee
     if args.engine == "referee":
         require_referee()  # bad input before anything runs
     referee = args.engine == "referee" or (args.engine == "all" and referee_available()[0])
     out = _output_dir(args.out)
     done = []
-    if args.engine in ("all", "indirect"):
-        from indirect import bench as ib
-        ib.run(out, quick=args.quick)
-        done.append(out / "bench-indirect.md")
-    if args.engine in ("all", "direct"):
-        from ocp.direct import bench as db
-        db.run_bench(out, quick=args.quick)
-        done.append(out / "bench-direct.md")
+    for name, module, function, report in BENCHES:
+        if args.engine in ("all", name):
+            getattr(importlib.import_module(module), function)(out, quick=args.quick)
+            done.append(out / report)
     if referee:
         from . import referee_bench as rb
         rb.run_bench(out, quick=args.quick)
         done.append(out / "bench-referee.md")
     elif args.engine == "all":
         sys.stderr.write(f"skipped the referee's benchmark: {referee_available()[1]}\n")
-    if args.engine in ("all", "figures"):
-        from . import figures_bench as fb
-        fb.run(out, quick=args.quick)
-        done.append(out / "bench-figures.md")
     for p in done:
         print(f"wrote {p}")
     return EXIT_OK
@@ -416,8 +424,10 @@ def build_parser():
     _add_tol(rp)
     b = add("bench", "benchmarks (medians, beside plain baselines) written to DIR")
     b.add_argument("--out", default="reports", metavar="DIR", help="output folder for bench-*.md")
-    b.add_argument("--engine", default="all", choices=("all",) + ENGINES + ("referee", "figures"),
-                   help="which benchmarks (all: the referee's too when agd/hfmpy are installed)")
+    b.add_argument("--engine", default="all", choices=["all"] + [name for name, *_ in BENCHES] + ["referee"],
+                   help="which benchmarks: indirect, direct (the engines), run (the whole check against the "
+                        "import of the stack), sweep (100 goals, 2 workers), figures, referee; all: every one "
+                        "(the referee's when agd/hfmpy are installed)")
     b.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
     s = add("sweep", "a batch over cases, K values and goals, in parallel")
     s.add_argument("spec", metavar="SPEC", help="a sweep spec (TOML, see README 'Sweeps')")

@@ -1,0 +1,196 @@
+"""Benchmarks of the whole check (kept apart from the tests; wired into ``tfcheck bench``).
+
+``--engine run`` (:func:`run_bench`) times, in child processes on this machine:
+
+* the whole check ``tfcheck run two-hills --out D`` (both engines, judge, result.json, report with
+  figures), ``--engines indirect`` and ``--engines direct``, each as a ratio to the time of
+  importing the stack, ``python -c "import casadi, numpy, scipy, matplotlib.pyplot"``, measured
+  in the same run with the repeats interleaved (baseline, both, indirect, direct, baseline, ...)
+  so that the machine's drift falls on all of them alike; targets (issue 10): at most 4x, 2x and
+  3.5x;
+* the phase split of the whole check: a child that imports what a run needs (timed: "import"),
+  loads the case and calls :func:`compare.run.run_case` with a progress callback (indirect,
+  direct, judge, figures, JSON); "other" is the child's wall time less those phases (the
+  interpreter's start, the case's loading).
+
+``--engine sweep`` (:func:`sweep_bench`) runs ``tfcheck sweep`` over 100 goals on two-hills-k0
+(a 10 x 10 goal grid) with 2 worker processes, and reports the wall time, each job's seconds
+(median and spread) and the projected cost of 1000 cases at the measured rate.
+
+Writes ``out_dir/bench-run.{json,md}`` and ``out_dir/bench-sweep.{json,md}`` (sorted keys, format
+version, machine, load average) atomically. Timings on a shared machine are noisy: medians with
+min, max and the inter-quartile range are reported, with the repeats.
+"""
+import datetime
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ocp import __version__
+from ocp.io import atomic_write_json, atomic_write_text
+
+FORMAT_VERSION = 1
+CASE = "two-hills"
+IMPORT_BASELINE = "import casadi, numpy, scipy, matplotlib.pyplot"
+VARIANTS = {"both": [], "indirect": ["--engines", "indirect"], "direct": ["--engines", "direct"]}
+TARGET_RATIOS = {"both": 4.0, "indirect": 2.0, "direct": 3.5}  # issue 10: times the import baseline
+REPEATS = {False: 5, True: 1}  # (full, quick)
+SWEEP_CASE = "two-hills-k0"
+SWEEP_GRID = {False: ([0.6, 0.9, 10], [0.2, 0.8, 10]), True: ([0.7, 0.9, 2], [0.3, 0.6, 2])}
+SWEEP_WORKERS = 2
+SWEEP_PROJECTED_CASES = 1000
+
+# The phase-split child: the imports a run needs, then run_case with a progress callback; it prints
+# one JSON line of seconds per phase.
+_PHASE_CHILD = """if 1:
+    import time
+    t0 = time.perf_counter()
+    import casadi, numpy, scipy, matplotlib.pyplot
+    import compare.report, compare.run, indirect.engine, ocp.case, ocp.direct
+    t_import = time.perf_counter() - t0
+    import json, sys
+    case = ocp.case.load_case(sys.argv[1])
+    phases = {"import": t_import}
+    compare.run.run_case(case, out_dir=sys.argv[2],
+                         progress=lambda p, s: phases.__setitem__(p, s) if s is not None else None)
+    print(json.dumps(phases))
+"""
+
+
+def _summary(samples):
+    q = np.percentile(samples, [25, 75])
+    return {"median_s": statistics.median(samples), "min_s": min(samples), "max_s": max(samples),
+            "iqr_s": float(q[1] - q[0]), "repeats": len(samples), "samples": list(samples)}
+
+
+def _wall(cmd, cwd):
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    dt = time.perf_counter() - t0
+    if r.returncode not in (0, 3):  # 3 = "disagree", still a completed check
+        raise RuntimeError(f"{' '.join(cmd)} failed ({r.returncode}): {r.stderr[-500:]}")
+    return dt, r
+
+
+def _machine():
+    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count(), "python": platform.python_version(),
+            "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
+
+
+def _envelope(kind, quick, results):
+    import casadi
+    return {"bench": kind, "format_version": FORMAT_VERSION, "quick": bool(quick),
+            "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "machine": _machine(), "versions": {"tfcheck": __version__, "casadi": casadi.__version__,
+                                                "numpy": np.__version__},
+            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
+            "results": results}
+
+
+def run_bench(out_dir, quick=False, case=CASE):
+    """The whole-check workload; writes ``out_dir/bench-run.json`` and ``.md``, returns the dict."""
+    repeats = REPEATS[bool(quick)]
+    cli = [sys.executable, "-m", "compare.cli", "run", case]
+    walls = {"import": [], **{k: [] for k in VARIANTS}}
+    phases = []
+    with tempfile.TemporaryDirectory(prefix="tfcheck-bench-run-") as tmp:
+        for r in range(repeats):
+            walls["import"].append(_wall([sys.executable, "-c", IMPORT_BASELINE], tmp)[0])
+            for k, extra in VARIANTS.items():
+                walls[k].append(_wall(cli + ["--out", str(Path(tmp) / f"{k}-{r}")] + extra, tmp)[0])
+            dt, out = _wall([sys.executable, "-c", _PHASE_CHILD, case, str(Path(tmp) / f"phases-{r}")], tmp)
+            phases.append(dict(json.loads(out.stdout.strip().splitlines()[-1]), wall=dt))
+    base = statistics.median(walls["import"])
+    res = {"case": case, "import_baseline": {"command": f'python -c "{IMPORT_BASELINE}"', **_summary(walls["import"])},
+           "runs": {}}
+    for k in VARIANTS:
+        s = _summary(walls[k])
+        ratios = [w / b for w, b in zip(walls[k], walls["import"])]  # each repeat against its own baseline
+        res["runs"][k] = {"command": " ".join(["tfcheck run", case, "--out D"] + VARIANTS[k]), **s,
+                          "ratio": s["median_s"] / base, "ratio_per_repeat": ratios,
+                          "target_ratio": TARGET_RATIOS[k], "meets_target": s["median_s"] / base <= TARGET_RATIOS[k]}
+    names = ["import", "indirect", "direct", "judge", "json", "figures"]
+    split = {p: _summary([ph.get(p, 0.0) for ph in phases]) for p in names}
+    split["other"] = _summary([ph["wall"] - sum(ph.get(p, 0.0) for p in names) for ph in phases])
+    split["other"]["what"] = "the child's wall time less its phases: interpreter start, case loading"
+    res["phases"] = split
+    out = _envelope("run", quick, res)
+    _write(out_dir, "bench-run", out, run_markdown(out))
+    return out
+
+
+def run_markdown(b):
+    r = b["results"]
+    L = [f"# Whole-check benchmark ({r['case']})", "",
+         f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, load average "
+         f"{', '.join(f'{v:.2f}' for v in b['machine']['loadavg'] or [])}; medians of "
+         f"{r['import_baseline']['repeats']} interleaved runs. {b['note']}.", "",
+         f"Baseline: `{r['import_baseline']['command']}` {r['import_baseline']['median_s']:.2f} s "
+         f"(min {r['import_baseline']['min_s']:.2f}, max {r['import_baseline']['max_s']:.2f}).", "",
+         "| command | median | min - max | ratio to the import | target |", "|---|---|---|---|---|"]
+    for k, v in r["runs"].items():
+        L.append(f"| `{v['command']}` | {v['median_s']:.2f} s | {v['min_s']:.2f} - {v['max_s']:.2f} s | "
+                 f"{v['ratio']:.2f}x | <= {v['target_ratio']}x ({'met' if v['meets_target'] else 'missed'}) |")
+    L += ["", "## Phases of the whole check (medians)", "", "| phase | median | min - max | |", "|---|---|---|---|"]
+    for p, v in r["phases"].items():
+        L.append(f"| {p} | {v['median_s']:.3f} s | {v['min_s']:.3f} - {v['max_s']:.3f} s |"
+                 + (f" {v['what']} |" if "what" in v else ""))
+    return "\n".join(L) + "\n"
+
+
+def sweep_bench(out_dir, quick=False):
+    """The sweep workload; writes ``out_dir/bench-sweep.json`` and ``.md``, returns the dict."""
+    from .sweep import run_sweep
+    gx, gy = SWEEP_GRID[bool(quick)]
+    with tempfile.TemporaryDirectory(prefix="tfcheck-bench-sweep-") as tmp:
+        spec = Path(tmp) / "spec.toml"
+        spec.write_text(f'cases = ["{SWEEP_CASE}"]\n[goal_grid]\nx = {gx}\ny = {gy}\n')
+        t0 = time.perf_counter()
+        rows = run_sweep(spec, Path(tmp) / "out", workers=SWEEP_WORKERS, progress=None)
+        wall = time.perf_counter() - t0
+    secs = [r["seconds"] for r in rows if "seconds" in r]
+    n = len(rows)
+    verdicts = {}
+    for r in rows:
+        key = r.get("verdict") if r["status"] == "done" else r["status"]
+        verdicts[str(key)] = verdicts.get(str(key), 0) + 1
+    res = {"case": SWEEP_CASE, "goal_grid": {"x": gx, "y": gy}, "jobs": n, "workers": SWEEP_WORKERS,
+           "wall_s": wall, "per_job": _summary(secs) if secs else None, "verdicts": verdicts,
+           "projected": {"cases": SWEEP_PROJECTED_CASES, "wall_s": wall / n * SWEEP_PROJECTED_CASES,
+                         "how": f"the measured wall time per job with {SWEEP_WORKERS} workers, times "
+                                f"{SWEEP_PROJECTED_CASES}"},
+           "command": f"tfcheck sweep SPEC --out DIR --workers {SWEEP_WORKERS} (SPEC: {SWEEP_CASE}, goal_grid x = {gx}, y = {gy})"}
+    out = _envelope("sweep", quick, res)
+    _write(out_dir, "bench-sweep", out, sweep_markdown(out))
+    return out
+
+
+def sweep_markdown(b):
+    r = b["results"]
+    pj = r["per_job"] or {}
+    return "\n".join([
+        f"# Sweep benchmark ({r['case']}, {r['jobs']} goals, {r['workers']} workers)", "",
+        f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, load average "
+        f"{', '.join(f'{v:.2f}' for v in b['machine']['loadavg'] or [])}. {b['note']}.", "",
+        f"Command: `{r['command']}`.", "",
+        "| measurement | value |", "|---|---|",
+        f"| wall time, {r['jobs']} jobs | {r['wall_s']:.1f} s ({r['wall_s'] / r['jobs']:.2f} s a job) |",
+        f"| one job (its own process) | median {pj.get('median_s', float('nan')):.2f} s, "
+        f"{pj.get('min_s', float('nan')):.2f} - {pj.get('max_s', float('nan')):.2f} s |",
+        f"| verdicts | {', '.join(f'{k}: {v}' for k, v in sorted(r['verdicts'].items()))} |",
+        f"| projected, {r['projected']['cases']} cases | {r['projected']['wall_s'] / 60:.1f} min |", ""])
+
+
+def _write(out_dir, stem, data, md):
+    os.makedirs(out_dir, exist_ok=True)
+    atomic_write_json(os.path.join(out_dir, f"{stem}.json"), data)
+    atomic_write_text(os.path.join(out_dir, f"{stem}.md"), md)

@@ -1,0 +1,32 @@
+"""The whole-check and sweep benchmarks (``tfcheck bench --engine run|sweep``) write what the README
+says, with the ratios computed from their own samples. Slow (they run the CLI in child processes)."""
+import json
+import statistics
+
+import pytest
+
+from compare import bench
+
+
+@pytest.mark.slow
+def test_quick_run_bench_writes_ratios_and_phases(tmp_path):
+    out = bench.run_bench(tmp_path, quick=True, case="flat")
+    r = out["results"]
+    assert json.loads((tmp_path / "bench-run.json").read_text()) == json.loads(json.dumps(out))
+    base = statistics.median(r["import_baseline"]["samples"])
+    for k, v in r["runs"].items():
+        assert v["ratio"] == pytest.approx(statistics.median(v["samples"]) / base)
+        assert v["target_ratio"] == bench.TARGET_RATIOS[k] and v["meets_target"] == (v["ratio"] <= v["target_ratio"])
+    assert set(r["phases"]) == {"import", "indirect", "direct", "judge", "json", "figures", "other"}
+    assert all(v["median_s"] > 0 for k, v in r["phases"].items() if k != "other")
+    md = (tmp_path / "bench-run.md").read_text()
+    assert "tfcheck run flat --out D --engines indirect" in md and "ratio to the import" in md
+
+
+@pytest.mark.slow
+def test_quick_sweep_bench_projects_1000_cases(tmp_path):
+    out = bench.sweep_bench(tmp_path, quick=True)
+    r = out["results"]
+    assert r["jobs"] == 4 and sum(r["verdicts"].values()) == 4
+    assert r["projected"]["wall_s"] == pytest.approx(r["wall_s"] / 4 * 1000)
+    assert "projected, 1000 cases" in (tmp_path / "bench-sweep.md").read_text()
