@@ -5,8 +5,9 @@ A :class:`Surface` is either
 * ``"spline"``: one bicubic B-spline (knots ``tx``, ``ty``, coefficients ``c`` of shape
   (len(tx)-4, len(ty)-4)) interpolating the lattice values (``scipy.interpolate``'s
   not-a-knot interpolating spline, s = 0). Every consumer evaluates *this* spline: scipy (the
-  reference here), ``casadi.bspline`` (the direct engine) and the indirect engine's compiled
-  evaluator, so the engines see the same terrain to rounding; or
+  reference here), ``casadi.bspline`` (:meth:`Surface.casadi_function`), its table of cell
+  polynomials (:meth:`Surface.cell_table`: the direct engine) and the indirect engine's
+  compiled evaluator, so the engines see the same terrain to rounding; or
 * ``"exact"``: a closed form ``expr(x, y)`` that works on CasADi symbols and numbers.
 
 Both keep the lattice (``xg``, ``yg``, ``Z`` with ``Z[i, j] = S(xg[i], yg[j])``) for checks and
@@ -17,7 +18,6 @@ import math
 import casadi as ca
 import numpy as np
 from scipy.interpolate import BSpline, RectBivariateSpline
-from scipy.sparse.linalg import splu
 
 from .options import check_choice
 
@@ -39,7 +39,6 @@ class Surface:
         self.Z = np.asarray(Z, float)
         self.expr = expr
         self._mx_cache = None
-        self._jet_spline = None
         self._cells = self._cells_mx = None
         if kind == "spline":
             spl = RectBivariateSpline(self.xg, self.yg, self.Z, kx=SPLINE_DEGREE, ky=SPLINE_DEGREE, s=0)
@@ -82,33 +81,6 @@ class Surface:
         return ca.bspline(ca.vertcat(x, y), coeffs, [list(self.tx), list(self.ty)],
                           [SPLINE_DEGREE, SPLINE_DEGREE], 1, {"lookup_mode": [lookup, lookup]})
 
-    def jet_bspline(self, x, y, lookup="linear"):
-        """(S, S_x, S_y) of the spline as one 3-output ``casadi.bspline`` expression of MX ``x``,
-        ``y`` (a 3 x 1 column): S and its exact partial derivatives, all re-represented as
-        bicubics on the knots with every interior knot doubled (:func:`doubled_knots`,
-        :func:`refit`). The same numbers as :meth:`bspline` and AD through it (to rounding,
-        tested), and the second derivatives of S_x and S_y -- the third derivatives of S, which
-        an exact Hessian of anything built on the gradient needs -- are splines of degree >= 1.
-        One knot search and one basis evaluation serve all three outputs: on two-hills the
-        Hessian and Jacobian of (S, S_x, S_y) cost about 30 % less than by AD through
-        :meth:`bspline` (IPOPT's Hessian evaluation 5.2 -> 3.7 ms at N = 100).
-
-        Why not AD through :meth:`bspline`: CasADi 3.8.2 aborts the process ("double free or
-        corruption") when it evaluates a B-spline of degree 0 exactly at an interior knot, and AD
-        gives S_xxx and S_yyy as such splines, so the direct engine's IPOPT Hessian died wherever
-        a collocation point sat on a lattice line (measured: a gridded plane flown along a
-        lattice column). Minimal reproducer::
-
-            t = [0.0] * 4 + [0.25, 0.5, 0.75] + [1.0] * 4; x = casadi.MX.sym("x")
-            e = casadi.bspline(x, casadi.DM([0, 1, 4, 2, 5, 3, 6]), [t], [3], 1, {})
-            casadi.Function("f", [x], [casadi.jacobian(casadi.jacobian(casadi.jacobian(e, x), x), x)])(0.5)
-        """
-        if self._jet_spline is None:
-            self._jet_spline = jet_coefficients(self.tx, self.ty, self.c)
-        coeffs, knots = self._jet_spline
-        return ca.bspline(ca.vertcat(x, y), coeffs, knots, [SPLINE_DEGREE, SPLINE_DEGREE], 3,
-                          {"lookup_mode": [lookup, lookup]})
-
     def casadi_expr(self, x, y, lookup="binary"):
         """The surface as a CasADi expression: the closed form for ``exact`` surfaces, else the same
         ``casadi.bspline`` as :meth:`casadi_function` (scipy's knots and coefficients, degree 3)
@@ -119,16 +91,6 @@ class Surface:
         if self.kind == "exact":
             return self.casadi(x, y)
         return self.bspline(x, y, lookup)
-
-    def casadi_jet(self, x, y, lookup="binary"):
-        """(S, S_x, S_y) as a CasADi column: the closed form and its AD gradient for ``exact``
-        surfaces; for splines the one 3-output spline of :meth:`jet_bspline`, whose second
-        derivatives (which IPOPT's exact Hessian takes) never need CasADi's degree-0 B-spline
-        evaluation that aborts on a knot."""
-        if self.kind == "exact":
-            value = self.casadi_expr(x, y, lookup)
-            return ca.vertcat(value, ca.gradient(value, ca.vertcat(x, y)))
-        return self.jet_bspline(x, y, lookup)
 
     def cell_table(self):
         """The spline as one polynomial per knot cell: :func:`cell_table` of its knots and
@@ -180,51 +142,6 @@ class Surface:
         return closed_form_jet(self.expr, X, Y, order=1)
 
 
-def doubled_knots(t, p=SPLINE_DEGREE):
-    """The knot vector ``t`` (degree ``p``, ends of multiplicity p + 1) with every interior knot
-    doubled: its degree-p splines contain those of ``t`` and the derivatives of those raised back
-    to degree p (C^(p-2) at the knots, as the derivative is)."""
-    knots, count = np.unique(t, return_counts=True)
-    if np.any(count[1:-1] > 1):  # scipy's interpolating splines have simple interior knots
-        raise ValueError("doubled_knots expects simple interior knots")
-    mult = np.where((knots == t[0]) | (knots == t[-1]), p + 1, 2)
-    return np.repeat(knots, mult)
-
-
-def refit(t_src, p_src, c, t_dst, axis, p=SPLINE_DEGREE):
-    """Coefficients along ``axis`` of the tensor spline with knots ``t_src`` and degree ``p_src``
-    on that axis (coefficients ``c``), re-represented on knots ``t_dst`` with degree ``p``,
-    whose spline space must contain the source's (more knots, or a higher degree with
-    multiplicities raised to match). Interpolation at the Greville points of the new basis
-    reproduces a function of that space exactly (Schoenberg-Whitney holds when no knot has
-    multiplicity above p), so the two differ by rounding only (tested)."""
-    c = np.moveaxis(np.asarray(c, float), axis, 0)
-    m = len(t_dst) - p - 1
-    greville = np.array([t_dst[j + 1:j + p + 1].mean() for j in range(m)])
-    A = BSpline.design_matrix(greville, t_dst, p).tocsc()
-    B = BSpline.design_matrix(greville, t_src, p_src)
-    out = splu(A).solve(np.asarray(B @ c.reshape(c.shape[0], -1)))
-    return np.moveaxis(out.reshape((m,) + c.shape[1:]), 0, axis)
-
-
-def jet_coefficients(tx, ty, c, p=SPLINE_DEGREE):
-    """(coefficients, knots) of (S, S_x, S_y) for the tensor spline (``tx``, ``ty``, ``c``,
-    degree ``p``) as one 3-output spline of degree p on :func:`doubled_knots` of both axes, in
-    ``casadi.bspline``'s layout (output index fastest, then x, then y). S_x is the degree p-1
-    spline with coefficients p (c_{i+1} - c_i) / (t_{i+p+1} - t_{i+1}) on tx[1:-1] (likewise
-    S_y), raised to degree p by :func:`refit`."""
-    tx, ty, c = np.asarray(tx, float), np.asarray(ty, float), np.asarray(c, float)
-    tx2, ty2 = doubled_knots(tx, p), doubled_knots(ty, p)
-    nx, ny = c.shape
-    cx = p * np.diff(c, axis=0) / (tx[p + 1:nx + p] - tx[1:nx])[:, None]  # S_x: degree p-1 in x
-    cy = p * np.diff(c, axis=1) / (ty[p + 1:ny + p] - ty[1:ny])[None, :]  # S_y: degree p-1 in y
-    S = refit(ty, p, refit(tx, p, c, tx2, 0, p), ty2, 1, p)
-    Sx = refit(ty, p, refit(tx[1:-1], p - 1, cx, tx2, 0, p), ty2, 1, p)
-    Sy = refit(ty[1:-1], p - 1, refit(tx, p, cy, tx2, 0, p), ty2, 1, p)
-    coeffs = np.stack([S, Sx, Sy])  # (3, nx2, ny2)
-    return ca.DM(coeffs.ravel(order="F")), [list(tx2), list(ty2)]
-
-
 def _derivative_pieces(t, p=SPLINE_DEGREE):
     """For m = 0..p: (D_m, B_m) with D_m the coefficient map of the m-th derivative spline
     (repeated differences: S^(m) = sum_i (D_m c)_i B_{i,p-m} on t[m:len(t)-m]) and B_m its basis
@@ -256,8 +173,8 @@ def cell_table(tx, ty, c, p=SPLINE_DEGREE):
     the large terms of a derivative do not cancel in rounding). The same function as the spline
     (tested against scipy to rounding, third partials included) but as data:
     :func:`cell_polynomial` evaluates a row as plain algebra, so a consumer differentiates
-    polynomials instead of B-splines (no degree-0 spline anywhere, see
-    :meth:`Surface.jet_bspline`)."""
+    polynomials instead of B-splines (no B-spline anywhere, so no
+    degree-0 spline evaluated at a knot, where CasADi 3.8.2 aborts: see the README)."""
     if p != 3:
         raise ValueError("the cell table is bicubic")
     bx, ax = _derivative_pieces(tx, p)

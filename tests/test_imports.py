@@ -99,7 +99,7 @@ def test_the_graph_finds_what_it_should():
     """The reader sees relative, absolute and function-level imports, and the cycle finder finds
     a planted cycle (so the tests below cannot pass by seeing nothing)."""
     g = import_graph()
-    assert "ocp.model" in g["ocp.direct.transcription"]  # "from .. import model"
+    assert "ocp.model" in g["ocp.direct.pointwise"]  # "from .. import model"
     assert "ocp.io" in g["compare.run"]  # "from ocp.io import atomic_write_json"
     assert "ocp.provenance" in g["compare.run"]  # "from ocp.provenance import FORMAT_VERSION, provenance"
     assert "indirect.engine" in g["compare.run"]  # a function-level import

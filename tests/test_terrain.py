@@ -67,77 +67,49 @@ def test_casadi_bspline_matches_scipy_to_rounding():
     assert np.all(np.abs(got - ref).max(axis=0) <= 1e-13 * np.maximum(scale, 1.0))
 
 
-# The jet spline's coefficients are refitted by sparse solves (ocp.terrain.refit). Measured, of
-# the largest value of each: (S, S_x, S_y) 8e-16; their second derivatives (S's second and third
-# partials) 3.4e-12 and 1.7e-12 on two-hills, 1.1e-11 and 2.4e-12 on an uneven lattice with
-# close knots (rounding in the fit, amplified by differentiating twice over short intervals).
-JET_SPLINE_RTOL = 1e-13
-DERIVATIVE_RTOL = 1e-10
-# On a knot line the Hessian is the one-sided limit from above: one ulp further it differs only
-# by rounding of the second derivatives (measured 4e-16 relative).
+# On a knot line the engine's Hessian is a one-sided limit: one ulp off the knot it differs only
+# by rounding (measured 1.2e-15 relative on two-hills, every point on a knot line of both axes).
 ONE_SIDED_RTOL = 1e-9
 
 
 def _nonuniform_spline():
-    """A spline on an uneven lattice (the refit must not assume equal knot spacing)."""
+    """A spline on an uneven lattice (the cell table must not assume equal knot spacing)."""
     xg = np.sort(np.r_[0.0, 1.0, np.random.default_rng(5).uniform(0.0, 1.0, 30)])
     yg = np.linspace(0.0, 1.0, 26) ** 1.5
     return Surface("spline", xg, yg, sample_on_lattice(EXACT, xg, yg))
 
 
-@pytest.mark.parametrize("make", [lambda: _spline(0.01), _nonuniform_spline])
-def test_jet_spline_is_the_spline_and_its_gradient(make):
-    """Surface.jet_bspline (the direct engine's terrain) gives scipy's S, S_x, S_y to rounding,
-    at random points and exactly on knots; the second derivatives of its S_x, S_y outputs are
-    S's third partials (scipy NdBSpline on the same knots and coefficients) away from knot
-    lines, and those of its S output are S's second partials."""
-    from scipy.interpolate import NdBSpline
-    s = make()
-    x, y = ca.MX.sym("x"), ca.MX.sym("y")
-    jet = s.jet_bspline(x, y, "binary")
-    pos = ca.vertcat(x, y)
-    fun = ca.Function("g", [x, y], [jet, ca.hessian(jet[0], pos)[0], ca.hessian(jet[1], pos)[0],
-                                    ca.hessian(jet[2], pos)[0]])
-    P = _points(300, seed=6)
-    kx, ky = s.tx[4:-4], s.ty[4:-4]
-    on_knots = np.c_[np.resize(kx, 40), np.resize(ky, 40)]
-    Q = np.r_[P, on_knots]
-    got = np.array([fun(px, py)[0].full().ravel() for px, py in Q])
-    ref = s.jet(Q[:, 0], Q[:, 1])
-    assert np.all(np.abs(got - ref[:, :3]).max(axis=0) <= JET_SPLINE_RTOL * np.abs(ref[:, :3]).max(axis=0))
-    hs = np.array([fun(px, py)[1].full() for px, py in P])
-    ref_hs = ref[:300, [3, 4, 4, 5]].reshape(300, 2, 2)
-    assert np.abs(hs - ref_hs).max() <= DERIVATIVE_RTOL * np.abs(ref_hs).max()
-    nd = NdBSpline((s.tx, s.ty), s.c, 3)
-    third = {ij: nd(P, nu=list(ij)) for ij in ((3, 0), (2, 1), (1, 2), (0, 3))}
-    hx = np.array([fun(px, py)[2].full() for px, py in P])
-    hy = np.array([fun(px, py)[3].full() for px, py in P])
-    ref_hx = np.stack([np.stack([third[3, 0], third[2, 1]], -1), np.stack([third[2, 1], third[1, 2]], -1)], 1)
-    ref_hy = np.stack([np.stack([third[2, 1], third[1, 2]], -1), np.stack([third[1, 2], third[0, 3]], -1)], 1)
-    scale = max(np.abs(ref_hx).max(), np.abs(ref_hy).max())
-    assert max(np.abs(hx - ref_hx).max(), np.abs(hy - ref_hy).max()) <= DERIVATIVE_RTOL * scale
-
-
-def test_jet_spline_hessian_evaluates_on_knot_lines():
-    """The exact Hessian through the jet spline evaluates with both coordinates on knot lines,
-    where AD through casadi.bspline needs a degree-0 spline at a knot (CasADi 3.8.2 aborts the
-    process there). Run in a child process, so a regression reports instead of killing the test
-    session; the Hessian is finite and equals the one-sided limit from above (the spline's
-    right-continuous convention), to rounding."""
+def test_direct_engine_hessian_evaluates_on_knot_lines():
+    """IPOPT's exact Hessian of the direct engine evaluates with every collocation point on knot
+    lines of both axes, where AD through casadi.bspline needs a degree-0 spline at a knot
+    (CasADi 3.8.2 aborts the process there; the engine's terrain is now the cell table, with no
+    B-spline at all). Run in a child process, so a regression reports instead of killing the
+    test session; the Hessian is finite and equals its value one ulp off the knots (the spline is
+    C^2 there: only third partials jump, and the one-sided choice of cell changes the Hessian of
+    the Lagrangian by rounding)."""
     import subprocess
     import sys
     code = """if 1:
-        import math, casadi as ca, numpy as np
-        from tests.test_terrain import ONE_SIDED_RTOL, _spline
-        s = _spline(0.01)
-        x, y = ca.MX.sym("x"), ca.MX.sym("y")
-        jet = s.jet_bspline(x, y, "binary")
-        h = ca.Function("h", [x, y], [ca.hessian(jet[0] + jet[1] + 2 * jet[2], ca.vertcat(x, y))[0]])
-        kx, ky = float(s.tx[20]), float(s.ty[33])
-        at = h(kx, ky).full()
-        above = h(math.nextafter(kx, 2.0), math.nextafter(ky, 2.0)).full()
-        assert np.all(np.isfinite(at)), at
-        assert np.abs(at - above).max() <= ONE_SIDED_RTOL * np.abs(above).max(), (at, above)
+        import math, numpy as np
+        from ocp.case import load_case
+        from ocp.direct import DirectProblem
+        from tests.test_terrain import ONE_SIDED_RTOL
+        case = load_case("two-hills")
+        P = DirectProblem(case, intervals=10)
+        w, _ = P.initial_point()
+        blk = P.layout.unpack(w)
+        kx, ky = case.F.tx[4:-4], case.F.ty[4:-4]
+        on = blk["Xc"].copy()
+        on[0] = (kx[np.arange(on.shape[1]) % kx.size] - P.origin[0]) / P.L_s
+        on[1] = (ky[(7 * np.arange(on.shape[1])) % ky.size] - P.origin[1]) / P.L_s
+        lam = np.random.default_rng(0).normal(size=P.ng)
+        hess = P._derivatives["hess_lag"]
+        def at(xc):
+            b = dict(blk, Xc=xc)
+            return hess(P.layout.pack(b), [case.K, 1.0], 1.0, lam).full()
+        h_on, h_off = at(on), at(np.nextafter(on, 2.0))
+        assert np.all(np.isfinite(h_on))
+        assert np.abs(h_on - h_off).max() <= ONE_SIDED_RTOL * np.abs(h_off).max(), np.abs(h_on - h_off).max()
         print("ok")
     """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

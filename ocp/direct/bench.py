@@ -4,15 +4,19 @@
 baseline measured in the same run:
 
 * ``one_solve``: two-hills, N = 100, degree 3, from the straight line, NLP construction included
-  (target <= 0.5 s); baseline: the same transcription written naively with ``casadi.Opti`` (one
+  (the case's per-point SX functions too: their cache is emptied before each repeat; target
+  <= 0.1 s, issue 10), with its split (construction, IPOPT, post-processing), IPOPT's time per
+  iteration split into function evaluations (CasADi's ``t_wall_nlp_*``) and the rest (the
+  linear algebra of the KKT systems and IPOPT's own work), beside the limit estimated from the
+  operation count (:func:`iteration_limit`); baseline: the same transcription written naively with ``casadi.Opti`` (one
   symbolic variable per node, the dynamics expanded per point, the terrain through
   ``Surface.casadi_function`` with its default knot search), built and solved per call;
-* ``warm_resolve``: a re-solve of the built NLP from the previous solution (target <= 0.15 s);
+* ``warm_resolve``: a re-solve of the built NLP from the previous solution (target <= 30 ms);
   baseline: the cold solve of the built NLP from the straight line;
 * ``scaling_N``: solve time and IPOPT iterations for N = 50 ... 800 (construction included), the
   naive Opti baseline beside it up to ``OPTI_MAX_N``;
 * ``scaling_lattice``: two-hills rebuilt on lattices of 26^2 ... 201^2 nodes, N = 100: the
-  engine (binary knot search) beside the same NLP with casadi's default linear knot search.
+  engine beside the naive Opti baseline on the same lattice.
 
 Writes ``out_dir/bench-direct.json`` (sorted keys, machine and versions) and
 ``out_dir/bench-direct.md`` atomically. Timings on a shared machine are noisy: the medians, not
@@ -31,12 +35,15 @@ from ..io import atomic_write_json, atomic_write_text
 from ..provenance import FORMAT_VERSION, provenance
 from .collocation import Coefficients
 from .guesses import straight_line_guess
+from . import pointwise
 from .options import IPOPT_TOL
 from .transcription import DirectProblem
 
 BENCH_CASE = "two-hills"
-TARGET_ONE_SOLVE_S = 0.5  # issue 4: one solve at N = 100, d = 3, construction included
-TARGET_WARM_RESOLVE_S = 0.15  # issue 4: a re-solve of the built NLP from a warm start
+TARGET_ONE_SOLVE_S = 0.1  # issue 10: one solve at N = 100, d = 3, construction included
+TARGET_WARM_RESOLVE_S = 0.03  # issue 10: a re-solve of the built NLP from a warm start
+NS_PER_OPERATION = 1.0  # the limit estimate's cost of one floating-point operation (with its
+#   loads and stores; about what one instruction of CasADi's SX virtual machine costs here)
 OPTI_MAX_N = 200  # the naive baseline is slow to build; it is measured up to this N
 LATTICE_SPACINGS = (0.04, 0.02, 0.01, 0.005)  # two-hills lattices of 26, 51, 101, 201 nodes a side
 
@@ -99,9 +106,42 @@ def opti_naive_solve(case, N, degree=3, collocation="legendre"):
         return float(opti.debug.value(J)), int(stats.get("iter_count", -1)), str(stats.get("return_status"))
 
 
-def _engine_cold(case, N, **opts):
+def _engine_cold(case, N, fresh=True, **opts):
+    """Build and solve from the straight line; ``fresh``: the case's per-point SX functions are
+    built too (as for the first solve of a case), not taken from the cache."""
+    if fresh:
+        pointwise._MODELS.clear()
     P = DirectProblem(case, intervals=N, **opts)
     return P, P.solve()
+
+
+def iteration_limit(P):
+    """Estimated floor of one IPOPT iteration of the NLP ``P`` in seconds, from its operation
+    count at NS_PER_OPERATION: the per-point SX functions evaluated once each (values twice: f
+    and g; Jacobians twice: grad_f and jac_g; the Hessian once) at every point, plus a banded
+    LDL^T factorization of the KKT matrix, (n + m) b^2 flops with b the variables and
+    constraints of one interval (its stage: what couples to the next interval)."""
+    pts = P.points
+    npts = P.N * P.d
+    fun_ops = npts * (2 * pts.q.n_instructions() + 2 * pts.dq.n_instructions() + pts.hq.n_instructions())
+    stage = (P.layout.n + P.ng) / P.N
+    kkt_ops = (P.layout.n + P.ng) * stage ** 2
+    return {"function_operations": int(fun_ops), "kkt_operations": int(kkt_ops),
+            "ns_per_operation": NS_PER_OPERATION,
+            "limit_s": (fun_ops + kkt_ops) * NS_PER_OPERATION * 1e-9}
+
+
+def _split(P, sol, total_s):
+    """The one solve's split: construction, IPOPT, the rest (post-processing), and IPOPT's time
+    per iteration into function evaluations and the rest."""
+    st = P.solver.stats()
+    fun = sum(v for k, v in st.items() if k.startswith("t_wall_nlp"))
+    it = max(sol.iterations, 1)
+    return {"build_s": P.build_time, "ipopt_s": sol.solve_time,
+            "post_s": total_s - P.build_time - sol.solve_time,
+            "ms_per_iteration": 1e3 * sol.solve_time / it, "functions_ms_per_iteration": 1e3 * fun / it,
+            "linear_algebra_ms_per_iteration": 1e3 * (sol.solve_time - fun) / it,
+            "limit_ms_per_iteration": 1e3 * iteration_limit(P)["limit_s"], "limit": iteration_limit(P)}
 
 
 def run_bench(out_dir, quick=False):
@@ -114,8 +154,10 @@ def run_bench(out_dir, quick=False):
     res = {}
     # one solve, construction included
     med, times, (P, s) = _median_time(lambda: _engine_cold(case, 100), repeats)
+    split = _split(P, s, times[-1])
     b_med, b_times, b_out = _median_time(lambda: opti_naive_solve(case, 100), 1 if quick else 3)
     res["one_solve"] = {"N": 100, "degree": 3, "median_s": med, "times_s": times, "iterations": s.iterations,
+                        "split_of_the_last_repeat": split,
                         "status": s.status, "J": s.J, "target_s": TARGET_ONE_SOLVE_S,
                         "meets_target": med <= TARGET_ONE_SOLVE_S,
                         "baseline": {"what": "casadi.Opti, naive per-point transcription, rebuilt per solve",
@@ -145,14 +187,15 @@ def run_bench(out_dir, quick=False):
     for sp in spacings:
         c = _case(sp)
         med, _, (_, sl) = _median_time(lambda: _engine_cold(c, 100), repeats)
-        b_med, _, (_, bl) = _median_time(lambda: _engine_cold(c, 100, spline_lookup="linear"), repeats)
+        b_med, _, b_out = _median_time(lambda: opti_naive_solve(c, 100), 1)
         rows.append({"spacing": sp, "lattice": [int(c.F.xg.size), int(c.F.yg.size)], "median_s": med,
                      "iterations": sl.iterations, "J": sl.J, "baseline_median_s": b_med,
-                     "baseline_iterations": bl.iterations,
-                     "baseline": "the same NLP with casadi.bspline's default linear knot search"})
+                     "baseline_iterations": b_out[1],
+                     "baseline": "casadi.Opti, naive per-point transcription, rebuilt per solve"})
     res["scaling_lattice"] = rows
     out = {"bench": "direct", "schema_version": FORMAT_VERSION, "provenance": provenance(),
            "quick": bool(quick), "repeats": repeats, "case": BENCH_CASE,
+           "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
            "results": res}
     os.makedirs(out_dir, exist_ok=True)
@@ -165,6 +208,7 @@ def bench_markdown(b):
     """The benchmark dict as a Markdown report."""
     r = b["results"]
     o, w = r["one_solve"], r["warm_resolve"]
+    sp = o["split_of_the_last_repeat"]
     L = [f"# Direct engine benchmark ({b['case']})", "",
          f"{b['provenance']['date']}, {b['provenance']['machine']['platform']}, "
          f"{b['provenance']['machine']['cpus']} CPUs, casadi {b['provenance']['versions']['casadi']}; "
@@ -176,13 +220,24 @@ def bench_markdown(b):
          f"| warm re-solve of the built NLP | {w['median_s']:.3f} s ({w['iterations']} it) | "
          f"<= {w['target_s']} s ({'met' if w['meets_target'] else 'missed'}) | {w['baseline']['median_s']:.3f} s "
          f"({w['baseline']['iterations']} it) | {w['baseline']['what']} |", "",
+         "## One IPOPT iteration (N = 100, the last cold repeat)", "",
+         "| | ms per iteration |", "|---|---|",
+         f"| whole iteration (IPOPT's wall time / iterations) | {sp['ms_per_iteration']:.2f} |",
+         f"| function evaluations (CasADi's t_wall_nlp_*: f, g, gradient, Jacobian, Hessian) | "
+         f"{sp['functions_ms_per_iteration']:.2f} |",
+         f"| the rest: KKT linear algebra (MUMPS) and IPOPT's own work | {sp['linear_algebra_ms_per_iteration']:.2f} |",
+         f"| limit from the operation count ({sp['limit']['function_operations']} function and "
+         f"{sp['limit']['kkt_operations']} factorization operations at {sp['limit']['ns_per_operation']} ns) | "
+         f"{sp['limit_ms_per_iteration']:.2f} |", "",
+         f"Split of the cold solve: construction {1e3 * sp['build_s']:.1f} ms, IPOPT {1e3 * sp['ipopt_s']:.1f} ms, "
+         f"post-processing (path, costates, H, defect) {1e3 * sp['post_s']:.1f} ms.", "",
          "## Solve time against N (degree 3, straight-line start, construction included)", "",
          "| N | variables | engine | iterations | naive Opti baseline |", "|---|---|---|---|---|"]
     for row in r["scaling_N"]:
         base = f"{row['baseline_median_s']:.3f} s ({row['baseline_iterations']} it)" if "baseline_median_s" in row else "not run"
         L.append(f"| {row['N']} | {row['variables']} | {row['median_s']:.3f} s | {row['iterations']} | {base} |")
     L += ["", "## Solve time against the terrain lattice (N = 100)", "",
-          "| lattice | engine (binary knot search) | iterations | default linear knot search |", "|---|---|---|---|"]
+          "| lattice | engine | iterations | naive Opti baseline |", "|---|---|---|---|"]
     for row in r["scaling_lattice"]:
         L.append(f"| {row['lattice'][0]} x {row['lattice'][1]} | {row['median_s']:.3f} s | {row['iterations']} | "
                  f"{row['baseline_median_s']:.3f} s |")

@@ -123,7 +123,7 @@ def solve_direct(case, **options):
     ``max_intervals`` (800),
     ``max_degree`` (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``
     (500), ``ipopt_tol`` (1e-11), ``ipopt_options`` (dict passed to IPOPT), ``verbose`` (False:
-    IPOPT silent), ``spline_lookup`` ("binary"; "linear" is casadi's default knot search).
+    IPOPT silent).
 
     Returns a :class:`DirectResult`; non-convergence is a status in it, never an exception.
     """

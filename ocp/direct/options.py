@@ -20,8 +20,9 @@ MERGE_PATH_REL = 1e-3  # ... and their paths (resampled on t / tf) to this fract
 ACTIVE_BOUND_TOL = 1e-7  # a variable bound is active in the second-order check when the scaled
 #   variable is this close to it (IPOPT's interior point stays ~1e-9 off an active bound)
 RANK_TOL = 1e-10  # relative cut (on |diag R| or singular values) for the rank of the active Jacobian
-REDUCED_HESSIAN_MAX_VARIABLES = 1200  # the second-order check is dense linear algebra (QR,
-#   ~0.3 s at this size); above it, the check uses the finest refinement level below the limit
+REDUCED_HESSIAN_MAX_VARIABLES = 1200  # the second-order check runs on the finest refinement
+#   level with at most this many variables (N = 100 at d = 3): the level it has always used, so
+#   its numbers stay comparable (the sparse null space of ocp.direct.second_order would allow more)
 SPEED_AT_BOUND_REL = 1e-6  # "V = vmax held": max (vmax - V) / vmax along the solution below this
 DEFECT_SUBSTEPS = 32  # RK4 substeps per interval for the a posteriori defect; the RK4 error
 #   estimate (the 16- vs 32-step difference / 15) is reported beside it and must be far smaller
@@ -61,9 +62,6 @@ class DirectTolerances:
     def to_dict(self):
         return asdict(self)
 
-SPLINE_LOOKUP = "binary"  # knot search of casadi.bspline (scipy's knots are not equally spaced;
-#   one of ocp.terrain.SPLINE_LOOKUPS, checked by Surface.casadi_expr)
-
 # IPOPT return statuses that are a converged solution (the rest are failures, kept as results)
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -77,7 +75,7 @@ RESULT_MESSAGES = {
 
 PROBLEM_OPTIONS = {"collocation": "legendre", "degree": 3, "intervals": 50, "speed_control": False,
                    "max_iter": IPOPT_MAX_ITER, "ipopt_tol": IPOPT_TOL, "verbose": False,
-                   "ipopt_options": None, "spline_lookup": SPLINE_LOOKUP}
+                   "ipopt_options": None}
 SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "skew_peaks": SKEW_PEAKS, "refine": True,
                  "refine_tol": REFINE_TOL, "refine_by": "intervals",
                  "max_intervals": REFINE_MAX_INTERVALS, "max_degree": REFINE_MAX_DEGREE,

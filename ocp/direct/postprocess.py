@@ -46,14 +46,13 @@ def make_solution(prob, w, lam_g, lam_x, K, success, status, message, iters, sol
     order = np.argsort(prob.tau_ctrl, kind="stable")  # the identity for collocation
     costates = {"t": prob.tau_ctrl[order] * tf, "lambda_x": lam[0, order], "lambda_y": lam[1, order]}
     ic = tr.interval_controls(N)  # (N, q): each interval's control points
-    defect, integ_err = a_posteriori_defect(prob, X, chi[ic].T, V[ic].T, tf, K)
     return DirectSolution(
         J=J, tf=tf, success=success, status=status, message=message, iterations=iters,
         solve_time=solve_time, constraint_violation=viol, collocation=prob.scheme, degree=prob.d,
         intervals=N, speed_control=prob.speed_control, path=path, costates=costates,
-        hamiltonian=H[order], h_chi=H_chi[order], switching=S[order], h_chichi=H_cc[order], defect=defect,
-        defect_max=float(np.max(defect)) if np.all(np.isfinite(defect)) else math.nan,
-        defect_integration_error=integ_err, vmax=case.vmax, guess=label, w=w, lam_g=lam_g, lam_x=lam_x)
+        hamiltonian=H[order], h_chi=H_chi[order], switching=S[order], h_chichi=H_cc[order],
+        defect_of=lambda: a_posteriori_defect(prob, X, chi[ic].T, V[ic].T, tf, K), vmax=case.vmax,
+        guess=label, w=w, lam_g=lam_g, lam_x=lam_x)
 
 
 def collocation_path(prob, X, Xc, chi, V, tf):
@@ -101,33 +100,42 @@ def a_posteriori_defect(prob, X, chi, V, tf, K):
     values), against the state at its end. Returns the per-interval distance (length
     units) and the RK4 error estimate."""
     N = prob.N
-    args = (X[:, :N], chi, V, tf / N, K)
     with np.errstate(all="ignore"):
-        z_fine = np.asarray(rk4(prob, DEFECT_SUBSTEPS)(*args))
-        z_coarse = np.asarray(rk4(prob, DEFECT_SUBSTEPS // 2)(*args))
+        z_fine, z_coarse = (_rk4_intervals(prob, m, X[:, :N], chi, V, tf / N, K)
+                            for m in (DEFECT_SUBSTEPS, DEFECT_SUBSTEPS // 2))
     defect = np.hypot(*(z_fine - X[:, 1:]))
     err = np.max(np.hypot(*(z_fine - z_coarse))) / 15.0
     return defect, float(err) if np.isfinite(err) else math.nan
 
 
-def rk4(prob, m):
-    """``casadi.Function`` mapped over the N intervals: m classical RK4 substeps of the
-    dynamics from z (2,) over one interval of duration dt, with the control polynomial
-    through the interval's q control values chi_c, V_c (Scheme.control_weights)."""
+def _rk4_intervals(prob, m, z0, chi_c, V_c, dt, K):
+    """m classical RK4 substeps of the dynamics on every interval at once, from the states z0
+    (2, N) over duration dt, with the control polynomial through each interval's q control
+    values ``chi_c``, ``V_c`` (q, N) (Scheme.control_weights): the controls at each substep's
+    start, middle and end are computed here and fed to :func:`rk4_step` repeated by
+    ``mapaccum``."""
+    Wc = prob.tr.control_weights(np.linspace(0.0, 1.0, 2 * m + 1))  # ends and midpoints, (2m+1, q)
+    stages = lambda u: np.hstack([np.stack([Wc[2 * j] @ u, Wc[2 * j + 1] @ u, Wc[2 * j + 2] @ u])  # noqa: E731
+                                  for j in range(m)])  # (3, m N): substep j in columns j N ... j N + N - 1
+    z = np.asarray(rk4_step(prob, m)(z0, stages(chi_c), stages(V_c), dt / m, K))
+    return z[:, -prob.N:]
+
+
+def rk4_step(prob, m):
+    """``casadi.Function`` of one RK4 substep of the dynamics on all N intervals at once,
+    z (2, N) -> z + hs (k1 + 2 k2 + 2 k3 + k4) / 6, with the controls at the substep's start,
+    middle and end as the rows of chi (3, N) and V (3, N); repeated m times by ``mapaccum``."""
     key = ("rk4", m)
     if key not in prob._cache:
-        q = prob.tr.q
-        z0, chic, Vc = ca.MX.sym("z", 2), ca.MX.sym("chi_c", q), ca.MX.sym("V_c", q)
-        dt, K = ca.MX.sym("dt"), ca.MX.sym("K")
-        Wc = prob.tr.control_weights(np.linspace(0.0, 1.0, 2 * m + 1))  # ends and midpoints
-        f = lambda z, i: prob.dynamics(z[0], z[1], ca.dot(ca.DM(Wc[i]), chic),  # noqa: E731
-                                       ca.dot(ca.DM(Wc[i]), Vc), K)[0]
-        z, hs = z0, dt / m
-        for j in range(m):
-            k1 = f(z, 2 * j)
-            k2 = f(z + 0.5 * hs * k1, 2 * j + 1)
-            k3 = f(z + 0.5 * hs * k2, 2 * j + 1)
-            k4 = f(z + hs * k3, 2 * j + 2)
-            z = z + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        prob._cache[key] = ca.Function("rk4", [z0, chic, Vc, dt, K], [z]).map(prob.N)
+        N = prob.N
+        z, chi, V = ca.MX.sym("z", 2, N), ca.MX.sym("chi", 3, N), ca.MX.sym("V", 3, N)
+        hs, K = ca.MX.sym("hs"), ca.MX.sym("K")
+        dyn = prob.dynamics.map(N)
+        f = lambda zz, i: dyn(zz[0, :], zz[1, :], chi[i, :], V[i, :], K)[0]  # noqa: E731
+        k1 = f(z, 0)
+        k2 = f(z + 0.5 * hs * k1, 1)
+        k3 = f(z + 0.5 * hs * k2, 1)
+        k4 = f(z + hs * k3, 2)
+        step = ca.Function("rk4_step", [z, chi, V, hs, K], [z + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        prob._cache[key] = step.mapaccum(m)
     return prob._cache[key]

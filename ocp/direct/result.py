@@ -22,8 +22,11 @@ class DirectSolution:
     ``h_chichi`` (Eq. 30; the paper's Eq. 31 says (1-K) + K F > 0 without wind) are given.
     ``defect`` is the a posteriori accuracy: the distance between the collocation state
     at each interval end and the RK4 integral of the dynamics from the interval start with the
-    interpolated control (length units), ``defect_max`` its maximum. ``mesh`` is the refinement
-    table (one dict per level). ``status`` is IPOPT's return status.
+    interpolated control (length units), ``defect_max`` its maximum; it is computed on first use
+    (``defect_of``: a callable returning (defect, RK4 error estimate); about 30-60 ms at N = 100,
+    most of a warm re-solve's time, so the solves whose defect nobody reads -- multi-start
+    attempts, warm starts -- never pay it). ``mesh`` is the refinement table (one dict per level).
+    ``status`` is IPOPT's return status.
     """
     J: float
     tf: float
@@ -43,9 +46,7 @@ class DirectSolution:
     h_chi: np.ndarray
     switching: np.ndarray
     h_chichi: np.ndarray
-    defect: np.ndarray
-    defect_max: float
-    defect_integration_error: float
+    defect_of: object = field(default=None, repr=False, compare=False)
     vmax: float = math.nan
     guess: str = ""
     mesh: list = field(default_factory=list)
@@ -61,6 +62,26 @@ class DirectSolution:
                 f"               {self.collocation} d={self.degree} N={self.intervals}, "
                 f"is_local_min={self.is_local_min}, defect_max={self.defect_max:.3g}, "
                 f"path: {len(self.path['t'])} nodes)")
+
+    def _defects(self):
+        if not hasattr(self, "_defect_cache"):
+            self._defect_cache = self.defect_of() if self.defect_of is not None else (np.full(0, math.nan), math.nan)
+        return self._defect_cache
+
+    @property
+    def defect(self):
+        """Per-interval a posteriori defect (length units), computed on first use."""
+        return self._defects()[0]
+
+    @property
+    def defect_max(self):
+        d = self.defect
+        return float(np.max(d)) if d.size and np.all(np.isfinite(d)) else math.nan
+
+    @property
+    def defect_integration_error(self):
+        """The RK4 error estimate of the defect (the 16- vs 32-substep difference / 15)."""
+        return self._defects()[1]
 
     @property
     def hamiltonian_max_abs(self):

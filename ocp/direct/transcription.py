@@ -50,15 +50,14 @@ import time
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
-from .. import model
 from .guesses import _as_path, straight_line_guess
 from ..options import check_options
 from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION
+from .pointwise import Mapped, PointwiseNLP, point_model
 from .postprocess import make_solution
 from .result import DirectSolution
-from .schemes import _sparse_dm, check_transcription, make_scheme
+from .schemes import check_transcription, make_scheme
 from .second_order import reduced_hessian
 
 
@@ -152,75 +151,27 @@ class DirectProblem:
 
     # ---------------------------------------------------------------- model functions
     def _point_functions(self):
-        """The model at one point, from :mod:`ocp.model`: dynamics (Eqs. 11-12, 15), cost rate
-        (Eq. 17) and the diagnostics H (Eq. 19), H_chi (Eq. 21), S (Eq. 27).
-
-        The dynamics are a composite: ``terrain_jet(x, y) = (F, F_x, F_y, M)`` (the B-spline and
-        its exact gradient as one 3-output spline, MX; SX and AD for closed forms) feeding an SX
-        function of the algebra of Eqs. (11)-(12) and (17), which keeps the scalar algebra and its derivatives out of the
-        MX virtual machine (about 30 % less time per IPOPT iteration on two-hills)."""
-        case = self.case
-        lookup = self.options["spline_lookup"]
-        exact = case.F.kind == "exact" and case.M.kind == "exact"
-        Sym = ca.SX if exact else ca.MX
-        X, Y = Sym.sym("x"), Sym.sym("y")
-        F_jet = case.F.casadi_jet(X, Y, lookup)  # F and its gradient, for Eqs. (11)-(12)
-        M = F_jet[0] if case.M is case.F else case.M.casadi_expr(X, Y, lookup)
-        self.terrain_jet = ca.Function("terrain_jet", [X, Y], [ca.vertcat(F_jet, M)], ["x", "y"], ["jet"])
-        xs, ys, chi, V, K = (ca.SX.sym(n) for n in ("x", "y", "chi", "V", "K"))
-        jet = ca.SX.sym("jet", 4)
-        u, v = case.wind_u(xs, ys), case.wind_v(xs, ys)
-        xdot, ydot = model.velocity(jet[1], jet[2], chi, V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
-        L = model.integrand(K, jet[3])  # Eq. (17)
-        algebra = ca.Function("algebra", [xs, ys, jet, chi, V, K], [ca.vertcat(xdot, ydot), L])
-        lx, ly = ca.SX.sym("lambda_x"), ca.SX.sym("lambda_y")
-        H = model.hamiltonian(lx, ly, K, jet[3], jet[1], jet[2], chi, V, u, v)  # Eq. (19)
-        H_chi = ca.jacobian(H, chi)  # Eq. (21): 0 on an extremal
-        S = model.switching_function(lx, ly, jet[1], jet[2], chi)  # Eq. (27)
-        H_cc = model.h_chichi(lx, ly, jet[1], jet[2], chi, V)  # Eqs. (30)-(31): Legendre-Clebsch
-        diag = ca.Function("diag", [xs, ys, jet, chi, V, K, lx, ly], [H, H_chi, S, H_cc])
-        Xm, Ym, chim, Vm, Km, lxm, lym = (Sym.sym(n) for n in ("x", "y", "chi", "V", "K", "lambda_x", "lambda_y"))
-        jm = self.terrain_jet(Xm, Ym)
-        self.dynamics = ca.Function("dynamics", [Xm, Ym, chim, Vm, Km], algebra(Xm, Ym, jm, chim, Vm, Km),
-                                    ["x", "y", "chi", "V", "K"], ["xy_dot", "L"])
-        self.diagnostics = ca.Function("diagnostics", [Xm, Ym, chim, Vm, Km, lxm, lym],
-                                       diag(Xm, Ym, jm, chim, Vm, Km, lxm, lym),
-                                       ["x", "y", "chi", "V", "K", "lambda_x", "lambda_y"],
-                                       ["H", "H_chi", "S", "H_chichi"])
+        """The model at one point, from :mod:`ocp.model` (:class:`~ocp.direct.pointwise.PointModel`,
+        built once per case and shared by every mesh): dynamics (Eqs. 11-12, 15), cost rate
+        (Eq. 17) and the diagnostics H (Eq. 19), H_chi (Eq. 21), S (Eq. 27), H_chichi (Eq. 30),
+        as SX algebra on the terrain's cell polynomials (or its closed form).
+        ``self.dynamics.map(n)`` and ``self.diagnostics.map(n)`` evaluate them at n points."""
+        self.points = point_model(self.case, self.speed_control, self.origin, self.L_s, self.tf_s)
+        self.dynamics = Mapped(self.points, self.points.dynamics)
+        self.diagnostics = Mapped(self.points, self.points.diagnostics)
 
     def _build_nlp(self):
+        """The NLP in the form g = G w + E vec(q_v), f = c . q_L (:mod:`ocp.direct.pointwise`):
+        the transcription's constant data from :meth:`ocp.direct.schemes.Scheme.linear_structure`
+        (the defect, continuity and boundary rows, the quadrature weights, each control point's
+        variables), the model at the control points from the case's per-point SX functions."""
         N, m, lay, tr = self.N, self.m, self.layout, self.tr
         case = self.case
         h = 1.0 / N
-        w = ca.MX.sym("w", lay.n)
-        p = ca.MX.sym("p", 2)  # NLP parameters: K (Eq. 17) and the fixed speed V / vmax
-        blk = lay.unpack(w)
-        tf = blk["tf_s"] * self.tf_s
-        Xs, Xc, U = blk["X"], blk["Xc"], blk["U"]
-
-        def rates(Xp, Up, n):
-            """Scaled dynamics tf f / L_s (Eqs. 11-12 + 15) and cost rate (Eq. 17) at n points."""
-            Vs = Up[1, :] if self.speed_control else ca.repmat(p[1], 1, n)
-            xp = self.origin[0] + self.L_s * Xp[0, :]
-            yp = self.origin[1] + self.L_s * Xp[1, :]
-            vel, L = self.dynamics.map(n)(xp, yp, Up[0, :], Vs * case.vmax, p[0])
-            return tf * vel / self.L_s, L
-        F_own, L_own = rates(Xc, U, N * m) if m else (None, None)
-        F_node, L_node = rates(Xs, blk["Un"], N + 1) if tr.node_controls else (None, None)
-        blocks = tr.defects(Xs, Xc, F_own, F_node, h)  # defects (and continuity), ocp.direct.schemes
-        g_bc = ca.vertcat(Xs[:, 0], Xs[:, N])  # start and goal (their values go in lbg = ubg)
-        if self.coef is not None:  # Eq. (17) by the collocation quadrature
-            J = tf * h * (L_own @ _sparse_dm(sp.kron(np.ones((N, 1)), self.coef.B[1:, None])))
-        else:  # Eq. (17) by the trapezoidal or Simpson rule over the control points
-            J = tf * h * ((ca.horzcat(L_node, L_own) if m else L_node) @ ca.DM(tr.weights(N)))
-        g = ca.vertcat(*[ca.vec(e) for _, e in blocks], g_bc)
-        self._g_rows, r0 = {}, 0
-        for name, e in blocks + [("bc", g_bc)]:
-            self._g_rows[name] = (r0, r0 + e.numel())
-            r0 += e.numel()
-        self.ng = g.shape[0]
-        nlp = {"x": w, "p": p, "f": J / self.J_s, "g": g}
-        self._nlp = nlp
+        G, E, c, var_index, self._g_rows = tr.linear_structure(N, lay.offsets, self.nu, self.J_s)
+        self.ng = G.shape[0]
+        core = PointwiseNLP(self.points, lay.n, var_index, lay.offsets["tf_s"][0], G, E, c, self.origin, self.L_s)
+        self._nlp, self._derivatives = core.nlp, core.derivatives
         self._cold_solver = None  # built on first use (refinement levels only need the warm one)
         # bounds
         lbw, ubw = {}, {}
@@ -263,7 +214,8 @@ class DirectProblem:
             ip.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
                        "warm_start_mult_bound_push": 1e-9, "mu_init": 1e-6})
         ip.update(o["ipopt_options"] or {})
-        return {"ipopt": ip, "print_time": verbose, "error_on_fail": False}
+        # the derivatives assembled from the per-point SX functions (ocp.direct.pointwise)
+        return {"ipopt": ip, "print_time": verbose, "error_on_fail": False, **self._derivatives}
 
     @property
     def solver(self):

@@ -1,0 +1,180 @@
+"""The NLP of a direct transcription in the form "linear plus pointwise", and its derivatives.
+
+Every transcription of the engine (:mod:`ocp.direct.transcription`) has constraints and cost
+
+    g(w) = G w + E vec(q_v),        f(w) = c . q_L,
+
+where ``G`` (ng, n), ``E`` (ng, 2 P) and ``c`` (P,) are constant (the scheme's defect, continuity
+and boundary rows and its quadrature weights) and q = (q_v, q_L) is the model at each of the P
+points that carry dynamics: q_v = tf (x_dot, y_dot) / L_s (Eqs. 11-12 with the winds of Eq. 15)
+and q_L = tf L (Eq. 17), functions of that point's own scaled variables z = (X, Y, chi[, V/vmax])
+and of tf_s alone. So the Jacobian of g is G plus one 2 x (nz + 1) block per point, and the
+Hessian of the Lagrangian is a sum of one (nz + 1) x (nz + 1) block per point: :class:`PointModel`
+writes q at one point as SX algebra (the terrain as the cell polynomials of
+:meth:`ocp.terrain.Surface.cell_table`, the closed form for ``exact`` surfaces) and differentiates
+it there, once per case; :class:`PointwiseNLP` maps those SX functions over the points and places
+their values in IPOPT's sparse Jacobian and Hessian by fixed index maps. CasADi's own AD of the
+whole NLP is never formed: built in milliseconds, evaluated at the cost of the per-point
+algebra (measured on two-hills, N = 100: IPOPT's Hessian evaluation 3.5 -> 0.75 ms, the Jacobian
+1.6 -> 0.5 ms, the whole solve's function time 141 -> 55 ms, same iterates to 1e-14).
+
+The terrain's cell rows are selected by an MX knot search whose derivative is structurally zero
+(:meth:`ocp.terrain.Surface.cells_mx`): nothing in the NLP is a B-spline, so CasADi 3.8.2's
+abort on a degree-0 B-spline at a knot (README, "A CasADi defect") cannot arise.
+"""
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+
+from .. import model
+from ..terrain import CELL_WIDTH, cell_polynomial
+
+
+def _surface(surface, x, y, row):
+    """The surface at (x, y): its closed form, or the polynomial of the cell row ``row``."""
+    return surface.expr(x, y) if surface.kind == "exact" else cell_polynomial(row, x, y)
+
+
+class PointModel:
+    """The model at one point as SX functions, for one case, speed control and scaling.
+
+    Physical (post-processing): ``dynamics(x, y, chi, V, K, *rows) -> (xy_dot (2), L)`` and
+    ``diagnostics(x, y, chi, V, K, lambda_x, lambda_y, *rows) -> (H, H_chi, S, H_chichi)``
+    (Eqs. 19, 21, 27, 30). Scaled (the NLP): ``q(z, tf_s, K, Vfix, *rows)`` (3,), its Jacobian
+    ``dq`` (3, nz + 1) in v = (z, tf_s) and ``hq(..., mu)``, the upper triangle of the Hessian of
+    mu . q in v (the entries :attr:`triu`, row-major). ``rows`` are the cell rows of the spline
+    surfaces (F, then M if separate; none for closed forms), from :meth:`rows`."""
+
+    def __init__(self, case, speed_control, origin, L_s, tf_scale):
+        self.case, self.speed_control = case, bool(speed_control)
+        surfaces = [case.F] + ([case.M] if case.M is not case.F else [])
+        self.surfaces = [s for s in surfaces if s.kind != "exact"]
+        rows = [ca.SX.sym(f"cells_{s.label}", CELL_WIDTH) for s in self.surfaces]
+        row_of = {id(s): r for s, r in zip(self.surfaces, rows)}
+        x, y, chi, V, K = (ca.SX.sym(n) for n in ("x", "y", "chi", "V", "K"))
+        F = _surface(case.F, x, y, row_of.get(id(case.F)))
+        Fx, Fy = ca.vertsplit(ca.gradient(F, ca.vertcat(x, y)))
+        M = F if case.M is case.F else _surface(case.M, x, y, row_of.get(id(case.M)))
+        u, v = case.wind_u(x, y), case.wind_v(x, y)
+        xdot, ydot = model.velocity(Fx, Fy, chi, V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
+        L = model.integrand(K, M)  # Eq. (17)
+        self.dynamics = ca.Function("dynamics", [x, y, chi, V, K] + rows, [ca.vertcat(xdot, ydot), L])
+        lx, ly = ca.SX.sym("lambda_x"), ca.SX.sym("lambda_y")
+        H = model.hamiltonian(lx, ly, K, M, Fx, Fy, chi, V, u, v)  # Eq. (19)
+        self.diagnostics = ca.Function(
+            "diagnostics", [x, y, chi, V, K, lx, ly] + rows,
+            [H, ca.jacobian(H, chi),  # Eq. (21): 0 on an extremal
+             model.switching_function(lx, ly, Fx, Fy, chi),  # Eq. (27)
+             model.h_chichi(lx, ly, Fx, Fy, chi, V)])  # Eqs. (30)-(31): Legendre-Clebsch
+        nz = 4 if self.speed_control else 3
+        z, tfv, Vfix = ca.SX.sym("z", nz), ca.SX.sym("tf_s"), ca.SX.sym("Vfix")
+        vel, Lz = self.dynamics(origin[0] + L_s * z[0], origin[1] + L_s * z[1], z[2],
+                                (z[3] if self.speed_control else Vfix) * case.vmax, K, *rows)
+        tf = tfv * tf_scale
+        q = ca.vertcat(tf * vel / L_s, tf * Lz)
+        ins = [z, tfv, K, Vfix] + rows
+        v_all = ca.vertcat(z, tfv)
+        mu = ca.SX.sym("mu", 3)
+        Hq = ca.hessian(ca.dot(mu, q), v_all)[0]
+        self.nz, self.nrows = nz, len(rows)
+        self.triu = np.triu_indices(nz + 1)
+        self.q = ca.Function("q", ins, [q])
+        self.dq = ca.Function("dq", ins, [ca.densify(ca.jacobian(q, v_all))])
+        self.hq = ca.Function("hq", ins + [mu], [ca.densify(ca.vertcat(*[Hq[i, j] for i, j in zip(*self.triu)]))])
+
+    def rows(self, X, Y):
+        """The cell rows (CELL_WIDTH, n) of the points at physical X, Y (MX rows (1, n))."""
+        return [s.cells_mx(X, Y) for s in self.surfaces]
+
+    def mapped(self, fun, n):
+        """``fun`` (dynamics or diagnostics) over n points as one MX Function of (1, n) rows
+        (its own inputs, without the cell rows: those are looked up inside)."""
+        ins = [ca.MX.sym(fun.name_in(i), 1, n) for i in range(fun.n_in() - self.nrows)]
+        out = fun.map(n)(*ins, *self.rows(ins[0], ins[1]))
+        return ca.Function(fun.name(), ins, list(out) if isinstance(out, (list, tuple)) else [out])
+
+
+_MODELS = {}  # id(case) -> (case, {scaling: PointModel}): a case's SX functions, built once
+MODEL_CACHE_CASES = 4  # cases kept (a sweep loads one case per job; a run keeps reusing one)
+
+
+def point_model(case, speed_control, origin, L_s, tf_scale):
+    """The :class:`PointModel` of ``case`` for this scaling, shared by every mesh of the case."""
+    entry = _MODELS.get(id(case))
+    if entry is None or entry[0] is not case:
+        while len(_MODELS) >= MODEL_CACHE_CASES:
+            _MODELS.pop(next(iter(_MODELS)))
+        entry = _MODELS[id(case)] = (case, {})
+    key = (tuple(map(float, origin)), float(L_s), float(tf_scale), bool(speed_control))
+    if key not in entry[1]:
+        entry[1][key] = PointModel(case, speed_control, origin, L_s, tf_scale)
+    return entry[1][key]
+
+
+class PointwiseNLP:
+    """The NLP ``{x, p, f, g}`` (MX) and IPOPT's derivative functions ``grad_f``, ``jac_g``,
+    ``hess_lag`` (nlpsol options) for g = G w + E vec(q_v), f = c . q_L.
+
+    ``var_index`` (P, nz): the decision-vector index of each point's z; ``tf_index``: tf_s's;
+    ``origin``, ``L_s``: the scaling of positions (x = origin + L_s X). The parameters p are
+    (K, V/vmax when fixed)."""
+
+    def __init__(self, pm, n, var_index, tf_index, G, E, c, origin, L_s):
+        P, nz = var_index.shape
+        ng = G.shape[0]
+        W, p = ca.MX.sym("x", n), ca.MX.sym("p", 2)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+        Z = ca.reshape(W[var_index.reshape(-1).tolist()], nz, P)
+        rows = pm.rows(origin[0] + L_s * Z[0, :], origin[1] + L_s * Z[1, :])
+        args = [Z, W[tf_index], p[0], p[1]] + rows
+        Gd, Ed, cd = ca.DM(sp.csc_matrix(G)), ca.DM(sp.csc_matrix(E)), ca.DM(np.reshape(c, (1, -1)))
+        q = pm.q.map(P)(*args)
+        g = ca.mtimes(Gd, W) + ca.mtimes(Ed, ca.vec(q[0:2, :]))
+        f = ca.mtimes(cd, q[2, :].T)
+        self.nlp = {"x": W, "p": p, "f": f, "g": g}
+        # columns of each point's v = (z, tf_s); entry (r, k) of its dq block sits at
+        # 3 (nz + 1) point + 3 k + r in vec(dq) (column-major)
+        cols = np.concatenate([var_index, np.full((P, 1), tf_index)], axis=1)
+        base = 3 * (nz + 1) * np.arange(P)[:, None] + 3 * np.arange(nz + 1)[None, :]
+        dq = ca.vec(pm.dq.map(P)(*args))
+        r = np.concatenate([np.repeat(2 * np.arange(P)[:, None], nz + 1, 1),
+                            np.repeat(2 * np.arange(P)[:, None] + 1, nz + 1, 1)], 1).ravel()
+        src = np.concatenate([base, base + 1], 1).ravel()
+        sp_v, where = ca.Sparsity.triplet(2 * P, n, r.tolist(), np.concatenate([cols, cols], 1).ravel().tolist(), True)
+        order = np.empty(len(src), int)
+        order[np.asarray(where)] = src
+        jac_g = Gd + ca.mtimes(Ed, ca.sparsity_cast(dq[order.tolist()], sp_v))
+        A_grad = sp.csc_matrix((np.repeat(c, nz + 1), (cols.ravel(), np.arange(P * (nz + 1)))), shape=(n, P * (nz + 1)))
+        grad_f = ca.densify(ca.mtimes(ca.DM(A_grad), dq[(base + 2).ravel().tolist()]))  # IPOPT wants it dense
+        # Hessian: point weights mu = ((E^T lam_g) of the point's two rows, lam_f c_point)
+        mu = ca.vertcat(ca.reshape(ca.mtimes(Ed.T, lam_g), 2, P), lam_f * cd)
+        hq = ca.vec(pm.hq.map(P)(*(args + [mu])))
+        iu, ju = pm.triu
+        lo = np.minimum(cols[:, iu], cols[:, ju]).ravel()
+        hi = np.maximum(cols[:, iu], cols[:, ju]).ravel()
+        sp_H, whereH = ca.Sparsity.triplet(n, n, lo.tolist(), hi.tolist(), True)  # (tf, tf) entries merge
+        A_H = sp.csc_matrix((np.ones(lo.size), (np.asarray(whereH), np.arange(lo.size))), shape=(sp_H.nnz(), lo.size))
+        H = ca.sparsity_cast(ca.densify(ca.mtimes(ca.DM(A_H), hq)), sp_H)
+        self.derivatives = {
+            "grad_f": ca.Function("grad_f", [W, p], [f, grad_f], ["x", "p"], ["f", "grad_f_x"]),
+            "jac_g": ca.Function("jac_g", [W, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
+            "hess_lag": ca.Function("hess_lag", [W, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
+                                    ["triu_hess_gamma_x_x"])}
+
+
+class Mapped:
+    """A point function of :class:`PointModel` (its physical ``dynamics`` or ``diagnostics``) with
+    ``.map(n)`` giving it at n points as one MX Function of (1, n) rows, the cell rows looked up
+    inside (the form the post-processing calls with NumPy rows); the mapped functions are kept."""
+
+    def __init__(self, points, fun):
+        self.points, self.fun, self._maps = points, fun, {}
+
+    def map(self, n):
+        if n not in self._maps:
+            self._maps[n] = self.points.mapped(self.fun, n)
+        return self._maps[n]
+
+    def __call__(self, *args):
+        """At one point (MX scalars or numbers): the outputs of ``map(1)``."""
+        return self.map(1)(*args)
