@@ -420,3 +420,31 @@ def test_the_result_records_the_tolerances_in_effect_a_callers_override_included
     assert DirectTolerances().ipopt_tol == 1e-11 and r.tolerances.ipopt_tol == 1e-11  # the default held
     out = json.loads(json.dumps(r.to_json()))
     assert out["tolerances"]["refine_tol"] == 1e-6 and out["tolerances"]["ipopt_constr_viol_tol"] == 1e-10
+
+
+# The assembled derivatives and CasADi's AD of the same NLP differ only in the order of the same
+# floating-point operations: measured <= 2e-16 of the largest entry on the four cases below.
+ASSEMBLY_RTOL = 1e-12
+
+
+@pytest.mark.parametrize("name, speed_control", [("two-hills", False), ("two-hills-wind", True), ("sphere", False),
+                                                 ("zermelo-shear", True)])
+def test_assembled_derivatives_equal_casadi_ad_of_the_nlp(name, speed_control):
+    """IPOPT's gradient, constraint Jacobian and Hessian of the Lagrangian, assembled from the
+    per-point SX derivatives (ocp.direct.pointwise), equal CasADi's own AD of the same NLP
+    (nlpsol's generated functions) at a perturbed point with random multipliers: spline and
+    closed-form terrains, winds, a separate masking M, speed control."""
+    P = DirectProblem(load_case(name), intervals=6, speed_control=speed_control)
+    w, _ = P.initial_point()
+    w = w + 1e-3 * np.random.default_rng(1).normal(size=w.size)
+    p = np.array([P.case.K, 1.0])
+    lam = np.random.default_rng(2).normal(size=P.ng)
+    auto = ca.nlpsol("auto", "ipopt", P._nlp, {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
+    for ours, theirs, args in [(P._derivatives["grad_f"], "nlp_grad_f", (w, p)),
+                               (P._derivatives["jac_g"], "nlp_jac_g", (w, p)),
+                               (P._derivatives["hess_lag"], "nlp_hess_l", (w, p, 1.0, lam))]:
+        a = [np.asarray(ca.densify(r)) for r in (ours(*args) if ours.n_out() > 1 else [ours(*args)])]
+        b = [np.asarray(ca.densify(r)) for r in (auto.get_function(theirs)(*args) if ours.n_out() > 1
+                                                 else [auto.get_function(theirs)(*args)])]
+        for x, y in zip(a, b):
+            assert x.shape == y.shape and np.abs(x - y).max() <= ASSEMBLY_RTOL * np.abs(y).max(), theirs
