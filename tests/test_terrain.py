@@ -67,8 +67,9 @@ def test_casadi_bspline_matches_scipy_to_rounding():
     assert np.all(np.abs(got - ref).max(axis=0) <= 1e-13 * np.maximum(scale, 1.0))
 
 
-# On a knot line the engine's Hessian is a one-sided limit: one ulp off the knot it differs only
-# by rounding (measured 1.2e-15 relative on two-hills, every point on a knot line of both axes).
+# On a knot line the engine's Hessian is the one-sided limit from above: one ulp above the knot it
+# differs only by rounding (measured 1.2e-15 relative on two-hills, every point on knot lines of
+# both axes).
 ONE_SIDED_RTOL = 1e-9
 
 
@@ -84,9 +85,9 @@ def test_direct_engine_hessian_evaluates_on_knot_lines():
     lines of both axes, where AD through casadi.bspline needs a degree-0 spline at a knot
     (CasADi 3.8.2 aborts the process there; the engine's terrain is now the cell table, with no
     B-spline at all). Run in a child process, so a regression reports instead of killing the
-    test session; the Hessian is finite and equals its value one ulp off the knots (the spline is
-    C^2 there: only third partials jump, and the one-sided choice of cell changes the Hessian of
-    the Lagrangian by rounding)."""
+    test session; the Hessian is finite and equals its value one ulp above the knots (the knot
+    search picks the cell above a knot, the B-spline's right-continuous convention: the third
+    partials that the Hessian of dynamics on the gradient holds jump across knot lines)."""
     import subprocess
     import sys
     code = """if 1:
