@@ -30,6 +30,16 @@ from .. import model
 from ..terrain import CELL_WIDTH, cell_polynomial
 
 
+def sparse_dm(A):
+    """A SciPy sparse matrix as a CasADi DM, built from its compressed columns (casadi.DM of a
+    SciPy matrix converts entry by entry: 0.2 s for the N = 400 matrices, against milliseconds)."""
+    A = sp.csc_matrix(A)
+    A.sum_duplicates()
+    A.sort_indices()
+    pattern = ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist())
+    return ca.DM(pattern, A.data.tolist())
+
+
 def _surface(surface, x, y, row):
     """The surface at (x, y): its closed form, or the polynomial of the cell row ``row``."""
     return surface.expr(x, y) if surface.kind == "exact" else cell_polynomial(row, x, y)
@@ -127,7 +137,7 @@ class PointwiseNLP:
         Z = ca.reshape(W[var_index.reshape(-1).tolist()], nz, P)
         rows = pm.rows(origin[0] + L_s * Z[0, :], origin[1] + L_s * Z[1, :])
         args = [Z, W[tf_index], p[0], p[1]] + rows
-        Gd, Ed, cd = ca.DM(sp.csc_matrix(G)), ca.DM(sp.csc_matrix(E)), ca.DM(np.reshape(c, (1, -1)))
+        Gd, Ed, cd = sparse_dm(G), sparse_dm(E), ca.DM(np.reshape(c, (1, -1)))
         q = pm.q.map(P)(*args)
         g = ca.mtimes(Gd, W) + ca.mtimes(Ed, ca.vec(q[0:2, :]))
         f = ca.mtimes(cd, q[2, :].T)
@@ -145,7 +155,7 @@ class PointwiseNLP:
         order[np.asarray(where)] = src
         jac_g = Gd + ca.mtimes(Ed, ca.sparsity_cast(dq[order.tolist()], sp_v))
         A_grad = sp.csc_matrix((np.repeat(c, nz + 1), (cols.ravel(), np.arange(P * (nz + 1)))), shape=(n, P * (nz + 1)))
-        grad_f = ca.densify(ca.mtimes(ca.DM(A_grad), dq[(base + 2).ravel().tolist()]))  # IPOPT wants it dense
+        grad_f = ca.densify(ca.mtimes(sparse_dm(A_grad), dq[(base + 2).ravel().tolist()]))  # IPOPT wants it dense
         # Hessian: point weights mu = ((E^T lam_g) of the point's two rows, lam_f c_point)
         mu = ca.vertcat(ca.reshape(ca.mtimes(Ed.T, lam_g), 2, P), lam_f * cd)
         hq = ca.vec(pm.hq.map(P)(*(args + [mu])))
@@ -154,7 +164,7 @@ class PointwiseNLP:
         hi = np.maximum(cols[:, iu], cols[:, ju]).ravel()
         sp_H, whereH = ca.Sparsity.triplet(n, n, lo.tolist(), hi.tolist(), True)  # (tf, tf) entries merge
         A_H = sp.csc_matrix((np.ones(lo.size), (np.asarray(whereH), np.arange(lo.size))), shape=(sp_H.nnz(), lo.size))
-        H = ca.sparsity_cast(ca.densify(ca.mtimes(ca.DM(A_H), hq)), sp_H)
+        H = ca.sparsity_cast(ca.densify(ca.mtimes(sparse_dm(A_H), hq)), sp_H)
         self.derivatives = {
             "grad_f": ca.Function("grad_f", [W, p], [f, grad_f], ["x", "p"], ["f", "grad_f_x"]),
             "jac_g": ca.Function("jac_g", [W, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
