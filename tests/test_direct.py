@@ -448,3 +448,27 @@ def test_assembled_derivatives_equal_casadi_ad_of_the_nlp(name, speed_control):
                                                  else [auto.get_function(theirs)(*args)])]
         for x, y in zip(a, b):
             assert x.shape == y.shape and np.abs(x - y).max() <= ASSEMBLY_RTOL * np.abs(y).max(), theirs
+
+
+def _without_times(d):
+    if isinstance(d, dict):
+        return {k: _without_times(v) for k, v in d.items() if k != "solve_time"}
+    if isinstance(d, list):
+        return [_without_times(v) for v in d]
+    return d
+
+
+@pytest.mark.parametrize("name", ["zermelo-shear", pytest.param("two-hills", marks=pytest.mark.slow)])
+def test_threads_change_nothing(name, monkeypatch):
+    """solve_direct on two worker threads (independent starts and refinements, each thread with
+    its own solvers) gives bitwise the result of one thread, every number of its JSON but the
+    wall-clock solve times (two-hills: 11 starts, 3 minima)."""
+    import json
+
+    from ocp.direct import driver
+    case = load_case(name)
+    out = []
+    for threads in (1, 2):
+        monkeypatch.setattr(driver, "THREADS", threads)
+        out.append(json.dumps(_without_times(driver.solve_direct(case).to_json()), sort_keys=True))
+    assert out[0] == out[1]

@@ -1,12 +1,15 @@
 """The direct engine's driver: :func:`solve_direct` solves a case from several starts, merges
 the starts that reached one minimum, refines each distinct minimum's mesh and checks its second
 order."""
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 
 from .guesses import multistart_guesses
 from ..options import check_choice, check_options
 from .options import (MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES,
-                      REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, DirectTolerances)
+                      REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS, DirectTolerances)
 from .result import DirectResult
 from .schemes import DEGREE_FREE, check_transcription
 from .transcription import DirectProblem
@@ -52,18 +55,32 @@ def _mesh_row(sol, prev_J):
 
 
 class _Problems:
-    """DirectProblem cache keyed by (degree, intervals): built once, reused by every start."""
+    """DirectProblem cache keyed by (degree, intervals), one per worker thread: built once in
+    each thread, reused by every start that thread solves (an IPOPT solver is not shared
+    between threads)."""
 
     def __init__(self, case, options):
-        self.case, self.options, self.cache = case, options, {}
+        self.case, self.options, self.local = case, options, threading.local()
 
     def get(self, degree, intervals):
         if self.options["collocation"] in DEGREE_FREE:
             degree = None  # the fixed stencils have no degree (their solutions report None)
+        cache = self.local.__dict__.setdefault("cache", {})
         key = (degree, intervals)
-        if key not in self.cache:
-            self.cache[key] = DirectProblem(self.case, **dict(self.options, degree=degree, intervals=intervals))
-        return self.cache[key]
+        if key not in cache:
+            cache[key] = DirectProblem(self.case, **dict(self.options, degree=degree, intervals=intervals))
+        return cache[key]
+
+
+def _in_parallel(fn, items):
+    """[fn(item) for item in items], on THREADS worker threads. Each task is independent (its
+    own solver: see _Problems) and the results come back in the order of ``items``, so the
+    outcome is the same as one thread's, bitwise (tested); CasADi releases the GIL while IPOPT
+    runs, so two threads solve two starts at once."""
+    if THREADS <= 1 or len(items) <= 1:
+        return [fn(x) for x in items]
+    with ThreadPoolExecutor(max_workers=min(THREADS, len(items))) as pool:
+        return list(pool.map(fn, items))
 
 
 def _refine(problems, sol, o):
@@ -136,12 +153,11 @@ def solve_direct(case, **options):
                          "(refine_by='intervals')")
     prob_opts = {k: o[k] for k in PROBLEM_OPTIONS if k not in ("degree", "intervals")}
     problems = _Problems(case, prob_opts)
-    first = problems.get(o["degree"], o["intervals"])
     guesses = (multistart_guesses(case, o["bend_amounts"], o["skew_peaks"]) if o["guesses"] is None
                else list(o["guesses"]))
     if not guesses:
         raise ValueError("guesses must not be empty (None means the default multi-start)")
-    sols = [first.solve(guess=g) for g in guesses]
+    sols = _in_parallel(lambda g: problems.get(o["degree"], o["intervals"]).solve(guess=g), guesses)
     attempts = [{"guess": s.guess, "status": s.status, "success": s.success, "J": s.J,
                  "iterations": s.iterations, "solve_time": s.solve_time} for s in sols]
     ok = [i for i, s in enumerate(sols) if s.success]
@@ -151,20 +167,24 @@ def solve_direct(case, **options):
             s.mesh = [_mesh_row(s, None)]
         return DirectResult(False, -1, RESULT_MESSAGES[-1], failed, attempts, o, DirectTolerances.in_effect(o))
     distinct, idx = _merge([sols[i] for i in ok], case)
+
+    def finish(sol):
+        """Refine one distinct minimum and check its second order (in the thread that built its
+        levels; a minimum that merges into another below has its check discarded)."""
+        if o["refine"]:
+            sol, levels = _refine(problems, sol, o)
+        else:
+            levels = [sol]
+            sol.mesh, sol.refine_converged = [_mesh_row(sol, None)], None
+        if o["second_order"]:
+            sol.reduced_hessian = _second_order(problems, levels)
+        return sol
+    finished = _in_parallel(finish, distinct)
     if o["refine"]:
-        refined = [_refine(problems, s, o) for s in distinct]
-        levels = {id(r[0]): r[1] for r in refined}
-        distinct, idx2 = _merge([r[0] for r in refined], case)  # two coarse minima may refine to one
+        distinct, idx2 = _merge(finished, case)  # two coarse minima may refine to one
         idx = [idx2[i] for i in idx]
-    else:
-        levels = {id(s): [s] for s in distinct}
-        for s in distinct:
-            s.mesh, s.refine_converged = [_mesh_row(s, None)], None
     for a, i in zip((attempts[i] for i in ok), idx):
         a["solution"] = i
-    if o["second_order"]:
-        for s in distinct:
-            s.reduced_hessian = _second_order(problems, levels[id(s)])
     order = sorted(range(len(distinct)), key=lambda i: distinct[i].J)
     remap = {old: new for new, old in enumerate(order)}
     distinct = [distinct[i] for i in order]

@@ -1,6 +1,7 @@
 """The direct engine's options and tolerances: every number that bounds one thing, the option
 tables of :class:`~ocp.direct.transcription.DirectProblem` and :func:`~ocp.direct.driver.solve_direct`,
 IPOPT's success statuses and the result messages."""
+import os
 from dataclasses import asdict, dataclass
 
 # Every number below bounds one thing; results carry the values used (DirectResult.tolerances).
@@ -61,6 +62,10 @@ class DirectTolerances:
 
     def to_dict(self):
         return asdict(self)
+
+THREADS = max(1, int(os.environ.get("TFCHECK_THREADS", "0")) or min(2, os.cpu_count() or 1))  # worker
+#   threads for independent starts and refinements (TFCHECK_THREADS=1: none); results are the
+#   same bitwise. At most 2: each thread builds its own NLPs, which pays on two cores, not more.
 
 # IPOPT return statuses that are a converged solution (the rest are failures, kept as results)
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
