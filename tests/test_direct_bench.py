@@ -29,8 +29,9 @@ def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
     assert r["one_solve"]["status"] == "Solve_Succeeded" and r["warm_resolve"]["iterations"] <= 3
     assert all("baseline_median_s" in row for row in r["scaling_lattice"])
     assert data["schema_version"] == FORMAT_VERSION and data["provenance"]["machine"]["cpus"]
-    sp = r["one_solve"]["split_of_the_last_repeat"]  # IPOPT's time split into functions and the rest
-    assert sp["functions_ms_per_iteration"] + sp["linear_algebra_ms_per_iteration"] == pytest.approx(sp["ms_per_iteration"])
-    assert 0 < sp["functions_ms_per_iteration"] and 0 < sp["limit_ms_per_iteration"] < sp["ms_per_iteration"]
+    sp = r["one_solve"]["split"]  # medians over the repeats of IPOPT's time per iteration and its parts
+    assert 0 < sp["functions_ms_per_iteration"] < sp["ms_per_iteration"]
+    assert 0 < sp["linear_algebra_ms_per_iteration"] < sp["ms_per_iteration"]
+    assert 0 < sp["limit_ms_per_iteration"] < sp["ms_per_iteration"]
     md = (tmp_path / "bench-direct.md").read_text()
     assert "| one solve N=100" in md and "baseline" in md and "limit from the operation count" in md

@@ -5,7 +5,7 @@ baseline measured in the same run:
 
 * ``one_solve``: two-hills, N = 100, degree 3, from the straight line, NLP construction included
   (the case's per-point SX functions too: their cache is emptied before each repeat; target
-  <= 0.1 s, issue 10), with its split (construction, IPOPT, post-processing), IPOPT's time per
+  <= 0.1 s, issue 10), with its split (medians over the repeats) (construction, IPOPT, post-processing), IPOPT's time per
   iteration split into function evaluations (CasADi's ``t_wall_nlp_*``) and the rest (the
   linear algebra of the KKT systems and IPOPT's own work), beside the limit estimated from the
   operation count (:func:`iteration_limit`); baseline: the same transcription written naively with ``casadi.Opti`` (one
@@ -23,6 +23,8 @@ Writes ``out_dir/bench-direct.json`` (sorted keys, machine and versions) and
 the minima, are reported, with the number of repeats.
 """
 import os
+import statistics
+import time
 
 import casadi as ca
 import numpy as np
@@ -153,11 +155,19 @@ def run_bench(out_dir, quick=False):
     case = _case()
     res = {}
     # one solve, construction included
-    med, times, (P, s) = _median_time(lambda: _engine_cold(case, 100), repeats)
-    split = _split(P, s, times[-1])
+    runs = []  # each repeat's (problem, solution, seconds), for the split of every repeat
+
+    def cold():
+        t0 = time.perf_counter()
+        P, s = _engine_cold(case, 100)
+        runs.append((P, s, time.perf_counter() - t0))
+        return P, s
+    med, times, (P, s) = _median_time(cold, repeats)
+    splits = [_split(*r) for r in runs]
+    split = {k: (statistics.median(sp[k] for sp in splits) if k != "limit" else splits[-1][k]) for k in splits[-1]}
     b_med, b_times, b_out = _median_time(lambda: opti_naive_solve(case, 100), 1 if quick else 3)
     res["one_solve"] = {"N": 100, "degree": 3, "median_s": med, "times_s": times, "iterations": s.iterations,
-                        "split_of_the_last_repeat": split,
+                        "split": split,
                         "status": s.status, "J": s.J, "target_s": TARGET_ONE_SOLVE_S,
                         "meets_target": med <= TARGET_ONE_SOLVE_S,
                         "baseline": {"what": "casadi.Opti, naive per-point transcription, rebuilt per solve",
@@ -208,7 +218,7 @@ def bench_markdown(b):
     """The benchmark dict as a Markdown report."""
     r = b["results"]
     o, w = r["one_solve"], r["warm_resolve"]
-    sp = o["split_of_the_last_repeat"]
+    sp = o["split"]
     L = [f"# Direct engine benchmark ({b['case']})", "",
          f"{b['provenance']['date']}, {b['provenance']['machine']['platform']}, "
          f"{b['provenance']['machine']['cpus']} CPUs, casadi {b['provenance']['versions']['casadi']}; "
@@ -220,7 +230,7 @@ def bench_markdown(b):
          f"| warm re-solve of the built NLP | {w['median_s']:.3f} s ({w['iterations']} it) | "
          f"<= {w['target_s']} s ({'met' if w['meets_target'] else 'missed'}) | {w['baseline']['median_s']:.3f} s "
          f"({w['baseline']['iterations']} it) | {w['baseline']['what']} |", "",
-         "## One IPOPT iteration (N = 100, the last cold repeat)", "",
+         "## One IPOPT iteration (N = 100, medians over the cold repeats)", "",
          "| | ms per iteration |", "|---|---|",
          f"| whole iteration (IPOPT's wall time / iterations) | {sp['ms_per_iteration']:.2f} |",
          f"| function evaluations (CasADi's t_wall_nlp_*: f, g, gradient, Jacobian, Hessian) | "
