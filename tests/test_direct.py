@@ -72,7 +72,7 @@ def test_coefficients_against_casadi_and_exactness(scheme, d):
 
 
 def test_spline_lookup_matches_the_model_terrain():
-    """The engine's binary knot search evaluates the very spline of Surface.casadi_function."""
+    """Surface.casadi_expr's binary knot search evaluates the very spline of Surface.casadi_function."""
     c = load_case("two-hills")
     x, y = ca.MX.sym("x"), ca.MX.sym("y")
     ours = ca.Function("f", [x, y], [ca.vertcat(e := c.F.casadi_expr(x, y), ca.gradient(e, ca.vertcat(x, y)))])

@@ -21,13 +21,13 @@ scaled variables,
     X_{k+1} - sum_r D[r] X_kr = 0                               (continuity)
     J / J_s = tf h sum_kj B[j] ((1 - K) + K M(X_kj)) / J_s      (Eq. 17 by quadrature)
 
-are built once per (case, scheme, degree, N) as one CasADi ``nlpsol`` with the dynamics as a
-single-point ``casadi.Function`` mapped over all collocation points; IPOPT uses the exact
-Hessian of the Lagrangian. The terrain is the case's own surface: the CasADi B-spline of the
-scipy spline and its exact gradient as one 3-output spline
-(:meth:`ocp.terrain.Surface.jet_bspline`: AD through the spline itself makes IPOPT's Hessian
-abort on knot lines in CasADi 3.8.2), or the closed form differentiated by AD when the
-case says ``exact = true``.
+are built once per (case, scheme, degree, N) as one CasADi ``nlpsol``: the constant parts of g
+and J from the scheme (:meth:`DirectProblem._linear_structure`) and the model at each point as one
+SX function per case, with IPOPT's exact derivatives assembled from its per-point derivatives
+(:mod:`ocp.direct.pointwise`). The terrain is the case's own surface: the scipy spline as its
+table of cell polynomials (:meth:`ocp.terrain.Surface.cell_table`; no B-spline in the NLP, so
+CasADi 3.8.2's abort on a degree-0 spline at a knot cannot arise), or the closed form
+differentiated by AD when the case says ``exact = true``.
 
 The other transcriptions (trapezoidal; Hermite-Simpson in Betts' separated form) have states
 and controls at the mesh nodes too (the block ``Un`` of the decision vector) and their own
