@@ -168,7 +168,8 @@ def sweep_bench(out_dir, quick=False):
            "projected": {"cases": SWEEP_PROJECTED_CASES, "wall_s": wall / n * SWEEP_PROJECTED_CASES,
                          "how": f"the measured wall time per job with {SWEEP_WORKERS} workers, times "
                                 f"{SWEEP_PROJECTED_CASES}"},
-           "command": f"tfcheck sweep SPEC --out DIR --workers {SWEEP_WORKERS} (SPEC: {SWEEP_CASE}, goal_grid x = {gx}, y = {gy})"}
+           "command": f"tfcheck sweep SPEC --out DIR --workers {SWEEP_WORKERS} "
+                      f"(SPEC: {SWEEP_CASE}, goal_grid x = {gx}, y = {gy})"}
     out = _envelope("sweep", quick, res)
     _write(out_dir, "bench-sweep", out, sweep_markdown(out))
     return out

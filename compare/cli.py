@@ -15,7 +15,7 @@ from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
 from ocp.direct.schemes import TRANSCRIPTIONS
 from ocp.errors import CaseError
 
-from .engines import ENGINES, check_engines
+from .engines import check_engines
 from .referee import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID  # no agd import
 from .sweep import EXECUTORS
 
