@@ -22,7 +22,7 @@ scaled variables,
     J / J_s = tf h sum_kj B[j] ((1 - K) + K M(X_kj)) / J_s      (Eq. 17 by quadrature)
 
 are built once per (case, scheme, degree, N) as one CasADi ``nlpsol``: the constant parts of g
-and J from the scheme (:meth:`DirectProblem._linear_structure`) and the model at each point as one
+and J from the scheme (:meth:`ocp.direct.schemes.Scheme.linear_structure`) and the model at each point as one
 SX function per case, with IPOPT's exact derivatives assembled from its per-point derivatives
 (:mod:`ocp.direct.pointwise`). The terrain is the case's own surface: the scipy spline as its
 table of cell polynomials (:meth:`ocp.terrain.Surface.cell_table`; no B-spline in the NLP, so
