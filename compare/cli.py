@@ -241,13 +241,6 @@ BENCHES = (  # --engine name: (module, function, report file); "all" runs them i
     ("indirect", "indirect.bench", "run", "bench-indirect.md"),
     ("direct", "ocp.direct.bench", "run_bench", "bench-direct.md"),
     ("run", "compare.bench", "run_bench", "bench-run.md"),
-    ("sweep", "compare.bench", "sweep_bench", "bench-sweep.md"))
-
-
-BENCHES = (  # --engine name: (module, function, report file); "all" runs them in this order
-    ("indirect", "indirect.bench", "run", "bench-indirect.md"),
-    ("direct", "ocp.direct.bench", "run_bench", "bench-direct.md"),
-    ("run", "compare.bench", "run_bench", "bench-run.md"),
     ("sweep", "compare.bench", "sweep_bench", "bench-sweep.md"),
     ("figures", "compare.figures_bench", "run", "bench-figures.md"))
 
