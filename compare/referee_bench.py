@@ -72,9 +72,9 @@ def run_bench(out_dir, quick=False):
                      "baseline": {"what": "the fine grid's fields sampled point by point (Surface.jet)",
                                   "median_s": tb["median_s"], "min_s": tb["min_s"], "max_s": tb["max_s"],
                                   "max_abs_difference": same}})
-    import agd
+    from importlib.metadata import version  # agd has no __version__; its distribution's metadata does
     prov = provenance()  # tool, Python, dependency versions, machine, date (as result.json's)
-    prov["versions"]["agd"] = getattr(agd, "__version__", "?")
+    prov["versions"].update({name: version(name) for name in ("agd", "hfmpy")})
     out = {"bench": "referee", "schema_version": FORMAT_VERSION, "quick": bool(quick), "repeats": repeats, "grid": points,
            "provenance": prov, "target_s": TARGET_S, "target_error": TARGET_ERROR,
            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
@@ -89,7 +89,7 @@ def bench_markdown(b):
     """The benchmark as a Markdown table."""
     p = b["provenance"]
     L = [f"# Referee benchmark ({p['date']}, {p['machine']['platform']}, {p['machine']['cpus']} CPUs, "
-         f"agd {p['versions']['agd']})", "",
+         f"agd {p['versions']['agd']}, hfmpy {p['versions']['hfmpy']})", "",
          f"solve_referee at {b['grid']} points per axis (both grids, sampling and geodesic included), "
          f"median of {b['repeats']} (min-max); target {b['target_s']:g} s with an error estimate below "
          f"{b['target_error']:g}. Sampling the fine grid (the spline's grid evaluation) beside the "
