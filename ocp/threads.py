@@ -11,6 +11,7 @@ that or OpenBLAS's ``*_set_num_threads`` is missing it does nothing (a different
 platform)."""
 import contextlib
 import ctypes
+import threading
 
 _NAMES = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
           ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
@@ -38,15 +39,33 @@ def _openblas_controls():
     return out
 
 
+_LOCK = threading.Lock()
+_state = {"depth": 0, "restore": []}  # blocks open in this process, and the counts to restore
+
+
 @contextlib.contextmanager
 def single_threaded_blas():
-    """Run the block with one OpenBLAS thread in every loaded OpenBLAS; restore the counts after."""
-    controls = _openblas_controls()
-    before = [get() for get, _ in controls]
-    for _, put in controls:
-        put(1)
+    """Run the block with one OpenBLAS thread in every loaded OpenBLAS; restore the counts after.
+
+    The thread count is a process-wide setting, and :func:`ocp.direct.driver.solve_direct` runs
+    blocks like this on two threads at once: the first block to open saves the counts and sets
+    one thread, the last to close restores them (a per-block save and restore would let one
+    thread's exit restore the threaded BLAS while the other is still inside, whose rounding then
+    depended on the interleaving: the two-thread solve_direct differed from the one-thread one in
+    the last digits of a reduced-Hessian eigenvalue)."""
+    with _LOCK:
+        if _state["depth"] == 0:
+            controls = _openblas_controls()
+            _state["restore"] = [(put, get()) for get, put in controls]
+            for _, put in controls:
+                put(1)
+        _state["depth"] += 1
     try:
         yield
     finally:
-        for (_, put), n in zip(controls, before):
-            put(n)
+        with _LOCK:
+            _state["depth"] -= 1
+            if _state["depth"] == 0:
+                for put, n in _state["restore"]:
+                    put(n)
+                _state["restore"] = []
