@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ocp import __version__
-from ocp.io import atomic_write_json, atomic_write_text
+from ocp.io import write_bench
 
 FORMAT_VERSION = 1
 CASE = "two-hills"
@@ -124,7 +124,7 @@ def run_bench(out_dir, quick=False, case=CASE):
     split["other"]["what"] = "the child's wall time less its phases: interpreter start, case loading"
     res["phases"] = split
     out = _envelope("run", quick, res)
-    _write(out_dir, "bench-run", out, run_markdown(out))
+    write_bench(out_dir, "bench-run", out, run_markdown(out))
     return out
 
 
@@ -171,7 +171,7 @@ def sweep_bench(out_dir, quick=False):
            "command": f"tfcheck sweep SPEC --out DIR --workers {SWEEP_WORKERS} "
                       f"(SPEC: {SWEEP_CASE}, goal_grid x = {gx}, y = {gy})"}
     out = _envelope("sweep", quick, res)
-    _write(out_dir, "bench-sweep", out, sweep_markdown(out))
+    write_bench(out_dir, "bench-sweep", out, sweep_markdown(out))
     return out
 
 
@@ -191,7 +191,3 @@ def sweep_markdown(b):
         f"| projected, {r['projected']['cases']} cases | {r['projected']['wall_s'] / 60:.1f} min |", ""])
 
 
-def _write(out_dir, stem, data, md):
-    os.makedirs(out_dir, exist_ok=True)
-    atomic_write_json(os.path.join(out_dir, f"{stem}.json"), data)
-    atomic_write_text(os.path.join(out_dir, f"{stem}.md"), md)

@@ -29,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ocp.io import atomic_write_json, atomic_write_text
+from ocp.io import write_bench
 from ocp.timing import summary
 
 CASE = "two-hills"
@@ -127,9 +127,7 @@ def run(out_dir, quick=False):
                        "case_set_110dpi": sets["new_110dpi"], "per_figure": per, "cold_process": cold}}
     out["results"]["speedup"] = sets["baseline"]["median_s"] / sets["new"]["median_s"]
     out["results"]["speedup_cpu"] = sets["baseline"]["cpu"]["median_s"] / sets["new"]["cpu"]["median_s"]
-    os.makedirs(out_dir, exist_ok=True)
-    atomic_write_json(os.path.join(out_dir, "bench-figures.json"), out)
-    atomic_write_text(os.path.join(out_dir, "bench-figures.md"), markdown(out))
+    write_bench(out_dir, "bench-figures", out, markdown(out))
     return out
 
 

@@ -12,12 +12,11 @@ Writes ``out_dir/bench-referee.json`` (sorted keys, machine and versions) and
 ``out_dir/bench-referee.md`` atomically. Timings on a shared machine are noisy: medians, with
 the repeats and the spread.
 """
-import os
 
 import numpy as np
 
 from ocp.case import load_case
-from ocp.io import atomic_write_json, atomic_write_text
+from ocp.io import write_bench
 from ocp.provenance import FORMAT_VERSION, provenance
 from ocp.timing import timed
 
@@ -79,9 +78,7 @@ def run_bench(out_dir, quick=False):
            "provenance": prov, "target_s": TARGET_S, "target_error": TARGET_ERROR,
            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
            "results": rows}
-    os.makedirs(out_dir, exist_ok=True)
-    atomic_write_json(os.path.join(out_dir, "bench-referee.json"), out)
-    atomic_write_text(os.path.join(out_dir, "bench-referee.md"), bench_markdown(out))
+    write_bench(out_dir, "bench-referee", out, bench_markdown(out))
     return out
 
 

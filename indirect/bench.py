@@ -21,12 +21,11 @@ shared, so they are noisy. Results go to ``out_dir/bench-indirect.json`` (sorted
 ``out_dir/bench-indirect.md``, written atomically.
 """
 import math
-import os
 import subprocess
 import time
 
 from ocp.case import load_case
-from ocp.io import atomic_write_json, atomic_write_text
+from ocp.io import write_bench
 from ocp.provenance import FORMAT_VERSION, provenance
 from ocp.timing import timed
 
@@ -180,9 +179,7 @@ def run(out_dir, quick=False):
     # 4. Kutta-Merson convergence
     results["convergence"] = [convergence_table(case, CONVERGENCE_STEPS_SPLINE),
                               convergence_table(_exact_variant(CASE))]
-    out_dir = os.fspath(out_dir)
-    atomic_write_json(os.path.join(out_dir, "bench-indirect.json"), results)
-    atomic_write_text(os.path.join(out_dir, "bench-indirect.md"), render_markdown(results))
+    write_bench(out_dir, "bench-indirect", results, render_markdown(results))
     return results
 
 

@@ -47,6 +47,15 @@ def atomic_write_json(path, obj, compact=False):
     atomic_write_text(path, dumps_json(obj, compact))
 
 
+def write_bench(out_dir, stem, data, markdown):
+    """A benchmark's two files, ``OUT/<stem>.json`` (``data``) and ``OUT/<stem>.md``
+    (``markdown``), each written atomically, the folder made if missing (every ``tfcheck bench``
+    workload writes through this)."""
+    os.makedirs(out_dir, exist_ok=True)
+    atomic_write_json(os.path.join(out_dir, f"{stem}.json"), data)
+    atomic_write_text(os.path.join(out_dir, f"{stem}.md"), markdown)
+
+
 def _finite(obj):
     import math
     import numpy as np

@@ -33,7 +33,7 @@ from ..timing import timed
 
 from .. import model
 from ..case import load_case
-from ..io import atomic_write_json, atomic_write_text
+from ..io import write_bench
 from ..provenance import FORMAT_VERSION, provenance
 from .collocation import Coefficients
 from .guesses import straight_line_guess
@@ -208,9 +208,7 @@ def run_bench(out_dir, quick=False):
            "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
            "results": res}
-    os.makedirs(out_dir, exist_ok=True)
-    atomic_write_json(os.path.join(out_dir, "bench-direct.json"), out)
-    atomic_write_text(os.path.join(out_dir, "bench-direct.md"), bench_markdown(out))
+    write_bench(out_dir, "bench-direct", out, bench_markdown(out))
     return out
 
 
