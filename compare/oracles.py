@@ -9,7 +9,7 @@ Convention: chi = 0 toward +x, positive chi toward -y (Eq. 12), so a textbook he
 import math
 
 import numpy as np
-from scipy.optimize import brentq
+from ocp.brent import brentq
 
 
 def flat(start, goal, V, K, F):

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import brentq
+from ocp.brent import brentq
 
 from ocp import model
 

@@ -21,7 +21,6 @@ from ocp.options import check_choice, check_options
 
 from . import conjugate as cj
 from . import roots, search
-from .reference import ReferenceShooter
 from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES
 
 SHOOTERS = ("auto", "kernel", "reference")
@@ -59,7 +58,8 @@ class IndirectTolerances:
 
 def make_shooter(case, heading_rate="exact", shooter="auto"):
     """(shooter object, name, note): the compiled :class:`indirect.kernel.EulerKernel` when it
-    imports and builds (``"auto"``, ``"kernel"``), else :class:`ReferenceShooter`."""
+    imports and builds (``"auto"``, ``"kernel"``), else :class:`ReferenceShooter` (imported only
+    then: it brings scipy.integrate and scipy.interpolate, which the kernel's runs do not need)."""
     check_choice(shooter, SHOOTERS, "shooter")
     check_choice(heading_rate, HEADING_RATES, "heading rate")
     if shooter in ("auto", "kernel"):
@@ -70,7 +70,9 @@ def make_shooter(case, heading_rate="exact", shooter="auto"):
             if shooter == "kernel":
                 raise
             note = f"kernel unavailable ({type(exc).__name__}: {exc}); used the reference shooter"
+            from .reference import ReferenceShooter
             return ReferenceShooter(case, heading_rate), "reference", note
+    from .reference import ReferenceShooter
     return ReferenceShooter(case, heading_rate), "reference", ""
 
 

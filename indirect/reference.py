@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import NdBSpline
-from scipy.optimize import brentq
+from ocp.brent import brentq
 
 from ocp import model, paper
 from ocp.options import check_choice

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
+from ocp.brent import brentq
 
 from ocp import paper
 
@@ -34,7 +34,7 @@ FALSI_MISS = 1e-13
 BRENT_EARLY = 0.1
 SECANT_MAX_ITER = 4  # secant steps tried before falling back to a bracket and Brent
 BISECTION_MAX_ITER = 200  # Fig. 2's loop is bounded; 2 pi / 2^60 is already below rounding
-BRENT_MAX_ITER = 200  # scipy brentq iteration cap (it needs ~50 at most on a 2 pi bracket)
+BRENT_MAX_ITER = 200  # Brent iteration cap (it needs ~50 at most on a 2 pi bracket)
 
 
 class _NoApproach(Exception):
@@ -113,7 +113,7 @@ def bisect(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL,
 
 @dataclass
 class BrentResult:
-    """Brent's method on chi(0) (scipy.optimize.brentq) in a bracket."""
+    """Brent's method on chi(0) (:func:`ocp.brent.brentq`, scipy's algorithm) in a bracket."""
     success: bool
     message: str
     chi0: float
