@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 
+from ocp.bspline import evaluate_curve, interpolate_curve
+
 RESAMPLE_POINTS = 401  # points per path after arc-length resampling
 DENSE_POINTS = 4001  # a path is first interpolated by cubic splines in t onto this many points: an
 # adaptive integrator's nodes can be 0.1 apart, where linear interpolation would err by
@@ -27,9 +29,9 @@ def resample_by_arclength(x, y, n=RESAMPLE_POINTS):
 
 
 def densify(path, n=DENSE_POINTS):
-    """(x, y) of a path dict interpolated by cubic splines in ``t`` onto ``n`` points (when it has
-    at least 4 nodes with increasing t), else its nodes as they are."""
-    from scipy.interpolate import CubicSpline
+    """(x, y) of a path dict interpolated by not-a-knot cubic splines in ``t``
+    (:func:`ocp.bspline.interpolate_curve`) onto ``n`` points (when it has at least 4 nodes with
+    increasing t), else its nodes as they are."""
     x, y = np.asarray(path["x"], float), np.asarray(path["y"], float)
     t = np.asarray(path.get("t", []), float)
     if t.size != x.size or t.size < 4:
@@ -39,7 +41,9 @@ def densify(path, n=DENSE_POINTS):
     if t.size < 4:
         return x, y
     tt = np.linspace(t[0], t[-1], n)
-    return CubicSpline(t, x)(tt), CubicSpline(t, y)(tt)
+    knots, c = interpolate_curve(t, np.column_stack([x, y]))
+    xy = evaluate_curve(knots, c, tt)
+    return xy[:, 0], xy[:, 1]
 
 
 def path_curve(path, n=RESAMPLE_POINTS):

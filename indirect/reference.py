@@ -27,9 +27,9 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import NdBSpline
-from ocp.brent import brentq
 
 from ocp import model, paper
+from ocp.brent import brentq
 from ocp.options import check_choice
 from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,

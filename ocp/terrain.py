@@ -3,9 +3,11 @@
 A :class:`Surface` is either
 
 * ``"spline"``: one bicubic B-spline (knots ``tx``, ``ty``, coefficients ``c`` of shape
-  (len(tx)-4, len(ty)-4)) interpolating the lattice values (``scipy.interpolate``'s
-  not-a-knot interpolating spline, s = 0). Every consumer evaluates *this* spline: scipy (the
-  reference here), ``casadi.bspline`` (:meth:`Surface.casadi_function`), its table of cell
+  (len(tx)-4, len(ty)-4)) interpolating the lattice values (the not-a-knot interpolating spline
+  that ``scipy.interpolate.RectBivariateSpline`` builds with s = 0, fitted and evaluated by
+  :mod:`ocp.bspline`: the same knots, coefficients equal to rounding, tested). Every consumer
+  evaluates *this* spline: :mod:`ocp.bspline` (NumPy: :meth:`Surface.jet`), ``casadi.bspline``
+  (:meth:`Surface.casadi_function`), its table of cell
   polynomials (:meth:`Surface.cell_table`: the direct engine) and the indirect engine's
   compiled evaluator, so the engines see the same terrain to rounding; or
 * ``"exact"``: a closed form ``expr(x, y)`` that works on CasADi symbols and numbers.
@@ -17,8 +19,8 @@ import math
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import BSpline, RectBivariateSpline
 
+from . import bspline
 from .options import check_choice
 
 JET = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy")  # the order of :meth:`Surface.jet`'s last axis
@@ -41,10 +43,7 @@ class Surface:
         self._mx_cache = None
         self._cells = self._cells_mx = None
         if kind == "spline":
-            spl = RectBivariateSpline(self.xg, self.yg, self.Z, kx=SPLINE_DEGREE, ky=SPLINE_DEGREE, s=0)
-            self._scipy = spl
-            self.tx, self.ty = np.asarray(spl.tck[0], float), np.asarray(spl.tck[1], float)
-            self.c = np.asarray(spl.tck[2], float).reshape(len(self.tx) - 4, len(self.ty) - 4)
+            self.tx, self.ty, self.c = bspline.fit_grid(self.xg, self.yg, self.Z, SPLINE_DEGREE)
         elif kind == "exact":
             if expr is None:
                 raise ValueError("an exact surface needs its closed form")
@@ -74,7 +73,7 @@ class Surface:
         return self._mx_cache
 
     def bspline(self, x, y, lookup="linear"):
-        """The spline as a ``casadi.bspline`` expression of MX ``x``, ``y``: scipy's knots and
+        """The spline as a ``casadi.bspline`` expression of MX ``x``, ``y``: the spline's knots and
         coefficients (flattened in Fortran order of (nx, ny), as casadi.bspline wants them), with
         the knot search ``lookup`` ("linear", casadi's default, or "binary": the same values)."""
         coeffs = ca.DM(self.c.ravel(order="F"))
@@ -83,7 +82,7 @@ class Surface:
 
     def casadi_expr(self, x, y, lookup="binary"):
         """The surface as a CasADi expression: the closed form for ``exact`` surfaces, else the same
-        ``casadi.bspline`` as :meth:`casadi_function` (scipy's knots and coefficients, degree 3)
+        ``casadi.bspline`` as :meth:`casadi_function` (the same knots and coefficients, degree 3)
         with the knot search ``lookup``: "binary" (default) gives the same values (the tests
         check) at about half the cost of "linear", casadi's default, on a 100 x 100 lattice, and
         its cost does not grow with the lattice."""
@@ -118,7 +117,7 @@ class Surface:
         """Values and partial derivatives at points: array of shape (..., 6) in :data:`JET` order."""
         xa, ya = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         if self.kind == "spline":
-            out = [self._scipy.ev(xa, ya, dx=i, dy=j)
+            out = [bspline.evaluate(self.tx, self.ty, self.c, xa, ya, i, j, SPLINE_DEGREE)
                    for i, j in ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))]
             return np.stack(out, axis=-1)
         return closed_form_jet(self.expr, xa, ya, order=2)
@@ -130,13 +129,13 @@ class Surface:
     def grid_jet(self, xs, ys, order=1):
         """(S, S_x, S_y) (``order=1``, shape (len(xs), len(ys), 3)) or S alone (``order=0``,
         shape (len(xs), len(ys), 1)) on the tensor grid of the increasing coordinates ``xs``,
-        ``ys``: the spline by scipy's grid evaluation (one basis evaluation per row and column:
-        at 801 x 801 0.16-0.39 s against 2.2-2.3 s point by point, bitwise the same values),
-        a closed form by AD."""
+        ``ys``: the spline by :func:`ocp.bspline.evaluate_grid` (one basis evaluation per row and
+        column, then two matrix products), a closed form by AD."""
         xs, ys = np.asarray(xs, float), np.asarray(ys, float)
         if self.kind == "spline":
             parts = ((0, 0), (1, 0), (0, 1))[:1 + 2 * order]
-            return np.stack([self._scipy(xs, ys, dx=i, dy=j, grid=True) for i, j in parts], axis=-1)
+            return np.stack([bspline.evaluate_grid(self.tx, self.ty, self.c, xs, ys, i, j, SPLINE_DEGREE)
+                             for i, j in parts], axis=-1)
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         if order == 0:
             return np.broadcast_to(sample_on_lattice(self.expr, xs, ys), X.shape)[..., None]
@@ -150,16 +149,10 @@ def _derivative_pieces(t, p=SPLINE_DEGREE):
     t = np.asarray(t, float)
     b = np.unique(t)
     mid = 0.5 * (b[:-1] + b[1:])
-    nb = len(t) - p - 1
-    out, D = [], np.eye(nb)
+    out = []
     for m in range(p + 1):
-        if m:
-            q = p - m + 1  # degree before this differentiation
-            n_prev = D.shape[0]
-            span = t[m + q:m + q + n_prev - 1] - t[m:m + n_prev - 1]
-            D = q * (D[1:] - D[:-1]) / span[:, None]
-        tm = t[m:len(t) - m]
-        out.append((D, BSpline.design_matrix(mid, tm, p - m).toarray()))
+        D, tm, pm = bspline.derivative_coefficients(t, p, m)
+        out.append((D, bspline.design_matrix(tm, pm, mid)))
     return b, out
 
 

@@ -67,13 +67,12 @@ def test_spline_evaluator_matches_scipy(which):
     k = EulerKernel(case)
     x, y = random_points(case, 400, np.random.default_rng(1))
     ours = k.spline_jet(x, y, which)
-    ref = surf.jet(x, y)  # scipy RectBivariateSpline.ev: value, first and second partials
-    # third partials: FITPACK's ev allows dx, dy < 3 (Fxxy, Fxyy); Fxxx, Fyyy from NdBSpline
-    ev = surf._scipy.ev
+    # scipy's evaluator of the same knots and coefficients (the independent reference): value,
+    # first, second and third partials
     nd = NdBSpline((surf.tx, surf.ty), surf.c, 3)
     xy = np.column_stack([x, y])
-    ref3 = np.column_stack([nd(xy, nu=(3, 0)), ev(x, y, dx=2, dy=1), ev(x, y, dx=1, dy=2),
-                            nd(xy, nu=(0, 3))])
+    ref = np.column_stack([nd(xy, nu=nu) for nu in ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))])
+    ref3 = np.column_stack([nd(xy, nu=nu) for nu in ((3, 0), (2, 1), (1, 2), (0, 3))])
     h = min(np.diff(np.unique(surf.tx)).min(), np.diff(np.unique(surf.ty)).min())
     scale = SPLINE_ROUNDING_ULPS * EPS * np.abs(surf.c).max()
     orders = [0, 1, 1, 2, 2, 2]
