@@ -16,7 +16,8 @@ scipy.special and scipy.optimize behind it, 0.1-0.15 s of start-up on this machi
   "A Practical Guide to Splines", 2001, ch. IX; Piegl & Tiller, "The NURBS Book", A2.2);
 * :func:`differentiate`: the m-th derivative spline's coefficients, differences of c taken
   first (de Boor ch. X), as fitpack's ``parder`` does, so no large terms cancel;
-* :func:`evaluate` / :func:`evaluate_grid`: S and its partials at points or on a tensor grid;
+* :class:`TensorSpline` (and :func:`evaluate` / :func:`evaluate_grid`): S and its partials at
+  points or on a tensor grid;
 * :func:`interpolate_curve` / :func:`evaluate_curve`: the one-dimensional not-a-knot cubic
   interpolant of values on increasing nodes (what ``scipy.interpolate.CubicSpline`` gives with
   its default not-a-knot ends: the same function to rounding, tested), for the harness's paths.
@@ -126,28 +127,57 @@ def fit_grid(xg, yg, Z, p=3):
     return tx, ty, C
 
 
-def _partial(tx, ty, c, p, dx, dy):
-    """Knots, degrees and coefficients of the (dx, dy) partial derivative spline."""
-    cx, tdx, px = differentiate(tx, p, c, dx, axis=0)
-    cd, tdy, py = differentiate(ty, p, cx, dy, axis=1)
-    return tdx, px, tdy, py, cd
+class TensorSpline:
+    """The tensor spline (knots ``tx``, ``ty``, coefficients ``c`` (len(tx) - p - 1,
+    len(ty) - p - 1), degree p) and its partials. Each partial's coefficients are differenced once
+    and kept; :meth:`at` evaluates the basis of each axis once per derivative order it needs."""
+
+    def __init__(self, tx, ty, c, p=3):
+        self.tx, self.ty, self.c, self.p = np.asarray(tx, float), np.asarray(ty, float), np.asarray(c, float), p
+        self._partials = {}
+
+    def partial(self, dx, dy):
+        """(tdx, px, tdy, py, c_d): knots, degrees and coefficients of the (dx, dy) partial."""
+        key = (dx, dy)
+        if key not in self._partials:
+            cx, tdx, px = differentiate(self.tx, self.p, self.c, dx, axis=0)
+            cd, tdy, py = differentiate(self.ty, self.p, cx, dy, axis=1)
+            self._partials[key] = (tdx, px, tdy, py, cd)
+        return self._partials[key]
+
+    def at(self, x, y, orders=((0, 0),)):
+        """The partials ``orders`` ((dx, dy) pairs) at the points (x, y) (arrays of one shape):
+        shape x.shape + (len(orders),)."""
+        xa, ya = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        bases = {}
+
+        def axis_basis(axis, d):
+            if (axis, d) not in bases:
+                t, p = self.partial(d, 0)[:2] if axis == 0 else self.partial(0, d)[2:4]
+                li, N = basis(t, p, xa if axis == 0 else ya)
+                bases[axis, d] = (li[:, None] - p + np.arange(p + 1)[None, :], N)
+            return bases[axis, d]
+        out = np.empty((xa.size, len(orders)))
+        for k, (dx, dy) in enumerate(orders):
+            (ix, Nx), (iy, Ny) = axis_basis(0, dx), axis_basis(1, dy)
+            cd = self.partial(dx, dy)[4]
+            out[:, k] = np.einsum("na,nb,nab->n", Nx, Ny, cd[ix[:, :, None], iy[:, None, :]])
+        return out.reshape(xa.shape + (len(orders),))
+
+    def on_grid(self, xs, ys, dx=0, dy=0):
+        """The (dx, dy) partial on the tensor grid of xs, ys: shape (len(xs), len(ys))."""
+        tdx, px, tdy, py, cd = self.partial(dx, dy)
+        return design_matrix(tdx, px, np.asarray(xs, float)) @ cd @ design_matrix(tdy, py, np.asarray(ys, float)).T
 
 
 def evaluate(tx, ty, c, x, y, dx=0, dy=0, p=3):
     """d^(dx+dy) S / dx^dx dy^dy at the points (x, y) (arrays of one shape, which the result has)."""
-    xa, ya = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-    tdx, px, tdy, py, cd = _partial(tx, ty, c, p, dx, dy)
-    lx, Nx = basis(tdx, px, xa)
-    ly, Ny = basis(tdy, py, ya)
-    ix = lx[:, None, None] - px + np.arange(px + 1)[None, :, None]
-    iy = ly[:, None, None] - py + np.arange(py + 1)[None, None, :]
-    return np.einsum("na,nb,nab->n", Nx, Ny, cd[ix, iy]).reshape(xa.shape)
+    return TensorSpline(tx, ty, c, p).at(x, y, ((dx, dy),))[..., 0]
 
 
 def evaluate_grid(tx, ty, c, xs, ys, dx=0, dy=0, p=3):
     """The (dx, dy) partial on the tensor grid of xs, ys: shape (len(xs), len(ys))."""
-    tdx, px, tdy, py, cd = _partial(tx, ty, c, p, dx, dy)
-    return design_matrix(tdx, px, np.asarray(xs, float)) @ cd @ design_matrix(tdy, py, np.asarray(ys, float)).T
+    return TensorSpline(tx, ty, c, p).on_grid(xs, ys, dx, dy)
 
 
 def interpolate_curve(x, Y, p=3):

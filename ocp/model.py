@@ -236,8 +236,11 @@ def fields_jet(case, x, y):
     import numpy as np
     Fj = case.F.jet(x, y)
     Mj = Fj[..., :3] if case.M is case.F else case.M.jet(x, y)[..., :3]
-    u = closed_form_jet(case.wind_u, x, y, order=1)
-    v = closed_form_jet(case.wind_v, x, y, order=1)
+    if case.has_wind:
+        u = closed_form_jet(case.wind_u, x, y, order=1)
+        v = closed_form_jet(case.wind_v, x, y, order=1)
+    else:  # no wind: its jet is exactly zero (what the closed form 0 gives, without its CasADi map)
+        u = v = np.zeros(Fj.shape[:-1] + (3,))
     return np.concatenate([Fj, Mj, u, v], axis=-1)
 
 

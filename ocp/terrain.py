@@ -44,6 +44,7 @@ class Surface:
         self._cells = self._cells_mx = None
         if kind == "spline":
             self.tx, self.ty, self.c = bspline.fit_grid(self.xg, self.yg, self.Z, SPLINE_DEGREE)
+            self._spline = bspline.TensorSpline(self.tx, self.ty, self.c, SPLINE_DEGREE)
         elif kind == "exact":
             if expr is None:
                 raise ValueError("an exact surface needs its closed form")
@@ -117,9 +118,7 @@ class Surface:
         """Values and partial derivatives at points: array of shape (..., 6) in :data:`JET` order."""
         xa, ya = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         if self.kind == "spline":
-            out = [bspline.evaluate(self.tx, self.ty, self.c, xa, ya, i, j, SPLINE_DEGREE)
-                   for i, j in ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))]
-            return np.stack(out, axis=-1)
+            return self._spline.at(xa, ya, ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)))
         return closed_form_jet(self.expr, xa, ya, order=2)
 
     def __call__(self, x, y):
@@ -134,8 +133,7 @@ class Surface:
         xs, ys = np.asarray(xs, float), np.asarray(ys, float)
         if self.kind == "spline":
             parts = ((0, 0), (1, 0), (0, 1))[:1 + 2 * order]
-            return np.stack([bspline.evaluate_grid(self.tx, self.ty, self.c, xs, ys, i, j, SPLINE_DEGREE)
-                             for i, j in parts], axis=-1)
+            return np.stack([self._spline.on_grid(xs, ys, i, j) for i, j in parts], axis=-1)
         X, Y = np.meshgrid(xs, ys, indexing="ij")
         if order == 0:
             return np.broadcast_to(sample_on_lattice(self.expr, xs, ys), X.shape)[..., None]
