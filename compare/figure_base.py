@@ -12,6 +12,8 @@ redraws the whole figure. Files are written atomically (:mod:`ocp.io`); SVG and 
 date, so a redraw is bytewise the same."""
 import io
 import math
+import struct
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -99,31 +101,86 @@ class Sheet:
         return self.fig.add_axes((left / self.w, bottom / self.h, width / self.w, height / self.h), **kw)
 
 
-PNG_COMPRESS_LEVEL = 1  # zlib level of the PNGs: levels 1-6 differ by 10 % in size (RGB) and 2x
-# in encoding time (measured on the two-hills paths figure: 0.08 against 0.14 s)
+PNG_COMPRESS_LEVEL = 1  # zlib level of the PNGs: on the two-hills paths figure (1347 x 813) level 1
+# takes 16 ms for 362 KiB, level 6 33 ms for 316 KiB (measured)
 
 
-def save(fig, out_dir, stem, formats=("png",), dpi=DPI):
+AGG_RC = {"text.hinting": "no_hinting"}  # PNG text drawn from the glyphs' outlines without FreeType's
+# hinter: the figures' draw took 273 ms instead of 337 with the native hinter (two-hills, 2050
+# characters); at 150 dpi the letters are as legible (looked at), slightly softer
+
+
+def png_bytes(rgb, dpi):
+    """An 8-bit RGB PNG of ``rgb`` (rows top first, shape (h, w, 3), uint8) with its resolution in
+    pHYs (pixels per metre). Every row has filter type 0 (none): on these figures (flat colours,
+    thin lines) zlib alone gives files 6 % smaller than Pillow's adaptive filters at level 1, in
+    half the time (16 against 29 ms on the two-hills paths figure), and ``zlib.compress`` releases
+    the GIL for the whole buffer, so it runs beside the next figure's drawing (:class:`Writer`)."""
+    h, w, _ = rgb.shape
+    raw = np.empty((h, 3 * w + 1), np.uint8)
+    raw[:, 0] = 0  # the filter type byte of each row
+    raw[:, 1:] = np.asarray(rgb).reshape(h, 3 * w)
+    ppm = int(dpi / 0.0254 + 0.5)
+
+    def chunk(tag, data):
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+    return b"".join((b"\x89PNG\r\n\x1a\n", chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)),
+                     chunk(b"pHYs", struct.pack(">IIB", ppm, ppm, 1)),
+                     chunk(b"IDAT", zlib.compress(raw, PNG_COMPRESS_LEVEL)), chunk(b"IEND", b"")))
+
+
+class Writer:
+    """Writes the files of :func:`save` on one background thread, so that the PNGs' compression
+    (:func:`png_bytes`: zlib releases the GIL) and the atomic writes (with their fsync) overlap
+    the drawing of the next figure. ``with Writer() as w: save(..., writer=w)``: leaving the block
+    waits for every file and raises the first error of any."""
+
+    def __enter__(self):
+        from concurrent.futures import ThreadPoolExecutor
+        self._pool, self._jobs = ThreadPoolExecutor(1, thread_name_prefix="tfcheck-figures"), []
+        return self
+
+    def submit(self, fn, *args):
+        self._jobs.append(self._pool.submit(fn, *args))
+
+    def __exit__(self, *exc):
+        self._pool.shutdown(wait=True)
+        for job in self._jobs:
+            job.result()  # the first failure is raised (after every file was attempted)
+        return False
+
+
+def _write_png(path, rgba, dpi):
+    atomic_write_bytes(path, png_bytes(rgba[..., :3], dpi))
+
+
+def save(fig, out_dir, stem, formats=("png",), dpi=DPI, writer=None):
     """Write ``fig`` as ``out_dir/stem.<fmt>`` for each format (atomically); returns the names.
-    PNGs are opaque RGB (the figure is drawn on white), so the alpha channel is not encoded."""
+    PNGs are opaque RGB (the figure is drawn on white), so the alpha channel is not encoded.
+    With a :class:`Writer` the PNG is compressed and written on its thread (the names are
+    returned at once; the files exist when the writer's block ends)."""
     names = []
     for fmt in formats:
-        buf = io.BytesIO()
+        path = Path(out_dir) / f"{stem}.{fmt}"
         if fmt == "png":
             from matplotlib.backends.backend_agg import FigureCanvasAgg
-            from PIL import Image
+            from matplotlib import rc_context
             fig.set_dpi(dpi)
             canvas = FigureCanvasAgg(fig)
-            canvas.draw()
-            rgb = np.asarray(canvas.buffer_rgba())[..., :3]
-            Image.fromarray(np.ascontiguousarray(rgb)).save(buf, format="png", dpi=(dpi, dpi),
-                                                            compress_level=PNG_COMPRESS_LEVEL)
+            with rc_context(AGG_RC):
+                canvas.draw()
+            rgba = np.asarray(canvas.buffer_rgba())  # the renderer's buffer: the next figure draws on its own
+            if writer is None:
+                _write_png(path, rgba, dpi)
+            else:
+                writer.submit(_write_png, path, rgba, dpi)
         else:  # no dates, and SVG ids from a fixed salt: a redraw is bytewise the same
             from matplotlib import rc_context
+            buf = io.BytesIO()
             meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(fmt)
             with rc_context({"svg.hashsalt": "tfcheck"}):
                 fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta)
-        atomic_write_bytes(Path(out_dir) / f"{stem}.{fmt}", buf.getvalue())
+            atomic_write_bytes(path, buf.getvalue())
         names.append(f"{stem}.{fmt}")
     return names
 
@@ -150,11 +207,49 @@ def case_info(result):
 
 
 # ------------------------------------------------------------------ shared drawing helpers
-def legend(sheet, ax_top_inches, x_inches, handles, labels, **kw):
-    if handles:
-        sheet.fig.legend(handles, labels, loc="upper left", fontsize=FONT, frameon=False,
-                         bbox_to_anchor=(x_inches / sheet.w, ax_top_inches / sheet.h), borderaxespad=0.0,
-                         handlelength=2.6, **kw)
+KEY_ROW = 1.55  # the key's row pitch in font sizes (matplotlib's legend: text height 1.2 + spacing 0.5 em)
+KEY_HANDLE, KEY_PAD = 2.6, 0.8  # the key's handle length and the gap to its text, in font sizes
+KEY_GID = "key"  # the gid of every artist of a key (handles and texts), so they can be found
+
+
+def legend(sheet, ax_top_inches, x_inches, handles, labels, ncol=1, col_gap=0.3):
+    """The key (legend) of a figure drawn as plain artists: one handle (a copy of the style of
+    ``handles[k]``: a line, with its marker in the middle, or a patch) and one text per entry,
+    the first row's top at ``ax_top_inches``, the left edge at ``x_inches`` (inches from the
+    sheet's lower left); ``ncol`` columns filled top to bottom, each as wide as its labels
+    (:func:`legend_width`) plus ``col_gap`` inches. Same look as matplotlib's frameless legend,
+    without its offset-box layout, which measured every label again at each draw (59 ms of the
+    two-hills paths figure's 125 ms draw; this key: about 15). Returns the texts."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch, Rectangle
+    fig, pt = sheet.fig, FONT / 72.0  # one font size in inches
+    rows = math.ceil(len(labels) / max(ncol, 1))
+    inch = fig.dpi_scale_trans
+    texts, x = [], x_inches
+    for c in range(max(ncol, 1)):
+        col = list(zip(handles, labels))[c * rows:(c + 1) * rows]
+        for r, (h, text) in enumerate(col):
+            y = ax_top_inches - (r + 0.5) * KEY_ROW * pt
+            x0, x1 = x, x + KEY_HANDLE * pt
+            if isinstance(h, Patch):
+                art = Rectangle((x0, y - 0.35 * pt), x1 - x0, 0.7 * pt)
+                art.update_from(h)
+            else:
+                art = Line2D([x0, 0.5 * (x0 + x1), x1], [y, y, y])
+                art.update_from(h)
+                art.set_markevery([1])
+            art.set(transform=inch, clip_on=False, gid=KEY_GID, path_effects=[])
+            fig.add_artist(art)
+            texts.append(fig.text(x1 + KEY_PAD * pt, y, text, transform=inch, va="center", ha="left",
+                                  fontsize=FONT, gid=KEY_GID))
+        x += legend_width([t for _, t in col]) + col_gap
+    return texts
+
+
+def key_artists(fig):
+    """The artists of ``fig``'s key (:func:`legend`): (handles, texts)."""
+    arts = [a for a in fig.get_children() if a.get_gid() == KEY_GID]
+    return [a for a in arts if not hasattr(a, "get_text")], [a for a in arts if hasattr(a, "get_text")]
 
 
 SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076\u2077\u2078\u2079")

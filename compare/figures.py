@@ -14,7 +14,7 @@ import numpy as np
 
 from .figure_base import (DPI, FORMATS, FONT, MAP_POINTS, EXTREMAL_COLOURS, FAN_COLOUR, THREAT_COLOUR,
                           CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
-                          direct_matches, few_ticks, figure_data, halo, legend, legend_width, save, title, unit)
+                          direct_matches, few_ticks, figure_data, halo, legend, legend_width, save, title, unit, Writer)
 from .figure_checks import determinant_figures, mesh_figure, overlay_figure
 
 __all__ = ["DPI", "FORMATS", "MAP_POINTS", "figure_data", "save", "paths_figure", "law_figure", "altitude_figure",
@@ -56,7 +56,8 @@ def terrain_axes(fig, ax, cax, result, hillshade=True, contours=True):
                     Z.T, cmap=cmap, norm=norm, blend_mode="soft", vert_exag=ve,
                     dx=float(x[1] - x[0]), dy=float(y[1] - y[0]), fraction=0.6)
             if uniform:
-                img = rgba if shade else Z.T
+                img = np.round(255.0 * rgba).astype(np.uint8) if shade else Z.T  # 8-bit RGBA: Agg resamples
+                # it without converting (the paths figure's draw 8 ms faster than from float RGBA)
                 ax.imshow(img, origin="lower", extent=(x[0], x[-1], y[0], y[-1]), cmap=cmap, norm=norm,
                           interpolation="bilinear", aspect="auto", zorder=0)
             else:
@@ -277,21 +278,24 @@ def altitude_figure(results):
 
 # ------------------------------------------------------------------ a case's set
 def draw_case(result, out_dir, formats=("png",), dpi=DPI):
-    """Every figure of one case into ``out_dir``: {title: [file names]} (PNG first when asked)."""
+    """Every figure of one case into ``out_dir``: {title: [file names]} (PNG first when asked).
+    The PNGs are compressed and written on a :class:`~compare.figure_base.Writer`'s thread while
+    the next figure draws; every file exists when this returns."""
     out_dir = Path(out_dir)
     exs = (result.get("indirect") or {}).get("extremals", [])
-    figs = {"paths over terrain": save(paths_figure(result), out_dir, "paths", formats, dpi)}
-    alt = (result.get("figure_data") or {}).get("altitude") or []
-    if any(e.get("local_min") for e in exs) and any(np.ptp(a) > 0 for a in alt):  # not on flat F (sphere)
-        figs["altitude along the extremals"] = save(altitude_figure([result]), out_dir, "altitude", formats, dpi)
-    dets = determinant_figures(result)
-    for k, f in enumerate(dets):
-        title = "conjugate-point determinant D(t)" + (f" ({k + 1})" if len(dets) > 1 else "")
-        figs[title] = save(f, out_dir, "determinant" + (f"-{k + 1}" if k else ""), formats, dpi)
-    if (result.get("comparison") or {}).get("pairs"):
-        figs["costates and Hamiltonian"] = save(overlay_figure(result), out_dir, "overlay", formats, dpi)
-    if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
-        figs["direct mesh convergence"] = save(mesh_figure(result), out_dir, "mesh", formats, dpi)
+    with Writer() as w:
+        figs = {"paths over terrain": save(paths_figure(result), out_dir, "paths", formats, dpi, w)}
+        alt = (result.get("figure_data") or {}).get("altitude") or []
+        if any(e.get("local_min") for e in exs) and any(np.ptp(a) > 0 for a in alt):  # not on flat F (sphere)
+            figs["altitude along the extremals"] = save(altitude_figure([result]), out_dir, "altitude", formats, dpi, w)
+        dets = determinant_figures(result)
+        for k, f in enumerate(dets):
+            title = "conjugate-point determinant D(t)" + (f" ({k + 1})" if len(dets) > 1 else "")
+            figs[title] = save(f, out_dir, "determinant" + (f"-{k + 1}" if k else ""), formats, dpi, w)
+        if (result.get("comparison") or {}).get("pairs"):
+            figs["costates and Hamiltonian"] = save(overlay_figure(result), out_dir, "overlay", formats, dpi, w)
+        if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
+            figs["direct mesh convergence"] = save(mesh_figure(result), out_dir, "mesh", formats, dpi, w)
     return figs
 
 

@@ -16,6 +16,7 @@ from ocp.provenance import FORMAT_VERSION
 from conftest import ROOT, BASE_CASE
 from harness_fakes import direct_solution, extremal
 from compare import figure_checks, figures as plotting
+from compare.figure_base import key_artists
 from ocp.errors import CaseError
 
 DPI = 40  # small files; what is tested is the content, not the pixels
@@ -98,22 +99,32 @@ def test_paths_figure_shows_the_map_colour_bar_and_distinguishable_paths():
     fan = [c for c in ax.collections if isinstance(c, LineCollection) and len(c.get_segments()) == 4]
     assert fan and fan[0].get_alpha() < 1 and fan[0].get_linewidth()[0] < min(ln.get_linewidth() for ln in lines)
     assert any(isinstance(p, Circle) and p.get_radius() == pytest.approx(0.1) for p in ax.patches)  # threat dome
-    texts = [t.get_text() for t in fig.legends[0].get_texts()]
+    texts = [t.get_text() for t in key_artists(fig)[1]]
     assert "extremal 1: J = 1.1, conjugate pt" in texts and "threat dome: P > height/e inside" in texts
     assert any(t.startswith("direct 1: J = 1.2 (extremal 2)") for t in texts)
 
 
-def test_legends_lie_outside_the_axes():
+def test_keys_lie_outside_the_axes_and_name_every_entry():
+    """Every key (legend) handle and text lies on the sheet and off every axes (its tick labels
+    included); the texts do not overlap each other; each text's handle is level with it."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     r = fake_result()
     for fig in (plotting.paths_figure(r), plotting.overlay_figure(r), plotting.altitude_figure([r]),
                 plotting.mesh_figure(r)):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
         rend = FigureCanvasAgg(fig).get_renderer()
-        leg = fig.legends[0].get_window_extent(rend)
+        handles, texts = key_artists(fig)
+        assert len(handles) == len(texts) > 0
         W, H = fig.get_size_inches() * fig.dpi
-        assert leg.x0 >= 0 and leg.y0 >= 0 and leg.x1 <= W + 1 and leg.y1 <= H + 1  # on the sheet
-        for a in fig.axes:
-            assert not leg.overlaps(a.get_window_extent(rend)), a.get_xlabel()
+        boxes = [a.get_window_extent(rend) for a in handles + texts]
+        for b in boxes:
+            assert b.x0 >= 0 and b.y0 >= 0 and b.x1 <= W + 1 and b.y1 <= H + 1  # on the sheet
+            for a in fig.axes:
+                assert not b.overlaps(a.get_tightbbox(rend)), a.get_xlabel()
+        tb = boxes[len(handles):]
+        assert not any(tb[i].overlaps(tb[j]) for i in range(len(tb)) for j in range(i))
+        for h, b in zip(handles, tb):
+            hb = h.get_window_extent(rend)
+            assert abs(0.5 * (hb.y0 + hb.y1) - 0.5 * (b.y0 + b.y1)) < 0.3 * b.height and hb.x1 < b.x0
 
 
 def test_determinant_strips_show_every_zero_crossing_on_a_symlog_scale():
