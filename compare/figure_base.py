@@ -84,8 +84,47 @@ def unit(result, which):
 
 
 # ------------------------------------------------------------------ matplotlib, lazily
+_PRELOAD = []  # the preloading thread, once started
+
+
+def preload():
+    """Start importing matplotlib (its Figure, the Agg canvas) and drawing one text, to load the
+    font, on a daemon thread, and return at once: a caller that will draw figures after other
+    work (``tfcheck run``: after the engines) calls it first, so that the 0.25-0.3 s of the first
+    import and font load overlap that work instead of preceding the first figure. Drawing
+    waits for the thread (:func:`_mpl`). Nothing happens if matplotlib is already imported."""
+    import sys
+    import threading
+    if _PRELOAD or "matplotlib.figure" in sys.modules:
+        return
+    _PRELOAD.append(threading.Thread(target=_warm, name="tfcheck-matplotlib-preload", daemon=True))
+    _PRELOAD[0].start()
+
+
+def _warm():
+    try:
+        from matplotlib import rc_context
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        fig = Figure(figsize=(0.5, 0.2), dpi=DPI)
+        fig.text(0.0, 0.5, "tfcheck 0.1", fontsize=FONT)
+        with rc_context(AGG_RC):
+            FigureCanvasAgg(fig).draw()
+    except Exception:  # noqa: BLE001 -- a failure here is met again, and raised, when drawing imports the same
+        pass
+
+
+def ready():
+    """Wait for :func:`preload`'s thread, if any: every figure is built and drawn after it (two
+    threads drawing at once would share matplotlib's font objects)."""
+    if _PRELOAD:
+        _PRELOAD[0].join()
+
+
 def _mpl():
-    """matplotlib's Figure class (imported on first use; pyplot and GUI backends never)."""
+    """matplotlib's Figure class (imported on first use, after any :func:`preload` has finished;
+    pyplot and GUI backends never)."""
+    ready()
     from matplotlib.figure import Figure
     return Figure
 
@@ -159,6 +198,7 @@ def save(fig, out_dir, stem, formats=("png",), dpi=DPI, writer=None):
     PNGs are opaque RGB (the figure is drawn on white), so the alpha channel is not encoded.
     With a :class:`Writer` the PNG is compressed and written on its thread (the names are
     returned at once; the files exist when the writer's block ends)."""
+    ready()
     names = []
     for fmt in formats:
         path = Path(out_dir) / f"{stem}.{fmt}"

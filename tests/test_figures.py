@@ -102,6 +102,9 @@ def test_paths_figure_shows_the_map_colour_bar_and_distinguishable_paths():
     texts = [t.get_text() for t in key_artists(fig)[1]]
     assert "extremal 1: J = 1.1, conjugate pt" in texts and "threat dome: P > height/e inside" in texts
     assert any(t.startswith("direct 1: J = 1.2 (extremal 2)") for t in texts)
+    for i in range(3):  # the key names every extremal, and every direct solution drawn
+        assert sum(t.startswith(f"extremal {i}: J = ") for t in texts) == 1
+    assert sum(t.startswith("direct ") for t in texts) == 2
 
 
 def test_keys_lie_outside_the_axes_and_name_every_entry():
@@ -125,6 +128,57 @@ def test_keys_lie_outside_the_axes_and_name_every_entry():
         for h, b in zip(handles, tb):
             hb = h.get_window_extent(rend)
             assert abs(0.5 * (hb.y0 + hb.y1) - 0.5 * (b.y0 + b.y1)) < 0.3 * b.height and hb.x1 < b.x0
+
+
+def test_the_terrain_layer_lies_where_its_values_are():
+    """Pixels of the drawn map (no hillshade, no contours) have the colour of the terrain at
+    their own coordinates (the lattice read as z[i][j] = F(x[i], y[j]), drawn with y up): on a
+    terrain that rises in x only a little and in y a lot, a transposed or flipped map fails."""
+    from matplotlib import colormaps
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from compare.figure_base import Sheet
+    r = fake_result()
+    x = np.linspace(0.0, 1.0, 24)
+    y = np.linspace(0.0, 1.0, 31)
+    Z = 1.0 + 0.2 * x[:, None] + 0.8 * y[None, :] ** 2
+    r["figure_data"]["map"] = {"label": "F", "x": list(x), "y": list(y), "z": Z.tolist()}
+    sheet = Sheet(3.0, 3.0)
+    ax = sheet.add(0.5, 0.5, 2.0, 2.0)
+    plotting.terrain_axes(sheet.fig, ax, None, r, hillshade=False, contours=False)
+    sheet.fig.set_dpi(100)
+    canvas = FigureCanvasAgg(sheet.fig)
+    canvas.draw()
+    rgb = np.asarray(canvas.buffer_rgba())[..., :3].astype(float)
+    H = rgb.shape[0]
+    greys = colormaps["Greys"]
+    for px, py in ((0.3, 0.2), (0.7, 0.25), (0.55, 0.8), (0.25, 0.9), (0.85, 0.6)):
+        X, Y = ax.transData.transform((px, py))
+        z = 1.0 + 0.2 * px + 0.8 * py ** 2
+        want = 255 * np.array(greys(0.06 + 0.44 * (z - Z.min()) / (Z.max() - Z.min()))[:3])
+        got = rgb[H - 1 - int(Y), int(X)]
+        assert np.abs(got - want).max() <= 4, (px, py, got, want)  # 1/100 of the terrain's range: about 1 grey level
+
+
+def test_png_writer_round_trips_pixels_and_resolution(tmp_path):
+    """tfcheck's PNG encoder (filter none, zlib): Pillow reads back the same pixels and dpi."""
+    from PIL import Image
+    from compare.figure_base import png_bytes
+    rgb = np.random.default_rng(3).integers(0, 256, size=(37, 53, 3), dtype=np.uint8)
+    (tmp_path / "a.png").write_bytes(png_bytes(rgb, 150))
+    with Image.open(tmp_path / "a.png") as im:
+        assert im.mode == "RGB" and im.size == (53, 37)
+        assert np.array_equal(np.asarray(im), rgb)
+        assert im.info["dpi"] == pytest.approx((150, 150), abs=0.02)
+
+
+def test_writer_writes_every_file_and_raises_the_first_failure(tmp_path):
+    from compare.figure_base import Writer
+    r = fake_result()
+    with pytest.raises(FileNotFoundError):
+        with Writer() as w:
+            w.submit(lambda: (_ for _ in ()).throw(FileNotFoundError("a failed write")))
+            plotting.save(plotting.mesh_figure(r), tmp_path, "m", ("png",), dpi=DPI, writer=w)
+    assert (tmp_path / "m.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # written although a job before it failed
 
 
 def test_determinant_strips_show_every_zero_crossing_on_a_symlog_scale():
@@ -319,7 +373,11 @@ def test_matplotlib_only_imported_to_draw(tmp_path):
         assert not any(m == "matplotlib" or m.startswith("matplotlib.") for m in sys.modules), "imported"
         sys.path.insert(0, {str(ROOT / 'tests')!r})
         from test_figures import fake_result
+        from compare import figure_base
+        figure_base.preload()  # a thread imports matplotlib and loads the font; drawing waits for it
+        assert figure_base._PRELOAD and figure_base._PRELOAD[0].daemon
         compare.figures.draw_case(fake_result(), {str(tmp_path)!r}, dpi=20)
+        assert not figure_base._PRELOAD[0].is_alive()
         bad = [m for m in sys.modules if m == "matplotlib.pyplot" or m.startswith(("matplotlib.backends.backend_qt",
                "matplotlib.backends.backend_tk", "matplotlib.backends.backend_gtk", "tkinter", "PyQt", "PySide"))]
         assert not bad, bad
