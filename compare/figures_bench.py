@@ -11,11 +11,18 @@ then, as medians of alternating repeats in the same process (so both see the sam
 * ``per_figure``: each figure's share (build, then encode and write);
 * ``cold_process``: a fresh interpreter that imports the figures module, reads result.json and
   draws the set -- matplotlib's import, font loading and the first draw included -- beside one
-  that only imports and reads (so the difference is what the figures add to ``tfcheck run``).
+  that only imports and reads (so the difference is what the figures add to ``tfcheck run``);
+* ``phase``: the figures phase as ``tfcheck run`` meets it (fresh process, the engines' stack
+  imported, timed from the first figure), with :func:`compare.figure_base.preload` started
+  before other work and without (target <= :data:`TARGET_PHASE_S`).
 
-The floor: PNG encoding touches every pixel (about 3.5 million for two-hills' set at 150 dpi,
-about 0.07 s at zlib level 1 here) and about 150 strings of text are rasterised (about 1 ms each);
-the rest is matplotlib building and drawing artists, which the layout keeps to one pass.
+The floor: PNG compression touches every pixel (about 3.5 million for two-hills' set at 150 dpi,
+about 0.05 s at zlib level 1 here, on the writer's thread beside the drawing) and about 150
+strings of text (2050 characters) are drawn (0.05 s of the draw's 0.21 s, measured); the rest is
+matplotlib building its artists and drawing them (the ticks, built at the draw, the largest part:
+hiding them saved 0.03 s of the paths figure's draw and 0.045 s of the overlay's), which the
+layout keeps to one pass. matplotlib's own import (about 0.25 s, with the font) is
+outside a warm process's reach: ``preload`` moves it off the phase.
 
 Writes ``out_dir/bench-figures.json`` (sorted keys) and ``.md`` atomically.
 """
@@ -34,6 +41,8 @@ from ocp.timing import summary
 
 CASE = "two-hills"
 TARGET_CASE_SET_S = 0.7  # issue 10: all figures of one case
+TARGET_PHASE_S = 0.35  # this branch's aim for the figures phase of `tfcheck run two-hills`
+PRELOAD_WORK_S = 1.0  # the other work the preload overlaps in the phase measurement (the engines: 1-3 s)
 REPEATS = {False: 7, True: 2}
 COLD_REPEATS = {False: 3, True: 1}
 
@@ -62,6 +71,26 @@ def _alternating(fns, repeats):
             wall[k].append(time.perf_counter() - t0)
             cpu[k].append(time.process_time() - c0)
     return {k: {**summary(wall[k]), "cpu": summary(cpu[k])} for k in fns}
+
+
+def _phase(result_path, out_dir, preload, repeats):
+    """The figures phase as ``tfcheck run`` meets it: a fresh process with the engines' stack
+    imported (numpy, scipy, casadi; not matplotlib), then every figure of the case drawn, timed
+    from the start of the drawing (matplotlib's import and font load included). ``preload``:
+    :func:`compare.figure_base.preload` called first and :data:`PRELOAD_WORK_S` seconds of other
+    work that leaves the GIL free (a sleep, standing for the engines' compiled code) before
+    the drawing."""
+    code = ("import json, sys, time; import numpy, scipy, scipy.interpolate, casadi\n"
+            "from compare import figure_base, figures\n"
+            "r = json.load(open(sys.argv[1]))\n"
+            + (f"figure_base.preload(); time.sleep({PRELOAD_WORK_S})\n" if preload else "")
+            + "t0 = time.perf_counter(); figures.draw_case(r, sys.argv[2]); print(time.perf_counter() - t0)")
+    ts = []
+    for _ in range(repeats):
+        out = subprocess.run([sys.executable, "-c", code, str(result_path), str(out_dir)], check=True,
+                             capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+        ts.append(float(out.stdout.split()[-1]))
+    return summary(ts)
 
 
 def _cold(result_path, out_dir, draw, repeats):
@@ -110,6 +139,9 @@ def run(out_dir, quick=False):
         (tmp / "cold").mkdir()
         cold = {"draw": _cold(rpath, tmp / "cold", True, COLD_REPEATS[bool(quick)]),
                 "import_only": _cold(rpath, tmp / "cold", False, COLD_REPEATS[bool(quick)])}
+        phase = {"no_preload": _phase(rpath, tmp / "cold", False, COLD_REPEATS[bool(quick)]),
+                 "preload": _phase(rpath, tmp / "cold", True, COLD_REPEATS[bool(quick)]),
+                 "target_s": TARGET_PHASE_S, "preload_work_s": PRELOAD_WORK_S}
     n_ext = len((result.get("indirect") or {}).get("extremals", []))
     out = {"bench": "figures", "format_version": 1, "quick": bool(quick), "case": CASE,
            "engines": ["indirect"] if quick else ["indirect", "direct"], "extremals": n_ext,
@@ -124,7 +156,8 @@ def run(out_dir, quick=False):
                                     "files": sizes, "dpi": plotting.DPI},
                        "baseline": {**sets["baseline"], "what": "the figure path before issue 10 "
                                     "(compare.figures_baseline), 110 dpi RGBA PNGs"},
-                       "case_set_110dpi": sets["new_110dpi"], "per_figure": per, "cold_process": cold}}
+                       "case_set_110dpi": sets["new_110dpi"], "per_figure": per, "cold_process": cold,
+                       "phase": phase}}
     out["results"]["speedup"] = sets["baseline"]["median_s"] / sets["new"]["median_s"]
     out["results"]["speedup_cpu"] = sets["baseline"]["cpu"]["median_s"] / sets["new"]["cpu"]["median_s"]
     write_bench(out_dir, "bench-figures", out, markdown(out))
@@ -144,7 +177,7 @@ def _s(t):
 def markdown(b):
     """The benchmark dict as a Markdown report."""
     r = b["results"]
-    c = r["case_set"]
+    c, p = r["case_set"], r["phase"]
     L = [f"# Figures benchmark ({b['case']}, engines: {', '.join(b['engines'])}, {b['extremals']} extremals)", "",
          f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, load average "
          f"{b['machine']['loadavg']}, matplotlib {b['versions']['matplotlib']}; {b['note']}.", "",
@@ -156,9 +189,13 @@ def markdown(b):
          f"| the same at 110 dpi (the baseline's) | {_s(r['case_set_110dpi'])} | | | "
          f"{r['baseline']['median_s'] / r['case_set_110dpi']['median_s']:.1f}x |",
          f"| a fresh process: import, read result.json, draw | {_s(r['cold_process']['draw'])} | | "
-         f"import and read only: {_s(r['cold_process']['import_only'])} | |", "",
-         f"Baseline: {r['baseline']['what']}. CPU: this process's CPU time over the same repeats (wall time on a "
-         "shared machine counts other jobs' time too; the drawing is single-threaded).", "", "## Per figure (medians)", "",
+         f"import and read only: {_s(r['cold_process']['import_only'])} | |",
+         f"| the figures phase of `tfcheck run`: a fresh process with the engines' stack, matplotlib's import "
+         f"and font load after preload() and {p['preload_work_s']:g} s of other work | {_s(p['preload'])} | "
+         f"<= {p['target_s']} s ({'met' if p['preload']['median_s'] <= p['target_s'] else 'missed'}) | "
+         f"without preload (the import in the phase): {_s(p['no_preload'])} | |", "",
+         f"Baseline: {r['baseline']['what']}. CPU: this process's CPU time over the same repeats, the PNG writer's "
+         "thread included (wall time on a shared machine counts other jobs' time too).", "", "## Per figure (medians)", "",
          "| figure | build | encode and write | file |", "|---|---|---|---|"]
     for name, t in r["per_figure"].items():
         L.append(f"| {name} | {1e3 * t['build']['median_s']:.0f} ms | {1e3 * t['save']['median_s']:.0f} ms | "

@@ -452,11 +452,13 @@ def test_figures_bench_quick_writes_its_files(tmp_path):
     data = json.loads((tmp_path / "bench-figures.json").read_text())
     assert data["results"]["case_set"]["files"] == out["results"]["case_set"]["files"]
     r = data["results"]
-    assert {"case_set", "baseline", "case_set_110dpi", "per_figure", "cold_process"} <= set(r)
+    assert {"case_set", "baseline", "case_set_110dpi", "per_figure", "cold_process", "phase"} <= set(r)
+    assert r["phase"]["preload"]["repeats"] == r["phase"]["no_preload"]["repeats"] == 1
     assert r["case_set"]["cpu"]["repeats"] == r["baseline"]["repeats"] == 2
     assert set(r["per_figure"]) == {"paths", "altitude", "determinant"}  # indirect only: no pairs, no mesh
     md = (tmp_path / "bench-figures.md").read_text()
     assert "| all figures of the case, PNG 150 dpi |" in md and "Baseline: the figure path before issue 10" in md
+    assert "| the figures phase of `tfcheck run`" in md
 
 
 def test_an_unevenly_spaced_lattice_is_drawn_as_cells():
