@@ -88,11 +88,12 @@ _PRELOAD = []  # the preloading thread, once started
 
 
 def preload():
-    """Start importing matplotlib (its Figure, the Agg canvas) and drawing one text, to load the
-    font, on a daemon thread, and return at once: a caller that will draw figures after other
-    work (``tfcheck run``: after the engines) calls it first, so that the 0.25-0.3 s of the first
-    import and font load overlap that work instead of preceding the first figure. Drawing
-    waits for the thread (:func:`_mpl`). Nothing happens if matplotlib is already imported."""
+    """Start, on a daemon thread, what the first figure of a process would otherwise pay for
+    (0.35-0.4 s, measured: matplotlib's import, its fonts, first uses of its artists, and the full
+    garbage collection that the import's objects make due) and return at once. A caller that
+    draws figures after other work (``tfcheck run``: after the engines) calls it first, so that
+    this overlaps that work instead of delaying the first figure. Drawing waits for the thread
+    (:func:`ready`). Nothing happens if matplotlib is already imported."""
     import sys
     import threading
     if _PRELOAD or "matplotlib.figure" in sys.modules:
@@ -102,21 +103,48 @@ def preload():
 
 
 def _warm():
+    """Draw a small sheet with one artist of each kind the figures use (shaded image, contours,
+    colour bar with lines, a line with a halo, a line collection, a hatched patch, a log axis, the
+    key): measured, the first two-hills set then drew in 0.36-0.38 s, as in a warm process,
+    against 0.46-0.50 s after the import alone."""
     try:
+        import gc
+        import matplotlib
         from matplotlib import rc_context
-        from matplotlib.figure import Figure
-        fig = Figure(figsize=(0.5, 0.2), dpi=DPI)
-        fig.text(0.0, 0.5, "tfcheck 0.1", fontsize=FONT)
+        from matplotlib.cm import ScalarMappable
+        from matplotlib.collections import LineCollection
+        from matplotlib.colors import LightSource, Normalize
+        from matplotlib.patches import Circle
+        sheet = Sheet(1.2, 1.0)
+        ax, cax = sheet.add(0.3, 0.3, 0.4, 0.4), sheet.add(0.8, 0.3, 0.1, 0.4)
+        Z = np.add.outer(np.arange(4.0), np.arange(4.0))
+        cmap, norm = matplotlib.colormaps["Greys"], Normalize(0.0, 6.0)
+        ax.imshow(np.round(255.0 * LightSource().shade(Z, cmap=cmap, norm=norm, blend_mode="soft")).astype(np.uint8),
+                  interpolation="bilinear", aspect="auto")
+        bar = sheet.fig.colorbar(ScalarMappable(norm, cmap), cax=cax)
+        bar.add_lines(ax.contour(Z, levels=[1.0, 3.0]))
+        bar.set_label("F", fontsize=FONT + 1)
+        ax.plot([0.0, 1.0], [0.0, 1.0], "o-", path_effects=halo(1.0))
+        ax.add_collection(LineCollection([[(0.0, 0.0), (1.0, 1.0)]]))
+        ax.add_patch(Circle((1.0, 1.0), 0.5, hatch="//"))
+        few_ticks(ax, which="x")
+        ax.set_yscale("log")
+        log_axis(ax.yaxis)
+        title(ax, "t")
+        legend(sheet, 0.9, 0.9, ax.get_lines(), ["x"])
         with rc_context(AGG_RC):
-            agg_canvas(fig).draw()
-    except Exception:  # noqa: BLE001 -- a failure here is met again, and raised, when drawing imports the same
+            agg_canvas(sheet.fig).draw()
+        gc.collect()  # the full collection that matplotlib's 150 000 new objects have made due, here
+        # rather than in the first figure (measured there: 42 ms, with the young generations' 28)
+    except Exception:  # noqa: BLE001 -- a failure here is met again, and raised, when the figures draw
         pass
 
 
 def ready():
     """Wait for :func:`preload`'s thread, if any: every figure is built and drawn after it (two
     threads drawing at once would share matplotlib's font objects)."""
-    if _PRELOAD:
+    import threading
+    if _PRELOAD and _PRELOAD[0] is not threading.current_thread():
         _PRELOAD[0].join()
 
 
