@@ -1,15 +1,18 @@
 """What every figure of tfcheck shares: the figure data computed once per case
 (:func:`figure_data`), the sheet laid out once in inches (:class:`Sheet`), saving in each format
-(:func:`save`), the colours, markers, fonts and legend helpers. The figures themselves are in
-:mod:`compare.figures` (the terrain map and the paths over it, the altitude, a case's set) and
-:mod:`compare.figure_checks` (D(t), the costates and Hamiltonian, the mesh).
+(:func:`save`, with a :class:`Writer` thread for the PNGs), the colours, markers, fonts and the
+key (:func:`legend`). The figures themselves are in :mod:`compare.figures` (the terrain map and
+the paths over it, the altitude, a case's set) and :mod:`compare.figure_checks` (D(t), the
+costates and Hamiltonian, the mesh).
 
 Figures are :class:`matplotlib.figure.Figure` objects saved straight through the non-interactive
 canvases (Agg for PNG, the SVG and PDF backends): matplotlib is imported only when a figure is
-drawn, pyplot never (no backend is chosen or probed, the user's session is left alone). Every
-figure is laid out once in inches: no ``tight_layout`` or ``bbox_inches`` pass, each of which
-redraws the whole figure. Files are written atomically (:mod:`ocp.io`); SVG and PDF carry no
-date, so a redraw is bytewise the same."""
+drawn (or by :func:`preload`, which a caller starts before long work), pyplot never (no backend
+is chosen or probed, the user's session is left alone). Every figure is laid out once in inches:
+no ``tight_layout`` or ``bbox_inches`` pass, each of which redraws the whole figure. PNGs: text
+without hinting (:data:`AGG_RC`), each string one bitmap (:func:`agg_canvas`), RGB compressed by
+zlib (:func:`png_bytes`) on the writer's thread. Files are written atomically (:mod:`ocp.io`);
+SVG and PDF carry no date, so a redraw is bytewise the same."""
 import io
 import math
 import struct
@@ -91,9 +94,12 @@ def preload():
     """Start, on a daemon thread, what the first figure of a process would otherwise pay for
     (0.35-0.4 s, measured: matplotlib's import, its fonts, first uses of its artists, and the full
     garbage collection that the import's objects make due) and return at once. A caller that
-    draws figures after other work (``tfcheck run``: after the engines) calls it first, so that
-    this overlaps that work instead of delaying the first figure. Drawing waits for the thread
-    (:func:`ready`). Nothing happens if matplotlib is already imported."""
+    draws figures after other work that leaves a core and the GIL free calls it first, so that
+    this overlaps that work instead of delaying the first figure; the figures bench uses it to
+    measure the drawing apart from the import. Drawing waits for the thread (:func:`ready`).
+    Nothing happens if matplotlib is already imported. ``tfcheck run`` does not call it: its
+    engines keep both cores of this machine busy, and with the preload beside them they took as
+    much longer as the figures phase saved (measured: see :mod:`compare.figures_bench`)."""
     import sys
     import threading
     if _PRELOAD or "matplotlib.figure" in sys.modules:

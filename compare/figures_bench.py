@@ -13,8 +13,12 @@ then, as medians of alternating repeats in the same process (so both see the sam
   draws the set -- matplotlib's import, font loading and the first draw included -- beside one
   that only imports and reads (so the difference is what the figures add to ``tfcheck run``);
 * ``phase``: the figures phase as ``tfcheck run`` meets it (fresh process, the engines' stack
-  imported, timed from the first figure), with :func:`compare.figure_base.preload` started
-  before other work and without (target <= :data:`TARGET_PHASE_S`).
+  imported, timed from the first figure: matplotlib's import in it), target <=
+  :data:`TARGET_PHASE_S`; beside it the same after :func:`compare.figure_base.preload` and
+  :data:`PRELOAD_WORK_S` s of GIL-free waiting (what the drawing alone costs in a fresh process).
+  ``tfcheck run`` does not preload: measured on this 2-core machine, starting it with the
+  engines slowed them by as much as it saved (indirect 0.39 -> 0.70-0.81 s from the start,
+  direct 1.6 -> 1.9-2.1 s from the direct engine's start; the phase 0.60 -> 0.31 s).
 
 The floor: PNG compression touches every pixel (about 3.5 million for two-hills' set at 150 dpi,
 about 0.05 s at zlib level 1 here, on the writer's thread beside the drawing) and about 150
@@ -41,8 +45,8 @@ from ocp.timing import summary
 
 CASE = "two-hills"
 TARGET_CASE_SET_S = 0.7  # issue 10: all figures of one case
-TARGET_PHASE_S = 0.35  # this branch's aim for the figures phase of `tfcheck run two-hills`
-PRELOAD_WORK_S = 1.0  # the other work the preload overlaps in the phase measurement (the engines: 1-3 s)
+TARGET_PHASE_S = 0.35  # issue 10's figures work: the figures phase of `tfcheck run two-hills`
+PRELOAD_WORK_S = 1.0  # the waiting the preload overlaps in the phase measurement (it takes 0.35-0.45 s)
 REPEATS = {False: 7, True: 2}
 COLD_REPEATS = {False: 3, True: 1}
 
@@ -78,8 +82,7 @@ def _phase(result_path, out_dir, preload, repeats):
     imported (numpy, scipy, casadi; not matplotlib), then every figure of the case drawn, timed
     from the start of the drawing (matplotlib's import and font load included). ``preload``:
     :func:`compare.figure_base.preload` called first and :data:`PRELOAD_WORK_S` seconds of other
-    work that leaves the GIL free (a sleep, standing for the engines' compiled code) before
-    the drawing."""
+    work that leaves the GIL free (a sleep) before the drawing."""
     code = ("import json, sys, time; import numpy, scipy, scipy.interpolate, casadi\n"
             "from compare import figure_base, figures\n"
             "r = json.load(open(sys.argv[1]))\n"
@@ -190,10 +193,11 @@ def markdown(b):
          f"{r['baseline']['median_s'] / r['case_set_110dpi']['median_s']:.1f}x |",
          f"| a fresh process: import, read result.json, draw | {_s(r['cold_process']['draw'])} | | "
          f"import and read only: {_s(r['cold_process']['import_only'])} | |",
-         f"| the figures phase of `tfcheck run`: a fresh process with the engines' stack, matplotlib's import "
-         f"and font load after preload() and {p['preload_work_s']:g} s of other work | {_s(p['preload'])} | "
-         f"<= {p['target_s']} s ({'met' if p['preload']['median_s'] <= p['target_s'] else 'missed'}) | "
-         f"without preload (the import in the phase): {_s(p['no_preload'])} | |", "",
+         f"| the figures phase of `tfcheck run`: a fresh process with the engines' stack, matplotlib's import and "
+         f"font load in the phase | {_s(p['no_preload'])} | <= {p['target_s']} s "
+         f"({'met' if p['no_preload']['median_s'] <= p['target_s'] else 'missed'}) | "
+         f"the drawing alone: the same after preload() and {p['preload_work_s']:g} s of waiting: {_s(p['preload'])} | |",
+         "",
          f"Baseline: {r['baseline']['what']}. CPU: this process's CPU time over the same repeats, the PNG writer's "
          "thread included (wall time on a shared machine counts other jobs' time too).", "", "## Per figure (medians)", "",
          "| figure | build | encode and write | file |", "|---|---|---|---|"]
