@@ -78,12 +78,12 @@ def _alternating(fns, repeats):
 
 
 def _phase(result_path, out_dir, preload, repeats):
-    """The figures phase as ``tfcheck run`` meets it: a fresh process with the engines' stack
-    imported (numpy, scipy, casadi; not matplotlib), then every figure of the case drawn, timed
+    """The figures phase as ``tfcheck run`` meets it: a fresh process with the harness and both
+    engines imported (numpy, casadi...; not matplotlib), then every figure of the case drawn, timed
     from the start of the drawing (matplotlib's import and font load included). ``preload``:
     :func:`compare.figure_base.preload` called first and :data:`PRELOAD_WORK_S` seconds of other
     work that leaves the GIL free (a sleep) before the drawing."""
-    code = ("import json, sys, time; import numpy, scipy, scipy.interpolate, casadi\n"
+    code = ("import json, sys, time; import compare.run, indirect.engine, ocp.direct\n"
             "from compare import figure_base, figures\n"
             "r = json.load(open(sys.argv[1]))\n"
             + (f"figure_base.preload(); time.sleep({PRELOAD_WORK_S})\n" if preload else "")
