@@ -14,8 +14,8 @@ import numpy as np
 
 from .figure_base import (DPI, FORMATS, FONT, MAP_POINTS, EXTREMAL_COLOURS, FAN_COLOUR, THREAT_COLOUR,
                           CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
-                          direct_matches, few_ticks, figure_data, halo, legend, legend_width, ready, save, title, unit,
-                          Writer)
+                          direct_matches, few_ticks, figure_data, halo, legend, legend_width, NoCollection, ready, save, title,
+                          unit, Writer)
 from .figure_checks import determinant_figures, mesh_figure, overlay_figure
 
 __all__ = ["DPI", "FORMATS", "MAP_POINTS", "figure_data", "save", "paths_figure", "law_figure", "altitude_figure",
@@ -281,11 +281,12 @@ def altitude_figure(results):
 def draw_case(result, out_dir, formats=("png",), dpi=DPI):
     """Every figure of one case into ``out_dir``: {title: [file names]} (PNG first when asked).
     The PNGs are compressed and written on a :class:`~compare.figure_base.Writer`'s thread while
-    the next figure draws; every file exists when this returns."""
+    the next figure draws; every file exists when this returns. The garbage collector pauses
+    meanwhile (:class:`~compare.figure_base.NoCollection`)."""
     ready()
     out_dir = Path(out_dir)
     exs = (result.get("indirect") or {}).get("extremals", [])
-    with Writer() as w:
+    with NoCollection(), Writer() as w:
         figs = {"paths over terrain": save(paths_figure(result), out_dir, "paths", formats, dpi, w)}
         alt = (result.get("figure_data") or {}).get("altitude") or []
         if any(e.get("local_min") for e in exs) and any(np.ptp(a) > 0 for a in alt):  # not on flat F (sphere)

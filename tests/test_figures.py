@@ -206,6 +206,21 @@ def test_png_writer_round_trips_pixels_and_resolution(tmp_path):
         assert im.info["dpi"] == pytest.approx((150, 150), abs=0.02)
 
 
+def test_drawing_a_case_pauses_the_collector_and_restores_its_state(tmp_path, monkeypatch):
+    import gc
+    seen = []
+    real_save = plotting.save
+    monkeypatch.setattr(plotting, "save", lambda *a, **k: seen.append(gc.isenabled()) or real_save(*a, **k))
+    for enabled in (True, False):
+        (gc.enable if enabled else gc.disable)()
+        try:
+            plotting.draw_case(fake_result(), tmp_path, dpi=DPI)
+            assert gc.isenabled() is enabled
+        finally:
+            gc.enable()
+    assert seen and not any(seen)  # every figure drawn with the collector paused
+
+
 def test_writer_writes_every_file_and_raises_the_first_failure(tmp_path):
     from compare.figure_base import Writer
     r = fake_result()
