@@ -87,13 +87,16 @@ def _phase(result_path, out_dir, preload, repeats):
             "from compare import figure_base, figures\n"
             "r = json.load(open(sys.argv[1]))\n"
             + (f"figure_base.preload(); time.sleep({PRELOAD_WORK_S})\n" if preload else "")
-            + "t0 = time.perf_counter(); figures.draw_case(r, sys.argv[2]); print(time.perf_counter() - t0)")
-    ts = []
+            + "c0, t0 = time.process_time(), time.perf_counter(); figures.draw_case(r, sys.argv[2])\n"
+            "print(time.perf_counter() - t0, time.process_time() - c0)")
+    wall, cpu = [], []
     for _ in range(repeats):
         out = subprocess.run([sys.executable, "-c", code, str(result_path), str(out_dir)], check=True,
                              capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
-        ts.append(float(out.stdout.split()[-1]))
-    return summary(ts)
+        w, c = out.stdout.split()[-2:]
+        wall.append(float(w))
+        cpu.append(float(c))
+    return {**summary(wall), "cpu": summary(cpu)}
 
 
 def _cold(result_path, out_dir, draw, repeats):
