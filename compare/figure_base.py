@@ -7,10 +7,10 @@ costates and Hamiltonian, the mesh).
 
 Figures are :class:`matplotlib.figure.Figure` objects saved straight through the non-interactive
 canvases (Agg for PNG, the SVG and PDF backends): matplotlib is imported only when a figure is
-drawn (or by :func:`preload`, which a caller starts before long work), pyplot never (no backend
+drawn, pyplot never (no backend
 is chosen or probed, the user's session is left alone). Every figure is laid out once in inches:
 no ``tight_layout`` or ``bbox_inches`` pass, each of which redraws the whole figure. PNGs: text
-without hinting (:data:`AGG_RC`), each string one bitmap (:func:`agg_canvas`), RGB compressed by
+without hinting (:data:`AGG_RC`), RGB compressed by
 zlib (:func:`png_bytes`) on the writer's thread. Files are written atomically (:mod:`ocp.io`);
 SVG and PDF carry no date, so a redraw is bytewise the same."""
 import io
@@ -87,77 +87,8 @@ def unit(result, which):
 
 
 # ------------------------------------------------------------------ matplotlib, lazily
-_PRELOAD = []  # the preloading thread, once started
-
-
-def preload():
-    """Start, on a daemon thread, what the first figure of a process would otherwise pay for
-    (0.35-0.4 s, measured: matplotlib's import, its fonts, first uses of its artists, and the full
-    garbage collection that the import's objects make due) and return at once. A caller that
-    draws figures after other work that leaves a core and the GIL free calls it first, so that
-    this overlaps that work instead of delaying the first figure; the figures bench uses it to
-    measure the drawing apart from the import. Drawing waits for the thread (:func:`ready`).
-    Nothing happens if matplotlib is already imported. ``tfcheck run`` does not call it: its
-    engines keep both cores of this machine busy, and with the preload beside them they took as
-    much longer as the figures phase saved (measured: see :mod:`compare.figures_bench`)."""
-    import sys
-    import threading
-    if _PRELOAD or "matplotlib.figure" in sys.modules:
-        return
-    _PRELOAD.append(threading.Thread(target=_warm, name="tfcheck-matplotlib-preload", daemon=True))
-    _PRELOAD[0].start()
-
-
-def _warm():
-    """Draw a small sheet with one artist of each kind the figures use (shaded image, contours,
-    colour bar with lines, a line with a halo, a line collection, a hatched patch, a log axis, the
-    key): measured, the first two-hills set then drew in 0.36-0.38 s, as in a warm process,
-    against 0.46-0.50 s after the import alone."""
-    try:
-        import gc
-        import matplotlib
-        from matplotlib import rc_context
-        from matplotlib.cm import ScalarMappable
-        from matplotlib.collections import LineCollection
-        from matplotlib.colors import LightSource, Normalize
-        from matplotlib.patches import Circle
-        sheet = Sheet(1.2, 1.0)
-        ax, cax = sheet.add(0.3, 0.3, 0.4, 0.4), sheet.add(0.8, 0.3, 0.1, 0.4)
-        Z = np.add.outer(np.arange(4.0), np.arange(4.0))
-        cmap, norm = matplotlib.colormaps["Greys"], Normalize(0.0, 6.0)
-        ax.imshow(np.round(255.0 * LightSource().shade(Z, cmap=cmap, norm=norm, blend_mode="soft")).astype(np.uint8),
-                  interpolation="bilinear", aspect="auto")
-        bar = sheet.fig.colorbar(ScalarMappable(norm, cmap), cax=cax)
-        bar.add_lines(ax.contour(Z, levels=[1.0, 3.0]))
-        bar.set_label("F", fontsize=FONT + 1)
-        ax.plot([0.0, 1.0], [0.0, 1.0], "o-", path_effects=halo(1.0))
-        ax.add_collection(LineCollection([[(0.0, 0.0), (1.0, 1.0)]]))
-        ax.add_patch(Circle((1.0, 1.0), 0.5, hatch="//"))
-        few_ticks(ax, which="x")
-        ax.set_yscale("log")
-        log_axis(ax.yaxis)
-        title(ax, "t")
-        legend(sheet, 0.9, 0.9, ax.get_lines(), ["x"])
-        with rc_context(AGG_RC):
-            agg_canvas(sheet.fig).draw()
-        gc.collect()  # the full collection that matplotlib's 150 000 new objects have made due, here
-        # rather than in the first figure (measured there: 42 ms, with the young generations' 28)
-    except Exception:  # noqa: BLE001 -- a failure here is met again, and raised, when the figures draw
-        pass
-
-
-def ready():
-    """Wait for :func:`preload`'s thread, if any: every figure is built and drawn after it (two
-    threads drawing at once would share matplotlib's font objects)."""
-    import threading
-    if _PRELOAD and _PRELOAD[0] is not threading.current_thread():
-        _PRELOAD[0].join()
-
-
 def _mpl():
-    """matplotlib's Figure class (imported on first use, after any :func:`preload` has finished;
-    pyplot and GUI backends never)."""
-    ready()
+    """matplotlib's Figure class (imported on first use; pyplot and GUI backends never)."""
     from matplotlib.figure import Figure
     return Figure
 
@@ -222,52 +153,10 @@ class Writer:
         return False
 
 
-_CANVAS = []  # the Agg canvas class used (chosen on first use)
-
-
 def agg_canvas(fig):
-    """An Agg canvas for ``fig``. matplotlib 3.11 draws text glyph by glyph (per glyph: a FreeType
-    render, a transform and a blit, driven from Python: 72 ms of the two-hills figures' 266 ms
-    draw); where it does, this canvas's renderer draws every unrotated plain string as one bitmap
-    (FreeType lays out and renders the whole string, one blit), as matplotlib up to 3.10 did: the
-    same draw 221 ms instead of 277, the ink of each string within a pixel of matplotlib's own
-    (a test). Rotated, math and font-feature text, and other matplotlib versions, are drawn by
-    matplotlib itself."""
-    if not _CANVAS:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
-        from matplotlib.ft2font import FT2Font
-        glyphwise = hasattr(RendererAgg, "_draw_text_glyphs_and_boxes") and all(
-            hasattr(FT2Font, m) for m in ("draw_glyphs_to_bitmap", "get_image", "get_bitmap_offset"))
-        _CANVAS.append(_string_canvas(FigureCanvasAgg, RendererAgg) if glyphwise else FigureCanvasAgg)
-    return _CANVAS[0](fig)
-
-
-def _string_canvas(FigureCanvasAgg, RendererAgg):
-    from matplotlib.backends.backend_agg import get_hinting_flag
-
-    class StringRenderer(RendererAgg):
-        def draw_text(self, gc, x, y, s, prop, angle, ismath=False, mtext=None):
-            features = getattr(mtext, "get_fontfeatures", lambda: None)()
-            language = getattr(mtext, "get_language", lambda: None)()
-            if ismath or angle != 0 or features or language:
-                return super().draw_text(gc, x, y, s, prop, angle, ismath, mtext)
-            font = self._prepare_font(prop)
-            font.set_text(s, 0.0, flags=get_hinting_flag())
-            font.draw_glyphs_to_bitmap(antialiased=gc.get_antialiased())
-            xo, yo = font.get_bitmap_offset()
-            d = font.get_descent() / 64.0
-            # (x, y): the string's origin, y down; the blit's y is the bitmap's bottom row, y down
-            self._renderer.draw_text_image(np.asarray(font.get_image()), math.floor(x + xo / 64.0 + 0.5),
-                                           math.floor(y + yo / 64.0 + d + 0.5) + 1, 0, gc)
-
-    class StringCanvas(FigureCanvasAgg):
-        def get_renderer(self):
-            w, h = self.get_width_height(physical=True)
-            if self._lastKey != (w, h, self.figure.dpi):
-                self.renderer = StringRenderer(w, h, self.figure.dpi)
-                self._lastKey = (w, h, self.figure.dpi)
-            return self.renderer
-    return StringCanvas
+    """matplotlib's Agg canvas for ``fig`` (no GUI backend)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    return FigureCanvasAgg(fig)
 
 
 class NoCollection:
@@ -300,7 +189,6 @@ def save(fig, out_dir, stem, formats=("png",), dpi=DPI, writer=None):
     PNGs are opaque RGB (the figure is drawn on white), so the alpha channel is not encoded.
     With a :class:`Writer` the PNG is compressed and written on its thread (the names are
     returned at once; the files exist when the writer's block ends)."""
-    ready()
     names = []
     for fmt in formats:
         path = Path(out_dir) / f"{stem}.{fmt}"

@@ -14,7 +14,7 @@ import numpy as np
 
 from .figure_base import (DPI, FORMATS, FONT, MAP_POINTS, EXTREMAL_COLOURS, FAN_COLOUR, THREAT_COLOUR,
                           CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
-                          direct_matches, few_ticks, figure_data, halo, legend, legend_width, NoCollection, ready, save, title,
+                          direct_matches, few_ticks, figure_data, halo, legend, legend_width, NoCollection, save, title,
                           unit, Writer)
 from .figure_checks import determinant_figures, mesh_figure, overlay_figure
 
@@ -283,7 +283,6 @@ def draw_case(result, out_dir, formats=("png",), dpi=DPI):
     The PNGs are compressed and written on a :class:`~compare.figure_base.Writer`'s thread while
     the next figure draws; every file exists when this returns. The garbage collector pauses
     meanwhile (:class:`~compare.figure_base.NoCollection`)."""
-    ready()
     out_dir = Path(out_dir)
     exs = (result.get("indirect") or {}).get("extremals", [])
     with NoCollection(), Writer() as w:

@@ -14,11 +14,9 @@ then, as medians of alternating repeats in the same process (so both see the sam
   that only imports and reads (so the difference is what the figures add to ``tfcheck run``);
 * ``phase``: the figures phase as ``tfcheck run`` meets it (fresh process, the engines' stack
   imported, timed from the first figure: matplotlib's import in it), target <=
-  :data:`TARGET_PHASE_S`; beside it the same after :func:`compare.figure_base.preload` and
-  :data:`PRELOAD_WORK_S` s of GIL-free waiting (what the drawing alone costs in a fresh process).
-  ``tfcheck run`` does not preload: measured on this 2-core machine, starting it with the
-  engines slowed them by as much as it saved (indirect 0.39 -> 0.70-0.81 s from the start,
-  direct 1.6 -> 1.9-2.1 s from the direct engine's start; the phase 0.60 -> 0.31 s).
+  :data:`TARGET_PHASE_S`. Importing matplotlib on a thread beside the engines was tried and
+  rejected (measured on this 2-core machine: the phase 0.60 -> 0.31 s, but the engines slowed by
+  as much: indirect 0.39 -> 0.70-0.81 s, direct 1.6 -> 1.9-2.1 s).
 
 The floor: PNG compression touches every pixel (about 3.5 million for two-hills' set at 150 dpi,
 about 0.05 s at zlib level 1 here, on the writer's thread beside the drawing) and about 150
@@ -26,7 +24,7 @@ strings of text (2050 characters) are drawn (0.05 s of the draw's 0.21 s, measur
 matplotlib building its artists and drawing them (the ticks, built at the draw, the largest part:
 hiding them saved 0.03 s of the paths figure's draw and 0.045 s of the overlay's), which the
 layout keeps to one pass. matplotlib's own import (about 0.25 s, with the font) is
-outside a warm process's reach: ``preload`` moves it off the phase.
+outside a warm process's reach.
 
 Writes ``out_dir/bench-figures.json`` (sorted keys) and ``.md`` atomically.
 """
@@ -46,7 +44,6 @@ from ocp.timing import summary
 CASE = "two-hills"
 TARGET_CASE_SET_S = 0.7  # issue 10: all figures of one case
 TARGET_PHASE_S = 0.35  # issue 10's figures work: the figures phase of `tfcheck run two-hills`
-PRELOAD_WORK_S = 1.0  # the waiting the preload overlaps in the phase measurement (it takes 0.35-0.45 s)
 REPEATS = {False: 7, True: 2}
 COLD_REPEATS = {False: 3, True: 1}
 
@@ -77,17 +74,14 @@ def _alternating(fns, repeats):
     return {k: {**summary(wall[k]), "cpu": summary(cpu[k])} for k in fns}
 
 
-def _phase(result_path, out_dir, preload, repeats):
+def _phase(result_path, out_dir, repeats):
     """The figures phase as ``tfcheck run`` meets it: a fresh process with the harness and both
     engines imported (numpy, casadi...; not matplotlib), then every figure of the case drawn, timed
-    from the start of the drawing (matplotlib's import and font load included). ``preload``:
-    :func:`compare.figure_base.preload` called first and :data:`PRELOAD_WORK_S` seconds of other
-    work that leaves the GIL free (a sleep) before the drawing."""
+    from the start of the drawing (matplotlib's import and font load included)."""
     code = ("import json, sys, time; import compare.run, indirect.engine, ocp.direct\n"
             "from compare import figure_base, figures\n"
             "r = json.load(open(sys.argv[1]))\n"
-            + (f"figure_base.preload(); time.sleep({PRELOAD_WORK_S})\n" if preload else "")
-            + "c0, t0 = time.process_time(), time.perf_counter(); figures.draw_case(r, sys.argv[2])\n"
+            "c0, t0 = time.process_time(), time.perf_counter(); figures.draw_case(r, sys.argv[2])\n"
             "print(time.perf_counter() - t0, time.process_time() - c0)")
     wall, cpu = [], []
     for _ in range(repeats):
@@ -145,9 +139,7 @@ def run(out_dir, quick=False):
         (tmp / "cold").mkdir()
         cold = {"draw": _cold(rpath, tmp / "cold", True, COLD_REPEATS[bool(quick)]),
                 "import_only": _cold(rpath, tmp / "cold", False, COLD_REPEATS[bool(quick)])}
-        phase = {"no_preload": _phase(rpath, tmp / "cold", False, COLD_REPEATS[bool(quick)]),
-                 "preload": _phase(rpath, tmp / "cold", True, COLD_REPEATS[bool(quick)]),
-                 "target_s": TARGET_PHASE_S, "preload_work_s": PRELOAD_WORK_S}
+        phase = {**_phase(rpath, tmp / "cold", COLD_REPEATS[bool(quick)]), "target_s": TARGET_PHASE_S}
     n_ext = len((result.get("indirect") or {}).get("extremals", []))
     out = {"bench": "figures", "format_version": 1, "quick": bool(quick), "case": CASE,
            "engines": ["indirect"] if quick else ["indirect", "direct"], "extremals": n_ext,
@@ -197,9 +189,8 @@ def markdown(b):
          f"| a fresh process: import, read result.json, draw | {_s(r['cold_process']['draw'])} | | "
          f"import and read only: {_s(r['cold_process']['import_only'])} | |",
          f"| the figures phase of `tfcheck run`: a fresh process with the engines' stack, matplotlib's import and "
-         f"font load in the phase | {_s(p['no_preload'])} | <= {p['target_s']} s "
-         f"({'met' if p['no_preload']['median_s'] <= p['target_s'] else 'missed'}) | "
-         f"the drawing alone: the same after preload() and {p['preload_work_s']:g} s of waiting: {_s(p['preload'])} | |",
+         f"font load in the phase | {_s(p)} | <= {p['target_s']} s "
+         f"({'met' if p['median_s'] <= p['target_s'] else 'missed'}) | | |",
          "",
          f"Baseline: {r['baseline']['what']}. CPU: this process's CPU time over the same repeats, the PNG writer's "
          "thread included (wall time on a shared machine counts other jobs' time too).", "", "## Per figure (medians)", "",

@@ -159,41 +159,6 @@ def test_the_terrain_layer_lies_where_its_values_are():
         assert np.abs(got - want).max() <= 4, (px, py, got, want)  # 1/100 of the terrain's range: about 1 grey level
 
 
-@pytest.mark.parametrize("text, size, ha, va", [("extremal 3: J = 1.59784, conjugate pt", 8, "left", "center"),
-                                                ("10\u207b\u00b9\u2074", 8, "right", "center"),
-                                                ("two-hills: K = 0.99, gjq", 10, "center", "bottom"),
-                                                ("t = 0.6541", 7, "left", "top"), ("-1e-2", 6, "right", "baseline")])
-def test_strings_drawn_as_one_bitmap_land_where_matplotlib_draws_them(text, size, ha, va):
-    """tfcheck's Agg canvas draws each plain string as one bitmap (matplotlib 3.11 draws glyph by
-    glyph, at sub-pixel positions): for every alignment its ink lies where matplotlib's own does,
-    the centre of its ink within 1.25 pixels (a whole-pixel origin is up to half a pixel off on
-    each axis, each glyph's advance rounded too; measured over 60 random strings and places: mean
-    offsets 0.03 and -0.11 pixel, at most 1.12) and its extent within 2; rotated text is
-    matplotlib's own."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from compare.figure_base import AGG_RC, agg_canvas
-    from matplotlib import rc_context
-
-    def ink(canvas_class, rotation=0):
-        fig = Figure(figsize=(3.2, 1.2), dpi=150)
-        fig.text(0.5, 0.5, text, fontsize=size, ha=ha, va=va, rotation=rotation)
-        canvas = canvas_class(fig)
-        with rc_context(AGG_RC):
-            canvas.draw()
-        grey = np.asarray(canvas.buffer_rgba())[..., 0]
-        w = 255.0 - grey
-        ys, xs = np.nonzero(grey < 200)
-        Y, X = np.mgrid[:grey.shape[0], :grey.shape[1]]
-        centre = np.array([(w * Y).sum(), (w * X).sum()]) / w.sum()
-        return np.array([ys.min(), ys.max(), xs.min(), xs.max()]), centre, grey
-    box, centre, mine = ink(agg_canvas)
-    box_mpl, centre_mpl, theirs = ink(FigureCanvasAgg)
-    assert np.abs(centre - centre_mpl).max() <= 1.25 and np.abs(box - box_mpl).max() <= 2, (box, box_mpl)
-    assert abs((255.0 - mine).sum() / (255.0 - theirs).sum() - 1) < 0.1  # the same letters, not a box or a blur
-    assert np.array_equal(ink(agg_canvas, 90)[2], ink(FigureCanvasAgg, 90)[2])
-
-
 def test_png_writer_round_trips_pixels_and_resolution(tmp_path):
     """tfcheck's PNG encoder (filter none, zlib): Pillow reads back the same pixels and dpi."""
     from PIL import Image
@@ -423,11 +388,7 @@ def test_matplotlib_only_imported_to_draw(tmp_path):
         assert not any(m == "matplotlib" or m.startswith("matplotlib.") for m in sys.modules), "imported"
         sys.path.insert(0, {str(ROOT / 'tests')!r})
         from test_figures import fake_result
-        from compare import figure_base
-        figure_base.preload()  # a thread imports matplotlib and loads the font; drawing waits for it
-        assert figure_base._PRELOAD and figure_base._PRELOAD[0].daemon
         compare.figures.draw_case(fake_result(), {str(tmp_path)!r}, dpi=20)
-        assert not figure_base._PRELOAD[0].is_alive()
         bad = [m for m in sys.modules if m == "matplotlib.pyplot" or m.startswith(("matplotlib.backends.backend_qt",
                "matplotlib.backends.backend_tk", "matplotlib.backends.backend_gtk", "tkinter", "PyQt", "PySide"))]
         assert not bad, bad
@@ -468,7 +429,7 @@ def test_figures_bench_quick_writes_its_files(tmp_path):
     assert data["results"]["case_set"]["files"] == out["results"]["case_set"]["files"]
     r = data["results"]
     assert {"case_set", "baseline", "case_set_110dpi", "per_figure", "cold_process", "phase"} <= set(r)
-    assert r["phase"]["preload"]["repeats"] == r["phase"]["no_preload"]["repeats"] == 1
+    assert r["phase"]["repeats"] == 1 and r["phase"]["target_s"] == 0.35
     assert r["case_set"]["cpu"]["repeats"] == r["baseline"]["repeats"] == 2
     assert set(r["per_figure"]) == {"paths", "altitude", "determinant"}  # indirect only: no pairs, no mesh
     md = (tmp_path / "bench-figures.md").read_text()
