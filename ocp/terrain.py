@@ -28,6 +28,8 @@ SPLINE_DEGREE = 3  # bicubic: continuous first and second partial derivatives, a
 SPLINE_LOOKUPS = ("binary", "linear")  # knot searches of casadi.bspline (see Surface.casadi_expr)
 CELL_WIDTH = 20  # one row of the cell table (:func:`cell_table`): 16 polynomial coefficients,
 #   the cell's centre (x, y) and its inverse widths (1/hx, 1/hy)
+CELL_SEARCH = {"lookup_mode": "binary"}  # casadi.low's knot search in Surface.cells_mx (same index
+#   as its linear scan, tested against a brute-force search)
 
 
 class Surface:
@@ -41,7 +43,7 @@ class Surface:
         self.Z = np.asarray(Z, float)
         self.expr = expr
         self._mx_cache = None
-        self._cells = self._cells_mx = None
+        self._cells, self._cell_readers = None, {}
         if kind == "spline":
             self.tx, self.ty, self.c = bspline.fit_grid(self.xg, self.yg, self.Z, SPLINE_DEGREE)
             self._spline = bspline.TensorSpline(self.tx, self.ty, self.c, SPLINE_DEGREE)
@@ -104,14 +106,22 @@ class Surface:
         of shape (1, n)): data selected by a knot search (``casadi.low``) and the cell's index,
         so its derivative with respect to X, Y is structurally zero. With
         :func:`cell_polynomial` on these rows the spline is SX algebra (see :func:`cell_table`).
-        Each of the CELL_WIDTH entries is gathered from its own column by the one cell index
-        (measured at 300 points: 0.29 ms, against 0.70 ms for one gather of a (CELL_WIDTH, n)
-        index from the flat table and 0.40 ms for a linear interpolant over the cell index)."""
-        bx, by, rows = self.cell_table()
-        if self._cells_mx is None:  # the table's columns as MX constants, built once
-            self._cells_mx = [ca.MX(ca.DM(rows[:, j])) for j in range(CELL_WIDTH)]
-        cell = ca.low(ca.DM(bx), X) * (len(by) - 1) + ca.low(ca.DM(by), Y)
-        return ca.vertcat(*[col[cell] for col in self._cells_mx])
+
+        The knot search is ``casadi.low``'s binary search (CELL_SEARCH; its default on fewer than
+        about 100 breakpoints is a linear scan: 2x slower on the 99 breakpoints of a 101-point
+        lattice, the same index). The row is read by a linear interpolant over the cell index
+        (:func:`cell_reader`: an integer index gives weights exactly 1 and 0, so the row itself,
+        bitwise), which holds the table inside the function: MX constants are copied into the
+        work vector at every evaluation, and the 20 column gathers this replaced spent most of
+        their time copying the 1.5 MB table of a 101 x 101 lattice (measured at 300 points: 90 ->
+        50 us for the whole lookup)."""
+        bx, by, _ = self.cell_table()
+        n = X.size2()
+        reader = self._cell_readers.get(n)
+        if reader is None:
+            reader = self._cell_readers[n] = cell_reader(self.cell_table()[2], self.label).map(n)
+        cell = ca.low(ca.DM(bx), X, CELL_SEARCH) * (len(by) - 1) + ca.low(ca.DM(by), Y, CELL_SEARCH)
+        return reader(cell)
 
     # ---------------------------------------------------------------- numbers
     def jet(self, x, y):
@@ -185,6 +195,17 @@ def cell_table(tx, ty, c, p=SPLINE_DEGREE):
                                                      (1.0 / hx)[:, None], (1.0 / hy)[None, :])]
     rows = np.concatenate([P.reshape(ncx, ncy, 16), np.stack(geo, axis=-1)], axis=-1)
     return bx, by, np.ascontiguousarray(rows.reshape(ncx * ncy, CELL_WIDTH))
+
+
+def cell_reader(rows, label="S"):
+    """``casadi.Function`` cell index -> its row (CELL_WIDTH,) of the table ``rows`` (ncells,
+    CELL_WIDTH): a linear interpolant on the grid 0, 1, ..., ncells - 1 with the arithmetic
+    ("exact") lookup, so an integer index i in [0, ncells) has weights exactly 1 on row i and 0
+    on its neighbour, and returns row i bitwise (tested). The table lives in the function (not
+    in an MX constant, which would be copied at each evaluation)."""
+    rows = np.asarray(rows, float)
+    return ca.interpolant(f"cells_{label}", "linear", [np.arange(rows.shape[0], dtype=float)],
+                          rows.ravel(), {"lookup_mode": ["exact"]})
 
 
 def cell_polynomial(row, x, y):

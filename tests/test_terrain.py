@@ -187,3 +187,42 @@ def test_cell_lookup_has_no_derivative():
     X, Y = ca.MX.sym("X", 1, 5), ca.MX.sym("Y", 1, 5)
     rows = s.cells_mx(X, Y)
     assert ca.jacobian(ca.vec(rows), ca.vertcat(X.T, Y.T)).nnz() == 0
+
+
+def _brute_force_cell(b, p):
+    """The knot cell of p by exhaustive search over the breakpoints b: the largest i in
+    [0, len(b) - 2] with b[i] <= p (0 below b[0], the last cell at and beyond b[-1]): the
+    B-spline's right-continuous convention that casadi.low implements."""
+    below = np.nonzero(b[:-1] <= p)[0]
+    return int(below[-1]) if below.size else 0
+
+
+@pytest.mark.parametrize("make", [lambda: _spline(0.01), _nonuniform_spline])
+def test_cell_lookup_is_the_brute_force_search(make):
+    """Surface.cells_mx (binary knot search, table read by an interpolant over the cell index)
+    selects the row of the cell a brute-force search finds, bitwise, at every breakpoint, one ulp
+    either side of it (cell edges), the extent's ends (the not-a-knot end cells are two lattice
+    steps wide), just outside the extent and at random points."""
+    s = make()
+    bx, by, rows = s.cell_table()
+
+    def probes(b, rng):
+        edges = np.concatenate([b, np.nextafter(b, -np.inf), np.nextafter(b, np.inf)])
+        return np.concatenate([edges, [b[0] - 1e-3, b[-1] + 1e-3], rng.uniform(b[0], b[-1], 50)])
+    rng = np.random.default_rng(3)
+    px, py = probes(bx, rng), probes(by, rng)
+    n = max(px.size, py.size)
+    px, py = np.resize(px, n), np.resize(py, n)[::-1].copy()  # every x probe against varied y
+    X, Y = ca.MX.sym("X", 1, n), ca.MX.sym("Y", 1, n)
+    got = np.asarray(ca.Function("look", [X, Y], [s.cells_mx(X, Y)])(px[None, :], py[None, :]))
+    cells = [_brute_force_cell(bx, x) * (len(by) - 1) + _brute_force_cell(by, y) for x, y in zip(px, py)]
+    assert np.array_equal(got, rows[cells].T)
+
+
+def test_cell_reader_returns_each_row_bitwise():
+    """The interpolant that reads the table (ocp.terrain.cell_reader) returns row i itself at the
+    integer index i, for every row, the last one (where the interpolant's grid ends) included."""
+    from ocp.terrain import cell_reader
+    rows = _spline(0.05).cell_table()[2]
+    got = np.asarray(cell_reader(rows).map(rows.shape[0])(np.arange(rows.shape[0], dtype=float)[None, :]))
+    assert np.array_equal(got, rows.T)
