@@ -28,8 +28,12 @@ SPLINE_DEGREE = 3  # bicubic: continuous first and second partial derivatives, a
 SPLINE_LOOKUPS = ("binary", "linear")  # knot searches of casadi.bspline (see Surface.casadi_expr)
 CELL_WIDTH = 20  # one row of the cell table (:func:`cell_table`): 16 polynomial coefficients,
 #   the cell's centre (x, y) and its inverse widths (1/hx, 1/hy)
-CELL_SEARCH = {"lookup_mode": "binary"}  # casadi.low's knot search in Surface.cells_mx (same index
-#   as its linear scan, tested against a brute-force search)
+CELL_SEARCH = {"lookup_mode": "binary"}  # casadi.low's knot search in Surface.cells_mx on uneven
+#   lattices (the same index as its default linear scan, tested against a brute-force search)
+UNIFORM_SLACK = 0.25  # an axis counts as evenly spaced (the arithmetic cell guess of _axis_cell)
+#   when each interior breakpoint is within this fraction of a lattice step of its even position:
+#   any slack below 1/2 keeps the guess within one cell of the true one, which the correction
+#   step then makes exact; real lattices (linspace, DEM rows) deviate by a few ulps
 
 
 class Surface:
@@ -107,9 +111,12 @@ class Surface:
         so its derivative with respect to X, Y is structurally zero. With
         :func:`cell_polynomial` on these rows the spline is SX algebra (see :func:`cell_table`).
 
-        The knot search is ``casadi.low``'s binary search (CELL_SEARCH; its default on fewer than
-        about 100 breakpoints is a linear scan: 2x slower on the 99 breakpoints of a 101-point
-        lattice, the same index). The row is read by a linear interpolant over the cell index
+        The knot search (:func:`_axis_cell`) is arithmetic on evenly spaced lattices (a floor
+        of the scaled coordinate, then one exact comparison with each of the guessed cell's
+        edges) and ``casadi.low``'s binary search on uneven ones (CELL_SEARCH; its default on
+        fewer than about 100 breakpoints is a linear scan). Measured at 300 points (both axes):
+        linear scan 31 us, binary 20 us, arithmetic with the correction 5 us, the same index
+        (a brute-force search is the test, at every breakpoint and one ulp either side). The row is read by a linear interpolant over the cell index
         (:func:`cell_reader`: an integer index gives weights exactly 1 and 0, so the row itself,
         bitwise), which holds the table inside the function: MX constants are copied into the
         work vector at every evaluation, and the 20 column gathers this replaced spent most of
@@ -118,9 +125,11 @@ class Surface:
         bx, by, _ = self.cell_table()
         n = X.size2()
         reader = self._cell_readers.get(n)
-        if reader is None:
-            reader = self._cell_readers[n] = cell_reader(self.cell_table()[2], self.label).map(n)
-        cell = ca.low(ca.DM(bx), X, CELL_SEARCH) * (len(by) - 1) + ca.low(ca.DM(by), Y, CELL_SEARCH)
+        if reader is None:  # the interpolant built once (it copies the table), mapped per n
+            if None not in self._cell_readers:
+                self._cell_readers[None] = cell_reader(self.cell_table()[2], self.label)
+            reader = self._cell_readers[n] = self._cell_readers[None].map(n)
+        cell = _axis_cell(bx, X) * (len(by) - 1) + _axis_cell(by, Y)
         return reader(cell)
 
     # ---------------------------------------------------------------- numbers
@@ -195,6 +204,29 @@ def cell_table(tx, ty, c, p=SPLINE_DEGREE):
                                                      (1.0 / hx)[:, None], (1.0 / hy)[None, :])]
     rows = np.concatenate([P.reshape(ncx, ncy, 16), np.stack(geo, axis=-1)], axis=-1)
     return bx, by, np.ascontiguousarray(rows.reshape(ncx * ncy, CELL_WIDTH))
+
+
+def _axis_cell(b, X):
+    """The knot cell of the MX coordinates X (1, n) on the breakpoints b: the largest i in
+    [0, len(b) - 2] with b[i] <= X (0 below b[0]; the last cell at and beyond b[-1]): the
+    B-spline's right-continuous convention, as ``casadi.low`` (which it is on uneven axes).
+
+    On an evenly spaced lattice of step h the breakpoints of the not-a-knot spline are x_0,
+    x_2, ..., x_{n-3}, x_{n-1} (the end cells are 2 h wide), so i = floor((X - x_0) / h) - 1,
+    clamped, is the cell up to rounding of the scaled coordinate, which can put it one cell off
+    next to an edge; one comparison with each edge of the guessed cell (the breakpoints
+    themselves) corrects that, so the index is exactly low's (tested against a brute-force
+    search). A NaN coordinate gets cell 0 here (low's last cell): its polynomial is NaN either way."""
+    b = np.asarray(b, float)
+    nb = len(b)
+    h = (b[-1] - b[0]) / (nb + 1)  # (nb - 1) cells, the two end cells 2 h wide
+    even = b[0] + h * np.arange(2, nb)
+    if nb < 3 or np.max(np.abs(b[1:-1] - even)) > UNIFORM_SLACK * h:
+        return ca.low(ca.DM(b), X, CELL_SEARCH)
+    B = ca.MX(ca.DM(b))
+    guess = ca.fmin(ca.fmax(ca.floor((X - b[0]) * (1.0 / h)) - 1, 0), nb - 2)
+    cell = guess + (X >= B[guess + 1]) * (guess < nb - 2) - (X < B[guess]) * (guess > 0)
+    return ca.stop_diff(cell, 1)  # data selection: no derivative, as low's (floor's is structurally nonzero)
 
 
 def cell_reader(rows, label="S"):

@@ -48,10 +48,11 @@ def _surface(surface, x, y, row):
 class PointModel:
     """The model at one point as SX functions, for one case, speed control and scaling.
 
-    Physical (post-processing): ``dynamics(x, y, chi, V, K, *rows) -> (xy_dot (2), L)`` and
+    Physical (post-processing): ``dynamics(x, y, chi, V, K, *rows) -> (xy_dot (2), L)``, the
+    same velocity alone ``velocity(x, y, chi, V, *rows) -> xy_dot`` and
     ``diagnostics(x, y, chi, V, K, lambda_x, lambda_y, *rows) -> (H, H_chi, S, H_chichi)``
-    (Eqs. 19, 21, 27, 30). Scaled (the NLP): ``q(z, tf_s, K, Vfix, *rows)`` (3,), its Jacobian
-    ``dq`` (3, nz + 1) in v = (z, tf_s) and ``hq(..., mu)``, the upper triangle of the Hessian of
+    (Eqs. 19, 21, 27, 30). Scaled (the NLP): ``q(z, tf_s, K, Vfix, *rows)`` (3,), ``dq`` with
+    the same inputs giving q and its Jacobian (3, nz + 1) in v = (z, tf_s), and ``hq(..., mu)``, the upper triangle of the Hessian of
     mu . q in v (the entries :attr:`triu`, row-major). ``rows`` are the cell rows of the spline
     surfaces (F, then M if separate; none for closed forms), from :meth:`rows`."""
 
@@ -69,6 +70,9 @@ class PointModel:
         xdot, ydot = model.velocity(Fx, Fy, chi, V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
         L = model.integrand(K, M)  # Eq. (17)
         self.dynamics = ca.Function("dynamics", [x, y, chi, V, K] + rows, [ca.vertcat(xdot, ydot), L])
+        # the same velocity alone (the same SX nodes, so the same values bitwise), for the RK4 of
+        # the a posteriori defect, which never needs L: 117 instructions against 127
+        self.velocity = ca.Function("velocity", [x, y, chi, V] + rows, [ca.vertcat(xdot, ydot)])
         lx, ly = ca.SX.sym("lambda_x"), ca.SX.sym("lambda_y")
         H = model.hamiltonian(lx, ly, K, M, Fx, Fy, chi, V, u, v)  # Eq. (19)
         self.diagnostics = ca.Function(
@@ -87,9 +91,13 @@ class PointModel:
         mu = ca.SX.sym("mu", 3)
         Hq = ca.hessian(ca.dot(mu, q), v_all)[0]
         self.nz, self.nrows = nz, len(rows)
+        self.cache = {}  # functions derived from these (the defect's RK4 per N and substeps), kept
         self.triu = np.triu_indices(nz + 1)
         self.q = ca.Function("q", ins, [q])
-        self.dq = ca.Function("dq", ins, [ca.densify(ca.jacobian(q, v_all))])
+        # q and its Jacobian from one SX function: IPOPT's gradient and Jacobian callbacks return
+        # f and g beside their derivatives, and the Jacobian's graph already holds q (360
+        # instructions against 133 + 353 for two functions; the same values bitwise)
+        self.dq = ca.Function("dq", ins, [q, ca.densify(ca.jacobian(q, v_all))])
         self.hq = ca.Function("hq", ins + [mu], [ca.densify(ca.vertcat(*[Hq[i, j] for i, j in zip(*self.triu)]))])
 
     def rows(self, X, Y):
@@ -138,15 +146,17 @@ class PointwiseNLP:
         rows = pm.rows(origin[0] + L_s * Z[0, :], origin[1] + L_s * Z[1, :])
         args = [Z, W[tf_index], p[0], p[1]] + rows
         Gd, Ed, cd = sparse_dm(G), sparse_dm(E), ca.DM(np.reshape(c, (1, -1)))
-        q = pm.q.map(P)(*args)
-        g = ca.mtimes(Gd, W) + ca.mtimes(Ed, ca.vec(q[0:2, :]))
-        f = ca.mtimes(cd, q[2, :].T)
+        def f_g(q):  # f = c . q_L, g = G w + E vec(q_v)
+            return ca.mtimes(cd, q[2, :].T), ca.mtimes(Gd, W) + ca.mtimes(Ed, ca.vec(q[0:2, :]))
+        f, g = f_g(pm.q.map(P)(*args))
         self.nlp = {"x": W, "p": p, "f": f, "g": g}
         # columns of each point's v = (z, tf_s); entry (r, k) of its dq block sits at
         # 3 (nz + 1) point + 3 k + r in vec(dq) (column-major)
         cols = np.concatenate([var_index, np.full((P, 1), tf_index)], axis=1)
         base = 3 * (nz + 1) * np.arange(P)[:, None] + 3 * np.arange(nz + 1)[None, :]
-        dq = ca.vec(pm.dq.map(P)(*args))
+        q1, dq = pm.dq.map(P)(*args)
+        f1, g1 = f_g(q1)  # the same f and g, from the Jacobian's own evaluation of q
+        dq = ca.vec(dq)
         r = np.concatenate([np.repeat(2 * np.arange(P)[:, None], nz + 1, 1),
                             np.repeat(2 * np.arange(P)[:, None] + 1, nz + 1, 1)], 1).ravel()
         src = np.concatenate([base, base + 1], 1).ravel()
@@ -166,8 +176,8 @@ class PointwiseNLP:
         A_H = sp.csc_matrix((np.ones(lo.size), (np.asarray(whereH), np.arange(lo.size))), shape=(sp_H.nnz(), lo.size))
         H = ca.sparsity_cast(ca.densify(ca.mtimes(sparse_dm(A_H), hq)), sp_H)
         self.derivatives = {
-            "grad_f": ca.Function("grad_f", [W, p], [f, grad_f], ["x", "p"], ["f", "grad_f_x"]),
-            "jac_g": ca.Function("jac_g", [W, p], [g, jac_g], ["x", "p"], ["g", "jac_g_x"]),
+            "grad_f": ca.Function("grad_f", [W, p], [f1, grad_f], ["x", "p"], ["f", "grad_f_x"]),
+            "jac_g": ca.Function("jac_g", [W, p], [g1, jac_g], ["x", "p"], ["g", "jac_g_x"]),
             "hess_lag": ca.Function("hess_lag", [W, p, lam_f, lam_g], [H], ["x", "p", "lam_f", "lam_g"],
                                     ["triu_hess_gamma_x_x"])}
 

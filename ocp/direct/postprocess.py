@@ -98,17 +98,18 @@ def a_posteriori_defect(prob, X, chi, V, tf, K):
     """A posteriori accuracy: RK4 through each interval from the state at its start, with
     the interval's control polynomial (``chi``, ``V``: (q, N), each interval's control
     values), against the state at its end. Returns the per-interval distance (length
-    units) and the RK4 error estimate."""
+    units) and the RK4 error estimate. ``K`` is not used: the velocity does not depend on it
+    (the argument stays so that the defect is a function of the solution's own data)."""
     N = prob.N
     with np.errstate(all="ignore"):
-        z_fine, z_coarse = (_rk4_intervals(prob, m, X[:, :N], chi, V, tf / N, K)
+        z_fine, z_coarse = (_rk4_intervals(prob, m, X[:, :N], chi, V, tf / N)
                             for m in (DEFECT_SUBSTEPS, DEFECT_SUBSTEPS // 2))
     defect = np.hypot(*(z_fine - X[:, 1:]))
     err = np.max(np.hypot(*(z_fine - z_coarse))) / 15.0
     return defect, float(err) if np.isfinite(err) else math.nan
 
 
-def _rk4_intervals(prob, m, z0, chi_c, V_c, dt, K):
+def _rk4_intervals(prob, m, z0, chi_c, V_c, dt):
     """m classical RK4 substeps of the dynamics on every interval at once, from the states z0
     (2, N) over duration dt, with the control polynomial through each interval's q control
     values ``chi_c``, ``V_c`` (q, N) (Scheme.control_weights): the controls at each substep's
@@ -117,25 +118,30 @@ def _rk4_intervals(prob, m, z0, chi_c, V_c, dt, K):
     Wc = prob.tr.control_weights(np.linspace(0.0, 1.0, 2 * m + 1))  # ends and midpoints, (2m+1, q)
     stages = lambda u: np.hstack([np.stack([Wc[2 * j] @ u, Wc[2 * j + 1] @ u, Wc[2 * j + 2] @ u])  # noqa: E731
                                   for j in range(m)])  # (3, m N): substep j in columns j N ... j N + N - 1
-    z = np.asarray(rk4_step(prob, m)(z0, stages(chi_c), stages(V_c), dt / m, K))
+    z = np.asarray(rk4_step(prob, m)(z0, stages(chi_c), stages(V_c), dt / m))
     return z[:, -prob.N:]
 
 
 def rk4_step(prob, m):
     """``casadi.Function`` of one RK4 substep of the dynamics on all N intervals at once,
     z (2, N) -> z + hs (k1 + 2 k2 + 2 k3 + k4) / 6, with the controls at the substep's start,
-    middle and end as the rows of chi (3, N) and V (3, N); repeated m times by ``mapaccum``."""
-    key = ("rk4", m)
-    if key not in prob._cache:
-        N = prob.N
-        z, chi, V = ca.MX.sym("z", 2, N), ca.MX.sym("chi", 3, N), ca.MX.sym("V", 3, N)
-        hs, K = ca.MX.sym("hs"), ca.MX.sym("K")
-        dyn = prob.dynamics.map(N)
-        f = lambda zz, i: dyn(zz[0, :], zz[1, :], chi[i, :], V[i, :], K)[0]  # noqa: E731
-        k1 = f(z, 0)
-        k2 = f(z + 0.5 * hs * k1, 1)
-        k3 = f(z + 0.5 * hs * k2, 1)
-        k4 = f(z + hs * k3, 2)
-        step = ca.Function("rk4_step", [z, chi, V, hs, K], [z + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-        prob._cache[key] = step.mapaccum(m)
-    return prob._cache[key]
+    middle and end as the rows of chi (3, N) and V (3, N); repeated m times by ``mapaccum``.
+    Built once per case, N and m (kept by the case's point model, shared by every problem and
+    thread of the case: building it took about 20 ms, more than evaluating it), on the velocity
+    alone (the point model's ``velocity``: the dynamics' own expressions without L)."""
+    N, points = prob.N, prob.points
+    key = ("rk4", N, m)
+    if key not in points.cache:
+        if ("rk4", N) not in points.cache:
+            z, chi, V = ca.MX.sym("z", 2, N), ca.MX.sym("chi", 3, N), ca.MX.sym("V", 3, N)
+            hs = ca.MX.sym("hs")
+            vel = points.mapped(points.velocity, N)
+            f = lambda zz, i: vel(zz[0, :], zz[1, :], chi[i, :], V[i, :])  # noqa: E731
+            k1 = f(z, 0)
+            k2 = f(z + 0.5 * hs * k1, 1)
+            k3 = f(z + 0.5 * hs * k2, 1)
+            k4 = f(z + hs * k3, 2)
+            points.cache[("rk4", N)] = ca.Function("rk4_step", [z, chi, V, hs],
+                                                   [z + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        points.cache[key] = points.cache[("rk4", N)].mapaccum(m)
+    return points.cache[key]
