@@ -22,6 +22,7 @@ import numpy as np
 
 from . import bspline
 from .options import check_choice
+from .threads import single_threaded_blas
 
 JET = ("F", "Fx", "Fy", "Fxx", "Fxy", "Fyy")  # the order of :meth:`Surface.jet`'s last axis
 SPLINE_DEGREE = 3  # bicubic: continuous first and second partial derivatives, as the paper requires
@@ -100,15 +101,21 @@ class Surface:
 
     def cell_table(self):
         """The spline as one polynomial per knot cell: :func:`cell_table` of its knots and
-        coefficients (computed on first use, then kept)."""
+        coefficients (computed on first use with one BLAS thread, then kept)."""
         if self._cells is None:
-            self._cells = cell_table(self.tx, self.ty, self.c)
+            # one BLAS thread (ocp.threads): the table's small dense products took 500 ms with
+            # OpenBLAS's threads spinning on this busy 2-core machine, 8 ms on one, and their
+            # rounding depended on the thread count (two-hills: 2324 entries a few 1e-16 apart),
+            # so the table (and every iterate on it) depended on the machine and on whether
+            # another thread was inside a single-threaded block when it was first built
+            with single_threaded_blas():
+                self._cells = cell_table(self.tx, self.ty, self.c)
         return self._cells
 
     def cells_mx(self, X, Y):
         """The cell-table rows (CELL_WIDTH, n) of the knot cells holding the points (X, Y) (MX rows
-        of shape (1, n)): data selected by a knot search (``casadi.low``) and the cell's index,
-        so its derivative with respect to X, Y is structurally zero. With
+        of shape (1, n)): data selected by a knot search and the cell's index, so its
+        derivative with respect to X, Y is structurally zero. With
         :func:`cell_polynomial` on these rows the spline is SX algebra (see :func:`cell_table`).
 
         The knot search (:func:`_axis_cell`) is arithmetic on evenly spaced lattices (a floor
@@ -116,12 +123,13 @@ class Surface:
         edges) and ``casadi.low``'s binary search on uneven ones (CELL_SEARCH; its default on
         fewer than about 100 breakpoints is a linear scan). Measured at 300 points (both axes):
         linear scan 31 us, binary 20 us, arithmetic with the correction 5 us, the same index
-        (a brute-force search is the test, at every breakpoint and one ulp either side). The row is read by a linear interpolant over the cell index
-        (:func:`cell_reader`: an integer index gives weights exactly 1 and 0, so the row itself,
-        bitwise), which holds the table inside the function: MX constants are copied into the
-        work vector at every evaluation, and the 20 column gathers this replaced spent most of
-        their time copying the 1.5 MB table of a 101 x 101 lattice (measured at 300 points: 90 ->
-        50 us for the whole lookup)."""
+        (a brute-force search is the test, at every breakpoint and one ulp either side). The
+        row is read by a linear interpolant over the cell index (:func:`cell_reader`: an
+        integer index gives weights exactly 1 and 0, so the row itself, bitwise), which holds
+        the table inside the function: MX constants are copied into the work vector at every
+        evaluation, and the 20 column gathers this replaced spent most of their time copying
+        the 1.5 MB table of a 101 x 101 lattice (measured at 300 points: 90 -> 36 us for the
+        whole lookup)."""
         bx, by, _ = self.cell_table()
         n = X.size2()
         reader = self._cell_readers.get(n)

@@ -13,6 +13,7 @@ from ocp.case import load_case, parse_case
 from ocp.direct.collocation import SCHEMES, Coefficients
 from ocp.direct import (DirectProblem, DirectSolution, bent_guess, same_solution, solve_direct,
                         straight_line_guess)
+from ocp.direct.bench import plain_rk4_defect
 from ocp.direct.options import SPEED_AT_BOUND_REL
 from ocp.io import dumps_json
 
@@ -210,47 +211,17 @@ DEFECT_LOOP_RTOL = 1e-13  # the engine's RK4 (a mapaccum of one substep over all
 #   against a plain loop of the same RK4: the same function evaluations, so rounding only
 
 
-def _defect_by_a_plain_loop(P, s, K):
-    """The a posteriori defect by the textbook loop: for each of the m substeps of every interval,
-    RK4 stages k1..k4 of the engine's physical dynamics (prob.dynamics, with L) at the controls of
-    the interval's control polynomial at the substep's start, middle and end; defect |z(1) - X_{k+1}|
-    at m = DEFECT_SUBSTEPS, error (z_m - z_{m/2}) / 15 (the RK4 estimate)."""
-    from ocp.direct.options import DEFECT_SUBSTEPS
-    blk = P.layout.unpack(s.w)
-    X = P.origin[:, None] + P.L_s * blk["X"]
-    chi, Vs = P._controls(blk)
-    V = Vs * P.case.vmax if P.speed_control else np.full(chi.size, P.case.vmax)
-    ic = P.tr.interval_controls(P.N)
-    chi_c, V_c = chi[ic].T, V[ic].T
-    dyn = P.dynamics.map(P.N)
-    ends = {}
-    for m in (DEFECT_SUBSTEPS, DEFECT_SUBSTEPS // 2):
-        hs = s.tf / P.N / m
-        z = X[:, :P.N].copy()
-        for j in range(m):
-            w0, wm, w1 = P.tr.control_weights(np.array([j, j + 0.5, j + 1.0]) / m)
-            f = lambda zz, w: np.asarray(dyn(zz[0], zz[1], w @ chi_c, w @ V_c, K)[0])  # noqa: E731
-            k1 = f(z, w0)
-            k2 = f(z + 0.5 * hs * k1, wm)
-            k3 = f(z + 0.5 * hs * k2, wm)
-            k4 = f(z + hs * k3, w1)
-            z = z + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        ends[m] = z
-    return (np.hypot(*(ends[DEFECT_SUBSTEPS] - X[:, 1:])),
-            np.max(np.hypot(*(ends[DEFECT_SUBSTEPS] - ends[DEFECT_SUBSTEPS // 2]))) / 15.0)
-
-
 @pytest.mark.parametrize("name, opts", [("two-hills", {}), ("two-hills-wind", {"collocation": "hermite-simpson"}),
                                         ("two-hills-threat", {"speed_control": True, "collocation": "radau"})])
 def test_a_posteriori_defect_is_rk4_through_each_interval(name, opts):
     """The engine's defect (one RK4 substep over every interval at once, repeated by a mapaccum,
     on the velocity alone, built once per case and N) equals the plain per-substep loop of the
-    same RK4 on the engine's dynamics: spline terrain, winds, a threat with speed control, three
-    transcriptions."""
+    same RK4 on the engine's dynamics (ocp.direct.bench.plain_rk4_defect): spline terrain, winds,
+    a threat with speed control, three transcriptions."""
     c = load_case(name)
     P = DirectProblem(c, intervals=12, **opts)
     s = P.solve()
-    d_ref, e_ref = _defect_by_a_plain_loop(P, s, c.K)
+    d_ref, e_ref = plain_rk4_defect(P, s, c.K)
     d, e = s.defect, s.defect_integration_error
     assert np.all(np.abs(d - d_ref) <= DEFECT_LOOP_RTOL * np.abs(d_ref).max()), np.abs(d - d_ref).max()
     assert abs(e - e_ref) <= DEFECT_LOOP_RTOL * np.abs(d_ref).max(), (e, e_ref)

@@ -25,7 +25,9 @@ def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
     assert text == json.dumps(data, sort_keys=True, indent=1) + "\n"
     assert data["results"] == json.loads(json.dumps(out["results"]))
     r = data["results"]
-    assert {"one_solve", "warm_resolve", "scaling_N", "scaling_lattice"} <= set(r)
+    assert {"one_solve", "warm_resolve", "defect", "scaling_N", "scaling_lattice"} <= set(r)
+    assert r["defect"]["max_abs_difference_from_baseline"] <= 1e-13 * r["defect"]["defect_max"]  # the same RK4
+    assert set(r["one_solve"]["split"]["callback_ms"]) == {"f", "g", "grad_f", "jac_g", "hess_l"}
     assert r["one_solve"]["status"] == "Solve_Succeeded" and r["warm_resolve"]["iterations"] <= 3
     assert all("baseline_median_s" in row for row in r["scaling_lattice"])
     assert data["schema_version"] == FORMAT_VERSION and data["provenance"]["machine"]["cpus"]
@@ -34,4 +36,5 @@ def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
     assert 0 < sp["linear_algebra_ms_per_iteration"] < sp["ms_per_iteration"]
     assert 0 < sp["limit_ms_per_iteration"] < sp["ms_per_iteration"]
     md = (tmp_path / "bench-direct.md").read_text()
-    assert "| one solve N=100" in md and "baseline" in md and "limit from the operation count" in md
+    assert "| one solve N=100" in md and "a posteriori defect" in md
+    assert "baseline" in md and "limit from the operation count" in md

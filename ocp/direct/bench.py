@@ -6,13 +6,18 @@ baseline measured in the same run:
 * ``one_solve``: two-hills, N = 100, degree 3, from the straight line, NLP construction included
   (the case's per-point SX functions too: their cache is emptied before each repeat; target
   <= 0.1 s, issue 10), with its split (medians over the repeats) (construction, IPOPT, post-processing), IPOPT's time per
-  iteration split into function evaluations (CasADi's ``t_wall_nlp_*``) and the rest (the
+  iteration split into function evaluations (CasADi's ``t_wall_nlp_*``, also per callback: f, g,
+  grad_f, jac_g, hess_lag, in ms a call) and the rest (the
   linear algebra of the KKT systems and IPOPT's own work), beside the limit estimated from the
   operation count (:func:`iteration_limit`); baseline: the same transcription written naively with ``casadi.Opti`` (one
   symbolic variable per node, the dynamics expanded per point, the terrain through
   ``Surface.casadi_function`` with its default knot search), built and solved per call;
 * ``warm_resolve``: a re-solve of the built NLP from the previous solution (target <= 30 ms);
   baseline: the cold solve of the built NLP from the straight line;
+* ``defect``: the a posteriori defect of the N = 100 solution (RK4 through every interval at
+  DEFECT_SUBSTEPS and half as many substeps, :func:`ocp.direct.postprocess.a_posteriori_defect`),
+  its first call (building its functions) and repeats; baseline: :func:`plain_rk4_defect`, the
+  same RK4 as a plain Python loop of mapped dynamics calls;
 * ``scaling_N``: solve time and IPOPT iterations for N = 50 ... 800 (construction included), the
   naive Opti baseline beside it up to ``OPTI_MAX_N``;
 * ``scaling_lattice``: two-hills rebuilt on lattices of 26^2 ... 201^2 nodes, N = 100: the
@@ -38,7 +43,8 @@ from ..provenance import FORMAT_VERSION, provenance
 from .collocation import Coefficients
 from .guesses import straight_line_guess
 from . import pointwise
-from .options import IPOPT_TOL
+from .options import DEFECT_SUBSTEPS, IPOPT_TOL
+from .postprocess import a_posteriori_defect as defect
 from .transcription import DirectProblem
 
 BENCH_CASE = "two-hills"
@@ -108,6 +114,58 @@ def opti_naive_solve(case, N, degree=3, collocation="legendre"):
         return float(opti.debug.value(J)), int(stats.get("iter_count", -1)), str(stats.get("return_status"))
 
 
+def plain_rk4_defect(P, s, K):
+    """The a posteriori defect of solution ``s`` of problem ``P`` by the textbook loop: for each of
+    the m substeps of every interval, RK4 stages k1..k4 of the engine's physical dynamics
+    (``P.dynamics``) at the controls of the interval's control polynomial at the substep's start,
+    middle and end; returns (per-interval |z(1) - X_{k+1}| at m = DEFECT_SUBSTEPS (length units),
+    (z_m - z_{m/2}) / 15, the RK4 error estimate). The bench's baseline for the engine's defect
+    and the tests' oracle for it (the same mathematics, written the plain way)."""
+    blk = P.layout.unpack(s.w)
+    X = P.origin[:, None] + P.L_s * blk["X"]
+    chi, Vs = P._controls(blk)
+    V = Vs * P.case.vmax if P.speed_control else np.full(chi.size, P.case.vmax)
+    ic = P.tr.interval_controls(P.N)
+    chi_c, V_c = chi[ic].T, V[ic].T
+    dyn = P.dynamics.map(P.N)
+    ends = {}
+    for m in (DEFECT_SUBSTEPS, DEFECT_SUBSTEPS // 2):
+        hs = s.tf / P.N / m
+        z = X[:, :P.N].copy()
+        for j in range(m):
+            w0, wm, w1 = P.tr.control_weights(np.array([j, j + 0.5, j + 1.0]) / m)
+            f = lambda zz, w: np.asarray(dyn(zz[0], zz[1], w @ chi_c, w @ V_c, K)[0])  # noqa: E731
+            k1 = f(z, w0)
+            k2 = f(z + 0.5 * hs * k1, wm)
+            k3 = f(z + 0.5 * hs * k2, wm)
+            k4 = f(z + hs * k3, w1)
+            z = z + hs / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        ends[m] = z
+    return (np.hypot(*(ends[DEFECT_SUBSTEPS] - X[:, 1:])),
+            float(np.max(np.hypot(*(ends[DEFECT_SUBSTEPS] - ends[DEFECT_SUBSTEPS // 2]))) / 15.0))
+
+
+def _defect_bench(P, s, repeats):
+    """The engine's defect of ``s`` (first call, then repeats) beside :func:`plain_rk4_defect`."""
+    blk = P.layout.unpack(s.w)
+    X = P.origin[:, None] + P.L_s * blk["X"]
+    chi, _ = P._controls(blk)
+    V = np.full(chi.size, P.case.vmax)
+    ic = P.tr.interval_controls(P.N)
+    args = (P, X, chi[ic].T, V[ic].T, s.tf, P.case.K)
+    P.points.cache.clear()  # the first call builds the RK4 functions, as a new case's does
+    t0 = time.perf_counter()
+    defect(*args)
+    first = time.perf_counter() - t0
+    med, times, (d, err) = _median_time(lambda: defect(*args), repeats)
+    b_med, b_times, (d0, err0) = _median_time(lambda: plain_rk4_defect(P, s, P.case.K), max(1, repeats // 2))
+    return {"N": P.N, "substeps": [DEFECT_SUBSTEPS, DEFECT_SUBSTEPS // 2], "first_call_s": first,
+            "median_s": med, "times_s": times, "defect_max": float(np.max(d)), "integration_error": err,
+            "max_abs_difference_from_baseline": float(np.max(np.abs(d - d0))),
+            "baseline": {"what": "the same RK4 as a plain Python loop of mapped dynamics calls",
+                         "median_s": b_med, "times_s": b_times, "integration_error": err0}}
+
+
 def _engine_cold(case, N, fresh=True, **opts):
     """Build and solve from the straight line; ``fresh``: the case's per-point SX functions are
     built too (as for the first solve of a case), not taken from the cache."""
@@ -120,7 +178,7 @@ def _engine_cold(case, N, fresh=True, **opts):
 def iteration_limit(P):
     """Estimated floor of one IPOPT iteration of the NLP ``P`` in seconds, from its operation
     count at NS_PER_OPERATION: the per-point SX functions evaluated once each (values twice: f
-    and g; Jacobians twice: grad_f and jac_g; the Hessian once) at every point, plus a banded
+    and g; values with Jacobians twice: grad_f and jac_g; the Hessian once) at every point, plus a banded
     LDL^T factorization of the KKT matrix, (n + m) b^2 flops with b the variables and
     constraints of one interval (its stage: what couples to the next interval)."""
     pts = P.points
@@ -139,7 +197,9 @@ def _split(P, sol, total_s):
     st = P.solver.stats()
     fun = sum(v for k, v in st.items() if k.startswith("t_wall_nlp"))
     it = max(sol.iterations, 1)
-    return {"build_s": P.build_time, "ipopt_s": sol.solve_time,
+    calls = {k[len("t_wall_nlp_"):]: 1e3 * v / max(st.get("n_call_nlp_" + k[len("t_wall_nlp_"):], 0), 1)
+             for k, v in st.items() if k.startswith("t_wall_nlp_") and st.get("n_call_nlp_" + k[len("t_wall_nlp_"):])}
+    return {"callback_ms": calls, "build_s": P.build_time, "ipopt_s": sol.solve_time,
             "post_s": total_s - P.build_time - sol.solve_time,
             "ms_per_iteration": 1e3 * sol.solve_time / it, "functions_ms_per_iteration": 1e3 * fun / it,
             "linear_algebra_ms_per_iteration": 1e3 * (sol.solve_time - fun) / it,
@@ -164,7 +224,10 @@ def run_bench(out_dir, quick=False):
         return P, s
     med, times, (P, s) = _median_time(cold, repeats)
     splits = [_split(*r) for r in runs]
-    split = {k: (statistics.median(sp[k] for sp in splits) if k != "limit" else splits[-1][k]) for k in splits[-1]}
+    split = {k: (statistics.median(sp[k] for sp in splits) if k not in ("limit", "callback_ms") else splits[-1][k])
+             for k in splits[-1]}
+    split["callback_ms"] = {k: statistics.median(sp["callback_ms"].get(k, 0.0) for sp in splits)
+                            for k in splits[-1]["callback_ms"]}
     b_med, b_times, b_out = _median_time(lambda: opti_naive_solve(case, 100), 1 if quick else 3)
     res["one_solve"] = {"N": 100, "degree": 3, "median_s": med, "times_s": times, "iterations": s.iterations,
                         "split": split,
@@ -181,6 +244,7 @@ def run_bench(out_dir, quick=False):
                            "meets_target": med <= TARGET_WARM_RESOLVE_S,
                            "baseline": {"what": "the built NLP re-solved cold from the straight line",
                                         "median_s": c_med, "times_s": c_times, "iterations": s3.iterations}}
+    res["defect"] = _defect_bench(P, s, repeats)
     # growth with N
     rows = []
     for N in Ns:
@@ -215,7 +279,7 @@ def run_bench(out_dir, quick=False):
 def bench_markdown(b):
     """The benchmark dict as a Markdown report."""
     r = b["results"]
-    o, w = r["one_solve"], r["warm_resolve"]
+    o, w, df = r["one_solve"], r["warm_resolve"], r["defect"]
     sp = o["split"]
     L = [f"# Direct engine benchmark ({b['case']})", "",
          f"{b['provenance']['date']}, {b['provenance']['machine']['platform']}, "
@@ -234,11 +298,20 @@ def bench_markdown(b):
          f"| function evaluations (CasADi's t_wall_nlp_*: f, g, gradient, Jacobian, Hessian) | "
          f"{sp['functions_ms_per_iteration']:.2f} |",
          f"| the rest: KKT linear algebra (MUMPS) and IPOPT's own work | {sp['linear_algebra_ms_per_iteration']:.2f} |",
+         "| one call of each callback (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in sorted(sp["callback_ms"].items()))
+         + " | |",
          f"| limit from the operation count ({sp['limit']['function_operations']} function and "
          f"{sp['limit']['kkt_operations']} factorization operations at {sp['limit']['ns_per_operation']} ns) | "
          f"{sp['limit_ms_per_iteration']:.2f} |", "",
          f"Split of the cold solve: construction {1e3 * sp['build_s']:.1f} ms, IPOPT {1e3 * sp['ipopt_s']:.1f} ms, "
          f"post-processing (path, costates, H, defect) {1e3 * sp['post_s']:.1f} ms.", "",
+         "## The a posteriori defect (N = 100 solution)", "",
+         "| | engine | baseline (" + df["baseline"]["what"] + ") |", "|---|---|---|",
+         f"| RK4 at {df['substeps'][0]} and {df['substeps'][1]} substeps through every interval | "
+         f"{1e3 * df['median_s']:.1f} ms (first call, building its functions: {1e3 * df['first_call_s']:.1f} ms) | "
+         f"{1e3 * df['baseline']['median_s']:.1f} ms |",
+         f"| largest defect; RK4 error estimate; largest difference from the baseline | {df['defect_max']:.3g}; "
+         f"{df['integration_error']:.2g}; {df['max_abs_difference_from_baseline']:.2g} | |", "",
          "## Solve time against N (degree 3, straight-line start, construction included)", "",
          "| N | variables | engine | iterations | naive Opti baseline |", "|---|---|---|---|---|"]
     for row in r["scaling_N"]:

@@ -52,9 +52,10 @@ class PointModel:
     same velocity alone ``velocity(x, y, chi, V, *rows) -> xy_dot`` and
     ``diagnostics(x, y, chi, V, K, lambda_x, lambda_y, *rows) -> (H, H_chi, S, H_chichi)``
     (Eqs. 19, 21, 27, 30). Scaled (the NLP): ``q(z, tf_s, K, Vfix, *rows)`` (3,), ``dq`` with
-    the same inputs giving q and its Jacobian (3, nz + 1) in v = (z, tf_s), and ``hq(..., mu)``, the upper triangle of the Hessian of
-    mu . q in v (the entries :attr:`triu`, row-major). ``rows`` are the cell rows of the spline
-    surfaces (F, then M if separate; none for closed forms), from :meth:`rows`."""
+    the same inputs giving q and its Jacobian (3, nz + 1) in v = (z, tf_s), and ``hq(..., mu)``,
+    the upper triangle of the Hessian of mu . q in v (the entries :attr:`triu`, row-major).
+    ``rows`` are the cell rows of the spline surfaces (F, then M if separate; none for closed
+    forms), from :meth:`rows`."""
 
     def __init__(self, case, speed_control, origin, L_s, tf_scale):
         self.case, self.speed_control = case, bool(speed_control)
