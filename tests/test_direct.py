@@ -228,6 +228,40 @@ def test_a_posteriori_defect_is_rk4_through_each_interval(name, opts):
     assert P.points.cache and DirectProblem(c, intervals=12, **opts).points is P.points  # built once per case
 
 
+@pytest.mark.parametrize("name, opts", [("two-hills", {}), ("two-hills-wind", {"collocation": "trapezoidal"}),
+                                        ("jacksboro", {"speed_control": True})])
+def test_compiled_defect_is_the_mx_form_bitwise(name, opts, monkeypatch):
+    """The compiled RK4 of the defect (ocp.direct.defect_kernel: CasADi's C of the case's own
+    velocity, a C loop and knot search) gives the MX form's numbers to the bit, a wind's own
+    library and a DEM lattice included; without a C compiler the MX form runs (same numbers)."""
+    from ocp.direct import defect_kernel, postprocess
+    c = load_case(name)
+    s = DirectProblem(c, intervals=20, **opts).solve()
+    assert defect_kernel.kernel(DirectProblem(c, intervals=20, **opts).points) is not None
+    compiled = s.defect_of()
+    monkeypatch.setattr(postprocess, "COMPILED_DEFECT", False)
+    mx = s.defect_of()
+    assert np.array_equal(compiled[0], mx[0]) and compiled[1] == mx[1]
+
+
+def test_defect_without_a_compiler_runs_the_mx_form(tmp_path, monkeypatch):
+    """No C compiler (CC names none, an empty cache): kernel() says None, the defect is the MX
+    form's; a case the kernel does not cover (closed-form terrain) also says None."""
+    from ocp.direct import defect_kernel, pointwise
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    monkeypatch.setenv("TFCHECK_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(defect_kernel, "_LIBS", {})
+    pointwise._MODELS.clear()
+    c = load_case("two-hills")
+    P = DirectProblem(c, intervals=10)
+    assert defect_kernel.kernel(P.points) is None
+    d, err = P.solve().defect_of()
+    ref = plain_rk4_defect(P, P.solve(), c.K)
+    assert np.all(np.abs(d - ref[0]) <= DEFECT_LOOP_RTOL * np.abs(ref[0]).max()) and np.isfinite(err)
+    assert defect_kernel.kernel(DirectProblem(load_case("flat"), intervals=4).points) is None
+    pointwise._MODELS.clear()  # the next tests build their point models (and kernels) afresh
+
+
 def test_hamiltonian_vanishes_on_two_hills():
     """Free final time: H = 0 along the extremal (Eq. 22), H_chi = 0 (Eq. 21)."""
     c = load_case("two-hills")

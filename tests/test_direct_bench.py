@@ -27,6 +27,7 @@ def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
     r = data["results"]
     assert {"one_solve", "warm_resolve", "defect", "scaling_N", "scaling_lattice"} <= set(r)
     assert r["defect"]["max_abs_difference_from_baseline"] <= 1e-13 * r["defect"]["defect_max"]  # the same RK4
+    assert r["defect"]["max_abs_difference_mx"] == 0.0  # compiled or not, the same numbers
     assert set(r["one_solve"]["split"]["callback_ms"]) == {"f", "g", "grad_f", "jac_g", "hess_l"}
     assert r["one_solve"]["status"] == "Solve_Succeeded" and r["warm_resolve"]["iterations"] <= 3
     assert all("baseline_median_s" in row for row in r["scaling_lattice"])

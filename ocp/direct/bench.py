@@ -16,7 +16,8 @@ baseline measured in the same run:
   baseline: the cold solve of the built NLP from the straight line;
 * ``defect``: the a posteriori defect of the N = 100 solution (RK4 through every interval at
   DEFECT_SUBSTEPS and half as many substeps, :func:`ocp.direct.postprocess.a_posteriori_defect`),
-  its first call (building its functions) and repeats; baseline: :func:`plain_rk4_defect`, the
+  its first call (building its functions) and repeats, compiled where it can be
+  (:mod:`ocp.direct.defect_kernel`) and in its MX form; baseline: :func:`plain_rk4_defect`, the
   same RK4 as a plain Python loop of mapped dynamics calls;
 * ``scaling_N``: solve time and IPOPT iterations for N = 50 ... 800 (construction included), the
   naive Opti baseline beside it up to ``OPTI_MAX_N``;
@@ -44,6 +45,7 @@ from .collocation import Coefficients
 from .guesses import straight_line_guess
 from . import pointwise
 from .options import DEFECT_SUBSTEPS, IPOPT_TOL
+from . import postprocess
 from .postprocess import a_posteriori_defect as defect
 from .transcription import DirectProblem
 
@@ -146,22 +148,31 @@ def plain_rk4_defect(P, s, K):
 
 
 def _defect_bench(P, s, repeats):
-    """The engine's defect of ``s`` (first call, then repeats) beside :func:`plain_rk4_defect`."""
+    """The engine's defect of ``s`` (first call, then repeats; compiled where it can be, see
+    :mod:`ocp.direct.defect_kernel`), its MX form, and :func:`plain_rk4_defect` as the baseline."""
     blk = P.layout.unpack(s.w)
     X = P.origin[:, None] + P.L_s * blk["X"]
     chi, _ = P._controls(blk)
     V = np.full(chi.size, P.case.vmax)
     ic = P.tr.interval_controls(P.N)
     args = (P, X, chi[ic].T, V[ic].T, s.tf, P.case.K)
-    P.points.cache.clear()  # the first call builds the RK4 functions, as a new case's does
+    P.points.cache.clear()  # the first call builds (or loads) the RK4 functions, as a new case's does
     t0 = time.perf_counter()
     defect(*args)
     first = time.perf_counter() - t0
     med, times, (d, err) = _median_time(lambda: defect(*args), repeats)
+    saved, postprocess.COMPILED_DEFECT = postprocess.COMPILED_DEFECT, False
+    try:
+        mx_med, mx_times, (d1, _) = _median_time(lambda: defect(*args), repeats)
+    finally:
+        postprocess.COMPILED_DEFECT = saved
     b_med, b_times, (d0, err0) = _median_time(lambda: plain_rk4_defect(P, s, P.case.K), max(1, repeats // 2))
     return {"N": P.N, "substeps": [DEFECT_SUBSTEPS, DEFECT_SUBSTEPS // 2], "first_call_s": first,
-            "median_s": med, "times_s": times, "defect_max": float(np.max(d)), "integration_error": err,
+            "compiled": P.points.cache.get("defect_kernel") is not None,
+            "median_s": med, "times_s": times, "mx_median_s": mx_med, "mx_times_s": mx_times,
+            "defect_max": float(np.max(d)), "integration_error": err,
             "max_abs_difference_from_baseline": float(np.max(np.abs(d - d0))),
+            "max_abs_difference_mx": float(np.max(np.abs(d - d1))),
             "baseline": {"what": "the same RK4 as a plain Python loop of mapped dynamics calls",
                          "median_s": b_med, "times_s": b_times, "integration_error": err0}}
 
@@ -307,9 +318,11 @@ def bench_markdown(b):
          f"post-processing (path, costates, H, defect) {1e3 * sp['post_s']:.1f} ms.", "",
          "## The a posteriori defect (N = 100 solution)", "",
          "| | engine | baseline (" + df["baseline"]["what"] + ") |", "|---|---|---|",
-         f"| RK4 at {df['substeps'][0]} and {df['substeps'][1]} substeps through every interval | "
-         f"{1e3 * df['median_s']:.1f} ms (first call, building its functions: {1e3 * df['first_call_s']:.1f} ms) | "
+         f"| RK4 at {df['substeps'][0]} and {df['substeps'][1]} substeps through every interval"
+         f"{', compiled' if df['compiled'] else ' (no compiler: MX form)'} | "
+         f"{1e3 * df['median_s']:.1f} ms (first call, building or loading its functions: {1e3 * df['first_call_s']:.1f} ms) | "
          f"{1e3 * df['baseline']['median_s']:.1f} ms |",
+         f"| the same in CasADi's MX virtual machine (TFCHECK_COMPILED_DEFECT=0) | {1e3 * df['mx_median_s']:.1f} ms | |",
          f"| largest defect; RK4 error estimate; largest difference from the baseline | {df['defect_max']:.3g}; "
          f"{df['integration_error']:.2g}; {df['max_abs_difference_from_baseline']:.2g} | |", "",
          "## Solve time against N (degree 3, straight-line start, construction included)", "",
