@@ -228,37 +228,68 @@ def test_a_posteriori_defect_is_rk4_through_each_interval(name, opts):
     assert P.points.cache and DirectProblem(c, intervals=12, **opts).points is P.points  # built once per case
 
 
-@pytest.mark.parametrize("name, opts", [("two-hills", {}), ("two-hills-wind", {"collocation": "trapezoidal"}),
+@pytest.mark.parametrize("name, opts", [("two-hills", {}), ("two-hills-threat", {"collocation": "trapezoidal"}),
                                         ("jacksboro", {"speed_control": True})])
 def test_compiled_defect_is_the_mx_form_bitwise(name, opts, monkeypatch):
-    """The compiled RK4 of the defect (ocp.direct.defect_kernel: CasADi's C of the case's own
-    velocity, a C loop and knot search) gives the MX form's numbers to the bit, a wind's own
-    library and a DEM lattice included; without a C compiler the MX form runs (same numbers)."""
-    from ocp.direct import defect_kernel, postprocess
+    """The compiled RK4 of the defect (ocp.direct.compiled: CasADi's C of the case's own
+    velocity, a C loop and knot search) gives the MX form's numbers to the bit, on a threat
+    with clearance and a DEM lattice too."""
+    from ocp.direct import compiled, postprocess
     c = load_case(name)
     s = DirectProblem(c, intervals=20, **opts).solve()
-    assert defect_kernel.kernel(DirectProblem(c, intervals=20, **opts).points) is not None
+    assert compiled.kernel(DirectProblem(c, intervals=20, **opts).points) is not None
     compiled = s.defect_of()
-    monkeypatch.setattr(postprocess, "COMPILED_DEFECT", False)
+    monkeypatch.setattr(postprocess, "COMPILED", False)
     mx = s.defect_of()
     assert np.array_equal(compiled[0], mx[0]) and compiled[1] == mx[1]
 
 
+@pytest.mark.parametrize("name, opts", [("two-hills", {}), ("jacksboro", {"speed_control": True})])
+def test_compiled_point_functions_give_the_same_solve_bitwise(name, opts, monkeypatch):
+    """IPOPT's derivative callbacks on the compiled point functions (ocp.direct.compiled:
+    CasADi's C of dq and hq, the scaling an input) give CasADi's SX values to the bit at random
+    points, and the whole solve the same iterates, multipliers and iteration count."""
+    from ocp.direct import compiled, pointwise
+    c = load_case(name)
+    pointwise._MODELS.clear()
+    P1 = DirectProblem(c, intervals=30, **opts)
+    got = compiled.point_functions(P1.points)
+    assert got is not None and all(a is b for a, b in zip(P1.points.derivative_functions(), got))
+    rng = np.random.default_rng(1)
+    row = np.asarray(c.F.cell_table()[2][rng.integers(0, 50, 1)].T)
+    z = np.r_[rng.uniform(0.2, 0.8, 2), rng.normal(), [0.9] * (P1.points.nz - 3)]
+    args = [z, 1.1, c.K, 1.0, row]
+    for sx, ext, extra in ((P1.points.dq, got[0], []), (P1.points.hq, got[1], [rng.normal(size=3)])):
+        ins = [ca.DM(a) for a in args + extra] + [P1.points.scaling]
+        for a, b in zip(sx.call(ins), ext.call(ins)):
+            assert np.array_equal(np.asarray(a), np.asarray(b))
+    s1 = P1.solve()
+    monkeypatch.setattr(pointwise, "COMPILED", False)
+    pointwise._MODELS.clear()
+    P0 = DirectProblem(c, intervals=30, **opts)
+    assert all(a is b for a, b in zip(P0.points.derivative_functions(), (P0.points.dq, P0.points.hq)))
+    s0 = P0.solve()
+    assert np.array_equal(s0.w, s1.w) and np.array_equal(s0.lam_g, s1.lam_g) and s0.iterations == s1.iterations
+    pointwise._MODELS.clear()
+
+
 def test_defect_without_a_compiler_runs_the_mx_form(tmp_path, monkeypatch):
-    """No C compiler (CC names none, an empty cache): kernel() says None, the defect is the MX
-    form's; a case the kernel does not cover (closed-form terrain) also says None."""
-    from ocp.direct import defect_kernel, pointwise
+    """No C compiler (CC names none, an empty cache): kernel() and point_functions() say None, the
+    defect is the MX form's; cases not covered (a closed form, a wind) also say None."""
+    from ocp.direct import compiled, pointwise
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setenv("TFCHECK_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(defect_kernel, "_LIBS", {})
+    monkeypatch.setattr(compiled, "_LIBS", {})
     pointwise._MODELS.clear()
     c = load_case("two-hills")
     P = DirectProblem(c, intervals=10)
-    assert defect_kernel.kernel(P.points) is None
+    assert compiled.kernel(P.points) is None and compiled.point_functions(P.points) is None
     d, err = P.solve().defect_of()
     ref = plain_rk4_defect(P, P.solve(), c.K)
     assert np.all(np.abs(d - ref[0]) <= DEFECT_LOOP_RTOL * np.abs(ref[0]).max()) and np.isfinite(err)
-    assert defect_kernel.kernel(DirectProblem(load_case("flat"), intervals=4).points) is None
+    for name in ("flat", "two-hills-wind"):  # a closed form, a wind: their expressions are code
+        points = DirectProblem(load_case(name), intervals=4).points
+        assert compiled.kernel(points) is None and compiled.point_functions(points) is None
     pointwise._MODELS.clear()  # the next tests build their point models (and kernels) afresh
 
 

@@ -7,7 +7,8 @@ baseline measured in the same run:
   (the case's per-point SX functions too: their cache is emptied before each repeat; target
   <= 0.1 s, issue 10), with its split (medians over the repeats) (construction, IPOPT, post-processing), IPOPT's time per
   iteration split into function evaluations (CasADi's ``t_wall_nlp_*``, also per callback: f, g,
-  grad_f, jac_g, hess_lag, in ms a call) and the rest (the
+  grad_f, jac_g, hess_lag, in ms a call, and whether the point functions ran compiled,
+  :mod:`ocp.direct.compiled`) and the rest (the
   linear algebra of the KKT systems and IPOPT's own work), beside the limit estimated from the
   operation count (:func:`iteration_limit`); baseline: the same transcription written naively with ``casadi.Opti`` (one
   symbolic variable per node, the dynamics expanded per point, the terrain through
@@ -17,7 +18,7 @@ baseline measured in the same run:
 * ``defect``: the a posteriori defect of the N = 100 solution (RK4 through every interval at
   DEFECT_SUBSTEPS and half as many substeps, :func:`ocp.direct.postprocess.a_posteriori_defect`),
   its first call (building its functions) and repeats, compiled where it can be
-  (:mod:`ocp.direct.defect_kernel`) and in its MX form; baseline: :func:`plain_rk4_defect`, the
+  (:mod:`ocp.direct.compiled`) and in its MX form; baseline: :func:`plain_rk4_defect`, the
   same RK4 as a plain Python loop of mapped dynamics calls;
 * ``scaling_N``: solve time and IPOPT iterations for N = 50 ... 800 (construction included), the
   naive Opti baseline beside it up to ``OPTI_MAX_N``;
@@ -149,7 +150,7 @@ def plain_rk4_defect(P, s, K):
 
 def _defect_bench(P, s, repeats):
     """The engine's defect of ``s`` (first call, then repeats; compiled where it can be, see
-    :mod:`ocp.direct.defect_kernel`), its MX form, and :func:`plain_rk4_defect` as the baseline."""
+    :mod:`ocp.direct.compiled`), its MX form, and :func:`plain_rk4_defect` as the baseline."""
     blk = P.layout.unpack(s.w)
     X = P.origin[:, None] + P.L_s * blk["X"]
     chi, _ = P._controls(blk)
@@ -161,11 +162,11 @@ def _defect_bench(P, s, repeats):
     defect(*args)
     first = time.perf_counter() - t0
     med, times, (d, err) = _median_time(lambda: defect(*args), repeats)
-    saved, postprocess.COMPILED_DEFECT = postprocess.COMPILED_DEFECT, False
+    saved, postprocess.COMPILED = postprocess.COMPILED, False
     try:
         mx_med, mx_times, (d1, _) = _median_time(lambda: defect(*args), repeats)
     finally:
-        postprocess.COMPILED_DEFECT = saved
+        postprocess.COMPILED = saved
     b_med, b_times, (d0, err0) = _median_time(lambda: plain_rk4_defect(P, s, P.case.K), max(1, repeats // 2))
     return {"N": P.N, "substeps": [DEFECT_SUBSTEPS, DEFECT_SUBSTEPS // 2], "first_call_s": first,
             "compiled": P.points.cache.get("defect_kernel") is not None,
@@ -210,7 +211,8 @@ def _split(P, sol, total_s):
     it = max(sol.iterations, 1)
     calls = {k[len("t_wall_nlp_"):]: 1e3 * v / max(st.get("n_call_nlp_" + k[len("t_wall_nlp_"):], 0), 1)
              for k, v in st.items() if k.startswith("t_wall_nlp_") and st.get("n_call_nlp_" + k[len("t_wall_nlp_"):])}
-    return {"callback_ms": calls, "build_s": P.build_time, "ipopt_s": sol.solve_time,
+    compiled = P.points.derivative_functions()[0] is not P.points.dq
+    return {"callback_ms": calls, "compiled_point_functions": compiled, "build_s": P.build_time, "ipopt_s": sol.solve_time,
             "post_s": total_s - P.build_time - sol.solve_time,
             "ms_per_iteration": 1e3 * sol.solve_time / it, "functions_ms_per_iteration": 1e3 * fun / it,
             "linear_algebra_ms_per_iteration": 1e3 * (sol.solve_time - fun) / it,
@@ -235,7 +237,8 @@ def run_bench(out_dir, quick=False):
         return P, s
     med, times, (P, s) = _median_time(cold, repeats)
     splits = [_split(*r) for r in runs]
-    split = {k: (statistics.median(sp[k] for sp in splits) if k not in ("limit", "callback_ms") else splits[-1][k])
+    split = {k: (statistics.median(sp[k] for sp in splits) if k not in ("limit", "callback_ms", "compiled_point_functions")
+                 else splits[-1][k])
              for k in splits[-1]}
     split["callback_ms"] = {k: statistics.median(sp["callback_ms"].get(k, 0.0) for sp in splits)
                             for k in splits[-1]["callback_ms"]}
@@ -310,7 +313,8 @@ def bench_markdown(b):
          f"{sp['functions_ms_per_iteration']:.2f} |",
          f"| the rest: KKT linear algebra (MUMPS) and IPOPT's own work | {sp['linear_algebra_ms_per_iteration']:.2f} |",
          "| one call of each callback (ms): " + ", ".join(f"{k} {v:.3f}" for k, v in sorted(sp["callback_ms"].items()))
-         + " | |",
+         + ("; grad_f, jac_g, hess_l on the compiled point functions" if sp["compiled_point_functions"]
+            else "; all in CasADi (no compiler or TFCHECK_COMPILED=0)") + " | |",
          f"| limit from the operation count ({sp['limit']['function_operations']} function and "
          f"{sp['limit']['kkt_operations']} factorization operations at {sp['limit']['ns_per_operation']} ns) | "
          f"{sp['limit_ms_per_iteration']:.2f} |", "",
@@ -322,7 +326,7 @@ def bench_markdown(b):
          f"{', compiled' if df['compiled'] else ' (no compiler: MX form)'} | "
          f"{1e3 * df['median_s']:.1f} ms (first call, building or loading its functions: {1e3 * df['first_call_s']:.1f} ms) | "
          f"{1e3 * df['baseline']['median_s']:.1f} ms |",
-         f"| the same in CasADi's MX virtual machine (TFCHECK_COMPILED_DEFECT=0) | {1e3 * df['mx_median_s']:.1f} ms | |",
+         f"| the same in CasADi's MX virtual machine (TFCHECK_COMPILED=0) | {1e3 * df['mx_median_s']:.1f} ms | |",
          f"| largest defect; RK4 error estimate; largest difference from the baseline | {df['defect_max']:.3g}; "
          f"{df['integration_error']:.2g}; {df['max_abs_difference_from_baseline']:.2g} | |", "",
          "## Solve time against N (degree 3, straight-line start, construction included)", "",

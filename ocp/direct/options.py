@@ -27,9 +27,9 @@ REDUCED_HESSIAN_MAX_VARIABLES = 1200  # the second-order check runs on the fines
 SPEED_AT_BOUND_REL = 1e-6  # "V = vmax held": max (vmax - V) / vmax along the solution below this
 DEFECT_SUBSTEPS = 32  # RK4 substeps per interval for the a posteriori defect; the RK4 error
 #   estimate (the 16- vs 32-step difference / 15) is reported beside it and must be far smaller
-COMPILED_DEFECT = os.environ.get("TFCHECK_COMPILED_DEFECT", "1") != "0"  # the a posteriori defect's RK4
-#   in C where a compiler is found (ocp.direct.defect_kernel; bitwise the MX form's numbers);
-#   TFCHECK_COMPILED_DEFECT=0 runs the MX form only
+COMPILED = os.environ.get("TFCHECK_COMPILED", "1") != "0"  # the a posteriori defect's RK4 and the
+#   derivative callbacks' point functions in C where a compiler is found and the case allows
+#   (ocp.direct.compiled; bitwise the CasADi forms' numbers); TFCHECK_COMPILED=0: CasADi only
 BEND_AMOUNTS = (0.15, 0.3, 0.5)  # multi-start: paths bent to each side by these fractions of |d|
 SKEW_PEAKS = (0.3, 0.7)  # ... and bent by the largest amount with the bulge's peak at these
 #   fractions of the way (two-hills has a third minimum that only a skewed start finds)

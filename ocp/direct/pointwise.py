@@ -27,6 +27,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import model
+from . import compiled
+from .options import COMPILED
 from ..terrain import CELL_WIDTH, cell_polynomial
 
 
@@ -51,9 +53,11 @@ class PointModel:
     Physical (post-processing): ``dynamics(x, y, chi, V, K, *rows) -> (xy_dot (2), L)``, the
     same velocity alone ``velocity(x, y, chi, V, *rows) -> xy_dot`` and
     ``diagnostics(x, y, chi, V, K, lambda_x, lambda_y, *rows) -> (H, H_chi, S, H_chichi)``
-    (Eqs. 19, 21, 27, 30). Scaled (the NLP): ``q(z, tf_s, K, Vfix, *rows)`` (3,), ``dq`` with
-    the same inputs giving q and its Jacobian (3, nz + 1) in v = (z, tf_s), and ``hq(..., mu)``,
-    the upper triangle of the Hessian of mu . q in v (the entries :attr:`triu`, row-major).
+    (Eqs. 19, 21, 27, 30). Scaled (the NLP): ``q(z, tf_s, K, Vfix, *rows, scaling)`` (3,), ``dq``
+    with the same inputs giving q and its Jacobian (3, nz + 1) in v = (z, tf_s), and
+    ``hq(z, tf_s, K, Vfix, *rows, mu, scaling)``, the upper triangle of the Hessian of mu . q in v
+    (the entries :attr:`triu`, row-major); ``scaling`` is :attr:`scaling` (origin x, origin y,
+    L_s, tf_scale, vmax: x = origin + L_s X, tf = tf_scale tf_s, V = vmax Vfix).
     ``rows`` are the cell rows of the spline surfaces (F, then M if separate; none for closed
     forms), from :meth:`rows`."""
 
@@ -81,25 +85,41 @@ class PointModel:
             [H, ca.jacobian(H, chi),  # Eq. (21): 0 on an extremal
              model.switching_function(lx, ly, Fx, Fy, chi),  # Eq. (27)
              model.h_chichi(lx, ly, Fx, Fy, chi, V)])  # Eqs. (30)-(31): Legendre-Clebsch
-        nz = 4 if self.speed_control else 3
-        z, tfv, Vfix = ca.SX.sym("z", nz), ca.SX.sym("tf_s"), ca.SX.sym("Vfix")
+        self.nz, self.nrows = 4 if self.speed_control else 3, len(rows)
+        self.cache = {}  # functions derived from these (the defect's RK4 per N and substeps), kept
+        self.triu = np.triu_indices(self.nz + 1)
+        sc = ca.SX.sym("scaling", 5)  # origin x, origin y, L_s, tf_scale, vmax: inputs, not constants,
+        #   so the functions' code is the same for every case of a kind (ocp.direct.compiled)
+        self.q, self.dq, self.hq = self._scaled(K, rows, (sc[0], sc[1]), sc[2], sc[3], sc[4], sc)
+        self.scaling = ca.DM([origin[0], origin[1], L_s, tf_scale, case.vmax])
+
+    def _scaled(self, K, rows, origin, L_s, tf_scale, vmax, sc):
+        """The scaled point functions q, dq, hq (class docstring) of the scaling symbols, which
+        ``sc`` holds as their last input."""
+        z, tfv, Vfix = ca.SX.sym("z", self.nz), ca.SX.sym("tf_s"), ca.SX.sym("Vfix")
         vel, Lz = self.dynamics(origin[0] + L_s * z[0], origin[1] + L_s * z[1], z[2],
-                                (z[3] if self.speed_control else Vfix) * case.vmax, K, *rows)
+                                (z[3] if self.speed_control else Vfix) * vmax, K, *rows)
         tf = tfv * tf_scale
         q = ca.vertcat(tf * vel / L_s, tf * Lz)
         ins = [z, tfv, K, Vfix] + rows
         v_all = ca.vertcat(z, tfv)
         mu = ca.SX.sym("mu", 3)
         Hq = ca.hessian(ca.dot(mu, q), v_all)[0]
-        self.nz, self.nrows = nz, len(rows)
-        self.cache = {}  # functions derived from these (the defect's RK4 per N and substeps), kept
-        self.triu = np.triu_indices(nz + 1)
-        self.q = ca.Function("q", ins, [q])
         # q and its Jacobian from one SX function: IPOPT's gradient and Jacobian callbacks return
         # f and g beside their derivatives, and the Jacobian's graph already holds q (360
         # instructions against 133 + 353 for two functions; the same values bitwise)
-        self.dq = ca.Function("dq", ins, [q, ca.densify(ca.jacobian(q, v_all))])
-        self.hq = ca.Function("hq", ins + [mu], [ca.densify(ca.vertcat(*[Hq[i, j] for i, j in zip(*self.triu)]))])
+        return (ca.Function("q", ins + [sc], [q]),
+                ca.Function("dq", ins + [sc], [q, ca.densify(ca.jacobian(q, v_all))]),
+                ca.Function("hq", ins + [mu, sc], [ca.densify(ca.vertcat(*[Hq[i, j] for i, j in zip(*self.triu)]))]))
+
+    def derivative_functions(self):
+        """(dq, hq) for IPOPT's derivative callbacks: compiled
+        (:func:`ocp.direct.compiled.point_functions`) where a compiler and the case allow, else
+        the SX functions (the same numbers)."""
+        if "derivatives" not in self.cache:
+            got = compiled.point_functions(self) if COMPILED else None
+            self.cache["derivatives"] = (self.dq, self.hq) if got is None else got
+        return self.cache["derivatives"]
 
     def rows(self, X, Y):
         """The cell rows (CELL_WIDTH, n) of the points at physical X, Y (MX rows (1, n))."""
@@ -149,13 +169,14 @@ class PointwiseNLP:
         Gd, Ed, cd = sparse_dm(G), sparse_dm(E), ca.DM(np.reshape(c, (1, -1)))
         def f_g(q):  # f = c . q_L, g = G w + E vec(q_v)
             return ca.mtimes(cd, q[2, :].T), ca.mtimes(Gd, W) + ca.mtimes(Ed, ca.vec(q[0:2, :]))
-        f, g = f_g(pm.q.map(P)(*args))
+        f, g = f_g(pm.q.map(P)(*args, pm.scaling))
+        dq_fun, hq_fun = pm.derivative_functions()
         self.nlp = {"x": W, "p": p, "f": f, "g": g}
         # columns of each point's v = (z, tf_s); entry (r, k) of its dq block sits at
         # 3 (nz + 1) point + 3 k + r in vec(dq) (column-major)
         cols = np.concatenate([var_index, np.full((P, 1), tf_index)], axis=1)
         base = 3 * (nz + 1) * np.arange(P)[:, None] + 3 * np.arange(nz + 1)[None, :]
-        q1, dq = pm.dq.map(P)(*args)
+        q1, dq = dq_fun.map(P)(*args, pm.scaling)
         f1, g1 = f_g(q1)  # the same f and g, from the Jacobian's own evaluation of q
         dq = ca.vec(dq)
         r = np.concatenate([np.repeat(2 * np.arange(P)[:, None], nz + 1, 1),
@@ -169,7 +190,7 @@ class PointwiseNLP:
         grad_f = ca.densify(ca.mtimes(sparse_dm(A_grad), dq[(base + 2).ravel().tolist()]))  # IPOPT wants it dense
         # Hessian: point weights mu = ((E^T lam_g) of the point's two rows, lam_f c_point)
         mu = ca.vertcat(ca.reshape(ca.mtimes(Ed.T, lam_g), 2, P), lam_f * cd)
-        hq = ca.vec(pm.hq.map(P)(*(args + [mu])))
+        hq = ca.vec(hq_fun.map(P)(*args, mu, pm.scaling))
         iu, ju = pm.triu
         lo = np.minimum(cols[:, iu], cols[:, ju]).ravel()
         hi = np.maximum(cols[:, iu], cols[:, ju]).ravel()

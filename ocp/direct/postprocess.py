@@ -10,8 +10,8 @@ import math
 import casadi as ca
 import numpy as np
 
-from . import defect_kernel
-from .options import COMPILED_DEFECT, DEFECT_SUBSTEPS
+from . import compiled as compiled_code
+from .options import COMPILED, DEFECT_SUBSTEPS
 from .result import DirectSolution
 
 
@@ -115,14 +115,14 @@ def _rk4_intervals(prob, m, z0, chi_c, V_c, dt):
     (2, N) over duration dt, with the control polynomial through each interval's q control
     values ``chi_c``, ``V_c`` (q, N) (Scheme.control_weights): the controls at each substep's
     start, middle and end are computed here and fed to :func:`rk4_step` repeated by
-    ``mapaccum``, or to its compiled form (:mod:`ocp.direct.defect_kernel`, the same operations:
+    ``mapaccum``, or to its compiled form (:mod:`ocp.direct.compiled`, the same operations:
     11.5 -> 2 ms at N = 100) where a C compiler and the case allow."""
     Wc = prob.tr.control_weights(np.linspace(0.0, 1.0, 2 * m + 1))  # ends and midpoints, (2m+1, q)
     stages = lambda u: np.hstack([np.stack([Wc[2 * j] @ u, Wc[2 * j + 1] @ u, Wc[2 * j + 2] @ u])  # noqa: E731
                                   for j in range(m)])  # (3, m N): substep j in columns j N ... j N + N - 1
     chi3, V3 = stages(chi_c), stages(V_c)
-    compiled = defect_kernel.kernel(prob.points) if COMPILED_DEFECT else None
-    if compiled is not None:  # the same operations in C (ocp.direct.defect_kernel): bitwise the same
+    compiled = compiled_code.kernel(prob.points) if COMPILED else None
+    if compiled is not None:  # the same operations in C (ocp.direct.compiled): bitwise the same
         return compiled(z0, chi3, V3, dt / m)
     z = np.asarray(rk4_step(prob, m)(z0, chi3, V3, dt / m))
     return z[:, -prob.N:]
