@@ -130,15 +130,18 @@ class Surface:
         evaluation, and the 20 column gathers this replaced spent most of their time copying
         the 1.5 MB table of a 101 x 101 lattice (measured at 300 points: 90 -> 36 us for the
         whole lookup)."""
-        bx, by, _ = self.cell_table()
         n = X.size2()
-        reader = self._cell_readers.get(n)
-        if reader is None:  # the interpolant built once (it copies the table), mapped per n
-            if None not in self._cell_readers:
-                self._cell_readers[None] = cell_reader(self.cell_table()[2], self.label)
-            reader = self._cell_readers[n] = self._cell_readers[None].map(n)
-        cell = _axis_cell(bx, X) * (len(by) - 1) + _axis_cell(by, Y)
-        return reader(cell)
+        if n not in self._cell_readers:  # built once per surface and number of points (the index
+            #   function took 2 ms to build under load, more than a whole lookup), then called
+            bx, by, rows = self.cell_table()
+            if None not in self._cell_readers:  # the interpolant built once (it copies the table)
+                self._cell_readers[None] = cell_reader(rows, self.label)
+            Xs, Ys = ca.MX.sym("X", 1, n), ca.MX.sym("Y", 1, n)
+            index = ca.Function(f"cell_index_{self.label}_{n}", [Xs, Ys],
+                                [_axis_cell(bx, Xs) * (len(by) - 1) + _axis_cell(by, Ys)])
+            self._cell_readers[n] = (index, self._cell_readers[None].map(n))
+        index, reader = self._cell_readers[n]
+        return reader(index(X, Y))
 
     # ---------------------------------------------------------------- numbers
     def jet(self, x, y):
