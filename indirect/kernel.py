@@ -29,19 +29,15 @@ chi in radians, chi = 0 toward +x, a positive chi turns toward -y (Eq. 12). Even
 miss distance are those of :mod:`indirect.trajectory`.
 """
 import ctypes
-import hashlib
 import math
 import os
-import platform
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from ocp import model, paper
+from ocp import cbuild, model, paper
+from ocp.cbuild import NATIVE_FLAG, CompilerNotFoundError  # noqa: F401 -- the error is part of this module's API
 from ocp.options import check_choice
 from ocp.terrain import SPLINE_DEGREE
 
@@ -69,15 +65,15 @@ PATH_ROWS_MAX = 1 << 21  # rows of one path buffer (a larger fan runs in several
 # a portable build (measured: identical paths; ~30 % faster fans). A library built with
 # -march=native runs only on CPUs like the one that built it, so the cache key includes the CPU.
 COMPILE_FLAGS = ("-O3", "-std=c99", "-ffp-contract=off", "-fPIC", "-shared", "-pthread")
-NATIVE_FLAG = "-march=native"  # dropped if the compiler rejects it
+# NATIVE_FLAG (ocp.cbuild): -march=native, dropped if the compiler rejects it
+KERNEL_WHAT = "the compiled Euler kernel"
+KERNEL_WITHOUT = "indirect.reference (scipy) works without one"
 
 _REASONS = {0: "", 1: "the state or its rate became non-finite",
             2: "the adaptive step size underflowed", 3: "the step budget was exhausted"}
 _KERNEL_C = Path(__file__).with_name("kernel.c")
 
 
-class CompilerNotFoundError(RuntimeError):
-    """No C compiler: the compiled kernel cannot be built (``indirect.reference`` still works)."""
 
 
 # ------------------------------------------------------------------ ctypes mirrors of kernel.c
@@ -190,64 +186,18 @@ def generate_source(case, heading_rate="exact"):
 
 
 def find_compiler():
-    """The C compiler command: ``$CC`` if set, else ``gcc`` or ``cc`` on PATH; raises
+    """The C compiler command (:func:`ocp.cbuild.find_compiler`); raises
     :class:`CompilerNotFoundError` naming what is missing."""
-    cand = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
-    for c in cand:
-        path = shutil.which(c)
-        if path:
-            return path
-    raise CompilerNotFoundError(
-        f"the compiled Euler kernel needs a C compiler, but none of {', '.join(cand)} is on PATH "
-        "(install gcc or set CC); indirect.reference (scipy) works without one")
-
-
-def cache_dir():
-    """Where compiled kernels are kept: ``$TFCHECK_CACHE`` or ``~/.cache/tfcheck``."""
-    d = os.environ.get("TFCHECK_CACHE")
-    return Path(d) if d else Path.home() / ".cache" / "tfcheck"
-
-
-def _cpu_signature():
-    """What a -march=native build depends on: the machine type and the CPU's model and flags."""
-    sig = platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith(("model name", "flags", "Features", "CPU part")):
-                    sig += line
-                if line.strip() == "":
-                    break  # the first processor is enough
-    except OSError:
-        sig += platform.processor()
-    return sig
+    return cbuild.find_compiler(KERNEL_WHAT, KERNEL_WITHOUT)
 
 
 def build_library(source):
-    """Path of the shared library compiled from ``source`` (cached under :func:`cache_dir` by the
-    SHA-256 of the source, the flags and the CPU; built in a temporary directory and renamed
-    into place, so parallel builders never clash). Raises :class:`CompilerNotFoundError`, or
-    RuntimeError with the compiler's output if compilation fails."""
-    flags = (*COMPILE_FLAGS, NATIVE_FLAG)
-    key = hashlib.sha256("\0".join([source, *flags, _cpu_signature()]).encode()).hexdigest()[:24]
-    d = cache_dir()
-    lib = d / f"kernel-{key}.so"
-    if lib.is_file():
-        return lib
-    cc = find_compiler()
-    d.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=d, prefix=".build-") as tmp:
-        src = Path(tmp) / f"kernel-{key}.c"
-        src.write_text(source)
-        out = Path(tmp) / "kernel.so"
-        for fl in (flags, COMPILE_FLAGS):
-            res = subprocess.run([cc, *fl, "-o", str(out), str(src), "-lm"], capture_output=True, text=True)
-            if res.returncode == 0:
-                break
-        else:
-            raise RuntimeError(f"compiling the Euler kernel failed ({cc}):\n{res.stderr[-4000:]}")
-        os.replace(out, lib)
-    return lib
+    """Path of the shared library compiled from ``source`` with :data:`COMPILE_FLAGS` and
+    :data:`NATIVE_FLAG` (without it if the compiler rejects it), cached by
+    :func:`ocp.cbuild.build_library`. Raises :class:`CompilerNotFoundError`, or RuntimeError with
+    the compiler's output if compilation fails."""
+    return cbuild.build_library(source, (*COMPILE_FLAGS, NATIVE_FLAG), "kernel", COMPILE_FLAGS,
+                                KERNEL_WHAT, KERNEL_WITHOUT)
 
 
 # ------------------------------------------------------------------ the kernel

@@ -29,16 +29,12 @@ the same numbers, slower.
 """
 import ctypes
 import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 import threading
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from ..cbuild import CompilerNotFoundError, build_library
 from ..terrain import CELL_WIDTH
 
 COMPILE_FLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fPIC", "-shared")  # no FMA contraction:
@@ -106,12 +102,6 @@ int tf_rk4(casadi_int N, casadi_int m, const casadi_real* z0, const casadi_real*
 """
 
 
-def cache_dir():
-    """Where compiled libraries are kept: ``$TFCHECK_CACHE`` or ``~/.cache/tfcheck``."""
-    d = os.environ.get("TFCHECK_CACHE")
-    return Path(d) if d else Path.home() / ".cache" / "tfcheck"
-
-
 def _covered(points):
     """Whether the model's code is shared by every case of its kind: spline terrain and masking
     (their values are data), no wind and no closed-form surface (expressions are code)."""
@@ -132,31 +122,14 @@ def _source(points):
     return head + cg.dump() + _DRIVER_C
 
 
-def _build(source):
-    """Path of the shared library of ``source`` (cached by the SHA-256 of source and flags; built
-    in a temporary directory and renamed into place, so parallel builders never clash), or None
-    without a compiler or when compilation fails."""
-    key = hashlib.sha256("\0".join([source, *COMPILE_FLAGS]).encode()).hexdigest()[:24]
-    d = cache_dir()
-    lib = d / f"defect-{key}.so"
-    if lib.is_file():
-        return lib
-    cands = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
-    cc = next((p for p in map(shutil.which, cands) if p), None)
-    if cc is None:
-        return None
+def _build(source, prefix):
+    """Path of the shared library of ``source`` (:func:`ocp.cbuild.build_library`: cached by the
+    SHA-256 of source and flags, built in a temporary directory and renamed into place), or None
+    without a compiler or when compilation fails (the CasADi forms then run)."""
     try:
-        d.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=d, prefix=".build-") as tmp:
-            src, out = Path(tmp) / "defect.c", Path(tmp) / "defect.so"
-            src.write_text(source)
-            res = subprocess.run([cc, *COMPILE_FLAGS, "-o", str(out), str(src), "-lm"], capture_output=True, text=True)
-            if res.returncode != 0:
-                return None
-            os.replace(out, lib)
-    except OSError:
+        return build_library(source, COMPILE_FLAGS, prefix, what="the direct engine's compiled code")
+    except (CompilerNotFoundError, RuntimeError, OSError):
         return None
-    return lib
 
 
 _LIBS = {}  # source hash -> what was loaded from its library (or None: not buildable), per process
@@ -176,7 +149,7 @@ def kernel(points):
         key = hashlib.sha256(src.encode()).hexdigest()
         with _LOCK:
             if key not in _LIBS:
-                lib = _build(src)
+                lib = _build(src, "defect")
                 f = None
                 if lib is not None:
                     f = ctypes.CDLL(str(lib)).tf_rk4
@@ -223,7 +196,7 @@ def point_functions(points):
     key = hashlib.sha256(src.encode()).hexdigest()
     with _LOCK:
         if key not in _LIBS:
-            lib = _build(src)
+            lib = _build(src, "points")
             _LIBS[key] = None if lib is None else tuple(ca.external(f.name(), str(lib)) for f in (dq, hq))
         _LIBS[seen] = _LIBS[key]
         return _LIBS[key]

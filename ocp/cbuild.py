@@ -1,0 +1,84 @@
+"""Compiling generated C into cached shared libraries, for both engines' compiled code (the
+indirect engine's Euler kernel, :mod:`indirect.kernel`; the direct engine's defect and point
+functions, :mod:`ocp.direct.compiled`).
+
+:func:`build_library` keys a library by the SHA-256 of its source, its flags and (for a build
+with ``-march=native``) the CPU, keeps it under :func:`cache_dir`, and builds it in a temporary
+directory renamed into place, so parallel builders (sweep workers, threads) never clash and a
+half-written library is never loaded. The compiler is ``$CC``, else ``gcc`` or ``cc`` on PATH.
+"""
+import hashlib
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+NATIVE_FLAG = "-march=native"  # a build with it also depends on the CPU (part of the cache key)
+
+
+class CompilerNotFoundError(RuntimeError):
+    """No C compiler: ``$CC`` unset and neither gcc nor cc on PATH (or ``$CC`` not found)."""
+
+
+def find_compiler(what="the compiled code", without=""):
+    """The C compiler command: ``$CC`` if set, else ``gcc`` or ``cc`` on PATH; raises
+    :class:`CompilerNotFoundError` naming what is missing, ``what`` needed it and (``without``)
+    what works without one."""
+    cand = [os.environ["CC"]] if os.environ.get("CC") else ["gcc", "cc"]
+    for c in cand:
+        path = shutil.which(c)
+        if path:
+            return path
+    raise CompilerNotFoundError(f"{what} needs a C compiler, but none of {', '.join(cand)} is on PATH "
+                                "(install gcc or set CC)" + (f"; {without}" if without else ""))
+
+
+def cache_dir():
+    """Where compiled libraries are kept: ``$TFCHECK_CACHE`` or ``~/.cache/tfcheck``."""
+    d = os.environ.get("TFCHECK_CACHE")
+    return Path(d) if d else Path.home() / ".cache" / "tfcheck"
+
+
+def _cpu_signature():
+    """What a -march=native build depends on: the machine type and the CPU's model and flags."""
+    sig = platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith(("model name", "flags", "Features", "CPU part")):
+                    sig += line
+                if line.strip() == "":
+                    break  # the first processor is enough
+    except OSError:
+        sig += platform.processor()
+    return sig
+
+
+def build_library(source, flags, prefix, fallback_flags=None, what="the compiled code", without=""):
+    """Path of the shared library compiled from ``source`` with ``flags`` (then, if that fails,
+    ``fallback_flags`` when given: e.g. without ``-march=native``), cached as
+    ``cache_dir()/prefix-<key>.so``. Raises :class:`CompilerNotFoundError`, or RuntimeError with
+    the compiler's output when every attempt fails."""
+    flags = tuple(flags)
+    parts = [source, *flags] + ([_cpu_signature()] if NATIVE_FLAG in flags else [])
+    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+    d = cache_dir()
+    lib = d / f"{prefix}-{key}.so"
+    if lib.is_file():
+        return lib
+    cc = find_compiler(what, without)
+    d.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=d, prefix=".build-") as tmp:
+        src = Path(tmp) / f"{prefix}-{key}.c"
+        src.write_text(source)
+        out = Path(tmp) / f"{prefix}.so"
+        for fl in [flags] + ([tuple(fallback_flags)] if fallback_flags is not None else []):
+            res = subprocess.run([cc, *fl, "-o", str(out), str(src), "-lm"], capture_output=True, text=True)
+            if res.returncode == 0:
+                break
+        else:
+            raise RuntimeError(f"compiling {what} failed ({cc}):\n{res.stderr[-4000:]}")
+        os.replace(out, lib)
+    return lib
