@@ -1,5 +1,6 @@
 """Atomic, deterministic result files: write to a temporary file beside the target, then rename."""
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -56,11 +57,26 @@ def write_bench(out_dir, stem, data, markdown):
     atomic_write_text(os.path.join(out_dir, f"{stem}.md"), markdown)
 
 
+_PLAIN = frozenset((float, int, bool))  # list items JSON writes as they are
+
+
 def _finite(obj):
-    import math
-    import numpy as np
+    """``obj`` as plain JSON data: dict keys as str, tuples and arrays as lists, NumPy scalars
+    as Python numbers, NaN and inf as None. A list of plain finite numbers (the bulk of a
+    result: ~140k path values in ``tfcheck run two-hills``) is returned as it is, checked in
+    bulk (its items' types, then one sum: NaN or inf in a list makes its sum NaN or inf; a
+    sum that overflows takes the item-by-item way), so the pass costs ~5 ms where the
+    item-by-item recursion cost 60-130 ms; the data, and so the bytes written, are the same."""
+    import numpy as np  # here, not at the top: the command line loads this module before NumPy
     if isinstance(obj, dict):
         return {str(k): _finite(v) for k, v in obj.items()}
+    if type(obj) is list and set(map(type, obj)) <= _PLAIN:
+        try:
+            if math.isfinite(sum(obj)):
+                return obj
+        except OverflowError:  # ints beyond the float range: item by item
+            pass
+        return [_finite(v) for v in obj]
     if isinstance(obj, (list, tuple)):
         return [_finite(v) for v in obj]
     if isinstance(obj, np.ndarray):

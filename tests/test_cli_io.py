@@ -4,10 +4,12 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from compare.check import check
 from conftest import ROOT
+from ocp.case import load_case
 from ocp.errors import CaseError
 from ocp.io import atomic_write_json
 
@@ -35,6 +37,70 @@ def test_json_is_sorted_and_finite(tmp_path):
     atomic_write_json(p, {"b": float("nan"), "a": [1.0, float("inf")]})
     assert p.read_text().index('"a"') < p.read_text().index('"b"')
     assert json.loads(p.read_text()) == {"a": [1.0, None], "b": None}
+
+
+def _finite_before(obj):
+    """ocp.io's pass before issue 10 (every item on its own), kept as the writer's reference."""
+    import math
+
+    import numpy as np
+    if isinstance(obj, dict):
+        return {str(k): _finite_before(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_before(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _finite_before(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def _bytes_before(obj, compact):
+    if compact:
+        return json.dumps(_finite_before(obj), sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
+    return json.dumps(_finite_before(obj), sort_keys=True, indent=1, allow_nan=False) + "\n"
+
+
+def _awkward():
+    """Everything the pass converts: NaN and inf in lists, arrays and scalars; NumPy scalars of
+    each kind inside lists and alone; tuples; non-str keys; bools and ints among floats; ints
+    beyond the float range; finite floats whose sum overflows; strings that spell NaN."""
+    import numpy as np
+    nan, inf = float("nan"), float("inf")
+    return {"plain": [0.1, 2.5, -3e-300, 1e300], "with_nan": [1.0, nan, 2.0], "with_inf": [inf, -inf],
+            "overflowing_sum": [1.7e308, 1.7e308], "mixed": [1, True, 2.5, None, "NaN"],
+            "big_int": [10 ** 400, 1.0], "ints": [1, 2, 3], "empty": [], "tuple": (1.0, nan, (2, inf)),
+            "np_scalars": [np.float64(0.1), np.float32(0.1), np.int64(7), np.bool_(True), np.float64(nan)],
+            "np_alone": np.float64(inf), "np_int": np.int32(-4), "np_bool": np.bool_(False),
+            "arr": np.array([0.5, nan, 1.5]), "arr2": np.array([[1.0, 2.0], [inf, 4.0]]), "iarr": np.arange(3),
+            "barr": np.array([True, False]), 3: "int key", 1.5: "float key", None: "None key", True: "bool key",
+            "nested": [[0.1, 0.2], [nan], [{"a": [1.0, inf]}]], "text": "NaN Infinity"}
+
+
+@pytest.mark.parametrize("compact", [True, False])
+def test_json_bytes_are_those_of_the_writer_before(compact):
+    """The bulk pass over lists of plain numbers writes exactly what the item-by-item pass wrote,
+    on every conversion it does (NaN/inf to null, NumPy scalars and arrays, tuples, keys)."""
+    from ocp.io import dumps_json
+    data = _awkward()
+    assert dumps_json(data, compact) == _bytes_before(data, compact)
+    out = json.loads(dumps_json(data, compact))
+    assert out["with_nan"] == [1.0, None, 2.0] and out["arr2"] == [[1.0, 2.0], [None, 4.0]]
+    assert out["np_scalars"] == [0.1, float(np.float32(0.1)), 7, True, None] and out["big_int"][0] == 10 ** 400
+
+
+@pytest.mark.slow  # a whole case: the result the writer is for
+def test_json_bytes_of_a_real_run_are_those_of_the_writer_before():
+    from compare.run import run_case
+    from ocp.io import dumps_json
+    result = run_case(load_case("two-hills"), report=False)
+    for compact in (True, False):
+        assert dumps_json(result, compact) == _bytes_before(result, compact)
 
 
 @pytest.mark.parametrize("args, needle", [
