@@ -2,7 +2,7 @@
 the starts that reached one minimum, refines each distinct minimum's mesh and checks its second
 order."""
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -72,45 +72,100 @@ class _Problems:
         return cache[key]
 
 
-def _in_parallel(fn, items):
-    """[fn(item) for item in items], on THREADS worker threads. Each task is independent (its
-    own solver: see _Problems) and the results come back in the order of ``items``, so the
-    outcome is the same as one thread's, bitwise (tested); CasADi releases the GIL while IPOPT
-    runs, so two threads solve two starts at once."""
-    if THREADS <= 1 or len(items) <= 1:
-        return [fn(x) for x in items]
-    with ThreadPoolExecutor(max_workers=min(THREADS, len(items))) as pool:
-        return list(pool.map(fn, items))
+class _Workers:
+    """The worker threads of one :func:`solve_direct` call (THREADS of them), shared by its two
+    stages; ``submit(fn, *args)`` returns a Future. With THREADS = 1 there are none: a task
+    runs when it is submitted, in the caller's thread. Each task is independent (its own
+    solver: see _Problems) and every result is collected in the order of the starts and minima,
+    never of completion, so the outcome is the same as one thread's, bitwise (tested); CasADi
+    releases the GIL while IPOPT runs, so two threads solve two NLPs at once."""
+
+    def __init__(self, threads):
+        self.pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="direct") if threads > 1 else None
+
+    def submit(self, fn, *args):
+        if self.pool is not None:
+            return self.pool.submit(fn, *args)
+        fut = Future()
+        try:
+            fut.set_result(fn(*args))
+        except Exception as exc:  # noqa: BLE001 -- handed to whoever waits, as the pool does
+            fut.set_exception(exc)
+        return fut
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, *exc):
+        if self.pool is not None:  # on an error, the queued tasks are dropped, the running ones finish
+            self.pool.shutdown(wait=True, cancel_futures=kind is not None)
+        return False
 
 
-def _refine(problems, sol, o):
-    """Mesh refinement from a converged solution: double N (or raise the degree by one), solve
-    from the previous level's path, until |dJ| / |J| < refine_tol. Returns the finest converged
-    solution, with the convergence table in ``mesh`` and ``refine_converged`` set, and the list
-    of converged levels (coarse to fine)."""
-    mesh = [_mesh_row(sol, None)]
-    cur, converged, levels = sol, False, [sol]
-    while True:
-        if o["refine_by"] == "intervals":
-            nd, nN = cur.degree, cur.intervals * 2
-            if nN > o["max_intervals"]:
-                break
-        else:
-            nd, nN = cur.degree + 1, cur.intervals
-            if nd > o["max_degree"]:
-                break
-        nxt = problems.get(nd, nN).solve(guess=cur)
-        mesh.append(_mesh_row(nxt, cur.J))
-        if not nxt.success:
-            break
-        prev, cur = cur, nxt
-        levels.append(cur)
-        if abs(cur.J - prev.J) <= o["refine_tol"] * abs(cur.J):
-            converged = True
-            break
-    cur.mesh, cur.refine_converged = mesh, converged
-    cur.guess = sol.guess
-    return cur, levels
+def _next_level(cur, o):
+    """(degree, intervals) of the level after ``cur`` (double N, or raise the degree by one),
+    or None beyond max_intervals / max_degree."""
+    if o["refine_by"] == "intervals":
+        return (cur.degree, cur.intervals * 2) if cur.intervals * 2 <= o["max_intervals"] else None
+    return (cur.degree + 1, cur.intervals) if cur.degree + 1 <= o["max_degree"] else None
+
+
+class _Refinement:
+    """The refinement of one distinct minimum, a level at a time: double N (or raise the degree
+    by one), solve from the previous level's path, until |dJ| / |J| < refine_tol; then the
+    second-order check (:func:`_second_order`). Each level is one task on the workers, and the
+    next is submitted when it finishes, so the workers take whichever minimum's level is ready
+    (the minima need 2 to 4 levels each, and one task a minimum left one thread finishing the
+    long ones alone). ``done`` (a Future) gives the finest converged solution, with the
+    convergence table in ``mesh``, ``refine_converged`` and ``reduced_hessian`` set."""
+
+    def __init__(self, sol, o, problems, workers):
+        self.first, self.o, self.problems, self.workers = sol, o, problems, workers
+        self.done = Future()
+        self.mesh, self.cur, self.levels, self.converged = [], sol, [sol], False
+
+    def start(self):
+        self._submit(self._begin)
+        return self.done
+
+    def _submit(self, step):
+        self.workers.submit(self._guarded, step)
+
+    def _guarded(self, step):
+        try:
+            step()
+        except Exception as exc:  # noqa: BLE001 -- raised to solve_direct's caller by done.result()
+            self.done.set_exception(exc)
+
+    def _begin(self):
+        self.mesh.append(_mesh_row(self.first, None))
+        if not self.o["refine"]:
+            self.first.mesh, self.first.refine_converged = self.mesh, None
+            return self._finish()
+        self._level()
+
+    def _level(self):
+        nxt = _next_level(self.cur, self.o)
+        if nxt is None:
+            return self._finish()
+        sol = self.problems.get(*nxt).solve(guess=self.cur)
+        self.mesh.append(_mesh_row(sol, self.cur.J))
+        if not sol.success:
+            return self._finish()
+        prev, self.cur = self.cur, sol
+        self.levels.append(sol)
+        if abs(sol.J - prev.J) <= self.o["refine_tol"] * abs(sol.J):
+            self.converged = True
+            return self._finish()
+        self._submit(self._level)
+
+    def _finish(self):
+        sol = self.cur
+        if self.o["refine"]:
+            sol.mesh, sol.refine_converged, sol.guess = self.mesh, self.converged, self.first.guess
+        if self.o["second_order"]:
+            sol.reduced_hessian = _second_order(self.problems, self.levels)
+        self.done.set_result(sol)
 
 
 def _second_order(problems, levels):
@@ -124,7 +179,13 @@ def _second_order(problems, levels):
                                         f"{REDUCED_HESSIAN_MAX_VARIABLES} variables"}
 
 
-def solve_direct(case, **options):
+def _more(more_guesses):
+    """The guesses of ``more_guesses`` (a Future, or a callable taking no argument) as a list."""
+    value = more_guesses.result() if isinstance(more_guesses, Future) else more_guesses()
+    return list(value)
+
+
+def solve_direct(case, *, more_guesses=None, **options):
     """Solve a case by a direct transcription from several starts; refine each distinct minimum.
 
     Options (unknown names raise ValueError listing these): ``collocation`` ("legendre",
@@ -142,6 +203,16 @@ def solve_direct(case, **options):
     (500), ``ipopt_tol`` (1e-11), ``ipopt_options`` (dict passed to IPOPT), ``verbose`` (False:
     IPOPT silent).
 
+    ``more_guesses`` (not an option: it is not stored in the result): starts that become known
+    while the first ones run -- a ``concurrent.futures.Future`` or a callable taking no
+    argument, giving a list of guesses as above. It is waited for (called) once the starts of
+    ``guesses`` are handed to the worker threads, which go on solving them meanwhile; its
+    starts are solved after those and their attempts follow in order, so the result is bitwise
+    that of ``guesses`` + more given at once. The harness passes the indirect engine's
+    extremals this way, its cold starts running while that engine searches
+    (:func:`compare.run.run_engines`). If it raises, the starts not yet running are dropped and
+    the exception propagates.
+
     Returns a :class:`DirectResult`; non-convergence is a status in it, never an exception.
     """
     check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
@@ -157,29 +228,25 @@ def solve_direct(case, **options):
                else list(o["guesses"]))
     if not guesses:
         raise ValueError("guesses must not be empty (None means the default multi-start)")
-    sols = _in_parallel(lambda g: problems.get(o["degree"], o["intervals"]).solve(guess=g), guesses)
-    attempts = [{"guess": s.guess, "status": s.status, "success": s.success, "J": s.J,
-                 "iterations": s.iterations, "solve_time": s.solve_time} for s in sols]
-    ok = [i for i, s in enumerate(sols) if s.success]
-    if not ok:
-        failed = sorted(sols, key=lambda s: (not np.isfinite(s.J), s.J))
-        for s in failed:
-            s.mesh = [_mesh_row(s, None)]
-        return DirectResult(False, -1, RESULT_MESSAGES[-1], failed, attempts, o, DirectTolerances.in_effect(o))
-    distinct, idx = _merge([sols[i] for i in ok], case)
-
-    def finish(sol):
-        """Refine one distinct minimum and check its second order (in the thread that built its
-        levels; a minimum that merges into another below has its check discarded)."""
-        if o["refine"]:
-            sol, levels = _refine(problems, sol, o)
-        else:
-            levels = [sol]
-            sol.mesh, sol.refine_converged = [_mesh_row(sol, None)], None
-        if o["second_order"]:
-            sol.reduced_hessian = _second_order(problems, levels)
-        return sol
-    finished = _in_parallel(finish, distinct)
+    with _Workers(THREADS) as workers:
+        solve = lambda g: problems.get(o["degree"], o["intervals"]).solve(guess=g)  # noqa: E731
+        started = [workers.submit(solve, g) for g in guesses]
+        if more_guesses is not None:  # waited for while the workers solve the first starts
+            later = _more(more_guesses)
+            guesses += later
+            started += [workers.submit(solve, g) for g in later]
+        sols = [f.result() for f in started]
+        attempts = [{"guess": s.guess, "status": s.status, "success": s.success, "J": s.J,
+                     "iterations": s.iterations, "solve_time": s.solve_time} for s in sols]
+        ok = [i for i, s in enumerate(sols) if s.success]
+        if not ok:
+            failed = sorted(sols, key=lambda s: (not np.isfinite(s.J), s.J))
+            for s in failed:
+                s.mesh = [_mesh_row(s, None)]
+            return DirectResult(False, -1, RESULT_MESSAGES[-1], failed, attempts, o, DirectTolerances.in_effect(o))
+        distinct, idx = _merge([sols[i] for i in ok], case)
+        refinements = [_Refinement(sol, o, problems, workers).start() for sol in distinct]
+        finished = [f.result() for f in refinements]
     if o["refine"]:
         distinct, idx2 = _merge(finished, case)  # two coarse minima may refine to one
         idx = [idx2[i] for i in idx]
