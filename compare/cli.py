@@ -131,20 +131,47 @@ PHASE_LABELS = {"indirect": "indirect engine", "direct": "direct engine", "judge
 class TerminalProgress:
     """``tfcheck run``'s progress on a terminal: each phase and, when it ends, its time, on
     ``stream`` (stderr). Silent when the stream is not a terminal (pipes, files, CI logs), so
-    that what a script captures is only the result lines."""
+    that what a script captures is only the result lines. Phases may overlap (both engines run
+    at once): the running ones share the last line, and a phase that ran beside another says
+    so when it ends (with the seconds of it that did, when that was only part of it)."""
 
     def __init__(self, stream):
         self.stream = stream
         self.active = bool(getattr(stream, "isatty", lambda: False)())
+        self.running, self.start, self.end, self.width = [], {}, {}, 0
+
+    def _line(self, text, end=""):
+        self.stream.write(("\r" if self.width else "") + text.ljust(self.width) + end)
+        self.width = 0 if end else len(text)
+
+    def _beside(self, phase, seconds, now):
+        """`` (beside the X)`` or `` (0.52 s of it beside the X)`` for the phases that overlapped it."""
+        parts = []
+        for other, t0 in self.start.items():
+            if other == phase:
+                continue
+            shared = min(now, self.end.get(other, now)) - max(self.start[phase], t0)
+            if shared > 0:
+                label = PHASE_LABELS.get(other, other)
+                parts.append(f"beside the {label}" if shared >= seconds - 0.01 else f"{shared:.2f} s of it beside the {label}")
+        return f" ({'; '.join(parts)})" if parts else ""
 
     def __call__(self, phase, seconds):
         if not self.active:
             return
-        label = PHASE_LABELS.get(phase, phase)
+        import time
+        now = time.monotonic()
         if seconds is None:
-            self.stream.write(f"  {label} ...")
+            self.start[phase] = now
+            self.running.append(phase)
         else:
-            self.stream.write(f"\r  {label}: {seconds:.2f} s\n")
+            if phase in self.running:  # (a time-limited run reports its engines only at their end)
+                self.running.remove(phase)
+            note = self._beside(phase, seconds, now) if phase in self.start else ""
+            self.end[phase] = now
+            self._line(f"  {PHASE_LABELS.get(phase, phase)}: {seconds:.2f} s{note}", end="\n")
+        if self.running:
+            self._line("  " + " + ".join(PHASE_LABELS.get(p, p) for p in self.running) + " ...")
         self.stream.flush()
 
 

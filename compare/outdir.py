@@ -36,13 +36,15 @@ def run_files(result):
 
 def check_out_dir(out_dir, case_name):
     """Raise CaseError (field ``--out``) if ``out_dir`` holds the run of a case other than
-    ``case_name`` (or a ``result.json`` that is not a tfcheck result)."""
+    ``case_name`` (or a ``result.json`` that is not a tfcheck result). Returns the files of an
+    earlier run of ``case_name`` there (:func:`previous_files`; read once: a result.json of
+    two-hills takes 30 ms to parse)."""
     old = _read(out_dir)
     if old is None:
-        return
+        return set()
     other = (old.get("case") or {}).get("name") if old else None
     if other == case_name:
-        return
+        return run_files(old)
     present = sorted(n for n in run_files(old) if (Path(out_dir) / n).exists()) if old else ["result.json"]
     what = f"the run of case {other!r}" if other else "a result.json that is not a tfcheck result"
     raise CaseError("--out", f"{str(out_dir)!r} holds {what} ({', '.join(present)}): give another folder, "

@@ -12,8 +12,12 @@ terrain map and the altitude along each extremal, :func:`compare.figure_base.fig
 that ``tfcheck report --from DIR`` redraws them without solving; ``figures`` lists the files
 drawn; ``closed_form`` is the closed-form answer of a shipped closed-form case (else null).
 """
+import importlib
+import sys
+import threading
 import time
 import traceback
+from concurrent.futures import Future
 from pathlib import Path
 
 from ocp.io import atomic_write_json
@@ -59,26 +63,49 @@ def run_direct(case, warm_paths=(), referee_path=None, **options):
     engine's multi-start guesses, from every indirect extremal path given and from the referee's
     geodesic if given; ``solutions`` are the distinct minima, ``warm_starts`` says, for each
     extremal, which solution the start on it converged to (``solution_index``; None if it did not
-    converge), ``referee_start`` the same for the geodesic."""
+    converge), ``referee_start`` the same for the geodesic. ``warm_paths`` is a list, or a
+    ``concurrent.futures.Future`` of one: the multi-start then runs while it is awaited, and the
+    warm starts (and the geodesic's) follow when it is done (``solve_direct``'s
+    ``more_guesses``; the same result, bitwise)."""
     from ocp.direct import multistart_guesses, solve_direct
     extra = [] if referee_path is None else [referee_path]
-    guesses = multistart_guesses(case) + list(warm_paths) + extra
-    res = solve_direct(case, guesses=guesses, **options)
+    multi, warm = multistart_guesses(case), []
+
+    def later():
+        warm.extend(warm_paths.result() if isinstance(warm_paths, Future) else warm_paths)
+        return warm + extra
+    res = solve_direct(case, guesses=multi, more_guesses=later, **options)
     out = res.to_json()
-    n_multi = len(guesses) - len(warm_paths) - len(extra)
+    n_multi = len(multi)
 
     def start(k):
         a = res.attempts[k]
         idx = a.get("solution") if res.success else None
         return {"solution_index": idx, "status": a["status"],
                 "success": bool(a["success"] and idx is not None), "J": a["J"]}
-    out["warm_starts"] = [{"extremal": i, **start(n_multi + i)} for i in range(len(warm_paths))]
+    out["warm_starts"] = [{"extremal": i, **start(n_multi + i)} for i in range(len(warm))]
     if extra:
-        out["referee_start"] = start(len(guesses) - 1)
+        out["referee_start"] = start(n_multi + len(warm))
     return out, res
 
 
-PHASES = ("indirect", "direct", "judge", "figures", "json")  # in the order run_case runs them
+def _warm_paths(section):
+    """Each extremal's path and costates (Eqs. 23-24), the direct engine's warm starts: with the
+    costates it starts IPOPT's multipliers warm too, and holds shallow minima it would slide off
+    cold."""
+    return [{**{k: e["path"][k] for k in ("t", "x", "y", "chi")}, "costates": e.get("costates")}
+            for e in section["extremals"]]
+
+
+PHASES = ("indirect", "direct", "judge", "figures", "json")  # in the order run_case starts them
+
+
+def _overlap():
+    """Whether both engines run at once: when the direct engine has worker threads
+    (:data:`ocp.direct.options.THREADS` > 1; TFCHECK_THREADS=1, as sweep workers set it, runs
+    them one after the other)."""
+    from ocp.direct import driver
+    return driver.THREADS > 1
 
 
 def run_engines(case, engines, heading_rate="exact", direct_options=None, indirect_options=None,
@@ -86,36 +113,123 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
     """The engines' JSON sections, ``{engine: section}``, and their timings. ``referee_path``: the
     global referee's geodesic, one more start of the direct engine. ``emit(engine, section,
     seconds)`` is called as each engine finishes (how a time-limited child reports what
-    finished); ``progress(engine, None)`` as each starts. An engine that raises is recorded as a
-    failed section, not raised."""
-    sections, timings, warm = {}, {}, []
+    finished; the indirect engine always finishes first); ``progress(engine, None)`` as each
+    starts. An engine that raises is recorded as a failed section, not raised.
+
+    With both engines and worker threads (:func:`_overlap`) they run at once: the direct
+    engine's cold multi-start starts with the indirect search (in a thread of its own: IPOPT
+    and the indirect kernel's C code run without the GIL), and its warm starts from the
+    extremals follow when the indirect engine is done. Then ``timings["indirect"]`` is the
+    indirect engine's wall time, ``timings["direct"]`` the direct engine's from the same start
+    to its own end, and ``timings["overlap"]`` the seconds both ran at once (0 when they ran one
+    after the other); the engines' wall time together is ``direct + indirect - overlap``."""
+    sections, timings = {}, {}
+    both = "indirect" in engines and "direct" in engines
+    if both and _overlap():
+        return _run_both(case, heading_rate, direct_options, indirect_options, referee_path, emit, progress)
+    warm = []
     if "indirect" in engines:
-        if progress:
-            progress("indirect", None)
-        t0 = time.perf_counter()
-        try:
-            sections["indirect"], _ = run_indirect(case, heading_rate, **(indirect_options or {}))
-            # each extremal's path and costates (Eqs. 23-24): with the costates the direct engine
-            # starts IPOPT's multipliers warm too, and holds shallow minima it would slide off cold
-            warm = [{**{k: e["path"][k] for k in ("t", "x", "y", "chi")}, "costates": e.get("costates")}
-                    for e in sections["indirect"]["extremals"]]
-        except Exception as exc:  # noqa: BLE001 -- recorded, not raised
-            sections["indirect"] = {"heading_rate": heading_rate, "extremals": [], **_engine_failure(exc)}
-        timings["indirect"] = time.perf_counter() - t0
+        sections["indirect"], timings["indirect"] = _timed_indirect(case, heading_rate, indirect_options, progress)
+        warm = _warm_paths(sections["indirect"])
         if emit:
             emit("indirect", sections["indirect"], timings["indirect"])
     if "direct" in engines:
         if progress:
             progress("direct", None)
-        t0 = time.perf_counter()
-        try:
-            sections["direct"], _ = run_direct(case, warm, referee_path, **(direct_options or {}))
-        except Exception as exc:  # noqa: BLE001
-            sections["direct"] = {"solutions": [], "warm_starts": [], **_engine_failure(exc)}
-        timings["direct"] = time.perf_counter() - t0
+        sections["direct"], timings["direct"] = _timed_direct(case, warm, referee_path, direct_options)
         if emit:
             emit("direct", sections["direct"], timings["direct"])
+    if both:
+        timings["overlap"] = 0.0
     return sections, timings
+
+
+def _timed_indirect(case, heading_rate, indirect_options, progress):
+    """(section, seconds) of the indirect engine; a failure is its section."""
+    if progress:
+        progress("indirect", None)
+    t0 = time.perf_counter()
+    try:
+        section, _ = run_indirect(case, heading_rate, **(indirect_options or {}))
+    except Exception as exc:  # noqa: BLE001 -- recorded, not raised
+        section = {"heading_rate": heading_rate, "extremals": [], **_engine_failure(exc)}
+    return section, time.perf_counter() - t0
+
+
+def _timed_direct(case, warm, referee_path, direct_options):
+    """(section, seconds) of the direct engine; a failure is its section."""
+    t0 = time.perf_counter()
+    try:
+        section, _ = run_direct(case, warm, referee_path, **(direct_options or {}))
+    except Exception as exc:  # noqa: BLE001
+        section = {"solutions": [], "warm_starts": [], **_engine_failure(exc)}
+    return section, time.perf_counter() - t0
+
+
+class _Interrupted(Exception):
+    """What the direct engine's thread gets instead of its warm starts when the run is
+    interrupted during the indirect engine (its queued starts are dropped, its section too)."""
+
+
+def _run_both(case, heading_rate, direct_options, indirect_options, referee_path, emit, progress):
+    """Both engines at once (see :func:`run_engines`): the direct engine in a thread, its warm
+    starts a Future that the indirect engine's end fulfils (with no paths if it failed)."""
+    warm, out = Future(), {}
+
+    def direct():
+        out["direct"] = _timed_direct(case, warm, referee_path, direct_options)
+        out["direct_end"] = time.perf_counter()
+    if progress:
+        progress("indirect", None)
+        progress("direct", None)
+    thread = threading.Thread(target=direct, name="direct engine", daemon=True)
+    t0 = time.perf_counter()
+    thread.start()
+    try:
+        section, t_ind = _timed_indirect(case, heading_rate, indirect_options, None)
+    except BaseException:  # Ctrl-C or SIGTERM: the direct engine stops waiting and ends, then re-raise
+        warm.set_exception(_Interrupted("the run was interrupted"))
+        thread.join()
+        raise
+    warm.set_result(_warm_paths(section))
+    if emit:
+        emit("indirect", section, t_ind)
+    thread.join()
+    sec_dir, t_dir = out["direct"]
+    if emit:
+        emit("direct", sec_dir, t_dir)
+    overlap = max(0.0, min(t0 + t_ind, out["direct_end"]) - t0)
+    return {"indirect": section, "direct": sec_dir}, {"indirect": t_ind, "direct": t_dir, "overlap": overlap}
+
+
+# What drawing the report imports first (matplotlib's Figure and Agg canvas: 0.24 s here, a tenth
+# of the whole check); _preload loads them in a thread while the engines run, which are mostly
+# compiled code without the GIL (IPOPT, the indirect kernel), instead of after them.
+FIGURE_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg")
+# ... and what each engine imports on first use (solve_indirect its kernel and conditions)
+ENGINE_MODULES = {"indirect": ("indirect.engine", "indirect.kernel", "indirect.conditions"),
+                  "direct": ("ocp.direct.driver",)}
+
+
+def _preload(modules, engines):
+    """Import ``modules`` in a background thread, once per process (not in a run that forks its
+    engines: a child must not inherit an import half done). The engines' own modules, which
+    they would import on first use, are imported first in this thread, so that no two threads
+    import at once (two threads each inside one of two modules importing each other is an
+    import deadlock). A failure is left to the import that needs the module, which reports it."""
+    if all(m in sys.modules for m in modules):
+        return
+    for e in engines:
+        for m in ENGINE_MODULES[e]:
+            importlib.import_module(m)
+
+    def load():
+        for m in modules:
+            try:
+                importlib.import_module(m)
+            except Exception:  # noqa: BLE001 -- the report's own import raises it where it matters
+                return
+    threading.Thread(target=load, name="preload", daemon=True).start()
 
 
 class _Phase:
@@ -157,13 +271,17 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     outside the time limit; ``referee_options`` see :func:`compare.referee.referee_options`),
     judged against the extremals into ``result["referee"]``. CaseError when agd/hfmpy are missing.
 
-    ``timings`` holds the seconds of each phase that ran (the engines, judge, figures).
-    ``progress(phase, seconds)``, if given, is called as each phase of :data:`PHASES` starts
-    (seconds None; not for the engines of a time-limited run, which run in a child) and ends."""
+    ``timings`` holds the seconds of each phase that ran (the engines, judge, figures); with
+    both engines also ``overlap``, the seconds they ran at once (:func:`run_engines`: the
+    direct engine's multi-start runs beside the indirect engine, so ``indirect`` and
+    ``direct`` share those seconds). ``progress(phase, seconds)``, if given, is called as each
+    phase of :data:`PHASES` starts (seconds None; not for the engines of a time-limited run,
+    which run in a child) and ends; the two engines' phases may overlap."""
     engines = check_engines(engines)
+    before = set()  # the files of an earlier run of this case in out_dir
     if out_dir is not None:
         from .outdir import check_out_dir
-        check_out_dir(out_dir, case.name)  # another case's run there: bad input, before any engine runs
+        before = check_out_dir(out_dir, case.name)  # another case's run there: bad input, before any engine runs
     result = RunResult({"schema_version": FORMAT_VERSION, "case": case.to_dict(), "provenance": provenance(),
                         "tolerances": tol.to_dict(), "status": "complete"})
     objects, geodesic = {}, None
@@ -181,6 +299,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
             geodesic = objects["referee"].guess
     args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
     if time_limit is None:
+        if out_dir is not None and report:
+            _preload(FIGURE_MODULES, engines)
         sections, timings = run_engines(*args, emit=progress and (lambda e, _, t: progress(e, t)),
                                         progress=progress)
     else:
@@ -209,10 +329,9 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     if out_dir is not None:
         from .figure_base import figure_data
         from .oracles import for_case
-        from .outdir import previous_files, remove_stale
+        from .outdir import remove_stale
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        before = previous_files(out_dir, case.name)
         result["figure_data"] = figure_data(case, result)
         result["closed_form"] = for_case(case)  # the report's closed-form check, kept for --from
         result["figures"] = {}

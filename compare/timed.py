@@ -35,9 +35,10 @@ def _child(conn, run_engines, args):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def emit(name, section, seconds):
-        conn.send((name, section, seconds))
+        conn.send(("engine", name, section, seconds))
     try:
-        run_engines(*args, emit=emit)
+        _, timings = run_engines(*args, emit=emit)
+        conn.send(("timings", timings))  # the engines' overlap besides their own seconds
     finally:
         conn.send(None)
         conn.close()
@@ -74,7 +75,10 @@ def run_engines_timed(run_engines, args, time_limit):
                     break
                 if msg is None:
                     break
-                name, section, seconds = msg
+                if msg[0] == "timings":
+                    timings.update(msg[1])
+                    continue
+                _, name, section, seconds = msg
                 sections[name], timings[name] = section, seconds
             elif not proc.is_alive() and not parent.poll():
                 break

@@ -323,6 +323,31 @@ def test_one_engine_run_summary_on_stdout(tmp_path):
     assert res["verdict"] is None and res["status"] == "complete"
 
 
+def test_overlapping_phases_share_the_line_and_say_so(monkeypatch):
+    """Both engines at once: the terminal shows them on one line while both run, then each one's
+    time, the indirect engine's as run beside the direct one, the direct engine's with the
+    seconds of it that the indirect engine shared (a fake clock: 0.5 s shared of 2.0)."""
+    import io
+    import time
+
+    from compare.cli import TerminalProgress
+    clock = iter([0.0, 0.0, 0.5, 2.0, 2.0, 2.1])
+    monkeypatch.setattr(time, "monotonic", lambda: next(clock))
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+    tty = Terminal()
+    show = TerminalProgress(tty)
+    for call in [("indirect", None), ("direct", None), ("indirect", 0.5), ("direct", 2.0), ("judge", None),
+                 ("judge", 0.1)]:
+        show(*call)
+    assert tty.getvalue().split("\n") == [
+        "  indirect engine ...\r  indirect engine + direct engine ...\r  indirect engine: 0.50 s (beside the direct engine)",
+        "  direct engine ...\r  direct engine: 2.00 s (0.50 s of it beside the indirect engine)",
+        "  judging ...\r  judging: 0.10 s", ""]
+
+
 def test_run_progress_names_each_phase_and_its_time_on_a_terminal_only(tmp_path):
     """run_case tells its progress callback each phase that runs, at its start (None) and end (its
     seconds, the same as result["timings"]); the CLI's TerminalProgress writes them only to a

@@ -328,8 +328,9 @@ def test_a_folder_with_another_cases_run_is_refused(tmp_path):
     d = _write_run(tmp_path / "run", fake_result(name="two-hills"))
     with pytest.raises(CaseError, match=r"--out.*holds the run of case 'two-hills' \(result\.json\)"):
         check_out_dir(d, "flat")
-    check_out_dir(d, "two-hills")  # the same case: reused, its stale files cleaned afterwards
-    check_out_dir(tmp_path / "empty", "flat")
+    # the same case: reused, the earlier run's files (read once) cleaned afterwards if stale
+    assert check_out_dir(d, "two-hills") == previous_files(d, "two-hills") == {"result.json"}
+    assert check_out_dir(tmp_path / "empty", "flat") == set()
     assert previous_files(d, "flat") == set()
     assert remove_stale(d, {"result.json", "gone.png"}, {"figures": {}}) == ["gone.png"]
 

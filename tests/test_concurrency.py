@@ -1,0 +1,142 @@
+"""The engines at once (compare.run.run_engines), the direct engine's late starts
+(solve_direct's ``more_guesses``) and the refinement a level at a time on the workers: each gives
+bitwise the result of running everything one after the other; failures stay results; an
+interrupt stops both engines."""
+import json
+import threading
+from concurrent.futures import Future
+
+import pytest
+
+import compare.run as run_mod
+from ocp.case import load_case
+from ocp.direct import driver, multistart_guesses
+
+CASE = "zermelo-shear"  # closed form, one minimum, 11 cold starts: the cheapest whole solve
+
+
+def _without_times(d):
+    """A JSON section without what a clock measures (solve_time, timings)."""
+    if isinstance(d, dict):
+        return {k: _without_times(v) for k, v in d.items() if k not in ("solve_time", "timings")}
+    if isinstance(d, list):
+        return [_without_times(v) for v in d]
+    return d
+
+
+def _json(obj):
+    return json.dumps(_without_times(obj), sort_keys=True)
+
+
+@pytest.fixture(scope="module")
+def case():
+    return load_case(CASE)
+
+
+@pytest.fixture(scope="module")
+def sequential(case):
+    """Both engines one after the other, on one direct thread (the reference)."""
+    mp = pytest.MonkeyPatch()
+    mp.setattr(driver, "THREADS", 1)
+    try:
+        sections, timings = run_mod.run_engines(case, ("indirect", "direct"))
+    finally:
+        mp.undo()
+    return sections, timings
+
+
+def test_engines_at_once_change_nothing(case, sequential, monkeypatch):
+    """With two direct threads the direct engine's multi-start runs beside the indirect engine
+    and its warm starts follow: every number of both sections (warm_starts included) is the
+    sequential run's; the timings say how long they overlapped."""
+    monkeypatch.setattr(driver, "THREADS", 2)
+    sections, timings = run_mod.run_engines(case, ("indirect", "direct"))
+    assert _json(sections) == _json(sequential[0])
+    assert sequential[1]["overlap"] == 0.0
+    assert 0.0 < timings["overlap"] <= min(timings["indirect"], timings["direct"])
+    assert len(sections["direct"]["warm_starts"]) == len(sections["indirect"]["extremals"]) >= 1
+
+
+def test_progress_and_emit_follow_each_engine(case, monkeypatch):
+    """Both engines are announced at their start; each is emitted (the time-limited child's
+    report) and its end told when it finishes, the indirect engine first."""
+    monkeypatch.setattr(driver, "THREADS", 2)
+    calls, emitted = [], []
+    run_mod.run_engines(case, ("indirect", "direct"), progress=lambda p, s: calls.append((p, s)),
+                        emit=lambda e, sec, s: emitted.append((e, s)))
+    assert [c for c in calls if c[1] is None] == [("indirect", None), ("direct", None)]
+    assert [e for e, _ in emitted] == ["indirect", "direct"]
+
+
+def test_an_indirect_failure_is_a_result_and_the_direct_engine_runs_cold(case, sequential, monkeypatch):
+    """The indirect engine raising while the direct engine runs beside it: its section records
+    the failure, and the direct engine finishes with its cold starts alone (no warm starts), the
+    same as the sequential run's cold starts."""
+    def boom(*a, **k):
+        raise RuntimeError("indirect exploded")
+    monkeypatch.setattr(driver, "THREADS", 2)
+    monkeypatch.setattr(run_mod, "run_indirect", boom)
+    sections, _ = run_mod.run_engines(case, ("indirect", "direct"))
+    assert sections["indirect"]["status"] == run_mod.ENGINE_RAISED and "indirect exploded" in sections["indirect"]["message"]
+    d = sections["direct"]
+    assert d["success"] and d["warm_starts"] == []
+    n_cold = len(multistart_guesses(case))
+    assert len(d["attempts"]) == n_cold
+    assert _json(d["attempts"]) == _json(sequential[0]["direct"]["attempts"][:n_cold])
+
+
+def test_an_interrupt_during_the_indirect_engine_stops_the_direct_one(case, monkeypatch):
+    """Ctrl-C (or SIGTERM, which the command line turns into it) in the indirect engine: the
+    direct engine's thread stops waiting for its warm starts and ends, and the interrupt
+    propagates; no thread is left running."""
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(driver, "THREADS", 2)
+    monkeypatch.setattr(run_mod, "run_indirect", interrupted)
+    before = threading.active_count()
+    with pytest.raises(KeyboardInterrupt):
+        run_mod.run_engines(case, ("indirect", "direct"))
+    assert threading.active_count() == before
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.parametrize("how", ["future", "callable"])
+def test_more_guesses_are_the_guesses_given_at_once(case, threads, how, monkeypatch):
+    """solve_direct(guesses=A, more_guesses=B) is bitwise solve_direct(guesses=A + B): the same
+    attempts in the same order, the same minima, refinement tables and second-order checks."""
+    monkeypatch.setattr(driver, "THREADS", threads)
+    cold = multistart_guesses(case)
+    first, later = cold[:4], cold[4:]
+    at_once = driver.solve_direct(case, guesses=cold, intervals=20)
+    if how == "future":
+        more = Future()
+        more.set_result(later)
+    else:
+        def more():
+            return later
+    split = driver.solve_direct(case, guesses=first, more_guesses=more, intervals=20)
+    assert _json(split.to_json()) == _json(at_once.to_json())
+    assert [a["guess"] for a in split.attempts] == [g["label"] for g in cold]
+
+
+def test_more_guesses_that_raise_propagate(case, monkeypatch):
+    monkeypatch.setattr(driver, "THREADS", 2)
+
+    def more():
+        raise ValueError("no more")
+    with pytest.raises(ValueError, match="no more"):
+        driver.solve_direct(case, guesses=multistart_guesses(case), more_guesses=more, intervals=20)
+
+
+@pytest.mark.parametrize("name", ["zermelo-shear", pytest.param("two-hills", marks=pytest.mark.slow)])
+def test_refinement_by_levels_on_threads_changes_nothing(name, monkeypatch):
+    """Refinement by degree and by intervals, a level a task on two threads, against one
+    thread: bitwise the same (two-hills: 4 minima of 2 to 4 levels each)."""
+    case = load_case(name)
+    out = []
+    for threads in (1, 2):
+        monkeypatch.setattr(driver, "THREADS", threads)
+        r = driver.solve_direct(case, intervals=10, refine_by="degree", max_degree=5, second_order=False)
+        out.append(_json(r.to_json()))
+    assert out[0] == out[1]
+    assert json.loads(out[0])["solutions"][0]["mesh"][-1]["degree"] > 3  # it did refine
