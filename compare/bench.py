@@ -8,10 +8,14 @@
   in the same run with the repeats interleaved (baseline, both, indirect, direct, baseline, ...)
   so that the machine's drift falls on all of them alike; targets (issue 10): at most 4x, 2x and
   3.5x;
-* the phase split of the whole check: a child that imports what a run needs (timed: "import"),
-  loads the case and calls :func:`compare.run.run_case` with a progress callback (indirect,
-  direct, judge, figures, JSON); "other" is the child's wall time less those phases (the
-  interpreter's start, the case's loading).
+* the phase split of the whole check: a child that imports what ``tfcheck run`` imports before
+  it runs anything (the command line, the case loader and the harness; timed: "import"), loads
+  the case ("case") and calls :func:`compare.run.run_case` with a progress callback (indirect,
+  direct, judge, figures, JSON). The two engines run at once (:func:`compare.run.run_engines`):
+  "overlap" is the seconds they shared, counted in both "indirect" and "direct", and "engines"
+  their wall time together (indirect + direct - overlap); "other" is the child's wall time
+  less import, case, engines, judge, figures and JSON (the interpreter's start, the
+  provenance, loading the engines' modules, the figures' data).
 
 ``--engine sweep`` (:func:`sweep_bench`) runs ``tfcheck sweep`` over 100 goals on two-hills-k0
 (a 10 x 10 goal grid) with 2 worker processes, and reports the wall time, each job's seconds
@@ -48,21 +52,27 @@ SWEEP_GRID = {False: ([0.6, 0.9, 10], [0.2, 0.8, 10]), True: ([0.7, 0.9, 2], [0.
 SWEEP_WORKERS = 2
 SWEEP_PROJECTED_CASES = 1000
 
-# The phase-split child: the imports a run needs, then run_case with a progress callback; it prints
-# one JSON line of seconds per phase.
+# The phase-split child: the command line's imports, the case, then run_case with a progress
+# callback; it prints one JSON line of seconds per phase (and the engines' overlap).
 _PHASE_CHILD = """if 1:
     import time
     t0 = time.perf_counter()
-    import casadi, numpy, scipy, matplotlib.pyplot
-    import compare.report, compare.run, indirect.engine, ocp.case, ocp.direct
+    import compare.cli, compare.run, ocp.case
     t_import = time.perf_counter() - t0
     import json, sys
+    t0 = time.perf_counter()
     case = ocp.case.load_case(sys.argv[1])
-    phases = {"import": t_import}
-    compare.run.run_case(case, out_dir=sys.argv[2],
-                         progress=lambda p, s: phases.__setitem__(p, s) if s is not None else None)
+    phases = {"import": t_import, "case": time.perf_counter() - t0}
+    res = compare.run.run_case(case, out_dir=sys.argv[2],
+                               progress=lambda p, s: phases.__setitem__(p, s) if s is not None else None)
+    phases["overlap"] = res["timings"].get("overlap", 0.0)
     print(json.dumps(phases))
 """
+PHASE_NAMES = ("import", "case", "indirect", "direct", "overlap", "engines", "judge", "json", "figures")
+PHASE_NOTES = {"overlap": "seconds both engines ran at once, counted in indirect and in direct",
+               "engines": "the engines' wall time together: indirect + direct - overlap",
+               "other": "the child's wall time less its phases: interpreter start, provenance, "
+                        "the engines' modules, the figures' data"}
 
 
 def _summary(samples):
@@ -118,10 +128,13 @@ def run_bench(out_dir, quick=False, case=CASE):
         res["runs"][k] = {"command": " ".join(["tfcheck run", case, "--out D"] + VARIANTS[k]), **s,
                           "ratio": s["median_s"] / base, "ratio_per_repeat": ratios,
                           "target_ratio": TARGET_RATIOS[k], "meets_target": s["median_s"] / base <= TARGET_RATIOS[k]}
-    names = ["import", "indirect", "direct", "judge", "json", "figures"]
-    split = {p: _summary([ph.get(p, 0.0) for ph in phases]) for p in names}
-    split["other"] = _summary([ph["wall"] - sum(ph.get(p, 0.0) for p in names) for ph in phases])
-    split["other"]["what"] = "the child's wall time less its phases: interpreter start, case loading"
+    for ph in phases:
+        ph["engines"] = ph.get("indirect", 0.0) + ph.get("direct", 0.0) - ph.get("overlap", 0.0)
+    split = {p: _summary([ph.get(p, 0.0) for ph in phases]) for p in PHASE_NAMES}
+    serial = ("import", "case", "engines", "judge", "json", "figures")  # one after the other
+    split["other"] = _summary([ph["wall"] - sum(ph.get(p, 0.0) for p in serial) for ph in phases])
+    for p, what in PHASE_NOTES.items():
+        split[p]["what"] = what
     res["phases"] = split
     out = _envelope("run", quick, res)
     write_bench(out_dir, "bench-run", out, run_markdown(out))

@@ -17,8 +17,15 @@ def test_quick_run_bench_writes_ratios_and_phases(tmp_path):
     for k, v in r["runs"].items():
         assert v["ratio"] == pytest.approx(statistics.median(v["samples"]) / base)
         assert v["target_ratio"] == bench.TARGET_RATIOS[k] and v["meets_target"] == (v["ratio"] <= v["target_ratio"])
-    assert set(r["phases"]) == {"import", "indirect", "direct", "judge", "json", "figures", "other"}
-    assert all(v["median_s"] > 0 for k, v in r["phases"].items() if k != "other")
+    assert set(r["phases"]) == {"import", "case", "indirect", "direct", "overlap", "engines", "judge", "json",
+                                "figures", "other"}
+    ph = r["phases"]
+    assert all(v["median_s"] > 0 for k, v in ph.items() if k not in ("other", "overlap"))  # none on one core
+    # one repeat: the engines' wall time is the two engines' less the seconds they shared, and
+    # the shared seconds lie within each (the direct engine starts with the indirect one)
+    assert ph["engines"]["median_s"] == pytest.approx(ph["indirect"]["median_s"] + ph["direct"]["median_s"]
+                                                      - ph["overlap"]["median_s"])
+    assert ph["overlap"]["median_s"] <= min(ph["indirect"]["median_s"], ph["direct"]["median_s"])
     md = (tmp_path / "bench-run.md").read_text()
     assert "tfcheck run flat --out D --engines indirect" in md and "ratio to the import" in md
 
