@@ -12,8 +12,6 @@ terrain map and the altitude along each extremal, :func:`compare.figure_base.fig
 that ``tfcheck report --from DIR`` redraws them without solving; ``figures`` lists the files
 drawn; ``closed_form`` is the closed-form answer of a shipped closed-form case (else null).
 """
-import importlib
-import sys
 import threading
 import time
 import traceback
@@ -202,36 +200,6 @@ def _run_both(case, heading_rate, direct_options, indirect_options, referee_path
     return {"indirect": section, "direct": sec_dir}, {"indirect": t_ind, "direct": t_dir, "overlap": overlap}
 
 
-# What drawing the report imports first (matplotlib's Figure and Agg canvas: 0.24 s here, a tenth
-# of the whole check); _preload loads them in a thread while the engines run, which are mostly
-# compiled code without the GIL (IPOPT, the indirect kernel), instead of after them.
-FIGURE_MODULES = ("matplotlib.figure", "matplotlib.backends.backend_agg")
-# ... and what each engine imports on first use (solve_indirect its kernel and conditions)
-ENGINE_MODULES = {"indirect": ("indirect.engine", "indirect.kernel", "indirect.conditions"),
-                  "direct": ("ocp.direct.driver",)}
-
-
-def _preload(modules, engines):
-    """Import ``modules`` in a background thread, once per process (not in a run that forks its
-    engines: a child must not inherit an import half done). The engines' own modules, which
-    they would import on first use, are imported first in this thread, so that no two threads
-    import at once (two threads each inside one of two modules importing each other is an
-    import deadlock). A failure is left to the import that needs the module, which reports it."""
-    if all(m in sys.modules for m in modules):
-        return
-    for e in engines:
-        for m in ENGINE_MODULES[e]:
-            importlib.import_module(m)
-
-    def load():
-        for m in modules:
-            try:
-                importlib.import_module(m)
-            except Exception:  # noqa: BLE001 -- the report's own import raises it where it matters
-                return
-    threading.Thread(target=load, name="preload", daemon=True).start()
-
-
 class _Phase:
     """``with _Phase(timings, progress, name):`` times one phase into ``timings[name]`` (the JSON's
     own writing is not stored: the file cannot hold it) and tells ``progress(name, None)`` at its
@@ -299,8 +267,6 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
             geodesic = objects["referee"].guess
     args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
     if time_limit is None:
-        if out_dir is not None and report:
-            _preload(FIGURE_MODULES, engines)
         sections, timings = run_engines(*args, emit=progress and (lambda e, _, t: progress(e, t)),
                                         progress=progress)
     else:
