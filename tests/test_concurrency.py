@@ -1,7 +1,7 @@
-"""The engines at once (compare.run.run_engines), the direct engine's late starts
-(solve_direct's ``more_guesses``) and the refinement a level at a time on the workers: each gives
-bitwise the result of running everything one after the other; failures stay results; an
-interrupt stops both engines."""
+"""The engines at once (compare.run.run_engines) and the direct engine's late starts
+(solve_direct's ``more_guesses``, one worker while they are computed): each gives bitwise the
+result of running everything one after the other; failures stay results; an interrupt stops
+both engines."""
 import json
 import threading
 from concurrent.futures import Future
@@ -129,9 +129,9 @@ def test_more_guesses_that_raise_propagate(case, monkeypatch):
 
 
 @pytest.mark.parametrize("name", ["zermelo-shear", pytest.param("two-hills", marks=pytest.mark.slow)])
-def test_refinement_by_levels_on_threads_changes_nothing(name, monkeypatch):
-    """Refinement by degree and by intervals, a level a task on two threads, against one
-    thread: bitwise the same (two-hills: 4 minima of 2 to 4 levels each)."""
+def test_refinement_by_degree_on_threads_changes_nothing(name, monkeypatch):
+    """Refinement by degree (test_direct's test_threads_change_nothing refines by intervals) on
+    two threads against one: bitwise the same (two-hills: several minima, each its levels)."""
     case = load_case(name)
     out = []
     for threads in (1, 2):

@@ -124,70 +124,34 @@ class _Workers:
         return False
 
 
-def _next_level(cur, o):
-    """(degree, intervals) of the level after ``cur`` (double N, or raise the degree by one),
-    or None beyond max_intervals / max_degree."""
-    if o["refine_by"] == "intervals":
-        return (cur.degree, cur.intervals * 2) if cur.intervals * 2 <= o["max_intervals"] else None
-    return (cur.degree + 1, cur.intervals) if cur.degree + 1 <= o["max_degree"] else None
-
-
-class _Refinement:
-    """The refinement of one distinct minimum, a level at a time: double N (or raise the degree
-    by one), solve from the previous level's path, until |dJ| / |J| < refine_tol; then the
-    second-order check (:func:`_second_order`). Each level is one task on the workers, and the
-    next is submitted when it finishes, so the workers take whichever minimum's level is ready
-    (the minima need 2 to 4 levels each, and one task a minimum left one thread finishing the
-    long ones alone). ``done`` (a Future) gives the finest converged solution, with the
-    convergence table in ``mesh``, ``refine_converged`` and ``reduced_hessian`` set."""
-
-    def __init__(self, sol, o, problems, workers):
-        self.first, self.o, self.problems, self.workers = sol, o, problems, workers
-        self.done = Future()
-        self.mesh, self.cur, self.levels, self.converged = [], sol, [sol], False
-
-    def start(self):
-        self._submit(self._begin)
-        return self.done
-
-    def _submit(self, step):
-        self.workers.submit(self._guarded, step)
-
-    def _guarded(self, step):
-        try:
-            step()
-        except Exception as exc:  # noqa: BLE001 -- raised to solve_direct's caller by done.result()
-            self.done.set_exception(exc)
-
-    def _begin(self):
-        self.mesh.append(_mesh_row(self.first, None))
-        if not self.o["refine"]:
-            self.first.mesh, self.first.refine_converged = self.mesh, None
-            return self._finish()
-        self._level()
-
-    def _level(self):
-        nxt = _next_level(self.cur, self.o)
-        if nxt is None:
-            return self._finish()
-        sol = self.problems.get(*nxt).solve(guess=self.cur)
-        self.mesh.append(_mesh_row(sol, self.cur.J))
-        if not sol.success:
-            return self._finish()
-        prev, self.cur = self.cur, sol
-        self.levels.append(sol)
-        if abs(sol.J - prev.J) <= self.o["refine_tol"] * abs(sol.J):
-            self.converged = True
-            return self._finish()
-        self._submit(self._level)
-
-    def _finish(self):
-        sol = self.cur
-        if self.o["refine"]:
-            sol.mesh, sol.refine_converged, sol.guess = self.mesh, self.converged, self.first.guess
-        if self.o["second_order"]:
-            sol.reduced_hessian = _second_order(self.problems, self.levels)
-        self.done.set_result(sol)
+def _refine(problems, sol, o):
+    """Mesh refinement from a converged solution: double N (or raise the degree by one), solve
+    from the previous level's path, until |dJ| / |J| < refine_tol. Returns the finest converged
+    solution, with the convergence table in ``mesh`` and ``refine_converged`` set, and the list
+    of converged levels (coarse to fine)."""
+    mesh = [_mesh_row(sol, None)]
+    cur, converged, levels = sol, False, [sol]
+    while True:
+        if o["refine_by"] == "intervals":
+            nd, nN = cur.degree, cur.intervals * 2
+            if nN > o["max_intervals"]:
+                break
+        else:
+            nd, nN = cur.degree + 1, cur.intervals
+            if nd > o["max_degree"]:
+                break
+        nxt = problems.get(nd, nN).solve(guess=cur)
+        mesh.append(_mesh_row(nxt, cur.J))
+        if not nxt.success:
+            break
+        prev, cur = cur, nxt
+        levels.append(cur)
+        if abs(cur.J - prev.J) <= o["refine_tol"] * abs(cur.J):
+            converged = True
+            break
+    cur.mesh, cur.refine_converged = mesh, converged
+    cur.guess = sol.guess
+    return cur, levels
 
 
 def _second_order(problems, levels):
@@ -273,8 +237,22 @@ def solve_direct(case, *, more_guesses=None, **options):
                 s.mesh = [_mesh_row(s, None)]
             return DirectResult(False, -1, RESULT_MESSAGES[-1], failed, attempts, o, DirectTolerances.in_effect(o))
         distinct, idx = _merge([sols[i] for i in ok], case)
-        refinements = [_Refinement(sol, o, problems, workers).start() for sol in distinct]
-        finished = [f.result() for f in refinements]
+
+        def finish(sol):
+            """Refine one distinct minimum and check its second order (in the thread that built its
+            levels; a minimum that merges into another below has its check discarded). One task a
+            minimum: the refinement's work is mostly Python holding the GIL (the defects, the
+            reduced Hessian), so a level a task, finer levels first, measured the same (0.855 against
+            0.86 s for two-hills' 4 minima, quiet machine)."""
+            if o["refine"]:
+                sol, levels = _refine(problems, sol, o)
+            else:
+                levels = [sol]
+                sol.mesh, sol.refine_converged = [_mesh_row(sol, None)], None
+            if o["second_order"]:
+                sol.reduced_hessian = _second_order(problems, levels)
+            return sol
+        finished = [f.result() for f in [workers.submit(finish, sol) for sol in distinct]]
     if o["refine"]:
         distinct, idx2 = _merge(finished, case)  # two coarse minima may refine to one
         idx = [idx2[i] for i in idx]
