@@ -101,9 +101,10 @@ PHASES = ("indirect", "direct", "judge", "figures", "json")  # in the order run_
 def _overlap():
     """Whether both engines run at once: when the direct engine has worker threads
     (:data:`ocp.direct.options.THREADS` > 1; TFCHECK_THREADS=1, as sweep workers set it, runs
-    them one after the other)."""
-    from ocp.direct import driver
-    return driver.THREADS > 1
+    them one after the other). Read from the light options module: the engine's own modules are
+    loaded inside its timing."""
+    from ocp.direct import options
+    return options.THREADS > 1
 
 
 def run_engines(case, engines, heading_rate="exact", direct_options=None, indirect_options=None,
@@ -180,6 +181,10 @@ def _run_both(case, heading_rate, direct_options, indirect_options, referee_path
     if progress:
         progress("indirect", None)
         progress("direct", None)
+    # the direct engine's start: its modules are loaded here, in this thread (two threads importing
+    # at once can deadlock on an import cycle), and count in its time
+    t_dir0 = time.perf_counter()
+    import ocp.direct.driver  # noqa: F401
     thread = threading.Thread(target=direct, name="direct engine", daemon=True)
     t0 = time.perf_counter()
     thread.start()
@@ -194,6 +199,7 @@ def _run_both(case, heading_rate, direct_options, indirect_options, referee_path
         emit("indirect", section, t_ind)
     thread.join()
     sec_dir, t_dir = out["direct"]
+    t_dir += t0 - t_dir0
     if emit:
         emit("direct", sec_dir, t_dir)
     overlap = max(0.0, min(t0 + t_ind, out["direct_end"]) - t0)

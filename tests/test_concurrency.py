@@ -28,6 +28,13 @@ def _json(obj):
     return json.dumps(_without_times(obj), sort_keys=True)
 
 
+def _threads(monkeypatch, n):
+    """The direct engine's worker threads (the harness reads the count from the options module)."""
+    from ocp.direct import options
+    monkeypatch.setattr(driver, "THREADS", n)
+    monkeypatch.setattr(options, "THREADS", n)
+
+
 @pytest.fixture(scope="module")
 def case():
     return load_case(CASE)
@@ -37,7 +44,7 @@ def case():
 def sequential(case):
     """Both engines one after the other, on one direct thread (the reference)."""
     mp = pytest.MonkeyPatch()
-    mp.setattr(driver, "THREADS", 1)
+    _threads(mp, 1)
     try:
         sections, timings = run_mod.run_engines(case, ("indirect", "direct"))
     finally:
@@ -49,7 +56,7 @@ def test_engines_at_once_change_nothing(case, sequential, monkeypatch):
     """With two direct threads the direct engine's multi-start runs beside the indirect engine
     and its warm starts follow: every number of both sections (warm_starts included) is the
     sequential run's; the timings say how long they overlapped."""
-    monkeypatch.setattr(driver, "THREADS", 2)
+    _threads(monkeypatch, 2)
     sections, timings = run_mod.run_engines(case, ("indirect", "direct"))
     assert _json(sections) == _json(sequential[0])
     assert sequential[1]["overlap"] == 0.0
@@ -60,7 +67,7 @@ def test_engines_at_once_change_nothing(case, sequential, monkeypatch):
 def test_progress_and_emit_follow_each_engine(case, monkeypatch):
     """Both engines are announced at their start; each is emitted (the time-limited child's
     report) and its end told when it finishes, the indirect engine first."""
-    monkeypatch.setattr(driver, "THREADS", 2)
+    _threads(monkeypatch, 2)
     calls, emitted = [], []
     run_mod.run_engines(case, ("indirect", "direct"), progress=lambda p, s: calls.append((p, s)),
                         emit=lambda e, sec, s: emitted.append((e, s)))
@@ -74,7 +81,7 @@ def test_an_indirect_failure_is_a_result_and_the_direct_engine_runs_cold(case, s
     same as the sequential run's cold starts."""
     def boom(*a, **k):
         raise RuntimeError("indirect exploded")
-    monkeypatch.setattr(driver, "THREADS", 2)
+    _threads(monkeypatch, 2)
     monkeypatch.setattr(run_mod, "run_indirect", boom)
     sections, _ = run_mod.run_engines(case, ("indirect", "direct"))
     assert sections["indirect"]["status"] == run_mod.ENGINE_RAISED and "indirect exploded" in sections["indirect"]["message"]
@@ -91,7 +98,7 @@ def test_an_interrupt_during_the_indirect_engine_stops_the_direct_one(case, monk
     propagates; no thread is left running."""
     def interrupted(*a, **k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(driver, "THREADS", 2)
+    _threads(monkeypatch, 2)
     monkeypatch.setattr(run_mod, "run_indirect", interrupted)
     before = threading.active_count()
     with pytest.raises(KeyboardInterrupt):
@@ -104,7 +111,7 @@ def test_an_interrupt_during_the_indirect_engine_stops_the_direct_one(case, monk
 def test_more_guesses_are_the_guesses_given_at_once(case, threads, how, monkeypatch):
     """solve_direct(guesses=A, more_guesses=B) is bitwise solve_direct(guesses=A + B): the same
     attempts in the same order, the same minima, refinement tables and second-order checks."""
-    monkeypatch.setattr(driver, "THREADS", threads)
+    _threads(monkeypatch, threads)
     cold = multistart_guesses(case)
     first, later = cold[:4], cold[4:]
     at_once = driver.solve_direct(case, guesses=cold, intervals=20)
@@ -120,7 +127,7 @@ def test_more_guesses_are_the_guesses_given_at_once(case, threads, how, monkeypa
 
 
 def test_more_guesses_that_raise_propagate(case, monkeypatch):
-    monkeypatch.setattr(driver, "THREADS", 2)
+    _threads(monkeypatch, 2)
 
     def more():
         raise ValueError("no more")
@@ -135,7 +142,7 @@ def test_refinement_by_degree_on_threads_changes_nothing(name, monkeypatch):
     case = load_case(name)
     out = []
     for threads in (1, 2):
-        monkeypatch.setattr(driver, "THREADS", threads)
+        _threads(monkeypatch, threads)
         r = driver.solve_direct(case, intervals=10, refine_by="degree", max_degree=5, second_order=False)
         out.append(_json(r.to_json()))
     assert out[0] == out[1]
@@ -148,7 +155,7 @@ def test_one_worker_solves_while_more_guesses_are_computed(case, monkeypatch):
     import time
 
     from ocp.direct import transcription
-    monkeypatch.setattr(driver, "THREADS", 2)
+    _threads(monkeypatch, 2)
     lock, running, phase, peak = threading.Lock(), [0], ["waiting"], {"waiting": 0, "after": 0}
     real = transcription.DirectProblem.solve
 
