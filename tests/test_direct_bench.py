@@ -25,7 +25,9 @@ def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
     assert text == json.dumps(data, sort_keys=True, indent=1) + "\n"
     assert data["results"] == json.loads(json.dumps(out["results"]))
     r = data["results"]
-    assert {"one_solve", "warm_resolve", "defect", "scaling_N", "scaling_lattice"} <= set(r)
+    assert {"one_solve", "warm_resolve", "defect", "solve_direct", "scaling_N", "scaling_lattice"} <= set(r)
+    sd = r["solve_direct"]
+    assert sd["minima_J"] and sd["minima_J"] == sd["baseline"]["minima_J"]  # threads change nothing, bitwise
     assert r["defect"]["max_abs_difference_from_baseline"] <= 1e-13 * r["defect"]["defect_max"]  # the same RK4
     assert r["defect"]["max_abs_difference_mx"] == 0.0  # compiled or not, the same numbers
     assert set(r["one_solve"]["split"]["callback_ms"]) == {"f", "g", "grad_f", "jac_g", "hess_l"}
@@ -37,5 +39,5 @@ def test_run_bench_quick_writes_sorted_json_and_markdown(tmp_path):
     assert 0 < sp["linear_algebra_ms_per_iteration"] < sp["ms_per_iteration"]
     assert 0 < sp["limit_ms_per_iteration"] < sp["ms_per_iteration"]
     md = (tmp_path / "bench-direct.md").read_text()
-    assert "| one solve N=100" in md and "a posteriori defect" in md
+    assert "| one solve N=100" in md and "a posteriori defect" in md and "| solve_direct(two-hills)" in md
     assert "baseline" in md and "limit from the operation count" in md

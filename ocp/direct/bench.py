@@ -20,6 +20,10 @@ baseline measured in the same run:
   its first call (building its functions) and repeats, compiled where it can be
   (:mod:`ocp.direct.compiled`) and in its MX form; baseline: :func:`plain_rk4_defect`, the
   same RK4 as a plain Python loop of mapped dynamics calls;
+* ``solve_direct``: :func:`ocp.direct.solve_direct` on two-hills with everything it does by
+  default (the multi-start, the merge, each distinct minimum's refinement and reduced-Hessian
+  check; the case's point functions built afresh each repeat) on the engine's worker threads
+  (target <= 2 s, issue 10); baseline: the same call on one thread, repeats alternated;
 * ``scaling_N``: solve time and IPOPT iterations for N = 50 ... 800 (construction included), the
   naive Opti baseline beside it up to ``OPTI_MAX_N``;
 * ``scaling_lattice``: two-hills rebuilt on lattices of 26^2 ... 201^2 nodes, N = 100: the
@@ -53,6 +57,7 @@ from .transcription import DirectProblem
 BENCH_CASE = "two-hills"
 TARGET_ONE_SOLVE_S = 0.1  # issue 10: one solve at N = 100, d = 3, construction included
 TARGET_WARM_RESOLVE_S = 0.03  # issue 10: a re-solve of the built NLP from a warm start
+TARGET_SOLVE_DIRECT_S = 2.0  # issue 10: solve_direct(two-hills), multi-start to second order
 NS_PER_OPERATION = 1.0  # the limit estimate's cost of one floating-point operation (with its
 #   loads and stores; about what one instruction of CasADi's SX virtual machine costs here)
 OPTI_MAX_N = 200  # the naive baseline is slow to build; it is measured up to this N
@@ -187,6 +192,30 @@ def _engine_cold(case, N, fresh=True, **opts):
     return P, P.solve()
 
 
+def _solve_direct_bench(case, repeats):
+    """solve_direct(case) on the engine's THREADS worker threads and on one, alternated: medians,
+    samples, the distinct minima's J and the threads used."""
+    from . import driver
+    threads = driver.THREADS
+    samples, Js = {threads: [], 1: []}, {}
+    for _ in range(repeats):
+        for n in (threads, 1):
+            driver.THREADS = n
+            try:
+                pointwise._MODELS.clear()
+                t0 = time.perf_counter()
+                r = driver.solve_direct(case)
+                samples[n].append(time.perf_counter() - t0)
+            finally:
+                driver.THREADS = threads
+            Js[n] = [s.J for s in r.solutions]
+    return {"threads": threads, "median_s": statistics.median(samples[threads]), "times_s": samples[threads],
+            "minima_J": Js[threads], "status": r.status, "target_s": TARGET_SOLVE_DIRECT_S,
+            "meets_target": statistics.median(samples[threads]) <= TARGET_SOLVE_DIRECT_S,
+            "baseline": {"what": "the same call on one thread", "median_s": statistics.median(samples[1]),
+                         "times_s": samples[1], "minima_J": Js[1]}}
+
+
 def iteration_limit(P):
     """Estimated floor of one IPOPT iteration of the NLP ``P`` in seconds, from its operation
     count at NS_PER_OPERATION: the per-point SX functions evaluated once each (values twice: f
@@ -259,6 +288,7 @@ def run_bench(out_dir, quick=False):
                            "baseline": {"what": "the built NLP re-solved cold from the straight line",
                                         "median_s": c_med, "times_s": c_times, "iterations": s3.iterations}}
     res["defect"] = _defect_bench(P, s, repeats)
+    res["solve_direct"] = _solve_direct_bench(case, 1 if quick else 3)
     # growth with N
     rows = []
     for N in Ns:
@@ -293,7 +323,7 @@ def run_bench(out_dir, quick=False):
 def bench_markdown(b):
     """The benchmark dict as a Markdown report."""
     r = b["results"]
-    o, w, df = r["one_solve"], r["warm_resolve"], r["defect"]
+    o, w, df, sd = r["one_solve"], r["warm_resolve"], r["defect"], r["solve_direct"]
     sp = o["split"]
     L = [f"# Direct engine benchmark ({b['case']})", "",
          f"{b['provenance']['date']}, {b['provenance']['machine']['platform']}, "
@@ -305,7 +335,11 @@ def bench_markdown(b):
          f"({o['baseline']['iterations']} it) | {o['baseline']['what']} |",
          f"| warm re-solve of the built NLP | {w['median_s']:.3f} s ({w['iterations']} it) | "
          f"<= {w['target_s']} s ({'met' if w['meets_target'] else 'missed'}) | {w['baseline']['median_s']:.3f} s "
-         f"({w['baseline']['iterations']} it) | {w['baseline']['what']} |", "",
+         f"({w['baseline']['iterations']} it) | {w['baseline']['what']} |",
+         f"| solve_direct(two-hills): {len(sd['minima_J'])} minima, multi-start, refinement, second order, "
+         f"{sd['threads']} threads | {sd['median_s']:.3f} s | <= {sd['target_s']} s "
+         f"({'met' if sd['meets_target'] else 'missed'}) | {sd['baseline']['median_s']:.3f} s | "
+         f"{sd['baseline']['what']} |", "",
          "## One IPOPT iteration (N = 100, medians over the cold repeats)", "",
          "| | ms per iteration |", "|---|---|",
          f"| whole iteration (IPOPT's wall time / iterations) | {sp['ms_per_iteration']:.2f} |",
