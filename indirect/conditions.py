@@ -9,11 +9,12 @@ Euler-Lagrange residual is what tells an extremal of the exact law from any othe
 exposes a wrong heading-rate law such as the printed Eq. 25).
 """
 import functools
+import os
 
 import casadi as ca
 import numpy as np
 
-from ocp import model, paper
+from ocp import cbuild, model, paper
 
 
 @functools.cache  # built once per process, not once per extremal
@@ -28,6 +29,19 @@ def _costate_rate_function():
     lam = ca.vertcat(*model.costates(K, f.M(X, Y), g[0], g[1], chi, V, f.u(X, Y), f.v(X, Y)))
     Jl = ca.substitute(ca.jacobian(lam, ca.vertcat(X, Y, chi)), ca.vertcat(X, Y), ca.DM.zeros(2))
     return ca.Function("costate_rate", [chi, jet, K, V], [Jl])
+
+
+@functools.cache  # built (or loaded from the cache) once per process
+def _check_functions():
+    """(diagnostics, costate_rate) as ``casadi.external`` of their generated C
+    (:func:`ocp.cbuild.compile_functions`: bitwise the SX functions' numbers, tested; the same
+    library for every case, since the fields enter as the jet), else the SX functions (no
+    compiler, or ``TFCHECK_COMPILED=0``). On two-hills' 45 checked paths: 2.3 -> 1.2 ms at 500
+    nodes, and their maps built in microseconds instead of 0.3-0.4 ms."""
+    sx = (model.diagnostics_function(), _costate_rate_function())
+    if os.environ.get("TFCHECK_COMPILED", "1") == "0":
+        return sx
+    return cbuild.compile_functions(sx, "conditions", "the path checks' compiled code") or sx
 
 
 def path_checks(case, shooter, traj):
@@ -45,11 +59,12 @@ def path_checks(case, shooter, traj):
     n = traj.t.size
     states = np.vstack([traj.x, traj.y, traj.chi])
     jets = model.fields_jet(case, traj.x, traj.y)
-    diag = model.diagnostics_function().map(n)
+    diagnostics, costate_rate = _check_functions()
+    diag = diagnostics.map(n)
     out = diag.call({"state": states, "jet": jets.T, "K": case.K, "V": case.vmax})
     d = {k: np.asarray(v, float).ravel() for k, v in out.items()}
     zd = shooter.rhs(np.vstack([traj.x, traj.y, traj.chi, traj.J]))
-    Jl = np.asarray(_costate_rate_function().map(n)(traj.chi[None, :], jets.T, case.K, case.vmax), float)
+    Jl = np.asarray(costate_rate.map(n)(traj.chi[None, :], jets.T, case.K, case.vmax), float)
     Jl = Jl.reshape(2, n, 3).transpose(1, 0, 2)
     lam_dot = np.einsum("nij,jn->in", Jl, zd[:3])
     el = np.abs(lam_dot - np.vstack([d["lam_x_dot"], d["lam_y_dot"]])).max()  # Eq. (20)

@@ -16,6 +16,25 @@ import tempfile
 from pathlib import Path
 
 NATIVE_FLAG = "-march=native"  # a build with it also depends on the CPU (part of the cache key)
+BITWISE_FLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fPIC", "-shared")  # for CasADi's generated C
+#   of an SX function: no FMA contraction, no fast-math, so the compiled operations round as
+#   CasADi's virtual machines do (bitwise equal: tests/test_direct.py, tests/test_conditions.py)
+
+
+def compile_functions(functions, prefix, what):
+    """The CasADi ``functions`` generated to C, built with :data:`BITWISE_FLAGS` and loaded as
+    ``casadi.external`` (the same names, inputs and outputs, bitwise the same numbers), or None
+    without a compiler or when the build fails (the caller then keeps the CasADi forms)."""
+    import casadi as ca
+    cg = ca.CodeGenerator(f"tf_{prefix}", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    source = f"/* tfcheck {what}, generated with CasADi {ca.__version__} */\n" + cg.dump()
+    try:
+        lib = build_library(source, BITWISE_FLAGS, prefix, what=what)
+    except (CompilerNotFoundError, RuntimeError, OSError):
+        return None
+    return tuple(ca.external(f.name(), str(lib)) for f in functions)
 
 
 class CompilerNotFoundError(RuntimeError):
