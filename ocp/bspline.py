@@ -16,8 +16,7 @@ scipy.special and scipy.optimize behind it, 0.1-0.15 s of start-up on this machi
   "A Practical Guide to Splines", 2001, ch. IX; Piegl & Tiller, "The NURBS Book", A2.2);
 * :func:`differentiate`: the m-th derivative spline's coefficients, differences of c taken
   first (de Boor ch. X), as fitpack's ``parder`` does, so no large terms cancel;
-* :class:`TensorSpline` (and :func:`evaluate` / :func:`evaluate_grid`): S and its partials at
-  points or on a tensor grid;
+* :class:`TensorSpline`: S and its partials at points or on a tensor grid;
 * :func:`interpolate_curve` / :func:`evaluate_curve`: the one-dimensional not-a-knot cubic
   interpolant of values on increasing nodes (what ``scipy.interpolate.CubicSpline`` gives with
   its default not-a-knot ends: the same function to rounding, tested), for the harness's paths.
@@ -46,8 +45,9 @@ def _span(t, p, x):
 
 
 def basis(t, p, x):
-    """(li, N): for each point of x its span li (the nonzero basis functions are li - p ... li) and
-    their values N of shape (len(x), p + 1), by the Cox-de Boor recursion (module docstring)."""
+    """(cols, N): for each point of x the indices of its p + 1 nonzero basis functions (those of
+    its knot span li: li - p ... li) and their values, both of shape (len(x), p + 1), by the
+    Cox-de Boor recursion (module docstring)."""
     x = np.asarray(x, float).ravel()
     li, xc = _span(t, p, x)
     N = np.zeros((x.size, p + 1))
@@ -63,15 +63,14 @@ def basis(t, p, x):
             N[:, r] = saved + right[:, r + 1] * temp
             saved = left[:, j - r] * temp
         N[:, j] = saved
-    return li, N
+    return li[:, None] - p + np.arange(p + 1)[None, :], N
 
 
 def design_matrix(t, p, x):
     """Dense collocation matrix B (len(x), len(t) - p - 1): B[i, k] = B_k(x[i])."""
-    li, N = basis(t, p, x)
+    cols, N = basis(t, p, x)
     B = np.zeros((N.shape[0], len(t) - p - 1))
-    rows = np.arange(N.shape[0])[:, None]
-    B[rows, li[:, None] - p + np.arange(p + 1)[None, :]] = N
+    B[np.arange(N.shape[0])[:, None], cols] = N
     return B
 
 
@@ -154,8 +153,7 @@ class TensorSpline:
         def axis_basis(axis, d):
             if (axis, d) not in bases:
                 t, p = self.partial(d, 0)[:2] if axis == 0 else self.partial(0, d)[2:4]
-                li, N = basis(t, p, xa if axis == 0 else ya)
-                bases[axis, d] = (li[:, None] - p + np.arange(p + 1)[None, :], N)
+                bases[axis, d] = basis(t, p, xa if axis == 0 else ya)
             return bases[axis, d]
         out = np.empty((xa.size, len(orders)))
         for k, (dx, dy) in enumerate(orders):
@@ -170,16 +168,6 @@ class TensorSpline:
         return design_matrix(tdx, px, np.asarray(xs, float)) @ cd @ design_matrix(tdy, py, np.asarray(ys, float)).T
 
 
-def evaluate(tx, ty, c, x, y, dx=0, dy=0, p=3):
-    """d^(dx+dy) S / dx^dx dy^dy at the points (x, y) (arrays of one shape, which the result has)."""
-    return TensorSpline(tx, ty, c, p).at(x, y, ((dx, dy),))[..., 0]
-
-
-def evaluate_grid(tx, ty, c, xs, ys, dx=0, dy=0, p=3):
-    """The (dx, dy) partial on the tensor grid of xs, ys: shape (len(xs), len(ys))."""
-    return TensorSpline(tx, ty, c, p).on_grid(xs, ys, dx, dy)
-
-
 def interpolate_curve(x, Y, p=3):
     """(t, c): the not-a-knot interpolating spline of degree p through Y[i] at the increasing
     nodes x[i] (Y of shape (n,) or (n, m): m curves on the same nodes). The banded system is
@@ -190,8 +178,7 @@ def interpolate_curve(x, Y, p=3):
     from scipy.linalg import solve_banded
     x = np.asarray(x, float)
     t = interpolating_knots(x, p)
-    li, N = basis(t, p, x)
-    cols = li[:, None] - p + np.arange(p + 1)[None, :]
+    cols, N = basis(t, p, x)
     rows = np.broadcast_to(np.arange(x.size)[:, None], cols.shape)
     nz = N != 0
     kl, ku = int(max(0, np.max((rows - cols)[nz]))), int(max(0, np.max((cols - rows)[nz])))
@@ -202,6 +189,5 @@ def interpolate_curve(x, Y, p=3):
 
 def evaluate_curve(t, c, x, p=3):
     """The spline (t, c) of :func:`interpolate_curve` at the points x: shape (len(x),) + c.shape[1:]."""
-    li, N = basis(t, p, np.asarray(x, float))
-    idx = li[:, None] - p + np.arange(p + 1)[None, :]
-    return np.einsum("na,na...->n...", N, np.asarray(c)[idx])
+    cols, N = basis(t, p, np.asarray(x, float))
+    return np.einsum("na,na...->n...", N, np.asarray(c)[cols])

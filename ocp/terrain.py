@@ -158,8 +158,8 @@ class Surface:
     def grid_jet(self, xs, ys, order=1):
         """(S, S_x, S_y) (``order=1``, shape (len(xs), len(ys), 3)) or S alone (``order=0``,
         shape (len(xs), len(ys), 1)) on the tensor grid of the increasing coordinates ``xs``,
-        ``ys``: the spline by :func:`ocp.bspline.evaluate_grid` (one basis evaluation per row and
-        column, then two matrix products), a closed form by AD."""
+        ``ys``: the spline by :meth:`ocp.bspline.TensorSpline.on_grid` (one basis evaluation per
+        row and column, then two matrix products), a closed form by AD."""
         xs, ys = np.asarray(xs, float), np.asarray(ys, float)
         if self.kind == "spline":
             parts = ((0, 0), (1, 0), (0, 1))[:1 + 2 * order]

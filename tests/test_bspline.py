@@ -16,6 +16,14 @@ ROUND_ULPS = 512
 PARTIALS = [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]
 
 
+def _at(tx, ty, C, x, y, dx=0, dy=0):
+    return bs.TensorSpline(tx, ty, C).at(x, y, ((dx, dy),))[..., 0]
+
+
+def _on_grid(tx, ty, C, xs, ys, dx=0, dy=0):
+    return bs.TensorSpline(tx, ty, C).on_grid(xs, ys, dx, dy)
+
+
 def _lattice(nx, ny, seed):
     rng = np.random.default_rng(seed)
     xg = np.concatenate([[0.0], np.sort(rng.uniform(0.05, 1.25, nx - 2)), [1.3]])
@@ -33,15 +41,15 @@ def test_fit_and_partials_match_scipy(nx, ny):
     scale = ROUND_ULPS * EPS * np.abs(C).max()
     h = min(np.diff(xg).min(), np.diff(yg).min())
     np.testing.assert_allclose(C, ref.tck[2].reshape(C.shape), rtol=0, atol=scale)
-    np.testing.assert_allclose(bs.evaluate_grid(tx, ty, C, xg, yg), Z, rtol=0, atol=scale)  # interpolates
+    np.testing.assert_allclose(_on_grid(tx, ty, C, xg, yg), Z, rtol=0, atol=scale)  # interpolates
     rng = np.random.default_rng(7)
     x, y = rng.uniform(0.0, 1.3, 500), rng.uniform(-1.0, 2.0, 500)
     x[:4], y[:4] = [0.0, 1.3, xg[2], xg[1]], [-1.0, 2.0, yg[1], yg[2]]  # the ends and knots
     xs = np.linspace(0.0, 1.3, 37)
     for dx, dy in PARTIALS:
         tol = scale / h ** (dx + dy)
-        np.testing.assert_allclose(bs.evaluate(tx, ty, C, x, y, dx, dy), ref.ev(x, y, dx=dx, dy=dy), rtol=0, atol=tol)
-        np.testing.assert_allclose(bs.evaluate_grid(tx, ty, C, xs, yg, dx, dy), ref(xs, yg, dx=dx, dy=dy), rtol=0, atol=tol)
+        np.testing.assert_allclose(_at(tx, ty, C, x, y, dx, dy), ref.ev(x, y, dx=dx, dy=dy), rtol=0, atol=tol)
+        np.testing.assert_allclose(_on_grid(tx, ty, C, xs, yg, dx, dy), ref(xs, yg, dx=dx, dy=dy), rtol=0, atol=tol)
 
 
 def test_third_partials_match_ndbspline():
@@ -52,7 +60,7 @@ def test_third_partials_match_ndbspline():
     x, y = rng.uniform(0.0, 1.3, 300), rng.uniform(-1.0, 2.0, 300)
     h = min(np.diff(xg).min(), np.diff(yg).min())
     for nu in [(3, 0), (2, 1), (1, 2), (0, 3)]:
-        got = bs.evaluate(tx, ty, C, x, y, *nu)
+        got = _at(tx, ty, C, x, y, *nu)
         np.testing.assert_allclose(got, nd(np.column_stack([x, y]), nu=nu), rtol=0,
                                    atol=ROUND_ULPS * EPS * np.abs(C).max() / h ** 3)
         assert np.abs(got).max() > 1.0  # not trivially zero
@@ -63,14 +71,14 @@ def test_outside_points_are_clamped_as_fitpack():
     ref = RectBivariateSpline(xg, yg, Z, s=0)
     tx, ty, C = bs.fit_grid(xg, yg, Z)
     x, y = np.array([-0.5, 1.9, 0.3]), np.array([0.2, -3.0, 2.5])
-    np.testing.assert_allclose(bs.evaluate(tx, ty, C, x, y), ref.ev(x, y), rtol=0, atol=1e-13)
-    np.testing.assert_allclose(bs.evaluate(tx, ty, C, x, y),
-                               bs.evaluate(tx, ty, C, np.clip(x, 0.0, 1.3), np.clip(y, -1.0, 2.0)), rtol=0, atol=0)
+    np.testing.assert_allclose(_at(tx, ty, C, x, y), ref.ev(x, y), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(_at(tx, ty, C, x, y),
+                               _at(tx, ty, C, np.clip(x, 0.0, 1.3), np.clip(y, -1.0, 2.0)), rtol=0, atol=0)
 
 
 def test_basis_is_a_partition_of_unity_and_banded_solve_is_exact():
     t = bs.interpolating_knots(np.linspace(0.0, 1.0, 11))
-    li, N = bs.basis(t, 3, np.linspace(0.0, 1.0, 1001))
+    cols, N = bs.basis(t, 3, np.linspace(0.0, 1.0, 1001))
     np.testing.assert_allclose(N.sum(axis=1), 1.0, rtol=0, atol=4 * EPS)
     assert np.all(N >= 0)
     B = bs.design_matrix(t, 3, np.linspace(0.0, 1.0, 11))
