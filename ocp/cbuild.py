@@ -21,22 +21,6 @@ BITWISE_FLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fPIC", "-shared")  # 
 #   CasADi's virtual machines do (bitwise equal: tests/test_direct.py, tests/test_conditions.py)
 
 
-def compile_functions(functions, prefix, what):
-    """The CasADi ``functions`` generated to C, built with :data:`BITWISE_FLAGS` and loaded as
-    ``casadi.external`` (the same names, inputs and outputs, bitwise the same numbers), or None
-    without a compiler or when the build fails (the caller then keeps the CasADi forms)."""
-    import casadi as ca
-    cg = ca.CodeGenerator(f"tf_{prefix}", {"with_header": False})
-    for f in functions:
-        cg.add(f)
-    source = f"/* tfcheck {what}, generated with CasADi {ca.__version__} */\n" + cg.dump()
-    try:
-        lib = build_library(source, BITWISE_FLAGS, prefix, what=what)
-    except (CompilerNotFoundError, RuntimeError, OSError):
-        return None
-    return tuple(ca.external(f.name(), str(lib)) for f in functions)
-
-
 class CompilerNotFoundError(RuntimeError):
     """No C compiler: ``$CC`` unset and neither gcc nor cc on PATH (or ``$CC`` not found)."""
 
@@ -101,3 +85,24 @@ def build_library(source, flags, prefix, fallback_flags=None, what="the compiled
             raise RuntimeError(f"compiling {what} failed ({cc}):\n{res.stderr[-4000:]}")
         os.replace(out, lib)
     return lib
+
+
+def bitwise_library(source, prefix, what):
+    """:func:`build_library` of ``source`` with :data:`BITWISE_FLAGS`, or None without a compiler
+    or when the build fails (the caller then keeps its CasADi forms)."""
+    try:
+        return build_library(source, BITWISE_FLAGS, prefix, what=what)
+    except (CompilerNotFoundError, RuntimeError, OSError):
+        return None
+
+
+def compile_functions(functions, prefix, what):
+    """The CasADi ``functions`` generated to C, built by :func:`bitwise_library` and loaded as
+    ``casadi.external`` (the same names, inputs and outputs, bitwise the same numbers), or None
+    without a compiler or when the build fails."""
+    import casadi as ca
+    cg = ca.CodeGenerator(f"tf_{prefix}", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    lib = bitwise_library(f"/* tfcheck {what}, generated with CasADi {ca.__version__} */\n" + cg.dump(), prefix, what)
+    return None if lib is None else tuple(ca.external(f.name(), str(lib)) for f in functions)

@@ -34,11 +34,8 @@ import threading
 import casadi as ca
 import numpy as np
 
-from ..cbuild import BITWISE_FLAGS, CompilerNotFoundError, build_library, compile_functions
+from ..cbuild import bitwise_library, compile_functions
 from ..terrain import CELL_WIDTH
-
-COMPILE_FLAGS = BITWISE_FLAGS  # no FMA contraction: the compiled operations round as CasADi's
-#   virtual machines do (bitwise equal, tested)
 
 _DRIVER_C = r"""
 /* RK4 through every interval: m substeps of z' = velocity(z, chi(t), V(t)) from z0[:, k], the
@@ -122,25 +119,16 @@ def _source(points):
     return head + cg.dump() + _DRIVER_C
 
 
-def _build(source, prefix):
-    """Path of the shared library of ``source`` (:func:`ocp.cbuild.build_library`: cached by the
-    SHA-256 of source and flags, built in a temporary directory and renamed into place), or None
-    without a compiler or when compilation fails (the CasADi forms then run)."""
-    try:
-        return build_library(source, COMPILE_FLAGS, prefix, what="the direct engine's compiled code")
-    except (CompilerNotFoundError, RuntimeError, OSError):
-        return None
-
-
-_LIBS = {}  # source hash -> what was loaded from its library (or None: not buildable), per process
+_LIBS = {}  # per process: the defect's source hash, or the point functions' serialization hash,
+#   -> what was loaded from its library (None: not buildable)
 _LOCK = threading.Lock()
 _P = ctypes.POINTER(ctypes.c_double)
 
 
 def kernel(points):
     """``tf_rk4`` of the point model's velocity as a Python callable
-    ``(z0 (2, N), chi3 (3, m N), V3 (3, m N), hs, surface) -> z (2, N)``, or None (see the module
-    docstring: the caller then runs the MX form)."""
+    ``(z0 (2, N), chi3 (3, m N), V3 (3, m N), hs) -> z (2, N)`` on the point model's surface, or
+    None (see the module docstring: the caller then runs the MX form)."""
     if "defect_kernel" in points.cache:
         return points.cache["defect_kernel"]
     src = _source(points)
@@ -149,7 +137,7 @@ def kernel(points):
         key = hashlib.sha256(src.encode()).hexdigest()
         with _LOCK:
             if key not in _LIBS:
-                lib = _build(src, "defect")
+                lib = bitwise_library(src, "defect", "the direct engine's compiled code")
                 f = None
                 if lib is not None:
                     f = ctypes.CDLL(str(lib)).tf_rk4
