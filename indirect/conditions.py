@@ -9,7 +9,6 @@ Euler-Lagrange residual is what tells an extremal of the exact law from any othe
 exposes a wrong heading-rate law such as the printed Eq. 25).
 """
 import functools
-import os
 
 import casadi as ca
 import numpy as np
@@ -39,7 +38,7 @@ def _check_functions():
     compiler, or ``TFCHECK_COMPILED=0``). On two-hills' 45 checked paths: 2.3 -> 1.2 ms at 500
     nodes, and their maps built in microseconds instead of 0.3-0.4 ms."""
     sx = (model.diagnostics_function(), _costate_rate_function())
-    if os.environ.get("TFCHECK_COMPILED", "1") == "0":
+    if not cbuild.COMPILED:
         return sx
     return cbuild.compile_functions(sx, "conditions", "the path checks' compiled code") or sx
 

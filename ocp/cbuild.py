@@ -15,6 +15,10 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+COMPILED = os.environ.get("TFCHECK_COMPILED", "1") != "0"  # TFCHECK_COMPILED=0: the engines' optional
+#   compiled code (the direct engine's defect and point functions, the indirect engine's path
+#   checks) is not built, their CasADi forms run (bitwise the same numbers); the indirect engine's
+#   kernel is not optional in this sense (its fallback is the reference shooter, `shooter=`)
 NATIVE_FLAG = "-march=native"  # a build with it also depends on the CPU (part of the cache key)
 BITWISE_FLAGS = ("-O2", "-std=c99", "-ffp-contract=off", "-fPIC", "-shared")  # for CasADi's generated C
 #   of an SX function: no FMA contraction, no fast-math, so the compiled operations round as

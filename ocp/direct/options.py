@@ -4,6 +4,8 @@ IPOPT's success statuses and the result messages."""
 import os
 from dataclasses import asdict, dataclass
 
+from .. import cbuild
+
 # Every number below bounds one thing; results carry the values used (DirectResult.tolerances).
 IPOPT_TOL = 1e-11  # IPOPT's scaled NLP error (dual infeasibility, complementarity) at success:
 #   the cost is scaled to O(1), so J is resolved to ~1e-11 relative, below the 1e-9 test bound
@@ -27,9 +29,9 @@ REDUCED_HESSIAN_MAX_VARIABLES = 1200  # the second-order check runs on the fines
 SPEED_AT_BOUND_REL = 1e-6  # "V = vmax held": max (vmax - V) / vmax along the solution below this
 DEFECT_SUBSTEPS = 32  # RK4 substeps per interval for the a posteriori defect; the RK4 error
 #   estimate (the 16- vs 32-step difference / 15) is reported beside it and must be far smaller
-COMPILED = os.environ.get("TFCHECK_COMPILED", "1") != "0"  # the a posteriori defect's RK4 and the
-#   derivative callbacks' point functions in C where a compiler is found and the case allows
-#   (ocp.direct.compiled; bitwise the CasADi forms' numbers); TFCHECK_COMPILED=0: CasADi only
+COMPILED = cbuild.COMPILED  # the a posteriori defect's RK4 and the derivative callbacks' point
+#   functions in C where a compiler is found and the case allows (ocp.direct.compiled; bitwise
+#   the CasADi forms' numbers); TFCHECK_COMPILED=0: CasADi only
 BEND_AMOUNTS = (0.15, 0.3, 0.5)  # multi-start: paths bent to each side by these fractions of |d|
 SKEW_PEAKS = (0.3, 0.7)  # ... and bent by the largest amount with the bulge's peak at these
 #   fractions of the way (two-hills has a third minimum that only a skewed start finds)
