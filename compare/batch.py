@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .figure_worker import FigureWorker
 from .match import curve_distance, path_curve
 from .report import REPORT_SCHEMA_VERSION, worst_exit, write_batch_report
 from .run import run_case, run_indirect
@@ -48,15 +49,17 @@ def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", c
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = []
-    for case in cases:
-        t0 = time.perf_counter()
-        if progress:
-            progress.write(f"[{len(runs) + 1}/{len(cases)}] {case.name} ...")
-            progress.flush()
-        result = run_case(case, out_dir=out / case.name, tol=tol, figure_format=formats, dpi=dpi)
-        runs.append((case, result))
-        if progress:
-            progress.write(f" {result.get('verdict')} ({time.perf_counter() - t0:.1f} s)\n")
+    with FigureWorker() as worker:  # each case's figures drawn in a child, as tfcheck run draws them
+        for case in cases:
+            t0 = time.perf_counter()
+            if progress:
+                progress.write(f"[{len(runs) + 1}/{len(cases)}] {case.name} ...")
+                progress.flush()
+            result = run_case(case, out_dir=out / case.name, tol=tol, figure_format=formats, dpi=dpi,
+                              figure_worker=worker)
+            runs.append((case, result))
+            if progress:
+                progress.write(f" {result.get('verdict')} ({time.perf_counter() - t0:.1f} s)\n")
     laws = []
     if compare_laws:
         sel = [(c, r) for c, r in runs if c.name == "two-hills"] or runs[:1]

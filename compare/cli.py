@@ -176,6 +176,17 @@ class TerminalProgress:
 
 
 def cmd_run(args):
+    """``tfcheck run``. The figure worker's child (:mod:`compare.figure_worker`) starts first, so
+    that it imports matplotlib while this process loads the case and the engines; on bad input it
+    is ended unused (it writes nothing unless sent a result)."""
+    if args.no_report:
+        return _run(args, None)
+    from .figure_worker import FigureWorker
+    with FigureWorker() as worker:
+        return _run(args, worker)
+
+
+def _run(args, worker):
     from ocp.case import load_case
     from .run import run_case
     referee = args.referee or args.referee_grid is not None
@@ -198,7 +209,7 @@ def cmd_run(args):
                       direct_options=_direct_options(args), report=not args.no_report,
                       time_limit=args.time_limit, referee=referee,
                       referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi,
-                      progress=TerminalProgress(sys.stderr))
+                      progress=TerminalProgress(sys.stderr), figure_worker=worker)
     _say_result(case.name, result, out, report=not args.no_report)
     return _exit_for(result)
 

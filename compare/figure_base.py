@@ -189,7 +189,6 @@ def save(fig, out_dir, stem, formats=("png",), dpi=DPI, writer=None):
     PNGs are opaque RGB (the figure is drawn on white), so the alpha channel is not encoded.
     With a :class:`Writer` the PNG is compressed and written on its thread (the names are
     returned at once; the files exist when the writer's block ends)."""
-    names = []
     for fmt in formats:
         path = Path(out_dir) / f"{stem}.{fmt}"
         if fmt == "png":
@@ -210,8 +209,12 @@ def save(fig, out_dir, stem, formats=("png",), dpi=DPI, writer=None):
             with rc_context({"svg.hashsalt": "tfcheck"}):
                 fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta)
             atomic_write_bytes(path, buf.getvalue())
-        names.append(f"{stem}.{fmt}")
-    return names
+    return file_names(stem, formats)
+
+
+def file_names(stem, formats):
+    """The names :func:`save` writes for ``stem``, one per format, in the order given."""
+    return [f"{stem}.{fmt}" for fmt in formats]
 
 
 def _em(text):

@@ -38,6 +38,17 @@ def _symlog(v, floor):
     return np.sign(v) * np.where(a < floor, a / floor, np.log10(np.maximum(a, floor) / floor) + 1.0) / n
 
 
+def _with_determinant(result):
+    """[(i, extremal i)] for the extremals whose checks hold D(t)."""
+    return [(i, e) for i, e in enumerate((result.get("indirect") or {}).get("extremals", []))
+            if (e.get("checks") or {}).get("D")]
+
+
+def determinant_count(result):
+    """How many figures :func:`determinant_figures` makes: one per DET_PANELS strips."""
+    return -(-len(_with_determinant(result)) // DET_PANELS)
+
+
 def determinant_figures(result):
     """D(t) = det[d(x,y)/d chi0, (x_dot, y_dot)] along each extremal (the paper's Figs. 8-9),
     one strip per extremal over a shared t axis, each D normalised by its largest |D| on a
@@ -46,8 +57,7 @@ def determinant_figures(result):
     costs its own ticks and labels), at most :data:`DET_PANELS` strips a figure. Returns the Figures."""
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.ticker import FixedLocator
-    exs = [(i, e) for i, e in enumerate((result.get("indirect") or {}).get("extremals", []))
-           if (e.get("checks") or {}).get("D")]
+    exs = _with_determinant(result)
     floor = _symlog_floor([e for _, e in exs])
     decades = int(round(-math.log10(floor)))
     mid = 10.0 ** -(decades // 2)  # a faint guide line at +-mid in every strip

@@ -14,9 +14,9 @@ import numpy as np
 
 from .figure_base import (DPI, FORMATS, FONT, MAP_POINTS, EXTREMAL_COLOURS, FAN_COLOUR, THREAT_COLOUR,
                           CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
-                          direct_matches, few_ticks, figure_data, halo, legend, legend_width, NoCollection, save, title,
-                          unit, Writer)
-from .figure_checks import determinant_figures, mesh_figure, overlay_figure
+                          direct_matches, few_ticks, figure_data, file_names, halo, legend, legend_width, NoCollection, save,
+                          title, unit, Writer)
+from .figure_checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
 
 __all__ = ["DPI", "FORMATS", "MAP_POINTS", "figure_data", "save", "paths_figure", "law_figure", "altitude_figure",
            "determinant_figures", "overlay_figure", "mesh_figure", "draw_case", "plot_indirect", "plot_direct",
@@ -278,27 +278,46 @@ def altitude_figure(results):
 
 
 # ------------------------------------------------------------------ a case's set
-def draw_case(result, out_dir, formats=("png",), dpi=DPI):
-    """Every figure of one case into ``out_dir``: {title: [file names]} (PNG first when asked).
-    The PNGs are compressed and written on a :class:`~compare.figure_base.Writer`'s thread while
-    the next figure draws; every file exists when this returns. The garbage collector pauses
-    meanwhile (:class:`~compare.figure_base.NoCollection`)."""
-    out_dir = Path(out_dir)
+def case_figures(result):
+    """The figures of one case, in the order drawn: ``[(title, stem, draw)]``, ``draw()``
+    making the Figure. Which figures a case has is decided from ``result`` alone, without
+    matplotlib, so their file names are known before any is drawn (:func:`figure_names`)."""
     exs = (result.get("indirect") or {}).get("extremals", [])
+    plan = [("paths over terrain", "paths", lambda: paths_figure(result))]
+    alt = (result.get("figure_data") or {}).get("altitude") or []
+    if any(e.get("local_min") for e in exs) and any(np.ptp(a) > 0 for a in alt):  # not on flat F (sphere)
+        plan.append(("altitude along the extremals", "altitude", lambda: altitude_figure([result])))
+    n_det = determinant_count(result)
+    dets = []  # D(t) is laid out for all its figures at once (a shared scale), on the first draw
+
+    def det(k):
+        if not dets:
+            dets.extend(determinant_figures(result))
+        return dets[k]
+    for k in range(n_det):
+        plan.append(("conjugate-point determinant D(t)" + (f" ({k + 1})" if n_det > 1 else ""),
+                     "determinant" + (f"-{k + 1}" if k else ""), lambda k=k: det(k)))
+    if (result.get("comparison") or {}).get("pairs"):
+        plan.append(("costates and Hamiltonian", "overlay", lambda: overlay_figure(result)))
+    if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
+        plan.append(("direct mesh convergence", "mesh", lambda: mesh_figure(result)))
+    return plan
+
+
+def figure_names(result, formats=("png",)):
+    """{title: [file names]} that :func:`draw_case` writes for ``result``, without drawing."""
+    return {title: file_names(stem, formats) for title, stem, _ in case_figures(result)}
+
+
+def draw_case(result, out_dir, formats=("png",), dpi=DPI):
+    """Every figure of one case (:func:`case_figures`) into ``out_dir``: {title: [file names]}
+    (PNG first when asked). The PNGs are compressed and written on a
+    :class:`~compare.figure_base.Writer`'s thread while the next figure draws; every file exists
+    when this returns. The garbage collector pauses meanwhile
+    (:class:`~compare.figure_base.NoCollection`)."""
+    out_dir = Path(out_dir)
     with NoCollection(), Writer() as w:
-        figs = {"paths over terrain": save(paths_figure(result), out_dir, "paths", formats, dpi, w)}
-        alt = (result.get("figure_data") or {}).get("altitude") or []
-        if any(e.get("local_min") for e in exs) and any(np.ptp(a) > 0 for a in alt):  # not on flat F (sphere)
-            figs["altitude along the extremals"] = save(altitude_figure([result]), out_dir, "altitude", formats, dpi, w)
-        dets = determinant_figures(result)
-        for k, f in enumerate(dets):
-            title = "conjugate-point determinant D(t)" + (f" ({k + 1})" if len(dets) > 1 else "")
-            figs[title] = save(f, out_dir, "determinant" + (f"-{k + 1}" if k else ""), formats, dpi, w)
-        if (result.get("comparison") or {}).get("pairs"):
-            figs["costates and Hamiltonian"] = save(overlay_figure(result), out_dir, "overlay", formats, dpi, w)
-        if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
-            figs["direct mesh convergence"] = save(mesh_figure(result), out_dir, "mesh", formats, dpi, w)
-    return figs
+        return {title: save(draw(), out_dir, stem, formats, dpi, w) for title, stem, draw in case_figures(result)}
 
 
 # ------------------------------------------------------------------ an engine's result object

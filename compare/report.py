@@ -166,14 +166,16 @@ def case_section(result, figs, level="##", link_prefix=""):
     return "\n".join(L)
 
 
-def write_report(result, out_dir, formats=("png",), dpi=None, referee=None, kept=None):
+def write_report(result, out_dir, formats=("png",), dpi=None, referee=None, kept=None, worker=None,
+                 meanwhile=None):
     """One case's figures (each of ``formats``) and ``report.md`` in ``out_dir``, from its
     result alone -- and the referee's figure from ``referee`` (its grids, which result.json does
     not keep; ``kept``: {title: names} of figures kept from an earlier drawing instead). Returns
     {title: [file names]}."""
     out_dir = Path(out_dir)
     dpi = dpi or figures.DPI
-    figs = figures.draw_case(result, out_dir, formats, dpi)
+    figs = (worker.draw_case(result, out_dir, formats, dpi, meanwhile) if worker is not None
+            else figures.draw_case(result, out_dir, formats, dpi))
     if referee is not None and (result.get("referee") or {}).get("available"):
         figs[REFEREE_TITLE] = referee_figure(result, referee, out_dir, formats, dpi)
     figs.update(kept or {})

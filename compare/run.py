@@ -18,7 +18,7 @@ import traceback
 from concurrent.futures import Future
 from pathlib import Path
 
-from ocp.io import atomic_write_json
+from ocp.io import atomic_write_text, encode_members, join_members
 from ocp.provenance import FORMAT_VERSION, provenance
 
 from .engines import ENGINE_RAISED, ENGINES, check_engines
@@ -228,9 +228,13 @@ class _Phase:
         return False
 
 
+_LATE_MEMBERS = ("figures", "timings")  # result.json's members set by the figures phase
+
+
 def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
              direct_options=None, indirect_options=None, report=True, time_limit=None,
-             referee=False, referee_options=None, figure_format=("png",), dpi=None, progress=None):
+             referee=False, referee_options=None, figure_format=("png",), dpi=None, progress=None,
+             figure_worker=None):
     """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
     report with figures in each of ``figure_format`` at ``dpi``, default
     :data:`compare.figure_base.DPI`, when ``report``) if ``out_dir`` is given; files of an earlier
@@ -307,11 +311,19 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         result["figure_data"] = figure_data(case, result)
         result["closed_form"] = for_case(case)  # the report's closed-form check, kept for --from
         result["figures"] = {}
+        members = {}  # result.json member by member: the late ones are known only after the figures
+
+        def encode_early():
+            members.update(encode_members(result, [k for k in result if k not in _LATE_MEMBERS]))
         if report:
             from .report import write_report
             with _Phase(result["timings"], progress, "figures"):
-                result["figures"] = write_report(result, out_dir, figure_format, dpi, referee=objects.get("referee"))
+                result["figures"] = write_report(result, out_dir, figure_format, dpi, referee=objects.get("referee"),
+                                                 worker=figure_worker, meanwhile=encode_early)
         with _Phase(result["timings"], progress, "json"):
-            atomic_write_json(out_dir / "result.json", result, compact=True)
+            if not members:
+                encode_early()
+            members.update(encode_members(result, _LATE_MEMBERS))
+            atomic_write_text(out_dir / "result.json", join_members(members))
         remove_stale(out_dir, before, result)
     return result

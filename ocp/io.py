@@ -48,6 +48,19 @@ def atomic_write_json(path, obj, compact=False):
     atomic_write_text(path, dumps_json(obj, compact))
 
 
+def encode_members(obj, keys):
+    """{key: the compact JSON of ``obj[key]``} for ``keys`` of the dict ``obj`` (str keys): a
+    result's large members can be encoded while something else runs, its late ones after
+    (:func:`join_members`)."""
+    return {k: json.dumps(_finite(obj[k]), sort_keys=True, separators=(",", ":"), allow_nan=False) for k in keys}
+
+
+def join_members(members):
+    """The compact JSON of the dict whose members :func:`encode_members` encoded: the bytes of
+    ``dumps_json(obj, compact=True)``, keys sorted as ``sort_keys`` sorts them."""
+    return "{" + ",".join(f"{json.dumps(k)}:{members[k]}" for k in sorted(members)) + "}\n"
+
+
 def write_bench(out_dir, stem, data, markdown):
     """A benchmark's two files, ``OUT/<stem>.json`` (``data``) and ``OUT/<stem>.md``
     (``markdown``), each written atomically, the folder made if missing (every ``tfcheck bench``

@@ -8,6 +8,7 @@ import numpy as np
 
 from .guesses import multistart_guesses
 from ..options import check_choice, check_options
+from ..threads import single_threaded_blas
 from .options import (MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES,
                       REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS, DirectTolerances)
 from .result import DirectResult
@@ -215,7 +216,10 @@ def solve_direct(case, *, more_guesses=None, **options):
                else list(o["guesses"]))
     if not guesses:
         raise ValueError("guesses must not be empty (None means the default multi-start)")
-    with _Workers(THREADS) as workers:
+    # one BLAS thread throughout (ocp.threads): the starts already keep every core busy, and the
+    # threads of CasADi's OpenBLAS (under MUMPS) only spun beside them (tfcheck run two-hills: the
+    # same result bitwise, 0.2 s less CPU)
+    with single_threaded_blas(), _Workers(THREADS) as workers:
         solve = lambda g: problems.get(o["degree"], o["intervals"]).solve(guess=g)  # noqa: E731
         if more_guesses is not None and workers.pool is not None:
             workers.hold(THREADS - 1)  # the more guesses are computed on the other core
