@@ -17,7 +17,7 @@ point that the direct engine cannot hold, reduced Hessians that are not positive
 Hamiltonian residuals above tolerance (one engine not fully converged).
 """
 
-from .match import compare_pair, is_same_solution, match_solutions, path_distance
+from .match import Curves, compare_pair, curve_distance, is_same_solution, match_solutions
 
 PAIR_CHECKS = ("J_rel", "tf_rel", "path", "costate_rel")
 
@@ -54,10 +54,13 @@ class Comparison(dict):
                 f"direct_best_J={gc.get('direct_best_J')}, direct_best_is_it={gc.get('direct_best_is_it')})")
 
 
-def judge(indirect, direct, tol, L_ref, H_scale=1.0):
+def judge(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
     """Compare the engines' JSON sections. Returns ``{"verdict", "reasons", "warnings", "flags",
     "pairs", "global_candidate"}``. ``L_ref`` is the length scale of path distances (the extent's
-    diagonal); ``H_scale`` the size of (1-K) + K M that Hamiltonian residuals are relative to."""
+    diagonal); ``H_scale`` the size of (1-K) + K M that Hamiltonian residuals are relative to.
+    ``curves``: a :class:`~compare.match.Curves` of these sections' paths, some perhaps computed
+    ahead (:func:`compare.run.run_case` fills the extremals' while the direct engine runs)."""
+    curves = curves or Curves()
     extremals = list(indirect.get("extremals", []))
     direct_sols = _converged(direct.get("solutions", []))
     warm = [dict(w, solution=_warm_solution(w, direct)) for w in direct.get("warm_starts", [])]
@@ -75,14 +78,14 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
 
     # every converged direct solution (the warm starts' solutions are among them, by index)
     pool = list(enumerate(direct_sols))
-    matches = match_solutions(direct_sols, extremals, L_ref, tol.match_path, tol.match_J_rel)
+    matches = match_solutions(direct_sols, extremals, L_ref, tol.match_path, tol.match_J_rel, curves)
     pairs = []
     for (idx, sol), m in zip(pool, matches):
         entry = {"index": idx, "J": sol["J"], "extremal": m}
         if m is None:
             flags["unmatched_direct"].append({"index": idx, "J": sol["J"]})
         else:
-            diff = scaled(compare_pair(sol, extremals[m], L_ref))
+            diff = scaled(compare_pair(sol, extremals[m], L_ref, curves))
             entry["differences"] = diff
             bad = _pair_failures(diff, tol)
             # a pair on an extremal with a conjugate point is only a stationary value: still compared
@@ -103,7 +106,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0):
         sol = warm_by_ex.get(i)
         held = None
         if sol is not None and sol.get("success"):
-            held = bool(is_same_solution(sol, ex, path_distance(sol["path"], ex["path"]) / L_ref,
+            held = bool(is_same_solution(sol, ex, curve_distance(curves(sol["path"]), curves(ex["path"])) / L_ref,
                                          tol.match_path, tol.match_J_rel))
         elif sol is not None:
             held = False

@@ -57,10 +57,32 @@ def curve_distance(pa, pb):
     return float(np.max(np.hypot(*(pa - pb).T)))
 
 
-def path_distance(a, b, n=RESAMPLE_POINTS):
+def path_distance(a, b, n=RESAMPLE_POINTS, curves=None):
     """Largest distance between corresponding arc-length points of two paths (dicts with t, x, y),
-    each first interpolated densely in t (:func:`densify`)."""
-    return curve_distance(path_curve(a, n), path_curve(b, n))
+    each first interpolated densely in t (:func:`densify`); ``curves``: a :class:`Curves` to take
+    them from."""
+    curve = curves or (lambda p: path_curve(p, n))
+    return curve_distance(curve(a), curve(b))
+
+
+class Curves:
+    """``curves(path)``: :func:`path_curve` of a path dict, computed once per dict (the judge
+    compares each path with several others: two-hills' 13 paths were resampled 39 times).
+    ``fill(paths)`` computes some ahead (the extremals', while the direct engine finishes). A dict
+    is known by its identity, so it must not change while the cache is used."""
+
+    def __init__(self, n=RESAMPLE_POINTS):
+        self.n, self._memo = n, {}
+
+    def __call__(self, path):
+        hit = self._memo.get(id(path))
+        if hit is None or hit[0] is not path:  # (the path is kept: its id cannot be reused meanwhile)
+            hit = self._memo[id(path)] = (path, path_curve(path, self.n))
+        return hit[1]
+
+    def fill(self, paths):
+        for p in paths:
+            self(p)
 
 
 def _rel(a, b):
@@ -88,12 +110,12 @@ def costate_difference(direct_sol, extremal):
     return diff / max(scale, 1e-300)
 
 
-def compare_pair(direct_sol, extremal, L_ref):
+def compare_pair(direct_sol, extremal, L_ref, curves=None):
     """The measured differences of one matched pair (all relative, see :mod:`compare.tolerances`)."""
     return {
         "J_rel": _rel(float(direct_sol["J"]), float(extremal["J"])),
         "tf_rel": _rel(float(direct_sol["tf"]), float(extremal["tf"])),
-        "path": path_distance(direct_sol["path"], extremal["path"]) / L_ref,
+        "path": path_distance(direct_sol["path"], extremal["path"], curves=curves) / L_ref,
         "costate_rel": costate_difference(direct_sol, extremal),
         "hamiltonian_direct": direct_sol.get("hamiltonian_max_abs"),
         "hamiltonian_indirect": (extremal.get("checks") or {}).get("H_max_abs"),
@@ -107,20 +129,21 @@ def is_same_solution(sol, extremal, distance, match_path, match_J_rel):
     return distance <= match_path and _rel(float(sol["J"]), float(extremal["J"])) <= match_J_rel
 
 
-def match_solutions(direct_solutions, extremals, L_ref, match_path, match_J_rel=math.inf):
+def match_solutions(direct_solutions, extremals, L_ref, match_path, match_J_rel=math.inf, curves=None):
     """Pair each converged direct solution with the nearest (in path) indirect extremal that is
     the same solution by :func:`is_same_solution`, or None: a path near an extremal's at a
     clearly different cost is another stationary path, not this one. Returns a list parallel to
-    ``direct_solutions`` of extremal indices or None."""
+    ``direct_solutions`` of extremal indices or None. ``curves``: a :class:`Curves`."""
+    curves = curves or Curves()
     out = []
-    curves = [path_curve(ex["path"]) for ex in extremals]  # each extremal resampled once
+    ex_curves = [curves(ex["path"]) for ex in extremals]
     for sol in direct_solutions:
         if not sol.get("success", False) or not sol.get("path"):
             out.append(None)
             continue
         best, best_d = None, np.inf
-        curve = path_curve(sol["path"])
-        for i, c in enumerate(curves):
+        curve = curves(sol["path"])
+        for i, c in enumerate(ex_curves):
             d = curve_distance(curve, c) / L_ref
             if d < best_d and is_same_solution(sol, extremals[i], d, match_path, match_J_rel):
                 best, best_d = i, d

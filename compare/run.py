@@ -23,6 +23,7 @@ from ocp.provenance import FORMAT_VERSION, provenance
 
 from .engines import ENGINE_RAISED, ENGINES, check_engines
 from .judge import judge
+from .match import Curves
 from .tolerances import DEFAULT
 
 class RunResult(dict):
@@ -276,9 +277,15 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         if ref_opts["start_direct"]:
             geodesic = objects["referee"].guess
     args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
+    curves = Curves()  # the judge's resampled paths
+
+    def emit(engine, section, seconds):
+        if progress:
+            progress(engine, seconds)
+        if engine == "indirect" and "direct" in engines:  # while the direct engine finishes
+            curves.fill(e["path"] for e in section.get("extremals", []) if e.get("path"))
     if time_limit is None:
-        sections, timings = run_engines(*args, emit=progress and (lambda e, _, t: progress(e, t)),
-                                        progress=progress)
+        sections, timings = run_engines(*args, emit=emit, progress=progress)
     else:
         from .timed import run_engines_timed
         sections, timings, finished = run_engines_timed(run_engines, args, time_limit)
@@ -291,7 +298,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         result["timings"]["referee"] = referee_s
     if result["status"] == "complete" and "indirect" in engines and "direct" in engines:
         with _Phase(result["timings"], progress, "judge"):
-            cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale)
+            cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale, curves)
             result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
             result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
     else:

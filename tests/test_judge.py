@@ -157,3 +157,27 @@ def test_most_solutions_at_the_mesh_cap_say_the_terrain_is_under_resolved():
     assert "trapezoidal transcription is order 2" in w and "under-resolved" not in w
     dr["solutions"][1] = _capped(1.2, -0.15, converged=True)  # one of two is not "most"
     assert judge(ind, dr, DEFAULT, L_REF)["flags"]["under_resolved"] is None
+
+
+def test_each_path_is_resampled_once(monkeypatch):
+    """The judge takes every path's resampled curve from one cache (compare.match.Curves): as many
+    resamplings as distinct paths, and the pair distances those of path_distance, computed apart."""
+    import compare.match as match
+    ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15, conjugate=CONJ), extremal(1.3, 0.3)]}
+    sols = [direct_solution(1.0 + 1e-9, 0.1), direct_solution(1.3 + 1e-9, 0.3)]
+    dr = {"solutions": sols, "warm_starts": [{"extremal": 0, "solution_index": 0, "success": True},
+                                             {"extremal": 1, "solution_index": 0, "success": True},
+                                             {"extremal": 2, "solution_index": 1, "success": True}]}
+    expected = [path_distance(sols[0]["path"], ind["extremals"][0]["path"]) / L_REF,
+                path_distance(sols[1]["path"], ind["extremals"][2]["path"]) / L_REF]
+    calls = []
+    real = match.path_curve
+    monkeypatch.setattr(match, "path_curve", lambda p, *a: calls.append(id(p)) or real(p, *a))
+    r = judge(ind, dr, DEFAULT, L_REF)
+    assert sorted(calls) == sorted({id(p["path"]) for p in ind["extremals"] + sols})
+    assert [p["differences"]["path"] for p in r["pairs"]] == expected
+    filled = match.Curves()
+    filled.fill(e["path"] for e in ind["extremals"])  # ahead, as run_case does
+    calls.clear()
+    assert judge(ind, dr, DEFAULT, L_REF, curves=filled) == r
+    assert len(calls) == len(sols)  # only the direct paths were left
