@@ -38,22 +38,40 @@ def _cpu_model():
     return platform.processor() or platform.machine()
 
 
+DEPENDENCIES = ("casadi", "numpy", "scipy", "matplotlib")  # the versions every file records
+
+
+def installed_version(name):
+    """The version of the installed distribution ``name``, without importing it: ``__version__`` of
+    the module when it is already imported, else the version in the name of its
+    ``<name>-<version>.dist-info`` folder on ``sys.path`` (what ``importlib.metadata`` finds there
+    first), else ``importlib.metadata.version``. A run of the indirect engine imports neither SciPy
+    nor matplotlib, and ``importlib.metadata`` alone took 15 ms of it (with its email and zip
+    parsers) and ``import scipy`` 7 ms."""
+    mod = sys.modules.get(name)
+    if getattr(mod, "__version__", None):
+        return mod.__version__
+    prefix = name.replace("-", "_").lower() + "-"
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for folder in names:
+            if folder.lower().startswith(prefix) and folder.endswith(".dist-info"):
+                return folder[len(prefix):-len(".dist-info")]
+    from importlib.metadata import version
+    return version(name)
+
+
 def provenance():
     """Tool and dependency versions, machine (platform, CPU model, core count, load average) and
     the date (UTC, ISO 8601), as a JSON-ready dict."""
-    from importlib.metadata import version
-
-    import casadi
-    import numpy
-    import scipy
-
     from . import __version__
     return {
         "tool": "tfcheck", "tool_version": __version__,
         "python": sys.version.split()[0],
-        "versions": {"casadi": casadi.__version__, "numpy": numpy.__version__,
-                     "scipy": scipy.__version__,
-                     "matplotlib": version("matplotlib")},  # its import (0.1-0.4 s) only when drawing
+        "versions": {name: installed_version(name) for name in DEPENDENCIES},
         "machine": {"platform": platform.platform(), "processor": platform.machine(),
                     "cpu": _cpu_model(), "cpus": os.cpu_count(),
                     "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None},

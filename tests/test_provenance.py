@@ -14,3 +14,18 @@ def test_provenance_is_json_with_the_versions_machine_and_date():
     p = json.loads(json.dumps(provenance()))
     assert p["tool"] == "tfcheck" and set(p["versions"]) == {"casadi", "numpy", "scipy", "matplotlib"}
     assert p["machine"]["cpus"] >= 1 and p["date"].endswith("+00:00")
+
+
+def test_versions_are_importlib_metadata_s_without_importing_the_packages():
+    """provenance() reads the versions of packages not yet imported from their dist-info folders:
+    the same strings as importlib.metadata, and neither SciPy, matplotlib nor importlib.metadata is
+    imported for it (a run of the indirect engine needs none of them)."""
+    import subprocess
+    import sys
+    code = ("import json, sys; from ocp.provenance import provenance; v = provenance()['versions']; "
+            "print(json.dumps([v, sorted(m for m in ('scipy', 'matplotlib', 'importlib.metadata') if m in sys.modules)]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    versions, imported = json.loads(out)
+    from importlib.metadata import version
+    assert versions == {name: version(name) for name in versions}
+    assert imported == []
