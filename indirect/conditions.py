@@ -36,11 +36,27 @@ def _check_functions():
     (:func:`ocp.cbuild.compile_functions`: bitwise the SX functions' numbers, tested; the same
     library for every case, since the fields enter as the jet), else the SX functions (no
     compiler, or ``TFCHECK_COMPILED=0``). On two-hills' 45 checked paths: 2.3 -> 1.2 ms at 500
-    nodes, and their maps built in microseconds instead of 0.3-0.4 ms."""
-    sx = (model.diagnostics_function(), _costate_rate_function())
+    nodes, and their maps built in microseconds instead of 0.3-0.4 ms). The library is
+    remembered (:func:`ocp.cbuild.memo_library`), so a run loads it without generating its
+    source (11 ms)."""
     if not cbuild.COMPILED:
-        return sx
-    return cbuild.compile_functions(sx, "conditions", "the path checks' compiled code") or sx
+        return _sx_check_functions()
+    what = "the path checks' compiled code"
+    lib = cbuild.memo_library("path checks", "conditions",
+                              lambda: cbuild.functions_source(_sx_check_functions(), "conditions", what),
+                              lambda src: cbuild.bitwise_library(src, "conditions", what))
+    if lib is None:
+        return _sx_check_functions()
+    return tuple(ca.external(name, str(lib)) for name in CHECK_FUNCTIONS)
+
+
+CHECK_FUNCTIONS = ("diagnostics", "costate_rate")  # the names of _sx_check_functions' functions
+
+
+def _sx_check_functions():
+    """The SX functions of the path checks (the same for every case: the fields enter as the
+    jet)."""
+    return model.diagnostics_function(), _costate_rate_function()
 
 
 def path_checks(case, shooter, traj):

@@ -7,6 +7,7 @@ with ``-march=native``) the CPU, keeps it under :func:`cache_dir`, and builds it
 directory renamed into place, so parallel builders (sweep workers, threads) never clash and a
 half-written library is never loaded. The compiler is ``$CC``, else ``gcc`` or ``cc`` on PATH.
 """
+import functools
 import hashlib
 import os
 import platform
@@ -100,13 +101,70 @@ def bitwise_library(source, prefix, what):
         return None
 
 
+def functions_source(functions, prefix, what):
+    """The C translation unit of the CasADi ``functions`` (CasADi's code generator)."""
+    import casadi as ca
+    cg = ca.CodeGenerator(f"tf_{prefix}", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    return f"/* tfcheck {what}, generated with CasADi {ca.__version__} */\n" + cg.dump()
+
+
 def compile_functions(functions, prefix, what):
     """The CasADi ``functions`` generated to C, built by :func:`bitwise_library` and loaded as
     ``casadi.external`` (the same names, inputs and outputs, bitwise the same numbers), or None
     without a compiler or when the build fails."""
     import casadi as ca
-    cg = ca.CodeGenerator(f"tf_{prefix}", {"with_header": False})
-    for f in functions:
-        cg.add(f)
-    lib = bitwise_library(f"/* tfcheck {what}, generated with CasADi {ca.__version__} */\n" + cg.dump(), prefix, what)
+    lib = bitwise_library(functions_source(functions, prefix, what), prefix, what)
     return None if lib is None else tuple(ca.external(f.name(), str(lib)) for f in functions)
+
+
+_GENERATOR_PACKAGES = ("ocp", "indirect")  # the packages whose code generated C is made from
+
+
+@functools.cache
+def generator_digest():
+    """SHA-256 (hex) of CasADi's version and of every .py and .c file of the ``ocp`` and
+    ``indirect`` packages (path and content): the code every generated source is made by. Read
+    once per process (about 40 files, 1-2 ms)."""
+    import casadi
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256(f"casadi {casadi.__version__}".encode())
+    for pkg in _GENERATOR_PACKAGES:
+        for f in sorted((root / pkg).rglob("*")):
+            if f.suffix in (".py", ".c") and "__pycache__" not in f.parts:
+                h.update(b"\0" + str(f.relative_to(root)).encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
+
+
+def memo_library(inputs, prefix, make_source, build, flags=BITWISE_FLAGS):
+    """``build(make_source())`` (a library path, or None), remembered across processes: the
+    library built for ``inputs`` -- a string naming everything the generated source depends on
+    besides :func:`generator_digest` (the case's kind of terrain and winds, the heading-rate
+    law, the compiler flags and, for -march=native, the CPU) -- is noted in
+    ``cache_dir()/memo/<prefix>-<key>``, and a later call with the same inputs and the same
+    engine code loads that library without generating its source (which took 24 ms for the
+    indirect kernel and 11 ms for the path checks, per run). A note whose library is gone is
+    ignored; the note is written atomically, after the library exists. ``flags``: those ``build``
+    compiles with (with :data:`NATIVE_FLAG`, the CPU is part of the key, as in
+    :func:`build_library`)."""
+    parts = [generator_digest(), prefix, inputs, *flags] + ([_cpu_signature()] if NATIVE_FLAG in flags else [])
+    key = hashlib.sha256("\0".join(parts).encode()).hexdigest()[:24]
+    note = cache_dir() / "memo" / f"{prefix}-{key}"
+    try:
+        lib = cache_dir() / note.read_text().strip()
+        if lib.is_file():
+            return lib
+    except OSError:
+        pass
+    lib = build(make_source())
+    if lib is not None:
+        try:
+            note.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{note.name}.", dir=note.parent)
+            with os.fdopen(fd, "w") as fh:
+                fh.write(Path(lib).name + "\n")
+            os.replace(tmp, note)
+        except OSError:  # a read-only cache: the library is still used, only not remembered
+            pass
+    return lib
