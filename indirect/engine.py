@@ -21,7 +21,7 @@ from ocp.options import check_choice, check_options
 
 from . import conjugate as cj
 from . import roots, search
-from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES
+from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, compute_conditions
 
 SHOOTERS = ("auto", "kernel", "reference")
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
@@ -210,7 +210,10 @@ def solve_indirect(case, **options):
                                approaches=approaches, extra_headings=seed_headings)
     timings["search"] = time.perf_counter() - t0
     extremals = []
-    t_conj = t_checks = t_bis = 0.0
+    t_conj = t_bis = 0.0
+    t1 = time.perf_counter()
+    compute_conditions([hit.trajectory for hit in sr.extremals])
+    t_checks = time.perf_counter() - t1
     for hit in sr.extremals:
         tr = hit.trajectory
         t1 = time.perf_counter()
@@ -256,8 +259,10 @@ def solve_indirect(case, **options):
     if fan and case.fan_headings:
         t1 = time.perf_counter()
         chis = search.scan_headings(case.fan_headings)
-        for tr in sh.fan(chis, scheme=scan_scheme, steps=scan_steps, stop_at_closest=False, t_max=t_max):
-            c = tr.conditions() if tr.t.size > 1 else None  # a failed start has no path to check
+        paths = sh.fan(chis, scheme=scan_scheme, steps=scan_steps, stop_at_closest=False, t_max=t_max)
+        compute_conditions([tr for tr in paths if tr.t.size > 1])  # a failed start has no path to check
+        for tr in paths:
+            c = tr.conditions() if tr.t.size > 1 else None
             fan_out.append({"chi0": tr.chi0, "t": tr.t.tolist(), "x": tr.x.tolist(), "y": tr.y.tolist(),
                             "chi": tr.chi.tolist(), "status": tr.status, "J": tr.J_final, "tf": tr.tf,
                             **({k: c[k] for k in FAN_CONDITIONS} if c else {})})

@@ -126,3 +126,22 @@ def check_stop_after(stop_after, n, largest=64):
     if s.size and not (s.min() >= 1 and s.max() <= largest):
         raise ValueError(f"stop_after must be in [1, {largest}], got {stop_after!r}")
     return s
+
+
+def compute_conditions(trajectories):
+    """Compute :meth:`Trajectory.conditions` of every trajectory in ``trajectories`` not computed
+    yet, those of one shooter in one evaluation (:func:`indirect.conditions.path_checks_many`):
+    each gets the dict its own ``conditions()`` would compute, bitwise (tested), for a fraction
+    of the per-path work (the fields' jet and the compiled loop are called once)."""
+    groups = {}
+    for tr in trajectories:
+        if tr._conditions is None and tr.shooter is not None:
+            groups.setdefault(id(tr.shooter), []).append(tr)
+    if not groups:
+        return
+    from .conditions import path_checks_many  # the model's CasADi functions: loaded on demand
+    for todo in groups.values():
+        sh = todo[0].shooter
+        for tr, c in zip(todo, path_checks_many(sh.case, sh, todo)):
+            tr._conditions = c
+

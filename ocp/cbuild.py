@@ -16,6 +16,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from .io import atomic_write_text
+
 COMPILED = os.environ.get("TFCHECK_COMPILED", "1") != "0"  # TFCHECK_COMPILED=0: the engines' optional
 #   compiled code (the direct engine's defect and point functions, the indirect engine's path
 #   checks) is not built, their CasADi forms run (bitwise the same numbers); the indirect engine's
@@ -160,11 +162,7 @@ def memo_library(inputs, prefix, make_source, build, flags=BITWISE_FLAGS):
     lib = build(make_source())
     if lib is not None:
         try:
-            note.parent.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=f".{note.name}.", dir=note.parent)
-            with os.fdopen(fd, "w") as fh:
-                fh.write(Path(lib).name + "\n")
-            os.replace(tmp, note)
+            atomic_write_text(note, Path(lib).name + "\n")
         except OSError:  # a read-only cache: the library is still used, only not remembered
             pass
     return lib

@@ -206,6 +206,9 @@ def euler_rhs_function(route="projected"):
     return ca.Function("euler_rhs", [state, jet, K, V], [out], ["state", "jet", "K", "V"], ["rhs"])
 
 
+DIAGNOSTICS_OUTPUTS = ("lam_x", "lam_y", "H", "H_chi", "H_chichi", "S", "lam_x_dot", "lam_y_dot")  # in order
+
+
 @functools.cache  # built once per process (about 8 ms): every extremal's checks call it
 def diagnostics_function():
     """``casadi.Function('diagnostics', [state, jet, K, V], [...])`` along an Euler solution:
@@ -227,8 +230,7 @@ def diagnostics_function():
     S = switching_function(lam_x, lam_y, Fx, Fy, chi)
     outs = _at_point([lam_x, lam_y, H, H_chi, Hcc, S, lam_dot[0], lam_dot[1]], X, Y)
     state = ca.vertcat(x, y, chi)
-    names = ["lam_x", "lam_y", "H", "H_chi", "H_chichi", "S", "lam_x_dot", "lam_y_dot"]
-    return ca.Function("diagnostics", [state, jet, K, V], outs, ["state", "jet", "K", "V"], names)
+    return ca.Function("diagnostics", [state, jet, K, V], outs, ["state", "jet", "K", "V"], list(DIAGNOSTICS_OUTPUTS))
 
 
 def fields_jet(case, x, y):
