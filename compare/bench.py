@@ -8,10 +8,11 @@
   in the same run with the repeats interleaved (baseline, both, indirect, direct, baseline, ...)
   so that the machine's drift falls on all of them alike; targets (issue 10): at most 4x, 2x and
   3.5x;
-* the phase split of the whole check: a child that imports what ``tfcheck run`` imports before
-  it runs anything (the command line, the case loader and the harness; timed: "import"), loads
-  the case ("case") and calls :func:`compare.run.run_case` with a progress callback (indirect,
-  direct, judge, figures, JSON). The two engines run at once (:func:`compare.run.run_engines`):
+* the phase split of the whole check: a child that starts the figure worker
+  (:mod:`compare.figure_worker`) and imports what ``tfcheck run`` imports before it runs
+  anything (the command line, the case loader and the harness; timed: "import"), loads the case
+  ("case") and calls :func:`compare.run.run_case` with that worker and a progress callback
+  (indirect, direct, judge, figures, JSON), as ``tfcheck run`` does. The two engines run at once (:func:`compare.run.run_engines`):
   "overlap" is the seconds they shared, counted in both "indirect" and "direct", and "engines"
   their wall time together (indirect + direct - overlap); "other" is the child's wall time
   less import, case, engines, judge, figures and JSON (the interpreter's start, the
@@ -57,20 +58,26 @@ SWEEP_PROJECTED_CASES = 1000
 _PHASE_CHILD = """if 1:
     import time
     t0 = time.perf_counter()
+    from compare.figure_worker import FigureWorker
+    worker = FigureWorker()  # first, as tfcheck run starts it
     import compare.cli, compare.run, ocp.case
     t_import = time.perf_counter() - t0
     import json, sys
     t0 = time.perf_counter()
     case = ocp.case.load_case(sys.argv[1])
     phases = {"import": t_import, "case": time.perf_counter() - t0}
-    res = compare.run.run_case(case, out_dir=sys.argv[2],
-                               progress=lambda p, s: phases.__setitem__(p, s) if s is not None else None)
+    with worker:
+        res = compare.run.run_case(case, out_dir=sys.argv[2], figure_worker=worker,
+                                   progress=lambda p, s: phases.__setitem__(p, s) if s is not None else None)
     phases["overlap"] = res["timings"].get("overlap", 0.0)
     print(json.dumps(phases))
 """
 PHASE_NAMES = ("import", "case", "indirect", "direct", "overlap", "engines", "judge", "json", "figures")
 PHASE_NOTES = {"overlap": "seconds both engines ran at once, counted in indirect and in direct",
                "engines": "the engines' wall time together: indirect + direct - overlap",
+               "figures": "waiting for the figure worker's child to draw them (result.json's large "
+                          "members are encoded meanwhile)",
+               "json": "the rest of result.json: its late members (figures, timings) and the write",
                "other": "the child's wall time less its phases: interpreter start, provenance, "
                         "the engines' modules, the figures' data"}
 
