@@ -45,10 +45,16 @@ class FigureWorker:
     """``with FigureWorker() as w: ... w.draw_case(result, out_dir, formats, dpi)``: the figures
     of :func:`compare.figures.draw_case`, drawn in a child process started at construction (see
     the module docstring). Leaving the block ends the child. ``draw_case`` falls back to drawing
-    in this process when the child is not there or fails; ``fell_back`` counts those times."""
+    in this process when the child is not there or fails; ``fell_back`` counts those times.
+
+    ``draw_ahead(partial, out_dir, formats, dpi, stems)`` has the child start on some figures
+    before the result is complete (those of the indirect engine alone, while the direct engine
+    finishes: :data:`compare.figures.INDIRECT_STEMS`); ``draw_case`` then draws the others and
+    collects both."""
 
     def __init__(self):
         self.fell_back = 0
+        self._ahead = None  # (out_dir, formats, dpi, stems) sent ahead, its reply not read yet
         root = str(Path(__file__).resolve().parent.parent)  # the folder holding the compare package
         env = dict(os.environ)
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
@@ -57,6 +63,17 @@ class FigureWorker:
                                           stdout=subprocess.PIPE, env=env)
         except OSError:
             self._proc = None
+
+    def draw_ahead(self, partial, out_dir, formats=("png",), dpi=None, stems=()):
+        """Send the figures ``stems`` of ``partial`` (a result with the sections those figures
+        read, and figure_data) to the child to draw now; the next :meth:`draw_case` in the same
+        folder does not draw them again and waits for them. Does nothing without a child."""
+        from . import figures
+        if self._proc is None or self._ahead is not None or not stems:
+            return
+        job = (dict(partial), str(Path(out_dir).resolve()), tuple(formats), dpi or figures.DPI, tuple(stems))
+        if self._send(job):
+            self._ahead = job[1:]
 
     def draw_case(self, result, out_dir, formats=("png",), dpi=None, meanwhile=None):
         """{title: [file names]} as :func:`compare.figures.draw_case` returns them; every file
@@ -70,26 +87,52 @@ class FigureWorker:
         self.fell_back += 1
         return figures.draw_case(result, out_dir, formats, dpi)
 
-    def _draw_in_child(self, result, out_dir, formats, dpi, meanwhile):
-        """The child's {title: names}, or None (the child is then ended) if it is not there, its
-        pipe broke or it failed."""
-        if self._proc is None:
-            return None
+    def _send(self, job):
         try:
-            _send(self._proc.stdin, (dict(result), str(Path(out_dir).resolve()), tuple(formats), dpi))
+            _send(self._proc.stdin, job)
+            return True
         except (OSError, pickle.PickleError):
             self.close()
-            return None
-        if meanwhile is not None:
-            meanwhile()
+            return False
+
+    def _reply(self):
         try:
             ok, value = _receive(self._proc.stdout)
         except (OSError, EOFError, pickle.PickleError):
-            ok = False
-        if ok:
-            return value
-        self.close()
-        return None
+            return None
+        return value if ok else None
+
+    def _draw_in_child(self, result, out_dir, formats, dpi, meanwhile):
+        """The child's {title: names} (with the figures sent ahead), or None (the child is then
+        ended) if it is not there, its pipe broke or it failed."""
+        ahead, self._ahead = self._ahead, None
+        if self._proc is None:
+            return None
+        out = str(Path(out_dir).resolve())
+        skip = ahead[3] if ahead is not None and ahead[:3] == (out, tuple(formats), dpi) else ()
+        if not self._send((dict(result), out, tuple(formats), dpi, ("skip",) + tuple(skip))):
+            return None
+        if meanwhile is not None:
+            meanwhile()
+        drawn = {}
+        if ahead is not None:  # the child answers in order: the figures sent ahead first
+            part = self._reply()
+            if part is None:
+                self.close()
+                return None
+            if skip:  # (ahead into another folder or format: drawn again by this job)
+                drawn.update(part)
+        part = self._reply()
+        if part is None:
+            self.close()
+            return None
+        drawn.update(part)
+        from . import figures
+        names = figures.figure_names(result, formats)
+        if any(drawn.get(title) != files for title, files in names.items()):
+            self.close()  # something drawn ahead is not this result's: draw it all here
+            return None
+        return names
 
     def close(self, kill=False):
         """End the child (it exits when its input closes; ``kill``: at once) and wait for it."""
@@ -116,7 +159,6 @@ class FigureWorker:
         self.close(kill=kind is not None)  # interrupted: no figure is written after this returns
         return False
 
-
 def _warm_up():
     """Draw one small sheet with text, a line and an image, so that the fonts, the Agg canvas
     and the first-use caches are loaded before the first real figure."""
@@ -136,8 +178,10 @@ def _warm_up():
 
 
 def main():
-    """The child: warm up, then draw each case sent on stdin, answering (True, figures) or
-    (False, "error text") on stdout; exit when stdin closes. Ctrl-C is the parent's to handle."""
+    """The child: warm up, then draw each job sent on stdin -- (result, folder, formats, dpi,
+    stems: the figures to draw, or ("skip", ...) those not to) -- answering (True, {title:
+    names}) or (False, "error text") on stdout; exit when stdin closes. Ctrl-C is the parent's
+    to handle."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     chan_in = os.fdopen(os.dup(0), "rb")
@@ -147,11 +191,11 @@ def main():
     _warm_up()
     while True:
         try:
-            result, out_dir, formats, dpi = _receive(chan_in)
+            result, out_dir, formats, dpi, stems = _receive(chan_in)
         except EOFError:
             return 0
         try:
-            reply = (True, figures.draw_case(result, out_dir, formats, dpi))
+            reply = (True, figures.draw_case(result, out_dir, formats, dpi, stems))
         except Exception as exc:  # noqa: BLE001 -- the parent draws them itself
             reply = (False, f"{type(exc).__name__}: {exc}")
         _send(chan_out, reply)

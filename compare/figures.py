@@ -309,15 +309,25 @@ def figure_names(result, formats=("png",)):
     return {title: file_names(stem, formats) for title, stem, _ in case_figures(result)}
 
 
-def draw_case(result, out_dir, formats=("png",), dpi=DPI):
+INDIRECT_STEMS = ("altitude", "determinant")  # figures drawn from the case and the indirect
+#   section alone (and figure_data): the same files however much of the result is there
+
+
+def draw_case(result, out_dir, formats=("png",), dpi=DPI, stems=None):
     """Every figure of one case (:func:`case_figures`) into ``out_dir``: {title: [file names]}
-    (PNG first when asked). The PNGs are compressed and written on a
+    (PNG first when asked); ``stems``: only the figures whose file stems start with one of these
+    (a tuple starting with "skip": all but those). The PNGs are compressed and written on a
     :class:`~compare.figure_base.Writer`'s thread while the next figure draws; every file exists
     when this returns. The garbage collector pauses meanwhile
     (:class:`~compare.figure_base.NoCollection`)."""
     out_dir = Path(out_dir)
+    plan = case_figures(result)
+    if stems is not None:
+        skip = bool(stems) and stems[0] == "skip"
+        chosen = tuple(stems[1:]) if skip else tuple(stems)
+        plan = [p for p in plan if p[1].startswith(chosen) != skip] if chosen else ([] if not skip else plan)
     with NoCollection(), Writer() as w:
-        return {title: save(draw(), out_dir, stem, formats, dpi, w) for title, stem, draw in case_figures(result)}
+        return {title: save(draw(), out_dir, stem, formats, dpi, w) for title, stem, draw in plan}
 
 
 # ------------------------------------------------------------------ an engine's result object

@@ -144,6 +144,20 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
     return sections, timings
 
 
+def _draw_ahead(worker, case, section, out_dir, formats, dpi):
+    """Have the figure worker draw the figures of the indirect engine alone
+    (:data:`compare.figures.INDIRECT_STEMS`) from ``section`` now, while the direct engine
+    finishes: the same files as from the whole result (tested)."""
+    from .figure_base import figure_data
+    from .figures import INDIRECT_STEMS, case_figures
+    partial = {"case": case.to_dict(), "indirect": section}
+    partial["figure_data"] = figure_data(case, partial)
+    stems = [stem for _, stem, _ in case_figures(partial) if stem.startswith(INDIRECT_STEMS)]
+    if stems:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        worker.draw_ahead(partial, out_dir, formats, dpi, stems)
+
+
 def _timed_indirect(case, heading_rate, indirect_options, progress):
     """(section, seconds) of the indirect engine; a failure is its section."""
     if progress:
@@ -283,6 +297,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         if progress:
             progress(engine, seconds)
         if engine == "indirect" and "direct" in engines:  # while the direct engine finishes
+            if figure_worker is not None and report and out_dir is not None:
+                _draw_ahead(figure_worker, case, section, Path(out_dir), figure_format, dpi)
             curves.fill(e["path"] for e in section.get("extremals", []) if e.get("path"))
     if time_limit is None:
         sections, timings = run_engines(*args, emit=emit, progress=progress)

@@ -66,3 +66,23 @@ def test_members_joined_are_the_one_shot_bytes():
     joined = join_members({**early, **encode_members(obj, ["timings"])})
     assert joined == dumps_json(obj, compact=True)
     assert json.loads(joined)["b"] == [1.5, None, 2]
+
+
+def test_figures_drawn_ahead_are_those_of_the_whole_result(tmp_path):
+    """The indirect engine's figures drawn ahead from a partial result (the case, the indirect
+    section and figure_data: what tfcheck run has while the direct engine finishes) are the files
+    drawn from the whole result, and draw_case draws only the rest."""
+    full = fake_result()
+    partial = {"case": full["case"], "indirect": full["indirect"], "figure_data": full["figure_data"]}
+    stems = [s for _, s, _ in figures.case_figures(partial) if s.startswith(figures.INDIRECT_STEMS)]
+    assert "determinant" in stems  # (the fake has no altitude figure)
+    here, there = tmp_path / "here", tmp_path / "there"
+    expected = figures.draw_case(full, here, ("png",), DPI)
+    with FigureWorker() as worker:
+        worker.draw_ahead(partial, there, ("png",), DPI, stems)
+        got = worker.draw_case(full, there, ("png",), DPI)
+        assert worker.fell_back == 0
+    assert got == expected and list(got) == list(expected)
+    assert _files(there) == _files(here)
+    only = figures.draw_case(full, tmp_path / "rest", ("png",), DPI, ("skip", *stems))
+    assert set(only) == set(expected) - {t for t, s, _ in figures.case_figures(full) if s in stems}
