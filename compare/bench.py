@@ -12,11 +12,12 @@
   (:mod:`compare.figure_worker`) and imports what ``tfcheck run`` imports before it runs
   anything (the command line, the case loader and the harness; timed: "import"), loads the case
   ("case") and calls :func:`compare.run.run_case` with that worker and a progress callback
-  (indirect, direct, judge, figures, JSON), as ``tfcheck run`` does. The two engines run at once (:func:`compare.run.run_engines`):
-  "overlap" is the seconds they shared, counted in both "indirect" and "direct", and "engines"
-  their wall time together (indirect + direct - overlap); "other" is the child's wall time
-  less import, case, engines, judge, figures and JSON (the interpreter's start, the
-  provenance, loading the engines' modules, the figures' data).
+  (indirect, direct, judge, figures, JSON), as ``tfcheck run`` does. The two engines run at
+  once (:func:`compare.run.run_engines`): "overlap" is the seconds they shared, counted in both
+  "indirect" and "direct", and "engines" their wall time together (indirect + direct -
+  overlap); "other" is the child's wall time less import, case, engines, judge, figures and
+  JSON (the interpreter's start, the provenance, loading the engines' modules, the figures'
+  data).
 
 ``--engine sweep`` (:func:`sweep_bench`) runs ``tfcheck sweep`` over 100 goals on two-hills-k0
 (a 10 x 10 goal grid) with 2 worker processes, and reports the wall time, each job's seconds
