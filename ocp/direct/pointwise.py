@@ -24,22 +24,12 @@ abort on a degree-0 B-spline at a knot (README, "A CasADi defect") cannot arise.
 """
 import casadi as ca
 import numpy as np
-import scipy.sparse as sp
 
 from .. import model
 from . import compiled
 from .options import COMPILED
+from .sparse import CSC
 from ..terrain import CELL_WIDTH, cell_polynomial
-
-
-def sparse_dm(A):
-    """A SciPy sparse matrix as a CasADi DM, built from its compressed columns (casadi.DM of a
-    SciPy matrix converts entry by entry: 0.2 s for the N = 400 matrices, against milliseconds)."""
-    A = sp.csc_matrix(A)
-    A.sum_duplicates()
-    A.sort_indices()
-    pattern = ca.Sparsity(A.shape[0], A.shape[1], A.indptr.tolist(), A.indices.tolist())
-    return ca.DM(pattern, A.data.tolist())
 
 
 def _surface(surface, x, y, row):
@@ -152,7 +142,8 @@ def point_model(case, speed_control, origin, L_s, tf_scale):
 
 class PointwiseNLP:
     """The NLP ``{x, p, f, g}`` (MX) and IPOPT's derivative functions ``grad_f``, ``jac_g``,
-    ``hess_lag`` (nlpsol options) for g = G w + E vec(q_v), f = c . q_L.
+    ``hess_lag`` (nlpsol options) for g = G w + E vec(q_v), f = c . q_L (``G``, ``E``:
+    :class:`~ocp.direct.sparse.CSC`, from :meth:`ocp.direct.schemes.Scheme.linear_structure`).
 
     ``var_index`` (P, nz): the decision-vector index of each point's z; ``tf_index``: tf_s's;
     ``origin``, ``L_s``: the scaling of positions (x = origin + L_s X). The parameters p are
@@ -166,7 +157,8 @@ class PointwiseNLP:
         Z = ca.reshape(W[var_index.reshape(-1).tolist()], nz, P)
         rows = pm.rows(origin[0] + L_s * Z[0, :], origin[1] + L_s * Z[1, :])
         args = [Z, W[tf_index], p[0], p[1]] + rows
-        Gd, Ed, cd = sparse_dm(G), sparse_dm(E), ca.DM(np.reshape(c, (1, -1)))
+        Gd, Ed, cd = G.dm(), E.dm(), ca.DM(np.reshape(c, (1, -1)))  # from compressed columns
+        #   (casadi.DM of a SciPy matrix converted entry by entry: 0.2 s for the N = 400 matrices)
         def f_g(q):  # f = c . q_L, g = G w + E vec(q_v)
             return ca.mtimes(cd, q[2, :].T), ca.mtimes(Gd, W) + ca.mtimes(Ed, ca.vec(q[0:2, :]))
         f, g = f_g(pm.q.map(P)(*args, pm.scaling))
@@ -186,8 +178,8 @@ class PointwiseNLP:
         order = np.empty(len(src), int)
         order[np.asarray(where)] = src
         jac_g = Gd + ca.mtimes(Ed, ca.sparsity_cast(dq[order.tolist()], sp_v))
-        A_grad = sp.csc_matrix((np.repeat(c, nz + 1), (cols.ravel(), np.arange(P * (nz + 1)))), shape=(n, P * (nz + 1)))
-        grad_f = ca.densify(ca.mtimes(sparse_dm(A_grad), dq[(base + 2).ravel().tolist()]))  # IPOPT wants it dense
+        A_grad = CSC(cols.ravel(), np.arange(P * (nz + 1)), np.repeat(c, nz + 1), (n, P * (nz + 1)))
+        grad_f = ca.densify(ca.mtimes(A_grad.dm(), dq[(base + 2).ravel().tolist()]))  # IPOPT wants it dense
         # Hessian: point weights mu = ((E^T lam_g) of the point's two rows, lam_f c_point)
         mu = ca.vertcat(ca.reshape(ca.mtimes(Ed.T, lam_g), 2, P), lam_f * cd)
         hq = ca.vec(hq_fun.map(P)(*args, mu, pm.scaling))
@@ -195,8 +187,8 @@ class PointwiseNLP:
         lo = np.minimum(cols[:, iu], cols[:, ju]).ravel()
         hi = np.maximum(cols[:, iu], cols[:, ju]).ravel()
         sp_H, whereH = ca.Sparsity.triplet(n, n, lo.tolist(), hi.tolist(), True)  # (tf, tf) entries merge
-        A_H = sp.csc_matrix((np.ones(lo.size), (np.asarray(whereH), np.arange(lo.size))), shape=(sp_H.nnz(), lo.size))
-        H = ca.sparsity_cast(ca.densify(ca.mtimes(sparse_dm(A_H), hq)), sp_H)
+        A_H = CSC(np.asarray(whereH), np.arange(lo.size), np.ones(lo.size), (sp_H.nnz(), lo.size))
+        H = ca.sparsity_cast(ca.densify(ca.mtimes(A_H.dm(), hq)), sp_H)
         self.derivatives = {
             "grad_f": ca.Function("grad_f", [W, p], [f1, grad_f], ["x", "p"], ["f", "grad_f_x"]),
             "jac_g": ca.Function("jac_g", [W, p], [g1, jac_g], ["x", "p"], ["g", "jac_g_x"]),

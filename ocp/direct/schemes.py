@@ -52,17 +52,10 @@ import numpy as np
 
 from ..options import check_choice
 from .collocation import MAX_DEGREE, MIN_DEGREE, SCHEMES, Coefficients
+from .sparse import CSC  # NumPy only: the command line reads TRANSCRIPTIONS without loading CasADi
 
 TRANSCRIPTIONS = ("trapezoidal", "hermite-simpson") + SCHEMES  # SCHEMES: legendre, radau
 DEGREE_FREE = ("trapezoidal", "hermite-simpson")  # fixed stencils: no degree option
-
-
-# CasADi and SciPy are imported where the NLP is built, not at import: the command line reads
-# TRANSCRIPTIONS for its option checks without loading them
-def _sparse_dm(A):
-    import casadi as ca
-    import scipy.sparse as sp
-    return ca.DM(sp.csc_matrix(A))
 
 
 class Scheme:
@@ -131,83 +124,65 @@ class Scheme:
         return wg
 
     def _global_A(self, N):
-        """Sparse (control points, N rows) matrix of the defect rows' F coefficients, columns
-        interval-major (column k * rows + a)."""
-        import scipy.sparse as sp
+        """The (control points, N rows) :class:`~ocp.direct.sparse.CSC` matrix of the defect rows'
+        F coefficients, columns interval-major (column k * rows + a)."""
         r = self.A.shape[0]
         ic = self.interval_controls(N)
         rows = np.concatenate([np.tile(ic[k], r) for k in range(N)])  # A row-major: row a, point p
         cols = np.concatenate([np.repeat(k * r + np.arange(r), self.q) for k in range(N)])
-        vals = np.tile(self.A.ravel(), N)
-        return sp.csc_matrix((vals, (rows, cols)), shape=(ic.max() + 1 if ic.size else 0, N * r))
-
-    def defects(self, Xs, Xc, F_own, F_node, h):
-        """The defect and continuity blocks as CasADi expressions, a list of (name, (2, n))
-        in the NLP's order: ``Xs`` (2, N+1) node states, ``Xc`` (2, N m) own states, ``F_own``
-        (2, N m) and ``F_node`` (2, N+1) or None the scaled dynamics tf f / L_s."""
-        import casadi as ca
-        import scipy.sparse as sp
-        N = Xs.shape[1] - 1
-        if self.coef is not None:  # collocation: the engine's construction, unchanged
-            co, I_N = self.coef, sp.identity(N, format="csc")
-            C0 = _sparse_dm(sp.kron(I_N, co.C[0:1, :]))  # (N, N d): the interval-start term
-            Cc = _sparse_dm(sp.kron(I_N, co.C[1:, :]))  # (N d, N d): the collocation-state terms
-            D0, Dc = float(co.D[0]), _sparse_dm(sp.kron(I_N, co.D[1:, None]))  # (N d, N)
-            Xdot_poly = Xs[:, :N] @ C0 + Xc @ Cc  # = h dX/dtau at the collocation points
-            return [("coll", F_own - Xdot_poly / h),  # collocation of Eqs. (11)-(12) + (15)
-                    ("cont", Xs[:, 1:] - (Xs[:, :N] * D0 + Xc @ Dc))]  # continuity
-        F = ca.horzcat(F_node, F_own) if self.m else F_node
-        X = ca.horzcat(Xs, Xc) if self.m else Xs
-        return [("coll", F @ _sparse_dm(self._global_A(N)) - X @ _sparse_dm(self._global_state(self.E, N)) / h)]
+        vals = np.tile(self.A.ravel(), N)  # zeros of A (Hermite-Simpson's) stay entries
+        return CSC(rows, cols, vals, (ic.max() + 1 if ic.size else 0, N * r))
 
     def _global_state(self, rows, N):
-        """Sparse (state points, N len(rows)) matrix of per-interval state coefficients ``rows``
-        (E or G, on [X_k, X_own, X_{k+1}]) over the mesh's state points [nodes 0..N, own
-        points interval by interval], columns interval-major (k * len(rows) + a)."""
-        import scipy.sparse as sp
+        """The (state points, N len(rows)) :class:`~ocp.direct.sparse.CSC` matrix of per-interval
+        state coefficients ``rows`` (E or G, on [X_k, X_own, X_{k+1}]) over the mesh's state
+        points [nodes 0..N, own points interval by interval], columns interval-major
+        (k * len(rows) + a)."""
         r, m = rows.shape[0], self.m
         idx = np.hstack([np.arange(N)[:, None], N + 1 + np.arange(N * m).reshape(N, m), np.arange(1, N + 1)[:, None]])
         a, p = np.nonzero(rows)
         k = np.repeat(np.arange(N), a.size)
-        return sp.csc_matrix((np.tile(rows[a, p], N), (idx[k, np.tile(p, N)], k * r + np.tile(a, N))),
-                             shape=(N + 1 + N * m, N * r))
+        return CSC(idx[k, np.tile(p, N)], k * r + np.tile(a, N), np.tile(rows[a, p], N), (N + 1 + N * m, N * r))
 
     def linear_structure(self, N, offsets, nu, J_s):
         """The NLP of this transcription as constant data, g = G w + E vec(q_v), f = c . q_L, with
         q_v = tf f / L_s and q_L = tf L at the control points (in :meth:`control_points` order):
         ``G`` (ng, n) the state terms of the defect rows (-E / h), the continuity rows and the
-        start/goal rows; ``E`` (ng, 2 P) the defects' coefficients A of each point's q_v;
+        start/goal rows; ``E`` (ng, 2 P) the defects' coefficients A of each point's q_v (both
+        :class:`~ocp.direct.sparse.CSC`);
         ``c`` (P,) = h w_p / J_s; ``var_index`` (P, 2 + nu): each point's (X, Y, chi[, V]) in w;
         ``g_rows``: the row ranges "coll" [, "cont"], "bc". ``offsets``: the decision vector's
         blocks {name: (start, end)} (X (2, N+1), Xc (2, N m), U (nu, N m), Un (nu, N+1)), each
-        packed column-major. The same rows as :meth:`defects` builds as expressions."""
-        import scipy.sparse as sp
+        packed column-major."""
         h, m = 1.0 / N, self.m
         n_state = N + 1 + N * m
         state_off = np.where(np.arange(n_state) <= N, offsets["X"][0] + 2 * np.arange(n_state),
                              offsets["Xc"][0] + 2 * (np.arange(n_state) - N - 1))  # x of state point s
-        blocks = [("coll", -self._global_state(self.E, N).tocoo() / h)]
+        Ec = self._global_state(self.E, N)
+        s_E, k_E, v_E = Ec.triplets()
+        blocks = [("coll", s_E, k_E, -v_E * (1 / h), Ec.shape[1])]  # -E / h, as (-E) * (1 / h)
         if self.G is not None:
-            blocks.append(("cont", self._global_state(self.G, N).tocoo()))
+            Gc = self._global_state(self.G, N)
+            blocks.append(("cont", *Gc.triplets(), Gc.shape[1]))
         rows, cols, vals, g_rows, r0 = [], [], [], {}, 0
-        for name, Mc in blocks:
+        for name, s_pt, k_row, v, n_rows in blocks:  # state point, row of the block, value
             for comp in range(2):
-                rows.append(r0 + 2 * Mc.col + comp)
-                cols.append(state_off[Mc.row] + comp)
-                vals.append(Mc.data)
-            g_rows[name] = (r0, r0 + 2 * Mc.shape[1])
-            r0 += 2 * Mc.shape[1]
+                rows.append(r0 + 2 * k_row + comp)
+                cols.append(state_off[s_pt] + comp)
+                vals.append(v)
+            g_rows[name] = (r0, r0 + 2 * n_rows)
+            r0 += 2 * n_rows
         rows.append(r0 + np.arange(4))  # start X[:, 0] and goal X[:, N]
         cols.append(offsets["X"][0] + np.array([0, 1, 2 * N, 2 * N + 1]))
         vals.append(np.ones(4))
         g_rows["bc"] = (r0, r0 + 4)
         ng, n = r0 + 4, max(b for _, b in offsets.values())
-        G = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(ng, n))
-        A = self._global_A(N).tocoo()
-        E = sp.csc_matrix((np.concatenate([A.data, A.data]), (np.concatenate([2 * A.col, 2 * A.col + 1]),
-                                                              np.concatenate([2 * A.row, 2 * A.row + 1]))),
-                          shape=(ng, 2 * A.shape[0]))
-        P = A.shape[0]
+        G = CSC(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), (ng, n))
+        Ag = self._global_A(N)
+        a_pt, a_row, a_val = Ag.triplets()
+        E = CSC(np.concatenate([2 * a_row, 2 * a_row + 1]), np.concatenate([2 * a_pt, 2 * a_pt + 1]),
+                np.concatenate([a_val, a_val]), (ng, 2 * Ag.shape[0]))
+        P = Ag.shape[0]
         node = np.arange(P) < (N + 1 if self.node_controls else 0)
         own = np.arange(P) - (N + 1 if self.node_controls else 0)
         sx = np.where(node, offsets["X"][0] + 2 * np.arange(P), offsets["Xc"][0] + 2 * own)
