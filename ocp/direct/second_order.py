@@ -6,19 +6,38 @@ start condition, the collocation and the continuity rows determine every state (
 block A_s0 of the Jacobian on the states is a simulation's Jacobian), and the two goal rows then
 fix two more variables. So a basis B (all states and the two free variables that the goal rows
 depend on most, by column-pivoted QR of their reduced rows) makes A_B square and nonsingular, and
-Z = [-A_B^-1 A_N; I] spans the null space (sparse LU, SuperLU). Z is not orthonormal: the
-eigenvalues of the reduced Hessian with an orthonormal basis Q = Z R^-1 are those of the pencil
-(Z^T H Z, Z^T Z), which is what is solved (the same numbers as the dense QR to rounding:
-measured 1e-15 relative on two-hills and the sphere). When a state is at an active bound (a path
-on the terrain's edge) or a factor is singular, the dense QR of the whole active Jacobian is used
-instead. Dense steps run with one BLAS thread (:mod:`ocp.threads`)."""
+Z = [-A_B^-1 A_N; I] spans the null space (one sparse LU of A_s0, CasADi's csparse with partial
+pivoting, and block elimination of the goal rows: :func:`_structured_null_space`). Z is not
+orthonormal: the eigenvalues of the reduced Hessian with an orthonormal basis Q = Z R^-1 are
+those of the pencil (Z^T H Z, Z^T Z), which is what is solved, as LAPACK's sygv does (Cholesky
+Z^T Z = L L^T, then the symmetric eigenvalues of L^-1 Z^T H Z L^-T; the same numbers as the dense
+QR to rounding: measured 1e-15 relative on two-hills and the sphere). When a state is at an
+active bound (a path on the terrain's edge) or a factor is singular, the dense QR of the whole
+active Jacobian is used instead. Dense steps run with one BLAS thread (:mod:`ocp.threads`).
+
+Only CasADi and NumPy are used: SciPy's sparse and dense linear algebra (SuperLU, ``qr``,
+``eigh``, ``null_space``), used here before, cost every run 0.15-0.2 s of imports (SciPy 1.18's
+array-API layer, see :mod:`ocp.direct.sparse`), more than the check itself (0.02-0.03 s at N = 100).
+"""
+import threading
+
+import casadi as ca
 import numpy as np
-import scipy.linalg
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..threads import single_threaded_blas
 from .options import ACTIVE_BOUND_TOL, RANK_TOL, REDUCED_HESSIAN_MAX_VARIABLES
+
+LU_SOLVER = "csparse"  # CasADi's sparse LU for the null space: two-hills at N = 100, the 802 x 802
+#   simulation block and its 301 right-hand sides in 3-4 ms (SuperLU's two factorizations and
+#   solves took 6-7 ms); measured against SuperLU on the 804 x 804 basis block, 5e-14 relative
+#   ("qr" took as long and agreed to 3e-12 only; "mumps" took 27 ms)
+DENSE_ROW_ENTRIES = 32  # rows of the Hessian with more entries (tf's, one per point) are multiplied
+#   as one dense row each, the others (2-4 entries) in batches (a speed choice; no result depends on it)
+PRODUCT_BATCH = 128  # rows of the Hessian product per batch: its gathered rows of Z then stay under
+#   1.3 MB (all 900 at once, 8.6 MB, cost 4-6 ms more in page faults than the arithmetic; a speed choice)
+TRIANGULAR_BLOCK = 64  # the blocked inverse of a lower-triangular factor inverts blocks up to this
+#   size directly (a speed choice: NumPy has no triangular solver; the result is the same to rounding)
+_PLUGIN_LOCK = threading.Lock()  # CasADi's LU plugin is loaded by the first Linsol, on one thread
 
 
 def reduced_hessian(prob, sol, K=None):
@@ -38,19 +57,28 @@ def reduced_hessian(prob, sol, K=None):
         prob._second_order_functions = (slv.get_function("nlp_hess_l"), slv.get_function("nlp_jac_g"))
     Hfun, Afun = prob._second_order_functions
     p = np.array([Kv, 1.0])
-    Hu = sp.csc_matrix(Hfun(sol.w, p, 1.0, sol.lam_g).sparse())  # upper triangle of the Hessian
-    H = (Hu + sp.triu(Hu, 1).T).tocsc()
-    A = sp.csc_matrix(Afun(sol.w, p)[1].sparse())
+    Hu = Hfun(sol.w, p, 1.0, sol.lam_g)  # upper triangle of the Hessian (casadi.DM)
+    H = Hu + ca.triu(Hu, False).T
+    A = Afun(sol.w, p)[1]
     active = (np.abs(sol.w - prob.lbw) <= ACTIVE_BOUND_TOL) | (np.abs(sol.w - prob.ubw) <= ACTIVE_BOUND_TOL)
     with single_threaded_blas():
-        Z, method = _structured_null_space(prob, A, active)
-        if Z is None:
-            Z, method = _dense_null_space(A.toarray(), active), "dense QR"
+        got = _structured_null_space(prob, A, active)
+        if got is not None:  # Z on the variables idx = (basis, rest) only: [Z_B; I]
+            idx, Z, nb = got
+            method, H = "structured", H[idx.tolist(), idx.tolist()]
+        else:
+            Z, nb, method = _dense_null_space(_dense(A), active), None, "dense QR"
         if Z.shape[1] == 0:
             return {"min_eig": None, "skipped": "no free directions"}
-        Hr = Z.T @ (H @ Z)
-        Hr = 0.5 * (Hr + Hr.T)
-        ev = scipy.linalg.eigh(Hr, Z.T @ Z, eigvals_only=True)
+        HZ = _symmetric_times(H, Z, nb)
+        if nb is None:
+            Hr, M = Z.T @ HZ, Z.T @ Z
+        else:  # Z^T X = Z_B^T X_B + X_rest: a quarter fewer products
+            ZB = Z[:nb]
+            Hr = ZB.T @ HZ[:nb] + HZ[nb:]
+            M = ZB.T @ ZB
+            M[np.diag_indices_from(M)] += 1.0
+        ev = pencil_eigenvalues(0.5 * (Hr + Hr.T), M)
     return {"min_eig": float(ev[0]), "max_eig": float(ev[-1]),
             "rel_min_eig": float(ev[0] / np.max(np.abs(ev))), "n_negative": int(np.sum(ev < 0)),
             "dim": int(Z.shape[1]), "active_bounds": int(active.sum()), "intervals": prob.N,
@@ -58,47 +86,179 @@ def reduced_hessian(prob, sol, K=None):
 
 
 def _structured_null_space(prob, A, active):
-    """(Z, "structured") from the states-plus-two basis (module docstring), or (None, None) when
-    a state is at an active bound or a factor is singular."""
+    """The states-plus-two basis (module docstring) as (idx, Z, nb): Z (len(idx), k) spans the
+    null space on the variables idx = (basis, rest), its first nb rows Z_B = -A_B^-1 A_N, the
+    rest the identity (every other variable is at an active bound: its row of the full Z is 0);
+    None when a state is at an active bound or a factor is singular. ``A``: the Jacobian
+    (casadi.DM).
+
+    One sparse LU, of the simulation block A_s0 (start, collocation and continuity rows on the
+    states): W = A_s0^-1 A_sf, the states' response to every free variable f; the goal rows
+    reduced to the free variables are then S = A_gf - A_gs W (2, free), its pivoted columns e the
+    two extra basis variables, and block elimination gives A_B^-1 A_N on the rest r:
+    X_e = S_e^-1 S_r for the extras and X_s = W_r - W_e X_e for the states."""
     off = prob.layout.offsets
     states = np.r_[np.arange(*off["X"]), np.arange(*off["Xc"])]
     if active[states].any():
-        return None, None
+        return None
     free = np.setdiff1d(np.flatnonzero(~active), states)  # tf, the controls not at a bound
     a, b = prob._g_rows["bc"]
-    goal = np.arange(a + 2, b)
-    sim = np.setdiff1d(np.arange(A.shape[0]), goal)
+    goal = np.arange(a + 2, b).tolist()
+    sim = np.setdiff1d(np.arange(A.shape[0]), goal).tolist()
+    st, fr = states.tolist(), free.tolist()
     try:
-        lu = spla.splu(A[sim][:, states].tocsc())
-        # the goal rows reduced to the free variables: A_gu - A_gs A_s0^-1 A_s0u, by one
-        # transposed solve with the two goal rows as right-hand sides
-        y = lu.solve(A[goal][:, states].toarray().T, trans="T")
-        S = A[goal][:, free].toarray() - y.T @ A[sim][:, free]
-        _, R, piv = scipy.linalg.qr(S, pivoting=True, mode="economic")
-        if np.min(np.abs(np.diag(R))) <= RANK_TOL * np.max(np.abs(np.diag(R))):
-            return None, None
-        extra = free[np.sort(piv[:goal.size])]
-        basis, rest = np.r_[states, extra], np.setdiff1d(free, extra)
-        ZB = spla.splu(A[:, basis].tocsc()).solve(A[:, rest].toarray())
-    except RuntimeError:  # SuperLU: "Factor is exactly singular"
-        return None, None
-    if not np.all(np.isfinite(ZB)):
-        return None, None
-    Z = np.zeros((prob.layout.n, rest.size))
-    Z[basis] = -ZB
-    Z[rest, np.arange(rest.size)] = 1.0
-    return Z, "structured"
+        W = lu_solve(A[sim, st], A[sim, fr])
+    except RuntimeError:  # csparse: "factorization failed due to matrix being singular"
+        return None
+    if not np.all(np.isfinite(W)):
+        return None
+    S = np.array(A[goal, fr]) - np.array(A[goal, st]) @ W
+    piv, rdiag = pivoted_columns(S)
+    if np.min(rdiag) <= RANK_TOL * np.max(rdiag):
+        return None
+    e = np.sort(piv)
+    r = np.setdiff1d(np.arange(free.size), e)
+    X_e = np.linalg.solve(S[:, e], S[:, r])
+    ns, k = states.size, r.size
+    Z = np.empty((ns + e.size + k, k))
+    np.matmul(W[:, e], X_e, out=Z[:ns])
+    Z[:ns] -= W[:, r]  # -X_s
+    np.negative(X_e, out=Z[ns:ns + e.size])
+    Z[ns + e.size:] = np.eye(k)
+    return np.r_[states, free[e], free[r]], Z, ns + e.size
 
 
 def _dense_null_space(A, active):
     """An orthonormal null space of the active Jacobian [A; E] (E: the active bounds' rows): the
     trailing columns of the complete QR of its transpose (Householder, no pivoting: the active
     Jacobian has full row rank at a regular solution; if the diagonal of R says otherwise, the
-    SVD)."""
+    right singular vectors of the singular values at or below RANK_TOL times the largest)."""
     n = A.shape[1]
     Aa = np.vstack([A, np.eye(n)[active]])
-    Q, R = scipy.linalg.qr(Aa.T, mode="full")
+    Q, R = np.linalg.qr(Aa.T, mode="complete")
     diag = np.abs(np.diag(R))
     if diag.size and np.min(diag) > RANK_TOL * np.max(diag):
         return Q[:, Aa.shape[0]:]
-    return scipy.linalg.null_space(Aa, rcond=RANK_TOL)
+    _, s, Vt = np.linalg.svd(Aa, full_matrices=True)
+    rank = int(np.sum(s > RANK_TOL * s.max())) if s.size else 0
+    return Vt[rank:].T
+
+
+def _linsol(name, sparsity):
+    """A casadi.Linsol of :data:`LU_SOLVER` for ``sparsity``, created under a lock: the first one
+    loads CasADi's plugin, and solve_direct runs this check on two threads."""
+    with _PLUGIN_LOCK:
+        return ca.Linsol(name, LU_SOLVER, sparsity)
+
+
+def _dense(M):
+    """A casadi.DM as a dense NumPy array, from its compressed columns (NumPy's conversion of a
+    DM goes entry by entry: 40 ms for a 804 x 1103 Jacobian)."""
+    s = M.sparsity()
+    out = np.zeros(M.shape)
+    out[np.asarray(s.row(), int), np.repeat(np.arange(M.shape[1]), np.diff(s.colind()))] = M.nonzeros()
+    return out
+
+
+def lu_solve(A, B):
+    """A^-1 B (n, k) for a square sparse casadi.DM ``A`` and a casadi.DM ``B``, by CasADi's
+    sparse LU (:data:`LU_SOLVER`), written by CasADi straight into a NumPy array's memory
+    (``Function.buffer``; converting a DM of 804 x 299 to NumPy takes 12 ms, the solve 3 ms):
+    a view, the transpose of a C-contiguous (k, n) array. RuntimeError when A is singular."""
+    As, Bs = ca.MX.sym("A", A.sparsity()), ca.MX.sym("B", B.sparsity())
+    X = _linsol("basis", A.sparsity()).solve(As, Bs, False)
+    fun = ca.Function("lu_solve", [As, Bs], [ca.densify(X)])
+    out = np.empty((B.shape[1], A.shape[0]))  # CasADi's column-major X (n, k) is this (k, n) array
+    a, b = np.array(A.nonzeros()), np.array(B.nonzeros())
+    buf, run = fun.buffer()
+    buf.set_arg(0, memoryview(a))
+    buf.set_arg(1, memoryview(b))
+    buf.set_res(0, memoryview(out))
+    run()
+    return out.T
+
+
+def _symmetric_times(H, Z, nb=None):
+    """H @ Z for a symmetric sparse casadi.DM ``H`` (n, n) and a dense ``Z`` (n, k) whose rows
+    from ``nb`` on (default: none) are the identity, as the structured null space's are. Row i
+    of the product sums column i's entries (a column of H is its row) times the rows of Z they
+    name: an entry naming an identity row is placed, not multiplied; rows with more than
+    DENSE_ROW_ENTRIES other entries (tf's) are one dense row times Z each; the rest are batches
+    of (1, w) @ (w, k) products, w their largest count (shorter rows padded with zero weights),
+    PRODUCT_BATCH rows a batch."""
+    n, k = Z.shape
+    nb = n if nb is None else nb
+    s = H.sparsity()
+    colind, row, val = np.asarray(s.colind()), np.asarray(s.row()), np.asarray(H.nonzeros())
+    col = np.repeat(np.arange(n), np.diff(colind))  # the product row each entry adds to
+    out = np.zeros((n, k))
+    ident = row >= nb
+    out[col[ident], row[ident] - nb] = val[ident]  # one entry per (product row, identity row)
+    col, row, val = col[~ident], row[~ident], val[~ident]  # the rest: columns sorted, as CSC
+    counts = np.bincount(col, minlength=n)
+    start = np.cumsum(counts) - counts
+    for i in np.flatnonzero(counts > DENSE_ROW_ENTRIES):
+        h = np.zeros(nb)
+        h[row[start[i]:start[i] + counts[i]]] = val[start[i]:start[i] + counts[i]]
+        out[i] += h @ Z[:nb]
+    light = np.flatnonzero((counts > 0) & (counts <= DENSE_ROW_ENTRIES))
+    if light.size:
+        t = np.arange(counts[light].max())
+        used = t[None, :] < counts[light][:, None]
+        e = np.where(used, start[light][:, None] + t[None, :], 0)  # padding: entry 0, weight 0
+        weights, rows = np.where(used, val[e], 0.0)[:, None, :], row[e]
+        for b in range(0, light.size, PRODUCT_BATCH):
+            sl = slice(b, b + PRODUCT_BATCH)
+            out[light[sl]] += (weights[sl] @ Z[rows[sl]])[:, 0]
+    return out
+
+
+def pivoted_columns(S):
+    """The pivots of a column-pivoted QR of ``S`` (m, n), m <= n, and |diag R| (m,): at each step
+    the column of largest norm orthogonal to the columns already chosen (the first of equal
+    ones), as LAPACK's dgeqp3 chooses them (it updates the norms; these are recomputed)."""
+    R = np.array(S, float)
+    piv, rdiag = [], []
+    for _ in range(R.shape[0]):
+        norms = np.sqrt(np.einsum("ij,ij->j", R, R))
+        norms[piv] = -1.0
+        j = int(np.argmax(norms))
+        piv.append(j)
+        rdiag.append(norms[j])
+        if norms[j] > 0:
+            q = R[:, j] / norms[j]
+            R = R - np.outer(q, q @ R)  # Gram-Schmidt step: the rest made orthogonal to column j
+    return np.array(piv, int), np.array(rdiag)
+
+
+def lower_inverse(L):
+    """The inverse of a lower-triangular ``L`` by blocks, inv([[A, 0], [C, D]]) =
+    [[A^-1, 0], [-D^-1 C A^-1, D^-1]] (LAPACK's trtri; NumPy has no triangular solver), blocks
+    of up to TRIANGULAR_BLOCK inverted directly."""
+    n = L.shape[0]
+    if n <= TRIANGULAR_BLOCK:
+        return np.tril(np.linalg.inv(L))
+    h = n // 2
+    Ai, Di = lower_inverse(L[:h, :h]), lower_inverse(L[h:, h:])
+    out = np.zeros_like(L)
+    out[:h, :h], out[h:, h:] = Ai, Di
+    out[h:, :h] = -(Di @ L[h:, :h]) @ Ai
+    return out
+
+
+def pencil_eigenvalues(Hr, M):
+    """The eigenvalues (ascending) of the symmetric-definite pencil (Hr, M), Hr v = lambda M v,
+    as LAPACK's sygv: M = L L^T (Cholesky), then those of the symmetric C = L^-1 Hr L^-T. With
+    L^-1 = [[A, 0], [B, D]] by halves, only C's lower blocks are formed (the eigensolver reads
+    the lower triangle; the upper is their mirror), skipping the zero block: 5/8 of the
+    products of two full ones."""
+    Li = lower_inverse(np.linalg.cholesky(M))
+    h = Li.shape[0] // 2
+    A, B, D = Li[:h, :h], Li[h:, :h], Li[h:, h:]
+    top, bottom = A @ Hr[:h], B @ Hr[:h] + D @ Hr[h:]  # the rows of L^-1 Hr
+    C = np.empty_like(Hr)
+    C[:h, :h] = top[:, :h] @ A.T
+    C[h:, :h] = bottom[:, :h] @ A.T
+    C[h:, h:] = bottom[:, :h] @ B.T + bottom[:, h:] @ D.T
+    C[:h, h:] = C[h:, :h].T
+    return np.linalg.eigvalsh(C)
