@@ -11,6 +11,8 @@ imported to build it.
 """
 import ast
 import importlib
+import subprocess
+import sys
 
 import pytest
 
@@ -133,3 +135,22 @@ def test_public_entry_points():
     assert run_case is importlib.import_module("compare.run").run_case
     with pytest.raises(AttributeError):
         importlib.import_module("ocp.direct").no_such_name
+
+
+def test_the_direct_engine_imports_no_scipy():
+    """Loading a spline case and solving it with solve_direct (multi-start, merge, the
+    second-order check on the structured null space) imports no SciPy module at all, in a fresh
+    interpreter: with SciPy 1.18 any submodule (scipy.sparse, scipy.linalg, ...) imports its
+    array-API layer, 0.15-0.2 s of a run's start-up (ocp/direct/sparse.py, second_order.py)."""
+    code = """if 1:
+        import sys
+        from ocp import load_case
+        from ocp.direct import solve_direct
+        r = solve_direct(load_case("two-hills"), intervals=20, refine=False)
+        assert r.success and len(r.solutions) == 3, r
+        assert all(s.reduced_hessian["null_space"] == "structured" for s in r.solutions)
+        bad = sorted(m for m in sys.modules if m == "scipy" or m.startswith("scipy."))
+        assert not bad, bad[:10]
+    """
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
