@@ -63,6 +63,7 @@ def solved(request):
     P = DirectProblem(load_case(request.param), intervals=100)
     sol = P.solve()
     assert sol.success
+    so.reduced_hessian(P, sol)  # builds P._second_order_functions, which the tests call too
     return P, sol
 
 
