@@ -170,21 +170,26 @@ class TensorSpline:
 
 def interpolate_curve(x, Y, p=3):
     """(t, c): the not-a-knot interpolating spline of degree p through Y[i] at the increasing
-    nodes x[i] (Y of shape (n,) or (n, m): m curves on the same nodes). The banded system is
-    solved by LAPACK's banded solver (``scipy.linalg.solve_banded``: a path has up to a few
-    thousand nodes, where the row loop of :func:`solve_banded_totally_positive` costs 10-50 ms
-    a curve against about 1 ms); scipy.linalg is imported here, on first use, because the
-    engines' runs that fit only terrains do not need it."""
-    from scipy.linalg import solve_banded
+    nodes x[i] (Y of shape (n,) or (n, m): m curves on the same nodes). The collocation matrix
+    (p + 1 nonzeros a row at most) is solved by CasADi's sparse LU with partial pivoting
+    (``csparse``, in the casadi wheel): a path has up to a few thousand nodes, where the row
+    loop of :func:`solve_banded_totally_positive` costs 10-50 ms a curve against about 1 ms, and
+    ``scipy.linalg.solve_banded`` (LAPACK's gbsv, which it replaced) costs a run the import of
+    scipy.linalg, 0.12-0.15 s with SciPy 1.18's array-API layer. Both solve to rounding: the
+    judge's resampled two-hills paths agree to 1e-15 or better, except where two nodes lie
+    within ~1e-12 of each other (an event located inside a step), which makes the matrix
+    ill-conditioned (condition 4e9 on extremal 8, one with a conjugate point: its curve then
+    differs by 6e-9, 4e-9 of the diagonal)."""
+    import casadi as ca
     x = np.asarray(x, float)
     t = interpolating_knots(x, p)
     cols, N = basis(t, p, x)
     rows = np.broadcast_to(np.arange(x.size)[:, None], cols.shape)
     nz = N != 0
-    kl, ku = int(max(0, np.max((rows - cols)[nz]))), int(max(0, np.max((cols - rows)[nz])))
-    ab = np.zeros((kl + ku + 1, x.size))
-    ab[(ku + rows - cols)[nz], cols[nz]] = N[nz]
-    return t, solve_banded((kl, ku), ab, np.asarray(Y, float))
+    A = ca.DM.triplet(rows[nz].tolist(), cols[nz].tolist(), ca.DM(N[nz]), x.size, x.size)
+    Y = np.asarray(Y, float)
+    c = np.asarray(ca.solve(A, ca.DM(Y.reshape(x.size, -1)), "csparse"))
+    return t, c.reshape(Y.shape)
 
 
 def evaluate_curve(t, c, x, p=3):

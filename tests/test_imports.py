@@ -154,3 +154,22 @@ def test_the_direct_engine_imports_no_scipy():
     """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+@pytest.mark.slow
+def test_a_whole_check_imports_no_scipy_submodule():
+    """tfcheck run's work without the report -- both engines, the judge (its paths interpolated
+    by ocp.bspline.interpolate_curve), result.json -- imports no SciPy submodule: only the
+    version lookup's ``scipy`` package itself may be there (0.15 s of array-API layer otherwise).
+    In a fresh interpreter."""
+    code = """if 1:
+        import sys, tempfile
+        from ocp import load_case
+        from compare import run_case
+        r = run_case(load_case("two-hills"), out_dir=tempfile.mkdtemp(), report=False)
+        assert r["verdict"] == "agree", r["reasons"]
+        bad = sorted(m for m in sys.modules if m.startswith("scipy."))
+        assert not bad, bad[:10]
+    """
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
