@@ -1,10 +1,11 @@
-"""The engines at once (compare.run.run_engines) and the direct engine's late starts
-(solve_direct's ``more_guesses``, one worker while they are computed): each gives bitwise the
-result of running everything one after the other; failures stay results; an interrupt stops
-both engines."""
+"""The engines at once (compare.run.run_engines), the direct engine's late starts
+(solve_direct's ``more_guesses``, one worker while they are computed) and its worker threads'
+shared problems (each built once, a solver per solve): each gives bitwise the result of running
+everything one after the other; failures stay results; an interrupt stops both engines."""
 import json
 import threading
 from concurrent.futures import Future
+from contextlib import contextmanager
 
 import pytest
 
@@ -178,3 +179,70 @@ def test_one_worker_solves_while_more_guesses_are_computed(case, monkeypatch):
     driver.solve_direct(case, guesses=cold[:2] * 3, more_guesses=more, intervals=20, refine=False,
                         second_order=False)
     assert peak == {"waiting": 1, "after": 2}
+
+
+def test_two_threads_build_each_problem_once_and_change_nothing(monkeypatch):
+    """solve_direct's worker threads share its problems: each (degree, intervals) is built once
+    on two threads as on one (two-hills from N = 10: the 11 starts' N = 10, then 20 and 40, the
+    levels every one of its 3 minima refines through), both threads solve on the problems of
+    N = 10, 20 and 40, and the result is bitwise the one-thread result: every J, path,
+    iteration count, mesh table and second-order check of its JSON (wall-clock times aside)."""
+    from ocp.direct import transcription
+    case = load_case("two-hills")
+    seen = {}
+
+    class Counted(transcription.DirectProblem):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            seen["built"].append((self.d, self.N))
+
+        def solve(self, *a, **k):
+            seen["solved_by"].setdefault(self.N, set()).add(threading.current_thread().name)
+            return super().solve(*a, **k)
+    monkeypatch.setattr(driver, "DirectProblem", Counted)
+    out, solved_by = [], []
+    for threads in (1, 2):
+        _threads(monkeypatch, threads)
+        seen.update(built=[], solved_by={})
+        res = driver.solve_direct(case, intervals=10, max_intervals=40)
+        assert sorted(seen["built"]) == [(3, 10), (3, 20), (3, 40)]
+        solved_by.append(seen["solved_by"])
+        out.append(_json(res.to_json()))
+    assert len(json.loads(out[0])["solutions"]) == 3
+    assert all(len(solved_by[1][N]) == 2 for N in (10, 20, 40))  # the sharing was exercised
+    assert out[0] == out[1]
+
+
+def test_one_problem_solved_by_two_threads_at_once(case):
+    """A DirectProblem solved from two threads at once gives each solve its own IPOPT solver
+    (one solver called by two threads at once crashed the process, and its stats() are one
+    memory object's): the same J, iterations, status and decision vector, bitwise, as the same
+    starts solved one after the other; two cold solvers for the two solves held at once, reused
+    by the four after them."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from ocp.direct import DirectProblem
+    guesses = multistart_guesses(case)[:6]
+    P = DirectProblem(case, intervals=20)
+    one = [P.solve(guess=g) for g in guesses]
+    assert len(P._solvers[False]) == 1
+    Q = DirectProblem(case, intervals=20)
+    together, checkout, calls = threading.Barrier(2), Q._checkout, []
+
+    @contextmanager
+    def held(warm):  # the first two solves each hold a solver before either runs IPOPT
+        with checkout(warm) as slv:
+            calls.append(slv)
+            if len(calls) <= 2:
+                together.wait(10)
+            yield slv
+    Q._checkout = held
+
+    def solve(g):
+        return Q.solve(guess=g)
+    with ThreadPoolExecutor(2) as pool:
+        two = list(pool.map(solve, guesses))
+    for a, b in zip(one, two):
+        assert (a.J, a.iterations, a.status) == (b.J, b.iterations, b.status)
+        assert a.w.tobytes() == b.w.tobytes()
+    assert len(Q._solvers[False]) == 2

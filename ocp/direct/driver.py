@@ -56,30 +56,41 @@ def _mesh_row(sol, prev_J):
 
 
 class _Problems:
-    """DirectProblem cache keyed by (degree, intervals), one per worker thread: built once in
-    each thread, reused by every start that thread solves (an IPOPT solver is not shared
-    between threads)."""
+    """DirectProblem cache keyed by (degree, intervals), shared by the worker threads: each
+    problem is built once, by the first thread that asks for it (under that key's lock, so a
+    second thread asking meanwhile waits for that build instead of making its own; other keys
+    build meanwhile), and reused by every start and refinement of every thread. What a solve
+    must not share, its IPOPT solver, each solve checks out of the problem for itself
+    (:class:`~ocp.direct.transcription.DirectProblem`'s docstring says what is shared and why).
+    ``built`` counts the builds of each key (one each: tested)."""
 
     def __init__(self, case, options):
-        self.case, self.options, self.local = case, options, threading.local()
+        self.case, self.options = case, options
+        self.lock, self.slots, self.built = threading.Lock(), {}, {}
 
     def get(self, degree, intervals):
         if self.options["collocation"] in DEGREE_FREE:
             degree = None  # the fixed stencils have no degree (their solutions report None)
-        cache = self.local.__dict__.setdefault("cache", {})
         key = (degree, intervals)
-        if key not in cache:
-            cache[key] = DirectProblem(self.case, **dict(self.options, degree=degree, intervals=intervals))
-        return cache[key]
+        with self.lock:
+            slot = self.slots.get(key)
+            if slot is None:
+                slot = self.slots[key] = [threading.Lock(), None]  # the key's lock, its problem
+        with slot[0]:
+            if slot[1] is None:  # a build that raised leaves None: the next caller tries again
+                slot[1] = DirectProblem(self.case, **dict(self.options, degree=degree, intervals=intervals))
+                self.built[key] = self.built.get(key, 0) + 1
+        return slot[1]
 
 
 class _Workers:
     """The worker threads of one :func:`solve_direct` call (THREADS of them), shared by its two
     stages; ``submit(fn, *args)`` returns a Future. With THREADS = 1 there are none: a task
-    runs when it is submitted, in the caller's thread. Each task is independent (its own
-    solver: see _Problems) and every result is collected in the order of the starts and minima,
-    never of completion, so the outcome is the same as one thread's, bitwise (tested); CasADi
-    releases the GIL while IPOPT runs, so two threads solve two NLPs at once.
+    runs when it is submitted, in the caller's thread. Each task is independent (the problems
+    are shared, each solve has a solver of its own: see _Problems) and every result is
+    collected in the order of the starts and minima, never of completion, so the outcome is the
+    same as one thread's, bitwise (tested); CasADi releases the GIL while IPOPT runs, so two
+    threads solve at once.
 
     ``hold(n)`` keeps n workers idle until ``release()`` (a task runs only with one of THREADS
     permits): while ``more_guesses`` is computed beside the workers (the indirect engine, on
@@ -243,8 +254,8 @@ def solve_direct(case, *, more_guesses=None, **options):
         distinct, idx = _merge([sols[i] for i in ok], case)
 
         def finish(sol):
-            """Refine one distinct minimum and check its second order (in the thread that built its
-            levels; a minimum that merges into another below has its check discarded). One task a
+            """Refine one distinct minimum and check its second order (one task, on the shared
+            problems of its levels; a minimum that merges into another below has its check discarded). One task a
             minimum: the refinement's work is mostly Python holding the GIL (the defects, the
             reduced Hessian), so a level a task, finer levels first, measured the same (0.855 against
             0.86 s for two-hills' 4 minima, quiet machine)."""

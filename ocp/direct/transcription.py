@@ -46,7 +46,9 @@ Units: x, y in the case's length unit, t and tf in its time unit (length / speed
 units (the integrand is dimensionless), costates in J per length.
 """
 import math
+import threading
 import time
+from contextlib import contextmanager
 
 import casadi as ca
 import numpy as np
@@ -109,6 +111,21 @@ class DirectProblem:
     [, V], a :class:`DirectSolution` or an indirect ``Trajectory``; default the straight line) or
     a ``warm_start`` (a solution of this same problem: its primal and dual values seed IPOPT's
     warm-start mode). ``K`` can be changed per solve (it is an NLP parameter).
+
+    Threads: a built problem is shared by every thread that solves it. Its NLP (the MX graph,
+    the derivative functions, the constant sparse data, the bounds and other NumPy arrays) is
+    read, never changed, by a solve; CasADi evaluates one Function from several threads at once,
+    each call on a memory object of its own (``checkout``/``release`` under a mutex in this
+    build, ``CASADI_WITH_THREAD``; symbolic construction is thread-safe too,
+    ``CASADI_WITH_THREADSAFE_SYMBOLICS``). An IPOPT solver (``casadi.nlpsol``) is not shared by
+    two solves at once: two threads calling one solver crashed the process here (segmentation
+    fault, 4 runs of 4), and its ``stats()`` (IPOPT's status and iteration count) are those of
+    one memory object, which a call from Python cannot name. So :meth:`solve` checks a solver
+    out of the problem's idle ones (cold or warm mode), builds one (5-30 ms, more at larger N) when every one
+    is busy, and puts it back when done: two solves at once use two solvers, solves one after
+    the other share one. A solver carries nothing from one solve to the next that changes a
+    result (330 solves of two-hills at N = 50 on two threads, cold and warm, equal their
+    one-thread values bitwise; tested in tests/test_concurrency.py).
     """
 
     def __init__(self, case, **options):
@@ -130,8 +147,11 @@ class DirectProblem:
         self._point_functions()
         self._build_nlp()
         self.build_time = time.perf_counter() - t0
-        self._warm_solver = None
-        self._second_order_functions = None
+        self._lock = threading.Lock()  # guards the solver lists below
+        self._solvers = {False: [], True: []}  # every solver built, cold (False) and warm (True)
+        self._idle = {False: [], True: []}  # those not in use by a solve
+        self._second_order_functions = None  # (nlp_hess_l, nlp_jac_g) of a solver: shared, as
+        #   any Function evaluation (class docstring; set by ocp.direct.second_order)
         self._cache = {}
 
     # ---------------------------------------------------------------- scaling
@@ -172,7 +192,6 @@ class DirectProblem:
         self.ng = G.shape[0]
         core = PointwiseNLP(self.points, lay.n, var_index, lay.offsets["tf_s"][0], G, E, c, self.origin, self.L_s)
         self._nlp, self._derivatives = core.nlp, core.derivatives
-        self._cold_solver = None  # built on first use (refinement levels only need the warm one)
         # bounds
         lbw, ubw = {}, {}
         (ex0, ex1), (ey0, ey1) = case.extent
@@ -217,18 +236,59 @@ class DirectProblem:
         # the derivatives assembled from the per-point SX functions (ocp.direct.pointwise)
         return {"ipopt": ip, "print_time": verbose, "error_on_fail": False, **self._derivatives}
 
+    def _new_solver(self, warm):
+        """A new IPOPT solver of this NLP, in warm-start mode or not (:meth:`_ipopt_opts`)."""
+        name = "direct_warm" if warm else "direct"
+        return ca.nlpsol(name, "ipopt", self._nlp, self._ipopt_opts(warm=warm))
+
+    def _any_solver(self, warm):
+        """The first solver built in this mode (building it if there is none), in use or not:
+        for what reads a solver without running it (its functions, a one-thread caller's
+        ``stats()``)."""
+        with self._lock:
+            if self._solvers[warm]:
+                return self._solvers[warm][0]
+        slv = self._new_solver(warm)
+        with self._lock:
+            if not self._solvers[warm]:  # another thread may have built one meanwhile
+                self._solvers[warm].append(slv)
+                self._idle[warm].append(slv)
+            return self._solvers[warm][0]
+
+    @contextmanager
+    def _checkout(self, warm):
+        """``with self._checkout(warm) as solver:`` an idle solver of this mode, for this solve
+        alone (a new one if every one is busy: class docstring), put back at the end."""
+        with self._lock:
+            slv = self._idle[warm].pop() if self._idle[warm] else None
+        if slv is None:  # built outside the lock: a solve of another thread need not wait for it
+            slv = self._new_solver(warm)
+            with self._lock:
+                self._solvers[warm].append(slv)
+        try:
+            yield slv
+        finally:
+            with self._lock:
+                self._idle[warm].append(slv)
+
     @property
     def solver(self):
-        """The IPOPT solver (``casadi.nlpsol``) for cold starts from a guess."""
-        if self._cold_solver is None:
-            self._cold_solver = ca.nlpsol("direct", "ipopt", self._nlp, self._ipopt_opts(warm=False))
-        return self._cold_solver
+        """An IPOPT solver (``casadi.nlpsol``) for cold starts from a guess: the one a solve
+        uses when no other solve of this problem runs at once (so, called in one thread after
+        :meth:`solve`, its ``stats()`` are that solve's)."""
+        return self._any_solver(False)
+
+    @property
+    def _cold_solver(self):
+        """A cold-start solver of this problem if one was built, else None (for
+        :mod:`ocp.direct.second_order`, which takes the solver's derivative functions)."""
+        with self._lock:
+            return self._solvers[False][0] if self._solvers[False] else None
 
     def _warm(self):
-        """The solver in IPOPT's warm-start mode (built on first use, then kept)."""
-        if self._warm_solver is None:
-            self._warm_solver = ca.nlpsol("direct_warm", "ipopt", self._nlp, self._ipopt_opts(warm=True))
-        return self._warm_solver
+        """A solver in IPOPT's warm-start mode (built on first use; refinement levels only ever
+        need this one)."""
+        return self._any_solver(True)
 
     def _unwrap_heading(self, w):
         """The NLP only sees cos(chi) and sin(chi), so IPOPT may return single headings shifted
@@ -333,7 +393,7 @@ class DirectProblem:
                     or warm_start.w.size != self.layout.n:
                 raise ValueError("warm_start must be a DirectSolution of this same problem "
                                  "(same collocation, degree, intervals and speed control)")
-            solver, label = self._warm(), f"warm start from {warm_start.guess or 'a solution'}"
+            warm, label = True, f"warm start from {warm_start.guess or 'a solution'}"
             args.update(x0=warm_start.w, lam_g0=warm_start.lam_g, lam_x0=warm_start.lam_x)
         else:
             g = _as_path(straight_line_guess(self.case) if guess is None else guess)
@@ -342,27 +402,28 @@ class DirectProblem:
             if "costates" in g:  # primal and dual values from the guess, IPOPT's warm mode
                 tf_g = float(g["t"][-1] - g["t"][0])
                 args["lam_g0"], args["lam_x0"] = self.initial_multipliers(g["costates"], tf_g, w0, Kv)
-                solver = self._warm()
+                warm = True
             else:
-                solver = self.solver
-        t0 = time.perf_counter()
-        try:
-            out = solver(**args)
-            stats = solver.stats()
-            status = str(stats.get("return_status", "unknown"))
-            iters = int(stats.get("iter_count", -1))
-            w = np.asarray(out["x"]).ravel()
-            lam_g = np.asarray(out["lam_g"]).ravel()
-            lam_x = np.asarray(out["lam_x"]).ravel()
-            gval = np.asarray(out["g"]).ravel()
-            message = f"IPOPT: {status}"
-        except RuntimeError as err:  # an evaluation error inside CasADi: a failed result
-            status, iters = "CasADi_Error", -1
-            w = args.get("x0", np.zeros(self.layout.n))
-            lam_g, lam_x = np.zeros(self.ng), np.zeros(self.layout.n)
-            gval = np.full(self.ng, np.nan)
-            message = f"CasADi error: {str(err).splitlines()[0] if str(err) else type(err).__name__}"
-        solve_time = time.perf_counter() - t0
+                warm = False
+        with self._checkout(warm) as solver:  # this solve's alone (class docstring)
+            t0 = time.perf_counter()
+            try:
+                out = solver(**args)
+                stats = solver.stats()  # read before the solver is put back
+                status = str(stats.get("return_status", "unknown"))
+                iters = int(stats.get("iter_count", -1))
+                w = np.asarray(out["x"]).ravel()
+                lam_g = np.asarray(out["lam_g"]).ravel()
+                lam_x = np.asarray(out["lam_x"]).ravel()
+                gval = np.asarray(out["g"]).ravel()
+                message = f"IPOPT: {status}"
+            except RuntimeError as err:  # an evaluation error inside CasADi: a failed result
+                status, iters = "CasADi_Error", -1
+                w = args.get("x0", np.zeros(self.layout.n))
+                lam_g, lam_x = np.zeros(self.ng), np.zeros(self.layout.n)
+                gval = np.full(self.ng, np.nan)
+                message = f"CasADi error: {str(err).splitlines()[0] if str(err) else type(err).__name__}"
+            solve_time = time.perf_counter() - t0
         w = self._unwrap_heading(w)
         success = status in SUCCESS_STATUSES
         viol = float(np.max(np.maximum(np.maximum(self.lbg - gval, gval - self.ubg), 0.0))) \
