@@ -9,8 +9,9 @@ import numpy as np
 from .guesses import multistart_guesses
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
-from .options import (MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES,
-                      REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS, DirectTolerances)
+from .options import (MERGE_J_REL, MERGE_PATH_REL, PREPARE_LEVELS, PROBLEM_OPTIONS,
+                      REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS,
+                      DirectTolerances)
 from .result import DirectResult
 from .schemes import DEGREE_FREE, check_transcription
 from .transcription import DirectProblem
@@ -166,6 +167,37 @@ def _refine(problems, sol, o):
     return cur, levels
 
 
+def _prepare(problems, o, stop):
+    """Build the first PREPARE_LEVELS refinement levels ahead, coarse to fine, each problem and
+    one warm-start solver (what :func:`_refine` asks for first at a level), until ``stop`` is set.
+    It is queued after the first starts, so it runs when a worker has no start left to take:
+    after the cold starts while ``more_guesses`` is awaited (in ``tfcheck run``, the end of the
+    indirect engine's search), or beside the last start on the other worker; ``stop`` is set
+    when the later starts arrive and when every start is done, so it does not hold a worker
+    from them for more than the build it is in. A level it built is the one a refinement would
+    have built (the problems are shared: bitwise the same results), a level no refinement
+    reaches is work done on a worker that would have waited. A build that raises stops it; the
+    refinement that needs the level meets the error itself."""
+    d, N = o["degree"], o["intervals"]
+    for _ in range(PREPARE_LEVELS):
+        if stop.is_set():
+            return
+        if o["refine_by"] == "intervals":
+            N *= 2
+            if N > o["max_intervals"]:
+                return
+        else:
+            d += 1
+            if d > o["max_degree"]:
+                return
+        try:
+            prob = problems.get(d, N)
+            if not stop.is_set():
+                prob._warm()
+        except Exception:  # noqa: BLE001 -- raised again where the level is needed
+            return
+
+
 def _second_order(problems, levels):
     """The reduced-Hessian check on the finest converged level small enough for the dense
     linear algebra (REDUCED_HESSIAN_MAX_VARIABLES); the dict says which level was used."""
@@ -235,14 +267,21 @@ def solve_direct(case, *, more_guesses=None, **options):
         if more_guesses is not None and workers.pool is not None:
             workers.hold(THREADS - 1)  # the more guesses are computed on the other core
         started = [workers.submit(solve, g) for g in guesses]
-        if more_guesses is not None:  # waited for while a worker solves the first starts
-            try:
-                later = _more(more_guesses)
-            finally:
-                workers.release()
-            guesses += later
-            started += [workers.submit(solve, g) for g in later]
-        sols = [f.result() for f in started]
+        stop = threading.Event()
+        if workers.pool is not None and o["refine"]:
+            workers.submit(_prepare, problems, o, stop)  # queued after the starts: see _prepare
+        try:
+            if more_guesses is not None:  # waited for while a worker solves the first starts
+                try:
+                    later = _more(more_guesses)
+                finally:
+                    stop.set()  # the later starts need the workers
+                    workers.release()
+                guesses += later
+                started += [workers.submit(solve, g) for g in later]
+            sols = [f.result() for f in started]
+        finally:
+            stop.set()
         attempts = [{"guess": s.guess, "status": s.status, "success": s.success, "J": s.J,
                      "iterations": s.iterations, "solve_time": s.solve_time} for s in sols]
         ok = [i for i, s in enumerate(sols) if s.success]
