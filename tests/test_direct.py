@@ -547,8 +547,9 @@ def _without_times(d):
 
 @pytest.mark.parametrize("name", ["zermelo-shear", pytest.param("two-hills", marks=pytest.mark.slow)])
 def test_threads_change_nothing(name, monkeypatch):
-    """solve_direct on two worker threads (independent starts and refinements, each thread with
-    its own solvers) gives bitwise the result of one thread, every number of its JSON but the
+    """solve_direct on two worker threads (independent starts and refinements on shared
+    problems, each solve with an IPOPT solver of its own, the refinement levels built ahead by
+    an idle worker) gives bitwise the result of one thread, every number of its JSON but the
     wall-clock solve times (two-hills: 11 starts, 3 minima)."""
     import json
 

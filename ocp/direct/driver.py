@@ -170,11 +170,12 @@ def _refine(problems, sol, o):
 def _prepare(problems, o, stop):
     """Build the first PREPARE_LEVELS refinement levels ahead, coarse to fine, each problem and
     one warm-start solver (what :func:`_refine` asks for first at a level), until ``stop`` is set.
-    It is queued after the first starts, so it runs when a worker has no start left to take:
-    after the cold starts while ``more_guesses`` is awaited (in ``tfcheck run``, the end of the
-    indirect engine's search), or beside the last start on the other worker; ``stop`` is set
-    when the later starts arrive and when every start is done, so it does not hold a worker
-    from them for more than the build it is in. A level it built is the one a refinement would
+    It is queued after the starts, so it runs when a worker has no start left to take: after
+    the first starts while ``more_guesses`` is awaited (in ``tfcheck run``, when the indirect
+    engine's search outlasts the cold starts; ``stop`` is set when the later starts arrive), and
+    after every start, beside the last ones on the other worker (``stop`` set when every start
+    is done); so it holds a worker from a start for at most the build it is in, and the second
+    call goes on from the levels the first one built. A level it built is the one a refinement would
     have built (the problems are shared: bitwise the same results), a level no refinement
     reaches is work done on a worker that would have waited. A build that raises stops it; the
     refinement that needs the level meets the error itself."""
@@ -267,21 +268,25 @@ def solve_direct(case, *, more_guesses=None, **options):
         if more_guesses is not None and workers.pool is not None:
             workers.hold(THREADS - 1)  # the more guesses are computed on the other core
         started = [workers.submit(solve, g) for g in guesses]
-        stop = threading.Event()
-        if workers.pool is not None and o["refine"]:
-            workers.submit(_prepare, problems, o, stop)  # queued after the starts: see _prepare
+        prepare = workers.pool is not None and o["refine"]  # levels built ahead: see _prepare
+        awaited, done = threading.Event(), threading.Event()  # the later starts known; every start done
+        if prepare and more_guesses is not None:
+            workers.submit(_prepare, problems, o, awaited)  # while the later starts are awaited
         try:
             if more_guesses is not None:  # waited for while a worker solves the first starts
                 try:
                     later = _more(more_guesses)
                 finally:
-                    stop.set()  # the later starts need the workers
+                    awaited.set()
                     workers.release()
                 guesses += later
                 started += [workers.submit(solve, g) for g in later]
+            if prepare:
+                workers.submit(_prepare, problems, o, done)  # beside the last starts
             sols = [f.result() for f in started]
         finally:
-            stop.set()
+            awaited.set()
+            done.set()
         attempts = [{"guess": s.guess, "status": s.status, "success": s.success, "J": s.J,
                      "iterations": s.iterations, "solve_time": s.solve_time} for s in sols]
         ok = [i for i, s in enumerate(sols) if s.success]
