@@ -63,11 +63,11 @@ class _Problems:
     build meanwhile), and reused by every start and refinement of every thread. What a solve
     must not share, its IPOPT solver, each solve checks out of the problem for itself
     (:class:`~ocp.direct.transcription.DirectProblem`'s docstring says what is shared and why).
-    ``built`` counts the builds of each key (one each: tested)."""
+    One build a key on two threads as on one is tested."""
 
     def __init__(self, case, options):
         self.case, self.options = case, options
-        self.lock, self.slots, self.built = threading.Lock(), {}, {}
+        self.lock, self.slots = threading.Lock(), {}
 
     def get(self, degree, intervals):
         if self.options["collocation"] in DEGREE_FREE:
@@ -80,7 +80,6 @@ class _Problems:
         with slot[0]:
             if slot[1] is None:  # a build that raised leaves None: the next caller tries again
                 slot[1] = DirectProblem(self.case, **dict(self.options, degree=degree, intervals=intervals))
-                self.built[key] = self.built.get(key, 0) + 1
         return slot[1]
 
 
@@ -169,14 +168,14 @@ def _refine(problems, sol, o):
 
 def _prepare(problems, o, stop):
     """Build the first PREPARE_LEVELS refinement levels ahead, coarse to fine, each problem and
-    one warm-start solver (what :func:`_refine` asks for first at a level), until ``stop`` is set.
-    It is queued after the starts, so it runs when a worker has no start left to take: after
-    the first starts while ``more_guesses`` is awaited (in ``tfcheck run``, when the indirect
-    engine's search outlasts the cold starts; ``stop`` is set when the later starts arrive), and
-    after every start, beside the last ones on the other worker (``stop`` set when every start
-    is done); so it holds a worker from a start for at most the build it is in, and the second
-    call goes on from the levels the first one built. A level it built is the one a refinement would
-    have built (the problems are shared: bitwise the same results), a level no refinement
+    one warm-start solver (what :func:`_refine` asks for first at a level), until ``stop`` is
+    set. It is queued after the starts, so it runs when a worker has no start left to take:
+    after the first starts while ``more_guesses`` is awaited (in ``tfcheck run``, when the
+    indirect engine's search outlasts the cold starts; ``stop`` is set when the later starts
+    arrive), and after every start, beside the last ones on the other worker (``stop`` set when
+    every start is done, the levels the first call built found built); so it holds a worker
+    from a start for at most the build it is in. A level it built is the one a refinement would
+    have built (the problems are shared: bitwise the same results); a level no refinement
     reaches is work done on a worker that would have waited. A build that raises stops it; the
     refinement that needs the level meets the error itself."""
     d, N = o["degree"], o["intervals"]
@@ -298,11 +297,11 @@ def solve_direct(case, *, more_guesses=None, **options):
         distinct, idx = _merge([sols[i] for i in ok], case)
 
         def finish(sol):
-            """Refine one distinct minimum and check its second order (one task, on the shared
-            problems of its levels; a minimum that merges into another below has its check discarded). One task a
-            minimum: the refinement's work is mostly Python holding the GIL (the defects, the
-            reduced Hessian), so a level a task, finer levels first, measured the same (0.855 against
-            0.86 s for two-hills' 4 minima, quiet machine)."""
+            """Refine one distinct minimum and check its second order (on the shared problems of
+            its levels; a minimum that merges into another below has its check discarded). One
+            task a minimum: the refinement's work is mostly Python holding the GIL (the defects,
+            the reduced Hessian), so a level a task, finer levels first, measured the same (0.855
+            against 0.86 s for two-hills' 4 minima, quiet machine)."""
             if o["refine"]:
                 sol, levels = _refine(problems, sol, o)
             else:

@@ -150,8 +150,10 @@ class DirectProblem:
         self._lock = threading.Lock()  # guards the solver lists below
         self._solvers = {False: [], True: []}  # every solver built, cold (False) and warm (True)
         self._idle = {False: [], True: []}  # those not in use by a solve
-        self._second_order_functions = None  # (nlp_hess_l, nlp_jac_g) of a solver: shared, as
-        #   any Function evaluation (class docstring; set by ocp.direct.second_order)
+        self._second_order_functions = None  # (nlp_hess_l, nlp_jac_g) of a solver, set by
+        #   ocp.direct.second_order: shared by the threads, as any Function (class docstring; two
+        #   threads' checks of one problem at once, also beside its solves, gave the one-thread
+        #   checks bitwise, 220 of 220)
         self._cache = {}
 
     # ---------------------------------------------------------------- scaling
