@@ -10,14 +10,13 @@ import argparse
 import signal
 import sys
 
-from indirect.trajectory import HEADING_RATES
-from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
-from ocp.direct.schemes import TRANSCRIPTIONS
+from indirect.options import HEADING_RATES
+from ocp.direct.options import MAX_DEGREE, MIN_DEGREE, TRANSCRIPTIONS
 from ocp.errors import CaseError
 
 from .engines import check_engines
-from .referee import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID  # no agd import
-from .sweep import EXECUTORS
+from .jobs import EXECUTORS
+from .referee_options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shells' convention; SIGTERM ends the same way

@@ -21,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+EXECUTORS = ("process", "dask")  # how a sweep runs its jobs: local worker processes, or a Dask cluster
+
 # Thread counts of the child's BLAS (OpenBLAS, MKL, OpenMP, macOS Accelerate) and of the indirect
 # engine's compiled kernel (indirect.kernel reads TFCHECK_THREADS at import)
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",

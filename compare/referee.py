@@ -32,6 +32,7 @@ from ocp.errors import CaseError
 
 from . import referee_metric as rm
 from .match import match_solutions, path_curve
+from .referee_options import DEFAULT_GRID, MIN_GRID
 
 INSTALL_HINT = ('needs the optional packages agd and hfmpy (CPython >= 3.12): '
                 'pip install "tfcheck[referee]" (from a clone: pip install ".[referee]")')
@@ -40,10 +41,6 @@ SCHEME_ORDER = 2  # HFM's second-order scheme ('order': 2): measured order 2.0-2
 FACTORING_RADIUS = -1  # source factoring over the whole domain: a radius of 20 pixels left a fixed
 # offset (1.6e-5 on two-hills at 801^2), which the two-grid estimate cannot see
 REFINEMENT = 2  # fine steps = coarse steps / 2 exactly (referee_metric.aligned_grids)
-DEFAULT_GRID = 881  # points on the longer axis of the fine grid: at 801 the error estimate was 2e-7
-# (two-hills-k0), 4.9e-6 (two-hills), 6.7e-6 (-wind) and 1.06e-5 (-threat); at 881 all four are
-# below the 1e-5 asked (tests/test_referee.py, slow tier; timings in the README)
-MIN_GRID = 21  # the coarse grid then has 11 points per axis: fewer cannot resolve any terrain
 BYTES_PER_NODE = 800  # peak memory per fine-grid node, both solves and the geodesic included
 # (measured 400-424 bytes on the two-hill cases at 401^2 and 801^2, Rander2; doubled for margin)
 GEODESIC_SOLVER = "ODE"  # HFM's ODE backtracking: on two-hills at 801^2 the geodesic's own cost is

@@ -19,15 +19,9 @@ from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
-STATUSES = ("closest", "left-terrain", "time-limit", "failed")
+from .options import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES  # noqa: F401 -- the shooters' options
 
-# The options both shooters (indirect.kernel.EulerKernel, indirect.reference.ReferenceShooter)
-# take, with the same names and defaults
-SCHEMES = ("kutta-merson", "adaptive")
-HEADING_RATES = ("exact", "paper")
-DEFAULT_STEPS = 100  # Kutta-Merson steps per T_ref = |goal - start| / vmax (the paper used ~70)
-DEFAULT_RTOL = 1e-12  # adaptive scheme: relative local error per step on (x, y, chi, J)
-DEFAULT_ATOL = 1e-14  # adaptive scheme: absolute local error per step on (x, y, chi, J)
+STATUSES = ("closest", "left-terrain", "time-limit", "failed")
 
 
 @dataclass

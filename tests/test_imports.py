@@ -173,3 +173,14 @@ def test_a_whole_check_imports_no_scipy_submodule():
     """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_the_command_line_loads_without_numpy():
+    """``import compare.cli`` (what the ``tfcheck`` entry point runs first) imports neither NumPy
+    nor CasADi: the option tables it reads live in modules of constants (indirect.options,
+    ocp.direct.options, compare.referee_options, compare.jobs), so ``tfcheck run`` starts its
+    figure worker before anything heavy is imported (about 0.1 s earlier, which the figures of
+    ``--engines indirect`` were waiting for)."""
+    code = "import sys, compare.cli; print(sorted(m for m in ('numpy', 'casadi', 'scipy', 'matplotlib') if m in sys.modules))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", (r.stdout, r.stderr[-1000:])

@@ -25,9 +25,8 @@ from numpy.polynomial import legendre as npleg
 from numpy.polynomial import polynomial as nppoly
 
 from ..options import check_choice
+from .options import MAX_DEGREE, MIN_DEGREE, SCHEMES
 
-SCHEMES = ("legendre", "radau")
-MIN_DEGREE, MAX_DEGREE = 1, 7  # the Lagrange bases are built in the power basis, accurate to ~1e-13
 
 
 def collocation_points(scheme, d):

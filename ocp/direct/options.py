@@ -6,6 +6,14 @@ from dataclasses import asdict, dataclass
 
 from .. import cbuild
 
+# The transcriptions (ocp.direct.schemes) and the degrees of the collocation ones
+# (ocp.direct.collocation), here without NumPy: the command line reads them before it imports
+# anything heavy
+SCHEMES = ("legendre", "radau")  # collocation at Gauss-Legendre or Radau IIA points
+MIN_DEGREE, MAX_DEGREE = 1, 7  # the Lagrange bases are built in the power basis, accurate to ~1e-13
+DEGREE_FREE = ("trapezoidal", "hermite-simpson")  # fixed stencils: no degree option
+TRANSCRIPTIONS = DEGREE_FREE + SCHEMES
+
 # Every number below bounds one thing; results carry the values used (DirectResult.tolerances).
 IPOPT_TOL = 1e-11  # IPOPT's scaled NLP error (dual infeasibility, complementarity) at success:
 #   the cost is scaled to O(1), so J is resolved to ~1e-11 relative, below the 1e-9 test bound

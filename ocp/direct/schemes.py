@@ -51,11 +51,9 @@ agree at interior nodes.
 import numpy as np
 
 from ..options import check_choice
-from .collocation import MAX_DEGREE, MIN_DEGREE, SCHEMES, Coefficients
-from .sparse import CSC  # NumPy only: the command line reads TRANSCRIPTIONS without loading CasADi
-
-TRANSCRIPTIONS = ("trapezoidal", "hermite-simpson") + SCHEMES  # SCHEMES: legendre, radau
-DEGREE_FREE = ("trapezoidal", "hermite-simpson")  # fixed stencils: no degree option
+from .collocation import Coefficients
+from .options import DEGREE_FREE, MAX_DEGREE, MIN_DEGREE, SCHEMES, TRANSCRIPTIONS  # noqa: F401 -- re-exported
+from .sparse import CSC
 
 
 class Scheme:

@@ -1,0 +1,7 @@
+"""The global referee's grid sizes (:mod:`compare.referee`), in a module without NumPy: the
+command line checks ``--referee-grid`` with them before it imports anything heavy."""
+
+DEFAULT_GRID = 881  # points on the longer axis of the fine grid: at 801 the error estimate was 2e-7
+# (two-hills-k0), 4.9e-6 (two-hills), 6.7e-6 (-wind) and 1.06e-5 (-threat); at 881 all four are
+# below the 1e-5 asked (tests/test_referee.py, slow tier; timings in the README)
+MIN_GRID = 21  # the coarse grid then has 11 points per axis: fewer cannot resolve any terrain
