@@ -12,8 +12,9 @@ then, as medians of alternating repeats in the same process (so both see the sam
 * ``cold_process``: a fresh interpreter that imports the figures module, reads result.json and
   draws the set -- matplotlib's import, font loading and the first draw included -- beside one
   that only imports and reads (so the difference is what the figures add to ``tfcheck run``);
-* ``phase``: the figures phase as ``tfcheck run`` meets it (fresh process, the engines' stack
-  imported, timed from the first figure: matplotlib's import in it), target <=
+* ``phase``: the figures phase as ``tfcheck run`` meets it (a fresh process that starts the
+  figure worker first and runs the case: ``timings["figures"]``, the wait for the worker's
+  child, whose matplotlib import and font load overlap the start-up and the engines), target <=
   :data:`TARGET_PHASE_S`. Importing matplotlib on a thread beside the engines was tried and
   rejected (measured on this 2-core machine: the phase 0.60 -> 0.31 s, but the engines slowed by
   as much: indirect 0.39 -> 0.70-0.81 s, direct 1.6 -> 1.9-2.1 s).
@@ -74,23 +75,22 @@ def _alternating(fns, repeats):
     return {k: {**summary(wall[k]), "cpu": summary(cpu[k])} for k in fns}
 
 
-def _phase(result_path, out_dir, repeats):
-    """The figures phase as ``tfcheck run`` meets it: a fresh process with the harness and both
-    engines imported (numpy, casadi...; not matplotlib), then every figure of the case drawn, timed
-    from the start of the drawing (matplotlib's import and font load included)."""
-    code = ("import json, sys, time; import compare.run, indirect.engine, ocp.direct\n"
-            "from compare import figure_base, figures\n"
-            "r = json.load(open(sys.argv[1]))\n"
-            "c0, t0 = time.process_time(), time.perf_counter(); figures.draw_case(r, sys.argv[2])\n"
-            "print(time.perf_counter() - t0, time.process_time() - c0)")
-    wall, cpu = [], []
-    for _ in range(repeats):
-        out = subprocess.run([sys.executable, "-c", code, str(result_path), str(out_dir)], check=True,
-                             capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
-        w, c = out.stdout.split()[-2:]
-        wall.append(float(w))
-        cpu.append(float(c))
-    return {**summary(wall), "cpu": summary(cpu)}
+def _phase(out_dir, engines, repeats):
+    """The figures phase as ``tfcheck run`` meets it: a fresh process that starts the figure
+    worker first (:mod:`compare.figure_worker`), as the command line does, then runs the case
+    with ``engines`` and the worker, and reports ``timings["figures"]`` (the wait for the child;
+    its import of matplotlib and its font load overlap the start-up and the engines)."""
+    code = ("import sys; from compare.figure_worker import FigureWorker; w = FigureWorker()\n"
+            "from compare.run import run_case; from ocp.case import load_case\n"
+            "with w: r = run_case(load_case(sys.argv[1]), engines=tuple(sys.argv[3].split(',')), "
+            "out_dir=sys.argv[2], figure_worker=w)\n"
+            "print(r['timings']['figures'])")
+    wall = []
+    for k in range(repeats):
+        out = subprocess.run([sys.executable, "-c", code, CASE, str(Path(out_dir) / f"run-{k}"), ",".join(engines)],
+                             check=True, capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+        wall.append(float(out.stdout.split()[-1]))
+    return summary(wall)
 
 
 def _cold(result_path, out_dir, draw, repeats):
@@ -139,7 +139,8 @@ def run(out_dir, quick=False):
         (tmp / "cold").mkdir()
         cold = {"draw": _cold(rpath, tmp / "cold", True, COLD_REPEATS[bool(quick)]),
                 "import_only": _cold(rpath, tmp / "cold", False, COLD_REPEATS[bool(quick)])}
-        phase = {**_phase(rpath, tmp / "cold", COLD_REPEATS[bool(quick)]), "target_s": TARGET_PHASE_S}
+        phase = {**_phase(tmp / "phase", ("indirect",) if quick else ("indirect", "direct"), COLD_REPEATS[bool(quick)]),
+                 "target_s": TARGET_PHASE_S}
     n_ext = len((result.get("indirect") or {}).get("extremals", []))
     out = {"bench": "figures", "format_version": 1, "quick": bool(quick), "case": CASE,
            "engines": ["indirect"] if quick else ["indirect", "direct"], "extremals": n_ext,
@@ -188,8 +189,8 @@ def markdown(b):
          f"{r['baseline']['median_s'] / r['case_set_110dpi']['median_s']:.1f}x |",
          f"| a fresh process: import, read result.json, draw | {_s(r['cold_process']['draw'])} | | "
          f"import and read only: {_s(r['cold_process']['import_only'])} | |",
-         f"| the figures phase of `tfcheck run`: a fresh process with the engines' stack, matplotlib's import and "
-         f"font load in the phase | {_s(p)} | <= {p['target_s']} s "
+         f"| the figures phase of `tfcheck run` (a fresh process: the figure worker's child started first, "
+         f"then the case run; the wait for the child) | {_s(p)} | <= {p['target_s']} s "
          f"({'met' if p['median_s'] <= p['target_s'] else 'missed'}) | | |",
          "",
          f"Baseline: {r['baseline']['what']}. CPU: this process's CPU time over the same repeats, the PNG writer's "
