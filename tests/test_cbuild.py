@@ -24,12 +24,17 @@ def _fake_build(cache, made):
     return build
 
 
+def _counted_source(text, calls):
+    """A source generator returning ``text`` that notes each call in ``calls``."""
+    def source():
+        calls.append(1)
+        return text
+    return source
+
+
 def test_the_same_inputs_skip_the_source(cache):
     made, sources = [], []
-
-    def source():
-        sources.append(1)
-        return "int f(void) { return 1; }"
+    source = _counted_source("int f(void) { return 1; }", sources)
     build = _fake_build(cache, made)
     a = cbuild.memo_library("inputs A", "t", source, build)
     b = cbuild.memo_library("inputs A", "t", source, build)
@@ -42,10 +47,7 @@ def test_the_same_inputs_skip_the_source(cache):
 
 def test_other_engine_code_or_a_lost_library_means_generating_again(cache, monkeypatch):
     made, sources = [], []
-
-    def source():
-        sources.append(1)
-        return "int g(void) { return 2; }"
+    source = _counted_source("int g(void) { return 2; }", sources)
     build = _fake_build(cache, made)
     lib = cbuild.memo_library("inputs", "t", source, build)
     monkeypatch.setattr(cbuild, "generator_digest", lambda: "another version of the engines")
