@@ -120,7 +120,7 @@ class FigureWorker:
             if part is None:
                 self.close()
                 return None
-            if skip:  # (ahead into another folder or format: drawn again by this job)
+            if skip:  # else they went to another folder or format, and this job draws them all again
                 drawn.update(part)
         part = self._reply()
         if part is None:
