@@ -138,4 +138,3 @@ def compute_conditions(trajectories):
         sh = todo[0].shooter
         for tr, c in zip(todo, path_checks_many(sh.case, sh, todo)):
             tr._conditions = c
-

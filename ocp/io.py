@@ -40,8 +40,14 @@ def dumps_json(obj, compact=False):
     """JSON with sorted keys and a trailing newline (NaN/inf written as null); ``compact`` drops
     the indentation (results hold long arrays: a third of the size)."""
     if compact:
-        return json.dumps(_finite(obj), sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
+        return _compact(obj) + "\n"
     return json.dumps(_finite(obj), sort_keys=True, indent=1, allow_nan=False) + "\n"
+
+
+def _compact(obj):
+    """The compact JSON of ``obj``, without the newline (:func:`dumps_json` and
+    :func:`encode_members` both encode this way, so that joined members are its bytes)."""
+    return json.dumps(_finite(obj), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
 def atomic_write_json(path, obj, compact=False):
@@ -52,7 +58,7 @@ def encode_members(obj, keys):
     """{key: the compact JSON of ``obj[key]``} for ``keys`` of the dict ``obj`` (str keys): a
     result's large members can be encoded while something else runs, its late ones after
     (:func:`join_members`)."""
-    return {k: json.dumps(_finite(obj[k]), sort_keys=True, separators=(",", ":"), allow_nan=False) for k in keys}
+    return {k: _compact(obj[k]) for k in keys}
 
 
 def join_members(members):
