@@ -71,9 +71,9 @@ class FigureWorker:
         from . import figures
         if self._proc is None or self._ahead is not None or not stems:
             return
-        job = (dict(partial), str(Path(out_dir).resolve()), tuple(formats), dpi or figures.DPI, tuple(stems))
+        job = (dict(partial), str(Path(out_dir).resolve()), tuple(formats), dpi or figures.DPI, tuple(stems), ())
         if self._send(job):
-            self._ahead = job[1:]
+            self._ahead = job[1:5]
 
     def draw_case(self, result, out_dir, formats=("png",), dpi=None, meanwhile=None):
         """{title: [file names]} as :func:`compare.figures.draw_case` returns them; every file
@@ -110,7 +110,7 @@ class FigureWorker:
             return None
         out = str(Path(out_dir).resolve())
         skip = ahead[3] if ahead is not None and ahead[:3] == (out, tuple(formats), dpi) else ()
-        if not self._send((dict(result), out, tuple(formats), dpi, ("skip",) + tuple(skip))):
+        if not self._send((dict(result), out, tuple(formats), dpi, None, tuple(skip))):
             return None
         if meanwhile is not None:
             meanwhile()
@@ -179,9 +179,9 @@ def _warm_up():
 
 def main():
     """The child: warm up, then draw each job sent on stdin -- (result, folder, formats, dpi,
-    stems: the figures to draw, or ("skip", ...) those not to) -- answering (True, {title:
-    names}) or (False, "error text") on stdout; exit when stdin closes. Ctrl-C is the parent's
-    to handle."""
+    only, skip), the last two as :func:`compare.figures.draw_case` takes them -- answering
+    (True, {title: names}) or (False, "error text") on stdout; exit when stdin closes. Ctrl-C is
+    the parent's to handle."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     chan_in = os.fdopen(os.dup(0), "rb")
@@ -191,11 +191,11 @@ def main():
     _warm_up()
     while True:
         try:
-            result, out_dir, formats, dpi, stems = _receive(chan_in)
+            result, out_dir, formats, dpi, only, skip = _receive(chan_in)
         except EOFError:
             return 0
         try:
-            reply = (True, figures.draw_case(result, out_dir, formats, dpi, stems))
+            reply = (True, figures.draw_case(result, out_dir, formats, dpi, only, skip))
         except Exception as exc:  # noqa: BLE001 -- the parent draws them itself
             reply = (False, f"{type(exc).__name__}: {exc}")
         _send(chan_out, reply)

@@ -313,19 +313,16 @@ INDIRECT_STEMS = ("altitude", "determinant")  # figures drawn from the case and 
 #   section alone (and figure_data): the same files however much of the result is there
 
 
-def draw_case(result, out_dir, formats=("png",), dpi=DPI, stems=None):
+def draw_case(result, out_dir, formats=("png",), dpi=DPI, only=None, skip=()):
     """Every figure of one case (:func:`case_figures`) into ``out_dir``: {title: [file names]}
-    (PNG first when asked); ``stems``: only the figures whose file stems start with one of these
-    (a tuple starting with "skip": all but those). The PNGs are compressed and written on a
+    (PNG first when asked); ``only``: just the figures whose file stems start with one of these;
+    ``skip``: not those whose stems start with one of these. The PNGs are compressed and written on a
     :class:`~compare.figure_base.Writer`'s thread while the next figure draws; every file exists
     when this returns. The garbage collector pauses meanwhile
     (:class:`~compare.figure_base.NoCollection`)."""
     out_dir = Path(out_dir)
-    plan = case_figures(result)
-    if stems is not None:
-        skip = bool(stems) and stems[0] == "skip"
-        chosen = tuple(stems[1:]) if skip else tuple(stems)
-        plan = [p for p in plan if p[1].startswith(chosen) != skip] if chosen else ([] if not skip else plan)
+    plan = [p for p in case_figures(result)
+            if (only is None or p[1].startswith(tuple(only))) and not p[1].startswith(tuple(skip))]
     with NoCollection(), Writer() as w:
         return {title: save(draw(), out_dir, stem, formats, dpi, w) for title, stem, draw in plan}
 

@@ -147,7 +147,9 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
 def _draw_ahead(worker, case, section, out_dir, formats, dpi):
     """Have the figure worker draw the figures of the indirect engine alone
     (:data:`compare.figures.INDIRECT_STEMS`) from ``section`` now, while the direct engine
-    finishes: the same files as from the whole result (tested)."""
+    finishes: the same files as from the whole result (tested). Returns the figure data it drew
+    them from, which is the whole result's too (:func:`compare.figure_base.figure_data` reads the
+    case and the indirect section only)."""
     from .figure_base import figure_data
     from .figures import INDIRECT_STEMS, case_figures
     partial = {"case": case.to_dict(), "indirect": section}
@@ -156,6 +158,7 @@ def _draw_ahead(worker, case, section, out_dir, formats, dpi):
     if stems:
         out_dir.mkdir(parents=True, exist_ok=True)
         worker.draw_ahead(partial, out_dir, formats, dpi, stems)
+    return partial["figure_data"]
 
 
 def _timed_indirect(case, heading_rate, indirect_options, progress):
@@ -292,13 +295,14 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
             geodesic = objects["referee"].guess
     args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
     curves = Curves()  # the judge's resampled paths
+    ahead = {}  # the figure data of the figures drawn ahead
 
     def emit(engine, section, seconds):
         if progress:
             progress(engine, seconds)
         if engine == "indirect" and "direct" in engines:  # while the direct engine finishes
             if figure_worker is not None and report and out_dir is not None:
-                _draw_ahead(figure_worker, case, section, Path(out_dir), figure_format, dpi)
+                ahead["figure_data"] = _draw_ahead(figure_worker, case, section, Path(out_dir), figure_format, dpi)
             curves.fill(e["path"] for e in section.get("extremals", []) if e.get("path"))
     if time_limit is None:
         sections, timings = run_engines(*args, emit=emit, progress=progress)
@@ -331,7 +335,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         from .outdir import remove_stale
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
-        result["figure_data"] = figure_data(case, result)
+        result["figure_data"] = ahead.get("figure_data") or figure_data(case, result)
         result["closed_form"] = for_case(case)  # the report's closed-form check, kept for --from
         result["figures"] = {}
         members = {}  # result.json member by member: the late ones are known only after the figures

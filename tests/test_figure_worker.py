@@ -84,5 +84,5 @@ def test_figures_drawn_ahead_are_those_of_the_whole_result(tmp_path):
         assert worker.fell_back == 0
     assert got == expected and list(got) == list(expected)
     assert _files(there) == _files(here)
-    only = figures.draw_case(full, tmp_path / "rest", ("png",), DPI, ("skip", *stems))
+    only = figures.draw_case(full, tmp_path / "rest", ("png",), DPI, skip=stems)
     assert set(only) == set(expected) - {t for t, s, _ in figures.case_figures(full) if s in stems}
