@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .figure_worker import FigureWorker
-from .match import curve_distance, path_curve
+from compare.figures.worker import FigureWorker
+from compare.judging.match import curve_distance, path_curve
 from .report import REPORT_SCHEMA_VERSION, worst_exit, write_batch_report
 from .run import run_case, run_indirect
 from .tolerances import DEFAULT

@@ -15,8 +15,8 @@ from ocp.direct.options import MAX_DEGREE, MIN_DEGREE, TRANSCRIPTIONS
 from ocp.errors import CaseError
 
 from .engines import check_engines
-from .jobs import EXECUTORS
-from .referee_options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID
+from compare.sweep.jobs import EXECUTORS
+from compare.referee.options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shells' convention; SIGTERM ends the same way
@@ -91,7 +91,7 @@ def _engines(text):
 
 def _formats(text):
     """``--figure-format``: a comma-separated list of png, svg, pdf (PNG first when present)."""
-    from .figure_base import FORMATS
+    from compare.figures.base import FORMATS
     fmts = [f.strip().lower() for f in text.split(",") if f.strip()]
     bad = [f for f in fmts if f not in FORMATS]
     if bad or not fmts:
@@ -175,12 +175,12 @@ class TerminalProgress:
 
 
 def cmd_run(args):
-    """``tfcheck run``. The figure worker's child (:mod:`compare.figure_worker`) starts first, so
+    """``tfcheck run``. The figure worker's child (:mod:`compare.figures.worker`) starts first, so
     that it imports matplotlib while this process loads the case and the engines; on bad input it
     is ended unused (it writes nothing unless sent a result)."""
     if args.no_report:
         return _run(args, None)
-    from .figure_worker import FigureWorker
+    from compare.figures.worker import FigureWorker
     with FigureWorker() as worker:
         return _run(args, worker)
 
@@ -190,11 +190,11 @@ def _run(args, worker):
     from .run import run_case
     referee = args.referee or args.referee_grid is not None
     if referee:  # a missing optional dependency is bad input, found before anything runs
-        from .referee import require_referee
+        from compare.referee.solve import require_referee
         require_referee()
     case = load_case(args.case)
     if referee:
-        from .referee import check_grid
+        from compare.referee.solve import check_grid
         check_grid(args.referee_grid or REFEREE_DEFAULT_GRID, case)  # a grid memory cannot hold: exit 2
     _say_case_warnings(case)
     tol = _tolerances(args)
@@ -275,16 +275,16 @@ def cmd_report(args):
 
 
 BENCHES = (  # --engine name: (module, function, report file); "all" runs them in this order
-    ("indirect", "indirect.bench", "run", "bench-indirect.md"),
-    ("direct", "ocp.direct.bench", "run_bench", "bench-direct.md"),
-    ("run", "compare.bench", "run_bench", "bench-run.md"),
-    ("sweep", "compare.bench", "sweep_bench", "bench-sweep.md"),
-    ("figures", "compare.figures_bench", "run", "bench-figures.md"))
+    ("indirect", "compare.bench.indirect", "run", "bench-indirect.md"),
+    ("direct", "compare.bench.direct", "run_bench", "bench-direct.md"),
+    ("run", "compare.bench.commands", "run_bench", "bench-run.md"),
+    ("sweep", "compare.bench.commands", "sweep_bench", "bench-sweep.md"),
+    ("figures", "compare.bench.figures", "run", "bench-figures.md"))
 
 
 def cmd_bench(args):
     import importlib
-    from .referee import referee_available, require_referee
+    from compare.referee.solve import referee_available, require_referee
     if args.engine == "referee":
         require_referee()  # bad input before anything runs
     referee = args.engine == "referee" or (args.engine == "all" and referee_available()[0])
@@ -295,7 +295,7 @@ def cmd_bench(args):
             getattr(importlib.import_module(module), function)(out, quick=args.quick)
             done.append(out / report)
     if referee:
-        from . import referee_bench as rb
+        from compare.bench import referee as rb
         rb.run_bench(out, quick=args.quick)
         done.append(out / "bench-referee.md")
     elif args.engine == "all":
@@ -307,7 +307,7 @@ def cmd_bench(args):
 
 def cmd_sweep(args):
     from pathlib import Path
-    from .sweep import run_sweep
+    from compare.sweep.runner import run_sweep
     # bad input (executor/scheduler, the spec, every job, an unreachable scheduler, the folder)
     # is found by run_sweep before anything is written
     rows = run_sweep(args.spec, args.out, workers=args.workers, progress=sys.stderr,
@@ -325,7 +325,7 @@ def cmd_sweep(args):
 
 def cmd_study(args):
     from ocp.case import load_case
-    from .study import DEFAULT_DEGREES, DEFAULT_INTERVALS, check_options, parse_list, run_study, write_study
+    from compare.study.convergence import DEFAULT_DEGREES, DEFAULT_INTERVALS, check_options, parse_list, run_study, write_study
     opts = check_options(  # bad input before anything runs
         parse_list(args.transcriptions, "--transcriptions") if args.transcriptions else list(TRANSCRIPTIONS),
         parse_list(args.degrees, "--degrees", int) if args.degrees else list(DEFAULT_DEGREES),
@@ -345,7 +345,7 @@ def cmd_study(args):
 
 def cmd_check(args):
     from ocp.case import case_hash, load_case
-    from .check import check, preflight
+    from compare.judging.regression import check, preflight
     from .run import run_case
     cases = [load_case(c) for c in args.cases]
     engines, tol = _engines(args.engines), _tolerances(args)

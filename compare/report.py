@@ -19,8 +19,8 @@ from ocp.errors import CaseError
 from ocp.io import atomic_write_json, atomic_write_text
 from ocp.provenance import FORMAT_VERSION
 
-from . import figures
-from .referee_plot import REFEREE_TITLE, referee_figure, referee_lines, summary_cell
+from compare.figures import case as figures
+from compare.referee.plot import REFEREE_TITLE, referee_figure, referee_lines, summary_cell
 from .tolerances import DEFAULT
 
 REPORT_SCHEMA_VERSION = FORMAT_VERSION  # OUT/report.json and OUT/laws-<case>.json: the one format version

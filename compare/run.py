@@ -8,7 +8,7 @@ dependency versions), the tolerances used and the case as normalised::
      "reasons": [...], "warnings": [...], "figure_data": {...}, "figures": {title: [files]}}
 
 ``figure_data`` (since schema 2) is what the figures need besides the engines' sections (the
-terrain map and the altitude along each extremal, :func:`compare.figure_base.figure_data`), so
+terrain map and the altitude along each extremal, :func:`compare.figures.base.figure_data`), so
 that ``tfcheck report --from DIR`` redraws them without solving; ``figures`` lists the files
 drawn; ``closed_form`` is the closed-form answer of a shipped closed-form case (else null).
 """
@@ -22,8 +22,8 @@ from ocp.io import atomic_write_text, encode_members, join_members
 from ocp.provenance import FORMAT_VERSION, provenance
 
 from .engines import ENGINE_RAISED, ENGINES, check_engines
-from .judge import judge
-from .match import Curves
+from compare.judging.judge import judge
+from compare.judging.match import Curves
 from .tolerances import DEFAULT
 
 class RunResult(dict):
@@ -146,12 +146,12 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
 
 def _draw_ahead(worker, case, section, out_dir, formats, dpi):
     """Have the figure worker draw the figures of the indirect engine alone
-    (:data:`compare.figures.INDIRECT_STEMS`) from ``section`` now, while the direct engine
+    (:data:`compare.figures.case.INDIRECT_STEMS`) from ``section`` now, while the direct engine
     finishes: the same files as from the whole result (tested). Returns the figure data it drew
-    them from, which is the whole result's too (:func:`compare.figure_base.figure_data` reads the
+    them from, which is the whole result's too (:func:`compare.figures.base.figure_data` reads the
     case and the indirect section only)."""
-    from .figure_base import figure_data
-    from .figures import INDIRECT_STEMS, case_figures
+    from compare.figures.base import figure_data
+    from compare.figures.case import INDIRECT_STEMS, case_figures
     partial = {"case": case.to_dict(), "indirect": section}
     partial["figure_data"] = figure_data(case, partial)
     stems = [stem for _, stem, _ in case_figures(partial) if stem.startswith(INDIRECT_STEMS)]
@@ -255,7 +255,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
              figure_worker=None):
     """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
     report with figures in each of ``figure_format`` at ``dpi``, default
-    :data:`compare.figure_base.DPI`, when ``report``) if ``out_dir`` is given; files of an earlier
+    :data:`compare.figures.base.DPI`, when ``report``) if ``out_dir`` is given; files of an earlier
     run of the same case there that this run does not rewrite are removed, a folder holding
     another case's run is refused before any engine runs. Returns the result dict, whose
     ``status`` is "complete", or "timeout" when ``time_limit`` (seconds) ran out first: the
@@ -263,8 +263,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     the result holds the sections that finished (the rest have status
     :data:`~compare.engines.ENGINE_TIMED_OUT`), no verdict. The dict is a :class:`RunResult`.
 
-    ``referee=True`` first runs the global referee (:mod:`compare.referee`, before the engines and
-    outside the time limit; ``referee_options`` see :func:`compare.referee.referee_options`),
+    ``referee=True`` first runs the global referee (:mod:`compare.referee.solve`, before the engines and
+    outside the time limit; ``referee_options`` see :func:`compare.referee.solve.referee_options`),
     judged against the extremals into ``result["referee"]``. CaseError when agd/hfmpy are missing.
 
     ``timings`` holds the seconds of each phase that ran (the engines, judge, figures); with
@@ -282,7 +282,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
                         "tolerances": tol.to_dict(), "status": "complete"})
     objects, geodesic = {}, None
     if referee:  # before the engines: its geodesic seeds the scan and starts the direct engine
-        from .referee import referee_options as check_options, require_referee, solve_referee
+        from compare.referee.solve import referee_options as check_options, require_referee, solve_referee
         ref_opts = check_options(referee_options)
         require_referee()
         t0 = time.perf_counter()
@@ -324,14 +324,14 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     else:
         result["verdict"], result["reasons"], result["warnings"] = None, [], []
     if referee and result["status"] == "complete" and "indirect" in result:
-        from .referee import judge_into
+        from compare.referee.solve import judge_into
         judge_into(result, objects["referee"], tol, case.diagonal)
     if case.warnings:  # doubts about the case itself (a goal near the edge), before the engines'
         result["case_warnings"] = list(case.warnings)
         result["warnings"] = list(case.warnings) + result["warnings"]
     if out_dir is not None:
-        from .figure_base import figure_data
-        from .oracles import for_case
+        from compare.figures.base import figure_data
+        from compare.judging.oracles import for_case
         from .outdir import remove_stale
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)

@@ -188,7 +188,7 @@ def solve_indirect(case, **options):
     ``approaches``: also bracket the 2nd ... k-th closest approaches (see
     :func:`indirect.search.find_extremals`); 1 searches the first approach only.
     ``seed_headings``: chi(0) values (rad) scanned besides the ``n_scan`` (the global referee's,
-    :meth:`compare.referee.RefereeResult.seed_headings`). ``miss_tol`` (length units, default
+    :meth:`compare.referee.solve.RefereeResult.seed_headings`). ``miss_tol`` (length units, default
     :data:`indirect.roots.MISS_TOL`): |miss| at which chi(0) hits the goal.
     """
     check_options(options, OPTIONS, "solve_indirect")

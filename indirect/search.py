@@ -172,7 +172,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     """Every extremal from the case's start to its goal reached within ``t_max``.
 
     1. Scan ``n_scan`` headings over (-pi, pi] and the ``extra_headings`` (e.g. about the global
-       referee's geodesic, :mod:`compare.referee`) with the batched ``misses`` (``scan_scheme``);
+       referee's geodesic, :mod:`compare.referee.solve`) with the batched ``misses`` (``scan_scheme``);
        with ``approaches`` = k > 1, the scan runs on past the first closest approach and also
        brackets the 2nd ... k-th ones (extremals that pass by the goal before reaching it, and
        extremals that come back to it, e.g. after a full great circle on the sphere). Scan

@@ -36,7 +36,7 @@ def direct_solution(J, bulge, tf=1.0, success=True, eig=0.5, n=80, costates=None
 
 # --- sweep runners (module level, so that the children can import them) ----------------------
 def runner_ok(job, engines, out_dir):
-    from compare.jobs import job_row
+    from compare.sweep.jobs import job_row
     return job_row(job, status="done", verdict="agree",
                    summary={"case": "x", "indirect": [{"J": 1.0 + (job["K"] or 0)}]})
 

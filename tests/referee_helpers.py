@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from compare.referee import referee_available
+from compare.referee.solve import referee_available
 
 REQUIRE = "TFCHECK_REQUIRE_REFEREE"
 

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from compare.check import check
+from compare.judging.regression import check
 from conftest import ROOT
 from ocp.case import load_case
 from ocp.errors import CaseError
@@ -212,7 +212,7 @@ def _good_baseline():
     (lambda d: d.update(schema_version=4), "is not a tfcheck baseline (schema_version 1 to 3)"),  # a newer format
 ])
 def test_a_baseline_of_the_wrong_shape_is_bad_input(tmp_path, edit, needle):
-    from compare.check import preflight, read_baseline
+    from compare.judging.regression import preflight, read_baseline
     p = tmp_path / "b.json"
     d = _good_baseline()
     p.write_text(json.dumps(d))
@@ -229,7 +229,7 @@ def test_a_baseline_of_the_wrong_shape_is_bad_input(tmp_path, edit, needle):
 @pytest.mark.parametrize("where, needle", [("FILE/b.json", "does not exist"),
                                            ("/proc/tfcheck-b.json", "cannot write in the folder")])
 def test_an_unwritable_update_folder_is_bad_input(tmp_path, where, needle):
-    from compare.check import preflight
+    from compare.judging.regression import preflight
     (tmp_path / "file").write_text("x")
     with pytest.raises(CaseError, match=needle):
         preflight(["flat"], where.replace("FILE", str(tmp_path / "file")), update=True)

@@ -1,4 +1,4 @@
-"""Every engine and scheme against the closed forms (compare.oracles, the one case-to-oracle
+"""Every engine and scheme against the closed forms (compare.judging.oracles, the one case-to-oracle
 mapping, for_case): J and tf, and chi(0) where the oracle gives it, through one assertion helper.
 
 The indirect engine: the search (adaptive refinement) with either shooter, the compiled kernel and
@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from compare.oracles import for_case
+from compare.judging.oracles import for_case
 from indirect import search
 from ocp.case import load_case
 from ocp.direct import solve_direct, straight_line_guess

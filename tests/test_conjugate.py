@@ -9,7 +9,7 @@ import pytest
 
 from ocp.case import load_case
 from indirect import conjugate as cj
-from compare import oracles
+from compare.judging import oracles
 from tests.indirect_helpers import SHOOTERS, SHOOTERS_SLOW_REFERENCE, make_shooter
 
 LOCATION_TOL = 1e-6  # length units: conjugate point against the antipode (the target)

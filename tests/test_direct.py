@@ -1,4 +1,4 @@
-"""The direct engine against independent values: closed forms (compare/oracles.py and costates
+"""The direct engine against independent values: closed forms (compare/judging/oracles.py and costates
 derived here), collocation theory (quadrature exactness, convergence orders), symmetry, the
 paper's V = vmax claim (Eqs. 26-28) and H = 0 (Eq. 22)."""
 import json
@@ -8,12 +8,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from compare import oracles
+from compare.judging import oracles
 from ocp.case import load_case, parse_case
 from ocp.direct.collocation import SCHEMES, Coefficients
 from ocp.direct import (DirectProblem, DirectSolution, bent_guess, same_solution, solve_direct,
                         straight_line_guess)
-from ocp.direct.bench import plain_rk4_defect
+from compare.bench.direct import plain_rk4_defect
 from ocp.direct.options import SPEED_AT_BOUND_REL
 from ocp.io import dumps_json
 
@@ -38,7 +38,7 @@ def one_hill_symmetric():
 
 
 def _closed_form(name):
-    """The shipped closed-form case and its oracle (compare.oracles.for_case)."""
+    """The shipped closed-form case and its oracle (compare.judging.oracles.for_case)."""
     c = load_case(name)
     return c, oracles.for_case(c)
 
@@ -216,7 +216,7 @@ DEFECT_LOOP_RTOL = 1e-13  # the engine's RK4 (a mapaccum of one substep over all
 def test_a_posteriori_defect_is_rk4_through_each_interval(name, opts):
     """The engine's defect (one RK4 substep over every interval at once, repeated by a mapaccum,
     on the velocity alone, built once per case and N) equals the plain per-substep loop of the
-    same RK4 on the engine's dynamics (ocp.direct.bench.plain_rk4_defect): spline terrain, winds,
+    same RK4 on the engine's dynamics (compare.bench.direct.plain_rk4_defect): spline terrain, winds,
     a threat with speed control, three transcriptions."""
     c = load_case(name)
     P = DirectProblem(c, intervals=12, **opts)
@@ -428,7 +428,7 @@ def test_radau_path_has_no_duplicate_nodes():
 
 
 def test_figures(tmp_path):
-    from compare.figures import plot_direct, plot_mesh_convergence
+    from compare.figures.case import plot_direct, plot_mesh_convergence
     c = load_case("two-hills")
     r = solve_direct(c, intervals=20, refine_tol=1e-6, second_order=False)
     for f, args in ((plot_direct, (c, r)), (plot_mesh_convergence, (r,))):

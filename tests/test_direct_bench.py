@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from ocp.direct.bench import opti_naive_solve, run_bench, _case
+from compare.bench.direct import opti_naive_solve, run_bench, _case
 from ocp.provenance import FORMAT_VERSION
 
 

@@ -11,7 +11,7 @@ import json
 
 import pytest
 
-from compare.summary import REGRESSION_TOL
+from compare.judging.summary import REGRESSION_TOL
 from conftest import ROOT
 from ocp.case import load_case
 from ocp.direct import solve_direct

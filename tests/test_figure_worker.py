@@ -1,4 +1,4 @@
-"""The figure worker (compare.figure_worker): a child process draws a case's figures bytewise as
+"""The figure worker (compare.figures.worker): a child process draws a case's figures bytewise as
 this process would, under the names known before drawing; when the child is gone the figures are
 drawn here all the same; an interrupted run leaves no child behind. And result.json encoded member
 by member is the bytes of the one-shot encoder."""
@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 
-from compare import figures
-from compare.figure_worker import FigureWorker
+from compare.figures import case as figures
+from compare.figures.worker import FigureWorker
 from ocp.io import dumps_json, encode_members, join_members
 from test_figures import DPI, fake_result
 

@@ -15,8 +15,8 @@ from compare.report import redraw, write_batch_report
 from ocp.provenance import FORMAT_VERSION
 from conftest import ROOT, BASE_CASE
 from harness_fakes import direct_solution, extremal
-from compare import figure_checks, figures as plotting
-from compare.figure_base import key_artists
+from compare.figures import checks as figure_checks, case as plotting
+from compare.figures.base import key_artists
 from ocp.errors import CaseError
 
 DPI = 40  # small files; what is tested is the content, not the pixels
@@ -136,7 +136,7 @@ def test_the_terrain_layer_lies_where_its_values_are():
     terrain that rises in x only a little and in y a lot, a transposed or flipped map fails."""
     from matplotlib import colormaps
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from compare.figure_base import Sheet
+    from compare.figures.base import Sheet
     r = fake_result()
     x = np.linspace(0.0, 1.0, 24)
     y = np.linspace(0.0, 1.0, 31)
@@ -162,7 +162,7 @@ def test_the_terrain_layer_lies_where_its_values_are():
 def test_png_writer_round_trips_pixels_and_resolution(tmp_path):
     """tfcheck's PNG encoder (filter none, zlib): Pillow reads back the same pixels and dpi."""
     from PIL import Image
-    from compare.figure_base import png_bytes
+    from compare.figures.base import png_bytes
     rgb = np.random.default_rng(3).integers(0, 256, size=(37, 53, 3), dtype=np.uint8)
     (tmp_path / "a.png").write_bytes(png_bytes(rgb, 150))
     with Image.open(tmp_path / "a.png") as im:
@@ -187,7 +187,7 @@ def test_drawing_a_case_pauses_the_collector_and_restores_its_state(tmp_path, mo
 
 
 def test_writer_writes_every_file_and_raises_the_first_failure(tmp_path):
-    from compare.figure_base import Writer
+    from compare.figures.base import Writer
     r = fake_result()
     with pytest.raises(FileNotFoundError):
         with Writer() as w:
@@ -385,11 +385,11 @@ def test_matplotlib_only_imported_to_draw(tmp_path):
     neither pyplot nor any GUI backend."""
     code = f"""if 1:
         import json, sys
-        import compare.run, compare.report, compare.batch, compare.cli, compare.figures
+        import compare.run, compare.report, compare.batch, compare.cli, compare.figures.case
         assert not any(m == "matplotlib" or m.startswith("matplotlib.") for m in sys.modules), "imported"
         sys.path.insert(0, {str(ROOT / 'tests')!r})
         from test_figures import fake_result
-        compare.figures.draw_case(fake_result(), {str(tmp_path)!r}, dpi=20)
+        compare.figures.case.draw_case(fake_result(), {str(tmp_path)!r}, dpi=20)
         bad = [m for m in sys.modules if m == "matplotlib.pyplot" or m.startswith(("matplotlib.backends.backend_qt",
                "matplotlib.backends.backend_tk", "matplotlib.backends.backend_gtk", "tkinter", "PyQt", "PySide"))]
         assert not bad, bad
@@ -424,7 +424,7 @@ def test_cli_formats_rerun_and_redraw_end_to_end(tmp_path):
 
 @pytest.mark.slow
 def test_figures_bench_quick_writes_its_files(tmp_path):
-    from compare.figures_bench import run
+    from compare.bench.figures import run
     out = run(tmp_path, quick=True)
     data = json.loads((tmp_path / "bench-figures.json").read_text())
     assert data["results"]["case_set"]["files"] == out["results"]["case_set"]["files"]
@@ -451,7 +451,7 @@ def test_referee_figure_from_its_grids(tmp_path):
     """The referee's figure (drawn from its grids, which result.json does not keep): the value
     function's level sets over the elevation map, the geodesic and every extremal, a colour bar."""
     from types import SimpleNamespace
-    from compare.referee_plot import referee_figure
+    from compare.referee.plot import referee_figure
     r = fake_result()
     xs = np.linspace(0.0, 1.0, 31)
     X, Y = np.meshgrid(xs, xs, indexing="ij")

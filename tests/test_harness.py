@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from compare.oracles import sphere_conjugate_point
+from compare.judging.oracles import sphere_conjugate_point
 from compare.engines import ENGINE_RAISED
 from compare.run import run_case
 from conftest import ROOT

@@ -178,7 +178,7 @@ def test_a_whole_check_imports_no_scipy_submodule():
 def test_the_command_line_loads_without_numpy():
     """``import compare.cli`` (what the ``tfcheck`` entry point runs first) imports neither NumPy
     nor CasADi: the option tables it reads live in modules of constants (indirect.options,
-    ocp.direct.options, compare.referee_options, compare.jobs), so ``tfcheck run`` starts its
+    ocp.direct.options, compare.referee.options, compare.sweep.jobs), so ``tfcheck run`` starts its
     figure worker before anything heavy is imported (about 0.1 s earlier, which the figures of
     ``--engines indirect`` were waiting for)."""
     code = "import sys, compare.cli; print(sorted(m for m in ('numpy', 'casadi', 'scipy', 'matplotlib') if m in sys.modules))"

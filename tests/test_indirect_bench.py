@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from indirect.bench import run
+from compare.bench.indirect import run
 from ocp.provenance import FORMAT_VERSION
 
 

@@ -10,8 +10,8 @@ import pytest
 from ocp.case import load_case
 from ocp.io import dumps_json
 from indirect.engine import solve_indirect
-from compare.figures import plot_indirect
-from compare import oracles
+from compare.figures.case import plot_indirect
+from compare.judging import oracles
 from tests.indirect_helpers import (SHOOTERS, SHOOTERS_SLOW_REFERENCE, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter,
                                    modified_case)
 

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from compare.judge import judge
-from compare.match import path_distance, resample_by_arclength
+from compare.judging.judge import judge
+from compare.judging.match import path_distance, resample_by_arclength
 from compare.tolerances import DEFAULT, Tolerances
 from harness_fakes import arc, direct_solution, extremal
 from ocp.errors import CaseError
@@ -160,9 +160,9 @@ def test_most_solutions_at_the_mesh_cap_say_the_terrain_is_under_resolved():
 
 
 def test_each_path_is_resampled_once(monkeypatch):
-    """The judge takes every path's resampled curve from one cache (compare.match.Curves): as many
+    """The judge takes every path's resampled curve from one cache (compare.judging.match.Curves): as many
     resamplings as distinct paths, and the pair distances those of path_distance, computed apart."""
-    import compare.match as match
+    import compare.judging.match as match
     ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15, conjugate=CONJ), extremal(1.3, 0.3)]}
     sols = [direct_solution(1.0 + 1e-9, 0.1), direct_solution(1.3 + 1e-9, 0.3)]
     dr = {"solutions": sols, "warm_starts": [{"extremal": 0, "solution_index": 0, "success": True},

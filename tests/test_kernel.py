@@ -1,6 +1,6 @@
 """The compiled Euler-solution kernel (indirect/kernel.py + kernel.c), each claim against an
 independent value: scipy's evaluation of the same spline, the CasADi model functions, closed-form
-straight-line answers, the oracles of compare/oracles.py, an adaptive reference solution, and
+straight-line answers, the oracles of compare/judging/oracles.py, an adaptive reference solution, and
 finite differences of whole trajectories."""
 import math
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import NdBSpline
 
-from compare import oracles
+from compare.judging import oracles
 from indirect import kernel as kmod
 from indirect.kernel import CompilerNotFoundError, EulerKernel
 from ocp import model, paper
@@ -208,7 +208,7 @@ def test_flat_terrain_leaves_the_extent_and_hits_time_limit(scheme):
 
 def test_kutta_merson_is_fourth_order():
     """Convergence table on a curved extremal over the two hills (closed-form surface: the rhs is
-    smooth; on the bicubic spline it is only Lipschitz at knot lines, see indirect.bench)."""
+    smooth; on the bicubic spline it is only Lipschitz at knot lines, see compare.bench.indirect)."""
     case = load_case("two-hills", {"terrain.exact": True})
     k = EulerKernel(case)
     opts = dict(stop_at_closest=False, t_max=0.8)

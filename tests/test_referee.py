@@ -1,4 +1,4 @@
-"""The global referee (compare/referee.py): fast marching on the problem's metric, against
+"""The global referee (compare/referee/solve.py): fast marching on the problem's metric, against
 closed forms, the indirect engine's global candidate, its own convergence order, and each of its
 verdicts made to happen. Tests that run the eikonal solver use the ``hfm`` fixture (skipped
 without agd/hfmpy unless TFCHECK_REQUIRE_REFEREE=1); the default tier uses coarse grids.
@@ -13,11 +13,11 @@ import math
 import numpy as np
 import pytest
 
-from compare import oracles
-from compare import referee_metric as rm
+from compare.judging import oracles
+from compare.referee import metric as rm
 from compare.cli import main
-from compare.match import path_distance
-from compare.referee import (DEFAULT_GRID, GLOBAL_STATES, check_grid, judge_referee, solve_referee)
+from compare.judging.match import path_distance
+from compare.referee.solve import (DEFAULT_GRID, GLOBAL_STATES, check_grid, judge_referee, solve_referee)
 from compare.run import run_case
 from compare.tolerances import DEFAULT
 from ocp import model
@@ -57,7 +57,7 @@ def test_model_velocities_lie_on_the_referee_ellipse():
 
 
 def test_headings_invert_the_model_velocity():
-    """chi from a ground direction (referee_metric.headings) flies that direction by ocp.model."""
+    """chi from a ground direction (compare.referee.metric.headings) flies that direction by ocp.model."""
     case = load_case("two-hills-wind")
     rng = np.random.default_rng(3)
     for _ in range(20):
@@ -94,7 +94,7 @@ def test_aligned_grids_put_start_and_goal_on_nodes_and_halve_the_steps():
 def test_grid_option_is_checked_before_anything_runs(monkeypatch):
     with pytest.raises(CaseError, match="--referee-grid"):
         check_grid(20)
-    import compare.referee as R
+    import compare.referee.solve as R
     monkeypatch.setattr(R, "_available_memory", lambda: 1e8)
     with pytest.raises(CaseError, match="needs about .* GB of memory, more than"):
         check_grid(DEFAULT_GRID)
@@ -103,7 +103,7 @@ def test_grid_option_is_checked_before_anything_runs(monkeypatch):
 def test_cli_refuses_referee_without_its_packages(monkeypatch, tmp_path, capsys):
     """Without agd/hfmpy: exit 2, one line saying how to install, before anything runs (the
     output folder is not even made)."""
-    import compare.referee as R
+    import compare.referee.solve as R
     monkeypatch.setattr(R, "referee_available", lambda: (False, "missing"))
     out = tmp_path / "out"
     assert main(["run", "flat", "--out", str(out), "--referee"]) == 2
@@ -115,7 +115,7 @@ def test_cli_refuses_referee_without_its_packages(monkeypatch, tmp_path, capsys)
 
 
 def test_cli_refuses_a_grid_memory_cannot_hold(monkeypatch, tmp_path, capsys):
-    import compare.referee as R
+    import compare.referee.solve as R
     monkeypatch.setattr(R, "referee_available", lambda: (True, ""))
     monkeypatch.setattr(R, "_available_memory", lambda: 1e8)
     out = tmp_path / "out"
@@ -272,7 +272,7 @@ def test_quick_bench_writes_its_files(hfm, tmp_path):
 
 
 def test_bench_refuses_the_referee_without_its_packages(monkeypatch, tmp_path, capsys):
-    import compare.referee as R
+    import compare.referee.solve as R
     monkeypatch.setattr(R, "referee_available", lambda: (False, "missing"))
     assert main(["bench", "--engine", "referee", "--out", str(tmp_path / "b")]) == 2
     assert not (tmp_path / "b").exists() and "--referee" in capsys.readouterr().err

@@ -9,7 +9,7 @@ import pytest
 from ocp import model
 from ocp.case import load_case
 from indirect.reference import ReferenceShooter, SCHEMES
-from compare import oracles
+from compare.judging import oracles
 from tests.indirect_helpers import make_shooter, modified_case
 
 EVENT_TOL = 1e-12  # event times/positions on flat terrain: rounding of the located root

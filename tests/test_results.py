@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from compare.judge import judge
+from compare.judging.judge import judge
 from compare.run import run_case
 from compare.tolerances import DEFAULT
 from indirect.engine import solve_indirect

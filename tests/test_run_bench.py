@@ -5,7 +5,7 @@ import statistics
 
 import pytest
 
-from compare import bench
+from compare.bench import commands as bench
 
 
 @pytest.mark.slow

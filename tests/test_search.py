@@ -9,7 +9,7 @@ import pytest
 from ocp.case import load_case
 from ocp.paper import bisection_iterations
 from indirect import roots, search
-from compare import oracles
+from compare.judging import oracles
 from tests.indirect_helpers import SHOOTERS, SPHERE_NEAR_ANTIPODE_GOAL, make_shooter, modified_case
 
 REL_TOL = 1e-9  # relative error on J against the great-circle distances

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from compare.cli import main
-from compare.study import FLOORS, fit_order, orders
+from compare.study.convergence import FLOORS, fit_order, orders
 
 
 def _rows(name, d, Ns, C, p, other=()):
@@ -63,7 +63,7 @@ def test_study_end_to_end_on_zermelo_shear(tmp_path):
     """The command on a shipped closed-form case: study.json (versioned, sorted keys), study.md,
     two PNGs; J_error recomputed from each row's J and the truth's J; the truth is the closed
     form to 1e-12; the fitted orders are theory's within 0.15 where the errors are above the floors."""
-    from compare import oracles
+    from compare.judging import oracles
     from ocp.case import load_case
     out = tmp_path / "s"
     assert main(["study", "zermelo-shear", "--out", str(out), "--intervals", "4,8,16,32",
@@ -105,7 +105,7 @@ def test_a_forced_row_on_the_mirror_minimum_is_marked_and_left_out(tmp_path):
     """One hill on the start-goal line: two mirror minima with the same J. A solve started on the
     side away from the truth lands on the other one: its J error is rounding-level (equal J)
     but its path is far, so it is marked other and the fit is the same as without it."""
-    from compare.study import Truth, direct_row
+    from compare.study.convergence import Truth, direct_row
     from ocp.case import parse_case
     from ocp.direct import bent_guess
     c = parse_case({"name": "one-hill", "K": 0.99, "start": [0.1, 0.5], "goal": [0.9, 0.5],

@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from compare.sweep import load_spec, read_rows, run_sweep
+from compare.sweep.runner import load_spec, read_rows, run_sweep
 from ocp.errors import CaseError
 
 from conftest import ROOT
@@ -196,7 +196,7 @@ def test_executor_and_scheduler_must_agree(tmp_path, executor, scheduler, field)
 def test_unreachable_scheduler_is_bad_input(tmp_path, monkeypatch):
     pytest.importorskip("dask.distributed")
     import socket
-    import compare.sweep as sweep
+    import compare.sweep.runner as sweep
     monkeypatch.setattr(sweep, "DASK_CONNECT_TIMEOUT", 2.0)
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
@@ -315,7 +315,7 @@ DASK_DRIVER = """
 import signal, sys
 sys.path.insert(0, {tests!r})
 from distributed import LocalCluster
-from compare.sweep import run_sweep
+from compare.sweep.runner import run_sweep
 from harness_fakes import runner_slow
 signal.signal(signal.SIGINT, signal.default_int_handler)
 if __name__ == "__main__":
@@ -347,7 +347,7 @@ def test_interrupting_a_dask_sweep_stops_the_jobs_on_the_workers(tmp_path):
     try:
         deadline, jobs = time.monotonic() + 90, set()
         while time.monotonic() < deadline and len(jobs) < 2:
-            jobs = {p for p in _descendants(proc.pid) if b"compare.jobs" in _cmdline(p)}
+            jobs = {p for p in _descendants(proc.pid) if b"compare.sweep.jobs" in _cmdline(p)}
             time.sleep(0.3)
         assert len(jobs) == 2, "the two jobs did not start"
         t0 = time.monotonic()
@@ -366,7 +366,7 @@ def test_interrupting_a_dask_sweep_stops_the_jobs_on_the_workers(tmp_path):
 def test_method_axes_are_a_product_with_the_degree_dropped_where_there_is_none(tmp_path):
     """2 collocations x 2 degrees x 2 schemes = 8, minus the trapezoid's repeated degree: 6 jobs,
     each with its axes in ``method``, its label and (through the hash) its key."""
-    from compare.sweep import run_options
+    from compare.sweep.runner import run_options
     jobs, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\ncollocation = ["trapezoidal", "radau"]\n'
                                         'degree = [2, 3]\nintervals = 12\nscheme = ["adaptive", "kutta-merson"]\n'))
     assert len(jobs) == 6 and len({j["key"] for j in jobs}) == 6
@@ -395,7 +395,7 @@ def test_bad_method_axes(tmp_path, text, fld):
 
 def test_summary_has_method_columns_and_a_csv_row_per_job(tmp_path):
     import csv
-    from compare.sweep_summary import write_summary
+    from compare.sweep.summary import write_summary
     from harness_fakes import runner_ok
     jobs, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\nK = [0.0, 0.5]\n'
                                         '[options]\ncollocation = ["legendre", "trapezoidal"]\n'))

@@ -1,6 +1,6 @@
 """The four transcriptions of the direct engine against independent values: their convergence
 orders in J and in the path on the closed-form zermelo-shear case (Bryson & Ho Sec. 2.7, the
-oracle in compare/oracles.py), their costate estimates against the closed form and against the
+oracle in compare/judging/oracles.py), their costate estimates against the closed form and against the
 indirect engine's costates (Eqs. 23-24, exact to ~1e-12), and the KKT identity behind the
 estimates (H_chi = 0 at every control point)."""
 import math
@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from compare import oracles
+from compare.judging import oracles
 from ocp.case import load_case
 from ocp.direct import DirectProblem, solve_direct, straight_line_guess
 from ocp.direct.schemes import TRANSCRIPTIONS, make_scheme, theory_orders
@@ -25,7 +25,7 @@ def zermelo_shear():
 
 def zermelo_path(case, o, s):
     """The closed-form path at time fractions s (Bryson & Ho: tan theta = tan theta0 - shear t,
-    H = 0 gives V sec theta + shear y = C; x from the integral in compare.oracles.zermelo_shear)."""
+    H = 0 gives V sec theta + shear y = C; x from the integral in compare.judging.oracles.zermelo_shear)."""
     sh, V = float(case.wind_u(0.0, 1.0)), case.vmax
     th0 = -o["chi0"]
     th = np.arctan(np.tan(th0) - sh * s * o["tf"])
@@ -153,7 +153,7 @@ def test_node_costates_have_the_schemes_order():
     engine's costates: Hermite-Simpson order 4 (measured 3.87, 3.99 over N = 16-64; its
     control-stationarity combination, a stage value of the adjoint, is order 2 there: 4.0e-3,
     1.1e-3, 2.7e-4), the trapezoid order 2 (1.90, 2.00)."""
-    from compare.study import Truth
+    from compare.study.convergence import Truth
     c = load_case("two-hills", {"terrain.exact": True})
     truth = Truth(c)
     g = {k: np.asarray(truth.extremal.path[k]) for k in ("t", "x", "y", "chi")}

@@ -9,7 +9,7 @@ B of one interval), :mod:`~ocp.direct.options` (option tables and tolerances),
 :mod:`~ocp.direct.postprocess` (path, costates, H, defect), :mod:`~ocp.direct.second_order`
 (the reduced Hessian), :mod:`~ocp.direct.result` (:class:`DirectSolution`,
 :class:`DirectResult`), :mod:`~ocp.direct.driver` (:func:`solve_direct`: multi-start, merging,
-refinement). :mod:`~ocp.direct.bench` is its benchmark (its figures: :mod:`compare.figures`).
+refinement). :mod:`~compare.bench.direct` is its benchmark (its figures: :mod:`compare.figures.case`).
 
 The names below are loaded on first use, so that importing ``ocp.direct.collocation`` (as the
 command line does for its option checks) does not build CasADi functions or import SciPy.

@@ -3,8 +3,8 @@
 ``result.json`` is redrawn without solving again (``tfcheck report --from DIR``): the terrain map
 and the paths over it, the altitude along them, a case's whole set (:func:`draw_case`), and
 :func:`plot_indirect`, :func:`plot_direct`, :func:`plot_mesh_convergence` for an engine's result
-object. :mod:`compare.figure_base` holds what the figures share (:func:`figure_data`, the one
-place that evaluates the terrain for drawing, once per case), :mod:`compare.figure_checks` the
+object. :mod:`compare.figures.base` holds what the figures share (:func:`figure_data`, the one
+place that evaluates the terrain for drawing, once per case), :mod:`compare.figures.checks` the
 figures that check the solutions (D(t), costates and Hamiltonian, mesh).
 """
 import math
@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .figure_base import (DPI, FORMATS, FONT, MAP_POINTS, EXTREMAL_COLOURS, FAN_COLOUR, THREAT_COLOUR,
+from .base import (DPI, FORMATS, FONT, MAP_POINTS, EXTREMAL_COLOURS, FAN_COLOUR, THREAT_COLOUR,
                           CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
                           direct_matches, few_ticks, figure_data, file_names, halo, legend, legend_width, NoCollection, save,
                           title, unit, Writer)
-from .figure_checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
+from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
 
 __all__ = ["DPI", "FORMATS", "MAP_POINTS", "figure_data", "save", "paths_figure", "law_figure", "altitude_figure",
            "determinant_figures", "overlay_figure", "mesh_figure", "draw_case", "plot_indirect", "plot_direct",
@@ -317,9 +317,9 @@ def draw_case(result, out_dir, formats=("png",), dpi=DPI, only=None, skip=()):
     """Every figure of one case (:func:`case_figures`) into ``out_dir``: {title: [file names]}
     (PNG first when asked); ``only``: just the figures whose file stems start with one of these;
     ``skip``: not those whose stems start with one of these. The PNGs are compressed and written on a
-    :class:`~compare.figure_base.Writer`'s thread while the next figure draws; every file exists
+    :class:`~compare.figures.base.Writer`'s thread while the next figure draws; every file exists
     when this returns. The garbage collector pauses meanwhile
-    (:class:`~compare.figure_base.NoCollection`)."""
+    (:class:`~compare.figures.base.NoCollection`)."""
     out_dir = Path(out_dir)
     plan = [p for p in case_figures(result)
             if (only is None or p[1].startswith(tuple(only))) and not p[1].startswith(tuple(skip))]

@@ -3,8 +3,8 @@ geodesic to the goal and every indirect extremal (drawn from the result's JSON, 
 of its ``figure_data``, and the referee's grids, which result.json does not keep)."""
 import numpy as np
 
-from .figure_base import DPI, FONT, colour, halo, legend, save, title
-from .figures import extremal_label, extremal_style, map_sheet, terrain_axes
+from compare.figures.base import DPI, FONT, colour, halo, legend, save, title
+from compare.figures.case import extremal_label, extremal_style, map_sheet, terrain_axes
 
 VALUE_LEVELS = 16  # level sets of the value function drawn (labelled)
 PLOT_NODES = 401  # the value function is drawn from at most this many nodes per axis (subsampled)

@@ -2,7 +2,7 @@
 
 The baseline is a JSON file ``{"schema_version": 3, "provenance": {...}, "tolerances": {...},
 "cases": {name: entry}}`` (versions since :data:`ocp.provenance.BASELINE_OLDEST` are read)
-where an entry is a run's summary (:func:`compare.summary.summarize`) plus ``case_hash`` (the
+where an entry is a run's summary (:func:`compare.judging.summary.summarize`) plus ``case_hash`` (the
 hash of the normalised case, :func:`ocp.case.case_hash`) and ``tool_version`` (the tfcheck that
 wrote it). ``--update-baseline`` creates or rewrites the entries of the cases run. A baseline of
 the wrong shape, a case it does not hold and an update whose folder cannot be written are bad

@@ -1,4 +1,5 @@
-"""The figure path as it was before issue 10 (commit 0d6102f's ``ocp/plotting.py``, later ``compare/figures.py``), kept only as
+"""The figure path as it was before issue 10 (commit 0d6102f's ``ocp/plotting.py``, later ``compare/figures/case.py``),
+kept only as
 the baseline of ``tfcheck bench --engine figures``: pyplot, ``tight_layout`` and
 ``bbox_inches="tight"`` (each a full extra layout pass), labelled contours (``clabel``) on the
 case's own lattice redrawn in every figure that shows the terrain, one D(t) panel per

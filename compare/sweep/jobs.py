@@ -1,6 +1,6 @@
 """One sweep job in its own child process, with a time limit: the mechanism both sweep executors use.
 
-The parent starts ``python -m compare.jobs`` (:func:`start`) with the job on stdin; the child
+The parent starts ``python -m compare.sweep.jobs`` (:func:`start`) with the job on stdin; the child
 runs it and writes its row to ``WORK/row.json`` (atomically), its result to ``WORK/result.json``
 (``run_case`` writes it atomically) and everything it prints to ``WORK/log.txt``. The parent
 polls (:meth:`Job.poll`): a child that exits without a row is "crashed" (with its exit code),
@@ -29,7 +29,7 @@ SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_N
                      "VECLIB_MAXIMUM_THREADS": "1", "TFCHECK_THREADS": "1"}
 KILL_GRACE_SECONDS = 5.0  # after SIGTERM, a child that has not exited is killed
 POLL_SECONDS = 0.05  # how often a parent checks its children
-_PACKAGE_ROOT = str(Path(__file__).resolve().parents[1])
+_PACKAGE_ROOT = str(Path(__file__).resolve().parents[2])
 
 
 def runner_name(runner):
@@ -110,7 +110,7 @@ def start(job, engines, work, time_limit, runner, single_thread):
                           "runner": runner if isinstance(runner, str) else runner_name(runner),
                           "path": [p for p in sys.path if p]})
     with open(work / "log.txt", "wb") as log:
-        proc = subprocess.Popen([sys.executable, "-m", "compare.jobs"], stdin=subprocess.PIPE, stdout=log,
+        proc = subprocess.Popen([sys.executable, "-m", "compare.sweep.jobs"], stdin=subprocess.PIPE, stdout=log,
                                 stderr=subprocess.STDOUT, env=env, cwd=str(work),
                                 start_new_session=True)  # Ctrl-C reaches the parent, which stops it
     try:

@@ -40,19 +40,19 @@ import time
 import casadi as ca
 import numpy as np
 
-from ..timing import timed
+from .timing import timed
 
-from .. import model
-from ..case import load_case
-from ..io import write_bench
-from ..provenance import FORMAT_VERSION, provenance
-from .collocation import Coefficients
-from .guesses import straight_line_guess
-from . import pointwise
-from .options import DEFECT_SUBSTEPS, IPOPT_TOL
-from . import postprocess
-from .postprocess import a_posteriori_defect as defect
-from .transcription import DirectProblem
+from ocp import model
+from ocp.case import load_case
+from ocp.io import write_bench
+from ocp.provenance import FORMAT_VERSION, provenance
+from ocp.direct.collocation import Coefficients
+from ocp.direct.guesses import straight_line_guess
+from ocp.direct import pointwise
+from ocp.direct.options import DEFECT_SUBSTEPS, IPOPT_TOL
+from ocp.direct import postprocess
+from ocp.direct.postprocess import a_posteriori_defect as defect
+from ocp.direct.transcription import DirectProblem
 
 BENCH_CASE = "two-hills"
 TARGET_ONE_SOLVE_S = 0.1  # issue 10: one solve at N = 100, d = 3, construction included
@@ -195,7 +195,7 @@ def _engine_cold(case, N, fresh=True, **opts):
 def _solve_direct_bench(case, repeats):
     """solve_direct(case) on the engine's THREADS worker threads and on one, alternated: medians,
     samples, the distinct minima's J and the threads used."""
-    from . import driver
+    from ocp.direct import driver
     threads = driver.THREADS
     samples, Js = {threads: [], 1: []}, {}
     for _ in range(repeats):

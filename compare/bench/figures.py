@@ -3,9 +3,9 @@
 One case (two-hills, both engines; ``quick``: the indirect engine only) is solved once, untimed;
 then, as medians of alternating repeats in the same process (so both see the same machine):
 
-* ``case_set``: every figure of the case as ``tfcheck run`` draws it (:func:`compare.figures.draw_case`,
+* ``case_set``: every figure of the case as ``tfcheck run`` draws it (:func:`compare.figures.case.draw_case`,
   PNG at the default 150 dpi), target <= :data:`TARGET_CASE_SET_S`; baseline: the figure path
-  before issue 10 (:mod:`compare.figures_baseline`: pyplot, tight layouts, labelled contours
+  before issue 10 (:mod:`compare.bench.figures_baseline`: pyplot, tight layouts, labelled contours
   redrawn per figure, RGBA PNG at 110 dpi), on the same result;
 * ``case_set_110dpi``: the same set at the baseline's 110 dpi (pixels are part of the cost);
 * ``per_figure``: each figure's share (build, then encode and write);
@@ -40,7 +40,7 @@ import time
 from pathlib import Path
 
 from ocp.io import write_bench
-from ocp.timing import summary
+from .timing import summary
 
 CASE = "two-hills"
 TARGET_CASE_SET_S = 0.7  # issue 10: all figures of one case
@@ -51,7 +51,7 @@ COLD_REPEATS = {False: 3, True: 1}
 
 def _solve(quick):
     from ocp.case import load_case
-    from .run import run_case
+    from compare.run import run_case
     case = load_case(CASE)
     engines = ("indirect",) if quick else ("indirect", "direct")
     with tempfile.TemporaryDirectory() as d:
@@ -77,10 +77,10 @@ def _alternating(fns, repeats):
 
 def _phase(out_dir, engines, repeats):
     """The figures phase as ``tfcheck run`` meets it: a fresh process that starts the figure
-    worker first (:mod:`compare.figure_worker`), as the command line does, then runs the case
+    worker first (:mod:`compare.figures.worker`), as the command line does, then runs the case
     with ``engines`` and the worker, and reports ``timings["figures"]`` (the wait for the child;
     its import of matplotlib and its font load overlap the start-up and the engines)."""
-    code = ("import sys; from compare.figure_worker import FigureWorker; w = FigureWorker()\n"
+    code = ("import sys; from compare.figures.worker import FigureWorker; w = FigureWorker()\n"
             "from compare.run import run_case; from ocp.case import load_case\n"
             "with w: r = run_case(load_case(sys.argv[1]), engines=tuple(sys.argv[3].split(',')), "
             "out_dir=sys.argv[2], figure_worker=w)\n"
@@ -88,26 +88,26 @@ def _phase(out_dir, engines, repeats):
     wall = []
     for k in range(repeats):
         out = subprocess.run([sys.executable, "-c", code, CASE, str(Path(out_dir) / f"run-{k}"), ",".join(engines)],
-                             check=True, capture_output=True, text=True, cwd=Path(__file__).resolve().parents[1])
+                             check=True, capture_output=True, text=True, cwd=Path(__file__).resolve().parents[2])
         wall.append(float(out.stdout.split()[-1]))
     return summary(wall)
 
 
 def _cold(result_path, out_dir, draw, repeats):
-    code = ("import json, sys; from compare import figures as plotting; r = json.load(open(sys.argv[1]))"
+    code = ("import json, sys; from compare.figures import case as plotting; r = json.load(open(sys.argv[1]))"
             + ("; plotting.draw_case(r, sys.argv[2])" if draw else ""))
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-c", code, str(result_path), str(out_dir)], check=True,
-                       cwd=Path(__file__).resolve().parents[1])
+                       cwd=Path(__file__).resolve().parents[2])
         ts.append(time.perf_counter() - t0)
     return summary(ts)
 
 
 def run(out_dir, quick=False):
     """Run the benchmark and write ``out_dir/bench-figures.json`` and ``.md``; returns the dict."""
-    from . import figures as plotting
+    from compare.figures import case as plotting
     from . import figures_baseline as old
     case, result, text = _solve(quick)
     reps = REPEATS[bool(quick)]
@@ -154,7 +154,7 @@ def run(out_dir, quick=False):
                                     "meets_target": sets["new"]["median_s"] <= TARGET_CASE_SET_S,
                                     "files": sizes, "dpi": plotting.DPI},
                        "baseline": {**sets["baseline"], "what": "the figure path before issue 10 "
-                                    "(compare.figures_baseline), 110 dpi RGBA PNGs"},
+                                    "(compare.bench.figures_baseline), 110 dpi RGBA PNGs"},
                        "case_set_110dpi": sets["new_110dpi"], "per_figure": per, "cold_process": cold,
                        "phase": phase}}
     out["results"]["speedup"] = sets["baseline"]["median_s"] / sets["new"]["median_s"]

@@ -20,7 +20,7 @@ A sweep spec is a TOML file::
 Every job (case x K x goal x every method axis) is loaded and validated before any runs (a bad
 one is a CaseError naming the job and the field), and is keyed by the hash of its normalised case
 (:func:`ocp.case.case_hash`, lattice values included) and of the options that change its result
-(the engines and the method axes it sets). Each job runs in its own child process (:mod:`compare.jobs`); its row is appended
+(the engines and the method axes it sets). Each job runs in its own child process (:mod:`compare.sweep.jobs`); its row is appended
 to ``DIR/sweep.jsonl`` as soon as it ends (``status``: ``"done"``, ``"error"`` with the message,
 ``"timeout"`` or ``"crashed"`` with the exit code) and its ``result.json`` is kept in
 ``DIR/jobs/KEY/``. A rerun skips the jobs whose latest row for the same key is ``"done"``,
@@ -214,8 +214,8 @@ def run_job(job, engines, out_dir):
     """Run one job in this process (a child's runner): writes ``out_dir/result.json`` and returns
     the job's row."""
     from ocp.case import load_case
-    from .run import run_case
-    from .summary import summarize
+    from compare.run import run_case
+    from compare.judging.summary import summarize
     t0 = time.perf_counter()
     case = load_case(job["case"], job["changes"], source=f"sweep job {job['label']}")
     result = run_case(case, engines=engines, out_dir=out_dir, report=False, **run_options(job.get("method")))
@@ -333,7 +333,7 @@ def run_sweep(spec_path, out_dir, workers=1, progress=sys.stderr, executor="proc
             client.close()
     last = {r["key"]: r for r in read_rows(jsonl)}
     rows = [last[j["key"]] for j in jobs if j["key"] in last]
-    from .sweep_summary import write_summary
+    from .summary import write_summary
     write_summary(rows, out_dir)
     return rows
 

@@ -2,7 +2,7 @@
 
 Both engines are local: the indirect engine finds stationary paths by shooting, the direct engine
 local minima from its starts. The referee searches for no extremal: it solves the eikonal
-equation of the problem's length metric (:mod:`compare.referee_metric`: the Riemannian metric
+equation of the problem's length metric (:mod:`compare.referee.metric`: the Riemannian metric
 G = (w/V)^2 (I + grad F grad F^T) of Eqs. 4, 11-12 and 17 without wind, the Randers metric of
 Zermelo's problem scaled by w with winds, Eq. 15) from the start over the whole extent, reads the
 value at the goal and backtracks the geodesic to it. Solver: agd's ``Eikonal.dictIn`` on the
@@ -30,9 +30,9 @@ import numpy as np
 
 from ocp.errors import CaseError
 
-from . import referee_metric as rm
-from .match import match_solutions, path_curve
-from .referee_options import DEFAULT_GRID, MIN_GRID
+from . import metric as rm
+from compare.judging.match import match_solutions, path_curve
+from .options import DEFAULT_GRID, MIN_GRID
 
 INSTALL_HINT = ('needs the optional packages agd and hfmpy (CPython >= 3.12): '
                 'pip install "tfcheck[referee]" (from a clone: pip install ".[referee]")')
@@ -40,7 +40,7 @@ SCHEME_ORDER = 2  # HFM's second-order scheme ('order': 2): measured order 2.0-2
 # cases with factoring over the whole domain (tests/test_referee.py); without factoring first order
 FACTORING_RADIUS = -1  # source factoring over the whole domain: a radius of 20 pixels left a fixed
 # offset (1.6e-5 on two-hills at 801^2), which the two-grid estimate cannot see
-REFINEMENT = 2  # fine steps = coarse steps / 2 exactly (referee_metric.aligned_grids)
+REFINEMENT = 2  # fine steps = coarse steps / 2 exactly (metric.aligned_grids)
 BYTES_PER_NODE = 800  # peak memory per fine-grid node, both solves and the geodesic included
 # (measured 400-424 bytes on the two-hill cases at 401^2 and 801^2, Rander2; doubled for margin)
 GEODESIC_SOLVER = "ODE"  # HFM's ODE backtracking: on two-hills at 801^2 the geodesic's own cost is
@@ -120,7 +120,7 @@ class RefereeResult:
     ([nx, ny] of the fine grid), ``path`` {x, y} (start to goal), ``timings`` (s); ``global_``
     and ``extremal`` are set by :func:`judge_referee`. Not in JSON: ``J_grids`` (coarse, fine),
     ``tf_path``, ``values`` and ``fine`` (the fine grid's value function and its
-    :class:`~compare.referee_metric.Grid`, for the figure), ``guess`` (the geodesic as a direct
+    :class:`~compare.referee.metric.Grid`, for the figure), ``guess`` (the geodesic as a direct
     start {t, x, y, chi}), ``heading`` (chi at the start, rad)."""
     available: bool
     message: str
@@ -257,7 +257,7 @@ def _where(path, extremal_path):
 def judge_referee(ref, indirect, tol, L_ref):
     """Judge the ``referee`` section ``ref`` against the indirect section's extremals: sets
     ``ref["global"]`` and ``ref["extremal"]`` (the extremal whose path is within
-    ``tol.match_path * L_ref`` of the geodesic, compare.match), returns (reasons, warnings).
+    ``tol.match_path * L_ref`` of the geodesic, compare.judging.match), returns (reasons, warnings).
 
     The band is b = max(error_estimate, tol.J_rel) * J (the referee's error, floored at the
     engines' agreement tolerance: on flat ground the referee is exact to rounding). With the global

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from .figure_base import (DET_PANELS, FONT, KEY_ROW, ROUNDING_ULPS, Sheet, colour, direct_marker, direct_matches, few_ticks,
+from .base import (DET_PANELS, FONT, KEY_ROW, ROUNDING_ULPS, Sheet, colour, direct_marker, direct_matches, few_ticks,
                           legend, legend_width, log_axis, title)
 
 

@@ -1,4 +1,4 @@
-"""The global referee's grid sizes (:mod:`compare.referee`), in a module without NumPy: the
+"""The global referee's grid sizes (:mod:`compare.referee.solve`), in a module without NumPy: the
 command line checks ``--referee-grid`` with them before it imports anything heavy."""
 
 DEFAULT_GRID = 881  # points on the longer axis of the fine grid: at 801 the error estimate was 2e-7

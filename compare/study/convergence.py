@@ -112,7 +112,7 @@ class Truth:
 
     def __init__(self, case):
         from indirect.engine import solve_indirect
-        from . import oracles
+        from compare.judging import oracles
         t0 = time.perf_counter()
         res = solve_indirect(case, fan=False)
         self.solve_time = time.perf_counter() - t0
@@ -197,7 +197,7 @@ def direct_row(case, truth, transcription, degree, N, guess=None, match_path=Non
     """One row: the solve from ``guess`` (None: the straight line, then the truth's path if the
     straight line lands on another minimum; a given path is used alone)."""
     from ocp.direct import DirectProblem, straight_line_guess
-    from .tolerances import DEFAULT
+    from compare.tolerances import DEFAULT
     match_path = DEFAULT.match_path if match_path is None else match_path
     prob = DirectProblem(case, collocation=transcription, degree=degree or 3, intervals=N)
     tries = [(guess, "given path")] if guess is not None else [
@@ -307,7 +307,7 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=DEFA
     (a path dict) replaces the straight line and its fallback for every direct row."""
     from ocp.direct.schemes import TRANSCRIPTIONS
     from ocp.provenance import FORMAT_VERSION, provenance
-    from .tolerances import DEFAULT
+    from compare.tolerances import DEFAULT
     transcriptions, degrees, intervals = check_options(
         list(TRANSCRIPTIONS if transcriptions is None else transcriptions), list(degrees), list(intervals))
     say = (lambda m: progress.write(m + "\n")) if progress else (lambda m: None)
@@ -341,7 +341,7 @@ def write_study(study, out_dir):
     """``study.json`` (atomic, sorted keys), ``study.md`` and its figures in ``out_dir``."""
     from pathlib import Path
     from ocp.io import atomic_write_json
-    from .study_report import write_markdown
+    from .report import write_markdown
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     study["figures"] = write_markdown(study, out_dir)

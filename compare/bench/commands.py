@@ -9,7 +9,7 @@
   so that the machine's drift falls on all of them alike; targets (issue 10): at most 4x, 2x and
   3.5x;
 * the phase split of the whole check: a child that starts the figure worker
-  (:mod:`compare.figure_worker`) and imports what ``tfcheck run`` imports before it runs
+  (:mod:`compare.figures.worker`) and imports what ``tfcheck run`` imports before it runs
   anything (the command line, the case loader and the harness; timed: "import"), loads the case
   ("case") and calls :func:`compare.run.run_case` with that worker and a progress callback
   (indirect, direct, judge, figures, JSON), as ``tfcheck run`` does. The two engines run at
@@ -59,7 +59,7 @@ SWEEP_PROJECTED_CASES = 1000
 _PHASE_CHILD = """if 1:
     import time
     t0 = time.perf_counter()
-    from compare.figure_worker import FigureWorker
+    from compare.figures.worker import FigureWorker
     worker = FigureWorker()  # first, as tfcheck run starts it
     import compare.cli, compare.run, ocp.case
     t_import = time.perf_counter() - t0
@@ -170,7 +170,7 @@ def run_markdown(b):
 
 def sweep_bench(out_dir, quick=False):
     """The sweep workload; writes ``out_dir/bench-sweep.json`` and ``.md``, returns the dict."""
-    from .sweep import run_sweep
+    from compare.sweep.runner import run_sweep
     gx, gy = SWEEP_GRID[bool(quick)]
     with tempfile.TemporaryDirectory(prefix="tfcheck-bench-sweep-") as tmp:
         spec = Path(tmp) / "spec.toml"

@@ -58,7 +58,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
     """Compare the engines' JSON sections. Returns ``{"verdict", "reasons", "warnings", "flags",
     "pairs", "global_candidate"}``. ``L_ref`` is the length scale of path distances (the extent's
     diagonal); ``H_scale`` the size of (1-K) + K M that Hamiltonian residuals are relative to.
-    ``curves``: a :class:`~compare.match.Curves` of these sections' paths, some perhaps computed
+    ``curves``: a :class:`~compare.judging.match.Curves` of these sections' paths, some perhaps computed
     ahead (:func:`compare.run.run_case` fills the extremals' while the direct engine runs)."""
     curves = curves or Curves()
     extremals = list(indirect.get("extremals", []))

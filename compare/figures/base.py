@@ -1,8 +1,8 @@
 """What every figure of tfcheck shares: the figure data computed once per case
 (:func:`figure_data`), the sheet laid out once in inches (:class:`Sheet`), saving in each format
 (:func:`save`, with a :class:`Writer` thread for the PNGs), the colours, markers, fonts and the
-key (:func:`legend`). The figures themselves are in :mod:`compare.figures` (the terrain map and
-the paths over it, the altitude, a case's set) and :mod:`compare.figure_checks` (D(t), the
+key (:func:`legend`). The figures themselves are in :mod:`compare.figures.case` (the terrain map and
+the paths over it, the altitude, a case's set) and :mod:`compare.figures.checks` (D(t), the
 costates and Hamiltonian, the mesh).
 
 Figures are :class:`matplotlib.figure.Figure` objects saved straight through the non-interactive

@@ -3,11 +3,11 @@ import runs on the core the run's start leaves idle.
 
 ``tfcheck run`` spends 0.25-0.35 s importing matplotlib and loading its fonts before the first
 figure; in the parent that time is on the critical path, after the engines. A
-:class:`FigureWorker` starts a fresh interpreter (``python -m compare.figure_worker``: a plain
+:class:`FigureWorker` starts a fresh interpreter (``python -m compare.figures.worker``: a plain
 subprocess, not :mod:`multiprocessing`, so the caller's main module is never imported again)
 that imports matplotlib and draws one small sheet while the parent imports the engines and
 loads the case. When the result is ready, :meth:`FigureWorker.draw_case` sends it over a pipe
-and the child runs :func:`compare.figures.draw_case` on it: the same code on the same data, so
+and the child runs :func:`compare.figures.case.draw_case` on it: the same code on the same data, so
 the files are bytewise those the parent would write. If the child cannot start, dies, or fails,
 the parent draws the figures itself and says nothing: the worker changes when the figures are
 drawn, never what they are.
@@ -43,13 +43,13 @@ def _receive(stream):
 
 class FigureWorker:
     """``with FigureWorker() as w: ... w.draw_case(result, out_dir, formats, dpi)``: the figures
-    of :func:`compare.figures.draw_case`, drawn in a child process started at construction (see
+    of :func:`compare.figures.case.draw_case`, drawn in a child process started at construction (see
     the module docstring). Leaving the block ends the child. ``draw_case`` falls back to drawing
     in this process when the child is not there or fails; ``fell_back`` counts those times.
 
     ``draw_ahead(partial, out_dir, formats, dpi, stems)`` has the child start on some figures
     before the result is complete (those of the indirect engine alone, while the direct engine
-    finishes: :data:`compare.figures.INDIRECT_STEMS`); ``draw_case`` then draws the others and
+    finishes: :data:`compare.figures.case.INDIRECT_STEMS`); ``draw_case`` then draws the others and
     collects both."""
 
     def __init__(self):
@@ -59,7 +59,7 @@ class FigureWorker:
         env = dict(os.environ)
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         try:
-            self._proc = subprocess.Popen([sys.executable, "-m", "compare.figure_worker"], stdin=subprocess.PIPE,
+            self._proc = subprocess.Popen([sys.executable, "-m", "compare.figures.worker"], stdin=subprocess.PIPE,
                                           stdout=subprocess.PIPE, env=env)
         except OSError:
             self._proc = None
@@ -68,7 +68,7 @@ class FigureWorker:
         """Send the figures ``stems`` of ``partial`` (a result with the sections those figures
         read, and figure_data) to the child to draw now; the next :meth:`draw_case` in the same
         folder does not draw them again and waits for them. Does nothing without a child."""
-        from . import figures
+        from . import case as figures
         if self._proc is None or self._ahead is not None or not stems:
             return
         job = (dict(partial), str(Path(out_dir).resolve()), tuple(formats), dpi or figures.DPI, tuple(stems), ())
@@ -76,10 +76,10 @@ class FigureWorker:
             self._ahead = job[1:5]
 
     def draw_case(self, result, out_dir, formats=("png",), dpi=None, meanwhile=None):
-        """{title: [file names]} as :func:`compare.figures.draw_case` returns them; every file
+        """{title: [file names]} as :func:`compare.figures.case.draw_case` returns them; every file
         exists when this returns. ``meanwhile()``, if given, is called while the child draws
         (not when this process draws the figures itself)."""
-        from . import figures
+        from . import case as figures
         dpi = dpi or figures.DPI
         reply = self._draw_in_child(result, out_dir, formats, dpi, meanwhile)
         if reply is not None:
@@ -127,7 +127,7 @@ class FigureWorker:
             self.close()
             return None
         drawn.update(part)
-        from . import figures
+        from . import case as figures
         names = figures.figure_names(result, formats)
         if any(drawn.get(title) != files for title, files in names.items()):
             self.close()  # something drawn ahead is not this result's: draw it all here
@@ -165,7 +165,7 @@ def _warm_up():
     import numpy as np
     from matplotlib import rc_context
 
-    from .figure_base import AGG_RC, FONT, Sheet, agg_canvas
+    from .base import AGG_RC, FONT, Sheet, agg_canvas
     sheet = Sheet(1.0, 1.0)
     ax = sheet.add(0.3, 0.3, 0.6, 0.6)
     ax.imshow(np.zeros((2, 2)), extent=(0, 1, 0, 1))
@@ -179,7 +179,7 @@ def _warm_up():
 
 def main():
     """The child: warm up, then draw each job sent on stdin -- (result, folder, formats, dpi,
-    only, skip), the last two as :func:`compare.figures.draw_case` takes them -- answering
+    only, skip), the last two as :func:`compare.figures.case.draw_case` takes them -- answering
     (True, {title: names}) or (False, "error text") on stdout; exit when stdin closes. Ctrl-C is
     the parent's to handle."""
     import signal
@@ -187,7 +187,7 @@ def main():
     chan_in = os.fdopen(os.dup(0), "rb")
     chan_out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # anything printed goes to stderr, not into the frames
-    from . import figures
+    from . import case as figures
     _warm_up()
     while True:
         try:

@@ -1,6 +1,6 @@
 """Benchmark of the global referee (kept apart from the tests; ``tfcheck bench --engine referee``).
 
-:func:`run_bench` measures, as medians of repeated runs on this machine, :func:`compare.referee.
+:func:`run_bench` measures, as medians of repeated runs on this machine, :func:`compare.referee.solve.
 solve_referee` at the default grid on the two-hill cases (target: about 2 s with an error
 estimate below 1e-5, issue 12). Its sampling of the case on the fine grid (the spline's grid
 evaluation) is measured beside a plain baseline in the same run: the same fields sampled point by
@@ -18,10 +18,10 @@ import numpy as np
 from ocp.case import load_case
 from ocp.io import write_bench
 from ocp.provenance import FORMAT_VERSION, provenance
-from ocp.timing import timed
+from .timing import timed
 
-from . import referee as R
-from . import referee_metric as rm
+from compare.referee import solve as R
+from compare.referee import metric as rm
 
 BENCH_CASES = ("two-hills", "two-hills-k0", "two-hills-wind", "two-hills-threat")
 TARGET_S = 2.0  # issue 12: "within about 2 s" at the default grid

@@ -27,11 +27,11 @@ import time
 from ocp.case import load_case
 from ocp.io import write_bench
 from ocp.provenance import FORMAT_VERSION, provenance
-from ocp.timing import timed
+from .timing import timed
 
-from . import kernel as kmod
-from .kernel import EulerKernel
-from .reference import ReferenceShooter
+from indirect import kernel as kmod
+from indirect.kernel import EulerKernel
+from indirect.reference import ReferenceShooter
 
 CASE = "two-hills"
 STEPS = 100  # Kutta-Merson steps per T_ref (the paper's extremals took about 70)
@@ -101,7 +101,7 @@ def _entry(kernel_t, base_t, target, **extra):
 
 def run(out_dir, quick=False):
     """Run the benchmarks, write ``out_dir/bench-indirect.json`` and ``.md``; return the dict."""
-    from . import search
+    from indirect import search
     reps = REPEATS[bool(quick)]
     case = load_case(CASE)
     t0 = time.perf_counter()
