@@ -3,7 +3,8 @@
 The library raises :class:`~ocp.errors.CaseError` for bad input; only this module turns it into
 one line on stderr and exit code 2. Exit codes: 0 success (or "agree", or a run of one engine,
 which has no verdict), 1 internal error, 2 bad input, 3 disagreement (or regression) found,
-4 time limit reached (``tfcheck run --time-limit``), 130 interrupted (Ctrl-C or SIGTERM).
+4 time limit reached (``tfcheck run --time-limit``), 5 inconclusive (an engine failed or found
+nothing: nothing could be compared), 130 interrupted (Ctrl-C or SIGTERM).
 Summaries and the paths written go to stdout; progress, warnings and errors to stderr.
 """
 import argparse
@@ -15,10 +16,11 @@ from ocp.direct.options import MAX_DEGREE, MIN_DEGREE, TRANSCRIPTIONS
 from ocp.errors import CaseError
 
 from .engines import check_engines
+from compare.judging.verdicts import EXIT_DISAGREE, EXIT_INCONCLUSIVE
 from compare.sweep.jobs import EXECUTORS
 from compare.referee.options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID
 
-EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
+EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_TIMEOUT = 0, 1, 2, 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shells' convention; SIGTERM ends the same way
 CASE_HELP = "a case file (TOML, see README 'Case files'), or the name of a shipped case (`tfcheck cases`)"
 
@@ -106,10 +108,11 @@ def _add_figure_options(p):
                    help="resolution of PNG figures (default: 150)")
 
 
-def _exit_for(result):
+def _exit_for(result, strict=False):
     if result.get("status") == "timeout":
         return EXIT_TIMEOUT
-    return EXIT_DISAGREE if result.get("verdict") == "disagree" else EXIT_OK
+    from compare.judging.verdicts import exit_code
+    return exit_code(result, strict=strict)
 
 
 def _positive_seconds(text):
@@ -210,7 +213,7 @@ def _run(args, worker):
                       referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi,
                       progress=TerminalProgress(sys.stderr), figure_worker=worker)
     _say_result(case.name, result, out, report=not args.no_report)
-    return _exit_for(result)
+    return _exit_for(result, strict=args.strict)
 
 
 def _say_result(name, result, out, report=True):
@@ -225,16 +228,26 @@ def _say_result(name, result, out, report=True):
         parts.append(f"global {result['referee'].get('global')}")
     if result.get("status") == "timeout":
         parts.append(f"TIMEOUT after {result['time_limit']:g} s (what finished is in result.json)")
-    elif v:
-        parts.append(f"verdict {v.upper()}")
+    if v:
+        vs = result.get("verdicts") or {}
+        parts.append(f"verdict {v.upper()} (" + ", ".join(f"{k} {vs[k]['verdict']}" for k in ("global", "minima", "referee")
+                                                       if vs.get(k)) + ")")
     else:
         parts.append("no verdict (one engine)")
     print(" ".join(parts))
     for r in result.get("reasons", []):
         print(f"  reason: {r}")
+    vs = result.get("verdicts") or {}
+    if (vs.get("minima") or {}).get("verdict") not in (None, "matched", v):
+        for r in vs["minima"]["reasons"]:
+            if r not in result.get("reasons", []):
+                print(f"  minima: {r}")
     for w in result.get("warnings", []):
         if w not in result.get("case_warnings", []):  # those were said before the run
             sys.stderr.write(f"  warning: {w}\n")
+    if result.get("notes"):
+        sys.stderr.write(f"  notes: {len(result['notes'])} (extremals with conjugate points and what the direct "
+                         f"engine does started on them: result.json 'notes'" + (", report.md" if report else "") + ")\n")
     print(f"result: {out / 'result.json'}")
     if report:
         print(f"report: {out / 'report.md'}")
@@ -319,8 +332,9 @@ def cmd_sweep(args):
         counts[lab] = counts.get(lab, 0) + 1
     print(f"{len(rows)} jobs: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
     print(f"summary: {Path(args.out) / 'summary.md'}")
-    bad = [r for r in rows if r["status"] != "done" or r.get("verdict") == "disagree"]
-    return EXIT_DISAGREE if bad else EXIT_OK
+    if any(r.get("verdict") == "disagree" for r in rows):
+        return EXIT_DISAGREE
+    return EXIT_INCONCLUSIVE if any(r["status"] != "done" or r.get("verdict") == "inconclusive" for r in rows) else EXIT_OK
 
 
 def cmd_study(args):
@@ -345,17 +359,19 @@ def cmd_study(args):
 
 def cmd_check(args):
     from ocp.case import case_hash, load_case
-    from compare.judging.regression import check, preflight
+    from compare.judging.regression import check, preflight, regression_tolerances
     from .run import run_case
     cases = [load_case(c) for c in args.cases]
     engines, tol = _engines(args.engines), _tolerances(args)
-    # a baseline of the wrong shape, a case it lacks, an unwritable folder: before any engine runs
-    preflight([c.name for c in cases], args.baseline, update=args.update_baseline)
+    reg_tol = regression_tolerances(args.regression_tol)
+    # a baseline of the wrong shape, a case it lacks or recorded with other engines, an unwritable
+    # folder: before any engine runs
+    preflight([c.name for c in cases], args.baseline, update=args.update_baseline, engines=engines)
     results = []
     for case in cases:
         sys.stderr.write(f"running {case.name} ...\n")
         results.append(run_case(case, engines=engines, out_dir=None, tol=tol, report=False))
-    bad, notes = check(results, args.baseline, update=args.update_baseline,
+    bad, notes = check(results, args.baseline, update=args.update_baseline, tol=reg_tol,
                        hashes={c.name: case_hash(c) for c in cases})
     if args.update_baseline:
         print(f"wrote baseline {args.baseline} ({len(results)} case(s))")
@@ -410,7 +426,8 @@ def build_parser():
     p = _Parser(prog="tfcheck", parents=[common], formatter_class=_Help,
                 description="Terrain-following optimal trajectories, solved two ways and compared. "
                             "Exit codes: 0 agree (or one engine run), 1 internal error, 2 bad input, "
-                            "3 disagreement or regression, 4 time limit reached, 130 interrupted.")
+                            "3 disagreement or regression, 4 time limit reached, 5 inconclusive (an engine "
+                            "failed or found nothing), 130 interrupted.")
     p.add_argument("--version", action="version", version=f"tfcheck {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
@@ -435,6 +452,8 @@ def build_parser():
                    help="stop the engines after this long: result.json says status timeout and keeps what "
                         "finished, exit code 4 (default: no limit)")
     r.add_argument("--no-report", action="store_true", help="write result.json only")
+    r.add_argument("--strict", action="store_true",
+                   help="also exit 3 when the set of minima is incomplete or unresolved (every minimum required)")
     r.add_argument("--referee", action="store_true",
                    help="also run the global referee (fast marching; needs pip install \".[referee]\")")
     r.add_argument("--referee-grid", type=_int_in(REFEREE_MIN_GRID), metavar="N",
@@ -486,6 +505,9 @@ def build_parser():
     c.add_argument("--baseline", required=True, metavar="FILE", help="the baseline JSON file")
     c.add_argument("--update-baseline", action="store_true", help="create or rewrite the baseline")
     c.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct")
+    c.add_argument("--regression-tol", action="append", metavar="NAME=VALUE",
+                   help="override a regression tolerance (the largest shift from the baseline: J_shift_rel, "
+                        "tf_shift_rel, chi0_shift, conjugate_time_shift_rel), repeatable")
     _add_tol(c)
     return p
 

@@ -30,11 +30,19 @@ EXPLAIN = """\
 integrate the state and heading from a chosen initial heading chi(0) with the heading-rate law,
 search chi(0) until the path reaches the goal, and test each such *extremal* for conjugate
 points, past which it is no longer a minimum) and by the *direct* engine (collocation of the same
-cost with IPOPT, started from several guesses and from every extremal). The verdict is "agree"
-when the direct engine's best solution is the cheapest extremal without a conjugate point, every
-direct minimum has an indirect counterpart, and every matched pair agrees within the tolerances
-below. Costs J = integral of (1-K) + K F dt (Eq. 17): time when K = 0, altitude-weighted when K
-is near 1.
+cost with IPOPT, started from several guesses and from every extremal, each minimum refined
+until its own error estimate meets the tolerances below). Three verdicts are reported apart.
+*global*: "agree" when the direct engine's best solution is the cheapest extremal without a
+conjugate point (the global candidate) and the pair agrees within the tolerances; "disagree"
+when both engines answered and the answers differ; "inconclusive" when an engine failed or found
+nothing, or the difference is below what the direct engine's own error estimate resolves.
+*minima*: "matched" when every minimum of one engine is one of the other's and every pair
+agrees; "incomplete" when one side has a minimum the other has not; "unresolved" when a pair
+differs by less than the direct engine's mesh can resolve; "disagree" when a pair differs
+though resolved. The headline *verdict* is "disagree" when global or minima disagree (or the
+referee refuted the candidate), "inconclusive" when global is, else "agree". Warnings may
+change the answer (most severe first); notes explain it. Costs J = integral of (1-K) + K F dt
+(Eq. 17): time when K = 0, altitude-weighted when K is near 1.
 """
 
 
@@ -53,14 +61,17 @@ def _counts(result):
 
 
 def _where(result, width=160):
-    """Where the engines disagree (the first reason), else what to look at (warnings), in a line."""
+    """Where the engines disagree or why nothing could be said (the first reason), else the
+    most severe warning (they come most severe first), else the set of minima's first reason,
+    in a line."""
     reasons, warnings = result.get("reasons") or [], result.get("warnings") or []
+    minima = ((result.get("verdicts") or {}).get("minima") or {}).get("reasons") or []
     if reasons:
         text = reasons[0] + (f" (+{len(reasons) - 1} more)" if len(reasons) > 1 else "")
     elif warnings:
-        conj = sum("conjugate point" in w for w in warnings)
-        text = (f"{conj} warning(s): extremals with a conjugate point" if conj == len(warnings)
-                else f"{len(warnings)} warning(s), the first: {warnings[0]}")
+        text = f"{len(warnings)} warning(s), the first: {warnings[0]}"
+    elif minima:
+        text = "minima: " + minima[0]
     else:
         text = "-"
     return text if len(text) <= width else text[:width - 3] + "..."
@@ -72,6 +83,11 @@ def _verdict(result):
     return "timeout" if result.get("status") == "timeout" else "one engine"
 
 
+def _sub(result, key):
+    """One of the verdicts (global, minima, referee) of a result, or "-"."""
+    return ((result.get("verdicts") or {}).get(key) or {}).get("verdict") or "-"
+
+
 def case_summary_row(result, link=None, referee=False):
     """One line of the verdict table (``referee``: with the global referee's column)."""
     c = result["case"]
@@ -81,7 +97,8 @@ def case_summary_row(result, link=None, referee=False):
                  if p.get("extremal") == gc.get("extremal") and p.get("differences")), None)
     d = (pair or {}).get("differences", {})
     name = f"[{c['name']}]({link})" if link else c["name"]
-    return (f"| {name} | {c['K']:g} | **{_verdict(result)}** | {len(exs)} "
+    return (f"| {name} | {c['K']:g} | **{_verdict(result)}** | {_sub(result, 'global')} | {_sub(result, 'minima')} | "
+            f"{len(exs)} "
             f"({sum(1 for e in exs if e.get('conjugate'))}) | {len(sols)} | {_fmt(gc.get('J'), '.10g')} | "
             f"{_fmt(gc.get('direct_best_J'), '.10g')} | {_fmt(d.get('J_rel'), '.1e')} | {_fmt(d.get('path'), '.1e')} | "
             + (f"{summary_cell(result)} | " if referee else "") + f"{_where(result)} |")
@@ -89,7 +106,7 @@ def case_summary_row(result, link=None, referee=False):
 
 def summary_header(results):
     """The verdict table's header; the referee's column only when one of ``results`` has one."""
-    cols = (["case", "K", "verdict", "extremals (with conjugate pt)", "direct minima", "J global candidate",
+    cols = (["case", "K", "verdict", "global", "minima", "extremals (with conjugate pt)", "direct minima", "J global candidate",
              "J direct best", "dJ rel", "path dist / L"] + (["global (referee, dJ rel)"] if _has_referee(results) else [])
             + ["where not, or what to look at"])
     return "| " + " | ".join(cols) + " |\n" + "|---" * len(cols) + "|"
@@ -100,15 +117,19 @@ def _has_referee(results):
 
 
 def verdict_line(results):
-    """"N cases: a agree, b disagree" with the disagreeing cases named."""
+    """"N cases: a agree, b disagree, c inconclusive" with the cases that are not "agree" named."""
     v = [_verdict(r) for r in results]
-    bad = [r["case"]["name"] for r in results if r.get("verdict") == "disagree"]
+    named = lambda w: [r["case"]["name"] for r in results if r.get("verdict") == w]  # noqa: E731
     parts = [f"{v.count('agree')} agree", f"{v.count('disagree')} disagree"]
+    if v.count("inconclusive"):
+        parts.append(f"{v.count('inconclusive')} inconclusive")
     if v.count("timeout"):
         parts.append(f"{v.count('timeout')} stopped at the time limit")
     if v.count("one engine"):
         parts.append(f"{v.count('one engine')} run on one engine")
-    return (f"**{len(results)} case(s): {', '.join(parts)}**" + (f" ({', '.join(bad)})" if bad else "") + ".")
+    bad = [f"disagree: {', '.join(named('disagree'))}"] * bool(named("disagree")) + \
+        [f"inconclusive: {', '.join(named('inconclusive'))}"] * bool(named("inconclusive"))
+    return f"**{len(results)} case(s): {', '.join(parts)}**" + (f" ({'; '.join(bad)})" if bad else "") + "."
 
 
 def case_section(result, figs, level="##", link_prefix=""):
@@ -117,12 +138,20 @@ def case_section(result, figs, level="##", link_prefix=""):
     L = [f"{level} {c['name']}", ""]
     if c.get("description"):
         L += [c["description"], ""]
-    L += [f"Verdict: **{result.get('verdict') or 'single engine'}**", ""]
+    vs = result.get("verdicts") or {}
+    L += [f"Verdict: **{result.get('verdict') or 'single engine'}**"
+          + (" (" + ", ".join(f"{k}: {vs[k]['verdict']}" for k in ("global", "minima", "referee") if vs.get(k)) + ")"
+             if vs else ""), ""]
     for r in result.get("reasons", []):
         L.append(f"- reason: {r}")
+    for r in (vs.get("minima") or {}).get("reasons", []):
+        if r not in result.get("reasons", []):
+            L.append(f"- minima: {r}")
     for w in result.get("warnings", []):
         L.append(f"- warning: {w}")
-    if result.get("reasons") or result.get("warnings"):
+    for n in result.get("notes", []):
+        L.append(f"- note: {n}")
+    if result.get("reasons") or result.get("warnings") or result.get("notes") or (vs.get("minima") or {}).get("reasons"):
         L.append("")
     ind = result.get("indirect")
     if ind is not None:
@@ -310,7 +339,10 @@ def _read_manifest(out):
 
 
 def worst_exit(results):
-    return 3 if any(r.get("verdict") == "disagree" for r in results) else 0
+    """The exit code of a batch: a disagreement's (3) over an inconclusive run's (5) over 0."""
+    from compare.judging.verdicts import exit_code
+    codes = {exit_code(r) for r in results}
+    return 3 if 3 in codes else max(codes, default=0)
 
 
 def redraw(from_dir, formats=("png",), dpi=None):

@@ -21,20 +21,45 @@ from pathlib import Path
 from ocp.io import atomic_write_text, encode_members, join_members
 from ocp.provenance import FORMAT_VERSION, provenance
 
-from .engines import ENGINE_RAISED, ENGINES, check_engines
+from .engines import ENGINE_RAISED, ENGINE_TIMED_OUT, ENGINES, check_engines
 from compare.judging.judge import judge
 from compare.judging.match import Curves
+from compare.judging.verdicts import verdict
 from .tolerances import DEFAULT
 
-class RunResult(dict):
+class Record(dict):
+    """A JSON dict whose keys read as attributes too (``r.verdict`` is ``r["verdict"]``; a
+    trailing underscore reaches a key that is a Python keyword: ``r.verdicts.global_``); nested
+    dicts read the same way. It stays the plain dict that ``result.json`` holds."""
+
+    def __getattr__(self, name):
+        key = name[:-1] if name.endswith("_") and name[:-1] in self else name
+        try:
+            v = self[key]
+        except KeyError:
+            raise AttributeError(f"{type(self).__name__} has no key {key!r}") from None
+        return Record(v) if isinstance(v, dict) and not isinstance(v, Record) else v
+
+    def __dir__(self):
+        return sorted(set(dir(dict)) | {k + "_" if k in ("global", "import", "from") else k for k in self})
+
+
+class RunResult(Record):
     """What :func:`run_case` returns: the ``result.json`` dict itself (JSON-ready, every key as
-    documented above), with a repr of a few lines for a REPL: the verdict and each engine's count
-    and best J."""
+    documented above), read as attributes too (:class:`Record`: ``r.verdict``,
+    ``r.verdicts.global_.verdict``, ``r.indirect.extremals``), with a repr of a few lines for a
+    REPL (the verdicts, each engine's count and best J) and :meth:`to_json`."""
+
+    def to_json(self):
+        """The result as a plain JSON-ready dict (what ``result.json`` holds)."""
+        return dict(self)
 
     def __repr__(self):
+        vs = self.get("verdicts") or {}
         lines = [f"RunResult(case={self['case'].get('name')!r}, status={self.get('status')!r}, "
-                 f"verdict={self.get('verdict')!r}, reasons={len(self.get('reasons') or [])}, "
-                 f"warnings={len(self.get('warnings') or [])},"]
+                 f"verdict={self.get('verdict')!r}"
+                 + "".join(f", {k}={vs[k]['verdict']!r}" for k in ("global", "minima", "referee") if vs.get(k))
+                 + f", reasons={len(self.get('reasons') or [])}, warnings={len(self.get('warnings') or [])},"]
         for eng, key in (("indirect", "extremals"), ("direct", "solutions")):
             sec = self.get(eng)
             if sec is not None:
@@ -249,11 +274,54 @@ class _Phase:
 _LATE_MEMBERS = ("figures", "timings")  # result.json's members set by the figures phase
 
 
+def _as_case(case):
+    """A :class:`~ocp.case.Case`, or a case file's path or a shipped case's name (str or
+    :class:`os.PathLike`) loaded as the command line loads it."""
+    import os
+    from ocp.case import Case, load_case
+    if isinstance(case, Case):
+        return case
+    if isinstance(case, (str, os.PathLike)):
+        return load_case(case)
+    raise TypeError(f"run_case takes a Case (ocp.load_case), a case file's path or a shipped case's name "
+                    f"(tfcheck cases), got {type(case).__name__}")
+
+
+def refine_targets(tol):
+    """The direct engine's refinement targets for a judged run: each minimum is refined until its
+    own error estimate (the change between two mesh levels) meets the judge's tolerance on tf,
+    the path, the costates and |H|, so that a pair that differs beyond tolerance is a resolved
+    difference, or the solution says it stopped at the mesh cap (and the pair is unresolved)."""
+    targets = {"refine_tf_tol": tol.tf_rel, "refine_path_tol": tol.path, "refine_costate_tol": tol.costate_rel,
+               "refine_hamiltonian_tol": tol.hamiltonian}
+    # a zero tolerance is no target any mesh can meet (a difference beyond it is then unresolved)
+    return {k: (v if v > 0 else None) for k, v in targets.items()}
+
+
+def _judge_into(result, tol, case, curves):
+    """The verdicts of a run of both engines into ``result``: ``verdicts`` (global, minima),
+    the headline ``verdict`` and its ``reasons``, ``warnings`` (what may change the answer, most
+    severe first) and ``notes``, and the judge's ``comparison`` (flags, pairs, the global
+    candidate). A run stopped at its time limit is ``inconclusive``: what finished is kept, not
+    compared."""
+    if result["status"] == "timeout":
+        late = [e for e in ENGINES if (result.get(e) or {}).get("status") == ENGINE_TIMED_OUT]
+        why = [f"the time limit of {result['time_limit']:g} s ran out before the "
+               + " and the ".join(e + " engine" for e in late) + " finished"]
+        verdicts = {"global": verdict("inconclusive", why), "minima": verdict("inconclusive", why)}
+        result.update(verdicts=verdicts, verdict="inconclusive", reasons=why, warnings=[], notes=[])
+        return
+    cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale, curves)
+    result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
+    result.update({k: cmp[k] for k in ("verdict", "verdicts", "reasons", "warnings", "notes")})
+
+
 def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
              direct_options=None, indirect_options=None, report=True, time_limit=None,
              referee=False, referee_options=None, figure_format=("png",), dpi=None, progress=None,
              figure_worker=None):
-    """Run ``engines`` on ``case``; judge when both ran. Writes ``out_dir/result.json`` (and the
+    """Run ``engines`` on ``case`` (a :class:`~ocp.case.Case`, a case file's path or a shipped
+    case's name); judge when both ran. Writes ``out_dir/result.json`` (and the
     report with figures in each of ``figure_format`` at ``dpi``, default
     :data:`compare.figures.base.DPI`, when ``report``) if ``out_dir`` is given; files of an earlier
     run of the same case there that this run does not rewrite are removed, a folder holding
@@ -273,6 +341,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     ``direct`` share those seconds). ``progress(phase, seconds)``, if given, is called as each
     phase of :data:`PHASES` starts (seconds None; not for the engines of a time-limited run,
     which run in a child) and ends; the two engines' phases may overlap."""
+    case = _as_case(case)
     engines = check_engines(engines)
     before = set()  # the files of an earlier run of this case in out_dir
     if out_dir is not None:
@@ -293,6 +362,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
             indirect_options = {**(indirect_options or {}), "seed_headings": objects["referee"].seed_headings()}
         if ref_opts["start_direct"]:
             geodesic = objects["referee"].guess
+    if "indirect" in engines and "direct" in engines:
+        direct_options = {**refine_targets(tol), **(direct_options or {})}
     args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
     curves = Curves()  # the judge's resampled paths
     ahead = {}  # the figure data of the figures drawn ahead
@@ -316,13 +387,11 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     result.update(sections, timings=timings)
     if referee:
         result["timings"]["referee"] = referee_s
-    if result["status"] == "complete" and "indirect" in engines and "direct" in engines:
+    if "indirect" in engines and "direct" in engines:
         with _Phase(result["timings"], progress, "judge"):
-            cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale, curves)
-            result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
-            result["verdict"], result["reasons"], result["warnings"] = cmp["verdict"], cmp["reasons"], cmp["warnings"]
+            _judge_into(result, tol, case, curves)
     else:
-        result["verdict"], result["reasons"], result["warnings"] = None, [], []
+        result.update(verdict=None, verdicts=None, reasons=[], warnings=[], notes=[])
     if referee and result["status"] == "complete" and "indirect" in result:
         from compare.referee.solve import judge_into
         judge_into(result, objects["referee"], tol, case.diagonal)

@@ -23,12 +23,19 @@ def extremal(J, bulge, conjugate=None, tf=1.0, costates=None):
     return ex
 
 
-def direct_solution(J, bulge, tf=1.0, success=True, eig=0.5, n=80, costates=None):
+RESOLVED = {"J_rel": 1e-12, "tf_rel": 1e-12, "path": 1e-12, "costate_rel": 1e-12, "hamiltonian": 1e-12,
+            "at_cap": False}  # a direct solution's error estimate far inside every default tolerance
+
+
+def direct_solution(J, bulge, tf=1.0, success=True, eig=0.5, n=80, costates=None, estimate=None):
+    """A direct solution on the arc of ``bulge``; ``estimate``: its own error estimate (default
+    :data:`RESOLVED`), as ``ocp.direct.result.DirectSolution.error_estimate`` gives it."""
     p = arc(bulge, n=n, tf=tf)
     p["V"] = [1.0] * n
     sol = {"J": J, "tf": tf, "success": success, "status": "Solve_Succeeded" if success else "Maximum_Iterations_Exceeded",
-           "iterations": 12, "intervals": 50, "degree": 3, "reduced_hessian_min_eig": eig,
-           "hamiltonian_max_abs": 1e-9, "path": p, "costates": None, "mesh": []}
+           "iterations": 12, "intervals": 50, "degree": 3, "reduced_hessian_min_eig": eig, "is_local_min": eig > 0,
+           "hamiltonian_max_abs": 1e-9, "path": p, "costates": None, "mesh": [],
+           "error_estimate": dict(RESOLVED if estimate is None else estimate)}
     if costates is not None:
         sol["costates"] = {"t": p["t"], "lambda_x": list(costates[0]), "lambda_y": list(costates[1])}
     return sol

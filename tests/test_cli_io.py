@@ -155,11 +155,44 @@ def test_regression_check_catches_a_perturbed_result(tmp_path):
     assert stored["cases"]["c"]["tool_version"] == __version__
     assert check([_result()], base) == ([], [])
     bad, _ = check([_result(J=1.25 * (1 + 1e-6))], base)  # a 1e-6 relative change in J is a regression
-    assert len(bad) == 2 and all(".J = " in b and "(relative difference 1e-06 > J_rel = 1e-07)" in b for b in bad)
+    assert len(bad) == 2 and all(".J = " in b and "(relative shift 1e-06 > J_shift_rel = 1e-07)" in b for b in bad)
     assert check([_result(verdict="disagree")], base)[0] == ["c: verdict 'disagree', baseline 'agree'"]
     lost = _result()
     lost["indirect"]["extremals"].pop()
     assert any("1 solutions, baseline 2" in b for b in check([lost], base)[0])
+
+
+def test_the_regression_check_compares_each_verdict(tmp_path):
+    """A baseline records the global and minima verdicts beside the headline: a minima verdict
+    that changes is a regression even when the headline does not."""
+    base = tmp_path / "baseline.json"
+    r = _result()
+    r["verdicts"] = {"global": {"verdict": "agree", "reasons": []}, "minima": {"verdict": "matched", "reasons": []}}
+    check([r], base, update=True)
+    assert json.loads(base.read_text())["cases"]["c"]["verdicts"] == {"global": "agree", "minima": "matched"}
+    r["verdicts"]["minima"] = {"verdict": "incomplete", "reasons": ["x"]}
+    assert check([r], base)[0] == ["c: minima verdict 'incomplete', baseline 'matched'"]
+
+
+def test_regression_tolerances_have_names_of_their_own(tmp_path):
+    from compare.judging.regression import regression_tolerances
+    base = tmp_path / "baseline.json"
+    check([_result()], base, update=True)
+    shifted = _result(J=1.25 * (1 + 1e-6))
+    assert check([shifted], base, tol=regression_tolerances(["J_shift_rel=1e-5"])) == ([], [])
+    with pytest.raises(CaseError, match="--regression-tol J_rel.*did you mean 'J_shift_rel'"):
+        regression_tolerances(["J_rel=1e-5"])
+    with pytest.raises(CaseError, match="--regression-tol J_shift_rel: must be a finite number >= 0"):
+        regression_tolerances(["J_shift_rel=-1"])
+
+
+def test_one_engine_against_a_two_engine_baseline_is_bad_input(tmp_path):
+    from compare.judging.regression import preflight
+    base = tmp_path / "baseline.json"
+    check([_result()], base, update=True)
+    with pytest.raises(CaseError, match="--engines: the baseline's case 'c' was recorded with indirect and direct"):
+        preflight(["c"], base, engines=("indirect",))
+    preflight(["c"], base, engines=("indirect", "direct"))
 
 
 def test_a_case_missing_from_the_baseline_is_reported_as_such(tmp_path):
@@ -208,7 +241,7 @@ def _good_baseline():
     (lambda d: d["cases"].update(flat=[1, 2]), "cases.flat: must be a table, got list"),
     (lambda d: d["cases"]["flat"].update(indirect={"J": 1}), "cases.flat.indirect: must be a list, got dict"),
     (lambda d: d.update(cases=[]), "cases: must be a table, got list"),
-    (lambda d: d.update(tolerances={"J_rel": "x"}), "tolerances.J_rel: must be a number >= 0"),
+    (lambda d: d.update(tolerances={"J_rel": "x"}), "tolerances.J_shift_rel: must be a number >= 0"),  # old name
     (lambda d: d.update(schema_version=4), "is not a tfcheck baseline (schema_version 1 to 3)"),  # a newer format
 ])
 def test_a_baseline_of_the_wrong_shape_is_bad_input(tmp_path, edit, needle):

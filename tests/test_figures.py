@@ -353,7 +353,7 @@ def test_summary_opens_with_the_verdict_table(tmp_path):
     write_batch_report([good, bad], tmp_path, "a report", formats=("png",), dpi=DPI)
     lines = (tmp_path / "report.md").read_text().splitlines()
     assert lines[0] == "# a report"
-    assert lines[2] == "**2 case(s): 1 agree, 1 disagree** (bad)."
+    assert lines[2] == "**2 case(s): 1 agree, 1 disagree** (disagree: bad)."
     assert lines[4].startswith("| case | K | verdict |") and "where not" in lines[4]
     assert lines[6].startswith("| [good](good/report.md) | 0.99 | **agree** |")
     assert lines[7].startswith("| [bad](bad/report.md) | 0.99 | **disagree** |")

@@ -73,17 +73,33 @@ def test_run_on_a_lattice_column_of_a_gridded_plane():
 
 
 @pytest.mark.slow  # a whole case end to end
-def test_run_disagrees_with_exit_3_beyond_tolerance(tmp_path):
+def test_a_zero_tolerance_is_unresolvable_so_the_run_is_inconclusive(tmp_path):
     """A zero path tolerance cannot hold: the engines' paths are different discretisations (the
     direct one a collocation polynomial, the indirect one an integrator's nodes), so their
-    distance is never exactly zero and the run must end "disagree" with exit code 3."""
+    distance is never exactly zero, and no mesh's own error estimate is zero either: the
+    difference is unresolved, the global verdict inconclusive, exit code 5 (not a disagreement)."""
     r = subprocess.run(CLI + ["run", "flat", "--out", str(tmp_path), "--tol", "path=0", "--no-report"],
                        capture_output=True, text=True, cwd=ROOT)
     res = json.loads((tmp_path / "result.json").read_text())
     assert res["comparison"]["pairs"][0]["differences"]["path"] > 0.0
-    assert r.returncode == 3, r.stderr
-    assert res["verdict"] == "disagree" and any("path = " in s for s in res["reasons"])
+    assert r.returncode == 5, r.stderr
+    assert res["verdict"] == "inconclusive" and res["verdicts"]["global"]["verdict"] == "inconclusive"
+    assert "is unresolved: path = " in res["reasons"][0] and "own estimate of its error" in res["reasons"][0]
     assert not (tmp_path / "report.md").exists()
+
+
+@pytest.mark.slow  # a whole case end to end
+def test_the_printed_heading_rate_law_disagrees_with_exit_3(tmp_path):
+    """Run with Eq. (25) as printed, the indirect engine's extremals are not those of the problem
+    (README Findings: its best path costs J = 1.1208 against the exact law's 1.0570): the direct
+    engine's best solution is not its global candidate, the verdict "disagree", exit code 3."""
+    r = subprocess.run(CLI + ["run", "two-hills", "--out", str(tmp_path), "--heading-rate", "paper", "--no-report"],
+                       capture_output=True, text=True, cwd=ROOT)
+    res = json.loads((tmp_path / "result.json").read_text())
+    assert r.returncode == 3, r.stderr
+    assert res["verdict"] == "disagree" and res["verdicts"]["global"]["verdict"] == "disagree"
+    assert res["comparison"]["global_candidate"]["direct_best_J"] == pytest.approx(1.057050, rel=1e-6)
+    assert "is not the global candidate" in res["reasons"][0]
 
 
 def test_internal_error_is_exit_1_one_line(monkeypatch, capsys):
@@ -107,9 +123,8 @@ def test_engine_failure_is_a_result_not_a_crash(monkeypatch):
     monkeypatch.setattr(ie, "solve_indirect", broken)
     res = run_case(load_case("flat"), out_dir=None)
     assert res["indirect"]["status"] == ENGINE_RAISED and "integrator exploded" in res["indirect"]["message"]
-    assert res["verdict"] == "disagree"
-    assert ("the indirect engine found no extremal to the goal (RuntimeError: integrator exploded)"
-            in res["reasons"])
+    assert res["verdict"] == "inconclusive" and res["verdicts"]["global"]["verdict"] == "inconclusive"
+    assert res["reasons"] == ["the indirect engine raised RuntimeError: integrator exploded"]
 
 
 @pytest.mark.slow  # a whole case end to end

@@ -3,9 +3,10 @@ import numpy as np
 import pytest
 
 from compare.judging.judge import judge
-from compare.judging.match import path_distance, resample_by_arclength
+from compare.judging.match import path_distance
+from ocp.curves import resample_by_arclength
 from compare.tolerances import DEFAULT, Tolerances
-from harness_fakes import arc, direct_solution, extremal
+from harness_fakes import RESOLVED, arc, direct_solution, extremal
 from ocp.errors import CaseError
 
 L_REF = np.sqrt(2.0)
@@ -32,29 +33,40 @@ def test_agree_when_best_direct_is_global_candidate():
                           {"extremal": 1, "solution_index": 0, "success": True}]}
     r = judge(ind, dr, DEFAULT, L_REF)
     assert r["verdict"] == "agree", r["reasons"]
+    assert r["verdicts"] == {"global": {"verdict": "agree", "reasons": []},
+                             "minima": {"verdict": "matched", "reasons": []}}
     assert r["global_candidate"]["extremal"] == 0 and r["global_candidate"]["direct_best_is_it"]
     (c,) = r["flags"]["conjugate_point"]
     assert c["extremal"] == 1 and c["held_by_direct"] is False and c["direct_leaves_for_cheaper"] is True
-    assert any("leaves it for a cheaper path" in w for w in r["warnings"])
+    # a conjugate point on an extremal that is not the global candidate explains, it does not warn
+    assert r["warnings"] == [] and any("leaves it for a cheaper path" in n for n in r["notes"])
 
 
 def test_disagree_when_direct_best_is_not_global():
     ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15)]}
     dr = {"solutions": [direct_solution(1.2, -0.15)]}
     r = judge(ind, dr, DEFAULT, L_REF)
-    assert r["verdict"] == "disagree"
+    assert r["verdict"] == "disagree" and r["verdicts"]["global"]["verdict"] == "disagree"
     assert any("is not the global candidate" in s for s in r["reasons"])
+    # and the extremal the direct engine lacks makes the set of minima incomplete, named with its J
+    m = r["verdicts"]["minima"]
+    assert m["verdict"] == "incomplete" and "extremal 0 (J = 1" in m["reasons"][0]
 
 
-def test_disagree_on_unmatched_direct_minimum():
+def test_unmatched_direct_minimum_makes_the_minima_incomplete():
+    """A direct minimum no extremal matches, beside an agreeing global pair: the global answer
+    agrees, the set of minima is incomplete (exit 0 unless --strict)."""
     ind = {"extremals": [extremal(1.0, 0.1)]}
     dr = {"solutions": [direct_solution(1.0, 0.1), direct_solution(1.1, -0.3)]}
     r = judge(ind, dr, DEFAULT, L_REF)
-    assert r["verdict"] == "disagree"
+    assert r["verdict"] == "agree" and r["verdicts"]["global"]["verdict"] == "agree"
     assert r["flags"]["unmatched_direct"] == [{"index": 1, "J": 1.1}]
+    (why,) = r["verdicts"]["minima"]["reasons"]
+    assert r["verdicts"]["minima"]["verdict"] == "incomplete"
+    assert why.startswith("direct 1 (J = 1.1, through (x, y) = (") and "no indirect extremal" in why
 
 
-def test_disagree_on_pair_beyond_tolerance():
+def test_disagree_on_a_resolved_pair_beyond_tolerance():
     ind = {"extremals": [extremal(1.0, 0.1)]}
     dr = {"solutions": [direct_solution(1.0 + 1e-5, 0.1)]}
     r = judge(ind, dr, DEFAULT, L_REF)
@@ -66,6 +78,22 @@ def test_disagree_on_pair_beyond_tolerance():
     assert judge(ind, dr, loose, L_REF)["verdict"] == "agree"
 
 
+def test_a_difference_the_direct_estimate_cannot_resolve_is_unresolved_not_a_disagreement():
+    """The same J difference as above, but the direct solution's own estimate of its J error
+    (3e-5) exceeds the tolerance: the global pair is inconclusive, a secondary one unresolved."""
+    coarse = dict(RESOLVED, J_rel=3e-5, at_cap=True)
+    ind = {"extremals": [extremal(1.0, 0.1)]}
+    r = judge(ind, {"solutions": [direct_solution(1.0 + 1e-5, 0.1, estimate=coarse)]}, DEFAULT, L_REF)
+    assert r["verdict"] == "inconclusive" and r["verdicts"]["global"]["verdict"] == "inconclusive"
+    assert "own estimate of its error is 3e-05" in r["verdicts"]["global"]["reasons"][0]
+    assert r["flags"]["pair_disagreement"] == [] and len(r["flags"]["pair_unresolved"]) == 1
+    ind2 = {"extremals": [extremal(0.9, 0.3), extremal(1.0, 0.1)]}
+    r2 = judge(ind2, {"solutions": [direct_solution(0.9, 0.3), direct_solution(1.0 + 1e-5, 0.1, estimate=coarse)]},
+               DEFAULT, L_REF)
+    assert r2["verdict"] == "agree" and r2["verdicts"]["minima"]["verdict"] == "unresolved"
+    assert r2["warnings"][0].startswith("direct 1 vs extremal 1 is unresolved: J_rel = 1e-05 > 1e-06")
+
+
 def test_path_and_costate_differences_are_measured():
     lam = (np.full(60, -1.0), np.full(60, 0.2))
     ind = {"extremals": [extremal(1.0, 0.1, costates=lam)]}
@@ -75,7 +103,7 @@ def test_path_and_costate_differences_are_measured():
     d = r["pairs"][0]["differences"]
     assert d["path"] == pytest.approx(1e-3 / L_REF, rel=0.05)
     assert d["costate_rel"] == pytest.approx(2e-3, rel=1e-9)
-    assert r["verdict"] == "disagree"  # path 7e-4 > 1e-4 and costates 2e-3 > 1e-3
+    assert r["verdict"] == "disagree"  # path 7e-4 > 1e-6 and costates 2e-3 > 1e-3, both resolved
 
 
 def test_warning_flags_do_not_change_verdict():
@@ -86,13 +114,17 @@ def test_warning_flags_do_not_change_verdict():
     assert r["verdict"] == "agree", r["reasons"]
     assert r["flags"]["reduced_hessian_not_pd"][0]["min_eig"] == -0.01
     assert r["flags"]["direct_cannot_hold"][0]["extremal"] == 1
+    assert r["verdicts"]["minima"]["verdict"] == "incomplete"  # extremal 1 is a minimum the direct engine lacks
 
 
-def test_no_solutions_disagree():
-    r = judge({"extremals": []}, {"solutions": [direct_solution(1.0, 0.0, success=False)]}, DEFAULT, L_REF)
-    assert r["verdict"] == "disagree"
-    assert "the indirect engine found no extremal to the goal" in r["reasons"]
-    assert "the direct engine found no converged solution" in r["reasons"]
+def test_an_engine_that_found_nothing_is_inconclusive_naming_it():
+    r = judge({"extremals": [], "status": -1, "message": "no bracket"},
+              {"solutions": [direct_solution(1.0, 0.0, success=False)], "status": -1, "message": "no start converged"},
+              DEFAULT, L_REF)
+    assert r["verdict"] == "inconclusive"
+    assert r["verdicts"]["global"]["verdict"] == r["verdicts"]["minima"]["verdict"] == "inconclusive"
+    assert r["reasons"] == ["the indirect engine found no extremal to the goal (status -1: no bracket)",
+                            "the direct engine found no converged solution (status -1: no start converged)"]
 
 
 def test_tolerance_overrides_are_checked():
@@ -125,8 +157,9 @@ def test_a_nearby_cheaper_direct_minimum_is_not_matched():
     r = judge(ind, {"solutions": [sol]}, DEFAULT, L_REF)
     assert r["verdict"] == "disagree" and r["flags"]["pair_disagreement"] == []
     assert r["flags"]["unmatched_direct"] == [{"index": 0, "J": 0.999}]
-    assert ("direct minimum (direct 0, J = 0.999) (cheaper than every extremal) has no indirect counterpart"
-            in r["reasons"])
+    assert any(s.startswith("the direct engine's best solution (direct 0, J = 0.999, with no indirect counterpart) "
+                            "is not the global candidate, extremal 0 (J = 1)") for s in r["reasons"])
+    assert "direct 0 (J = 0.999 (cheaper than every extremal)" in r["verdicts"]["minima"]["reasons"][0]
     # the same path at the extremal's J to within match_J_rel is a pair (whose J_rel is then judged)
     near = direct_solution(1.0 * (1 + 0.5 * DEFAULT.match_J_rel), 0.1 + 0.02)
     r = judge(ind, {"solutions": [near]}, DEFAULT, L_REF)
@@ -150,8 +183,8 @@ def test_most_solutions_at_the_mesh_cap_say_the_terrain_is_under_resolved():
                                             "collocation": None}
     (w,) = [w for w in r["warnings"] if "under-resolved" in w]
     assert w.startswith("2 of 2 direct solutions stopped at the mesh cap (max_intervals = 800) "
-                        "without meeting refine_tol")
-    assert "terrain.smooth" in w and "terrain.stride" in w and "jacksboro-smooth" in w
+                        "before meeting their refinement targets")
+    assert "terrain.smooth" in w and "terrain.stride" in w
     dr["options"]["collocation"] = "trapezoidal"  # order 2: the cap is the transcription's
     (w,) = [w for w in judge(ind, dr, DEFAULT, L_REF)["warnings"] if "mesh cap" in w]
     assert "trapezoidal transcription is order 2" in w and "under-resolved" not in w

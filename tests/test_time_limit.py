@@ -23,12 +23,13 @@ def _hang(*args, **kwargs):
 def test_a_run_past_its_limit_keeps_what_finished(tmp_path, monkeypatch):
     """The direct engine made to hang (the forked child inherits the patch): the run stops at
     the limit, keeps the indirect engine's section (the closed form on flat terrain) and says
-    timeout where the direct one would be."""
+    timeout where the direct one would be; nothing was compared, so the verdict is inconclusive."""
     monkeypatch.setattr(run_mod, "run_direct", _hang)
     t0 = time.monotonic()
     res = run_case(load_case("flat"), out_dir=tmp_path, report=False, time_limit=3)
     assert time.monotonic() - t0 < 30
-    assert res["status"] == "timeout" and res["time_limit"] == 3 and res["verdict"] is None
+    assert res["status"] == "timeout" and res["time_limit"] == 3 and res["verdict"] == "inconclusive"
+    assert res["reasons"] == ["the time limit of 3 s ran out before the direct engine finished"]
     assert res["direct"]["status"] == ENGINE_TIMED_OUT and not res["direct"]["success"]
     J = res["indirect"]["extremals"][0]["J"]
     assert J == pytest.approx(((1 - 0.5) + 0.5 * 1.2) * ((0.8 - 0.1) ** 2 + (0.7 - 0.2) ** 2) ** 0.5, rel=1e-12)

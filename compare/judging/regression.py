@@ -17,7 +17,7 @@ from ocp.io import atomic_write_json, check_writable
 from ocp.options import check_options
 from ocp.provenance import BASELINE_OLDEST, FORMAT_VERSION, provenance
 
-from .summary import REGRESSION_TOL, compare_summaries, summarize
+from .summary import REGRESSION_TOL, REGRESSION_TOL_OLD_NAMES, VERDICT_KEYS, compare_summaries, summarize
 
 # The shape of a baseline entry: field -> kind ("number", "bool", "number?" = number or null,
 # "str?"); lists of solutions per engine
@@ -25,6 +25,7 @@ _SOLUTION_FIELDS = {"indirect": {"J": "number", "tf": "number", "chi0": "number"
                                  "conjugate_time": "number?"},
                     "direct": {"J": "number", "tf": "number"}}
 _ENTRY_FIELDS = {"case": "str?", "verdict": "str?", "case_hash": "str?", "tool_version": "str?"}
+ENGINES_OF_ENTRY = ("indirect", "direct")  # an entry lists the engines it was recorded with
 
 
 def _kind_ok(v, kind):
@@ -89,6 +90,7 @@ def read_baseline(path):
     tols = data.get("tolerances", {})
     if not isinstance(tols, dict):
         raise _shape_error(p, "tolerances", "must be a table")
+    tols = data["tolerances"] = {REGRESSION_TOL_OLD_NAMES.get(k, k): v for k, v in tols.items()}
     check_options(tols, REGRESSION_TOL, what="tolerance", field_prefix="tolerances.",
                   error=lambda field, message: _shape_error(p, field, message))
     for k, v in tols.items():
@@ -96,13 +98,39 @@ def read_baseline(path):
             raise _shape_error(p, f"tolerances.{k}", "must be a number >= 0")
     for name, entry in data["cases"].items():
         _check_entry(p, name, entry)
+        vs = entry.get("verdicts")
+        if vs is not None and not (isinstance(vs, dict) and set(vs) <= set(VERDICT_KEYS)
+                                   and all(isinstance(v, str) for v in vs.values())):
+            raise _shape_error(p, f"cases.{name}.verdicts", f"must be a table of {', '.join(VERDICT_KEYS)} "
+                                                            f"to strings")
     return data
 
 
-def preflight(names, baseline_path, update=False):
+def regression_tolerances(items):
+    """``--regression-tol NAME=VALUE`` strings as {name: value} over :data:`REGRESSION_TOL`
+    (CaseError naming the option)."""
+    out = {}
+    for item in items or ():
+        if "=" not in item:
+            raise CaseError("--regression-tol", f"expected NAME=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        check_options([k], REGRESSION_TOL, what="regression tolerance", error=CaseError,
+                      field_prefix="--regression-tol ")
+        try:
+            fv = float(v)
+        except ValueError:
+            raise CaseError(f"--regression-tol {k}", f"must be a number, got {v!r}") from None
+        if not 0 <= fv < math.inf:
+            raise CaseError(f"--regression-tol {k}", f"must be a finite number >= 0, got {v!r}")
+        out[k] = fv
+    return out
+
+
+def preflight(names, baseline_path, update=False, engines=ENGINES_OF_ENTRY):
     """Everything about the baseline that can be wrong, checked before any engine runs: its
-    shape, that it holds every case ``names`` (when comparing), and (``update``) that its folder
-    can be written. Returns the baseline's data (None when updating a file not yet there)."""
+    shape, that it holds every case ``names`` (when comparing) recorded with the same
+    ``engines``, and (``update``) that its folder can be written. Returns the baseline's data
+    (None when updating a file not yet there)."""
     p = Path(baseline_path)
     if update:
         folder = p.parent
@@ -114,6 +142,11 @@ def preflight(names, baseline_path, update=False):
     for n in names:
         if n not in data["cases"]:
             raise CaseError("--baseline", f"{str(p)!r} has no case {n!r} (add it with --update-baseline)")
+        recorded = [e for e in ENGINES_OF_ENTRY if e in data["cases"][n]]
+        if recorded != [e for e in ENGINES_OF_ENTRY if e in engines]:
+            raise CaseError("--engines", f"the baseline's case {n!r} was recorded with {' and '.join(recorded)} "
+                                         f"(run with --engines {','.join(recorded)}, or rewrite it with "
+                                         f"--update-baseline)")
     return data
 
 
@@ -123,7 +156,7 @@ def entry(result, case_hash=None):
     return {**summarize(result), "case_hash": case_hash, "tool_version": __version__}
 
 
-def check(results, baseline_path, update=False, tol=REGRESSION_TOL, hashes=None):
+def check(results, baseline_path, update=False, tol=None, hashes=None):
     """``results``: result dicts of the runs; ``hashes``: {case name: case hash}. Returns
     ``(regressions, notes)``: lists of one-line messages; notes say what changed beside the
     numbers (the case file since the baseline was written, the tool's version). A case missing
@@ -131,14 +164,16 @@ def check(results, baseline_path, update=False, tol=REGRESSION_TOL, hashes=None)
     (re)written and nothing is compared."""
     hashes = hashes or {}
     p = Path(baseline_path)
+    tol = {**REGRESSION_TOL, **(tol or {})} if update else dict(tol or {})
     if update:
         old = read_baseline(p)["cases"] if p.exists() else {}
         old.update({r["case"]["name"]: entry(r, hashes.get(r["case"]["name"])) for r in results})
         atomic_write_json(p, {"schema_version": FORMAT_VERSION, "provenance": provenance(), "tolerances": dict(tol),
                               "cases": old})
         return [], []
-    base = preflight([r["case"]["name"] for r in results], p)
-    tol = {**tol, **base.get("tolerances", {})}
+    base = preflight([r["case"]["name"] for r in results], p,
+                     engines=[e for e in ENGINES_OF_ENTRY if all(e in r for r in results)])
+    tol = {**REGRESSION_TOL, **base.get("tolerances", {}), **tol}  # the command line's over the baseline's
     bad, notes = [], []
     for r in results:
         name = r["case"]["name"]

@@ -219,8 +219,20 @@ def run_job(job, engines, out_dir):
     t0 = time.perf_counter()
     case = load_case(job["case"], job["changes"], source=f"sweep job {job['label']}")
     result = run_case(case, engines=engines, out_dir=out_dir, report=False, **run_options(job.get("method")))
-    return jobmod.job_row(job, status="done", verdict=result.get("verdict"), summary=summarize(result),
-                          seconds=round(time.perf_counter() - t0, 3))
+    vs = result.get("verdicts") or {}
+    return jobmod.job_row(job, status="done", verdict=result.get("verdict"),
+                          verdicts={k: v["verdict"] for k, v in vs.items() if v}, reason=first_reason(result),
+                          summary=summarize(result), seconds=round(time.perf_counter() - t0, 3))
+
+
+def first_reason(result):
+    """The line a sweep's summary shows for a run: its headline's first reason, else the set of
+    minima's, else its most severe warning, else None."""
+    minima = ((result.get("verdicts") or {}).get("minima") or {}).get("reasons") or []
+    for lines in (result.get("reasons") or [], minima, result.get("warnings") or []):
+        if lines:
+            return lines[0]
+    return None
 
 
 def read_rows(jsonl):

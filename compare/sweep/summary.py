@@ -8,7 +8,7 @@ import numpy as np
 
 from .jobs import METHOD_AXES
 
-COLOURS = {"agree": "tab:green", "disagree": "tab:red", "timeout": "tab:orange",
+COLOURS = {"agree": "tab:green", "disagree": "tab:red", "inconclusive": "tab:olive", "timeout": "tab:orange",
            "error": "tab:gray", "crashed": "black", "done": "tab:blue", "interrupted": "tab:purple"}
 
 
@@ -17,6 +17,14 @@ def label(row):
     if row["status"] != "done":
         return row["status"]
     return row.get("verdict") or "done"
+
+
+def _cell(text, width=200):
+    """Free text in one Markdown table cell: no pipes, no newlines, at most ``width`` characters."""
+    if not text:
+        return ""
+    t = " ".join(str(text).split()).replace("|", "/")
+    return t if len(t) <= width else t[:width - 3] + "..."
 
 
 def _fmt(v):
@@ -35,8 +43,9 @@ def summary_csv(rows):
     """One CSV row per job (the columns below, empty where a value does not apply),
     sorted by label; floats as Python's shortest repr (they read back exactly)."""
     import csv
-    columns = ("key", "label", "case", "K", "goal_x", "goal_y", *METHOD_AXES, "status", "verdict",
-               "best_J_indirect", "best_J_direct", "extremals", "direct_minima", "seconds", "message")
+    columns = ("key", "label", "case", "K", "goal_x", "goal_y", *METHOD_AXES, "status", "verdict", "global",
+               "minima", "best_J_indirect", "best_J_direct", "extremals", "direct_minima", "seconds", "reason",
+               "message")
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(columns)
@@ -44,7 +53,9 @@ def summary_csv(rows):
         m, s, g = r.get("method") or {}, r.get("summary") or {}, r.get("goal") or [None, None]
         vals = {"key": r["key"], "label": r.get("label"), "case": Path(r["case"]).stem, "K": r.get("K"),
                 "goal_x": g[0], "goal_y": g[1], **{a: m.get(a) for a in METHOD_AXES}, "status": r["status"],
-                "verdict": r.get("verdict"), "best_J_indirect": _best_J(r, "indirect"),
+                "verdict": r.get("verdict"), "global": (r.get("verdicts") or {}).get("global"),
+                "minima": (r.get("verdicts") or {}).get("minima"), "reason": r.get("reason"),
+                "best_J_indirect": _best_J(r, "indirect"),
                 "best_J_direct": _best_J(r, "direct"),
                 "extremals": len(s["indirect"]) if "indirect" in s else None,
                 "direct_minima": len(s["direct"]) if "direct" in s else None,
@@ -63,16 +74,16 @@ def write_summary(rows, out_dir):
     lines = ["# Sweep summary", "", f"{len(rows)} jobs: " + ", ".join(
         f"{sum(1 for r in rows if label(r) == lab)} {lab}" for lab in labels), "",
         "| job | case | K | goal | " + "".join(f"{a} | " for a in axes)
-        + "status | verdict | best J (indirect) | best J (direct) | s |",
-        "|---|---|---|---|" + "---|" * len(axes) + "---|---|---|---|---|"]
+        + "status | verdict | global | minima | best J (indirect) | best J (direct) | s | first reason |",
+        "|---|---|---|---|" + "---|" * len(axes) + "---|---|---|---|---|---|---|---|"]
     for r in sorted(rows, key=lambda r: r.get("label", r["key"])):
-        goal, m = r.get("goal"), r.get("method") or {}
-        lines.append(f"| [{r['key']}](jobs/{r['key']}/) | {Path(r['case']).stem} | {r.get('K', '')} | "
+        goal, m, vs = r.get("goal"), r.get("method") or {}, r.get("verdicts") or {}
+        why = r.get("reason") if r["status"] == "done" else r.get("message")
+        lines.append(f"| [{r.get('label', r['key'])}](jobs/{r['key']}/) | {Path(r['case']).stem} | {r.get('K', '')} | "
                      f"{goal if goal else ''} | " + "".join(f"{m.get(a, '')} | " for a in axes)
-                     + f"{r['status']} | {r.get('verdict') or ''} | "
-                     f"{_fmt(_best_J(r, 'indirect'))} | {_fmt(_best_J(r, 'direct'))} | {r.get('seconds', '')} |")
-        if r["status"] != "done":
-            lines.append("|  |  |  |  | " + "|  " * len(axes) + f"| {r.get('message', '')} |  |  |  |  |")
+                     + f"{r['status']} | {r.get('verdict') or ''} | {vs.get('global') or ''} | {vs.get('minima') or ''} | "
+                     f"{_fmt(_best_J(r, 'indirect'))} | {_fmt(_best_J(r, 'direct'))} | {r.get('seconds', '')} | "
+                     f"{_cell(why)} |")
     atomic_write_text(Path(out_dir) / "summary.md", "\n".join(lines) + "\n")
     atomic_write_text(Path(out_dir) / "summary.csv", summary_csv(rows))
     import matplotlib

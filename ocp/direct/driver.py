@@ -7,12 +7,13 @@ from concurrent.futures import Future, ThreadPoolExecutor
 import numpy as np
 
 from .guesses import multistart_guesses
+from ..curves import curve_distance, path_curve
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
 from .options import (MERGE_J_REL, MERGE_PATH_REL, PREPARE_LEVELS, PROBLEM_OPTIONS,
                       REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS,
                       DirectTolerances)
-from .result import DirectResult
+from .result import DirectResult, DirectSolution
 from .schemes import DEGREE_FREE, check_transcription
 from .transcription import DirectProblem
 
@@ -48,12 +49,50 @@ def _merge(solutions, case):
     return kept, [index[i] for i in range(len(solutions))]
 
 
-def _mesh_row(sol, prev_J):
-    rel = abs(sol.J - prev_J) / abs(sol.J) if prev_J is not None and sol.J != 0 else None
-    return {"intervals": sol.intervals, "degree": sol.degree, "J": sol.J, "tf": sol.tf,
-            "rel_change": rel, "status": sol.status, "success": sol.success,
-            "iterations": sol.iterations, "solve_time": sol.solve_time,
-            "defect_max": sol.defect_max, "hamiltonian_max_abs": sol.hamiltonian_max_abs}
+def _costate_change(a, b):
+    """max |lambda_a - lambda_b| / max |lambda_b| at equal t / tf (b's collocation points)."""
+    ta, tb = np.asarray(a.costates["t"]) / a.tf, np.asarray(b.costates["t"]) / b.tf
+    diff = scale = 0.0
+    for k in ("lambda_x", "lambda_y"):
+        lb = np.asarray(b.costates[k])
+        diff = max(diff, float(np.max(np.abs(np.interp(tb, ta, np.asarray(a.costates[k])) - lb))))
+        scale = max(scale, float(np.max(np.abs(lb))))
+    return diff / max(scale, 1e-300)
+
+
+def _mesh_row(sol, prev, case):
+    """One level of the refinement table. With the level before (``prev``), the changes between
+    the two: the estimate of the coarser level's error by the finer, which the refinement's stop
+    rule (:func:`_met`) and the judge read as the solution's error estimate (a conservative one:
+    the finer level's own error is smaller by the transcription's order). Relative to J, tf,
+    the extent's diagonal and max |lambda|; ``hamiltonian_rel`` is max |H| (0 at the exact
+    solution, Eq. 22) over the integrand's size (:attr:`ocp.case.Case.hamiltonian_scale`)."""
+    row = {"intervals": sol.intervals, "degree": sol.degree, "J": sol.J, "tf": sol.tf,
+           "rel_change": None, "tf_change": None, "path_change": None, "costate_change": None,
+           "status": sol.status, "success": sol.success,
+           "iterations": sol.iterations, "solve_time": sol.solve_time,
+           "defect_max": sol.defect_max, "hamiltonian_max_abs": sol.hamiltonian_max_abs,
+           "hamiltonian_rel": sol.hamiltonian_max_abs / case.hamiltonian_scale}
+    if prev is not None and sol.success and sol.J != 0:
+        row["rel_change"] = abs(sol.J - prev.J) / abs(sol.J)
+        row["tf_change"] = abs(sol.tf - prev.tf) / abs(sol.tf)
+        row["path_change"] = curve_distance(path_curve(sol.path), path_curve(prev.path)) / case.diagonal
+        row["costate_change"] = _costate_change(prev, sol)
+    return row
+
+
+# the refinement's targets: (option, the mesh row's estimate) -- J's always, the others when set
+REFINE_TARGETS = (("refine_tol", "rel_change"), ("refine_tf_tol", "tf_change"),
+                  ("refine_path_tol", "path_change"), ("refine_costate_tol", "costate_change"),
+                  ("refine_hamiltonian_tol", "hamiltonian_rel"))
+
+
+def _met(row, o):
+    """Whether a refinement level meets every target set in ``o`` (see :data:`REFINE_TARGETS`)."""
+    for opt, key in REFINE_TARGETS:
+        if o.get(opt) is not None and not (row[key] is not None and row[key] <= o[opt]):
+            return False
+    return True
 
 
 class _Problems:
@@ -138,10 +177,12 @@ class _Workers:
 
 def _refine(problems, sol, o):
     """Mesh refinement from a converged solution: double N (or raise the degree by one), solve
-    from the previous level's path, until |dJ| / |J| < refine_tol. Returns the finest converged
-    solution, with the convergence table in ``mesh`` and ``refine_converged`` set, and the list
-    of converged levels (coarse to fine)."""
-    mesh = [_mesh_row(sol, None)]
+    from the previous level's path, until the change between two levels meets every target of
+    :data:`REFINE_TARGETS` that is set (|dJ| / |J| < refine_tol always). Returns the finest
+    converged solution, with the convergence table in ``mesh`` and ``refine_converged`` set,
+    and the list of converged levels (coarse to fine)."""
+    case = problems.case
+    mesh = [_mesh_row(sol, None, case)]
     cur, converged, levels = sol, False, [sol]
     while True:
         if o["refine_by"] == "intervals":
@@ -153,12 +194,13 @@ def _refine(problems, sol, o):
             if nd > o["max_degree"]:
                 break
         nxt = problems.get(nd, nN).solve(guess=cur)
-        mesh.append(_mesh_row(nxt, cur.J))
+        row = _mesh_row(nxt, cur, case)
+        mesh.append(row)
         if not nxt.success:
             break
-        prev, cur = cur, nxt
+        cur = nxt
         levels.append(cur)
-        if abs(cur.J - prev.J) <= o["refine_tol"] * abs(cur.J):
+        if _met(row, o):
             converged = True
             break
     cur.mesh, cur.refine_converged = mesh, converged
@@ -209,6 +251,12 @@ def _second_order(problems, levels):
                                         f"{REDUCED_HESSIAN_MAX_VARIABLES} variables"}
 
 
+def _guess_label(g):
+    """A start's name for messages: its label, else its kind."""
+    label = g.get("label") if isinstance(g, dict) else getattr(g, "guess", None)
+    return str(label or ("given path" if isinstance(g, dict) else type(g).__name__))
+
+
 def _more(more_guesses):
     """The guesses of ``more_guesses`` (a Future, or a callable taking no argument) as a list."""
     value = more_guesses.result() if isinstance(more_guesses, Future) else more_guesses()
@@ -250,6 +298,10 @@ def solve_direct(case, *, more_guesses=None, **options):
     o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
     check_choice(o["refine_by"], REFINE_MODES, "refine_by")
     check_transcription(o["collocation"], o["degree"])
+    for opt, _ in REFINE_TARGETS:
+        v = o[opt]
+        if v is not None and not (isinstance(v, (int, float)) and 0 < v < np.inf):
+            raise ValueError(f"{opt} must be a positive number{' or None' if opt != 'refine_tol' else ''}, got {v!r}")
     if o["refine_by"] == "degree" and o["collocation"] in DEGREE_FREE:
         raise ValueError(f"refine_by='degree' needs a collocation with a degree; {o['collocation']} has none "
                          "(refine_by='intervals')")
@@ -263,7 +315,13 @@ def solve_direct(case, *, more_guesses=None, **options):
     # threads of CasADi's OpenBLAS (under MUMPS) only spun beside them (tfcheck run two-hills: the
     # same result bitwise, 0.2 s less CPU)
     with single_threaded_blas(), _Workers(THREADS) as workers:
-        solve = lambda g: problems.get(o["degree"], o["intervals"]).solve(guess=g)  # noqa: E731
+        def solve(g):
+            """One start: a start that raises (a guess the problem cannot take, an error in a
+            build) is a failed attempt with the exception as its message, and the others run."""
+            try:
+                return problems.get(o["degree"], o["intervals"]).solve(guess=g)
+            except Exception as exc:  # noqa: BLE001 -- one start's failure is a result, not the engine's
+                return DirectSolution.raised(_guess_label(g), exc, o)
         if more_guesses is not None and workers.pool is not None:
             workers.hold(THREADS - 1)  # the more guesses are computed on the other core
         started = [workers.submit(solve, g) for g in guesses]
@@ -288,12 +346,22 @@ def solve_direct(case, *, more_guesses=None, **options):
             done.set()
         attempts = [{"guess": s.guess, "status": s.status, "success": s.success, "J": s.J,
                      "iterations": s.iterations, "solve_time": s.solve_time} for s in sols]
+        warnings = []
+        for k, s in enumerate(sols):
+            if s.status == "raised":
+                attempts[k]["message"] = s.message
+                warnings.append(f"start {k} ({s.guess}) raised {s.message}: dropped, the other starts ran")
         ok = [i for i, s in enumerate(sols) if s.success]
         if not ok:
             failed = sorted(sols, key=lambda s: (not np.isfinite(s.J), s.J))
             for s in failed:
-                s.mesh = [_mesh_row(s, None)]
-            return DirectResult(False, -1, RESULT_MESSAGES[-1], failed, attempts, o, DirectTolerances.in_effect(o))
+                s.mesh = [_mesh_row(s, None, case)]
+            counts = {}
+            for s in sols:
+                counts[s.status] = counts.get(s.status, 0) + 1
+            message = (f"{RESULT_MESSAGES[-1]} ({len(sols)} starts: "
+                       + ", ".join(f"{n} {st}" for st, n in sorted(counts.items(), key=lambda kv: -kv[1])) + ")")
+            return DirectResult(False, -1, message, failed, attempts, o, DirectTolerances.in_effect(o), warnings)
         distinct, idx = _merge([sols[i] for i in ok], case)
 
         def finish(sol):
@@ -306,7 +374,7 @@ def solve_direct(case, *, more_guesses=None, **options):
                 sol, levels = _refine(problems, sol, o)
             else:
                 levels = [sol]
-                sol.mesh, sol.refine_converged = [_mesh_row(sol, None)], None
+                sol.mesh, sol.refine_converged = [_mesh_row(sol, None, case)], None
             if o["second_order"]:
                 sol.reduced_hessian = _second_order(problems, levels)
             return sol
@@ -323,4 +391,5 @@ def solve_direct(case, *, more_guesses=None, **options):
         if "solution" in a:
             a["solution"] = remap[a["solution"]]
     status = 0 if (not o["refine"] or all(s.refine_converged for s in distinct)) else 1
-    return DirectResult(True, status, RESULT_MESSAGES[status], distinct, attempts, o, DirectTolerances.in_effect(o))
+    return DirectResult(True, status, RESULT_MESSAGES[status], distinct, attempts, o, DirectTolerances.in_effect(o),
+                        warnings)

@@ -102,6 +102,11 @@ PROBLEM_OPTIONS = {"collocation": "legendre", "degree": 3, "intervals": 50, "spe
 SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "skew_peaks": SKEW_PEAKS, "refine": True,
                  "refine_tol": REFINE_TOL, "refine_by": "intervals",
                  "max_intervals": REFINE_MAX_INTERVALS, "max_degree": REFINE_MAX_DEGREE,
-                 "second_order": True}
+                 "second_order": True,
+                 # more refinement targets, each on the change between two levels (None: not a
+                 # target): tf, the path (/ the extent's diagonal), the costates (/ max |lambda|),
+                 # and max |H| (/ the integrand's size); the harness sets them to its tolerances
+                 "refine_tf_tol": None, "refine_path_tol": None, "refine_costate_tol": None,
+                 "refine_hamiltonian_tol": None}
 REFINE_MODES = ("intervals", "degree")
 

@@ -63,6 +63,19 @@ class DirectSolution:
                 f"is_local_min={self.is_local_min}, defect_max={self.defect_max:.3g}, "
                 f"path: {len(self.path['t'])} nodes)")
 
+    @classmethod
+    def raised(cls, label, exc, options):
+        """A start that raised before IPOPT ran (a guess the problem cannot take): a failed
+        solution with no path, the exception in ``message`` and status ``"raised"``."""
+        empty = np.zeros(0)
+        return cls(J=math.nan, tf=math.nan, success=False, status="raised",
+                   message=f"{type(exc).__name__}: {exc}", iterations=0, solve_time=0.0,
+                   constraint_violation=math.nan, collocation=options["collocation"], degree=options["degree"],
+                   intervals=options["intervals"], speed_control=bool(options["speed_control"]),
+                   path={k: empty for k in ("t", "x", "y", "chi", "V")},
+                   costates={k: empty for k in ("t", "lambda_x", "lambda_y")},
+                   hamiltonian=empty, h_chi=empty, switching=empty, h_chichi=empty, guess=str(label))
+
     def _defects(self):
         if not hasattr(self, "_defect_cache"):
             self._defect_cache = self.defect_of() if self.defect_of is not None else (np.full(0, math.nan), math.nan)
@@ -96,6 +109,20 @@ class DirectSolution:
         return None if self.reduced_hessian is None else self.reduced_hessian.get("min_eig")
 
     @property
+    def error_estimate(self):
+        """The solution's own error estimate, from its refinement table's last converged level
+        (:func:`ocp.direct.driver._mesh_row`: the change from the level before, relative to J,
+        tf, the extent's diagonal and max |lambda|; ``hamiltonian``: max |H| over the
+        integrand's size): ``{"J_rel", "tf_rel", "path", "costate_rel", "hamiltonian",
+        "at_cap"}``, None where the table has one converged level (nothing to estimate from).
+        ``at_cap``: the refinement stopped (at max_intervals or max_degree, or on a failed
+        solve) before meeting its targets."""
+        last = next((m for m in reversed(self.mesh or []) if m.get("success")), {})
+        return {"J_rel": last.get("rel_change"), "tf_rel": last.get("tf_change"), "path": last.get("path_change"),
+                "costate_rel": last.get("costate_change"), "hamiltonian": last.get("hamiltonian_rel"),
+                "at_cap": self.refine_converged is False}
+
+    @property
     def is_local_min(self):
         """True: converged and the reduced Hessian is positive definite (a strict local minimum);
         False: converged at a saddle or failed; None: the second-order check was not done."""
@@ -125,6 +152,7 @@ class DirectSolution:
              "hamiltonian_max_abs": self.hamiltonian_max_abs, "h_chi_max_abs": self.h_chi_max_abs,
              "defect_max": self.defect_max, "defect_integration_error": self.defect_integration_error,
              "guess": self.guess, "refine_converged": self.refine_converged,
+             "error_estimate": self.error_estimate,
              "path": {k: np.asarray(v).tolist() for k, v in self.path.items()},
              "costates": {k: np.asarray(v).tolist() for k, v in self.costates.items()},
              "hamiltonian": np.asarray(self.hamiltonian).tolist(),
@@ -144,8 +172,9 @@ class DirectResult:
     ``message``: its text; ``solutions``: the distinct converged local minima (saddles included,
     flagged by ``is_local_min``) sorted by J -- or, when nothing converged, the failed solves'
     last iterates; ``attempts``: one summary per start (guess, status, J, the solution it merged
-    into); ``options`` and ``tolerances`` (a
-    :class:`~ocp.direct.options.DirectTolerances`): what was used.
+    into; a start that raised has status "raised" and its exception in ``message``);
+    ``options`` and ``tolerances`` (a :class:`~ocp.direct.options.DirectTolerances`): what was
+    used; ``warnings``: what the caller should know (a start that raised and was dropped).
     """
     success: bool
     status: int
@@ -154,6 +183,7 @@ class DirectResult:
     attempts: list
     options: dict
     tolerances: object
+    warnings: list = field(default_factory=list)
 
     def __repr__(self):
         best = (f"best J={self.solutions[0].J:.10g} (tf={self.solutions[0].tf:.10g}, "
@@ -166,6 +196,7 @@ class DirectResult:
         "tolerances"}`` as a JSON-ready dict (the lead wraps it with schema_version and case)."""
         return {"solutions": [s.to_json() for s in self.solutions], "success": self.success,
                 "status": self.status, "message": self.message, "attempts": self.attempts,
+                "warnings": list(self.warnings),
                 "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options.items()
                             if k != "guesses"},
                 "tolerances": self.tolerances.to_dict()}

@@ -128,6 +128,12 @@ class DirectProblem:
     one-thread values bitwise; tested in tests/test_concurrency.py).
     """
 
+    def __repr__(self):
+        d = "" if self.d is None else f", degree={self.d}"
+        return (f"DirectProblem(case={self.case.name!r}, collocation={self.scheme!r}{d}, intervals={self.N}, "
+                f"speed_control={self.speed_control}, variables={self.layout.n}, constraints={self.ng}, "
+                f"build_time={self.build_time:.3g} s)")
+
     def __init__(self, case, **options):
         check_options(options, PROBLEM_OPTIONS, "DirectProblem")
         o = dict(PROBLEM_OPTIONS, **options)

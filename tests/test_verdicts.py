@@ -1,0 +1,140 @@
+"""The three verdicts (global, minima, headline) and their exit codes, each made to happen by a
+real case, not by patching the judge; a start that raises; the sweep summary's reasons; the
+Python API's case-name path."""
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from compare.judging.verdicts import EXIT_DISAGREE, EXIT_INCONCLUSIVE, exit_code, headline, verdict
+from ocp.case import load_case
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = [sys.executable, "-m", "compare.cli"]
+# two-hills with its goal moved to (0.9, 0.2): four direct minima, the fourth (J = 2.0198) refined
+# to 800 intervals before its path and |H| estimates meet the judge's tolerances (at 200
+# intervals its path lies 3.3e-6 of the diagonal from its extremal, its own estimate 1.1e-5)
+LOW_GOAL = {"goal": [0.9, 0.2]}
+
+
+def test_headline_from_the_verdicts():
+    agree, m = verdict("agree"), verdict("matched")
+    assert headline({"global": agree, "minima": m}) == ("agree", [])
+    assert headline({"global": agree, "minima": verdict("incomplete", ["x"])}) == ("agree", [])
+    assert headline({"global": agree, "minima": verdict("disagree", ["d"])}) == ("disagree", ["d"])
+    assert headline({"global": verdict("inconclusive", ["i"]), "minima": m}) == ("inconclusive", ["i"])
+    assert headline({"global": agree, "minima": m, "referee": verdict("refuted", ["r"])}) == ("disagree", ["r"])
+    # strict: an incomplete set of minima fails a suite that requires every minimum
+    r = {"verdict": "agree", "verdicts": {"minima": {"verdict": "incomplete"}}}
+    assert exit_code(r) == 0 and exit_code(r, strict=True) == EXIT_DISAGREE
+    assert exit_code({"verdict": "inconclusive"}) == EXIT_INCONCLUSIVE
+
+
+def test_a_start_that_raises_is_dropped_and_the_others_run():
+    """A guess the problem cannot take (t not increasing, as the referee's geodesic once gave)
+    is one failed attempt with its exception as message and a warning; the other starts
+    converge as they would alone."""
+    from ocp.direct import solve_direct, straight_line_guess
+    case = load_case("flat")
+    good = straight_line_guess(case)
+    bad = {"t": [0.0, 0.5, 0.5, 1.0], "x": [0.1, 0.3, 0.5, 0.9], "y": [0.5] * 4, "chi": [0.0] * 4,
+           "label": "repeated t"}
+    res = solve_direct(case, guesses=[bad, good], intervals=10, refine=False, second_order=False)
+    alone = solve_direct(case, guesses=[good], intervals=10, refine=False, second_order=False)
+    assert res.success and res.attempts[0]["status"] == "raised"
+    assert res.attempts[0]["message"] == "ValueError: a guess path's t must increase strictly"
+    assert res.warnings == ["start 0 (repeated t) raised ValueError: a guess path's t must increase strictly: "
+                            "dropped, the other starts ran"]
+    assert res.solutions[0].J == alone.solutions[0].J
+    only_bad = solve_direct(case, guesses=[bad], intervals=10, refine=False, second_order=False)
+    assert not only_bad.success and "1 raised" in only_bad.message and math.isnan(only_bad.solutions[0].J)
+
+
+def test_the_sweep_summary_shows_the_verdicts_and_the_first_reason(tmp_path):
+    from compare.sweep.summary import write_summary
+    rows = [{"key": "k1", "label": "two-hills goal=[0.9, 0.2]", "case": "two-hills.toml", "K": 0.99, "goal": [0.9, 0.2],
+             "status": "done", "verdict": "agree", "verdicts": {"global": "agree", "minima": "unresolved"},
+             "reason": "direct 3 vs extremal 5: path = 3.29e-06 > 1e-06 | pipe", "summary": {}},
+            {"key": "k2", "label": "two-hills goal=[0.9, 0.9]", "case": "two-hills.toml", "K": 0.99, "goal": [0.9, 0.9],
+             "status": "error", "message": "boom", "summary": {}}]
+    write_summary(rows, tmp_path)
+    md = (tmp_path / "summary.md").read_text()
+    assert ("| [two-hills goal=[0.9, 0.2]](jobs/k1/) | two-hills | 0.99 | [0.9, 0.2] | done | agree | agree | "
+            "unresolved |  |  |  | direct 3 vs extremal 5: path = 3.29e-06 > 1e-06 / pipe |") in md
+    assert md.rstrip().endswith("| boom |")
+    import csv
+    got = list(csv.DictReader((tmp_path / "summary.csv").open()))
+    assert got[0]["minima"] == "unresolved" and got[0]["reason"].startswith("direct 3 vs extremal 5")
+
+
+@pytest.mark.slow  # whole cases
+def test_a_secondary_minimum_is_refined_until_resolved():
+    """The low goal's fourth minimum: refined past 200 intervals until its own estimates meet
+    the tolerances, it agrees with its extremal; the run agrees (it said "disagree" when the
+    refinement stopped on J alone)."""
+    from compare.run import run_case
+    r = run_case(load_case("two-hills", LOW_GOAL), report=False)
+    assert r.verdict == "agree" and r.verdicts.global_.verdict == "agree"
+    assert r.verdicts.minima.verdict == "matched", r.verdicts.minima.reasons
+    fourth = r.direct.solutions[3]
+    assert fourth["intervals"] > 200 and fourth["error_estimate"]["path"] <= 1e-6
+
+
+@pytest.mark.slow  # whole cases
+def test_a_coarse_mesh_cap_leaves_a_pair_unresolved_not_disagreeing(tmp_path):
+    """The same case with the mesh capped at 200 intervals: the fourth pair differs beyond the
+    path tolerance but its own estimate cannot resolve it: minima "unresolved", the global
+    answer agrees, exit 0; --strict fails it (exit 3)."""
+    spec = tmp_path / "low.toml"
+    src = (ROOT / "ocp" / "cases" / "two-hills.toml").read_text().replace("goal = [0.9, 0.45]", "goal = [0.9, 0.2]")
+    spec.write_text(src)
+    from compare.run import run_case
+    r = run_case(spec, report=False, direct_options={"max_intervals": 200})
+    assert r.verdict == "agree" and r.verdicts.minima.verdict == "unresolved"
+    (why,) = r.verdicts.minima.reasons
+    assert why.startswith("direct 3 vs extremal 5: path = 3.") and "own estimate of its error is 1." in why
+    assert exit_code(r) == 0 and exit_code(r, strict=True) == EXIT_DISAGREE
+
+
+@pytest.mark.slow  # whole cases
+def test_a_search_that_misses_a_minimum_makes_the_minima_incomplete():
+    """A scan of 4 headings on the first closest approach only misses the extremal over the
+    northern hill that the direct engine finds from its cold starts: minima "incomplete", naming
+    the direct minimum, its J and where it passes; the global answer still agrees."""
+    from compare.run import run_case
+    r = run_case("two-hills", report=False, indirect_options={"n_scan": 4, "approaches": 1})
+    assert r.verdict == "agree" and r.verdicts.minima.verdict == "incomplete"
+    assert any(m.startswith("direct 2 (J = 1.3501137") and "is a minimum with no indirect extremal" in m
+               for m in r.verdicts.minima.reasons)
+
+
+@pytest.mark.slow  # a whole case through the command line
+def test_an_engine_that_converges_nowhere_is_inconclusive_with_exit_5(tmp_path):
+    """IPOPT allowed one iteration: no start converges, nothing can be compared. The reason
+    names the engine, its status, and how the starts ended."""
+    from compare.run import run_case
+    r = run_case("flat", report=False, direct_options={"max_iter": 1})
+    assert r.verdict == "inconclusive" and exit_code(r) == EXIT_INCONCLUSIVE
+    assert r.reasons == ["the direct engine found no converged solution (status -1: no start converged: the "
+                         "solutions listed are the last iterates of the failed solves (12 starts: 12 "
+                         "Maximum_Iterations_Exceeded))"]
+
+
+@pytest.mark.slow  # a whole case through the command line
+def test_the_run_line_names_the_three_verdicts(tmp_path):
+    p = subprocess.run(CLI + ["run", "two-hills", "--out", str(tmp_path), "--no-report"], capture_output=True,
+                       text=True, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    assert "verdict AGREE (global agree, minima matched)" in p.stdout.splitlines()[0]
+    res = json.loads((tmp_path / "result.json").read_text())
+    assert res["warnings"] == [] and len(res["notes"]) == 5  # the five extremals with a conjugate point
+    assert "notes: 5" in p.stderr
+
+
+def test_run_case_refuses_what_is_not_a_case():
+    from compare.run import run_case
+    with pytest.raises(TypeError, match="run_case takes a Case .* got int"):
+        run_case(3)
