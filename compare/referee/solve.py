@@ -313,16 +313,24 @@ def judge_referee(ref, indirect, tol, L_ref):
 
 def judge_into(result, referee, tol, L_ref):
     """Judge ``result["referee"]`` against ``result["indirect"]`` (:func:`judge_referee`) and fold
-    it into the result: its reasons (with, for a refuted candidate, what the direct engine's start
-    on the geodesic found) and warnings, and the verdict "disagree" when refuted. ``referee``
+    it into the result: ``verdicts["referee"]`` (its state, with its reasons: for a refuted
+    candidate, what the direct engine's start on the geodesic found) and its warnings, and the
+    headline verdict again ("disagree" when refuted). ``referee``
     (the :class:`RefereeResult`) gets the state and extremal for the figure."""
+    from compare.judging.verdicts import headline, verdict
     reasons, warnings = judge_referee(result["referee"], result["indirect"], tol, L_ref)
     referee.global_, referee.extremal = result["referee"]["global"], result["referee"]["extremal"]
     note = geodesic_start_note(result, tol) if reasons else None
-    result["reasons"] += reasons + ([note] if note else [])
-    result["warnings"] += warnings
-    if reasons:
-        result["verdict"] = "disagree"
+    result["warnings"] = list(result.get("warnings") or []) + warnings
+    if result.get("verdicts"):  # both engines ran: the referee's verdict beside theirs, and the headline again
+        result["verdicts"]["referee"] = verdict(result["referee"]["global"], reasons + ([note] if note else []) + warnings)
+        result["verdict"], result["reasons"] = headline(result["verdicts"])
+    else:  # one engine: no comparison of engines, but a refuted candidate is a disagreement still
+        result["verdicts"] = {"referee": verdict(result["referee"]["global"],
+                                                 reasons + ([note] if note else []) + warnings)}
+        result["reasons"] = list(result.get("reasons") or []) + reasons + ([note] if note else [])
+        if reasons:
+            result["verdict"] = "disagree"
 
 
 def geodesic_start_note(result, tol):
