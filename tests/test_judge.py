@@ -214,3 +214,13 @@ def test_each_path_is_resampled_once(monkeypatch):
     calls.clear()
     assert judge(ind, dr, DEFAULT, L_REF, curves=filled) == r
     assert len(calls) == len(sols)  # only the direct paths were left
+
+
+def test_acceptable_level_stops_warn_with_their_mesh():
+    ind = {"extremals": [extremal(1.0, 0.1)]}
+    sol = direct_solution(1.0, 0.1)
+    sol["status"], sol["intervals"] = "Solved_To_Acceptable_Level", 800
+    r = judge(ind, {"solutions": [sol]}, DEFAULT, L_REF)
+    assert r["verdict"] == "agree"
+    assert r["warnings"] == ["direct 0: IPOPT stopped at its acceptable level (Solved_To_Acceptable_Level), not at its "
+                             "tolerance, on the finest mesh (N = 800)"]

@@ -263,7 +263,8 @@ def _flags(pairs, holds, sols, direct, tol):
                                 for p in pairs if p.get("unresolved")],
             "hamiltonian_residual": [{"index": p["index"], "extremal": p["extremal"], "exceeded": p["hamiltonian_over"]}
                                      for p in pairs if p.get("hamiltonian_over")],
-            "acceptable_level": [k for k, s in enumerate(sols) if s.get("status") == ACCEPTABLE],
+            "acceptable_level": [{"index": k, "intervals": s.get("intervals")} for k, s in enumerate(sols)
+                                 if s.get("status") == ACCEPTABLE],
             "under_resolved": under_resolved(direct)}
 
 
@@ -288,9 +289,10 @@ def _warnings(flags, pairs):
     for h in flags["hamiltonian_residual"]:
         out.append(f"direct {h['index']} vs extremal {h['extremal']}: Hamiltonian residual " + "; ".join(h["exceeded"]))
     if flags["acceptable_level"]:
-        ks = flags["acceptable_level"]
+        ks = [a["index"] for a in flags["acceptable_level"]]
+        Ns = sorted({a["intervals"] for a in flags["acceptable_level"]})
         out.append(f"direct {', '.join(map(str, ks))}: IPOPT stopped at its acceptable level ({ACCEPTABLE}), "
-                   f"not at its tolerance")
+                   f"not at its tolerance, on the finest mesh (N = {', '.join(map(str, Ns))})")
     for c in flags["direct_cannot_hold"]:
         out.append(f"extremal {c['extremal']} has no conjugate point but the direct engine started on it "
                    f"does not stay on it")
