@@ -157,7 +157,8 @@ class IndirectResult:
                               "reason": b.reason, "chi0": b.chi0, "miss": b.miss, "scheme": b.scheme}
                              for b in self.search.brackets],
                 "scan": {"chi0": np.asarray(self.search.scan["chi0"]).tolist(),
-                         "miss": [m if math.isfinite(m) else None for m in np.asarray(self.search.scan["miss"]).tolist()]}}
+                         "miss": [m if math.isfinite(m) else None for m in np.asarray(self.search.scan["miss"]).tolist()],
+                         "unresolved_turns": list(self.search.scan.get("unresolved_turns", []))}}
 
 
 def paper_law_note(case, heading_rate):

@@ -67,6 +67,11 @@ SCAN_JUMP_FRACTION = 0.05
 SCAN_SPLIT = 3
 SCAN_SPLIT_LATER = 2
 SCAN_DEPTH = 4
+# Halving passes after SCAN_DEPTH that follow only turning points of the miss near zero whose
+# samples keep one sign (two crossings closer than the scan spacing, or a near miss): each pass
+# halves the two intervals about each such point, so 16 passes resolve crossings down to
+# 2^-16 / 24 of the scan spacing (about 1e-8 rad at 360 headings) at two shots a pass a point.
+TURN_DEPTH = 16
 
 
 # ---------------------------------------------------------------------------- every extremal
@@ -212,40 +217,11 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     M, first = evaluate(chis)
     scan = {"chi0": chis, **first}
     total = len(chis) * (2 if approaches > 1 else 1)
-    grid, Mg = chis.copy(), M.copy()
-    for level in range(SCAN_DEPTH):  # local refinement where a jump may hide a crossing
-        ext = np.append(grid, grid[0] + 2 * math.pi)
-        Me = np.hstack([Mg, Mg[:, :1]])
-        fa, fb = np.isfinite(Me[:, :-1]), np.isfinite(Me[:, 1:])
-        with np.errstate(invalid="ignore"):
-            big = np.abs(Me[:, 1:] - Me[:, :-1]) > jump
-        jumpy = np.any((fa != fb) | (fa & fb & big), axis=0)
-        # features cluster at a jump (an approach that appears or vanishes bends its neighbours'
-        # misses sharply: on two-hills-threat a pair of crossings sits one interval away from
-        # one), so the intervals next to a jump are subdivided too
-        bad = jumpy | np.roll(jumpy, 1) | np.roll(jumpy, -1)
-        # a turning point of the miss close to zero: a pair of crossings may sit in one interval
-        dM = Me[:, 1:] - Me[:, :-1]
-        with np.errstate(invalid="ignore"):
-            turn = (dM[:, :-1] * dM[:, 1:] < 0) & (np.abs(Me[:, 1:-1]) < np.maximum(np.abs(dM[:, :-1]),
-                                                                                       np.abs(dM[:, 1:])))
-        t_any = np.any(turn, axis=0)  # at interior node i+1, between intervals i and i+1
-        bad[:-1] |= t_any
-        bad[1:] |= t_any
-        marked = np.nonzero(bad)[0]
-        if marked.size == 0:
-            break
-        sp = SCAN_SPLIT if level == 0 else SCAN_SPLIT_LATER
-        new = (ext[marked, None] + (ext[marked + 1] - ext[marked])[:, None] * np.arange(1, sp) / sp).ravel()
-        new = _wrap_near(new)
-        Mn, _ = evaluate(new)
-        total += new.size * (2 if approaches > 1 else 1)
-        grid = np.concatenate([grid, new])
-        Mg = np.hstack([Mg, Mn])
-        order = np.argsort(grid, kind="stable")
-        grid, Mg = grid[order], Mg[:, order]
+    grid, Mg, shots, unresolved = refine_scan(chis, M, lambda c: evaluate(c)[0], jump)
+    total += shots * (2 if approaches > 1 else 1)
     scan["refined_chi0"] = grid
     scan["refined_miss"] = Mg
+    scan["unresolved_turns"] = unresolved
     brackets = []
     for k in range(approaches):
         brackets += find_sign_changes(grid, Mg[k], k)
@@ -333,6 +309,71 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     return SearchResult(False, -2, f"{STATUS_MESSAGES[-2]} ({len(brackets)} bracket(s)): "
                                   + "; ".join(b.reason for b in brackets) + _edge_note(shooter),
                         [], brackets, scan, total)
+
+
+def _scan_marks(grid, Mg, jump, level):
+    """The scan intervals to subdivide at refinement pass ``level`` (indices into the cyclic
+    grid) and the near-zero turning points found (headings). Passes below SCAN_DEPTH mark jumps
+    (with their neighbours) and turning points of the miss within one neighbouring difference
+    of zero; the later passes mark only turning points whose three samples share one sign: two
+    crossings not yet separated, or a near miss not yet excluded."""
+    ext = np.append(grid, grid[0] + 2 * math.pi)
+    Me = np.hstack([Mg, Mg[:, :1]])
+    dM = Me[:, 1:] - Me[:, :-1]
+    with np.errstate(invalid="ignore"):
+        turn = (dM[:, :-1] * dM[:, 1:] < 0) & (np.abs(Me[:, 1:-1]) < np.maximum(np.abs(dM[:, :-1]), np.abs(dM[:, 1:])))
+        if level >= SCAN_DEPTH:  # one sign over the three samples, and no jump beside them
+            turn &= (np.sign(Me[:, :-2]) == np.sign(Me[:, 1:-1])) & (np.sign(Me[:, 2:]) == np.sign(Me[:, 1:-1]))
+            turn &= np.maximum(np.abs(dM[:, :-1]), np.abs(dM[:, 1:])) <= jump
+    t_any = np.any(turn, axis=0)  # at interior node i+1, between intervals i and i+1
+    if level < SCAN_DEPTH:
+        fa, fb = np.isfinite(Me[:, :-1]), np.isfinite(Me[:, 1:])
+        with np.errstate(invalid="ignore"):
+            big = np.abs(dM) > jump
+        jumpy = np.any((fa != fb) | (fa & fb & big), axis=0)
+        # features cluster at a jump (an approach that appears or vanishes bends its neighbours'
+        # misses sharply: on two-hills-threat a pair of crossings sits one interval away from
+        # one), so the intervals next to a jump are subdivided too
+        bad = jumpy | np.roll(jumpy, 1) | np.roll(jumpy, -1)
+    else:
+        bad = np.zeros(grid.size, bool)
+    bad[:-1] |= t_any
+    bad[1:] |= t_any
+    return np.nonzero(bad)[0], ext[1:-1][t_any]
+
+
+def refine_scan(chis, M, evaluate, jump):
+    """Local refinement of the heading scan: ``chis`` the scanned headings (sorted, over
+    (-pi, pi]), ``M`` their misses (approaches x headings), ``evaluate(c)`` the misses of more
+    headings, ``jump`` (length units) the change of the miss that marks a jump. The first
+    SCAN_DEPTH passes subdivide where a jump may hide a crossing (:data:`SCAN_JUMP_FRACTION`)
+    and about turning points near zero (the first pass into SCAN_SPLIT parts, the later ones
+    in halves); then up to TURN_DEPTH more halving passes follow only the turning points whose
+    samples keep one sign, until each is separated into two crossings (a sign change appears)
+    or excluded (the sample at the turning point moves away from zero faster than the
+    neighbouring differences shrink: on a smooth miss they fall as the spacing, while the
+    value tends to the miss's extremum). Returns (grid, misses, headings evaluated, the
+    turning points still neither separated nor excluded: headings, rad)."""
+    grid, Mg, shots, level = chis.copy(), M.copy(), 0, 0
+    while level < SCAN_DEPTH + TURN_DEPTH:
+        marked, _ = _scan_marks(grid, Mg, jump, level)
+        if marked.size == 0:
+            if level < SCAN_DEPTH:  # nothing left for the first passes: on to the turning points alone
+                level = SCAN_DEPTH
+                continue
+            return grid, Mg, shots, []
+        ext = np.append(grid, grid[0] + 2 * math.pi)
+        sp = SCAN_SPLIT if level == 0 else SCAN_SPLIT_LATER
+        new = (ext[marked, None] + (ext[marked + 1] - ext[marked])[:, None] * np.arange(1, sp) / sp).ravel()
+        new = _wrap_near(new)
+        Mn = evaluate(new)
+        shots += new.size
+        grid = np.concatenate([grid, new])
+        Mg = np.hstack([Mg, Mn])
+        order = np.argsort(grid, kind="stable")
+        grid, Mg = grid[order], Mg[:, order]
+        level += 1
+    return grid, Mg, shots, [float(t) for t in _scan_marks(grid, Mg, jump, SCAN_DEPTH)[1]]
 
 
 def _edge_note(shooter):

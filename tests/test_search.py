@@ -241,3 +241,39 @@ def test_rough_terrain_rescans_where_the_schemes_disagree():
     assert len(sets[0]) == 5
     np.testing.assert_array_equal(sets[0], sets[1])
     assert sets[0][3] == pytest.approx(179.2315, abs=1e-4)
+
+
+def _scan(miss):
+    """refine_scan over the default 360 headings of a miss given in closed form."""
+    from indirect.search import refine_scan, scan_headings
+    chis = scan_headings(search.DEFAULT_SCAN)
+    return refine_scan(chis, miss(chis)[None, :], lambda c: miss(np.asarray(c))[None, :], jump=0.05)
+
+
+def _crossings(grid, M):
+    s = np.sign(M[0])
+    return [(grid[i], grid[i + 1]) for i in range(grid.size - 1) if s[i] * s[i + 1] < 0]
+
+
+def test_the_scan_separates_two_crossings_closer_than_its_spacing():
+    """A miss (chi - c)^2 - eps^2 has two crossings 2 eps = 4.3e-4 rad apart, between two scan
+    headings 1 degree (1.7e-2 rad) apart and below the first passes' resolution (1/24 of it,
+    7.3e-4 rad): the turning-point passes separate them into two sign changes, each holding
+    one of the true roots c -+ eps."""
+    c, eps = 0.3 + 0.371 * 2 * np.pi / search.DEFAULT_SCAN, 2.13e-4
+    grid, M, shots, unresolved = _scan(lambda x: (x - c) ** 2 - eps ** 2)
+    (a, b), (d, e) = _crossings(grid, M)
+    assert a < c - eps < b <= d < c + eps < e and unresolved == []
+    assert shots < 450  # the first passes (413 here) and a few halvings about one point
+
+
+def test_the_scan_excludes_a_near_miss_and_reports_a_tangency_it_cannot_decide():
+    """(chi - c)^2 + 1e-6 never crosses: the turning point's value stays 1e-6 while the
+    neighbouring differences shrink with the spacing, so the passes stop with it excluded. An
+    exact tangency (chi - c)^2 can be neither separated nor excluded: reported as such."""
+    c = 0.3 + 0.37 * 2 * np.pi / search.DEFAULT_SCAN
+    grid, M, shots, unresolved = _scan(lambda x: (x - c) ** 2 + 1e-6)
+    assert _crossings(grid, M) == [] and unresolved == []
+    grid, M, shots, unresolved = _scan(lambda x: (x - c) ** 2)
+    (t,) = unresolved
+    assert abs(t - c) < 1e-6

@@ -65,7 +65,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
     verdicts = {"global": _global_verdict(failures, extremals, sols, pairs, gc, tol),
                 "minima": _minima_verdict(failures, extremals, sols, pairs, holds)}
     v, reasons = headline(verdicts)
-    warnings = list(direct.get("warnings") or []) + _warnings(flags, pairs)
+    warnings = list(direct.get("warnings") or []) + _warnings(flags, pairs, indirect)
     return Comparison(verdict=v, reasons=reasons, verdicts=verdicts, warnings=warnings,
                       notes=_notes(flags, gc), flags=flags, pairs=pairs, global_candidate=gc)
 
@@ -268,8 +268,9 @@ def _flags(pairs, holds, sols, direct, tol):
             "under_resolved": under_resolved(direct)}
 
 
-def _warnings(flags, pairs):
-    """What may change the answer, most severe first: the mesh cap, unresolved pairs, |H| over
+def _warnings(flags, pairs, indirect):
+    """What may change the answer, most severe first: the mesh cap, unresolved pairs, a scan
+    that could neither separate nor exclude crossings at a turning point of its miss, |H| over
     tolerance, acceptable-level stops, extremals the direct engine cannot hold, reduced Hessians
     that are not positive definite."""
     out = []
@@ -286,6 +287,11 @@ def _warnings(flags, pairs):
                    f"(terrain.smooth) or thin it (terrain.stride), or raise the cap")
     for u in flags["pair_unresolved"]:
         out.append(f"direct {u['index']} vs extremal {u['extremal']} is unresolved: " + "; ".join(u["failed"]))
+    turns = ((indirect.get("scan") or {}).get("unresolved_turns")) or []
+    if turns:
+        out.append(f"the indirect scan could neither separate nor exclude crossings of the goal at "
+                   f"{len(turns)} turning point(s) of its miss near zero (chi(0) = "
+                   + ", ".join(f"{t:.9g}" for t in turns) + " rad): an extremal may be missed there (a double root)")
     for h in flags["hamiltonian_residual"]:
         out.append(f"direct {h['index']} vs extremal {h['extremal']}: Hamiltonian residual " + "; ".join(h["exceeded"]))
     if flags["acceptable_level"]:
