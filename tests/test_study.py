@@ -7,40 +7,86 @@ import numpy as np
 import pytest
 
 from compare.cli import main
-from compare.study.convergence import FLOORS, fit_order, orders
+from compare.study.convergence import check_options, default_intervals, orders
+from compare.study.orders import asymptotic_range, successive_orders
 
 
-def _rows(name, d, Ns, C, p, other=()):
-    """Rows with J_error = C N^-p exactly (and path_error = C N^-(p - 1)), the N in ``other``
-    on another minimum with a wild error."""
+def _rows(name, d, Ns, C, p, other=(), status="Solve_Succeeded"):
+    """Rows with J_error = C N^-p exactly (and the path errors and costates C N^-(p - 1)), the N
+    in ``other`` on another minimum with a wild error."""
     out = []
     for N in Ns:
         far = N in other
+        e, ep = (0.3, 0.2) if far else (C * N ** -p, C * N ** -(p - 1))
         out.append({"transcription": name, "degree": d, "intervals": N, "success": True, "same_minimum": not far,
-                    "J_error": 0.3 if far else C * N ** -p, "path_error": 0.2 if far else C * N ** -(p - 1),
-                    "costate_error": C * N ** -(p - 1)})
+                    "status": status, "J_error": e, "J_difference": e, "tf_error": e, "path_error": ep,
+                    "path_geometric_error": ep, "costate_error": ep})
     return out
 
 
-def test_fit_recovers_an_exact_power_law_and_stops_at_the_floor():
-    N = np.array([8, 16, 32, 64, 128])
-    e = 1e-3 * N ** -4.0  # 2.4e-7 ... 3.7e-12: the N = 128 row (3.7e-12) is above 1e-12
-    p, rng, n = fit_order(N, e, FLOORS["J_error"])
-    assert p == pytest.approx(4.0, abs=1e-12) and rng == [8, 128] and n == 5
-    e[-2:] = [5e-13, 7e-13]  # two rows at rounding level: left out
-    p, rng, n = fit_order(N, e, FLOORS["J_error"])
-    assert p == pytest.approx(4.0, abs=1e-12) and rng == [8, 32] and n == 3
-    assert fit_order(N, np.full(5, 1e-14), FLOORS["J_error"]) == (None, None, 0)
+def test_asymptotic_range_of_a_power_law_with_a_pre_asymptotic_row_and_a_floor():
+    """e = 1e-3 N^-4 from N = 8 on, a coarse N = 4 row far off the law (pre-asymptotic), and two
+    rows at the 1e-12 floor: the range is 8-64 (64: 2.4e-11, at least 10x the floor), the order
+    exactly 4; the coarse row and the floor rows stay out."""
+    N = [4, 8, 16, 32, 64, 128, 256]
+    e = [5e-4] + [1e-3 * n ** -4.0 for n in N[1:5]] + [2e-12, 1.5e-12]
+    fit = asymptotic_range(N, e, 1e-12)
+    assert fit["N_range"] == [8, 64] and fit["points"] == 4 and fit["reason"] is None
+    assert fit["order"] == pytest.approx(4.0, abs=1e-12)
+    p = successive_orders(N, e)
+    assert p[0] == pytest.approx(math.log2(5e-4 / (1e-3 * 8 ** -4.0)), rel=1e-12)  # 7.0: outside the band
+    assert p[1:4] == pytest.approx([4.0, 4.0, 4.0], abs=1e-12)
+    # a least-squares slope over every row above the floor would have been bent by the coarse row
+    naive = -np.polyfit(np.log(N[:6]), np.log(e[:6]), 1)[0]
+    assert abs(naive - 4.0) > 0.3
 
 
-def test_a_row_on_another_minimum_is_excluded_from_the_fit():
+def test_an_oscillating_sequence_has_no_asymptotic_range():
+    """Errors that rise and fall, as on a spline terrain (two-hills, Radau: 6.0e-9 at N = 16,
+    5.7e-8 at N = 32): no three successive meshes agree, the order is None with the reason."""
+    N = [8, 16, 32, 64, 128]
+    e = [4e-7, 6.0e-9, 5.7e-8, 3e-9, 8e-10]
+    fit = asymptotic_range(N, e, 1e-12)
+    assert fit["order"] is None and fit["N_range"] is None
+    assert "no 3 successive meshes whose orders agree within 0.3" in fit["reason"]
+    assert "the error rises between some meshes" in fit["reason"]
+
+
+def test_too_few_meshes_above_the_floor_is_no_range():
+    """Legendre d = 3 on zermelo-shear with the old default meshes: at the floor by N = 8."""
+    fit = asymptotic_range([8, 16, 32, 64, 128], [3e-10, 2e-14, 3.5e-14, 5.6e-14, 7e-14], 1e-12)
+    assert fit["order"] is None and fit["points"] == 1
+    assert fit["reason"].startswith("1 of 5 meshes") and "fewer than 3" in fit["reason"]
+
+
+def test_rows_on_another_minimum_or_acceptable_are_excluded_from_the_fit():
     rows = _rows("trapezoidal", None, (8, 16, 32, 64), 1e-2, 2, other=(16,))
     o = orders(rows)[0]
     assert o["J_order"] == pytest.approx(2.0, abs=1e-12) and o["path_order"] == pytest.approx(1.0, abs=1e-12)
     assert o["rows_excluded"] == 1 and o["J_points"] == 3 and o["J_theory"] == 2 and o["path_theory"] == 2
+    assert [p["N"] for p in o["successive"]] == [[8, 16], [16, 32], [32, 64]]
+    assert o["successive"][2]["J"] == pytest.approx(2.0, abs=1e-12)
     # mixed in, the wild row would have bent the slope
     naive = -np.polyfit(np.log([8, 16, 32, 64]), np.log([r["J_error"] for r in rows]), 1)[0]
     assert abs(naive - 2.0) > 0.5
+    acc = _rows("trapezoidal", None, (8, 16, 32, 64), 1e-2, 2)
+    acc[-1]["status"] = "Solved_To_Acceptable_Level"  # IPOPT's acceptable level: marked, not fitted
+    o = orders(acc)[0]
+    assert o["rows_excluded"] == 1 and o["J_N_range"] == [8, 32]
+
+
+def test_theory_columns_say_where_the_literature_gives_none():
+    o = {x["transcription"]: x for x in orders(_rows("radau", 3, (8, 16, 32), 1e-2, 5)
+                                               + _rows("legendre", 3, (8, 16, 32), 1e-2, 6))}
+    assert (o["legendre"]["tf_theory"], o["legendre"]["costate_theory"]) == (6, 4)
+    assert o["radau"]["tf_theory"] is None and o["radau"]["costate_theory"] is None
+    assert o["radau"]["tf_theory_source"].startswith("none known") and "Hager" in o["radau"]["tf_theory_source"]
+
+
+def test_default_meshes_per_transcription_and_degree():
+    assert default_intervals("trapezoidal", None) == (16, 32, 64, 128, 256)
+    assert max(default_intervals("legendre", 3)) < max(default_intervals("legendre", 2))  # high orders: coarse
+    assert check_options(["radau"], [3], None)[2] is None
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -79,10 +125,11 @@ def test_study_end_to_end_on_zermelo_shear(tmp_path):
     assert len(st["rows"]) == 4 * 4
     for r in st["rows"]:
         for k in ("transcription", "degree", "intervals", "variables", "J", "tf", "J_error", "tf_error",
-                  "path_error", "costate_error", "hamiltonian_max_abs", "solve_time", "iterations", "status",
-                  "same_minimum"):
+                  "path_error", "path_geometric_error", "costate_error", "hamiltonian_max_abs", "solve_time",
+                  "iterations", "status", "ipopt", "same_minimum"):
             assert k in r
-        assert r["same_minimum"] and r["success"]
+        assert r["same_minimum"] and r["success"] and r["ipopt"] == "solved"
+        assert r["path_geometric_error"] <= r["path_error"] * (1 + 1e-9)  # the nearest point is no farther
         assert r["J_error"] == pytest.approx(abs(r["J"] - st["truth"]["J"]) / st["truth"]["J"], rel=1e-9, abs=1e-16)
         assert (r["degree"] is None) == (r["transcription"] in ("trapezoidal", "hermite-simpson"))
     by = {(x["transcription"], x["degree"]): x for x in st["orders"]}
@@ -94,6 +141,8 @@ def test_study_end_to_end_on_zermelo_shear(tmp_path):
     ad = [r for r in st["indirect"]["rows"] if r["scheme"] == "adaptive"]
     assert km and ad and all(r["success"] for r in km + ad)
     assert abs(st["indirect"]["order"]["J_order"] - 4) < 0.3  # Merson's method is fourth order
+    assert st["cold_starts"]["rows"] and all(r["starts"] == len(st["cold_starts"]["starts"])
+                                             for r in st["cold_starts"]["rows"])
     md = (out / "study.md").read_text()
     assert "truth" in md and "| trapezoidal |" in md and "theory" in md
     for f in st["figures"].values():
@@ -122,3 +171,30 @@ def test_a_forced_row_on_the_mirror_minimum_is_marked_and_left_out(tmp_path):
     with_it, without = orders(rows + [forced])[0], orders(rows)[0]
     assert with_it["J_order"] == without["J_order"] and with_it["rows_excluded"] == 1
     assert math.isfinite(without["J_order"])
+
+
+@pytest.mark.slow
+def test_default_study_on_the_smooth_flank_case_reaches_theory(tmp_path):
+    """two-hills-flank (closed-form terrain, goal 0.20 higher than the start): with the default
+    meshes every transcription has an asymptotic range and its fitted J order (and tf order, where
+    the literature gives one) is within 0.3 of theory: trapezoidal 2, Hermite-Simpson 4, Legendre
+    2d = 6, Radau 2d - 1 = 5 (d = 3, the default) and 3 (d = 2, whose 2d - 1 term the nearly level
+    two-hills hides); the geometric path order within 0.3 of d + 1 or 2, 4."""
+    out = tmp_path / "s"
+    assert main(["study", "two-hills-flank", "--out", str(out)]) == 0
+    st = json.loads((out / "study.json").read_text())
+    from compare.study.convergence import run_study
+    from ocp.case import load_case
+    d2 = run_study(load_case("two-hills-flank"), transcriptions=["radau"], degrees=[2], cold_starts=False)
+    theory = {("trapezoidal", None): 2, ("hermite-simpson", None): 4, ("legendre", 3): 6, ("radau", 3): 5,
+              ("radau", 2): 3}
+    got = {(o["transcription"], o["degree"]): o for o in st["orders"] + d2["orders"]}
+    assert set(got) == set(theory)
+    for key, pJ in theory.items():
+        o = got[key]
+        assert o["J_theory"] == pJ and o["J_order"] is not None, o["J_order_reason"]
+        assert abs(o["J_order"] - pJ) <= 0.3, (key, o["J_order"], o["J_N_range"])
+        assert o["tf_theory"] is None or abs(o["tf_order"] - o["tf_theory"]) <= 0.3, (key, o["tf_order"])
+        assert abs(o["path_geometric_order"] - o["path_theory"]) <= 0.3, (key, o["path_geometric_order"])
+    assert all(r["same_minimum"] and r["ipopt"] == "solved" for r in st["rows"])
+    assert not st["terrain"]["spline"] and "Remedy" not in (out / "study.md").read_text()

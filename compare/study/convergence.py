@@ -10,17 +10,29 @@ against one at twice the steps, and the closed form where the case has one.
 
 Every direct row is one :class:`ocp.direct.DirectProblem` solve (transcription, degree, N) from
 the straight line; a row that lands on another minimum (its path further than the judge's
-``match_path`` from the truth's) is solved again from the truth's path, and if it still lands
-elsewhere it is kept, marked ``same_minimum = false`` and left out of the fits. Errors:
+``match_path`` from the truth's) is solved again from the truth's path *and costates* (IPOPT's
+warm start: from the path alone, with zero multipliers, Radau d = 2 on two-hills at N >= 256 left
+the truth's basin in its first iterations and converged to the second minimum, J = 1.270; with the
+costates it stays, 4 iterations), and if it still lands elsewhere it is kept, marked
+``same_minimum = false`` and left out of the fits, as are rows IPOPT solved only to its
+"acceptable" level or not at all (``ipopt``). Errors:
 
-    J_error = |J - J*| / J*,  tf_error = |tf - tf*| / tf*,
+    J_error = |J - J*| / J*  (J_difference = (J - J*) / J*, signed),  tf_error = |tf - tf*| / tf*,
     path_error = max over the direct path's nodes of |r(t) - r*(t tf* / tf)| / diagonal,
-    costate_error = max |lambda - lambda*| / max |lambda*| (at equal t / tf),
+    path_geometric_error = max over the nodes of the distance to the truth's curve / diagonal,
+    costate_error = max |lambda - lambda*| / max |lambda*| (at equal t / tf).
 
-and the fitted order of an error is the least-squares slope of -log(error) against log(N) over
-the rows above the error's floor (:func:`floors_for`: rounding, or the truth's own error). The indirect side: the truth's
-extremal refined by Brent from its scan bracket with Kutta-Merson at fixed steps and with the
-adaptive scheme at several tolerances (J error against shots and time).
+The geometric error is the distance of the direct path's nodes from the truth's curve as a set
+(the nearest point, by Newton's method on the truth's spline from s = t / tf): it does not see
+the timing, so tf's error does not leak into it as it does into the equal-t / tf error. The
+judge's arc-length distance (:func:`compare.judging.match.path_distance`) resamples both paths
+on 401 points, a floor of ~1e-8 that hides the high orders.
+
+Orders: :mod:`compare.study.orders` (successive orders, the asymptotic range, theory). The
+default meshes (:func:`default_intervals`) depend on the transcription and degree: high orders
+reach the floor on coarse meshes. The indirect side: the truth's extremal refined by Brent from
+its scan bracket with Kutta-Merson at fixed steps and with the adaptive scheme at several
+tolerances (J error against shots and time); the cold starts: :mod:`compare.study.cold`.
 """
 import math
 import time
@@ -30,13 +42,24 @@ import numpy as np
 from ocp.errors import CaseError
 
 DEFAULT_DEGREES = (3,)
-DEFAULT_INTERVALS = (8, 16, 32, 64, 128)
+# Default meshes: on two-hills-flank (closed form) each of these row sets has an asymptotic range
+# (compare.study.orders) of at least 3 meshes, the first mesh or two pre-asymptotic where the
+# order is high (Legendre d = 3: successive orders 3.4, 4.2, 6.6 from N = 6 to 16, then 5.94, 5.99,
+# 6.05) and the finest still 10x above the floor (Legendre d = 3 is at 4.4e-12 by N = 48)
+DEFAULT_MESHES = {"trapezoidal": (16, 32, 64, 128, 256), "hermite-simpson": (8, 16, 32, 64, 128),
+                  ("legendre", 1): (16, 32, 64, 128, 256), ("radau", 1): (16, 32, 64, 128, 256),
+                  ("legendre", 2): (8, 16, 32, 64, 128), ("radau", 2): (8, 16, 32, 64, 128),
+                  ("legendre", 3): (8, 12, 16, 24, 32), ("radau", 3): (4, 8, 16, 32, 64)}
+HIGH_DEGREE_MESHES = (4, 6, 8, 12, 16)  # d >= 4: at the floor by N = 16 (Legendre d = 4: 1.5e-11)
 KM_STEPS = (12, 25, 50, 100, 200, 400, 800)  # Kutta-Merson steps per T_ref on the indirect side
 ADAPTIVE_RTOLS = (1e-4, 1e-6, 1e-8, 1e-10, 1e-12)  # the adaptive scheme's tolerances studied
 TRUTH_STEPS = 20000  # Kutta-Merson steps per T_ref for the truth's path and costates: at h =
 #   5e-5 T_ref its error is ~1e-13 on smooth terrain (order 4) and ~1e-11 where a spline's
 #   third derivative jumps at knot lines (order 3 at each crossing); checked against 2x steps
 TRUTH_RTOL_CHECK = 1e-14  # the truth's J re-solved at this adaptive tolerance, for its accuracy
+NEAREST_NEWTON_STEPS = 6  # Newton steps to each node's nearest truth point: from s = t / tf (off by
+#   the path's timing error, <= 1e-2 on the coarsest default meshes) the step converges
+#   quadratically, 1e-2 -> 1e-4 -> 1e-8 -> 1e-16 in three; three more spare
 TIME_REPEATS = 3  # each timed solve is repeated (bitwise the same result) and the median kept
 # Rounding floors: errors below these are noise of the solvers, not of the transcription, and
 # stay out of the fitted orders. Measured on zermelo-shear (closed form) at N = 8-128: J_error
@@ -44,6 +67,10 @@ TIME_REPEATS = 3  # each timed solve is repeated (bitwise the same result) and t
 # tolerance 1e-12 of the extent, amplified by the path's sensitivity), costate_error about
 # 6.7e-12 N (lambda = nu / (h w): the multipliers' rounding divided by h).
 FLOORS = {"J_error": 1e-12, "path_error": 1e-10, "costate_error_per_interval": 3e-11}
+INDIRECT_J_FLOOR = 1e-14  # the indirect integrators' J error floor (IPOPT's tolerance does not apply):
+#   Kutta-Merson's rows level at 3.8e-15..8.0e-15 on zermelo-shear from 200 steps on, the rounding of J
+# tf is a variable of the same NLP as J, at the same tolerance: tf_error gets J's floor; the
+# geometric path error gets the path's
 TRUTH_FLOOR_FACTOR = 10  # ... and errors below this many times the truth's own measured error
 #   (truth.checks: J re-solved at rtol 1e-14, the path at twice the steps) stay out too
 
@@ -54,15 +81,25 @@ def floors_for(truth_checks):
     J_truth = max(v for v in (truth_checks.get("J_rel_change_at_rtol_1e-14"), truth_checks.get("J_fine_path_rel"),
                               0.0) if v is not None and math.isfinite(v))
     path_truth = truth_checks.get("path_change_at_2x_steps") or 0.0
-    return {"J_error": max(FLOORS["J_error"], TRUTH_FLOOR_FACTOR * J_truth),
-            "path_error": max(FLOORS["path_error"], TRUTH_FLOOR_FACTOR * path_truth),
-            "costate_error_per_interval": FLOORS["costate_error_per_interval"]}
-MIN_FIT_POINTS = 2  # a fitted order needs at least this many rows above the floor
+    J_floor = max(FLOORS["J_error"], TRUTH_FLOOR_FACTOR * J_truth)
+    J_rtol = truth_checks.get("J_rel_change_at_rtol_1e-14")  # the truth's J error proper; the fine path's J
+    #   (J_fine_path_rel) bounds what the direct rows are compared with, not the indirect rows' J
+    indirect_floor = max(INDIRECT_J_FLOOR, TRUTH_FLOOR_FACTOR * (J_rtol if J_rtol and math.isfinite(J_rtol) else 0.0))
+    path_floor = max(FLOORS["path_error"], TRUTH_FLOOR_FACTOR * path_truth)
+    return {"J_error": J_floor, "tf_error": J_floor, "path_error": path_floor, "path_geometric_error": path_floor,
+            "costate_error_per_interval": FLOORS["costate_error_per_interval"], "indirect_J_error": indirect_floor}
+
+
+def default_intervals(transcription, degree):
+    """The default meshes of a transcription and degree (:data:`DEFAULT_MESHES`)."""
+    key = transcription if degree is None else (transcription, degree)
+    return DEFAULT_MESHES.get(key, HIGH_DEGREE_MESHES)
 
 
 # ------------------------------------------------------------------------------ options
 def check_options(transcriptions, degrees, intervals):
-    """The study's options checked before anything runs (CaseError naming the option)."""
+    """The study's options checked before anything runs (CaseError naming the option);
+    ``intervals`` None: :func:`default_intervals` per transcription and degree."""
     from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
     from ocp.direct.schemes import TRANSCRIPTIONS
     if not transcriptions:
@@ -77,6 +114,8 @@ def check_options(transcriptions, degrees, intervals):
     for d in degrees:
         if isinstance(d, bool) or not isinstance(d, int) or not MIN_DEGREE <= d <= MAX_DEGREE:
             raise CaseError("--degrees", f"must be integers in [{MIN_DEGREE}, {MAX_DEGREE}], got {d!r}")
+    if intervals is None:  # the defaults per transcription and degree
+        return tuple(transcriptions), tuple(sorted(set(degrees))), None
     if not intervals:
         raise CaseError("--intervals", "must give at least one N")
     for n in intervals:
@@ -143,6 +182,11 @@ class Truth:
                        "J_fine_path_rel": abs(self._fine["J"] - self.J) / self.J,
                        "closed_form_J_rel": (abs(self.J - o["J"]) / o["J"]) if o and "J" in o else None}
 
+    def warm_guess(self):
+        """The truth's path and costates as a direct start (IPOPT's warm start, module docstring)."""
+        e = self.extremal
+        return {**{k: np.asarray(e.path[k]) for k in ("t", "x", "y", "chi")}, "costates": e.costates}
+
     def _fine_path(self, steps):
         from scipy.interpolate import CubicSpline
         tr = self.shooter.shoot(self.chi0, scheme="kutta-merson", steps=steps, stop_after=self.approach + 1)
@@ -160,6 +204,22 @@ class Truth:
         """(2, n) truth positions at time fractions s = t / tf."""
         return self._position(self._fine, np.clip(s, 0.0, 1.0))
 
+    def distance_to_curve(self, x, y, s0):
+        """Distance of the points (x, y) from the truth's curve as a set: the nearest point by
+        Newton's method on phi(s) = (r*(s) - p) . r*'(s) = 0 from s0 (t / tf: the nearest
+        point is near it), s kept in [0, 1] (start and goal are the curve's ends)."""
+        p = np.vstack([np.asarray(x, float), np.asarray(y, float)])
+        s = np.clip(np.asarray(s0, float), 0.0, 1.0)
+        f = self._fine
+        for _ in range(NEAREST_NEWTON_STEPS):
+            r = self._position(f, s)
+            d1 = np.vstack([f["x"](s, 1), f["y"](s, 1)])
+            d2 = np.vstack([f["x"](s, 2), f["y"](s, 2)])
+            phi = np.sum((r - p) * d1, axis=0)
+            dphi = np.sum(d1 * d1, axis=0) + np.sum((r - p) * d2, axis=0)
+            s = np.clip(s - phi / dphi, 0.0, 1.0)
+        return np.hypot(*(self._position(f, s) - p))
+
     def costates(self, s):
         return np.vstack([self._fine["lx"](np.clip(s, 0.0, 1.0)), self._fine["ly"](np.clip(s, 0.0, 1.0))])
 
@@ -175,12 +235,14 @@ class Truth:
         s = np.asarray(sol.path["t"]) / sol.tf
         r = np.vstack([sol.path["x"], sol.path["y"]])
         path_error = float(np.max(np.hypot(*(r - self.position(s))))) / self.diagonal
+        geometric = float(np.max(self.distance_to_curve(r[0], r[1], s))) / self.diagonal
         cs = sol.costates
         lam = np.vstack([cs["lambda_x"], cs["lambda_y"]])
         lam_t = self.costates(np.asarray(cs["t"]) / sol.tf)
         costate_error = float(np.max(np.abs(lam - lam_t))) / max(self._fine["lam_abs_max"], 1e-300)
-        return {"J_error": abs(sol.J - self.J) / abs(self.J), "tf_error": abs(sol.tf - self.tf) / self.tf,
-                "path_error": path_error, "costate_error": costate_error}
+        return {"J_error": abs(sol.J - self.J) / abs(self.J), "J_difference": (sol.J - self.J) / abs(self.J),
+                "tf_error": abs(sol.tf - self.tf) / self.tf, "path_error": path_error,
+                "path_geometric_error": geometric, "costate_error": costate_error}
 
 
 # ------------------------------------------------------------------------------ the rows
@@ -193,30 +255,33 @@ def _timed(fn):
     return out, float(np.median(times))
 
 
+ERROR_KEYS = ("J_error", "J_difference", "tf_error", "path_error", "path_geometric_error", "costate_error")
+
+
 def direct_row(case, truth, transcription, degree, N, guess=None, match_path=None):
-    """One row: the solve from ``guess`` (None: the straight line, then the truth's path if the
-    straight line lands on another minimum; a given path is used alone)."""
+    """One row: the solve from ``guess`` (None: the straight line, then the truth's path and
+    costates if the straight line lands on another minimum; a given path is used alone)."""
     from ocp.direct import DirectProblem, straight_line_guess
     from compare.tolerances import DEFAULT
+    from .orders import ipopt_outcome
     match_path = DEFAULT.match_path if match_path is None else match_path
     prob = DirectProblem(case, collocation=transcription, degree=degree or 3, intervals=N)
     tries = [(guess, "given path")] if guess is not None else [
-        (straight_line_guess(case), "straight line"),
-        ({k: np.asarray(truth.extremal.path[k]) for k in ("t", "x", "y", "chi")}, "truth path")]
+        (straight_line_guess(case), "straight line"), (truth.warm_guess(), "truth path and costates")]
     for g, label in tries:
         def solve_once(g=g):
             s = prob.solve(guess=g)
             return s, s.solve_time
         sol, seconds = _timed(solve_once)
-        err = truth.errors(sol) if sol.success else dict.fromkeys(("J_error", "tf_error", "path_error",
-                                                                  "costate_error"), math.nan)
+        err = truth.errors(sol) if sol.success else dict.fromkeys(ERROR_KEYS, math.nan)
         same = bool(sol.success and err["path_error"] <= match_path)
         if same:
             break
     return {"transcription": transcription, "degree": degree, "intervals": N, "variables": int(prob.layout.n),
             "J": sol.J, "tf": sol.tf, **err, "hamiltonian_max_abs": sol.hamiltonian_max_abs,
             "solve_time": seconds, "build_time": prob.build_time, "iterations": sol.iterations,
-            "status": sol.status, "success": bool(sol.success), "same_minimum": same, "guess": label}
+            "status": sol.status, "ipopt": ipopt_outcome(sol.status), "success": bool(sol.success),
+            "same_minimum": same, "guess": label}
 
 
 class _Counting:
@@ -253,88 +318,131 @@ def indirect_rows(truth):
 
 
 # ------------------------------------------------------------------------------ orders
-def fit_order(N, err, floor):
-    """Least-squares slope of -log(err) on log(N) over the points above ``floor`` (finite);
-    returns (order or None, [N_min, N_max] or None, points used)."""
-    N, err = np.asarray(N, float), np.asarray(err, float)
-    floor = np.broadcast_to(np.asarray(floor, float), err.shape)
-    keep = np.isfinite(err) & (err > floor)
-    if keep.sum() < MIN_FIT_POINTS:
-        return None, None, int(keep.sum())
-    p = -np.polyfit(np.log(N[keep]), np.log(err[keep]), 1)[0]
-    return float(p), [int(N[keep].min()), int(N[keep].max())], int(keep.sum())
+QUANTITIES = (("J", "J_error"), ("tf", "tf_error"), ("path", "path_error"),
+              ("path_geometric", "path_geometric_error"), ("costate", "costate_error"))
+
+
+def _floor_of(floors, key, N):
+    return [floors["costate_error_per_interval"] * n for n in N] if key == "costate_error" else floors[key]
 
 
 def orders(rows, floors=None):
-    """Fitted J, path and costate orders per (transcription, degree), beside theory, from the
-    rows on the truth's minimum only, above ``floors`` (default :data:`FLOORS`)."""
-    fl = FLOORS if floors is None else floors
+    """Per (transcription, degree): the successive orders of every quantity between every pair of
+    successive meshes, and each quantity's order fitted over its asymptotic range (or None with
+    ``*_order_reason``), beside theory (:mod:`compare.study.orders`), from the rows that
+    :func:`compare.study.orders.counted` accepts, above ``floors`` (default :data:`FLOORS` and their tf and geometric
+    counterparts)."""
     from ocp.direct.schemes import theory_orders
+    from .orders import asymptotic_range, counted, successive_orders, theory
+    fl = floors_for({}) if floors is None else floors
     out = []
-    keys = list(dict.fromkeys((r["transcription"], r["degree"]) for r in rows))
-    for t, d in keys:
-        sel = [r for r in rows if (r["transcription"], r["degree"]) == (t, d) and r["success"] and r["same_minimum"]]
+    for t, d in dict.fromkeys((r["transcription"], r["degree"]) for r in rows):
+        sel = sorted((r for r in rows if (r["transcription"], r["degree"]) == (t, d)), key=lambda r: r["intervals"])
         N = [r["intervals"] for r in sel]
-        pJ, rJ, nJ = fit_order(N, [r["J_error"] for r in sel], fl["J_error"])
-        pp, rp, npth = fit_order(N, [r["path_error"] for r in sel], fl["path_error"])
-        pc, rc, nc = fit_order(N, [r["costate_error"] for r in sel],
-                               [fl["costate_error_per_interval"] * n for n in N])
-        thJ, thp = theory_orders(t, d)
-        excluded = sum(1 for r in rows if (r["transcription"], r["degree"]) == (t, d) and not (
-            r["success"] and r["same_minimum"]))
-        out.append({"transcription": t, "degree": d, "J_order": pJ, "J_theory": thJ, "J_N_range": rJ,
-                    "J_points": nJ, "J_floor": fl["J_error"], "path_order": pp, "path_theory": thp,
-                    "path_N_range": rp, "path_points": npth, "path_floor": fl["path_error"],
-                    "costate_order": pc, "costate_N_range": rc,
-                    "costate_floor_per_interval": fl["costate_error_per_interval"],
-                    "rows_excluded": excluded})
+        ok = [counted(r) for r in sel]
+        th = theory(t, d, *theory_orders(t, d))
+        entry = {"transcription": t, "degree": d, "rows_excluded": ok.count(False),
+                 "tf_theory_source": th["tf_source"], "costate_theory_source": th["costate_source"],
+                 "successive": [{"N": [a, b]} for a, b in zip(N, N[1:])]}
+        for q, key in QUANTITIES:
+            err = [r[key] for r in sel]
+            fit = asymptotic_range(N, err, _floor_of(fl, key, N), ok)
+            entry.update({f"{q}_order": fit["order"], f"{q}_N_range": fit["N_range"], f"{q}_points": fit["points"],
+                          f"{q}_order_reason": fit["reason"], f"{q}_theory": th["path" if q == "path_geometric" else q]})
+            for pair, p in zip(entry["successive"], successive_orders(N, err)):
+                pair[q] = p
+        entry["J_floor"], entry["path_floor"] = fl["J_error"], fl["path_error"]
+        entry["costate_floor_per_interval"] = fl["costate_error_per_interval"]
+        out.append(entry)
     return out
 
 
 def indirect_order(rows, floors=None):
-    """Kutta-Merson's fitted order of J_error in the steps (theory 4: Merson's method)."""
-    fl = FLOORS if floors is None else floors
-    sel = [r for r in rows if r["scheme"] == "kutta-merson" and r["success"]]
-    p, rng, n = fit_order([r["steps"] for r in sel], [r["J_error"] for r in sel], fl["J_error"])
-    return {"scheme": "kutta-merson", "J_order": p, "J_theory": 4, "steps_range": rng, "points": n,
-            "floor": fl["J_error"]}
+    """Kutta-Merson's order of J_error in the steps over its asymptotic range (theory 4: Merson's method)."""
+    from .orders import asymptotic_range, successive_orders
+    fl = floors_for({}) if floors is None else floors
+    sel = sorted((r for r in rows if r["scheme"] == "kutta-merson" and r["success"]), key=lambda r: r["steps"])
+    steps, err = [r["steps"] for r in sel], [r["J_error"] for r in sel]
+    fit = asymptotic_range(steps, err, fl["indirect_J_error"])
+    return {"scheme": "kutta-merson", "J_order": fit["order"], "J_order_reason": fit["reason"], "J_theory": 4,
+            "steps_range": fit["N_range"], "points": fit["points"], "floor": fl["indirect_J_error"],
+            "successive": [{"steps": [a, b], "J": p} for a, b, p in zip(steps, steps[1:], successive_orders(steps, err))]}
 
 
 # ------------------------------------------------------------------------------ the study
-def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=DEFAULT_INTERVALS,
-              guess=None, progress=None):
-    """The whole study of one case as a JSON-ready dict (see :func:`write_study`). ``guess``
-    (a path dict) replaces the straight line and its fallback for every direct row."""
+def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=None,
+              guess=None, cold_starts=True, progress=None):
+    """The whole study of one case as a JSON-ready dict (see :func:`write_study`). ``intervals``
+    None: :func:`default_intervals` per transcription and degree. ``guess`` (a path dict)
+    replaces the straight line and its fallback for every direct row. ``cold_starts``: the
+    work-precision of the direct engine's own cold starts (:mod:`compare.study.cold`)."""
     from ocp.direct.schemes import TRANSCRIPTIONS
     from ocp.provenance import FORMAT_VERSION, provenance
     from compare.tolerances import DEFAULT
     transcriptions, degrees, intervals = check_options(
-        list(TRANSCRIPTIONS if transcriptions is None else transcriptions), list(degrees), list(intervals))
+        list(TRANSCRIPTIONS if transcriptions is None else transcriptions), list(degrees),
+        None if intervals is None else list(intervals))
     say = (lambda m: progress.write(m + "\n")) if progress else (lambda m: None)
     t0 = time.perf_counter()
     say(f"{case.name}: the truth (indirect engine) ...")
     truth = Truth(case)
     rows = []
+    meshes = {}
     for t, d in _methods(transcriptions, degrees):
-        for N in intervals:
+        meshes[t if d is None else f"{t} d={d}"] = Ns = list(intervals or default_intervals(t, d))
+        for N in Ns:
             say(f"  {t}{'' if d is None else f' d={d}'} N={N}")
             rows.append(direct_row(case, truth, t, d, N, guess=guess))
     say("  indirect integrators ...")
     ind = indirect_rows(truth)
+    cold = None
+    if cold_starts:
+        from .cold import cold_start_study
+        say("  cold starts ...")
+        cold = cold_start_study(case, truth, _methods(transcriptions, degrees), meshes)
     splines = [S for S in (case.F, case.M) if S.kind == "spline"]
     knots = min((float(np.min(np.diff(np.unique(k)))) for S in splines for k in (S.tx, S.ty)), default=None)
     floors = floors_for(truth.checks)
     return {"schema_version": FORMAT_VERSION, "case": case.to_dict(), "provenance": provenance(),
             "options": {"transcriptions": list(transcriptions), "degrees": list(degrees),
-                        "intervals": list(intervals), "guess": "given path" if guess is not None else
-                        "straight line, else the truth's path", "time_repeats": TIME_REPEATS,
+                        "intervals": meshes, "guess": "given path" if guess is not None else
+                        "straight line, else the truth's path and costates", "time_repeats": TIME_REPEATS,
                         "match_path": DEFAULT.match_path, "solver": "ipopt"},
             "floors": floors, "truth": truth.to_json(),
-            "terrain": {"spline": bool(splines), "knot_spacing": knots},
-            "rows": rows, "orders": orders(rows, floors),
+            "terrain": {"spline": bool(splines), "knot_spacing": knots,
+                        **(spline_note(rows) if splines else {})},
+            "rows": rows, "orders": orders(rows, floors), "cold_starts": cold,
+            "asymptotic_rule": asymptotic_rule(),
             "indirect": {"rows": ind, "order": indirect_order(ind, floors), "bracket": list(truth.bracket),
                          "km_steps": list(KM_STEPS), "adaptive_rtols": list(ADAPTIVE_RTOLS)},
             "seconds": time.perf_counter() - t0}
+
+
+def spline_note(rows):
+    """On a spline terrain: where each transcription's J error rises from one mesh to the next or
+    J - J* changes sign (``oscillation``, one sentence) and the ``remedy``."""
+    parts = []
+    for t, d in dict.fromkeys((r["transcription"], r["degree"]) for r in rows):
+        sel = sorted((r for r in rows if (r["transcription"], r["degree"]) == (t, d) and r["success"]),
+                     key=lambda r: r["intervals"])
+        bad = [f"{a['intervals']}-{b['intervals']}" for a, b in zip(sel, sel[1:])
+               if b["J_error"] > a["J_error"] or a["J_difference"] * b["J_difference"] < 0]
+        if bad:
+            parts.append(f"{t if d is None else f'{t} d={d}'} between N = {', '.join(bad)}")
+    osc = ("The J error rises, or J - J* changes sign, " + "; ".join(parts) + "." if parts else
+           "Over these meshes the J errors fall steadily, but the knot jumps still bound the orders.")
+    return {"oscillation": osc,
+            "remedy": "study the closed-form terrain where the case has one (terrain.exact = true: the shipped "
+                      "two-hills-flank is two-hills' Gaussians so), or meshes whose nodes fall on the knot "
+                      "crossings (the mesh is uniform in t / tf here, so tfcheck cannot align it: the orders on a "
+                      "spline stay bounded by the knots)"}
+
+
+def asymptotic_rule():
+    """The asymptotic-range rule's constants, as study.json states them."""
+    from .orders import FLOOR_MARGIN, MIN_RANGE_MESHES, ORDER_BAND
+    return {"order_band": ORDER_BAND, "floor_margin": FLOOR_MARGIN, "min_meshes": MIN_RANGE_MESHES,
+            "counted": "IPOPT Solve_Succeeded, on the truth's minimum"}
 
 
 def write_study(study, out_dir):

@@ -1,11 +1,14 @@
 """``study.md`` and its figures, drawn from the JSON content of a study (so a stored study.json
-can be redrawn): the rows, the fitted orders beside theory, error against N and error against
-solve time (one line per transcription, log axes), and the indirect integrators' side."""
+can be redrawn): the rows, the successive orders, the orders fitted over each asymptotic range
+beside theory (or why there is none), error against N and error against solve time (one line per
+transcription, log axes), the cold starts, and the indirect integrators' side."""
 from pathlib import Path
 
 import numpy as np
 
 from ocp.io import atomic_write_bytes, atomic_write_text
+
+from .orders import counted
 
 # one colour and marker per transcription, the same in every figure
 STYLE = {"trapezoidal": ("tab:blue", "o"), "hermite-simpson": ("tab:orange", "s"),
@@ -74,28 +77,29 @@ def error_vs_N_figure(study, path):
     fitted = {(o["transcription"], o["degree"]): o for o in study["orders"]}
     for t, d, rows, colour, marker, ls in _groups(study):
         N = [r["intervals"] for r in rows]
-        ok = [r["success"] and r["same_minimum"] for r in rows]
+        ok = [counted(r) for r in rows]
         o = fitted.get((t, d), {})
-        for ax, key, q in zip(axes, ("J_error", "path_error"), ("J", "path")):
+        for ax, key, q in zip(axes, ("J_error", "path_geometric_error"), ("J", "path_geometric")):
             label = f"{_label(t, d)}: {_fmt(o.get(q + '_order'), '.2f')} (theory {o.get(q + '_theory')})"
             _plot_group(ax, N, [r[key] for r in rows], ok, colour, marker, ls, label)
-    for ax, key, title in zip(axes, ("J_error", "path_error"),
-                              ("J error |J - J*| / J*", "path error max |r - r*| / diagonal")):
+    for ax, key, title in zip(axes, ("J_error", "path_geometric_error"),
+                              ("J error |J - J*| / J*", "path error: distance to the truth's curve / diagonal")):
         _floor(ax, study["floors"][key], "floor: rounding or the truth's error")
         ax.set_xlabel("intervals N")
         ax.set_ylabel(title)
-        ax.set_title(f"{title.split(' error')[0]} error against N")
+        ax.set_title(f"{title.split(' error')[0]} error against N (fitted: asymptotic range only)")
         ax.grid(True, which="major", alpha=0.3)
     from matplotlib.ticker import NullFormatter, ScalarFormatter
     for ax in axes:
-        ax.set_xticks(study["options"]["intervals"])
+        ax.set_xticks(sorted({n for Ns in study["options"]["intervals"].values() for n in Ns}))
         ax.xaxis.set_major_formatter(ScalarFormatter())
         ax.xaxis.set_minor_formatter(NullFormatter())
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2,
                   title="fitted order (theory)", title_fontsize=7)
-    other = any(not (r["success"] and r["same_minimum"]) for r in study["rows"])
+    other = any(not counted(r) for r in study["rows"])
     fig.suptitle(f"{study['case']['name']}: direct transcriptions against the indirect truth"
-                 + (" (hollow red: another minimum, not fitted)" if other else ""), fontsize=10)
+                 + (" (hollow red: another minimum or not solved to tolerance, not fitted)" if other else ""),
+                 fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -107,7 +111,7 @@ def work_precision_figure(study, path):
     fig, axes = _figure(11.0, 4.6, nrows=1, ncols=2, gridspec_kw={"width_ratios": [1.35, 1]})
     ax = axes[0]
     for t, d, rows, colour, marker, ls in _groups(study):
-        ok = [r["success"] and r["same_minimum"] for r in rows]
+        ok = [counted(r) for r in rows]
         _plot_group(ax, [r["solve_time"] for r in rows], [r["J_error"] for r in rows], ok, colour, marker, ls,
                     "direct " + _label(t, d))
     ind = study["indirect"]["rows"]
@@ -137,6 +141,85 @@ def work_precision_figure(study, path):
     return _save(fig, path)
 
 
+_QUANTITIES = (("J", "J"), ("tf", "tf"), ("path", "path (t / tf)"), ("path_geometric", "path (sets)"),
+               ("costate", "costates"))
+
+
+def _range(v):
+    return "-" if v is None else f"{v[0]}-{v[1]}"
+
+
+def _order_cell(o, q):
+    """"5.96 (16-32)" or "none" for a quantity's fitted order."""
+    return "none" if o[q + "_order"] is None else f"{o[q + '_order']:.2f} ({_range(o[q + '_N_range'])})"
+
+
+def _order_lines(study):
+    """The orders section: the rule, the fitted orders beside theory, the reasons, the successive orders."""
+    fl, rule = study["floors"], study["asymptotic_rule"]
+    L = ["", "## Orders", "",
+         "**The asymptotic range.** An order is fitted (least squares of -log(error) on log(N)) only over a run "
+         f"of at least {rule['min_meshes']} successive meshes that IPOPT solved to its tolerance on the truth's "
+         f"minimum, each error at least {rule['floor_margin']:g}x above its floor, whose successive orders are "
+         f"positive and agree within {rule['order_band']:g} (largest minus smallest); of several runs the longest, "
+         "then the finest. Otherwise there is no order, and the reason is given. Floors: J and tf error "
+         f"{fl['J_error']:.2g}, path errors {fl['path_error']:.2g} (the solvers' rounding, or ten times the truth's "
+         f"own error where that is larger), costate error {fl['costate_error_per_interval']:g} N (the multipliers' "
+         "rounding is divided by h).", "",
+         "Theory (h = 1/N): J and tf: trapezoidal 2, Hermite-Simpson 4, Legendre 2d, Radau 2d - 1 (J; tf: none "
+         "known); path (at every node, where the collocation polynomial is order d + 1): 2, 4, d + 1, d + 1; "
+         "costates: 2, 4, d + 1, none known for Radau. Sources per row in study.json (`tf_theory_source`, "
+         "`costate_theory_source`): Hager, Numer. Math. 87 (2000); Bonnans & Laurent-Varin, Numer. Math. 103 "
+         "(2006); Hairer, Norsett & Wanner I, Thm. II.7.10; Hairer, Lubich & Wanner, GNI Sec. II.2, VI.4.", "",
+         "| transcription | d | " + " | ".join(f"{label} order (N) | theory" for _, label in _QUANTITIES)
+         + " | rows excluded |", "|---|---|" + "---|---|" * len(_QUANTITIES) + "---|"]
+    for o in study["orders"]:
+        L.append(f"| {o['transcription']} | {o['degree'] if o['degree'] is not None else '-'} | "
+                 + " | ".join(f"{_order_cell(o, q)} | {_fmt(o[q + '_theory'], 'd') if o[q + '_theory'] else 'none known'}"
+                              for q, _ in _QUANTITIES) + f" | {o['rows_excluded']} |")
+    reasons = [(o, q, label) for o in study["orders"] for q, label in _QUANTITIES if o[q + "_order_reason"]]
+    if reasons:
+        L += ["", "No asymptotic range:", ""]
+        L += [f"- {o['transcription']}{'' if o['degree'] is None else ' d=' + str(o['degree'])}, {label}: "
+              f"{o[q + '_order_reason']}" for o, q, label in reasons]
+    L += ["", "Successive orders, log(e_k / e_k+1) / log(N_k+1 / N_k), between every pair of meshes:", "",
+          "| transcription | d | meshes | " + " | ".join(label for _, label in _QUANTITIES) + " |",
+          "|---|---|---|" + "---|" * len(_QUANTITIES)]
+    for o in study["orders"]:
+        for pair in o["successive"]:
+            L.append(f"| {o['transcription']} | {o['degree'] if o['degree'] is not None else '-'} | "
+                     f"{pair['N'][0]}-{pair['N'][1]} | " + " | ".join(_fmt(pair[q], '.2f') for q, _ in _QUANTITIES) + " |")
+    ter = study.get("terrain") or {}
+    if ter.get("spline"):
+        L += ["", f"**This case's terrain is a bicubic spline** (knots {ter['knot_spacing']:.3g} apart at the "
+              "closest): its third derivative jumps at every knot line and the dynamics use its gradient, so the "
+              "solution is only piecewise smooth: the errors of the higher-order transcriptions rise and fall "
+              "from mesh to mesh as nodes move across knot lines, and a slope through them is no convergence "
+              "order. " + ter["oscillation"], "", "Remedy: " + ter["remedy"]]
+    return L
+
+
+def _cold_lines(cold):
+    """The cold-start section (compare.study.cold), [] when the study ran without it."""
+    if not cold:
+        return []
+    ind = cold["indirect"]
+    L = ["## Cold starts", "",
+         f"Each transcription on its middle study mesh, solved from each of the direct engine's {len(cold['starts'])} "
+         f"own starts ({', '.join(cold['starts'])}): how often it finds the global minimum (the truth's, path within "
+         f"{cold['match_path']:g} of the diagonal), at what cost; *other* and *failed* are the robustness counts. "
+         f"Beside it, the indirect engine's search that found the truth: {ind['scan_headings']} scan headings, "
+         f"{ind['shots']} shots, {ind['extremals']} extremals in {ind['time']:.2f} s ({ind['note']}).", "",
+         "| transcription | d | N | global / starts | other minimum | failed | time s (all starts) | s per start "
+         "| iterations (all) | per start | best J error |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in cold["rows"]:
+        L.append(f"| {r['transcription']} | {r['degree'] if r['degree'] is not None else '-'} | {r['intervals']} | "
+                 f"{r['global']} / {r['starts']} | {r['other_minimum']} | {r['failed']} | {r['time']:.3f} | "
+                 f"{r['time_per_start']:.4f} | {r['iterations']} | {r['iterations_per_start']:g} | "
+                 f"{_fmt(r['best_J_error'])} |")
+    return L + [""]
+
+
 def write_markdown(study, out_dir):
     """Write the figures and ``study.md``; returns the figure names."""
     out_dir = Path(out_dir)
@@ -162,49 +245,27 @@ def write_markdown(study, out_dir):
          "## Direct transcriptions", "",
          "Each row is one solve on a fixed mesh of N intervals, from the straight line; a row whose path "
          f"ends further than {study['options']['match_path']:g} of the diagonal from the truth's (the judge's "
-         "`match_path`) is solved again from the truth's path (column *guess*), and a row that still lands on "
-         "another minimum is marked **other** and left out of the fits. Times are medians of "
+         "`match_path`) is solved again from the truth's path and costates (column *guess*; IPOPT's warm start: "
+         "from the path alone, with zero multipliers, it can leave the truth's basin in its first iterations), "
+         "and a row that still lands on another minimum is marked **other** and left out of the fits, as is a row "
+         "IPOPT solved only to its *acceptable* level or not at all (column *IPOPT*). Times are medians of "
          f"{study['options']['time_repeats']} identical solves (IPOPT only; the NLP construction is the "
-         "*build* column). Errors: J and tf relative; path: largest distance over the direct path's nodes to "
-         "the truth's point at the same t / tf, over the diagonal; costates: largest difference over the "
-         "largest truth costate.", "",
-         "| transcription | d | N | variables | J | J error | tf error | path error | costate error | max abs H "
-         "| iterations | solve s | build s | status | minimum | guess |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         "*build* column). Errors: J (signed: J - J*, over J*) and tf relative; path at equal t / tf: largest "
+         "distance over the direct path's nodes to the truth's point at the same t / tf; path as sets: largest "
+         "distance of a node from the truth's curve (the timing, hence tf's error, does not enter); both over "
+         "the diagonal; costates: largest difference over the largest truth costate.", "",
+         "| transcription | d | N | variables | J | (J - J*) / J* | tf error | path error (t / tf) | path error "
+         "(sets) | costate error | max abs H | iterations | solve s | build s | IPOPT | minimum | guess |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in study["rows"]:
         L.append(f"| {r['transcription']} | {r['degree'] if r['degree'] is not None else '-'} | {r['intervals']} | "
-                 f"{r['variables']} | {_fmt(r['J'], '.12g')} | {_fmt(r['J_error'])} | {_fmt(r['tf_error'])} | "
-                 f"{_fmt(r['path_error'])} | {_fmt(r['costate_error'])} | {_fmt(r['hamiltonian_max_abs'])} | "
+                 f"{r['variables']} | {_fmt(r['J'], '.12g')} | {_fmt(r['J_difference'], '.3e')} | "
+                 f"{_fmt(r['tf_error'])} | {_fmt(r['path_error'])} | {_fmt(r['path_geometric_error'])} | "
+                 f"{_fmt(r['costate_error'])} | {_fmt(r['hamiltonian_max_abs'])} | "
                  f"{r['iterations']} | {_fmt(r['solve_time'], '.3f')} | {_fmt(r['build_time'], '.3f')} | "
-                 f"{r['status']} | {'same' if r['same_minimum'] else '**other**'} | {r['guess']} |")
-    fl = study["floors"]
-    L += ["", "## Orders", "",
-          "Least-squares slopes of -log(error) against log(N) over the rows on the truth's minimum whose "
-          f"error is above its floor (J error {fl['J_error']:.2g}, path error {fl['path_error']:.2g}: the "
-          "solvers' rounding, or ten times the truth's own error where that is larger; costate error "
-          f"{fl['costate_error_per_interval']:g} N: the multipliers' rounding is divided by h). "
-          "Theory (h = 1/N): trapezoidal 2 and 2; Hermite-Simpson 4 and 4; Legendre degree d: J 2d, path d + 1; "
-          "Radau: J 2d - 1, path d + 1 (the path error is taken at every node, where the collocation "
-          "polynomial between mesh points is order d + 1).", "",
-          "| transcription | d | J order | theory | N range | path order | theory | N range | costate order "
-          "| N range | rows excluded |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for o in study["orders"]:
-        rng = lambda v: "-" if v is None else f"{v[0]}-{v[1]}"  # noqa: E731
-        L.append(f"| {o['transcription']} | {o['degree'] if o['degree'] is not None else '-'} | "
-                 f"{_fmt(o['J_order'], '.2f')} | {o['J_theory']} | {rng(o['J_N_range'])} | "
-                 f"{_fmt(o['path_order'], '.2f')} | {o['path_theory']} | {rng(o['path_N_range'])} | "
-                 f"{_fmt(o['costate_order'], '.2f')} | {rng(o['costate_N_range'])} | {o['rows_excluded']} |")
-    if any(o[k] is None for o in study["orders"] for k in ("J_order", "path_order")):
-        L += ["", "A '-' order: fewer than two rows above the floor (the transcription is at its floor on "
-              "nearly every mesh of this study)."]
-    ter = study.get("terrain") or {}
-    if ter.get("spline"):
-        L += ["", f"**This case's terrain is a bicubic spline** (knots {ter['knot_spacing']:.3g} apart at the "
-              "closest): its third derivative jumps at every knot line and the dynamics use its gradient, so "
-              "the solution is only piecewise smooth and the orders above 2 that the transcriptions have on "
-              "smooth problems hold only within a knot cell. The fitted orders here measure the terrain's "
-              "smoothness as much as the transcriptions; the same case with `terrain.exact = true` (the "
-              "closed-form surface) shows theory's orders (README, Studies)."]
+                 f"{r['ipopt'] if r['ipopt'] == 'solved' else '**' + r['ipopt'] + '**'} | "
+                 f"{'same' if r['same_minimum'] else '**other**'} | {r['guess']} |")
+    L += _order_lines(study)
     L += ["", f"![error against N]({figs['error_vs_N']})", "",
           "## The indirect integrators", "",
           "The truth's extremal refined by Brent's method from its scan bracket "
@@ -220,11 +281,15 @@ def write_markdown(study, out_dir):
                  f"{_fmt(r['J'], '.12g')} | {_fmt(r['J_error'])} | {_fmt(r['chi0_error'])} | {r['shots']} | "
                  f"{r['rhs_evaluations'] or '-'} | {_fmt(r['time'], '.4f')} |")
     io_ = study["indirect"]["order"]
-    L += ["", f"Kutta-Merson's fitted order of the J error in the steps: {_fmt(io_['J_order'], '.2f')} "
-          f"(theory 4, Merson's method; steps {io_['steps_range'][0] if io_['steps_range'] else '-'}-"
-          f"{io_['steps_range'][1] if io_['steps_range'] else '-'}; on a spline terrain the order is erratic, "
-          "the third derivative jumping at every knot line).", "",
-          f"![work-precision]({figs['work_precision']})", "",
+    km = ("none: " + io_["J_order_reason"]) if io_["J_order"] is None else \
+        f"{io_['J_order']:.2f} over steps {_range(io_['steps_range'])}"
+    L += ["", f"Kutta-Merson's order of the J error in the steps, over its asymptotic range (the rule above): {km} "
+          "(theory 4, Merson's method; on a spline terrain its steps cross knot lines and the order is erratic). "
+          "Successive orders: " + ", ".join(f"{p['steps'][0]}-{p['steps'][1]}: {_fmt(p['J'], '.2f')}"
+                                            for p in io_["successive"]) + ".", "",
+          f"![work-precision]({figs['work_precision']})", ""]
+    L += _cold_lines(study.get("cold_starts"))
+    L += [
           f"Study time {study['seconds']:.1f} s; tfcheck {study['provenance']['tool_version']}, "
           f"{study['provenance']['date']}.", ""]
     atomic_write_text(out_dir / "study.md", "\n".join(L))
