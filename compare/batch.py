@@ -42,10 +42,17 @@ def law_comparison(case, result_exact):
 
 
 def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", compare_laws=False,
-               formats=("png",), dpi=None):
+               formats=("png",), dpi=None, referee="off"):
     """Run every case (loaded :class:`ocp.case.Case` objects, so that a bad one fails before any
-    runs) into ``out/<case>/`` and write ``out/report.md``. Returns the worst exit code (0 agree,
-    3 some disagreement)."""
+    runs) into ``out/<case>/`` and write ``out/report.md``; ``referee`` (:data:`compare.referee.options.REPORT_CHOICES`):
+    the global referee on every case ("on" raises CaseError without its packages; "auto" runs it
+    when they are installed, else the report says so in one line). Returns the worst exit code
+    (0 agree, 3 some disagreement)."""
+    from compare.referee.solve import referee_available, require_referee
+    if referee == "on":
+        require_referee()  # bad input before anything runs
+    installed, why = referee_available() if referee == "auto" else (referee == "on", "")
+    notes = [f"The global referee did not run: {why}.", ""] if referee == "auto" and not installed else []
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     runs = []
@@ -56,7 +63,7 @@ def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", c
                 progress.write(f"[{len(runs) + 1}/{len(cases)}] {case.name} ...")
                 progress.flush()
             result = run_case(case, out_dir=out / case.name, tol=tol, figure_format=formats, dpi=dpi,
-                              figure_worker=worker)
+                              figure_worker=worker, referee=installed)
             runs.append((case, result))
             if progress:
                 progress.write(f" {result.get('verdict')} ({time.perf_counter() - t0:.1f} s)\n")
@@ -65,7 +72,7 @@ def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", c
         sel = [(c, r) for c, r in runs if c.name == "two-hills"] or runs[:1]
         laws = [law_comparison(c, r) for c, r in sel]
     results = [r for _, r in runs]
-    write_batch_report(results, out, title, laws, formats, dpi)
+    write_batch_report(results, out, title, laws, formats, dpi, notes=notes)
     return worst_exit(results)
 
 

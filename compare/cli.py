@@ -16,7 +16,7 @@ from ocp.errors import CaseError
 
 from .engines import check_engines
 from compare.sweep.jobs import EXECUTORS
-from compare.referee.options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID
+from compare.referee.options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID, REPORT_CHOICES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_DISAGREE, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shells' convention; SIGTERM ends the same way
@@ -188,7 +188,7 @@ def cmd_run(args):
 def _run(args, worker):
     from ocp.case import load_case
     from .run import run_case
-    referee = args.referee or args.referee_grid is not None
+    referee = args.referee or args.referee_grid is not None or args.referee_seed
     if referee:  # a missing optional dependency is bad input, found before anything runs
         from compare.referee.solve import require_referee
         require_referee()
@@ -207,7 +207,8 @@ def _run(args, worker):
     result = run_case(case, engines=engines, out_dir=out, tol=tol, heading_rate=args.heading_rate,
                       direct_options=_direct_options(args), report=not args.no_report,
                       time_limit=args.time_limit, referee=referee,
-                      referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi,
+                      referee_options={"grid": args.referee_grid, "seed": args.referee_seed},
+                      figure_format=formats, dpi=args.dpi,
                       progress=TerminalProgress(sys.stderr), figure_worker=worker)
     _say_result(case.name, result, out, report=not args.no_report)
     return _exit_for(result)
@@ -269,7 +270,7 @@ def cmd_report(args):
     tol = _tolerances(args)
     out = _output_dir(args.out or "reports")
     worst = run_report(cases, out, tol=tol, progress=sys.stderr, title="tfcheck validation report",
-                       compare_laws=True, formats=formats, dpi=args.dpi)
+                       compare_laws=True, formats=formats, dpi=args.dpi, referee=args.referee)
     print(f"report: {out / 'report.md'}")
     return worst
 
@@ -325,18 +326,18 @@ def cmd_sweep(args):
 
 def cmd_study(args):
     from ocp.case import load_case
-    from compare.study.convergence import DEFAULT_DEGREES, DEFAULT_INTERVALS, check_options, parse_list, run_study, write_study
+    from compare.study.convergence import DEFAULT_DEGREES, check_options, parse_list, run_study, write_study
     opts = check_options(  # bad input before anything runs
         parse_list(args.transcriptions, "--transcriptions") if args.transcriptions else list(TRANSCRIPTIONS),
         parse_list(args.degrees, "--degrees", int) if args.degrees else list(DEFAULT_DEGREES),
-        parse_list(args.intervals, "--intervals", int) if args.intervals else list(DEFAULT_INTERVALS))
+        parse_list(args.intervals, "--intervals", int) if args.intervals else None)
     case = load_case(args.case)
     out = _output_dir(args.out)
     study = run_study(case, *opts, progress=sys.stderr)
     write_study(study, out)
     for o in study["orders"]:
         d = "" if o["degree"] is None else f" d={o['degree']}"
-        fmt = lambda v: "-" if v is None else f"{v:.2f}"  # noqa: E731
+        fmt = lambda v: "none" if v is None else f"{v:.2f}"  # noqa: E731
         sys.stderr.write(f"  {o['transcription']}{d}: J order {fmt(o['J_order'])} (theory {o['J_theory']}), "
                          f"path order {fmt(o['path_order'])} (theory {o['path_theory']})\n")
     print(f"study: {out / 'study.md'}")
@@ -440,6 +441,10 @@ def build_parser():
     r.add_argument("--referee-grid", type=_int_in(REFEREE_MIN_GRID), metavar="N",
                    help=f"referee: points per axis of its fine grid (default {REFEREE_DEFAULT_GRID}; "
                         f"implies --referee)")
+    r.add_argument("--referee-seed", action="store_true",
+                   help="referee: its geodesic's heading joins the indirect engine's scan (default: the scan runs "
+                        "without it, so that the referee judges a candidate it did not help find; recorded as "
+                        "referee.seeded; implies --referee)")
     _add_figure_options(r)
     _add_tol(r)
     d = add("demo", "run the shipped default cases end to end and write the report")
@@ -450,6 +455,9 @@ def build_parser():
     rp.add_argument("--out", default=None, metavar="DIR", help=OUT_HELP + " (default: reports)")
     rp.add_argument("--from", dest="from_dir", metavar="DIR",
                     help="redraw the figures and report of the stored result(s) in DIR, solving nothing")
+    rp.add_argument("--referee", choices=REPORT_CHOICES, default="auto",
+                    help="the global referee on every case: auto (default) when agd/hfmpy are installed, else the "
+                         "report says so in one line; on: exit 2 without them; off")
     _add_figure_options(rp)
     _add_tol(rp)
     b = add("bench", "benchmarks (medians, beside plain baselines) written to DIR")
@@ -480,7 +488,10 @@ def build_parser():
                     help=f"comma list from {', '.join(TRANSCRIPTIONS)} (default: all)")
     st.add_argument("--degrees", metavar="LIST", help="comma list of collocation degrees for legendre and "
                                                        f"radau, in [{MIN_DEGREE}, {MAX_DEGREE}] (default: 3)")
-    st.add_argument("--intervals", metavar="LIST", help="comma list of N >= 1 (default: 8,16,32,64,128)")
+    st.add_argument("--intervals", metavar="LIST", help="comma list of N >= 1 for every transcription (default: "
+                                                          "per transcription and degree, coarse for high orders: "
+                                                          "trapezoidal 16-256, hermite-simpson 8-128, legendre d=3 "
+                                                          "8-32, radau d=3 4-64)")
     c = add("check", "compare runs against a stored baseline; exit 3 on a regression")
     c.add_argument("cases", nargs="+", metavar="CASE", help=CASE_HELP)
     c.add_argument("--baseline", required=True, metavar="FILE", help="the baseline JSON file")

@@ -176,7 +176,7 @@ def write_report(result, out_dir, formats=("png",), dpi=None, referee=None, kept
     dpi = dpi or figures.DPI
     figs = (worker.draw_case(result, out_dir, formats, dpi, meanwhile) if worker is not None
             else figures.draw_case(result, out_dir, formats, dpi))
-    if referee is not None and (result.get("referee") or {}).get("available"):
+    if referee is not None and (result.get("referee") or {}).get("success"):
         figs[REFEREE_TITLE] = referee_figure(result, referee, out_dir, formats, dpi)
     figs.update(kept or {})
     text = [f"# tfcheck: {result['case']['name']}", "", verdict_line([result]), "", summary_header([result]),
@@ -268,15 +268,15 @@ def _closed_form_section(results):
     return L + [""]
 
 
-def write_batch_report(results, out, title, laws=(), formats=("png",), dpi=None):
+def write_batch_report(results, out, title, laws=(), formats=("png",), dpi=None, notes=()):
     """``out/report.md`` over the results of ``out/<case>/`` (and its figures, and
     ``out/report.json``): the verdict table first. ``laws``: records of
-    :func:`compare.batch.law_comparison`.
+    :func:`compare.batch.law_comparison`; ``notes``: lines put before the verdict table.
     Files of an earlier summary there that this one does not rewrite are removed."""
     out = Path(out)
     dpi = dpi or figures.DPI
     old = _read_manifest(out)
-    L = [f"# {title}", "", verdict_line(results), "", summary_header(results)]
+    L = [f"# {title}", "", verdict_line(results), "", *notes, summary_header(results)]
     L += [case_summary_row(r, link=f"{r['case']['name']}/report.md", referee=_has_referee(results)) for r in results]
     L += ["", EXPLAIN, _tolerance_line(results[0]) if results else "", ""]
     L += _closed_form_section(results)

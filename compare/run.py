@@ -287,10 +287,12 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         require_referee()
         t0 = time.perf_counter()
         objects["referee"] = solve_referee(case, ref_opts["grid"])
-        result["referee"] = objects["referee"].to_json()
         referee_s = time.perf_counter() - t0
-        if ref_opts["seed_scan"] and objects["referee"].available:
+        unseeded_options = indirect_options  # the search without the referee's seed, for its finding
+        if ref_opts["seed"] and objects["referee"].success:  # off by default: the judge stays independent
             indirect_options = {**(indirect_options or {}), "seed_headings": objects["referee"].seed_headings()}
+            objects["referee"].seeded = True
+        result["referee"] = objects["referee"].to_json()
         if ref_opts["start_direct"]:
             geodesic = objects["referee"].guess
     args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
@@ -324,8 +326,9 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     else:
         result["verdict"], result["reasons"], result["warnings"] = None, [], []
     if referee and result["status"] == "complete" and "indirect" in result:
-        from compare.referee.solve import judge_into
-        judge_into(result, objects["referee"], tol, case.diagonal)
+        from compare.referee.verdict import judge_into
+        judge_into(result, objects["referee"], tol, case.diagonal,
+                   unseeded=lambda: run_indirect(case, heading_rate, **(unseeded_options or {}))[0])
     if case.warnings:  # doubts about the case itself (a goal near the edge), before the engines'
         result["case_warnings"] = list(case.warnings)
         result["warnings"] = list(case.warnings) + result["warnings"]

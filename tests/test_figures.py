@@ -457,7 +457,7 @@ def test_referee_figure_from_its_grids(tmp_path):
     X, Y = np.meshgrid(xs, xs, indexing="ij")
     grid = SimpleNamespace(xs=xs, ys=xs, dims=(31, 31))
     referee = SimpleNamespace(fine=grid, values=np.hypot(X - 0.1, Y - 0.5))
-    r["referee"] = {"available": True, "J": 1.0, "error_estimate": 1e-4, "global": "confirmed",
+    r["referee"] = {"success": True, "status": 0, "J": 1.0, "error_bar": 1e-4, "global": "confirmed",
                     "path": {"x": [0.1, 0.9], "y": [0.5, 0.45]}}
     names = referee_figure(r, referee, tmp_path, ("png", "svg"), dpi=DPI)
     assert names == ["referee.png", "referee.svg"] and all((tmp_path / n).stat().st_size > 0 for n in names)

@@ -17,7 +17,9 @@ from compare.judging import oracles
 from compare.referee import metric as rm
 from compare.cli import main
 from compare.judging.match import path_distance
-from compare.referee.solve import (DEFAULT_GRID, GLOBAL_STATES, check_grid, judge_referee, solve_referee)
+from compare.referee import gci
+from compare.referee.solve import DEFAULT_GRID, check_grid, solve_referee
+from compare.referee.verdict import GLOBAL_STATES, judge_referee
 from compare.run import run_case
 from compare.tolerances import DEFAULT
 from ocp import model
@@ -25,8 +27,8 @@ from ocp.case import load_case
 from ocp.errors import CaseError
 from referee_helpers import hfm  # noqa: F401 -- the fixture
 
-SECTION_FIELDS = {"available", "message", "J", "J_path", "error_estimate", "grid", "global", "extremal",
-                  "path", "timings"}
+SECTION_FIELDS = {"success", "status", "message", "J", "J_grids", "convergence", "error_bar", "J_path",
+                  "J_path_grids", "grid", "grids", "global", "extremal", "seeded", "path", "timings"}
 CONSTANT_METRIC_REL = 1e-12  # a constant metric: the semi-Lagrangian scheme is exact (measured
 # <= 2.1e-13 at 201^2, rounding accumulated over the march)
 PATH_MATCH = 5e-4  # geodesic vs the global candidate's path / diagonal at 201^2 (measured
@@ -36,10 +38,8 @@ PATH_MATCH = 5e-4  # geodesic vs the global candidate's path / diagonal at 201^2
 
 
 def band(ref):
-    """The referee's error as the judge uses it: max(error_estimate, J_rel) * J (on two-hills-k0
-    at the default grid the estimate, 2.2e-7, is below the scheme's irregular convergence: the
-    candidate sits 4.3e-7 away; J_rel = 1e-6 covers it)."""
-    return max(ref["error_estimate"], DEFAULT.J_rel) * abs(ref["J"])
+    """The referee's error bar as the judge uses it (absolute): the GCI times J."""
+    return ref["error_bar"] * abs(ref["J"])
 
 
 # ----------------------------------------------------------------------- geometry, no agd needed
@@ -82,20 +82,20 @@ def test_path_cost_of_the_straight_line_is_the_closed_form(name):
 
 def test_aligned_grids_put_start_and_goal_on_nodes_and_halve_the_steps():
     case = load_case("two-hills")
-    c, f = rm.aligned_grids(case, 201)
-    for g in (c, f):
+    c, m, f = rm.aligned_grids(case, 201)
+    for g in (c, m, f):
         assert (g.xs[g.start_index[0]], g.ys[g.start_index[1]]) == pytest.approx(case.start, abs=1e-15)
         assert (g.xs[g.goal_index[0]], g.ys[g.goal_index[1]]) == pytest.approx(case.goal, abs=1e-15)
         assert g.xs[0] >= 0.0 and g.xs[-1] <= 1.0 and g.ys[0] >= 0.0 and g.ys[-1] <= 1.0
-    assert (c.hx / f.hx, c.hy / f.hy) == pytest.approx((2.0, 2.0), rel=1e-14)
-    assert max(f.dims) in (200, 201, 202)
+    assert (c.hx / m.hx, c.hy / m.hy, m.hx / f.hx, m.hy / f.hy) == pytest.approx((2.0,) * 4, rel=1e-14)
+    assert f.dims[0] in (200, 201, 202) and f.hy <= f.hx * (1 + 1e-12)  # no step above the nominal one
 
 
 def test_grid_option_is_checked_before_anything_runs(monkeypatch):
     with pytest.raises(CaseError, match="--referee-grid"):
-        check_grid(20)
+        check_grid(40)
     import compare.referee.solve as R
-    monkeypatch.setattr(R, "_available_memory", lambda: 1e8)
+    monkeypatch.setattr(R, "available_memory", lambda: 1e8)
     with pytest.raises(CaseError, match="needs about .* GB of memory, more than"):
         check_grid(DEFAULT_GRID)
 
@@ -117,7 +117,7 @@ def test_cli_refuses_referee_without_its_packages(monkeypatch, tmp_path, capsys)
 def test_cli_refuses_a_grid_memory_cannot_hold(monkeypatch, tmp_path, capsys):
     import compare.referee.solve as R
     monkeypatch.setattr(R, "referee_available", lambda: (True, ""))
-    monkeypatch.setattr(R, "_available_memory", lambda: 1e8)
+    monkeypatch.setattr(R, "available_memory", lambda: 1e8)
     out = tmp_path / "out"
     assert main(["run", "flat", "--out", str(out), "--referee-grid", "2001"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -149,20 +149,26 @@ def test_constant_metrics_are_exact(hfm, name, changes):
     case = load_case(name, changes)
     r = solve_referee(case, 41)
     exact = oracles.for_case(case)["J"]
-    assert r.available
-    assert abs(r.J - exact) <= CONSTANT_METRIC_REL * exact
-    assert r.error_estimate <= CONSTANT_METRIC_REL
+    assert r.success and r.status == 0
+    assert all(abs(v - exact) <= CONSTANT_METRIC_REL * exact for v in r.J_grids)  # every grid
+    assert r.convergence["exact"] and r.convergence["asymptotic"] and r.error_bar <= CONSTANT_METRIC_REL
     assert exact <= r.J_path <= exact * (1 + 1e-3)  # the backtracked geodesic flown: a real path
     assert r.path["x"][0] == case.start[0] and r.path["y"][-1] == case.goal[1]
 
 
-def test_sphere_distance_within_the_error_estimate(hfm):
-    """M = 2/(1+x^2+y^2), K = 1: J is the great-circle distance of the stereographic images."""
+def test_sphere_three_grid_order_and_error_bar_against_the_great_circle(hfm):
+    """M = 2/(1+x^2+y^2), K = 1: J is the great-circle distance of the stereographic images. The
+    three grids' observed order is the scheme's 2 (measured 2.22 at 51/101/201), the exact value
+    lies within the GCI bar of the fine value (actual error 4.7e-4, bar 5.7e-4) and the actual
+    errors (1.0e-2, 2.2e-3, 4.7e-4) fall at the observed order (2.19 between the finer two)."""
     case = load_case("sphere")
     r = solve_referee(case, 201)
     exact = oracles.sphere_distance(case.start, case.goal)
-    assert abs(r.J - exact) <= r.error_estimate * exact  # measured 6.1e-5 against 5.7e-4
-    assert r.J_path >= exact * (1 - 1e-12)
+    assert r.convergence["asymptotic"] and abs(r.convergence["order"] - 2) <= 0.3
+    assert abs(r.J - exact) <= r.error_bar * exact
+    err = [abs(v - exact) for v in r.J_grids]
+    assert abs(math.log2(err[1] / err[2]) - r.convergence["order"]) <= 0.3  # the true errors, at that order
+    assert r.J_path >= exact * (1 - 1e-12) and r.J_path_grids[-1] <= r.J_path_grids[0]  # flown: falls to J
 
 
 @pytest.mark.parametrize("name", ["two-hills", "two-hills-wind"])
@@ -177,9 +183,8 @@ def test_two_hills_confirmed_against_the_global_candidate(hfm, name):
     assert abs(ref["J"] - ex[0]["J"]) <= band(ref)
     assert path_distance(ref["path"], ex[0]["path"]) / case.diagonal <= PATH_MATCH
     assert ref["J_path"] >= ex[0]["J"] * (1 - DEFAULT.J_rel)  # an upper bound, to the candidate's accuracy
-    assert ref["grid"] == [201, 201] and res["verdict"] is None and not res["reasons"]
-    # the geodesic's heading was offered to the scan
-    assert len(res["indirect"]["options"]["seed_headings"]) == 5
+    assert ref["grid"][0] == 201 and ref["grid"] == ref["grids"][-1] and res["verdict"] is None and not res["reasons"]
+    assert ref["seeded"] is False and not res["indirect"]["options"].get("seed_headings")  # independent
 
 
 def test_seeded_scan_finds_what_a_sparse_scan_steps_over(hfm):
@@ -209,13 +214,59 @@ def test_cli_run_with_the_referee_on_a_closed_form(hfm, tmp_path, capsys):
     assert (out / "referee.png").is_file()
 
 
-def test_error_estimate_shrinks_at_the_claimed_order(hfm):
-    """Order 2 (referee.SCHEME_ORDER): on two-hills the estimate falls by 2^p from 201 to 401
-    points per axis with p = 2.2 measured."""
+def test_three_grid_order_on_two_hills(hfm):
+    """Roache's three-grid study on two-hills: the observed order is the scheme's 2 at 201 and 401
+    points (measured 2.19 and 2.20), in the asymptotic range, and the bar shrinks with the grid
+    (by 3.4: the 201-point grids have 241 points in y, the start-goal offset rounding up the steps);
+    the GCI formulas against a synthetic sequence f = 1 + C h^2 exactly."""
     case = load_case("two-hills")
-    e1, e2 = (solve_referee(case, n).error_estimate for n in (201, 401))
-    p = math.log2(e1 / e2)
-    assert 1.8 <= p <= 2.6
+    r1, r2 = (solve_referee(case, n) for n in (201, 401))
+    for r in (r1, r2):
+        assert r.convergence["asymptotic"] and 1.8 <= r.convergence["order"] <= 2.5
+    assert 1.5 <= math.log2(r1.error_bar / r2.error_bar) <= 2.6
+    c = gci.grid_convergence([1 + 0.3 * 16e-4, 1 + 0.3 * 4e-4, 1 + 0.3 * 1e-4])  # h = 0.04, 0.02, 0.01
+    assert c["order"] == pytest.approx(2.0, abs=1e-9) and c["extrapolated"] == pytest.approx(1.0, abs=1e-12)
+    assert c["bar"] == pytest.approx(1.25 * 0.3 * 3e-4 / 3 / (1 + 0.3e-4), rel=1e-9)
+
+
+def test_unresolved_on_a_terrain_rough_on_purpose(hfm):
+    """Forty narrow hills (width 0.012, below the coarse grid's step 0.04 at 101 points): the three
+    grids' values do not converge at order 2, so even a candidate whose J and path are the
+    referee's own is not confirmed: "unresolved", with the grids' numbers and the grid it would need."""
+    rng = np.random.default_rng(7)
+    hills = [{"height": float(h), "x": float(x), "y": float(y), "sigma2": 1.5e-4}
+             for h, x, y in zip(rng.uniform(0.2, 0.5, 40), rng.uniform(0.15, 0.85, 40), rng.uniform(0.1, 0.9, 40))]
+    case = load_case("two-hills", {"terrain.exact": True, "terrain.hills": hills})
+    r = solve_referee(case, 101)
+    assert r.success and not r.convergence["asymptotic"] and r.error_bar is None
+    ref = r.to_json()
+    fake = {"extremals": [{"J": r.J, "local_min": True, "path": {"t": list(range(len(r.path["x"]))), **r.path}}]}
+    reasons, warnings = judge_referee(ref, fake, DEFAULT, case.diagonal)
+    assert ref["global"] == "unresolved" and not reasons and len(warnings) == 1
+    assert warnings[0].startswith("referee: unresolved: ") and "would need about" in warnings[0]
+    assert f"{r.J_grids[0]:.10g}" in warnings[0]
+
+
+def test_the_unseeded_search_does_not_read_the_referee(hfm, monkeypatch):
+    """Independence by default: the referee's output (its seed headings, its heading) is never read
+    for the indirect search, which is bitwise the search without the referee; with the seed option
+    the headings join the scan and referee.seeded says so."""
+    import compare.referee.solve as R
+    case = load_case("two-hills")
+    plain = run_case(case, engines=("indirect",), report=False)
+
+    def refuse(self):
+        raise AssertionError("the unseeded search read the referee's output")
+    monkeypatch.setattr(R.RefereeResult, "seed_headings", refuse)
+    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201}, report=False)
+    assert res["referee"]["seeded"] is False
+    assert [e["J"] for e in res["indirect"]["extremals"]] == [e["J"] for e in plain["indirect"]["extremals"]]
+    assert res["indirect"]["options"] == plain["indirect"]["options"]
+    monkeypatch.undo()
+    seeded = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201, "seed": True},
+                      report=False)
+    assert seeded["referee"]["seeded"] is True and len(seeded["indirect"]["options"]["seed_headings"]) == 5
+    assert seeded["referee"]["seed_only_extremals"] == [] and seeded["referee"]["candidate_needs_seed"] is False
 
 
 def test_tie_between_mirror_image_extremals(hfm):
@@ -223,7 +274,7 @@ def test_tie_between_mirror_image_extremals(hfm):
     with equal J, so the referee cannot tell which is global: "tie", naming both."""
     case = load_case("two-hills", {"goal": [0.9, 0.5], "terrain.exact": True, "fan.headings": 1,
                                    "terrain.hills": [{"height": 0.6, "x": 0.5, "y": 0.5, "sigma2": 0.02}]})
-    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 101}, report=False)
+    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201}, report=False)
     ex = [e for e in res["indirect"]["extremals"] if e["local_min"]]
     assert abs(ex[0]["J"] - ex[1]["J"]) <= 1e-9 * ex[0]["J"]
     assert res["referee"]["global"] == "tie"
@@ -252,8 +303,8 @@ def test_refuted_printed_law_candidate_makes_the_verdict_disagree(hfm):
     assert any(r.startswith("referee: the global candidate") for r in res["reasons"])
 
 
-def test_every_state_is_one_of_four():
-    ref = {"available": False, "message": "x"}
+def test_every_state_is_one_of_five():
+    ref = {"success": False, "status": -3, "message": "x"}
     reasons, warnings = judge_referee(ref, {"extremals": []}, DEFAULT, 1.0)
     assert ref["global"] == "unavailable" and ref["global"] in GLOBAL_STATES and warnings and not reasons
 
@@ -280,16 +331,29 @@ def test_bench_refuses_the_referee_without_its_packages(monkeypatch, tmp_path, c
 
 # ----------------------------------------------------------------------- slow tier
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["two-hills", "two-hills-k0", "two-hills-wind", "two-hills-threat"])
+@pytest.mark.parametrize("name", ["two-hills", "two-hills-wind", "two-hills-threat"])
 def test_default_grid_on_the_two_hill_cases(hfm, name):
-    """At the default grid the error estimate is below 1e-5 and the candidate within it."""
+    """At the default grid the three grids are in the asymptotic range (observed order 2.07-2.15),
+    the bar below 1e-5 and the candidate within it: "confirmed"."""
     case = load_case(name)
     res = run_case(case, engines=("indirect",), referee=True, report=False)
     ref, ex = res["referee"], res["indirect"]["extremals"]
-    assert ref["global"] == "confirmed"
-    assert ref["error_estimate"] < 1e-5
+    assert ref["global"] == "confirmed" and ref["convergence"]["asymptotic"]
+    assert ref["error_bar"] < 1e-5
     assert abs(ref["J"] - ex[0]["J"]) <= band(ref)
     assert path_distance(ref["path"], ex[0]["path"]) / case.diagonal <= PATH_MATCH
+
+
+@pytest.mark.slow
+def test_two_hills_k0_is_unresolved_at_the_default_grid(hfm):
+    """two-hills-k0 (K = 0: the minimum-time problem) converges irregularly at 220/440/879 points:
+    the value moves by 7.3e-6 then 3.4e-7, an observed order of 4.4, outside 2 +- 0.5; no bar is
+    claimed, the state is "unresolved" with the numbers, not "confirmed"."""
+    res = run_case(load_case("two-hills-k0"), engines=("indirect",), referee=True, report=False)
+    ref = res["referee"]
+    assert ref["global"] == "unresolved" and ref["error_bar"] is None
+    assert ref["convergence"]["order"] > 2.5
+    assert any(w.startswith("referee: unresolved: observed order") for w in res["warnings"])
 
 
 @pytest.mark.slow

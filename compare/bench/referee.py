@@ -43,7 +43,7 @@ def _pointwise_sample(case, grid):
 
 def _hfm_floor(case, points):
     """HFM's own CPU time for the fine grid's march and stencils (s)."""
-    grid = rm.aligned_grids(case, points)[1]
+    grid = rm.aligned_grids(case, points)[-1]
     model, metric = rm.hfm_metric(rm.sample(case, grid), case.vmax)
     out = R._run_hfm(model, metric, grid, grid.to_grid(*case.goal))
     return float(out["FMCPUTime"] + out["StencilCPUTime"])
@@ -58,14 +58,15 @@ def run_bench(out_dir, quick=False):
     for name in BENCH_CASES[:2] if quick else BENCH_CASES:
         case = load_case(name)
         ref, t = timed(lambda: R.solve_referee(case, points), repeats)
-        fine = rm.aligned_grids(case, points)[1]
+        fine = rm.aligned_grids(case, points)[-1]
         gm, ts = timed(lambda: rm.sample(case, fine), repeats)
         gb, tb = timed(lambda: _pointwise_sample(case, fine), repeats)
         same = float(max(np.max(np.abs(gm.a11 - gb.a11)), np.max(np.abs(gm.w - gb.w))))
         rows.append({"case": name, "grid": ref.grid, "median_s": t["median_s"], "min_s": t["min_s"],
                      "max_s": t["max_s"], "repeats": t["repeats"], "J": ref.J,
-                     "error_estimate": ref.error_estimate, "timings": ref.timings,
-                     "meets_target": bool(t["median_s"] <= TARGET_S and ref.error_estimate < TARGET_ERROR),
+                     "error_bar": ref.error_bar, "timings": ref.timings,
+                     "meets_target": bool(t["median_s"] <= TARGET_S and ref.error_bar is not None
+                                          and ref.error_bar < TARGET_ERROR),
                      "floor_hfm_cpu_s": _hfm_floor(case, points),
                      "sample_s": ts["median_s"],
                      "baseline": {"what": "the fine grid's fields sampled point by point (Surface.jet)",
@@ -88,15 +89,16 @@ def bench_markdown(b):
     L = [f"# Referee benchmark ({p['date']}, {p['machine']['platform']}, {p['machine']['cpus']} CPUs, "
          f"agd {p['versions']['agd']}, hfmpy {p['versions']['hfmpy']})", "",
          f"solve_referee at {b['grid']} points per axis (both grids, sampling and geodesic included), "
-         f"median of {b['repeats']} (min-max); target {b['target_s']:g} s with an error estimate below "
+         f"median of {b['repeats']} (min-max); target {b['target_s']:g} s with an error bar (GCI) below "
          f"{b['target_error']:g}. Sampling the fine grid (the spline's grid evaluation) beside the "
          f"baseline measured in the same run, the same fields point by point. Floor: HFM's own CPU time "
          f"for the fine grid's stencils and march. {b['note']}.", "",
          "| case | grid | referee s | floor (HFM CPU) s | sampling s | baseline: point by point s | "
-         "error estimate | meets target |", "|---|---|---|---|---|---|---|---|"]
+         "error bar | meets target |", "|---|---|---|---|---|---|---|---|"]
     for r in b["results"]:
         L.append(f"| {r['case']} | {r['grid'][0]} x {r['grid'][1]} | {r['median_s']:.2f} ({r['min_s']:.2f}-"
                  f"{r['max_s']:.2f}) | {r['floor_hfm_cpu_s']:.2f} | {r['sample_s']:.3f} | "
                  f"{r['baseline']['median_s']:.2f} ({r['baseline']['min_s']:.2f}-{r['baseline']['max_s']:.2f}) | "
-                 f"{r['error_estimate']:.1e} | {'yes' if r['meets_target'] else 'no'} |")
+                 f"{'-' if r['error_bar'] is None else format(r['error_bar'], '.1e')} | "
+                 f"{'yes' if r['meets_target'] else 'no'} |")
     return "\n".join(L) + "\n"

@@ -27,8 +27,8 @@ is w T(d) (Eq. 17): the Randers metric (w^2 m, w omega). Eq. (3) here is only us
 a given path's cost (:func:`path_cost`); the eikonal solver gets the metric from agd.
 
 Grids: the solver's nodes are start + (i hx, j hy) for integers i, j, with hx, hy chosen so that
-the goal is a node too (the value at the goal is a node's value, no interpolation) and the fine
-grid halves both steps of the coarse one (:func:`aligned_grids`). The solver runs in grid
+the goal is a node too (the value at the goal is a node's value, no interpolation) and each of the
+three grids halves both steps of the one before (:func:`aligned_grids`). The solver runs in grid
 coordinates xi = (x - x_s) / hx, eta = (y - y_s) / hy with unit cells: the metric is
 transformed by D = diag(hx, hy) (G' = D G D; Randers omega' = D omega), lengths unchanged.
 """
@@ -83,19 +83,23 @@ def _axis(s, g, lo, hi, intervals_nominal, h_nominal):
     return h, nodes, -k_lo
 
 
-def aligned_grids(case, points):
-    """(coarse, fine) :class:`Grid` over the case's extent with about ``points`` nodes on its
-    longer axis in the fine grid, start and goal on nodes of both, the fine steps exactly half
-    the coarse ones (so the two-grid extrapolation's ratio is exactly 2)."""
+def aligned_grids(case, points, levels=3):
+    """``levels`` :class:`Grid` objects over the case's extent, coarsest first, the finest with
+    about ``points`` nodes on its longer axis, start and goal on nodes of all, each grid's steps
+    exactly half those of the one before (so the refinement ratio of the grid study is exactly 2)."""
     (x0, x1), (y0, y1) = case.extent
     (sx, sy), (gx, gy) = case.start, case.goal
     h_f = max(x1 - x0, y1 - y0) / (points - 1)
+    coarse = 2 ** (levels - 1)  # the coarsest grid's step in fine steps
     out = []
-    for refine in (1, 2):
-        h_nom = 2 * h_f / refine
-        # the coarse grid's interval counts, doubled on the fine grid
-        kx = max(1, round(abs(gx - sx) / (2 * h_f))) * refine
-        ky = max(1, round(abs(gy - sy) / (2 * h_f))) * refine
+    for level in range(levels):
+        refine = 2 ** level
+        h_nom = coarse * h_f / refine
+        # the coarsest grid's interval counts, rounded up (no step above the nominal one: with 0.05
+        # between start and goal in y and a nominal coarse step of 0.02, 3 steps, not 2), doubled on
+        # each finer grid
+        kx = max(1, math.ceil(abs(gx - sx) / (coarse * h_f) - GRID_ROUND)) * refine
+        ky = max(1, math.ceil(abs(gy - sy) / (coarse * h_f) - GRID_ROUND)) * refine
         hx, xs, ix = _axis(sx, gx, x0, x1, kx, h_nom)
         hy, ys, iy = _axis(sy, gy, y0, y1, ky, h_nom)
         gi = ix + (round((gx - sx) / hx) if gx != sx else 0)

@@ -19,7 +19,8 @@ def referee_figure(result, referee, out_dir, formats=("png",), dpi=DPI):
     from matplotlib.lines import Line2D
     ref = result["referee"]
     exs = (result.get("indirect") or {}).get("extremals", [])
-    geo_label = f"referee geodesic: J = {ref['J']:.7g} (rel. error est. {ref['error_estimate']:.1g})"
+    bar = "no error bar: not in the asymptotic range" if ref["error_bar"] is None else f"error bar {ref['error_bar']:.1g}"
+    geo_label = f"referee geodesic: J = {ref['J']:.7g} ({bar})"
     labels = [extremal_label(i, e) for i, e in enumerate(exs)] + [geo_label, "value function J(x, y) from the start"]
     sheet, ax, cax, leg_x = map_sheet(result, labels)
     terrain_axes(sheet.fig, ax, cax, result, contours=False)
@@ -47,20 +48,30 @@ def referee_lines(result):
     ref = result.get("referee")
     if not ref:
         return []
-    if not ref.get("available"):
+    if not ref.get("success"):
         return [f"Global referee: unavailable ({ref.get('message')})", ""]
-    gc = (result.get("comparison") or {}).get("global_candidate") or {}
     ex = (result.get("indirect") or {}).get("extremals", [])
-    cand = next((i for i, e in enumerate(ex) if e.get("local_min")), gc.get("extremal"))
+    cand = next((i for i, e in enumerate(ex) if e.get("local_min")), None)
     Jc = ex[cand]["J"] if cand is not None else None
-    L = [f"Global referee (fast marching, {ref['grid'][0]} x {ref['grid'][1]}): **{ref['global']}**; "
+    conv = ref["convergence"]
+    order = lambda c: "exact" if c["exact"] else ("-" if c["order"] is None else format(c["order"], ".3g"))  # noqa: E731
+    L = [f"Global referee (fast marching, three grids to {ref['grid'][0]} x {ref['grid'][1]}): **{ref['global']}**; "
          f"{ref['message']}", "",
-         "| referee J | error estimate (rel) | J_path (geodesic flown, upper bound) | geodesic follows | "
-         "global candidate J | rel diff |", "|---|---|---|---|---|---|",
-         f"| {ref['J']:.10g} | {ref['error_estimate']:.1e} | {ref['J_path']:.10g} | "
-         f"{'-' if ref.get('extremal') is None else 'extremal ' + str(ref['extremal'])} | "
-         f"{'-' if Jc is None else format(Jc, '.10g')} | "
-         f"{'-' if Jc is None else format(abs(ref['J'] - Jc) / abs(ref['J']), '.1e')} |", ""]
+         "| grid | referee J | J_path (geodesic flown, upper bound) |", "|---|---|---|"]
+    L += [f"| {g[0]} x {g[1]} | {J:.10g} | {Jp:.10g} |" for g, J, Jp in zip(ref["grids"], ref["J_grids"], ref["J_path_grids"])]
+    L += ["", "| observed order (J) | error bar (GCI, rel) | extrapolated J | observed order (J_path) | geodesic follows | "
+          "global candidate J | rel diff (fine grid) |", "|---|---|---|---|---|---|---|",
+          f"| {order(conv)} | {'-' if ref['error_bar'] is None else format(ref['error_bar'], '.1e')} | "
+          f"{'-' if conv['extrapolated'] is None else format(conv['extrapolated'], '.10g')} | {order(conv['path'])} | "
+          f"{'-' if ref.get('extremal') is None else 'extremal ' + str(ref['extremal'])} | "
+          f"{'-' if Jc is None else format(Jc, '.10g')} | "
+          f"{'-' if Jc is None else format(abs(ref['J'] - Jc) / abs(ref['J']), '.1e')} |", ""]
+    if ref.get("seeded"):
+        L += ["The indirect engine's scan was seeded with the referee's heading (--referee-seed); the global candidate "
+              + ("was found only with the seed." if ref.get("candidate_needs_seed") else
+                 "is found without it too."), ""]
+    else:
+        L += ["The indirect engine's search ran without the referee's seed: the candidate was found independently.", ""]
     st = (result.get("direct") or {}).get("referee_start")
     if st:
         k = st.get("solution_index")
@@ -77,6 +88,6 @@ def summary_cell(result):
         return "-"
     ex = (result.get("indirect") or {}).get("extremals", [])
     cand = next((i for i, e in enumerate(ex) if e.get("local_min")), None)
-    if not ref.get("available") or cand is None:
+    if not ref.get("success") or cand is None:
         return ref.get("global", "unavailable")
     return f"{ref['global']} {abs(ref['J'] - ex[cand]['J']) / abs(ref['J']):.0e}"

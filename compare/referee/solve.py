@@ -8,15 +8,17 @@ Zermelo's problem scaled by w with winds, Eq. 15) from the start over the whole 
 value at the goal and backtracks the geodesic to it. Solver: agd's ``Eikonal.dictIn`` on the
 HamiltonFastMarching CPU library (``hfmpy``), model ``Rander2`` (semi-Lagrangian; a Randers
 metric with zero drift is the Riemannian one), second order with source factoring over the
-whole domain, on two grids whose steps differ by exactly 2.
+whole domain, on three grids whose steps differ by exactly 2.
 
 :func:`solve_referee` -> :class:`RefereeResult` (``to_json`` is the ``referee`` section of
-``result.json``): ``J`` extrapolated from the two grids (Richardson at the scheme's order 2),
-``error_estimate`` = |J_fine - J_coarse| / (2^2 - 1) / J (relative: the fine grid's error when
-the order holds; a bound on the extrapolated value's), ``J_path`` the cost of the backtracked
-geodesic integrated on the case's own surface (a real path: an upper bound on the minimum; the
-value at the goal is not a bound), the geodesic ``path``. :func:`judge_referee` compares it with
-the indirect engine's extremals ("confirmed", "refuted", "tie", "unavailable").
+``result.json``; ``success``, ``status`` (< 0 on failure, :data:`STATUS_MESSAGES`) and
+``message`` as the engines' results): ``J`` the fine grid's value at the goal, ``J_grids`` the
+three grids' values, and their grid convergence study (:mod:`compare.referee.gci`: the observed
+order, Roache's grid convergence index ``error_bar`` on ``J`` when the order is in its asymptotic
+range, the extrapolated value); ``J_path`` the cost of the fine grid's backtracked geodesic
+integrated on the case's own surface (a real path: an upper bound on the minimum; the value at the
+goal is not a bound) and ``J_path_grids`` the same on each grid (converging too), the geodesic
+``path``. :mod:`compare.referee.verdict` judges it against the indirect engine's extremals.
 
 agd and hfmpy are optional (``pip install ".[referee]"``; hfmpy is GPL-3.0-or-later with wheels
 for CPython >= 3.12 only) and imported only when the referee runs.
@@ -30,17 +32,16 @@ import numpy as np
 
 from ocp.errors import CaseError
 
-from . import metric as rm
-from compare.judging.match import match_solutions, path_curve
+from . import gci, metric as rm
 from .options import DEFAULT_GRID, MIN_GRID
 
 INSTALL_HINT = ('needs the optional packages agd and hfmpy (CPython >= 3.12): '
                 'pip install "tfcheck[referee]" (from a clone: pip install ".[referee]")')
-SCHEME_ORDER = 2  # HFM's second-order scheme ('order': 2): measured order 2.0-2.2 on the two-hill
-# cases with factoring over the whole domain (tests/test_referee.py); without factoring first order
+SCHEME_ORDER = gci.FORMAL_ORDER  # HFM's second-order scheme ('order': 2): measured order 2.0-2.2 on the
+# two-hill cases with factoring over the whole domain (tests/test_referee.py); without factoring first order
 FACTORING_RADIUS = -1  # source factoring over the whole domain: a radius of 20 pixels left a fixed
-# offset (1.6e-5 on two-hills at 801^2), which the two-grid estimate cannot see
-REFINEMENT = 2  # fine steps = coarse steps / 2 exactly (metric.aligned_grids)
+# offset (1.6e-5 on two-hills at 801^2), which a grid study cannot see
+GRID_LEVELS = 3  # grids of the study, each step half the one before (metric.aligned_grids)
 BYTES_PER_NODE = 800  # peak memory per fine-grid node, both solves and the geodesic included
 # (measured 400-424 bytes on the two-hill cases at 401^2 and 801^2, Rander2; doubled for margin)
 GEODESIC_SOLVER = "ODE"  # HFM's ODE backtracking: on two-hills at 801^2 the geodesic's own cost is
@@ -48,17 +49,20 @@ GEODESIC_SOLVER = "ODE"  # HFM's ODE backtracking: on two-hills at 801^2 the geo
 GEODESIC_START_ARC = 0.02  # the heading offered to the scan: the geodesic's direction from the
 # start to its point 2% of the diagonal along (the first pixels of a backtracked geodesic zigzag)
 SEED_SPREAD = (-2e-2, -1e-2, 0.0, 1e-2, 2e-2)  # rad about that heading: the scan's extra headings
-GLOBAL_STATES = ("confirmed", "refuted", "tie", "unavailable")
+STATUS_MESSAGES = {0: "solved on three grids", -1: "the referee's packages are missing",
+                   -2: "no metric: the wind is too strong for the vehicle somewhere", -3: "the eikonal solver failed",
+                   -4: "the goal was not reached"}
 
 
-OPTIONS = {"grid": DEFAULT_GRID, "seed_scan": True, "start_direct": True}  # run_case(referee_options=)
+OPTIONS = {"grid": DEFAULT_GRID, "seed": False, "start_direct": True}  # run_case(referee_options=)
 
 
 def referee_options(options):
     """``run_case``'s ``referee_options`` completed from :data:`OPTIONS` (``grid``: fine-grid points
-    on the longer axis, None for the default; ``seed_scan``: the geodesic's heading joins the
-    indirect scan; ``start_direct``: the geodesic starts the direct engine). Unknown names raise
-    ValueError listing the valid ones."""
+    on the longer axis, None for the default; ``seed``: the geodesic's heading joins the indirect
+    scan, off by default so that the method that judges the global candidate has not helped find
+    it; ``start_direct``: the geodesic starts the direct engine). Unknown names raise ValueError
+    listing the valid ones."""
     bad = sorted(set(options or {}) - set(OPTIONS))
     if bad:
         raise ValueError(f"unknown referee option(s) {', '.join(bad)}; valid: {', '.join(OPTIONS)}")
@@ -83,7 +87,7 @@ def require_referee():
         raise CaseError("--referee", INSTALL_HINT)
 
 
-def _available_memory():
+def available_memory():
     """Bytes of memory available (Linux: MemAvailable), or None where unknown."""
     try:
         with open("/proc/meminfo") as f:
@@ -107,7 +111,7 @@ def check_grid(points, case=None):
     if case is not None:
         (x0, x1), (y0, y1) = case.extent
         nodes *= min(x1 - x0, y1 - y0) / max(x1 - x0, y1 - y0)
-    need, have = nodes * BYTES_PER_NODE, _available_memory()
+    need, have = nodes * BYTES_PER_NODE, available_memory()
     if have is not None and need > have:
         raise CaseError("--referee-grid", f"{points} points per axis needs about {need / 1e9:.3g} GB of "
                                           f"memory, more than the {have / 1e9:.3g} GB available")
@@ -116,38 +120,56 @@ def check_grid(points, case=None):
 
 @dataclass
 class RefereeResult:
-    """``available``, ``message``, ``J``, ``J_path``, ``error_estimate`` (relative), ``grid``
-    ([nx, ny] of the fine grid), ``path`` {x, y} (start to goal), ``timings`` (s); ``global_``
-    and ``extremal`` are set by :func:`judge_referee`. Not in JSON: ``J_grids`` (coarse, fine),
-    ``tf_path``, ``values`` and ``fine`` (the fine grid's value function and its
+    """``success``, ``status`` (:data:`STATUS_MESSAGES`), ``message``; ``J`` (the fine grid's value
+    at the goal), ``J_grids`` (the three grids' values, coarsest first), ``convergence`` (the grid
+    study of ``J_grids``: :func:`compare.referee.gci.grid_convergence`), ``error_bar`` (its
+    relative GCI on J, None outside the asymptotic range), ``J_path`` and ``J_path_grids`` (the
+    geodesics flown), ``grid`` ([nx, ny] of the fine grid) and ``grids`` (all three), ``path``
+    {x, y} (start to goal), ``timings`` (s); ``global_``, ``extremal`` and ``seeded`` are set by
+    :mod:`compare.referee.verdict` and :func:`compare.run.run_case`. Not in JSON: ``tf_path``,
+    ``values`` and ``fine`` (the fine grid's value function and its
     :class:`~compare.referee.metric.Grid`, for the figure), ``guess`` (the geodesic as a direct
     start {t, x, y, chi}), ``heading`` (chi at the start, rad)."""
-    available: bool
+    success: bool
+    status: int
     message: str
     J: float | None = None
+    J_grids: list | None = None
+    convergence: dict | None = None
     J_path: float | None = None
-    error_estimate: float | None = None
+    J_path_grids: list | None = None
     grid: list | None = None
+    grids: list | None = None
     path: dict | None = None
     timings: dict = field(default_factory=dict)
     global_: str = "unavailable"
     extremal: int | None = None
-    J_grids: tuple | None = None
+    seeded: bool = False
     tf_path: float | None = None
     values: np.ndarray | None = field(default=None, repr=False)
     fine: object = field(default=None, repr=False)
     guess: dict | None = field(default=None, repr=False)
     heading: float | None = None
 
+    @property
+    def error_bar(self):
+        return None if self.convergence is None else self.convergence["bar"]
+
     def to_json(self):
-        return {"available": self.available, "message": self.message, "J": self.J, "J_path": self.J_path,
-                "error_estimate": self.error_estimate, "grid": self.grid, "global": self.global_,
-                "extremal": self.extremal, "path": self.path, "timings": self.timings}
+        return {"success": self.success, "status": self.status, "message": self.message, "J": self.J,
+                "J_grids": self.J_grids, "convergence": self.convergence, "error_bar": self.error_bar,
+                "J_path": self.J_path, "J_path_grids": self.J_path_grids, "grid": self.grid, "grids": self.grids,
+                "global": self.global_, "extremal": self.extremal, "seeded": self.seeded, "path": self.path,
+                "timings": self.timings}
 
     def seed_headings(self):
         """The headings offered to the indirect engine's scan (rad): :data:`SEED_SPREAD` about
         :attr:`heading`; empty when the referee did not run."""
         return [] if self.heading is None else [self.heading + d for d in SEED_SPREAD]
+
+
+def _failed(status, detail, **kw):
+    return RefereeResult(False, status, f"{STATUS_MESSAGES[status]}: {detail}", **kw)
 
 
 def _run_hfm(model, metric, grid, tip=None):
@@ -169,58 +191,60 @@ def _run_hfm(model, metric, grid, tip=None):
 
 
 def solve_referee(case, grid=DEFAULT_GRID):
-    """The referee on ``case`` with ``grid`` points on the fine grid's longer axis. Bad ``grid``
-    raises CaseError; a missing agd/hfmpy, a wind the vehicle cannot beat on a slope
-    (W^T A W >= V^2) or a solver failure is ``available=False`` with the message."""
+    """The referee on ``case`` with ``grid`` points on the fine grid's longer axis (and grids of
+    half and a quarter of its steps). Bad ``grid`` raises CaseError; a missing agd/hfmpy, a wind
+    the vehicle cannot beat on a slope (W^T A W >= V^2) or a solver failure is ``success=False``
+    with a status < 0 and the message."""
     grid = check_grid(grid, case)
     ok, why = referee_available()
     if not ok:
-        return RefereeResult(False, why)
+        return _failed(-1, why)
     t_all = time.perf_counter()
     timings = {}
     V = case.vmax
-    grids = rm.aligned_grids(case, grid)
-    J_grid, out = [], None
-    for name, g in zip(("coarse", "fine"), grids):
+    grids = rm.aligned_grids(case, grid, GRID_LEVELS)
+    J_grid, J_path_grid, out = [], [], None
+    for level, g in enumerate(grids):
+        name = ("coarse", "medium", "fine")[level]
         t0 = time.perf_counter()
         gm = rm.sample(case, g)
         q, where = gm.controllability(V)
         if q >= 1.0:
-            return RefereeResult(False, f"the wind reaches W^T (I + grad F grad F^T) W = {q:.4g} V^2 at "
-                                        f"(x, y) = ({where[0]:.6g}, {where[1]:.6g}): the vehicle cannot make "
-                                        f"way against it up the slope there (Eq. 15), no metric exists",
-                                 grid=g.dims, timings=timings)
+            return _failed(-2, f"the wind reaches W^T (I + grad F grad F^T) W = {q:.4g} V^2 at (x, y) = "
+                               f"({where[0]:.6g}, {where[1]:.6g}): the vehicle cannot make way against it up the "
+                               f"slope there (Eq. 15)", grid=g.dims, timings=timings)
         model, metric = rm.hfm_metric(gm, V)
         timings[f"sample_{name}"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        tip = g.to_grid(*case.goal) if name == "fine" else None
         try:
-            out = _run_hfm(model, metric, g, tip)
+            out = _run_hfm(model, metric, g, g.to_grid(*case.goal))
         except Exception as exc:  # noqa: BLE001 -- a solver failure is a result
-            return RefereeResult(False, f"the eikonal solver failed on the {name} grid: "
-                                        f"{type(exc).__name__}: {exc}", grid=g.dims, timings=timings)
+            return _failed(-3, f"on the {name} grid: {type(exc).__name__}: {exc}", grid=g.dims, timings=timings)
         timings[f"solve_{name}"] = time.perf_counter() - t0
         J_grid.append(float(out["values"][g.goal_index]))
-    fine = grids[1]
-    if not all(math.isfinite(v) for v in J_grid):
-        return RefereeResult(False, f"the goal was not reached (values {J_grid})", grid=fine.dims, timings=timings)
-    Jc, Jf = J_grid
-    corr = (Jf - Jc) / (REFINEMENT ** SCHEME_ORDER - 1)  # Richardson at the scheme's order
-    J = Jf + corr
-    err = abs(corr) / abs(J)
-    t0 = time.perf_counter()
-    x, y = _geodesic_xy(case, fine, out["geodesics"][0])
+        if not math.isfinite(J_grid[-1]):
+            return _failed(-4, f"value {J_grid[-1]} at the goal on the {name} grid", grid=g.dims, timings=timings)
+        t0 = time.perf_counter()
+        x, y = _geodesic_xy(case, g, out["geodesics"][0])
+        J_path_grid.append(rm.path_cost(case, x, y)[0])
+        timings[f"path_{name}"] = time.perf_counter() - t0
+    fine = grids[-1]
     cost, dt = rm.segment_costs(case, x, y)
     J_path, tf_path = float(np.sum(cost)), float(np.sum(dt))  # an upper bound on the minimum
     t = np.concatenate([[0.0], np.cumsum(dt)])
     chi = rm.headings(case, x, y)
-    timings["path"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_all
-    c, f = grids
-    msg = (f"J = {J:.12g} extrapolated at order {SCHEME_ORDER} from {f.dims[0]} x {f.dims[1]} "
-           f"({Jf:.12g}) and {c.dims[0]} x {c.dims[1]} ({Jc:.12g}); model {model}")
-    return RefereeResult(True, msg, J, J_path, err, fine.dims, {"x": x.tolist(), "y": y.tolist()}, timings,
-                         J_grids=(Jc, Jf), tf_path=tf_path, values=out["values"], fine=fine,
+    conv = gci.grid_convergence(J_grid)
+    conv["path"] = gci.grid_convergence(J_path_grid)  # the geodesics flown converge too
+    dims = " / ".join(f"{g.dims[0]} x {g.dims[1]}" for g in grids)
+    order = "exact to rounding" if conv["exact"] else (
+        "oscillatory" if conv["order"] is None else f"observed order {conv['order']:.3g}")
+    msg = (f"J = {J_grid[-1]:.12g} on {fine.dims[0]} x {fine.dims[1]} ({', '.join(f'{v:.12g}' for v in J_grid)} on "
+           f"{dims}); {order}" + ("" if conv["bar"] is None else f", error bar {conv['bar']:.2g} (GCI)")
+           + f"; model {model}")
+    return RefereeResult(True, 0, msg, J_grid[-1], J_grid, conv, J_path, J_path_grid, fine.dims,
+                         [g.dims for g in grids], {"x": x.tolist(), "y": y.tolist()}, timings,
+                         tf_path=tf_path, values=out["values"], fine=fine,
                          guess={"t": t, "x": x, "y": y, "chi": chi, "label": "referee geodesic"},
                          heading=_start_heading(case, x, y))
 
@@ -245,98 +269,3 @@ def _start_heading(case, x, y):
     return float(rm.headings(case, np.array([x[0], x[k]]), np.array([y[0], y[k]]))[0])
 
 
-def _where(path, extremal_path):
-    """(x, y) of the point of ``path`` farthest from ``extremal_path`` (both arc-length resampled)
-    and that distance."""
-    a, b = path_curve(path), path_curve(extremal_path)
-    d = np.hypot(*(a - b).T)
-    k = int(np.argmax(d))
-    return a[k], float(d[k])
-
-
-def judge_referee(ref, indirect, tol, L_ref):
-    """Judge the ``referee`` section ``ref`` against the indirect section's extremals: sets
-    ``ref["global"]`` and ``ref["extremal"]`` (the extremal whose path is within
-    ``tol.match_path * L_ref`` of the geodesic, compare.judging.match), returns (reasons, warnings).
-
-    The band is b = max(error_estimate, tol.J_rel) * J (the referee's error, floored at the
-    engines' agreement tolerance: on flat ground the referee is exact to rounding). With the global
-    candidate c (cheapest extremal without conjugate point, J_c):
-    "refuted" when J < J_c - b or J_path < J_c (1 - J_rel) (a path flown cheaper than the
-    candidate: the verdict is "disagree"); "tie" when |J - J_c| <= b and another local minimum
-    is within b of J_c; "confirmed" when |J - J_c| <= b and the geodesic follows c; otherwise
-    "unavailable" with a warning saying which assumption failed."""
-    ref["extremal"] = None
-    if not ref.get("available"):
-        ref["global"] = "unavailable"
-        return [], [f"referee unavailable: {ref.get('message')}"]
-    ex = list(indirect.get("extremals", []))
-    geo = {"success": True, "path": ref["path"], "J": ref["J"]}
-    m = match_solutions([geo], ex, L_ref, tol.match_path)[0] if ex else None  # by path alone: J is
-    # judged below against the referee's own error, not the engines' match_J_rel
-    ref["extremal"] = m
-    J, J_path = ref["J"], ref["J_path"]
-    band = max(ref["error_estimate"], tol.J_rel) * abs(J)
-    cand = next((i for i, e in enumerate(ex) if e.get("local_min")), None)
-    follows = "no extremal" if m is None else f"extremal {m} (J = {ex[m]['J']:.10g})"
-    if cand is None:
-        ref["global"] = "unavailable"
-        return [], [f"referee: J = {J:.10g} (geodesic follows {follows}), but the indirect engine has no "
-                    f"global candidate to compare"]
-    Jc = ex[cand]["J"]
-    if J < Jc - band or J_path < Jc * (1 - tol.J_rel):
-        ref["global"] = "refuted"
-        (px, py), d = _where(ref["path"], ex[cand]["path"])
-        return [f"referee: the global candidate, extremal {cand} (J = {Jc:.10g}), is not the global minimum: "
-                f"the referee's geodesic costs J = {J:.10g} +- {band:.2g} (flown on the terrain: "
-                f"J_path = {J_path:.10g}), following {follows}; it passes through (x, y) = "
-                f"({px:.4g}, {py:.4g}), {d / L_ref:.3g} diagonals from the candidate's path"], []
-    if abs(J - Jc) <= band:
-        ties = [j for j, e in enumerate(ex) if j != cand and e.get("local_min") and abs(e["J"] - Jc) <= band]
-        if ties:
-            ref["global"] = "tie"
-            return [], [f"referee: tie: extremals {', '.join(map(str, [cand] + ties))} (J = "
-                        + ", ".join(f"{ex[j]['J']:.10g}" for j in [cand] + ties)
-                        + f") are within the referee's error ({band:.2g}) of each other; its geodesic "
-                          f"follows {follows}"]
-        if m == cand:
-            ref["global"] = "confirmed"
-            return [], []
-        ref["global"] = "unavailable"
-        return [], [f"referee: J = {J:.10g} agrees with the global candidate, extremal {cand}, within "
-                    f"{band:.2g}, but its geodesic follows {follows}"]
-    ref["global"] = "unavailable"
-    return [], [f"referee: J = {J:.10g} exceeds the global candidate's J = {Jc:.10g} by "
-                f"{(J - Jc) / abs(Jc):.2g} (relative), beyond its error estimate {ref['error_estimate']:.2g}: "
-                f"the grid does not resolve the problem (or the candidate leaves the grid)"]
-
-
-def judge_into(result, referee, tol, L_ref):
-    """Judge ``result["referee"]`` against ``result["indirect"]`` (:func:`judge_referee`) and fold
-    it into the result: its reasons (with, for a refuted candidate, what the direct engine's start
-    on the geodesic found) and warnings, and the verdict "disagree" when refuted. ``referee``
-    (the :class:`RefereeResult`) gets the state and extremal for the figure."""
-    reasons, warnings = judge_referee(result["referee"], result["indirect"], tol, L_ref)
-    referee.global_, referee.extremal = result["referee"]["global"], result["referee"]["extremal"]
-    note = geodesic_start_note(result, tol) if reasons else None
-    result["reasons"] += reasons + ([note] if note else [])
-    result["warnings"] += warnings
-    if reasons:
-        result["verdict"] = "disagree"
-
-
-def geodesic_start_note(result, tol):
-    """For a refuted candidate: what the direct engine's start on the geodesic found (a line for
-    the reasons), or None when it was not started on it."""
-    st = (result.get("direct") or {}).get("referee_start")
-    if not st:
-        return None
-    ref = result["referee"]
-    if not st.get("success"):
-        return f"the direct engine started on the referee's geodesic did not converge ({st.get('status')})"
-    band = max(ref["error_estimate"], tol.J_rel) * abs(ref["J"])
-    sols = result["direct"].get("solutions", [])
-    J = sols[st["solution_index"]]["J"] if st.get("solution_index") is not None else st["J"]  # refined
-    found = abs(J - ref["J"]) <= band
-    return (f"the direct engine started on the referee's geodesic converged to J = {J:.10g}: "
-            + ("it finds the cheaper minimum" if found else "not the referee's minimum"))
