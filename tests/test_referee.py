@@ -379,3 +379,14 @@ def test_refuted_run_exits_3_and_says_what_the_geodesic_start_found(hfm, tmp_pat
     assert "referee: the global candidate" in err
     assert "the direct engine started on the referee's geodesic converged to J = 1.0570501" in err
     assert "it finds the cheaper minimum" in err
+
+
+@pytest.mark.slow
+def test_jacksboro_confirmed_at_the_default_grid(hfm):
+    """The real DEM at the default grid (221, 442, 885 points on its longer axis): observed order
+    2.17, inside 2 +- 0.5, bar 1.1e-5, the candidate 6.9e-7 below the fine value: "confirmed" at
+    that bar (at 1761 points the order leaves the range: README, The global referee)."""
+    res = run_case(load_case("jacksboro"), engines=("indirect",), referee=True, report=False)
+    ref, ex = res["referee"], res["indirect"]["extremals"]
+    assert ref["global"] == "confirmed" and ref["convergence"]["asymptotic"] and ref["extremal"] == 0
+    assert ref["error_bar"] < 2e-5 and abs(ref["J"] - ex[0]["J"]) <= band(ref)
