@@ -80,7 +80,8 @@ def error_vs_N_figure(study, path):
         ok = [counted(r) for r in rows]
         o = fitted.get((t, d), {})
         for ax, key, q in zip(axes, ("J_error", "path_geometric_error"), ("J", "path_geometric")):
-            label = f"{_label(t, d)}: {_fmt(o.get(q + '_order'), '.2f')} (theory {o.get(q + '_theory')})"
+            fit = "no asymptotic range" if o.get(q + "_order") is None else f"{o[q + '_order']:.2f}"
+            label = f"{_label(t, d)}: {fit} (theory {o.get(q + '_theory')})"
             _plot_group(ax, N, [r[key] for r in rows], ok, colour, marker, ls, label)
     for ax, key, title in zip(axes, ("J_error", "path_geometric_error"),
                               ("J error |J - J*| / J*", "path error: distance to the truth's curve / diagonal")):
