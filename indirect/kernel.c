@@ -15,14 +15,18 @@
  *   (c) event location (closest approach, leaving the terrain, time limit): a cubic Hermite
  *       dense output gives the first guess, then the root is refined on true steps of the
  *       scheme from the start of the step (Illinois regula falsi).
- * No global state: every call gets its model and options as arguments, and every work array
- * lives on the stack, so headings can run on several threads (tf_run_threads).
+ * No global state but (d): every call gets its model and options as arguments, and every work
+ * array lives on the stack, so headings can run on several threads (tf_run_threads);
+ *   (d) the interrupt guard (tf_guard): while the main thread of Python is in a call, SIGINT and
+ *       SIGTERM also set the call's stop flag, which every trajectory checks each step.
+ * The configuration block defines _POSIX_C_SOURCE (sigaction) before any header.
  * Layout of the jet vector (28 entries, ocp.model.JET3_NAMES):
  *   F Fx Fy Fxx Fxy Fyy Fxxx Fxxy Fxyy Fyyy | M Mx My Mxx Mxy Myy | u ux uy uxx uxy uyy | v ...
  */
 #include <float.h>
 #include <math.h>
 #include <pthread.h>
+#include <signal.h>
 #include <string.h>
 
 #ifndef TF_F_EXACT
@@ -52,7 +56,7 @@
 #define TF_FAC_MAX 10.0
 
 enum { TF_CLOSEST = 0, TF_LEFT = 1, TF_TIME = 2, TF_FAILED = 3, TF_BUFFER_FULL = 4 };
-enum { TF_OK = 0, TF_NONFINITE = 1, TF_UNDERFLOW = 2, TF_MAXSTEPS = 3 };
+enum { TF_OK = 0, TF_NONFINITE = 1, TF_UNDERFLOW = 2, TF_MAXSTEPS = 3, TF_STOPPED = 4 };
 enum { TF_KUTTA_MERSON = 0, TF_DOPRI5 = 1 };
 
 typedef struct {
@@ -76,6 +80,10 @@ typedef struct {
     double dt;      /* Kutta-Merson step; for the adaptive scheme the first trial step */
     double t_max, rtol, atol;
     long max_steps;
+    /* set to nonzero by another thread to stop the call: each trajectory checks it every step
+     * and ends as failed (TF_STOPPED), the trajectories not yet begun are not begun (the Python
+     * wrapper runs the call where an interrupt can reach it and sets this flag) */
+    volatile int *stop;
 } tf_options;
 
 /* ------------------------------------------------------------------ (a) bicubic B-splines */
@@ -594,6 +602,7 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
     if (!tf_finite(f, n)) { status = TF_FAILED; *reason = TF_NONFINITE; goto done; }
     while (status < 0) {
         if (steps >= o->max_steps) { status = TF_FAILED; *reason = TF_MAXSTEPS; tend = t; break; }
+        if (*o->stop) { status = TF_FAILED; *reason = TF_STOPPED; tend = t; break; }
         int last = 0;
         double tn;
         if (o->scheme == TF_KUTTA_MERSON) {
@@ -709,6 +718,10 @@ int tf_run(const tf_model *m, const tf_options *o, const double *start, int n, c
     for (int i = 0; i < n; i++) {
         double *fin = final + (long)i * nfin;
         offset[i] = used;
+        if (*o->stop) { /* stopped: the rest are failed, with no rows */
+            count[i] = 0; status[i] = TF_FAILED; reason[i] = TF_STOPPED; nfev[i] = 0; n_app[i] = 0;
+            continue;
+        }
         int st = tf_trajectory(m, o, start, chi0[i], buf ? buf + used * width : 0, cap - used, count + i,
                                reason + i, nfev + i, n_app + i, app + (long)i * 5 * o->max_approaches, fin);
         if (st == TF_BUFFER_FULL) return i;
@@ -743,6 +756,7 @@ static void *tf_pool_run(void *arg)
     for (;;) {
         int i = __atomic_fetch_add(&s->next, 1, __ATOMIC_RELAXED);
         if (i >= s->n) break;
+        if (*s->o->stop) { s->status[i] = TF_FAILED; s->reason[i] = TF_STOPPED; continue; }
         tf_options oi = *s->o;
         if (s->stop_each) oi.stop_after = s->stop_each[i];
         s->status[i] = tf_trajectory(s->m, &oi, s->start, s->chi0[i], 0, 0, s->count + i, s->reason + i,
@@ -790,6 +804,51 @@ void tf_eval_rhs(const tf_model *m, int var, int n, const double *y, double *out
 {
     int w = var ? 8 : 4;
     for (int i = 0; i < n; i++) tf_f(m, var, y + (long)i * w, out + (long)i * w);
+}
+
+/* ------------------------------------------------------------------ the interrupt guard */
+/* Python runs its signal handlers only between bytecodes of the main thread, never while that
+ * thread is in a compiled call. tf_guard(flag) puts a handler in front of Python's for SIGINT
+ * and SIGTERM (only where a handler is installed: an ignored or default signal keeps its
+ * disposition): it sets *flag, which stops the call within one step, and then calls Python's
+ * own handler, so that the interrupt is raised when the call returns. tf_guard(0) puts Python's
+ * handlers back. Called by the main thread only, around each call (four sigaction calls). */
+static volatile int *tf_guard_flag;
+static struct sigaction tf_guard_old[2];
+static int tf_guard_set[2];
+static const int tf_guard_signals[2] = {SIGINT, SIGTERM};
+
+static void tf_guard_handler(int sig)
+{
+    int k = sig == SIGTERM;
+    if (tf_guard_flag) *tf_guard_flag = 1;
+    if (tf_guard_old[k].sa_flags & SA_SIGINFO) {
+        if (tf_guard_old[k].sa_sigaction) tf_guard_old[k].sa_sigaction(sig, 0, 0);
+    } else if (tf_guard_old[k].sa_handler != SIG_DFL && tf_guard_old[k].sa_handler != SIG_IGN) {
+        tf_guard_old[k].sa_handler(sig);
+    }
+}
+
+void tf_guard(volatile int *flag)
+{
+    for (int k = 0; k < 2; k++) {
+        if (flag) {
+            struct sigaction now;
+            if (sigaction(tf_guard_signals[k], 0, &tf_guard_old[k]) != 0) continue;
+            void (*h)(int) = tf_guard_old[k].sa_handler;
+            if (!(tf_guard_old[k].sa_flags & SA_SIGINFO) && (h == SIG_DFL || h == SIG_IGN)) continue;
+            now = tf_guard_old[k];
+            now.sa_flags &= ~SA_SIGINFO;
+            now.sa_handler = tf_guard_handler;
+            sigfillset(&now.sa_mask);
+            tf_guard_flag = flag;
+            tf_guard_set[k] = sigaction(tf_guard_signals[k], &now, 0) == 0;
+        } else if (tf_guard_set[k]) {
+            sigaction(tf_guard_signals[k], &tf_guard_old[k], 0);
+            tf_guard_set[k] = 0;
+        }
+    }
+    if (!flag) tf_guard_flag = 0;
 }
 
 /* The sizes of the structures shared with Python (indirect/kernel.py compares them with its

@@ -52,7 +52,12 @@ DEFAULT_APPROACHES = 3  # closest approaches bracketed per heading (see find_ext
 # negative. Each message starts with its status's text and goes on with the counts and reasons.
 STATUS_MESSAGES = {0: "extremal(s) to the goal",
                    -1: "no bracket found",
-                   -2: "no bracket reaches the goal"}
+                   -2: "no bracket reaches the goal",
+                   -3: "the shot budget was exhausted"}
+# Trajectories one search may integrate (scan, refinements, polishing, rescans), whatever the
+# terrain does to the root finders: a search that would need more ends with status -3. The
+# shipped cases take 785-2039 shots; this is a hundred times the largest.
+MAX_SHOTS = 200_000
 # Local refinement of the scan: a scan interval is subdivided where the miss changes by more
 # than SCAN_JUMP_FRACTION of the extent's diagonal or an approach appears/disappears between its
 # ends (a jump can hide a crossing next to it in the same interval: on two-hills a 1-degree scan
@@ -166,9 +171,42 @@ def _wrap_near(chis):
     return w
 
 
+class _ShotsExhausted(Exception):
+    """Raised by :class:`_ShotBudget` when a batch would exceed the search's budget."""
+
+
+class _ShotBudget:
+    """The search's view of its shooter: the same attributes and methods, each ``shoot``,
+    ``fan`` and ``misses`` counted in headings and refused (:class:`_ShotsExhausted`) once the
+    count would pass ``max_shots``."""
+
+    def __init__(self, shooter, max_shots):
+        self._shooter, self.max_shots, self.shots = shooter, int(max_shots), 0
+
+    def __getattr__(self, name):
+        return getattr(self._shooter, name)
+
+    def _spend(self, n):
+        if self.shots + n > self.max_shots:
+            raise _ShotsExhausted
+        self.shots += n
+
+    def shoot(self, chi0, *args, **kwargs):
+        self._spend(1)
+        return self._shooter.shoot(chi0, *args, **kwargs)
+
+    def fan(self, chi0s, *args, **kwargs):
+        self._spend(np.size(chi0s))
+        return self._shooter.fan(chi0s, *args, **kwargs)
+
+    def misses(self, chi0s, *args, **kwargs):
+        self._spend(np.size(chi0s))
+        return self._shooter.misses(chi0s, *args, **kwargs)
+
+
 def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", scan_steps=100,
                    scheme="adaptive", steps=100, t_max=None, miss_tol=MISS_TOL,
-                   approaches=DEFAULT_APPROACHES, extra_headings=()):
+                   approaches=DEFAULT_APPROACHES, extra_headings=(), max_shots=MAX_SHOTS):
     """Every extremal from the case's start to its goal reached within ``t_max``.
 
     1. Scan ``n_scan`` headings over (-pi, pi] and the ``extra_headings`` (e.g. about the global
@@ -190,8 +228,24 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
     5. Where step 4 lands on an extremal already found, the two schemes disagree about the
        roots there: ``scheme`` rescans the window that held its root (:data:`RESCAN_MAX`
        headings) and polishes every new sign change of its own.
+    At most ``max_shots`` trajectories are integrated: a search that needs more ends with
+    status -3 and no extremals.
     Returns a :class:`SearchResult` (extremals sorted by J; each Hit's trajectory ends at the goal).
     """
+    if int(max_shots) < 1:
+        raise ValueError(f"max_shots must be >= 1, got {max_shots}")
+    budget = _ShotBudget(shooter, max_shots)
+    try:
+        return _search(budget, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss_tol, approaches,
+                       extra_headings)
+    except _ShotsExhausted:
+        return SearchResult(False, -3, f"{STATUS_MESSAGES[-3]}: {budget.shots} trajectories integrated, the "
+                                      f"next batch would pass max_shots = {budget.max_shots}", [], [], {},
+                            budget.shots)
+
+
+def _search(shooter, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss_tol, approaches, extra_headings):
+    """The body of :func:`find_extremals`, on the budgeted shooter."""
     if int(approaches) < 1:
         raise ValueError(f"approaches must be >= 1, got {approaches}")
     jump = SCAN_JUMP_FRACTION * shooter.case.diagonal

@@ -456,6 +456,6 @@ def test_every_exported_c_function_has_its_ctypes_signature_declared():
 def test_a_struct_whose_size_differs_from_the_c_side_is_refused_at_load(hills, monkeypatch):
     k = EulerKernel(hills)
     kmod.load_library(k.library_path)  # the mirrors agree with kernel.c
-    monkeypatch.setattr(kmod, "_STRUCTS", (kmod._Options, kmod._Model, kmod._Spline))
-    with pytest.raises(RuntimeError, match="the C structure of _Options has .* bytes, its ctypes mirror"):
+    monkeypatch.setattr(kmod, "_STRUCTS", (kmod._Model, kmod._Spline, kmod._Options))
+    with pytest.raises(RuntimeError, match="the C structure of _Model has .* bytes, its ctypes mirror"):
         kmod.load_library(k.library_path)
