@@ -25,8 +25,11 @@ WAIT_SECONDS = 30.0
 SETTLE_SECONDS = 0.5  # after the child says it is about to call the kernel, it is inside it
 
 CHILD = r"""
+import signal
 import sys
 import numpy as np
+# Ctrl-C's handler, as in a terminal (a child of a background job inherits SIGINT ignored)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from compare import cli
 from indirect.kernel import EulerKernel
 from ocp.case import load_case
