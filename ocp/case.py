@@ -20,8 +20,8 @@ from . import dem
 from .errors import CaseError
 from .expr import Expression
 from .options import check_choice, check_options
-from .limits import (check_case_lattice, check_finite, check_lattice_size, check_magnitude, extent_diagonal,
-                     goal_edge_warnings)
+from .limits import (MAX_FAN_HEADINGS, check_case_lattice, check_finite, check_lattice_size, check_magnitude,
+                     check_separation, extent_diagonal, goal_edge_warnings)
 from .terrain import Surface, lattice, sample_on_lattice
 
 MIN_LATTICE_POINTS = 4  # a cubic spline needs at least 4 points per axis
@@ -393,6 +393,7 @@ def _parse_case(data, name, base_dir, source):
     for key, p in (("start", start), ("goal", goal)):
         if not _inside(p, extent):
             raise CaseError(key, f"{list(p)} is outside the terrain extent {[list(r) for r in extent]}")
+    check_separation(start, goal, extent)
     warnings = goal_edge_warnings(goal, extent)
     check_magnitude("vehicle.vmax", vmax)
     check_magnitude("terrain.extent", max(abs(v) for r in extent for v in r))
@@ -418,8 +419,9 @@ def _parse_case(data, name, base_dir, source):
     if fan_t is not None:
         _check_keys(fan_t, _FAN, "fan.")
         fan = _get(fan_t, "headings", "fan.", "int", required=True)
-        if fan < 1:
-            raise CaseError("fan.headings", f"must be >= 1, got {fan}")
+        if not 1 <= fan <= MAX_FAN_HEADINGS:
+            raise CaseError("fan.headings", f"must be in [1, {MAX_FAN_HEADINGS}] (each fan path is kept whole in "
+                                            f"result.json and drawn), got {fan}")
     diag = extent_diagonal(extent)
     tf_max = _get(data, "tf_max", "", "number", default=None)
     if tf_max is None:

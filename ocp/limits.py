@@ -30,6 +30,15 @@ MAX_MAGNITUDE = 1e100
 # may not be found (measured on two-hills' unit square: a goal 1e-7 inside the edge finds no
 # bracket and the run ends "disagree"; 1e-3 inside, 0.07 % of the diagonal, it agrees).
 GOAL_EDGE_FRACTION = 0.01
+# Start and goal closer than this fraction of the extent's diagonal are refused: the indirect
+# engine's Kutta-Merson step is T_ref / steps with T_ref = |goal - start| / vmax, so a
+# trajectory to the default tf_max (10 diagonals' flight) takes 100 * 10 / fraction steps at the
+# default 100 steps per T_ref: 1e6 at this fraction, the kernel's step budget
+# (indirect.kernel.MAX_STEPS); closer goals would end every scan at the budget.
+MIN_SEPARATION_FRACTION = 1e-3
+# fan.headings above this are refused: each fan path is kept whole in result.json and drawn
+# (two-hills: 36 paths are 0.34 MB of result.json, so 3600, a tenth of a degree apart, are ~34 MB).
+MAX_FAN_HEADINGS = 3600
 
 
 def extent_diagonal(extent):
@@ -80,6 +89,30 @@ def goal_edge_warnings(goal, extent):
     return []
 
 
+def check_separation(start, goal, extent):
+    """CaseError (field ``goal``) when the goal is closer to the start than
+    :data:`MIN_SEPARATION_FRACTION` of the extent's diagonal."""
+    d, limit = math.dist(start, goal), MIN_SEPARATION_FRACTION * extent_diagonal(extent)
+    if d < limit:
+        raise CaseError("goal", f"{list(goal)} is {d:.3g} from the start {list(start)}, closer than "
+                                f"{MIN_SEPARATION_FRACTION:g} of the extent's diagonal ({limit:.3g}): the indirect "
+                                "engine's steps (a fraction of |goal - start| / vmax) would be too small to reach "
+                                "tf_max; move the goal or use a smaller extent")
+
+
+def check_tf_max(case, max_wind):
+    """CaseError (field ``tf_max``) when ``tf_max`` is below the shortest possible flight time
+    |goal - start| / (vmax + the largest wind speed on the lattice): the ground speed of
+    Eqs. (11), (12), (15) is at most V + |w| <= vmax + max |w|, so no path arrives sooner."""
+    d = math.dist(case.start, case.goal)
+    bound = d / (case.vmax + max_wind)
+    if case.tf_max < bound:
+        wind = f" + the largest wind speed {max_wind:.6g}" if max_wind > 0 else ""
+        raise CaseError("tf_max", f"{case.tf_max:.6g} is below the shortest possible flight time "
+                                  f"{bound:.6g} = |goal - start| / (vmax{wind}) = {d:.6g} / "
+                                  f"{case.vmax + max_wind:.6g}: no path reaches the goal in time")
+
+
 def check_magnitude(field, value, where=""):
     if not abs(value) <= MAX_MAGNITUDE:
         raise CaseError(field, f"{value:.3g}{where} is beyond {MAX_MAGNITUDE:.0e}, where the model's products "
@@ -112,6 +145,7 @@ def check_case_lattice(case):
         fld = "masking" if case.masking is not None else "terrain"
         raise CaseError(fld, f"integrand (1-K) + K*M must be > 0 everywhere (Eq. 17), but its minimum on the "
                              f"lattice is {L[i, j]:.6g} at (x, y) = ({M.xg[i]:.6g}, {M.yg[j]:.6g})")
+    max_wind = 0.0
     if case.has_wind:
         X, Y = np.meshgrid(case.F.xg, case.F.yg, indexing="ij")
         speed = np.hypot(case.wind_u(X, Y), case.wind_v(X, Y))
@@ -121,3 +155,5 @@ def check_case_lattice(case):
         if speed[i, j] >= case.vmax * (1.0 - POSITIVITY_MARGIN):
             raise CaseError("wind", f"wind speed must stay below vmax = {case.vmax:g}, but reaches "
                                     f"{speed[i, j]:.6g} at (x, y) = ({X[i, j]:.6g}, {Y[i, j]:.6g})")
+        max_wind = float(speed[i, j])
+    check_tf_max(case, max_wind)

@@ -67,6 +67,20 @@ BAD = [
     ("goal on the edge", _mutate("goal = [0.9, 0.45]", "goal = [1.0, 0.45]"), "goal",
      "[1.0, 0.45] is on the terrain's edge x = 1: the indirect engine's paths stop at the edge"),
     ("inf where a number belongs", _mutate("K = 0.5", "K = 0.5\nclearance = inf"), "clearance", "must be finite"),
+    # the extent's diagonal is sqrt(2): 1e-3 of it is 1.414e-3, so a goal 1e-3 away is refused ...
+    ("goal next to the start", _mutate("goal = [0.9, 0.45]", "goal = [0.101, 0.5]"), "goal",
+     "is 0.001 from the start [0.1, 0.5], closer than 0.001 of the extent's diagonal (0.00141)"),
+    ("goal 1e-13 from the start", _mutate("goal = [0.9, 0.45]", "goal = [0.1000000000001, 0.5]"), "goal",
+     "closer than 0.001 of the extent's diagonal"),
+    # |goal - start| = hypot(0.8, 0.05) = 0.80156 at vmax 1: no flight is shorter
+    ("tf_max below any flight", _mutate("K = 0.5", "K = 0.5\ntf_max = 0.8"), "tf_max",
+     "0.8 is below the shortest possible flight time 0.801561 = |goal - start| / (vmax) = 0.801561 / 1"),
+    # with a uniform wind of 0.25 the ground speed reaches 1.25: the bound is 0.80156 / 1.25
+    ("tf_max below any flight with wind", _mutate("K = 0.5", "K = 0.5\ntf_max = 0.64") + "[wind]\nu = 0.25\n",
+     "tf_max", "0.64 is below the shortest possible flight time 0.641249 = |goal - start| / (vmax + the largest "
+               "wind speed 0.25)"),
+    ("fan.headings above the cap", BASE_CASE + "[fan]\nheadings = 100000000\n", "fan.headings",
+     "must be in [1, 3600]"),
 ]
 
 
@@ -162,3 +176,10 @@ def test_cli_bad_expressions_exit_2(tmp_path, label):
                        text=True, cwd=ROOT)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert f"{field}: " in r.stderr and needle in r.stderr
+
+
+@pytest.mark.parametrize("text", [_mutate("goal = [0.9, 0.45]", "goal = [0.10142, 0.5]"),
+                                  _mutate("K = 0.5", "K = 0.5\ntf_max = 0.6413") + "[wind]\nu = 0.25\n",
+                                  BASE_CASE + "[fan]\nheadings = 3600\n"])
+def test_just_inside_each_geometric_bound_is_accepted(write_case, text):
+    load_case(write_case(text))

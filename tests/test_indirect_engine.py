@@ -156,7 +156,7 @@ def test_paper_law_against_exact_on_two_hills(two_hills):
 
 
 def test_failure_is_a_result():
-    res = solve_indirect(modified_case("flat", tf_max=0.01), n_scan=36)
+    res = solve_indirect(load_case("flat"), n_scan=36, t_max=0.01)  # below any flight time: no approach
     assert not res.success and res.status == -1 and "no bracket found" in res.message
     out = json.loads(dumps_json(res.to_json()))
     assert out["extremals"] == [] and out["success"] is False

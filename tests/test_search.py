@@ -107,12 +107,12 @@ def test_brent_is_faster_than_bisection():
 def test_no_bracket_is_a_result():
     """A time limit too short to reach any closest approach beyond the start: every miss is
     NaN, so the search reports 'no bracket found' and returns the scan it made."""
-    case = modified_case("flat", tf_max=0.01)
-    res = search.find_extremals(make_shooter(case, "kernel"), n_scan=36)
+    case = load_case("flat")  # (a case file's tf_max that short is refused: the engines' t_max is not)
+    res = search.find_extremals(make_shooter(case, "kernel"), n_scan=36, t_max=0.01)
     assert not res.success and res.status == -1
     assert "no bracket found" in res.message
     assert res.scan["chi0"].size == 36 and np.all(np.isnan(res.scan["miss"]))
-    r = roots.bisect(make_shooter(case, "kernel"), 0.0, 1.0)
+    r = roots.bisect(make_shooter(case, "kernel"), 0.0, 1.0, t_max=0.01)
     assert not r.success and "no sign change" in r.message
     assert "edge" not in res.message  # flat's goal is far inside its extent
 
