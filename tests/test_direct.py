@@ -388,6 +388,18 @@ def test_failure_is_a_result_not_an_exception():
     json.loads(dumps_json(r.to_json()))
 
 
+def test_a_start_over_its_wall_time_cap_is_a_failed_attempt_with_that_status():
+    """IPOPT's max_wall_time per solve: every start of a 1e-4 s cap stops at its first
+    iterations (a start takes 20-40 ms here) and says so; the default cap lets them converge."""
+    c = load_case("two-hills")
+    r = solve_direct(c, intervals=20, max_wall_time=1e-4, refine=False)
+    assert not r.success and r.status == -1
+    assert {a["status"] for a in r.attempts} == {"Maximum_WallTime_Exceeded"}
+    assert all(not a["success"] for a in r.attempts)
+    ok = solve_direct(c, intervals=20, refine=False, second_order=False)
+    assert ok.success and ok.options["max_wall_time"] == 60.0
+
+
 def test_unknown_options_list_the_valid_ones():
     c = load_case("flat")
     with pytest.raises(ValueError, match="valid options:.*collocation.*refine_tol"):

@@ -230,8 +230,9 @@ def solve_direct(case, *, more_guesses=None, **options):
     ``refine_by`` ("intervals": double N; "degree": raise d by one, collocation only),
     ``max_intervals`` (800),
     ``max_degree`` (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``
-    (500), ``ipopt_tol`` (1e-11), ``ipopt_options`` (dict passed to IPOPT), ``verbose`` (False:
-    IPOPT silent).
+    (500), ``max_wall_time`` (60 s per IPOPT solve: a start over it ends with status
+    Maximum_WallTime_Exceeded, as a failed start), ``ipopt_tol`` (1e-11), ``ipopt_options``
+    (dict passed to IPOPT), ``verbose`` (False: IPOPT silent).
 
     ``more_guesses`` (not an option: it is not stored in the result): starts that become known
     while the first ones run -- a ``concurrent.futures.Future`` or a callable taking no

@@ -20,6 +20,10 @@ IPOPT_TOL = 1e-11  # IPOPT's scaled NLP error (dual infeasibility, complementari
 IPOPT_CONSTR_VIOL_TOL = 1e-12  # largest collocation residual at success, in scaled states
 #   (1 = the terrain extent), i.e. 1e-12 of the extent: well below the defect of any mesh used
 IPOPT_MAX_ITER = 500  # iterations per solve; a good start converges in 10-40
+IPOPT_MAX_WALL_TIME = 60.0  # seconds per solve (IPOPT's max_wall_time; status
+#   Maximum_WallTime_Exceeded, a failed start): one hopeless start cannot stall a run. The
+#   slowest solve of every start and refinement level, measured on a loaded 2-core machine:
+#   jacksboro 1.76 s, jacksboro-smooth 1.94 s, two-hills 0.89 s; this is 30 times the slowest
 REFINE_TOL = 1e-8  # mesh refinement stops when |J_N - J_{N/2}| / |J_N| falls below this
 REFINE_MAX_INTERVALS = 800  # mesh refinement never goes beyond this many intervals
 REFINE_MAX_DEGREE = 7  # refinement by degree never goes beyond this degree
@@ -97,7 +101,8 @@ RESULT_MESSAGES = {
 }
 
 PROBLEM_OPTIONS = {"collocation": "legendre", "degree": 3, "intervals": 50, "speed_control": False,
-                   "max_iter": IPOPT_MAX_ITER, "ipopt_tol": IPOPT_TOL, "verbose": False,
+                   "max_iter": IPOPT_MAX_ITER, "max_wall_time": IPOPT_MAX_WALL_TIME, "ipopt_tol": IPOPT_TOL,
+                   "verbose": False,
                    "ipopt_options": None}
 SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "skew_peaks": SKEW_PEAKS, "refine": True,
                  "refine_tol": REFINE_TOL, "refine_by": "intervals",

@@ -230,6 +230,7 @@ class DirectProblem:
         verbose = bool(o["verbose"])
         ip = {"print_level": 5 if verbose else 0, "sb": "yes", "tol": float(o["ipopt_tol"]),
               "constr_viol_tol": IPOPT_CONSTR_VIOL_TOL, "max_iter": int(o["max_iter"]),
+              "max_wall_time": float(o["max_wall_time"]),
               "hessian_approximation": "exact", "linear_solver": "mumps"}
         if warm:
             ip.update({"warm_start_init_point": "yes", "warm_start_bound_push": 1e-9,
