@@ -203,12 +203,15 @@ def _run(args, worker):
         from .timed import check_time_limit
         check_time_limit(args.time_limit)
     formats = _formats(args.figure_format)
-    out = _output_dir(args.out)
-    result = run_case(case, engines=engines, out_dir=out, tol=tol, heading_rate=args.heading_rate,
-                      direct_options=_direct_options(args), report=not args.no_report,
-                      time_limit=args.time_limit, referee=referee,
-                      referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi,
-                      progress=TerminalProgress(sys.stderr), figure_worker=worker)
+    from .outdir import staged_run
+    with staged_run(args.out, case.name) as stage:  # locked; written beside it, moved in whole at the end
+        result = run_case(case, engines=engines, out_dir=stage.path, tol=tol, heading_rate=args.heading_rate,
+                          direct_options=_direct_options(args), report=not args.no_report,
+                          time_limit=args.time_limit, referee=referee,
+                          referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi,
+                          progress=TerminalProgress(sys.stderr), figure_worker=worker)
+        stage.commit()
+    out = stage.out_dir
     _say_result(case.name, result, out, report=not args.no_report)
     return _exit_for(result)
 

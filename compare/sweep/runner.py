@@ -42,6 +42,7 @@ import numpy as np
 from ocp.errors import CaseError
 from ocp.options import check_choice, check_options
 
+from compare.outdir import lock
 from . import jobs as jobmod
 
 SPEC_KEYS = {"cases", "K", "goals", "goal_grid", "options"}
@@ -307,30 +308,36 @@ def run_sweep(spec_path, out_dir, workers=1, progress=sys.stderr, executor="proc
     client = _connect(scheduler) if executor == "dask" else None
     try:
         out_dir = make_output_dir(out_dir)
-        jsonl = out_dir / "sweep.jsonl"
-        _drop_torn_tail(jsonl)
-        last = {r["key"]: r for r in read_rows(jsonl)}
-        finished = [j for j in jobs if last.get(j["key"], {}).get("status") == "done"]
-        failed = [j for j in jobs if j["key"] in last and last[j["key"]].get("status") != "done"]
-        fresh = [j for j in jobs if j["key"] not in last]
-        todo = fresh + (failed if retry else [])
-        if progress is not None and (finished or failed):
-            kept = "" if retry or not failed else f", kept {len(failed)} failed (--no-retry)"
-            progress.write(f"skipped {len(finished)} finished, retrying {len(failed) if retry else 0}{kept}\n")
-        total, done = len(jobs), len(jobs) - len(todo)
-        _progress(done, total, progress)
-        runner = runner or run_job
-        if client is not None:
-            nthreads = sum(client.nthreads().values())
-            single = nthreads > 1 if single_thread is None else single_thread
-            _run_dask(client, todo, opts, out_dir, jsonl, done, total, progress, runner, single)
-        else:
-            workers = max(1, int(workers))
-            single = workers > 1 if single_thread is None else single_thread
-            _run_processes(todo, opts, out_dir, jsonl, workers, done, total, progress, runner, single)
+        with lock(out_dir):  # one writer per folder: a second sweep (or run) there is bad input naming the first
+            return _run_sweep(jobs, opts, out_dir, workers, progress, client, runner, retry, single_thread)
     finally:
         if client is not None:
             client.close()
+
+
+def _run_sweep(jobs, opts, out_dir, workers, progress, client, runner, retry, single_thread):
+    """The body of :func:`run_sweep`, in the locked folder."""
+    jsonl = out_dir / "sweep.jsonl"
+    _drop_torn_tail(jsonl)
+    last = {r["key"]: r for r in read_rows(jsonl)}
+    finished = [j for j in jobs if last.get(j["key"], {}).get("status") == "done"]
+    failed = [j for j in jobs if j["key"] in last and last[j["key"]].get("status") != "done"]
+    fresh = [j for j in jobs if j["key"] not in last]
+    todo = fresh + (failed if retry else [])
+    if progress is not None and (finished or failed):
+        kept = "" if retry or not failed else f", kept {len(failed)} failed (--no-retry)"
+        progress.write(f"skipped {len(finished)} finished, retrying {len(failed) if retry else 0}{kept}\n")
+    total, done = len(jobs), len(jobs) - len(todo)
+    _progress(done, total, progress)
+    runner = runner or run_job
+    if client is not None:
+        nthreads = sum(client.nthreads().values())
+        single = nthreads > 1 if single_thread is None else single_thread
+        _run_dask(client, todo, opts, out_dir, jsonl, done, total, progress, runner, single)
+    else:
+        workers = max(1, int(workers))
+        single = workers > 1 if single_thread is None else single_thread
+        _run_processes(todo, opts, out_dir, jsonl, workers, done, total, progress, runner, single)
     last = {r["key"]: r for r in read_rows(jsonl)}
     rows = [last[j["key"]] for j in jobs if j["key"] in last]
     from .summary import write_summary
