@@ -32,7 +32,8 @@ _TOP = {"name", "description", "K", "start", "goal", "vehicle", "terrain", "clea
 _VEHICLE = {"vmax", "vmin"}
 _SURFACE = {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr",
             "file", "origin", "scale_xy", "scale_z", "offset_z", "name", "length_unit",
-            "altitude_unit", "stride", "smooth"}
+            "altitude_unit", "stride", "smooth", "nodata", "nodata_value"}
+NODATA_POLICIES = ("error", "fill")  # a gridded surface's cells without data: refused, or filled (ocp.dem)
 _DOME = {"height", "x", "y", "sigma2"}
 _WIND = {"u", "v"}
 _FAN = {"headings"}
@@ -150,56 +151,140 @@ class SurfaceSpec:
 
 
 def _surface_spec(t, prefix, base_dir, default_extent=None):
+    """The :class:`SurfaceSpec` of a [terrain] or [masking] table: a closed form sampled on a
+    lattice (:func:`_analytic_spec`) or a gridded DEM (:func:`_grid_spec`)."""
     _check_keys(t, _SURFACE, prefix)
     kind = _get(t, "kind", prefix, "str", required=True)
     check_choice(kind, TERRAIN_KINDS, "kind", CaseError, f"{prefix}kind")
     exact = _get(t, "exact", prefix, "bool", default=False)
-    params = {}
-    field_of = lambda k: f"{prefix}{k}"  # noqa: E731
     if kind in ANALYTIC_KINDS:
-        extent = _get(t, "extent", prefix, "extent", required=default_extent is None) or default_extent
-        spacing = _get(t, "spacing", prefix, "number", required=False, default=None)
-        if spacing is None:
-            spacing = min(extent[0][1] - extent[0][0], extent[1][1] - extent[1][0]) / 100.0
-        if spacing <= 0:
-            raise CaseError(field_of("spacing"), f"must be > 0, got {spacing}")
-        counts = []
-        for axis, (a, b) in zip("xy", extent):
-            n = (b - a) / spacing  # a float first: a tiny spacing must not overflow int()
-            n = round(n) + 1 if n < 1e18 else math.inf
-            if n < MIN_LATTICE_POINTS:
-                raise CaseError(field_of("spacing"),
-                                f"too coarse for a cubic spline: {n} points along {axis} "
-                                f"(need at least {MIN_LATTICE_POINTS})")
-            counts.append(n)
-        check_lattice_size(*counts, field_of("spacing"))
-        if kind == "gaussians":
-            base = _get(t, "base", prefix, "number", default=0.0)
-            hills = _domes(t.get("hills", []), f"{prefix}hills")
-            params.update(base=base, hills=hills)
-            dome = domes_expr(hills)
-            closed = lambda x, y, b=base, d=dome: b + d(x, y)  # noqa: E731
-        elif kind == "plane":
-            base = _get(t, "base", prefix, "number", default=0.0)
-            sx = _get(t, "slope_x", prefix, "number", default=0.0)
-            sy = _get(t, "slope_y", prefix, "number", default=0.0)
-            params.update(base=base, slope_x=sx, slope_y=sy)
-            closed = lambda x, y, b=base, a=sx, c=sy: b + a * x + c * y  # noqa: E731
-        else:
-            text = _get(t, "expr", prefix, "str", required=True)
-            e = Expression(text, field_of("expr"))
-            params.update(expr=text)
-            closed = e
-        unused = set(t) - {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr"}
-        if kind != "gaussians":
-            unused |= {"hills"} & set(t)
-        if kind == "expression":
-            unused |= {"base", "slope_x", "slope_y"} & set(t)
-        if unused:
-            k = sorted(unused)[0]
-            raise CaseError(field_of(k), f"not used by kind {kind!r}")
-        return SurfaceSpec(kind, extent, float(spacing), exact, params, closed_form=closed)
-    # gridded kinds
+        return _analytic_spec(t, prefix, kind, exact, default_extent)
+    return _grid_spec(t, prefix, kind, exact, base_dir)
+
+
+def _analytic_spacing(t, prefix, extent):
+    """The lattice spacing of a closed form (default: 1/100 of the shorter side), checked to give
+    between MIN_LATTICE_POINTS and the lattice limit of points."""
+    spacing = _get(t, "spacing", prefix, "number", required=False, default=None)
+    if spacing is None:
+        spacing = min(extent[0][1] - extent[0][0], extent[1][1] - extent[1][0]) / 100.0
+    if spacing <= 0:
+        raise CaseError(f"{prefix}spacing", f"must be > 0, got {spacing}")
+    counts = []
+    for axis, (a, b) in zip("xy", extent):
+        n = (b - a) / spacing  # a float first: a tiny spacing must not overflow int()
+        n = round(n) + 1 if n < 1e18 else math.inf
+        if n < MIN_LATTICE_POINTS:
+            raise CaseError(f"{prefix}spacing", f"too coarse for a cubic spline: {n} points along {axis} "
+                                                f"(need at least {MIN_LATTICE_POINTS})")
+        counts.append(n)
+    check_lattice_size(*counts, f"{prefix}spacing")
+    return float(spacing)
+
+
+def _closed_form(t, prefix, kind):
+    """(params, f(x, y)) of an analytic kind; a key the kind does not use is bad input."""
+    if kind == "gaussians":
+        base = _get(t, "base", prefix, "number", default=0.0)
+        hills = _domes(t.get("hills", []), f"{prefix}hills")
+        dome = domes_expr(hills)
+        params, closed = {"base": base, "hills": hills}, (lambda x, y, b=base, d=dome: b + d(x, y))
+    elif kind == "plane":
+        base = _get(t, "base", prefix, "number", default=0.0)
+        sx = _get(t, "slope_x", prefix, "number", default=0.0)
+        sy = _get(t, "slope_y", prefix, "number", default=0.0)
+        params = {"base": base, "slope_x": sx, "slope_y": sy}
+        closed = lambda x, y, b=base, a=sx, c=sy: b + a * x + c * y  # noqa: E731
+    else:
+        text = _get(t, "expr", prefix, "str", required=True)
+        params, closed = {"expr": text}, Expression(text, f"{prefix}expr")
+    unused = set(t) - {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr"}
+    if kind != "gaussians":
+        unused |= {"hills"} & set(t)
+    if kind == "expression":
+        unused |= {"base", "slope_x", "slope_y"} & set(t)
+    if unused:
+        raise CaseError(f"{prefix}{sorted(unused)[0]}", f"not used by kind {kind!r}")
+    return params, closed
+
+
+def _analytic_spec(t, prefix, kind, exact, default_extent):
+    extent = _get(t, "extent", prefix, "extent", required=default_extent is None) or default_extent
+    spacing = _analytic_spacing(t, prefix, extent)
+    params, closed = _closed_form(t, prefix, kind)
+    return SurfaceSpec(kind, extent, spacing, exact, params, closed_form=closed)
+
+
+def _read_lattice(t, prefix, kind, base_dir, nodata_value):
+    """(xg, yg, Z, params, field) of a gridded table as read: its grid file or sample, nodata as
+    NaN; ``field`` names where the data came from (``terrain.file`` or ``terrain.name``)."""
+    field_of = lambda k: f"{prefix}{k}"  # noqa: E731
+    if kind == "grid":
+        fname = _get(t, "file", prefix, "str", required=True)
+        path = (Path(base_dir) / fname) if base_dir is not None else Path(fname)
+        origin = _get(t, "origin", prefix, "point", default=None)
+        spacing_npy = _get(t, "spacing", prefix, "number", default=None)
+        if spacing_npy is not None and spacing_npy <= 0:
+            raise CaseError(field_of("spacing"), f"must be > 0, got {spacing_npy}")
+        xg, yg, Z = dem.read_grid_file(path, field_of("file"), origin, spacing_npy, nodata_value)
+        return xg, yg, Z, {"file": fname}, field_of("file")
+    name = _get(t, "name", prefix, "str", required=True)
+    lu = _get(t, "length_unit", prefix, "number", default=1000.0)
+    au = _get(t, "altitude_unit", prefix, "number", default=1000.0)
+    for k, v in (("length_unit", lu), ("altitude_unit", au)):
+        if v <= 0:
+            raise CaseError(field_of(k), f"must be > 0, got {v}")
+    xg, yg, Z = dem.read_sample(name, field_of("name"), lu, au)
+    return xg, yg, Z, {"name": name, "length_unit_m": lu, "altitude_unit_m": au}, field_of("name")
+
+
+def _window(xg, yg, t, prefix, stride):
+    """The lattice indices (ix, iy) of the case's window: every ``stride``-th point along each
+    axis, then those inside ``extent`` (which must lie inside the data), and that extent."""
+    field_of = lambda k: f"{prefix}{k}"  # noqa: E731
+    ix, iy = np.arange(0, xg.size, stride), np.arange(0, yg.size, stride)
+    for axis, g in zip("xy", (ix, iy)):
+        if stride > 1 and g.size < MIN_LATTICE_POINTS:
+            raise CaseError(field_of("stride"), f"{stride} leaves {g.size} lattice points along {axis} "
+                                                f"(a cubic spline needs {MIN_LATTICE_POINTS})")
+    data_extent = ((float(xg[ix[0]]), float(xg[ix[-1]])), (float(yg[iy[0]]), float(yg[iy[-1]])))
+    extent = _get(t, "extent", prefix, "extent", default=None)
+    if extent is not None:  # crop the lattice to the requested window, which must lie inside the data
+        tol = 1e-9 * max(abs(v) for r in data_extent for v in r)
+        for axis, (a, b), (da, db) in zip("xy", extent, data_extent):
+            if a < da - tol or b > db + tol:
+                raise CaseError(field_of("extent"), f"{axis} range [{a}, {b}] is outside the data [{da}, {db}]")
+        ix = ix[(xg[ix] >= extent[0][0] - tol) & (xg[ix] <= extent[0][1] + tol)]
+        iy = iy[(yg[iy] >= extent[1][0] - tol) & (yg[iy] <= extent[1][1] + tol)]
+    for axis, g in zip("xy", (ix, iy)):
+        if g.size < MIN_LATTICE_POINTS:
+            raise CaseError(field_of("extent"), f"only {g.size} grid points along {axis} "
+                                                f"(a cubic spline needs {MIN_LATTICE_POINTS})")
+    # a lattice too large is named by what the user set to size it (else the data itself)
+    size_field = next((field_of(k) for k in ("stride", "extent") if k in t), None)
+    check_lattice_size(ix.size, iy.size, size_field or field_of("file" if "file" in t else "name"))
+    return ix, iy, ((float(xg[ix[0]]), float(xg[ix[-1]])), (float(yg[iy[0]]), float(yg[iy[-1]])))
+
+
+def _nodata(xg, yg, Z, policy, prefix, field, where):
+    """Z with its nodata (NaN) cells refused or, with ``policy`` "fill", filled
+    (:func:`ocp.dem.fill_nodata`); returns (Z, cells filled)."""
+    if policy == "fill":
+        return dem.fill_nodata(Z, field)
+    msg = dem.nodata_message(xg, yg, Z, where)
+    if msg:
+        raise CaseError(field, f"{msg}; crop them away with {prefix}extent, or set {prefix}nodata = \"fill\" "
+                               "to fill them from their neighbours (Laplace interpolation)")
+    return Z, 0
+
+
+def _grid_spec(t, prefix, kind, exact, base_dir):
+    """A gridded surface (``grid`` or ``sample``): read, scaled, thinned by ``stride`` and cropped
+    to ``extent`` first, then its nodata cells refused or filled, then smoothed. Smoothing reads
+    the data within its kernel's reach around the window: on a lattice without holes the whole
+    lattice is smoothed and cropped; with holes, only the window and that reach, whose cells
+    without data are refused or filled first (the same values to rounding)."""
+    field_of = lambda k: f"{prefix}{k}"  # noqa: E731
     if exact:
         raise CaseError(field_of("exact"), f"kind {kind!r} has no closed form; exact must be false")
     scale_xy = _get(t, "scale_xy", prefix, "number", default=1.0)
@@ -208,59 +293,38 @@ def _surface_spec(t, prefix, base_dir, default_extent=None):
     for k, v in (("scale_xy", scale_xy), ("scale_z", scale_z)):
         if v <= 0:
             raise CaseError(field_of(k), f"must be > 0, got {v}")
-    if kind == "grid":
-        fname = _get(t, "file", prefix, "str", required=True)
-        path = (Path(base_dir) / fname) if base_dir is not None else Path(fname)
-        origin = _get(t, "origin", prefix, "point", default=None)
-        spacing_npy = _get(t, "spacing", prefix, "number", default=None)
-        if spacing_npy is not None and spacing_npy <= 0:
-            raise CaseError(field_of("spacing"), f"must be > 0, got {spacing_npy}")
-        xg, yg, Z = dem.read_grid_file(path, field_of("file"), origin, spacing_npy)
-        params.update(file=fname)
-    else:
-        name = _get(t, "name", prefix, "str", required=True)
-        lu = _get(t, "length_unit", prefix, "number", default=1000.0)
-        au = _get(t, "altitude_unit", prefix, "number", default=1000.0)
-        for k, v in (("length_unit", lu), ("altitude_unit", au)):
-            if v <= 0:
-                raise CaseError(field_of(k), f"must be > 0, got {v}")
-        xg, yg, Z = dem.read_sample(name, field_of("name"), lu, au)
-        params.update(name=name, length_unit_m=lu, altitude_unit_m=au)
+    policy = _get(t, "nodata", prefix, "str", default="error")
+    check_choice(policy, NODATA_POLICIES, "nodata policy", CaseError, field_of("nodata"))
+    nodata_value = _get(t, "nodata_value", prefix, "number", default=None)
     stride = _get(t, "stride", prefix, "int", default=1)
     if stride < 1:
         raise CaseError(field_of("stride"), f"must be >= 1, got {stride}")
     smooth = _get(t, "smooth", prefix, "number", default=0.0)
     if not smooth >= 0:
         raise CaseError(field_of("smooth"), f"must be >= 0 (a length), got {smooth}")
+    xg, yg, Z, params, data_field = _read_lattice(t, prefix, kind, base_dir, nodata_value)
     xg, yg, Z = xg * scale_xy, yg * scale_xy, Z * scale_z + offset_z
-    if smooth > 0:  # a Gaussian low-pass of the whole lattice, before it is thinned or cropped
-        Z = dem.smooth_lattice(xg, yg, Z, smooth, field_of("smooth"))
-    # every stride-th lattice point along each axis: a coarser DEM, as the paper's 1000 ft lattice
-    xg, yg, Z = xg[::stride], yg[::stride], Z[::stride, ::stride]
-    for axis, g in zip("xy", (xg, yg)):
-        if stride > 1 and g.size < MIN_LATTICE_POINTS:
-            raise CaseError(field_of("stride"), f"{stride} leaves {g.size} lattice points along {axis} "
-                                                f"(a cubic spline needs {MIN_LATTICE_POINTS})")
+    ix, iy, extent = _window(xg, yg, t, prefix, stride)
+    if smooth > 0 and not np.isnan(Z).any():  # a Gaussian low-pass of the whole lattice, then the window
+        Z, filled = dem.smooth_lattice(xg, yg, Z, smooth, field_of("smooth"))[np.ix_(ix, iy)], 0
+    elif smooth > 0:  # holes: the window and the smoothing kernel's reach around it, filled, smoothed
+        reach = [int(dem.SMOOTH_TRUNCATE * smooth / dem.lattice_step(g, field_of("smooth"), a) + 0.5) + 1
+                 for g, a in ((xg, "x"), (yg, "y"))]
+        lo = (max(int(ix[0]) - reach[0], 0), max(int(iy[0]) - reach[1], 0))
+        hi = (min(int(ix[-1]) + reach[0] + 1, xg.size), min(int(iy[-1]) + reach[1] + 1, yg.size))
+        sub = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
+        Zs, filled = _nodata(xg[sub[0]], yg[sub[1]], Z[sub], policy, prefix, data_field,
+                             "the extent and the smoothing's reach around it")
+        Zs = dem.smooth_lattice(xg[sub[0]], yg[sub[1]], Zs, smooth, field_of("smooth"))
+        Z = Zs[np.ix_(ix - lo[0], iy - lo[1])]
+    else:
+        Z, filled = _nodata(xg[ix], yg[iy], Z[np.ix_(ix, iy)], policy, prefix, data_field, "the extent")
     params.update(scale_xy=scale_xy, scale_z=scale_z, offset_z=offset_z, stride=stride, smooth=smooth)
-    data_extent = ((float(xg[0]), float(xg[-1])), (float(yg[0]), float(yg[-1])))
-    extent = _get(t, "extent", prefix, "extent", default=None)
-    if extent is None:
-        extent = data_extent
-    else:  # crop the lattice to the requested window, which must lie inside the data
-        tol = 1e-9 * max(abs(v) for r in data_extent for v in r)
-        for axis, (a, b), (da, db) in zip("xy", extent, data_extent):
-            if a < da - tol or b > db + tol:
-                raise CaseError(field_of("extent"), f"{axis} range [{a}, {b}] is outside the data [{da}, {db}]")
-        ix = (xg >= extent[0][0] - tol) & (xg <= extent[0][1] + tol)
-        iy = (yg >= extent[1][0] - tol) & (yg <= extent[1][1] + tol)
-        xg, yg, Z = xg[ix], yg[iy], Z[np.ix_(ix, iy)]
-        extent = ((float(xg[0]), float(xg[-1])), (float(yg[0]), float(yg[-1])))
-    for axis, g in zip("xy", (xg, yg)):
-        if g.size < MIN_LATTICE_POINTS:
-            raise CaseError(field_of("extent"), f"only {g.size} grid points along {axis} "
-                                                f"(a cubic spline needs {MIN_LATTICE_POINTS})")
-    check_lattice_size(xg.size, yg.size, field_of("stride"))
-    return SurfaceSpec(kind, extent, None, False, params, grid=(xg, yg, Z))
+    if nodata_value is not None:
+        params["nodata_value"] = nodata_value
+    if policy == "fill":  # recorded in result.json's case: how many lattice values are not data
+        params.update(nodata="fill", fill_method="laplace", filled_cells=int(filled))
+    return SurfaceSpec(kind, extent, None, False, params, grid=(xg[ix], yg[iy], np.ascontiguousarray(Z)))
 
 
 @dataclass
@@ -283,6 +347,7 @@ class Case:
     description: str = ""
     source: str | None = None
     warnings: list = dc_field(default_factory=list)  # one-line notes on a usable but doubtful case
+    overrides: dict = dc_field(default_factory=dict)  # the command line's --set changes (to_dict records them)
     F: Surface = dc_field(default=None, repr=False)
     M: Surface = dc_field(default=None, repr=False)
     wind_u: Expression = dc_field(default=None, repr=False)
@@ -321,6 +386,8 @@ class Case:
             d["fan"] = {"headings": self.fan_headings}
         if self.description:
             d["description"] = self.description
+        if self.overrides:
+            d["overrides"] = dict(self.overrides)
         return d
 
 
@@ -348,7 +415,9 @@ def case_hash(case):
     jobs by it; baselines record it."""
     import hashlib
     from .io import dumps_json
-    h = hashlib.sha256(dumps_json(case.to_dict(), compact=True).encode())
+    d = case.to_dict()
+    d.pop("overrides", None)  # how the problem was given, not what it is: its fields say that
+    h = hashlib.sha256(dumps_json(d, compact=True).encode())
     for s in (case.F,) if case.M is case.F else (case.F, case.M):
         for a in (s.xg, s.yg, s.Z):
             h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
@@ -494,13 +563,17 @@ def load_case(ref, changes=None, source=None):
     path = resolve_case_path(ref)
     src = str(ref) if source is None else source
     try:
-        raw = path.read_bytes()
+        raw = b"" if path.is_dir() else path.read_bytes()
     except OSError as exc:
         near = difflib.get_close_matches(str(ref), shipped_cases(), n=1)
         hint = f" (did you mean the shipped case {near[0]!r}?)" if near else (
             " (nor is it a shipped case: `tfcheck cases` lists them)"
             if path == Path(ref) and not path.suffix and "/" not in str(ref) else "")
         raise CaseError("case", f"cannot read {str(path)!r}: {exc.strerror}{hint}", source) from None
+    if path.is_dir():
+        raise CaseError("case", f"{str(path)!r} is a directory, not a case file", source)
+    if not raw.strip():
+        raise CaseError("case", "the file is empty (a case needs at least K, start, goal, vehicle and terrain)", src)
     try:
         data = tomllib.loads(raw.decode("utf-8-sig"))  # a byte-order mark is accepted (stripped)
     except UnicodeDecodeError:

@@ -3,7 +3,20 @@ ships inside matplotlib's sample data.
 
 Every loader returns ``(xg, yg, Z)`` with strictly increasing ``xg`` (downrange) and ``yg``
 (crossrange) and ``Z[i, j]`` the elevation at ``(xg[i], yg[j])``, or raises
-:class:`~ocp.errors.CaseError` naming the field.
+:class:`~ocp.errors.CaseError` naming the field. Cells without data (NaN, inf, or the ESRI
+header's ``NODATA_value``) are NaN in ``Z``: the case decides, after cropping and thinning the
+lattice to its extent, whether any remain and what to do with them (:func:`nodata_message`,
+:func:`fill_nodata`).
+
+Filling nodata (``nodata = "fill"``)
+------------------------------------
+The holes are filled by discrete Laplace (harmonic) interpolation on the lattice: each filled
+value is the mean of its four lattice neighbours (three or two at the lattice's edge), the known
+cells held fixed -- one sparse linear solve, the smoothest surface through the known values,
+with no new extremum inside a hole. GDAL's ``gdal_fillnodata`` instead takes inverse-distance
+weights along rays to the nearest known cells and then smooths; both work in lattice index
+space. A hole that is wide against the terrain's features is filled with a smooth bridge, not
+terrain: the count filled is in result.json (``terrain.filled_cells``).
 
 Real DEM scaling (``kind = "sample"``)
 --------------------------------------
@@ -41,14 +54,13 @@ def _check_axis(v, field, name):
 
 
 def _orient(x, y, Z, field):
-    """Make both axes increasing, flipping Z to match; check shape and finiteness."""
+    """Make both axes increasing, flipping Z to match; check the shape. Non-finite values
+    become NaN (nodata)."""
     _check_axis(x, field, "x coordinates")
     _check_axis(y, field, "y coordinates")
     if Z.shape != (x.size, y.size):
         raise CaseError(field, f"elevation array has shape {Z.shape}, expected ({x.size}, {y.size}) for (x, y)")
-    if not np.all(np.isfinite(Z)):
-        bad = np.argwhere(~np.isfinite(Z))[0]
-        raise CaseError(field, f"elevation contains NaN or inf (first at index {tuple(int(b) for b in bad)})")
+    Z = np.where(np.isfinite(Z), Z, np.nan)
     if x[1] < x[0]:
         x, Z = x[::-1], Z[::-1, :]
     if y[1] < y[0]:
@@ -56,9 +68,10 @@ def _orient(x, y, Z, field):
     return x.copy(), y.copy(), np.ascontiguousarray(Z, dtype=float)
 
 
-def read_esri_ascii(path, field):
+def read_esri_ascii(path, field, nodata_value=None):
     """ESRI ASCII grid: header (ncols, nrows, xllcorner|xllcenter, yllcorner|yllcenter, cellsize,
-    optional NODATA_value), then nrows rows from north to south. Cell centres are used."""
+    optional NODATA_value), then nrows rows from north to south. Cell centres are used. Cells
+    equal to NODATA_value (or to ``nodata_value``, for a header without one) are NaN."""
     try:
         lines = Path(path).read_text(encoding="utf-8-sig").splitlines()
     except OSError as exc:
@@ -93,8 +106,8 @@ def read_esri_ascii(path, field):
         A = np.array(rows, dtype=float)
     except ValueError:
         raise CaseError(field, "grid contains a value that is not a number") from None
-    if "nodata_value" in header and np.any(A == header["nodata_value"]):
-        raise CaseError(field, "grid contains NODATA cells; fill them before use")
+    for v in {header.get("nodata_value"), nodata_value} - {None}:
+        A[A == v] = np.nan
     x0 = header.get("xllcenter", header.get("xllcorner", 0.0) + 0.5 * h)
     y0 = header.get("yllcenter", header.get("yllcorner", 0.0) + 0.5 * h)
     x = x0 + h * np.arange(nc)
@@ -102,15 +115,38 @@ def read_esri_ascii(path, field):
     return _orient(x, y, A.T, field)
 
 
-def read_grid_file(path, field, origin=None, spacing=None):
-    """Dispatch on the suffix: ``.asc`` ESRI ASCII; ``.npz`` with arrays z, x, y (z[i, j] at
-    (x[i], y[j])); ``.npy`` a 2-D array z[i, j] with ``origin`` = [x0, y0] and ``spacing``."""
+def check_file(path, field, what):
+    """CaseError naming ``field`` unless ``path`` is a non-empty file: says whether it is
+    missing, a directory or empty."""
     path = Path(path)
-    if not path.is_file():
-        raise CaseError(field, f"grid file {str(path)!r} does not exist")
+    if path.is_dir():
+        raise CaseError(field, f"{what} {str(path)!r} is a directory, not a file")
+    if not path.exists():
+        raise CaseError(field, f"{what} {str(path)!r} does not exist")
+    try:
+        empty = path.stat().st_size == 0
+    except OSError as exc:
+        raise CaseError(field, f"cannot read {what} {str(path)!r}: {exc.strerror}") from None
+    if empty:
+        raise CaseError(field, f"{what} {str(path)!r} is empty")
+
+
+def read_grid_file(path, field, origin=None, spacing=None, nodata_value=None):
+    """Dispatch on the suffix: ``.asc`` ESRI ASCII; ``.npz`` with arrays z, x, y (z[i, j] at
+    (x[i], y[j])); ``.npy`` a 2-D array z[i, j] with ``origin`` = [x0, y0] and ``spacing``.
+    Cells equal to ``nodata_value`` (and non-finite ones) are NaN."""
+    path = Path(path)
+    check_file(path, field, "grid file")
     suffix = path.suffix.lower()
     if suffix == ".asc":
-        return read_esri_ascii(path, field)
+        return read_esri_ascii(path, field, nodata_value)
+    xg, yg, Z = _read_array_grid(path, field, suffix, origin, spacing)
+    if nodata_value is not None:
+        Z[Z == nodata_value] = np.nan
+    return xg, yg, Z
+
+
+def _read_array_grid(path, field, suffix, origin, spacing):
     try:
         data = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as exc:
@@ -183,3 +219,53 @@ def smooth_lattice(xg, yg, Z, sigma, field):
     hx, hy = lattice_step(xg, field, "x"), lattice_step(yg, field, "y")
     return gaussian_filter(np.asarray(Z, float), sigma=(sigma / hx, sigma / hy), mode="reflect",
                            truncate=SMOOTH_TRUNCATE)
+
+
+# ---------------------------------------------------------------- nodata
+def nodata_message(xg, yg, Z, where="the extent"):
+    """One phrase on the NaN cells of a lattice: their count and the x and y ranges they span
+    (in the lattice's units), or None if there are none."""
+    bad = np.isnan(Z)
+    n = int(bad.sum())
+    if not n:
+        return None
+    i, j = np.nonzero(bad)
+    return (f"{n} of the {Z.size} lattice points in {where} have no data, at x in [{xg[i.min()]:.6g}, "
+            f"{xg[i.max()]:.6g}] and y in [{yg[j.min()]:.6g}, {yg[j.max()]:.6g}] (first at (x, y) = "
+            f"({xg[i[0]]:.6g}, {yg[j[0]]:.6g}))")
+
+
+def fill_nodata(Z, field):
+    """``(Z filled, count)``: the NaN cells of ``Z`` replaced by the discrete Laplace
+    interpolation of the known ones (module docstring): for a filled cell c with lattice
+    neighbours N(c), |N(c)| z_c - sum_{n in N(c)} z_n = 0, one sparse solve for all of them.
+    CaseError naming ``field`` if no cell has data."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.linalg import spsolve
+    bad = np.isnan(Z)
+    n = int(bad.sum())
+    if n == 0:
+        return Z, 0
+    if n == Z.size:
+        raise CaseError(field, "no lattice point in the extent has data: there is nothing to fill from")
+    index = np.full(Z.shape, -1)
+    index[bad] = np.arange(n)
+    bi, bj = np.nonzero(bad)
+    degree, rhs = np.zeros(n), np.zeros(n)
+    rows, cols = [np.arange(n)], [np.arange(n)]
+    off = []
+    for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        ni, nj = bi + di, bj + dj
+        inside = (ni >= 0) & (ni < Z.shape[0]) & (nj >= 0) & (nj < Z.shape[1])
+        k, ni, nj = np.nonzero(inside)[0], ni[inside], nj[inside]
+        degree[k] += 1.0
+        hole = bad[ni, nj]
+        rows.append(k[hole])
+        cols.append(index[ni[hole], nj[hole]])
+        off.append(np.full(int(hole.sum()), -1.0))
+        np.add.at(rhs, k[~hole], Z[ni[~hole], nj[~hole]])
+    A = coo_matrix((np.concatenate([degree, *off]), (np.concatenate(rows), np.concatenate(cols))),
+                   shape=(n, n)).tocsc()
+    out = Z.copy()
+    out[bad] = spsolve(A, rhs)
+    return out, n

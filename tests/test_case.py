@@ -124,8 +124,10 @@ ASC_HEADER = "ncols 5\nnrows 4\nxllcorner 0\nyllcorner 0\ncellsize 1\n"
 
 @pytest.mark.parametrize("body, needle", [
     ("1 2 3 4 5\n1 2 3 4\n1 2 3 4 5\n1 2 3 4 5\n", "ragged"),
-    ("1 2 3 4 5\n1 2 nan 4 5\n1 2 3 4 5\n1 2 3 4 5\n", "NaN or inf"),
-    ("1 2 3 4 5\n1 2 inf 4 5\n1 2 3 4 5\n1 2 3 4 5\n", "NaN or inf"),
+    # the second row from the top is y = 2.5 (cell centres 0.5 ... 3.5), the third column x = 2.5
+    ("1 2 3 4 5\n1 2 nan 4 5\n1 2 3 4 5\n1 2 3 4 5\n", "1 of the 20 lattice points in the extent have no data, "
+                                                         "at x in [2.5, 2.5] and y in [2.5, 2.5]"),
+    ("1 2 3 4 5\n1 2 inf 4 5\n1 2 3 4 5\n1 2 3 4 5\n", "first at (x, y) = (2.5, 2.5)"),
     ("1 2 3 4 5\n1 2 x 4 5\n1 2 3 4 5\n1 2 3 4 5\n", "not a number"),
 ])
 def test_bad_grid_files(tmp_path, body, needle):
