@@ -24,15 +24,48 @@ CASE_HELP = "a case file (TOML, see README 'Case files'), or the name of a shipp
 
 
 def cmd_validate(args):
+    """Every case is checked: when all are valid, their normalised problems on stdout (JSON);
+    else one line each on stderr (``ok: CASE`` or the error) and exit code 2."""
     from ocp.case import load_case
     from ocp.io import dumps_json
-    out = []
+    out, lines = [], []
+    changes = _set_changes(args)
     for ref in args.cases:
-        case = load_case(ref)
+        try:
+            case = load_case(ref, changes)
+            case.overrides = dict(changes)
+        except CaseError as err:
+            lines.append(f"tfcheck: error: {err}\n")
+            continue
         _say_case_warnings(case)
         out.append(case.to_dict())
+        lines.append(f"tfcheck: ok: {ref}\n")
+    if len(out) < len(args.cases):
+        sys.stderr.write("".join(lines))
+        return EXIT_BAD_INPUT
     sys.stdout.write(dumps_json(out[0] if len(out) == 1 else out))
     return EXIT_OK
+
+
+def _set_value(text):
+    """A ``--set`` value as TOML reads it (0.5, [0.9, 0.2], true, "text"), else the text itself as
+    a string (``--set terrain.kind=plane``); parsed, never evaluated."""
+    import tomllib
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _set_changes(args):
+    """``--set KEY=VALUE`` options as :func:`ocp.case.load_case` changes (dotted keys)."""
+    changes = {}
+    for item in getattr(args, "set", None) or []:
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip() or any(not part for part in key.strip().split(".")):
+            raise CaseError("--set", f"{item!r} is not KEY=VALUE with a dotted KEY (e.g. K=0.5, terrain.stride=2)")
+        changes[key.strip()] = _set_value(value.strip())
+    return changes
 
 
 def _say_case_warnings(case):
@@ -41,9 +74,14 @@ def _say_case_warnings(case):
 
 
 def cmd_cases(args):
+    """The shipped cases: name and description, one a line."""
+    import tomllib
     from ocp.case import SHIPPED_DIR, shipped_cases
-    for name in shipped_cases():
-        print(f"{name}\t{SHIPPED_DIR / (name + '.toml')}")
+    names = shipped_cases()
+    width = max(map(len, names), default=0)
+    for name in names:
+        text = (SHIPPED_DIR / f"{name}.toml").read_text(encoding="utf-8")
+        print(f"{name:<{width}}  {tomllib.loads(text).get('description', '')}")
     return EXIT_OK
 
 
@@ -186,27 +224,27 @@ def cmd_run(args):
 
 
 def _run(args, worker):
-    from ocp.case import load_case
     from .run import run_case
     referee = args.referee or args.referee_grid is not None
     if referee:  # a missing optional dependency is bad input, found before anything runs
         from compare.referee.solve import require_referee
         require_referee()
-    case = load_case(args.case)
+    case, job_options = _run_case_of(args)
     if referee:
         from compare.referee.solve import check_grid
         check_grid(args.referee_grid or REFEREE_DEFAULT_GRID, case)  # a grid memory cannot hold: exit 2
     _say_case_warnings(case)
     tol = _tolerances(args)
-    engines = _engines(args.engines)
+    engines = _engines(args.engines if args.engines is not None
+                       else ",".join((job_options or {}).get("engines", ("indirect", "direct"))))
     if args.time_limit is not None:
         from .timed import check_time_limit
         check_time_limit(args.time_limit)
     formats = _formats(args.figure_format)
     from .outdir import staged_run
     with staged_run(args.out, case.name) as stage:  # locked; written beside it, moved in whole at the end
-        result = run_case(case, engines=engines, out_dir=stage.path, tol=tol, heading_rate=args.heading_rate,
-                          direct_options=_direct_options(args), report=not args.no_report,
+        result = run_case(case, engines=engines, out_dir=stage.path, tol=tol,
+                          **_method_options(args, job_options), report=not args.no_report,
                           time_limit=args.time_limit, referee=referee,
                           referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi,
                           progress=TerminalProgress(sys.stderr), figure_worker=worker)
@@ -214,6 +252,34 @@ def _run(args, worker):
     out = stage.out_dir
     _say_result(case.name, result, out, report=not args.no_report)
     return _exit_for(result)
+
+
+def _run_case_of(args):
+    """``tfcheck run``'s case, with its ``--set`` changes, and the options of a sweep job
+    (``--from-job DIR/jobs/KEY``: its case and changes, engines and method axes; None without)."""
+    from ocp.case import load_case
+    changes = _set_changes(args)
+    if (args.case is None) == (args.from_job is None):
+        raise CaseError("--from-job" if args.from_job else "CASE",
+                        "give a CASE or --from-job DIR/jobs/KEY (one of them)")
+    job = None
+    if args.from_job is not None:
+        from compare.sweep.runner import job_from_folder
+        job = job_from_folder(args.from_job)
+        changes = {**job.pop("changes"), **changes}
+    case = load_case(job.pop("case") if job else args.case, changes)
+    case.overrides = dict(changes)  # recorded in result.json's case
+    return case, job
+
+
+def _method_options(args, job):
+    """run_case's heading_rate, direct_options and indirect_options: the command line's, over a
+    sweep job's (``--from-job``)."""
+    from compare.sweep.runner import run_options
+    opts = run_options(job.get("method")) if job else {}
+    direct = {**opts.get("direct_options", {}), **_direct_options(args)}
+    return {"heading_rate": args.heading_rate or opts.get("heading_rate", "exact"), "direct_options": direct,
+            "indirect_options": opts.get("indirect_options")}
 
 
 def _say_result(name, result, out, report=True):
@@ -261,7 +327,11 @@ def cmd_report(args):
     from ocp.case import load_case, shipped_cases
     formats = _formats(args.figure_format)
     if args.from_dir is not None:  # redraw stored results: nothing is solved
+        from pathlib import Path
         from .report import redraw
+        if not Path(args.from_dir).is_dir():
+            raise CaseError("--from", f"{args.from_dir!r} " + ("is a file, not a folder of results"
+                                                             if Path(args.from_dir).exists() else "does not exist"))
         if args.cases or args.out is not None or args.tol:
             raise CaseError("--from", "redraws the stored results in place: give no CASE, --out or --tol with it")
         worst = redraw(args.from_dir, formats, args.dpi)
@@ -315,7 +385,7 @@ def cmd_sweep(args):
     # is found by run_sweep before anything is written
     rows = run_sweep(args.spec, args.out, workers=args.workers, progress=sys.stderr,
                      executor=args.executor, scheduler=args.scheduler, retry=not args.no_retry,
-                     single_thread=False if args.threaded_workers else None)
+                     single_thread=False if args.threaded_workers else None, only=args.only)
     counts = {}
     for r in rows:
         lab = r.get("verdict") if r["status"] == "done" and r.get("verdict") else r["status"]
@@ -421,13 +491,19 @@ def build_parser():
         return sub.add_parser(name, help=help_text, description=help_text, parents=[common], formatter_class=_Help)
     v = add("validate", "check case files and print the normalised problem (JSON)")
     v.add_argument("cases", nargs="+", metavar="CASE", help=CASE_HELP)
-    add("cases", "list the shipped cases")
+    v.add_argument("--set", action="append", metavar="KEY=VALUE", help="change a field of each case (as tfcheck run)")
+    add("cases", "list the shipped cases: name and description")
     r = add("run", "run the engines on one case, judge agreement, write result.json and a report")
-    r.add_argument("case", metavar="CASE", help=CASE_HELP)
+    r.add_argument("case", metavar="CASE", nargs="?", help=CASE_HELP + " (or --from-job)")
+    r.add_argument("--from-job", metavar="DIR/jobs/KEY",
+                   help="run one job of a sweep again: its case, changes, engines and method (instead of CASE)")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="change a field of the case file, a dotted key as in the file, the value as TOML "
+                        "(e.g. K=0.5, goal=[0.9,0.2], terrain.stride=2); repeatable; recorded in result.json")
     r.add_argument("--out", required=True, metavar="DIR", help=OUT_HELP)
-    r.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct")
-    r.add_argument("--heading-rate", default="exact", choices=HEADING_RATES,
-                   help="indirect engine's chi_dot: the exact law or Eq. (25) as printed")
+    r.add_argument("--engines", default=None, help="comma-separated: indirect, direct (default: both)")
+    r.add_argument("--heading-rate", default=None, choices=HEADING_RATES,
+                   help="indirect engine's chi_dot: the exact law or Eq. (25) as printed (default: exact)")
     r.add_argument("--collocation", choices=list(TRANSCRIPTIONS),
                    help="direct engine: the transcription (default: legendre)")
     r.add_argument("--degree", type=_int_in(MIN_DEGREE, MAX_DEGREE),
@@ -472,6 +548,8 @@ def build_parser():
                    help="where the jobs run: child processes here, or tasks on a Dask cluster")
     s.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (only with --executor dask)")
     s.add_argument("--no-retry", action="store_true", help="on a rerun, keep failed and timed-out jobs as they are")
+    s.add_argument("--only", action="append", metavar="KEY",
+                   help="run only this job (its key, the folder name under DIR/jobs/), even if it is done; repeatable")
     s.add_argument("--threaded-workers", action="store_true",
                    help="let each of several workers use every core (default: one BLAS/kernel thread each)")
     st = add("study", "accuracy against cost of the direct transcriptions and the indirect integrators, "

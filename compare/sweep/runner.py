@@ -259,8 +259,15 @@ def _append(jsonl, row):
         os.fsync(fh.fileno())
 
 
-def _progress(done, total, stream):
+def _progress(done, total, stream, row=None):
+    """A progress bar on a terminal; elsewhere (a log file, a pipe) one line per job that ends."""
     if stream is None:
+        return
+    if not getattr(stream, "isatty", lambda: False)():
+        if row is not None:
+            what = row.get("verdict") if row.get("status") == "done" and row.get("verdict") else row.get("status")
+            stream.write(f"{done}/{total} {row.get('label')} ({row.get('key')}): {what}\n")
+            stream.flush()
         return
     width = 30
     filled = int(width * done / max(total, 1))
@@ -294,28 +301,64 @@ def _connect(scheduler):
                                        f"{DASK_CONNECT_TIMEOUT:g} s ({type(exc).__name__})") from None
 
 
+def job_from_folder(folder):
+    """The job whose folder is ``folder`` (``DIR/jobs/KEY``), read from ``DIR/sweep.jsonl``: a dict
+    with ``case`` (its path), ``changes`` (the swept K and goal), ``engines`` (those its
+    result.json holds) and ``method``. CaseError (field ``--from-job``) naming what is missing."""
+    folder = Path(folder)
+    sweep_dir, key = folder.parent.parent, folder.name
+    if folder.parent.name != "jobs" or not folder.is_dir():
+        raise CaseError("--from-job", f"{str(folder)!r} is not a sweep job's folder DIR/jobs/KEY")
+    rows = [r for r in read_rows(sweep_dir / "sweep.jsonl") if r["key"] == key]
+    if not rows:
+        raise CaseError("--from-job", f"{str(sweep_dir / 'sweep.jsonl')!r} has no row of the job {key!r}")
+    row = rows[-1]
+    swept = row.get("swept") or {}
+    changes = {**({"K": row["K"]} if swept.get("K") else {}), **({"goal": row["goal"]} if swept.get("goal") else {})}
+    engines = ["indirect", "direct"]
+    try:
+        stored = json.loads((folder / "result.json").read_text())
+        engines = [e for e in engines if e in stored] or engines
+    except (OSError, ValueError):
+        pass
+    return {"case": row["case"], "changes": changes, "engines": engines, "method": row.get("method") or {}}
+
+
+def _select(jobs, only):
+    """The jobs whose keys are in ``only`` (CaseError naming an unknown key, with the nearest)."""
+    import difflib
+    keys = {j["key"] for j in jobs}
+    for k in only:
+        if k not in keys:
+            near = difflib.get_close_matches(k, sorted(keys), n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else f" (the spec has {len(keys)} jobs: DIR/jobs/ names them)"
+            raise CaseError("--only", f"no job of the spec has the key {k!r}{hint}")
+    return [j for j in jobs if j["key"] in set(only)]
+
+
 def run_sweep(spec_path, out_dir, workers=1, progress=sys.stderr, executor="process", scheduler=None,
-              runner=None, retry=True, single_thread=None):
+              runner=None, retry=True, single_thread=None, only=None):
     """Run (or resume) a sweep. Returns the rows of the spec's current jobs (the latest row of
     each). ``runner(job, engines, out_dir) -> row`` replaces :func:`run_job` (a module-level
     function, which each child imports). ``single_thread`` (None: when more than one job runs at
     once) gives each child one BLAS and kernel thread. Bad input raises CaseError before anything
     is written; an interrupt (KeyboardInterrupt) stops every child first and keeps the rows
-    written."""
+    written. ``only`` (job keys) runs just those jobs, again even if they are done."""
     from ocp.io import make_output_dir
     check_executor(executor, scheduler)
     jobs, opts = load_spec(spec_path)
+    chosen = _select(jobs, only) if only else None
     client = _connect(scheduler) if executor == "dask" else None
     try:
         out_dir = make_output_dir(out_dir)
         with lock(out_dir):  # one writer per folder: a second sweep (or run) there is bad input naming the first
-            return _run_sweep(jobs, opts, out_dir, workers, progress, client, runner, retry, single_thread)
+            return _run_sweep(jobs, opts, out_dir, workers, progress, client, runner, retry, single_thread, chosen)
     finally:
         if client is not None:
             client.close()
 
 
-def _run_sweep(jobs, opts, out_dir, workers, progress, client, runner, retry, single_thread):
+def _run_sweep(jobs, opts, out_dir, workers, progress, client, runner, retry, single_thread, chosen):
     """The body of :func:`run_sweep`, in the locked folder."""
     jsonl = out_dir / "sweep.jsonl"
     _drop_torn_tail(jsonl)
@@ -323,8 +366,8 @@ def _run_sweep(jobs, opts, out_dir, workers, progress, client, runner, retry, si
     finished = [j for j in jobs if last.get(j["key"], {}).get("status") == "done"]
     failed = [j for j in jobs if j["key"] in last and last[j["key"]].get("status") != "done"]
     fresh = [j for j in jobs if j["key"] not in last]
-    todo = fresh + (failed if retry else [])
-    if progress is not None and (finished or failed):
+    todo = fresh + (failed if retry else []) if chosen is None else chosen
+    if progress is not None and (finished or failed) and chosen is None:
         kept = "" if retry or not failed else f", kept {len(failed)} failed (--no-retry)"
         progress.write(f"skipped {len(finished)} finished, retrying {len(failed) if retry else 0}{kept}\n")
     total, done = len(jobs), len(jobs) - len(todo)
@@ -364,7 +407,7 @@ def _run_processes(todo, opts, out_dir, jsonl, workers, done, total, progress, r
                     continue
                 _append(jsonl, row)
                 done += 1
-                _progress(done, total, progress)
+                _progress(done, total, progress, row)
             running = still
     finally:  # an interrupt (or any error) stops every child before it propagates
         for j in running:
@@ -392,7 +435,7 @@ def _run_dask(client, todo, opts, out_dir, jsonl, done, total, progress, runner,
                 atomic_write_text(out_dir / "jobs" / job["key"] / "result.json", text)
             _append(jsonl, row)
             done += 1
-            _progress(done, total, progress)
+            _progress(done, total, progress, row)
     except BaseException:
         Event(stop, client=client).set()  # running tasks stop their children
         client.cancel(list(futures))
