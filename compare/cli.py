@@ -7,6 +7,7 @@ which has no verdict), 1 internal error, 2 bad input, 3 disagreement (or regress
 Summaries and the paths written go to stdout; progress, warnings and errors to stderr.
 """
 import argparse
+import os
 import signal
 import sys
 
@@ -588,6 +589,13 @@ def main(argv=None):
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # workers are stopped where they are started (finally clauses)
         sys.stderr.write("\ntfcheck: interrupted\n")
+        if argv is None:  # the process is tfcheck's own: end it now
+            # every finally clause has run (files closed, temporary folders removed, children
+            # stopped); what is left are worker threads inside an IPOPT solve, which exit would
+            # wait for (up to the solve's wall-time cap): they are abandoned
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(EXIT_INTERRUPTED)
         return EXIT_INTERRUPTED
     except Exception as exc:  # an internal error: one line, exit 1 (--debug shows the traceback)
         if debug:

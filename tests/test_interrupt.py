@@ -103,3 +103,41 @@ def test_the_search_stops_at_its_shot_budget_with_a_failure_status():
     assert full.status == 0
     again = find_extremals(k, max_shots=full.nshots + 10)  # a budget just above what the search took
     assert [h.chi0 for h in again.extremals] == [h.chi0 for h in full.extremals]
+
+
+DIRECT_CHILD = r"""
+import signal, sys
+def interrupt(signum, frame):
+    raise KeyboardInterrupt
+signal.signal(signal.SIGTERM, interrupt)  # as tfcheck's main does
+signal.signal(signal.SIGINT, signal.default_int_handler)
+from ocp.case import load_case
+from ocp.direct.transcription import DirectProblem
+p = DirectProblem(load_case("jacksboro"), intervals=400, max_iter=10 ** 6,  # a solve that never ends
+                  ipopt_options={"tol": 1e-300, "acceptable_iter": 0})
+print("ready", flush=True)
+try:
+    s = p.solve()
+except KeyboardInterrupt:
+    sys.exit(130)
+print("returned", s.status, flush=True)
+"""
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_inside_an_ipopt_solve_in_the_main_thread_is_raised_not_a_failed_start(signum):
+    """CasADi catches a KeyboardInterrupt raised inside IPOPT's Python callbacks and returns the
+    status NonIpopt_Exception_Thrown; the solve raises it again (ocp.interrupts.raised_after)."""
+    proc = subprocess.Popen([sys.executable, "-c", DIRECT_CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONPATH": str(ROOT), "TFCHECK_THREADS": "1"}, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(SETTLE_SECONDS)
+        assert proc.poll() is None
+        proc.send_signal(signum)
+        code = proc.wait(WAIT_SECONDS)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert code == 130, (proc.stdout.read(), proc.stderr.read()[-500:])

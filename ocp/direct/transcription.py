@@ -54,6 +54,7 @@ import casadi as ca
 import numpy as np
 
 from .guesses import _as_path, straight_line_guess
+from ..interrupts import raised_after
 from ..options import check_options
 from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION
 from .pointwise import Mapped, PointwiseNLP, point_model
@@ -411,7 +412,8 @@ class DirectProblem:
         with self._checkout(warm) as solver:  # this solve's alone (class docstring)
             t0 = time.perf_counter()
             try:
-                out = solver(**args)
+                with raised_after():  # an interrupt inside IPOPT's callbacks is raised, not a failed start
+                    out = solver(**args)
                 stats = solver.stats()  # read before the solver is put back
                 status = str(stats.get("return_status", "unknown"))
                 iters = int(stats.get("iter_count", -1))
