@@ -502,7 +502,8 @@ def build_parser():
                    help="change a field of the case file, a dotted key as in the file, the value as TOML "
                         "(e.g. K=0.5, goal=[0.9,0.2], terrain.stride=2); repeatable; recorded in result.json")
     r.add_argument("--out", required=True, metavar="DIR", help=OUT_HELP)
-    r.add_argument("--engines", default=None, help="comma-separated: indirect, direct (default: both)")
+    r.add_argument("--engines", default=None,
+                   help="comma-separated: indirect, direct (default: indirect,direct) -- with --from-job, the job's")
     r.add_argument("--heading-rate", default=None, choices=HEADING_RATES,
                    help="indirect engine's chi_dot: the exact law or Eq. (25) as printed (default: exact)")
     r.add_argument("--collocation", choices=list(TRANSCRIPTIONS),
