@@ -250,7 +250,8 @@ def _run(args, worker):
         result = run_case(case, engines=engines, out_dir=stage.path, tol=tol,
                           **_method_options(args, job_options), report=not args.no_report,
                           time_limit=args.time_limit, referee=referee,
-                          referee_options={"grid": args.referee_grid, "seed": args.referee_seed}, figure_format=formats, dpi=args.dpi,
+                          referee_options={"grid": args.referee_grid, "seed": args.referee_seed},
+                          figure_format=formats, dpi=args.dpi,
                           progress=TerminalProgress(sys.stderr), figure_worker=worker)
         stage.commit()
     out = stage.out_dir
