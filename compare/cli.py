@@ -11,7 +11,7 @@ import signal
 import sys
 
 from indirect.options import HEADING_RATES
-from ocp.direct.options import MAX_DEGREE, MIN_DEGREE, TRANSCRIPTIONS
+from ocp.direct.options import DEFAULT_DEGREE, DEFAULT_TRANSCRIPTION, DEGREES, PROBLEM_OPTIONS, TRANSCRIPTIONS, WITH_DEGREE
 from ocp.errors import CaseError
 
 from .engines import check_engines
@@ -72,14 +72,28 @@ def _int_in(lo, hi=None):
 
 
 def _direct_options(args):
-    opts = {}
-    for k in ("collocation", "degree", "intervals"):
-        v = getattr(args, k, None)
-        if v is not None:
-            opts[k] = v
+    """The direct engine's options of ``tfcheck run``, the transcription and degree checked
+    (:func:`ocp.direct.options.check_method`: a degree given to a fixed stencil is bad input)."""
+    from ocp.direct.options import check_method
+    opts = {k: getattr(args, k) for k in ("transcription", "degree", "intervals") if getattr(args, k, None) is not None}
+    check_method(opts.get("transcription", DEFAULT_TRANSCRIPTION), opts.get("degree"), error=CaseError,
+                 fields=("--transcription", "--degree"))
     if getattr(args, "speed_control", False):
         opts["speed_control"] = True
     return opts
+
+
+class _Renamed(argparse.Action):
+    """An option's old name, still accepted: it sets the new one's value and says on stderr,
+    in one line, which name replaced it."""
+
+    def __init__(self, option_strings, dest, new_name, **kwargs):
+        self.new_name = new_name
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        sys.stderr.write(f"tfcheck: warning: {option_string} is renamed {self.new_name} (the old name still works)\n")
+        setattr(namespace, self.dest, values)
 
 
 def _engines(text):
@@ -203,9 +217,10 @@ def _run(args, worker):
         from .timed import check_time_limit
         check_time_limit(args.time_limit)
     formats = _formats(args.figure_format)
+    direct = _direct_options(args)
     out = _output_dir(args.out)
     result = run_case(case, engines=engines, out_dir=out, tol=tol, heading_rate=args.heading_rate,
-                      direct_options=_direct_options(args), report=not args.no_report,
+                      direct_options=direct, report=not args.no_report,
                       time_limit=args.time_limit, referee=referee,
                       referee_options={"grid": args.referee_grid}, figure_format=formats, dpi=args.dpi,
                       progress=TerminalProgress(sys.stderr), figure_worker=worker)
@@ -397,6 +412,19 @@ class _Help(argparse.HelpFormatter):
         return text
 
 
+def _add_transcription(p):
+    """``--transcription`` and ``--degree`` of the direct engine, their help and defaults read
+    from the registry (:data:`ocp.direct.options.TRANSCRIPTIONS`); ``--collocation`` is the old
+    name of ``--transcription``."""
+    p.add_argument("--transcription", choices=list(TRANSCRIPTIONS),
+                   help=f"direct engine: the transcription (default: {DEFAULT_TRANSCRIPTION})")
+    p.add_argument("--collocation", dest="transcription", choices=list(TRANSCRIPTIONS), action=_Renamed,
+                   new_name="--transcription", help=argparse.SUPPRESS)
+    p.add_argument("--degree", type=_int_in(1),
+                   help=f"direct engine: the degree of {' and '.join(WITH_DEGREE)} (the others have none), in "
+                        f"[{DEGREES[0]}, {DEGREES[1]}] (default: {DEFAULT_DEGREE})")
+
+
 OUT_HELP = "output folder (created if missing) for result.json, report.md and the figures"
 
 
@@ -425,11 +453,9 @@ def build_parser():
     r.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct")
     r.add_argument("--heading-rate", default="exact", choices=HEADING_RATES,
                    help="indirect engine's chi_dot: the exact law or Eq. (25) as printed")
-    r.add_argument("--collocation", choices=list(TRANSCRIPTIONS),
-                   help="direct engine: the transcription (default: legendre)")
-    r.add_argument("--degree", type=_int_in(MIN_DEGREE, MAX_DEGREE),
-                   help="direct engine: collocation degree, legendre and radau only (default: 3)")
-    r.add_argument("--intervals", type=_int_in(1), help="direct engine: intervals of the first mesh (default: 50)")
+    _add_transcription(r)
+    r.add_argument("--intervals", type=_int_in(1),
+                   help=f"direct engine: intervals of the first mesh (default: {PROBLEM_OPTIONS['intervals']})")
     r.add_argument("--speed-control", action="store_true", help="direct engine: V in [vmin, vmax] as a second control")
     r.add_argument("--time-limit", type=_positive_seconds, metavar="SECONDS",
                    help="stop the engines after this long: result.json says status timeout and keeps what "
@@ -478,8 +504,8 @@ def build_parser():
                     help="output folder (created if missing) for study.json, study.md and the PNGs")
     st.add_argument("--transcriptions", metavar="LIST",
                     help=f"comma list from {', '.join(TRANSCRIPTIONS)} (default: all)")
-    st.add_argument("--degrees", metavar="LIST", help="comma list of collocation degrees for legendre and "
-                                                       f"radau, in [{MIN_DEGREE}, {MAX_DEGREE}] (default: 3)")
+    st.add_argument("--degrees", metavar="LIST", help=f"comma list of degrees for {' and '.join(WITH_DEGREE)}, "
+                                                       f"in [{DEGREES[0]}, {DEGREES[1]}] (default: {DEFAULT_DEGREE})")
     st.add_argument("--intervals", metavar="LIST", help="comma list of N >= 1 (default: 8,16,32,64,128)")
     c = add("check", "compare runs against a stored baseline; exit 3 on a regression")
     c.add_argument("cases", nargs="+", metavar="CASE", help=CASE_HELP)

@@ -23,6 +23,7 @@ from compare.figures import case as figures
 from compare.referee.plot import REFEREE_TITLE, referee_figure, referee_lines, summary_cell
 from .tolerances import DEFAULT
 
+TRANSCRIPTION_KEY_SINCE = 4  # the format that named the direct engine's method transcription (FORMAT_HISTORY)
 REPORT_SCHEMA_VERSION = FORMAT_VERSION  # OUT/report.json and OUT/laws-<case>.json: the one format version
 
 EXPLAIN = """\
@@ -356,4 +357,23 @@ def _load_result(p):
     if "figure_data" not in r:
         raise CaseError("--from", f"{str(p)!r} has schema_version {r.get('schema_version')} without figure data "
                                   "(written before schema 2): run the case again")
+    version = r.get("schema_version")
+    if isinstance(version, int) and version > FORMAT_VERSION:
+        raise CaseError("--from", f"{str(p)!r} has schema_version {version}, newer than this tfcheck reads "
+                                  f"({FORMAT_VERSION}): redraw it with the tfcheck that wrote it")
+    return upgrade_result(r)
+
+
+def upgrade_result(r):
+    """A stored result of schema 2 or 3 in the keys of :data:`~ocp.provenance.FORMAT_VERSION`
+    (:data:`ocp.provenance.FORMAT_HISTORY` 4: the direct engine's method named transcription);
+    the numbers are untouched."""
+    if r.get("schema_version", FORMAT_VERSION) >= TRANSCRIPTION_KEY_SINCE:
+        return r
+    direct = r.get("direct") or {}
+    for section in [direct.get("options") or {}, *(direct.get("solutions") or []),
+                    ((r.get("comparison") or {}).get("flags") or {}).get("under_resolved") or {}]:
+        if isinstance(section, dict) and "collocation" in section:
+            section["transcription"] = section.pop("collocation")
+    r["schema_version"] = FORMAT_VERSION
     return r

@@ -21,7 +21,7 @@ from ocp.options import check_choice, check_options
 
 from . import conjugate as cj
 from . import roots, search
-from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, compute_conditions
+from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, compute_conditions
 
 SHOOTERS = ("auto", "kernel", "reference")
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
@@ -198,8 +198,8 @@ def solve_indirect(case, **options):
     fan, bisection, conjugate, paper_delta = o["fan"], o["bisection"], o["conjugate"], o["paper_delta"]
     approaches, seed_headings = o["approaches"], o["seed_headings"]
     tolerances = IndirectTolerances(miss_tol=float(o["miss_tol"]))
-    check_choice(scheme, SCHEMES, "scheme")
-    check_choice(scan_scheme, SCHEMES, "scan scheme")
+    check_choice(scheme, INTEGRATORS, "scheme")
+    check_choice(scan_scheme, INTEGRATORS, "scan scheme")
     timings = {}
     t0 = time.perf_counter()
     sh, sh_name, note = make_shooter(case, heading_rate, shooter)

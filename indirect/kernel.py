@@ -42,7 +42,7 @@ from ocp.options import check_choice
 from ocp.terrain import SPLINE_DEGREE
 
 from .shooter import Shooter
-from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
+from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, STATUSES,
                          Approach, Trajectory, check_stop_after, stop_count)
 
 _SCHEME_CODES = {"kutta-merson": 0, "adaptive": 1}
@@ -273,7 +273,7 @@ class EulerKernel(Shooter):
 
     # -------------------------------------------------------------- options
     def _options(self, scheme, steps, stop, variational, t_max, rtol, atol):
-        check_choice(scheme, SCHEMES, "scheme")
+        check_choice(scheme, INTEGRATORS, "scheme")
         if int(steps) < 1:
             raise ValueError(f"steps must be >= 1, got {steps}")
         t_max = self.case.tf_max if t_max is None else float(t_max)

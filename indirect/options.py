@@ -2,7 +2,7 @@
 :class:`indirect.reference.ReferenceShooter`), with the same names and defaults. A module of
 constants only, without NumPy: the command line reads them before it imports anything heavy."""
 
-SCHEMES = ("kutta-merson", "adaptive")
+INTEGRATORS = ("kutta-merson", "adaptive")  # the shooters' integrators (their option `scheme`)
 HEADING_RATES = ("exact", "paper")
 DEFAULT_STEPS = 100  # Kutta-Merson steps per T_ref = |goal - start| / vmax (the paper used ~70)
 DEFAULT_RTOL = 1e-12  # adaptive scheme: relative local error per step on (x, y, chi, J)

@@ -32,7 +32,7 @@ from ocp import model, paper
 from ocp.brent import brentq
 from ocp.options import check_choice
 from .shooter import Shooter
-from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, STATUSES,
+from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, STATUSES,
                          Approach, Trajectory, check_stop_after, stop_count)
 
 ADAPTIVE_METHOD = "DOP853"  # scipy's 8th-order Dormand-Prince pair with 7th-order dense output
@@ -238,7 +238,7 @@ class ReferenceShooter(Shooter):
             variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """Euler solutions for every heading in ``chi0s`` (shape (N,)): a list of N Trajectory.
         The fixed scheme runs all headings as one batch (each step one mapped CasADi call)."""
-        check_choice(scheme, SCHEMES, "scheme")
+        check_choice(scheme, INTEGRATORS, "scheme")
         stop = stop_count(stop_at_closest, stop_after)
         chi0s = np.atleast_1d(np.asarray(chi0s, float))
         t_max = self.case.tf_max if t_max is None else float(t_max)

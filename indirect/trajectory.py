@@ -19,7 +19,7 @@ from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 
-from .options import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES  # noqa: F401 -- the shooters' options
+from .options import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS  # noqa: F401 -- the shooters' options
 
 STATUSES = ("closest", "left-terrain", "time-limit", "failed")
 

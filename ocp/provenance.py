@@ -22,6 +22,11 @@ FORMAT_HISTORY = {
        "'origin' (always 'direct'). Benches: schema_version (was format_version) and provenance "
        "(were machine and versions). Baselines: provenance added, read as before. report.json and "
        "laws-<case>.json: this version (were 1)",
+    4: "the direct engine's method named transcription (was collocation): result.json's "
+       "direct.options.transcription, every direct solution's transcription and "
+       "comparison.flags.under_resolved.transcription; direct.options.degree None for trapezoidal and "
+       "hermite-simpson, which have none (was 3, unused). Sweeps: the method axis transcription. Readers "
+       "of version 3 rename the key (tfcheck report --from); baselines read as before",
 }
 FORMAT_VERSION = max(FORMAT_HISTORY)
 BASELINE_OLDEST = 1  # the oldest format whose baselines read the same as this one's

@@ -11,6 +11,7 @@ from compare.judging.regression import check
 from conftest import ROOT
 from ocp.case import load_case
 from ocp.errors import CaseError
+from ocp.provenance import FORMAT_VERSION
 from ocp.io import atomic_write_json
 
 CLI = [sys.executable, "-m", "compare.cli"]
@@ -112,7 +113,12 @@ def test_json_bytes_of_a_real_run_are_those_of_the_writer_before():
     (("sweep", "MISSING.toml", "--out", "OUT"), "cannot read"),
     (("frobnicate",), "invalid choice"),
     (("run", "two-hills", "--out", "OUT", "--intervals", "0"), "argument --intervals: must be an integer >= 1, got 0"),
-    (("run", "two-hills", "--out", "OUT", "--degree", "9"), "argument --degree: must be an integer in [1, 7], got 9"),
+    (("run", "two-hills", "--out", "OUT", "--degree", "9"), "--degree: must be an integer in [1, 7] for legendre, got 9"),
+    (("run", "two-hills", "--out", "OUT", "--transcription", "radau", "--degree", "0"),
+     "argument --degree: must be an integer >= 1, got 0"),
+    (("run", "two-hills", "--out", "OUT", "--transcription", "trapezoidal", "--degree", "3"),
+     "--degree: given (3), but trapezoidal has none (only legendre and radau take one)"),
+    (("run", "two-hills", "--out", "OUT", "--transcription", "simpson"), "argument --transcription: invalid choice"),
     (("sweep", "MISSING.toml", "--out", "OUT", "--workers", "zero"), "argument --workers: must be an integer"),
     # a folder under a regular file cannot be made: refused before the engines run
     (("run", "two-hills", "--engines", "indirect", "--out", "FILE/out"), "--out: cannot create the folder"),
@@ -149,7 +155,7 @@ def test_regression_check_catches_a_perturbed_result(tmp_path):
     base = tmp_path / "baseline.json"
     assert check([_result()], base, update=True, hashes={"c": "ab" * 32}) == ([], [])
     stored = json.loads(base.read_text())
-    assert stored["schema_version"] == 3 and stored["cases"]["c"]["case_hash"] == "ab" * 32
+    assert stored["schema_version"] == FORMAT_VERSION and stored["cases"]["c"]["case_hash"] == "ab" * 32
     assert stored["provenance"]["tool"] == "tfcheck"
     from ocp import __version__
     assert stored["cases"]["c"]["tool_version"] == __version__
@@ -209,7 +215,8 @@ def _good_baseline():
     (lambda d: d["cases"]["flat"].update(indirect={"J": 1}), "cases.flat.indirect: must be a list, got dict"),
     (lambda d: d.update(cases=[]), "cases: must be a table, got list"),
     (lambda d: d.update(tolerances={"J_rel": "x"}), "tolerances.J_rel: must be a number >= 0"),
-    (lambda d: d.update(schema_version=4), "is not a tfcheck baseline (schema_version 1 to 3)"),  # a newer format
+    (lambda d: d.update(schema_version=FORMAT_VERSION + 1),
+     f"is not a tfcheck baseline (schema_version 1 to {FORMAT_VERSION})"),  # a newer format
 ])
 def test_a_baseline_of_the_wrong_shape_is_bad_input(tmp_path, edit, needle):
     from compare.judging.regression import preflight, read_baseline

@@ -45,7 +45,7 @@ def solve(case, engine, scheme):
         h = res.extremals[0]
         assert abs(h.miss) < search.MISS_TOL
         return h.J, h.tf, h.chi0
-    r = solve_direct(case, collocation=scheme, intervals=6, guesses=[straight_line_guess(case)],
+    r = solve_direct(case, transcription=scheme, intervals=6, guesses=[straight_line_guess(case)],
                      second_order=False)
     assert r.status == 0, r.message
     s = r.solutions[0]

@@ -10,7 +10,8 @@ import pytest
 
 from compare.judging import oracles
 from ocp.case import load_case, parse_case
-from ocp.direct.collocation import SCHEMES, Coefficients
+from ocp.direct.collocation import Coefficients
+from ocp.direct.options import WITH_DEGREE
 from ocp.direct import (DirectProblem, DirectSolution, bent_guess, same_solution, solve_direct,
                         straight_line_guess)
 from compare.bench.direct import plain_rk4_defect
@@ -56,7 +57,7 @@ def assert_closed_form(sol, o, rel=CLOSED_REL):
 
 
 # ------------------------------------------------------------------ collocation coefficients
-@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("scheme", WITH_DEGREE)
 @pytest.mark.parametrize("d", [1, 2, 3, 4, 5])
 def test_coefficients_against_casadi_and_exactness(scheme, d):
     co = Coefficients(scheme, d)
@@ -89,16 +90,16 @@ def test_spline_lookup_matches_the_model_terrain():
 # (J and tf after refinement on every closed form, both schemes: tests/test_closed_forms.py)
 
 
-@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("scheme", WITH_DEGREE)
 def test_costates_flat(scheme):
     """Flat terrain: lambda = -L/V * unit direction (oracles.flat), at every collocation point."""
     c, o = _closed_form("flat")
-    sol = DirectProblem(c, collocation=scheme, intervals=10).solve()
+    sol = DirectProblem(c, transcription=scheme, intervals=10).solve()
     assert np.max(np.abs(sol.costates["lambda_x"] - o["lambda"][0])) < COSTATE_ABS
     assert np.max(np.abs(sol.costates["lambda_y"] - o["lambda"][1])) < COSTATE_ABS
 
 
-@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("scheme", WITH_DEGREE)
 def test_costates_constant_wind(scheme):
     """Zermelo with a constant current: with e the unit air heading, H = 1 + lambda . (V e + w)
     = 0 and H_chi = 0 give lambda = -e / (V + e . w), constant (derived here, not from ocp.model)."""
@@ -106,7 +107,7 @@ def test_costates_constant_wind(scheme):
     e = np.array([math.cos(o["chi0"]), -math.sin(o["chi0"])])  # chi positive toward -y (Eq. 12)
     w = np.array([c.wind["u"], c.wind["v"]])
     lam = -e / (c.vmax + e @ w)
-    sol = _best(solve_direct(c, collocation=scheme, intervals=8, guesses=[straight_line_guess(c)],
+    sol = _best(solve_direct(c, transcription=scheme, intervals=8, guesses=[straight_line_guess(c)],
                              second_order=False))
     assert np.max(np.abs(sol.costates["lambda_x"] - lam[0])) < COSTATE_ABS
     assert np.max(np.abs(sol.costates["lambda_y"] - lam[1])) < COSTATE_ABS
@@ -128,7 +129,7 @@ def test_costates_shear_current():
 def _order(case, scheme, d, Ns, J_ref, guess=None):
     errs = []
     for N in Ns:
-        s = DirectProblem(case, collocation=scheme, degree=d, intervals=N).solve(guess=guess)
+        s = DirectProblem(case, transcription=scheme, degree=d, intervals=N).solve(guess=guess)
         assert s.success
         errs.append(abs(s.J - J_ref) / J_ref)
     e = np.array(errs)
@@ -180,7 +181,7 @@ def test_radau_two_hills_is_asymptotically_order_2d_minus_1(two_hills_exact_refe
     fitted to N = 32, 64, 128 predicts e(16) to 1% (measured 0.9%)."""
     c, ref = two_hills_exact_reference
     Ns = np.array([16, 32, 64, 128])
-    e = np.array([(DirectProblem(c, collocation="radau", degree=2, intervals=int(N)).solve(guess=ref).J - ref.J)
+    e = np.array([(DirectProblem(c, transcription="radau", degree=2, intervals=int(N)).solve(guess=ref).J - ref.J)
                   / ref.J for N in Ns])
     fit = Ns[1:]
     a, b = np.linalg.lstsq(np.column_stack([fit ** -4.0, fit ** -3.0]) / e[1:, None], np.ones(3), rcond=None)[0]
@@ -189,11 +190,11 @@ def test_radau_two_hills_is_asymptotically_order_2d_minus_1(two_hills_exact_refe
     assert (a / 16 ** 4 + b / 16 ** 3) / e[0] == pytest.approx(1.0, abs=0.03)
 
 
-@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("scheme", WITH_DEGREE)
 @pytest.mark.parametrize("d", [2, 3, 4])
 def test_schemes_and_degrees_converge_on_two_hills(two_hills_exact_reference, scheme, d):
     c, ref = two_hills_exact_reference
-    s = DirectProblem(c, collocation=scheme, degree=d, intervals=16).solve(guess=bent_guess(c, -0.3))
+    s = DirectProblem(c, transcription=scheme, degree=d, intervals=16).solve(guess=bent_guess(c, -0.3))
     assert s.success and abs(s.J - ref.J) < 1e-4 * ref.J
     assert s.defect_max < 1e-4 and s.defect_integration_error < 0.1 * s.defect_max
 
@@ -211,8 +212,8 @@ DEFECT_LOOP_RTOL = 1e-13  # the engine's RK4 (a mapaccum of one substep over all
 #   against a plain loop of the same RK4: the same function evaluations, so rounding only
 
 
-@pytest.mark.parametrize("name, opts", [("two-hills", {}), ("two-hills-wind", {"collocation": "hermite-simpson"}),
-                                        ("two-hills-threat", {"speed_control": True, "collocation": "radau"})])
+@pytest.mark.parametrize("name, opts", [("two-hills", {}), ("two-hills-wind", {"transcription": "hermite-simpson"}),
+                                        ("two-hills-threat", {"speed_control": True, "transcription": "radau"})])
 def test_a_posteriori_defect_is_rk4_through_each_interval(name, opts):
     """The engine's defect (one RK4 substep over every interval at once, repeated by a mapaccum,
     on the velocity alone, built once per case and N) equals the plain per-substep loop of the
@@ -228,7 +229,7 @@ def test_a_posteriori_defect_is_rk4_through_each_interval(name, opts):
     assert P.points.cache and DirectProblem(c, intervals=12, **opts).points is P.points  # built once per case
 
 
-@pytest.mark.parametrize("name, opts", [("two-hills", {}), ("two-hills-threat", {"collocation": "trapezoidal"}),
+@pytest.mark.parametrize("name, opts", [("two-hills", {}), ("two-hills-threat", {"transcription": "trapezoidal"}),
                                         ("jacksboro", {"speed_control": True})])
 def test_compiled_defect_is_the_mx_form_bitwise(name, opts, monkeypatch):
     """The compiled RK4 of the defect (ocp.direct.compiled: CasADi's C of the case's own
@@ -390,12 +391,12 @@ def test_failure_is_a_result_not_an_exception():
 
 def test_unknown_options_list_the_valid_ones():
     c = load_case("flat")
-    with pytest.raises(ValueError, match="valid options:.*collocation.*refine_tol"):
-        solve_direct(c, colocation="radau")
-    with pytest.raises(ValueError, match="did you mean 'collocation'"):
-        DirectProblem(c, colocation="radau")
+    with pytest.raises(ValueError, match="valid options:.*refine_tol.*transcription"):
+        solve_direct(c, transcripton="radau")
+    with pytest.raises(ValueError, match="did you mean 'transcription'"):
+        DirectProblem(c, transcripton="radau")
     with pytest.raises(ValueError, match="one of trapezoidal, hermite-simpson, legendre, radau"):
-        DirectProblem(c, collocation="lobatto")
+        DirectProblem(c, transcription="lobatto")
     with pytest.raises(ValueError, match="warm_start"):
         DirectProblem(c, intervals=5).solve(warm_start=DirectProblem(c, intervals=6).solve())
 
@@ -421,7 +422,7 @@ def test_json_schema_and_sorting():
 
 def test_radau_path_has_no_duplicate_nodes():
     c = load_case("flat")
-    s = DirectProblem(c, collocation="radau", intervals=5).solve()
+    s = DirectProblem(c, transcription="radau", intervals=5).solve()
     assert len(s.path["t"]) == 5 * 3 + 1 and np.all(np.diff(s.path["t"]) > 0)
     assert s.path["t"][-1] == pytest.approx(s.tf)
     assert isinstance(s, DirectSolution)

@@ -62,7 +62,7 @@ def fake_result(name="fake", n_ext=3, conj=(1,), verdict="agree", reasons=(), th
                      "wind": {"u": 0.0, "v": 0.0}, "vehicle": {"vmax": 1.0, "vmin": 1.0}},
             "tolerances": {"hamiltonian": 1e-5, "J_rel": 1e-6},
             "indirect": {"extremals": exs, "fan": [{"x": list(np.linspace(0.1, 1.0, 5)), "y": [0.5] * 5}] * 4},
-            "direct": {"solutions": sols, "options": {"refine_tol": 1e-8, "collocation": "legendre"}},
+            "direct": {"solutions": sols, "options": {"refine_tol": 1e-8, "transcription": "legendre"}},
             "comparison": {"pairs": [{"index": 0, "extremal": 0, "differences": {"J_rel": 1e-10}},
                                      {"index": 1, "extremal": 2, "differences": {}}],
                            "global_candidate": {"extremal": 0, "J": 1.0, "direct_best_J": 1.0}},
@@ -307,6 +307,23 @@ def test_report_from_refuses_results_without_figure_data(tmp_path, capsys, no_en
     assert len(err) == 1 and "--from" in err[0] and "schema_version 1" in err[0]
     assert sorted(p.name for p in d.iterdir()) == ["result.json"]  # nothing written
     assert cli.main(["report", "--from", str(tmp_path / "missing")]) == 2
+
+
+def test_report_from_reads_a_result_of_schema_3_in_the_new_names(tmp_path, no_engines):
+    """A schema-3 result names the direct engine's method ``collocation``: --from redraws it and
+    stores it in the current schema with the key ``transcription``, every other value as read."""
+    import compare.cli as cli
+    old = fake_result()
+    old["schema_version"] = 3
+    old["direct"]["options"]["collocation"] = old["direct"]["options"].pop("transcription")
+    d = _write_run(tmp_path / "old", old)
+    assert cli.main(["report", "--from", str(d)]) == 0
+    new = json.loads((d / "result.json").read_text())
+    assert new["schema_version"] == FORMAT_VERSION and new["direct"]["options"] == {"refine_tol": 1e-8,
+                                                                                   "transcription": "legendre"}
+    assert new["direct"]["solutions"] == json.loads(json.dumps(fake_result()["direct"]["solutions"]))
+    newer = dict(old, schema_version=FORMAT_VERSION + 1)
+    assert cli.main(["report", "--from", str(_write_run(tmp_path / "newer", newer))]) == 2
 
 
 def test_rerun_removes_the_earlier_runs_stale_files(tmp_path, no_engines):

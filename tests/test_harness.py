@@ -11,6 +11,7 @@ from compare.engines import ENGINE_RAISED
 from compare.run import run_case
 from conftest import ROOT
 from ocp.case import load_case
+from ocp.provenance import FORMAT_VERSION
 
 CLI = [sys.executable, "-m", "compare.cli"]
 
@@ -27,7 +28,7 @@ def test_run_agrees_and_writes_complete_result(flat_run):
     r, out = flat_run
     assert r.returncode == 0, r.stderr
     res = json.loads((out / "result.json").read_text())
-    assert res["schema_version"] == 3 and res["verdict"] == "agree" and res["reasons"] == []
+    assert res["schema_version"] == FORMAT_VERSION and res["verdict"] == "agree" and res["reasons"] == []
     assert set(res["provenance"]["versions"]) == {"casadi", "numpy", "scipy", "matplotlib"}
     assert res["case"]["name"] == "flat" and res["tolerances"]["J_rel"] == 1e-6
     (ex,) = res["indirect"]["extremals"]

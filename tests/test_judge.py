@@ -147,12 +147,12 @@ def test_most_solutions_at_the_mesh_cap_say_the_terrain_is_under_resolved():
           "options": {"refine_by": "intervals", "max_intervals": 800}}
     r = judge(ind, dr, DEFAULT, L_REF)
     assert r["flags"]["under_resolved"] == {"capped": 2, "solutions": 2, "cap": "max_intervals = 800",
-                                            "collocation": None}
+                                            "transcription": None}
     (w,) = [w for w in r["warnings"] if "under-resolved" in w]
     assert w.startswith("2 of 2 direct solutions stopped at the mesh cap (max_intervals = 800) "
                         "without meeting refine_tol")
     assert "terrain.smooth" in w and "terrain.stride" in w and "jacksboro-smooth" in w
-    dr["options"]["collocation"] = "trapezoidal"  # order 2: the cap is the transcription's
+    dr["options"]["transcription"] = "trapezoidal"  # order 2: the cap is the transcription's
     (w,) = [w for w in judge(ind, dr, DEFAULT, L_REF)["warnings"] if "mesh cap" in w]
     assert "trapezoidal transcription is order 2" in w and "under-resolved" not in w
     dr["solutions"][1] = _capped(1.2, -0.15, converged=True)  # one of two is not "most"

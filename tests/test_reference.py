@@ -8,7 +8,8 @@ import pytest
 
 from ocp import model
 from ocp.case import load_case
-from indirect.reference import ReferenceShooter, SCHEMES
+from indirect.options import INTEGRATORS
+from indirect.reference import ReferenceShooter
 from compare.judging import oracles
 from tests.indirect_helpers import make_shooter, modified_case
 
@@ -23,7 +24,7 @@ def flat():
     return load_case("flat")
 
 
-@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("scheme", INTEGRATORS)
 def test_closest_approach_at_the_goal_on_flat_terrain(flat, scheme):
     o = oracles.for_case(flat)
     tr = ReferenceShooter(flat).shoot(o["chi0"], scheme=scheme)
@@ -35,7 +36,7 @@ def test_closest_approach_at_the_goal_on_flat_terrain(flat, scheme):
     assert abs(a.miss) < EVENT_TOL
 
 
-@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("scheme", INTEGRATORS)
 def test_signed_miss_and_leaving_the_terrain(flat, scheme):
     """A heading 0.1 rad above the goal's (chi lower = counter-clockwise): the goal is on the
     right, so the miss is negative and equals -|d| sin(0.1); the path then leaves at x = 1."""
@@ -149,7 +150,7 @@ def test_per_heading_stop_after_matches_the_kernel():
     np.testing.assert_allclose(a["approach_miss"], b["approach_miss"], atol=1e-8, equal_nan=True)
 
 
-@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("scheme", INTEGRATORS)
 def test_path_runs_stop_at_their_jth_approach(scheme):
     """shoot(..., stop_after=j), both shooters: the path ends at the j-th closest approach (status
     "closest", j approaches recorded, the last node is that approach), which is the j-th approach

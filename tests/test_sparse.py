@@ -103,7 +103,7 @@ def test_the_nlp_is_the_one_scipy_built(monkeypatch, name, speed_control):
     """Every transcription's G and E and IPOPT's three derivative functions (their sparsity,
     and their values at a random point bit for bit) are those of the SciPy construction;
     Hermite-Simpson's zero in its Hermite row stays a structural entry of E."""
-    ours, ref = (_build(monkeypatch, kind, collocation=name, intervals=7, speed_control=speed_control)
+    ours, ref = (_build(monkeypatch, kind, transcription=name, intervals=7, speed_control=speed_control)
                  for kind in (CSC, ScipyCSC))
     assert _pattern(ours.G.dm()) == _pattern(ref.G.dm()) and _pattern(ours.E.dm()) == _pattern(ref.E.dm())
     if name == "hermite-simpson":
@@ -122,7 +122,7 @@ def test_the_nlp_is_the_one_scipy_built(monkeypatch, name, speed_control):
 def test_the_iterates_are_those_of_the_scipy_construction(monkeypatch, name):
     """One solve from the straight line on either construction: the same iteration count and
     the same solution, bit for bit."""
-    sols = [_build(monkeypatch, kind, collocation=name, intervals=20).solve() for kind in (CSC, ScipyCSC)]
+    sols = [_build(monkeypatch, kind, transcription=name, intervals=20).solve() for kind in (CSC, ScipyCSC)]
     assert sols[0].success and sols[0].iterations == sols[1].iterations
     assert sols[0].w.tobytes() == sols[1].w.tobytes() and sols[0].lam_g.tobytes() == sols[1].lam_g.tobytes()
 

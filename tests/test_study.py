@@ -47,8 +47,8 @@ def test_a_row_on_another_minimum_is_excluded_from_the_fit():
     (["--transcriptions", "trapezoidal,simpson"], "--transcriptions: unknown transcription 'simpson'"),
     (["--intervals", "8,0,16"], "--intervals: must be integers >= 1, got 0"),
     (["--intervals", "8,x"], "--intervals: must be a comma list of integers, got 'x'"),
-    (["--degrees", "0"], "--degrees: must be integers in [1, 7], got 0"),
-    (["--degrees", "8"], "--degrees: must be integers in [1, 7], got 8"),
+    (["--degrees", "0"], "--degrees: must be an integer in [1, 7] for legendre, got 0"),
+    (["--degrees", "8"], "--degrees: must be an integer in [1, 7] for legendre, got 8"),
 ])
 def test_bad_input_is_one_line_and_exit_2_before_anything_runs(tmp_path, capsys, args, needle):
     out = tmp_path / "study"

@@ -364,15 +364,15 @@ def test_interrupting_a_dask_sweep_stops_the_jobs_on_the_workers(tmp_path):
 
 
 def test_method_axes_are_a_product_with_the_degree_dropped_where_there_is_none(tmp_path):
-    """2 collocations x 2 degrees x 2 schemes = 8, minus the trapezoid's repeated degree: 6 jobs,
+    """2 transcriptions x 2 degrees x 2 schemes = 8, minus the trapezoid's repeated degree: 6 jobs,
     each with its axes in ``method``, its label and (through the hash) its key."""
     from compare.sweep.runner import run_options
-    jobs, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\ncollocation = ["trapezoidal", "radau"]\n'
+    jobs, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\ntranscription = ["trapezoidal", "radau"]\n'
                                         'degree = [2, 3]\nintervals = 12\nscheme = ["adaptive", "kutta-merson"]\n'))
     assert len(jobs) == 6 and len({j["key"] for j in jobs}) == 6
-    trap = [j for j in jobs if j["method"]["collocation"] == "trapezoidal"]
+    trap = [j for j in jobs if j["method"]["transcription"] == "trapezoidal"]
     assert len(trap) == 2 and all("degree" not in j["method"] for j in trap)
-    assert "flat collocation=radau degree=2 intervals=12 scheme=adaptive" in {j["label"] for j in jobs}
+    assert "flat transcription=radau degree=2 intervals=12 scheme=adaptive" in {j["label"] for j in jobs}
     r = run_options(jobs[0]["method"])
     assert r["direct_options"]["intervals"] == 12 and r["indirect_options"]["scheme"] in ("adaptive", "kutta-merson")
     plain, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n'))
@@ -381,7 +381,8 @@ def test_method_axes_are_a_product_with_the_degree_dropped_where_there_is_none(t
 
 
 @pytest.mark.parametrize("text, fld", [
-    ('collocation = "simpson"', "sweep.options.collocation"),
+    ('transcription = "simpson"', "sweep.options.transcription"),
+    ('collocation = "radau"', "sweep.options.collocation"),  # the old name: says which replaced it
     ('degree = [3, 8]', "sweep.options.degree"),
     ('intervals = [0]', "sweep.options.intervals"),
     ('heading_rate = "printed"', "sweep.options.heading_rate"),
@@ -398,13 +399,13 @@ def test_summary_has_method_columns_and_a_csv_row_per_job(tmp_path):
     from compare.sweep.summary import write_summary
     from harness_fakes import runner_ok
     jobs, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\nK = [0.0, 0.5]\n'
-                                        '[options]\ncollocation = ["legendre", "trapezoidal"]\n'))
+                                        '[options]\ntranscription = ["legendre", "trapezoidal"]\n'))
     rows = [runner_ok(j, ["indirect"], tmp_path) for j in jobs]
     write_summary(rows, tmp_path)
     md = (tmp_path / "summary.md").read_text()
-    assert "| collocation |" in md and md.count("| trapezoidal |") == 2
+    assert "| transcription |" in md and md.count("| trapezoidal |") == 2
     table = list(csv.DictReader((tmp_path / "summary.csv").open()))
-    assert len(table) == 4 and sorted(r["collocation"] for r in table) == ["legendre"] * 2 + ["trapezoidal"] * 2
-    by = {(float(r["K"]), r["collocation"]): r for r in table}
+    assert len(table) == 4 and sorted(r["transcription"] for r in table) == ["legendre"] * 2 + ["trapezoidal"] * 2
+    by = {(float(r["K"]), r["transcription"]): r for r in table}
     assert float(by[(0.5, "legendre")]["best_J_indirect"]) == 1.5  # runner_ok: J = 1 + K
     assert by[(0.0, "trapezoidal")]["degree"] == "" and by[(0.0, "trapezoidal")]["status"] == "done"

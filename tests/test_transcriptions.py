@@ -11,7 +11,8 @@ import pytest
 from compare.judging import oracles
 from ocp.case import load_case
 from ocp.direct import DirectProblem, solve_direct, straight_line_guess
-from ocp.direct.schemes import TRANSCRIPTIONS, make_scheme, theory_orders
+from ocp.direct.options import TRANSCRIPTIONS
+from ocp.direct.schemes import theory_orders
 
 ORDER_TOL = 0.15  # |fitted - theory| allowed; measured within 0.05 on these meshes (below): the
 #   pre-asymptotic error terms, a third of the tolerance
@@ -66,7 +67,7 @@ def test_orders_in_J_and_path_on_zermelo_shear(name, d, Ns):
     c, o = zermelo_shear()
     eJ, ep = [], []
     for N in Ns:
-        s = DirectProblem(c, collocation=name, degree=d or 3, intervals=N).solve()
+        s = DirectProblem(c, transcription=name, degree=d, intervals=N).solve()
         assert s.success, s.status
         e = errors(c, o, s)
         eJ.append(e[0])
@@ -83,7 +84,7 @@ def test_costate_estimates_converge_to_the_closed_form(name, Ns, order):
     (trapezoid) and 4 (Hermite-Simpson) at every node against the closed form (measured 1.96
     and 3.97; on a curved costate too: test_node_costates_have_the_schemes_order)."""
     c, o = zermelo_shear()
-    e = [errors(c, o, DirectProblem(c, collocation=name, intervals=N).solve())[2] for N in Ns]
+    e = [errors(c, o, DirectProblem(c, transcription=name, intervals=N).solve())[2] for N in Ns]
     assert abs(fitted(Ns, e) - order) < ORDER_TOL, e
 
 
@@ -95,7 +96,7 @@ def test_every_transcription_has_every_comparison_column(name):
     not at the trapezoid's end nodes, whose controls are O(h) off), H = 0 (Eq. 22) to the
     discretisation error, the a posteriori defect, and the JSON a result.json holds."""
     c, o = zermelo_shear()
-    s = DirectProblem(c, collocation=name, intervals=16).solve()
+    s = DirectProblem(c, transcription=name, intervals=16).solve()
     assert s.success
     inner = slice(1, -1) if name == "trapezoidal" else slice(None)  # its end controls are O(h) off
     assert np.max(np.abs(s.h_chi[inner])) < H_CHI_ABS
@@ -104,10 +105,10 @@ def test_every_transcription_has_every_comparison_column(name):
     assert np.all(np.isfinite(s.defect)) and s.defect.size == 16 and s.defect_max < 1e-3
     assert s.defect_integration_error < 0.1 * s.defect_max
     j = s.to_json()
-    for k in ("J", "tf", "path", "costates", "hamiltonian_max_abs", "defect_max", "collocation", "degree"):
+    for k in ("J", "tf", "path", "costates", "hamiltonian_max_abs", "defect_max", "transcription", "degree"):
         assert k in j
-    assert j["collocation"] == name
-    assert (j["degree"] is None) == (make_scheme(name, 3).degree is None)
+    assert j["transcription"] == name
+    assert (j["degree"] is None) == (name in ("trapezoidal", "hermite-simpson"))  # the fixed stencils
 
 
 @pytest.mark.parametrize("name", ["trapezoidal", "hermite-simpson"])
@@ -116,7 +117,7 @@ def test_costates_against_the_indirect_engine(name):
     from indirect.engine import solve_indirect
     c, _ = zermelo_shear()
     e = solve_indirect(c, fan=False, conjugate=False, bisection=False).extremals[0]
-    s = DirectProblem(c, collocation=name, intervals=32).solve()
+    s = DirectProblem(c, transcription=name, intervals=32).solve()
     ti = np.asarray(e.costates["t"]) / e.tf
     for k in ("lambda_x", "lambda_y"):  # both are linear in t here: interpolation is exact
         ref = np.interp(s.costates["t"] / s.tf, ti, np.asarray(e.costates[k]))
@@ -129,9 +130,9 @@ def test_solve_direct_takes_every_transcription():
     transcription reaches the closed form."""
     c, o = zermelo_shear()
     for name in ("trapezoidal", "hermite-simpson"):
-        r = solve_direct(c, collocation=name, intervals=16, guesses=[straight_line_guess(c)])
+        r = solve_direct(c, transcription=name, intervals=16, guesses=[straight_line_guess(c)])
         s = r.solutions[0]
-        assert r.success and s.collocation == name
+        assert r.success and s.transcription == name
         tol = 1e-7 if name == "trapezoidal" else 1e-10  # refine_tol 1e-8 on |dJ|/J; order 2 vs 4
         assert abs(s.J - o["J"]) < tol * o["J"], (name, s.J - o["J"], s.intervals)
         assert s.is_local_min
@@ -139,12 +140,14 @@ def test_solve_direct_takes_every_transcription():
 
 def test_bad_transcription_and_degree_options():
     c, _ = zermelo_shear()
-    with pytest.raises(ValueError, match="unknown collocation 'simpson'"):
-        DirectProblem(c, collocation="simpson")
-    with pytest.raises(ValueError, match="degree"):
-        DirectProblem(c, collocation="legendre", degree=9)
+    with pytest.raises(ValueError, match="unknown transcription 'simpson'"):
+        DirectProblem(c, transcription="simpson")
+    with pytest.raises(ValueError, match=r"^degree must be an integer in \[1, 7\] for legendre, got 9$"):
+        DirectProblem(c, transcription="legendre", degree=9)
+    with pytest.raises(ValueError, match=r"^degree given \(3\), but trapezoidal has none"):
+        solve_direct(c, transcription="trapezoidal", degree=3)
     with pytest.raises(ValueError, match="refine_by"):
-        solve_direct(c, collocation="trapezoidal", refine_by="degree")
+        solve_direct(c, transcription="trapezoidal", refine_by="degree")
 
 
 @pytest.mark.slow
@@ -159,7 +162,7 @@ def test_node_costates_have_the_schemes_order():
     g = {k: np.asarray(truth.extremal.path[k]) for k in ("t", "x", "y", "chi")}
     for name, order in (("trapezoidal", 2), ("hermite-simpson", 4)):
         Ns = (16, 32, 64)
-        e = [truth.errors(DirectProblem(c, collocation=name, intervals=N).solve(guess=g))["costate_error"] for N in Ns]
+        e = [truth.errors(DirectProblem(c, transcription=name, intervals=N).solve(guess=g))["costate_error"] for N in Ns]
         assert abs(fitted(Ns, e) - order) < 0.2, (name, e)
 
 
@@ -171,7 +174,7 @@ def test_linear_structure_reproduces_the_nlp(name, speed_control):
     random point: g to 2.2e-14 (rows of size 1/h), f to 4.4e-16 measured."""
     import casadi as ca
     c = load_case("two-hills")
-    P = DirectProblem(c, collocation=name, intervals=7, speed_control=speed_control)
+    P = DirectProblem(c, transcription=name, intervals=7, speed_control=speed_control)
     G, E, cq, index, g_rows = P.tr.linear_structure(P.N, P.layout.offsets, P.nu, P.J_s)
     assert g_rows == P._g_rows
     w = np.random.default_rng(1).uniform(0.1, 0.9, P.layout.n)
@@ -184,3 +187,69 @@ def test_linear_structure_reproduces_the_nlp(name, speed_control):
                                                             P.origin[1] + P.L_s * Z[:, 1], Z[:, 2], V, c.K))
     assert np.max(np.abs(G @ w + E @ (tf * vel / P.L_s).reshape(-1, order="F") - g_nlp)) < 1e-13
     assert abs(cq @ (tf * L.ravel()) - f_nlp[0]) < 1e-14
+
+
+# ------------------------------------------------------------------ the registry and its one check
+def _sweep_spec(tmp_path, text):
+    from compare.sweep.runner import load_spec
+    p = tmp_path / "spec.toml"
+    p.write_text(f'cases = ["flat"]\n[options]\n{text}\n')
+    return load_spec(p)
+
+
+@pytest.mark.parametrize("transcription, degree, reason", [
+    ("legendre", 9, "must be an integer in [1, 7] for legendre, got 9"),
+    ("radau", 0, "must be an integer in [1, 7] for radau, got 0"),
+    ("trapezoidal", 2, "given (2), but trapezoidal has none (only legendre and radau take one)"),
+    ("hermite-simpson", 3, "given (3), but hermite-simpson has none (only legendre and radau take one)"),
+])
+def test_every_entry_point_refuses_a_bad_degree_with_the_same_reason(tmp_path, transcription, degree, reason):
+    """solve_direct, DirectProblem, the study's options and the sweep's spec answer one bad
+    (transcription, degree) with one reason, each naming its own field: they share one check."""
+    from compare.study.convergence import check_options
+    from ocp.errors import CaseError
+    c = load_case("flat")
+    for call in (lambda: solve_direct(c, transcription=transcription, degree=degree),
+                 lambda: DirectProblem(c, transcription=transcription, degree=degree)):
+        with pytest.raises(ValueError) as err:
+            call()
+        assert str(err.value) == f"degree {reason}"
+    if transcription in ("legendre", "radau"):  # the study's and the sweep's degrees are a list for those
+        with pytest.raises(CaseError) as err:
+            check_options([transcription], [degree], [8])
+        assert (err.value.field, err.value.message) == ("--degrees", reason)
+        with pytest.raises(CaseError) as err:
+            _sweep_spec(tmp_path, f'transcription = "{transcription}"\ndegree = {degree}')
+        assert (err.value.field, err.value.message) == ("sweep.options.degree", reason)
+
+
+def test_the_default_degree_is_given_only_to_the_transcriptions_that_take_one():
+    """Without a degree legendre and radau solve at the default (their J order 2d, 2d - 1 at
+    d = 3: 6 and 5), the fixed stencils at none (orders 2 and 4); a trapezoidal sweep over
+    degrees drops the degree instead of refusing it (the product of the axes)."""
+    from ocp.direct.options import check_method
+    assert [check_method(t) for t in ("trapezoidal", "hermite-simpson", "legendre", "radau")] == [None, None, 3, 3]
+    assert [theory_orders(t)[0] for t in ("trapezoidal", "hermite-simpson", "legendre", "radau")] == [2, 4, 6, 5]
+    c, _ = zermelo_shear()
+    assert DirectProblem(c, transcription="radau", intervals=4).d == 3
+    assert DirectProblem(c, transcription="hermite-simpson", intervals=4).d is None
+
+
+def test_the_old_flag_is_an_alias_that_says_its_new_name(capsys):
+    """``tfcheck run --collocation`` sets ``--transcription``, with one line on stderr; the
+    help of ``run`` and ``study`` prints the registry's defaults and ranges."""
+    from compare.cli import build_parser
+    args = build_parser().parse_args(["run", "flat", "--out", "x", "--collocation", "radau"])
+    assert args.transcription == "radau"
+    err = capsys.readouterr().err
+    assert err == "tfcheck: warning: --collocation is renamed --transcription (the old name still works)\n"
+    assert build_parser().parse_args(["run", "flat", "--out", "x"]).transcription is None  # the engine's default
+    import contextlib
+    import io
+    for cmd, needles in (("run", ["--transcription", "(default: legendre)", "in [1, 7] (default: 3)", "(default: 50)"]),
+                         ("study", ["legendre and radau, in [1, 7] (default: 3)"])):
+        text = io.StringIO()
+        with contextlib.redirect_stdout(text), pytest.raises(SystemExit):
+            build_parser().parse_args([cmd, "--help"])
+        flat = " ".join(text.getvalue().split())
+        assert "--collocation" not in flat and all(n in flat for n in needles), (cmd, flat)

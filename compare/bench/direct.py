@@ -49,7 +49,7 @@ from ocp.provenance import FORMAT_VERSION, provenance
 from ocp.direct.collocation import Coefficients
 from ocp.direct.guesses import straight_line_guess
 from ocp.direct import pointwise
-from ocp.direct.options import DEFECT_SUBSTEPS, IPOPT_TOL
+from ocp.direct.options import DEFAULT_DEGREE, DEFECT_SUBSTEPS, IPOPT_TOL
 from ocp.direct import postprocess
 from ocp.direct.postprocess import a_posteriori_defect as defect
 from ocp.direct.transcription import DirectProblem
@@ -73,11 +73,11 @@ def _case(spacing=None):
     return load_case(BENCH_CASE, None if spacing is None else {"terrain.spacing": spacing})
 
 
-def opti_naive_solve(case, N, degree=3, collocation="legendre"):
+def opti_naive_solve(case, N, degree=DEFAULT_DEGREE, transcription="legendre"):
     """The baseline: the same Legendre collocation NLP (same scaling of nothing, same IPOPT
     tolerance) written as one usually first writes it with ``casadi.Opti``, rebuilt per call.
     Returns (J, iterations, status)."""
-    co = Coefficients(collocation, degree)
+    co = Coefficients(transcription, degree)
     Ffun = case.F.casadi_function()
     opti = ca.Opti()
     tf = opti.variable()
@@ -272,7 +272,7 @@ def run_bench(out_dir, quick=False):
     split["callback_ms"] = {k: statistics.median(sp["callback_ms"].get(k, 0.0) for sp in splits)
                             for k in splits[-1]["callback_ms"]}
     b_med, b_times, b_out = _median_time(lambda: opti_naive_solve(case, 100), 1 if quick else 3)
-    res["one_solve"] = {"N": 100, "degree": 3, "median_s": med, "times_s": times, "iterations": s.iterations,
+    res["one_solve"] = {"N": 100, "degree": P.d, "median_s": med, "times_s": times, "iterations": s.iterations,
                         "split": split,
                         "status": s.status, "J": s.J, "target_s": TARGET_ONE_SOLVE_S,
                         "meets_target": med <= TARGET_ONE_SOLVE_S,

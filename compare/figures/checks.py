@@ -241,7 +241,7 @@ def mesh_figure(result):
     ax.set_xlabel("degree d" if by_degree else "intervals N", fontsize=FONT + 1)
     ax.set_ylabel("|J_N - J_prev| / |J_N|", fontsize=FONT + 1)
     name = result.get("case", {}).get("name")
-    title(ax, f"{name + ': ' if name else ''}direct mesh refinement ({opts.get('collocation', '')})")
+    title(ax, f"{name + ': ' if name else ''}direct mesh refinement ({opts.get('transcription', '')})")
     ax.tick_params(labelsize=FONT)
     ax.grid(True, which="both", alpha=0.3)
     legend(sheet, 3.0, 5.0, ax.get_lines(), labels)

@@ -167,7 +167,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
         warnings.append(f"direct {h['index']} vs extremal {h['extremal']}: Hamiltonian residual "
                         + "; ".join(h["exceeded"]))
     ur = flags["under_resolved"]
-    if ur and ur.get("collocation") == "trapezoidal":  # the cap is the transcription's, not the terrain's
+    if ur and ur.get("transcription") == "trapezoidal":  # the cap is the transcription's, not the terrain's
         warnings.append(f"{ur['capped']} of {ur['solutions']} direct solutions stopped at the mesh cap "
                         f"({ur['cap']}) without meeting refine_tol: the trapezoidal transcription is order 2, "
                         f"so a tight refine_tol needs more intervals than the cap on any terrain (hermite-simpson "
@@ -188,7 +188,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
 def under_resolved(direct):
     """When most converged direct solutions stopped refining at the mesh cap (``max_intervals``
     or ``max_degree``) with every refined solve converged but refine_tol not met: ``{"capped",
-    "solutions", "cap"}``; else None."""
+    "solutions", "cap", "transcription"}``; else None."""
     sols = _converged(direct.get("solutions", []))
     capped = [s for s in sols if s.get("refine_converged") is False
               and all(m.get("success") for m in s.get("mesh") or [])]
@@ -197,7 +197,7 @@ def under_resolved(direct):
     o = direct.get("options") or {}
     cap = (f"max_degree = {o.get('max_degree')}" if o.get("refine_by") == "degree"
            else f"max_intervals = {o.get('max_intervals')}")
-    return {"capped": len(capped), "solutions": len(sols), "cap": cap, "collocation": o.get("collocation")}
+    return {"capped": len(capped), "solutions": len(sols), "cap": cap, "transcription": o.get("transcription")}
 
 
 def _warm_solution(w, direct):

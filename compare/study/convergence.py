@@ -28,8 +28,9 @@ import time
 import numpy as np
 
 from ocp.errors import CaseError
+from ocp.direct.options import DEFAULT_DEGREE, TRANSCRIPTIONS, WITH_DEGREE, check_method
 
-DEFAULT_DEGREES = (3,)
+DEFAULT_DEGREES = (DEFAULT_DEGREE,)
 DEFAULT_INTERVALS = (8, 16, 32, 64, 128)
 KM_STEPS = (12, 25, 50, 100, 200, 400, 800)  # Kutta-Merson steps per T_ref on the indirect side
 ADAPTIVE_RTOLS = (1e-4, 1e-6, 1e-8, 1e-10, 1e-12)  # the adaptive scheme's tolerances studied
@@ -63,20 +64,17 @@ MIN_FIT_POINTS = 2  # a fitted order needs at least this many rows above the flo
 # ------------------------------------------------------------------------------ options
 def check_options(transcriptions, degrees, intervals):
     """The study's options checked before anything runs (CaseError naming the option)."""
-    from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
-    from ocp.direct.schemes import TRANSCRIPTIONS
     if not transcriptions:
         raise CaseError("--transcriptions", "must name at least one transcription")
     for t in transcriptions:
-        if t not in TRANSCRIPTIONS:
-            raise CaseError("--transcriptions", f"unknown transcription {t!r} (one of {', '.join(TRANSCRIPTIONS)})")
+        check_method(t, error=CaseError, fields=("--transcriptions", None))
     if len(set(transcriptions)) != len(transcriptions):
         raise CaseError("--transcriptions", "lists a transcription twice")
     if not degrees:
         raise CaseError("--degrees", "must give at least one degree")
     for d in degrees:
-        if isinstance(d, bool) or not isinstance(d, int) or not MIN_DEGREE <= d <= MAX_DEGREE:
-            raise CaseError("--degrees", f"must be integers in [{MIN_DEGREE}, {MAX_DEGREE}], got {d!r}")
+        for t in [t for t in transcriptions if t in WITH_DEGREE] or WITH_DEGREE:
+            check_method(t, d, error=CaseError, fields=("--transcriptions", "--degrees"))
     if not intervals:
         raise CaseError("--intervals", "must give at least one N")
     for n in intervals:
@@ -101,9 +99,7 @@ def parse_list(text, what, kind=str):
 
 def _methods(transcriptions, degrees):
     """(transcription, degree or None) pairs: one per degree for collocation, one otherwise."""
-    from ocp.direct.schemes import DEGREE_FREE
-    return [(t, None) if t in DEGREE_FREE else (t, d) for t in transcriptions
-            for d in ((None,) if t in DEGREE_FREE else degrees)]
+    return [(t, d) for t in transcriptions for d in (degrees if t in WITH_DEGREE else (None,))]
 
 
 # ------------------------------------------------------------------------------ the truth
@@ -199,7 +195,7 @@ def direct_row(case, truth, transcription, degree, N, guess=None, match_path=Non
     from ocp.direct import DirectProblem, straight_line_guess
     from compare.tolerances import DEFAULT
     match_path = DEFAULT.match_path if match_path is None else match_path
-    prob = DirectProblem(case, collocation=transcription, degree=degree or 3, intervals=N)
+    prob = DirectProblem(case, transcription=transcription, degree=degree, intervals=N)
     tries = [(guess, "given path")] if guess is not None else [
         (straight_line_guess(case), "straight line"),
         ({k: np.asarray(truth.extremal.path[k]) for k in ("t", "x", "y", "chi")}, "truth path")]
@@ -305,7 +301,6 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=DEFA
               guess=None, progress=None):
     """The whole study of one case as a JSON-ready dict (see :func:`write_study`). ``guess``
     (a path dict) replaces the straight line and its fallback for every direct row."""
-    from ocp.direct.schemes import TRANSCRIPTIONS
     from ocp.provenance import FORMAT_VERSION, provenance
     from compare.tolerances import DEFAULT
     transcriptions, degrees, intervals = check_options(

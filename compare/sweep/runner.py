@@ -11,8 +11,8 @@ A sweep spec is a TOML file::
     [options]
     engines = ["indirect", "direct"]   # default both
     time_limit = 300                   # seconds per job (default 600)
-    collocation = ["trapezoidal", "legendre"]   # method axes: a value or a list each
-    degree = [2, 3]                    # (collocation degree; dropped for trapezoidal and
+    transcription = ["trapezoidal", "legendre"] # method axes: a value or a list each
+    degree = [2, 3]                    # (legendre's and radau's degree; dropped for trapezoidal and
     intervals = 50                     #  hermite-simpson, which have none), the direct engine's
     heading_rate = "exact"             # first mesh, the indirect engine's law and its
     scheme = ["adaptive", "kutta-merson"]       # refinement scheme
@@ -45,7 +45,7 @@ from ocp.options import check_choice, check_options
 from . import jobs as jobmod
 
 SPEC_KEYS = {"cases", "K", "goals", "goal_grid", "options"}
-METHOD_AXES = jobmod.METHOD_AXES  # collocation, degree, intervals, heading_rate, scheme
+METHOD_AXES = jobmod.METHOD_AXES  # transcription, degree, intervals, heading_rate, scheme
 OPTION_KEYS = {"engines", "time_limit", *METHOD_AXES}
 DEFAULT_TIME_LIMIT = 600.0  # seconds per job
 EXECUTORS = jobmod.EXECUTORS
@@ -117,6 +117,8 @@ def _options(spec):
     opts = spec.get("options", {})
     if not isinstance(opts, dict):
         raise CaseError("sweep.options", "must be a table")
+    if "collocation" in opts:  # the method's old name
+        raise CaseError("sweep.options.collocation", "is renamed 'transcription'")
     check_options(opts, OPTION_KEYS, what="key", error=CaseError, field_prefix="sweep.options.")
     engines = opts.get("engines", ["indirect", "direct"])
     if (not isinstance(engines, list) or not engines or not all(isinstance(e, str) for e in engines)
@@ -126,33 +128,37 @@ def _options(spec):
     if not _is_num(tl) or not (0 < tl < float("inf")):
         raise CaseError("sweep.options.time_limit", "must be a positive number of seconds")
     return {"engines": sorted(set(engines), key=["indirect", "direct"].index), "time_limit": float(tl),
-            "methods": {a: _method_axis(a, opts[a]) for a in METHOD_AXES if a in opts}}
+            "methods": {a: _method_axis(a, opts[a], opts) for a in METHOD_AXES if a in opts}}
 
 
-def _method_axis(axis, value):
-    """A method axis of ``[options]`` as a non-empty list of checked values (CaseError naming it)."""
-    from indirect.trajectory import HEADING_RATES, SCHEMES
-    from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
-    from ocp.direct.schemes import TRANSCRIPTIONS
+def _method_axis(axis, value, opts):
+    """A method axis of ``[options]`` as a non-empty list of checked values (CaseError naming it);
+    a degree is checked for the transcriptions of ``opts`` that take one (all of those if none is set)."""
+    from indirect.options import HEADING_RATES, INTEGRATORS
+    from ocp.direct.options import WITH_DEGREE, check_method
     values = value if isinstance(value, list) else [value]
     where = f"sweep.options.{axis}"
     if not values:
         raise CaseError(where, "must be a value or a non-empty list")
-    names = {"collocation": TRANSCRIPTIONS, "heading_rate": HEADING_RATES, "scheme": SCHEMES}
+    names = {"heading_rate": HEADING_RATES, "scheme": INTEGRATORS}
     for v in values:
         if axis in names and v not in names[axis]:
             raise CaseError(where, f"unknown value {v!r} (one of {', '.join(names[axis])})")
-        if axis in ("degree", "intervals"):
-            lo, hi = (MIN_DEGREE, MAX_DEGREE) if axis == "degree" else (1, None)
-            if isinstance(v, bool) or not isinstance(v, int) or v < lo or (hi is not None and v > hi):
-                raise CaseError(where, f"must be integers {'in [%d, %d]' % (lo, hi) if hi else '>= 1'}, got {v!r}")
+        if axis == "transcription":
+            check_method(v, error=CaseError, fields=(where, where))
+        if axis == "degree":  # the degree of those that take one (the others drop it: _method)
+            named = opts.get("transcription", [])
+            for t in [t for t in (named if isinstance(named, list) else [named]) if t in WITH_DEGREE] or WITH_DEGREE:
+                check_method(t, v, error=CaseError, fields=(where, where))
+        if axis == "intervals" and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise CaseError(where, f"must be integers >= 1, got {v!r}")
     return values
 
 
 def _method(method):
-    """A job's method axes, the degree dropped where the collocation has none."""
-    from ocp.direct.schemes import DEGREE_FREE
-    if method.get("collocation") in DEGREE_FREE:
+    """A job's method axes, the degree dropped where the transcription has none."""
+    from ocp.direct.options import FIXED_STENCILS
+    if method.get("transcription") in FIXED_STENCILS:
         method.pop("degree", None)
     return method
 
@@ -160,7 +166,7 @@ def _method(method):
 def run_options(method):
     """run_case keyword arguments of a job's method axes."""
     method = method or {}
-    out = {"direct_options": {k: method[k] for k in ("collocation", "degree", "intervals") if k in method}}
+    out = {"direct_options": {k: method[k] for k in ("transcription", "degree", "intervals") if k in method}}
     if "heading_rate" in method:
         out["heading_rate"] = method["heading_rate"]
     if "scheme" in method:

@@ -24,17 +24,16 @@ import numpy as np
 from numpy.polynomial import legendre as npleg
 from numpy.polynomial import polynomial as nppoly
 
-from ..options import check_choice
-from .options import MAX_DEGREE, MIN_DEGREE, SCHEMES
-
+from .options import TRANSCRIPTIONS, WITH_DEGREE, check_method
 
 
 def collocation_points(scheme, d):
-    """The d collocation points tau_1 < ... < tau_d in (0, 1] of ``scheme`` (see module doc)."""
-    check_choice(scheme, SCHEMES, "collocation")
-    if not (MIN_DEGREE <= int(d) <= MAX_DEGREE) or int(d) != d:
-        raise ValueError(f"degree must be an integer in [{MIN_DEGREE}, {MAX_DEGREE}], got {d!r}")
-    d = int(d)
+    """The d collocation points tau_1 < ... < tau_d in (0, 1] of ``scheme``, one of
+    :data:`~ocp.direct.options.WITH_DEGREE` (see module doc; checked by
+    :func:`~ocp.direct.options.check_method`)."""
+    if scheme in TRANSCRIPTIONS and scheme not in WITH_DEGREE:
+        raise ValueError(f"{scheme} is a fixed stencil without collocation points (those are {', '.join(WITH_DEGREE)})")
+    d = check_method(scheme, d)
     if scheme == "legendre":
         # roots of the Legendre polynomial P_d on [-1, 1], mapped to (0, 1)
         r = npleg.legroots([0] * d + [1])

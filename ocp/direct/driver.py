@@ -9,11 +9,10 @@ import numpy as np
 from .guesses import multistart_guesses
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
-from .options import (MERGE_J_REL, MERGE_PATH_REL, PREPARE_LEVELS, PROBLEM_OPTIONS,
+from .options import (TRANSCRIPTIONS, MERGE_J_REL, MERGE_PATH_REL, PREPARE_LEVELS, PROBLEM_OPTIONS,
                       REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS,
-                      DirectTolerances)
+                      DirectTolerances, check_method)
 from .result import DirectResult
-from .schemes import DEGREE_FREE, check_transcription
 from .transcription import DirectProblem
 
 
@@ -70,8 +69,6 @@ class _Problems:
         self.lock, self.slots = threading.Lock(), {}
 
     def get(self, degree, intervals):
-        if self.options["collocation"] in DEGREE_FREE:
-            degree = None  # the fixed stencils have no degree (their solutions report None)
         key = (degree, intervals)
         with self.lock:
             slot = self.slots.get(key)
@@ -218,16 +215,17 @@ def _more(more_guesses):
 def solve_direct(case, *, more_guesses=None, **options):
     """Solve a case by a direct transcription from several starts; refine each distinct minimum.
 
-    Options (unknown names raise ValueError listing these): ``collocation`` ("legendre",
-    "radau", "trapezoidal" or "hermite-simpson"; :mod:`ocp.direct.schemes`), ``degree`` (3;
-    legendre and radau only), ``intervals`` (50, the first mesh), ``speed_control`` (False:
-    V = vmax; True: V in [vmin, vmax] is a control), ``guesses`` (None: the multi-start of
+    Options (unknown names raise ValueError listing these): ``transcription`` ("legendre",
+    "radau", "trapezoidal" or "hermite-simpson": :data:`~ocp.direct.options.TRANSCRIPTIONS`),
+    ``degree`` (legendre and radau only; None: the registry's default, 3), ``intervals`` (50,
+    the first mesh), ``speed_control`` (False: V = vmax; True: V in [vmin, vmax] is a control),
+    ``guesses`` (None: the multi-start of
     :func:`multistart_guesses` -- the straight line, paths bent by ``bend_amounts`` ((0.15,
     0.3, 0.5) of |goal - start|) to each side, and by the largest amount bulging early and late
     (``skew_peaks``, (0.3, 0.7)); else a list of paths {t, x, y, chi[, V][, costates]},
     DirectSolutions, indirect Extremals or Trajectories -- with costates a start uses IPOPT's
     warm mode), ``refine`` (True), ``refine_tol`` (1e-8, on |dJ|/|J| between levels),
-    ``refine_by`` ("intervals": double N; "degree": raise d by one, collocation only),
+    ``refine_by`` ("intervals": double N; "degree": raise d by one, legendre and radau only),
     ``max_intervals`` (800),
     ``max_degree`` (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``
     (500), ``ipopt_tol`` (1e-11), ``ipopt_options`` (dict passed to IPOPT), ``verbose`` (False:
@@ -249,9 +247,9 @@ def solve_direct(case, *, more_guesses=None, **options):
     check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
     o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
     check_choice(o["refine_by"], REFINE_MODES, "refine_by")
-    check_transcription(o["collocation"], o["degree"])
-    if o["refine_by"] == "degree" and o["collocation"] in DEGREE_FREE:
-        raise ValueError(f"refine_by='degree' needs a collocation with a degree; {o['collocation']} has none "
+    o["degree"] = check_method(o["transcription"], o["degree"])  # None: the default (None for a fixed stencil)
+    if o["refine_by"] == "degree" and not TRANSCRIPTIONS[o["transcription"]].has_degree:
+        raise ValueError(f"refine_by='degree' needs a transcription with a degree; {o['transcription']} has none "
                          "(refine_by='intervals')")
     prob_opts = {k: o[k] for k in PROBLEM_OPTIONS if k not in ("degree", "intervals")}
     problems = _Problems(case, prob_opts)

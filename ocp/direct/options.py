@@ -1,18 +1,72 @@
 """The direct engine's options and tolerances: every number that bounds one thing, the option
 tables of :class:`~ocp.direct.transcription.DirectProblem` and :func:`~ocp.direct.driver.solve_direct`,
 IPOPT's success statuses and the result messages."""
+import numbers
 import os
 from dataclasses import asdict, dataclass
 
 from .. import cbuild
+from ..options import check_choice
 
-# The transcriptions (ocp.direct.schemes) and the degrees of the collocation ones
-# (ocp.direct.collocation), here without NumPy: the command line reads them before it imports
-# anything heavy
-SCHEMES = ("legendre", "radau")  # collocation at Gauss-Legendre or Radau IIA points
-MIN_DEGREE, MAX_DEGREE = 1, 7  # the Lagrange bases are built in the power basis, accurate to ~1e-13
-DEGREE_FREE = ("trapezoidal", "hermite-simpson")  # fixed stencils: no degree option
-TRANSCRIPTIONS = DEGREE_FREE + SCHEMES
+
+# ------------------------------------------------------------------ the transcriptions
+@dataclass(frozen=True)
+class Transcription:
+    """One entry of :data:`TRANSCRIPTIONS` (as scipy's ``solve_ivp`` keys its methods by name):
+    ``factory``, the function of :mod:`ocp.direct.schemes` that builds its per-interval data (a
+    name, so that this table loads without NumPy: the command line reads it before anything
+    heavy), and its degree: ``degrees`` the (lowest, highest) it takes and ``default_degree``,
+    or both None for a fixed stencil, which has no degree."""
+    name: str
+    factory: str
+    summary: str
+    degrees: tuple = None
+    default_degree: int = None
+
+    @property
+    def has_degree(self):
+        return self.degrees is not None
+
+
+DEGREES = (1, 7)  # collocation degrees: the Lagrange bases are built in the power basis, accurate to ~1e-13
+DEFAULT_DEGREE = 3  # legendre's and radau's degree when none is given
+TRANSCRIPTIONS = {t.name: t for t in (
+    Transcription("trapezoidal", "trapezoidal", "the trapezoidal rule, controls at the nodes (order 2)"),
+    Transcription("hermite-simpson", "hermite_simpson", "Hermite-Simpson, controls at nodes and midpoints (order 4)"),
+    Transcription("legendre", "legendre", "collocation at Gauss-Legendre points (J order 2d)", DEGREES, DEFAULT_DEGREE),
+    Transcription("radau", "radau", "collocation at Radau IIA points (J order 2d - 1)", DEGREES, DEFAULT_DEGREE))}
+DEFAULT_TRANSCRIPTION = "legendre"
+WITH_DEGREE = tuple(n for n, t in TRANSCRIPTIONS.items() if t.has_degree)  # legendre, radau
+FIXED_STENCILS = tuple(n for n, t in TRANSCRIPTIONS.items() if not t.has_degree)  # trapezoidal, hermite-simpson
+
+
+def _degree_error(error, field, message):
+    """``error(field, message)``, or ``error("degree " + message)`` for a library call."""
+    raise error(f"degree {message}") if field is None else error(field, message)
+
+
+def check_method(transcription, degree=None, *, error=ValueError, fields=(None, None)):
+    """The degree in effect for ``transcription`` at ``degree`` (None: its default; None for a
+    fixed stencil), or ``error`` naming what is wrong: an unknown transcription (the valid ones
+    listed), a degree given to a transcription that has none, a degree that is not an integer in
+    the transcription's range. The one check of the direct engine's method: the command line,
+    the sweep and the study, :func:`~ocp.direct.driver.solve_direct`,
+    :class:`~ocp.direct.transcription.DirectProblem` and the schemes all call it. ``fields``
+    (the transcription's, the degree's) make ``error(field, message)`` (CaseError: the CLI's one line)."""
+    check_choice(transcription, TRANSCRIPTIONS, "transcription", error=error, field=fields[0])
+    t = TRANSCRIPTIONS[transcription]
+    if not t.has_degree:
+        if degree is not None:
+            _degree_error(error, fields[1], f"given ({degree!r}), but {transcription} has none "
+                                            f"(only {' and '.join(WITH_DEGREE)} take one)")
+        return None
+    if degree is None:
+        return t.default_degree
+    lo, hi = t.degrees
+    if isinstance(degree, bool) or not isinstance(degree, numbers.Integral) or not lo <= degree <= hi:
+        _degree_error(error, fields[1], f"must be an integer in [{lo}, {hi}] for {transcription}, got {degree!r}")
+    return int(degree)
+
 
 # Every number below bounds one thing; results carry the values used (DirectResult.tolerances).
 IPOPT_TOL = 1e-11  # IPOPT's scaled NLP error (dual infeasibility, complementarity) at success:
@@ -22,7 +76,7 @@ IPOPT_CONSTR_VIOL_TOL = 1e-12  # largest collocation residual at success, in sca
 IPOPT_MAX_ITER = 500  # iterations per solve; a good start converges in 10-40
 REFINE_TOL = 1e-8  # mesh refinement stops when |J_N - J_{N/2}| / |J_N| falls below this
 REFINE_MAX_INTERVALS = 800  # mesh refinement never goes beyond this many intervals
-REFINE_MAX_DEGREE = 7  # refinement by degree never goes beyond this degree
+REFINE_MAX_DEGREE = DEGREES[1]  # refinement by degree never goes beyond this degree
 TF_LOWER_FRACTION = 0.5  # tf >= this fraction of |goal - start| / (vmax + max wind): the true
 #   minimum time is at least |d| / (vmax + max wind) (the horizontal air speed is <= V), so
 #   the bound keeps tf away from zero without ever being active at a solution
@@ -44,7 +98,6 @@ BEND_AMOUNTS = (0.15, 0.3, 0.5)  # multi-start: paths bent to each side by these
 SKEW_PEAKS = (0.3, 0.7)  # ... and bent by the largest amount with the bulge's peak at these
 #   fractions of the way (two-hills has a third minimum that only a skewed start finds)
 GUESS_MARGIN = 1e-3  # bent guesses are kept this fraction of the extent inside its edges
-
 
 
 @dataclass(frozen=True)
@@ -96,7 +149,7 @@ RESULT_MESSAGES = {
     -1: "no start converged: the solutions listed are the last iterates of the failed solves",
 }
 
-PROBLEM_OPTIONS = {"collocation": "legendre", "degree": 3, "intervals": 50, "speed_control": False,
+PROBLEM_OPTIONS = {"transcription": DEFAULT_TRANSCRIPTION, "degree": None, "intervals": 50, "speed_control": False,
                    "max_iter": IPOPT_MAX_ITER, "ipopt_tol": IPOPT_TOL, "verbose": False,
                    "ipopt_options": None}
 SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "skew_peaks": SKEW_PEAKS, "refine": True,

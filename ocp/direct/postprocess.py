@@ -49,7 +49,7 @@ def make_solution(prob, w, lam_g, lam_x, K, success, status, message, iters, sol
     ic = tr.interval_controls(N)  # (N, q): each interval's control points
     return DirectSolution(
         J=J, tf=tf, success=success, status=status, message=message, iterations=iters,
-        solve_time=solve_time, constraint_violation=viol, collocation=prob.scheme, degree=prob.d,
+        solve_time=solve_time, constraint_violation=viol, transcription=prob.transcription, degree=prob.d,
         intervals=N, speed_control=prob.speed_control, path=path, costates=costates,
         hamiltonian=H[order], h_chi=H_chi[order], switching=S[order], h_chichi=H_cc[order],
         defect_of=lambda: a_posteriori_defect(prob, X, chi[ic].T, V[ic].T, tf, K), vmax=case.vmax,
@@ -65,7 +65,7 @@ def collocation_path(prob, X, Xc, chi, V, tf):
     W0 = co.control_weights(0.0)[0]
     chi0 = chi.reshape(N, d) @ W0
     V0 = V.reshape(N, d) @ W0
-    radau = prob.scheme == "radau"
+    radau = prob.transcription == "radau"
     starts = [0] if radau else list(range(N))
     t_s = np.concatenate([prob.tau_start[starts], prob.tau_coll] + ([] if radau else [[1.0]]))
     We = co.control_weights(1.0)[0]

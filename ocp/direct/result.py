@@ -36,7 +36,7 @@ class DirectSolution:
     iterations: int
     solve_time: float
     constraint_violation: float
-    collocation: str
+    transcription: str
     degree: int
     intervals: int
     speed_control: bool
@@ -59,7 +59,7 @@ class DirectSolution:
     def __repr__(self):
         return (f"DirectSolution(J={self.J:.10g}, tf={self.tf:.10g}, success={self.success}, "
                 f"status={self.status!r}, iterations={self.iterations},\n"
-                f"               {self.collocation} d={self.degree} N={self.intervals}, "
+                f"               {self.transcription} d={self.degree} N={self.intervals}, "
                 f"is_local_min={self.is_local_min}, defect_max={self.defect_max:.3g}, "
                 f"path: {len(self.path['t'])} nodes)")
 
@@ -118,7 +118,7 @@ class DirectSolution:
         """The solution in the issue's schema (JSON-ready dict), with extra diagnostic fields."""
         d = {"J": self.J, "tf": self.tf, "success": self.success, "status": self.status,
              "message": self.message, "iterations": self.iterations, "solve_time": self.solve_time,
-             "constraint_violation": self.constraint_violation, "collocation": self.collocation,
+             "constraint_violation": self.constraint_violation, "transcription": self.transcription,
              "intervals": self.intervals, "degree": self.degree, "speed_control": self.speed_control,
              "reduced_hessian_min_eig": self.reduced_hessian_min_eig,
              "reduced_hessian": self.reduced_hessian, "is_local_min": self.is_local_min,

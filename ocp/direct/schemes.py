@@ -50,9 +50,8 @@ agree at interior nodes.
 """
 import numpy as np
 
-from ..options import check_choice
 from .collocation import Coefficients
-from .options import DEGREE_FREE, MAX_DEGREE, MIN_DEGREE, SCHEMES, TRANSCRIPTIONS  # noqa: F401 -- re-exported
+from .options import TRANSCRIPTIONS, check_method
 from .sparse import CSC
 
 
@@ -267,6 +266,7 @@ def collocation_scheme(name, d):
     return Scheme(name, d, co.tau_c, False, np.eye(d), E, G, co.B[1:], order_J, d + 1, coef=co)
 
 
+# The factories of the registry ocp.direct.options.TRANSCRIPTIONS (its ``factory`` names them)
 def trapezoidal():
     return Scheme("trapezoidal", None, [], True, [[0.5, 0.5]], [[-1.0, 1.0]], None, [0.5, 0.5], 2, 2)
 
@@ -277,17 +277,17 @@ def hermite_simpson():
     return Scheme("hermite-simpson", None, [0.5], True, A, E, None, [1 / 6, 4 / 6, 1 / 6], 4, 4)
 
 
-def check_transcription(name, degree=None):
-    """ValueError naming what is wrong unless ``name`` is a transcription and, for collocation,
-    ``degree`` an integer in [MIN_DEGREE, MAX_DEGREE] (ignored for the fixed stencils)."""
-    check_choice(name, TRANSCRIPTIONS, "collocation")
-    if name not in DEGREE_FREE and (isinstance(degree, bool) or not isinstance(degree, (int, np.integer))
-                                     or not MIN_DEGREE <= int(degree) <= MAX_DEGREE):
-        raise ValueError(f"degree must be an integer in [{MIN_DEGREE}, {MAX_DEGREE}], got {degree!r}")
+def legendre(d):
+    return collocation_scheme("legendre", d)
 
 
-def make_scheme(name, degree=3):
-    """The :class:`Scheme` of a transcription (``degree`` only for legendre and radau).
+def radau(d):
+    return collocation_scheme("radau", d)
+
+
+def make_scheme(name, degree=None):
+    """The :class:`Scheme` of a transcription (``degree`` only for legendre and radau; None:
+    the registry's default; checked by :func:`ocp.direct.options.check_method`).
 
     Orders expected on smooth problems (h = 1 / N) in J (a quadrature of the states) and in the
     path at every node: trapezoidal 2 and 2; Hermite-Simpson 4 and 4 (Simpson's rule with the
@@ -296,15 +296,12 @@ def make_scheme(name, degree=3):
     the mesh points), path d + 1 (the collocation polynomial between them: Hairer, Norsett &
     Wanner, Solving ODEs I, Thm. II.7.10); Radau: J 2d - 1, path d + 1. Measured on
     zermelo-shear (tests/test_transcriptions.py)."""
-    check_transcription(name, degree)
-    if name == "trapezoidal":
-        return trapezoidal()
-    if name == "hermite-simpson":
-        return hermite_simpson()
-    return collocation_scheme(name, int(degree))
+    degree = check_method(name, degree)
+    make = globals()[TRANSCRIPTIONS[name].factory]
+    return make() if degree is None else make(degree)
 
 
 def theory_orders(name, degree=None):
     """(order of J, order of the path) expected for a transcription (see :func:`make_scheme`)."""
-    s = make_scheme(name, degree if name not in DEGREE_FREE else None)
+    s = make_scheme(name, degree)
     return s.order_J, s.order_path

@@ -55,11 +55,11 @@ import numpy as np
 
 from .guesses import _as_path, straight_line_guess
 from ..options import check_options
-from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION
+from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION, check_method
 from .pointwise import Mapped, PointwiseNLP, point_model
 from .postprocess import make_solution
 from .result import DirectSolution
-from .schemes import check_transcription, make_scheme
+from .schemes import make_scheme
 from .second_order import reduced_hessian
 
 
@@ -103,10 +103,11 @@ class _Layout:
 class DirectProblem:
     """The collocation NLP of one case, scheme, degree and N, built once and solved many times.
 
-    ``DirectProblem(case, collocation="legendre", degree=3, intervals=50, speed_control=False,
-    max_iter=500, ipopt_tol=1e-11, verbose=False, ipopt_options=None)``; ``collocation`` is one
-    of :data:`ocp.direct.schemes.TRANSCRIPTIONS` (``degree`` is ignored for trapezoidal and
-    hermite-simpson, whose solutions report degree None); unknown options raise
+    ``DirectProblem(case, transcription="legendre", degree=None, intervals=50, speed_control=False,
+    max_iter=500, ipopt_tol=1e-11, verbose=False, ipopt_options=None)``; ``transcription`` is one
+    of :data:`ocp.direct.options.TRANSCRIPTIONS`, ``degree`` (legendre and radau only; None: the
+    registry's default) checked by :func:`~ocp.direct.options.check_method` (trapezoidal and
+    hermite-simpson take none, and their solutions report degree None); unknown options raise
     ValueError listing the valid ones. :meth:`solve` takes a guess (a path dict with t, x, y, chi
     [, V], a :class:`DirectSolution` or an indirect ``Trajectory``; default the straight line) or
     a ``warm_start`` (a solution of this same problem: its primal and dual values seed IPOPT's
@@ -131,12 +132,12 @@ class DirectProblem:
     def __init__(self, case, **options):
         check_options(options, PROBLEM_OPTIONS, "DirectProblem")
         o = dict(PROBLEM_OPTIONS, **options)
-        check_transcription(o["collocation"], o["degree"])
+        o["degree"] = check_method(o["transcription"], o["degree"])
         if int(o["intervals"]) != o["intervals"] or o["intervals"] < 1:
             raise ValueError(f"intervals must be a positive integer, got {o['intervals']!r}")
         self.case, self.options = case, o
-        self.scheme, self.N = o["collocation"], int(o["intervals"])
-        self.tr = make_scheme(self.scheme, o["degree"])  # the transcription's per-interval data
+        self.transcription, self.N = o["transcription"], int(o["intervals"])
+        self.tr = make_scheme(self.transcription, o["degree"])  # the transcription's per-interval data
         self.coef = self.tr.coef  # collocation coefficients (None for the fixed stencils)
         self.d, self.m = self.tr.degree, self.tr.m  # degree (None: fixed stencil), own points
         self.speed_control = bool(o["speed_control"])
@@ -394,7 +395,7 @@ class DirectProblem:
             if not isinstance(warm_start, DirectSolution) or warm_start.w is None \
                     or warm_start.w.size != self.layout.n:
                 raise ValueError("warm_start must be a DirectSolution of this same problem "
-                                 "(same collocation, degree, intervals and speed control)")
+                                 "(same transcription, degree, intervals and speed control)")
             warm, label = True, f"warm start from {warm_start.guess or 'a solution'}"
             args.update(x0=warm_start.w, lam_g0=warm_start.lam_g, lam_x0=warm_start.lam_x)
         else:
