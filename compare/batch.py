@@ -12,7 +12,9 @@ import numpy as np
 
 from compare.figures.worker import FigureWorker
 from compare.judging.match import curve_distance, path_curve
-from .report import REPORT_SCHEMA_VERSION, worst_exit, write_batch_report
+from ocp.provenance import stamp
+
+from .report import worst_exit, write_batch_report
 from .run import run_case, run_indirect
 from .tolerances import DEFAULT
 
@@ -35,10 +37,9 @@ def law_comparison(case, result_exact):
         d = [curve_distance(pc, c) for pc in curves]
         k = int(np.argmin(d))
         pairs.append([i, k, d[k] / case.diagonal])
-    return {"schema_version": REPORT_SCHEMA_VERSION, "case": case.name,
-            "printed": {"extremals": [{k: e[k] for k in ("J", "tf", "chi0", "local_min", "path")} for e in pe],
-                        "message": paper.get("message", "")},
-            "pairs": pairs}
+    return stamp({"case": case.name, "pairs": pairs,
+                  "printed": {"extremals": [{k: e[k] for k in ("J", "tf", "chi0", "local_min", "path")} for e in pe],
+                              "message": paper.get("message", "")}})
 
 
 def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", compare_laws=False,

@@ -289,6 +289,7 @@ def cmd_report(args):
     return worst
 
 
+AGAINST_BENCHES = ("run", "figures")  # the benches that measure another revision beside this one (--against)
 BENCHES = (  # --engine name: (module, function, report file); "all" runs them in this order
     ("indirect", "compare.bench.indirect", "run", "bench-indirect.md"),
     ("direct", "compare.bench.direct", "run_bench", "bench-direct.md"),
@@ -303,11 +304,20 @@ def cmd_bench(args):
     if args.engine == "referee":
         require_referee()  # bad input before anything runs
     referee = args.engine == "referee" or (args.engine == "all" and referee_available()[0])
+    against = {}
+    if args.against is not None:  # bad input before anything runs
+        if args.engine not in ("all", *AGAINST_BENCHES):
+            raise CaseError("--against", f"only the {' and '.join(AGAINST_BENCHES)} benches measure a revision "
+                                         f"(--engine {args.engine} does not)")
+        from compare.bench.revision import check_revision
+        check_revision(args.against)
+        against = {"against": args.against}
     out = _output_dir(args.out)
     done = []
     for name, module, function, report in BENCHES:
         if args.engine in ("all", name):
-            getattr(importlib.import_module(module), function)(out, quick=args.quick)
+            getattr(importlib.import_module(module), function)(out, quick=args.quick,
+                                                              **(against if name in AGAINST_BENCHES else {}))
             done.append(out / report)
     if referee:
         from compare.bench import referee as rb
@@ -485,6 +495,9 @@ def build_parser():
                         "import of the stack), sweep (100 goals, 2 workers), figures, referee; all: every one "
                         "(the referee's when agd/hfmpy are installed)")
     b.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
+    b.add_argument("--against", metavar="REV",
+                   help=f"also measure the git revision REV (a temporary worktree, in separate processes, the "
+                        f"repeats interleaved) beside this tfcheck: the {' and '.join(AGAINST_BENCHES)} benches")
     s = add("sweep", "a batch over cases, K values and goals, in parallel")
     s.add_argument("spec", metavar="SPEC", help="a sweep spec (TOML, see README 'Sweeps')")
     s.add_argument("--out", required=True, metavar="DIR",

@@ -17,7 +17,7 @@ import numpy as np
 
 from ocp.errors import CaseError
 from ocp.io import atomic_write_json, atomic_write_text
-from ocp.provenance import FORMAT_VERSION
+from ocp.provenance import FORMAT_VERSION, stamp
 
 from compare.figures import case as figures
 from compare.referee.plot import REFEREE_TITLE, referee_figure, referee_lines, summary_cell
@@ -295,8 +295,8 @@ def write_batch_report(results, out, title, laws=(), formats=("png",), dpi=None)
         L += [case_section(r, r.get("figures", {}), level="###", link_prefix=f"{r['case']['name']}/"), ""]
     atomic_write_text(out / "report.md", "\n".join(L) + "\n")
     files += ["report.md", "report.json"]
-    atomic_write_json(out / "report.json", {"schema_version": REPORT_SCHEMA_VERSION, "title": title,
-                                            "cases": [r["case"]["name"] for r in results], "files": files})
+    atomic_write_json(out / "report.json", stamp({"title": title, "cases": [r["case"]["name"] for r in results],
+                                                  "files": files}))
     for n in sorted(set(old.get("files", [])) - set(files)):
         if "/" not in n:
             (out / n).unlink(missing_ok=True)

@@ -1,9 +1,10 @@
 """Where a file came from, and which format it is in: one function and one version number for
-every JSON file tfcheck writes (``result.json``, regression baselines, ``bench-indirect.json``,
-``bench-direct.json``, ``bench-referee.json``, ``study.json``, first written at version 3), as
-pyperf keeps its format versions.
+every JSON file tfcheck writes (``result.json``, regression baselines, ``study.json``,
+``report.json``, ``laws-<case>.json`` and every ``bench-*.json``), as pyperf keeps its format
+versions.
 
-Each file carries ``"schema_version": FORMAT_VERSION`` and ``"provenance": provenance()``."""
+Each file carries ``"schema_version": FORMAT_VERSION`` and ``"provenance": provenance()``
+(:func:`stamp` adds both; :func:`ocp.io.write_bench` refuses a bench's data without them)."""
 import datetime
 import os
 import platform
@@ -26,7 +27,9 @@ FORMAT_HISTORY = {
        "direct.options.transcription, every direct solution's transcription and "
        "comparison.flags.under_resolved.transcription; direct.options.degree None for trapezoidal and "
        "hermite-simpson, which have none (was 3, unused). Sweeps: the method axis transcription. Readers "
-       "of version 3 rename the key (tfcheck report --from); baselines read as before",
+       "of version 3 rename the key (tfcheck report --from); baselines read as before. bench-run.json, "
+       "bench-sweep.json and bench-figures.json: schema_version and provenance (were format_version 1, "
+       "date_utc, machine, versions); report.json and laws-<case>.json: provenance added",
 }
 FORMAT_VERSION = max(FORMAT_HISTORY)
 BASELINE_OLDEST = 1  # the oldest format whose baselines read the same as this one's
@@ -67,6 +70,12 @@ def installed_version(name):
                 return folder[len(prefix):-len(".dist-info")]
     from importlib.metadata import version
     return version(name)
+
+
+def stamp(data):
+    """``data`` (a dict) with the format version and the provenance added: what every JSON file
+    tfcheck writes carries."""
+    return {**data, "schema_version": FORMAT_VERSION, "provenance": provenance()}
 
 
 def provenance():

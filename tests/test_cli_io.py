@@ -123,6 +123,9 @@ def test_json_bytes_of_a_real_run_are_those_of_the_writer_before():
     # a folder under a regular file cannot be made: refused before the engines run
     (("run", "two-hills", "--engines", "indirect", "--out", "FILE/out"), "--out: cannot create the folder"),
     (("bench", "--out", "FILE/out"), "--out: cannot create the folder"),
+    (("bench", "--out", "OUT", "--against", "no-such-rev"), "--against: 'no-such-rev' names no commit"),
+    (("bench", "--out", "OUT", "--engine", "direct", "--against", "HEAD"),
+     "--against: only the run and figures benches measure a revision"),
     (("report", "no-such-case", "--out", "OUT"), "nor is it a shipped case"),
     (("run", "two-hills", "--out", "OUT", "--engines", ""), "--engines: must be a comma-separated list"),
     (("run", "two-hills", "--out", "OUT", "--engines", "indirect,"), "--engines: must be a comma-separated list"),
@@ -277,6 +280,7 @@ def test_readme_quick_start_is_two_commands():
     assert "pytest" in cmds[1]
     ci = (ROOT / ".ci" / "run").read_text()
     assert "sed -n 1p" in ci and "sed -n 2p" in ci
+    assert not re.search(r"issue \d", ci, flags=re.I)  # its comments say what it does, the log what it was
 
 
 def test_two_test_tiers_and_ci_runs_both():

@@ -377,6 +377,7 @@ def test_summary_opens_with_the_verdict_table(tmp_path):
     assert lines[7].endswith("direct minimum 1 (J = 1.2) has no indirect counterpart |")
     man = json.loads((tmp_path / "report.json").read_text())
     assert man["cases"] == ["good", "bad"] and "report.md" in man["files"]
+    assert man["schema_version"] == FORMAT_VERSION and man["provenance"]["tool"] == "tfcheck"
 
 
 def test_figure_data_map_and_altitude(write_case):
@@ -440,19 +441,32 @@ def test_cli_formats_rerun_and_redraw_end_to_end(tmp_path):
 
 
 @pytest.mark.slow
-def test_figures_bench_quick_writes_its_files(tmp_path):
+def test_figures_bench_quick_against_a_revision(tmp_path):
+    """The quick figures bench against the committed HEAD, run from a temporary worktree: both
+    sides' phase and redraw measured in the same repeats, their ratio that of the medians, the
+    file stamped with the format version and provenance, and the worktree gone afterwards."""
+    import subprocess
     from compare.bench.figures import run
-    out = run(tmp_path, quick=True)
+    from ocp.provenance import FORMAT_VERSION
+    out = run(tmp_path, quick=True, against="HEAD")
     data = json.loads((tmp_path / "bench-figures.json").read_text())
-    assert data["results"]["case_set"]["files"] == out["results"]["case_set"]["files"]
+    assert data == json.loads(json.dumps(out)) and data["schema_version"] == FORMAT_VERSION
+    assert data["provenance"]["machine"]["cpus"] >= 1
     r = data["results"]
-    assert {"case_set", "baseline", "case_set_110dpi", "per_figure", "cold_process", "phase"} <= set(r)
-    assert r["phase"]["repeats"] == 1 and r["phase"]["target_s"] == 0.35
-    assert r["case_set"]["cpu"]["repeats"] == r["baseline"]["repeats"] == 2
+    assert {"case_set", "case_set_110dpi", "per_figure", "cold_process", "phase", "against"} == set(r)
+    assert r["phase"]["repeats"] == 1 and r["phase"]["target_s"] == 0.35 and r["case_set"]["cpu"]["repeats"] == 2
     assert set(r["per_figure"]) == {"paths", "altitude", "determinant"}  # indirect only: no pairs, no mesh
+    a = r["against"]
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    assert a["commit"] == head and a["revision"] == "HEAD"
+    for m in ("phase", "redraw"):
+        assert a["this"][m]["repeats"] == a["against"][m]["repeats"] == 1
+        assert a["this_over_against"][m] == pytest.approx(a["this"][m]["median_s"] / a["against"][m]["median_s"])
     md = (tmp_path / "bench-figures.md").read_text()
-    assert "| all figures of the case, PNG 150 dpi |" in md and "Baseline: the figure path before issue 10" in md
+    assert "| all figures of the case, PNG 150 dpi |" in md and f"## Against HEAD ({head[:10]})" in md
     assert "| the figures phase of `tfcheck run`" in md
+    worktrees = subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True, text=True).stdout
+    assert "tfcheck-against-" not in worktrees
 
 
 def test_an_unevenly_spaced_lattice_is_drawn_as_cells():

@@ -8,6 +8,7 @@ function-level imports included); the checker is tested on synthetic graphs firs
 tests on the real one cannot pass by seeing nothing."""
 import ast
 import re
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -123,9 +124,12 @@ def test_pyproject_lists_every_package():
 
 @pytest.mark.slow
 def test_the_wheel_holds_every_package(tmp_path):
-    """``pip wheel --no-deps`` of the source tree holds every package's ``__init__.py`` and the
-    case files."""
-    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(ROOT)],
+    """``pip wheel --no-deps`` of the source tree (a copy: the build leaves its build/ folder
+    there) holds every package's ``__init__.py`` and the case files."""
+    src = tmp_path / "src"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".git", "build", "*.egg-info", "__pycache__", ".ci-venv*",
+                                                             "reports", ".pytest_cache"))
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(src)],
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     (wheel,) = tmp_path.glob("tfcheck-*.whl")

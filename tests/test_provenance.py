@@ -29,3 +29,22 @@ def test_versions_are_importlib_metadata_s_without_importing_the_packages():
     from importlib.metadata import version
     assert versions == {name: version(name) for name in versions}
     assert imported == []
+
+
+def test_every_json_writer_stamps_the_one_format_version(tmp_path):
+    """A bench's data without the format version and provenance is refused by the one writer of
+    bench files; stamped, it is written as given. No source of the three packages names another
+    version field ("format_version")."""
+    import pytest
+    from conftest import ROOT
+    from ocp.io import write_bench
+    from ocp.provenance import stamp
+    with pytest.raises(ValueError, match="schema_version"):
+        write_bench(tmp_path, "bench-x", {"bench": "x", "schema_version": 1}, "# x\n")
+    assert not (tmp_path / "bench-x.json").exists()
+    data = stamp({"bench": "x"})
+    write_bench(tmp_path, "bench-x", data, "# x\n")
+    assert json.loads((tmp_path / "bench-x.json").read_text()) == json.loads(json.dumps(data))
+    assert data["schema_version"] == FORMAT_VERSION and data["provenance"]["tool"] == "tfcheck"
+    sources = [p for pkg in ("ocp", "indirect", "compare") for p in (ROOT / pkg).rglob("*.py")]
+    assert [str(p) for p in sources if '"format_version"' in p.read_text()] == []

@@ -31,6 +31,29 @@ def test_quick_run_bench_writes_ratios_and_phases(tmp_path):
 
 
 @pytest.mark.slow
+def test_quick_run_bench_against_a_revision(tmp_path):
+    """The whole check of this tfcheck and of the committed HEAD (a temporary worktree, its own
+    processes) in the same repeats, side by side: each side's median its own samples', their
+    ratio that of the medians, the commit the one HEAD names, the worktree gone afterwards."""
+    import subprocess
+    from conftest import ROOT
+    from ocp.provenance import FORMAT_VERSION
+    out = bench.run_bench(tmp_path, quick=True, case="flat", against="HEAD")
+    assert out["schema_version"] == FORMAT_VERSION and out["provenance"]["machine"]["cpus"] >= 1
+    r = out["results"]
+    a = r["against"]
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    assert a["commit"] == head and set(a["runs"]) == set(r["runs"]) == set(bench.VARIANTS)
+    for k, v in a["runs"].items():
+        assert v["median_s"] == statistics.median(v["samples"]) and v["repeats"] == 1
+        assert v["this_over_against"] == pytest.approx(r["runs"][k]["median_s"] / v["median_s"])
+    md = (tmp_path / "bench-run.md").read_text()
+    assert f"## Against HEAD ({head[:10]})" in md and "| this / the revision |" in md
+    worktrees = subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True, text=True).stdout
+    assert "tfcheck-against-" not in worktrees
+
+
+@pytest.mark.slow
 def test_quick_sweep_bench_projects_1000_cases(tmp_path):
     out = bench.sweep_bench(tmp_path, quick=True)
     r = out["results"]

@@ -19,18 +19,21 @@
   JSON (the interpreter's start, the provenance, loading the engines' modules, the figures'
   data).
 
+With ``against`` (``tfcheck bench --against REV``) the three commands also run from a temporary
+worktree of the git revision REV (:mod:`compare.bench.revision`), in the same repeats, interleaved
+with this tfcheck's (baseline, this tfcheck's three, REV's three, baseline, ...), each command run
+once untimed first on both sides; the report puts both side by side (medians, min - max,
+inter-quartile ranges) with the ratio of their medians.
+
 ``--engine sweep`` (:func:`sweep_bench`) runs ``tfcheck sweep`` over 100 goals on two-hills-k0
 (a 10 x 10 goal grid) with 2 worker processes, and reports the wall time, each job's seconds
 (median and spread) and the projected cost of 1000 cases at the measured rate.
 
-Writes ``out_dir/bench-run.{json,md}`` and ``out_dir/bench-sweep.{json,md}`` (sorted keys, format
-version, machine, load average) atomically. Timings on a shared machine are noisy: medians with
+Writes ``out_dir/bench-run.{json,md}`` and ``out_dir/bench-sweep.{json,md}`` (sorted keys, the
+format version and provenance: :func:`ocp.provenance.stamp`) atomically. Timings on a shared machine are noisy: medians with
 min, max and the inter-quartile range are reported, with the repeats.
 """
-import datetime
 import json
-import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -38,12 +41,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
-from ocp import __version__
 from ocp.io import write_bench
+from ocp.provenance import stamp
+from .revision import THIS, Revision
+from .timing import summary
 
-FORMAT_VERSION = 1
 CASE = "two-hills"
 IMPORT_BASELINE = "import casadi, numpy, scipy, matplotlib.pyplot"
 VARIANTS = {"both": [], "indirect": ["--engines", "indirect"], "direct": ["--engines", "direct"]}
@@ -83,67 +85,79 @@ PHASE_NOTES = {"overlap": "seconds both engines ran at once, counted in indirect
                         "the engines' modules, the figures' data"}
 
 
-def _summary(samples):
-    q = np.percentile(samples, [25, 75])
-    return {"median_s": statistics.median(samples), "min_s": min(samples), "max_s": max(samples),
-            "iqr_s": float(q[1] - q[0]), "repeats": len(samples), "samples": list(samples)}
-
-
-def _wall(cmd, cwd):
+def _wall(cmd, cwd, env=None):
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=env)
     dt = time.perf_counter() - t0
     if r.returncode not in (0, 3):  # 3 = "disagree", still a completed check
         raise RuntimeError(f"{' '.join(cmd)} failed ({r.returncode}): {r.stderr[-500:]}")
     return dt, r
 
 
-def _machine():
-    return {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
-            "cpu_count": os.cpu_count(), "python": platform.python_version(),
-            "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None}
-
-
 def _envelope(kind, quick, results):
-    import casadi
-    return {"bench": kind, "format_version": FORMAT_VERSION, "quick": bool(quick),
-            "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "machine": _machine(), "versions": {"tfcheck": __version__, "casadi": casadi.__version__,
-                                                "numpy": np.__version__},
-            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
-            "results": results}
+    return stamp({"bench": kind, "quick": bool(quick), "results": results,
+                  "note": "medians of wall-clock times on a shared machine (other jobs running): noisy"})
 
 
-def run_bench(out_dir, quick=False, case=CASE):
-    """The whole-check workload; writes ``out_dir/bench-run.json`` and ``.md``, returns the dict."""
+def machine_line(b):
+    """The date, platform, CPUs and load average of a bench's provenance, for its Markdown."""
+    p, m = b["provenance"], b["provenance"]["machine"]
+    return (f"{p['date']}, {m['platform']}, {m['cpus']} CPUs, load average "
+            f"{', '.join(f'{v:.2f}' for v in m['loadavg'] or [])}")
+
+
+def run_bench(out_dir, quick=False, case=CASE, against=None):
+    """The whole-check workload; writes ``out_dir/bench-run.json`` and ``.md``, returns the dict.
+    ``against``: a git revision whose three commands run beside these (module docstring)."""
+    if against is None:
+        return _run_bench(out_dir, quick, case, None)
+    with Revision(against) as other:
+        return _run_bench(out_dir, quick, case, other)
+
+
+def _run_bench(out_dir, quick, case, other):
     repeats = REPEATS[bool(quick)]
-    cli = [sys.executable, "-m", "compare.cli", "run", case]
+    sides = [THIS] + ([other] if other is not None else [])
     walls = {"import": [], **{k: [] for k in VARIANTS}}
+    other_walls = {k: [] for k in VARIANTS}
     phases = []
+
+    def check(side, k, folder):
+        return _wall(side.command(["run", case, "--out", folder] + VARIANTS[k]), tmp, side.env)[0]
     with tempfile.TemporaryDirectory(prefix="tfcheck-bench-run-") as tmp:
+        if other is not None:  # once untimed on both sides (a revision's kernels build into the cache)
+            for side in sides:
+                for k in VARIANTS:
+                    check(side, k, str(Path(tmp) / "warm"))
         for r in range(repeats):
             walls["import"].append(_wall([sys.executable, "-c", IMPORT_BASELINE], tmp)[0])
-            for k, extra in VARIANTS.items():
-                walls[k].append(_wall(cli + ["--out", str(Path(tmp) / f"{k}-{r}")] + extra, tmp)[0])
+            for side, into in zip(sides, (walls, other_walls)):
+                for k in VARIANTS:
+                    into[k].append(check(side, k, str(Path(tmp) / f"{k}-{r}")))
             dt, out = _wall([sys.executable, "-c", _PHASE_CHILD, case, str(Path(tmp) / f"phases-{r}")], tmp)
             phases.append(dict(json.loads(out.stdout.strip().splitlines()[-1]), wall=dt))
     base = statistics.median(walls["import"])
-    res = {"case": case, "import_baseline": {"command": f'python -c "{IMPORT_BASELINE}"', **_summary(walls["import"])},
+    res = {"case": case, "import_baseline": {"command": f'python -c "{IMPORT_BASELINE}"', **summary(walls["import"])},
            "runs": {}}
     for k in VARIANTS:
-        s = _summary(walls[k])
+        s = summary(walls[k])
         ratios = [w / b for w, b in zip(walls[k], walls["import"])]  # each repeat against its own baseline
         res["runs"][k] = {"command": " ".join(["tfcheck run", case, "--out D"] + VARIANTS[k]), **s,
                           "ratio": s["median_s"] / base, "ratio_per_repeat": ratios,
                           "target_ratio": TARGET_RATIOS[k], "meets_target": s["median_s"] / base <= TARGET_RATIOS[k]}
     for ph in phases:
         ph["engines"] = ph.get("indirect", 0.0) + ph.get("direct", 0.0) - ph.get("overlap", 0.0)
-    split = {p: _summary([ph.get(p, 0.0) for ph in phases]) for p in PHASE_NAMES}
+    split = {p: summary([ph.get(p, 0.0) for ph in phases]) for p in PHASE_NAMES}
     serial = ("import", "case", "engines", "judge", "json", "figures")  # one after the other
-    split["other"] = _summary([ph["wall"] - sum(ph.get(p, 0.0) for p in serial) for ph in phases])
+    split["other"] = summary([ph["wall"] - sum(ph.get(p, 0.0) for p in serial) for ph in phases])
     for p, what in PHASE_NOTES.items():
         split[p]["what"] = what
     res["phases"] = split
+    if other is not None:
+        res["against"] = {"revision": other.rev, "commit": other.commit, "runs": {
+            k: {**summary(other_walls[k]), "ratio": statistics.median(other_walls[k]) / base,
+                "this_over_against": res["runs"][k]["median_s"] / statistics.median(other_walls[k])}
+            for k in VARIANTS}}
     out = _envelope("run", quick, res)
     write_bench(out_dir, "bench-run", out, run_markdown(out))
     return out
@@ -152,8 +166,7 @@ def run_bench(out_dir, quick=False, case=CASE):
 def run_markdown(b):
     r = b["results"]
     L = [f"# Whole-check benchmark ({r['case']})", "",
-         f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, load average "
-         f"{', '.join(f'{v:.2f}' for v in b['machine']['loadavg'] or [])}; medians of "
+         f"{machine_line(b)}; medians of "
          f"{r['import_baseline']['repeats']} interleaved runs. {b['note']}.", "",
          f"Baseline: `{r['import_baseline']['command']}` {r['import_baseline']['median_s']:.2f} s "
          f"(min {r['import_baseline']['min_s']:.2f}, max {r['import_baseline']['max_s']:.2f}).", "",
@@ -161,11 +174,23 @@ def run_markdown(b):
     for k, v in r["runs"].items():
         L.append(f"| `{v['command']}` | {v['median_s']:.2f} s | {v['min_s']:.2f} - {v['max_s']:.2f} s | "
                  f"{v['ratio']:.2f}x | <= {v['target_ratio']}x ({'met' if v['meets_target'] else 'missed'}) |")
+    if "against" in r:
+        a = r["against"]
+        L += ["", f"## Against {a['revision']} ({a['commit'][:10]}), the same repeats interleaved", "",
+              "| command | this tfcheck: median (min - max, IQR) | the revision: median (min - max, IQR) | this / the revision |",
+              "|---|---|---|---|"]
+        for k, v in a["runs"].items():
+            t = r["runs"][k]
+            L.append(f"| `{t['command']}` | {_spread(t)} | {_spread(v)} | {v['this_over_against']:.3f} |")
     L += ["", "## Phases of the whole check (medians)", "", "| phase | median | min - max | |", "|---|---|---|---|"]
     for p, v in r["phases"].items():
         L.append(f"| {p} | {v['median_s']:.3f} s | {v['min_s']:.3f} - {v['max_s']:.3f} s |"
                  + (f" {v['what']} |" if "what" in v else ""))
     return "\n".join(L) + "\n"
+
+
+def _spread(t):
+    return f"{t['median_s']:.3f} s ({t['min_s']:.3f} - {t['max_s']:.3f}, IQR {t['iqr_s']:.3f})"
 
 
 def sweep_bench(out_dir, quick=False):
@@ -185,7 +210,7 @@ def sweep_bench(out_dir, quick=False):
         key = r.get("verdict") if r["status"] == "done" else r["status"]
         verdicts[str(key)] = verdicts.get(str(key), 0) + 1
     res = {"case": SWEEP_CASE, "goal_grid": {"x": gx, "y": gy}, "jobs": n, "workers": SWEEP_WORKERS,
-           "wall_s": wall, "per_job": _summary(secs) if secs else None, "verdicts": verdicts,
+           "wall_s": wall, "per_job": summary(secs) if secs else None, "verdicts": verdicts,
            "projected": {"cases": SWEEP_PROJECTED_CASES, "wall_s": wall / n * SWEEP_PROJECTED_CASES,
                          "how": f"the measured wall time per job with {SWEEP_WORKERS} workers, times "
                                 f"{SWEEP_PROJECTED_CASES}"},
@@ -201,8 +226,7 @@ def sweep_markdown(b):
     pj = r["per_job"] or {}
     return "\n".join([
         f"# Sweep benchmark ({r['case']}, {r['jobs']} goals, {r['workers']} workers)", "",
-        f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, load average "
-        f"{', '.join(f'{v:.2f}' for v in b['machine']['loadavg'] or [])}. {b['note']}.", "",
+        f"{machine_line(b)}. {b['note']}.", "",
         f"Command: `{r['command']}`.", "",
         "| measurement | value |", "|---|---|",
         f"| wall time, {r['jobs']} jobs | {r['wall_s']:.1f} s ({r['wall_s'] / r['jobs']:.2f} s a job) |",

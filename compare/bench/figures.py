@@ -4,10 +4,8 @@ One case (two-hills, both engines; ``quick``: the indirect engine only) is solve
 then, as medians of alternating repeats in the same process (so both see the same machine):
 
 * ``case_set``: every figure of the case as ``tfcheck run`` draws it (:func:`compare.figures.case.draw_case`,
-  PNG at the default 150 dpi), target <= :data:`TARGET_CASE_SET_S`; baseline: the figure path
-  before issue 10 (:mod:`compare.bench.figures_baseline`: pyplot, tight layouts, labelled contours
-  redrawn per figure, RGBA PNG at 110 dpi), on the same result;
-* ``case_set_110dpi``: the same set at the baseline's 110 dpi (pixels are part of the cost);
+  PNG at the default 150 dpi), target <= :data:`TARGET_CASE_SET_S`;
+* ``case_set_110dpi``: the same set at 110 dpi (pixels are part of the cost);
 * ``per_figure``: each figure's share (build, then encode and write);
 * ``cold_process``: a fresh interpreter that imports the figures module, reads result.json and
   draws the set -- matplotlib's import, font loading and the first draw included -- beside one
@@ -19,6 +17,13 @@ then, as medians of alternating repeats in the same process (so both see the sam
   rejected (measured on this 2-core machine: the phase 0.60 -> 0.31 s, but the engines slowed by
   as much: indirect 0.39 -> 0.70-0.81 s, direct 1.6 -> 1.9-2.1 s).
 
+With ``against`` (``tfcheck bench --against REV``), ``against``: this tfcheck's and the git
+revision REV's (a temporary worktree, :mod:`compare.bench.revision`) command lines, interleaved in
+the same repeats, each measured the same way in fresh processes: the figures phase of ``tfcheck
+run CASE --out D`` (``timings.figures`` of its result.json) and ``tfcheck report --from D`` (a
+fresh process that redraws every figure and the report of that run, solving nothing), medians and
+spreads side by side.
+
 The floor: PNG compression touches every pixel (about 3.5 million for two-hills' set at 150 dpi,
 about 0.05 s at zlib level 1 here, on the writer's thread beside the drawing) and about 150
 strings of text (2050 characters) are drawn (0.05 s of the draw's 0.21 s, measured); the rest is
@@ -27,12 +32,11 @@ hiding them saved 0.03 s of the paths figure's draw and 0.045 s of the overlay's
 layout keeps to one pass. matplotlib's own import (about 0.25 s, with the font) is
 outside a warm process's reach.
 
-Writes ``out_dir/bench-figures.json`` (sorted keys) and ``.md`` atomically.
+Writes ``out_dir/bench-figures.json`` (sorted keys, the format version and provenance) and
+``.md`` atomically.
 """
-import datetime
 import json
-import os
-import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -40,6 +44,9 @@ import time
 from pathlib import Path
 
 from ocp.io import write_bench
+from ocp.provenance import stamp
+from .commands import machine_line
+from .revision import THIS, Revision
 from .timing import summary
 
 CASE = "two-hills"
@@ -105,21 +112,50 @@ def _cold(result_path, out_dir, draw, repeats):
     return summary(ts)
 
 
-def run(out_dir, quick=False):
-    """Run the benchmark and write ``out_dir/bench-figures.json`` and ``.md``; returns the dict."""
+def _against(other, out_dir, engines, repeats):
+    """This tfcheck's and ``other``'s figures phase and redraw (module docstring), interleaved."""
+    sides = {"this": THIS, "against": other}
+    phase, redraw = {k: [] for k in sides}, {k: [] for k in sides}
+    args = ["--engines", ",".join(engines)]
+    for r in range(repeats + 1):  # the first round untimed (a revision's kernels build into the cache)
+        for k, side in sides.items():
+            d = Path(out_dir) / f"{k}-{r}"
+            subprocess.run(side.command(["run", CASE, "--out", str(d), *args]), check=True, capture_output=True,
+                           env=side.env, cwd=out_dir)
+            t0 = time.perf_counter()
+            subprocess.run(side.command(["report", "--from", str(d)]), check=True, capture_output=True,
+                           env=side.env, cwd=out_dir)
+            if r:
+                redraw[k].append(time.perf_counter() - t0)
+                phase[k].append(json.loads((d / "result.json").read_text())["timings"]["figures"])
+    out = {"revision": other.rev, "commit": other.commit,
+           **{k: {"phase": summary(phase[k]), "redraw": summary(redraw[k])} for k in sides}}
+    out["this_over_against"] = {m: statistics.median(out["this"][m]["samples"]) / statistics.median(out["against"][m]["samples"])
+                                for m in ("phase", "redraw")}
+    return out
+
+
+def run(out_dir, quick=False, against=None):
+    """Run the benchmark and write ``out_dir/bench-figures.json`` and ``.md``; returns the dict.
+    ``against``: a git revision measured beside this tfcheck (module docstring)."""
+    if against is None:
+        return _run(out_dir, quick, None)
+    with Revision(against) as other:
+        return _run(out_dir, quick, other)
+
+
+def _run(out_dir, quick, other):
     from compare.figures import case as plotting
-    from . import figures_baseline as old
     case, result, text = _solve(quick)
     reps = REPEATS[bool(quick)]
+    engines = ("indirect",) if quick else ("indirect", "direct")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        new_dir, old_dir, dpi_dir = tmp / "new", tmp / "old", tmp / "new110"
-        for d in (new_dir, old_dir, dpi_dir):
+        new_dir, dpi_dir = tmp / "new", tmp / "new110"
+        for d in (new_dir, dpi_dir):
             d.mkdir()
         plotting.draw_case(result, new_dir)  # warm: fonts, colour maps, first-use imports
-        old.draw_case(case, result, old_dir)
         sets = _alternating({"new": lambda: plotting.draw_case(result, new_dir),
-                             "baseline": lambda: old.draw_case(case, result, old_dir),
                              "new_110dpi": lambda: plotting.draw_case(result, dpi_dir, dpi=110)}, reps)
         figs = {"paths": lambda: plotting.paths_figure(result), "altitude": lambda: plotting.altitude_figure([result]),
                 "determinant": lambda: plotting.determinant_figures(result)[0]}
@@ -139,33 +175,24 @@ def run(out_dir, quick=False):
         (tmp / "cold").mkdir()
         cold = {"draw": _cold(rpath, tmp / "cold", True, COLD_REPEATS[bool(quick)]),
                 "import_only": _cold(rpath, tmp / "cold", False, COLD_REPEATS[bool(quick)])}
-        phase = {**_phase(tmp / "phase", ("indirect",) if quick else ("indirect", "direct"), COLD_REPEATS[bool(quick)]),
-                 "target_s": TARGET_PHASE_S}
+        phase = {**_phase(tmp / "phase", engines, COLD_REPEATS[bool(quick)]), "target_s": TARGET_PHASE_S}
+        if other is not None:
+            (tmp / "against").mkdir()
+            versus = _against(other, tmp / "against", engines, COLD_REPEATS[bool(quick)])
     n_ext = len((result.get("indirect") or {}).get("extremals", []))
-    out = {"bench": "figures", "format_version": 1, "quick": bool(quick), "case": CASE,
-           "engines": ["indirect"] if quick else ["indirect", "direct"], "extremals": n_ext,
-           "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-           "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count(),
-                       "python": platform.python_version(),
-                       "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None},
-           "versions": _versions(),
-           "note": "medians of alternating repeats on a shared machine (other jobs running): noisy",
-           "results": {"case_set": {**sets["new"], "target_s": TARGET_CASE_SET_S,
-                                    "meets_target": sets["new"]["median_s"] <= TARGET_CASE_SET_S,
-                                    "files": sizes, "dpi": plotting.DPI},
-                       "baseline": {**sets["baseline"], "what": "the figure path before issue 10 "
-                                    "(compare.bench.figures_baseline), 110 dpi RGBA PNGs"},
-                       "case_set_110dpi": sets["new_110dpi"], "per_figure": per, "cold_process": cold,
-                       "phase": phase}}
-    out["results"]["speedup"] = sets["baseline"]["median_s"] / sets["new"]["median_s"]
-    out["results"]["speedup_cpu"] = sets["baseline"]["cpu"]["median_s"] / sets["new"]["cpu"]["median_s"]
+    from importlib.metadata import version
+    out = stamp({"bench": "figures", "quick": bool(quick), "case": CASE, "engines": list(engines), "extremals": n_ext,
+                 "pillow": version("pillow"),
+                 "note": "medians of alternating repeats on a shared machine (other jobs running): noisy",
+                 "results": {"case_set": {**sets["new"], "target_s": TARGET_CASE_SET_S,
+                                          "meets_target": sets["new"]["median_s"] <= TARGET_CASE_SET_S,
+                                          "files": sizes, "dpi": plotting.DPI},
+                             "case_set_110dpi": sets["new_110dpi"], "per_figure": per, "cold_process": cold,
+                             "phase": phase}})
+    if other is not None:
+        out["results"]["against"] = versus
     write_bench(out_dir, "bench-figures", out, markdown(out))
     return out
-
-
-def _versions():
-    from importlib.metadata import version
-    return {k: version(k) for k in ("matplotlib", "numpy", "pillow")}
 
 
 def _s(t):
@@ -178,23 +205,28 @@ def markdown(b):
     r = b["results"]
     c, p = r["case_set"], r["phase"]
     L = [f"# Figures benchmark ({b['case']}, engines: {', '.join(b['engines'])}, {b['extremals']} extremals)", "",
-         f"{b['date_utc']}, {b['machine']['platform']}, {b['machine']['cpu_count']} CPUs, load average "
-         f"{b['machine']['loadavg']}, matplotlib {b['versions']['matplotlib']}; {b['note']}.", "",
-         "| workload | tfcheck | target | baseline, same run | speed-up |", "|---|---|---|---|---|",
+         f"{machine_line(b)}, matplotlib {b['provenance']['versions']['matplotlib']}; {b['note']}.", "",
+         "| workload | tfcheck | target | in-run baseline |", "|---|---|---|---|",
          f"| all figures of the case, PNG {c['dpi']} dpi | {_s(c)} | <= {c['target_s']} s "
          f"({'met' if c['meets_target'] else 'missed'}; "
-         f"CPU time {'meets' if c['cpu']['median_s'] <= c['target_s'] else 'misses'} it) "
-         f"| {_s(r['baseline'])} | {r['speedup']:.1f}x (CPU {r['speedup_cpu']:.1f}x) |",
-         f"| the same at 110 dpi (the baseline's) | {_s(r['case_set_110dpi'])} | | | "
-         f"{r['baseline']['median_s'] / r['case_set_110dpi']['median_s']:.1f}x |",
+         f"CPU time {'meets' if c['cpu']['median_s'] <= c['target_s'] else 'misses'} it) | |",
+         f"| the same at 110 dpi | {_s(r['case_set_110dpi'])} | | |",
          f"| a fresh process: import, read result.json, draw | {_s(r['cold_process']['draw'])} | | "
-         f"import and read only: {_s(r['cold_process']['import_only'])} | |",
+         f"import and read only: {_s(r['cold_process']['import_only'])} |",
          f"| the figures phase of `tfcheck run` (a fresh process: the figure worker's child started first, "
          f"then the case run; the wait for the child) | {_s(p)} | <= {p['target_s']} s "
-         f"({'met' if p['median_s'] <= p['target_s'] else 'missed'}) | | |",
+         f"({'met' if p['median_s'] <= p['target_s'] else 'missed'}) | |",
          "",
-         f"Baseline: {r['baseline']['what']}. CPU: this process's CPU time over the same repeats, the PNG writer's "
-         "thread included (wall time on a shared machine counts other jobs' time too).", "", "## Per figure (medians)", "",
+         "CPU: this process's CPU time over the same repeats, the PNG writer's thread included (wall time on a "
+         "shared machine counts other jobs' time too)."]
+    if "against" in r:
+        a = r["against"]
+        L += ["", f"## Against {a['revision']} ({a['commit'][:10]}), the same repeats interleaved", "",
+              "| measurement | this tfcheck | the revision | this / the revision |", "|---|---|---|---|"]
+        for m, what in (("phase", f"the figures phase of `tfcheck run {b['case']}` (timings.figures)"),
+                        ("redraw", "`tfcheck report --from D`: a fresh process redrawing the run's figures and report")):
+            L.append(f"| {what} | {_s(a['this'][m])} | {_s(a['against'][m])} | {a['this_over_against'][m]:.3f} |")
+    L += ["", "## Per figure (medians)", "",
          "| figure | build | encode and write | file |", "|---|---|---|---|"]
     for name, t in r["per_figure"].items():
         L.append(f"| {name} | {1e3 * t['build']['median_s']:.0f} ms | {1e3 * t['save']['median_s']:.0f} ms | "
