@@ -251,7 +251,7 @@ def solve_indirect(case, **options):
                                   "note": "Delta = O(eps^3): zeros of det[r_chi0, r_chi0chi0], not of D"}
             t_conj += time.perf_counter() - t1
         path = {"t": tr.t.copy(), "x": tr.x.copy(), "y": tr.y.copy(), "chi": tr.chi.copy()}
-        extremals.append(Extremal(search._wrap(hit.chi0), hit.J, hit.tf, hit.miss, local_min, conj, path,
+        extremals.append(Extremal(search.wrap_heading(hit.chi0), hit.J, hit.tf, hit.miss, local_min, conj, path,
                                   {k: np.asarray(v, float) for k, v in checks["costates"].items()},
                                   checks, tr, ct, bis))
     timings.update(checks=t_checks, bisection=t_bis, conjugate=t_conj)

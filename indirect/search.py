@@ -151,7 +151,7 @@ def find_sign_changes(chis, miss, approach=0, cyclic=True):
     return out
 
 
-def _wrap(chi):
+def wrap_heading(chi):
     """Heading in (-pi, pi]."""
     w = math.remainder(chi, 2 * math.pi)
     return math.pi if w == -math.pi else w
@@ -159,7 +159,7 @@ def _wrap(chi):
 
 def _wrap_near(chis):
     """Headings within one turn of (-pi, pi] (in (-3 pi, 3 pi]) wrapped into it: bitwise as
-    :func:`_wrap` (x -+ 2 pi is exact there, Sterbenz's lemma), without a Python loop."""
+    :func:`wrap_heading` (x -+ 2 pi is exact there, Sterbenz's lemma), without a Python loop."""
     w = np.array(chis, float)
     w[w > math.pi] -= 2 * math.pi
     w[w <= -math.pi] += 2 * math.pi
@@ -373,14 +373,14 @@ def _known(hits, chi0, k, width=0.0):
     """Whether an extremal of approach ``k`` already found lies within ``DUPLICATE_CHI`` (or
     within ``width`` / 2 when given: a bracket's half-width) of heading ``chi0``."""
     tol = max(DUPLICATE_CHI, 0.5 * width)
-    return any(h.approach == k and abs(_wrap(h.chi0 - chi0)) <= tol for h in hits)
+    return any(h.approach == k and abs(wrap_heading(h.chi0 - chi0)) <= tol for h in hits)
 
 
 def _accept(shooter, br, res, hits, k, scheme, miss_tol):
     """The checks a refined root ``res`` must pass to be an extremal to the goal: converged (or at
     the scheme's noise floor, flagged), its closest approach within GOAL_TOL of the goal, and not
     one already found. Sets the bracket's fate; appends and returns the Hit (else None)."""
-    br.chi0, br.miss = _wrap(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
+    br.chi0, br.miss = wrap_heading(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
     noisy = False
     if not res.success:
         if res.trajectory is not None and abs(res.miss) < NOISE_MISS:

@@ -225,18 +225,18 @@ def test_one_problem_solved_by_two_threads_at_once(case):
     guesses = multistart_guesses(case)[:6]
     P = DirectProblem(case, intervals=20)
     one = [P.solve(guess=g) for g in guesses]
-    assert len(P._solvers[False]) == 1
-    Q = DirectProblem(case, intervals=20)
-    together, checkout, calls = threading.Barrier(2), Q._checkout, []
+    assert P.built_solvers(False) == 1
+    together, calls = threading.Barrier(2), []
 
-    @contextmanager
-    def held(warm):  # the first two solves each hold a solver before either runs IPOPT
-        with checkout(warm) as slv:
-            calls.append(slv)
-            if len(calls) <= 2:
-                together.wait(10)
-            yield slv
-    Q._checkout = held
+    class Held(DirectProblem):
+        @contextmanager
+        def checkout(self, warm):  # the first two solves each hold a solver before either runs IPOPT
+            with super().checkout(warm) as slv:
+                calls.append(slv)
+                if len(calls) <= 2:
+                    together.wait(10)
+                yield slv
+    Q = Held(case, intervals=20)
 
     def solve(g):
         return Q.solve(guess=g)
@@ -245,7 +245,7 @@ def test_one_problem_solved_by_two_threads_at_once(case):
     for a, b in zip(one, two):
         assert (a.J, a.iterations, a.status) == (b.J, b.iterations, b.status)
         assert a.w.tobytes() == b.w.tobytes()
-    assert len(Q._solvers[False]) == 2
+    assert Q.built_solvers(False) == 2
 
 
 def test_refinement_levels_are_built_while_the_later_starts_are_awaited(case, monkeypatch):
@@ -263,8 +263,8 @@ def test_refinement_levels_are_built_while_the_later_starts_are_awaited(case, mo
             super().__init__(*a, **k)
             built.append((self.N, known.is_set(), self))
 
-        def _warm(self):
-            slv = super()._warm()
+        def warm_solver(self):
+            slv = super().warm_solver()
             if self.N == 80:
                 finest.set()
             return slv
@@ -277,5 +277,5 @@ def test_refinement_levels_are_built_while_the_later_starts_are_awaited(case, mo
     monkeypatch.setattr(driver, "DirectProblem", Counted)
     split = driver.solve_direct(case, guesses=cold[:4], more_guesses=more, intervals=20, max_intervals=80)
     assert [(N, later) for N, later, _ in built] == [(20, False), (40, False), (80, False)]
-    assert all(len(p._solvers[True]) >= 1 for N, _, p in built if N > 20)
+    assert all(p.built_solvers(True) >= 1 for N, _, p in built if N > 20)
     assert _json(split.to_json()) == _json(at_once.to_json())

@@ -29,7 +29,7 @@ PIECE_REL = 1e-12
 def scipy_reduced_hessian(prob, sol):
     """The reduced Hessian as ocp.direct.second_order computed it with SciPy (structured null
     space only): the reference."""
-    Hfun, Afun = prob._second_order_functions
+    Hfun, Afun = prob.second_order_functions
     p = np.array([prob.case.K, 1.0])
     Hu = sp.csc_matrix(Hfun(sol.w, p, 1.0, sol.lam_g).sparse())
     H = (Hu + sp.triu(Hu, 1).T).tocsc()
@@ -39,7 +39,7 @@ def scipy_reduced_hessian(prob, sol):
     states = np.r_[np.arange(*off["X"]), np.arange(*off["Xc"])]
     assert not active[states].any()
     free = np.setdiff1d(np.flatnonzero(~active), states)
-    a, b = prob._g_rows["bc"]
+    a, b = prob.g_rows["bc"]
     goal = np.arange(a + 2, b)
     sim = np.setdiff1d(np.arange(A.shape[0]), goal)
     y = spla.splu(A[sim][:, states].tocsc()).solve(A[goal][:, states].toarray().T, trans="T")
@@ -63,7 +63,7 @@ def solved(request):
     P = DirectProblem(load_case(request.param), intervals=100)
     sol = P.solve()
     assert sol.success
-    so.reduced_hessian(P, sol)  # builds P._second_order_functions, which the tests call too
+    so.reduced_hessian(P, sol)  # builds P.second_order_functions, which the tests call too
     return P, sol
 
 
@@ -82,7 +82,7 @@ def test_structured_null_space_is_the_dense_qr_one(solved):
     eigenvalues, and Z spans the null space of the active Jacobian (A Z = 0 to rounding)."""
     P, sol = solved
     p = np.array([P.case.K, 1.0])
-    A = P._second_order_functions[1](sol.w, p)[1]
+    A = P.second_order_functions[1](sol.w, p)[1]
     active = np.zeros(P.layout.n, bool)
     idx, Zi, nb = so._structured_null_space(P, A, active)
     assert np.array_equal(Zi[nb:], np.eye(Zi.shape[1])) and np.unique(idx).size == idx.size
@@ -92,7 +92,7 @@ def test_structured_null_space_is_the_dense_qr_one(solved):
     assert np.max(np.abs(Ad @ Z)) < 1e-12 * np.max(np.abs(Z)) * np.max(np.abs(Ad))
     Q = so._dense_null_space(Ad, active)
     assert Q.shape == Z.shape and np.max(np.abs(Q.T @ Q - np.eye(Q.shape[1]))) < 1e-13
-    H = P._second_order_functions[0](sol.w, p, 1.0, sol.lam_g)
+    H = P.second_order_functions[0](sol.w, p, 1.0, sol.lam_g)
     H = H + ca.triu(H, False).T
     ev_z = so.pencil_eigenvalues(Z.T @ so._symmetric_times(H, Z), Z.T @ Z)
     ev_q = np.linalg.eigvalsh(Q.T @ so._symmetric_times(H, Q))
@@ -103,11 +103,11 @@ def test_a_state_at_a_bound_or_a_singular_block_takes_the_dense_path(solved):
     """A state at an active bound, or a simulation block without the start rows (singular),
     gives no structured null space; the dense QR then is the orthonormal null space."""
     P, sol = solved
-    A = P._second_order_functions[1](sol.w, np.array([P.case.K, 1.0]))[1]
+    A = P.second_order_functions[1](sol.w, np.array([P.case.K, 1.0]))[1]
     active = np.zeros(P.layout.n, bool)
     active[P.layout.offsets["X"][0] + 7] = True
     assert so._structured_null_space(P, A, active) is None
-    a, _ = P._g_rows["bc"]
+    a, _ = P.g_rows["bc"]
     singular = ca.mtimes(ca.diag(ca.DM(np.r_[np.ones(a), 0.0, 0.0, 1.0, 1.0])), A)  # start rows zeroed
     assert so._structured_null_space(P, singular, np.zeros(P.layout.n, bool)) is None
     Ad = so._dense(A)

@@ -176,7 +176,7 @@ def test_linear_structure_reproduces_the_nlp(name, speed_control):
     c = load_case("two-hills")
     P = DirectProblem(c, transcription=name, intervals=7, speed_control=speed_control)
     G, E, cq, index, g_rows = P.tr.linear_structure(P.N, P.layout.offsets, P.nu, P.J_s)
-    assert g_rows == P._g_rows
+    assert g_rows == P.g_rows
     w = np.random.default_rng(1).uniform(0.1, 0.9, P.layout.n)
     p = np.array([c.K, 0.9])
     f_nlp, g_nlp = (np.asarray(v).ravel() for v in ca.Function("fg", [P._nlp["x"], P._nlp["p"]],

@@ -131,7 +131,7 @@ def plain_rk4_defect(P, s, K):
     and the tests' oracle for it (the same mathematics, written the plain way)."""
     blk = P.layout.unpack(s.w)
     X = P.origin[:, None] + P.L_s * blk["X"]
-    chi, Vs = P._controls(blk)
+    chi, Vs = P.controls_at(blk)
     V = Vs * P.case.vmax if P.speed_control else np.full(chi.size, P.case.vmax)
     ic = P.tr.interval_controls(P.N)
     chi_c, V_c = chi[ic].T, V[ic].T
@@ -158,7 +158,7 @@ def _defect_bench(P, s, repeats):
     :mod:`ocp.direct.compiled`), its MX form, and :func:`plain_rk4_defect` as the baseline."""
     blk = P.layout.unpack(s.w)
     X = P.origin[:, None] + P.L_s * blk["X"]
-    chi, _ = P._controls(blk)
+    chi, _ = P.controls_at(blk)
     V = np.full(chi.size, P.case.vmax)
     ic = P.tr.interval_controls(P.N)
     args = (P, X, chi[ic].T, V[ic].T, s.tf, P.case.K)

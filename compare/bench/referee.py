@@ -36,7 +36,7 @@ def _pointwise_sample(case, grid):
     Fx, Fy = jet[..., 1], jet[..., 2]
     u = v = None
     if case.has_wind:
-        u, v = rm._wind_on(case, X, Y)
+        u, v = rm.wind_on(case, X, Y)
     return rm.GridMetric(grid, jet[..., 0], 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy,
                          (1.0 - case.K) + case.K * M, u, v)
 

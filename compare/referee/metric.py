@@ -104,7 +104,7 @@ def aligned_grids(case, points):
     return tuple(out)
 
 
-def _wind_on(case, X, Y):
+def wind_on(case, X, Y):
     """(u, v) on the points X, Y (arrays of one shape); constants without evaluating."""
     out = []
     for k, fun in (("u", case.wind_u), ("v", case.wind_v)):
@@ -147,7 +147,7 @@ def sample(case, grid):
     u = v = None
     if case.has_wind:
         X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
-        u, v = _wind_on(case, X, Y)
+        u, v = wind_on(case, X, Y)
     return GridMetric(grid, F, 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy, w, u, v)  # Eq. (1)
 
 
@@ -185,7 +185,7 @@ def _fields_at(case, x, y):
     jet = case.F.jet(x, y)
     Fx, Fy = jet[..., 1], jet[..., 2]
     M = jet[..., 0] if case.M is case.F else case.M(x, y)
-    u, v = _wind_on(case, np.asarray(x, float), np.asarray(y, float))
+    u, v = wind_on(case, np.asarray(x, float), np.asarray(y, float))
     return 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy, (1.0 - case.K) + case.K * M, u, v
 
 
@@ -235,7 +235,7 @@ def headings(case, x, y):
     jet = case.F.jet(x[:-1], y[:-1])
     Fx, Fy = jet[..., 1], jet[..., 2]
     a11, a12, a22 = 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy
-    u, v = _wind_on(case, x[:-1], y[:-1])
+    u, v = wind_on(case, x[:-1], y[:-1])
     V = case.vmax
     eAe = a11 * ex * ex + 2 * a12 * ex * ey + a22 * ey * ey
     eAW = a11 * ex * u + a12 * (ex * v + ey * u) + a22 * ey * v

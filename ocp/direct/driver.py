@@ -190,7 +190,7 @@ def _prepare(problems, o, stop):
         try:
             prob = problems.get(d, N)
             if not stop.is_set():
-                prob._warm()
+                prob.warm_solver()
         except Exception:  # noqa: BLE001 -- raised again where the level is needed
             return
 

@@ -53,7 +53,7 @@ def multistart_guesses(case, amounts=BEND_AMOUNTS, skew_peaks=SKEW_PEAKS):
     return out
 
 
-def _as_path(guess):
+def as_path(guess):
     """A guess as a path dict {t, x, y, chi[, V], label[, costates]} with increasing t.
 
     Accepted: a :class:`DirectSolution` (its path, and its costates when it converged); an
@@ -71,7 +71,7 @@ def _as_path(guess):
         g = dict(guess.path, label="extremal")
         if guess.costates:
             g["costates"] = guess.costates
-        return _as_path(g)
+        return as_path(g)
     if hasattr(guess, "t") and hasattr(guess, "chi") and not isinstance(guess, dict):  # a Trajectory
         return {"t": np.asarray(guess.t), "x": np.asarray(guess.x), "y": np.asarray(guess.y),
                 "chi": np.asarray(guess.chi), "label": "trajectory"}

@@ -22,8 +22,8 @@ def make_solution(prob, w, lam_g, lam_x, K, success, status, message, iters, sol
     blk = lay.unpack(w)
     tf = float(blk["tf_s"][0, 0] * prob.tf_s)
     X = prob.origin[:, None] + prob.L_s * blk["X"]
-    Xp = prob.origin[:, None] + prob.L_s * prob._states_at_controls(blk)  # at the control points
-    chi, Vs = prob._controls(blk)
+    Xp = prob.origin[:, None] + prob.L_s * prob.states_at_controls(blk)  # at the control points
+    chi, Vs = prob.controls_at(blk)
     V = Vs * case.vmax if prob.speed_control else np.full(chi.size, case.vmax)
     vel, L = (np.asarray(a) for a in prob.dynamics.map(chi.size)(Xp[0], Xp[1], chi, V, K))
     if prob.coef is not None:
@@ -35,9 +35,9 @@ def make_solution(prob, w, lam_g, lam_x, K, success, status, message, iters, sol
         path = {"t": prob.tau_ctrl[order] * tf, "x": Xp[0, order], "y": Xp[1, order],
                 "chi": chi[order], "V": V[order]}
     # costates from the defect multipliers (module docstring, ocp.direct.schemes)
-    a, b = prob._g_rows["coll"]
+    a, b = prob.g_rows["coll"]
     nu = lam_g[a:b].reshape(2, -1, order="F")
-    a, b = prob._g_rows["bc"]
+    a, b = prob.g_rows["bc"]
     jac = None
     if tr.node_controls:  # the nodes' costates by state stationarity need the model's Jacobians there
         jac = (tf, *node_jacobians(prob, X, chi[:N + 1], V[:N + 1], K))
@@ -85,13 +85,13 @@ def node_jacobians(prob, X, chi, V, K):
     17) at the points X (2, n) with controls chi, V (n,), by AD of the engine's dynamics."""
     n = X.shape[1]
     key = ("node_jacobians", n)
-    if key not in prob._cache:
+    if key not in prob.mapped:
         x, y, c, v, k = (ca.MX.sym(s) for s in ("x", "y", "chi", "V", "K"))
         vel, L = prob.dynamics(x, y, c, v, k)
         z = ca.vertcat(x, y)
         f = ca.Function("node_jacobians", [x, y, c, v, k], [ca.jacobian(vel, z), ca.gradient(L, z)])
-        prob._cache[key] = f.map(n)
-    fx, Lx = (np.asarray(o) for o in prob._cache[key](X[0], X[1], chi, V, K))
+        prob.mapped[key] = f.map(n)
+    fx, Lx = (np.asarray(o) for o in prob.mapped[key](X[0], X[1], chi, V, K))
     return fx.reshape(2, n, 2).transpose(1, 0, 2), Lx
 
 

@@ -52,10 +52,10 @@ def reduced_hessian(prob, sol, K=None):
     if n > REDUCED_HESSIAN_MAX_VARIABLES:
         return {"min_eig": None, "skipped": f"{n} variables > {REDUCED_HESSIAN_MAX_VARIABLES}"}
     Kv = prob.case.K if K is None else float(K)
-    if prob._second_order_functions is None:  # the solver's own exact derivatives
-        slv = prob._cold_solver or prob._warm()
-        prob._second_order_functions = (slv.get_function("nlp_hess_l"), slv.get_function("nlp_jac_g"))
-    Hfun, Afun = prob._second_order_functions
+    if prob.second_order_functions is None:  # the solver's own exact derivatives
+        slv = prob.cold_solver or prob.warm_solver()
+        prob.second_order_functions = (slv.get_function("nlp_hess_l"), slv.get_function("nlp_jac_g"))
+    Hfun, Afun = prob.second_order_functions
     p = np.array([Kv, 1.0])
     Hu = Hfun(sol.w, p, 1.0, sol.lam_g)  # upper triangle of the Hessian (casadi.DM)
     H = Hu + ca.triu(Hu, False).T
@@ -102,7 +102,7 @@ def _structured_null_space(prob, A, active):
     if active[states].any():
         return None
     free = np.setdiff1d(np.flatnonzero(~active), states)  # tf, the controls not at a bound
-    a, b = prob._g_rows["bc"]
+    a, b = prob.g_rows["bc"]
     goal = np.arange(a + 2, b).tolist()
     sim = np.setdiff1d(np.arange(A.shape[0]), goal).tolist()
     st, fr = states.tolist(), free.tolist()

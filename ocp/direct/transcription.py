@@ -53,7 +53,7 @@ from contextlib import contextmanager
 import casadi as ca
 import numpy as np
 
-from .guesses import _as_path, straight_line_guess
+from .guesses import as_path, straight_line_guess
 from ..options import check_options
 from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION, check_method
 from .pointwise import Mapped, PointwiseNLP, point_model
@@ -151,11 +151,11 @@ class DirectProblem:
         self._lock = threading.Lock()  # guards the solver lists below
         self._solvers = {False: [], True: []}  # every solver built, cold (False) and warm (True)
         self._idle = {False: [], True: []}  # those not in use by a solve
-        self._second_order_functions = None  # (nlp_hess_l, nlp_jac_g) of a solver, set by
+        self.second_order_functions = None  # (nlp_hess_l, nlp_jac_g) of a solver, set by
         #   ocp.direct.second_order: shared by the threads, as any Function (class docstring; two
         #   threads' checks of one problem at once, also beside its solves, gave the one-thread
         #   checks bitwise, 220 of 220)
-        self._cache = {}
+        self.mapped = {}  # the model's point functions mapped over n points, by n (ocp.direct.postprocess)
 
     # ---------------------------------------------------------------- scaling
     def _scales(self):
@@ -191,7 +191,7 @@ class DirectProblem:
         N, m, lay, tr = self.N, self.m, self.layout, self.tr
         case = self.case
         h = 1.0 / N
-        G, E, c, var_index, self._g_rows = tr.linear_structure(N, lay.offsets, self.nu, self.J_s)
+        G, E, c, var_index, self.g_rows = tr.linear_structure(N, lay.offsets, self.nu, self.J_s)
         self.ng = G.shape[0]
         core = PointwiseNLP(self.points, lay.n, var_index, lay.offsets["tf_s"][0], G, E, c, self.origin, self.L_s)
         self._nlp, self._derivatives = core.nlp, core.derivatives
@@ -211,7 +211,7 @@ class DirectProblem:
                 ubw[key] = np.repeat(np.array(ubu)[:, None], n, 1)
         self.lbw, self.ubw = lay.pack(lbw), lay.pack(ubw)
         self.lbg = np.zeros(self.ng)
-        a, b = self._g_rows["bc"]
+        a, b = self.g_rows["bc"]
         self.lbg[a:b] = np.concatenate([self._scale_xy(case.start), self._scale_xy(case.goal)])
         self.ubg = self.lbg.copy()
         # time fractions of the nodes
@@ -220,7 +220,7 @@ class DirectProblem:
         self.tau_start = k * h
         self.tau_ctrl = tr.control_points(N)  # every control point, in the engine's order
 
-    def _controls(self, blk):
+    def controls_at(self, blk):
         """(chi, V / vmax or None) at every control point (:meth:`Scheme.control_points` order)
         from the unpacked blocks."""
         U = np.hstack([blk["Un"], blk["U"]]) if "Un" in blk else blk["U"]
@@ -259,8 +259,8 @@ class DirectProblem:
             return self._solvers[warm][0]
 
     @contextmanager
-    def _checkout(self, warm):
-        """``with self._checkout(warm) as solver:`` an idle solver of this mode, for this solve
+    def checkout(self, warm):
+        """``with problem.checkout(warm) as solver:`` an idle solver of this mode, for one solve
         alone (a new one if every one is busy: class docstring), put back at the end."""
         with self._lock:
             slv = self._idle[warm].pop() if self._idle[warm] else None
@@ -274,6 +274,12 @@ class DirectProblem:
             with self._lock:
                 self._idle[warm].append(slv)
 
+    def built_solvers(self, warm=False):
+        """How many IPOPT solvers of this mode (cold or warm) the problem has built: as many as
+        its solves of that mode ever ran at once (class docstring)."""
+        with self._lock:
+            return len(self._solvers[warm])
+
     @property
     def solver(self):
         """An IPOPT solver (``casadi.nlpsol``) for cold starts from a guess: the one a solve
@@ -282,13 +288,13 @@ class DirectProblem:
         return self._any_solver(False)
 
     @property
-    def _cold_solver(self):
+    def cold_solver(self):
         """A cold-start solver of this problem if one was built, else None (for
         :mod:`ocp.direct.second_order`, which takes the solver's derivative functions)."""
         with self._lock:
             return self._solvers[False][0] if self._solvers[False] else None
 
-    def _warm(self):
+    def warm_solver(self):
         """A solver in IPOPT's warm-start mode (built on first use; refinement levels only ever
         need this one)."""
         return self._any_solver(True)
@@ -304,7 +310,7 @@ class DirectProblem:
             return self.layout.pack(blk)
         order = np.argsort(self.tau_ctrl, kind="stable")  # nodes and own points in time order
         chi = np.empty(self.tau_ctrl.size)
-        chi[order] = np.unwrap(self._controls(blk)[0][order])
+        chi[order] = np.unwrap(self.controls_at(blk)[0][order])
         chi -= 2 * np.pi * np.round(chi[0] / (2 * np.pi))
         blk["Un"][0], blk["U"][0] = chi[:self.N + 1], chi[self.N + 1:]
         return self.layout.pack(blk)
@@ -315,7 +321,7 @@ class DirectProblem:
     # ---------------------------------------------------------------- guesses
     def initial_point(self, guess=None):
         """The scaled decision vector for a guess (see :meth:`solve`) and the guess's label."""
-        g = _as_path(straight_line_guess(self.case) if guess is None else guess)
+        g = as_path(straight_line_guess(self.case) if guess is None else guess)
         lay = self.layout
         t = g["t"] - g["t"][0]
         tf0 = float(t[-1])
@@ -356,16 +362,16 @@ class DirectProblem:
         sc = self.L_s / self.J_s
         lam_c = lam(self.tau_ctrl)
         parts = [self.tr.multipliers(lam_c, N, sc).reshape(-1, order="F")]
-        if "cont" in self._g_rows:
+        if "cont" in self.g_rows:
             parts.append((-lam(self.tau_start + 1.0 / N) * sc).reshape(-1, order="F"))
         parts.append(np.concatenate([-lam(np.array([0.0]))[:, 0] * sc, lam(np.array([1.0]))[:, 0] * sc]))
         lam_g0 = np.concatenate(parts)
         lam_x0 = np.zeros(self.layout.n)
         if self.speed_control:
             blk = self.layout.unpack(w0)
-            Xp = self.origin[:, None] + self.L_s * self._states_at_controls(blk)
+            Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
             tf = float(blk["tf_s"][0, 0]) * self.tf_s
-            chi, V = self._controls(blk)
+            chi, V = self.controls_at(blk)
             S = np.asarray(self.diagnostics.map(lam_c.shape[1])(Xp[0], Xp[1], chi, V * self.case.vmax,
                                                                 K, lam_c[0], lam_c[1])[2]).ravel()
             lx = self.layout.unpack(lam_x0)
@@ -377,7 +383,7 @@ class DirectProblem:
             lam_x0 = self.layout.pack(lx)
         return lam_g0, lam_x0
 
-    def _states_at_controls(self, blk):
+    def states_at_controls(self, blk):
         """The (scaled) states at every control point, in :meth:`Scheme.control_points` order."""
         return np.hstack([blk["X"], blk["Xc"]]) if "Un" in blk else blk["Xc"]
 
@@ -399,7 +405,7 @@ class DirectProblem:
             warm, label = True, f"warm start from {warm_start.guess or 'a solution'}"
             args.update(x0=warm_start.w, lam_g0=warm_start.lam_g, lam_x0=warm_start.lam_x)
         else:
-            g = _as_path(straight_line_guess(self.case) if guess is None else guess)
+            g = as_path(straight_line_guess(self.case) if guess is None else guess)
             w0, label = self.initial_point(g)
             args.update(x0=w0)
             if "costates" in g:  # primal and dual values from the guess, IPOPT's warm mode
@@ -408,7 +414,7 @@ class DirectProblem:
                 warm = True
             else:
                 warm = False
-        with self._checkout(warm) as solver:  # this solve's alone (class docstring)
+        with self.checkout(warm) as solver:  # this solve's alone (class docstring)
             t0 = time.perf_counter()
             try:
                 out = solver(**args)
