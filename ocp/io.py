@@ -72,10 +72,8 @@ def write_bench(out_dir, stem, data, markdown):
     (``markdown``), each written atomically, the folder made if missing (every ``tfcheck bench``
     workload writes through this). ``data`` carries the format version and the provenance
     (:func:`ocp.provenance.stamp`), else ValueError."""
-    from .provenance import FORMAT_VERSION
-    if data.get("schema_version") != FORMAT_VERSION or "provenance" not in data:
-        raise ValueError(f"{stem}: a bench's data carries schema_version {FORMAT_VERSION} and provenance "
-                         "(ocp.provenance.stamp)")
+    if "schema_version" not in data or "provenance" not in data:
+        raise ValueError(f"{stem}: a bench's data carries schema_version and provenance (ocp.provenance.stamp)")
     os.makedirs(out_dir, exist_ok=True)
     atomic_write_json(os.path.join(out_dir, f"{stem}.json"), data)
     atomic_write_text(os.path.join(out_dir, f"{stem}.md"), markdown)

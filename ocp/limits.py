@@ -14,11 +14,15 @@ from .errors import CaseError
 # The positivity of (1-K) + K*M (Eq. 31: H_chichi = that integrand) and the wind bound
 # |w| < vmax are checked on the lattice; values within this margin of the bound are rejected too.
 POSITIVITY_MARGIN = 1e-12
-# The largest lattice accepted: 1001 x 1001 points. Measured (two-hills): the direct engine's NLP
-# construction on its terrain spline takes 0.33 s at 201 x 201 and 1.7 s, 0.14 GB more memory, at
-# 401 x 401, growing about in proportion to the points; at this limit about 11 s and 0.9 GB.
+# The largest lattice accepted: 1001 x 1001 points. What a lattice costs before the first solve is
+# the direct engine's cell table (ocp.terrain: 20 numbers a lattice cell, built in NumPy) and the
+# CasADi lookup table that holds it, both growing with the cells. Measured (two-hills, DirectProblem
+# at N = 50 in a fresh process, on 2 cores under a load average of 9-11): 0.67 s and 80 MB peak at
+# 201 x 201; 1.65 s (the cell table 0.73 s, CasADi's table of it 1.05 s) and 150 MB at 401 x 401;
+# 24.5 s and 0.43 GB at 801 x 801; at this limit 31.6 s and 0.64 GB (loading the case 3.4 s, the
+# indirect kernel 1.0 s of it).
 MAX_LATTICE_POINTS = 1001 * 1001
-_COST_REF_POINTS, _COST_REF_SECONDS, _COST_REF_GB = 401 * 401, 1.7, 0.14
+_COST_REF_POINTS, _COST_REF_SECONDS, _COST_REF_GB = 1001 * 1001, 32.0, 0.64  # the measurement at the limit
 # Magnitudes the model can hold: heights, slopes on the lattice, speeds and coordinates up to
 # this size. The exact heading-rate law and the costates (Eqs. 20-25) multiply up to three such
 # factors (e.g. (1 + Fx^2 + Fy^2)^(3/2), V^2 Fxx), which stay below 1e300 < 1.8e308; beyond it
@@ -46,7 +50,7 @@ def check_lattice_size(nx, ny, field):
         return
     scale = n / _COST_REF_POINTS
     cost = (f"it would take about {scale * _COST_REF_SECONDS:.3g} s and {scale * _COST_REF_GB:.3g} GB to build "
-            f"the direct engine's terrain spline (measured {_COST_REF_SECONDS} s, {_COST_REF_GB} GB at 401 x 401)"
+            f"the direct engine's terrain cell table (measured {_COST_REF_SECONDS:g} s, {_COST_REF_GB} GB at 1001 x 1001)"
             if math.isfinite(n) and scale < 1e12 else "it cannot be held in memory")
     size = f"{nx} x {ny} = {n:.4g}" if math.isfinite(n) else "an unbounded number of"
     raise CaseError(field, f"the lattice would have {size} points, above the limit of {MAX_LATTICE_POINTS} "

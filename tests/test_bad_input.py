@@ -60,7 +60,7 @@ BAD = [
     ("spacing that cannot be held", PLANE.replace("spacing = 0.05", "spacing = 1e-300"), "terrain.spacing",
      "it cannot be held in memory"),
     ("lattice above the limit", PLANE.replace("spacing = 0.05", "spacing = 0.0005"), "terrain.spacing",
-     "2001 x 2001 = 4.004e+06 points, above the limit of 1002001 (1001 x 1001): it would take about 42.3 s"),
+     "2001 x 2001 = 4.004e+06 points, above the limit of 1002001 (1001 x 1001): it would take about 128 s"),
     ("height near 1e308", PLANE.replace("base = 1.0", "base = 1e308"), "terrain", "1e+308 (the surface at"),
     ("slope near 1e308", PLANE.replace("base = 1.0", "base = 1.0\nslope_y = 1e200"), "terrain", "beyond 1e+100"),
     ("speed near 1e308", _mutate("vmax = 1.0", "vmax = 1e308"), "vehicle.vmax", "beyond 1e+100"),

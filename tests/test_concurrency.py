@@ -150,37 +150,6 @@ def test_refinement_by_degree_on_threads_changes_nothing(name, monkeypatch):
     assert json.loads(out[0])["solutions"][0]["mesh"][-1]["degree"] > 3  # it did refine
 
 
-def test_one_worker_solves_while_more_guesses_are_computed(case, monkeypatch):
-    """While more_guesses is computed (the indirect engine, on the other core), at most one start
-    is solved at a time; once it is known, both workers solve."""
-    import time
-
-    from ocp.direct import transcription
-    _threads(monkeypatch, 2)
-    lock, running, phase, peak = threading.Lock(), [0], ["waiting"], {"waiting": 0, "after": 0}
-    real = transcription.DirectProblem.solve
-
-    def solve(self, *a, **k):
-        with lock:
-            running[0] += 1
-            peak[phase[0]] = max(peak[phase[0]], running[0])
-        try:
-            return real(self, *a, **k)
-        finally:
-            with lock:
-                running[0] -= 1
-    monkeypatch.setattr(transcription.DirectProblem, "solve", solve)
-    cold = multistart_guesses(case)
-
-    def more():
-        time.sleep(0.3)  # the other core's work; the first starts go on meanwhile
-        phase[0] = "after"
-        return cold[2:] * 2
-    driver.solve_direct(case, guesses=cold[:2] * 3, more_guesses=more, intervals=20, refine=False,
-                        second_order=False)
-    assert peak == {"waiting": 1, "after": 2}
-
-
 def test_two_threads_build_each_problem_once_and_change_nothing(monkeypatch):
     """solve_direct's worker threads share its problems: each (degree, intervals) is built once
     on two threads as on one (two-hills from N = 10: the 11 starts' N = 10, then 20 and 40, the

@@ -87,36 +87,17 @@ class _Workers:
     are shared, each solve has a solver of its own: see _Problems) and every result is
     collected in the order of the starts and minima, never of completion, so the outcome is the
     same as one thread's, bitwise (tested); CasADi releases the GIL while IPOPT runs, so two
-    threads solve at once.
-
-    ``hold(n)`` keeps n workers idle until ``release()`` (a task runs only with one of THREADS
-    permits): while ``more_guesses`` is computed beside the workers (the indirect engine, on
-    one core), one worker solves the first starts, so the computation that the later starts
-    wait for keeps its core (measured in tfcheck run two-hills: the engines 1.49-1.56 s with
-    two workers throughout, 1.48-1.49 s with one while the indirect engine runs, medians of
-    interleaved runs on a busy machine)."""
+    threads solve at once. Both workers solve while ``more_guesses`` is computed beside them:
+    keeping one idle then, for the indirect engine's core, gained nothing above the machine's
+    noise (tfcheck run two-hills' engines, 12 interleaved runs each on a loaded machine: median
+    13.6 s, IQR 3.2 s with one worker idle; 12.3 s, IQR 1.9 s without; the same minima)."""
 
     def __init__(self, threads):
         self.pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="direct") if threads > 1 else None
-        self.permits, self.held = threading.Semaphore(threads), 0
-
-    def hold(self, n):
-        for _ in range(n):
-            self.permits.acquire()
-        self.held += n
-
-    def release(self):
-        for _ in range(self.held):
-            self.permits.release()
-        self.held = 0
-
-    def _run(self, fn, *args):
-        with self.permits:
-            return fn(*args)
 
     def submit(self, fn, *args):
         if self.pool is not None:
-            return self.pool.submit(self._run, fn, *args)
+            return self.pool.submit(fn, *args)
         fut = Future()
         try:
             fut.set_result(fn(*args))
@@ -234,8 +215,7 @@ def solve_direct(case, *, more_guesses=None, **options):
     ``more_guesses`` (not an option: it is not stored in the result): starts that become known
     while the first ones run -- a ``concurrent.futures.Future`` or a callable taking no
     argument, giving a list of guesses as above. It is waited for (called) once the starts of
-    ``guesses`` are handed to the worker threads, one of which goes on solving them meanwhile
-    (the more guesses are being computed on the other core); its
+    ``guesses`` are handed to the worker threads, which go on solving them meanwhile; its
     starts are solved after those and their attempts follow in order, so the result is bitwise
     that of ``guesses`` + more given at once. The harness passes the indirect engine's
     extremals this way, its cold starts running while that engine searches
@@ -262,8 +242,6 @@ def solve_direct(case, *, more_guesses=None, **options):
     # same result bitwise, 0.2 s less CPU)
     with single_threaded_blas(), _Workers(THREADS) as workers:
         solve = lambda g: problems.get(o["degree"], o["intervals"]).solve(guess=g)  # noqa: E731
-        if more_guesses is not None and workers.pool is not None:
-            workers.hold(THREADS - 1)  # the more guesses are computed on the other core
         started = [workers.submit(solve, g) for g in guesses]
         prepare = workers.pool is not None and o["refine"]  # levels built ahead: see _prepare
         awaited, done = threading.Event(), threading.Event()  # the later starts known; every start done
@@ -275,7 +253,6 @@ def solve_direct(case, *, more_guesses=None, **options):
                     later = _more(more_guesses)
                 finally:
                     awaited.set()
-                    workers.release()
                 guesses += later
                 started += [workers.submit(solve, g) for g in later]
             if prepare:
