@@ -21,7 +21,7 @@ from ocp.options import check_choice, check_options
 
 from . import conjugate as cj
 from . import roots, search
-from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, SCHEMES, compute_conditions
+from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, compute_conditions
 
 SHOOTERS = ("auto", "kernel", "reference")
 EQ32_EPS = 1e-4  # rad: the chi(0) perturbation of the paper's Eq. (32) reported beside D(t)
@@ -199,8 +199,8 @@ def solve_indirect(case, **options):
     fan, bisection, conjugate, paper_delta = o["fan"], o["bisection"], o["conjugate"], o["paper_delta"]
     approaches, seed_headings = o["approaches"], o["seed_headings"]
     tolerances = IndirectTolerances(miss_tol=float(o["miss_tol"]))
-    check_choice(scheme, SCHEMES, "scheme")
-    check_choice(scan_scheme, SCHEMES, "scan scheme")
+    check_choice(scheme, INTEGRATORS, "scheme")
+    check_choice(scan_scheme, INTEGRATORS, "scan scheme")
     timings = {}
     t0 = time.perf_counter()
     sh, sh_name, note = make_shooter(case, heading_rate, shooter)
@@ -252,7 +252,7 @@ def solve_indirect(case, **options):
                                   "note": "Delta = O(eps^3): zeros of det[r_chi0, r_chi0chi0], not of D"}
             t_conj += time.perf_counter() - t1
         path = {"t": tr.t.copy(), "x": tr.x.copy(), "y": tr.y.copy(), "chi": tr.chi.copy()}
-        extremals.append(Extremal(search._wrap(hit.chi0), hit.J, hit.tf, hit.miss, local_min, conj, path,
+        extremals.append(Extremal(search.wrap_heading(hit.chi0), hit.J, hit.tf, hit.miss, local_min, conj, path,
                                   {k: np.asarray(v, float) for k, v in checks["costates"].items()},
                                   checks, tr, ct, bis))
     timings.update(checks=t_checks, bisection=t_bis, conjugate=t_conj)

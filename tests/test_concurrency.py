@@ -150,37 +150,6 @@ def test_refinement_by_degree_on_threads_changes_nothing(name, monkeypatch):
     assert json.loads(out[0])["solutions"][0]["mesh"][-1]["degree"] > 3  # it did refine
 
 
-def test_one_worker_solves_while_more_guesses_are_computed(case, monkeypatch):
-    """While more_guesses is computed (the indirect engine, on the other core), at most one start
-    is solved at a time; once it is known, both workers solve."""
-    import time
-
-    from ocp.direct import transcription
-    _threads(monkeypatch, 2)
-    lock, running, phase, peak = threading.Lock(), [0], ["waiting"], {"waiting": 0, "after": 0}
-    real = transcription.DirectProblem.solve
-
-    def solve(self, *a, **k):
-        with lock:
-            running[0] += 1
-            peak[phase[0]] = max(peak[phase[0]], running[0])
-        try:
-            return real(self, *a, **k)
-        finally:
-            with lock:
-                running[0] -= 1
-    monkeypatch.setattr(transcription.DirectProblem, "solve", solve)
-    cold = multistart_guesses(case)
-
-    def more():
-        time.sleep(0.3)  # the other core's work; the first starts go on meanwhile
-        phase[0] = "after"
-        return cold[2:] * 2
-    driver.solve_direct(case, guesses=cold[:2] * 3, more_guesses=more, intervals=20, refine=False,
-                        second_order=False)
-    assert peak == {"waiting": 1, "after": 2}
-
-
 def test_two_threads_build_each_problem_once_and_change_nothing(monkeypatch):
     """solve_direct's worker threads share its problems: each (degree, intervals) is built once
     on two threads as on one (two-hills from N = 10: the 11 starts' N = 10, then 20 and 40, the
@@ -225,18 +194,18 @@ def test_one_problem_solved_by_two_threads_at_once(case):
     guesses = multistart_guesses(case)[:6]
     P = DirectProblem(case, intervals=20)
     one = [P.solve(guess=g) for g in guesses]
-    assert len(P._solvers[False]) == 1
-    Q = DirectProblem(case, intervals=20)
-    together, checkout, calls = threading.Barrier(2), Q._checkout, []
+    assert P.built_solvers(False) == 1
+    together, calls = threading.Barrier(2), []
 
-    @contextmanager
-    def held(warm):  # the first two solves each hold a solver before either runs IPOPT
-        with checkout(warm) as slv:
-            calls.append(slv)
-            if len(calls) <= 2:
-                together.wait(10)
-            yield slv
-    Q._checkout = held
+    class Held(DirectProblem):
+        @contextmanager
+        def checkout(self, warm):  # the first two solves each hold a solver before either runs IPOPT
+            with super().checkout(warm) as slv:
+                calls.append(slv)
+                if len(calls) <= 2:
+                    together.wait(10)
+                yield slv
+    Q = Held(case, intervals=20)
 
     def solve(g):
         return Q.solve(guess=g)
@@ -245,7 +214,7 @@ def test_one_problem_solved_by_two_threads_at_once(case):
     for a, b in zip(one, two):
         assert (a.J, a.iterations, a.status) == (b.J, b.iterations, b.status)
         assert a.w.tobytes() == b.w.tobytes()
-    assert len(Q._solvers[False]) == 2
+    assert Q.built_solvers(False) == 2
 
 
 def test_refinement_levels_are_built_while_the_later_starts_are_awaited(case, monkeypatch):
@@ -263,8 +232,8 @@ def test_refinement_levels_are_built_while_the_later_starts_are_awaited(case, mo
             super().__init__(*a, **k)
             built.append((self.N, known.is_set(), self))
 
-        def _warm(self):
-            slv = super()._warm()
+        def warm_solver(self):
+            slv = super().warm_solver()
             if self.N == 80:
                 finest.set()
             return slv
@@ -277,5 +246,5 @@ def test_refinement_levels_are_built_while_the_later_starts_are_awaited(case, mo
     monkeypatch.setattr(driver, "DirectProblem", Counted)
     split = driver.solve_direct(case, guesses=cold[:4], more_guesses=more, intervals=20, max_intervals=80)
     assert [(N, later) for N, later, _ in built] == [(20, False), (40, False), (80, False)]
-    assert all(len(p._solvers[True]) >= 1 for N, _, p in built if N > 20)
+    assert all(p.built_solvers(True) >= 1 for N, _, p in built if N > 20)
     assert _json(split.to_json()) == _json(at_once.to_json())

@@ -62,7 +62,7 @@ def fake_result(name="fake", n_ext=3, conj=(1,), verdict="agree", reasons=(), th
                      "wind": {"u": 0.0, "v": 0.0}, "vehicle": {"vmax": 1.0, "vmin": 1.0}},
             "tolerances": {"hamiltonian": 1e-5, "J_rel": 1e-6},
             "indirect": {"extremals": exs, "fan": [{"x": list(np.linspace(0.1, 1.0, 5)), "y": [0.5] * 5}] * 4},
-            "direct": {"solutions": sols, "options": {"refine_tol": 1e-8, "collocation": "legendre"}},
+            "direct": {"solutions": sols, "options": {"refine_tol": 1e-8, "transcription": "legendre"}},
             "comparison": {"pairs": [{"index": 0, "extremal": 0, "differences": {"J_rel": 1e-10}},
                                      {"index": 1, "extremal": 2, "differences": {}}],
                            "global_candidate": {"extremal": 0, "J": 1.0, "direct_best_J": 1.0}},
@@ -309,6 +309,23 @@ def test_report_from_refuses_results_without_figure_data(tmp_path, capsys, no_en
     assert cli.main(["report", "--from", str(tmp_path / "missing")]) == 2
 
 
+def test_report_from_reads_a_result_of_schema_3_in_the_new_names(tmp_path, no_engines):
+    """A schema-3 result names the direct engine's method ``collocation``: --from redraws it and
+    stores it in the current schema with the key ``transcription``, every other value as read."""
+    import compare.cli as cli
+    old = fake_result()
+    old["schema_version"] = 3
+    old["direct"]["options"]["collocation"] = old["direct"]["options"].pop("transcription")
+    d = _write_run(tmp_path / "old", old)
+    assert cli.main(["report", "--from", str(d)]) == 0
+    new = json.loads((d / "result.json").read_text())
+    assert new["schema_version"] == FORMAT_VERSION and new["direct"]["options"] == {"refine_tol": 1e-8,
+                                                                                   "transcription": "legendre"}
+    assert new["direct"]["solutions"] == json.loads(json.dumps(fake_result()["direct"]["solutions"]))
+    newer = dict(old, schema_version=FORMAT_VERSION + 1)
+    assert cli.main(["report", "--from", str(_write_run(tmp_path / "newer", newer))]) == 2
+
+
 def test_rerun_removes_the_earlier_runs_stale_files(tmp_path, no_engines):
     d = _write_run(tmp_path / "run", fake_result())
     redraw(d, formats=("png", "svg"), dpi=DPI)
@@ -360,6 +377,7 @@ def test_summary_opens_with_the_verdict_table(tmp_path):
     assert lines[7].endswith("direct minimum 1 (J = 1.2) has no indirect counterpart |")
     man = json.loads((tmp_path / "report.json").read_text())
     assert man["cases"] == ["good", "bad"] and "report.md" in man["files"]
+    assert man["schema_version"] == FORMAT_VERSION and man["provenance"]["tool"] == "tfcheck"
 
 
 def test_figure_data_map_and_altitude(write_case):
@@ -423,19 +441,32 @@ def test_cli_formats_rerun_and_redraw_end_to_end(tmp_path):
 
 
 @pytest.mark.slow
-def test_figures_bench_quick_writes_its_files(tmp_path):
+def test_figures_bench_quick_against_a_revision(tmp_path):
+    """The quick figures bench against the committed HEAD, run from a temporary worktree: both
+    sides' phase and redraw measured in the same repeats, their ratio that of the medians, the
+    file stamped with the format version and provenance, and the worktree gone afterwards."""
+    import subprocess
     from compare.bench.figures import run
-    out = run(tmp_path, quick=True)
+    from ocp.provenance import FORMAT_VERSION
+    out = run(tmp_path, quick=True, against="HEAD")
     data = json.loads((tmp_path / "bench-figures.json").read_text())
-    assert data["results"]["case_set"]["files"] == out["results"]["case_set"]["files"]
+    assert data == json.loads(json.dumps(out)) and data["schema_version"] == FORMAT_VERSION
+    assert data["provenance"]["machine"]["cpus"] >= 1
     r = data["results"]
-    assert {"case_set", "baseline", "case_set_110dpi", "per_figure", "cold_process", "phase"} <= set(r)
-    assert r["phase"]["repeats"] == 1 and r["phase"]["target_s"] == 0.35
-    assert r["case_set"]["cpu"]["repeats"] == r["baseline"]["repeats"] == 2
+    assert {"case_set", "case_set_110dpi", "per_figure", "cold_process", "phase", "against"} == set(r)
+    assert r["phase"]["repeats"] == 1 and r["phase"]["target_s"] == 0.35 and r["case_set"]["cpu"]["repeats"] == 2
     assert set(r["per_figure"]) == {"paths", "altitude", "determinant"}  # indirect only: no pairs, no mesh
+    a = r["against"]
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    assert a["commit"] == head and a["revision"] == "HEAD"
+    for m in ("phase", "redraw"):
+        assert a["this"][m]["repeats"] == a["against"][m]["repeats"] == 1
+        assert a["this_over_against"][m] == pytest.approx(a["this"][m]["median_s"] / a["against"][m]["median_s"])
     md = (tmp_path / "bench-figures.md").read_text()
-    assert "| all figures of the case, PNG 150 dpi |" in md and "Baseline: the figure path before issue 10" in md
+    assert "| all figures of the case, PNG 150 dpi |" in md and f"## Against HEAD ({head[:10]})" in md
     assert "| the figures phase of `tfcheck run`" in md
+    worktrees = subprocess.run(["git", "worktree", "list"], cwd=ROOT, capture_output=True, text=True).stdout
+    assert "tfcheck-against-" not in worktrees
 
 
 def test_an_unevenly_spaced_lattice_is_drawn_as_cells():

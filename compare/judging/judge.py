@@ -275,7 +275,7 @@ def _warnings(flags, pairs, indirect):
     that are not positive definite."""
     out = []
     ur = flags["under_resolved"]
-    if ur and ur.get("collocation") == "trapezoidal":  # the cap is the transcription's, not the terrain's
+    if ur and ur.get("transcription") == "trapezoidal":  # the cap is the transcription's, not the terrain's
         out.append(f"{ur['capped']} of {ur['solutions']} direct solutions stopped at the mesh cap "
                    f"({ur['cap']}) before meeting their refinement targets: the trapezoidal transcription is "
                    f"order 2, so tight targets need more intervals than the cap on any terrain (hermite-simpson "
@@ -328,7 +328,7 @@ def _notes(flags, gc):
 def under_resolved(direct):
     """When most converged direct solutions stopped refining at the mesh cap (``max_intervals``
     or ``max_degree``) with every refined solve converged but their targets not met: ``{"capped",
-    "solutions", "cap", "collocation"}``; else None."""
+    "solutions", "cap", "transcription"}``; else None."""
     sols = [s for s in direct.get("solutions", []) if s.get("success")]
     capped = [s for s in sols if s.get("refine_converged") is False
               and all(m.get("success") for m in s.get("mesh") or [])]
@@ -337,4 +337,4 @@ def under_resolved(direct):
     o = direct.get("options") or {}
     cap = (f"max_degree = {o.get('max_degree')}" if o.get("refine_by") == "degree"
            else f"max_intervals = {o.get('max_intervals')}")
-    return {"capped": len(capped), "solutions": len(sols), "cap": cap, "collocation": o.get("collocation")}
+    return {"capped": len(capped), "solutions": len(sols), "cap": cap, "transcription": o.get("transcription")}

@@ -30,7 +30,7 @@ def cold_start_study(case, truth, methods, meshes, match_path=None):
         label = t if d is None else f"{t} d={d}"
         Ns = meshes[label]
         N = Ns[len(Ns) // 2]
-        prob = DirectProblem(case, collocation=t, degree=d or 3, intervals=N)
+        prob = DirectProblem(case, transcription=t, degree=d, intervals=N)
         ends, times, iters, best = [], [], [], None
         for g in starts:
             t0 = time.perf_counter()

@@ -40,8 +40,9 @@ import time
 import numpy as np
 
 from ocp.errors import CaseError
+from ocp.direct.options import DEFAULT_DEGREE, TRANSCRIPTIONS, WITH_DEGREE, check_method
 
-DEFAULT_DEGREES = (3,)
+DEFAULT_DEGREES = (DEFAULT_DEGREE,)
 # Default meshes: on two-hills-flank (closed form) each of these row sets has an asymptotic range
 # (compare.study.orders) of at least 3 meshes, the first mesh or two pre-asymptotic where the
 # order is high (Legendre d = 3: successive orders 3.4, 4.2, 6.6 from N = 6 to 16, then 5.94, 5.99,
@@ -100,20 +101,17 @@ def default_intervals(transcription, degree):
 def check_options(transcriptions, degrees, intervals):
     """The study's options checked before anything runs (CaseError naming the option);
     ``intervals`` None: :func:`default_intervals` per transcription and degree."""
-    from ocp.direct.collocation import MAX_DEGREE, MIN_DEGREE
-    from ocp.direct.schemes import TRANSCRIPTIONS
     if not transcriptions:
         raise CaseError("--transcriptions", "must name at least one transcription")
     for t in transcriptions:
-        if t not in TRANSCRIPTIONS:
-            raise CaseError("--transcriptions", f"unknown transcription {t!r} (one of {', '.join(TRANSCRIPTIONS)})")
+        check_method(t, error=CaseError, fields=("--transcriptions", None))
     if len(set(transcriptions)) != len(transcriptions):
         raise CaseError("--transcriptions", "lists a transcription twice")
     if not degrees:
         raise CaseError("--degrees", "must give at least one degree")
     for d in degrees:
-        if isinstance(d, bool) or not isinstance(d, int) or not MIN_DEGREE <= d <= MAX_DEGREE:
-            raise CaseError("--degrees", f"must be integers in [{MIN_DEGREE}, {MAX_DEGREE}], got {d!r}")
+        for t in [t for t in transcriptions if t in WITH_DEGREE] or WITH_DEGREE:
+            check_method(t, d, error=CaseError, fields=("--transcriptions", "--degrees"))
     if intervals is None:  # the defaults per transcription and degree
         return tuple(transcriptions), tuple(sorted(set(degrees))), None
     if not intervals:
@@ -140,9 +138,7 @@ def parse_list(text, what, kind=str):
 
 def _methods(transcriptions, degrees):
     """(transcription, degree or None) pairs: one per degree for collocation, one otherwise."""
-    from ocp.direct.schemes import DEGREE_FREE
-    return [(t, None) if t in DEGREE_FREE else (t, d) for t in transcriptions
-            for d in ((None,) if t in DEGREE_FREE else degrees)]
+    return [(t, d) for t in transcriptions for d in (degrees if t in WITH_DEGREE else (None,))]
 
 
 # ------------------------------------------------------------------------------ the truth
@@ -265,7 +261,7 @@ def direct_row(case, truth, transcription, degree, N, guess=None, match_path=Non
     from compare.tolerances import DEFAULT
     from .orders import ipopt_outcome
     match_path = DEFAULT.match_path if match_path is None else match_path
-    prob = DirectProblem(case, collocation=transcription, degree=degree or 3, intervals=N)
+    prob = DirectProblem(case, transcription=transcription, degree=degree, intervals=N)
     tries = [(guess, "given path")] if guess is not None else [
         (straight_line_guess(case), "straight line"), (truth.warm_guess(), "truth path and costates")]
     for g, label in tries:
@@ -376,7 +372,6 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=None
     None: :func:`default_intervals` per transcription and degree. ``guess`` (a path dict)
     replaces the straight line and its fallback for every direct row. ``cold_starts``: the
     work-precision of the direct engine's own cold starts (:mod:`compare.study.cold`)."""
-    from ocp.direct.schemes import TRANSCRIPTIONS
     from ocp.provenance import FORMAT_VERSION, provenance
     from compare.tolerances import DEFAULT
     transcriptions, degrees, intervals = check_options(

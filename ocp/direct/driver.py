@@ -10,11 +10,10 @@ from .guesses import multistart_guesses
 from ..curves import curve_distance, path_curve
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
-from .options import (MERGE_J_REL, MERGE_PATH_REL, PREPARE_LEVELS, PROBLEM_OPTIONS,
+from .options import (TRANSCRIPTIONS, MERGE_J_REL, MERGE_PATH_REL, PREPARE_LEVELS, PROBLEM_OPTIONS,
                       REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS,
-                      DirectTolerances)
+                      DirectTolerances, check_method)
 from .result import DirectResult, DirectSolution
-from .schemes import DEGREE_FREE, check_transcription
 from .transcription import DirectProblem
 
 
@@ -109,8 +108,6 @@ class _Problems:
         self.lock, self.slots = threading.Lock(), {}
 
     def get(self, degree, intervals):
-        if self.options["collocation"] in DEGREE_FREE:
-            degree = None  # the fixed stencils have no degree (their solutions report None)
         key = (degree, intervals)
         with self.lock:
             slot = self.slots.get(key)
@@ -129,36 +126,17 @@ class _Workers:
     are shared, each solve has a solver of its own: see _Problems) and every result is
     collected in the order of the starts and minima, never of completion, so the outcome is the
     same as one thread's, bitwise (tested); CasADi releases the GIL while IPOPT runs, so two
-    threads solve at once.
-
-    ``hold(n)`` keeps n workers idle until ``release()`` (a task runs only with one of THREADS
-    permits): while ``more_guesses`` is computed beside the workers (the indirect engine, on
-    one core), one worker solves the first starts, so the computation that the later starts
-    wait for keeps its core (measured in tfcheck run two-hills: the engines 1.49-1.56 s with
-    two workers throughout, 1.48-1.49 s with one while the indirect engine runs, medians of
-    interleaved runs on a busy machine)."""
+    threads solve at once. Both workers solve while ``more_guesses`` is computed beside them:
+    keeping one idle then, for the indirect engine's core, gained nothing above the machine's
+    noise (tfcheck run two-hills' engines, 12 interleaved runs each on a loaded machine: median
+    13.6 s, IQR 3.2 s with one worker idle; 12.3 s, IQR 1.9 s without; the same minima)."""
 
     def __init__(self, threads):
         self.pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="direct") if threads > 1 else None
-        self.permits, self.held = threading.Semaphore(threads), 0
-
-    def hold(self, n):
-        for _ in range(n):
-            self.permits.acquire()
-        self.held += n
-
-    def release(self):
-        for _ in range(self.held):
-            self.permits.release()
-        self.held = 0
-
-    def _run(self, fn, *args):
-        with self.permits:
-            return fn(*args)
 
     def submit(self, fn, *args):
         if self.pool is not None:
-            return self.pool.submit(self._run, fn, *args)
+            return self.pool.submit(fn, *args)
         fut = Future()
         try:
             fut.set_result(fn(*args))
@@ -235,7 +213,7 @@ def _prepare(problems, o, stop):
         try:
             prob = problems.get(d, N)
             if not stop.is_set():
-                prob._warm()
+                prob.warm_solver()
         except Exception:  # noqa: BLE001 -- raised again where the level is needed
             return
 
@@ -266,16 +244,17 @@ def _more(more_guesses):
 def solve_direct(case, *, more_guesses=None, **options):
     """Solve a case by a direct transcription from several starts; refine each distinct minimum.
 
-    Options (unknown names raise ValueError listing these): ``collocation`` ("legendre",
-    "radau", "trapezoidal" or "hermite-simpson"; :mod:`ocp.direct.schemes`), ``degree`` (3;
-    legendre and radau only), ``intervals`` (50, the first mesh), ``speed_control`` (False:
-    V = vmax; True: V in [vmin, vmax] is a control), ``guesses`` (None: the multi-start of
+    Options (unknown names raise ValueError listing these): ``transcription`` ("legendre",
+    "radau", "trapezoidal" or "hermite-simpson": :data:`~ocp.direct.options.TRANSCRIPTIONS`),
+    ``degree`` (legendre and radau only; None: the registry's default, 3), ``intervals`` (50,
+    the first mesh), ``speed_control`` (False: V = vmax; True: V in [vmin, vmax] is a control),
+    ``guesses`` (None: the multi-start of
     :func:`multistart_guesses` -- the straight line, paths bent by ``bend_amounts`` ((0.15,
     0.3, 0.5) of |goal - start|) to each side, and by the largest amount bulging early and late
     (``skew_peaks``, (0.3, 0.7)); else a list of paths {t, x, y, chi[, V][, costates]},
     DirectSolutions, indirect Extremals or Trajectories -- with costates a start uses IPOPT's
     warm mode), ``refine`` (True), ``refine_tol`` (1e-8, on |dJ|/|J| between levels),
-    ``refine_by`` ("intervals": double N; "degree": raise d by one, collocation only),
+    ``refine_by`` ("intervals": double N; "degree": raise d by one, legendre and radau only),
     ``max_intervals`` (800),
     ``max_degree`` (7), ``second_order`` (True: the reduced-Hessian check), ``max_iter``
     (500), ``max_wall_time`` (60 s per IPOPT solve: a start over it ends with status
@@ -285,8 +264,7 @@ def solve_direct(case, *, more_guesses=None, **options):
     ``more_guesses`` (not an option: it is not stored in the result): starts that become known
     while the first ones run -- a ``concurrent.futures.Future`` or a callable taking no
     argument, giving a list of guesses as above. It is waited for (called) once the starts of
-    ``guesses`` are handed to the worker threads, one of which goes on solving them meanwhile
-    (the more guesses are being computed on the other core); its
+    ``guesses`` are handed to the worker threads, which go on solving them meanwhile; its
     starts are solved after those and their attempts follow in order, so the result is bitwise
     that of ``guesses`` + more given at once. The harness passes the indirect engine's
     extremals this way, its cold starts running while that engine searches
@@ -298,13 +276,13 @@ def solve_direct(case, *, more_guesses=None, **options):
     check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
     o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
     check_choice(o["refine_by"], REFINE_MODES, "refine_by")
-    check_transcription(o["collocation"], o["degree"])
+    o["degree"] = check_method(o["transcription"], o["degree"])  # None: the default (None for a fixed stencil)
     for opt, _ in REFINE_TARGETS:
         v = o[opt]
         if v is not None and not (isinstance(v, (int, float)) and 0 < v < np.inf):
             raise ValueError(f"{opt} must be a positive number{' or None' if opt != 'refine_tol' else ''}, got {v!r}")
-    if o["refine_by"] == "degree" and o["collocation"] in DEGREE_FREE:
-        raise ValueError(f"refine_by='degree' needs a collocation with a degree; {o['collocation']} has none "
+    if o["refine_by"] == "degree" and not TRANSCRIPTIONS[o["transcription"]].has_degree:
+        raise ValueError(f"refine_by='degree' needs a transcription with a degree; {o['transcription']} has none "
                          "(refine_by='intervals')")
     prob_opts = {k: o[k] for k in PROBLEM_OPTIONS if k not in ("degree", "intervals")}
     problems = _Problems(case, prob_opts)
@@ -323,8 +301,6 @@ def solve_direct(case, *, more_guesses=None, **options):
                 return problems.get(o["degree"], o["intervals"]).solve(guess=g)
             except Exception as exc:  # noqa: BLE001 -- one start's failure is a result, not the engine's
                 return DirectSolution.raised(_guess_label(g), exc, o)
-        if more_guesses is not None and workers.pool is not None:
-            workers.hold(THREADS - 1)  # the more guesses are computed on the other core
         started = [workers.submit(solve, g) for g in guesses]
         prepare = workers.pool is not None and o["refine"]  # levels built ahead: see _prepare
         awaited, done = threading.Event(), threading.Event()  # the later starts known; every start done
@@ -336,7 +312,6 @@ def solve_direct(case, *, more_guesses=None, **options):
                     later = _more(more_guesses)
                 finally:
                     awaited.set()
-                    workers.release()
                 guesses += later
                 started += [workers.submit(solve, g) for g in later]
             if prepare:

@@ -53,14 +53,14 @@ from contextlib import contextmanager
 import casadi as ca
 import numpy as np
 
-from .guesses import _as_path, straight_line_guess
+from .guesses import as_path, straight_line_guess
 from ..interrupts import raised_after
 from ..options import check_options
-from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION
+from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION, check_method
 from .pointwise import Mapped, PointwiseNLP, point_model
 from .postprocess import make_solution
 from .result import DirectSolution
-from .schemes import check_transcription, make_scheme
+from .schemes import make_scheme
 from .second_order import reduced_hessian
 
 
@@ -104,10 +104,11 @@ class _Layout:
 class DirectProblem:
     """The collocation NLP of one case, scheme, degree and N, built once and solved many times.
 
-    ``DirectProblem(case, collocation="legendre", degree=3, intervals=50, speed_control=False,
-    max_iter=500, ipopt_tol=1e-11, verbose=False, ipopt_options=None)``; ``collocation`` is one
-    of :data:`ocp.direct.schemes.TRANSCRIPTIONS` (``degree`` is ignored for trapezoidal and
-    hermite-simpson, whose solutions report degree None); unknown options raise
+    ``DirectProblem(case, transcription="legendre", degree=None, intervals=50, speed_control=False,
+    max_iter=500, ipopt_tol=1e-11, verbose=False, ipopt_options=None)``; ``transcription`` is one
+    of :data:`ocp.direct.options.TRANSCRIPTIONS`, ``degree`` (legendre and radau only; None: the
+    registry's default) checked by :func:`~ocp.direct.options.check_method` (trapezoidal and
+    hermite-simpson take none, and their solutions report degree None); unknown options raise
     ValueError listing the valid ones. :meth:`solve` takes a guess (a path dict with t, x, y, chi
     [, V], a :class:`DirectSolution` or an indirect ``Trajectory``; default the straight line) or
     a ``warm_start`` (a solution of this same problem: its primal and dual values seed IPOPT's
@@ -131,19 +132,19 @@ class DirectProblem:
 
     def __repr__(self):
         d = "" if self.d is None else f", degree={self.d}"
-        return (f"DirectProblem(case={self.case.name!r}, collocation={self.scheme!r}{d}, intervals={self.N}, "
+        return (f"DirectProblem(case={self.case.name!r}, transcription={self.transcription!r}{d}, intervals={self.N}, "
                 f"speed_control={self.speed_control}, variables={self.layout.n}, constraints={self.ng}, "
                 f"build_time={self.build_time:.3g} s)")
 
     def __init__(self, case, **options):
         check_options(options, PROBLEM_OPTIONS, "DirectProblem")
         o = dict(PROBLEM_OPTIONS, **options)
-        check_transcription(o["collocation"], o["degree"])
+        o["degree"] = check_method(o["transcription"], o["degree"])
         if int(o["intervals"]) != o["intervals"] or o["intervals"] < 1:
             raise ValueError(f"intervals must be a positive integer, got {o['intervals']!r}")
         self.case, self.options = case, o
-        self.scheme, self.N = o["collocation"], int(o["intervals"])
-        self.tr = make_scheme(self.scheme, o["degree"])  # the transcription's per-interval data
+        self.transcription, self.N = o["transcription"], int(o["intervals"])
+        self.tr = make_scheme(self.transcription, o["degree"])  # the transcription's per-interval data
         self.coef = self.tr.coef  # collocation coefficients (None for the fixed stencils)
         self.d, self.m = self.tr.degree, self.tr.m  # degree (None: fixed stencil), own points
         self.speed_control = bool(o["speed_control"])
@@ -157,11 +158,11 @@ class DirectProblem:
         self._lock = threading.Lock()  # guards the solver lists below
         self._solvers = {False: [], True: []}  # every solver built, cold (False) and warm (True)
         self._idle = {False: [], True: []}  # those not in use by a solve
-        self._second_order_functions = None  # (nlp_hess_l, nlp_jac_g) of a solver, set by
+        self.second_order_functions = None  # (nlp_hess_l, nlp_jac_g) of a solver, set by
         #   ocp.direct.second_order: shared by the threads, as any Function (class docstring; two
         #   threads' checks of one problem at once, also beside its solves, gave the one-thread
         #   checks bitwise, 220 of 220)
-        self._cache = {}
+        self.mapped = {}  # the model's point functions mapped over n points, by n (ocp.direct.postprocess)
 
     # ---------------------------------------------------------------- scaling
     def _scales(self):
@@ -197,7 +198,7 @@ class DirectProblem:
         N, m, lay, tr = self.N, self.m, self.layout, self.tr
         case = self.case
         h = 1.0 / N
-        G, E, c, var_index, self._g_rows = tr.linear_structure(N, lay.offsets, self.nu, self.J_s)
+        G, E, c, var_index, self.g_rows = tr.linear_structure(N, lay.offsets, self.nu, self.J_s)
         self.ng = G.shape[0]
         core = PointwiseNLP(self.points, lay.n, var_index, lay.offsets["tf_s"][0], G, E, c, self.origin, self.L_s)
         self._nlp, self._derivatives = core.nlp, core.derivatives
@@ -217,7 +218,7 @@ class DirectProblem:
                 ubw[key] = np.repeat(np.array(ubu)[:, None], n, 1)
         self.lbw, self.ubw = lay.pack(lbw), lay.pack(ubw)
         self.lbg = np.zeros(self.ng)
-        a, b = self._g_rows["bc"]
+        a, b = self.g_rows["bc"]
         self.lbg[a:b] = np.concatenate([self._scale_xy(case.start), self._scale_xy(case.goal)])
         self.ubg = self.lbg.copy()
         # time fractions of the nodes
@@ -226,7 +227,7 @@ class DirectProblem:
         self.tau_start = k * h
         self.tau_ctrl = tr.control_points(N)  # every control point, in the engine's order
 
-    def _controls(self, blk):
+    def controls_at(self, blk):
         """(chi, V / vmax or None) at every control point (:meth:`Scheme.control_points` order)
         from the unpacked blocks."""
         U = np.hstack([blk["Un"], blk["U"]]) if "Un" in blk else blk["U"]
@@ -266,8 +267,8 @@ class DirectProblem:
             return self._solvers[warm][0]
 
     @contextmanager
-    def _checkout(self, warm):
-        """``with self._checkout(warm) as solver:`` an idle solver of this mode, for this solve
+    def checkout(self, warm):
+        """``with problem.checkout(warm) as solver:`` an idle solver of this mode, for one solve
         alone (a new one if every one is busy: class docstring), put back at the end."""
         with self._lock:
             slv = self._idle[warm].pop() if self._idle[warm] else None
@@ -281,6 +282,12 @@ class DirectProblem:
             with self._lock:
                 self._idle[warm].append(slv)
 
+    def built_solvers(self, warm=False):
+        """How many IPOPT solvers of this mode (cold or warm) the problem has built: as many as
+        its solves of that mode ever ran at once (class docstring)."""
+        with self._lock:
+            return len(self._solvers[warm])
+
     @property
     def solver(self):
         """An IPOPT solver (``casadi.nlpsol``) for cold starts from a guess: the one a solve
@@ -289,13 +296,13 @@ class DirectProblem:
         return self._any_solver(False)
 
     @property
-    def _cold_solver(self):
+    def cold_solver(self):
         """A cold-start solver of this problem if one was built, else None (for
         :mod:`ocp.direct.second_order`, which takes the solver's derivative functions)."""
         with self._lock:
             return self._solvers[False][0] if self._solvers[False] else None
 
-    def _warm(self):
+    def warm_solver(self):
         """A solver in IPOPT's warm-start mode (built on first use; refinement levels only ever
         need this one)."""
         return self._any_solver(True)
@@ -311,7 +318,7 @@ class DirectProblem:
             return self.layout.pack(blk)
         order = np.argsort(self.tau_ctrl, kind="stable")  # nodes and own points in time order
         chi = np.empty(self.tau_ctrl.size)
-        chi[order] = np.unwrap(self._controls(blk)[0][order])
+        chi[order] = np.unwrap(self.controls_at(blk)[0][order])
         chi -= 2 * np.pi * np.round(chi[0] / (2 * np.pi))
         blk["Un"][0], blk["U"][0] = chi[:self.N + 1], chi[self.N + 1:]
         return self.layout.pack(blk)
@@ -322,7 +329,7 @@ class DirectProblem:
     # ---------------------------------------------------------------- guesses
     def initial_point(self, guess=None):
         """The scaled decision vector for a guess (see :meth:`solve`) and the guess's label."""
-        g = _as_path(straight_line_guess(self.case) if guess is None else guess)
+        g = as_path(straight_line_guess(self.case) if guess is None else guess)
         lay = self.layout
         t = g["t"] - g["t"][0]
         tf0 = float(t[-1])
@@ -363,16 +370,16 @@ class DirectProblem:
         sc = self.L_s / self.J_s
         lam_c = lam(self.tau_ctrl)
         parts = [self.tr.multipliers(lam_c, N, sc).reshape(-1, order="F")]
-        if "cont" in self._g_rows:
+        if "cont" in self.g_rows:
             parts.append((-lam(self.tau_start + 1.0 / N) * sc).reshape(-1, order="F"))
         parts.append(np.concatenate([-lam(np.array([0.0]))[:, 0] * sc, lam(np.array([1.0]))[:, 0] * sc]))
         lam_g0 = np.concatenate(parts)
         lam_x0 = np.zeros(self.layout.n)
         if self.speed_control:
             blk = self.layout.unpack(w0)
-            Xp = self.origin[:, None] + self.L_s * self._states_at_controls(blk)
+            Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
             tf = float(blk["tf_s"][0, 0]) * self.tf_s
-            chi, V = self._controls(blk)
+            chi, V = self.controls_at(blk)
             S = np.asarray(self.diagnostics.map(lam_c.shape[1])(Xp[0], Xp[1], chi, V * self.case.vmax,
                                                                 K, lam_c[0], lam_c[1])[2]).ravel()
             lx = self.layout.unpack(lam_x0)
@@ -384,7 +391,7 @@ class DirectProblem:
             lam_x0 = self.layout.pack(lx)
         return lam_g0, lam_x0
 
-    def _states_at_controls(self, blk):
+    def states_at_controls(self, blk):
         """The (scaled) states at every control point, in :meth:`Scheme.control_points` order."""
         return np.hstack([blk["X"], blk["Xc"]]) if "Un" in blk else blk["Xc"]
 
@@ -402,11 +409,11 @@ class DirectProblem:
             if not isinstance(warm_start, DirectSolution) or warm_start.w is None \
                     or warm_start.w.size != self.layout.n:
                 raise ValueError("warm_start must be a DirectSolution of this same problem "
-                                 "(same collocation, degree, intervals and speed control)")
+                                 "(same transcription, degree, intervals and speed control)")
             warm, label = True, f"warm start from {warm_start.guess or 'a solution'}"
             args.update(x0=warm_start.w, lam_g0=warm_start.lam_g, lam_x0=warm_start.lam_x)
         else:
-            g = _as_path(straight_line_guess(self.case) if guess is None else guess)
+            g = as_path(straight_line_guess(self.case) if guess is None else guess)
             w0, label = self.initial_point(g)
             args.update(x0=w0)
             if "costates" in g:  # primal and dual values from the guess, IPOPT's warm mode
@@ -415,7 +422,7 @@ class DirectProblem:
                 warm = True
             else:
                 warm = False
-        with self._checkout(warm) as solver:  # this solve's alone (class docstring)
+        with self.checkout(warm) as solver:  # this solve's alone (class docstring)
             t0 = time.perf_counter()
             try:
                 with raised_after():  # an interrupt inside IPOPT's callbacks is raised, not a failed start
