@@ -20,6 +20,7 @@ from ocp.io import atomic_write_json, atomic_write_text
 from ocp.provenance import FORMAT_VERSION
 
 from compare.figures import case as figures
+from compare.figures.base import nondimensional, unit, unit_name
 from compare.referee.plot import REFEREE_TITLE, referee_figure, referee_lines, summary_cell
 from .tolerances import DEFAULT
 
@@ -111,24 +112,34 @@ def verdict_line(results):
     return (f"**{len(results)} case(s): {', '.join(parts)}**" + (f" ({', '.join(bad)})" if bad else "") + ".")
 
 
+def units_line(result):
+    """The units a case's numbers are in, or that it is nondimensional."""
+    if nondimensional(result):
+        return "Units: nondimensional (the case declares no [units])."
+    names = {q: unit_name(result, q) for q in ("length", "altitude", "time")}
+    return ("Units: " + ", ".join(f"{q} {u or 'nondimensional'}" for q, u in names.items())
+            + "; J in the time unit, costates in time per length.")
+
+
 def case_section(result, figs, level="##", link_prefix=""):
     """Markdown of one case: its verdict, reasons, warnings, tables and figures."""
     c = result["case"]
     L = [f"{level} {c['name']}", ""]
     if c.get("description"):
         L += [c["description"], ""]
-    L += [f"Verdict: **{result.get('verdict') or 'single engine'}**", ""]
+    L += [f"Verdict: **{result.get('verdict') or 'single engine'}**", "", units_line(result), ""]
     for r in result.get("reasons", []):
         L.append(f"- reason: {r}")
     for w in result.get("warnings", []):
         L.append(f"- warning: {w}")
     if result.get("reasons") or result.get("warnings"):
         L.append("")
+    uJ, ut, ul = (unit(result, q) for q in ("cost", "time", "length"))
     ind = result.get("indirect")
     if ind is not None:
         L += [f"Indirect engine (heading rate `{ind.get('heading_rate')}`): "
               f"{ind.get('message', '') or 'ok'}", "",
-              "| extremal | chi(0) rad | J | tf | miss | local min | conjugate point (t; x, y) |",
+              f"| extremal | chi(0) rad | J{uJ} | tf{ut} | miss{ul} | local min | conjugate point (t{ut}; x, y{ul}) |",
               "|---|---|---|---|---|---|---|"]
         for i, e in enumerate(ind.get("extremals", [])):
             c = e.get("conjugate")
@@ -139,7 +150,7 @@ def case_section(result, figs, level="##", link_prefix=""):
     dr = result.get("direct")
     if dr is not None:
         L += [f"Direct engine: {dr.get('message', '') or 'ok'}", "",
-              "| solution | J | tf | IPOPT status | iterations | reduced Hessian min eig | max abs H |",
+              f"| solution | J{uJ} | tf{ut} | IPOPT status | iterations | reduced Hessian min eig | max abs H |",
               "|---|---|---|---|---|---|---|"]
         for j, s in enumerate(dr.get("solutions", [])):
             L.append(f"| {j} | {s['J']:.12g} | {s['tf']:.12g} | {s.get('status')} | {s.get('iterations')} | "
@@ -211,7 +222,8 @@ def _laws_section(result, laws, out, formats, dpi):
          "`euler_lagrange_max_abs` check), so its costs are those of other paths, not of minima.", "",
          f"![laws]({figs[0]})", "",
          f"Printed law: {len(pe)} extremal(s); exact law: {len(laws['pairs'])}.", "",
-         "| exact extremal | J exact | J printed law | rel diff | path distance / L |", "|---|---|---|---|---|"]
+         f"| exact extremal | J exact{unit(result, 'cost')} | J printed law{unit(result, 'cost')} | rel diff | "
+         "path distance / L |", "|---|---|---|---|---|"]
     for i, k, d in laws["pairs"]:
         e, p = ex[i], (pe[k] if k is not None else None)
         L.append(f"| {i} | {e['J']:.10g} | {_fmt(p and p['J'], '.10g')} | "
@@ -236,7 +248,9 @@ def _masking_sections(results, out, formats, dpi):
         files += names
         L += [f"## Minimum time against maximum masking ({', '.join(r['case']['name'] for r in group)})", "",
               "The paper's Figs. 5 and 6: the best extremal for each K over the same terrain, and the "
-              "altitude flown along it.", "", "| K | tf | mean altitude | max altitude |", "|---|---|---|---|"]
+              "altitude flown along it.", "",
+              f"| K | tf{unit(group[0], 'time')} | mean altitude{unit(group[0], 'altitude')} | "
+              f"max altitude{unit(group[0], 'altitude')} |", "|---|---|---|---|"]
         for r in group:
             exs = (r.get("indirect") or {}).get("extremals", [])
             i = next((k for k, e in enumerate(exs) if e.get("local_min")), None)

@@ -6,7 +6,9 @@
 
 Conventions: x downrange, y crossrange, in the case's length unit; altitudes in its altitude unit;
 speeds in length units per time unit; heading chi in radians with the paper's sign (Eq. 12:
-y_dot = -V sin(chi) sqrt(1+Fx^2)/sqrt(1+Fx^2+Fy^2), so a positive chi turns toward -y).
+y_dot = -V sin(chi) sqrt(1+Fx^2)/sqrt(1+Fx^2+Fy^2), so a positive chi turns toward -y). The
+optional [units] table names the length, altitude and time units (free text, e.g. "km", "km",
+"s"); a quantity it does not name is nondimensional (None in :attr:`Case.units`).
 """
 import difflib
 import math
@@ -28,7 +30,7 @@ MIN_LATTICE_POINTS = 4  # a cubic spline needs at least 4 points per axis
 TERRAIN_KINDS = ("gaussians", "plane", "expression", "grid", "sample")
 ANALYTIC_KINDS = ("gaussians", "plane", "expression")
 _TOP = {"name", "description", "K", "start", "goal", "vehicle", "terrain", "clearance", "threats",
-        "wind", "fan", "masking", "tf_max"}
+        "wind", "fan", "masking", "tf_max", "units"}
 _VEHICLE = {"vmax", "vmin"}
 _SURFACE = {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr",
             "file", "origin", "scale_xy", "scale_z", "offset_z", "name", "length_unit",
@@ -36,6 +38,11 @@ _SURFACE = {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "s
 _DOME = {"height", "x", "y", "sigma2"}
 _WIND = {"u", "v"}
 _FAN = {"headings"}
+UNIT_QUANTITIES = ("length", "altitude", "time")  # the keys of [units]: free text, e.g. "km", "km", "s"
+METRES = {"m": 1.0, "km": 1000.0, "ft": 0.3048, "mi": 1609.344, "nmi": 1852.0}  # the length units whose
+# size is known, so that a sample DEM's length_unit and altitude_unit (in metres) can be checked against
+# them; any other name is free text, not validated
+UNIT_RTOL = 1e-9  # a declared unit and the DEM's agree when their sizes in metres differ by less (rounding)
 
 
 def _check_keys(table, allowed, prefix):
@@ -283,6 +290,8 @@ class Case:
     description: str = ""
     source: str | None = None
     warnings: list = dc_field(default_factory=list)  # one-line notes on a usable but doubtful case
+    units: dict = dc_field(default_factory=lambda: dict.fromkeys(UNIT_QUANTITIES))  # {length, altitude,
+    #   time}: names, None where nondimensional (:func:`_units`)
     F: Surface = dc_field(default=None, repr=False)
     M: Surface = dc_field(default=None, repr=False)
     wind_u: Expression = dc_field(default=None, repr=False)
@@ -312,7 +321,7 @@ class Case:
         d = {"name": self.name, "K": self.K, "start": list(self.start), "goal": list(self.goal),
              "vehicle": {"vmax": self.vmax, "vmin": self.vmin}, "clearance": self.clearance,
              "terrain": self.terrain.to_dict(), "threats": self.threats,
-             "wind": dict(self.wind), "tf_max": self.tf_max,
+             "wind": dict(self.wind), "tf_max": self.tf_max, "units": dict(self.units),
              "surface": {"F": self.F.kind, "M": "F" if self.M is self.F else self.M.kind,
                          "lattice": [int(self.F.xg.size), int(self.F.yg.size)]}}
         if self.masking is not None:
@@ -358,6 +367,37 @@ def case_hash(case):
 def _inside(p, extent):
     (x0, x1), (y0, y1) = extent
     return x0 <= p[0] <= x1 and y0 <= p[1] <= y1
+
+
+def _metres_name(metres):
+    """The name of a length of ``metres`` metres ("km" for 1000), or "<n> m" for any other."""
+    return next((k for k, v in METRES.items() if abs(v - metres) <= UNIT_RTOL * v), f"{metres:g} m")
+
+
+def _units(table, terrain):
+    """The case's units {length, altitude, time}: names from [units] (free text), None where not
+    declared (a nondimensional quantity). A sample DEM's sizes (length_unit, altitude_unit in
+    metres, divided by scale_xy, scale_z) name its length and altitude when [units] does not, and
+    a declared name of known size (:data:`METRES`) must be the DEM's."""
+    units = dict.fromkeys(UNIT_QUANTITIES)
+    if table is not None:
+        _check_keys(table, set(UNIT_QUANTITIES), "units.")
+        for k in UNIT_QUANTITIES:
+            v = _get(table, k, "units.", "str", default=None)
+            if v is not None and not (v.strip() and v.isprintable() and len(v) <= 24):
+                raise CaseError(f"units.{k}", f"must be a unit's name (1 to 24 printable characters), got {v!r}")
+            units[k] = None if v is None else v.strip()
+    if terrain.kind == "sample":
+        p = terrain.params
+        sizes = {"length": (p["length_unit_m"] / p["scale_xy"], "terrain.length_unit / terrain.scale_xy"),
+                 "altitude": (p["altitude_unit_m"] / p["scale_z"], "terrain.altitude_unit / terrain.scale_z")}
+        for k, (metres, source) in sizes.items():
+            if units[k] is None:
+                units[k] = _metres_name(metres)
+            elif units[k] in METRES and abs(METRES[units[k]] - metres) > UNIT_RTOL * metres:
+                raise CaseError(f"units.{k}", f"{units[k]!r} is {METRES[units[k]]:g} m, but the DEM's unit "
+                                              f"({source}) is {metres:g} m")
+    return units
 
 
 def parse_case(data, name=None, base_dir=None, source=None):
@@ -432,8 +472,10 @@ def _parse_case(data, name, base_dir, source):
     add = (lambda x, y: clearance + P(x, y)) if (threats or clearance) else None
     F = _build_surface(terrain, "F", "terrain", add)
     M = F if masking is None else _build_surface(masking, "M", "masking")
+    units = _units(_get(data, "units", "", "table", default=None), terrain)
     case = Case(cname, K, start, goal, vmax, vmin, clearance, terrain, threats, wind, masking, fan,
-                float(tf_max), description, source, warnings, F=F, M=M, wind_u=wind_expr["u"], wind_v=wind_expr["v"])
+                float(tf_max), description, source, warnings, units, F=F, M=M, wind_u=wind_expr["u"],
+                wind_v=wind_expr["v"])
     check_case_lattice(case)
     return case
 

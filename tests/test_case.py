@@ -245,3 +245,42 @@ def test_cli_validate_prints_normalised():
     d = json.loads(r.stdout)
     assert d["K"] == 0.99 and d["vehicle"] == {"vmax": 1.0, "vmin": 0.2}
     assert d["surface"]["lattice"] == [101, 101]
+
+
+JACKSBORO_WINDOW = """
+K = 0.5
+start = [10.0, 12.0]
+goal = [20.0, 16.0]
+[vehicle]
+vmax = 0.05
+[terrain]
+kind = "sample"
+name = "jacksboro"
+extent = [[9.0, 21.0], [8.0, 20.0]]
+stride = 8
+"""
+
+
+def test_units_are_the_cases_and_a_dems_sizes_are_checked(write_case):
+    """[units] names length, altitude and time (free text, recorded by to_dict); without it a
+    case is nondimensional, and a sample DEM's length_unit / scale_xy (metres) names its units;
+    a declared unit of known size that is not the DEM's is one line naming the field."""
+    from ocp.case import load_case
+    assert load_case(write_case(BASE_CASE)).to_dict()["units"] == {"length": None, "altitude": None, "time": None}
+    c = load_case(write_case(BASE_CASE + '[units]\nlength = "furlong"\ntime = "fortnight"\n'))
+    assert c.units == {"length": "furlong", "altitude": None, "time": "fortnight"}  # not validated physics
+    assert load_case("jacksboro").to_dict()["units"] == {"length": "km", "altitude": "km", "time": "s"}
+    assert load_case(write_case(JACKSBORO_WINDOW)).units == {"length": "km", "altitude": "km", "time": None}
+    # 1000 m units scaled by 1000: metres in x and y (the extent, in km, scaled alike)
+    metres = JACKSBORO_WINDOW.replace("extent = [[9.0, 21.0], [8.0, 20.0]]",
+                                      "extent = [[9000.0, 21000.0], [8000.0, 20000.0]]\nscale_xy = 1000.0")
+    metres = metres.replace("[10.0, 12.0]", "[10000.0, 12000.0]").replace("[20.0, 16.0]", "[20000.0, 16000.0]")
+    assert load_case(write_case(metres)).units["length"] == "m"
+    for table, field, words in (('[units]\nlength = "m"\n', "units.length", "'m' is 1 m, but the DEM's unit"),
+                                ('[units]\naltitude = "ft"\n', "units.altitude", "'ft' is 0.3048 m"),
+                                ('[units]\nspeed = "m/s"\n', "units.speed", "unknown key"),
+                                ('[units]\ntime = ""\n', "units.time", "must be a unit's name")):
+        with pytest.raises(CaseError) as err:
+            load_case(write_case(JACKSBORO_WINDOW + table))
+        assert err.value.field == field and words in str(err.value), str(err.value)
+        assert "\n" not in str(err.value)

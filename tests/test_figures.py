@@ -231,7 +231,9 @@ def test_hamiltonian_rounding_is_a_floor_not_noise():
     assert all(min(ln.get_ydata()) >= floor for ln in lines if len(ln.get_ydata()) > 2)
     dashed = [ln for ln in lines if ln.get_linestyle() == "--"]
     assert not dashed  # the indirect |H| is rounding everywhere: no curve of noise, a note instead
-    assert any("below it" in t.get_text() for t in a2.texts)
+    assert [t.get_text() for t in a2.texts] == ["Hamiltonian residual |H| (H = 0, Eq. 22)"]  # the title alone: the
+    # floor and the tolerance are named in the key, not over the data
+    assert any("indirect |H| below: max 0.0 eps" in t.get_text() for t in key_artists(fig)[1])
     r2 = fake_result(H_indirect=1e-9)  # above the floor: drawn
     assert [ln for ln in plotting.overlay_figure(r2).axes[1].get_lines() if ln.get_linestyle() == "--"]
 
@@ -371,7 +373,7 @@ def test_figure_data_map_and_altitude(write_case):
     fd = plotting.figure_data(small, res)
     assert np.array_equal(fd["map"]["x"], small.F.xg) and np.array_equal(fd["map"]["z"], small.F.Z)
     assert fd["altitude"][0] == pytest.approx([1.0 + 0.6 * math.exp(-(0.4 ** 2 + 0.05 ** 2) / 0.03), 1.6], abs=2e-3)
-    assert fd["H_scale"] == pytest.approx(0.5 + 0.5 * 1.6) and fd["units"] == {"length": None, "altitude": None}
+    assert fd["H_scale"] == pytest.approx(0.5 + 0.5 * 1.6) and fd["units"] == {"length": None, "altitude": None, "time": None}
     fine = load_case(write_case(BASE_CASE.replace("spacing = 0.05", "spacing = 0.004")))  # 251 a side
     fd = plotting.figure_data(fine, {})
     x, y, z = (np.asarray(fd["map"][k]) for k in ("x", "y", "z"))
@@ -461,3 +463,74 @@ def test_referee_figure_from_its_grids(tmp_path):
                     "path": {"x": [0.1, 0.9], "y": [0.5, 0.45]}}
     names = referee_figure(r, referee, tmp_path, ("png", "svg"), dpi=DPI)
     assert names == ["referee.png", "referee.svg"] and all((tmp_path / n).stat().st_size > 0 for n in names)
+
+
+def _windy(r, u=lambda X, Y: 0.1 + 0.0 * X, v=lambda X, Y: 0.0 * X):
+    x = (np.arange(5) + 0.5) / 5
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    r["figure_data"]["wind"] = {"x": list(x), "y": list(x), "u": u(X, Y).tolist(), "v": v(X, Y).tolist()}
+    r["case"]["wind"] = {"u": 0.1, "v": 0.0}
+    return r
+
+
+def test_wind_is_drawn_with_its_scale_in_the_key():
+    """The wind field of figure_data is a quiver on the map; the key's arrow is the speed its
+    text names at the quiver's own scale (inches per speed), so the key measures the arrows."""
+    from matplotlib.quiver import Quiver
+    from compare.figures import layers
+    r = _windy(fake_result(), u=lambda X, Y: 0.4 * Y, v=lambda X, Y: 0.1 + 0.0 * X)
+    fig = plotting.paths_figure(r)
+    ax = _axes_by_label(fig)["x, downrange (km)"]
+    (q,) = [c for c in ax.collections if isinstance(c, Quiver)]
+    smax = math.hypot(0.4 * 0.9, 0.1)  # the fastest lattice point, y = 0.9
+    spacing = 0.2 * layers.axes_inches(ax)[0]  # inches between arrows (the map is 1 x 1)
+    assert q.scale == pytest.approx(smax / (layers.WIND_ARROW * spacing))
+    handles, texts = key_artists(fig)
+    (k,) = [i for i, t in enumerate(texts) if t.get_text().startswith("wind")]
+    assert texts[k].get_text() == "wind Q, R (Eq. 15): arrow 0.25"  # 1, 2, 2.5, 5 times a decade below smax
+    a, b = handles[k]._posA_posB
+    assert abs(b[0] - a[0]) == pytest.approx(0.25 / q.scale)
+    r2 = fake_result()
+    assert not [c for c in _axes_by_label(plotting.paths_figure(r2))["x, downrange (km)"].collections
+                if isinstance(c, Quiver)]  # no wind: no arrows, no key entry
+    assert not any(t.get_text().startswith("wind") for t in key_artists(plotting.paths_figure(r2))[1])
+
+
+def test_the_global_candidate_is_heavier_labelled_and_bold_in_the_key():
+    from compare.figures import layers
+    r = fake_result()
+    r["comparison"]["global_candidate"]["extremal"] = 2  # the judge's choice, not the lowest J
+    fig = plotting.paths_figure(r)
+    ax = _axes_by_label(fig)["x, downrange (km)"]
+    lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 60]
+    assert [ln.get_linewidth() for ln in lines] == [2.0, 1.5, layers.CANDIDATE_LW]
+    assert [t.get_text() for t in ax.texts if t.get_text().startswith("J = ")] == ["J = 1.2"]
+    texts = key_artists(fig)[1]
+    bold = [t.get_text() for t in texts if t.get_weight() == "bold"]
+    assert bold == ["extremal 2: J = 1.2, global candidate"]
+    del r["comparison"]
+    assert layers.global_candidate(r) == 0  # without a judge: the lowest-J local minimum
+
+
+def test_coinciding_paths_are_drawn_in_dash_phases():
+    """Paths closer than COINCIDE_IN hide each other: grouped (parallel lines at 0.8 and 1.5
+    times that distance: in and out), and drawn with one dash pattern in shifted phases."""
+    from compare.figures import layers
+    t = np.linspace(0.0, 3.0, 200)
+    line = np.column_stack((t, 1.0 + 0.0 * t))
+    near, far = line + [0.0, 0.8 * layers.COINCIDE_IN], line + [0.0, 1.5 * layers.COINCIDE_IN]
+    assert layers.coincident_groups([line, near]) == [[0, 1]] and layers.coincident_groups([line, far]) == []
+    assert layers.coincident_groups([line, near, far]) == [[0, 1, 2]]  # far lies near near: linked
+    half = line[:100]  # lies on line all along: it joins, though line does not lie on it
+    assert layers.coincident_groups([line, half]) == [[0, 1]]
+    r = fake_result(n_ext=4, conj=(1, 2, 3))
+    exs = r["indirect"]["extremals"]
+    for e in exs[1:]:
+        e["path"] = dict(exs[1]["path"])  # three conjugate extremals on one path
+    ax = _axes_by_label(plotting.paths_figure(r))["x, downrange (km)"]
+    lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 60]
+    styles = [ln.get_linestyle() for ln in lines]
+    assert styles[0] == "-"
+    phases = [ln._unscaled_dash_pattern for ln in lines[1:]]
+    d = layers.PHASE_DASH / 1.5
+    assert phases == [(0.0, (d, 2 * d)), (d, (d, 2 * d)), (2 * d, (d, 2 * d))]

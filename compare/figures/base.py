@@ -53,9 +53,11 @@ def colour(i):
 # ------------------------------------------------------------------ data (once per case)
 def figure_data(case, result):
     """The figures' view of the terrain: ``{"map": {label, x, y, z}, "altitude": [F along the
-    path of extremal i, at its nodes], "units": {length, altitude}}``. ``z[i][j]`` is the
-    surface at (x[i], y[j]): the composite terrain F (Eq. 4), or the masking M where F is flat
-    (the `sphere` case). Units are names (``"km"``) for real DEMs, None for unit-free cases."""
+    path of extremal i, at its nodes], "units": {length, altitude, time}, "H_scale", "wind"}``.
+    ``z[i][j]`` is the surface at (x[i], y[j]): the composite terrain F (Eq. 4), or the masking M
+    where F is flat (the `sphere` case). Units are the case's (:attr:`ocp.case.Case.units`: names,
+    None where nondimensional). ``wind`` (only on a case with wind): the winds Q, R of Eq. (15)
+    on a lattice of :data:`WIND_POINTS` a side, ``{x, y, u, v}`` with ``u[i][j]`` at (x[i], y[j])."""
     S, label = case.F, "F"
     if np.ptp(S.Z) == 0 and case.M is not case.F:
         S, label = case.M, "M"
@@ -68,22 +70,48 @@ def figure_data(case, result):
         Z = S(*np.meshgrid(x, y, indexing="ij"))
     exs = (result.get("indirect") or {}).get("extremals", [])
     alt = [case.F(np.asarray(e["path"]["x"]), np.asarray(e["path"]["y"])) for e in exs]
-    return {"map": {"label": label, "x": x, "y": y, "z": np.broadcast_to(Z, (x.size, y.size))},
-            "altitude": alt, "units": _units(case.terrain),
-            "H_scale": case.hamiltonian_scale}
+    data = {"map": {"label": label, "x": x, "y": y, "z": np.broadcast_to(Z, (x.size, y.size))},
+            "altitude": alt, "units": dict(case.units), "H_scale": case.hamiltonian_scale}
+    if case.has_wind:
+        (x0, x1), (y0, y1) = case.extent
+        wx = x0 + (x1 - x0) * (np.arange(WIND_POINTS) + 0.5) / WIND_POINTS  # cell centres: no arrow on the frame
+        wy = y0 + (y1 - y0) * (np.arange(WIND_POINTS) + 0.5) / WIND_POINTS
+        X, Y = np.meshgrid(wx, wy, indexing="ij")
+        data["wind"] = {"x": wx, "y": wy, "u": np.broadcast_to(case.wind_u(X, Y), X.shape),
+                        "v": np.broadcast_to(case.wind_v(X, Y), X.shape)}
+    return data
 
 
-def _units(spec):
-    def name(metres):
-        return {1.0: "m", 1000.0: "km"}.get(float(metres), f"{metres:g} m")
-    if spec.kind == "sample":
-        return {"length": name(spec.params["length_unit_m"]), "altitude": name(spec.params["altitude_unit_m"])}
-    return {"length": None, "altitude": None}
+WIND_POINTS = 13  # wind arrows a side of the map: 0.35 in apart on a 4.6-inch map, light enough to
+# read the paths through, dense enough to show a shear (zermelo-shear: 13 rows of arrows)
 
 
-def unit(result, which):
-    u = ((result.get("figure_data") or {}).get("units") or {}).get(which)
+def unit_name(result, quantity):
+    """The unit of ``quantity`` in ``result``'s case: "length", "altitude", "time", "cost" (J, in
+    the time unit), "costate" (dJ/dx: time per length) or "speed" (length per time); a name, or
+    None where the case is nondimensional. Read from the case's ``units`` (result.json), else
+    from ``figure_data``."""
+    u = (result.get("case") or {}).get("units") or (result.get("figure_data") or {}).get("units") or {}
+    L, A, T = u.get("length"), u.get("altitude"), u.get("time")
+    return {"length": L, "altitude": A, "time": T, "cost": T, "costate": f"{T}/{L}" if T and L else None,
+            "speed": f"{L}/{T}" if L and T else None}[quantity]
+
+
+def unit(result, quantity):
+    """" (km)" for an axis label, "" where ``quantity`` is nondimensional (:func:`unit_name`)."""
+    u = unit_name(result, quantity)
     return f" ({u})" if u else ""
+
+
+def value(result, quantity, v, spec):
+    """``v`` formatted by ``spec`` with its unit after it ("178.692 s"), bare where nondimensional."""
+    u = unit_name(result, quantity)
+    return format(v, spec) + (f" {u}" if u else "")
+
+
+def nondimensional(result):
+    """True when the case names no unit at all."""
+    return not any(unit_name(result, q) for q in ("length", "altitude", "time"))
 
 
 # ------------------------------------------------------------------ matplotlib, lazily
@@ -224,10 +252,15 @@ def _em(text):
     return sum(0.636 if ch.isdigit() else 0.318 if ch == " " else 0.70 if ch.isupper() else 0.56 for ch in text)
 
 
-def legend_width(labels, fontsize=FONT):
-    """Inches a one-column legend of ``labels`` needs: the widest label, the handle (2.6 em)
-    and the gaps beside it and a margin (1.6 em)."""
-    return (max((_em(s) for s in labels), default=0.0) + 4.2) * fontsize / 72.0
+BOLD_WIDTH = 1.12  # DejaVu Sans Bold's advance widths against the regular face's (0.69 against 0.61 em
+#   for lower case, measured on the key texts)
+
+
+def legend_width(labels, fontsize=FONT, bold=()):
+    """Inches a one-column legend of ``labels`` needs: the widest label (those numbered in
+    ``bold`` :data:`BOLD_WIDTH` wider), the handle (2.6 em) and the gaps beside it and a margin (1.6 em)."""
+    return (max((_em(s) * (BOLD_WIDTH if k in bold else 1.0) for k, s in enumerate(labels)), default=0.0) + 4.2) \
+        * fontsize / 72.0
 
 
 def case_info(result):
@@ -244,12 +277,13 @@ KEY_HANDLE, KEY_PAD = 2.6, 0.8  # the key's handle length and the gap to its tex
 KEY_GID = "key"  # the gid of every artist of a key (handles and texts), so they can be found
 
 
-def legend(sheet, ax_top_inches, x_inches, handles, labels, ncol=1, col_gap=0.3):
+def legend(sheet, ax_top_inches, x_inches, handles, labels, ncol=1, col_gap=0.3, bold=()):
     """The key (legend) of a figure drawn as plain artists: one handle (a copy of the style of
     ``handles[k]``: a line, with its marker in the middle, or a patch) and one text per entry,
     the first row's top at ``ax_top_inches``, the left edge at ``x_inches`` (inches from the
     sheet's lower left); ``ncol`` columns filled top to bottom, each as wide as its labels
-    (:func:`legend_width`) plus ``col_gap`` inches. Same look as matplotlib's frameless legend,
+    (:func:`legend_width`) plus ``col_gap`` inches; the texts of the entries numbered in ``bold`` in
+    bold. A handle with a ``key_artist(x0, x1, y, pt)`` method draws itself. Same look as matplotlib's frameless legend,
     without its offset-box layout, which measured every label again at each draw (59 ms of the
     two-hills paths figure's 125 ms draw; this key: about 15). Returns the texts."""
     from matplotlib.lines import Line2D
@@ -263,7 +297,9 @@ def legend(sheet, ax_top_inches, x_inches, handles, labels, ncol=1, col_gap=0.3)
         for r, (h, text) in enumerate(col):
             y = ax_top_inches - (r + 0.5) * KEY_ROW * pt
             x0, x1 = x, x + KEY_HANDLE * pt
-            if isinstance(h, Patch):
+            if hasattr(h, "key_artist"):
+                art = h.key_artist(x0, x1, y, pt)
+            elif isinstance(h, Patch):
                 art = Rectangle((x0, y - 0.35 * pt), x1 - x0, 0.7 * pt)
                 art.update_from(h)
             else:
@@ -273,7 +309,7 @@ def legend(sheet, ax_top_inches, x_inches, handles, labels, ncol=1, col_gap=0.3)
             art.set(transform=inch, clip_on=False, gid=KEY_GID, path_effects=[])
             fig.add_artist(art)
             texts.append(fig.text(x1 + KEY_PAD * pt, y, text, transform=inch, va="center", ha="left",
-                                  fontsize=FONT, gid=KEY_GID))
+                                  fontsize=FONT, gid=KEY_GID, weight="bold" if c * rows + r in bold else "normal"))
         x += legend_width([t for _, t in col]) + col_gap
     return texts
 

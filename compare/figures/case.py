@@ -12,11 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import (DPI, FORMATS, FONT, MAP_POINTS, EXTREMAL_COLOURS, FAN_COLOUR, THREAT_COLOUR,
+from .base import (DPI, FORMATS, FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
                           CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
                           direct_matches, few_ticks, figure_data, file_names, halo, legend, legend_width, NoCollection, save,
-                          title, unit, Writer)
+                          nondimensional, title, unit, value, Writer)
 from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
+from .layers import axes_inches, draw_extremals, extremal_labels, global_candidate, wind_label, wind_layer
 
 __all__ = ["DPI", "FORMATS", "MAP_POINTS", "figure_data", "save", "paths_figure", "law_figure", "altitude_figure",
            "determinant_figures", "overlay_figure", "mesh_figure", "draw_case", "plot_indirect", "plot_direct",
@@ -106,61 +107,73 @@ MAP_LEFT, MAP_BOTTOM, MAP_TOP = 0.62, 0.5, 0.32  # inches around the map axes
 CBAR_GAP, CBAR_W, CBAR_LABELS = 0.12, 0.14, 0.72  # colour bar: gap, width, room for its labels
 
 
-def map_sheet(result, legend_labels, map_width=4.6, right=0.0):
+def map_sheet(result, legend_labels, map_width=4.6, right=0.0, bold=()):
     """A sheet with the map axes at its data aspect, a colour bar beside it and, to the right,
-    ``right`` inches more plus room for a legend of ``legend_labels``. Returns (sheet, ax, cax,
+    ``right`` inches more plus room for a legend of ``legend_labels`` (those numbered in ``bold``
+    in bold). Returns (sheet, ax, cax,
     x in inches where the room to the right starts)."""
     w, h = _map_box(result, map_width)
     cb_x = MAP_LEFT + w + CBAR_GAP
     x_right = cb_x + CBAR_W + CBAR_LABELS
-    width = x_right + right + (legend_width(legend_labels) if legend_labels else 0.0) + 0.1
+    width = x_right + right + (legend_width(legend_labels, bold=bold) if legend_labels else 0.0) + 0.1
     sheet = Sheet(width, MAP_BOTTOM + h + MAP_TOP)
     ax = sheet.add(MAP_LEFT, MAP_BOTTOM, w, h)
     cax = sheet.add(cb_x, MAP_BOTTOM, CBAR_W, h)
     return sheet, ax, cax, x_right
 
 
-def extremal_style(i, e):
-    """(line width, line style) of extremal i: solid for a local minimum, dashed past a
-    conjugate point; from the 13th on (the colours repeat) long-dash and dash-dot instead."""
-    again = i >= len(EXTREMAL_COLOURS)
-    if e.get("local_min"):
-        return 2.0, (0, (7, 2)) if again else "-"
-    return 1.5, (0, (5, 1.5, 1, 1.5)) if again else (0, (4, 1.6))
-
-
-def extremal_label(i, e):
-    tag = "" if e.get("local_min") else ", conjugate pt"
-    return f"extremal {i}: J = {e['J']:.6g}{tag}"
-
-
 def _path_items(result):
-    """The paths figure's legend labels (so the sheet can be sized before drawing)."""
+    """The paths figure's key texts, in the order :func:`paths_figure` draws their handles (so
+    the sheet can be sized before drawing); the indices of those in bold (the global candidate)."""
     ind = result.get("indirect") or {}
     c = result.get("case") or {}
     labels = []
     if ind.get("fan"):
         labels.append(f"fan: {len(ind['fan'])} Euler solutions")
-    labels += [extremal_label(i, e) for i, e in enumerate(ind.get("extremals", []))]
-    if any(e.get("conjugate") for e in ind.get("extremals", [])):
-        labels.append("conjugate point")
+    first = len(labels)
+    labels += extremal_labels(result)
+    gc = global_candidate(result)
+    bold = (first + gc,) if gc is not None else ()
+    ref = result.get("referee") or {}
+    if ref.get("path"):
+        labels.append(f"referee geodesic: J = {value(result, 'cost', ref['J'], '.6g')} ({ref.get('global')})")
     match = direct_matches(result)
     for j, s in direct_drawn(result):
-        labels.append(f"direct {j}: J = {s['J']:.6g}" + (f" (extremal {match[j]})" if match.get(j) is not None else ""))
+        labels.append(f"direct {j}: J = {value(result, 'cost', s['J'], '.6g')}"
+                      + (f" (extremal {match[j]})" if match.get(j) is not None else ""))
     if c.get("threats"):
         labels.append("threat dome: P > height/e inside")
-    return labels
+    if wind_label(result):
+        labels.append(wind_label(result))
+    return labels, bold
+
+
+DIRECT_MARK_IN = 0.36  # inches between a direct solution's markers along its path; each solution's
+#   first marker shifted by a third of that from the last's, so that markers on one path interleave
+
+
+def draw_geodesic(ax, result, zorder=4):
+    """The referee's geodesic (black, dashed: the gaps show the extremal under it); its handle,
+    or None when the result has none."""
+    from matplotlib.lines import Line2D
+    ref = result.get("referee") or {}
+    if not ref.get("path"):
+        return None
+    ax.plot(ref["path"]["x"], ref["path"]["y"], color="k", lw=1.6, dashes=(3, 3), zorder=zorder)
+    return Line2D([], [], color="k", lw=1.6, dashes=(3, 3))
 
 
 def paths_figure(result, hillshade=True):
     """The fan (thin, grey), every indirect extremal (coloured; solid: local minimum, dashed:
-    past a conjugate point, marked x), the direct solutions (black-edged markers, one shape
-    each) and the threat domes (circles where P falls to 1/e of its height) over the elevation
-    map: the paper's Figs. 3, 4 and 7. Returns the Figure."""
+    past a conjugate point, marked x; the global candidate heavier, its J beside it; coinciding
+    paths in dash phases: :mod:`compare.figures.layers`), the referee's geodesic when it ran, the
+    direct solutions (black-edged markers, one shape each), the threat domes (circles where P
+    falls to 1/e of its height) and the wind over the elevation map: the paper's Figs. 3, 4 and 7.
+    Returns the Figure."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Circle
-    labels = _path_items(result)
-    sheet, ax, cax, leg_x = map_sheet(result, labels)
+    labels, bold = _path_items(result)
+    sheet, ax, cax, leg_x = map_sheet(result, labels, bold=bold)
     terrain_axes(sheet.fig, ax, cax, result, hillshade)
     c, _, windy = case_info(result)
     ind = result.get("indirect") or {}
@@ -171,22 +184,17 @@ def paths_figure(result, hillshade=True):
         ax.add_collection(LineCollection([np.column_stack((f["x"], f["y"])) for f in fan], colors=FAN_COLOUR,
                                          linewidths=0.6, alpha=0.6, zorder=2), autolim=False)
         handles.append(Line2D([], [], color=FAN_COLOUR, lw=0.6, alpha=0.6))
-    exs = ind.get("extremals", [])
-    for i, e in enumerate(exs):
-        lw, ls = extremal_style(i, e)
-        ax.plot(e["path"]["x"], e["path"]["y"], color=colour(i), lw=lw, ls=ls, zorder=3, path_effects=halo(lw))
-        handles.append(Line2D([], [], color=colour(i), lw=lw, ls=ls))
-    conj = [(i, e["conjugate"]) for i, e in enumerate(exs) if e.get("conjugate")]
-    for i, cp in conj:
-        ax.plot(cp["x"], cp["y"], "X", color=colour(i), mec="k", mew=0.8, ms=9, zorder=5)
-    if conj:
-        handles.append(Line2D([], [], ls="", marker="X", color="0.6", mec="k", mew=0.8, ms=9))
+    wind = wind_layer(ax, result)
+    handles += draw_extremals(ax, result)
+    geo = draw_geodesic(ax, result)
+    if geo is not None:
+        handles.append(geo)
     match = direct_matches(result)
+    diag = math.hypot(*axes_inches(ax))
     for k, (j, s) in enumerate(direct_drawn(result)):
-        n = len(s["path"]["x"])
         (ln,) = ax.plot(s["path"]["x"], s["path"]["y"], ls="", marker=direct_marker(result, j), color="k",
                         mfc="w" if match.get(j) is None else colour(match[j]), mew=0.9, ms=5.5,
-                        markevery=(k % 3 * max(n // 33, 1), max(n // 11, 1)), zorder=4)
+                        markevery=((k % 3 + 0.5) * DIRECT_MARK_IN / 3 / diag, DIRECT_MARK_IN / diag), zorder=4)
         handles.append(ln)
     threats = c.get("threats") or []
     for t in threats:
@@ -197,9 +205,12 @@ def paths_figure(result, hillshade=True):
         from matplotlib.patches import Patch
         handles.append(Patch(fc=(0.55, 0.0, 0.0, 0.05), ec=THREAT_COLOUR, lw=1.2, ls="-.", hatch="//",
                              hatch_linewidth=0.5))
-    title(ax, f"{c.get('name', '')}: K = {c.get('K', float('nan')):g}" + (", with wind" if windy else ""), size=FONT + 2)
+    if wind is not None:
+        handles.append(wind)
+    title(ax, f"{c.get('name', '')}: K = {c.get('K', float('nan')):g}" + (", with wind" if windy else "")
+          + (" (nondimensional)" if nondimensional(result) else ""), size=FONT + 2)
     top = ax.get_position().y1 * sheet.h
-    legend(sheet, top, leg_x, handles, labels)
+    legend(sheet, top, leg_x, handles, labels, bold=bold)
     return sheet.fig
 
 
@@ -210,7 +221,8 @@ def law_figure(result, printed):
     from matplotlib.lines import Line2D
     laws = (("exact law", (result.get("indirect") or {}).get("extremals", []), "tab:blue", 1.8, "-"),
             ("printed Eq. (25)", printed.get("extremals", []), "tab:red", 1.4, (0, (4, 1.6))))
-    labels = [f"{name}: {len(exs)} extremal(s)" + (f", J = {min(e['J'] for e in exs):.6g} to {max(e['J'] for e in exs):.6g}"
+    labels = [f"{name}: {len(exs)} extremal(s)" + (f", J = {min(e['J'] for e in exs):.6g} to "
+                                                   f"{value(result, 'cost', max(e['J'] for e in exs), '.6g')}"
                                                    if exs else "") for name, exs, *_ in laws]
     sheet, ax, cax, leg_x = map_sheet(result, labels)
     terrain_axes(sheet.fig, ax, cax, result)
@@ -225,19 +237,13 @@ def law_figure(result, printed):
 
 
 # ------------------------------------------------------------------ along the paths
-def _best(result):
-    exs = (result.get("indirect") or {}).get("extremals", [])
-    i = next((k for k, e in enumerate(exs) if e.get("local_min")), 0 if exs else None)
-    return i
-
-
 def altitude_figure(results):
     """Altitude F against time along the extremals (the paper's Fig. 6). One result: every
     extremal that is a local minimum, coloured as in the paths figure. Several results over one
     terrain (different K): the best extremal of each, beside them on the map (Fig. 5)."""
     several = len(results) > 1
     if several:
-        rows = [(r, _best(r), colour(k), f"K = {r['case']['K']:g}") for k, r in enumerate(results)]
+        rows = [(r, global_candidate(r), colour(k), f"K = {r['case']['K']:g}") for k, r in enumerate(results)]
     else:
         r = results[0]
         exs = (r.get("indirect") or {}).get("extremals", [])
@@ -246,7 +252,7 @@ def altitude_figure(results):
     labels = []
     for r, i, _, name in rows:
         e = r["indirect"]["extremals"][i]
-        labels.append(f"{name}: tf = {e['tf']:.4g}, J = {e['J']:.5g}")
+        labels.append(f"{name}: tf = {value(r, 'time', e['tf'], '.4g')}, J = {value(r, 'cost', e['J'], '.5g')}")
     if several:
         sheet, ax_map, cax, x_alt = map_sheet(results[0], labels, map_width=3.6, right=0.6 + 4.0 + 0.15)
         terrain_axes(sheet.fig, ax_map, cax, results[0])
@@ -265,7 +271,7 @@ def altitude_figure(results):
         if several:
             ax_map.plot(e["path"]["x"], e["path"]["y"], color=col, lw=1.8, zorder=3, path_effects=halo(1.8))
     r0 = results[0]
-    ax.set_xlabel("t", fontsize=FONT + 1)
+    ax.set_xlabel("t" + unit(r0, "time"), fontsize=FONT + 1)
     ax.set_ylabel("altitude F = h_c + f + P" + unit(r0, "altitude"), fontsize=FONT + 1)
     ax.tick_params(labelsize=FONT)
     few_ticks(ax)

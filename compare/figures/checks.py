@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from .base import (DET_PANELS, FONT, KEY_ROW, ROUNDING_ULPS, Sheet, colour, direct_marker, direct_matches, few_ticks,
-                          legend, legend_width, log_axis, title)
+                   legend, legend_width, log_axis, title, unit, value)
 
 
 def _symlog_floor(exs):
@@ -90,8 +90,8 @@ def determinant_figures(result):
             cp = e.get("conjugate")
             if cp:
                 ax.plot(cp["time"], y0, "X", color=colour(i), mec="k", mew=0.8, ms=8, zorder=3)
-            ax.text(1.01, (y0 + 0.5) / n, f"t = {cp['time']:.4g}" if cp else "none", transform=ax.transAxes,
-                    va="center", ha="left", fontsize=FONT)
+            ax.text(1.01, (y0 + 0.5) / n, f"t = {value(result, 'time', cp['time'], '.4g')}" if cp else "none",
+                    transform=ax.transAxes, va="center", ha="left", fontsize=FONT)
         for v in (1.0, mid, -mid, -1.0):  # the scale, once, inside the top strip
             ax.text(0.997, n - 1 + STRIP * float(_symlog(np.array([v]), floor)[0]), _tick(v), ha="right",
                     va="center", fontsize=FONT - 2, color="0.35", transform=ax.get_yaxis_transform())
@@ -105,7 +105,7 @@ def determinant_figures(result):
         ax.tick_params(labelsize=FONT, axis="x")
         few_ticks(ax, which="x")
         ax.grid(True, axis="x", alpha=0.3)
-        ax.set_xlabel("t", fontsize=FONT + 1)
+        ax.set_xlabel("t" + unit(result, "time"), fontsize=FONT + 1)
         ax.text(1.01, 1.0 + 0.04 / (n * row_h), "conjugate point", transform=ax.transAxes, va="bottom", ha="left",
                 fontsize=FONT, weight="bold")
         part = f" ({start // DET_PANELS + 1} of {math.ceil(len(exs) / DET_PANELS)})" if len(exs) > DET_PANELS else ""
@@ -140,7 +140,7 @@ def overlay_figure(result):
     H_scale = (result.get("figure_data") or {}).get("H_scale", 1.0)
     floor = ROUNDING_ULPS * np.finfo(float).eps
     tol = (result.get("tolerances") or {}).get("hamiltonian")
-    rows = math.ceil((len(pairs) + 4) / 3)  # legend rows below the panels (3 columns)
+    rows = math.ceil((len(pairs) + 4 + 1 + bool(tol)) / 3)  # legend rows below the panels (3 columns)
     bottom = 0.62 + 0.16 * rows
     sheet = Sheet(9.2, bottom + 2.45 + 0.35)
     a1 = sheet.add(0.7, bottom, 3.75, 2.45)
@@ -180,18 +180,18 @@ def overlay_figure(result):
         labels.append(l_)
     a2.axhspan(floor / 10, floor, color="0.88", lw=0, zorder=0)
     a2.axhline(floor, color="0.4", lw=0.9, zorder=1)
-    note = (f"rounding floor, {ROUNDING_ULPS} eps" + (f"; indirect |H| below it (max {ind_max / np.finfo(float).eps:.1f} eps)"
-                                                    if pairs and ind_max <= floor else ""))
-    a2.text(0.02, floor * 1.6, note, fontsize=FONT - 1, color="0.25", transform=a2.get_yaxis_transform())
+    handles.append(Line2D([], [], color="0.4", lw=0.9))  # the lines' names in the key: no text over the data
+    labels.append(f"rounding floor, {ROUNDING_ULPS} eps" + (
+        f" (indirect |H| below: max {ind_max / np.finfo(float).eps:.1f} eps)" if pairs and ind_max <= floor else ""))
     if tol:
         a2.axhline(tol, color="tab:red", lw=0.9, ls=":")
-        a2.text(0.02, tol * 1.6, f"judge's tolerance `hamiltonian` = {tol:g}", fontsize=FONT - 1, color="tab:red",
-                transform=a2.get_yaxis_transform())
+        handles.append(Line2D([], [], color="tab:red", lw=0.9, ls=":"))
+        labels.append(f"judge's tolerance `hamiltonian` = {tol:g}")
     a2.set_yscale("log")
     a2.set_ylim(floor / 10, max(1.0, 10 * (tol or 0)))
     log_axis(a2.yaxis)
     a1.set_xlabel("t / tf", fontsize=FONT + 1)
-    a1.set_ylabel("costates (J per unit length)", fontsize=FONT + 1)
+    a1.set_ylabel("costates dJ/dx, dJ/dy" + unit(result, "costate"), fontsize=FONT + 1)
     title(a1, f"{c['name']}: costates of the matched pairs")
     a2.set_xlabel("t / tf", fontsize=FONT + 1)
     a2.set_ylabel("|H| / max((1-K) + K M)", fontsize=FONT + 1)
@@ -203,7 +203,7 @@ def overlay_figure(result):
     few_ticks(a2, which="x")
     cols = [labels[c * rows:(c + 1) * rows] for c in range(3)]
     width = sum(legend_width(col) for col in cols if col) + 0.3 * (sum(1 for col in cols if col) - 1)
-    legend(sheet, 0.06 + rows * KEY_ROW * FONT / 72.0, 0.5 * (sheet.w - width), handles, labels, ncol=3)
+    legend(sheet, 0.06 + rows * KEY_ROW * FONT / 72.0, max(0.05, 0.5 * (sheet.w - width)), handles, labels, ncol=3)
     return sheet.fig
 
 
@@ -219,7 +219,8 @@ def mesh_figure(result):
         if mesh:
             rows.append((j, s, mesh))
     match = direct_matches(result)
-    labels = [f"direct {j}: J = {s['J']:.10g}" + (f" (extremal {match[j]})" if match.get(j) is not None else "")
+    labels = [f"direct {j}: J = {value(result, 'cost', s['J'], '.10g')}"
+              + (f" (extremal {match[j]})" if match.get(j) is not None else "")
               for j, s, _ in rows] + (["refine_tol"] if opts.get("refine_tol") else [])
     sheet = Sheet(0.8 + 4.0 + 0.2 + legend_width(labels), 3.3)
     ax = sheet.add(0.8, 0.5, 4.0, 2.5)
@@ -234,6 +235,12 @@ def mesh_figure(result):
         ax.axhline(opts["refine_tol"], color="k", ls=":", lw=1)
     ax.set_yscale("log")
     log_axis(ax.yaxis)
+    changes = [m["rel_change"] for _, _, mesh in rows for m in mesh if m["rel_change"] > 0] + (
+        [opts["refine_tol"]] if opts.get("refine_tol") else [])
+    if changes:  # whole decades around the data when it spans less than two: a log axis needs two labels
+        lo, hi = math.log10(min(changes)), math.log10(max(changes))
+        if math.floor(hi) - math.ceil(lo) < 1:
+            ax.set_ylim(10.0 ** math.floor(lo - 0.05), 10.0 ** math.ceil(hi + 0.05))
     if not by_degree and ticks:
         ax.set_xscale("log", base=2)
         ax.set_xticks(sorted(ticks), [str(t) for t in sorted(ticks)])

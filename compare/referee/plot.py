@@ -3,8 +3,9 @@ geodesic to the goal and every indirect extremal (drawn from the result's JSON, 
 of its ``figure_data``, and the referee's grids, which result.json does not keep)."""
 import numpy as np
 
-from compare.figures.base import DPI, FONT, colour, halo, legend, save, title
-from compare.figures.case import extremal_label, extremal_style, map_sheet, terrain_axes
+from compare.figures.base import DPI, FONT, legend, save, title, unit, value
+from compare.figures.case import draw_geodesic, map_sheet, terrain_axes
+from compare.figures.layers import draw_extremals, extremal_labels, global_candidate, wind_label, wind_layer
 
 VALUE_LEVELS = 16  # level sets of the value function drawn (labelled)
 PLOT_NODES = 401  # the value function is drawn from at most this many nodes per axis (subsampled)
@@ -14,14 +15,17 @@ REFEREE_TITLE = "global referee: value function and geodesic"
 def referee_figure(result, referee, out_dir, formats=("png",), dpi=DPI):
     """Write ``out_dir/referee.<fmt>``: the elevation map (F, Eq. 4; the masking M where F is
     flat), value-function level sets J(x, y) from the start (dark, labelled; time units), the
-    referee's geodesic (black dashed) and every extremal (as in the paths figure). Returns the
-    file names."""
+    referee's geodesic (black dashed), every extremal (as in the paths figure: the global
+    candidate heavier, labelled with its J) and the wind. Returns the file names."""
     from matplotlib.lines import Line2D
     ref = result["referee"]
-    exs = (result.get("indirect") or {}).get("extremals", [])
-    geo_label = f"referee geodesic: J = {ref['J']:.7g} (rel. error est. {ref['error_estimate']:.1g})"
-    labels = [extremal_label(i, e) for i, e in enumerate(exs)] + [geo_label, "value function J(x, y) from the start"]
-    sheet, ax, cax, leg_x = map_sheet(result, labels)
+    geo_label = (f"referee geodesic: J = {value(result, 'cost', ref['J'], '.7g')} "
+                 f"(rel. error est. {ref['error_estimate']:.1g})")
+    labels = extremal_labels(result) + [geo_label, "value function J(x, y) from the start" + unit(result, "cost")]
+    labels += [wind_label(result)] if wind_label(result) else []
+    gc = global_candidate(result)
+    bold = (gc,) if gc is not None else ()
+    sheet, ax, cax, leg_x = map_sheet(result, labels, bold=bold)
     terrain_axes(sheet.fig, ax, cax, result, contours=False)
     g = referee.fine
     step = max(1, int(np.ceil(max(g.dims) / PLOT_NODES)))
@@ -31,17 +35,17 @@ def referee_figure(result, referee, out_dir, formats=("png",), dpi=DPI):
     cs = ax.contour(xs, ys, U.T, levels=np.linspace(0, float(finite.max()), VALUE_LEVELS + 1)[1:],
                     colors="#3b2a5a", linewidths=0.6, zorder=1.5)
     ax.clabel(cs, fontsize=FONT - 2, fmt="%.3g")
-    handles = []
-    for i, e in enumerate(exs):
-        lw, ls = extremal_style(i, e)
-        ax.plot(e["path"]["x"], e["path"]["y"], color=colour(i), lw=lw, ls=ls, zorder=3, path_effects=halo(lw))
-        handles.append(Line2D([], [], color=colour(i), lw=lw, ls=ls))
-    ax.plot(ref["path"]["x"], ref["path"]["y"], color="k", lw=1.6, dashes=(3, 3), zorder=4)  # gaps show the extremal under it
-    handles += [Line2D([], [], color="k", lw=1.6, dashes=(3, 3)), Line2D([], [], color="#3b2a5a", lw=0.6)]
+    wind = wind_layer(ax, result)
+    handles = draw_extremals(ax, result)
+    handles += [draw_geodesic(ax, result), Line2D([], [], color="#3b2a5a", lw=0.6)]
+    if wind is not None:
+        handles.append(wind)
     title(ax, f"{result['case']['name']}: value function from the start, {g.dims[0]} x {g.dims[1]} grid; "
               f"global: {ref['global']}", size=FONT + 1)
-    legend(sheet, ax.get_position().y1 * sheet.h, leg_x, handles, labels)
+    legend(sheet, ax.get_position().y1 * sheet.h, leg_x, handles, labels, bold=bold)
     return save(sheet.fig, out_dir, "referee", formats, dpi)
+
+
 def referee_lines(result):
     """Markdown lines of the referee's paragraph in a case's report section ([] without one)."""
     ref = result.get("referee")
@@ -49,14 +53,14 @@ def referee_lines(result):
         return []
     if not ref.get("available"):
         return [f"Global referee: unavailable ({ref.get('message')})", ""]
-    gc = (result.get("comparison") or {}).get("global_candidate") or {}
     ex = (result.get("indirect") or {}).get("extremals", [])
-    cand = next((i for i, e in enumerate(ex) if e.get("local_min")), gc.get("extremal"))
+    cand = global_candidate(result)
     Jc = ex[cand]["J"] if cand is not None else None
+    u = unit(result, "cost")
     L = [f"Global referee (fast marching, {ref['grid'][0]} x {ref['grid'][1]}): **{ref['global']}**; "
          f"{ref['message']}", "",
-         "| referee J | error estimate (rel) | J_path (geodesic flown, upper bound) | geodesic follows | "
-         "global candidate J | rel diff |", "|---|---|---|---|---|---|",
+         f"| referee J{u} | error estimate (rel) | J_path{u} (geodesic flown, upper bound) | geodesic follows | "
+         f"global candidate J{u} | rel diff |", "|---|---|---|---|---|---|",
          f"| {ref['J']:.10g} | {ref['error_estimate']:.1e} | {ref['J_path']:.10g} | "
          f"{'-' if ref.get('extremal') is None else 'extremal ' + str(ref['extremal'])} | "
          f"{'-' if Jc is None else format(Jc, '.10g')} | "
@@ -65,7 +69,7 @@ def referee_lines(result):
     if st:
         k = st.get("solution_index")
         J = result["direct"]["solutions"][k]["J"] if k is not None else st["J"]  # refined, if it converged
-        L += [f"The direct engine started on the geodesic: {st['status']}, J = {J:.10g}"
+        L += [f"The direct engine started on the geodesic: {st['status']}, J = {value(result, 'cost', J, '.10g')}"
               + (f" (solution {k})" if k is not None else " (first mesh)"), ""]
     return L
 
@@ -76,7 +80,7 @@ def summary_cell(result):
     if not ref:
         return "-"
     ex = (result.get("indirect") or {}).get("extremals", [])
-    cand = next((i for i, e in enumerate(ex) if e.get("local_min")), None)
+    cand = global_candidate(result)
     if not ref.get("available") or cand is None:
         return ref.get("global", "unavailable")
     return f"{ref['global']} {abs(ref['J'] - ex[cand]['J']) / abs(ref['J']):.0e}"
