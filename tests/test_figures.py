@@ -249,6 +249,9 @@ def test_every_format_written_deterministically(tmp_path):
     w, h = plotting.mesh_figure(r).get_size_inches()
     with Image.open(tmp_path / "m.png") as im:
         assert im.size == (int(w * DPI), int(h * DPI)) and im.mode == "RGB"  # Agg truncates
+    svg, pdf = (tmp_path / "m.svg").read_text(), (tmp_path / "m.pdf").read_bytes()
+    assert ">fake: direct mesh refinement (legendre)</text>" in svg  # text as text: editable
+    assert b"/FontFile2" in pdf and b"/Subtype /Type3" not in pdf  # TrueType (Type 42) embedded, no Type 3
     first = {n: (tmp_path / n).read_bytes() for n in names}
     plotting.save(plotting.mesh_figure(r), tmp_path, "m", ("png", "svg", "pdf"), dpi=DPI)
     assert first == {n: (tmp_path / n).read_bytes() for n in names}  # no dates: bitwise the same

@@ -208,6 +208,11 @@ class NoCollection:
         return False
 
 
+VECTOR_RC = {"svg.hashsalt": "tfcheck",  # SVG ids from a fixed salt: a redraw is bytewise the same
+             "svg.fonttype": "none",  # SVG text as <text> elements, not outlined glyphs: a journal relabels it
+             "pdf.fonttype": 42}  # PDF fonts embedded as TrueType (Type 42), editable, not Type 3 bitmaps
+
+
 def _write_png(path, rgba, dpi):
     atomic_write_bytes(path, png_bytes(rgba[..., :3], dpi))
 
@@ -234,7 +239,7 @@ def save(fig, out_dir, stem, formats=("png",), dpi=DPI, writer=None):
             from matplotlib import rc_context
             buf = io.BytesIO()
             meta = {"svg": {"Date": None}, "pdf": {"CreationDate": None}}.get(fmt)
-            with rc_context({"svg.hashsalt": "tfcheck"}):
+            with rc_context(VECTOR_RC):
                 fig.savefig(buf, format=fmt, dpi=dpi, metadata=meta)
             atomic_write_bytes(path, buf.getvalue())
     return file_names(stem, formats)

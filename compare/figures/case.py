@@ -34,9 +34,10 @@ def _cmap():
     return ListedColormap(matplotlib.colormaps["Greys"](np.linspace(0.06, 0.5, 256)))
 
 
-def terrain_axes(fig, ax, cax, result, hillshade=True, contours=True):
+def terrain_axes(fig, ax, cax, result, hillshade=True, contours=True, goal=True):
     """The elevation map under labelled-by-colour-bar contours (``contours`` False: none), start
-    and goal, axes labelled with units. ``cax``: the colour bar's axes (None: no colour bar)."""
+    and goal (``goal`` False: the start alone), axes labelled with units. ``cax``: the colour
+    bar's axes (None: no colour bar)."""
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import LightSource, Normalize
     from matplotlib.ticker import MaxNLocator
@@ -80,9 +81,10 @@ def terrain_axes(fig, ax, cax, result, hillshade=True, contours=True):
     ax.plot(*c.get("start", (np.nan, np.nan)), "o", color="k", mfc="w", mew=1.5, ms=6, zorder=6)
     ax.annotate("start", c.get("start", (0, 0)), textcoords="offset points", xytext=(-6, 6), ha="right",
                 fontsize=FONT, zorder=6, path_effects=halo(0.0))
-    ax.plot(*c.get("goal", (np.nan, np.nan)), "*", color="k", mfc="w", mew=1.2, ms=11, zorder=6)
-    ax.annotate("goal", c.get("goal", (0, 0)), textcoords="offset points", xytext=(6, 6),
-                fontsize=FONT, zorder=6, path_effects=halo(0.0))
+    if goal:
+        ax.plot(*c.get("goal", (np.nan, np.nan)), "*", color="k", mfc="w", mew=1.2, ms=11, zorder=6)
+        ax.annotate("goal", c.get("goal", (0, 0)), textcoords="offset points", xytext=(6, 6),
+                    fontsize=FONT, zorder=6, path_effects=halo(0.0))
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     lu = unit(result, "length")
@@ -92,7 +94,7 @@ def terrain_axes(fig, ax, cax, result, hillshade=True, contours=True):
     few_ticks(ax)
 
 
-def _map_box(result, map_width):
+def map_box(result, map_width):
     """Width and height (inches) of the map axes at the extent's aspect, at most 5.2 in high."""
     _, ext, _ = case_info(result)
     (x0, x1), (y0, y1) = ext
@@ -112,7 +114,7 @@ def map_sheet(result, legend_labels, map_width=4.6, right=0.0, bold=()):
     ``right`` inches more plus room for a legend of ``legend_labels`` (those numbered in ``bold``
     in bold). Returns (sheet, ax, cax,
     x in inches where the room to the right starts)."""
-    w, h = _map_box(result, map_width)
+    w, h = map_box(result, map_width)
     cb_x = MAP_LEFT + w + CBAR_GAP
     x_right = cb_x + CBAR_W + CBAR_LABELS
     width = x_right + right + (legend_width(legend_labels, bold=bold) if legend_labels else 0.0) + 0.1

@@ -5,7 +5,8 @@ import numpy as np
 
 from compare.figures.base import DPI, FONT, legend, save, title, unit, value
 from compare.figures.case import draw_geodesic, map_sheet, terrain_axes
-from compare.figures.layers import draw_extremals, extremal_labels, global_candidate, wind_label, wind_layer
+from compare.figures.layers import (axes_inches, draw_extremals, extremal_labels, global_candidate, to_inches, wind_label,
+                                    wind_layer)
 
 VALUE_LEVELS = 16  # level sets of the value function drawn (labelled)
 PLOT_NODES = 401  # the value function is drawn from at most this many nodes per axis (subsampled)
@@ -34,8 +35,8 @@ def referee_figure(result, referee, out_dir, formats=("png",), dpi=DPI):
     finite = U[np.isfinite(U)]
     cs = ax.contour(xs, ys, U.T, levels=np.linspace(0, float(finite.max()), VALUE_LEVELS + 1)[1:],
                     colors="#3b2a5a", linewidths=0.6, zorder=1.5)
-    ax.clabel(cs, fontsize=FONT - 2, fmt="%.3g")
     wind = wind_layer(ax, result)
+    _label_levels(ax, cs, result)
     handles = draw_extremals(ax, result)
     handles += [draw_geodesic(ax, result), Line2D([], [], color="#3b2a5a", lw=0.6)]
     if wind is not None:
@@ -44,6 +45,33 @@ def referee_figure(result, referee, out_dir, formats=("png",), dpi=DPI):
               f"global: {ref['global']}", size=FONT + 1)
     legend(sheet, ax.get_position().y1 * sheet.h, leg_x, handles, labels, bold=bold)
     return save(sheet.fig, out_dir, "referee", formats, dpi)
+
+
+LABEL_CLEAR_IN = 0.15  # inches: a level's label is placed where its contour is farthest from every path, and
+#   left out where no point of it is this far (a label must not hide a path)
+
+
+def _label_levels(ax, cs, result):
+    """Every other level of the value function labelled at the point of its contour farthest from
+    the paths drawn (the extremals, the geodesic) and from the frame."""
+    paths = [e["path"] for e in (result.get("indirect") or {}).get("extremals", [])]
+    paths += [result["referee"]["path"]] if (result.get("referee") or {}).get("path") else []
+    pts = np.concatenate([to_inches(ax, p["x"], p["y"]) for p in paths]) if paths else np.empty((0, 2))
+    w, h = axes_inches(ax)
+    spots = []
+    for segs in cs.allsegs[1::2]:
+        xy = np.concatenate([sg for sg in segs if len(sg)]) if any(len(sg) for sg in segs) else None
+        if xy is None:
+            continue
+        q = to_inches(ax, xy[:, 0], xy[:, 1])
+        room = np.minimum.reduce([q[:, 0], w - q[:, 0], q[:, 1], h - q[:, 1]])
+        if len(pts):
+            room = np.minimum(room, np.sqrt(((q[:, None, :] - pts[None, ::4]) ** 2).sum(axis=2)).min(axis=1))
+        k = int(np.argmax(room))
+        if room[k] >= LABEL_CLEAR_IN:
+            spots.append(tuple(xy[k]))
+    if spots:
+        ax.clabel(cs, cs.levels[1::2], fontsize=FONT - 2, fmt="%.3g", manual=spots)
 
 
 def referee_lines(result):

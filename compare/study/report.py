@@ -62,9 +62,8 @@ def _plot_group(ax, x, y, ok, colour, marker, ls, label):
 
 
 def _floor(ax, value, text):
-    ax.axhline(value, color="0.6", lw=0.8, ls=":")
-    ax.text(0.99, value, text, transform=ax.get_yaxis_transform(), ha="right", va="bottom",
-            fontsize=7, color="0.4")
+    """The floor line, named in the legend (a text on the line lay over the data and the point labels)."""
+    ax.axhline(value, color="0.6", lw=0.8, ls=":", label=text)
 
 
 def error_vs_N_figure(study, path):
@@ -131,8 +130,8 @@ def work_precision_figure(study, path):
     ax.set_title("work-precision: J error against solve time")
     axes[1].set_xlabel("right-hand-side evaluations, all shots of Brent from the scan bracket")
     axes[1].set_title("indirect integrators: J error against work\n(labels: steps per T_ref or rtol, (shots))")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
-    axes[1].legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=3)
+    axes[1].legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.17), ncol=2)
     fig.tight_layout()
     return _save(fig, path)
 

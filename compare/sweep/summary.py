@@ -4,12 +4,10 @@ panel per K)."""
 import io
 from pathlib import Path
 
-import numpy as np
 
 from .jobs import METHOD_AXES
 
-COLOURS = {"agree": "tab:green", "disagree": "tab:red", "timeout": "tab:orange",
-           "error": "tab:gray", "crashed": "black", "done": "tab:blue", "interrupted": "tab:purple"}
+SUMMARY_DPI = 110  # summary.png's resolution
 
 
 def label(row):
@@ -17,6 +15,26 @@ def label(row):
     if row["status"] != "done":
         return row["status"]
     return row.get("verdict") or "done"
+
+
+def verdict_of(row):
+    """(verdict, first reason) of a row, as the figure shows it: a finished job's verdict and the
+    first of its reasons (None without), else the job's status and its message."""
+    if row["status"] != "done":
+        return row["status"], row.get("message")
+    reasons = row.get("reasons") or []
+    return row.get("verdict") or "done", (reasons[0] if reasons else None)
+
+
+def _points(rows):
+    """The figure's points (:func:`compare.figures.sweep.sweep_figure`), one per row."""
+    out = []
+    for r in rows:
+        verdict, reason = verdict_of(r)
+        best = min((e for e in (r.get("summary") or {}).get("indirect", [])), key=lambda e: e["J"], default=None)
+        out.append({"case": r["case"], "K": r.get("K"), "goal": r.get("goal"), "verdict": verdict, "reason": reason,
+                    "J": best and best["J"], "tf": best and best.get("tf")})
+    return out
 
 
 def _fmt(v):
@@ -57,7 +75,7 @@ def summary_csv(rows):
 def write_summary(rows, out_dir):
     """``rows``: the latest row of each current job. K and goal are the job's effective values
     (the case's own when the spec does not sweep them)."""
-    from ocp.io import atomic_write_bytes, atomic_write_text
+    from ocp.io import atomic_write_text
     labels = sorted({label(r) for r in rows})
     axes = _axes(rows)
     lines = ["# Sweep summary", "", f"{len(rows)} jobs: " + ", ".join(
@@ -75,27 +93,6 @@ def write_summary(rows, out_dir):
             lines.append("|  |  |  |  | " + "|  " * len(axes) + f"| {r.get('message', '')} |  |  |  |  |")
     atomic_write_text(Path(out_dir) / "summary.md", "\n".join(lines) + "\n")
     atomic_write_text(Path(out_dir) / "summary.csv", summary_csv(rows))
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    Ks = sorted({r.get("K") for r in rows if r.get("K") is not None}) or [None]
-    fig, axes = plt.subplots(1, len(Ks), figsize=(4.2 * len(Ks), 4), squeeze=False)
-    for ax, K in zip(axes[0], Ks):
-        sel = [r for r in rows if r.get("K") == K]
-        for lab, col in COLOURS.items():
-            pts = [r["goal"] for r in sel if label(r) == lab and r.get("goal")]
-            if pts:
-                P = np.array(pts)
-                ax.scatter(P[:, 0], P[:, 1], c=col, label=lab, s=40, edgecolors="k", linewidths=0.4)
-        ax.set_title(f"K = {K}" if K is not None else "K from case")
-        ax.set_xlabel("goal x")
-        ax.set_ylabel("goal y")
-        ax.set_aspect("equal", adjustable="datalim")
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=7, loc="best")
-    fig.suptitle("Sweep verdicts by goal")
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(Path(out_dir) / "summary.png", buf.getvalue())
+    from compare.figures.base import save
+    from compare.figures.sweep import sweep_figure
+    save(sweep_figure(_points(rows)), out_dir, "summary", ("png",), SUMMARY_DPI)
