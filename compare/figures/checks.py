@@ -92,8 +92,10 @@ def determinant_figures(result):
                 ax.plot(cp["time"], y0, "X", color=colour(i), mec="k", mew=0.8, ms=8, zorder=3)
             ax.text(1.01, (y0 + 0.5) / n, f"t = {value(result, 'time', cp['time'], '.4g')}" if cp else "none",
                     transform=ax.transAxes, va="center", ha="left", fontsize=FONT)
-        for v in (1.0, mid, -mid, -1.0):  # the scale, once, inside the top strip
-            ax.text(0.997, n - 1 + STRIP * float(_symlog(np.array([v]), floor)[0]), _tick(v), ha="right",
+        apart = (1.0 - float(_symlog(np.array([mid]), floor)[0])) * STRIP * row_h  # inches from +-mid to +-1
+        scale = (1.0, mid, -mid, -1.0) if apart >= 1.25 * (FONT - 2) / 72.0 else (1.0, -1.0)  # closer: they overlap
+        for v in scale:  # the scale, once, beside the top strip, left of the axes: over no data
+            ax.text(-0.004, n - 1 + STRIP * float(_symlog(np.array([v]), floor)[0]), _tick(v), ha="right",
                     va="center", fontsize=FONT - 2, color="0.35", transform=ax.get_yaxis_transform())
         ax.set_ylim(-0.5, n - 0.5)
         ax.set_xlim(0.0, tmax * 1.02)
@@ -112,7 +114,7 @@ def determinant_figures(result):
         sheet.fig.text(0.5, 1 - 0.08 / sheet.h, f"{result['case']['name']}: conjugate-point determinant D(t){part}",
                        ha="center", va="top", fontsize=FONT + 2)
         sheet.fig.text(0.5, 1 - 0.32 / sheet.h, f"each strip: D / max|D| from -1 to +1 on a symmetric-log scale, "
-                       f"linear in the grey band |D| < {floor:.0e} max|D|; dotted: +-{mid:.0e} (scale in the top strip)",
+                       f"linear in the grey band |D| < {floor:.0e} max|D|; dotted: +-{mid:.0e} (scale beside the top strip)",
                        ha="center", va="top", fontsize=FONT)
         figs.append(sheet.fig)
     return figs

@@ -17,7 +17,9 @@ CANDIDATE_LW = 3.2  # points: the global candidate's line (a local minimum: 2.0;
 COINCIDE_IN = 0.04  # inches (3 points): two paths closer than a line's width and its halo hide each other
 COINCIDE_SHARE = 0.6  # a path with at least this share of its samples that close to another is drawn
 #   in dash phases with it (paths sharing only their first leg from the start are not)
-COINCIDE_SAMPLES = 48  # samples by arc length of a path tested against the others (every 0.1 in on a 4.6 in map)
+COINCIDE_SAMPLES = 32  # samples by arc length of a path tested against the others (every 0.15 in on a 4.6 in map)
+DENSE_SAMPLES = 256  # points by arc length of the path the samples are measured against: 0.02 in apart on
+#   a 5-inch path, so a point's distance to the nearest of them exceeds that to the curve by < 0.01 in
 PHASE_DASH = 6.0  # points: each member of a coinciding group shows in turn for this long
 LABEL_GAP = 7.0  # points between the global candidate's path and its J label
 
@@ -137,15 +139,6 @@ def _resample(p, n):
     return np.column_stack((np.interp(t, s, p[:, 0]), np.interp(t, s, p[:, 1])))
 
 
-def _distance_to_segments(pts, a, b):
-    """Distance (k,) of each point of ``pts`` (k, 2) to the nearest of the segments a[j]-b[j]."""
-    d = b - a
-    len2 = np.maximum((d * d).sum(axis=1), 1e-300)
-    u = np.clip(((pts[:, None, :] - a[None]) * d[None]).sum(axis=2) / len2, 0.0, 1.0)
-    near = a[None] + u[..., None] * d[None]
-    return np.sqrt(((pts[:, None, :] - near) ** 2).sum(axis=2)).min(axis=1)
-
-
 def coincident_groups(paths):
     """Groups (lists of indices, two or more) of the paths (each (m, 2), in inches) that hide each
     other: path i joins path j when at least :data:`COINCIDE_SHARE` of its samples lie within
@@ -157,18 +150,19 @@ def coincident_groups(paths):
         while parent[i] != i:
             i = parent[i]
         return i
-    coarse = [_resample(p, 4 * COINCIDE_SAMPLES) for p in paths]  # segments at most 1/192 of a path long
+    dense = [_resample(p, DENSE_SAMPLES) for p in paths]
     for i in range(n):
         pts = _resample(paths[i], COINCIDE_SAMPLES)
-        for j in range(n):
-            if j == i or root(i) == root(j):
-                continue
-            c = coarse[j]
-            lo, hi = c.min(axis=0) - COINCIDE_IN, c.max(axis=0) + COINCIDE_IN
-            inside = np.all((pts >= lo) & (pts <= hi), axis=1)  # cheap: outside j's box is not near j
-            if inside.mean() < COINCIDE_SHARE:
-                continue
-            if (_distance_to_segments(pts, c[:-1], c[1:]) <= COINCIDE_IN).mean() >= COINCIDE_SHARE:
+        lo, hi = pts.min(axis=0) - COINCIDE_IN, pts.max(axis=0) + COINCIDE_IN
+        others = [j for j in range(n) if j != i and root(j) != root(i)
+                  and np.all(dense[j].max(axis=0) >= lo) and np.all(dense[j].min(axis=0) <= hi)]
+        if not others:  # no other path's box meets this one's: none near it
+            continue
+        q = np.concatenate([dense[j] for j in others])
+        d2 = (pts * pts).sum(axis=1)[:, None] + (q * q).sum(axis=1)[None] - 2.0 * pts @ q.T  # one product, BLAS
+        near = d2.reshape(len(pts), len(others), DENSE_SAMPLES).min(axis=2) <= COINCIDE_IN ** 2
+        for j, share in zip(others, near.mean(axis=0)):
+            if share >= COINCIDE_SHARE:
                 parent[root(i)] = root(j)
     groups = {}
     for i in range(n):
