@@ -55,10 +55,12 @@ def test_a_start_that_raises_is_dropped_and_the_others_run():
 
 def test_the_sweep_summary_shows_the_verdicts_and_the_first_reason(tmp_path):
     from compare.sweep.summary import write_summary
-    rows = [{"key": "k1", "label": "two-hills goal=[0.9, 0.2]", "case": "two-hills.toml", "K": 0.99, "goal": [0.9, 0.2],
+    from ocp.case import SHIPPED_DIR
+    case = str(SHIPPED_DIR / "two-hills.toml")
+    rows = [{"key": "k1", "label": "two-hills goal=[0.9, 0.2]", "case": case, "K": 0.99, "goal": [0.9, 0.2],
              "status": "done", "verdict": "agree", "verdicts": {"global": "agree", "minima": "unresolved"},
              "reason": "direct 3 vs extremal 5: path = 3.29e-06 > 1e-06 | pipe", "summary": {}},
-            {"key": "k2", "label": "two-hills goal=[0.9, 0.9]", "case": "two-hills.toml", "K": 0.99, "goal": [0.9, 0.9],
+            {"key": "k2", "label": "two-hills goal=[0.9, 0.9]", "case": case, "K": 0.99, "goal": [0.9, 0.9],
              "status": "error", "message": "boom", "summary": {}}]
     write_summary(rows, tmp_path)
     md = (tmp_path / "summary.md").read_text()
