@@ -3,7 +3,8 @@ own report, and write the batch's ``OUT/report.md`` (rendered by :mod:`compare.r
 
 With ``compare_laws`` the indirect engine also runs two-hills with the printed Eq. (25) as its
 heading-rate law (:func:`law_comparison`), for the report's section on it; the record is kept in
-``OUT/laws-<case>.json`` so that ``tfcheck report --from`` redraws it without solving.
+``OUT/laws-<case>.json`` so that ``tfcheck report --from`` redraws it without solving. Each case's
+reference optima go into ``OUT/references/`` (:mod:`compare.judging.references`).
 """
 import time
 from pathlib import Path
@@ -12,6 +13,7 @@ import numpy as np
 
 from compare.figures.worker import FigureWorker
 from compare.judging.match import curve_distance, path_curve
+from compare.judging.references import write_references
 from .report import REPORT_SCHEMA_VERSION, worst_exit, write_batch_report
 from .run import run_case, run_indirect
 from .tolerances import DEFAULT
@@ -65,6 +67,8 @@ def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", c
         sel = [(c, r) for c, r in runs if c.name == "two-hills"] or runs[:1]
         laws = [law_comparison(c, r) for c, r in sel]
     results = [r for _, r in runs]
+    for case, result in runs:  # the reference optima, from the runs just made (compare.judging.references)
+        write_references(case, result, out / "references")
     write_batch_report(results, out, title, laws, formats, dpi)
     return worst_exit(results)
 

@@ -3,7 +3,9 @@
 The library raises :class:`~ocp.errors.CaseError` for bad input; only this module turns it into
 one line on stderr and exit code 2. Exit codes: 0 success (or "agree", or a run of one engine,
 which has no verdict), 1 internal error, 2 bad input, 3 disagreement (or regression) found,
-4 time limit reached (``tfcheck run --time-limit``), 130 interrupted (Ctrl-C or SIGTERM).
+4 time limit reached (``tfcheck run --time-limit``), 130 interrupted (Ctrl-C or SIGTERM);
+``tfcheck judge``: 0 optimal, 5 local, 6 suboptimal, 7 infeasible, 3 no verdict
+(:data:`compare.judging.pathjudge.EXIT_CODES`).
 Summaries and the paths written go to stdout; progress, warnings and errors to stderr.
 """
 import argparse
@@ -368,10 +370,51 @@ def cmd_check(args):
     return EXIT_DISAGREE if bad else EXIT_OK
 
 
+def cmd_judge(args):
+    """``tfcheck judge``: every input (the case, PATH, --tol, --from, --out, the formats) is
+    checked before any engine runs."""
+    from ocp.case import load_case
+    from compare.judging.pathfile import read_path
+    from compare.judging.pathjudge import check_out_folder, check_tol, judge_path, write_judgement
+    case = load_case(args.case)
+    given = read_path(args.path)
+    tol = check_tol(args.tol)
+    formats = _formats(args.figure_format)
+    run = None
+    if args.from_dir is not None:
+        if args.referee:
+            raise CaseError("--referee", "with --from the stored run's referee section is used: give one or the other")
+        from compare.judging.runs import read_run_folder
+        run = read_run_folder(args.from_dir, case)
+    elif args.referee:
+        from compare.referee.solve import require_referee
+        require_referee()
+    _say_case_warnings(case)
+    out = _output_dir(args.out)
+    check_out_folder(out)
+    res = judge_path(case, given, run=run, tol=tol, referee=args.referee, progress=TerminalProgress(sys.stderr))
+    write_judgement(case, res, out, formats, args.dpi, given=(given.x, given.y), figure=not args.no_figure)
+    print(res.line())
+    for w in res.warnings:
+        sys.stderr.write(f"  warning: {w}\n")
+    print(f"result: {out / 'result.json'}")
+    return res.exit_code
+
+
+def cmd_references(args):
+    from ocp.case import load_case, shipped_cases
+    from compare.judging.references import run_references
+    cases = [load_case(c) for c in args.cases or shipped_cases()]  # bad input before anything runs
+    out = _output_dir(args.out)
+    for p in run_references(cases, out, progress=sys.stderr):
+        print(f"wrote {p}")
+    return EXIT_OK
+
+
 DEMO_CASES = ("two-hills", "two-hills-k0")
 COMMANDS = {"validate": cmd_validate, "cases": cmd_cases, "run": cmd_run, "demo": cmd_demo,
             "report": cmd_report, "bench": cmd_bench, "sweep": cmd_sweep, "check": cmd_check,
-            "study": cmd_study}
+            "study": cmd_study, "judge": cmd_judge, "references": cmd_references}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -487,6 +530,27 @@ def build_parser():
     c.add_argument("--update-baseline", action="store_true", help="create or rewrite the baseline")
     c.add_argument("--engines", default="indirect,direct", help="comma-separated: indirect, direct")
     _add_tol(c)
+    j = add("judge", "judge anyone's path for a case: optimal, a local minimum, suboptimal or infeasible "
+                     "(exit 0, 5, 6, 7; 3 when the engines find no global candidate)")
+    j.add_argument("case", metavar="CASE", help=CASE_HELP)
+    j.add_argument("path", metavar="PATH", help="the path: a CSV with a header naming its columns x,y or t,x,y (the "
+                                                "case's units), a JSON {\"x\": [...], \"y\": [...], \"t\": [...]} "
+                                                "(t optional), or the result.json of a tfcheck run")
+    j.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing) for result.json "
+                                                               "and judge.png")
+    j.add_argument("--from", dest="from_dir", metavar="DIR",
+                   help="judge against the stored run in DIR (a tfcheck run --out folder of CASE), solving nothing")
+    from .tolerances import DEFAULT as TOLERANCES  # the judge's default (compare.judging.pathjudge.DEFAULT_TOL)
+    j.add_argument("--tol", default=TOLERANCES.match_J_rel, metavar="REL",
+                   help="relative gap in J within which the path has a minimum's value (the harness's match_J_rel, "
+                        "which tells one solution from distinct minima; the judge's own error bars are added to it)")
+    j.add_argument("--referee", action="store_true",
+                   help="also run the global referee (needs pip install \".[referee]\")")
+    j.add_argument("--no-figure", action="store_true", help="write result.json only")
+    _add_figure_options(j)
+    rf = add("references", "write the reference optima of the shipped cases (one JSON and one CSV per case)")
+    rf.add_argument("cases", nargs="*", metavar="CASE", help=CASE_HELP + " (default: every shipped case)")
+    rf.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
     return p
 
 
