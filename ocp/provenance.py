@@ -1,7 +1,8 @@
 """Where a file came from, and which format it is in: one function and one version number for
 every JSON file tfcheck writes (``result.json``, regression baselines, ``bench-indirect.json``,
-``bench-direct.json``, ``bench-referee.json``, ``study.json``, first written at version 3), as
-pyperf keeps its format versions.
+``bench-direct.json``, ``bench-referee.json``, ``study.json``, first written at version 3;
+``tfcheck judge``'s ``result.json`` and ``tfcheck references``' ``<case>.json``, first written at
+version 3), as pyperf keeps its format versions.
 
 Each file carries ``"schema_version": FORMAT_VERSION`` and ``"provenance": provenance()``."""
 import datetime

@@ -292,3 +292,20 @@ def test_the_straight_line_on_the_sphere_is_suboptimal_at_its_closed_form_cost()
     J_star = sphere_distance(p, q)
     assert res.global_optimum["J"] == pytest.approx(J_star, rel=1e-10)
     assert res.gap["relative"] == pytest.approx(J_line / J_star - 1, rel=1e-8)
+
+
+def test_the_referee_s_value_is_reported_with_its_error_bar(two_hills):
+    """A run with a referee section: the path's gap to the referee's J, and its error bar
+    error_estimate |J|, as the run states them (a section as ``tfcheck run --referee`` writes it)."""
+    import dataclasses
+    from compare.judging.runs import read_run_folder
+    case, folder, result = two_hills
+    run = read_run_folder(folder, case)
+    J_ref = result["indirect"]["extremals"][_global_index(result)]["J"] * (1 - 3e-6)
+    run = dataclasses.replace(run, referee={"available": True, "J": J_ref, "error_estimate": 4e-6, "J_path": None,
+                                            "global": "confirmed"})
+    line = {"x": [0.1, 0.9], "y": [0.5, 0.45]}
+    res = judge_path(case, line, run=run)
+    assert res.referee["J"] == J_ref and res.referee["J_error"] == pytest.approx(4e-6 * J_ref, rel=1e-15)
+    assert res.referee["gap"]["absolute"] == pytest.approx(res.J - J_ref, rel=1e-15)
+    assert res.referee["gap"]["relative"] == pytest.approx((res.J - J_ref) / J_ref, rel=1e-15)

@@ -165,6 +165,8 @@ def _J_error(run, k, tol):
 
 
 def _referee(run, J_star):
+    """The global referee's value and error bar (error_estimate |J|) from the run, with the global
+    candidate's gap to it; None when the run has no referee or it did not run."""
     ref = run.referee
     if not ref or not ref.get("available") or ref.get("J") is None:
         return None
@@ -265,6 +267,8 @@ def judge_path(case, path, run=None, tol=DEFAULT_TOL, referee=False, progress=No
         warnings.append(f"the global referee refutes the global candidate (referee J = {ref['J']:.10g})")
     J = retimed.J if retimed else None
     J_err = retimed.J_error if retimed else None
+    if ref and J is not None:
+        ref["gap"] = _gap(J, ref["J"])  # the path's gap to the referee's value (its error: ref["J_error"])
     out = dict(case=case.to_dict(), source=given.source, tol=tol_rel, J=J, J_error=J_err,
                retimed=retimed.to_json() if retimed else None, J_given_times=timed, global_optimum=glob,
                referee=ref, feasibility=feas, warnings=warnings, gap=None, nearest_extremal=None,
