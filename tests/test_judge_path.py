@@ -309,3 +309,16 @@ def test_the_referee_s_value_is_reported_with_its_error_bar(two_hills):
     assert res.referee["J"] == J_ref and res.referee["J_error"] == pytest.approx(4e-6 * J_ref, rel=1e-15)
     assert res.referee["gap"]["absolute"] == pytest.approx(res.J - J_ref, rel=1e-15)
     assert res.referee["gap"]["relative"] == pytest.approx((res.J - J_ref) / J_ref, rel=1e-15)
+
+
+def test_no_global_candidate_is_no_verdict_exit_3(two_hills):
+    """When every extremal has a conjugate point the engines name no global candidate: the judge
+    says so (a run whose comparison has none, as judge() writes it) and gives no verdict."""
+    import dataclasses
+    from compare.judging.runs import read_run_folder
+    case, folder, _ = two_hills
+    run = read_run_folder(folder, case)
+    run = dataclasses.replace(run, comparison={**run.comparison, "global_candidate": {"extremal": None, "J": None}})
+    res = judge_path(case, {"x": [0.1, 0.9], "y": [0.5, 0.45]}, run=run)
+    assert res.verdict is None and res.exit_code == 3
+    assert res.line().startswith("two-hills: NO VERDICT: the engines found no global candidate")

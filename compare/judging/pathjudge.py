@@ -39,7 +39,7 @@ from ocp.errors import CaseError
 from .match import Curves, curve_distance, match_solutions
 from .pathcost import feasibility, given_times_cost, retimed_cost
 from .pathfile import GivenPath, read_path
-from .runs import RunSections, read_run_folder, run_sections
+from .runs import RunSections, read_run_folder, run_sections, run_tolerances
 from compare.tolerances import DEFAULT
 
 DEFAULT_TOL = DEFAULT.match_J_rel  # 1e-4: the relative J gap within which a path has a minimum's
@@ -106,7 +106,8 @@ class Judgement:
             return f"{name}: {'NO VERDICT' if self.verdict is None else 'INFEASIBLE'}: " + "; ".join(self.reasons)
         g, go = self.gap, self.global_optimum
         head = (f"{name}: {self.verdict.upper()}: J = {self.J:.10g} +- {self.J_error:.2g} (re-timed at vmax), "
-                f"{g['relative']:.3g} relative above the global optimum {go['J']:.10g} (extremal {go['extremal']})")
+                f"{g['relative']:.3g} relative above the global optimum {go['J']:.10g} (extremal {go['extremal']}"
+                + (f"; referee {self.referee['J']:.10g} +- {self.referee['J_error']:.2g})" if self.referee else ")"))
         if self.verdict == "optimal":
             return head + f", within tol {self.tol:g}"
         if self.verdict == "local":
@@ -243,7 +244,6 @@ def judge_path(case, path, run=None, tol=DEFAULT_TOL, referee=False, progress=No
     case = case if hasattr(case, "diagonal") else load_case(case)
     given = path if isinstance(path, GivenPath) else read_path(path)
     tol_rel = check_tol(tol)
-    htol = DEFAULT
     timings = {}
     feas = feasibility(case, given.x, given.y)
     reasons = list(feas["reasons"])
@@ -256,6 +256,7 @@ def judge_path(case, path, run=None, tol=DEFAULT_TOL, referee=False, progress=No
     t0 = time.perf_counter()
     run, run_how = _resolve_run(case, run, referee, progress)
     timings["engines" if run_how == "solved" else "read_run"] = time.perf_counter() - t0
+    htol = run_tolerances(run)  # the harness's tolerances the run was judged with
     exs = run.indirect.get("extremals", [])
     glob = _global(run, htol)
     ref = _referee(run, glob["J"] if glob else None)

@@ -30,7 +30,7 @@ import numpy as np
 from ocp.io import atomic_write_json, atomic_write_text
 
 from .pathcost import Curve
-from .runs import run_sections
+from .runs import run_sections, run_tolerances
 
 REFERENCE_POINTS = 201  # samples of each path, equally spaced in arc length: the judge's path
 # distance from them to the extremal is 4e-9 to 1.3e-7 of the diagonal on two-hills' minima
@@ -69,8 +69,7 @@ def sample_by_arclength(path, costates, n=REFERENCE_POINTS):
 
 def _errors(run, k, diag):
     """Extremal k's error bars (module docstring)."""
-    from compare.tolerances import Tolerances
-    tol = Tolerances(**{k_: v for k_, v in (run.tolerances or {}).items() if k_ in Tolerances.__dataclass_fields__})
+    tol = run_tolerances(run)
     ex = run.indirect["extremals"][k]
     for p in (run.comparison or {}).get("pairs", []):
         d = p.get("differences")

@@ -39,6 +39,14 @@ def run_sections(result, source=None):
                        tolerances=data.get("tolerances"), source=source)
 
 
+def run_tolerances(run):
+    """The harness's :class:`~compare.tolerances.Tolerances` the run was judged with (its stored
+    ``tolerances``; the defaults for names it does not hold)."""
+    from compare.tolerances import Tolerances
+    names = Tolerances.__dataclass_fields__
+    return Tolerances(**{k: float(v) for k, v in (run.tolerances or {}).items() if k in names})
+
+
 def read_run_folder(folder, case, field="--from"):
     """The :class:`RunSections` of ``folder/result.json``, a complete run of both engines on
     ``case`` (its normalised form equal to the stored one). Anything else is a CaseError naming
