@@ -17,20 +17,25 @@ wing shares.
 2. referee: the global referee (fast marching on the terrain's metric), its options, solve and figure.
 3. report: a case's report.md and a batch's, and the redrawing of stored results.
 4. run: one case end to end (run_case): both engines, the judge, the referee, result.json, the report.
-5. sweep, study: sweep/ runs batches over cases, K and goals (the spec, the jobs and their
-   executors, the summary); study/ measures accuracy against cost of the transcriptions and
-   integrators, and writes its report.
+5. sweep, study, paths: sweep/ runs batches over cases, K and goals (the spec, the jobs and
+   their executors, the summary); study/ measures accuracy against cost of the transcriptions
+   and integrators, and writes its report; paths/ judges anyone's path against the optimum
+   (tfcheck judge, the pytest helper) and writes the published reference optima.
 6. bench, batch: bench/ holds every benchmark of the project (the whole check, the engines, the
    figures, the referee) and the timing helpers; batch reports the shipped cases (demo, report).
 7. cli, compare: the command line (argparse subcommands and a dispatch table) and this package.
 
-``from compare import run_case`` (:func:`compare.run.run_case`) is loaded on first use, so that
+``from compare import run_case`` (:func:`compare.run.run_case`) and ``from compare import
+judge_path`` (:func:`compare.paths.judge.judge_path`) are loaded on first use, so that
 ``import compare`` (the command line's entry point) stays light."""
-__all__ = ["run_case"]
+__all__ = ["judge_path", "run_case"]
 
 
 def __getattr__(name):
     if name == "run_case":
         from .run import run_case
         return run_case
+    if name == "judge_path":
+        from .paths.judge import judge_path
+        return judge_path
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

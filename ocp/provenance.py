@@ -1,6 +1,7 @@
 """Where a file came from, and which format it is in: one function and one version number for
 every JSON file tfcheck writes (``result.json``, regression baselines, ``study.json``,
-``report.json``, ``laws-<case>.json`` and every ``bench-*.json``), as pyperf keeps its format
+``report.json``, ``laws-<case>.json``, every ``bench-*.json``, ``tfcheck judge``'s
+``result.json`` and ``tfcheck references``' ``<case>.json``), as pyperf keeps its format
 versions.
 
 Each file carries ``"schema_version": FORMAT_VERSION`` and ``"provenance": provenance()``
