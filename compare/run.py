@@ -287,6 +287,27 @@ def _as_case(case):
                     f"(tfcheck cases), got {type(case).__name__}")
 
 
+def check_engine_options(engines, heading_rate, direct_options, indirect_options):
+    """Every option of the engines that will run, checked before either starts (CaseError naming
+    it: a bad name or value would otherwise be one engine's failure after the other had run)."""
+    from indirect.engine import checked_options as indirect_checked
+    from ocp.errors import CaseError
+    if indirect_options and "heading_rate" in indirect_options:
+        raise CaseError("indirect_options.heading_rate", "is run_case's heading_rate= (given twice); pass it there")
+    checks = []
+    if "indirect" in engines:
+        checks.append(("indirect_options", lambda: indirect_checked({**(indirect_options or {}),
+                                                                     "heading_rate": heading_rate})))
+    if "direct" in engines:
+        from ocp.direct.driver import checked_options as direct_checked
+        checks.append(("direct_options", lambda: direct_checked(dict(direct_options or {}))))
+    for field, check in checks:
+        try:
+            check()
+        except ValueError as exc:
+            raise CaseError(field, str(exc)) from None
+
+
 def refine_targets(tol):
     """The direct engine's refinement targets for a judged run: each minimum is refined until its
     own error estimate (the change between two mesh levels) meets the judge's tolerance on tf,
@@ -343,6 +364,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     which run in a child) and ends; the two engines' phases may overlap."""
     case = _as_case(case)
     engines = check_engines(engines)
+    check_engine_options(engines, heading_rate, direct_options, indirect_options)
     before = set()  # the files of an earlier run of this case in out_dir
     if out_dir is not None:
         from .outdir import check_out_dir
@@ -366,7 +388,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
             geodesic = objects["referee"].guess
     if "indirect" in engines and "direct" in engines:
         direct_options = {**refine_targets(tol), **(direct_options or {})}
-    args = (case, engines, heading_rate, direct_options, indirect_options, geodesic)
+    job = {"case": case, "engines": engines, "heading_rate": heading_rate, "direct_options": direct_options,
+           "indirect_options": indirect_options, "referee_path": geodesic}  # run_engines' arguments
     curves = Curves()  # the judge's resampled paths
     ahead = {}  # the figure data of the figures drawn ahead
 
@@ -378,10 +401,10 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
                 ahead["figure_data"] = _draw_ahead(figure_worker, case, section, Path(out_dir), figure_format, dpi)
             curves.fill(e["path"] for e in section.get("extremals", []) if e.get("path"))
     if time_limit is None:
-        sections, timings = run_engines(*args, emit=emit, progress=progress)
+        sections, timings = run_engines(**job, emit=emit, progress=progress)
     else:
         from .timed import run_engines_timed
-        sections, timings, finished = run_engines_timed(run_engines, args, time_limit)
+        sections, timings, finished = run_engines_timed(run_engines, job, time_limit)
         if not finished:
             result.update(status="timeout", time_limit=float(time_limit))
         for e in (e for e in ENGINES if e in timings and progress):

@@ -28,7 +28,7 @@ def check_time_limit(time_limit, field="--time-limit"):
     return float(time_limit)
 
 
-def _child(conn, run_engines, args):
+def _child(conn, run_engines, job):
     import signal
     # the parent owns interrupts: it stops this child (SIGTERM, then SIGKILL), which ends quietly
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
@@ -37,7 +37,7 @@ def _child(conn, run_engines, args):
     def emit(name, section, seconds):
         conn.send(("engine", name, section, seconds))
     try:
-        _, timings = run_engines(*args, emit=emit)
+        _, timings = run_engines(**job, emit=emit)
         conn.send(("timings", timings))  # the engines' overlap besides their own seconds
     finally:
         conn.send(None)
@@ -50,15 +50,16 @@ def _timeout_section(engine, time_limit):
     return {"extremals": [], **base} if engine == "indirect" else {"solutions": [], "warm_starts": [], **base}
 
 
-def run_engines_timed(run_engines, args, time_limit):
-    """``run_engines(*args, emit=...)`` (:func:`compare.run.run_engines`) within ``time_limit``
+def run_engines_timed(run_engines, job, time_limit):
+    """``run_engines(**job, emit=...)`` (:func:`compare.run.run_engines`; ``job`` its named
+    arguments, ``engines`` among them) within ``time_limit``
     seconds. Returns ``(sections, timings, finished)``; on a timeout the unfinished engines'
     sections say so."""
     time_limit = check_time_limit(time_limit, "time_limit")
-    engines = args[1]
+    engines = job["engines"]
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, run_engines, args), daemon=True)
+    proc = ctx.Process(target=_child, args=(child, run_engines, job), daemon=True)
     t0 = time.monotonic()
     proc.start()
     child.close()

@@ -174,6 +174,17 @@ def paper_law_note(case, heading_rate):
             f"ignores them, so these paths are not this case's extremals")
 
 
+def checked_options(options):
+    """:func:`solve_indirect`'s ``options`` completed from :data:`OPTIONS` and checked (ValueError
+    naming the option), without solving: the harness checks them before any engine starts."""
+    check_options(options, OPTIONS, "solve_indirect")
+    o = {**OPTIONS, **options}
+    check_choice(o["heading_rate"], HEADING_RATES, "heading_rate")
+    check_choice(o["scheme"], INTEGRATORS, "scheme")
+    check_choice(o["scan_scheme"], INTEGRATORS, "scan scheme")
+    return o
+
+
 def solve_indirect(case, **options):
     """Every extremal of ``case`` from start to goal, tested and checked.
 
@@ -192,15 +203,12 @@ def solve_indirect(case, **options):
     :meth:`compare.referee.solve.RefereeResult.seed_headings`). ``miss_tol`` (length units, default
     :data:`indirect.roots.MISS_TOL`): |miss| at which chi(0) hits the goal.
     """
-    check_options(options, OPTIONS, "solve_indirect")
-    o = {**OPTIONS, **options}
+    o = checked_options(options)
     heading_rate, scheme, steps, n_scan = o["heading_rate"], o["scheme"], o["steps"], o["n_scan"]
     scan_scheme, scan_steps, shooter, t_max = o["scan_scheme"], o["scan_steps"], o["shooter"], o["t_max"]
     fan, bisection, conjugate, paper_delta = o["fan"], o["bisection"], o["conjugate"], o["paper_delta"]
     approaches, seed_headings = o["approaches"], o["seed_headings"]
     tolerances = IndirectTolerances(miss_tol=float(o["miss_tol"]))
-    check_choice(scheme, INTEGRATORS, "scheme")
-    check_choice(scan_scheme, INTEGRATORS, "scan scheme")
     timings = {}
     t0 = time.perf_counter()
     sh, sh_name, note = make_shooter(case, heading_rate, shooter)

@@ -140,3 +140,25 @@ def test_run_case_refuses_what_is_not_a_case():
     from compare.run import run_case
     with pytest.raises(TypeError, match="run_case takes a Case .* got int"):
         run_case(3)
+
+
+@pytest.mark.parametrize("kw, needle", [
+    ({"direct_options": {"intervalz": 3}}, "direct_options: solve_direct: unknown option 'intervalz' (did you mean "
+                                           "'intervals'?)"),
+    ({"direct_options": {"degree": 9}}, "direct_options: degree must be an integer in [1, 7] for legendre, got 9"),
+    ({"indirect_options": {"heading_rate": "paper"}}, "indirect_options.heading_rate: is run_case's heading_rate="),
+    ({"heading_rate": "bogus"}, "indirect_options: unknown heading_rate 'bogus'"),
+])
+def test_every_engine_option_is_checked_before_either_engine_starts(monkeypatch, kw, needle):
+    """A bad option of either engine is bad input before anything runs, not one engine's failure
+    (status -9) after the other has run."""
+    import indirect.engine
+    from compare.run import run_case
+    from ocp.errors import CaseError
+
+    def must_not_run(*a, **k):
+        raise AssertionError("the indirect engine ran")
+    monkeypatch.setattr(indirect.engine, "solve_indirect", must_not_run)
+    with pytest.raises(CaseError) as err:
+        run_case("flat", report=False, **kw)
+    assert str(err.value).startswith(needle)

@@ -71,9 +71,10 @@ class FigureWorker:
         from . import case as figures
         if self._proc is None or self._ahead is not None or not stems:
             return
-        job = (dict(partial), str(Path(out_dir).resolve()), tuple(formats), dpi or figures.DPI, tuple(stems), ())
+        job = {"result": dict(partial), "out_dir": str(Path(out_dir).resolve()), "formats": tuple(formats),
+               "dpi": dpi or figures.DPI, "only": tuple(stems), "skip": ()}
         if self._send(job):
-            self._ahead = job[1:5]
+            self._ahead = {k: job[k] for k in ("out_dir", "formats", "dpi", "only")}
 
     def draw_case(self, result, out_dir, formats=("png",), dpi=None, meanwhile=None):
         """{title: [file names]} as :func:`compare.figures.case.draw_case` returns them; every file
@@ -97,10 +98,10 @@ class FigureWorker:
 
     def _reply(self):
         try:
-            ok, value = _receive(self._proc.stdout)
+            reply = _receive(self._proc.stdout)
         except (OSError, EOFError, pickle.PickleError):
             return None
-        return value if ok else None
+        return reply.get("figures")
 
     def _draw_in_child(self, result, out_dir, formats, dpi, meanwhile):
         """The child's {title: names} (with the figures sent ahead), or None (the child is then
@@ -109,8 +110,10 @@ class FigureWorker:
         if self._proc is None:
             return None
         out = str(Path(out_dir).resolve())
-        skip = ahead[3] if ahead is not None and ahead[:3] == (out, tuple(formats), dpi) else ()
-        if not self._send((dict(result), out, tuple(formats), dpi, None, tuple(skip))):
+        same = ahead is not None and (ahead["out_dir"], ahead["formats"], ahead["dpi"]) == (out, tuple(formats), dpi)
+        skip = ahead["only"] if same else ()
+        if not self._send({"result": dict(result), "out_dir": out, "formats": tuple(formats), "dpi": dpi,
+                           "only": None, "skip": tuple(skip)}):
             return None
         if meanwhile is not None:
             meanwhile()
@@ -178,10 +181,10 @@ def _warm_up():
 
 
 def main():
-    """The child: warm up, then draw each job sent on stdin -- (result, folder, formats, dpi,
-    only, skip), the last two as :func:`compare.figures.case.draw_case` takes them -- answering
-    (True, {title: names}) or (False, "error text") on stdout; exit when stdin closes. Ctrl-C is
-    the parent's to handle."""
+    """The child: warm up, then draw each job sent on stdin -- {result, out_dir, formats, dpi,
+    only, skip}, the last two as :func:`compare.figures.case.draw_case` takes them -- answering
+    {"figures": {title: names}} or {"error": "error text"} on stdout; exit when stdin closes.
+    Ctrl-C is the parent's to handle."""
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     chan_in = os.fdopen(os.dup(0), "rb")
@@ -191,13 +194,14 @@ def main():
     _warm_up()
     while True:
         try:
-            result, out_dir, formats, dpi, only, skip = _receive(chan_in)
+            job = _receive(chan_in)
         except EOFError:
             return 0
         try:
-            reply = (True, figures.draw_case(result, out_dir, formats, dpi, only, skip))
+            reply = {"figures": figures.draw_case(job["result"], job["out_dir"], job["formats"], job["dpi"],
+                                                  job["only"], job["skip"])}
         except Exception as exc:  # noqa: BLE001 -- the parent draws them itself
-            reply = (False, f"{type(exc).__name__}: {exc}")
+            reply = {"error": f"{type(exc).__name__}: {exc}"}
         _send(chan_out, reply)
 
 

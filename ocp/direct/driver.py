@@ -241,6 +241,23 @@ def _more(more_guesses):
     return list(value)
 
 
+def checked_options(options):
+    """:func:`solve_direct`'s ``options`` completed from the option tables and checked (ValueError
+    naming the option), without solving: the harness checks them before any engine starts."""
+    check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
+    o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
+    check_choice(o["refine_by"], REFINE_MODES, "refine_by")
+    o["degree"] = check_method(o["transcription"], o["degree"])  # None: the default (None for a fixed stencil)
+    for opt, _ in REFINE_TARGETS:
+        v = o[opt]
+        if v is not None and not (isinstance(v, (int, float)) and 0 < v < np.inf):
+            raise ValueError(f"{opt} must be a positive number{' or None' if opt != 'refine_tol' else ''}, got {v!r}")
+    if o["refine_by"] == "degree" and not TRANSCRIPTIONS[o["transcription"]].has_degree:
+        raise ValueError(f"refine_by='degree' needs a transcription with a degree; {o['transcription']} has none "
+                         "(refine_by='intervals')")
+    return o
+
+
 def solve_direct(case, *, more_guesses=None, **options):
     """Solve a case by a direct transcription from several starts; refine each distinct minimum.
 
@@ -273,17 +290,7 @@ def solve_direct(case, *, more_guesses=None, **options):
 
     Returns a :class:`DirectResult`; non-convergence is a status in it, never an exception.
     """
-    check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
-    o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
-    check_choice(o["refine_by"], REFINE_MODES, "refine_by")
-    o["degree"] = check_method(o["transcription"], o["degree"])  # None: the default (None for a fixed stencil)
-    for opt, _ in REFINE_TARGETS:
-        v = o[opt]
-        if v is not None and not (isinstance(v, (int, float)) and 0 < v < np.inf):
-            raise ValueError(f"{opt} must be a positive number{' or None' if opt != 'refine_tol' else ''}, got {v!r}")
-    if o["refine_by"] == "degree" and not TRANSCRIPTIONS[o["transcription"]].has_degree:
-        raise ValueError(f"refine_by='degree' needs a transcription with a degree; {o['transcription']} has none "
-                         "(refine_by='intervals')")
+    o = checked_options(options)
     prob_opts = {k: o[k] for k in PROBLEM_OPTIONS if k not in ("degree", "intervals")}
     problems = _Problems(case, prob_opts)
     guesses = (multistart_guesses(case, o["bend_amounts"], o["skew_peaks"]) if o["guesses"] is None
