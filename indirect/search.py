@@ -66,8 +66,8 @@ MAX_SHOTS = 200_000
 # crossings can hide between two scan headings). The first pass cuts each marked interval into
 # SCAN_SPLIT parts, the SCAN_DEPTH - 1 later passes halve the intervals still marked: each jump
 # is located to 1/24 of the scan spacing. Measured on every shipped case: the same extremals from
-# scans of 90 to 1000 headings (16 densities); the former rule (quarters, three passes, 1/64)
-# found the same with 48 % more shots on two-hills.
+# scans of 90 to 1000 headings (16 densities); quarters in three passes (to 1/64) find the same
+# with 48 % more shots on two-hills.
 SCAN_JUMP_FRACTION = 0.05
 SCAN_SPLIT = 3
 SCAN_SPLIT_LATER = 2

@@ -1,4 +1,4 @@
-"""Bad input that used to get through (issue 13): each is one line naming the field, exit 2.
+"""Bad input that is easy to let through: each is one line naming the field, exit 2.
 
 Inputs that crashed the interpreter's machinery (a RecursionError, an OverflowError) are run in
 a child process, so that a regression there cannot take the test runner down."""

@@ -41,7 +41,7 @@ def test_json_is_sorted_and_finite(tmp_path):
 
 
 def _finite_before(obj):
-    """ocp.io's pass before issue 10 (every item on its own), kept as the writer's reference."""
+    """A plain pass over every item on its own: the reference the writer's batched pass is checked against."""
     import math
 
     import numpy as np

@@ -18,8 +18,8 @@ from compare.bench.direct import plain_rk4_defect
 from ocp.direct.options import SPEED_AT_BOUND_REL
 from ocp.io import dumps_json
 
-CLOSED_REL = 1e-9  # issue 4: J and tf within this of the closed forms after refinement
-COSTATE_ABS = 1e-6  # issue 4: costates within this of the exact ones (they are O(1) here)
+CLOSED_REL = 1e-9  # required: J and tf within this of the closed forms after refinement
+COSTATE_ABS = 1e-6  # required: costates within this of the exact ones (they are O(1) here)
 
 
 # ------------------------------------------------------------------ problem factories

@@ -1,5 +1,5 @@
 """The direct engine's independence: its cold starts alone (the multi-start guesses, no indirect
-warm start) find every minimum they found before the speed work of issue 10, on every shipped case.
+warm start) find every minimum of the recorded oracle, on every shipped case.
 
 The oracle, tests/data/cold_start_minima.json, was measured once on the main branch at commit
 0d6102f (before any of that work) by ``solve_direct(load_case(name))`` with the default options;

@@ -1,5 +1,5 @@
-"""Issue 4: on two-hills the refined direct J agrees with the indirect engine's extremals (both
-exist now). Each indirect extremal that is a local minimum (no conjugate point) is the start of a
+"""On two-hills the refined direct J agrees with the indirect engine's extremals.
+Each indirect extremal that is a local minimum (no conjugate point) is the start of a
 direct solve (its path and costates: IPOPT's warm mode); the refined direct minimum must match its
 J to 1e-8 relative and its tf to 1e-7, and the reduced Hessian must confirm a strict minimum --
 the direct counterpart of the conjugate-point test agreeing with it."""
@@ -10,7 +10,7 @@ from ocp.direct import solve_direct
 
 pytestmark = pytest.mark.slow  # both engines on a whole case, every minimum refined
 
-AGREE_J_REL = 1e-8  # issue 4: "the refined J agrees with the indirect engine's best extremal to 1e-8"
+AGREE_J_REL = 1e-8  # required: "the refined J agrees with the indirect engine's best extremal to 1e-8"
 AGREE_TF_REL = 1e-7  # tf is flatter in the cost than J
 
 

@@ -149,8 +149,8 @@ def test_hamiltonian_residual_is_a_warning():
 def test_a_nearby_cheaper_direct_minimum_is_not_matched():
     """A rough DEM's situation: a direct minimum 1.4 % of the diagonal from the cheapest extremal
     (within match_path) with J 0.1 % below every extremal's is another local minimum -- "a direct
-    minimum with no indirect counterpart" -- not a pair that disagrees in J. Paired by path alone
-    (the rule before), it was reported as "direct 0 vs extremal 0: J_rel = 0.001 > 1e-06"."""
+    minimum with no indirect counterpart" -- not a pair that disagrees in J (paired by path alone,
+    it would read "direct 0 vs extremal 0: J_rel = 0.001 > 1e-06")."""
     ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15)]}
     sol = direct_solution(0.999, 0.1 + 0.02)
     assert path_distance(sol["path"], ind["extremals"][0]["path"]) / L_REF < DEFAULT.match_path

@@ -137,3 +137,20 @@ def test_the_wheel_holds_every_package(tmp_path):
     missing = [p for p in _package_dirs() if p.replace(".", "/") + "/__init__.py" not in names]
     assert missing == []
     assert "ocp/cases/two-hills.toml" in names and "indirect/kernel.c" in names
+
+
+def test_the_code_tells_what_is_not_which_issue_made_it():
+    """No module, test or configuration file names an issue of the tracker by its number: the
+    code says what is, the git log what was."""
+    import re
+    pattern = re.compile(r"\bissues? +\d+", re.IGNORECASE)
+    found = []
+    for folder in ("ocp", "indirect", "compare", "tests"):
+        for p in sorted((ROOT / folder).rglob("*.py")):
+            for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
+                if pattern.search(line) and "pattern = re.compile" not in line:
+                    found.append(f"{p.relative_to(ROOT)}:{i}: {line.strip()[:80]}")
+    for name in ("pyproject.toml", ".ci/run"):
+        text = (ROOT / name).read_text(encoding="utf-8")
+        found += [f"{name}: {m.group(0)}" for m in pattern.finditer(text)]
+    assert found == []

@@ -6,7 +6,7 @@
   figures), ``--engines indirect`` and ``--engines direct``, each as a ratio to the time of
   importing the stack, ``python -c "import casadi, numpy, scipy, matplotlib.pyplot"``, measured
   in the same run with the repeats interleaved (baseline, both, indirect, direct, baseline, ...)
-  so that the machine's drift falls on all of them alike; targets (issue 10): at most 4x, 2x and
+  so that the machine's drift falls on all of them alike; targets: at most 4x, 2x and
   3.5x;
 * the phase split of the whole check: a child that starts the figure worker
   (:mod:`compare.figures.worker`) and imports what ``tfcheck run`` imports before it runs
@@ -49,7 +49,7 @@ from .timing import summary
 CASE = "two-hills"
 IMPORT_BASELINE = "import casadi, numpy, scipy, matplotlib.pyplot"
 VARIANTS = {"both": [], "indirect": ["--engines", "indirect"], "direct": ["--engines", "direct"]}
-TARGET_RATIOS = {"both": 4.0, "indirect": 2.0, "direct": 3.5}  # issue 10: times the import baseline
+TARGET_RATIOS = {"both": 4.0, "indirect": 2.0, "direct": 3.5}  # targets: times the import baseline
 REPEATS = {False: 5, True: 1}  # (full, quick)
 SWEEP_CASE = "two-hills-k0"
 SWEEP_GRID = {False: ([0.6, 0.9, 10], [0.2, 0.8, 10]), True: ([0.7, 0.9, 2], [0.3, 0.6, 2])}

@@ -5,7 +5,7 @@ baseline measured in the same run:
 
 * ``one_solve``: two-hills, N = 100, degree 3, from the straight line, NLP construction included
   (the case's per-point SX functions too: their cache is emptied before each repeat; target
-  <= 0.1 s, issue 10), with its split (medians over the repeats) (construction, IPOPT, post-processing), IPOPT's time per
+  <= 0.1 s), with its split (medians over the repeats) (construction, IPOPT, post-processing), IPOPT's time per
   iteration split into function evaluations (CasADi's ``t_wall_nlp_*``, also per callback: f, g,
   grad_f, jac_g, hess_lag, in ms a call, and whether the point functions ran compiled,
   :mod:`ocp.direct.compiled`) and the rest (the
@@ -23,7 +23,7 @@ baseline measured in the same run:
 * ``solve_direct``: :func:`ocp.direct.solve_direct` on two-hills with everything it does by
   default (the multi-start, the merge, each distinct minimum's refinement and reduced-Hessian
   check; the case's point functions built afresh each repeat) on the engine's worker threads
-  (target <= 2 s, issue 10); baseline: the same call on one thread, repeats alternated;
+  (target <= 2 s); baseline: the same call on one thread, repeats alternated;
 * ``scaling_N``: solve time and IPOPT iterations for N = 50 ... 800 (construction included), the
   naive Opti baseline beside it up to ``OPTI_MAX_N``;
 * ``scaling_lattice``: two-hills rebuilt on lattices of 26^2 ... 201^2 nodes, N = 100: the
@@ -55,9 +55,9 @@ from ocp.direct.postprocess import a_posteriori_defect as defect
 from ocp.direct.transcription import DirectProblem
 
 BENCH_CASE = "two-hills"
-TARGET_ONE_SOLVE_S = 0.1  # issue 10: one solve at N = 100, d = 3, construction included
-TARGET_WARM_RESOLVE_S = 0.03  # issue 10: a re-solve of the built NLP from a warm start
-TARGET_SOLVE_DIRECT_S = 2.0  # issue 10: solve_direct(two-hills), multi-start to second order
+TARGET_ONE_SOLVE_S = 0.1  # target: one solve at N = 100, d = 3, construction included
+TARGET_WARM_RESOLVE_S = 0.03  # target: a re-solve of the built NLP from a warm start
+TARGET_SOLVE_DIRECT_S = 2.0  # target: solve_direct(two-hills), multi-start to second order
 NS_PER_OPERATION = 1.0  # the limit estimate's cost of one floating-point operation (with its
 #   loads and stores; about what one instruction of CasADi's SX virtual machine costs here)
 OPTI_MAX_N = 200  # the naive baseline is slow to build; it is measured up to this N

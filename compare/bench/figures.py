@@ -50,8 +50,8 @@ from .revision import THIS, Revision
 from .timing import summary
 
 CASE = "two-hills"
-TARGET_CASE_SET_S = 0.7  # issue 10: all figures of one case
-TARGET_PHASE_S = 0.35  # issue 10's figures work: the figures phase of `tfcheck run two-hills`
+TARGET_CASE_SET_S = 0.7  # target: all figures of one case
+TARGET_PHASE_S = 0.35  # target: the figures phase of `tfcheck run two-hills`
 REPEATS = {False: 7, True: 2}
 COLD_REPEATS = {False: 3, True: 1}
 

@@ -2,7 +2,7 @@
 
 :func:`run_bench` measures, as medians of repeated runs on this machine, :func:`compare.referee.solve.
 solve_referee` at the default grid on the two-hill cases (target: about 2 s with an error
-estimate below 1e-5, issue 12). Its sampling of the case on the fine grid (the spline's grid
+estimate below 1e-5). Its sampling of the case on the fine grid (the spline's grid
 evaluation) is measured beside a plain baseline in the same run: the same fields sampled point by
 point (``Surface.jet`` at every node, as a first version would; the issue measured 2.5-4 s at
 801^2). The physical floor of the method is the fine grid's march itself (HFM's own
@@ -24,8 +24,8 @@ from compare.referee import solve as R
 from compare.referee import metric as rm
 
 BENCH_CASES = ("two-hills", "two-hills-k0", "two-hills-wind", "two-hills-threat")
-TARGET_S = 2.0  # issue 12: "within about 2 s" at the default grid
-TARGET_ERROR = 1e-5  # issue 12: the error estimate at the default grid
+TARGET_S = 2.0  # target: "within about 2 s" at the default grid
+TARGET_ERROR = 1e-5  # target: the error estimate at the default grid
 
 
 def _pointwise_sample(case, grid):
