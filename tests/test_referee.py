@@ -229,6 +229,17 @@ def test_three_grid_order_on_two_hills(hfm):
     assert c["bar"] == pytest.approx(1.25 * 0.3 * 3e-4 / 3 / (1 + 0.3e-4), rel=1e-9)
 
 
+def test_the_rounding_floor_grows_with_the_grid():
+    """plane-k0's constant metric is marched exactly up to rounding, which accumulates along the
+    march: its values on 221/441/881 points (measured) differ by 3e-14 and 1.3e-12 relative, above
+    the 1e-12 floor of small grids, inside the 881-point grid's floor (5e-15 per point): exact,
+    not an order of -5.4."""
+    values = [0.9143850392489974, 0.9143850392477862, 0.9143850392477584]
+    assert gci.grid_convergence(values, points=881)["exact"]
+    small = gci.grid_convergence(values, points=201)
+    assert not small["exact"] and not small["asymptotic"]
+
+
 def test_unresolved_on_a_terrain_rough_on_purpose(hfm):
     """Forty narrow hills (width 0.012, below the coarse grid's step 0.04 at 101 points): the three
     grids' values do not converge at order 2, so even a candidate whose J and path are the
@@ -390,3 +401,14 @@ def test_jacksboro_confirmed_at_the_default_grid(hfm):
     ref, ex = res["referee"], res["indirect"]["extremals"]
     assert ref["global"] == "confirmed" and ref["convergence"]["asymptotic"] and ref["extremal"] == 0
     assert ref["error_bar"] < 2e-5 and abs(ref["J"] - ex[0]["J"]) <= band(ref)
+
+
+@pytest.mark.slow  # a whole case with the referee
+def test_the_geodesic_is_a_start_the_direct_engine_takes(hfm):
+    """On sphere the backtracked geodesic has points within rounding of each other: its guess
+    keeps t strictly increasing, so the direct engine's start on it runs (it raised before and
+    was dropped with a warning) and the run agrees with the referee confirming it."""
+    res = run_case(load_case("sphere"), referee=True, report=False)
+    assert res["direct"]["referee_start"]["status"] != "raised", res["direct"]["referee_start"]
+    assert not any("raised" in w for w in res["warnings"])
+    assert res["verdict"] == "agree" and res["verdicts"]["referee"]["verdict"] == "confirmed"

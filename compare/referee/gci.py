@@ -30,20 +30,24 @@ FORMAL_ORDER = 2  # HFM's second-order scheme ('order': 2, compare.referee.solve
 ORDER_BAND = 0.5  # asymptotic when |p - 2| <= 0.5: measured 2.03-2.07 over 221-1761 points on
 #   two-hills; a coarser band would accept the first-order error of a rough DEM as asymptotic
 ROUNDING_REL = 1e-12  # differences below this (relative) are the march's rounding: constant metrics
-#   gave <= 2.1e-13 at 41-201 points (tests/test_referee.py)
+#   gave <= 2.1e-13 at 41-201 points (tests/test_referee.py) ...
+ROUNDING_PER_POINT = 5e-15  # ... and it accumulates along the march: below this times the fine
+#   grid's points per axis (plane-k0 at 221/441/881: 1.3e-12, against 4.4e-12 allowed)
 FALLBACK_ORDER = 1  # the order assumed for needed_grid when the observed one is not usable: the
 #   scheme's first order where the metric is not smooth (Riemann2 on plane-k0 measured 1)
 
 
-def grid_convergence(values, formal_order=FORMAL_ORDER):
-    """The three-grid study of ``values`` = (f3, f2, f1), coarsest first. Returns {order (p or
+def grid_convergence(values, formal_order=FORMAL_ORDER, points=0):
+    """The three-grid study of ``values`` = (f3, f2, f1), coarsest first, the fine grid with
+    ``points`` per axis (its rounding floor, :data:`ROUNDING_PER_POINT`). Returns {order (p or
     None), extrapolated, bar (relative GCI of f1, or None), asymptotic (bool), reason (why not, or
     None)} (module docstring)."""
     f3, f2, f1 = (float(v) for v in values)
     e21, e32 = f2 - f1, f3 - f2
     scale = abs(f1)
-    if abs(e21) <= ROUNDING_REL * scale and abs(e32) <= ROUNDING_REL * scale:
-        return {"order": None, "extrapolated": f1, "bar": ROUNDING_REL, "asymptotic": True,
+    floor = max(ROUNDING_REL, ROUNDING_PER_POINT * points)
+    if abs(e21) <= floor * scale and abs(e32) <= floor * scale:
+        return {"order": None, "extrapolated": f1, "bar": floor, "asymptotic": True,
                 "reason": None, "exact": True}
     if e21 == 0.0 or e32 / e21 <= 0.0:
         return {"order": None, "extrapolated": None, "bar": None, "asymptotic": False, "exact": False,

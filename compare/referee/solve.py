@@ -233,9 +233,13 @@ def solve_referee(case, grid=DEFAULT_GRID):
     J_path, tf_path = float(np.sum(cost)), float(np.sum(dt))  # an upper bound on the minimum
     t = np.concatenate([[0.0], np.cumsum(dt)])
     chi = rm.headings(case, x, y)
+    # the direct engine's start takes strictly increasing t: a segment too short for its time to
+    # add to the sum (a backtracked point within rounding of the next) is dropped from the guess
+    step = np.concatenate([[True], np.diff(t) > 0])
     timings["total"] = time.perf_counter() - t_all
-    conv = gci.grid_convergence(J_grid)
-    conv["path"] = gci.grid_convergence(J_path_grid)  # the geodesics flown converge too
+    points = max(fine.dims)
+    conv = gci.grid_convergence(J_grid, points=points)
+    conv["path"] = gci.grid_convergence(J_path_grid, points=points)  # the geodesics flown converge too
     dims = " / ".join(f"{g.dims[0]} x {g.dims[1]}" for g in grids)
     order = "exact to rounding" if conv["exact"] else (
         "oscillatory" if conv["order"] is None else f"observed order {conv['order']:.3g}")
@@ -245,7 +249,8 @@ def solve_referee(case, grid=DEFAULT_GRID):
     return RefereeResult(True, 0, msg, J_grid[-1], J_grid, conv, J_path, J_path_grid, fine.dims,
                          [g.dims for g in grids], {"x": x.tolist(), "y": y.tolist()}, timings,
                          tf_path=tf_path, values=out["values"], fine=fine,
-                         guess={"t": t, "x": x, "y": y, "chi": chi, "label": "referee geodesic"},
+                         guess={"t": t[step], "x": x[step], "y": y[step], "chi": np.asarray(chi)[step],
+                                "label": "referee geodesic"},
                          heading=_start_heading(case, x, y))
 
 
