@@ -496,19 +496,23 @@ def cmd_judge(args):
     given = read_path(args.path)
     tol = check_tol(args.tol)
     formats = _formats(args.figure_format)
-    run = None
+    run, referee = None, False
     if args.from_dir is not None:
-        if args.referee:
+        if args.referee == "on":
             raise CaseError("--referee", "with --from the stored run's referee section is used: give one or the other")
         from compare.paths.runs import read_run_folder
         run = read_run_folder(args.from_dir, case)
-    elif args.referee:
+    elif args.referee == "on":
         from compare.referee.solve import require_referee
         require_referee()
+        referee = True
+    elif args.referee == "auto":  # the referee's value beside the engines' whenever it is installed
+        from compare.referee.solve import referee_available
+        referee = referee_available()[0]
     _say_case_warnings(case)
     out = _output_dir(args.out)
     check_out_folder(out)
-    res = judge_path(case, given, run=run, tol=tol, referee=args.referee, progress=TerminalProgress(sys.stderr))
+    res = judge_path(case, given, run=run, tol=tol, referee=referee, progress=TerminalProgress(sys.stderr))
     write_judgement(case, res, out, formats, args.dpi, given=(given.x, given.y), figure=not args.no_figure)
     print(res.line())
     for w in res.warnings:
@@ -699,8 +703,9 @@ def build_parser():
     j.add_argument("--tol", default=TOLERANCES.match_J_rel, metavar="REL",
                    help="relative gap in J within which the path has a minimum's value (the harness's match_J_rel, "
                         "which tells one solution from distinct minima; the judge's own error bars are added to it)")
-    j.add_argument("--referee", action="store_true",
-                   help="also run the global referee (needs pip install \".[referee]\")")
+    j.add_argument("--referee", choices=REPORT_CHOICES, default="auto",
+                   help="the global referee's value beside the engines': auto (when agd/hfmpy are installed), on "
+                        "(bad input without them), off")
     j.add_argument("--no-figure", action="store_true", help="write result.json only")
     _add_figure_options(j)
     rf = add("references", "write the reference optima of the shipped cases (one JSON and one CSV per case)")

@@ -322,3 +322,17 @@ def test_no_global_candidate_is_no_verdict_exit_3(two_hills):
     res = judge_path(case, {"x": [0.1, 0.9], "y": [0.5, 0.45]}, run=run)
     assert res.verdict is None and res.exit_code == 5
     assert res.line().startswith("two-hills: NO VERDICT: the engines found no global candidate")
+
+
+def test_judge_referee_on_without_its_packages_is_bad_input(tmp_path, capsys):
+    """--referee on asks for the referee's value: without agd/hfmpy that is bad input (exit 2,
+    one line, nothing written); auto, the default, judges without it."""
+    from compare.referee.solve import referee_available
+    if referee_available()[0]:
+        pytest.skip("the referee's packages are installed here")
+    import compare.cli as cli
+    p = tmp_path / "p.csv"
+    p.write_text("x,y\n0.1,0.2\n0.8,0.7\n")
+    assert cli.main(["judge", "flat", str(p), "--out", str(tmp_path / "o"), "--referee", "on"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "referee" in err[0] and not (tmp_path / "o").exists()
