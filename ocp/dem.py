@@ -115,6 +115,70 @@ def read_esri_ascii(path, field, nodata_value=None):
     return _orient(x, y, A.T, field)
 
 
+# GeoTIFF tags and GeoKeys (GeoTIFF 1.1, OGC 19-008r4): what an axis-aligned lattice needs
+TAG_PIXEL_SCALE, TAG_TIEPOINT, TAG_TRANSFORMATION, TAG_GEOKEYS, TAG_GDAL_NODATA = 33550, 33922, 34264, 34735, 42113
+KEY_MODEL_TYPE, KEY_RASTER_TYPE = 1024, 1025  # model: 1 projected, 2 geographic; raster: 1 area, 2 point
+MODEL_GEOGRAPHIC, RASTER_PIXEL_IS_POINT = 2, 2
+
+
+def _geokeys(values):
+    """The GeoKeyDirectory's short-valued keys as {key: value} (keys stored elsewhere skipped)."""
+    v = [int(x) for x in values]
+    n = v[3] if len(v) >= 4 else 0
+    return {v[4 + 4 * k]: v[7 + 4 * k] for k in range(n) if len(v) >= 8 + 4 * k and v[5 + 4 * k] == 0}
+
+
+def read_geotiff(path, field, nodata_value=None):
+    """A single-band GeoTIFF on an axis-aligned lattice in projected coordinates (the file's own
+    units: ``scale_xy``/``scale_z`` convert them), read with tifffile (an optional dependency:
+    ``pip install "tfcheck[geotiff]"``). The lattice is given by ModelPixelScale and one
+    ModelTiepoint; cell centres are used (half a pixel inside the tiepoint for PixelIsArea, the
+    GeoTIFF default). Cells equal to GDAL_NODATA (or to ``nodata_value``) are NaN. A rotated or
+    sheared raster (ModelTransformation) and a geographic (degree) one are refused: reproject it
+    first (for instance ``gdalwarp -t_srs EPSG:<a UTM zone>``)."""
+    try:
+        import tifffile
+    except ImportError:
+        raise CaseError(field, 'a GeoTIFF needs the optional package tifffile: pip install "tfcheck[geotiff]"') from None
+    try:
+        with tifffile.TiffFile(path) as tf:
+            page = tf.pages[0]
+            tags = {t.code: t.value for t in page.tags.values()}
+            A = np.asarray(page.asarray(), dtype=float)
+    except (OSError, ValueError, tifffile.TiffFileError) as exc:
+        raise CaseError(field, f"cannot read GeoTIFF {str(path)!r}: {exc}") from None
+    if A.ndim != 2:
+        raise CaseError(field, f"GeoTIFF {str(path)!r} has shape {A.shape}: one band of elevations is needed")
+    if TAG_TRANSFORMATION in tags:
+        raise CaseError(field, f"GeoTIFF {str(path)!r} is rotated or sheared (ModelTransformation): reproject it onto "
+                               "an axis-aligned lattice first")
+    if TAG_PIXEL_SCALE not in tags or TAG_TIEPOINT not in tags:
+        raise CaseError(field, f"GeoTIFF {str(path)!r} lacks ModelPixelScale or ModelTiepoint: not georeferenced")
+    keys = _geokeys(tags.get(TAG_GEOKEYS, ()))
+    if keys.get(KEY_MODEL_TYPE) == MODEL_GEOGRAPHIC:
+        raise CaseError(field, f"GeoTIFF {str(path)!r} is in geographic coordinates (degrees): reproject it to a "
+                               "projected one first (for instance gdalwarp -t_srs EPSG:<a UTM zone>)")
+    sx, sy = float(tags[TAG_PIXEL_SCALE][0]), float(tags[TAG_PIXEL_SCALE][1])
+    i0, j0, _, X0, Y0, _ = (float(v) for v in tags[TAG_TIEPOINT][:6])
+    if not (sx > 0 and sy > 0 and math.isfinite(sx) and math.isfinite(sy)):
+        raise CaseError(field, f"GeoTIFF {str(path)!r} has a pixel scale ({sx:g}, {sy:g}) that is not positive")
+    half = 0.0 if keys.get(KEY_RASTER_TYPE) == RASTER_PIXEL_IS_POINT else 0.5
+    nr, nc = A.shape
+    x = X0 + sx * (np.arange(nc) - i0 + half)
+    y = Y0 - sy * (np.arange(nr) - j0 + half)  # the first row is the northernmost
+    for v in {nodata_value, _gdal_nodata(tags.get(TAG_GDAL_NODATA))} - {None}:
+        A[A == v] = np.nan
+    return _orient(x, y, A.T, field)
+
+
+def _gdal_nodata(text):
+    """GDAL_NODATA's value (an ASCII number), or None."""
+    try:
+        return float(str(text).strip().strip("\x00")) if text is not None else None
+    except ValueError:
+        return None
+
+
 def check_file(path, field, what):
     """CaseError naming ``field`` unless ``path`` is a non-empty file: says whether it is
     missing, a directory or empty."""
@@ -132,7 +196,8 @@ def check_file(path, field, what):
 
 
 def read_grid_file(path, field, origin=None, spacing=None, nodata_value=None):
-    """Dispatch on the suffix: ``.asc`` ESRI ASCII; ``.npz`` with arrays z, x, y (z[i, j] at
+    """Dispatch on the suffix: ``.asc`` ESRI ASCII; ``.tif``/``.tiff`` GeoTIFF
+    (:func:`read_geotiff`); ``.npz`` with arrays z, x, y (z[i, j] at
     (x[i], y[j])); ``.npy`` a 2-D array z[i, j] with ``origin`` = [x0, y0] and ``spacing``.
     Cells equal to ``nodata_value`` (and non-finite ones) are NaN."""
     path = Path(path)
@@ -140,6 +205,8 @@ def read_grid_file(path, field, origin=None, spacing=None, nodata_value=None):
     suffix = path.suffix.lower()
     if suffix == ".asc":
         return read_esri_ascii(path, field, nodata_value)
+    if suffix in (".tif", ".tiff"):
+        return read_geotiff(path, field, nodata_value)
     xg, yg, Z = _read_array_grid(path, field, suffix, origin, spacing)
     if nodata_value is not None:
         Z[Z == nodata_value] = np.nan
@@ -166,7 +233,7 @@ def _read_array_grid(path, field, suffix, origin, spacing):
         x = origin[0] + spacing * np.arange(Z.shape[0])
         y = origin[1] + spacing * np.arange(Z.shape[1])
         return _orient(x, y, Z, field)
-    raise CaseError(field, f"unknown grid format {suffix!r} (use .asc, .npz or .npy)")
+    raise CaseError(field, f"unknown grid format {suffix!r} (use .asc, .tif, .npz or .npy)")
 
 
 SAMPLES = {"jacksboro": "jacksboro_fault_dem.npz"}
