@@ -5,8 +5,8 @@ one line on stderr and exit code 2. Exit codes: 0 success (or "agree", or a run 
 which has no verdict), 1 internal error, 2 bad input, 3 disagreement (or regression) found,
 4 time limit reached (``tfcheck run --time-limit``), 5 inconclusive (an engine failed or found
 nothing: nothing could be compared), 130 interrupted (Ctrl-C or SIGTERM); ``tfcheck judge``:
-0 optimal, 5 no verdict (no global candidate to judge against), 6 local, 7 suboptimal,
-8 infeasible (:data:`compare.paths.judge.EXIT_CODES`).
+0 optimal, 5 no verdict or unresolved (no global candidate; the path's own cost error above the
+tolerance), 6 local, 7 suboptimal, 8 infeasible (:data:`compare.paths.judge.EXIT_CODES`).
 Summaries and the paths written go to stdout; progress, warnings and errors to stderr.
 """
 import argparse
@@ -689,8 +689,8 @@ def build_parser():
                    help="override a regression tolerance (the largest shift from the baseline: J_shift_rel, "
                         "tf_shift_rel, chi0_shift, conjugate_time_shift_rel), repeatable")
     _add_tol(c)
-    j = add("judge", "judge anyone's path for a case: optimal, a local minimum, suboptimal or infeasible "
-                     "(exit 0, 5, 6, 7; 3 when the engines find no global candidate)")
+    j = add("judge", "judge anyone's path for a case: optimal (exit 0), a local minimum (6), suboptimal (7), "
+                     "infeasible (8), or unresolved / no verdict (5)")
     j.add_argument("case", metavar="CASE", help=CASE_HELP)
     j.add_argument("path", metavar="PATH", help="the path: a CSV with a header naming its columns x,y or t,x,y (the "
                                                 "case's units), a JSON {\"x\": [...], \"y\": [...], \"t\": [...]} "

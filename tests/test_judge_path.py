@@ -336,3 +336,16 @@ def test_judge_referee_on_without_its_packages_is_bad_input(tmp_path, capsys):
     assert cli.main(["judge", "flat", str(p), "--out", str(tmp_path / "o"), "--referee", "on"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "referee" in err[0] and not (tmp_path / "o").exists()
+
+
+def test_a_path_too_sparse_for_its_curvature_is_unresolved_not_optimal(two_hills):
+    """Three points of the global extremal: its spline through them costs J to within a large
+    error bar of its own, so the gap to the optimum cannot be told from zero at the default
+    tolerance: "unresolved" (exit 5), not "optimal" (the 50-point sample above is optimal)."""
+    case, folder, result = two_hills
+    k = _global_index(result)
+    ex = result["indirect"]["extremals"][k]
+    res = judge_path(case, _sample(ex["path"], n=3), run=folder)
+    assert res.verdict == "unresolved" and res.exit_code == 5, res.line()
+    assert res.J_error > pathjudge.DEFAULT_TOL * abs(ex["J"])
+    assert "give the path more points" in " ".join(res.reasons)

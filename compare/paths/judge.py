@@ -23,7 +23,10 @@ turn an optimum into something else):
   of that minimum's J *and* its path within ``match_path`` of that minimum's (the harness's
   matching rule, :func:`compare.judging.match.is_same_solution`); the minimum is named with its
   gap to the global optimum;
-* ``suboptimal``: feasible and near no minimum.
+* ``suboptimal``: feasible and near no minimum;
+* ``unresolved``: it would be optimal or local within the allowance, but its own cost error
+  ``J_error`` (from its points' interpolation and quadrature) exceeds ``tol |J*|``: a path too
+  sparse for its curvature cannot be called optimal (exit 5, as inconclusive).
 
 ``tol`` defaults to :data:`DEFAULT_TOL`. Exit codes of ``tfcheck judge``: :data:`EXIT_CODES`.
 """
@@ -49,8 +52,9 @@ DEFAULT_TOL = DEFAULT.match_J_rel  # 1e-4: the relative J gap within which a pat
 # a minimum within 1 % of the diagonal differs from it in J by about (1e-2)^2 = 1e-4 at most
 # (J is stationary there)
 VERDICTS = ("optimal", "local", "suboptimal", "infeasible")
-EXIT_CODES = {"optimal": 0, "local": 6, "suboptimal": 7, "infeasible": 8, None: 5}  # None: no verdict (the
-# engines found no global candidate: inconclusive, 5 as for tfcheck run); 1, 2 and 130 as for every command
+EXIT_CODES = {"optimal": 0, "local": 6, "suboptimal": 7, "infeasible": 8, "unresolved": 5, None: 5}  # None: no
+# verdict (the engines found no global candidate); unresolved: the path's own cost error exceeds the tolerance
+# (both inconclusive, 5 as for tfcheck run); 1, 2 and 130 as for every command
 GUESS_POINTS = 101  # points of the direct engine's start on the path (its own first mesh is 50 intervals)
 
 
@@ -329,6 +333,13 @@ def _verdict(out, reasons, exs, glob, run, htol, tol_rel, case, paths):
     gap = _gap(J, glob["J"])
     gap["allowed"] = tol_rel * abs(glob["J"]) + J_err + glob["J_error"]
     out["gap"] = gap
+    resolved = J_err <= tol_rel * abs(glob["J"])  # the path's cost known to within what the suite accepts
+    if gap["absolute"] <= gap["allowed"] and not resolved:
+        reasons.append(f"J = {J:.10g} is known only to +- {J_err:.2g} from the path's points (their interpolation and "
+                       f"quadrature), more than the tolerance {tol_rel:g} |J*| = {tol_rel * abs(glob['J']):.3g}: its gap "
+                       f"to the global optimum J* = {glob['J']:.10g} ({gap['absolute']:.3g}) cannot be told from zero; "
+                       f"give the path more points")
+        return "unresolved"
     if gap["absolute"] <= gap["allowed"]:
         reasons.append(f"J = {J:.10g} (+- {J_err:.2g}) is within {tol_rel:g} (relative) of the global optimum "
                        f"J* = {glob['J']:.10g} (+- {glob['J_error']:.2g}, extremal {glob['extremal']}): gap "
@@ -351,6 +362,11 @@ def _verdict(out, reasons, exs, glob, run, htol, tol_rel, case, paths):
         allowed = tol_rel * abs(Jm) + J_err + err_m
         if abs(J - Jm) <= allowed and d <= htol.match_path:
             hits.append((0 if fi and fi.get("extremal") == k else 1, d, name, Jm, k, allowed))
+    if hits and not resolved:
+        reasons.append(f"J = {J:.10g} is known only to +- {J_err:.2g} from the path's points, more than the "
+                       f"tolerance {tol_rel:g} |J*| = {tol_rel * abs(glob['J']):.3g}: whether it is a local minimum "
+                       f"cannot be told; give the path more points")
+        return "unresolved"
     if hits:
         _, d, name, Jm, k, allowed = min(hits, key=lambda h: h[:2])
         out["local_minimum"] = {"name": name, "extremal": k, "J": Jm, "distance": d, "gap": _gap(Jm, glob["J"])}

@@ -3,6 +3,6 @@ command line checks ``--referee-grid`` with them before it imports anything heav
 
 DEFAULT_GRID = 881  # points on the longer axis of the fine grid: at 801 the error estimate was 2e-7
 # (two-hills-k0), 4.9e-6 (two-hills), 6.7e-6 (-wind) and 1.06e-5 (-threat); at 881 all four are
-# below the 1e-5 asked (tests/test_referee.py, slow tier; timings in the README)
+# below the 1e-5 asked (tests/test_referee.py, slow tier; timings in reports/bench-referee.md)
 MIN_GRID = 41  # the coarsest of the three grids then has 11 points per axis: fewer cannot resolve any terrain
 REPORT_CHOICES = ("auto", "on", "off")  # tfcheck report --referee: auto = on when agd/hfmpy are installed
