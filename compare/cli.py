@@ -385,7 +385,8 @@ BENCHES = (  # --engine name: (module, function, report file); "all" runs them i
     ("direct", "compare.bench.direct", "run_bench", "bench-direct.md"),
     ("run", "compare.bench.commands", "run_bench", "bench-run.md"),
     ("sweep", "compare.bench.commands", "sweep_bench", "bench-sweep.md"),
-    ("figures", "compare.bench.figures", "run", "bench-figures.md"))
+    ("figures", "compare.bench.figures", "run", "bench-figures.md"),
+    ("study", "compare.bench.study", "run", "bench-study.md"))
 
 
 def cmd_bench(args):
@@ -647,7 +648,8 @@ def build_parser():
     b.add_argument("--out", default="reports", metavar="DIR", help="output folder for bench-*.md")
     b.add_argument("--engine", default="all", choices=["all"] + [name for name, *_ in BENCHES] + ["referee"],
                    help="which benchmarks: indirect, direct (the engines), run (the whole check against the "
-                        "import of the stack), sweep (100 goals, 2 workers), figures, referee; all: every one "
+                        "import of the stack), sweep (100 goals, 2 workers), figures, study (the default study "
+                        "of two-hills-flank), referee; all: every one "
                         "(the referee's when agd/hfmpy are installed)")
     b.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
     b.add_argument("--against", metavar="REV",
