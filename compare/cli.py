@@ -716,39 +716,86 @@ def build_parser():
     return p
 
 
+_SIGNALLED = []  # the signals this process received: an interrupt that an extension module turned into
+# another exception (CasADi's conversion of arrays raises SystemError with the KeyboardInterrupt set)
+
+
+INTERRUPT_GRACE_S = 6.0  # after Ctrl-C or SIGTERM, an own process still running this long is ended:
+#   the interrupt was swallowed (a broad except around a row of a study, say, caught it disguised);
+#   longer than the sweep's wait for its children to stop (compare.sweep.jobs.KILL_GRACE_SECONDS, 5 s)
+_OWN_PROCESS = []  # set when main() is the process's entry point (not a test calling it)
+
+
+def _deadline():
+    import time
+    time.sleep(INTERRUPT_GRACE_S)
+    sys.stderr.write("\ntfcheck: interrupted\n")
+    sys.stderr.flush()
+    os._exit(EXIT_INTERRUPTED)
+
+
 def _interrupt(signum, frame):
+    if not _SIGNALLED and _OWN_PROCESS:
+        import threading
+        threading.Thread(target=_deadline, name="interrupt deadline", daemon=True).start()
+    _SIGNALLED.append(signum)
     raise KeyboardInterrupt
+
+
+def _was_interrupted(exc):
+    """Whether ``exc`` is an interrupt in disguise: a signal arrived, or a KeyboardInterrupt is its
+    cause or context."""
+    while exc is not None:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return bool(_SIGNALLED)
+
+
+def _interrupted(argv):
+    sys.stderr.write("\ntfcheck: interrupted\n")
+    if argv is None:  # the process is tfcheck's own: end it now
+        # every finally clause has run (files closed, temporary folders removed, children
+        # stopped); what is left are worker threads inside an IPOPT solve, which exit would
+        # wait for (up to the solve's wall-time cap): they are abandoned
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(EXIT_INTERRUPTED)
+    return EXIT_INTERRUPTED
 
 
 def main(argv=None):
     args = build_parser().parse_args(argv)
+    if argv is None:
+        _OWN_PROCESS.append(True)
     debug = getattr(args, "debug", False)
     import threading
     main_thread = threading.current_thread() is threading.main_thread()  # handlers need it
-    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None  # SIGTERM as Ctrl-C
+    # SIGTERM as Ctrl-C; both through _interrupt, so that an interrupt an extension module
+    # disguised as another exception is still told apart (a default handler is left alone where
+    # the shell ignores SIGINT, as for a background job)
+    previous = {}
+    if main_thread:
+        previous[signal.SIGTERM] = signal.signal(signal.SIGTERM, _interrupt)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous[signal.SIGINT] = signal.signal(signal.SIGINT, _interrupt)
     try:
         return COMMANDS[args.command](args)
     except CaseError as err:
         sys.stderr.write(f"tfcheck: error: {err}\n")
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:  # workers are stopped where they are started (finally clauses)
-        sys.stderr.write("\ntfcheck: interrupted\n")
-        if argv is None:  # the process is tfcheck's own: end it now
-            # every finally clause has run (files closed, temporary folders removed, children
-            # stopped); what is left are worker threads inside an IPOPT solve, which exit would
-            # wait for (up to the solve's wall-time cap): they are abandoned
-            sys.stdout.flush()
-            sys.stderr.flush()
-            os._exit(EXIT_INTERRUPTED)
-        return EXIT_INTERRUPTED
+        return _interrupted(argv)
     except Exception as exc:  # an internal error: one line, exit 1 (--debug shows the traceback)
+        if _was_interrupted(exc):
+            return _interrupted(argv)
         if debug:
             raise
         sys.stderr.write(f"tfcheck: internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)\n")
         return EXIT_INTERNAL
     finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

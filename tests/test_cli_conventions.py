@@ -144,3 +144,26 @@ def test_run_from_job_gives_the_jobs_own_result(tmp_path, capsys):
     assert b["case"]["overrides"] == {"K": 0.5} and "direct" not in b
     assert [e["J"] for e in a["indirect"]["extremals"]] == [e["J"] for e in b["indirect"]["extremals"]]
     assert main(["run", "flat", "--from-job", str(job_dir), "--out", str(tmp_path / "x")]) == 2
+
+
+@pytest.mark.slow  # a real study interrupted in a child process
+def test_an_interrupted_study_exits_130_and_writes_nothing(tmp_path):
+    """SIGINT into tfcheck study mid-solve: exit 130 and one line, at once, however the
+    interrupt reaches Python (CasADi can turn it into a SystemError inside a conversion, which
+    the study's per-row error handling would otherwise record as a failed row)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    p = subprocess.Popen([sys.executable, "-m", "compare.cli", "study", "two-hills-flank", "--out", str(tmp_path / "s")],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.default_int_handler))
+    time.sleep(2.5)
+    p.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
+    out, err = p.communicate(timeout=30)
+    # handled, not swallowed: a swallowed interrupt would run the study on (about 5 s) or to the
+    # grace of compare.cli.INTERRUPT_GRACE_S (6 s); measured 0.03 s
+    assert p.returncode == 130 and time.monotonic() - t0 < 4.0, err
+    assert err.strip().splitlines()[-1] == "tfcheck: interrupted"
+    assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())

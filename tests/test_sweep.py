@@ -409,3 +409,15 @@ def test_summary_has_method_columns_and_a_csv_row_per_job(tmp_path):
     by = {(float(r["K"]), r["transcription"]): r for r in table}
     assert float(by[(0.5, "legendre")]["best_J_indirect"]) == 1.5  # runner_ok: J = 1 + K
     assert by[(0.0, "trapezoidal")]["degree"] == "" and by[(0.0, "trapezoidal")]["status"] == "done"
+
+
+def test_a_case_file_beside_the_spec_is_named_absolutely_for_the_jobs(tmp_path, monkeypatch):
+    """A spec naming a case file relative to itself: every job carries the file's absolute path,
+    since each job's child runs in a folder of its own (they failed "cannot read" there)."""
+    import shutil
+    from ocp.case import SHIPPED_DIR
+    shutil.copy(SHIPPED_DIR / "flat.toml", tmp_path / "mine.toml")
+    (tmp_path / "spec.toml").write_text('cases = ["mine.toml"]\nK = [0.2, 0.4]\n')
+    monkeypatch.chdir(tmp_path.parent)
+    jobs, _ = load_spec(tmp_path / "spec.toml")
+    assert [j["case"] for j in jobs] == [str((tmp_path / "mine.toml").resolve())] * 2

@@ -88,7 +88,7 @@ def _spec_axes(spec, path):
         p = resolve_case_path(c)
         if not p.is_file() and (path.parent / c).is_file():
             p = path.parent / c
-        refs.append(str(p))
+        refs.append(str(p.resolve() if p.is_file() else p))  # absolute: each job runs in a folder of its own
     Ks = spec.get("K", [None])
     if not isinstance(Ks, list) or not Ks or not all(k is None or _is_num(k) for k in Ks):
         raise CaseError("sweep.K", "must be a non-empty list of numbers")
