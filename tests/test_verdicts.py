@@ -162,3 +162,15 @@ def test_every_engine_option_is_checked_before_either_engine_starts(monkeypatch,
     with pytest.raises(CaseError) as err:
         run_case("flat", report=False, **kw)
     assert str(err.value).startswith(needle)
+
+
+def test_the_sweep_map_keys_reasons_by_kind():
+    """The map's shapes are kinds of reason, not lines: the same stop on different solutions,
+    or the same check at other numbers, is one entry of the key."""
+    from compare.sweep.summary import reason_kind
+    a = reason_kind("direct 3: IPOPT stopped at its acceptable level (Solved_To_Acceptable_Level), not at its tolerance")
+    b = reason_kind("direct 3, 4, 5: IPOPT stopped at its acceptable level (Solved_To_Acceptable_Level), not")
+    assert a == b == "IPOPT stopped at its acceptable level"
+    assert reason_kind("direct 4 vs extremal 11: path = 1.42e-06 > 1e-06, the direct engine's own estimate of its "
+                       "error is 3.36e-06") == "path beyond tolerance, unresolved"
+    assert reason_kind("exceeded the time limit of 60 s") == "exceeded the time limit of # s"

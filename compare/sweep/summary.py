@@ -2,6 +2,7 @@
 ``summary.csv`` (the same rows, one per job) and ``summary.png`` (verdicts over the goals, one
 panel per K)."""
 import io
+import re
 from pathlib import Path
 
 
@@ -33,11 +34,30 @@ def verdict_of(row):
     return row.get("verdict") or "done", row.get("reason")
 
 
+def reason_kind(text):
+    """What kind of reason a line gives, for the map's key: the line without the solutions it
+    names and its numbers ("direct 3, 4: IPOPT stopped at its acceptable level (...)" and
+    "direct 3: IPOPT ..." are one kind; "direct 4 vs extremal 11: path = 1.4e-06 > 1e-06, the
+    direct engine's own estimate ..." is "path beyond tolerance, unresolved"). The full lines
+    are in summary.md."""
+    if not text:
+        return text
+    t = re.sub(r"^(the global minimum, )?(direct \d+(, \d+)*( vs extremal \d+)?|extremal \d+)( is unresolved)?,? ?:? ?",
+               "", str(text))
+    m = re.match(r"(\w+) = \S+ > ", t)
+    if m:
+        return f"{m.group(1)} beyond tolerance" + (", unresolved" if "own estimate" in t or "unresolved" in text else "")
+    t = re.split(r"[(:;]|, ", t)[0].strip()
+    return re.sub(r"[-+]?\d+(\.\d+)?(e[-+]?\d+)?", "#", t) or str(text)
+
+
 def _points(rows):
-    """The figure's points (:func:`compare.figures.sweep.sweep_figure`), one per row."""
+    """The figure's points (:func:`compare.figures.sweep.sweep_figure`), one per row, each
+    reason by its kind (:func:`reason_kind`)."""
     out = []
     for r in rows:
         verdict, reason = verdict_of(r)
+        reason = reason_kind(reason)
         best = min((e for e in (r.get("summary") or {}).get("indirect", [])), key=lambda e: e["J"], default=None)
         out.append({"case": r["case"], "K": r.get("K"), "goal": r.get("goal"), "verdict": verdict, "reason": reason,
                     "J": best and best["J"], "tf": best and best.get("tf")})
