@@ -332,7 +332,8 @@ def _judge_into(result, tol, case, curves):
         verdicts = {"global": verdict("inconclusive", why), "minima": verdict("inconclusive", why)}
         result.update(verdicts=verdicts, verdict="inconclusive", reasons=why, warnings=[], notes=[])
         return
-    cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale, curves)
+    cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale, curves,
+                terrain_kind=case.terrain.kind)
     result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
     result.update({k: cmp[k] for k in ("verdict", "verdicts", "reasons", "warnings", "notes")})
 

@@ -224,3 +224,15 @@ def test_acceptable_level_stops_warn_with_their_mesh():
     assert r["verdict"] == "agree"
     assert r["warnings"] == ["direct 0: IPOPT stopped at its acceptable level (Solved_To_Acceptable_Level), not at its "
                              "tolerance, on the finest mesh (N = 800)"]
+
+
+def test_the_under_resolved_remedy_follows_the_terrain_kind():
+    """Smoothing and thinning apply to lattices read from a file; an analytic terrain's spline is
+    refined by its closed form or a finer spacing."""
+    ind = {"extremals": [extremal(1.0, 0.1), extremal(1.2, -0.15)]}
+    dr = {"solutions": [_capped(1.0, 0.1), _capped(1.2, -0.15)], "options": {"refine_by": "intervals",
+                                                                           "max_intervals": 800}}
+    (grid,) = [w for w in judge(ind, dr, DEFAULT, L_REF, terrain_kind="grid")["warnings"] if "under-resolved" in w]
+    (expr,) = [w for w in judge(ind, dr, DEFAULT, L_REF, terrain_kind="expression")["warnings"] if "under-resolved" in w]
+    assert "terrain.smooth" in grid and "terrain.exact" not in grid
+    assert "terrain.exact = true" in expr and "terrain.spacing" in expr and "terrain.smooth" not in expr

@@ -46,12 +46,13 @@ class Comparison(dict):
                 f"direct_best_J={gc.get('direct_best_J')}, direct_best_is_it={gc.get('direct_best_is_it')})")
 
 
-def judge(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
+def judge(indirect, direct, tol, L_ref, H_scale=1.0, curves=None, terrain_kind=None):
     """Compare the engines' JSON sections. Returns a :class:`Comparison`. ``L_ref`` is the length
     scale of path distances (the extent's diagonal); ``H_scale`` the size of (1-K) + K M that
     Hamiltonian residuals are relative to. ``curves``: a :class:`~compare.judging.match.Curves`
     of these sections' paths, some perhaps computed ahead (:func:`compare.run.run_case` fills
-    the extremals' while the direct engine runs)."""
+    the extremals' while the direct engine runs). ``terrain_kind`` (the case's terrain.kind) names
+    the remedy of a terrain under-resolved for its spline."""
     curves = curves or Curves()
     extremals = list(indirect.get("extremals", []))
     sols = [s for s in direct.get("solutions", []) if s.get("success")]
@@ -65,7 +66,7 @@ def judge(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
     verdicts = {"global": _global_verdict(failures, extremals, sols, pairs, gc, tol),
                 "minima": _minima_verdict(failures, extremals, sols, pairs, holds)}
     v, reasons = headline(verdicts)
-    warnings = list(direct.get("warnings") or []) + _warnings(flags, pairs, indirect)
+    warnings = list(direct.get("warnings") or []) + _warnings(flags, pairs, indirect, terrain_kind)
     return Comparison(verdict=v, reasons=reasons, verdicts=verdicts, warnings=warnings,
                       notes=_notes(flags, gc), flags=flags, pairs=pairs, global_candidate=gc)
 
@@ -268,7 +269,10 @@ def _flags(pairs, holds, sols, direct, tol):
             "under_resolved": under_resolved(direct)}
 
 
-def _warnings(flags, pairs, indirect):
+GRID_KINDS = ("grid", "sample")  # terrain kinds read from a lattice (smoothed and thinned as such)
+
+
+def _warnings(flags, pairs, indirect, terrain_kind=None):
     """What may change the answer, most severe first: the mesh cap, unresolved pairs, a scan
     that could neither separate nor exclude crossings at a turning point of its miss, |H| over
     tolerance, acceptable-level stops, extremals the direct engine cannot hold, reduced Hessians
@@ -283,8 +287,11 @@ def _warnings(flags, pairs, indirect):
     elif ur:
         out.append(f"{ur['capped']} of {ur['solutions']} direct solutions stopped at the mesh cap "
                    f"({ur['cap']}) before meeting their refinement targets: the terrain is under-resolved for "
-                   f"the spline (its curvature varies within a collocation interval). Low-pass it "
-                   f"(terrain.smooth) or thin it (terrain.stride), or raise the cap")
+                   f"the spline (its curvature varies within a collocation interval). "
+                   + ("Low-pass it (terrain.smooth) or thin it (terrain.stride), or raise the cap"
+                      if terrain_kind in GRID_KINDS or terrain_kind is None else
+                      "Use its closed form (terrain.exact = true) or a finer lattice (terrain.spacing), or raise "
+                      "the cap"))
     for u in flags["pair_unresolved"]:
         out.append(f"direct {u['index']} vs extremal {u['extremal']} is unresolved: " + "; ".join(u["failed"]))
     turns = ((indirect.get("scan") or {}).get("unresolved_turns")) or []
