@@ -189,3 +189,19 @@ def test_figures_look_as_their_baselines(name, tmp_path):
         BASELINES.mkdir(parents=True, exist_ok=True)
         want.write_bytes((tmp_path / f"{name}.png").read_bytes())
     assert compare_images(str(want), str(tmp_path / f"{name}.png"), RMS_TOL) is None
+
+
+def test_a_key_too_long_for_its_figure_takes_more_columns_and_stays_on_the_sheet():
+    """A case with many extremals (and their direct minima): the paths figure's key gets as many
+    columns as it needs, and every one of its texts lies inside the figure."""
+    from compare.figures.base import key_artists, key_columns
+    assert key_columns(10, 4.0) == 1 and key_columns(60, 4.0) == 3
+    r = fake_result(name="many", n_ext=30, conj=(3, 7, 11, 19))
+    fig = dict((stem, draw) for _, stem, draw in plotting.case_figures(r))["paths"]()
+    fig.canvas.draw()
+    box = fig.bbox
+    _, texts = key_artists(fig)
+    assert len(texts) >= 30
+    for t in texts:
+        e = t.get_window_extent()
+        assert box.x0 <= e.x0 and e.x1 <= box.x1 + 1 and box.y0 <= e.y0 and e.y1 <= box.y1, t.get_text()

@@ -282,17 +282,29 @@ KEY_HANDLE, KEY_PAD = 2.6, 0.8  # the key's handle length and the gap to its tex
 KEY_GID = "key"  # the gid of every artist of a key (handles and texts), so they can be found
 
 
-def legend(sheet, ax_top_inches, x_inches, handles, labels, ncol=1, col_gap=0.3, bold=()):
+KEY_BOTTOM = 0.08  # inches: the lowest a key's last row may reach on its sheet
+
+
+def key_columns(n, top_inches, fontsize=FONT):
+    """Columns a key of ``n`` rows needs to fit between ``top_inches`` and the sheet's bottom
+    (:data:`KEY_BOTTOM`), filled top to bottom (a case with many extremals gets a second)."""
+    fit = max(1, int((top_inches - KEY_BOTTOM) / (KEY_ROW * fontsize / 72.0)))
+    return max(1, math.ceil(n / fit))
+
+
+def legend(sheet, ax_top_inches, x_inches, handles, labels, ncol=None, col_gap=0.3, bold=()):
     """The key (legend) of a figure drawn as plain artists: one handle (a copy of the style of
     ``handles[k]``: a line, with its marker in the middle, or a patch) and one text per entry,
     the first row's top at ``ax_top_inches``, the left edge at ``x_inches`` (inches from the
-    sheet's lower left); ``ncol`` columns filled top to bottom, each as wide as its labels
+    sheet's lower left); ``ncol`` columns (default: :func:`key_columns`) filled top to bottom, each as wide as its labels
     (:func:`legend_width`) plus ``col_gap`` inches; the texts of the entries numbered in ``bold`` in
     bold. A handle with a ``key_artist(x0, x1, y, pt)`` method draws itself. Same look as matplotlib's frameless legend,
     without its offset-box layout, which measured every label again at each draw (59 ms of the
     two-hills paths figure's 125 ms draw; this key: about 15). Returns the texts."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch, Rectangle
+    if ncol is None:  # as many columns as it takes to stay on the sheet
+        ncol = key_columns(len(labels), ax_top_inches)
     fig, pt = sheet.fig, FONT / 72.0  # one font size in inches
     rows = math.ceil(len(labels) / max(ncol, 1))
     inch = fig.dpi_scale_trans

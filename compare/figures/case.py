@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 
 from .base import (DPI, FORMATS, FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
-                          CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
-                          direct_matches, few_ticks, figure_data, file_names, halo, legend, legend_width, NoCollection, save,
-                          nondimensional, title, unit, value, Writer)
+                   CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
+                   direct_matches, few_ticks, figure_data, file_names, halo, key_columns, legend, legend_width,
+                   NoCollection, save, nondimensional, title, unit, value, Writer)
 from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
-from .layers import axes_inches, draw_extremals, extremal_labels, global_candidate, wind_label, wind_layer
+from .layers import axes_inches, draw_extremals, extremal_labels, extremal_style, global_candidate, wind_label, wind_layer
 
 __all__ = ["DPI", "FORMATS", "MAP_POINTS", "figure_data", "save", "paths_figure", "law_figure", "altitude_figure",
            "determinant_figures", "overlay_figure", "mesh_figure", "draw_case", "plot_indirect", "plot_direct",
@@ -117,7 +117,9 @@ def map_sheet(result, legend_labels, map_width=4.6, right=0.0, bold=()):
     w, h = map_box(result, map_width)
     cb_x = MAP_LEFT + w + CBAR_GAP
     x_right = cb_x + CBAR_W + CBAR_LABELS
-    width = x_right + right + (legend_width(legend_labels, bold=bold) if legend_labels else 0.0) + 0.1
+    ncol = key_columns(len(legend_labels), MAP_BOTTOM + h) if legend_labels else 0  # as legend() will lay it out
+    key_w = ncol * (legend_width(legend_labels, bold=bold) + 0.3) - 0.3 if legend_labels else 0.0
+    width = x_right + right + key_w + 0.1
     sheet = Sheet(width, MAP_BOTTOM + h + MAP_TOP)
     ax = sheet.add(MAP_LEFT, MAP_BOTTOM, w, h)
     cax = sheet.add(cb_x, MAP_BOTTOM, CBAR_W, h)
@@ -268,8 +270,8 @@ def altitude_figure(results):
     for r, i, col, _ in rows:
         e = r["indirect"]["extremals"][i]
         alt = (r.get("figure_data") or {}).get("altitude") or []
-        if i < len(alt):
-            ax.plot(e["path"]["t"], alt[i], color=col, lw=1.8)
+        if i < len(alt):  # one case: each extremal's line style as on its map (the colours repeat after 12)
+            ax.plot(e["path"]["t"], alt[i], color=col, lw=1.8, ls="-" if several else extremal_style(i, e)[1])
         if several:
             ax_map.plot(e["path"]["x"], e["path"]["y"], color=col, lw=1.8, zorder=3, path_effects=halo(1.8))
     r0 = results[0]
