@@ -59,7 +59,7 @@ def _costate_change(a, b):
     return diff / max(scale, 1e-300)
 
 
-def _mesh_row(sol, prev, case):
+def _mesh_row(sol, prev, case, curves=None):
     """One level of the refinement table. With the level before (``prev``), the changes between
     the two: the estimate of the coarser level's error by the finer, which the refinement's stop
     rule (:func:`_met`) and the judge read as the solution's error estimate (a conservative one:
@@ -75,7 +75,11 @@ def _mesh_row(sol, prev, case):
     if prev is not None and sol.success and sol.J != 0:
         row["rel_change"] = abs(sol.J - prev.J) / abs(sol.J)
         row["tf_change"] = abs(sol.tf - prev.tf) / abs(sol.tf)
-        row["path_change"] = curve_distance(path_curve(sol.path), path_curve(prev.path)) / case.diagonal
+        curve = curves if curves is not None else {}  # each level's curve, kept for the next level's row
+        for lv in (sol, prev):
+            if id(lv) not in curve:
+                curve[id(lv)] = path_curve(lv.path)
+        row["path_change"] = curve_distance(curve[id(sol)], curve[id(prev)]) / case.diagonal
         row["costate_change"] = _costate_change(prev, sol)
     return row
 
@@ -160,6 +164,7 @@ def _refine(problems, sol, o):
     converged solution, with the convergence table in ``mesh`` and ``refine_converged`` set,
     and the list of converged levels (coarse to fine)."""
     case = problems.case
+    curves = {}  # id -> arc-length curve of the levels (kept alive in ``levels``, so no id is reused)
     mesh = [_mesh_row(sol, None, case)]
     cur, converged, levels = sol, False, [sol]
     while True:
@@ -172,7 +177,7 @@ def _refine(problems, sol, o):
             if nd > o["max_degree"]:
                 break
         nxt = problems.get(nd, nN).solve(guess=cur)
-        row = _mesh_row(nxt, cur, case)
+        row = _mesh_row(nxt, cur, case, curves)
         mesh.append(row)
         if not nxt.success:
             break
