@@ -45,7 +45,7 @@ from .timing import timed
 from ocp import model
 from ocp.case import load_case
 from ocp.io import write_bench
-from ocp.provenance import FORMAT_VERSION, provenance
+from ocp.provenance import stamp
 from ocp.direct.collocation import Coefficients
 from ocp.direct.guesses import straight_line_guess
 from ocp.direct import pointwise
@@ -311,11 +311,11 @@ def run_bench(out_dir, quick=False):
                      "baseline_iterations": b_out[1],
                      "baseline": "casadi.Opti, naive per-point transcription, rebuilt per solve"})
     res["scaling_lattice"] = rows
-    out = {"bench": "direct", "schema_version": FORMAT_VERSION, "provenance": provenance(),
+    out = stamp({"bench": "direct",
            "quick": bool(quick), "repeats": repeats, "case": BENCH_CASE,
            "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
            "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
-           "results": res}
+           "results": res})
     write_bench(out_dir, "bench-direct", out, bench_markdown(out))
     return out
 

@@ -26,7 +26,7 @@ import time
 
 from ocp.case import load_case
 from ocp.io import write_bench
-from ocp.provenance import FORMAT_VERSION, provenance
+from ocp.provenance import stamp
 from .timing import timed
 
 from indirect import kernel as kmod
@@ -108,9 +108,9 @@ def run(out_dir, quick=False):
     k = EulerKernel(case)
     build_s = time.perf_counter() - t0
     base, base_name = ReferenceShooter(case), "indirect.reference.ReferenceShooter"
-    results = {"schema_version": FORMAT_VERSION, "provenance": provenance(), "bench": "indirect", "case": CASE,
-               "quick": bool(quick), **_compiler(), "kernel_build_s": build_s,
-               "baseline_shooter": base_name, "note": "medians on a shared 2-core machine: noisy"}
+    results = stamp({"bench": "indirect", "case": CASE,
+                     "quick": bool(quick), **_compiler(), "kernel_build_s": build_s,
+                     "baseline_shooter": base_name, "note": "medians on a shared 2-core machine: noisy"})
 
     # the extremals, found once (their headings are the workload of the single-shot benchmark)
     found = search.find_extremals(k, scheme="kutta-merson", steps=STEPS)

@@ -17,7 +17,7 @@ import numpy as np
 
 from ocp.case import load_case
 from ocp.io import write_bench
-from ocp.provenance import FORMAT_VERSION, provenance
+from ocp.provenance import stamp
 from .timing import timed
 
 from compare.referee import solve as R
@@ -73,12 +73,11 @@ def run_bench(out_dir, quick=False):
                                   "median_s": tb["median_s"], "min_s": tb["min_s"], "max_s": tb["max_s"],
                                   "max_abs_difference": same}})
     from importlib.metadata import version  # agd has no __version__; its distribution's metadata does
-    prov = provenance()  # tool, Python, dependency versions, machine, date (as result.json's)
-    prov["versions"].update({name: version(name) for name in ("agd", "hfmpy")})
-    out = {"bench": "referee", "schema_version": FORMAT_VERSION, "quick": bool(quick), "repeats": repeats, "grid": points,
-           "provenance": prov, "target_s": TARGET_S, "target_error": TARGET_ERROR,
-           "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
-           "results": rows}
+    out = stamp({"bench": "referee", "quick": bool(quick), "repeats": repeats, "grid": points,
+                 "target_s": TARGET_S, "target_error": TARGET_ERROR,
+                 "note": "medians of wall-clock times on a shared machine (other jobs running): noisy",
+                 "results": rows})
+    out["provenance"]["versions"].update({name: version(name) for name in ("agd", "hfmpy")})  # beside the rest
     write_bench(out_dir, "bench-referee", out, bench_markdown(out))
     return out
 
