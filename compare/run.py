@@ -12,6 +12,7 @@ terrain map and the altitude along each extremal, :func:`compare.figures.base.fi
 that ``tfcheck report --from DIR`` redraws them without solving; ``figures`` lists the files
 drawn; ``closed_form`` is the closed-form answer of a shipped closed-form case (else null).
 """
+import keyword
 import threading
 import time
 import traceback
@@ -41,7 +42,7 @@ class Record(dict):
         return Record(v) if isinstance(v, dict) and not isinstance(v, Record) else v
 
     def __dir__(self):
-        return sorted(set(dir(dict)) | {k + "_" if k in ("global", "import", "from") else k for k in self})
+        return sorted(set(dir(dict)) | {k + "_" if keyword.iskeyword(k) else k for k in self})
 
 
 class RunResult(Record):

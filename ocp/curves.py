@@ -1,8 +1,8 @@
 """Paths as curves: a path's nodes interpolated densely in t, then resampled by arc length, so
 that two discretisations of one curve (collocation nodes, integrator steps) compare as curves,
 not as samples at different times. The judge's path distance (:mod:`compare.judging.match`) and
-the direct engine's refinement estimate (:mod:`ocp.direct.driver`) both measure paths this way.
-Lengths are in the case's length unit."""
+the direct engine's refinement estimate (:mod:`ocp.direct.driver`) both measure paths this way,
+and compare costates by :func:`costate_gap`. Lengths are in the case's length unit."""
 import numpy as np
 
 from .bspline import evaluate_curve, interpolate_curve
@@ -52,3 +52,16 @@ def path_curve(path, n=RESAMPLE_POINTS):
 def curve_distance(pa, pb):
     """Largest distance between corresponding points of two :func:`path_curve` results."""
     return float(np.max(np.hypot(*(pa - pb).T)))
+
+
+def costate_gap(s, lam, s_ref, lam_ref):
+    """max |lambda - lambda_ref| / max |lambda_ref| over both components: ``lam`` = (lambda_x,
+    lambda_y) at the normalised times ``s`` (t / tf), ``lam_ref`` likewise at ``s_ref``, linearly
+    interpolated onto ``s``. The judge compares a direct solution with its extremal this way, the
+    direct engine one refinement level with the level before."""
+    diff = scale = 0.0
+    for v, v_ref in zip(lam, lam_ref):
+        v, v_ref = np.asarray(v, float), np.asarray(v_ref, float)
+        diff = max(diff, float(np.max(np.abs(v - np.interp(s, s_ref, v_ref)))))
+        scale = max(scale, float(np.max(np.abs(v_ref))))
+    return diff / max(scale, 1e-300)

@@ -21,9 +21,8 @@ acceptable-level stops, a start that raised, an extremal the direct engine canno
 Hessian that is not positive definite); what explains it is a note (extremals with conjugate
 points, and what the direct engine does when started on them: the paper's extremals A and B).
 """
-import numpy as np
-
 from compare.engines import ENGINE_CRASHED, ENGINE_RAISED, ENGINE_TIMED_OUT
+from ocp.curves import resample_by_arclength
 
 from .match import Curves, compare_pair, curve_distance, is_same_solution, match_solutions
 from .verdicts import headline, verdict
@@ -201,8 +200,7 @@ def _global_verdict(failures, extremals, sols, pairs, gc, tol):
 def _minima_verdict(failures, extremals, sols, pairs, holds):
     if failures:
         return verdict("inconclusive", failures)
-    differs = [f"direct {p['index']} vs extremal {p['extremal']}: " + "; ".join(p["differs"])
-               for p in pairs if p.get("differs")]
+    differs = _pair_lines(pairs, "differs")
     if differs:
         return verdict("disagree", differs)
     missing = []
@@ -225,18 +223,21 @@ def _minima_verdict(failures, extremals, sols, pairs, holds):
                            f"with no direct counterpart: the direct engine {went}")
     if missing:
         return verdict("incomplete", missing)
-    unresolved = [f"direct {p['index']} vs extremal {p['extremal']}: " + "; ".join(p["unresolved"])
-                  for p in pairs if p.get("unresolved")]
+    unresolved = _pair_lines(pairs, "unresolved")
     if unresolved:
         return verdict("unresolved", unresolved)
     return verdict("matched")
 
 
+def _pair_lines(pairs, key):
+    """One line per pair with failed checks under ``key`` ("differs", "unresolved")."""
+    return [f"direct {p['index']} vs extremal {p['extremal']}: " + "; ".join(p[key]) for p in pairs if p.get(key)]
+
+
 def _midpoint(path):
     """The point at half a path's polyline length."""
-    x, y = np.asarray(path["x"], float), np.asarray(path["y"], float)
-    s = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), np.diff(y)))])
-    return float(np.interp(s[-1] / 2, s, x)), float(np.interp(s[-1] / 2, s, y))
+    x, y = resample_by_arclength(path["x"], path["y"], 3)[1]
+    return float(x), float(y)
 
 
 # ---------------------------------------------------------------- warnings and notes

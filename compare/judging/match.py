@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ocp.curves import RESAMPLE_POINTS, curve_distance, path_curve
+from ocp.curves import RESAMPLE_POINTS, costate_gap, curve_distance, path_curve
 
 
 def path_distance(a, b, n=RESAMPLE_POINTS, curves=None):
@@ -52,15 +52,8 @@ def costate_difference(direct_sol, extremal):
     ti = np.asarray(ic.get("t", extremal["path"]["t"]), float)
     if ti.size < 2 or len(ic["lambda_x"]) != ti.size:
         return None
-    td = np.asarray(dc["t"], float)
-    si, sd = ti / ti[-1], td / max(float(direct_sol["tf"]), 1e-300)
-    diff, scale = 0.0, 0.0
-    for k in ("lambda_x", "lambda_y"):
-        li = np.asarray(ic[k], float)
-        ld = np.asarray(dc[k], float)
-        diff = max(diff, float(np.max(np.abs(ld - np.interp(sd, si, li)))))
-        scale = max(scale, float(np.max(np.abs(li))))
-    return diff / max(scale, 1e-300)
+    sd = np.asarray(dc["t"], float) / max(float(direct_sol["tf"]), 1e-300)
+    return costate_gap(sd, (dc["lambda_x"], dc["lambda_y"]), ti / ti[-1], (ic["lambda_x"], ic["lambda_y"]))
 
 
 def compare_pair(direct_sol, extremal, L_ref, curves=None):

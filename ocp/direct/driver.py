@@ -7,7 +7,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 import numpy as np
 
 from .guesses import multistart_guesses
-from ..curves import curve_distance, path_curve
+from ..curves import costate_gap, curve_distance, path_curve
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
 from .options import (TRANSCRIPTIONS, MERGE_J_REL, MERGE_PATH_REL, PREPARE_LEVELS, PROBLEM_OPTIONS,
@@ -48,15 +48,12 @@ def _merge(solutions, case):
     return kept, [index[i] for i in range(len(solutions))]
 
 
-def _costate_change(a, b):
-    """max |lambda_a - lambda_b| / max |lambda_b| at equal t / tf (b's collocation points)."""
-    ta, tb = np.asarray(a.costates["t"]) / a.tf, np.asarray(b.costates["t"]) / b.tf
-    diff = scale = 0.0
-    for k in ("lambda_x", "lambda_y"):
-        lb = np.asarray(b.costates[k])
-        diff = max(diff, float(np.max(np.abs(np.interp(tb, ta, np.asarray(a.costates[k])) - lb))))
-        scale = max(scale, float(np.max(np.abs(lb))))
-    return diff / max(scale, 1e-300)
+def _costate_change(prev, sol):
+    """The costates' change from the level ``prev`` to ``sol`` at ``sol``'s collocation points
+    (:func:`ocp.curves.costate_gap`, relative to max |lambda| of ``prev``)."""
+    c, cp = sol.costates, prev.costates
+    return costate_gap(np.asarray(c["t"]) / sol.tf, (c["lambda_x"], c["lambda_y"]),
+                       np.asarray(cp["t"]) / prev.tf, (cp["lambda_x"], cp["lambda_y"]))
 
 
 def _mesh_row(sol, prev, case, curves=None):
