@@ -1,7 +1,7 @@
 """What a case may hold: the limits a problem must stay within to be solved, checked on its
 lattice after it is built (each failure a :class:`~ocp.errors.CaseError` naming the field).
 
-Every check here is bad input that used to reach the engines: an integrand that is not positive
+Every check here is bad input that would otherwise reach the engines: an integrand that is not positive
 (Eq. 31), winds as fast as the vehicle, surfaces that are not finite, magnitudes that overflow
 the model, lattices too large to build, goals on the terrain's edge.
 """
