@@ -15,26 +15,29 @@ import casadi as ca
 import numpy as np
 
 from ocp import cbuild, model, paper
+from ocp.variants import BASE
 
 
-@functools.cache  # built once per process, not once per extremal
-def _costate_rate_function():
+@functools.cache  # built once per process and formulation, not once per extremal
+def _costate_rate_function(form=BASE):
     """SX Function (state (3), jet, K, V) -> d(lambda_x, lambda_y)/d(x, y, chi) (2x3): the
-    costates of Eqs. (23)-(24) (:func:`ocp.model.costates`) differentiated along the state."""
+    costates of Eqs. (23)-(24) (:func:`ocp.model.costates`, for ``form``'s speed law and running
+    cost; V is vmax) differentiated along the state."""
     X, Y, chi = ca.SX.sym("X"), ca.SX.sym("Y"), ca.SX.sym("chi")
     jet = ca.SX.sym("jet", len(model.JET_NAMES))
     K, V = ca.SX.sym("K"), ca.SX.sym("V")
     f = model.jet_fields(jet)
     g = ca.gradient(f.F(X, Y), ca.vertcat(X, Y))
-    lam = ca.vertcat(*model.costates(K, f.M(X, Y), g[0], g[1], chi, V, f.u(X, Y), f.v(X, Y)))
+    Va = model.speed(form, f.F(X, Y), V)  # vmax or Eq. (16)
+    lam = ca.vertcat(*model.costates(K, f.M(X, Y), g[0], g[1], chi, Va, f.u(X, Y), f.v(X, Y), form))
     Jl = ca.substitute(ca.jacobian(lam, ca.vertcat(X, Y, chi)), ca.vertcat(X, Y), ca.DM.zeros(2))
     return ca.Function("costate_rate", [chi, jet, K, V], [Jl])
 
 
-def _sx_check_functions():
-    """The SX functions of the path checks, (diagnostics, costate_rate): the same for every case,
-    since the fields enter as the jet."""
-    return model.diagnostics_function(), _costate_rate_function()
+def _sx_check_functions(form=BASE):
+    """The SX functions of the path checks, (diagnostics, costate_rate): the same for every case
+    of one formulation, since the fields enter as the jet."""
+    return model.diagnostics_function(form), _costate_rate_function(form)
 
 
 def _map_evaluator(diagnostics, costate_rate):
@@ -115,8 +118,8 @@ def _loop_evaluator(lib_path, names):
     return evaluate
 
 
-@functools.cache  # built (or loaded from the cache) once per process
-def _check_evaluator():
+@functools.cache  # built (or loaded from the cache) once per process and formulation
+def _check_evaluator(form=BASE):
     """How the path checks evaluate their two SX functions over nodes: one C loop over the
     functions' generated C (:func:`_loop_evaluator`; bitwise the SX functions' numbers, tested;
     one library for every case, remembered by :func:`ocp.cbuild.memo_library`, so a run loads it
@@ -124,12 +127,13 @@ def _check_evaluator():
     ``TFCHECK_COMPILED=0``)."""
     if cbuild.COMPILED:
         what = "the path checks' compiled code"
-        lib = cbuild.memo_library("path checks loop", "conditions",
-                                  lambda: _loop_source(_sx_check_functions()) or "",
+        inputs = "path checks loop" + ("" if form.is_base else f"; {form!r}")
+        lib = cbuild.memo_library(inputs, "conditions",
+                                  lambda: _loop_source(_sx_check_functions(form)) or "",
                                   lambda src: cbuild.bitwise_library(src, "conditions", what) if src else None)
         if lib is not None:
             return _loop_evaluator(lib, model.DIAGNOSTICS_OUTPUTS)
-    return _map_evaluator(*_sx_check_functions())
+    return _map_evaluator(*_sx_check_functions(form))
 
 
 def path_checks(case, shooter, traj):
@@ -158,11 +162,12 @@ def path_checks_many(case, shooter, trajs):
     chi, J = np.concatenate([tr.chi for tr in trajs]), np.concatenate([tr.J for tr in trajs])
     states = np.vstack([x, y, chi])
     jets = model.fields_jet(case, x, y)
-    d, Jl = _check_evaluator()(states, jets, case.K, case.vmax)
+    d, Jl = _check_evaluator(case.formulation)(states, jets, case.K, case.vmax)
     zd = shooter.rhs(np.vstack([x, y, chi, J]))
     lam_dot = np.einsum("nij,jn->in", Jl, zd[:3])
     el_all = np.abs(lam_dot - np.vstack([d["lam_x_dot"], d["lam_y_dot"]]))  # Eq. (20)
     S28_all = paper.switching_printed(case.K, jets[:, model.JET_NAMES.index("M")], case.vmax)  # Eq. (28) as printed
+    energy = case.formulation.energy_speed
     checks, lo = [], 0
     for tr, size in zip(trajs, sizes):
         part = slice(lo, lo + size)
@@ -178,7 +183,8 @@ def path_checks_many(case, shooter, trajs):
             "legendre_clebsch": bool(H_cc.min() > 0),  # Eq. (31), strengthened form
             "S_min": float(S.min()), "S_max": float(S.max()),
             "S_sign": "negative" if S.max() < 0 else "positive" if S.min() > 0 else "mixed",
-            "vmax_optimal": bool(S.max() < 0),  # Eq. (26): V = V_max where S < 0
+            "vmax_optimal": None if energy else bool(S.max() < 0),  # Eq. (26): V = V_max where S < 0
+            #   (under Eq. 16 V is no control, so S decides nothing: None)
             "S_eq28_printed_min": float(S28.min()), "S_eq28_printed_max": float(S28.max()),
             "S_plus_eq28_max_abs": float(np.abs(S + S28).max()),
             "costates": {"t": tr.t.tolist(), "lambda_x": d["lam_x"][part].tolist(),

@@ -142,7 +142,7 @@ class PaperDelta:
 def _start_costates(shooter):
     """chi0 -> (lambda_x, lambda_y) at the start from Eqs. (23)-(24) (H = 0, H_chi = 0)."""
     case = shooter.case
-    diag = model.diagnostics_function()
+    diag = model.diagnostics_function(case.formulation)
     jet = model.fields_jet(case, np.array(case.start[0]), np.array(case.start[1]))
 
     def lam(chi0):

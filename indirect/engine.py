@@ -61,7 +61,7 @@ def make_shooter(case, heading_rate="exact", shooter="auto"):
     imports and builds (``"auto"``, ``"kernel"``), else :class:`ReferenceShooter` (imported only
     then: it brings scipy.integrate and scipy.interpolate, which the kernel's runs do not need)."""
     check_choice(shooter, SHOOTERS, "shooter")
-    check_choice(heading_rate, HEADING_RATES, "heading rate")
+    check_case_options(case, heading_rate)
     if shooter in ("auto", "kernel"):
         try:
             from .kernel import EulerKernel
@@ -172,6 +172,15 @@ def paper_law_note(case, heading_rate):
         return ""
     return (f"; the printed Eq. (25) has no terms for this case's {' or '.join(missing)}: chi_dot "
             f"ignores them, so these paths are not this case's extremals")
+
+
+def check_case_options(case, heading_rate):
+    """ValueError when ``heading_rate`` cannot solve ``case``: the printed Eq. (25) is the base
+    problem's law (V = vmax, L = (1-K) + K F), with no terms for Eq. (16) or a penalty."""
+    check_choice(heading_rate, HEADING_RATES, "heading rate")
+    if heading_rate == "paper" and not case.formulation.is_base:
+        raise ValueError(f"heading_rate 'paper' (Eq. 25 as printed) has no terms for this case's "
+                         f"{' and '.join(case.formulation.names())}: use 'exact'")
 
 
 def checked_options(options):

@@ -135,8 +135,8 @@ class ReferenceShooter(Shooter):
         self.goal = np.asarray(case.goal, float)
         self.start = np.asarray(case.start, float)
         self.extent = case.extent
-        self.V = case.vmax  # V = V_max is optimal (Eqs. 26-28)
-        self.T_ref = float(np.hypot(*(self.goal - self.start))) / self.V
+        self.V = case.vmax  # V = V_max is optimal (Eqs. 26-28); Eq. (16) makes V a field instead
+        self.T_ref = float(np.hypot(*(self.goal - self.start))) / case.max_speed
         self._rhs = self._build_rhs()
         self._maps = {}
         self._partials = FieldPartials(case)
@@ -152,19 +152,22 @@ class ReferenceShooter(Shooter):
         g = ca.gradient(F, ca.vertcat(X, Y))
         Fx, Fy = g[0], g[1]
         u, v = fields.u(X, Y), fields.v(X, Y)
-        xdot, ydot = model.velocity(Fx, Fy, chi, self.V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
+        form = case.formulation
+        Va = model.speed(form, F, self.V)  # vmax or Eq. (16)
+        xdot, ydot = model.velocity(Fx, Fy, chi, Va, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
         if self.heading_rate == "exact":
-            chid = model.heading_rate(fields, X, Y, chi, self.V, case.K)  # Eqs. (20), (23)-(24)
+            chid = model.heading_rate(fields, X, Y, chi, self.V, case.K, form=form)  # Eqs. (20), (23)-(24)
         else:
             Hs = ca.hessian(F, ca.vertcat(X, Y))[0]
             chid = paper.heading_rate_printed(F, Fx, Fy, Hs[0, 0], Hs[0, 1], case.K, chi, self.V)  # Eq. (25)
-        Ldot = model.integrand(case.K, fields.M(X, Y))  # Eq. (17)
+        Ldot = model.running_cost(case.K, fields.M(X, Y), Fx, Fy, chi, form)[0]  # Eq. (17) + penalties
         z = ca.vertcat(X, Y, chi, J)
         return ca.Function("reference_rhs", [z], [ca.vertcat(xdot, ydot, chid, Ldot)])
 
     def _build_jet_jacobian(self):
         """SX Function (state (3), jet (15)) -> (rhs (4), d rhs[:3]/d state (3x3), d rhs[:3]/d jet (3x15))."""
-        base = model.euler_rhs_function() if self.heading_rate == "exact" else paper.paper_rhs_function()
+        base = (model.euler_rhs_function(form=self.case.formulation) if self.heading_rate == "exact"
+                else paper.paper_rhs_function())
         st = ca.SX.sym("state", 3)
         jet = ca.SX.sym("jet", len(model.JET_NAMES))
         out = base(st, jet, self.case.K, self.V)

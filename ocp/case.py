@@ -25,13 +25,14 @@ from .options import check_choice, check_options
 from .limits import (MAX_FAN_HEADINGS, check_case_lattice, check_finite, check_lattice_size, check_magnitude,
                      check_separation, extent_diagonal, goal_edge_warnings)
 from .terrain import Surface, lattice, sample_on_lattice
+from .variants import BASE, Formulation, parse_formulation
 
 MIN_LATTICE_POINTS = 4  # a cubic spline needs at least 4 points per axis
 TERRAIN_KINDS = ("gaussians", "plane", "expression", "grid", "sample")
 ANALYTIC_KINDS = ("gaussians", "plane", "expression")
 _TOP = {"name", "description", "K", "start", "goal", "vehicle", "terrain", "clearance", "threats",
-        "wind", "fan", "masking", "tf_max", "units"}
-_VEHICLE = {"vmax", "vmin"}
+        "wind", "fan", "masking", "tf_max", "units", "penalties"}
+_VEHICLE = {"vmax", "vmin", "speed", "energy", "gravity"}
 _SURFACE = {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr",
             "file", "origin", "scale_xy", "scale_z", "offset_z", "name", "length_unit",
             "altitude_unit", "stride", "smooth", "nodata", "nodata_value"}
@@ -337,14 +338,16 @@ def _grid_spec(t, prefix, kind, exact, base_dir):
 @dataclass
 class Case:
     """A validated problem. ``F`` is the composite terrain (Eq. 4), ``M`` the masking function in
-    the cost (``M is F`` unless [masking] is given), ``wind_u``/``wind_v`` the winds Q, R (Eq. 15)."""
+    the cost (``M is F`` unless [masking] is given), ``wind_u``/``wind_v`` the winds Q, R (Eq. 15);
+    ``clearance`` h_c is a number or an expression's text (``clearance_h`` its callable);
+    ``formulation`` the speed law and penalties (:class:`ocp.variants.Formulation`)."""
     name: str
     K: float
     start: tuple
     goal: tuple
     vmax: float
     vmin: float
-    clearance: float
+    clearance: float | str
     terrain: SurfaceSpec
     threats: list
     wind: dict
@@ -361,6 +364,16 @@ class Case:
     M: Surface = dc_field(default=None, repr=False)
     wind_u: Expression = dc_field(default=None, repr=False)
     wind_v: Expression = dc_field(default=None, repr=False)
+    formulation: Formulation = BASE
+
+    @property
+    def max_speed(self):
+        """The largest airspeed the vehicle can fly on this case: vmax, or with constant energy
+        (Eq. 16) sqrt(2 g (E - min F)) over the lattice (the speed bound of the time limits)."""
+        form = self.formulation
+        if form.energy_speed:
+            return math.sqrt(2.0 * form.gravity * (form.energy - float(self.F.Z.min())))
+        return self.vmax
 
     @property
     def extent(self):
@@ -389,6 +402,11 @@ class Case:
              "wind": dict(self.wind), "tf_max": self.tf_max, "units": dict(self.units),
              "surface": {"F": self.F.kind, "M": "F" if self.M is self.F else self.M.kind,
                          "lattice": [int(self.F.xg.size), int(self.F.yg.size)]}}
+        if not self.formulation.is_base:
+            form = self.formulation.to_dict()
+            d["vehicle"].update({k: form[k] for k in ("speed", "energy", "gravity") if k in form})
+            if "penalties" in form:
+                d["penalties"] = form["penalties"]
         if self.masking is not None:
             d["masking"] = self.masking.to_dict()
         if self.fan_headings is not None:
@@ -493,10 +511,21 @@ def _parse_case(data, name, base_dir, source):
     vmax = _get(veh, "vmax", "vehicle.", "number", required=True)
     if vmax <= 0:
         raise CaseError("vehicle.vmax", f"must be > 0, got {vmax}")
-    vmin = _get(veh, "vmin", "vehicle.", "number", default=vmax)
-    if not 0 < vmin <= vmax:
-        raise CaseError("vehicle.vmin", f"must satisfy 0 < vmin <= vmax (Eq. 7), got vmin={vmin}, vmax={vmax}")
-    clearance = _get(data, "clearance", "", "number", default=0.0)
+    if veh.get("speed", "max") == "energy":  # Eq. (16): vmin, when given, is the stall speed; 0 for none
+        vmin = _get(veh, "vmin", "vehicle.", "number", default=0.0)
+        if "vmin" in veh and not vmin > 0:
+            raise CaseError("vehicle.vmin", f"must be > 0 (the stall speed), got {vmin}")
+    else:
+        vmin = _get(veh, "vmin", "vehicle.", "number", default=vmax)
+        if not 0 < vmin <= vmax:
+            raise CaseError("vehicle.vmin", f"must satisfy 0 < vmin <= vmax (Eq. 7), got vmin={vmin}, vmax={vmax}")
+    form = parse_formulation(veh, data.get("penalties"))
+    clearance_v = data.get("clearance", 0.0)
+    if isinstance(clearance_v, float) and not math.isfinite(clearance_v):
+        raise CaseError("clearance", f"must be finite, got {clearance_v!r}")
+    clearance_h = Expression(clearance_v, "clearance")  # h_c (Eq. 2): a number or a function of (x, y)
+    clearance = (float(clearance_v) if isinstance(clearance_v, (int, float)) and not isinstance(clearance_v, bool)
+                 else clearance_v)
     terrain = _surface_spec(_get(data, "terrain", "", "table", required=True), "terrain.", base_dir)
     extent = terrain.extent
     for key, p in (("start", start), ("goal", goal)):
@@ -534,19 +563,20 @@ def _parse_case(data, name, base_dir, source):
     diag = extent_diagonal(extent)
     tf_max = _get(data, "tf_max", "", "number", default=None)
     if tf_max is None:
-        tf_max = 10.0 * diag / vmax  # ten times the time to fly the diagonal at vmax
+        tf_max = 10.0 * diag / vmax  # ten times the time to fly the diagonal at vmax (a fixed scale under Eq. 16)
     if tf_max <= 0:
         raise CaseError("tf_max", f"must be > 0, got {tf_max}")
 
     # the composite terrain F = h_c + f + P (Eq. 4), one surface
     P = domes_expr(threats)
-    add = (lambda x, y: clearance + P(x, y)) if (threats or clearance) else None
+    h_c = (lambda x, y: clearance) if isinstance(clearance, float) else clearance_h
+    add = (lambda x, y: h_c(x, y) + P(x, y)) if (threats or clearance) else None
     F = _build_surface(terrain, "F", "terrain", add)
     M = F if masking is None else _build_surface(masking, "M", "masking")
     units = _units(_get(data, "units", "", "table", default=None), terrain)
     case = Case(cname, K, start, goal, vmax, vmin, clearance, terrain, threats, wind, masking, fan,
                 float(tf_max), description, source, warnings, units, F=F, M=M, wind_u=wind_expr["u"],
-                wind_v=wind_expr["v"])
+                wind_v=wind_expr["v"], formulation=form)
     check_case_lattice(case)
     return case
 

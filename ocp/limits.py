@@ -107,14 +107,16 @@ def check_separation(start, goal, extent):
 def check_tf_max(case, max_wind):
     """CaseError (field ``tf_max``) when ``tf_max`` is below the shortest possible flight time
     |goal - start| / (vmax + the largest wind speed on the lattice): the ground speed of
-    Eqs. (11), (12), (15) is at most V + |w| <= vmax + max |w|, so no path arrives sooner."""
+    Eqs. (11), (12), (15) is at most V + |w| <= vmax + max |w|, so no path arrives sooner (under
+    Eq. 16, V <= :attr:`~ocp.case.Case.max_speed` replaces vmax)."""
     d = math.dist(case.start, case.goal)
-    bound = d / (case.vmax + max_wind)
+    bound = d / (case.max_speed + max_wind)
     if case.tf_max < bound:
         wind = f" + the largest wind speed {max_wind:.6g}" if max_wind > 0 else ""
+        vname = "the largest airspeed of Eq. (16)" if case.formulation.energy_speed else "vmax"
         raise CaseError("tf_max", f"{case.tf_max:.6g} is below the shortest possible flight time "
-                                  f"{bound:.6g} = |goal - start| / (vmax{wind}) = {d:.6g} / "
-                                  f"{case.vmax + max_wind:.6g}: no path reaches the goal in time")
+                                  f"{bound:.6g} = |goal - start| / ({vname}{wind}) = {d:.6g} / "
+                                  f"{case.max_speed + max_wind:.6g}: no path reaches the goal in time")
 
 
 def check_magnitude(field, value, where=""):
@@ -137,12 +139,42 @@ def check_surface_magnitudes(S, field):
                                                      f"({S.xg[k[0]]:.6g}, {S.yg[k[1]]:.6g}))")
 
 
+def airspeed_on_lattice(case):
+    """The airspeed V at the terrain's lattice points (an array of F.Z's shape): vmax, or
+    sqrt(2 g (E - F)) under constant energy (Eq. 16), NaN where E <= F."""
+    form = case.formulation
+    if not form.energy_speed:
+        return np.full(case.F.Z.shape, case.vmax)
+    with np.errstate(invalid="ignore"):
+        return np.sqrt(2.0 * form.gravity * (form.energy - case.F.Z))
+
+
+def check_energy(case):
+    """Constant energy (Eq. 16): E - F > 0 on the whole lattice (else V is not real: the vehicle
+    cannot reach that height), and E - F >= vmin^2 / 2g where the stall speed vmin is given."""
+    form = case.formulation
+    if not form.energy_speed:
+        return
+    F = case.F
+    i, j = np.unravel_index(np.argmax(F.Z), F.Z.shape)
+    where = f"(x, y) = ({F.xg[i]:.6g}, {F.yg[j]:.6g})"
+    head = form.energy - float(F.Z[i, j])  # the smallest E - F = V^2 / 2g
+    if head <= POSITIVITY_MARGIN * max(1.0, abs(form.energy)):
+        raise CaseError("vehicle.energy", f"E = {form.energy:g} must exceed the surface height F everywhere "
+                                          f"(Eq. 16: V = sqrt(2 g (E - F))), but F reaches {F.Z[i, j]:.6g} at {where}")
+    if case.vmin > 0 and head < case.vmin ** 2 / (2.0 * form.gravity):
+        raise CaseError("vehicle.vmin", f"the vehicle would stall: V = sqrt(2 g (E - F)) = "
+                                        f"{math.sqrt(2.0 * form.gravity * head):.6g} < vmin = {case.vmin:g} at {where}")
+
+
 def check_case_lattice(case):
-    """Integrand (1-K) + K*M > 0 (Eq. 17; it is H_chichi, Eq. 31) and |wind| < vmax on the lattice."""
+    """Integrand (1-K) + K*M > 0 (Eq. 17; it is H_chichi, Eq. 31), the energy of Eq. (16)
+    (:func:`check_energy`) and |wind| < V on the lattice."""
     M = case.M
     check_surface_magnitudes(case.F, "terrain")
     if M is not case.F:
         check_surface_magnitudes(M, "masking")
+    check_energy(case)
     L = (1.0 - case.K) + case.K * M.Z
     i, j = np.unravel_index(np.argmin(L), L.shape)
     if L[i, j] <= POSITIVITY_MARGIN:
@@ -156,8 +188,12 @@ def check_case_lattice(case):
         i, j = np.unravel_index(np.argmax(speed), speed.shape)
         if not np.isfinite(speed[i, j]):
             raise CaseError("wind", f"wind is not finite at (x, y) = ({X[i, j]:.6g}, {Y[i, j]:.6g})")
-        if speed[i, j] >= case.vmax * (1.0 - POSITIVITY_MARGIN):
-            raise CaseError("wind", f"wind speed must stay below vmax = {case.vmax:g}, but reaches "
+        V = airspeed_on_lattice(case)
+        ratio = speed / V
+        i, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+        if ratio[i, j] >= 1.0 - POSITIVITY_MARGIN:
+            vname = "vmax" if not case.formulation.energy_speed else "the airspeed of Eq. (16)"
+            raise CaseError("wind", f"wind speed must stay below {vname} = {V[i, j]:g}, but reaches "
                                     f"{speed[i, j]:.6g} at (x, y) = ({X[i, j]:.6g}, {Y[i, j]:.6g})")
-        max_wind = float(speed[i, j])
+        max_wind = float(speed.max())
     check_tf_max(case, max_wind)

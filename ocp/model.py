@@ -18,6 +18,7 @@ import casadi as ca
 
 from .options import check_choice
 from .terrain import closed_form_jet
+from .variants import BASE
 
 # Order of the jet vector fed to the jet functions: terrain F to second order, masking M and
 # winds to first order -- all that the exact heading-rate law needs (it differentiates the
@@ -68,25 +69,94 @@ def integrand(K, M):
     return (1 - K) + K * M
 
 
-def hamiltonian(lam_x, lam_y, K, M, Fx, Fy, chi, V, u=0.0, v=0.0):
-    """H = (1-K) + K M + lambda_x x_dot + lambda_y y_dot (Eq. 19, winds added)."""
+def speed(form, F, vmax):
+    """The airspeed V: vmax (optimal by Eqs. 26-28) or, with constant specific energy
+    E = h + V^2 / 2g, V = sqrt(2 g (E - F)) (Eq. 16; the vehicle flies on the surface, h = F)."""
+    if form.energy_speed:
+        return ca.sqrt(2 * form.gravity * (form.energy - F))  # Eq. (16)
+    return vmax
+
+
+def sin_flight_path(Fx, Fy, chi):
+    """sin(gamma) of the still-air velocity, gamma the flight-path angle of Eqs. (13)-(14):
+    h_dot = V sin(gamma) = Fx x_dot + Fy y_dot with the velocity of Eqs. (11)-(12), so
+    sin(gamma) = A cos(chi) + B sin(chi), A = Fx / sqrt(1+Fx^2),
+    B = -Fy / sqrt((1+Fx^2)(1+Fx^2+Fy^2)) (a, b, c of :func:`tangent_basis`: A = Fx a,
+    B = Fx b - Fy c). Returns (sin gamma, d sin gamma / d chi)."""
+    a, b, c = tangent_basis(Fx, Fy)
+    A, B = Fx * a, Fx * b - Fy * c
+    return A * ca.cos(chi) + B * ca.sin(chi), B * ca.cos(chi) - A * ca.sin(chi)
+
+
+def running_cost(K, M, Fx, Fy, chi, form=BASE):
+    """(L, L_chi, L_chichi): the running cost of Eq. (17) with the penalties of ``form``
+    (:class:`ocp.variants.Formulation`) and its first two heading derivatives, written out.
+
+    L = (1-K) + K M + w_g gamma^2 + w_e max(0, |gamma| - gamma_max)^2 + w_h (chi - chi_ref)^2.
+    With s = sin(gamma) (:func:`sin_flight_path`), s_chi = B cos(chi) - A sin(chi) and
+    s_chichi = -s, the angle's derivatives are gamma_chi = s_chi / sqrt(1 - s^2) and
+    gamma_chichi = s (s_chi^2 - 1 + s^2) / (1 - s^2)^(3/2). Then
+    (w gamma^2)_chi = 2 w gamma gamma_chi, (w gamma^2)_chichi = 2 w (gamma_chi^2 + gamma gamma_chichi);
+    with e = max(0, |gamma| - gamma_max) (zero inside the band),
+    (w e^2)_chi = 2 w e sign(gamma) gamma_chi and
+    (w e^2)_chichi = 2 w ([e > 0] gamma_chi^2 + e sign(gamma) gamma_chichi), which jumps at
+    |gamma| = gamma_max (L is C^1 there, not C^2). The heading term gives 2 w_h (chi - chi_ref)
+    and 2 w_h. For the base problem (no penalty) L_chi = L_chichi = 0."""
+    L = integrand(K, M)
+    if not form.has_penalty:
+        return L, 0.0, 0.0
+    L_chi, L_cc = 0.0, 0.0
+    if form.flight_path > 0 or form.excess_weight > 0:
+        s, s_chi = sin_flight_path(Fx, Fy, chi)
+        c2 = 1 - s ** 2
+        gam = ca.asin(s)
+        g_chi = s_chi / ca.sqrt(c2)
+        g_cc = s * (s_chi ** 2 - c2) / c2 ** 1.5
+        if form.flight_path > 0:
+            w = form.flight_path
+            L = L + w * gam ** 2
+            L_chi = L_chi + 2 * w * gam * g_chi
+            L_cc = L_cc + 2 * w * (g_chi ** 2 + gam * g_cc)
+        if form.excess_weight > 0:
+            w = form.excess_weight
+            e = ca.fmax(0, ca.fabs(gam) - form.excess_max)
+            sg = ca.sign(gam)
+            L = L + w * e ** 2
+            L_chi = L_chi + 2 * w * e * sg * g_chi
+            L_cc = L_cc + 2 * w * (ca.if_else(e > 0, g_chi ** 2, 0) + e * sg * g_cc)
+    if form.heading_weight > 0:
+        w = form.heading_weight
+        d = chi - form.heading_ref
+        L = L + w * d ** 2
+        L_chi = L_chi + 2 * w * d
+        L_cc = L_cc + 2 * w
+    return L, L_chi, L_cc
+
+
+def hamiltonian(lam_x, lam_y, K, M, Fx, Fy, chi, V, u=0.0, v=0.0, form=BASE):
+    """H = L + lambda_x x_dot + lambda_y y_dot (Eq. 19, winds added; L of :func:`running_cost`)."""
     xdot, ydot = velocity(Fx, Fy, chi, V, u, v)
-    return integrand(K, M) + lam_x * xdot + lam_y * ydot
+    return running_cost(K, M, Fx, Fy, chi, form)[0] + lam_x * xdot + lam_y * ydot
 
 
-def costates(K, M, Fx, Fy, chi, V, u=0.0, v=0.0):
-    """(lambda_x, lambda_y) from H = 0 (Eq. 22) and H_chi = 0 (Eq. 21), generalised to winds.
+def costates(K, M, Fx, Fy, chi, V, u=0.0, v=0.0, form=BASE):
+    """(lambda_x, lambda_y) from H = 0 (Eq. 22) and H_chi = 0 (Eq. 21), generalised to winds
+    and to a running cost L(x, y, chi).
 
-    H is linear in lambda: [p; q] lambda = [-L; 0] with p the ground velocity and
-    q = d(velocity)/d chi (:func:`velocity_chi`; winds do not depend on chi). Without wind
-    this is Eq. (23) lambda_x = -L sqrt(1+Fx^2) cos(chi)/V and Eq. (24)
+    H is linear in lambda: [p; q] lambda = [-L; -L_chi] with p the ground velocity and
+    q = d(velocity)/d chi (:func:`velocity_chi`; winds do not depend on chi), so by Cramer's
+    rule lambda_x = (-L q_y + L_chi p_y) / det, lambda_y = (L q_x - L_chi p_x) / det,
+    det = p_x q_y - p_y q_x. Without wind and penalty this is Eq. (23)
+    lambda_x = -L sqrt(1+Fx^2) cos(chi)/V and Eq. (24)
     lambda_y = L [sqrt(1+Fx^2+Fy^2) sin(chi) - Fx Fy cos(chi)] / (V sqrt(1+Fx^2)).
     """
-    L = integrand(K, M)
+    L, L_chi, _ = running_cost(K, M, Fx, Fy, chi, form)
     px, py = velocity(Fx, Fy, chi, V, u, v)
     qx, qy = velocity_chi(Fx, Fy, chi, V)
     det = px * qy - py * qx
-    return -L * qy / det, L * qx / det
+    if not form.has_penalty:
+        return -L * qy / det, L * qx / det
+    return (-L * qy + L_chi * py) / det, (L * qx - L_chi * px) / det
 
 
 def switching_function(lam_x, lam_y, Fx, Fy, chi):
@@ -98,12 +168,14 @@ def switching_function(lam_x, lam_y, Fx, Fy, chi):
     return lam_x * ex + lam_y * ey
 
 
-def h_chichi(lam_x, lam_y, Fx, Fy, chi, V):
+def h_chichi(lam_x, lam_y, Fx, Fy, chi, V, L_chichi=0.0):
     """H_chichi (Eq. 30): the still-air velocity is linear in (cos chi, sin chi), so its second
-    chi-derivative is minus itself and H_chichi = -lambda . v_air. On an extremal without wind
-    this is (1-K) + K M (Eq. 31); with wind it is (1-K) + K M + lambda . (u, v)."""
+    chi-derivative is minus itself and H_chichi = L_chichi - lambda . v_air. On an extremal
+    without wind this is L + L_chichi ((1-K) + K M for the base problem, Eq. 31); with wind
+    it adds lambda . (u, v). ``L_chichi`` from :func:`running_cost`."""
     ex, ey = velocity(Fx, Fy, chi, V)
-    return -(lam_x * ex + lam_y * ey)
+    air = lam_x * ex + lam_y * ey
+    return -air if isinstance(L_chichi, float) and L_chichi == 0.0 else L_chichi - air
 
 
 # --------------------------------------------------------------------------- fields and jets
@@ -139,10 +211,12 @@ def _terrain_gradient(fields, X, Y):
     return g[0], g[1]
 
 
-def heading_rate(fields, X, Y, chi, V, K, route="projected"):
-    """chi_dot of the exact law: the costates of Eqs. (23)-(24) (wind-generalised, see
-    :func:`costates`) differentiated along the flow and equated with the Euler-Lagrange equations
-    lambda_dot = -dH/d(x, y) (Eq. 20), all by CasADi AD on :func:`velocity` and :func:`integrand`.
+def heading_rate(fields, X, Y, chi, V, K, route="projected", form=BASE):
+    """chi_dot of the exact law: the costates of Eqs. (23)-(24) (wind- and penalty-generalised,
+    see :func:`costates`) differentiated along the flow and equated with the Euler-Lagrange
+    equations lambda_dot = -dH/d(x, y) (Eq. 20), all by CasADi AD on :func:`velocity` and
+    :func:`running_cost`. ``V`` is vmax; the airspeed is :func:`speed` of ``form`` (with Eq. 16
+    it depends on (x, y) through F, and AD carries that into Eq. 20).
 
     ``route`` picks which costate equation is solved for chi_dot: ``"lambda_x"`` (singular where
     d lambda_x/d chi = 0, i.e. sin chi = 0), ``"lambda_y"``, ``"projected"`` (the least-squares
@@ -154,12 +228,13 @@ def heading_rate(fields, X, Y, chi, V, K, route="projected"):
     pos = ca.vertcat(X, Y)
     Fx, Fy = _terrain_gradient(fields, X, Y)
     M, u, v = fields.M(X, Y), fields.u(X, Y), fields.v(X, Y)
-    xdot, ydot = velocity(Fx, Fy, chi, V, u, v)
+    Va = speed(form, fields.F(X, Y), V)  # Eq. (16) or vmax
+    xdot, ydot = velocity(Fx, Fy, chi, Va, u, v)
     vel = ca.vertcat(xdot, ydot)
     Sym = type(X)
     lx_s, ly_s = Sym.sym("lam_x"), Sym.sym("lam_y")
-    H = hamiltonian(lx_s, ly_s, K, M, Fx, Fy, chi, V, u, v)
-    lam = ca.vertcat(*costates(K, M, Fx, Fy, chi, V, u, v))
+    H = hamiltonian(lx_s, ly_s, K, M, Fx, Fy, chi, Va, u, v, form)
+    lam = ca.vertcat(*costates(K, M, Fx, Fy, chi, Va, u, v, form))
     # Euler-Lagrange right-hand side (Eq. 20), with the costates of Eqs. (23)-(24) substituted
     lam_dot_el = ca.substitute(-ca.gradient(H, pos), ca.vertcat(lx_s, ly_s), lam)
     if route == "H_chi":
@@ -191,16 +266,18 @@ def _at_point(exprs, X, Y):
     return [ca.substitute(e, ca.vertcat(X, Y), ca.DM.zeros(2)) for e in exprs]
 
 
-def euler_rhs_function(route="projected"):
+def euler_rhs_function(route="projected", form=BASE):
     """``casadi.Function('euler_rhs', [state, jet, K, V], [rhs])``: the Euler solution's right-hand
     side (x_dot, y_dot, chi_dot, J_dot) for state (x, y, chi), from the jet of the fields at (x, y)
-    -- Eqs. (11), (12), the exact chi_dot, and Eq. (17). SX, cheap, and C-generatable."""
+    -- Eqs. (11), (12), the exact chi_dot, and Eq. (17) with ``form``'s penalties; V is vmax,
+    the airspeed :func:`speed` of ``form``. SX, cheap, and C-generatable."""
     x, y, chi, jet, K, V, X, Y = _jet_symbols()
     fields = jet_fields(jet)
     Fx, Fy = _terrain_gradient(fields, X, Y)
-    xdot, ydot = velocity(Fx, Fy, chi, V, fields.u(X, Y), fields.v(X, Y))
-    chid = heading_rate(fields, X, Y, chi, V, K, route)
-    Ldot = integrand(K, fields.M(X, Y))
+    Va = speed(form, fields.F(X, Y), V)  # Eq. (16) or vmax
+    xdot, ydot = velocity(Fx, Fy, chi, Va, fields.u(X, Y), fields.v(X, Y))
+    chid = heading_rate(fields, X, Y, chi, V, K, route, form)
+    Ldot = running_cost(K, fields.M(X, Y), Fx, Fy, chi, form)[0]
     out = ca.vertcat(*_at_point([xdot, ydot, chid, Ldot], X, Y))
     state = ca.vertcat(x, y, chi)
     return ca.Function("euler_rhs", [state, jet, K, V], [out], ["state", "jet", "K", "V"], ["rhs"])
@@ -209,24 +286,27 @@ def euler_rhs_function(route="projected"):
 DIAGNOSTICS_OUTPUTS = ("lam_x", "lam_y", "H", "H_chi", "H_chichi", "S", "lam_x_dot", "lam_y_dot")  # in order
 
 
-@functools.cache  # built once per process (about 8 ms): every extremal's checks call it
-def diagnostics_function():
+@functools.cache  # built once per process and formulation (about 8 ms): every extremal's checks call it
+def diagnostics_function(form=BASE):
     """``casadi.Function('diagnostics', [state, jet, K, V], [...])`` along an Euler solution:
     costates (Eqs. 23-24), H (Eq. 19; should be 0), H_chi (should be 0), H_chichi (Eqs. 30-31),
-    the switching function S (Eq. 27) and the Euler-Lagrange costate rates (Eq. 20)."""
+    the switching function S (Eq. 27) and the Euler-Lagrange costate rates (Eq. 20), for the
+    running cost and speed law of ``form`` (V is vmax; S is dH/dV at the airspeed, whose sign
+    decides V only where V is a control, not under Eq. 16)."""
     x, y, chi, jet, K, V, X, Y = _jet_symbols()
     fields = jet_fields(jet)
     Fx, Fy = _terrain_gradient(fields, X, Y)
     M, u, v = fields.M(X, Y), fields.u(X, Y), fields.v(X, Y)
-    lam_x, lam_y = costates(K, M, Fx, Fy, chi, V, u, v)
-    H = hamiltonian(lam_x, lam_y, K, M, Fx, Fy, chi, V, u, v)
+    Va = speed(form, fields.F(X, Y), V)  # Eq. (16) or vmax
+    lam_x, lam_y = costates(K, M, Fx, Fy, chi, Va, u, v, form)
+    H = hamiltonian(lam_x, lam_y, K, M, Fx, Fy, chi, Va, u, v, form)
     # H_chi and the Euler-Lagrange rates are partials with lambda held fixed
     lx_s, ly_s = ca.SX.sym("lx"), ca.SX.sym("ly")
-    Hs = hamiltonian(lx_s, ly_s, K, M, Fx, Fy, chi, V, u, v)
+    Hs = hamiltonian(lx_s, ly_s, K, M, Fx, Fy, chi, Va, u, v, form)
     H_chi = ca.substitute(ca.jacobian(Hs, chi), ca.vertcat(lx_s, ly_s), ca.vertcat(lam_x, lam_y))
     lam_dot = ca.substitute(-ca.gradient(Hs, ca.vertcat(X, Y)), ca.vertcat(lx_s, ly_s),
                             ca.vertcat(lam_x, lam_y))
-    Hcc = h_chichi(lam_x, lam_y, Fx, Fy, chi, V)
+    Hcc = h_chichi(lam_x, lam_y, Fx, Fy, chi, Va, running_cost(K, M, Fx, Fy, chi, form)[2])
     S = switching_function(lam_x, lam_y, Fx, Fy, chi)
     outs = _at_point([lam_x, lam_y, H, H_chi, Hcc, S, lam_dot[0], lam_dot[1]], X, Y)
     state = ca.vertcat(x, y, chi)

@@ -16,7 +16,7 @@ from ocp.case import load_case
 from ocp.direct import solve_direct, straight_line_guess
 from tests.indirect_helpers import make_shooter
 
-CASES = ("flat", "plane-k0", "xonly-k0", "zermelo-constant", "zermelo-shear")
+CASES = ("flat", "plane-k0", "xonly-k0", "zermelo-constant", "zermelo-shear", "brachistochrone", "flight-path-plane")
 # (engine, scheme) and its bounds: relative on J and tf, absolute (rad) on chi(0). The indirect
 # engine hits the goal to MISS_TOL = 1e-10 with an adaptive local error of 1e-12 (the kernel's
 # own test had 1e-10 on J and tf, the search's 1e-9: both variants meet 1e-10); the direct

@@ -11,10 +11,11 @@ from indirect import conditions, search
 from indirect.kernel import EulerKernel
 from ocp import model
 from ocp.case import load_case
+from ocp.variants import BASE
 
 
-def _map_form():
-    return conditions._map_evaluator(*conditions._sx_check_functions())
+def _map_form(form=BASE):
+    return conditions._map_evaluator(*conditions._sx_check_functions(form))
 
 
 @pytest.mark.parametrize("name", ["two-hills", "two-hills-wind", "sphere"])

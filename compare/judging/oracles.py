@@ -111,9 +111,33 @@ def sphere_conjugate_point(p):
     return {"x": -p[0] / r2, "y": -p[1] / r2, "J": math.pi}
 
 
+_ORACLE_K = {"plane-k0": 0.0, "xonly-k0": 0.0, "zermelo-constant": 0.0, "zermelo-shear": 0.0, "sphere": 1.0}
+# the weight K each closed form below assumes (flat's holds for every K)
+
+
 def for_case(case):
-    """The closed-form answer for a shipped closed-form case (by name), or None."""
+    """The closed-form answer for a shipped closed-form case (by name), or None: also None when
+    the case's weight K or formulation (a ``--set`` change) is not the one its closed form
+    assumes (K = 0 for the ``-k0`` cases and the winds' minimum time; the base problem but for
+    the two variant cases)."""
     n = case.name
+    form = case.formulation
+    plain_plane = (case.terrain.kind == "plane" and not case.threats and isinstance(case.clearance, float)
+                   and case.M is case.F)
+    if n == "brachistochrone":
+        if case.K != 0 or not form.energy_speed or form.has_penalty or not plain_plane:
+            return None
+        p = case.terrain.params
+        return brachistochrone_plane(case.start, case.goal, form.energy, form.gravity, p["base"] + case.clearance,
+                                     p["slope_x"], p["slope_y"])
+    if n == "flight-path-plane":
+        if case.K != 0 or form.energy_speed or form.names() != ["flight_path"] or not plain_plane:
+            return None
+        p = case.terrain.params
+        return flight_path_plane_k0(case.start, case.goal, case.vmax, p["slope_x"], p["slope_y"],
+                                    form.flight_path)
+    if not form.is_base or _ORACLE_K.get(n, case.K) != case.K:
+        return None
     if n == "flat":
         return flat(case.start, case.goal, case.vmax, case.K, case.terrain.params["base"])
     if n == "plane-k0":
@@ -130,3 +154,84 @@ def for_case(case):
         d = sphere_distance(case.start, case.goal)
         return {"J": d, "conjugate": sphere_conjugate_point(case.start)}
     return None
+
+
+def _plane_axes(slope_x, slope_y):
+    """The tilt angle theta of F = b + sx x + sy y (tan theta = |grad F|) and the unit horizontal
+    vector along its contours, (-sy, sx) / |grad F| (for a level plane, theta = 0 and +x)."""
+    g = math.hypot(slope_x, slope_y)
+    return math.atan(g), ((-slope_y / g, slope_x / g) if g > 0 else (1.0, 0.0))
+
+
+def brachistochrone_plane(start, goal, E, g, base, slope_x, slope_y):
+    """K = 0 at constant specific energy (Eq. 16: V = sqrt(2 g (E - F))) on the tilted plane
+    F = b + sx x + sy y: the plane unrolls isometrically to coordinates (w, z), w along its
+    contours and z the distance down its fall line below the level F = E, where
+    z = (E - F) / sin(theta) (tan theta = |grad F|) and V = sqrt(2 g' z) with g' = g sin(theta):
+    Bernoulli's brachistochrone under gravity g'. The time-optimal path is the cycloid arc
+    w = R (phi - sin phi) + c, z = R (1 - cos phi) with its cusps on z = 0, 0 < phi1 < phi2 < 2 pi,
+    through both points, and tf = sqrt(R / g') (phi2 - phi1) (Bernoulli; e.g. Bryson & Ho, Sec. 2.4).
+    R solves the horizontal distance by root finding on each branch of phi(z)."""
+    th, (cx, cy) = _plane_axes(slope_x, slope_y)
+    if th == 0:
+        raise ValueError("a level plane has no fall line: the brachistochrone needs a tilt")
+    gp = g * math.sin(th)
+    pts = []
+    for p in (start, goal):
+        z = (E - (base + slope_x * p[0] + slope_y * p[1])) / math.sin(th)
+        if not z > 0:
+            raise ValueError("E must exceed F at both ends")
+        pts.append((cx * p[0] + cy * p[1], z))
+    (w1, z1), (w2, z2) = sorted(pts)
+    D = w2 - w1
+    if D == 0:  # straight down (or up) the fall line: the limit of the arc, a free fall
+        za, zb = sorted((z1, z2))
+        T = math.sqrt(2 / gp) * (math.sqrt(zb) - math.sqrt(za))
+        return {"J": T, "tf": T}
+
+    def phi(R, z, branch):
+        a = math.acos(1 - z / R)
+        return a if branch == 0 else 2 * math.pi - a
+
+    best = None
+    for b1 in (0, 1):
+        for b2 in (0, 1):
+            def gap(R):
+                f1, f2 = phi(R, z1, b1), phi(R, z2, b2)
+                return R * ((f2 - math.sin(f2)) - (f1 - math.sin(f1))) - D
+            Rs = np.geomspace(max(z1, z2) / 2, 1e6 * (max(z1, z2) + D), 4001)
+            vals = [gap(R) for R in Rs]
+            for i in range(len(Rs) - 1):
+                if vals[i] * vals[i + 1] < 0:
+                    R = brentq(gap, Rs[i], Rs[i + 1], xtol=1e-16, rtol=1e-15, maxiter=200)
+                    f1, f2 = phi(R, z1, b1), phi(R, z2, b2)
+                    if f2 > f1:
+                        T = math.sqrt(R / gp) * (f2 - f1)
+                        if best is None or T < best["tf"]:
+                            best = {"J": T, "tf": T, "R": R, "phi": (f1, f2)}
+    if best is None:
+        raise ValueError("no cycloid arc joins the two points")
+    return best
+
+
+def flight_path_plane_k0(start, goal, V, slope_x, slope_y, w):
+    """K = 0 with the penalty w gamma^2 on the plane F = b + sx x + sy y: the plane unrolls, and
+    a direction at angle alpha from the fall line (uphill) climbs at sin(gamma) = sin(theta)
+    cos(alpha) whatever the position, so the cost of a path is the integral of the
+    1-homogeneous phi(v) = |v| c(alpha) / V, c = 1 + w gamma(alpha)^2, over its unrolled velocity.
+    Where phi is convex (c + c'' > 0 for every alpha, checked here on a fine grid), Jensen's
+    inequality makes the straight segment optimal: J = (1 + w gamma*^2) |d| / V, |d| the
+    segment's length in space and sin(gamma*) = dF / |d|."""
+    th, _ = _plane_axes(slope_x, slope_y)
+    a = np.linspace(-math.pi, math.pi, 20001)
+    h = a[1] - a[0]
+    c = 1 + w * np.arcsin(math.sin(th) * np.cos(a)) ** 2
+    curv = c[1:-1] + (c[2:] - 2 * c[1:-1] + c[:-2]) / h ** 2
+    if not curv.min() > 0:
+        raise ValueError("the penalty's cost is not convex in the direction: the straight line is not optimal")
+    dx, dy = goal[0] - start[0], goal[1] - start[1]
+    dF = slope_x * dx + slope_y * dy
+    d = math.sqrt(dx ** 2 + dy ** 2 + dF ** 2)
+    gam = math.asin(dF / d)
+    tf = d / V
+    return {"J": (1 + w * gam ** 2) * tf, "tf": tf}

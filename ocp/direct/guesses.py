@@ -8,15 +8,17 @@ from .options import BEND_AMOUNTS, GUESS_MARGIN, SKEW_PEAKS
 from .result import DirectSolution
 
 def straight_line_guess(case, n=101):
-    """The straight segment start -> goal flown at vmax: a path dict (t, x, y, chi)."""
+    """The straight segment start -> goal flown at the case's largest airspeed
+    (:attr:`~ocp.case.Case.max_speed`): a path dict (t, x, y, chi)."""
     return bent_guess(case, 0.0, n=n)
 
 
 def bent_guess(case, amount, peak=0.5, n=101):
     """A path bent to one side of the straight line: r(s) = start + s d + amount |d| sin(pi s^q) n
     with n the left normal of d (amount > 0 bends toward +y for d along +x) and q chosen so the
-    bulge peaks at s = ``peak`` (q = 1 for 0.5); clipped into the extent; flown at vmax. chi
-    from the flat-terrain relation (x_dot, y_dot) ~ V (cos chi, -sin chi) (Eqs. 11-12)."""
+    bulge peaks at s = ``peak`` (q = 1 for 0.5); clipped into the extent; flown at the case's
+    largest airspeed (:attr:`~ocp.case.Case.max_speed`). chi from the flat-terrain relation
+    (x_dot, y_dot) ~ V (cos chi, -sin chi) (Eqs. 11-12)."""
     if not 0.0 < peak < 1.0:
         raise ValueError(f"peak must lie in (0, 1), got {peak!r}")
     p0, p1 = np.asarray(case.start, float), np.asarray(case.goal, float)
@@ -33,7 +35,7 @@ def bent_guess(case, amount, peak=0.5, n=101):
     r[:, 1] = np.clip(r[:, 1], y0 + my, y1 - my)
     r[0], r[-1] = p0, p1
     seg = np.hypot(*np.diff(r, axis=0).T)
-    t = np.concatenate([[0.0], np.cumsum(seg)]) / case.vmax
+    t = np.concatenate([[0.0], np.cumsum(seg)]) / case.max_speed
     dr = np.gradient(r, s, axis=0)
     chi = np.unwrap(-np.arctan2(dr[:, 1], dr[:, 0]))  # Eq. (12): positive chi turns toward -y
     label = "straight" if not amount else f"bent {amount:+g}" + ("" if peak == 0.5 else f" peak {peak:g}")

@@ -62,19 +62,21 @@ class PointModel:
         Fx, Fy = ca.vertsplit(ca.gradient(F, ca.vertcat(x, y)))
         M = F if case.M is case.F else _surface(case.M, x, y, row_of.get(id(case.M)))
         u, v = case.wind_u(x, y), case.wind_v(x, y)
-        xdot, ydot = model.velocity(Fx, Fy, chi, V, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
-        L = model.integrand(K, M)  # Eq. (17)
+        form = case.formulation
+        Va = model.speed(form, F, V)  # V, or Eq. (16) (then the input V is unused)
+        xdot, ydot = model.velocity(Fx, Fy, chi, Va, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
+        L, _, L_cc = model.running_cost(K, M, Fx, Fy, chi, form)  # Eq. (17) + the penalties
         self.dynamics = ca.Function("dynamics", [x, y, chi, V, K] + rows, [ca.vertcat(xdot, ydot), L])
         # the same velocity alone (the same SX nodes, so the same values bitwise), for the RK4 of
         # the a posteriori defect, which never needs L: 117 instructions against 127
         self.velocity = ca.Function("velocity", [x, y, chi, V] + rows, [ca.vertcat(xdot, ydot)])
         lx, ly = ca.SX.sym("lambda_x"), ca.SX.sym("lambda_y")
-        H = model.hamiltonian(lx, ly, K, M, Fx, Fy, chi, V, u, v)  # Eq. (19)
+        H = model.hamiltonian(lx, ly, K, M, Fx, Fy, chi, Va, u, v, form)  # Eq. (19)
         self.diagnostics = ca.Function(
             "diagnostics", [x, y, chi, V, K, lx, ly] + rows,
             [H, ca.jacobian(H, chi),  # Eq. (21): 0 on an extremal
              model.switching_function(lx, ly, Fx, Fy, chi),  # Eq. (27)
-             model.h_chichi(lx, ly, Fx, Fy, chi, V)])  # Eqs. (30)-(31): Legendre-Clebsch
+             model.h_chichi(lx, ly, Fx, Fy, chi, Va, L_cc)])  # Eqs. (30)-(31): Legendre-Clebsch
         self.nz, self.nrows = 4 if self.speed_control else 3, len(rows)
         self.cache = {}  # functions derived from these (the defect's RK4 per N and substeps), kept
         self.triu = np.triu_indices(self.nz + 1)

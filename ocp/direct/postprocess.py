@@ -44,6 +44,9 @@ def make_solution(prob, w, lam_g, lam_x, K, success, status, message, iters, sol
     lam = tr.costates(nu, N, prob.J_s, prob.L_s, lam_g[a:b], jac)
     H, H_chi, S, H_cc = (np.asarray(r).ravel() for r in
                          prob.diagnostics.map(chi.size)(Xp[0], Xp[1], chi, V, K, lam[0], lam[1]))
+    if case.formulation.energy_speed:  # the airspeed the model flew (Eq. 16), not the unused input
+        form = case.formulation
+        path["V"] = np.sqrt(2.0 * form.gravity * (form.energy - np.asarray(case.F(path["x"], path["y"]), float)))
     order = np.argsort(prob.tau_ctrl, kind="stable")  # the identity for collocation
     costates = {"t": prob.tau_ctrl[order] * tf, "lambda_x": lam[0, order], "lambda_y": lam[1, order]}
     ic = tr.interval_controls(N)  # (N, q): each interval's control points

@@ -148,6 +148,8 @@ class DirectProblem:
         self.coef = self.tr.coef  # collocation coefficients (None for the fixed stencils)
         self.d, self.m = self.tr.degree, self.tr.m  # degree (None: fixed stencil), own points
         self.speed_control = bool(o["speed_control"])
+        if self.speed_control and case.formulation.energy_speed:
+            raise ValueError('speed_control: with speed = "energy" V follows Eq. (16) and is not a control')
         self.nu = 2 if self.speed_control else 1
         self.layout = _Layout(self.N, self.m, self.nu, self.tr.node_controls)
         t0 = time.perf_counter()
@@ -174,8 +176,8 @@ class DirectProblem:
         X, Y = np.meshgrid(case.F.xg, case.F.yg, indexing="ij")
         wmax = float(np.max(np.hypot(np.broadcast_to(case.wind_u(X, Y), X.shape),
                                      np.broadcast_to(case.wind_v(X, Y), X.shape)))) if case.has_wind else 0.0
-        self.tf_s = max(dist, 1e-3 * self.L_s) / case.vmax  # time scale: the straight flight
-        self.tf_lb = TF_LOWER_FRACTION * max(dist, 1e-6 * self.L_s) / (case.vmax + wmax)
+        self.tf_s = max(dist, 1e-3 * self.L_s) / case.max_speed  # time scale: the straight flight
+        self.tf_lb = TF_LOWER_FRACTION * max(dist, 1e-6 * self.L_s) / (case.max_speed + wmax)
         Lstart = (1 - case.K) + case.K * float(case.M(*case.start))
         self.J_s = max(Lstart, 1e-3) * self.tf_s  # cost scale: Eq. (17) along the straight flight
 

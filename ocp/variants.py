@@ -1,0 +1,162 @@
+"""The paper's named variants of the problem: the speed law and the running cost's penalties.
+
+The base formulation flies at V = V_max (optimal by Eqs. 26-28) and minimises the integrand
+(1-K) + K M of Eq. (17). The paper names, and leaves unpursued, two generalisations:
+
+* **constant specific energy** (Eq. 16): E = h + V^2 / 2g is held, so the airspeed follows the
+  terrain, V(x, y) = sqrt(2 g (E - F(x, y))), and is no longer a control;
+* **penalties** added to the integrand of Eq. (17) for "heading angle and flight-path angle
+  constraints": w gamma^2 on the flight-path angle gamma of Eq. (14), its exterior form
+  w max(0, |gamma| - gamma_max)^2 (zero inside the band, C^1 at its edges), and
+  w (chi - chi_ref)^2 on the heading (chi as it is along the path, not wrapped to (-pi, pi]).
+
+A :class:`Formulation` holds which of them a case uses; :mod:`ocp.model` writes the speed law
+and the running cost L(x, y, chi) from it, once, for both engines. The case file's keys are
+``vehicle.speed``, ``vehicle.energy``, ``vehicle.gravity`` and the table ``[penalties]``
+(:func:`parse_formulation`).
+
+Units: E in the case's altitude unit, g in (length unit / time unit)^2 per altitude unit (so
+2 g (E - F) is a squared speed), angles in radians, weights in cost units per time unit (per
+rad^2 for the angle penalties).
+"""
+import math
+from dataclasses import dataclass
+
+from .errors import CaseError
+from .options import check_choice, check_options
+
+SPEED_LAWS = ("max", "energy")  # V = vmax (Eqs. 26-28) | V = sqrt(2 g (E - F)) (Eq. 16)
+_PENALTIES = {"flight_path", "flight_path_excess", "heading"}
+_EXCESS = {"weight", "max"}
+_HEADING = {"weight", "ref"}
+
+
+@dataclass(frozen=True)
+class Formulation:
+    """Which variant of the problem a case poses (the defaults are the paper's base problem).
+
+    ``speed``: "max" or "energy" (:data:`SPEED_LAWS`); ``energy`` E and ``gravity`` g for
+    "energy". ``flight_path``: the weight of gamma^2; ``excess_weight``, ``excess_max``: the
+    exterior penalty w max(0, |gamma| - gamma_max)^2; ``heading_weight``, ``heading_ref``:
+    w (chi - chi_ref)^2. A weight of 0 is no penalty."""
+    speed: str = "max"
+    energy: float | None = None
+    gravity: float | None = None
+    flight_path: float = 0.0
+    excess_weight: float = 0.0
+    excess_max: float | None = None
+    heading_weight: float = 0.0
+    heading_ref: float = 0.0
+
+    @property
+    def energy_speed(self):
+        """True when V follows Eq. (16)."""
+        return self.speed == "energy"
+
+    @property
+    def has_penalty(self):
+        """True when the running cost depends on the heading (some penalty has a weight)."""
+        return self.flight_path > 0 or self.excess_weight > 0 or self.heading_weight > 0
+
+    @property
+    def has_kink(self):
+        """True when the running cost is only C^1 in the heading (the exterior penalty)."""
+        return self.excess_weight > 0
+
+    @property
+    def is_base(self):
+        """True for the paper's base problem: V = vmax, L = (1-K) + K M."""
+        return not self.energy_speed and not self.has_penalty
+
+    def names(self):
+        """Short names of the variants in use, e.g. ``["energy", "flight_path"]`` (empty for the base)."""
+        out = ["energy"] if self.energy_speed else []
+        out += [n for n, w in (("flight_path", self.flight_path), ("flight_path_excess", self.excess_weight),
+                               ("heading", self.heading_weight)) if w > 0]
+        return out
+
+    def to_dict(self):
+        """The case file's own keys (only those in use), for result.json and ``tfcheck validate``."""
+        d = {"speed": self.speed}
+        if self.energy_speed:
+            d.update(energy=self.energy, gravity=self.gravity)
+        pen = {}
+        if self.flight_path > 0:
+            pen["flight_path"] = self.flight_path
+        if self.excess_weight > 0:
+            pen["flight_path_excess"] = {"weight": self.excess_weight, "max": self.excess_max}
+        if self.heading_weight > 0:
+            pen["heading"] = {"weight": self.heading_weight, "ref": self.heading_ref}
+        if pen:
+            d["penalties"] = pen
+        return d
+
+
+BASE = Formulation()
+
+
+def _number(table, key, prefix, default=None, required=False):
+    fq = f"{prefix}{key}"
+    if key not in table:
+        if required:
+            raise CaseError(fq, "missing required field")
+        return default
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise CaseError(fq, f"must be a number, got {type(v).__name__} {v!r}")
+    if not math.isfinite(v):
+        raise CaseError(fq, f"must be finite, got {v!r}")
+    return float(v)
+
+
+def _weight(table, key, prefix):
+    w = _number(table, key, prefix, default=0.0)
+    if w < 0:
+        raise CaseError(f"{prefix}{key}", f"must be >= 0 (a penalty's weight), got {w:g}")
+    return w
+
+
+def parse_formulation(vehicle, penalties):
+    """The :class:`Formulation` of a case file's ``[vehicle]`` table (its keys ``speed``,
+    ``energy``, ``gravity``; the caller checks the others) and ``[penalties]`` table (or None).
+    CaseError naming the field on bad input; the checks that need the terrain (E > F on the
+    extent) are :func:`ocp.limits.check_case_lattice`'s."""
+    speed = vehicle.get("speed", "max")
+    if not isinstance(speed, str):
+        raise CaseError("vehicle.speed", f"must be a string, got {type(speed).__name__} {speed!r}")
+    check_choice(speed, SPEED_LAWS, "speed law", error=CaseError, field="vehicle.speed")
+    energy = gravity = None
+    if speed == "energy":
+        energy = _number(vehicle, "energy", "vehicle.", required=True)
+        gravity = _number(vehicle, "gravity", "vehicle.", required=True)
+        if gravity <= 0:
+            raise CaseError("vehicle.gravity", f"must be > 0, got {gravity:g}")
+    else:
+        for key in ("energy", "gravity"):
+            if key in vehicle:
+                raise CaseError(f"vehicle.{key}", 'applies only with speed = "energy" (Eq. 16)')
+    if penalties is None:
+        return Formulation(speed, energy, gravity)
+    if not isinstance(penalties, dict):
+        raise CaseError("penalties", f"must be a table, got {type(penalties).__name__}")
+    check_options(penalties, _PENALTIES, what="key", error=CaseError, field_prefix="penalties.")
+    flight_path = _weight(penalties, "flight_path", "penalties.")
+    excess_w, excess_max, heading_w, heading_ref = 0.0, None, 0.0, 0.0
+    if "flight_path_excess" in penalties:
+        t = penalties["flight_path_excess"]
+        if not isinstance(t, dict):
+            raise CaseError("penalties.flight_path_excess", "must be a table { weight = ..., max = ... }")
+        check_options(t, _EXCESS, what="key", error=CaseError, field_prefix="penalties.flight_path_excess.")
+        excess_w = _weight(t, "weight", "penalties.flight_path_excess.")
+        excess_max = _number(t, "max", "penalties.flight_path_excess.", required=True)
+        if not 0 < excess_max < math.pi / 2:
+            raise CaseError("penalties.flight_path_excess.max",
+                            f"must be in (0, pi/2) rad (a flight-path angle), got {excess_max:g}")
+    if "heading" in penalties:
+        t = penalties["heading"]
+        if not isinstance(t, dict):
+            raise CaseError("penalties.heading", "must be a table { weight = ..., ref = ... }")
+        check_options(t, _HEADING, what="key", error=CaseError, field_prefix="penalties.heading.")
+        heading_w = _weight(t, "weight", "penalties.heading.")
+        heading_ref = _number(t, "ref", "penalties.heading.", default=0.0)
+    return Formulation(speed, energy, gravity, flight_path, excess_w, excess_max, heading_w, heading_ref)
