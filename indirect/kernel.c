@@ -32,6 +32,9 @@
 #ifndef TF_F_EXACT
 #error "kernel.c must be included after the generated configuration block"
 #endif
+#ifndef TF_LEGENDRE
+#define TF_LEGENDRE 0  /* 1: the running cost depends on chi, and tfg_hcc gives H_chichi (Eq. 30) */
+#endif
 
 #define TF_NJET3 28
 #define TF_NJET 15
@@ -56,7 +59,7 @@
 #define TF_FAC_MAX 10.0
 
 enum { TF_CLOSEST = 0, TF_LEFT = 1, TF_TIME = 2, TF_FAILED = 3, TF_BUFFER_FULL = 4 };
-enum { TF_OK = 0, TF_NONFINITE = 1, TF_UNDERFLOW = 2, TF_MAXSTEPS = 3, TF_STOPPED = 4 };
+enum { TF_OK = 0, TF_NONFINITE = 1, TF_UNDERFLOW = 2, TF_MAXSTEPS = 3, TF_STOPPED = 4, TF_LEGENDRE_FAILS = 5 };
 enum { TF_KUTTA_MERSON = 0, TF_DOPRI5 = 1 };
 
 typedef struct {
@@ -574,6 +577,23 @@ static int tf_store(double *buf, long cap, long *count, int width, double t, con
     return 1;
 }
 
+#if TF_LEGENDRE
+/* H_chichi (Eq. 30, with the costates of H = 0, H_chi = 0) at the state y: the heading rate
+ * divides by it, so an Euler solution cannot be continued where it reaches zero. */
+static double tf_hcc(const tf_model *m, const double *y)
+{
+    double j3[TF_NJET3], j15[TF_NJET], w[TFG_SZ_W], out;
+    const casadi_real *arg[4];
+    casadi_real *res[1];
+    tf_fields(m, y[0], y[1], 2, j3);
+    tf_jet15(j3, j15);
+    arg[0] = y; arg[1] = j15; arg[2] = &m->K; arg[3] = &m->V;
+    res[0] = &out;
+    tfg_hcc(arg, res, 0, w, 0);
+    return out;
+}
+#endif
+
 /* Integrates one Euler solution from chi0. Returns the status (TF_CLOSEST .. TF_BUFFER_FULL);
  * *reason gets TF_OK or why it failed; approaches rows are (t, x, y, miss, J). final gets
  * (t, y...) at the end; start is (x0, y0). */
@@ -657,6 +677,13 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
             c.nfev += 1;
         }
         if (!tf_finite(y1, n) || !tf_finite(f1, n)) { status = TF_FAILED; *reason = TF_NONFINITE; tend = t; break; }
+#if TF_LEGENDRE
+        /* stop at the last node where Legendre-Clebsch held (H_chichi > margin L) rather than step on
+         * through the singular heading rate: such a path is no extremal beyond it */
+        if (!(tf_hcc(m, y1) > TF_LEGENDRE_MARGIN * f1[3])) { /* f1[3] = L at y1 */
+            status = TF_FAILED; *reason = TF_LEGENDRE_FAILS; tend = t; break;
+        }
+#endif
         /* events in (t, tn] */
         double tau_term = INFINITY;
         int term = -1;

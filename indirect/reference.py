@@ -32,8 +32,8 @@ from ocp import model, paper
 from ocp.brent import brentq
 from ocp.options import check_choice
 from .shooter import Shooter
-from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, STATUSES,
-                         Approach, Trajectory, check_stop_after, stop_count)
+from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, LEGENDRE_FAILS,
+                         LEGENDRE_MARGIN, STATUSES, Approach, Trajectory, check_stop_after, stop_count)
 
 ADAPTIVE_METHOD = "DOP853"  # scipy's 8th-order Dormand-Prince pair with 7th-order dense output
 # Event location inside one fixed step (root of the cubic Hermite interpolant): bisection
@@ -246,8 +246,33 @@ class ReferenceShooter(Shooter):
         chi0s = np.atleast_1d(np.asarray(chi0s, float))
         t_max = self.case.tf_max if t_max is None else float(t_max)
         if scheme == "adaptive":
-            return [self._shoot_adaptive(float(c), stop, variational, t_max, rtol, atol) for c in chi0s]
-        return self._km_batch(chi0s, steps, stop, variational, t_max)
+            trajs = [self._shoot_adaptive(float(c), stop, variational, t_max, rtol, atol) for c in chi0s]
+        else:
+            trajs = self._km_batch(chi0s, steps, stop, variational, t_max)
+        if self.case.formulation.has_penalty:
+            trajs = [self._legendre_cut(tr) for tr in trajs]
+        return trajs
+
+    def _legendre_cut(self, tr):
+        """``tr`` ended at its last node before H_chichi <= LEGENDRE_MARGIN L (Eq. 30; the heading
+        rate divides by it), as the kernel stops there: status "failed" with
+        :data:`LEGENDRE_FAILS`. Here the integration ran on (or failed near the singularity) and
+        is cut afterwards (the same nodes up to the cut for the fixed scheme, no time saved)."""
+        d = model.diagnostics_function(self.case.formulation)
+        n = tr.t.size
+        jets = model.fields_jet(self.case, tr.x, tr.y)
+        out = d.map(n).call({"state": np.vstack([tr.x, tr.y, tr.chi]), "jet": jets.T, "K": self.case.K,
+                             "V": self.case.vmax})
+        L = self.rhs(np.vstack([tr.x, tr.y, tr.chi, tr.J]))[3]
+        bad = np.flatnonzero(~(np.asarray(out["H_chichi"]).ravel() > LEGENDRE_MARGIN * L))
+        if bad.size == 0:
+            return tr
+        k = max(int(bad[0]), 1)  # nodes kept: 0 .. k - 1
+        cut = lambda a: None if a is None else a[:k].copy()  # noqa: E731
+        return Trajectory(chi0=tr.chi0, t=cut(tr.t), x=cut(tr.x), y=cut(tr.y), chi=cut(tr.chi), J=cut(tr.J),
+                          status="failed", message=f"integration failed at t = {tr.t[k - 1]:.12g}: {LEGENDRE_FAILS}",
+                          approaches=[a for a in tr.approaches if a.t <= tr.t[k - 1]],
+                          dxy_dchi0=cut(tr.dxy_dchi0), dchi_dchi0=cut(tr.dchi_dchi0), nfev=tr.nfev, shooter=self)
 
     def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True, t_max=None,
                rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1, stop_after=None):

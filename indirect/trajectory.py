@@ -22,6 +22,13 @@ import numpy as np
 from .options import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS  # noqa: F401 -- the shooters' options
 
 STATUSES = ("closest", "left-terrain", "time-limit", "failed")
+LEGENDRE_FAILS = ("the path reached H_chichi = 0, where Legendre-Clebsch (Eq. 31) fails and the heading "
+                  "rate is singular (a heading-dependent penalty too heavy for the terrain)")  # why a shooter
+#   stopped a path of a case whose running cost depends on the heading: no extremal continues there
+LEGENDRE_MARGIN = 1e-6  # a path stops where H_chichi < LEGENDRE_MARGIN * L (L the running cost there):
+#   chi_dot divides by H_chichi, so it is a million times its size elsewhere; the approach to
+#   H_chichi = 0 goes as chi_dot ~ (t* - t)^(-1/2), and the adaptive step underflows near
+#   H_chichi ~ 1e-7 L (measured on two-hills, w = 2), so the margin stops it before that
 
 
 @dataclass

@@ -283,6 +283,7 @@ def euler_rhs_function(route="projected", form=BASE):
     return ca.Function("euler_rhs", [state, jet, K, V], [out], ["state", "jet", "K", "V"], ["rhs"])
 
 
+DIAGNOSTICS_INPUTS = ("state", "jet", "K", "V")
 DIAGNOSTICS_OUTPUTS = ("lam_x", "lam_y", "H", "H_chi", "H_chichi", "S", "lam_x_dot", "lam_y_dot")  # in order
 
 
@@ -310,7 +311,7 @@ def diagnostics_function(form=BASE):
     S = switching_function(lam_x, lam_y, Fx, Fy, chi)
     outs = _at_point([lam_x, lam_y, H, H_chi, Hcc, S, lam_dot[0], lam_dot[1]], X, Y)
     state = ca.vertcat(x, y, chi)
-    return ca.Function("diagnostics", [state, jet, K, V], outs, ["state", "jet", "K", "V"], list(DIAGNOSTICS_OUTPUTS))
+    return ca.Function("diagnostics", [state, jet, K, V], outs, list(DIAGNOSTICS_INPUTS), list(DIAGNOSTICS_OUTPUTS))
 
 
 def fields_jet(case, x, y):

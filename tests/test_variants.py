@@ -215,3 +215,28 @@ def test_cli_bad_variant_exits_2_with_one_line(write_case, tmp_path):
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
     assert "vehicle.energy: " in r.stderr and not out.exists()
+
+
+@pytest.mark.parametrize("chi0", [-3.002, -2.897])
+def test_both_shooters_stop_where_legendre_clebsch_fails(chi0):
+    """w = 2 on two-hills (H_chichi > 0 for every heading needs w < about 0.23): from (0.25, 0.6)
+    these headings reach H_chichi = 0 within 0.05 time units. Both shooters stop there, at the
+    same time, and report why; the adaptive paths end close to H_chichi = 0."""
+    from indirect.kernel import EulerKernel
+    from indirect.reference import ReferenceShooter
+    from indirect.trajectory import LEGENDRE_FAILS
+    case = load_case("two-hills", {"penalties": {"flight_path": 2.0}, "start": [0.25, 0.6]})
+    ends = []
+    for shooter in (EulerKernel(case), ReferenceShooter(case)):
+        tr = shooter.shoot(chi0, scheme="adaptive", stop_at_closest=False)
+        assert tr.status == "failed" and LEGENDRE_FAILS in tr.message
+        assert 0 < tr.conditions()["H_chichi_min"] < 1e-3
+        ends.append(tr.tf)
+    assert 0 < ends[0] < 0.05 and abs(ends[0] - ends[1]) < 1e-9
+
+
+def test_a_path_clear_of_the_region_runs_to_its_closest_approach():
+    from indirect.kernel import EulerKernel
+    case = load_case("two-hills", {"penalties": {"flight_path": 2.0}, "start": [0.25, 0.6]})
+    tr = EulerKernel(case).shoot(1.2, scheme="adaptive")
+    assert tr.status == "closest" and tr.conditions()["H_chichi_min"] > 0.1
