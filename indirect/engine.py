@@ -201,7 +201,12 @@ def solve_indirect(case, **options):
 
     ``heading_rate``: "exact" or "paper" (Eq. 25 as printed). ``scheme``/``steps``: the scheme
     refining and polishing each extremal ("adaptive", or "kutta-merson" with ``steps`` per T_ref).
-    ``n_scan``, ``scan_scheme``, ``scan_steps``: the heading scan over (-pi, pi].
+    ``n_scan``, ``scan_scheme``, ``scan_steps``: the heading scan over (-pi, pi]; on a case with
+    the exterior penalty (a running cost only C^1 in the heading, stiff beside its band) the scan
+    is "adaptive" unless ``scan_scheme`` is given: the fixed step of :data:`OPTIONS` stepped
+    across its fast turns into paths that failed or jumped (two-hills, w = 100: 10 of 31
+    headings; 400 steps per T_ref, four times the work, resolved them, as does the adaptive
+    scheme at the same cost).
     ``shooter``: "auto" (compiled kernel if available), "kernel" or "reference". ``t_max``:
     time limit (default ``case.tf_max``). ``fan``: also integrate the case's [fan] headings
     to the terrain boundary. ``bisection``: also run Fig. 2's bisection on each bracket and
@@ -215,6 +220,8 @@ def solve_indirect(case, **options):
     o = checked_options(options)
     heading_rate, scheme, steps, n_scan = o["heading_rate"], o["scheme"], o["steps"], o["n_scan"]
     scan_scheme, scan_steps, shooter, t_max = o["scan_scheme"], o["scan_steps"], o["shooter"], o["t_max"]
+    if "scan_scheme" not in options and case.formulation.has_kink:
+        scan_scheme = "adaptive"
     fan, bisection, conjugate, paper_delta = o["fan"], o["bisection"], o["conjugate"], o["paper_delta"]
     approaches, seed_headings = o["approaches"], o["seed_headings"]
     tolerances = IndirectTolerances(miss_tol=float(o["miss_tol"]))

@@ -412,3 +412,22 @@ def test_the_geodesic_is_a_start_the_direct_engine_takes(hfm):
     assert res["direct"]["referee_start"]["status"] != "raised", res["direct"]["referee_start"]
     assert not any("raised" in w for w in res["warnings"])
     assert res["verdict"] == "agree" and res["verdicts"]["referee"]["verdict"] == "confirmed"
+
+
+# ----------------------------------------------------------------------- the variants
+def test_brachistochrone_within_the_error_bar_of_the_cycloid(hfm):
+    """Constant energy (Eq. 16) makes V a field: the metric stays isotropic on the surface, and
+    the three-grid value meets Bernoulli's cycloid (compare.judging.oracles.brachistochrone_plane)
+    within its own error bar."""
+    case = load_case("brachistochrone")
+    r = solve_referee(case, grid=201)
+    J = oracles.for_case(case)["J"]
+    assert r.success and r.error_bar is not None, r.message
+    assert abs(r.J - J) <= r.error_bar * J, (r.J, J, r.error_bar)
+    assert 0 < abs(r.J - J) / J < 1e-3  # not the plane's exact constant metric: V varies
+
+
+def test_referee_unavailable_for_a_heading_dependent_cost():
+    """No agd needed: the penalties are refused before any grid is built."""
+    r = solve_referee(load_case("flight-path-plane"), grid=101)
+    assert not r.success and r.status == -5 and r.message.startswith("unavailable, heading-dependent cost")

@@ -22,6 +22,30 @@ def test_spec_expands_grid(tmp_path):
     assert jobs[0]["goal"] == [0.6, 0.2] and jobs[0]["K"] == 0.0
 
 
+def test_set_sweeps_any_case_key_over_its_values(tmp_path):
+    """[set]: dotted case keys, each a value or a list; the jobs are the product with K and goals,
+    each job's case carries the values, and --from-job gets them back from its row."""
+    jobs, _ = load_spec(_spec(tmp_path, 'cases = ["two-hills"]\nK = [0.0, 0.99]\n[set]\n'
+                                        '"penalties.flight_path" = [0.1, 0.2, 0.4]\n"vehicle.vmin" = 0.3\n'))
+    assert len(jobs) == 6 and len({j["key"] for j in jobs}) == 6
+    assert jobs[1]["changes"] == {"penalties.flight_path": 0.2, "vehicle.vmin": 0.3, "K": 0.0}
+    assert jobs[1]["label"] == "two-hills penalties.flight_path=0.2 vehicle.vmin=0.3 K=0"
+    assert jobs[1]["swept"]["set"] == {"penalties.flight_path": 0.2, "vehicle.vmin": 0.3}
+
+
+@pytest.mark.parametrize("text, fld", [
+    ('cases = ["two-hills"]\n[set]\n"penalties.flight_path" = [0.1, -1.0]\n',
+     "sweep job two-hills penalties.flight_path=-1: penalties.flight_path"),
+    ('cases = ["two-hills"]\n[set]\nK = [0.1]\n', "sweep.set.K"),
+    ('cases = ["two-hills"]\nset = 1\n', "sweep.set"),
+    ('cases = ["two-hills"]\n[set]\n"vehicle.energy" = []\n', "sweep.set.vehicle.energy"),
+])
+def test_bad_set_axis(tmp_path, text, fld):
+    with pytest.raises(CaseError) as err:
+        load_spec(_spec(tmp_path, text))
+    assert str(err.value).startswith(fld) or err.value.field == fld, str(err.value)
+
+
 @pytest.mark.parametrize("text, fld", [
     ('cases = []\n', "sweep.cases"),
     ('cases = ["two-hills"]\nKs = [1]\n', "sweep.Ks"),

@@ -240,3 +240,10 @@ def test_a_path_clear_of_the_region_runs_to_its_closest_approach():
     case = load_case("two-hills", {"penalties": {"flight_path": 2.0}, "start": [0.25, 0.6]})
     tr = EulerKernel(case).shoot(1.2, scheme="adaptive")
     assert tr.status == "closest" and tr.conditions()["H_chichi_min"] > 0.1
+
+
+def test_the_judge_refuses_a_variant_it_cannot_price():
+    from compare.paths.judge import judge_path
+    with pytest.raises(CaseError) as err:
+        judge_path(load_case("brachistochrone"), {"x": [0.8, 0.8], "y": [0.1, 0.9]})
+    assert err.value.field == "case" and "energy variant is not priced" in str(err.value)

@@ -38,13 +38,13 @@ def _pointwise_sample(case, grid):
     if case.has_wind:
         u, v = rm.wind_on(case, X, Y)
     return rm.GridMetric(grid, jet[..., 0], 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy,
-                         (1.0 - case.K) + case.K * M, u, v)
+                         (1.0 - case.K) + case.K * M, u, v, rm.airspeed(case, jet[..., 0]))
 
 
 def _hfm_floor(case, points):
     """HFM's own CPU time for the fine grid's march and stencils (s)."""
     grid = rm.aligned_grids(case, points)[-1]
-    model, metric = rm.hfm_metric(rm.sample(case, grid), case.vmax)
+    model, metric = rm.hfm_metric(rm.sample(case, grid))
     out = R._run_hfm(model, metric, grid, grid.to_grid(*case.goal))
     return float(out["FMCPUTime"] + out["StencilCPUTime"])
 

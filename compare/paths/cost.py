@@ -118,7 +118,7 @@ def _retimed(case, curve, n):
     wq = (0.5 * h[:, None] * GAUSS_WEIGHTS[None, :]).ravel()
     x, y = curve.at(uq)
     dx, dy = curve.velocity(uq)
-    a11, a12, a22, w, u, v = rm._fields_at(case, x, y)
+    a11, a12, a22, w, u, v, _ = rm.fields_at(case, x, y)
     T = rm.step_time(a11, a12, a22, u, v, dx, dy, case.vmax) * wq  # Eq. (3), per quadrature node
 
     def cumulative(q):

@@ -246,6 +246,9 @@ def judge_path(case, path, run=None, tol=DEFAULT_TOL, referee=False, progress=No
     from ocp.case import load_case
     t_start = time.perf_counter()
     case = case if hasattr(case, "diagonal") else load_case(case)
+    if not case.formulation.is_base:  # the path's cost (compare.paths.cost) is the base problem's
+        raise CaseError("case", f"tfcheck judge prices a path at vmax with the cost rate (1-K) + K M; this case's "
+                                f"{' and '.join(case.formulation.names())} variant is not priced (run it with tfcheck run)")
     given = path if isinstance(path, GivenPath) else read_path(path)
     tol_rel = check_tol(tol)
     timings = {}

@@ -14,7 +14,10 @@ is the length of the path in the Riemannian metric
     G(x, y) = (w / V)^2 A(x, y),   J = integral of sqrt(gamma'^T G gamma') ds.             (2)
 
 V is vmax: the optimal speed is V_max (Eqs. 26-28: S = -((1-K)+KF)/V < 0, see ocp.model), and
-the ground velocities reachable at V <= vmax are nested sets, largest at vmax.
+the ground velocities reachable at V <= vmax are nested sets, largest at vmax. At constant
+specific energy (Eq. 16) V = sqrt(2 g (E - F)) is a field of (x, y) (:func:`airspeed`): Eq. (2)
+holds with it, still an isotropic cost on the surface. A running cost that depends on the heading
+(the case's [penalties]) is no metric of this kind: the referee is unavailable there.
 
 With winds W = (u, v) = (Q, R) (Eq. 15) the ground velocities are {a + W : a^T A a <= V^2}:
 Zermelo's navigation problem on the metric A / V^2 with drift W, locally controllable when
@@ -108,6 +111,15 @@ def aligned_grids(case, points, levels=3):
     return tuple(out)
 
 
+def airspeed(case, F):
+    """The airspeed at surface heights F (an array): vmax, or under constant specific energy
+    V = sqrt(2 g (E - F)) (Eq. 16: E = h + V^2 / 2g with h = F on the surface)."""
+    form = case.formulation
+    if form.energy_speed:
+        return np.sqrt(2.0 * form.gravity * (form.energy - np.asarray(F, float)))
+    return case.vmax
+
+
 def wind_on(case, X, Y):
     """(u, v) on the points X, Y (arrays of one shape); constants without evaluating."""
     out = []
@@ -121,7 +133,8 @@ def wind_on(case, X, Y):
 @dataclass
 class GridMetric:
     """The case's fields on a :class:`Grid` (arrays (nx, ny)): A of Eq. (1) as a11, a12, a22,
-    the cost rate w (Eq. 17), winds u, v (None without wind), and F for figures."""
+    the cost rate w (Eq. 17), winds u, v (None without wind), F for figures, and the airspeed V
+    (:func:`airspeed`: a number, or an array under Eq. 16)."""
     grid: Grid
     F: np.ndarray
     a11: np.ndarray
@@ -130,13 +143,14 @@ class GridMetric:
     w: np.ndarray
     u: np.ndarray | None
     v: np.ndarray | None
+    V: float | np.ndarray = 1.0
 
-    def controllability(self, V):
+    def controllability(self):
         """max over the grid of W^T A W / V^2 (< 1: Zermelo's problem is locally controllable)
         and where ((x, y) of the worst node); (0, None) without wind."""
         if self.u is None:
             return 0.0, None
-        q = (self.a11 * self.u ** 2 + 2 * self.a12 * self.u * self.v + self.a22 * self.v ** 2) / V ** 2
+        q = (self.a11 * self.u ** 2 + 2 * self.a12 * self.u * self.v + self.a22 * self.v ** 2) / self.V ** 2
         i, j = np.unravel_index(np.argmax(q), q.shape)
         return float(q[i, j]), (float(self.grid.xs[i]), float(self.grid.ys[j]))
 
@@ -152,7 +166,7 @@ def sample(case, grid):
     if case.has_wind:
         X, Y = np.meshgrid(grid.xs, grid.ys, indexing="ij")
         u, v = wind_on(case, X, Y)
-    return GridMetric(grid, F, 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy, w, u, v)  # Eq. (1)
+    return GridMetric(grid, F, 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy, w, u, v, airspeed(case, F))  # Eq. (1)
 
 
 def zermelo_randers(m, W):
@@ -167,7 +181,7 @@ def zermelo_randers(m, W):
     return M, -mW / lam
 
 
-def hfm_metric(gm, V):
+def hfm_metric(gm):
     """The agd metric of the sampled case in grid coordinates (module docstring), always for HFM's
     ``Rander2`` model: Rander((w/V)^2 D A D, 0) without wind (the Riemannian metric of Eq. 2),
     with winds Zermelo's problem (A/V^2 transformed, drift D^-1 W, :func:`zermelo_randers`)
@@ -176,7 +190,7 @@ def hfm_metric(gm, V):
     first order (2.1e-6 at 401^2, halving with h): its error estimate at the assumed order 2 was
     half the true error."""
     from agd import Metrics  # the optional dependency, imported only when the referee runs
-    hx, hy = gm.grid.hx, gm.grid.hy
+    hx, hy, V = gm.grid.hx, gm.grid.hy, gm.V
     A = np.array([[gm.a11 * hx * hx, gm.a12 * hx * hy], [gm.a12 * hx * hy, gm.a22 * hy * hy]])
     if gm.u is None:
         return "Rander2", Metrics.Rander(A * (gm.w / V) ** 2, np.zeros((2,) + A.shape[2:]))
@@ -184,13 +198,15 @@ def hfm_metric(gm, V):
     return "Rander2", Metrics.Rander(M * gm.w ** 2, omega * gm.w)
 
 
-def _fields_at(case, x, y):
-    """(A entries, w, u, v) of Eqs. (1), (17), (15) at points, from the case's own surfaces."""
+def fields_at(case, x, y):
+    """(A entries, w, u, v, V) of Eqs. (1), (17), (15), (16) at points, from the case's own
+    surfaces."""
     jet = case.F.jet(x, y)
     Fx, Fy = jet[..., 1], jet[..., 2]
     M = jet[..., 0] if case.M is case.F else case.M(x, y)
     u, v = wind_on(case, np.asarray(x, float), np.asarray(y, float))
-    return 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy, (1.0 - case.K) + case.K * M, u, v
+    return (1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy, (1.0 - case.K) + case.K * M, u, v,
+            airspeed(case, jet[..., 0]))
 
 
 def step_time(a11, a12, a22, u, v, dx, dy, V):
@@ -204,15 +220,15 @@ def step_time(a11, a12, a22, u, v, dx, dy, V):
 
 
 def segment_costs(case, x, y):
-    """(cost, time) of each segment of the polyline (x, y) flown at vmax on the case's own surface:
-    the integrals of w T(d) and T(d) (Eqs. 17, 3) by 4-point Gauss-Legendre on each segment."""
+    """(cost, time) of each segment of the polyline (x, y) flown at the airspeed (vmax, or Eq. 16)
+    on the case's own surface: the integrals of w T(d) and T(d) (Eqs. 17, 3) by 4-point Gauss-Legendre on each segment."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     dx, dy = np.diff(x), np.diff(y)
     s = 0.5 * (GAUSS_NODES + 1.0)
     px = x[:-1, None] + s[None, :] * dx[:, None]
     py = y[:-1, None] + s[None, :] * dy[:, None]
-    a11, a12, a22, w, u, v = _fields_at(case, px, py)
-    T = step_time(a11, a12, a22, u, v, dx[:, None], dy[:, None], case.vmax)
+    a11, a12, a22, w, u, v, V = fields_at(case, px, py)
+    T = step_time(a11, a12, a22, u, v, dx[:, None], dy[:, None], V)
     wq = 0.5 * GAUSS_WEIGHTS[None, :]
     return np.sum(wq * w * T, axis=1), np.sum(wq * T, axis=1)
 
@@ -226,8 +242,8 @@ def path_cost(case, x, y):
 
 def headings(case, x, y):
     """The heading chi (rad, the paper's sign: Eq. 12) that flies the ground direction of each
-    step of the polyline (x, y) at vmax, at the step's start: the air velocity q = s e - W along
-    the unit direction e with |q|_A = V (Eq. 3's constraint), then chi from
+    step of the polyline (x, y) at the airspeed V (:func:`airspeed`), at the step's start: the air
+    velocity q = s e - W along the unit direction e with |q|_A = V (Eq. 3's constraint), then chi from
     q = (V (a cos chi + b sin chi), -V c sin chi) with (a, b, c) of Eqs. (8)-(10)
     (:func:`ocp.model.tangent_basis`). One value per point (the last repeats)."""
     import casadi as ca  # here, not at the top: the command line imports this module to start
@@ -240,7 +256,7 @@ def headings(case, x, y):
     Fx, Fy = jet[..., 1], jet[..., 2]
     a11, a12, a22 = 1.0 + Fx * Fx, Fx * Fy, 1.0 + Fy * Fy
     u, v = wind_on(case, x[:-1], y[:-1])
-    V = case.vmax
+    V = airspeed(case, jet[..., 0])
     eAe = a11 * ex * ex + 2 * a12 * ex * ey + a22 * ey * ey
     eAW = a11 * ex * u + a12 * (ex * v + ey * u) + a22 * ey * v
     WAW = a11 * u * u + 2 * a12 * u * v + a22 * v * v

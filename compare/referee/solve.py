@@ -51,7 +51,8 @@ GEODESIC_START_ARC = 0.02  # the heading offered to the scan: the geodesic's dir
 SEED_SPREAD = (-2e-2, -1e-2, 0.0, 1e-2, 2e-2)  # rad about that heading: the scan's extra headings
 STATUS_MESSAGES = {0: "solved on three grids", -1: "the referee's packages are missing",
                    -2: "no metric: the wind is too strong for the vehicle somewhere", -3: "the eikonal solver failed",
-                   -4: "the goal was not reached"}
+                   -4: "the goal was not reached",
+                   -5: "unavailable, heading-dependent cost"}
 
 
 OPTIONS = {"grid": DEFAULT_GRID, "seed": False, "start_direct": True}  # run_case(referee_options=)
@@ -196,24 +197,26 @@ def solve_referee(case, grid=DEFAULT_GRID):
     the vehicle cannot beat on a slope (W^T A W >= V^2) or a solver failure is ``success=False``
     with a status < 0 and the message."""
     grid = check_grid(grid, case)
+    if case.formulation.has_penalty:
+        return _failed(-5, f"the running cost depends on the heading ({', '.join(case.formulation.names())} "
+                           f"penalty): no isotropic metric on the surface, which the eikonal solver needs")
     ok, why = referee_available()
     if not ok:
         return _failed(-1, why)
     t_all = time.perf_counter()
     timings = {}
-    V = case.vmax
     grids = rm.aligned_grids(case, grid, GRID_LEVELS)
     J_grid, J_path_grid, out = [], [], None
     for level, g in enumerate(grids):
         name = ("coarse", "medium", "fine")[level]
         t0 = time.perf_counter()
         gm = rm.sample(case, g)
-        q, where = gm.controllability(V)
+        q, where = gm.controllability()
         if q >= 1.0:
             return _failed(-2, f"the wind reaches W^T (I + grad F grad F^T) W = {q:.4g} V^2 at (x, y) = "
                                f"({where[0]:.6g}, {where[1]:.6g}): the vehicle cannot make way against it up the "
                                f"slope there (Eq. 15)", grid=g.dims, timings=timings)
-        model, metric = rm.hfm_metric(gm, V)
+        model, metric = rm.hfm_metric(gm)
         timings[f"sample_{name}"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         try:

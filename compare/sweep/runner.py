@@ -45,7 +45,7 @@ from ocp.options import check_choice, check_options
 from compare.outdir import lock
 from . import jobs as jobmod
 
-SPEC_KEYS = {"cases", "K", "goals", "goal_grid", "options"}
+SPEC_KEYS = {"cases", "K", "goals", "goal_grid", "set", "options"}
 METHOD_AXES = jobmod.METHOD_AXES  # transcription, degree, intervals, heading_rate, scheme
 OPTION_KEYS = {"engines", "time_limit", *METHOD_AXES}
 DEFAULT_TIME_LIMIT = 600.0  # seconds per job
@@ -112,6 +112,24 @@ def _spec_axes(spec, path):
             axes.append([float(_num(a)) for a in np.linspace(float(v[0]), float(v[1]), v[2])])
         goals = [[a, b] for a in axes[0] for b in axes[1]]
     return refs, Ks, goals
+
+
+def _set_axes(spec):
+    """The spec's ``[set]`` table as {dotted case key: non-empty list of values}: any field of
+    the case swept (a penalty's weight, the energy E, ...), each a value or a list; the values
+    are validated with the job's case (:func:`ocp.case.load_case`)."""
+    table = spec.get("set", {})
+    if not isinstance(table, dict):
+        raise CaseError("sweep.set", 'must be a table of dotted case keys, e.g. "penalties.flight_path" = [0.1, 0.2]')
+    out = {}
+    for key, value in table.items():
+        if key in ("K", "goal"):
+            raise CaseError(f"sweep.set.{key}", f"is swept by the spec's own {'K' if key == 'K' else 'goals'}")
+        values = value if isinstance(value, list) else [value]  # a list-valued key: a list of lists
+        if not values:
+            raise CaseError(f"sweep.set.{key}", "must be a value or a non-empty list")
+        out[key] = values
+    return out
 
 
 def _options(spec):
@@ -187,18 +205,21 @@ def job_key(case, engines, method=None):
 def load_spec(path):
     """Parse a sweep spec and load and validate every job's case. Returns ``(jobs, options)``;
     raises CaseError (for a bad job: ``sweep job LABEL: FIELD: ...``). A job is a dict with
-    ``key``, ``label`` (the case's stem, and the swept K and goal as given), ``case`` (its path),
+    ``key``, ``label`` (the case's stem, and the swept [set] keys, K and goal as given), ``case`` (its path),
     ``changes`` (for :func:`ocp.case.load_case`), the effective ``K`` and ``goal`` and ``swept``."""
     from ocp.case import load_case
     path = Path(path)
     spec = _read_spec(path)
     refs, Ks, goals = _spec_axes(spec, path)
+    sets = _set_axes(spec)
     opts = _options(spec)
     jobs, seen = [], set()
     axes = opts["methods"]
-    for ref, K, goal, *values in itertools.product(refs, Ks, goals, *axes.values()):
-        method = _method(dict(zip(axes, values)))
-        changes, label = {}, Path(ref).stem
+    for ref, K, goal, *values in itertools.product(refs, Ks, goals, *sets.values(), *axes.values()):
+        method = _method(dict(zip(axes, values[len(sets):])))
+        set_changes = dict(zip(sets, values[:len(sets)]))
+        changes, label = dict(set_changes), Path(ref).stem
+        label += "".join(f" {k}={_num(v) if _is_num(v) else v}" for k, v in set_changes.items())
         if K is not None:
             changes["K"] = float(K)
             label += f" K={_num(K)}"
@@ -212,7 +233,8 @@ def load_spec(path):
             continue
         seen.add(key)
         jobs.append({"key": key, "label": label, "case": ref, "changes": changes, "K": case.K,
-                     "goal": list(case.goal), "swept": {"K": K is not None, "goal": goal is not None},
+                     "goal": list(case.goal),
+                     "swept": {"K": K is not None, "goal": goal is not None, "set": set_changes},
                      "method": method})
     return jobs, opts
 
@@ -321,7 +343,7 @@ def _connect(scheduler):
 
 def job_from_folder(folder):
     """The job whose folder is ``folder`` (``DIR/jobs/KEY``), read from ``DIR/sweep.jsonl``: a dict
-    with ``case`` (its path), ``changes`` (the swept K and goal), ``engines`` (those its
+    with ``case`` (its path), ``changes`` (the swept K, goal and [set] keys), ``engines`` (those its
     result.json holds) and ``method``. CaseError (field ``--from-job``) naming what is missing."""
     folder = Path(folder)
     sweep_dir, key = folder.parent.parent, folder.name
@@ -332,7 +354,8 @@ def job_from_folder(folder):
         raise CaseError("--from-job", f"{str(sweep_dir / 'sweep.jsonl')!r} has no row of the job {key!r}")
     row = rows[-1]
     swept = row.get("swept") or {}
-    changes = {**({"K": row["K"]} if swept.get("K") else {}), **({"goal": row["goal"]} if swept.get("goal") else {})}
+    changes = {**(swept.get("set") or {}), **({"K": row["K"]} if swept.get("K") else {}),
+               **({"goal": row["goal"]} if swept.get("goal") else {})}
     engines = ["indirect", "direct"]
     try:
         stored = json.loads((folder / "result.json").read_text())
