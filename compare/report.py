@@ -44,7 +44,8 @@ differs by less than the direct engine's mesh can resolve; "disagree" when a pai
 though resolved. The headline *verdict* is "disagree" when global or minima disagree (or the
 referee refuted the candidate), "inconclusive" when global is, else "agree". Warnings may
 change the answer (most severe first); notes explain it. Costs J = integral of (1-K) + K F dt
-(Eq. 17): time when K = 0, altitude-weighted when K is near 1.
+(Eq. 17): time when K = 0, altitude-weighted when K is near 1; a case's "Problem" line names
+what its variant adds (the speed law of Eq. 16, penalties in the integrand).
 """
 
 
@@ -143,6 +144,31 @@ def units_line(result):
             + "; J in the time unit, costates in time per length.")
 
 
+def formulation_line(case):
+    """The problem solved, in words: the paper's base problem, or its variant (the speed law of
+    Eq. 16, a clearance function, the penalties added to Eq. 17), from result.json's case; None
+    for the base problem."""
+    veh, pen = case.get("vehicle") or {}, case.get("penalties") or {}
+    parts = []
+    if veh.get("speed") == "energy":
+        parts.append(f"constant specific energy E = {veh['energy']:g}, g = {veh['gravity']:g} "
+                     "(Eq. 16: V = sqrt(2 g (E - F)))")
+    if isinstance(case.get("clearance"), str):
+        parts.append(f"clearance h_c = {case['clearance']}")
+    if "flight_path" in pen:
+        parts.append(f"{pen['flight_path']:g} gamma^2 added to the integrand of Eq. (17)")
+    if "flight_path_excess" in pen:
+        t = pen["flight_path_excess"]
+        parts.append(f"{t['weight']:g} max(0, |gamma| - {t['max']:g})^2 added to the integrand of Eq. (17)")
+    if "heading" in pen:
+        t = pen["heading"]
+        parts.append(f"{t['weight']:g} (chi - {t['ref']:g})^2 added to the integrand of Eq. (17)")
+    if not parts:
+        return None
+    return ("Problem: the paper's with " + "; ".join(parts)
+            + (" (gamma the flight-path angle of Eq. 14, rad)." if pen else "."))
+
+
 def case_section(result, figs, level="##", link_prefix=""):
     """Markdown of one case: its verdict, reasons, warnings, tables and figures."""
     c = result["case"]
@@ -154,6 +180,9 @@ def case_section(result, figs, level="##", link_prefix=""):
           + (" (" + ", ".join(f"{k}: {vs[k]['verdict']}" for k in ("global", "minima", "referee") if vs.get(k)) + ")"
              if vs else ""), ""]
     L += [units_line(result), ""]
+    problem = formulation_line(result["case"])
+    if problem:
+        L += [problem, ""]
     for r in result.get("reasons", []):
         L.append(f"- reason: {r}")
     for r in (vs.get("minima") or {}).get("reasons", []):
