@@ -18,7 +18,7 @@ from indirect.options import HEADING_RATES
 from ocp.direct.options import DEFAULT_DEGREE, DEFAULT_TRANSCRIPTION, DEGREES, PROBLEM_OPTIONS, TRANSCRIPTIONS, WITH_DEGREE
 from ocp.errors import CaseError
 
-from .engines import check_engines
+from .engines import RUN_TIMED_OUT, check_engines
 from compare.judging.verdicts import EXIT_DISAGREE, EXIT_INCONCLUSIVE
 from compare.sweep.jobs import EXECUTORS
 from compare.referee.options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID, REPORT_CHOICES
@@ -164,7 +164,7 @@ def _add_figure_options(p):
 
 
 def _exit_for(result, strict=False):
-    if result.get("status") == "timeout":
+    if result.get("status") == RUN_TIMED_OUT:
         return EXIT_TIMEOUT
     from compare.judging.verdicts import exit_code
     return exit_code(result, strict=strict)
@@ -314,7 +314,7 @@ def _say_result(name, result, out, report=True):
         parts.append(f"{sum(1 for s in result['direct'].get('solutions', []) if s.get('success'))} direct minimum(s)")
     if "referee" in result:
         parts.append(f"global {result['referee'].get('global')}")
-    if result.get("status") == "timeout":
+    if result.get("status") == RUN_TIMED_OUT:
         parts.append(f"TIMEOUT after {result['time_limit']:g} s (what finished is in result.json)")
     if v:
         vs = result.get("verdicts") or {}

@@ -22,9 +22,11 @@ from ocp.provenance import FORMAT_VERSION, stamp
 from compare.figures import case as figures
 from compare.figures.base import nondimensional, unit, unit_name
 from compare.referee.plot import REFEREE_TITLE, referee_figure, referee_lines, summary_cell
+from .engines import RUN_COMPLETE, RUN_TIMED_OUT, run_status
 from .tolerances import DEFAULT
 
 TRANSCRIPTION_KEY_SINCE = 4  # the format that named the direct engine's method transcription (FORMAT_HISTORY)
+RUN_STATUS_SINCE = 5  # the format whose run has success, status (an int) and message
 REPORT_SCHEMA_VERSION = FORMAT_VERSION  # OUT/report.json and OUT/laws-<case>.json: the one format version
 
 EXPLAIN = """\
@@ -82,7 +84,7 @@ def _where(result, width=160):
 def _verdict(result):
     if result.get("verdict"):
         return result["verdict"]
-    return "timeout" if result.get("status") == "timeout" else "one engine"
+    return "timeout" if result.get("status") == RUN_TIMED_OUT else "one engine"
 
 
 def _sub(result, key):
@@ -412,15 +414,20 @@ def _load_result(p):
 
 
 def upgrade_result(r):
-    """A stored result of schema 2 or 3 in the keys of :data:`~ocp.provenance.FORMAT_VERSION`
-    (:data:`ocp.provenance.FORMAT_HISTORY` 4: the direct engine's method named transcription);
-    the numbers are untouched."""
-    if r.get("schema_version", FORMAT_VERSION) >= TRANSCRIPTION_KEY_SINCE:
-        return r
-    direct = r.get("direct") or {}
-    for section in [direct.get("options") or {}, *(direct.get("solutions") or []),
-                    ((r.get("comparison") or {}).get("flags") or {}).get("under_resolved") or {}]:
-        if isinstance(section, dict) and "collocation" in section:
-            section["transcription"] = section.pop("collocation")
+    """A stored result of schema 2, 3 or 4 in the keys of :data:`~ocp.provenance.FORMAT_VERSION`
+    (:data:`ocp.provenance.FORMAT_HISTORY`: 4 named the direct engine's method transcription, 5 gave
+    the run its success, status and message); the numbers are untouched. Every reader of a stored
+    ``result.json`` goes through it."""
+    version = r.get("schema_version", FORMAT_VERSION)
+    if version < TRANSCRIPTION_KEY_SINCE:
+        direct = r.get("direct") or {}
+        for section in [direct.get("options") or {}, *(direct.get("solutions") or []),
+                        ((r.get("comparison") or {}).get("flags") or {}).get("under_resolved") or {}]:
+            if isinstance(section, dict) and "collocation" in section:
+                section["transcription"] = section.pop("collocation")
+    if version < RUN_STATUS_SINCE and isinstance(r.get("status"), str):
+        timed_out = r["status"] == "timeout"
+        detail = next(iter(r.get("reasons") or []), "") if timed_out else ""
+        r.update(run_status(RUN_TIMED_OUT if timed_out else RUN_COMPLETE, detail))
     r["schema_version"] = FORMAT_VERSION
     return r

@@ -3,11 +3,13 @@
 The result is complete JSON written atomically with ``schema_version``, provenance (tool and
 dependency versions), the tolerances used and the case as normalised::
 
-    {"schema_version": 3, "case": {...}, "provenance": {...}, "tolerances": {...},
-     "indirect": {...}, "direct": {...}, "comparison": {...}, "verdict": "agree" | "disagree",
-     "reasons": [...], "warnings": [...], "figure_data": {...}, "figures": {title: [files]}}
+    {"schema_version": 5, "case": {...}, "provenance": {...}, "tolerances": {...},
+     "success": true, "status": 0, "message": "...", "indirect": {...}, "direct": {...},
+     "comparison": {...}, "verdict": "agree" | "disagree", "reasons": [...], "warnings": [...],
+     "figure_data": {...}, "figures": {title: [files]}}
 
-``figure_data`` (since schema 2) is what the figures need besides the engines' sections (the
+``success``, ``status`` and ``message`` are the run's own, as the engines' sections have theirs
+(:func:`compare.engines.run_status`). ``figure_data`` is what the figures need besides the engines' sections (the
 terrain map and the altitude along each extremal, :func:`compare.figures.base.figure_data`), so
 that ``tfcheck report --from DIR`` redraws them without solving; ``figures`` lists the files
 drawn; ``closed_form`` is the closed-form answer of a shipped closed-form case (else null).
@@ -22,7 +24,7 @@ from pathlib import Path
 from ocp.io import atomic_write_text, encode_members, join_members
 from ocp.provenance import FORMAT_VERSION, provenance
 
-from .engines import ENGINE_RAISED, ENGINE_TIMED_OUT, ENGINES, check_engines
+from .engines import ENGINE_RAISED, ENGINE_TIMED_OUT, ENGINES, RUN_COMPLETE, RUN_TIMED_OUT, check_engines, run_status
 from compare.judging.judge import judge
 from compare.judging.match import Curves
 from compare.judging.verdicts import verdict
@@ -320,16 +322,21 @@ def refine_targets(tol):
     return {k: (v if v > 0 else None) for k, v in targets.items()}
 
 
+def timeout_reason(result):
+    """Why a run stopped at its time limit has no verdict: the limit and the engines it cut short."""
+    late = [e for e in ENGINES if (result.get(e) or {}).get("status") == ENGINE_TIMED_OUT]
+    return (f"the time limit of {result['time_limit']:g} s ran out before the "
+            + " and the ".join(e + " engine" for e in late) + " finished")
+
+
 def _judge_into(result, tol, case, curves):
     """The verdicts of a run of both engines into ``result``: ``verdicts`` (global, minima),
     the headline ``verdict`` and its ``reasons``, ``warnings`` (what may change the answer, most
     severe first) and ``notes``, and the judge's ``comparison`` (flags, pairs, the global
     candidate). A run stopped at its time limit is ``inconclusive``: what finished is kept, not
     compared."""
-    if result["status"] == "timeout":
-        late = [e for e in ENGINES if (result.get(e) or {}).get("status") == ENGINE_TIMED_OUT]
-        why = [f"the time limit of {result['time_limit']:g} s ran out before the "
-               + " and the ".join(e + " engine" for e in late) + " finished"]
+    if result["status"] == RUN_TIMED_OUT:
+        why = [timeout_reason(result)]
         verdicts = {"global": verdict("inconclusive", why), "minima": verdict("inconclusive", why)}
         result.update(verdicts=verdicts, verdict="inconclusive", reasons=why, warnings=[], notes=[])
         return
@@ -349,7 +356,9 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     :data:`compare.figures.base.DPI`, when ``report``) if ``out_dir`` is given; files of an earlier
     run of the same case there that this run does not rewrite are removed, a folder holding
     another case's run is refused before any engine runs. Returns the result dict, whose
-    ``status`` is "complete", or "timeout" when ``time_limit`` (seconds) ran out first: the
+    ``success``, ``status`` and ``message`` follow the engines' convention: status
+    :data:`~compare.engines.RUN_COMPLETE` (0), or :data:`~compare.engines.RUN_TIMED_OUT` (< 0) when
+    ``time_limit`` (seconds) ran out first: the
     engines then run in a child process that is stopped at the limit (:mod:`compare.timed`), and
     the result holds the sections that finished (the rest have status
     :data:`~compare.engines.ENGINE_TIMED_OUT`), no verdict. The dict is a :class:`RunResult`.
@@ -372,7 +381,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         from .outdir import check_out_dir
         before = check_out_dir(out_dir, case.name)  # another case's run there: bad input, before any engine runs
     result = RunResult({"schema_version": FORMAT_VERSION, "case": case.to_dict(), "provenance": provenance(),
-                        "tolerances": tol.to_dict(), "status": "complete"})
+                        "tolerances": tol.to_dict(), **run_status(RUN_COMPLETE)})
     objects, geodesic = {}, None
     if referee:  # before the engines: its geodesic seeds the scan and starts the direct engine
         from compare.referee.solve import referee_options as check_options, require_referee, solve_referee
@@ -408,7 +417,8 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
         from .timed import run_engines_timed
         sections, timings, finished = run_engines_timed(run_engines, job, time_limit)
         if not finished:
-            result.update(status="timeout", time_limit=float(time_limit))
+            result["time_limit"] = float(time_limit)
+            result.update(run_status(RUN_TIMED_OUT, timeout_reason({**result, **sections})))
         for e in (e for e in ENGINES if e in timings and progress):
             progress(e, timings[e])
     result.update(sections, timings=timings)
@@ -419,7 +429,7 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
             _judge_into(result, tol, case, curves)
     else:
         result.update(verdict=None, verdicts=None, reasons=[], warnings=[], notes=[])
-    if referee and result["status"] == "complete" and "indirect" in result:
+    if referee and result["status"] == RUN_COMPLETE and "indirect" in result:
         from compare.referee.verdict import judge_into
         judge_into(result, objects["referee"], tol, case.diagonal,
                    unseeded=lambda: run_indirect(case, heading_rate, **(unseeded_options or {}))[0])

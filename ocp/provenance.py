@@ -31,6 +31,9 @@ FORMAT_HISTORY = {
        "of version 3 rename the key (tfcheck report --from); baselines read as before. bench-run.json, "
        "bench-sweep.json and bench-figures.json: schema_version and provenance (were format_version 1, "
        "date_utc, machine, versions); report.json and laws-<case>.json: provenance added",
+    5: "result.json: the run's own success, status and message by the engines' convention (status 0 "
+       "complete, -11 stopped at the time limit; was the text 'complete' or 'timeout'). Readers of "
+       "versions 2-4 convert them (tfcheck report --from, tfcheck judge --from)",
 }
 FORMAT_VERSION = max(FORMAT_HISTORY)
 BASELINE_OLDEST = 1  # the oldest format whose baselines read the same as this one's

@@ -364,7 +364,7 @@ def test_one_engine_run_summary_on_stdout(tmp_path):
     assert f"result: {tmp_path / 'o' / 'result.json'}" in r.stdout
     assert f"report: {tmp_path / 'o' / 'report.md'}" in r.stdout and (tmp_path / "o" / "report.md").exists()
     res = json.loads((tmp_path / "o" / "result.json").read_text())
-    assert res["verdict"] is None and res["status"] == "complete"
+    assert res["verdict"] is None and res["status"] == 0 and res["success"]
 
 
 def test_overlapping_phases_share_the_line_and_say_so(monkeypatch):

@@ -7,6 +7,8 @@ from pathlib import Path
 
 from ocp.errors import CaseError
 
+from compare.engines import RUN_COMPLETE, RUN_TIMED_OUT
+
 
 @dataclass(frozen=True)
 class RunSections:
@@ -21,7 +23,7 @@ class RunSections:
     verdict: str | None
     reasons: list
     referee: dict | None
-    status: str | None
+    status: int | None
     provenance: dict | None
     tolerances: dict | None
     source: str | None = None
@@ -61,7 +63,8 @@ def read_run_folder(folder, case, field="--from"):
         raise CaseError(field, f"{str(p)!r} cannot be read as JSON ({err})") from None
     if not isinstance(data, dict) or "schema_version" not in data or "case" not in data:
         raise CaseError(field, f"{str(p)!r} is not the result of a tfcheck run")
-    run = run_sections(data, str(folder))
+    from compare.report import upgrade_result
+    run = run_sections(upgrade_result(data), str(folder))
     name = run.case.get("name")
     if name != case.name:
         raise CaseError(field, f"{str(p)!r} is the run of case {name!r}, not {case.name!r}")
@@ -70,7 +73,7 @@ def read_run_folder(folder, case, field="--from"):
     if changed:
         raise CaseError(field, f"{str(p)!r} is a run of another version of case {name!r} (it differs in "
                                f"{', '.join(changed)}): run it again")
-    if run.status != "complete" or run.indirect is None or run.direct is None:
-        why = "timed out" if run.status == "timeout" else "ran one engine"
+    if run.status != RUN_COMPLETE or run.indirect is None or run.direct is None:
+        why = "timed out" if run.status == RUN_TIMED_OUT else "ran one engine"
         raise CaseError(field, f"{str(p)!r} is a run that {why}: the judge needs both engines' complete results")
     return run
