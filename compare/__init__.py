@@ -15,7 +15,8 @@ wing shares.
    closed-form oracles and the regression baselines; figures/ draws the case figures and the
    checks' figures (what they share, and the worker process that draws them beside the engines).
 2. referee: the global referee (fast marching on the terrain's metric), its options, solve and figure.
-3. report: a case's report.md and a batch's, and the redrawing of stored results.
+3. report, options: a case's report.md and a batch's, and the redrawing of stored results; the
+   options of a run (which engines and theirs, the report's figures, the referee), checked whole.
 4. run: one case end to end (run_case): both engines, the judge, the referee, result.json, the report.
 5. sweep, study, paths: sweep/ runs batches over cases, K and goals (the spec, the jobs and
    their executors, the summary); study/ measures accuracy against cost of the transcriptions
@@ -25,16 +26,20 @@ wing shares.
    figures, the referee) and the timing helpers; batch reports the shipped cases (demo, report).
 7. cli, compare: the command line (argparse subcommands and a dispatch table) and this package.
 
-``from compare import run_case`` (:func:`compare.run.run_case`) and ``from compare import
-judge_path`` (:func:`compare.paths.judge.judge_path`) are loaded on first use, so that
-``import compare`` (the command line's entry point) stays light."""
-__all__ = ["judge_path", "run_case"]
+``from compare import run_case`` (:func:`compare.run.run_case`), its options
+(``EngineOptions``, ``ReportOptions``, ``RefereeOptions``: :mod:`compare.options`) and ``from
+compare import judge_path`` (:func:`compare.paths.judge.judge_path`) are loaded on first use, so
+that ``import compare`` (the command line's entry point) stays light."""
+__all__ = ["EngineOptions", "RefereeOptions", "ReportOptions", "judge_path", "run_case"]
 
 
 def __getattr__(name):
     if name == "run_case":
         from .run import run_case
         return run_case
+    if name in ("EngineOptions", "RefereeOptions", "ReportOptions"):
+        from . import options
+        return getattr(options, name)
     if name == "judge_path":
         from .paths.judge import judge_path
         return judge_path

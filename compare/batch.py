@@ -7,6 +7,7 @@ heading-rate law (:func:`law_comparison`), for the report's section on it; the r
 reference optima go into ``OUT/references/`` (:mod:`compare.paths.references`).
 """
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,8 @@ from ocp.provenance import stamp
 
 from compare.paths.references import write_references
 from .report import worst_exit, write_batch_report
-from .run import run_case, run_indirect
+from .options import RefereeOptions
+from .run import DEFAULT_REPORT, run_case, run_indirect
 from .tolerances import DEFAULT
 
 
@@ -26,7 +28,7 @@ def law_comparison(case, result_exact):
     the goal and, for each exact extremal i, the nearest printed-law extremal k and their path
     distance / diagonal. Returns the JSON record ``{"printed": {"extremals": [...]}, "pairs":
     [[i, k or None, distance or None], ...]}`` kept in ``OUT/laws-<case>.json``."""
-    paper, _ = run_indirect(case, heading_rate="paper")
+    paper = run_indirect(case, heading_rate="paper")
     ex = result_exact.get("indirect", {}).get("extremals", [])
     pe = paper.get("extremals", [])
     curves = [path_curve(p["path"]) for p in pe]  # each printed-law path resampled once
@@ -45,11 +47,13 @@ def law_comparison(case, result_exact):
 
 
 def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", compare_laws=False,
-               formats=("png",), dpi=None, referee="off"):
+               report_options=DEFAULT_REPORT, referee="off"):
     """Run every case (loaded :class:`ocp.case.Case` objects, so that a bad one fails before any
-    runs) into ``out/<case>/`` and write ``out/report.md``; ``referee`` (:data:`compare.referee.options.REPORT_CHOICES`):
-    the global referee on every case ("on" raises CaseError without its packages; "auto" runs it
-    when they are installed, else the report says so in one line). Returns the worst exit code
+    runs) into ``out/<case>/`` and write ``out/report.md``, the figures as ``report_options`` (a
+    :class:`~compare.options.ReportOptions`; its worker is this batch's own); ``referee``
+    (:data:`compare.referee.options.REPORT_CHOICES`): the global referee on every case ("on" raises
+    CaseError without its packages; "auto" runs it when they are installed, else the report says
+    so in one line). Returns the worst exit code
     (0 agree, 3 some disagreement)."""
     from compare.referee.solve import referee_available, require_referee
     if referee == "on":
@@ -65,8 +69,8 @@ def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", c
             if progress:
                 progress.write(f"[{len(runs) + 1}/{len(cases)}] {case.name} ...")
                 progress.flush()
-            result = run_case(case, out_dir=out / case.name, tol=tol, figure_format=formats, dpi=dpi,
-                              figure_worker=worker, referee=installed)
+            result = run_case(case, out_dir=out / case.name, tol=tol, report_options=replace(report_options, worker=worker),
+                              referee_options=RefereeOptions() if installed else None)
             runs.append((case, result))
             if progress:
                 progress.write(f" {result.get('verdict')} ({time.perf_counter() - t0:.1f} s)\n")
@@ -77,7 +81,7 @@ def run_report(cases, out, tol=DEFAULT, progress=None, title="tfcheck report", c
     results = [r for _, r in runs]
     for case, result in runs:  # the reference optima, from the runs just made (compare.paths.references)
         write_references(case, result, out / "references")
-    write_batch_report(results, out, title, laws, formats, dpi, notes=notes)
+    write_batch_report(results, out, title, laws, report_options.formats, report_options.dpi, notes=notes)
     return worst_exit(results)
 
 

@@ -18,7 +18,7 @@ from indirect.options import HEADING_RATES
 from ocp.direct.options import DEFAULT_DEGREE, DEFAULT_TRANSCRIPTION, DEGREES, PROBLEM_OPTIONS, TRANSCRIPTIONS, WITH_DEGREE
 from ocp.errors import CaseError
 
-from .engines import RUN_TIMED_OUT, check_engines
+from .engines import ENGINES, RUN_TIMED_OUT
 from compare.judging.verdicts import EXIT_DISAGREE, EXIT_INCONCLUSIVE
 from compare.sweep.jobs import EXECUTORS
 from compare.referee.options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID, REPORT_CHOICES
@@ -139,28 +139,42 @@ class _Renamed(argparse.Action):
         setattr(namespace, self.dest, values)
 
 
-def _engines(text):
-    names = [e.strip() for e in text.split(",")]
-    if not any(names) or not all(names):
-        raise CaseError("--engines", f"must be a comma-separated list of engines (indirect, direct), got {text!r}")
-    return check_engines(names)
+def _names(text):
+    """A comma-separated list of names (``--engines``, ``--figure-format``), as given: the
+    options they fill check them (:mod:`compare.options`)."""
+    return [e.strip() for e in text.split(",")]
 
 
-def _formats(text):
-    """``--figure-format``: a comma-separated list of png, svg, pdf (PNG first when present)."""
-    from compare.figures.base import FORMATS
-    fmts = [f.strip().lower() for f in text.split(",") if f.strip()]
-    bad = [f for f in fmts if f not in FORMATS]
-    if bad or not fmts:
-        raise CaseError("--figure-format", f"{text!r}: give one or more of {', '.join(FORMATS)}, comma-separated")
-    return tuple(sorted(dict.fromkeys(fmts), key=lambda f: f != "png"))
+# the command line's flag of each field of compare.options that it fills: errors name the flag
+FLAGS = {"engine_options.engines": "--engines", "engine_options.time_limit": "--time-limit",
+         "report_options.formats": "--figure-format", "report_options.dpi": "--dpi",
+         "referee_options.grid": "--referee-grid"}
+
+
+def _engine_options(args, job=None):
+    """The :class:`~compare.options.EngineOptions` of ``tfcheck run`` and ``tfcheck check``: the
+    command line's over a sweep job's (``tfcheck run --from-job``: its engines and method axes)."""
+    from .options import EngineOptions
+    from compare.sweep.runner import run_options
+    base = run_options(job.get("method")) if job else {}
+    given = getattr(args, "heading_rate", None)
+    values = {"engines": _names(args.engines) if args.engines is not None else (job or {}).get("engines", ENGINES),
+              "indirect": {**base.get("indirect", {}), **({"heading_rate": given} if given else {})},
+              "direct": {**base.get("direct", {}), **_direct_options(args)},
+              "time_limit": getattr(args, "time_limit", None)}
+    return EngineOptions.from_dict(values, FLAGS)
+
+
+def _report_options(args, worker=None):
+    """The :class:`~compare.options.ReportOptions` of ``--figure-format`` and ``--dpi``."""
+    from .options import ReportOptions
+    return ReportOptions.from_dict({"formats": _names(args.figure_format), "dpi": args.dpi, "worker": worker}, FLAGS)
 
 
 def _add_figure_options(p):
     p.add_argument("--figure-format", default="png", metavar="FMT[,FMT]",
                    help="figure formats: png, svg, pdf, comma-separated")
-    p.add_argument("--dpi", type=_int_in(20, 1200), default=None,
-                   help="resolution of PNG figures (default: 150)")
+    p.add_argument("--dpi", type=int, default=None, help="resolution of PNG figures, in [20, 1200] (default: 150)")
 
 
 def _exit_for(result, strict=False):
@@ -168,17 +182,6 @@ def _exit_for(result, strict=False):
         return EXIT_TIMEOUT
     from compare.judging.verdicts import exit_code
     return exit_code(result, strict=strict)
-
-
-def _positive_seconds(text):
-    """An argparse type: a positive, finite number of seconds."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not 0 < v < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be a positive number of seconds, got {text!r}")
-    return v
 
 
 PHASE_LABELS = {"indirect": "indirect engine", "direct": "direct engine", "judge": "judging",
@@ -245,31 +248,26 @@ def cmd_run(args):
 
 def _run(args, worker):
     from .run import run_case
-    referee = args.referee or args.referee_grid is not None or args.referee_seed
-    if referee:  # a missing optional dependency is bad input, found before anything runs
+    wanted = args.referee or args.referee_grid is not None or args.referee_seed
+    if wanted:  # a missing optional dependency is bad input, found before anything runs
         from compare.referee.solve import require_referee
         require_referee()
-    case, job_options = _run_case_of(args)
-    if referee:
+    case, job = _run_case_of(args)
+    referee = None
+    if wanted:
+        from .options import RefereeOptions
         from compare.referee.solve import check_grid
-        check_grid(args.referee_grid or REFEREE_DEFAULT_GRID, case)  # a grid memory cannot hold: exit 2
+        referee = RefereeOptions.from_dict({"grid": args.referee_grid, "seed": args.referee_seed}, FLAGS)
+        check_grid(referee.grid, case)  # a grid memory cannot hold: exit 2
     _say_case_warnings(case)
     tol = _tolerances(args)
-    engines = _engines(args.engines if args.engines is not None
-                       else ",".join((job_options or {}).get("engines", ("indirect", "direct"))))
-    if args.time_limit is not None:
-        from .timed import check_time_limit
-        check_time_limit(args.time_limit)
-    formats = _formats(args.figure_format)
-    method = _method_options(args, job_options)  # a bad transcription or degree: exit 2, before any folder
+    engine = _engine_options(args, job)  # a bad engine, transcription, degree or time limit: exit 2, before any folder
+    report = _report_options(args, worker)
     from .outdir import staged_run
     with staged_run(args.out, case.name) as stage:  # locked; written beside it, moved in whole at the end
-        result = run_case(case, engines=engines, out_dir=stage.path, tol=tol,
-                          **method, report=not args.no_report,
-                          time_limit=args.time_limit, referee=referee,
-                          referee_options={"grid": args.referee_grid, "seed": args.referee_seed},
-                          figure_format=formats, dpi=args.dpi,
-                          progress=TerminalProgress(sys.stderr), figure_worker=worker)
+        result = run_case(case, out_dir=stage.path, tol=tol, engine_options=engine,
+                          report_options=None if args.no_report else report, referee_options=referee,
+                          progress=TerminalProgress(sys.stderr))
         stage.commit()
     out = stage.out_dir
     _say_result(case.name, result, out, report=not args.no_report)
@@ -292,16 +290,6 @@ def _run_case_of(args):
     case = load_case(job.pop("case") if job else args.case, changes)
     case.overrides = dict(changes)  # recorded in result.json's case
     return case, job
-
-
-def _method_options(args, job):
-    """run_case's heading_rate, direct_options and indirect_options: the command line's, over a
-    sweep job's (``--from-job``)."""
-    from compare.sweep.runner import run_options
-    opts = run_options(job.get("method")) if job else {}
-    direct = {**opts.get("direct_options", {}), **_direct_options(args)}
-    return {"heading_rate": args.heading_rate or opts.get("heading_rate", "exact"), "direct_options": direct,
-            "indirect_options": opts.get("indirect_options")}
 
 
 def _say_result(name, result, out, report=True):
@@ -357,7 +345,7 @@ def cmd_demo(args):
 
 def cmd_report(args):
     from ocp.case import load_case, shipped_cases
-    formats = _formats(args.figure_format)
+    report = _report_options(args)
     if args.from_dir is not None:  # redraw stored results: nothing is solved
         from pathlib import Path
         from .report import redraw
@@ -366,7 +354,7 @@ def cmd_report(args):
                                                              if Path(args.from_dir).exists() else "does not exist"))
         if args.cases or args.out is not None or args.tol:
             raise CaseError("--from", "redraws the stored results in place: give no CASE, --out or --tol with it")
-        worst = redraw(args.from_dir, formats, args.dpi)
+        worst = redraw(args.from_dir, report.formats, report.dpi)
         print(f"report: {args.from_dir}/report.md")
         return worst
     from .batch import run_report
@@ -374,7 +362,7 @@ def cmd_report(args):
     tol = _tolerances(args)
     out = _output_dir(args.out or "reports")
     worst = run_report(cases, out, tol=tol, progress=sys.stderr, title="tfcheck validation report",
-                       compare_laws=True, formats=formats, dpi=args.dpi, referee=args.referee)
+                       compare_laws=True, report_options=report, referee=args.referee)
     print(f"report: {out / 'report.md'}")
     return worst
 
@@ -465,15 +453,15 @@ def cmd_check(args):
     from compare.judging.regression import check, preflight, regression_tolerances
     from .run import run_case
     cases = [load_case(c) for c in args.cases]
-    engines, tol = _engines(args.engines), _tolerances(args)
+    engine, tol = _engine_options(args), _tolerances(args)
     reg_tol = regression_tolerances(args.regression_tol)
     # a baseline of the wrong shape, a case it lacks or recorded with other engines, an unwritable
     # folder: before any engine runs
-    preflight([c.name for c in cases], args.baseline, update=args.update_baseline, engines=engines)
+    preflight([c.name for c in cases], args.baseline, update=args.update_baseline, engines=engine.engines)
     results = []
     for case in cases:
         sys.stderr.write(f"running {case.name} ...\n")
-        results.append(run_case(case, engines=engines, out_dir=None, tol=tol, report=False))
+        results.append(run_case(case, tol=tol, engine_options=engine, report_options=None))
     bad, notes = check(results, args.baseline, update=args.update_baseline, tol=reg_tol,
                        hashes={c.name: case_hash(c) for c in cases})
     if args.update_baseline:
@@ -496,7 +484,7 @@ def cmd_judge(args):
     case = load_case(args.case)
     given = read_path(args.path)
     tol = check_tol(args.tol)
-    formats = _formats(args.figure_format)
+    report = _report_options(args)
     run, referee = None, False
     if args.from_dir is not None:
         if args.referee == "on":
@@ -514,7 +502,7 @@ def cmd_judge(args):
     out = _output_dir(args.out)
     check_out_folder(out)
     res = judge_path(case, given, run=run, tol=tol, referee=referee, progress=TerminalProgress(sys.stderr))
-    write_judgement(case, res, out, formats, args.dpi, given=(given.x, given.y), figure=not args.no_figure)
+    write_judgement(case, res, out, report.formats, report.dpi, given=(given.x, given.y), figure=not args.no_figure)
     print(res.line())
     for w in res.warnings:
         sys.stderr.write(f"  warning: {w}\n")
@@ -614,17 +602,17 @@ def build_parser():
     r.add_argument("--intervals", type=_int_in(1),
                    help=f"direct engine: intervals of the first mesh (default: {PROBLEM_OPTIONS['intervals']})")
     r.add_argument("--speed-control", action="store_true", help="direct engine: V in [vmin, vmax] as a second control")
-    r.add_argument("--time-limit", type=_positive_seconds, metavar="SECONDS",
-                   help="stop the engines after this long: result.json says status timeout and keeps what "
-                        "finished, exit code 4 (default: no limit)")
+    r.add_argument("--time-limit", type=float, metavar="SECONDS",
+                   help="stop the engines after this long: result.json says status -11 (the time limit) and "
+                        "keeps what finished, exit code 4 (default: no limit)")
     r.add_argument("--no-report", action="store_true", help="write result.json only")
     r.add_argument("--strict", action="store_true",
                    help="also exit 3 when the set of minima is incomplete or unresolved (every minimum required)")
     r.add_argument("--referee", action="store_true",
                    help="also run the global referee (fast marching; needs pip install \".[referee]\")")
-    r.add_argument("--referee-grid", type=_int_in(REFEREE_MIN_GRID), metavar="N",
-                   help=f"referee: points per axis of its fine grid (default {REFEREE_DEFAULT_GRID}; "
-                        f"implies --referee)")
+    r.add_argument("--referee-grid", type=int, metavar="N",
+                   help=f"referee: points per axis of its fine grid, at least {REFEREE_MIN_GRID} (default "
+                        f"{REFEREE_DEFAULT_GRID}; implies --referee)")
     r.add_argument("--referee-seed", action="store_true",
                    help="referee: its geodesic's heading joins the indirect engine's scan (default: the scan runs "
                         "without it, so that the referee judges a candidate it did not help find; recorded as "

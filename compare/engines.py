@@ -22,8 +22,13 @@ def run_status(status, detail=""):
     return {"success": status == RUN_COMPLETE, "status": status, "message": detail or RUN_MESSAGES[status]}
 
 
-def check_engines(engines):
-    """The engine names as a tuple, each one of :data:`ENGINES` (else CaseError naming --engines)."""
+def check_engines(engines, field="--engines"):
+    """The engine names as a tuple, at least one, each one of :data:`ENGINES` once (else CaseError
+    naming ``field``)."""
+    if isinstance(engines, str) or not engines:
+        raise CaseError(field, f"must be a non-empty list of engines from {', '.join(ENGINES)}, got {engines!r}")
     for e in engines:
-        check_choice(e, ENGINES, "engine", CaseError, "--engines")
+        check_choice(e, ENGINES, "engine", CaseError, field)
+    if len(set(engines)) < len(engines):
+        raise CaseError(field, f"names an engine twice: {', '.join(engines)}")
     return tuple(engines)

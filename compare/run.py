@@ -19,16 +19,22 @@ import threading
 import time
 import traceback
 from concurrent.futures import Future
+from dataclasses import replace
 from pathlib import Path
 
 from ocp.io import atomic_write_text, encode_members, join_members
 from ocp.provenance import FORMAT_VERSION, provenance
 
-from .engines import ENGINE_RAISED, ENGINE_TIMED_OUT, ENGINES, RUN_COMPLETE, RUN_TIMED_OUT, check_engines, run_status
+from .engines import ENGINE_RAISED, ENGINE_TIMED_OUT, ENGINES, RUN_COMPLETE, RUN_TIMED_OUT, run_status
 from compare.judging.judge import judge
 from compare.judging.match import Curves
 from compare.judging.verdicts import verdict
+from .options import EngineOptions, RefereeOptions, ReportOptions
+from .timed import EngineRun
 from .tolerances import DEFAULT
+
+DEFAULT_ENGINES = EngineOptions()  # both engines, each with its own defaults, no time limit
+DEFAULT_REPORT = ReportOptions()  # PNG at the figures' default resolution, drawn in this process
 
 class Record(dict):
     """A JSON dict whose keys read as attributes too (``r.verdict`` is ``r["verdict"]``; a
@@ -78,11 +84,10 @@ def _engine_failure(exc):
             "message": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc(limit=8)}
 
 
-def run_indirect(case, heading_rate="exact", **options):
-    """The indirect engine's JSON section and result object."""
+def run_indirect(case, **options):
+    """The indirect engine's JSON section (:func:`indirect.solve_indirect` with ``options``)."""
     from indirect.engine import solve_indirect
-    res = solve_indirect(case, heading_rate=heading_rate, **options)
-    return res.to_json(), res
+    return solve_indirect(case, **options).to_json()
 
 
 def run_direct(case, warm_paths=(), referee_path=None, **options):
@@ -113,7 +118,7 @@ def run_direct(case, warm_paths=(), referee_path=None, **options):
     out["warm_starts"] = [{"extremal": i, **start(n_multi + i)} for i in range(len(warm))]
     if extra:
         out["referee_start"] = start(n_multi + len(warm))
-    return out, res
+    return out
 
 
 def _warm_paths(section):
@@ -136,13 +141,14 @@ def _overlap():
     return options.THREADS > 1
 
 
-def run_engines(case, engines, heading_rate="exact", direct_options=None, indirect_options=None,
-                referee_path=None, emit=None, progress=None):
-    """The engines' JSON sections, ``{engine: section}``, and their timings. ``referee_path``: the
-    global referee's geodesic, one more start of the direct engine. ``emit(engine, section,
-    seconds)`` is called as each engine finishes (how a time-limited child reports what
-    finished; the indirect engine always finishes first); ``progress(engine, None)`` as each
-    starts. An engine that raises is recorded as a failed section, not raised.
+def run_engines(case, options, referee_path=None, emit=None, progress=None):
+    """The engines of ``options`` (an :class:`~compare.options.EngineOptions`; its time limit is
+    :func:`run_case`'s to keep) on ``case``: an :class:`~compare.timed.EngineRun` of their JSON
+    sections and timings. ``referee_path``: the global referee's geodesic, one more start of the
+    direct engine. ``emit(engine, section, seconds)`` is called as each engine finishes (how a
+    time-limited child reports what finished; the indirect engine always finishes first);
+    ``progress(engine, None)`` as each starts. An engine that raises is recorded as a failed
+    section, not raised.
 
     With both engines and worker threads (:func:`_overlap`) they run at once: the direct
     engine's cold multi-start starts with the indirect search (in a thread of its own: IPOPT
@@ -152,24 +158,23 @@ def run_engines(case, engines, heading_rate="exact", direct_options=None, indire
     to its own end, and ``timings["overlap"]`` the seconds both ran at once (0 when they ran one
     after the other); the engines' wall time together is ``direct + indirect - overlap``."""
     sections, timings = {}, {}
-    both = "indirect" in engines and "direct" in engines
-    if both and _overlap():
-        return _run_both(case, heading_rate, direct_options, indirect_options, referee_path, emit, progress)
+    if options.both and _overlap():
+        return _run_both(case, options, referee_path, emit, progress)
     warm = []
-    if "indirect" in engines:
-        sections["indirect"], timings["indirect"] = _timed_indirect(case, heading_rate, indirect_options, progress)
+    if "indirect" in options.engines:
+        sections["indirect"], timings["indirect"] = _timed_indirect(case, options, progress)
         warm = _warm_paths(sections["indirect"])
         if emit:
             emit("indirect", sections["indirect"], timings["indirect"])
-    if "direct" in engines:
+    if "direct" in options.engines:
         if progress:
             progress("direct", None)
-        sections["direct"], timings["direct"] = _timed_direct(case, warm, referee_path, direct_options)
+        sections["direct"], timings["direct"] = _timed_direct(case, warm, referee_path, options)
         if emit:
             emit("direct", sections["direct"], timings["direct"])
-    if both:
+    if options.both:
         timings["overlap"] = 0.0
-    return sections, timings
+    return EngineRun(sections, timings)
 
 
 def _draw_ahead(worker, case, section, out_dir, formats, dpi):
@@ -189,23 +194,23 @@ def _draw_ahead(worker, case, section, out_dir, formats, dpi):
     return partial["figure_data"]
 
 
-def _timed_indirect(case, heading_rate, indirect_options, progress):
+def _timed_indirect(case, options, progress):
     """(section, seconds) of the indirect engine; a failure is its section."""
     if progress:
         progress("indirect", None)
     t0 = time.perf_counter()
     try:
-        section, _ = run_indirect(case, heading_rate, **(indirect_options or {}))
+        section = run_indirect(case, **options.indirect)
     except Exception as exc:  # noqa: BLE001 -- recorded, not raised
-        section = {"heading_rate": heading_rate, "extremals": [], **_engine_failure(exc)}
+        section = {"heading_rate": options.heading_rate, "extremals": [], **_engine_failure(exc)}
     return section, time.perf_counter() - t0
 
 
-def _timed_direct(case, warm, referee_path, direct_options):
+def _timed_direct(case, warm, referee_path, options):
     """(section, seconds) of the direct engine; a failure is its section."""
     t0 = time.perf_counter()
     try:
-        section, _ = run_direct(case, warm, referee_path, **(direct_options or {}))
+        section = run_direct(case, warm, referee_path, **options.direct)
     except Exception as exc:  # noqa: BLE001
         section = {"solutions": [], "warm_starts": [], **_engine_failure(exc)}
     return section, time.perf_counter() - t0
@@ -216,13 +221,13 @@ class _Interrupted(Exception):
     interrupted during the indirect engine (its queued starts are dropped, its section too)."""
 
 
-def _run_both(case, heading_rate, direct_options, indirect_options, referee_path, emit, progress):
+def _run_both(case, options, referee_path, emit, progress):
     """Both engines at once (see :func:`run_engines`): the direct engine in a thread, its warm
     starts a Future that the indirect engine's end fulfils (with no paths if it failed)."""
     warm, out = Future(), {}
 
     def direct():
-        out["direct"] = _timed_direct(case, warm, referee_path, direct_options)
+        out["direct"] = _timed_direct(case, warm, referee_path, options)
         out["direct_end"] = time.perf_counter()
     if progress:
         progress("indirect", None)
@@ -235,7 +240,7 @@ def _run_both(case, heading_rate, direct_options, indirect_options, referee_path
     t0 = time.perf_counter()
     thread.start()
     try:
-        section, t_ind = _timed_indirect(case, heading_rate, indirect_options, None)
+        section, t_ind = _timed_indirect(case, options, None)
     except BaseException:  # Ctrl-C or SIGTERM: the direct engine stops waiting and ends, then re-raise
         warm.set_exception(_Interrupted("the run was interrupted"))
         thread.join()
@@ -249,7 +254,7 @@ def _run_both(case, heading_rate, direct_options, indirect_options, referee_path
     if emit:
         emit("direct", sec_dir, t_dir)
     overlap = max(0.0, min(t0 + t_ind, out["direct_end"]) - t0)
-    return {"indirect": section, "direct": sec_dir}, {"indirect": t_ind, "direct": t_dir, "overlap": overlap}
+    return EngineRun({"indirect": section, "direct": sec_dir}, {"indirect": t_ind, "direct": t_dir, "overlap": overlap})
 
 
 class _Phase:
@@ -290,27 +295,6 @@ def _as_case(case):
                     f"(tfcheck cases), got {type(case).__name__}")
 
 
-def check_engine_options(engines, heading_rate, direct_options, indirect_options):
-    """Every option of the engines that will run, checked before either starts (CaseError naming
-    it: a bad name or value would otherwise be one engine's failure after the other had run)."""
-    from indirect.engine import checked_options as indirect_checked
-    from ocp.errors import CaseError
-    if indirect_options and "heading_rate" in indirect_options:
-        raise CaseError("indirect_options.heading_rate", "is run_case's heading_rate= (given twice); pass it there")
-    checks = []
-    if "indirect" in engines:
-        checks.append(("indirect_options", lambda: indirect_checked({**(indirect_options or {}),
-                                                                     "heading_rate": heading_rate})))
-    if "direct" in engines:
-        from ocp.direct.driver import checked_options as direct_checked
-        checks.append(("direct_options", lambda: direct_checked(dict(direct_options or {}))))
-    for field, check in checks:
-        try:
-            check()
-        except ValueError as exc:
-            raise CaseError(field, str(exc)) from None
-
-
 def refine_targets(tol):
     """The direct engine's refinement targets for a judged run: each minimum is refined until its
     own error estimate (the change between two mesh levels) meets the judge's tolerance on tf,
@@ -346,26 +330,30 @@ def _judge_into(result, tol, case, curves):
     result.update({k: cmp[k] for k in ("verdict", "verdicts", "reasons", "warnings", "notes")})
 
 
-def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exact",
-             direct_options=None, indirect_options=None, report=True, time_limit=None,
-             referee=False, referee_options=None, figure_format=("png",), dpi=None, progress=None,
-             figure_worker=None):
-    """Run ``engines`` on ``case`` (a :class:`~ocp.case.Case`, a case file's path or a shipped
-    case's name); judge when both ran. Writes ``out_dir/result.json`` (and the
-    report with figures in each of ``figure_format`` at ``dpi``, default
-    :data:`compare.figures.base.DPI`, when ``report``) if ``out_dir`` is given; files of an earlier
-    run of the same case there that this run does not rewrite are removed, a folder holding
-    another case's run is refused before any engine runs. Returns the result dict, whose
-    ``success``, ``status`` and ``message`` follow the engines' convention: status
-    :data:`~compare.engines.RUN_COMPLETE` (0), or :data:`~compare.engines.RUN_TIMED_OUT` (< 0) when
-    ``time_limit`` (seconds) ran out first: the
-    engines then run in a child process that is stopped at the limit (:mod:`compare.timed`), and
-    the result holds the sections that finished (the rest have status
-    :data:`~compare.engines.ENGINE_TIMED_OUT`), no verdict. The dict is a :class:`RunResult`.
+def run_case(case, *, out_dir=None, tol=DEFAULT, engine_options=DEFAULT_ENGINES, report_options=DEFAULT_REPORT,
+             referee_options=None, progress=None):
+    """Run the engines on ``case`` (a :class:`~ocp.case.Case`, a case file's path or a shipped
+    case's name); judge when both ran. The options are three objects of :mod:`compare.options`,
+    or dicts of their fields, each checked before anything runs (CaseError naming the field):
+    ``engine_options`` (:class:`~compare.options.EngineOptions`: which engines, their options,
+    the time limit; default both engines with their defaults), ``report_options``
+    (:class:`~compare.options.ReportOptions`: the report's figures; None: ``result.json`` alone)
+    and ``referee_options`` (:class:`~compare.options.RefereeOptions`: the global referee; None,
+    the default: no referee).
 
-    ``referee=True`` first runs the global referee (:mod:`compare.referee.solve`, before the engines and
-    outside the time limit; ``referee_options`` see :func:`compare.referee.solve.referee_options`),
-    judged against the extremals into ``result["referee"]``. CaseError when agd/hfmpy are missing.
+    Writes ``out_dir/result.json`` (and the report, unless ``report_options`` is None) if
+    ``out_dir`` is given; files of an earlier run of the same case there that this run does not
+    rewrite are removed, a folder holding another case's run is refused before any engine runs.
+    Returns the result dict (a :class:`RunResult`), whose ``success``, ``status`` and ``message``
+    follow the engines' convention: status :data:`~compare.engines.RUN_COMPLETE` (0), or
+    :data:`~compare.engines.RUN_TIMED_OUT` (< 0) when the time limit ran out first: the engines
+    then run in a child process that is stopped at the limit (:mod:`compare.timed`), and the
+    result holds the sections that finished (the rest have status
+    :data:`~compare.engines.ENGINE_TIMED_OUT`), no verdict.
+
+    With ``referee_options`` the global referee (:mod:`compare.referee.solve`) runs first, before
+    the engines and outside the time limit, and is judged against the extremals into
+    ``result["referee"]``; CaseError when agd/hfmpy are missing.
 
     ``timings`` holds the seconds of each phase that ran (the engines, judge, figures); with
     both engines also ``overlap``, the seconds they ran at once (:func:`run_engines`: the
@@ -374,8 +362,9 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     phase of :data:`PHASES` starts (seconds None; not for the engines of a time-limited run,
     which run in a child) and ends; the two engines' phases may overlap."""
     case = _as_case(case)
-    engines = check_engines(engines)
-    check_engine_options(engines, heading_rate, direct_options, indirect_options)
+    options = EngineOptions.of(engine_options)
+    report = None if report_options is None else ReportOptions.of(report_options)
+    ref_opts = None if referee_options is None else RefereeOptions.of(referee_options)
     before = set()  # the files of an earlier run of this case in out_dir
     if out_dir is not None:
         from .outdir import check_out_dir
@@ -383,56 +372,57 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
     result = RunResult({"schema_version": FORMAT_VERSION, "case": case.to_dict(), "provenance": provenance(),
                         "tolerances": tol.to_dict(), **run_status(RUN_COMPLETE)})
     objects, geodesic = {}, None
-    if referee:  # before the engines: its geodesic seeds the scan and starts the direct engine
-        from compare.referee.solve import referee_options as check_options, require_referee, solve_referee
-        ref_opts = check_options(referee_options)
+    unseeded = options  # the search without the referee's seed, for its finding
+    if ref_opts is not None:  # before the engines: its geodesic seeds the scan and starts the direct engine
+        from compare.referee.solve import require_referee, solve_referee
         require_referee()
         t0 = time.perf_counter()
-        objects["referee"] = solve_referee(case, ref_opts["grid"])
+        objects["referee"] = solve_referee(case, ref_opts.grid)
         referee_s = time.perf_counter() - t0
-        unseeded_options = indirect_options  # the search without the referee's seed, for its finding
-        if ref_opts["seed"] and objects["referee"].success:  # off by default: the judge stays independent
-            indirect_options = {**(indirect_options or {}), "seed_headings": objects["referee"].seed_headings()}
+        if ref_opts.seed and objects["referee"].success:  # off by default: the judge stays independent
+            options = replace(options, indirect={**options.indirect,
+                                                 "seed_headings": objects["referee"].seed_headings()})
             objects["referee"].seeded = True
         result["referee"] = objects["referee"].to_json()
-        if ref_opts["start_direct"]:
+        if ref_opts.start_direct:
             geodesic = objects["referee"].guess
-    if "indirect" in engines and "direct" in engines:
-        direct_options = {**refine_targets(tol), **(direct_options or {})}
-    job = {"case": case, "engines": engines, "heading_rate": heading_rate, "direct_options": direct_options,
-           "indirect_options": indirect_options, "referee_path": geodesic}  # run_engines' arguments
+    if options.both:
+        options = replace(options, direct={**refine_targets(tol), **options.direct})
+    job = {"case": case, "options": options, "referee_path": geodesic}  # run_engines' arguments
     curves = Curves()  # the judge's resampled paths
     ahead = {}  # the figure data of the figures drawn ahead
+    drawing = report is not None and out_dir is not None
 
     def emit(engine, section, seconds):
         if progress:
             progress(engine, seconds)
-        if engine == "indirect" and "direct" in engines:  # while the direct engine finishes
-            if figure_worker is not None and report and out_dir is not None:
-                ahead["figure_data"] = _draw_ahead(figure_worker, case, section, Path(out_dir), figure_format, dpi)
+        if engine == "indirect" and "direct" in options.engines:  # while the direct engine finishes
+            if drawing and report.worker is not None:
+                ahead["figure_data"] = _draw_ahead(report.worker, case, section, Path(out_dir), report.formats,
+                                                   report.dpi)
             curves.fill(e["path"] for e in section.get("extremals", []) if e.get("path"))
-    if time_limit is None:
-        sections, timings = run_engines(**job, emit=emit, progress=progress)
+    if options.time_limit is None:
+        run = run_engines(**job, emit=emit, progress=progress)
     else:
         from .timed import run_engines_timed
-        sections, timings, finished = run_engines_timed(run_engines, job, time_limit)
-        if not finished:
-            result["time_limit"] = float(time_limit)
-            result.update(run_status(RUN_TIMED_OUT, timeout_reason({**result, **sections})))
-        for e in (e for e in ENGINES if e in timings and progress):
-            progress(e, timings[e])
-    result.update(sections, timings=timings)
-    if referee:
+        run = run_engines_timed(run_engines, job, options.time_limit)
+        if not run.finished:
+            result["time_limit"] = options.time_limit
+            result.update(run_status(RUN_TIMED_OUT, timeout_reason({**result, **run.sections})))
+        for e in (e for e in ENGINES if e in run.timings and progress):
+            progress(e, run.timings[e])
+    result.update(run.sections, timings=run.timings)
+    if ref_opts is not None:
         result["timings"]["referee"] = referee_s
-    if "indirect" in engines and "direct" in engines:
+    if options.both:
         with _Phase(result["timings"], progress, "judge"):
             _judge_into(result, tol, case, curves)
     else:
         result.update(verdict=None, verdicts=None, reasons=[], warnings=[], notes=[])
-    if referee and result["status"] == RUN_COMPLETE and "indirect" in result:
+    if ref_opts is not None and result["status"] == RUN_COMPLETE and "indirect" in result:
         from compare.referee.verdict import judge_into
         judge_into(result, objects["referee"], tol, case.diagonal,
-                   unseeded=lambda: run_indirect(case, heading_rate, **(unseeded_options or {}))[0])
+                   unseeded=lambda: run_indirect(case, **unseeded.indirect))
     if case.warnings:  # doubts about the case itself (a goal near the edge), before the engines'
         result["case_warnings"] = list(case.warnings)
         result["warnings"] = list(case.warnings) + result["warnings"]
@@ -449,11 +439,12 @@ def run_case(case, engines=ENGINES, out_dir=None, tol=DEFAULT, heading_rate="exa
 
         def encode_early():
             members.update(encode_members(result, [k for k in result if k not in _LATE_MEMBERS]))
-        if report:
+        if report is not None:
             from .report import write_report
             with _Phase(result["timings"], progress, "figures"):
-                result["figures"] = write_report(result, out_dir, figure_format, dpi, referee=objects.get("referee"),
-                                                 worker=figure_worker, meanwhile=encode_early)
+                result["figures"] = write_report(result, out_dir, report.formats, report.dpi,
+                                                 referee=objects.get("referee"), worker=report.worker,
+                                                 meanwhile=encode_early)
         with _Phase(result["timings"], progress, "json"):
             if not members:
                 encode_early()

@@ -1,4 +1,5 @@
-"""``run_case(..., time_limit=)``: the engines in a child process that is stopped at the deadline.
+"""A time limit on the engines (:class:`compare.options.EngineOptions` ``time_limit``): they run
+in a child process stopped at the deadline.
 
 Why a child process: neither engine can be stopped cleanly from outside mid-solve (IPOPT's
 ``max_wall_time`` bounds one solve, not a multi-start of many, and the indirect search runs in
@@ -10,10 +11,21 @@ marks the rest with status :data:`~compare.engines.ENGINE_TIMED_OUT`. Fork is PO
 """
 import multiprocessing as mp
 import time
+from dataclasses import dataclass
 
 from ocp.errors import CaseError
 
 from .engines import ENGINE_CRASHED, ENGINE_TIMED_OUT
+
+@dataclass
+class EngineRun:
+    """What a run of the engines gives (:func:`compare.run.run_engines`, :func:`run_engines_timed`):
+    ``sections`` {engine: its JSON section}, ``timings`` {engine or "overlap": seconds} and
+    ``finished`` (False: stopped at the time limit, the unfinished engines' sections saying so)."""
+    sections: dict
+    timings: dict
+    finished: bool = True
+
 
 POLL_SECONDS = 0.05  # how often the parent checks the child
 KILL_GRACE_SECONDS = 2.0  # after SIGTERM at the deadline, the child is killed
@@ -35,10 +47,10 @@ def _child(conn, run_engines, job):
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def emit(name, section, seconds):
-        conn.send(("engine", name, section, seconds))
+        conn.send({"engine": name, "section": section, "seconds": seconds})
     try:
-        _, timings = run_engines(**job, emit=emit)
-        conn.send(("timings", timings))  # the engines' overlap besides their own seconds
+        run = run_engines(**job, emit=emit)
+        conn.send({"timings": run.timings})  # the engines' overlap besides their own seconds
     finally:
         conn.send(None)
         conn.close()
@@ -52,11 +64,11 @@ def _timeout_section(engine, time_limit):
 
 def run_engines_timed(run_engines, job, time_limit):
     """``run_engines(**job, emit=...)`` (:func:`compare.run.run_engines`; ``job`` its named
-    arguments, ``engines`` among them) within ``time_limit``
-    seconds. Returns ``(sections, timings, finished)``; on a timeout the unfinished engines'
-    sections say so."""
+    arguments, ``options`` among them) within ``time_limit`` seconds: an :class:`EngineRun`; on a
+    timeout the unfinished engines' sections say so. The child sends a dict a message: one engine's
+    ``{"engine", "section", "seconds"}``, then ``{"timings"}``, then None."""
     time_limit = check_time_limit(time_limit, "time_limit")
-    engines = job["engines"]
+    engines = job["options"].engines
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(child, run_engines, job), daemon=True)
@@ -76,11 +88,10 @@ def run_engines_timed(run_engines, job, time_limit):
                     break
                 if msg is None:
                     break
-                if msg[0] == "timings":
-                    timings.update(msg[1])
+                if "timings" in msg:
+                    timings.update(msg["timings"])
                     continue
-                _, name, section, seconds = msg
-                sections[name], timings[name] = section, seconds
+                sections[msg["engine"]], timings[msg["engine"]] = msg["section"], msg["seconds"]
             elif not proc.is_alive() and not parent.poll():
                 break
     finally:
@@ -94,7 +105,7 @@ def run_engines_timed(run_engines, job, time_limit):
     for e in engines:
         if e not in sections:
             sections[e] = _timeout_section(e, time_limit) if expired else _crash_section(e, proc.exitcode)
-    return sections, timings, not expired
+    return EngineRun(sections, timings, finished=not expired)
 
 
 def _crash_section(engine, code):

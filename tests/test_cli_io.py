@@ -99,7 +99,7 @@ def test_json_bytes_are_those_of_the_writer_before(compact):
 def test_json_bytes_of_a_real_run_are_those_of_the_writer_before():
     from compare.run import run_case
     from ocp.io import dumps_json
-    result = run_case(load_case("two-hills"), report=False)
+    result = run_case(load_case("two-hills"), report_options=None)
     for compact in (True, False):
         assert dumps_json(result, compact) == _bytes_before(result, compact)
 
@@ -127,10 +127,14 @@ def test_json_bytes_of_a_real_run_are_those_of_the_writer_before():
     (("bench", "--out", "OUT", "--engine", "direct", "--against", "HEAD"),
      "--against: only the run and figures benches measure a revision"),
     (("report", "no-such-case", "--out", "OUT"), "nor is it a shipped case"),
-    (("run", "two-hills", "--out", "OUT", "--engines", ""), "--engines: must be a comma-separated list"),
-    (("run", "two-hills", "--out", "OUT", "--engines", "indirect,"), "--engines: must be a comma-separated list"),
-    (("run", "two-hills", "--out", "OUT", "--time-limit", "-1"), "argument --time-limit: must be a positive"),
-    (("run", "two-hills", "--out", "OUT", "--time-limit", "inf"), "argument --time-limit: must be a positive"),
+    (("run", "two-hills", "--out", "OUT", "--engines", ""), "--engines: unknown engine ''"),
+    (("run", "two-hills", "--out", "OUT", "--engines", "indirect,"), "--engines: unknown engine ''"),
+    (("run", "two-hills", "--out", "OUT", "--engines", "direct,direct"), "--engines: names an engine twice"),
+    (("run", "two-hills", "--out", "OUT", "--time-limit", "0"), "--time-limit: must be a positive number of seconds"),
+    (("run", "two-hills", "--out", "OUT", "--time-limit", "nan"), "--time-limit: must be a positive number of seconds"),
+    (("run", "two-hills", "--out", "OUT", "--dpi", "5"), "--dpi: must be an integer in [20, 1200], got 5"),
+    (("run", "two-hills", "--out", "OUT", "--time-limit", "-1"), "--time-limit: must be a positive number of seconds"),
+    (("run", "two-hills", "--out", "OUT", "--time-limit", "inf"), "--time-limit: must be a positive number of seconds"),
     (("sweep", "MISSING.toml", "--out", "OUT", "--executor", "dask"), "--scheduler: the dask executor needs"),
     (("sweep", "MISSING.toml", "--out", "OUT", "--scheduler", "tcp://h:1"), "--scheduler: is only used with"),
 ])
@@ -402,7 +406,7 @@ def test_run_progress_names_each_phase_and_its_time_on_a_terminal_only(tmp_path)
     from compare.run import run_case
     from ocp.case import load_case
     calls = []
-    result = run_case(load_case("flat"), engines=("indirect",), out_dir=tmp_path, report=False,
+    result = run_case(load_case("flat"), engine_options={"engines": ["indirect"]}, out_dir=tmp_path, report_options=None,
                       progress=lambda phase, seconds: calls.append((phase, seconds)))
     assert [c[0] for c in calls] == ["indirect", "indirect", "json", "json"]
     assert calls[0][1] is None and calls[1][1] == result["timings"]["indirect"] and calls[3][1] > 0

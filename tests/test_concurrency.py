@@ -10,10 +10,12 @@ from contextlib import contextmanager
 import pytest
 
 import compare.run as run_mod
+from compare.options import EngineOptions
 from ocp.case import load_case
 from ocp.direct import driver, multistart_guesses
 
 CASE = "zermelo-shear"  # closed form, one minimum, 11 cold starts: the cheapest whole solve
+BOTH = EngineOptions()  # both engines, their defaults
 
 
 def _without_times(d):
@@ -47,10 +49,10 @@ def sequential(case):
     mp = pytest.MonkeyPatch()
     _threads(mp, 1)
     try:
-        sections, timings = run_mod.run_engines(case, ("indirect", "direct"))
+        run = run_mod.run_engines(case, BOTH)
     finally:
         mp.undo()
-    return sections, timings
+    return run.sections, run.timings
 
 
 def test_engines_at_once_change_nothing(case, sequential, monkeypatch):
@@ -58,7 +60,8 @@ def test_engines_at_once_change_nothing(case, sequential, monkeypatch):
     and its warm starts follow: every number of both sections (warm_starts included) is the
     sequential run's; the timings say how long they overlapped."""
     _threads(monkeypatch, 2)
-    sections, timings = run_mod.run_engines(case, ("indirect", "direct"))
+    run = run_mod.run_engines(case, BOTH)
+    sections, timings = run.sections, run.timings
     assert _json(sections) == _json(sequential[0])
     assert sequential[1]["overlap"] == 0.0
     assert 0.0 < timings["overlap"] <= min(timings["indirect"], timings["direct"])
@@ -70,7 +73,7 @@ def test_progress_and_emit_follow_each_engine(case, monkeypatch):
     report) and its end told when it finishes, the indirect engine first."""
     _threads(monkeypatch, 2)
     calls, emitted = [], []
-    run_mod.run_engines(case, ("indirect", "direct"), progress=lambda p, s: calls.append((p, s)),
+    run_mod.run_engines(case, BOTH, progress=lambda p, s: calls.append((p, s)),
                         emit=lambda e, sec, s: emitted.append((e, s)))
     assert [c for c in calls if c[1] is None] == [("indirect", None), ("direct", None)]
     assert [e for e, _ in emitted] == ["indirect", "direct"]
@@ -84,7 +87,7 @@ def test_an_indirect_failure_is_a_result_and_the_direct_engine_runs_cold(case, s
         raise RuntimeError("indirect exploded")
     _threads(monkeypatch, 2)
     monkeypatch.setattr(run_mod, "run_indirect", boom)
-    sections, _ = run_mod.run_engines(case, ("indirect", "direct"))
+    sections = run_mod.run_engines(case, BOTH).sections
     assert sections["indirect"]["status"] == run_mod.ENGINE_RAISED and "indirect exploded" in sections["indirect"]["message"]
     d = sections["direct"]
     assert d["success"] and d["warm_starts"] == []
@@ -103,7 +106,7 @@ def test_an_interrupt_during_the_indirect_engine_stops_the_direct_one(case, monk
     monkeypatch.setattr(run_mod, "run_indirect", interrupted)
     before = threading.active_count()
     with pytest.raises(KeyboardInterrupt):
-        run_mod.run_engines(case, ("indirect", "direct"))
+        run_mod.run_engines(case, BOTH)
     assert threading.active_count() == before
 
 

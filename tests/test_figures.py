@@ -295,9 +295,9 @@ def test_bad_figure_options_are_one_line_before_anything_is_written(tmp_path, ca
         assert cli.main(["run", "flat", "--out", str(tmp_path / "new"), *args]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--figure-format" in err[0] and "png, svg, pdf" in err[0]
-    with pytest.raises(SystemExit) as e:
-        cli.main(["report", "--dpi", "5"])
-    assert e.value.code == 2 and "--dpi" in capsys.readouterr().err
+    assert cli.main(["report", "--out", str(tmp_path / "new"), "--dpi", "5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--dpi: must be an integer in [20, 1200], got 5" in err[0]
     assert not (tmp_path / "new").exists()
 
 

@@ -61,7 +61,7 @@ def test_run_on_a_lattice_column_of_a_gridded_plane():
         from ocp.case import load_case
         case = load_case("plane-k0", {PLANE_ON_A_LATTICE_COLUMN!r})
         assert case.F.kind == "spline" and 0.5 in set(case.F.tx)
-        r = run_case(case, report=False)
+        r = run_case(case, report_options=None)
         print(json.dumps({{"verdict": r["verdict"], "indirect": [e["J"] for e in r["indirect"]["extremals"]],
                           "direct": [s["J"] for s in r["direct"]["solutions"] if s["success"]]}}))
     """

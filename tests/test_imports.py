@@ -166,7 +166,7 @@ def test_a_whole_check_imports_no_scipy_submodule():
         import sys, tempfile
         from ocp import load_case
         from compare import run_case
-        r = run_case(load_case("two-hills"), out_dir=tempfile.mkdtemp(), report=False)
+        r = run_case(load_case("two-hills"), out_dir=tempfile.mkdtemp(), report_options=None)
         assert r["verdict"] == "agree", r["reasons"]
         bad = sorted(m for m in sys.modules if m.startswith("scipy."))
         assert not bad, bad[:10]

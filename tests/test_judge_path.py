@@ -24,7 +24,7 @@ def two_hills(tmp_path_factory):
     from compare.run import run_case
     folder = tmp_path_factory.mktemp("two-hills-run")
     case = load_case("two-hills")
-    run_case(case, out_dir=folder, report=False)
+    run_case(case, out_dir=folder, report_options=None)
     return case, folder, json.loads((folder / "result.json").read_text())
 
 
@@ -248,7 +248,7 @@ def test_judge_solving_falls_into_the_minimum_the_direct_engine_finds():
     assert fi["method"] == "solved" and fi["success"] and fi["extremal"] is not None
     assert res.verdict == "suboptimal"
     from compare.run import run_case
-    exs = run_case(case, report=False)["indirect"]["extremals"]
+    exs = run_case(case, report_options=None)["indirect"]["extremals"]
     assert fi["J"] == pytest.approx(exs[fi["extremal"]]["J"], rel=1e-6)
 
 
@@ -259,7 +259,7 @@ def test_a_csv_in_the_case_s_units_on_the_jacksboro_dem(tmp_path, capsys):
     from compare.run import run_case
     case = load_case("jacksboro")
     folder = tmp_path / "run"
-    result = run_case(case, out_dir=folder, report=False)
+    result = run_case(case, out_dir=folder, report_options=None)
     exs = result["indirect"]["extremals"]
     g = _global_index(result)
     p = _sample(exs[g]["path"], with_t=True)

@@ -111,7 +111,7 @@ def test_cli_refuses_referee_without_its_packages(monkeypatch, tmp_path, capsys)
     assert len(err) == 1 and "--referee" in err[0] and 'pip install "tfcheck[referee]"' in err[0]
     assert not out.exists()
     with pytest.raises(CaseError, match="--referee"):
-        run_case(load_case("flat"), referee=True)
+        run_case(load_case("flat"), referee_options={})
 
 
 def test_cli_refuses_a_grid_memory_cannot_hold(monkeypatch, tmp_path, capsys):
@@ -176,7 +176,7 @@ def test_two_hills_confirmed_against_the_global_candidate(hfm, name):
     """The referee's J within its error estimate of the indirect engine's global candidate, its
     geodesic within PATH_MATCH diagonals of that extremal's path: "confirmed"."""
     case = load_case(name)
-    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201}, report=False)
+    res = run_case(case, engine_options={"engines": ["indirect"]}, referee_options={"grid": 201}, report_options=None)
     ref, ex = res["referee"], res["indirect"]["extremals"]
     assert set(ref) == SECTION_FIELDS
     assert ref["global"] == "confirmed" and ref["extremal"] == 0
@@ -264,18 +264,18 @@ def test_the_unseeded_search_does_not_read_the_referee(hfm, monkeypatch):
     the headings join the scan and referee.seeded says so."""
     import compare.referee.solve as R
     case = load_case("two-hills")
-    plain = run_case(case, engines=("indirect",), report=False)
+    plain = run_case(case, engine_options={"engines": ["indirect"]}, report_options=None)
 
     def refuse(self):
         raise AssertionError("the unseeded search read the referee's output")
     monkeypatch.setattr(R.RefereeResult, "seed_headings", refuse)
-    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201}, report=False)
+    res = run_case(case, engine_options={"engines": ["indirect"]}, referee_options={"grid": 201}, report_options=None)
     assert res["referee"]["seeded"] is False
     assert [e["J"] for e in res["indirect"]["extremals"]] == [e["J"] for e in plain["indirect"]["extremals"]]
     assert res["indirect"]["options"] == plain["indirect"]["options"]
     monkeypatch.undo()
-    seeded = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201, "seed": True},
-                      report=False)
+    seeded = run_case(case, engine_options={"engines": ["indirect"]}, referee_options={"grid": 201, "seed": True},
+                      report_options=None)
     assert seeded["referee"]["seeded"] is True and len(seeded["indirect"]["options"]["seed_headings"]) == 5
     assert seeded["referee"]["seed_only_extremals"] == [] and seeded["referee"]["candidate_needs_seed"] is False
 
@@ -285,7 +285,7 @@ def test_tie_between_mirror_image_extremals(hfm):
     with equal J, so the referee cannot tell which is global: "tie", naming both."""
     case = load_case("two-hills", {"goal": [0.9, 0.5], "terrain.exact": True, "fan.headings": 1,
                                    "terrain.hills": [{"height": 0.6, "x": 0.5, "y": 0.5, "sigma2": 0.02}]})
-    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201}, report=False)
+    res = run_case(case, engine_options={"engines": ["indirect"]}, referee_options={"grid": 201}, report_options=None)
     ex = [e for e in res["indirect"]["extremals"] if e["local_min"]]
     assert abs(ex[0]["J"] - ex[1]["J"]) <= 1e-9 * ex[0]["J"]
     assert res["referee"]["global"] == "tie"
@@ -296,7 +296,7 @@ def test_refuted_when_the_search_misses_the_global_extremal(hfm):
     """The indirect section without its global extremal (what a search that misses it returns):
     the referee finds the cheaper path beyond its error, names where it goes, and refutes."""
     case = load_case("two-hills")
-    res = run_case(case, engines=("indirect",), referee=True, referee_options={"grid": 201}, report=False)
+    res = run_case(case, engine_options={"engines": ["indirect"]}, referee_options={"grid": 201}, report_options=None)
     missed = dict(res["indirect"], extremals=res["indirect"]["extremals"][1:])
     ref = dict(res["referee"])
     reasons, _ = judge_referee(ref, missed, DEFAULT, case.diagonal)
@@ -308,8 +308,8 @@ def test_refuted_when_the_search_misses_the_global_extremal(hfm):
 def test_refuted_printed_law_candidate_makes_the_verdict_disagree(hfm):
     """Eq. (25) as printed finds a best path 6% above the true minimum: the referee refutes it."""
     case = load_case("two-hills")
-    res = run_case(case, engines=("indirect",), heading_rate="paper", referee=True,
-                   referee_options={"grid": 201}, report=False)
+    res = run_case(case, engine_options={"engines": ["indirect"], "indirect": {"heading_rate": "paper"}},
+                   referee_options={"grid": 201}, report_options=None)
     assert res["referee"]["global"] == "refuted" and res["verdict"] == "disagree"
     assert any(r.startswith("referee: the global candidate") for r in res["reasons"])
 
@@ -347,7 +347,7 @@ def test_default_grid_on_the_two_hill_cases(hfm, name):
     """At the default grid the three grids are in the asymptotic range (observed order 2.07-2.15),
     the bar below 1e-5 and the candidate within it: "confirmed"."""
     case = load_case(name)
-    res = run_case(case, engines=("indirect",), referee=True, report=False)
+    res = run_case(case, engine_options={"engines": ["indirect"]}, referee_options={}, report_options=None)
     ref, ex = res["referee"], res["indirect"]["extremals"]
     assert ref["global"] == "confirmed" and ref["convergence"]["asymptotic"]
     assert ref["error_bar"] < 1e-5
@@ -360,7 +360,7 @@ def test_two_hills_k0_is_unresolved_at_the_default_grid(hfm):
     """two-hills-k0 (K = 0: the minimum-time problem) converges irregularly at 220/440/879 points:
     the value moves by 7.3e-6 then 3.4e-7, an observed order of 4.4, outside 2 +- 0.5; no bar is
     claimed, the state is "unresolved" with the numbers, not "confirmed"."""
-    res = run_case(load_case("two-hills-k0"), engines=("indirect",), referee=True, report=False)
+    res = run_case(load_case("two-hills-k0"), engine_options={"engines": ["indirect"]}, referee_options={}, report_options=None)
     ref = res["referee"]
     assert ref["global"] == "unresolved" and ref["error_bar"] is None
     assert ref["convergence"]["order"] > 2.5
@@ -397,7 +397,7 @@ def test_jacksboro_confirmed_at_the_default_grid(hfm):
     """The real DEM at the default grid (221, 442, 885 points on its longer axis): observed order
     2.17, inside 2 +- 0.5, bar 1.1e-5, the candidate 6.9e-7 below the fine value: "confirmed" at
     that bar (at 1761 points the order leaves the range: README, The global referee)."""
-    res = run_case(load_case("jacksboro"), engines=("indirect",), referee=True, report=False)
+    res = run_case(load_case("jacksboro"), engine_options={"engines": ["indirect"]}, referee_options={}, report_options=None)
     ref, ex = res["referee"], res["indirect"]["extremals"]
     assert ref["global"] == "confirmed" and ref["convergence"]["asymptotic"] and ref["extremal"] == 0
     assert ref["error_bar"] < 2e-5 and abs(ref["J"] - ex[0]["J"]) <= band(ref)
@@ -408,7 +408,7 @@ def test_the_geodesic_is_a_start_the_direct_engine_takes(hfm):
     """On sphere the backtracked geodesic has points within rounding of each other: its guess
     keeps t strictly increasing, so the direct engine's start on it runs (it raised before and
     was dropped with a warning) and the run agrees with the referee confirming it."""
-    res = run_case(load_case("sphere"), referee=True, report=False)
+    res = run_case(load_case("sphere"), referee_options={}, report_options=None)
     assert res["direct"]["referee_start"]["status"] != "raised", res["direct"]["referee_start"]
     assert not any("raised" in w for w in res["warnings"])
     assert res["verdict"] == "agree" and res["verdicts"]["referee"]["verdict"] == "confirmed"

@@ -374,7 +374,7 @@ def test_method_axes_are_a_product_with_the_degree_dropped_where_there_is_none(t
     assert len(trap) == 2 and all("degree" not in j["method"] for j in trap)
     assert "flat transcription=radau degree=2 intervals=12 scheme=adaptive" in {j["label"] for j in jobs}
     r = run_options(jobs[0]["method"])
-    assert r["direct_options"]["intervals"] == 12 and r["indirect_options"]["scheme"] in ("adaptive", "kutta-merson")
+    assert r["direct"]["intervals"] == 12 and r["indirect"]["scheme"] in ("adaptive", "kutta-merson")
     plain, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n'))
     one, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\nintervals = 12\n'))
     assert plain[0]["method"] == {} and one[0]["key"] != plain[0]["key"]  # an axis changes the key

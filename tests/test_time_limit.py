@@ -1,4 +1,4 @@
-"""``run_case(..., time_limit=)`` and ``tfcheck run --time-limit``: a run past its limit stops,
+"""``run_case`` with a time limit (EngineOptions.time_limit) and ``tfcheck run --time-limit``: a run past its limit stops,
 writes result.json with the run's status RUN_TIMED_OUT and what finished, and exits 4."""
 import json
 import subprocess
@@ -26,7 +26,7 @@ def test_a_run_past_its_limit_keeps_what_finished(tmp_path, monkeypatch):
     timeout where the direct one would be; nothing was compared, so the verdict is inconclusive."""
     monkeypatch.setattr(run_mod, "run_direct", _hang)
     t0 = time.monotonic()
-    res = run_case(load_case("flat"), out_dir=tmp_path, report=False, time_limit=3)
+    res = run_case(load_case("flat"), out_dir=tmp_path, report_options=None, engine_options={"time_limit": 3})
     assert time.monotonic() - t0 < 30
     assert res["status"] == RUN_TIMED_OUT < 0 and not res["success"]
     assert res["time_limit"] == 3 and res["verdict"] == "inconclusive"
@@ -40,16 +40,17 @@ def test_a_run_past_its_limit_keeps_what_finished(tmp_path, monkeypatch):
 
 def test_a_run_within_its_limit_is_the_run_without_one():
     case = load_case("flat")
-    a = run_case(case, engines=("indirect",), time_limit=300)
-    b = run_case(case, engines=("indirect",))
+    a = run_case(case, engine_options={"engines": ["indirect"], "time_limit": 300})
+    b = run_case(case, engine_options={"engines": ["indirect"]})
     assert a["status"] == b["status"] == RUN_COMPLETE == 0 and a["success"] and b["success"]
     assert a["indirect"]["extremals"][0]["J"] == b["indirect"]["extremals"][0]["J"]  # bitwise
 
 
 @pytest.mark.parametrize("bad", [0, -1, float("inf"), "10", True])
-def test_bad_time_limit(bad):
-    with pytest.raises(CaseError, match="time_limit: must be a positive number"):
-        run_case(load_case("flat"), engines=("indirect",), time_limit=bad)
+def test_bad_time_limit(bad, tmp_path):
+    with pytest.raises(CaseError, match=r"^engine_options\.time_limit: must be a positive number"):
+        run_case(load_case("flat"), out_dir=tmp_path / "o", engine_options={"engines": ["indirect"], "time_limit": bad})
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.slow

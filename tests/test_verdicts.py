@@ -78,7 +78,7 @@ def test_a_secondary_minimum_is_refined_until_resolved():
     the tolerances, it agrees with its extremal; the run agrees (it said "disagree" when the
     refinement stopped on J alone)."""
     from compare.run import run_case
-    r = run_case(load_case("two-hills", LOW_GOAL), report=False)
+    r = run_case(load_case("two-hills", LOW_GOAL), report_options=None)
     assert r.verdict == "agree" and r.verdicts.global_.verdict == "agree"
     assert r.verdicts.minima.verdict == "matched", r.verdicts.minima.reasons
     fourth = r.direct.solutions[3]
@@ -94,7 +94,7 @@ def test_a_coarse_mesh_cap_leaves_a_pair_unresolved_not_disagreeing(tmp_path):
     src = (ROOT / "ocp" / "cases" / "two-hills.toml").read_text().replace("goal = [0.9, 0.45]", "goal = [0.9, 0.2]")
     spec.write_text(src)
     from compare.run import run_case
-    r = run_case(spec, report=False, direct_options={"max_intervals": 200})
+    r = run_case(spec, report_options=None, engine_options={"direct": {"max_intervals": 200}})
     assert r.verdict == "agree" and r.verdicts.minima.verdict == "unresolved"
     (why,) = r.verdicts.minima.reasons
     assert why.startswith("direct 3 vs extremal 5: path = 3.") and "own estimate of its error is 1." in why
@@ -107,7 +107,7 @@ def test_a_search_that_misses_a_minimum_makes_the_minima_incomplete():
     northern hill that the direct engine finds from its cold starts: minima "incomplete", naming
     the direct minimum, its J and where it passes; the global answer still agrees."""
     from compare.run import run_case
-    r = run_case("two-hills", report=False, indirect_options={"n_scan": 4, "approaches": 1})
+    r = run_case("two-hills", report_options=None, engine_options={"indirect": {"n_scan": 4, "approaches": 1}})
     assert r.verdict == "agree" and r.verdicts.minima.verdict == "incomplete"
     assert any(m.startswith("direct 2 (J = 1.3501137") and "is a minimum with no indirect extremal" in m
                for m in r.verdicts.minima.reasons)
@@ -118,7 +118,7 @@ def test_an_engine_that_converges_nowhere_is_inconclusive_with_exit_5(tmp_path):
     """IPOPT allowed one iteration: no start converges, nothing can be compared. The reason
     names the engine, its status, and how the starts ended."""
     from compare.run import run_case
-    r = run_case("flat", report=False, direct_options={"max_iter": 1})
+    r = run_case("flat", report_options=None, engine_options={"direct": {"max_iter": 1}})
     assert r.verdict == "inconclusive" and exit_code(r) == EXIT_INCONCLUSIVE
     assert r.reasons == ["the direct engine found no converged solution (status -1: no start converged: the "
                          "solutions listed are the last iterates of the failed solves (12 starts: 12 "
@@ -143,25 +143,54 @@ def test_run_case_refuses_what_is_not_a_case():
 
 
 @pytest.mark.parametrize("kw, needle", [
-    ({"direct_options": {"intervalz": 3}}, "direct_options: solve_direct: unknown option 'intervalz' (did you mean "
-                                           "'intervals'?)"),
-    ({"direct_options": {"degree": 9}}, "direct_options: degree must be an integer in [1, 7] for legendre, got 9"),
-    ({"indirect_options": {"heading_rate": "paper"}}, "indirect_options.heading_rate: is run_case's heading_rate="),
-    ({"heading_rate": "bogus"}, "indirect_options: unknown heading_rate 'bogus'"),
+    ({"engine_options": {"direct": {"intervalz": 3}}},
+     "engine_options.direct: solve_direct: unknown option 'intervalz' (did you mean 'intervals'?)"),
+    ({"engine_options": {"direct": {"degree": 9}}},
+     "engine_options.direct: degree must be an integer in [1, 7] for legendre, got 9"),
+    ({"engine_options": {"indirect": {"heading_rate": "bogus"}}},
+     "engine_options.indirect: unknown heading_rate 'bogus'"),
+    # the heading-rate law has one place, among the indirect engine's options: beside them it is unknown
+    ({"engine_options": {"heading_rate": "paper", "indirect": {"heading_rate": "exact"}}},
+     "engine_options.heading_rate: unknown option 'heading_rate'"),
+    ({"engine_options": {"engines": ["indirect", "indirect"]}}, "engine_options.engines: names an engine twice"),
+    ({"engine_options": {"engines": []}}, "engine_options.engines: must be a non-empty list"),
+    ({"report_options": {"formats": ["png", "bmp"]}}, "report_options.formats: unknown format 'bmp'"),
+    ({"report_options": {"dpi": 5}}, "report_options.dpi: must be an integer in [20, 1200], got 5"),
+    ({"referee_options": {"grid": 5}}, "referee_options.grid: must be an integer >= 41, got 5"),
+    ({"referee_options": {"sead": True}}, "referee_options.sead: unknown option 'sead' (did you mean 'seed'?)"),
 ])
-def test_every_engine_option_is_checked_before_either_engine_starts(monkeypatch, kw, needle):
-    """A bad option of either engine is bad input before anything runs, not one engine's failure
-    (status -9) after the other has run."""
+def test_every_option_is_checked_before_either_engine_starts(monkeypatch, tmp_path, kw, needle):
+    """A bad option of either engine, of the report or of the referee is bad input, one line
+    naming the field, before anything runs or is written: not one engine's failure (status -9)
+    after the other has run."""
     import indirect.engine
+    import ocp.direct
     from compare.run import run_case
     from ocp.errors import CaseError
 
     def must_not_run(*a, **k):
-        raise AssertionError("the indirect engine ran")
+        raise AssertionError("an engine ran")
     monkeypatch.setattr(indirect.engine, "solve_indirect", must_not_run)
+    monkeypatch.setattr(ocp.direct, "solve_direct", must_not_run)
+    out = tmp_path / "out"
     with pytest.raises(CaseError) as err:
-        run_case("flat", report=False, **kw)
-    assert str(err.value).startswith(needle)
+        run_case("flat", out_dir=out, **kw)
+    assert str(err.value).startswith(needle) and "\n" not in str(err.value)
+    assert not out.exists()
+
+
+def test_the_options_are_frozen_and_their_dicts_read_only():
+    """An options object is checked once, when made: it cannot be changed after."""
+    import dataclasses
+
+    from compare.options import EngineOptions
+    opts = EngineOptions.from_dict({"engines": ["indirect"], "indirect": {"n_scan": 90}})
+    assert opts.engines == ("indirect",) and opts.indirect["n_scan"] == 90
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        opts.engines = ("direct",)
+    with pytest.raises(TypeError):
+        opts.indirect["n_scan"] = 4
+    assert EngineOptions.of(opts) is opts
 
 
 def test_the_sweep_map_keys_reasons_by_kind():

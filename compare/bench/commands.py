@@ -70,7 +70,7 @@ _PHASE_CHILD = """if 1:
     case = ocp.case.load_case(sys.argv[1])
     phases = {"import": t_import, "case": time.perf_counter() - t0}
     with worker:
-        res = compare.run.run_case(case, out_dir=sys.argv[2], figure_worker=worker,
+        res = compare.run.run_case(case, out_dir=sys.argv[2], report_options={"worker": worker},
                                    progress=lambda p, s: phases.__setitem__(p, s) if s is not None else None)
     phases["overlap"] = res["timings"].get("overlap", 0.0)
     print(json.dumps(phases))

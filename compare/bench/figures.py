@@ -62,7 +62,7 @@ def _solve(quick):
     case = load_case(CASE)
     engines = ("indirect",) if quick else ("indirect", "direct")
     with tempfile.TemporaryDirectory() as d:
-        run_case(case, engines=engines, out_dir=d, report=False)
+        run_case(case, out_dir=d, engine_options={"engines": engines}, report_options=None)
         text = (Path(d) / "result.json").read_text()
     return case, json.loads(text), text
 
@@ -89,8 +89,8 @@ def _phase(out_dir, engines, repeats):
     its import of matplotlib and its font load overlap the start-up and the engines)."""
     code = ("import sys; from compare.figures.worker import FigureWorker; w = FigureWorker()\n"
             "from compare.run import run_case; from ocp.case import load_case\n"
-            "with w: r = run_case(load_case(sys.argv[1]), engines=tuple(sys.argv[3].split(',')), "
-            "out_dir=sys.argv[2], figure_worker=w)\n"
+            "with w: r = run_case(load_case(sys.argv[1]), engine_options={'engines': sys.argv[3].split(',')}, "
+            "out_dir=sys.argv[2], report_options={'worker': w})\n"
             "print(r['timings']['figures'])")
     wall = []
     for k in range(repeats):

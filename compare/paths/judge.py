@@ -230,7 +230,8 @@ def _resolve_run(case, run, referee, progress):
     if run is not None:
         return run_sections(run), "given"
     from compare.run import run_case
-    return run_sections(run_case(case, report=False, referee=referee, progress=progress)), "solved"
+    return run_sections(run_case(case, report_options=None, referee_options={} if referee else None,
+                                     progress=progress)), "solved"
 
 
 def judge_path(case, path, run=None, tol=DEFAULT_TOL, referee=False, progress=None):

@@ -142,5 +142,5 @@ def run_references(cases, out_dir, progress=None):
         if progress:
             progress.write(f"[{n}/{len(cases)}] {case.name} ...\n")
             progress.flush()
-        written += write_references(case, run_case(case, report=False), out_dir)
+        written += write_references(case, run_case(case, report_options=None), out_dir)
     return written

@@ -34,7 +34,7 @@ def _references(case):
     key = case_hash(case)
     if key not in _RUNS:
         from compare.run import run_case
-        _RUNS[key] = run_sections(run_case(case, report=False))
+        _RUNS[key] = run_sections(run_case(case, report_options=None))
     return _RUNS[key]
 
 

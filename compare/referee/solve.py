@@ -33,7 +33,7 @@ import numpy as np
 from ocp.errors import CaseError
 
 from . import gci, metric as rm
-from .options import DEFAULT_GRID, MIN_GRID
+from .options import DEFAULT_GRID, check_points
 
 INSTALL_HINT = ('needs the optional packages agd and hfmpy (CPython >= 3.12): '
                 'pip install "tfcheck[referee]" (from a clone: pip install ".[referee]")')
@@ -52,22 +52,6 @@ SEED_SPREAD = (-2e-2, -1e-2, 0.0, 1e-2, 2e-2)  # rad about that heading: the sca
 STATUS_MESSAGES = {0: "solved on three grids", -1: "the referee's packages are missing",
                    -2: "no metric: the wind is too strong for the vehicle somewhere", -3: "the eikonal solver failed",
                    -4: "the goal was not reached"}
-
-
-OPTIONS = {"grid": DEFAULT_GRID, "seed": False, "start_direct": True}  # run_case(referee_options=)
-
-
-def referee_options(options):
-    """``run_case``'s ``referee_options`` completed from :data:`OPTIONS` (``grid``: fine-grid points
-    on the longer axis, None for the default; ``seed``: the geodesic's heading joins the indirect
-    scan, off by default so that the method that judges the global candidate has not helped find
-    it; ``start_direct``: the geodesic starts the direct engine). Unknown names raise ValueError
-    listing the valid ones."""
-    bad = sorted(set(options or {}) - set(OPTIONS))
-    if bad:
-        raise ValueError(f"unknown referee option(s) {', '.join(bad)}; valid: {', '.join(OPTIONS)}")
-    out = {**OPTIONS, **{k: v for k, v in (options or {}).items() if v is not None}}
-    return out
 
 
 def referee_available():
@@ -104,9 +88,9 @@ def available_memory():
 
 def check_grid(points, case=None):
     """``points`` (fine-grid nodes on the longer axis) as an int, or CaseError naming
-    --referee-grid: below :data:`MIN_GRID`, or more nodes than memory can hold."""
-    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < MIN_GRID:
-        raise CaseError("--referee-grid", f"must be an integer >= {MIN_GRID}, got {points!r}")
+    --referee-grid: below :data:`compare.referee.options.MIN_GRID` (:func:`~compare.referee.options.check_points`), or more
+    nodes than memory can hold."""
+    points = check_points(points)
     nodes = float(points) ** 2
     if case is not None:
         (x0, x1), (y0, y1) = case.extent

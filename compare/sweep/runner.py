@@ -165,14 +165,11 @@ def _method(method):
 
 
 def run_options(method):
-    """run_case keyword arguments of a job's method axes."""
+    """The engines' options of a job's method axes: ``{"indirect": {...}, "direct": {...}}``, the
+    fields of :class:`compare.options.EngineOptions` they fill."""
     method = method or {}
-    out = {"direct_options": {k: method[k] for k in ("transcription", "degree", "intervals") if k in method}}
-    if "heading_rate" in method:
-        out["heading_rate"] = method["heading_rate"]
-    if "scheme" in method:
-        out["indirect_options"] = {"scheme": method["scheme"]}
-    return out
+    return {"indirect": {k: method[k] for k in ("heading_rate", "scheme") if k in method},
+            "direct": {k: method[k] for k in ("transcription", "degree", "intervals") if k in method}}
 
 
 def job_key(case, engines, method=None):
@@ -221,11 +218,13 @@ def run_job(job, engines, out_dir):
     """Run one job in this process (a child's runner): writes ``out_dir/result.json`` and returns
     the job's row."""
     from ocp.case import load_case
+    from compare.options import EngineOptions
     from compare.run import run_case
     from compare.judging.summary import summarize
     t0 = time.perf_counter()
     case = load_case(job["case"], job["changes"], source=f"sweep job {job['label']}")
-    result = run_case(case, engines=engines, out_dir=out_dir, report=False, **run_options(job.get("method")))
+    options = EngineOptions.from_dict({"engines": engines, **run_options(job.get("method"))})
+    result = run_case(case, out_dir=out_dir, engine_options=options, report_options=None)
     vs = result.get("verdicts") or {}
     return jobmod.job_row(job, status="done", verdict=result.get("verdict"),
                           verdicts={k: v["verdict"] for k, v in vs.items() if v}, reason=first_reason(result),
