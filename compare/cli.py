@@ -13,8 +13,9 @@ import argparse
 import os
 import signal
 import sys
+import warnings
 
-from indirect.options import HEADING_RATES
+from indirect.options import HEADING_RATES, RenamedOptionWarning
 from ocp.direct.options import DEFAULT_DEGREE, DEFAULT_TRANSCRIPTION, DEGREES, PROBLEM_OPTIONS, TRANSCRIPTIONS, WITH_DEGREE
 from ocp.errors import CaseError
 
@@ -752,6 +753,17 @@ def _interrupted(argv):
     return EXIT_INTERRUPTED
 
 
+def _one_line_warning(show):
+    """``warnings.showwarning`` that says a renamed option in one line on stderr, as every warning
+    of the command line is said (``show`` for any other warning)."""
+    def say(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, RenamedOptionWarning):
+            sys.stderr.write(f"tfcheck: warning: {message}\n")
+        else:
+            show(message, category, filename, lineno, file, line)
+    return say
+
+
 def main(argv=None):
     args = build_parser().parse_args(argv)
     if argv is None:
@@ -768,7 +780,9 @@ def main(argv=None):
         if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
             previous[signal.SIGINT] = signal.signal(signal.SIGINT, _interrupt)
     try:
-        return COMMANDS[args.command](args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning(warnings.showwarning)
+            return COMMANDS[args.command](args)
     except CaseError as err:
         sys.stderr.write(f"tfcheck: error: {err}\n")
         return EXIT_BAD_INPUT

@@ -88,6 +88,12 @@ class EngineOptions(_Options):
             if not isinstance(opts, Mapping):
                 raise CaseError(f"{self.FIELD}.{name}", f"must be a dict of solve_{name}'s options, "
                                                         f"got {type(opts).__name__}")
+            if name == "indirect":  # an old option name as its new one, said once here
+                from indirect.options import renamed
+                try:
+                    opts = renamed(opts, f"{self.FIELD}.indirect")
+                except ValueError as exc:
+                    raise CaseError(f"{self.FIELD}.indirect", str(exc)) from None
             if name in self.engines and opts:  # no options: the engine's defaults
                 _engine_check(name, opts, f"{self.FIELD}.{name}")
             put(self, name, MappingProxyType(dict(opts)))

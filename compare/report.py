@@ -17,6 +17,7 @@ import numpy as np
 
 from ocp.errors import CaseError
 from ocp.io import atomic_write_json, atomic_write_text
+from indirect.options import RENAMED
 from ocp.provenance import FORMAT_VERSION, stamp
 
 from compare.figures import case as figures
@@ -26,7 +27,7 @@ from .engines import RUN_COMPLETE, RUN_TIMED_OUT, run_status
 from .tolerances import DEFAULT
 
 TRANSCRIPTION_KEY_SINCE = 4  # the format that named the direct engine's method transcription (FORMAT_HISTORY)
-RUN_STATUS_SINCE = 5  # the format whose run has success, status (an int) and message
+RUN_STATUS_SINCE = 5  # the format whose run has success, status (an int) and message, and integrators by that name
 REPORT_SCHEMA_VERSION = FORMAT_VERSION  # OUT/report.json and OUT/laws-<case>.json: the one format version
 
 EXPLAIN = """\
@@ -416,7 +417,8 @@ def _load_result(p):
 def upgrade_result(r):
     """A stored result of schema 2, 3 or 4 in the keys of :data:`~ocp.provenance.FORMAT_VERSION`
     (:data:`ocp.provenance.FORMAT_HISTORY`: 4 named the direct engine's method transcription, 5 gave
-    the run its success, status and message); the numbers are untouched. Every reader of a stored
+    the run its success, status and message and named the indirect engine's integrators
+    :data:`indirect.options.RENAMED`); the numbers are untouched. Every reader of a stored
     ``result.json`` goes through it."""
     version = r.get("schema_version", FORMAT_VERSION)
     if version < TRANSCRIPTION_KEY_SINCE:
@@ -425,9 +427,16 @@ def upgrade_result(r):
                         ((r.get("comparison") or {}).get("flags") or {}).get("under_resolved") or {}]:
             if isinstance(section, dict) and "collocation" in section:
                 section["transcription"] = section.pop("collocation")
-    if version < RUN_STATUS_SINCE and isinstance(r.get("status"), str):
-        timed_out = r["status"] == "timeout"
-        detail = next(iter(r.get("reasons") or []), "") if timed_out else ""
-        r.update(run_status(RUN_TIMED_OUT if timed_out else RUN_COMPLETE, detail))
+    if version < RUN_STATUS_SINCE:
+        if isinstance(r.get("status"), str):
+            timed_out = r["status"] == "timeout"
+            detail = next(iter(r.get("reasons") or []), "") if timed_out else ""
+            r.update(run_status(RUN_TIMED_OUT if timed_out else RUN_COMPLETE, detail))
+        ind = r.get("indirect") or {}
+        for section in [ind, ind.get("options") or {}, *(ind.get("brackets") or []),
+                        *((e.get("checks") or {}).get("bisection") or {} for e in ind.get("extremals") or [])]:
+            for old, new in RENAMED.items():
+                if isinstance(section, dict) and old in section:
+                    section[new] = section.pop(old)
     r["schema_version"] = FORMAT_VERSION
     return r

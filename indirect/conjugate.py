@@ -82,7 +82,7 @@ def determinant(shooter, traj):
     return traj.dxy_dchi0[:, 0] * zd[1] - traj.dxy_dchi0[:, 1] * zd[0]
 
 
-def conjugate_test(shooter, chi0, tf, scheme="adaptive", steps=100, rtol=VARIATIONAL_RTOL,
+def conjugate_test(shooter, chi0, tf, integrator="adaptive", steps=100, rtol=VARIATIONAL_RTOL,
                    atol=VARIATIONAL_ATOL):
     """Search (0, tf] for zeros of D(t) along the extremal from ``chi0`` (rad).
 
@@ -90,7 +90,7 @@ def conjugate_test(shooter, chi0, tf, scheme="adaptive", steps=100, rtol=VARIATI
     closest approach), finds sign changes of D between nodes after t = 0 (the trivial zero), and
     refines each by Brent on D(t), where each evaluation re-integrates to that time (so the
     root carries the integrator's accuracy, not an interpolant's)."""
-    tr = shooter.shoot(chi0, scheme=scheme, steps=steps, stop_at_closest=False, variational=True, t_max=tf,
+    tr = shooter.shoot(chi0, integrator=integrator, steps=steps, stop_at_closest=False, variational=True, t_max=tf,
                       rtol=rtol, atol=atol)
     if tr.status == "failed":
         return ConjugateResult(False, f"variational run failed: {tr.message}", False, [], tr.t,
@@ -104,7 +104,7 @@ def conjugate_test(shooter, chi0, tf, scheme="adaptive", steps=100, rtol=VARIATI
 
     def D_at(t):
         nshots[0] += 1
-        s = shooter.shoot(chi0, scheme=scheme, steps=steps, stop_at_closest=False, variational=True, t_max=t,
+        s = shooter.shoot(chi0, integrator=integrator, steps=steps, stop_at_closest=False, variational=True, t_max=t,
                           rtol=rtol, atol=atol)
         return float(determinant(shooter, s)[-1]), s
 
@@ -185,7 +185,7 @@ def paper_delta(shooter, chi0, tf, eps, mode="heading", steps=400):
         d1, d2 = costate_perturbation(shooter, chi0, 0, eps), costate_perturbation(shooter, chi0, 1, eps)
     else:
         raise ValueError(f"unknown Eq. (32) mode {mode!r} (one of heading, costate)")
-    runs = shooter.fan(np.array([chi0, chi0 + d1, chi0 + d2]), scheme="kutta-merson", steps=steps,
+    runs = shooter.fan(np.array([chi0, chi0 + d1, chi0 + d2]), integrator="kutta-merson", steps=steps,
                        stop_at_closest=False, t_max=tf)
     n = min(len(r.t) for r in runs)
     # drop a terminal event node, which is not on the common grid
@@ -204,9 +204,9 @@ def paper_delta(shooter, chi0, tf, eps, mode="heading", steps=400):
 def finite_difference_determinant(shooter, chi0, tf, h, steps=400):
     """D(t) with d(x, y)/d chi0 by central differences of step ``h`` (rad) on the fixed-step grid:
     (t, D_fd, D_variational), all of shape (n,), for checking the variational equations."""
-    runs = shooter.fan(np.array([chi0 + h, chi0 - h]), scheme="kutta-merson", steps=steps,
+    runs = shooter.fan(np.array([chi0 + h, chi0 - h]), integrator="kutta-merson", steps=steps,
                        stop_at_closest=False, t_max=tf)
-    nom = shooter.shoot(chi0, scheme="kutta-merson", steps=steps, stop_at_closest=False,
+    nom = shooter.shoot(chi0, integrator="kutta-merson", steps=steps, stop_at_closest=False,
                         variational=True, t_max=tf)
     n = min(len(runs[0].t), len(runs[1].t), len(nom.t)) - 1  # common grid, without an event node
     Z = np.vstack([nom.x[:n], nom.y[:n], nom.chi[:n], nom.J[:n]])

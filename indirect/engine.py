@@ -21,6 +21,7 @@ from ocp.options import check_choice, check_options
 
 from . import conjugate as cj
 from . import roots, search
+from .options import renamed
 from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, compute_conditions
 
 SHOOTERS = ("auto", "kernel", "reference")
@@ -30,8 +31,8 @@ EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common t
 # them all, costates included, node by node)
 FAN_CONDITIONS = ("H_max_abs", "H_chi_max_abs", "euler_lagrange_max_abs", "H_chichi_min", "S_max")
 # solve_indirect's options and their defaults, the one table they are checked against
-OPTIONS = {"heading_rate": "exact", "scheme": "adaptive", "steps": DEFAULT_STEPS, "n_scan": search.DEFAULT_SCAN,
-           "scan_scheme": "kutta-merson", "scan_steps": DEFAULT_STEPS, "shooter": "auto", "t_max": None,
+OPTIONS = {"heading_rate": "exact", "integrator": "adaptive", "steps": DEFAULT_STEPS, "n_scan": search.DEFAULT_SCAN,
+           "scan_integrator": "kutta-merson", "scan_steps": DEFAULT_STEPS, "shooter": "auto", "t_max": None,
            "fan": True, "bisection": True, "conjugate": True, "paper_delta": True,
            "approaches": search.DEFAULT_APPROACHES, "seed_headings": (),
            "miss_tol": roots.MISS_TOL}
@@ -43,7 +44,7 @@ class IndirectTolerances:
     (``IndirectResult.tolerances``; ``result.json`` and the report print them): ``miss_tol``
     (length units: |miss| at which chi(0) hits the goal; the caller's option), ``goal_tol`` (length
     units: a closest approach this near the goal is a hit), ``adaptive_rtol``/``adaptive_atol``
-    (the adaptive scheme's local error per step on (x, y, chi, J)) and ``variational_rtol``/
+    (the adaptive integrator's local error per step on (x, y, chi, J)) and ``variational_rtol``/
     ``variational_atol`` (the same for the runs of D(t), Eq. 32's rigorous replacement)."""
     miss_tol: float = roots.MISS_TOL
     goal_tol: float = search.GOAL_TOL
@@ -127,7 +128,7 @@ class IndirectResult:
     status: int
     message: str
     heading_rate: str
-    scheme: str
+    integrator: str
     shooter: str
     extremals: list
     fan: list
@@ -150,11 +151,11 @@ class IndirectResult:
         return {"heading_rate": self.heading_rate,
                 "extremals": [e.to_json() for e in self.extremals],
                 "success": self.success, "status": self.status, "message": self.message,
-                "scheme": self.scheme, "shooter": self.shooter, "options": self.options,
+                "integrator": self.integrator, "shooter": self.shooter, "options": self.options,
                 "tolerances": self.tolerances.to_dict(),
                 "fan": self.fan, "counts": self.counts, "timings": self.timings,
                 "brackets": [{"lo": b.lo, "hi": b.hi, "approach": b.approach, "accepted": b.accepted,
-                              "reason": b.reason, "chi0": b.chi0, "miss": b.miss, "scheme": b.scheme}
+                              "reason": b.reason, "chi0": b.chi0, "miss": b.miss, "integrator": b.integrator}
                              for b in self.search.brackets],
                 "scan": {"chi0": np.asarray(self.search.scan["chi0"]).tolist(),
                          "miss": [m if math.isfinite(m) else None for m in np.asarray(self.search.scan["miss"]).tolist()],
@@ -176,12 +177,14 @@ def paper_law_note(case, heading_rate):
 
 def checked_options(options):
     """:func:`solve_indirect`'s ``options`` completed from :data:`OPTIONS` and checked (ValueError
-    naming the option), without solving: the harness checks them before any engine starts."""
+    naming the option), without solving: the harness checks them before any engine starts. An old
+    name of :data:`indirect.options.RENAMED` is taken as its new one, with a warning."""
+    options = renamed(options, "solve_indirect")
     check_options(options, OPTIONS, "solve_indirect")
     o = {**OPTIONS, **options}
     check_choice(o["heading_rate"], HEADING_RATES, "heading_rate")
-    check_choice(o["scheme"], INTEGRATORS, "scheme")
-    check_choice(o["scan_scheme"], INTEGRATORS, "scan scheme")
+    check_choice(o["integrator"], INTEGRATORS, "integrator")
+    check_choice(o["scan_integrator"], INTEGRATORS, "scan integrator")
     return o
 
 
@@ -190,9 +193,9 @@ def solve_indirect(case, **options):
 
     Options (:data:`OPTIONS`, with their defaults; an unknown name raises ValueError listing them):
 
-    ``heading_rate``: "exact" or "paper" (Eq. 25 as printed). ``scheme``/``steps``: the scheme
+    ``heading_rate``: "exact" or "paper" (Eq. 25 as printed). ``integrator``/``steps``: the integrator
     refining and polishing each extremal ("adaptive", or "kutta-merson" with ``steps`` per T_ref).
-    ``n_scan``, ``scan_scheme``, ``scan_steps``: the heading scan over (-pi, pi].
+    ``n_scan``, ``scan_integrator``, ``scan_steps``: the heading scan over (-pi, pi].
     ``shooter``: "auto" (compiled kernel if available), "kernel" or "reference". ``t_max``:
     time limit (default ``case.tf_max``). ``fan``: also integrate the case's [fan] headings
     to the terrain boundary. ``bisection``: also run Fig. 2's bisection on each bracket and
@@ -204,8 +207,8 @@ def solve_indirect(case, **options):
     :data:`indirect.roots.MISS_TOL`): |miss| at which chi(0) hits the goal.
     """
     o = checked_options(options)
-    heading_rate, scheme, steps, n_scan = o["heading_rate"], o["scheme"], o["steps"], o["n_scan"]
-    scan_scheme, scan_steps, shooter, t_max = o["scan_scheme"], o["scan_steps"], o["shooter"], o["t_max"]
+    heading_rate, integrator, steps, n_scan = o["heading_rate"], o["integrator"], o["steps"], o["n_scan"]
+    scan_integrator, scan_steps, shooter, t_max = o["scan_integrator"], o["scan_steps"], o["shooter"], o["t_max"]
     fan, bisection, conjugate, paper_delta = o["fan"], o["bisection"], o["conjugate"], o["paper_delta"]
     approaches, seed_headings = o["approaches"], o["seed_headings"]
     tolerances = IndirectTolerances(miss_tol=float(o["miss_tol"]))
@@ -214,8 +217,8 @@ def solve_indirect(case, **options):
     sh, sh_name, note = make_shooter(case, heading_rate, shooter)
     timings["build"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    sr = search.find_extremals(sh, n_scan=n_scan, scan_scheme=scan_scheme, scan_steps=scan_steps,
-                               scheme=scheme, steps=steps, t_max=t_max, miss_tol=tolerances.miss_tol,
+    sr = search.find_extremals(sh, n_scan=n_scan, scan_integrator=scan_integrator, scan_steps=scan_steps,
+                               integrator=integrator, steps=steps, t_max=t_max, miss_tol=tolerances.miss_tol,
                                approaches=approaches, extra_headings=seed_headings)
     timings["search"] = time.perf_counter() - t0
     extremals = []
@@ -235,21 +238,21 @@ def solve_indirect(case, **options):
             t1 = time.perf_counter()
             br = hit.bracket
             # Fig. 2's bisection on the hit's bracket, with the integrator whose sign change it is
-            # (the paper's, i.e. the scan scheme, unless a local rescan of the refinement scheme
+            # (the paper's, i.e. the scan integrator, unless a local rescan of the refinement integrator
             # found it)
-            bis = roots.bisect(sh, br.lo, br.hi, scheme=br.scheme, steps=br.steps,
+            bis = roots.bisect(sh, br.lo, br.hi, integrator=br.integrator, steps=br.steps,
                                miss_tol=tolerances.miss_tol, t_max=t_max, approach=hit.approach)
             t_bis += time.perf_counter() - t1
             checks["bisection"] = {"success": bis.success, "iterations": bis.iterations,
                                    "eq29_iterations": bis.eq29_iterations,
                                    "e_first": bis.errors[0] if bis.errors else None,
                                    "e_last": bis.errors[-1] if bis.errors else None,
-                                   "bracket": [br.lo, br.hi], "scheme": br.scheme, "message": bis.message}
+                                   "bracket": [br.lo, br.hi], "integrator": br.integrator, "message": bis.message}
         ct = None
         local_min, conj = None, None
         if conjugate:
             t1 = time.perf_counter()
-            ct = cj.conjugate_test(sh, tr.chi0, hit.tf, scheme=scheme, steps=steps)
+            ct = cj.conjugate_test(sh, tr.chi0, hit.tf, integrator=integrator, steps=steps)
             local_min = ct.local_min if ct.success else None
             conj = ct.first
             checks["D"] = {"t": ct.t.tolist(), "D": ct.D.tolist()}
@@ -268,7 +271,7 @@ def solve_indirect(case, **options):
     if fan and case.fan_headings:
         t1 = time.perf_counter()
         chis = search.scan_headings(case.fan_headings)
-        paths = sh.fan(chis, scheme=scan_scheme, steps=scan_steps, stop_at_closest=False, t_max=t_max)
+        paths = sh.fan(chis, integrator=scan_integrator, steps=scan_steps, stop_at_closest=False, t_max=t_max)
         compute_conditions([tr for tr in paths if tr.t.size > 1])  # a failed start has no path to check
         for tr in paths:
             c = tr.conditions() if tr.t.size > 1 else None
@@ -277,10 +280,10 @@ def solve_indirect(case, **options):
                             **({k: c[k] for k in FAN_CONDITIONS} if c else {})})
         timings["fan"] = time.perf_counter() - t1
     msg = sr.message + (f"; {note}" if note else "") + paper_law_note(case, heading_rate)
-    options = {"scheme": scheme, "steps": steps, "n_scan": n_scan, "scan_scheme": scan_scheme,
+    options = {"integrator": integrator, "steps": steps, "n_scan": n_scan, "scan_integrator": scan_integrator,
                "scan_steps": scan_steps, "t_max": case.tf_max if t_max is None else t_max,
                "approaches": approaches, "seed_headings": [float(c) for c in seed_headings]}
     counts = {"brackets": len(sr.brackets), "extremals": len(extremals), "shots_search": sr.nshots,
               "scan_headings": n_scan}
-    return IndirectResult(sr.success, sr.status, msg, heading_rate, scheme, sh_name, extremals, fan_out,
+    return IndirectResult(sr.success, sr.status, msg, heading_rate, integrator, sh_name, extremals, fan_out,
                           sr, options, tolerances, counts, timings)

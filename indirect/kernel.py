@@ -13,11 +13,11 @@ cost J of Eq. (17) -- from chosen initial headings chi(0), entirely in compiled 
   ``indirect/kernel.c`` (value and partials to third order in one pass) on the knots and
   coefficients of :class:`ocp.terrain.Surface` -- the same spline scipy evaluates;
 * the integrator loops and the event location are in ``indirect/kernel.c``: the fixed-step
-  Kutta-Merson scheme (the paper's; 4th order, measured) and an adaptive Dormand-Prince 5(4)
+  Kutta-Merson integrator (the paper's; 4th order, measured) and an adaptive Dormand-Prince 5(4)
   pair whose steps end on the spline's knot lines (across them the right-hand side, which holds
   second partials, has kinks: unaligned steps lose the order and make the miss noisy at ~5e-9);
   events are bracketed on the cubic Hermite interpolant of each step and refined on true steps
-  of the scheme, so an event state is as accurate as a step end.
+  of the integrator, so an event state is as accurate as a step end.
 
 The C translation unit is generated per case, compiled once with the system C compiler (``$CC``
 or ``gcc``/``cc``) and cached on disk under ``$TFCHECK_CACHE`` (default ``~/.cache/tfcheck``),
@@ -46,11 +46,11 @@ from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, STATUSES,
                          Approach, Trajectory, check_stop_after, stop_count)
 
-_SCHEME_CODES = {"kutta-merson": 0, "adaptive": 1}
+_INTEGRATOR_CODES = {"kutta-merson": 0, "adaptive": 1}
 
-# First trial step of the adaptive scheme, as a fraction of T_ref (the controller adapts it).
+# First trial step of the adaptive integrator, as a fraction of T_ref (the controller adapts it).
 ADAPTIVE_FIRST_STEP = 1e-3
-# Step budget per trajectory (the adaptive scheme's accepted plus rejected steps; Kutta-Merson
+# Step budget per trajectory (the adaptive integrator's accepted plus rejected steps; Kutta-Merson
 # steps, at most those that reach t_max): a trajectory that hits it ends as "failed" with the
 # reason "the step budget was exhausted". 1e6 steps are about 2 s of one core (two-hills: ~2 us
 # a Kutta-Merson step); the shipped cases' trajectories take at most a few thousand.
@@ -95,7 +95,7 @@ class _Model(ctypes.Structure):
 
 
 class _Options(ctypes.Structure):
-    _fields_ = [("scheme", ctypes.c_int), ("variational", ctypes.c_int),
+    _fields_ = [("integrator", ctypes.c_int), ("variational", ctypes.c_int),
                 ("stop_after", ctypes.c_int), ("max_approaches", ctypes.c_int),
                 ("dt", ctypes.c_double), ("t_max", ctypes.c_double), ("rtol", ctypes.c_double),
                 ("atol", ctypes.c_double), ("max_steps", ctypes.c_long), ("stop", ctypes.POINTER(ctypes.c_int))]
@@ -280,8 +280,8 @@ class EulerKernel(Shooter):
         return s
 
     # -------------------------------------------------------------- options
-    def _options(self, scheme, steps, stop, variational, t_max, rtol, atol):
-        check_choice(scheme, INTEGRATORS, "scheme")
+    def _options(self, integrator, steps, stop, variational, t_max, rtol, atol):
+        check_choice(integrator, INTEGRATORS, "integrator")
         if int(steps) < 1:
             raise ValueError(f"steps must be >= 1, got {steps}")
         t_max = self.case.tf_max if t_max is None else float(t_max)
@@ -290,7 +290,7 @@ class EulerKernel(Shooter):
         if not (rtol > 0 and atol > 0):
             raise ValueError(f"rtol and atol must be > 0, got {rtol}, {atol}")
         o = _Options()
-        o.scheme = _SCHEME_CODES[scheme]
+        o.integrator = _INTEGRATOR_CODES[integrator]
         o.variational = int(bool(variational))
         o.stop_after = int(stop)  # the closest approach that ends a run (0: none)
         o.max_approaches = MAX_APPROACHES
@@ -298,7 +298,7 @@ class EulerKernel(Shooter):
         max_steps = int(self.max_steps)
         if max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
-        if scheme == "kutta-merson":
+        if integrator == "kutta-merson":
             o.dt = self.T_ref / int(steps)
             o.max_steps = int(min(math.ceil(t_max / o.dt) + 2, max_steps))
         else:
@@ -373,11 +373,11 @@ class EulerKernel(Shooter):
                     n_app=n_app, app=app, final=final, chunks=chunks, width=width)
 
     # -------------------------------------------------------------- public API
-    def shoot(self, chi0, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+    def shoot(self, chi0, integrator="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
               variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """One Euler solution from ``chi0`` (rad): a :class:`~indirect.trajectory.Trajectory`.
 
-        ``scheme``: ``"kutta-merson"`` (fixed step T_ref/steps, Merson's 4th-order 5-stage method;
+        ``integrator``: ``"kutta-merson"`` (fixed step T_ref/steps, Merson's 4th-order 5-stage method;
         path nodes at t = i T_ref/steps exactly) or ``"adaptive"`` (Dormand-Prince 5(4), local
         error per step below rtol*|y| + atol in the RMS norm over (x, y, chi, J) -- the
         variations are integrated on the same steps but not error-controlled -- steps ending on
@@ -386,14 +386,14 @@ class EulerKernel(Shooter):
         ``stop_after`` = j), leaving the terrain extent or ``t_max`` (default ``case.tf_max``).
         ``variational=True`` also integrates d(x, y, chi, J)/d chi0 and fills ``dxy_dchi0``
         (n, 2) and ``dchi_dchi0`` (n,)."""
-        return self.fan([chi0], scheme=scheme, steps=steps, stop_at_closest=stop_at_closest,
+        return self.fan([chi0], integrator=integrator, steps=steps, stop_at_closest=stop_at_closest,
                         variational=variational, t_max=t_max, rtol=rtol, atol=atol, stop_after=stop_after)[0]
 
-    def fan(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+    def fan(self, chi0s, integrator="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
             variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """Euler solutions from each heading of ``chi0s`` (shape (n,), rad), in one compiled call;
         the same options and results as :meth:`shoot` (bitwise the same numbers)."""
-        o = self._options(scheme, steps, stop_count(stop_at_closest, stop_after, MAX_APPROACHES),
+        o = self._options(integrator, steps, stop_count(stop_at_closest, stop_after, MAX_APPROACHES),
                           variational, t_max, rtol, atol)
         r = self._run(chi0s, o, keep_paths=True)
         for key in ("status", "n_app", "nfev", "chi0"):
@@ -405,7 +405,7 @@ class EulerKernel(Shooter):
                 out.append(self._trajectory(r, i, rows, bool(o.variational)))
         return out
 
-    def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+    def misses(self, chi0s, integrator="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
                t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1, stop_after=None):
         """A fast scan without paths: a dict of arrays over ``chi0s`` (shape (n,)):
 
@@ -425,7 +425,7 @@ class EulerKernel(Shooter):
         batch for headings that need different approaches)."""
         if not 1 <= int(approaches) <= MAX_APPROACHES:
             raise ValueError(f"approaches must be in [1, {MAX_APPROACHES}], got {approaches}")
-        o = self._options(scheme, steps, int(bool(stop_at_closest)), False, t_max, rtol, atol)
+        o = self._options(integrator, steps, int(bool(stop_at_closest)), False, t_max, rtol, atol)
         stop_each = None
         if stop_after is not None:
             stop_each = check_stop_after(stop_after, np.size(chi0s), MAX_APPROACHES)

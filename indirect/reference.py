@@ -220,33 +220,33 @@ class ReferenceShooter(Shooter):
         return np.array([z[0] - x0, x1 - z[0], z[1] - y0, y1 - z[1]])
 
     # ------------------------------------------------------------------ public API
-    def shoot(self, chi0, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+    def shoot(self, chi0, integrator="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
               variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """One Euler solution from (x, y) = start, chi(0) = chi0 (rad), V = V_max.
 
-        ``scheme``: ``"kutta-merson"`` (fixed step dt = T_ref / ``steps``, Merson's 5-stage
+        ``integrator``: ``"kutta-merson"`` (fixed step dt = T_ref / ``steps``, Merson's 5-stage
         method; the last step is shortened to end at ``t_max``) or ``"adaptive"`` (DOP853 with
         ``rtol``, ``atol``). ``t_max`` defaults to the case's ``tf_max``. Events as described in
         :mod:`indirect.trajectory`; ``stop_after`` = j ends the run at its j-th closest approach
         (overriding ``stop_at_closest``, which is j = 1). Returns a :class:`Trajectory`;
         integration failures are its ``status == "failed"``, never exceptions.
         """
-        return self.fan([chi0], scheme=scheme, steps=steps, stop_at_closest=stop_at_closest,
+        return self.fan([chi0], integrator=integrator, steps=steps, stop_at_closest=stop_at_closest,
                         variational=variational, t_max=t_max, rtol=rtol, atol=atol, stop_after=stop_after)[0]
 
-    def fan(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
+    def fan(self, chi0s, integrator="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True,
             variational=False, t_max=None, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, stop_after=None):
         """Euler solutions for every heading in ``chi0s`` (shape (N,)): a list of N Trajectory.
-        The fixed scheme runs all headings as one batch (each step one mapped CasADi call)."""
-        check_choice(scheme, INTEGRATORS, "scheme")
+        The fixed integrator runs all headings as one batch (each step one mapped CasADi call)."""
+        check_choice(integrator, INTEGRATORS, "integrator")
         stop = stop_count(stop_at_closest, stop_after)
         chi0s = np.atleast_1d(np.asarray(chi0s, float))
         t_max = self.case.tf_max if t_max is None else float(t_max)
-        if scheme == "adaptive":
+        if integrator == "adaptive":
             return [self._shoot_adaptive(float(c), stop, variational, t_max, rtol, atol) for c in chi0s]
         return self._km_batch(chi0s, steps, stop, variational, t_max)
 
-    def misses(self, chi0s, scheme="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True, t_max=None,
+    def misses(self, chi0s, integrator="kutta-merson", steps=DEFAULT_STEPS, stop_at_closest=True, t_max=None,
                rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL, approaches=1, stop_after=None):
         """Signed miss at the FIRST closest approach for every heading (NaN if there is none).
 
@@ -260,7 +260,7 @@ class ReferenceShooter(Shooter):
         per heading (shape (N,)) as well."""
         if stop_after is not None:
             stop_at_closest = False
-        trajs = self.fan(chi0s, scheme=scheme, steps=steps, stop_at_closest=stop_at_closest, t_max=t_max,
+        trajs = self.fan(chi0s, integrator=integrator, steps=steps, stop_at_closest=stop_at_closest, t_max=t_max,
                          rtol=rtol, atol=atol)
         out = trajectories_to_misses(trajs, approaches)
         if stop_after is not None:
@@ -274,7 +274,7 @@ class ReferenceShooter(Shooter):
                     out[f"approach_{key}"][gone] = np.nan
         return out
 
-    # ------------------------------------------------------------------ adaptive scheme
+    # ------------------------------------------------------------------ adaptive integrator
     def _shoot_adaptive(self, chi0, stop, variational, t_max, rtol, atol):
         z0 = np.concatenate([self.start, [chi0, 0.0], _VAR0 if variational else []])
         nfev = [0]

@@ -20,8 +20,8 @@ from .trajectory import DEFAULT_RTOL
 
 MISS_TOL = 1e-10  # length units: |miss| below which chi(0) hits the goal (the issue's target)
 CHI_XTOL = 1e-15  # rad: Brent's bracket-width tolerance (below it the miss is rounding noise)
-# rad: bracket width at which the scan scheme's Brent stops; its root only seeds the refinement
-# scheme's bracket (the fixed-step and adaptive roots differ by ~1e-8 rad at 100 steps per T_ref),
+# rad: bracket width at which the scan integrator's Brent stops; its root only seeds the refinement
+# integrator's bracket (the fixed-step and adaptive roots differ by ~1e-8 rad at 100 steps per T_ref),
 # and a jump is recognised by a miss that stays large at this width
 SCAN_XTOL = 1e-11
 # The batched refinement of the scan's brackets tries this many Illinois regula-falsi steps
@@ -50,12 +50,12 @@ def approach_of(traj, approach=0):
     return traj.approaches[approach] if len(traj.approaches) > approach else None
 
 
-def miss_function(shooter, scheme, steps, t_max=None, approach=0, rtol=DEFAULT_RTOL):
+def miss_function(shooter, integrator, steps, t_max=None, approach=0, rtol=DEFAULT_RTOL):
     """chi0 -> (miss, Trajectory) at the ``approach``-th closest approach (0: the first), where
     the run stops (so the Trajectory ends there); NaN miss if the run has no such approach.
-    ``rtol``: the adaptive scheme's relative tolerance (its absolute one is the shooters')."""
+    ``rtol``: the adaptive integrator's relative tolerance (its absolute one is the shooters')."""
     def f(chi0):
-        tr = shooter.shoot(float(chi0), scheme=scheme, steps=steps, stop_after=approach + 1, t_max=t_max,
+        tr = shooter.shoot(float(chi0), integrator=integrator, steps=steps, stop_after=approach + 1, t_max=t_max,
                            rtol=rtol)
         a = approach_of(tr, approach)
         return (a.miss if a is not None else math.nan), tr
@@ -77,11 +77,11 @@ class BisectionResult:
     nshots: int
 
 
-def bisect(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL,
+def bisect(shooter, lo, hi, integrator="adaptive", steps=100, miss_tol=MISS_TOL,
            max_iter=BISECTION_MAX_ITER, t_max=None, approach=0):
     """The method of bisections on chi(0) in [lo, hi] (rad), as in the paper's Fig. 2: halve the
     bracket keeping the sign change of the miss until |miss| < ``miss_tol`` (length units)."""
-    f = miss_function(shooter, scheme, steps, t_max, approach)
+    f = miss_function(shooter, integrator, steps, t_max, approach)
     fa, fb = f(lo)[0], f(hi)[0]
     nshots = 2
     if not (np.isfinite(fa) and np.isfinite(fb)) or fa * fb > 0:
@@ -123,13 +123,13 @@ class BrentResult:
     slope: float = math.nan  # d miss / d chi0 (length units per rad) where known
 
 
-def secant_batch(shooter, chi0s, slopes, approaches, scheme="adaptive", steps=100, miss_tol=MISS_TOL,
+def secant_batch(shooter, chi0s, slopes, approaches, integrator="adaptive", steps=100, miss_tol=MISS_TOL,
                  t_max=None, max_iter=SECANT_MAX_ITER):
     """Secant iterations on the miss from each heading of ``chi0s`` (rad) at once, the first
     step of each taken along its known slope (``slopes``, d miss/d chi0 in length units per rad,
-    e.g. from the scan scheme's final bracket, which differs from the refinement scheme's by the
-    schemes' error only): two to four shots each to |miss| < miss_tol on two-hills, where the
-    Kutta-Merson roots miss by up to 3e-3 under the adaptive scheme. Heading i follows its own
+    e.g. from the scan integrator's final bracket, which differs from the refinement integrator's by the
+    integrators' error only): two to four shots each to |miss| < miss_tol on two-hills, where the
+    Kutta-Merson roots miss by up to 3e-3 under the adaptive integrator. Heading i follows its own
     ``approaches[i]``-th closest approach; every iteration is one batched ``misses`` call (no
     paths) for the iterations still running. Unbracketed, so an answer is only accepted when it
     converges (else use :func:`brent`). Returns a list of :class:`BrentResult` without
@@ -137,7 +137,7 @@ def secant_batch(shooter, chi0s, slopes, approaches, scheme="adaptive", steps=10
     x0 = np.array(chi0s, float)
     k = np.asarray(approaches, np.int64)
     s = np.array(slopes, float)
-    m0 = miss_batch(shooter, x0, scheme, steps, t_max, k)
+    m0 = miss_batch(shooter, x0, integrator, steps, t_max, k)
     n = np.ones(x0.size, int)
     state = np.where(np.abs(m0) < miss_tol, 1, 0)  # 0 running, 1 converged, -1 failed
     state[~(np.isfinite(m0) & np.isfinite(s) & (s != 0)) & (state == 0)] = -2  # -2: no usable start
@@ -146,7 +146,7 @@ def secant_batch(shooter, chi0s, slopes, approaches, scheme="adaptive", steps=10
         if idx.size == 0:
             break
         x1 = x0[idx] - m0[idx] / s[idx]
-        m1 = miss_batch(shooter, x1, scheme, steps, t_max, k[idx])
+        m1 = miss_batch(shooter, x1, integrator, steps, t_max, k[idx])
         n[idx] += 1
         bad = ~np.isfinite(m1)
         conv = ~bad & (np.abs(m1) < miss_tol)
@@ -164,12 +164,12 @@ def secant_batch(shooter, chi0s, slopes, approaches, scheme="adaptive", steps=10
             for st, x, m, c in zip(state, x0, m0, n)]
 
 
-def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0,
+def brent(shooter, lo, hi, integrator="adaptive", steps=100, miss_tol=MISS_TOL, t_max=None, approach=0,
           xtol=CHI_XTOL, rtol=DEFAULT_RTOL):
     """Brent's method on the miss in [lo, hi] (rad) to |miss| < ``miss_tol`` (length units),
     stopping early below ``BRENT_EARLY * miss_tol`` or at a bracket width ``xtol`` (rad);
-    ``rtol`` is the adaptive scheme's relative tolerance."""
-    f = miss_function(shooter, scheme, steps, t_max, approach, rtol)
+    ``rtol`` is the adaptive integrator's relative tolerance."""
+    f = miss_function(shooter, integrator, steps, t_max, approach, rtol)
     count = [0]
     last = {}
 
@@ -202,18 +202,18 @@ def brent(shooter, lo, hi, scheme="adaptive", steps=100, miss_tol=MISS_TOL, t_ma
     return BrentResult(ok, msg, float(root), float(m), count[0], tr)
 
 
-def miss_batch(shooter, chis, scheme, steps, t_max, approach):
+def miss_batch(shooter, chis, integrator, steps, t_max, approach):
     """Misses at the ``approach``-th closest approach for headings ``chis`` (one batched call);
     ``approach`` is one index for all, or one per heading (each run then ends at its own)."""
     k = np.broadcast_to(np.asarray(approach, np.int64), np.shape(chis))
     if not np.any(k):
-        return np.asarray(shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max)["miss"], float)
-    m = shooter.misses(chis, scheme=scheme, steps=steps, t_max=t_max, stop_at_closest=False,
+        return np.asarray(shooter.misses(chis, integrator=integrator, steps=steps, t_max=t_max)["miss"], float)
+    m = shooter.misses(chis, integrator=integrator, steps=steps, t_max=t_max, stop_at_closest=False,
                        approaches=int(k.max()) + 1, stop_after=k + 1)
     return np.asarray(m["approach_miss"], float)[np.arange(k.size), k]
 
 
-def bisect_batch(shooter, brackets, scheme, steps, t_max, xtol=SCAN_XTOL):
+def bisect_batch(shooter, brackets, integrator, steps, t_max, xtol=SCAN_XTOL):
     """Refine many brackets at once, each on its own ``approach`` (each iteration one batched
     ``misses`` call for all of them): first up to
     :data:`FALSI_ITERATIONS` Illinois regula-falsi steps, which end a crossing once
@@ -245,7 +245,7 @@ def bisect_batch(shooter, brackets, scheme, steps, t_max, xtol=SCAN_XTOL):
             inside = np.isfinite(x) & (x > lo[idx]) & (x < hi[idx])
             m = np.where(inside, x, m)
         mid[idx] = m
-        fm[idx] = miss_batch(shooter, m, scheme, steps, t_max, approach[idx])
+        fm[idx] = miss_batch(shooter, m, integrator, steps, t_max, approach[idx])
         iters[idx] += 1
         bad = ~np.isfinite(fm[idx])
         alive[idx[bad]] = False

@@ -34,11 +34,11 @@ JUMP_MISS = 1e-6
 # A refined root whose |miss| stays between miss_tol and this (length units) converged to the
 # integrator's noise floor (rough DEM terrain): kept as an extremal with miss_converged False.
 NOISE_MISS = 1e-8
-# rad: half-widths tried, in turn, for the refinement scheme's bracket about the scan scheme's
+# rad: half-widths tried, in turn, for the refinement integrator's bracket about the scan integrator's
 # root (on smooth terrain the fixed-step root is within ~1e-8 rad of the adaptive one at 100
 # steps per T_ref; on the jacksboro DEM up to 2.5e-3 rad away)
 _CONFIRM_STEPS = (1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 3e-2)
-# Headings of a local rescan with the refinement scheme, made where that scheme refines a sign
+# Headings of a local rescan with the refinement integrator, made where that integrator refines a sign
 # change of the scan onto an extremal already found (see find_extremals): its window is at most
 # 2 * 3e-2 rad (_CONFIRM_STEPS), so 64 headings keep its spacing below 1e-3 rad.
 RESCAN_MAX = 64
@@ -84,8 +84,8 @@ TURN_DEPTH = 16
 class Bracket:
     """A sign change of the scanned miss between headings ``lo`` and ``hi`` (rad, hi > lo; the
     wrap-around bracket has hi > pi) of the miss at the ``approach``-th closest approach (0: the
-    first) and what became of it. ``scheme`` and ``steps``: the integrator whose miss changes
-    sign over it (the scan's, or the refinement scheme's for a bracket of a local rescan)."""
+    first) and what became of it. ``integrator`` and ``steps``: the integrator whose miss changes
+    sign over it (the scan's, or the refinement integrator's for a bracket of a local rescan)."""
     lo: float
     hi: float
     miss_lo: float
@@ -96,7 +96,7 @@ class Bracket:
     chi0: float = math.nan
     miss: float = math.nan
     nshots: int = 0
-    scheme: str = "kutta-merson"
+    integrator: str = "kutta-merson"
     steps: int = 100
 
 
@@ -124,7 +124,7 @@ class SearchResult:
 @dataclass
 class Hit:
     """One extremal to the goal: chi(0) (rad), miss (length), J (Eq. 17) and tf at the goal,
-    the refinement scheme's Trajectory ending at the goal, and which closest approach
+    the refinement integrator's Trajectory ending at the goal, and which closest approach
     (``approach``, 0: the first) reaches it."""
     chi0: float
     miss: float
@@ -133,7 +133,7 @@ class Hit:
     trajectory: object = field(repr=False)
     bracket: Bracket = field(repr=False)
     approach: int = 0
-    miss_converged: bool = True  # |miss| < miss_tol; False: kept at the scheme's noise floor
+    miss_converged: bool = True  # |miss| < miss_tol; False: kept at the integrator's noise floor
 
 
 def scan_headings(n):
@@ -209,29 +209,29 @@ class _ShotBudget:
         return self._shooter.misses(chi0s, *args, **kwargs)
 
 
-def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", scan_steps=100,
-                   scheme="adaptive", steps=100, t_max=None, miss_tol=MISS_TOL,
+def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_integrator="kutta-merson", scan_steps=100,
+                   integrator="adaptive", steps=100, t_max=None, miss_tol=MISS_TOL,
                    approaches=DEFAULT_APPROACHES, extra_headings=(), max_shots=MAX_SHOTS):
     """Every extremal from the case's start to its goal reached within ``t_max``.
 
     1. Scan ``n_scan`` headings over (-pi, pi] and the ``extra_headings`` (e.g. about the global
-       referee's geodesic, :mod:`compare.referee.solve`) with the batched ``misses`` (``scan_scheme``);
+       referee's geodesic, :mod:`compare.referee.solve`) with the batched ``misses`` (``scan_integrator``);
        with ``approaches`` = k > 1, the scan runs on past the first closest approach and also
        brackets the 2nd ... k-th ones (extremals that pass by the goal before reaching it, and
        extremals that come back to it, e.g. after a full great circle on the sphere). Scan
        intervals with a jump of the miss, or where an approach appears, are subdivided with
        their neighbours (:data:`SCAN_SPLIT`, :data:`SCAN_SPLIT_LATER`, :data:`SCAN_DEPTH`).
     2. Bracket every sign change of the miss between finite neighbours (per approach index).
-    3. Refine all brackets at once on the scan scheme (:func:`bisect_batch`: regula falsi, then
+    3. Refine all brackets at once on the scan integrator (:func:`bisect_batch`: regula falsi, then
        bisection). A sign change at which the approach jumps branch (or the path starts leaving
        the domain) ends there with |miss| > :data:`JUMP_MISS` and is rejected as "not a
        crossing", with the jump size.
-    4. Polish each root for ``scheme`` (normally adaptive) to |miss| < ``miss_tol``: a secant
+    4. Polish each root for ``integrator`` (normally adaptive) to |miss| < ``miss_tol``: a secant
        from the scan root, all roots at once (:func:`secant_batch`), else a tight bracket about
        it and Brent; keep it only if the closest approach lies within :data:`GOAL_TOL` of the
        goal and it is not one already found.
-    5. Where step 4 lands on an extremal already found, the two schemes disagree about the
-       roots there: ``scheme`` rescans the window that held its root (:data:`RESCAN_MAX`
+    5. Where step 4 lands on an extremal already found, the two integrators disagree about the
+       roots there: ``integrator`` rescans the window that held its root (:data:`RESCAN_MAX`
        headings) and polishes every new sign change of its own.
     At most ``max_shots`` trajectories are integrated: a search that needs more ends with
     status -3 and no extremals.
@@ -241,7 +241,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
         raise ValueError(f"max_shots must be >= 1, got {max_shots}")
     budget = _ShotBudget(shooter, max_shots)
     try:
-        return _search(budget, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss_tol, approaches,
+        return _search(budget, n_scan, scan_integrator, scan_steps, integrator, steps, t_max, miss_tol, approaches,
                        extra_headings)
     except _ShotsExhausted:
         return SearchResult(False, -3, f"{STATUS_MESSAGES[-3]}: {budget.shots} trajectories integrated, the "
@@ -249,7 +249,7 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_scheme="kutta-merson", sca
                             budget.shots)
 
 
-def _search(shooter, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss_tol, approaches, extra_headings):
+def _search(shooter, n_scan, scan_integrator, scan_steps, integrator, steps, t_max, miss_tol, approaches, extra_headings):
     """The body of :func:`find_extremals`, on the budgeted shooter."""
     if int(approaches) < 1:
         raise ValueError(f"approaches must be >= 1, got {approaches}")
@@ -258,10 +258,10 @@ def _search(shooter, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss
     def evaluate(c):
         """Miss matrix (approaches, len(c)) and the first-approach ``misses`` dict."""
         if approaches == 1:
-            first = shooter.misses(c, scheme=scan_scheme, steps=scan_steps, t_max=t_max)
+            first = shooter.misses(c, integrator=scan_integrator, steps=scan_steps, t_max=t_max)
             return first["miss"][None, :].copy(), first
         # runs end at their last wanted approach (not at the terrain's edge): the same misses, cheaper
-        first = shooter.misses(c, scheme=scan_scheme, steps=scan_steps, t_max=t_max, stop_at_closest=False,
+        first = shooter.misses(c, integrator=scan_integrator, steps=scan_steps, t_max=t_max, stop_at_closest=False,
                                approaches=approaches, stop_after=approaches)
         return np.asarray(first["approach_miss"], float).T.copy(), first
 
@@ -280,7 +280,7 @@ def _search(shooter, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss
     for k in range(approaches):
         brackets += find_sign_changes(grid, Mg[k], k)
     for br in brackets:
-        br.scheme, br.steps = scan_scheme, scan_steps
+        br.integrator, br.steps = scan_integrator, scan_steps
     hits = []
     if not brackets:
         n_fin = int(np.isfinite(scan["miss"]).sum())
@@ -288,29 +288,29 @@ def _search(shooter, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss
                                       f"({n_fin} reach a closest approach)" + _edge_note(shooter),
                             [], [], scan, total)
     seeds = {}
-    for br, r in zip(brackets, bisect_batch(shooter, brackets, scan_scheme, scan_steps, t_max)):
+    for br, r in zip(brackets, bisect_batch(shooter, brackets, scan_integrator, scan_steps, t_max)):
         seeds[id(br)] = r
         br.nshots += r.nshots
     total += sum(br.nshots for br in brackets)
-    # a secant from the scan scheme's root along its slope, for every crossing at once (two to
-    # four shots each on two-hills); a jump ends the scan scheme's refinement with a finite |miss| > JUMP_MISS
+    # a secant from the scan integrator's root along its slope, for every crossing at once (two to
+    # four shots each on two-hills); a jump ends the scan integrator's refinement with a finite |miss| > JUMP_MISS
     crossings = [br for br in brackets if abs(seeds[id(br)].miss) <= JUMP_MISS]  # NaN compares False
     polished = dict(zip(map(id, crossings), secant_batch(
         shooter, [seeds[id(b)].chi0 for b in crossings], [seeds[id(b)].slope for b in crossings],
-        [b.approach for b in crossings], scheme=scheme, steps=steps, miss_tol=miss_tol,
+        [b.approach for b in crossings], integrator=integrator, steps=steps, miss_tol=miss_tol,
         t_max=t_max) if crossings else []))
     extra, rescanned = [], []  # brackets found by local rescans; the windows rescanned
     for br in brackets:
         k = br.approach
-        f = miss_function(shooter, scheme, steps, t_max, k)
+        f = miss_function(shooter, integrator, steps, t_max, k)
         n0 = br.nshots
         r = seeds[id(br)]
         if id(br) not in polished:
             br.chi0, br.miss = r.chi0, r.miss
             br.reason = (f"not a crossing: the miss jumps by {abs(r.miss):.3g} at chi0 = {r.chi0:.12g} "
-                         f"({scan_scheme})" if math.isfinite(r.miss) else
+                         f"({scan_integrator})" if math.isfinite(r.miss) else
                          f"not a crossing: approach {k + 1} appears or vanishes inside the bracket "
-                         f"({r.message}, {scan_scheme})")
+                         f"({r.message}, {scan_integrator})")
             continue
         res = polished[id(br)]
         br.nshots += res.nshots
@@ -319,7 +319,7 @@ def _search(shooter, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss
         # found: then the bracketed method decides
         dup = res.success and _known(hits, res.chi0, k)
         if not res.success or dup or not br.lo - SECANT_MARGIN <= res.chi0 <= br.hi + SECANT_MARGIN:
-            res, window = _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme)
+            res, window = _bracketed(shooter, br, r, f, integrator, steps, miss_tol, t_max, k, scan_integrator)
         else:  # the converged heading's path (the batch kept none): one more shot
             m, tr = f(res.chi0)
             br.nshots += 1
@@ -327,34 +327,34 @@ def _search(shooter, n_scan, scan_scheme, scan_steps, scheme, steps, t_max, miss
         total += br.nshots - n0
         if res is None:
             continue
-        hit = _accept(shooter, br, res, hits, k, scheme, miss_tol)
+        hit = _accept(shooter, br, res, hits, k, integrator, miss_tol)
         if hit is not None or not br.reason.startswith("duplicate") or window is None:
             continue
-        # The refinement scheme put this sign change on an extremal already found: the two schemes
+        # The refinement integrator put this sign change on an extremal already found: the two integrators
         # disagree here (on rough DEM terrain the fixed-step roots sit ~3e-3 rad from the adaptive
-        # ones, and three roots lie within 0.01 rad on jacksboro). The refinement scheme's own sign
+        # ones, and three roots lie within 0.01 rad on jacksboro). The refinement integrator's own sign
         # changes over the window that held its root decide.
         if any(w[0] <= window[0] and window[1] <= w[1] and wk == k for w, wk in rescanned):
             continue
         rescanned.append((window, k))
         n1 = br.nshots
-        subs = _rescan(shooter, br, window, scheme, steps, t_max, k)
+        subs = _rescan(shooter, br, window, integrator, steps, t_max, k)
         total += br.nshots - n1  # the rescan's headings (the shots before it are counted above)
         found = 0
         for sub in subs:
             if _known(hits, 0.5 * (sub.lo + sub.hi), k, sub.hi - sub.lo):
                 continue  # holds a root already found (a bracket is narrower than root spacing here)
-            res = brent(shooter, sub.lo, sub.hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max,
+            res = brent(shooter, sub.lo, sub.hi, integrator=integrator, steps=steps, miss_tol=miss_tol, t_max=t_max,
                         approach=k)
             sub.nshots += res.nshots
             total += res.nshots
-            hit = _accept(shooter, sub, res, hits, k, scheme, miss_tol)
+            hit = _accept(shooter, sub, res, hits, k, integrator, miss_tol)
             extra.append(sub)
             if hit is not None:
                 found += 1
-                sub.reason += (f" (from the {scheme} scheme's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
+                sub.reason += (f" (from the {integrator} integrator's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
                                f"around the bracket [{br.lo:.9g}, {br.hi:.9g}])")
-        br.reason += (f"; the {scheme} scheme's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
+        br.reason += (f"; the {integrator} integrator's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
                       f"({len(subs)} sign changes) found {found} more")
     brackets += extra
     hits.sort(key=lambda h: h.J)
@@ -442,9 +442,9 @@ def _edge_note(shooter):
             f"leave the terrain before their closest approach, so the miss is undefined there")
 
 
-def _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme):
-    """... else a bracket for the refinement scheme about the scan scheme's root ``r`` (not
-    clipped to the scan bracket: the refinement scheme's root may lie just outside it), then
+def _bracketed(shooter, br, r, f, integrator, steps, miss_tol, t_max, k, scan_integrator):
+    """... else a bracket for the refinement integrator about the scan integrator's root ``r`` (not
+    clipped to the scan bracket: the refinement integrator's root may lie just outside it), then
     Brent. None (with ``br.reason`` set) when no bracket is found."""
     found = False
     windows = [(r.chi0 - d, r.chi0 + d) for d in _CONFIRM_STEPS]
@@ -456,10 +456,10 @@ def _bracketed(shooter, br, r, f, scheme, steps, miss_tol, t_max, k, scan_scheme
             found = True
             break
     if not found:
-        br.reason = (f"the {scheme} scheme does not confirm the sign change within "
-                     f"{_CONFIRM_STEPS[-1]:g} rad of the {scan_scheme} root {r.chi0:.12g}")
+        br.reason = (f"the {integrator} integrator does not confirm the sign change within "
+                     f"{_CONFIRM_STEPS[-1]:g} rad of the {scan_integrator} root {r.chi0:.12g}")
         return None, None
-    res = brent(shooter, lo, hi, scheme=scheme, steps=steps, miss_tol=miss_tol, t_max=t_max, approach=k)
+    res = brent(shooter, lo, hi, integrator=integrator, steps=steps, miss_tol=miss_tol, t_max=t_max, approach=k)
     br.nshots += res.nshots
     return res, (lo, hi)
 
@@ -471,15 +471,15 @@ def _known(hits, chi0, k, width=0.0):
     return any(h.approach == k and abs(wrap_heading(h.chi0 - chi0)) <= tol for h in hits)
 
 
-def _accept(shooter, br, res, hits, k, scheme, miss_tol):
+def _accept(shooter, br, res, hits, k, integrator, miss_tol):
     """The checks a refined root ``res`` must pass to be an extremal to the goal: converged (or at
-    the scheme's noise floor, flagged), its closest approach within GOAL_TOL of the goal, and not
+    the integrator's noise floor, flagged), its closest approach within GOAL_TOL of the goal, and not
     one already found. Sets the bracket's fate; appends and returns the Hit (else None)."""
     br.chi0, br.miss = wrap_heading(res.chi0) if math.isfinite(res.chi0) else res.chi0, res.miss
     noisy = False
     if not res.success:
         if res.trajectory is not None and abs(res.miss) < NOISE_MISS:
-            noisy = True  # converged to the scheme's noise floor above miss_tol: kept, flagged
+            noisy = True  # converged to the integrator's noise floor above miss_tol: kept, flagged
         else:
             br.reason = res.message if not math.isfinite(res.miss) else \
                 f"not a crossing: the miss jumps ({res.message})"
@@ -495,23 +495,23 @@ def _accept(shooter, br, res, hits, k, scheme, miss_tol):
         return None
     br.accepted = True  # the run ended at approach k (miss_function): its path is the path to the goal
     br.reason = "extremal to the goal" + (
-        f" (|miss| = {abs(a.miss):.2g} above the {miss_tol:g} target: the {scheme} scheme's noise)"
+        f" (|miss| = {abs(a.miss):.2g} above the {miss_tol:g} target: the {integrator} integrator's noise)"
         if noisy else "")
     hit = Hit(br.chi0, a.miss, a.J, a.t, tr, br, k, not noisy)
     hits.append(hit)
     return hit
 
 
-def _rescan(shooter, br, window, scheme, steps, t_max, k):
-    """The sign changes of the refinement ``scheme``'s miss (approach ``k``) over ``window``
+def _rescan(shooter, br, window, integrator, steps, t_max, k):
+    """The sign changes of the refinement ``integrator``'s miss (approach ``k``) over ``window``
     (rad), on a grid as fine as the scan bracket ``br`` (at most :data:`RESCAN_MAX` headings,
     one batched call): a list of :class:`Bracket`."""
     lo, hi = window
     n = int(min(RESCAN_MAX, max(3, math.ceil((hi - lo) / (br.hi - br.lo)) + 1)))
     chis = np.linspace(lo, hi, n)
-    miss = miss_batch(shooter, chis, scheme, steps, t_max, k)
+    miss = miss_batch(shooter, chis, integrator, steps, t_max, k)
     br.nshots += n
     subs = find_sign_changes(chis, miss, k, cyclic=False)
     for sub in subs:
-        sub.scheme, sub.steps = scheme, steps
+        sub.integrator, sub.steps = integrator, steps
     return subs

@@ -22,21 +22,21 @@ class Shooter(Protocol):
 
     case: object
 
-    def shoot(self, chi0: float, scheme: str = "kutta-merson", steps: int = DEFAULT_STEPS,
+    def shoot(self, chi0: float, integrator: str = "kutta-merson", steps: int = DEFAULT_STEPS,
               stop_at_closest: bool = True, variational: bool = False, t_max: float | None = None,
               rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
               stop_after: int | None = None) -> Trajectory:
         """One Euler solution from chi(0) = ``chi0`` (rad)."""
         ...
 
-    def fan(self, chi0s, scheme: str = "kutta-merson", steps: int = DEFAULT_STEPS,
+    def fan(self, chi0s, integrator: str = "kutta-merson", steps: int = DEFAULT_STEPS,
             stop_at_closest: bool = True, variational: bool = False, t_max: float | None = None,
             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
             stop_after: int | None = None) -> list:
         """One Trajectory per heading of ``chi0s`` (shape (n,)), as :meth:`shoot` gives them."""
         ...
 
-    def misses(self, chi0s, scheme: str = "kutta-merson", steps: int = DEFAULT_STEPS,
+    def misses(self, chi0s, integrator: str = "kutta-merson", steps: int = DEFAULT_STEPS,
                stop_at_closest: bool = True, t_max: float | None = None, rtol: float = DEFAULT_RTOL,
                atol: float = DEFAULT_ATOL, approaches: int = 1, stop_after=None) -> dict:
         """The signed miss at the closest approaches for every heading, without paths: a dict of

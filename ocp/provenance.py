@@ -32,8 +32,12 @@ FORMAT_HISTORY = {
        "bench-sweep.json and bench-figures.json: schema_version and provenance (were format_version 1, "
        "date_utc, machine, versions); report.json and laws-<case>.json: provenance added",
     5: "result.json: the run's own success, status and message by the engines' convention (status 0 "
-       "complete, -11 stopped at the time limit; was the text 'complete' or 'timeout'). Readers of "
-       "versions 2-4 convert them (tfcheck report --from, tfcheck judge --from)",
+       "complete, -11 stopped at the time limit; was the text 'complete' or 'timeout'); the indirect "
+       "engine's integrators named integrator and scan_integrator (were scheme and scan_scheme): "
+       "indirect.integrator, indirect.options, indirect.brackets[].integrator and each extremal's "
+       "checks.bisection.integrator. study.json: the indirect rows' and the truth's integrator. Sweeps: "
+       "the method axis integrator. Readers of versions 2-4 convert them (tfcheck report --from, "
+       "tfcheck judge --from)",
 }
 FORMAT_VERSION = max(FORMAT_HISTORY)
 BASELINE_OLDEST = 1  # the oldest format whose baselines read the same as this one's

@@ -40,7 +40,7 @@ def test_sphere_conjugate_point_is_the_antipode(sphere, shooter, chi0, tf):
     assert len(res.points) == 1  # the next refocusing (at p itself) is beyond tf
     p = res.first
     assert math.hypot(p.x - o["x"], p.y - o["y"]) < LOCATION_TOL
-    s = sh.shoot(chi0, scheme="adaptive", stop_at_closest=False, t_max=p.time)
+    s = sh.shoot(chi0, integrator="adaptive", stop_at_closest=False, t_max=p.time)
     assert abs(s.J[-1] - o["J"]) < J_TOL
 
 

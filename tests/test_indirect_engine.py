@@ -166,7 +166,7 @@ def test_failure_is_a_result():
 def test_unknown_options_list_the_valid_ones():
     case = load_case("flat")
     with pytest.raises(ValueError, match="adaptive"):
-        solve_indirect(case, scheme="rk4")
+        solve_indirect(case, integrator="rk4")
     with pytest.raises(ValueError, match="exact, paper"):
         solve_indirect(case, heading_rate="printed")
     with pytest.raises(ValueError, match="reference"):
@@ -183,8 +183,31 @@ def test_figures(two_hills, tmp_path):
 
 def test_unknown_option_names_are_value_errors_listing_the_table():
     # solve_indirect checks its names against one table, as solve_direct does
-    with pytest.raises(ValueError, match=r"unknown option 'shceme' \(did you mean 'scheme'\?\); valid options: .*n_scan"):
-        solve_indirect(load_case("flat"), shceme="adaptive")
+    with pytest.raises(ValueError, match=r"unknown option 'integratr' \(did you mean 'integrator'\?\); valid options: .*n_scan"):
+        solve_indirect(load_case("flat"), integratr="adaptive")
+
+
+def test_an_old_option_name_is_its_new_one_with_a_one_line_warning():
+    """``scheme`` and ``scan_scheme`` are the options ``integrator`` and ``scan_integrator``: the
+    same extremals, and a warning that names the name that replaced the old one; both names at
+    once are refused."""
+    from indirect.engine import checked_options
+    from indirect.options import RenamedOptionWarning
+    with pytest.warns(RenamedOptionWarning) as got:
+        o = checked_options({"scheme": "kutta-merson", "scan_scheme": "adaptive"})
+    assert (o["integrator"], o["scan_integrator"]) == ("kutta-merson", "adaptive")
+    assert "scheme" not in o and "scan_scheme" not in o
+    assert sorted(str(w.message) for w in got) == [
+        "solve_indirect: option 'scan_scheme' is renamed 'scan_integrator' (the old name still works)",
+        "solve_indirect: option 'scheme' is renamed 'integrator' (the old name still works)"]
+    case, kw = load_case("flat"), {"fan": False, "bisection": False, "conjugate": False, "n_scan": 36}
+    with pytest.warns(RenamedOptionWarning):
+        old = solve_indirect(case, scheme="kutta-merson", **kw)
+    new = solve_indirect(case, integrator="kutta-merson", **kw)
+    assert old.integrator == "kutta-merson" and old.to_json()["options"] == new.to_json()["options"]
+    assert [e.J for e in old.extremals] == [e.J for e in new.extremals]  # bitwise
+    with pytest.raises(ValueError, match="'scheme' and 'integrator' are one option"):
+        checked_options({"scheme": "adaptive", "integrator": "adaptive"})
 
 
 def test_the_result_records_the_tolerances_in_effect_a_callers_miss_tol_included():

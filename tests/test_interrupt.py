@@ -86,7 +86,7 @@ def test_the_step_budget_ends_a_trajectory_as_failed_with_its_reason():
     assert tr.status == "failed" and "step budget" in tr.message
     assert len(tr.t) == 21
     assert tr.t[-1] == pytest.approx(20 * k.T_ref / 100, rel=1e-12)
-    m = k.misses([0.1, 0.3, 0.5], scheme="adaptive")
+    m = k.misses([0.1, 0.3, 0.5], integrator="adaptive")
     assert list(m["status"]) == [3, 3, 3]  # "failed" (indirect.trajectory.STATUSES)
 
 

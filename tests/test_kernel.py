@@ -26,7 +26,7 @@ RHS_CODEGEN_TOL = 1e-14
 # partials in chi_dot (relative to each component's scale).
 RHS_SPLINE_TOL = 2e-12
 RHS_EXACT_TOL = 1e-13  # closed-form surfaces: both jets by CasADi AD
-STRAIGHT_TOL = 1e-13  # straight lines on flat terrain: every scheme is exact up to rounding
+STRAIGHT_TOL = 1e-13  # straight lines on flat terrain: every integrator is exact up to rounding
 EVENT_TOL = 1e-12  # event times and positions on straight lines (the brief's bound)
 ORDER_BAND = (3.7, 4.3)  # observed Kutta-Merson order on a smooth (closed-form) surface
 VARIATIONAL_FD_STEP = 1e-6  # central-difference step in chi0 (rad)
@@ -149,11 +149,11 @@ def test_variational_rhs_is_the_jacobian(hills):
 SCHEMES = ["kutta-merson", "adaptive"]
 
 
-@pytest.mark.parametrize("scheme", SCHEMES)
-def test_flat_terrain_straight_line_to_the_goal(scheme):
+@pytest.mark.parametrize("integrator", SCHEMES)
+def test_flat_terrain_straight_line_to_the_goal(integrator):
     case = load_case("flat")
     exact = oracles.for_case(case)
-    tr = EulerKernel(case).shoot(exact["chi0"], scheme=scheme)
+    tr = EulerKernel(case).shoot(exact["chi0"], integrator=integrator)
     assert tr.status == "closest"
     assert tr.tf == pytest.approx(exact["tf"], rel=STRAIGHT_TOL)
     assert tr.J_final == pytest.approx(exact["J"], rel=STRAIGHT_TOL)
@@ -162,15 +162,15 @@ def test_flat_terrain_straight_line_to_the_goal(scheme):
 
 
 @pytest.mark.parametrize("delta", [0.1, -0.25])
-@pytest.mark.parametrize("scheme", SCHEMES)
-def test_flat_terrain_closest_approach_and_miss_sign(scheme, delta):
+@pytest.mark.parametrize("integrator", SCHEMES)
+def test_flat_terrain_closest_approach_and_miss_sign(integrator, delta):
     """chi0 = chi_goal + delta: the line passes the goal at distance d |sin delta| at time
     d cos(delta) / V. delta > 0 turns the path clockwise (Eq. 12), so the goal lies to the left
     and the signed miss is +d sin(delta) (indirect.trajectory's convention)."""
     case = load_case("flat")
     exact = oracles.for_case(case)
     d = math.dist(case.start, case.goal)
-    tr = EulerKernel(case).shoot(exact["chi0"] + delta, scheme=scheme)
+    tr = EulerKernel(case).shoot(exact["chi0"] + delta, integrator=integrator)
     a = tr.first_approach
     assert tr.status == "closest" and len(tr.approaches) == 1
     assert a.t == pytest.approx(d * math.cos(delta) / case.vmax, abs=EVENT_TOL)
@@ -183,27 +183,27 @@ def test_flat_terrain_closest_approach_and_miss_sign(scheme, delta):
     assert a.J == pytest.approx(((1 - case.K) + case.K * 1.2) * a.t, abs=EVENT_TOL)
 
 
-@pytest.mark.parametrize("scheme", SCHEMES)
-def test_flat_terrain_leaves_the_extent_and_hits_time_limit(scheme):
+@pytest.mark.parametrize("integrator", SCHEMES)
+def test_flat_terrain_leaves_the_extent_and_hits_time_limit(integrator):
     case = load_case("flat")  # start (0.1, 0.2), goal (0.8, 0.7), extent [0, 1]^2
     k = EulerKernel(case)
-    tr = k.shoot(0.0, scheme=scheme, stop_at_closest=False)  # due +x: passes x = 0.8, exits x = 1
+    tr = k.shoot(0.0, integrator=integrator, stop_at_closest=False)  # due +x: passes x = 0.8, exits x = 1
     assert tr.status == "left-terrain"
     assert tr.tf == pytest.approx(0.9, abs=EVENT_TOL)
     assert tr.x[-1] == pytest.approx(1.0, abs=EVENT_TOL) and tr.y[-1] == pytest.approx(0.2, abs=EVENT_TOL)
     assert len(tr.approaches) == 1
     assert tr.approaches[0].t == pytest.approx(0.7, abs=EVENT_TOL)
     assert tr.approaches[0].miss == pytest.approx(0.5, abs=EVENT_TOL)  # goal to the left (+y)
-    tr = k.shoot(math.pi / 2, scheme=scheme)  # due -y: exits y = 0 at t = 0.2, no approach
+    tr = k.shoot(math.pi / 2, integrator=integrator)  # due -y: exits y = 0 at t = 0.2, no approach
     assert tr.status == "left-terrain" and not tr.approaches
     assert tr.tf == pytest.approx(0.2, abs=EVENT_TOL) and abs(tr.y[-1]) < EVENT_TOL
-    tr = k.shoot(0.0, scheme=scheme, t_max=0.3)
+    tr = k.shoot(0.0, integrator=integrator, t_max=0.3)
     assert tr.status == "time-limit" and tr.tf == 0.3
     assert tr.x[-1] == pytest.approx(0.4, abs=STRAIGHT_TOL)
 
 
 # ------------------------------------------------------------------ accuracy
-# (the adaptive scheme against every closed form, through the search: tests/test_closed_forms.py)
+# (the adaptive integrator against every closed form, through the search: tests/test_closed_forms.py)
 
 
 def test_kutta_merson_is_fourth_order():
@@ -212,7 +212,7 @@ def test_kutta_merson_is_fourth_order():
     case = load_case("two-hills", {"terrain.exact": True})
     k = EulerKernel(case)
     opts = dict(stop_at_closest=False, t_max=0.8)
-    ref = k.shoot(0.3, scheme="adaptive", rtol=1e-13, atol=1e-15, **opts)
+    ref = k.shoot(0.3, integrator="adaptive", rtol=1e-13, atol=1e-15, **opts)
     assert ref.status == "time-limit" and abs(ref.chi[-1] - ref.chi[0]) > 1.0  # curved
     errs = []
     for steps in (50, 100, 200, 400):
@@ -249,14 +249,14 @@ def test_variational_equations_match_finite_differences(name, law):
 
 
 # ------------------------------------------------------------------ batching
-@pytest.mark.parametrize("scheme", SCHEMES)
-def test_fan_and_misses_equal_repeated_shoot(hills, scheme):
+@pytest.mark.parametrize("integrator", SCHEMES)
+def test_fan_and_misses_equal_repeated_shoot(hills, integrator):
     k = EulerKernel(hills)
     chis = np.linspace(-math.pi, math.pi, 23)
-    fan = k.fan(chis, scheme=scheme)
-    m = k.misses(chis, scheme=scheme)
+    fan = k.fan(chis, integrator=integrator)
+    m = k.misses(chis, integrator=integrator)
     for i, c in enumerate(chis):
-        one = k.shoot(c, scheme=scheme)
+        one = k.shoot(c, integrator=integrator)
         for f in ("t", "x", "y", "chi", "J"):
             np.testing.assert_array_equal(getattr(fan[i], f), getattr(one, f))
         assert fan[i].status == one.status
@@ -307,7 +307,7 @@ def test_bad_options_list_the_valid_ones(hills):
         EulerKernel(hills, heading_rate="printed")
     k = EulerKernel(hills)
     with pytest.raises(ValueError, match="kutta-merson, adaptive"):
-        k.shoot(0.0, scheme="rk4")
+        k.shoot(0.0, integrator="rk4")
 
 
 def test_missing_compiler_is_a_clear_error(monkeypatch, tmp_path):
@@ -323,12 +323,12 @@ ADAPTIVE_SMOOTH_TOL = 1e-11  # length: residual of the miss from its tangent ove
 
 def test_adaptive_miss_is_smooth_across_spline_knots(hills):
     """The bicubic spline's third partials jump at knot lines, so the right-hand side has kinks
-    there; the adaptive scheme ends its steps on knot lines. Without that, the miss of the
-    adaptive scheme at rtol 1e-12 is noisy at ~5e-9 in chi0 (measured), too rough for a 1e-10
+    there; the adaptive integrator ends its steps on knot lines. Without that, the miss of the
+    adaptive integrator at rtol 1e-12 is noisy at ~5e-9 in chi0 (measured), too rough for a 1e-10
     search; with it the miss is smooth to rounding."""
     k = EulerKernel(hills)
     d = np.linspace(-1e-7, 1e-7, 11)
-    m = k.misses(0.808 + d, scheme="adaptive")["miss"]
+    m = k.misses(0.808 + d, integrator="adaptive")["miss"]
     assert np.all(np.isfinite(m))
     fit = np.polyfit(d, m, 1)
     assert abs(fit[0]) > 1.0  # the miss does depend on chi0
@@ -338,7 +338,7 @@ def test_adaptive_miss_is_smooth_across_spline_knots(hills):
 def test_adaptive_converges_with_tolerance_on_spline(hills):
     """rtol 1e-12 against rtol 1e-13 on the spline terrain: J and the end point agree to ~1e-13."""
     k = EulerKernel(hills)
-    opts = dict(stop_at_closest=False, t_max=0.8, scheme="adaptive")
+    opts = dict(stop_at_closest=False, t_max=0.8, integrator="adaptive")
     a = k.shoot(0.3, **opts)
     b = k.shoot(0.3, rtol=1e-13, atol=1e-15, **opts)
     assert abs(a.J_final - b.J_final) < ADAPTIVE_SELF_TOL
@@ -354,8 +354,8 @@ def test_adaptive_cuts_trial_steps_at_knot_lines_before_judging_them(hills):
     per crossing and this path took 12559 evaluations). The same solution as at rtol 1e-14, to
     1e-12 in J and 1e-10 in the miss."""
     k = EulerKernel(hills)
-    a = k.shoot(0.808, scheme="adaptive")
-    b = k.shoot(0.808, scheme="adaptive", rtol=1e-14, atol=1e-14)
+    a = k.shoot(0.808, integrator="adaptive")
+    b = k.shoot(0.808, integrator="adaptive", rtol=1e-14, atol=1e-14)
     assert a.nfev < ADAPTIVE_KNOT_NFEV
     assert abs(a.approaches[0].J - b.approaches[0].J) < 1e-12
     assert abs(a.approaches[0].miss - b.approaches[0].miss) < 1e-10

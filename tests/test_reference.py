@@ -24,10 +24,10 @@ def flat():
     return load_case("flat")
 
 
-@pytest.mark.parametrize("scheme", INTEGRATORS)
-def test_closest_approach_at_the_goal_on_flat_terrain(flat, scheme):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_closest_approach_at_the_goal_on_flat_terrain(flat, integrator):
     o = oracles.for_case(flat)
-    tr = ReferenceShooter(flat).shoot(o["chi0"], scheme=scheme)
+    tr = ReferenceShooter(flat).shoot(o["chi0"], integrator=integrator)
     a = tr.first_approach
     assert tr.status == "closest"
     assert abs(a.t - o["tf"]) < EVENT_TOL and abs(tr.tf - o["tf"]) < EVENT_TOL
@@ -36,14 +36,14 @@ def test_closest_approach_at_the_goal_on_flat_terrain(flat, scheme):
     assert abs(a.miss) < EVENT_TOL
 
 
-@pytest.mark.parametrize("scheme", INTEGRATORS)
-def test_signed_miss_and_leaving_the_terrain(flat, scheme):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_signed_miss_and_leaving_the_terrain(flat, integrator):
     """A heading 0.1 rad above the goal's (chi lower = counter-clockwise): the goal is on the
     right, so the miss is negative and equals -|d| sin(0.1); the path then leaves at x = 1."""
     o = oracles.for_case(flat)
     d = math.hypot(flat.goal[0] - flat.start[0], flat.goal[1] - flat.start[1])
     sh = ReferenceShooter(flat)
-    tr = sh.shoot(o["chi0"] - 0.1, scheme=scheme, stop_at_closest=False)
+    tr = sh.shoot(o["chi0"] - 0.1, integrator=integrator, stop_at_closest=False)
     assert tr.approaches[0].miss == pytest.approx(-d * math.sin(0.1), abs=EVENT_TOL)
     assert tr.status == "left-terrain"
     # the straight line from start at textbook angle theta hits the first boundary
@@ -55,7 +55,7 @@ def test_signed_miss_and_leaving_the_terrain(flat, scheme):
 
 
 def test_time_limit(flat):
-    tr = ReferenceShooter(flat).shoot(2.0, scheme="adaptive", t_max=0.05)
+    tr = ReferenceShooter(flat).shoot(2.0, integrator="adaptive", t_max=0.05)
     assert tr.status == "time-limit" and tr.tf == 0.05
 
 
@@ -92,11 +92,11 @@ def test_reference_agrees_with_kernel_on_two_hills():
     case = load_case("two-hills")
     ref, ker = ReferenceShooter(case), make_shooter(case, "kernel")
     chi0 = 0.8081473909171316  # the cheapest extremal's heading (see test_search)
-    a = ref.shoot(chi0, scheme="adaptive").first_approach
-    b = ker.shoot(chi0, scheme="adaptive").first_approach
+    a = ref.shoot(chi0, integrator="adaptive").first_approach
+    b = ker.shoot(chi0, integrator="adaptive").first_approach
     assert abs(a.J - b.J) < KERNEL_AGREE * a.J
     assert math.hypot(a.x - b.x, a.y - b.y) < 1e-8
-    # the fixed-step scheme: same method and steps, so the step-end nodes agree to rounding; the
+    # the fixed-step integrator: same method and steps, so the step-end nodes agree to rounding; the
     # event points come from different in-step interpolants (cubic Hermite here), O(h^4) apart
     ta, tb = ref.shoot(chi0, steps=100), ker.shoot(chi0, steps=100)
     n = min(ta.t.size, tb.t.size) - 1
@@ -134,7 +134,7 @@ def test_later_approaches_match_the_kernel():
 
 def test_per_heading_stop_after_matches_the_kernel():
     """stop_after one per heading: the reference cuts each run at its own j-th approach (later
-    ones are NaN) as the kernel does, within the schemes' interpolation difference."""
+    ones are NaN) as the kernel does, within the integrators' interpolation difference."""
     case = modified_case("sphere", goal=[-1.5, -0.9])
     chis = np.array([-1.77, 1.37, 2.5, -1.77])
     each = np.array([1, 2, 3, 2])
@@ -150,18 +150,18 @@ def test_per_heading_stop_after_matches_the_kernel():
     np.testing.assert_allclose(a["approach_miss"], b["approach_miss"], atol=1e-8, equal_nan=True)
 
 
-@pytest.mark.parametrize("scheme", INTEGRATORS)
-def test_path_runs_stop_at_their_jth_approach(scheme):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_path_runs_stop_at_their_jth_approach(integrator):
     """shoot(..., stop_after=j), both shooters: the path ends at the j-th closest approach (status
     "closest", j approaches recorded, the last node is that approach), which is the j-th approach
-    of the run that does not stop; the shooters agree within their schemes' difference. A j that
+    of the run that does not stop; the shooters agree within their integrators' difference. A j that
     is not one positive int is refused."""
     case = modified_case("sphere", goal=[-1.5, -0.9])
     for name in ("reference", "kernel"):
         sh = make_shooter(case, name)
-        full = sh.shoot(-1.77, scheme=scheme, stop_at_closest=False, t_max=25.0)
+        full = sh.shoot(-1.77, integrator=integrator, stop_at_closest=False, t_max=25.0)
         assert len(full.approaches) >= 2
-        tr = sh.shoot(-1.77, scheme=scheme, stop_after=2, t_max=25.0)
+        tr = sh.shoot(-1.77, integrator=integrator, stop_after=2, t_max=25.0)
         a = tr.approaches[-1]
         assert tr.status == "closest" and len(tr.approaches) == 2
         assert (tr.t[-1], tr.x[-1], tr.y[-1], tr.J[-1]) == pytest.approx((a.t, a.x, a.y, a.J), abs=EVENT_TOL)
@@ -182,7 +182,7 @@ def test_kutta_merson_is_fourth_order():
     orders 4.0001 and 3.996 for 10 -> 20 -> 40 steps per T_ref."""
     case = load_case("zermelo-shear")
     sh = ReferenceShooter(case)
-    ref = sh.shoot(-0.8, scheme="adaptive", stop_at_closest=False, t_max=0.6)
+    ref = sh.shoot(-0.8, integrator="adaptive", stop_at_closest=False, t_max=0.6)
     errs = []
     for steps in (10, 20, 40):
         tr = sh.shoot(-0.8, steps=steps, stop_at_closest=False, t_max=0.6)

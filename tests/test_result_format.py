@@ -2,7 +2,8 @@
 
 ``tests/data/result-v4-flat.json`` and ``result-v4-flat-timeout.json`` are ``tfcheck run flat``
 and ``tfcheck run flat --time-limit 0.05`` as format version 4 wrote them (the run's status the
-text "complete" or "timeout"), their long arrays thinned to 41 points. The verdict rows expected
+text "complete" or "timeout", the indirect engine's integrators named scheme), their long arrays
+thinned to 41 points. The verdict rows expected
 here are those the report of version 4 printed for them."""
 import json
 import shutil
@@ -56,7 +57,15 @@ def test_report_from_reads_version_4_and_reports_the_same_verdict(tmp_path, no_e
     assert new["verdict"] == old["verdict"] and new["verdicts"] == old["verdicts"]
     if not success:
         assert new["message"] == old["reasons"][0]
-    assert new["indirect"]["extremals"] == old["indirect"]["extremals"]  # the numbers as read
+    assert [e["J"] for e in new["indirect"]["extremals"]] == [e["J"] for e in old["indirect"]["extremals"]]
+    # the indirect engine's integrators by their names of version 5, the values as read
+    ind, was = new["indirect"], old["indirect"]
+    assert "scheme" not in json.dumps(ind)
+    if success:
+        assert ind["integrator"] == was["scheme"] == "adaptive"
+        assert (ind["options"]["integrator"], ind["options"]["scan_integrator"]) == ("adaptive", "kutta-merson")
+        assert [b["integrator"] for b in ind["brackets"]] == [b["scheme"] for b in was["brackets"]] == ["kutta-merson"]
+        assert ind["extremals"][0]["checks"]["bisection"]["integrator"] == "kutta-merson"
 
 
 def test_judge_from_reads_version_4(tmp_path, no_engines, capsys):

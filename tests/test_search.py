@@ -85,7 +85,7 @@ def test_bisection_count_against_eq29():
     case = load_case("flat")
     o = oracles.for_case(case)
     sh = make_shooter(case, "kernel")
-    r = roots.bisect(sh, o["chi0"] - 0.05, o["chi0"] + 0.0123, scheme="adaptive")
+    r = roots.bisect(sh, o["chi0"] - 0.05, o["chi0"] + 0.0123, integrator="adaptive")
     assert r.success and abs(r.miss) < search.MISS_TOL
     assert r.eq29_iterations == pytest.approx(bisection_iterations(r.errors[0], r.errors[-1]))
     assert abs(r.iterations - r.eq29_iterations) < 3.0
@@ -165,25 +165,25 @@ def test_batched_refinement_slope_is_the_chord_of_the_misses(below, above):
 
 def test_secant_batch_polishes_every_root_as_brent_does():
     """The batched secant polish, started from the Kutta-Merson roots of every two-hills
-    crossing with their chord slopes, reaches |miss| < MISS_TOL on the adaptive scheme at the
+    crossing with their chord slopes, reaches |miss| < MISS_TOL on the adaptive integrator at the
     headings Brent finds in a bracket about each (both end with |miss| < MISS_TOL, so they may
     differ by 2 MISS_TOL / |d miss/d chi0|, bounded here with twice that); each heading's result is the
     one it gets alone, and a start without a usable slope fails alone, as a result."""
     from indirect.kernel import EulerKernel
     k = EulerKernel(load_case("two-hills"))
-    res = search.find_extremals(k, scheme="kutta-merson")
+    res = search.find_extremals(k, integrator="kutta-merson")
     hits = res.extremals
     assert len(hits) == 9
     starts = [h.chi0 for h in hits] + [hits[0].chi0]
     slopes = [(b.miss_hi - b.miss_lo) / (b.hi - b.lo) for b in (h.bracket for h in hits)] + [math.nan]
     ks = [h.approach for h in hits] + [0]
-    out = roots.secant_batch(k, starts, slopes, ks, scheme="adaptive")
+    out = roots.secant_batch(k, starts, slopes, ks, integrator="adaptive")
     assert not out[-1].success and out[-1].message == "no usable start"
     for h, r, s in zip(hits, out, slopes):
         assert r.success and abs(r.miss) < search.MISS_TOL and r.nshots <= 1 + roots.SECANT_MAX_ITER
-        b = roots.brent(k, h.chi0 - 1e-2, h.chi0 + 1e-2, scheme="adaptive", approach=h.approach)
+        b = roots.brent(k, h.chi0 - 1e-2, h.chi0 + 1e-2, integrator="adaptive", approach=h.approach)
         assert b.success and r.chi0 == pytest.approx(b.chi0, abs=4 * search.MISS_TOL / abs(s))
-        (alone,) = roots.secant_batch(k, [h.chi0], [s], [h.approach], scheme="adaptive")
+        (alone,) = roots.secant_batch(k, [h.chi0], [s], [h.approach], integrator="adaptive")
         assert (alone.chi0, alone.miss, alone.nshots) == (r.chi0, r.miss, r.nshots)
 
 
@@ -217,12 +217,12 @@ def test_extremal_set_does_not_depend_on_scan_density():
         np.testing.assert_array_equal(s, sets[0])
 
 
-def test_rough_terrain_rescans_where_the_schemes_disagree():
+def test_rough_terrain_rescans_where_the_integrators_disagree():
     """jacksboro (a DEM): the fixed-step scan's roots sit ~2.5e-3 rad from the adaptive ones and
     three roots lie within 0.01 rad, so the adaptive refinement of one scan bracket lands on an
-    extremal already found. The adaptive scheme's own local rescan recovers the missing one
+    extremal already found. The adaptive integrator's own local rescan recovers the missing one
     (J = 179.2315 at chi0 = -0.018278): the same five extremals from every scan density. Fig. 2's
-    bisection runs in the scheme whose sign change each bracket is (on the scan's brackets it
+    bisection runs in the integrator whose sign change each bracket is (on the scan's brackets it
     finds the fixed-step root, up to 2.5e-3 rad from the adaptive one here)."""
     from indirect.kernel import EulerKernel
     k = EulerKernel(load_case("jacksboro"))
@@ -234,9 +234,9 @@ def test_rough_terrain_rescans_where_the_schemes_disagree():
         assert any("rescan" in b.reason and b.accepted for b in r.brackets) == (n == 360)
         for h in r.extremals:
             b = h.bracket
-            bis = roots.bisect(k, b.lo, b.hi, scheme=b.scheme, steps=b.steps, approach=h.approach)
+            bis = roots.bisect(k, b.lo, b.hi, integrator=b.integrator, steps=b.steps, approach=h.approach)
             assert bis.success and b.lo <= bis.chi0 <= b.hi
-            if b.scheme == "adaptive":  # a rescan's bracket: the refinement scheme's own root
+            if b.integrator == "adaptive":  # a rescan's bracket: the refinement integrator's own root
                 assert abs(bis.chi0 - h.chi0) < 1e-8
     assert len(sets[0]) == 5
     np.testing.assert_array_equal(sets[0], sets[1])

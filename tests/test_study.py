@@ -137,8 +137,8 @@ def test_study_end_to_end_on_zermelo_shear(tmp_path):
                           ("legendre", 2): (4, 3), ("radau", 2): (3, 3)}.items():
         assert abs(by[key]["J_order"] - pJ) < 0.15 and abs(by[key]["path_order"] - pp) < 0.15, by[key]
         assert by[key]["J_theory"] == pJ and by[key]["path_theory"] == pp
-    km = [r for r in st["indirect"]["rows"] if r["scheme"] == "kutta-merson"]
-    ad = [r for r in st["indirect"]["rows"] if r["scheme"] == "adaptive"]
+    km = [r for r in st["indirect"]["rows"] if r["integrator"] == "kutta-merson"]
+    ad = [r for r in st["indirect"]["rows"] if r["integrator"] == "adaptive"]
     assert km and ad and all(r["success"] for r in km + ad)
     assert abs(st["indirect"]["order"]["J_order"] - 4) < 0.3  # Merson's method is fourth order
     assert st["cold_starts"]["rows"] and all(r["starts"] == len(st["cold_starts"]["starts"])

@@ -364,17 +364,17 @@ def test_interrupting_a_dask_sweep_stops_the_jobs_on_the_workers(tmp_path):
 
 
 def test_method_axes_are_a_product_with_the_degree_dropped_where_there_is_none(tmp_path):
-    """2 transcriptions x 2 degrees x 2 schemes = 8, minus the trapezoid's repeated degree: 6 jobs,
+    """2 transcriptions x 2 degrees x 2 integrators = 8, minus the trapezoid's repeated degree: 6 jobs,
     each with its axes in ``method``, its label and (through the hash) its key."""
     from compare.sweep.runner import run_options
     jobs, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\ntranscription = ["trapezoidal", "radau"]\n'
-                                        'degree = [2, 3]\nintervals = 12\nscheme = ["adaptive", "kutta-merson"]\n'))
+                                        'degree = [2, 3]\nintervals = 12\nintegrator = ["adaptive", "kutta-merson"]\n'))
     assert len(jobs) == 6 and len({j["key"] for j in jobs}) == 6
     trap = [j for j in jobs if j["method"]["transcription"] == "trapezoidal"]
     assert len(trap) == 2 and all("degree" not in j["method"] for j in trap)
-    assert "flat transcription=radau degree=2 intervals=12 scheme=adaptive" in {j["label"] for j in jobs}
+    assert "flat transcription=radau degree=2 intervals=12 integrator=adaptive" in {j["label"] for j in jobs}
     r = run_options(jobs[0]["method"])
-    assert r["direct"]["intervals"] == 12 and r["indirect"]["scheme"] in ("adaptive", "kutta-merson")
+    assert r["direct"]["intervals"] == 12 and r["indirect"]["integrator"] in ("adaptive", "kutta-merson")
     plain, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n'))
     one, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\nintervals = 12\n'))
     assert plain[0]["method"] == {} and one[0]["key"] != plain[0]["key"]  # an axis changes the key
@@ -386,12 +386,31 @@ def test_method_axes_are_a_product_with_the_degree_dropped_where_there_is_none(t
     ('degree = [3, 8]', "sweep.options.degree"),
     ('intervals = [0]', "sweep.options.intervals"),
     ('heading_rate = "printed"', "sweep.options.heading_rate"),
-    ('scheme = []', "sweep.options.scheme"),
+    ('integrator = []', "sweep.options.integrator"),
 ])
 def test_bad_method_axes(tmp_path, text, fld):
     with pytest.raises(CaseError) as err:
         load_spec(_spec(tmp_path, f'cases = ["flat"]\n[options]\n{text}\n'))
     assert err.value.field == fld
+
+
+def test_the_old_name_of_an_indirect_axis_is_its_new_one(tmp_path, capsys):
+    """``scheme`` is the axis ``integrator`` (the same jobs and keys), with one warning line on the
+    command line's stderr saying which name replaced it; both at once are refused."""
+    from compare import cli
+    from indirect.options import RenamedOptionWarning
+    with pytest.warns(RenamedOptionWarning, match="sweep.options: option 'scheme' is renamed 'integrator'"):
+        old, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\nscheme = ["adaptive", "kutta-merson"]\n'))
+    new, _ = load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\nintegrator = ["adaptive", "kutta-merson"]\n'))
+    assert [j["method"] for j in old] == [{"integrator": "adaptive"}, {"integrator": "kutta-merson"}]
+    assert [j["key"] for j in old] == [j["key"] for j in new]
+    with pytest.raises(CaseError, match="'scheme' and 'integrator' are one option"):
+        load_spec(_spec(tmp_path, 'cases = ["flat"]\n[options]\nscheme = "adaptive"\nintegrator = "adaptive"\n'))
+    bad = _spec(tmp_path, 'cases = ["no-such-case"]\n[options]\nscheme = "adaptive"\n')  # stops at the case
+    assert cli.main(["sweep", str(bad), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "tfcheck: warning: sweep.options: option 'scheme' is renamed 'integrator' (the old name still works)"
+    assert len(err) == 2 and err[1].startswith("tfcheck: error: ") and not (tmp_path / "out").exists()
 
 
 def test_summary_has_method_columns_and_a_csv_row_per_job(tmp_path):

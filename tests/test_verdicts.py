@@ -193,6 +193,14 @@ def test_the_options_are_frozen_and_their_dicts_read_only():
     assert EngineOptions.of(opts) is opts
 
 
+def test_engine_options_take_an_old_indirect_option_name_as_its_new_one_once():
+    from compare.options import EngineOptions
+    from indirect.options import RenamedOptionWarning
+    with pytest.warns(RenamedOptionWarning, match="engine_options.indirect: option 'scan_scheme' is renamed") as got:
+        opts = EngineOptions(indirect={"scan_scheme": "adaptive"})
+    assert dict(opts.indirect) == {"scan_integrator": "adaptive"} and len(got) == 1
+
+
 def test_the_sweep_map_keys_reasons_by_kind():
     """The map's shapes are kinds of reason, not lines: the same stop on different solutions,
     or the same check at other numbers, is one entry of the key."""

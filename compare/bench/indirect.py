@@ -65,7 +65,7 @@ def convergence_table(case, steps=CONVERGENCE_STEPS):
     solution (rtol 1e-13), and the observed orders log2(e(N) / e(2N)), per component."""
     k = EulerKernel(case)
     opts = dict(stop_at_closest=False, t_max=CONVERGENCE_T)
-    ref = k.shoot(CONVERGENCE_CHI0, scheme="adaptive", rtol=REFERENCE_RTOL, atol=REFERENCE_ATOL, **opts)
+    ref = k.shoot(CONVERGENCE_CHI0, integrator="adaptive", rtol=REFERENCE_RTOL, atol=REFERENCE_ATOL, **opts)
     rows, prev = [], None
     for n in steps:
         tr = k.shoot(CONVERGENCE_CHI0, steps=n, **opts)
@@ -77,7 +77,7 @@ def convergence_table(case, steps=CONVERGENCE_STEPS):
         rows.append(row)
         prev = err
     return {"case": case.name, "surface": case.F.kind, "chi0": CONVERGENCE_CHI0, "t": CONVERGENCE_T,
-            "reference": {"scheme": "adaptive", "rtol": REFERENCE_RTOL, "atol": REFERENCE_ATOL,
+            "reference": {"integrator": "adaptive", "rtol": REFERENCE_RTOL, "atol": REFERENCE_ATOL,
                           "nfev": ref.nfev}, "rows": rows}
 
 
@@ -113,14 +113,14 @@ def run(out_dir, quick=False):
                      "baseline_shooter": base_name, "note": "medians on a shared 2-core machine: noisy"})
 
     # the extremals, found once (their headings are the workload of the single-shot benchmark)
-    found = search.find_extremals(k, scheme="kutta-merson", steps=STEPS)
+    found = search.find_extremals(k, integrator="kutta-merson", steps=STEPS)
     chi0 = found.extremals[0].chi0 if found.extremals else -math.atan2(
         case.goal[1] - case.start[1], case.goal[0] - case.start[0])
-    truth = k.shoot(chi0, scheme="adaptive")  # the accuracy yardstick (rtol 1e-12, knot-aligned)
+    truth = k.shoot(chi0, integrator="adaptive")  # the accuracy yardstick (rtol 1e-12, knot-aligned)
 
     # 1. one extremal of 100 fixed steps
     tr, tk = _timed(lambda: k.shoot(chi0, steps=STEPS), max(reps, 50))
-    b_ivp, tb = _timed(lambda: base.shoot(chi0, scheme="adaptive", rtol=BASELINE_RTOL,
+    b_ivp, tb = _timed(lambda: base.shoot(chi0, integrator="adaptive", rtol=BASELINE_RTOL,
                                           atol=BASELINE_ATOL), reps)
     one = _entry(tk, tb, TARGETS_S["one_extremal"], chi0=chi0, nfev=tr.nfev, nodes=int(tr.t.size),
                  us_per_eval=1e6 * tk["median_s"] / tr.nfev,
@@ -137,7 +137,7 @@ def run(out_dir, quick=False):
     fan, tf_ = _timed(lambda: k.fan(chis, steps=STEPS, stop_at_closest=False), reps)
     nfev = sum(t.nfev for t in fan)
     sub = chis[:: FAN_HEADINGS // FAN_BASELINE_SHOTS][:FAN_BASELINE_SHOTS]
-    _, tsub = _timed(lambda: [base.shoot(c, scheme="adaptive", rtol=BASELINE_RTOL, atol=BASELINE_ATOL,
+    _, tsub = _timed(lambda: [base.shoot(c, integrator="adaptive", rtol=BASELINE_RTOL, atol=BASELINE_ATOL,
                                          stop_at_closest=False) for c in sub], 1)
     scale = FAN_HEADINGS / sub.size
     tb_fan = {key: (v * scale if key.endswith("_s") else v) for key, v in tsub.items()}
@@ -150,16 +150,16 @@ def run(out_dir, quick=False):
                                  baseline_method="solve_ivp DOP853 per shot, scaled from a subset")
 
     # 3. all extremals to the goal
-    res, ts = _timed(lambda: search.find_extremals(k, scheme="kutta-merson", steps=STEPS), reps)
+    res, ts = _timed(lambda: search.find_extremals(k, integrator="kutta-merson", steps=STEPS), reps)
     res_ad, ts_ad = _timed(lambda: search.find_extremals(k), max(2, reps // 3))
     # extremals that reach the goal at their first closest approach only
-    res_1, ts_1 = _timed(lambda: search.find_extremals(k, scheme="kutta-merson", steps=STEPS, approaches=1), reps)
+    res_1, ts_1 = _timed(lambda: search.find_extremals(k, integrator="kutta-merson", steps=STEPS, approaches=1), reps)
     first_only = {"timing": ts_1, "shots": res_1.nshots, "extremals": len(res_1.extremals),
                   "meets_target": ts_1["median_s"] <= TARGETS_S["all_extremals"]}
     if quick:
         tb_all, n_base = None, None
     else:
-        bres, tb_all = _timed(lambda: search.find_extremals(base, scheme="kutta-merson", steps=STEPS), 1)
+        bres, tb_all = _timed(lambda: search.find_extremals(base, integrator="kutta-merson", steps=STEPS), 1)
         n_base = len(bres.extremals)
     results["all_extremals"] = _entry(
         ts, tb_all, TARGETS_S["all_extremals"], refinement="kutta-merson, 100 steps",

@@ -31,7 +31,7 @@ on 401 points, a floor of ~1e-8 that hides the high orders.
 Orders: :mod:`compare.study.orders` (successive orders, the asymptotic range, theory). The
 default meshes (:func:`default_intervals`) depend on the transcription and degree: high orders
 reach the floor on coarse meshes. The indirect side: the truth's extremal refined by Brent from
-its scan bracket with Kutta-Merson at fixed steps and with the adaptive scheme at several
+its scan bracket with Kutta-Merson at fixed steps and with the adaptive integrator at several
 tolerances (J error against shots and time); the cold starts: :mod:`compare.study.cold`.
 """
 import math
@@ -53,7 +53,7 @@ DEFAULT_MESHES = {"trapezoidal": (16, 32, 64, 128, 256), "hermite-simpson": (8, 
                   ("legendre", 3): (8, 12, 16, 24, 32), ("radau", 3): (4, 8, 16, 32, 64)}
 HIGH_DEGREE_MESHES = (4, 6, 8, 12, 16)  # d >= 4: at the floor by N = 16 (Legendre d = 4: 1.5e-11)
 KM_STEPS = (12, 25, 50, 100, 200, 400, 800)  # Kutta-Merson steps per T_ref on the indirect side
-ADAPTIVE_RTOLS = (1e-4, 1e-6, 1e-8, 1e-10, 1e-12)  # the adaptive scheme's tolerances studied
+ADAPTIVE_RTOLS = (1e-4, 1e-6, 1e-8, 1e-10, 1e-12)  # the adaptive integrator's tolerances studied
 TRUTH_STEPS = 20000  # Kutta-Merson steps per T_ref for the truth's path and costates: at h =
 #   5e-5 T_ref its error is ~1e-13 on smooth terrain (order 4) and ~1e-11 where a spline's
 #   third derivative jumps at knot lines (order 3 at each crossing); checked against 2x steps
@@ -170,7 +170,7 @@ class Truth:
         s = np.linspace(0.0, 1.0, 2001)
         path_check = float(np.max(np.hypot(*(self.position(s) - self._position(fine2, s))))) / case.diagonal
         from indirect import roots
-        tight = roots.brent(self.shooter, *self.bracket, scheme="adaptive", approach=self.approach,
+        tight = roots.brent(self.shooter, *self.bracket, integrator="adaptive", approach=self.approach,
                              rtol=TRUTH_RTOL_CHECK)
         J_check = abs(tight.trajectory.J_final - self.J) / self.J if tight.success else math.nan
         o = oracles.for_case(case)
@@ -185,7 +185,7 @@ class Truth:
 
     def _fine_path(self, steps):
         from scipy.interpolate import CubicSpline
-        tr = self.shooter.shoot(self.chi0, scheme="kutta-merson", steps=steps, stop_after=self.approach + 1)
+        tr = self.shooter.shoot(self.chi0, integrator="kutta-merson", steps=steps, stop_after=self.approach + 1)
         c = tr.conditions()["costates"]
         s = tr.t / tr.t[-1]
         return {"x": CubicSpline(s, tr.x), "y": CubicSpline(s, tr.y), "J": tr.J_final, "tf": tr.tf,
@@ -222,7 +222,7 @@ class Truth:
     def to_json(self):
         e = self.extremal
         return {"J": self.J, "tf": self.tf, "chi0": self.chi0, "source": "indirect", "extremal": self.index,
-                "approach": self.approach, "miss": e.miss, "scheme": "adaptive", "rtol": 1e-12,
+                "approach": self.approach, "miss": e.miss, "integrator": "adaptive", "rtol": 1e-12,
                 "truth_steps": TRUTH_STEPS, "checks": self.checks, "solve_time": self.solve_time,
                 "extremals_found": len(self.result.extremals)}
 
@@ -297,15 +297,15 @@ def indirect_rows(truth):
     from indirect import roots
     rows = []
     settings = [("kutta-merson", {"steps": n}) for n in KM_STEPS] + [("adaptive", {"rtol": r}) for r in ADAPTIVE_RTOLS]
-    for scheme, kw in settings:
-        def solve_once(kw=kw, scheme=scheme):
+    for integrator, kw in settings:
+        def solve_once(kw=kw, integrator=integrator):
             sh = _Counting(truth.shooter)
             t0 = time.perf_counter()
-            b = roots.brent(sh, *truth.bracket, scheme=scheme, approach=truth.approach, **kw)
+            b = roots.brent(sh, *truth.bracket, integrator=integrator, approach=truth.approach, **kw)
             return (b, sh.nfev), time.perf_counter() - t0
         (b, nfev), seconds = _timed(solve_once)
         J = b.trajectory.J_final if b.success else math.nan
-        rows.append({"scheme": scheme, "steps": kw.get("steps"), "rtol": kw.get("rtol"), "J": J,
+        rows.append({"integrator": integrator, "steps": kw.get("steps"), "rtol": kw.get("rtol"), "J": J,
                      "J_error": abs(J - truth.J) / truth.J if b.success else math.nan,
                      "chi0_error": abs(b.chi0 - truth.chi0) if b.success else math.nan,
                      "shots": int(b.nshots), "rhs_evaluations": nfev,
@@ -357,10 +357,10 @@ def indirect_order(rows, floors=None):
     """Kutta-Merson's order of J_error in the steps over its asymptotic range (theory 4: Merson's method)."""
     from .orders import asymptotic_range, successive_orders
     fl = floors_for({}) if floors is None else floors
-    sel = sorted((r for r in rows if r["scheme"] == "kutta-merson" and r["success"]), key=lambda r: r["steps"])
+    sel = sorted((r for r in rows if r["integrator"] == "kutta-merson" and r["success"]), key=lambda r: r["steps"])
     steps, err = [r["steps"] for r in sel], [r["J_error"] for r in sel]
     fit = asymptotic_range(steps, err, fl["indirect_J_error"])
-    return {"scheme": "kutta-merson", "J_order": fit["order"], "J_order_reason": fit["reason"], "J_theory": 4,
+    return {"integrator": "kutta-merson", "J_order": fit["order"], "J_order_reason": fit["reason"], "J_theory": 4,
             "steps_range": fit["N_range"], "points": fit["points"], "floor": fl["indirect_J_error"],
             "successive": [{"steps": [a, b], "J": p} for a, b, p in zip(steps, steps[1:], successive_orders(steps, err))]}
 

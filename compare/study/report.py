@@ -106,7 +106,7 @@ def error_vs_N_figure(study, path):
 
 def work_precision_figure(study, path):
     """J error against solve time: one line per transcription, beside the indirect integrators
-    (Kutta-Merson at fixed steps, the adaptive scheme at several tolerances) refining the same
+    (Kutta-Merson at fixed steps, the adaptive integrator at several tolerances) refining the same
     extremal; and J error against shots for the indirect side."""
     fig, axes = _figure(11.0, 4.6, nrows=1, ncols=2, gridspec_kw={"width_ratios": [1.35, 1]})
     ax = axes[0]
@@ -115,16 +115,16 @@ def work_precision_figure(study, path):
         _plot_group(ax, [r["solve_time"] for r in rows], [r["J_error"] for r in rows], ok, colour, marker, ls,
                     "direct " + _label(t, d))
     ind = study["indirect"]["rows"]
-    for scheme, colour, marker in (("kutta-merson", "0.25", "D"), ("adaptive", "tab:red", "P")):
-        sel = [r for r in ind if r["scheme"] == scheme]
+    for integrator, colour, marker in (("kutta-merson", "0.25", "D"), ("adaptive", "tab:red", "P")):
+        sel = [r for r in ind if r["integrator"] == integrator]
         _plot_group(ax, [r["time"] for r in sel], [r["J_error"] for r in sel], [r["success"] for r in sel],
-                    colour, marker, "--", f"indirect {scheme}")
+                    colour, marker, "--", f"indirect {integrator}")
         _plot_group(axes[1], [r["rhs_evaluations"] or np.nan for r in sel], [r["J_error"] for r in sel],
-                    [r["success"] for r in sel], colour, marker, "--", f"indirect {scheme}")
+                    [r["success"] for r in sel], colour, marker, "--", f"indirect {integrator}")
         for i, r in enumerate(sel):  # the setting and the shot count beside each point
             if r["success"] and np.isfinite(r["J_error"]) and r["J_error"] > 0:
-                txt = (f"{r['steps']}" if scheme == "kutta-merson" else f"{r['rtol']:.0e}") + f" ({r['shots']})"
-                side = (4, 2) if scheme == "kutta-merson" else ((-6, 3 - 9 * (i % 2)))  # alternate: no overlap
+                txt = (f"{r['steps']}" if integrator == "kutta-merson" else f"{r['rtol']:.0e}") + f" ({r['shots']})"
+                side = (4, 2) if integrator == "kutta-merson" else ((-6, 3 - 9 * (i % 2)))  # alternate: no overlap
                 axes[1].annotate(txt, (r["rhs_evaluations"], r["J_error"]), textcoords="offset points",
                                  xytext=side, fontsize=6, color=colour, ha="left" if side[0] > 0 else "right")
     for a in axes:
@@ -233,7 +233,7 @@ def write_markdown(study, out_dir):
          "## The truth", "",
          f"The indirect engine's global candidate (extremal {tr['extremal']} of {tr['extremals_found']}, the "
          f"cheapest without a conjugate point): J* = {tr['J']:.15g}, tf* = {tr['tf']:.15g}, chi(0) = "
-         f"{tr['chi0']:.15g} rad, refined by the adaptive scheme at rtol {tr['rtol']:g} to |miss| = "
+         f"{tr['chi0']:.15g} rad, refined by the adaptive integrator at rtol {tr['rtol']:g} to |miss| = "
          f"{abs(tr['miss']):.2g}. Its path and costates (Eqs. 23-24) are re-integrated with "
          f"{tr['truth_steps']} Kutta-Merson steps per T_ref and read at the direct nodes' t / tf by cubic splines.",
          "", "Its own convergence check: J changes by "
@@ -274,10 +274,10 @@ def write_markdown(study, out_dir):
           "several relative tolerances. Shots are integrations of the path (Brent takes about the same number "
           "whatever the integrator, so the work is in the right-hand-side evaluations, summed over the shots); "
           f"times are medians of {study['options']['time_repeats']} runs.", "",
-          "| scheme | steps | rtol | J | J error | chi(0) error (rad) | shots | evaluations | time s |",
+          "| integrator | steps | rtol | J | J error | chi(0) error (rad) | shots | evaluations | time s |",
           "|---|---|---|---|---|---|---|---|---|"]
     for r in study["indirect"]["rows"]:
-        L.append(f"| {r['scheme']} | {r['steps'] or '-'} | {_fmt(r['rtol'], 'g') if r['rtol'] else '-'} | "
+        L.append(f"| {r['integrator']} | {r['steps'] or '-'} | {_fmt(r['rtol'], 'g') if r['rtol'] else '-'} | "
                  f"{_fmt(r['J'], '.12g')} | {_fmt(r['J_error'])} | {_fmt(r['chi0_error'])} | {r['shots']} | "
                  f"{r['rhs_evaluations'] or '-'} | {_fmt(r['time'], '.4f')} |")
     io_ = study["indirect"]["order"]

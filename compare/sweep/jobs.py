@@ -47,7 +47,7 @@ def _runner(name):
 
 
 # The method axes a sweep spec may set under [options] (run_case's options), in summary order
-METHOD_AXES = ("transcription", "degree", "intervals", "heading_rate", "scheme")
+METHOD_AXES = ("transcription", "degree", "intervals", "heading_rate", "integrator")
 
 
 def job_row(job, **fields):

@@ -15,7 +15,7 @@ A sweep spec is a TOML file::
     degree = [2, 3]                    # (legendre's and radau's degree; dropped for trapezoidal and
     intervals = 50                     #  hermite-simpson, which have none), the direct engine's
     heading_rate = "exact"             # first mesh, the indirect engine's law and its
-    scheme = ["adaptive", "kutta-merson"]       # refinement scheme
+    integrator = ["adaptive", "kutta-merson"]       # refinement integrator
 
 Every job (case x K x goal x every method axis) is loaded and validated before any runs (a bad
 one is a CaseError naming the job and the field), and is keyed by the hash of its normalised case
@@ -39,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
+from indirect.options import renamed
 from ocp.errors import CaseError
 from ocp.options import check_choice, check_options
 
@@ -46,7 +47,7 @@ from compare.outdir import lock
 from . import jobs as jobmod
 
 SPEC_KEYS = {"cases", "K", "goals", "goal_grid", "options"}
-METHOD_AXES = jobmod.METHOD_AXES  # transcription, degree, intervals, heading_rate, scheme
+METHOD_AXES = jobmod.METHOD_AXES  # transcription, degree, intervals, heading_rate, integrator
 OPTION_KEYS = {"engines", "time_limit", *METHOD_AXES}
 DEFAULT_TIME_LIMIT = 600.0  # seconds per job
 EXECUTORS = jobmod.EXECUTORS
@@ -120,6 +121,10 @@ def _options(spec):
         raise CaseError("sweep.options", "must be a table")
     if "collocation" in opts:  # the method's old name
         raise CaseError("sweep.options.collocation", "is renamed 'transcription'")
+    try:
+        opts = renamed(opts, "sweep.options")  # an indirect engine's option by its old name
+    except ValueError as exc:
+        raise CaseError("sweep.options", str(exc)) from None
     check_options(opts, OPTION_KEYS, what="key", error=CaseError, field_prefix="sweep.options.")
     engines = opts.get("engines", ["indirect", "direct"])
     if (not isinstance(engines, list) or not engines or not all(isinstance(e, str) for e in engines)
@@ -141,7 +146,7 @@ def _method_axis(axis, value, opts):
     where = f"sweep.options.{axis}"
     if not values:
         raise CaseError(where, "must be a value or a non-empty list")
-    names = {"heading_rate": HEADING_RATES, "scheme": INTEGRATORS}
+    names = {"heading_rate": HEADING_RATES, "integrator": INTEGRATORS}
     for v in values:
         if axis in names and v not in names[axis]:
             raise CaseError(where, f"unknown value {v!r} (one of {', '.join(names[axis])})")
@@ -167,8 +172,8 @@ def _method(method):
 def run_options(method):
     """The engines' options of a job's method axes: ``{"indirect": {...}, "direct": {...}}``, the
     fields of :class:`compare.options.EngineOptions` they fill."""
-    method = method or {}
-    return {"indirect": {k: method[k] for k in ("heading_rate", "scheme") if k in method},
+    method = renamed(method or {}, "sweep job")  # a stored job's row may name an axis by its old name
+    return {"indirect": {k: method[k] for k in ("heading_rate", "integrator") if k in method},
             "direct": {k: method[k] for k in ("transcription", "degree", "intervals") if k in method}}
 
 
