@@ -250,9 +250,26 @@ def find_extremals(shooter, n_scan=DEFAULT_SCAN, scan_integrator="kutta-merson",
 
 
 def _search(shooter, n_scan, scan_integrator, scan_steps, integrator, steps, t_max, miss_tol, approaches, extra_headings):
-    """The body of :func:`find_extremals`, on the budgeted shooter."""
+    """The body of :func:`find_extremals`, on the budgeted shooter: its steps 1-5, one function
+    each, the shots they integrate summed."""
     if int(approaches) < 1:
         raise ValueError(f"approaches must be >= 1, got {approaches}")
+    scan, grid, Mg, total = _scan(shooter, n_scan, scan_integrator, scan_steps, t_max, approaches, extra_headings)
+    brackets = _scan_brackets(grid, Mg, approaches, scan_integrator, scan_steps)
+    if not brackets:
+        return _outcome(shooter, [], [], scan, n_scan, total)
+    seeds = _narrow(shooter, brackets, scan_integrator, scan_steps, t_max)
+    total += sum(br.nshots for br in brackets)
+    secants = _secants(shooter, brackets, seeds, integrator, steps, miss_tol, t_max)
+    hits, extra, shots = _polish(shooter, brackets, seeds, secants, integrator, steps, miss_tol, t_max, scan_integrator)
+    return _outcome(shooter, hits, brackets + extra, scan, n_scan, total + shots)
+
+
+def _scan(shooter, n_scan, scan_integrator, scan_steps, t_max, approaches, extra_headings):
+    """Step 1: the misses of ``n_scan`` headings and the ``extra_headings`` on the scan integrator
+    (every approach up to ``approaches``), the grid refined about jumps and turning points
+    (:func:`refine_scan`). Returns (the scan's record, the refined grid, its miss matrix
+    (approaches, headings), the shots)."""
     jump = SCAN_JUMP_FRACTION * shooter.case.diagonal
 
     def evaluate(c):
@@ -270,93 +287,133 @@ def _search(shooter, n_scan, scan_integrator, scan_steps, integrator, steps, t_m
         chis = np.unique(np.concatenate([chis, _wrap_near(np.asarray(extra_headings, float))]))
     M, first = evaluate(chis)
     scan = {"chi0": chis, **first}
-    total = len(chis) * (2 if approaches > 1 else 1)
-    grid, Mg, shots, unresolved = refine_scan(chis, M, lambda c: evaluate(c)[0], jump)
-    total += shots * (2 if approaches > 1 else 1)
-    scan["refined_chi0"] = grid
-    scan["refined_miss"] = Mg
-    scan["unresolved_turns"] = unresolved
+    per_heading = 2 if approaches > 1 else 1
+    grid, Mg, refined, unresolved = refine_scan(chis, M, lambda c: evaluate(c)[0], jump)
+    scan.update(refined_chi0=grid, refined_miss=Mg, unresolved_turns=unresolved)
+    return scan, grid, Mg, (len(chis) + refined) * per_heading
+
+
+def _scan_brackets(grid, Mg, approaches, scan_integrator, scan_steps):
+    """Step 2: every sign change of the refined scan's miss, approach by approach, as a
+    :class:`Bracket` of the scan integrator."""
     brackets = []
     for k in range(approaches):
         brackets += find_sign_changes(grid, Mg[k], k)
     for br in brackets:
         br.integrator, br.steps = scan_integrator, scan_steps
-    hits = []
-    if not brackets:
-        n_fin = int(np.isfinite(scan["miss"]).sum())
-        return SearchResult(False, -1, f"{STATUS_MESSAGES[-1]}: the miss never changes sign over {n_scan} headings "
-                                      f"({n_fin} reach a closest approach)" + _edge_note(shooter),
-                            [], [], scan, total)
+    return brackets
+
+
+def _narrow(shooter, brackets, scan_integrator, scan_steps, t_max):
+    """Step 3: every bracket narrowed at once on the scan integrator (:func:`bisect_batch`):
+    {id(bracket): its root}; the shots are counted in each bracket's ``nshots``."""
     seeds = {}
     for br, r in zip(brackets, bisect_batch(shooter, brackets, scan_integrator, scan_steps, t_max)):
         seeds[id(br)] = r
         br.nshots += r.nshots
-    total += sum(br.nshots for br in brackets)
-    # a secant from the scan integrator's root along its slope, for every crossing at once (two to
-    # four shots each on two-hills); a jump ends the scan integrator's refinement with a finite |miss| > JUMP_MISS
+    return seeds
+
+
+def _secants(shooter, brackets, seeds, integrator, steps, miss_tol, t_max):
+    """Step 4's first part: a secant from the scan integrator's root along its slope, for every
+    crossing at once (two to four shots each on two-hills): {id(bracket): its result}. A bracket
+    whose narrowing ended on a jump (a finite |miss| > :data:`JUMP_MISS`, or NaN) has none."""
     crossings = [br for br in brackets if abs(seeds[id(br)].miss) <= JUMP_MISS]  # NaN compares False
-    polished = dict(zip(map(id, crossings), secant_batch(
+    return dict(zip(map(id, crossings), secant_batch(
         shooter, [seeds[id(b)].chi0 for b in crossings], [seeds[id(b)].slope for b in crossings],
         [b.approach for b in crossings], integrator=integrator, steps=steps, miss_tol=miss_tol,
         t_max=t_max) if crossings else []))
-    extra, rescanned = [], []  # brackets found by local rescans; the windows rescanned
+
+
+def _polish(shooter, brackets, seeds, secants, integrator, steps, miss_tol, t_max, scan_integrator):
+    """Steps 4 and 5, bracket by bracket in order: each one's root on the refinement integrator
+    (:func:`_root`), accepted as an extremal or not (:func:`_accept`); where it lands on one
+    already found, the refinement integrator's rescan (:func:`_rescan_duplicate`), once per
+    window. Returns (the hits, the brackets the rescans found, the shots not yet counted)."""
+    hits, extra, rescanned, shots = [], [], [], 0
     for br in brackets:
         k = br.approach
-        f = miss_function(shooter, integrator, steps, t_max, k)
         n0 = br.nshots
-        r = seeds[id(br)]
-        if id(br) not in polished:
-            br.chi0, br.miss = r.chi0, r.miss
-            br.reason = (f"not a crossing: the miss jumps by {abs(r.miss):.3g} at chi0 = {r.chi0:.12g} "
-                         f"({scan_integrator})" if math.isfinite(r.miss) else
-                         f"not a crossing: approach {k + 1} appears or vanishes inside the bracket "
-                         f"({r.message}, {scan_integrator})")
-            continue
-        res = polished[id(br)]
-        br.nshots += res.nshots
-        window = None
-        # the secant's root, unless it failed, left its bracket, or landed on an extremal already
-        # found: then the bracketed method decides
-        dup = res.success and _known(hits, res.chi0, k)
-        if not res.success or dup or not br.lo - SECANT_MARGIN <= res.chi0 <= br.hi + SECANT_MARGIN:
-            res, window = _bracketed(shooter, br, r, f, integrator, steps, miss_tol, t_max, k, scan_integrator)
-        else:  # the converged heading's path (the batch kept none): one more shot
-            m, tr = f(res.chi0)
-            br.nshots += 1
-            res = BrentResult(abs(m) < miss_tol, res.message, res.chi0, m, res.nshots + 1, tr)
-        total += br.nshots - n0
+        res, window = _root(shooter, br, seeds[id(br)], secants.get(id(br)), hits, integrator, steps, miss_tol,
+                            t_max, scan_integrator)
+        shots += br.nshots - n0
         if res is None:
             continue
         hit = _accept(shooter, br, res, hits, k, integrator, miss_tol)
         if hit is not None or not br.reason.startswith("duplicate") or window is None:
             continue
-        # The refinement integrator put this sign change on an extremal already found: the two integrators
-        # disagree here (on rough DEM terrain the fixed-step roots sit ~3e-3 rad from the adaptive
-        # ones, and three roots lie within 0.01 rad on jacksboro). The refinement integrator's own sign
-        # changes over the window that held its root decide.
         if any(w[0] <= window[0] and window[1] <= w[1] and wk == k for w, wk in rescanned):
             continue
         rescanned.append((window, k))
-        n1 = br.nshots
-        subs = _rescan(shooter, br, window, integrator, steps, t_max, k)
-        total += br.nshots - n1  # the rescan's headings (the shots before it are counted above)
-        found = 0
-        for sub in subs:
-            if _known(hits, 0.5 * (sub.lo + sub.hi), k, sub.hi - sub.lo):
-                continue  # holds a root already found (a bracket is narrower than root spacing here)
-            res = brent(shooter, sub.lo, sub.hi, integrator=integrator, steps=steps, miss_tol=miss_tol, t_max=t_max,
-                        approach=k)
-            sub.nshots += res.nshots
-            total += res.nshots
-            hit = _accept(shooter, sub, res, hits, k, integrator, miss_tol)
-            extra.append(sub)
-            if hit is not None:
-                found += 1
-                sub.reason += (f" (from the {integrator} integrator's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
-                               f"around the bracket [{br.lo:.9g}, {br.hi:.9g}])")
-        br.reason += (f"; the {integrator} integrator's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
-                      f"({len(subs)} sign changes) found {found} more")
-    brackets += extra
+        subs, n = _rescan_duplicate(shooter, br, window, hits, integrator, steps, miss_tol, t_max)
+        extra += subs
+        shots += n
+    return hits, extra, shots
+
+
+def _root(shooter, br, seed, secant, hits, integrator, steps, miss_tol, t_max, scan_integrator):
+    """One bracket's root on the refinement integrator: the secant's (``secant``) with its path,
+    unless it failed, left its bracket, or landed on an extremal already found; then the
+    bracketed method's (:func:`_bracketed`). Returns (a :class:`~indirect.roots.BrentResult` or
+    None, the window the bracketed method searched or None); None with ``br.reason`` set for a
+    bracket without a crossing (``secant`` None) or without a bracket. The shots are counted in
+    ``br.nshots``."""
+    k = br.approach
+    if secant is None:
+        br.chi0, br.miss = seed.chi0, seed.miss
+        br.reason = (f"not a crossing: the miss jumps by {abs(seed.miss):.3g} at chi0 = {seed.chi0:.12g} "
+                     f"({scan_integrator})" if math.isfinite(seed.miss) else
+                     f"not a crossing: approach {k + 1} appears or vanishes inside the bracket "
+                     f"({seed.message}, {scan_integrator})")
+        return None, None
+    f = miss_function(shooter, integrator, steps, t_max, k)
+    br.nshots += secant.nshots
+    dup = secant.success and _known(hits, secant.chi0, k)
+    if not secant.success or dup or not br.lo - SECANT_MARGIN <= secant.chi0 <= br.hi + SECANT_MARGIN:
+        return _bracketed(shooter, br, seed, f, integrator, steps, miss_tol, t_max, k, scan_integrator)
+    m, tr = f(secant.chi0)  # the converged heading's path (the batch kept none): one more shot
+    br.nshots += 1
+    return BrentResult(abs(m) < miss_tol, secant.message, secant.chi0, m, secant.nshots + 1, tr), None
+
+
+def _rescan_duplicate(shooter, br, window, hits, integrator, steps, miss_tol, t_max):
+    """Step 5 for one bracket whose refined root is an extremal already found: the two
+    integrators disagree there (on rough DEM terrain the fixed-step roots sit ~3e-3 rad from the
+    adaptive ones, and three roots lie within 0.01 rad on jacksboro), so the refinement
+    integrator's own sign changes over ``window``, the window that held its root, decide
+    (:func:`_rescan`), each polished by Brent. Returns (the new brackets, the shots), the fates
+    in the brackets' reasons."""
+    k = br.approach
+    n1 = br.nshots
+    subs = _rescan(shooter, br, window, integrator, steps, t_max, k)
+    shots = br.nshots - n1  # the rescan's headings
+    found, kept = 0, []
+    for sub in subs:
+        if _known(hits, 0.5 * (sub.lo + sub.hi), k, sub.hi - sub.lo):
+            continue  # holds a root already found (a bracket is narrower than root spacing here)
+        res = brent(shooter, sub.lo, sub.hi, integrator=integrator, steps=steps, miss_tol=miss_tol, t_max=t_max,
+                    approach=k)
+        sub.nshots += res.nshots
+        shots += res.nshots
+        hit = _accept(shooter, sub, res, hits, k, integrator, miss_tol)
+        kept.append(sub)
+        if hit is not None:
+            found += 1
+            sub.reason += (f" (from the {integrator} integrator's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
+                           f"around the bracket [{br.lo:.9g}, {br.hi:.9g}])")
+    br.reason += (f"; the {integrator} integrator's rescan of [{window[0]:.9g}, {window[1]:.9g}] "
+                  f"({len(subs)} sign changes) found {found} more")
+    return kept, shots
+
+
+def _outcome(shooter, hits, brackets, scan, n_scan, total):
+    """The :class:`SearchResult`: the hits sorted by J (status 0), else status -1 (no bracket)
+    or -2 (brackets, none reaching the goal: each one's reason)."""
+    if not brackets:
+        n_fin = int(np.isfinite(scan["miss"]).sum())
+        return SearchResult(False, -1, f"{STATUS_MESSAGES[-1]}: the miss never changes sign over {n_scan} headings "
+                                      f"({n_fin} reach a closest approach)" + _edge_note(shooter),
+                            [], [], scan, total)
     hits.sort(key=lambda h: h.J)
     if hits:
         return SearchResult(True, 0, f"{len(hits)} {STATUS_MESSAGES[0]}", hits, brackets, scan, total)
