@@ -228,7 +228,7 @@ def test_both_shooters_stop_where_legendre_clebsch_fails(chi0):
     case = load_case("two-hills", {"penalties": {"flight_path": 2.0}, "start": [0.25, 0.6]})
     ends = []
     for shooter in (EulerKernel(case), ReferenceShooter(case)):
-        tr = shooter.shoot(chi0, scheme="adaptive", stop_at_closest=False)
+        tr = shooter.shoot(chi0, integrator="adaptive", stop_at_closest=False)
         assert tr.status == "failed" and LEGENDRE_FAILS in tr.message
         assert 0 < tr.conditions()["H_chichi_min"] < 1e-3
         ends.append(tr.tf)
@@ -238,7 +238,7 @@ def test_both_shooters_stop_where_legendre_clebsch_fails(chi0):
 def test_a_path_clear_of_the_region_runs_to_its_closest_approach():
     from indirect.kernel import EulerKernel
     case = load_case("two-hills", {"penalties": {"flight_path": 2.0}, "start": [0.25, 0.6]})
-    tr = EulerKernel(case).shoot(1.2, scheme="adaptive")
+    tr = EulerKernel(case).shoot(1.2, integrator="adaptive")
     assert tr.status == "closest" and tr.conditions()["H_chichi_min"] > 0.1
 
 
