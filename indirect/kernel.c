@@ -35,6 +35,10 @@
 #ifndef TF_LEGENDRE
 #define TF_LEGENDRE 0  /* 1: the running cost depends on chi, and tfg_hcc gives H_chichi (Eq. 30) */
 #endif
+#ifndef TF_BAND
+#define TF_BAND 0      /* 1: the exterior penalty's band |gamma| < max: tfg_band gives sin(gamma) and its
+                        * gradient, tfg_rhs_in/pos/neg (and tfg_var_*) the right-hand side of each piece */
+#endif
 
 #define TF_NJET3 28
 #define TF_NJET 15
@@ -52,6 +56,10 @@
  * within 1e-9 h of the step's start, and its error contribution (~ jump * (1e-9 h)^2) is far
  * below rounding. */
 #define TF_KNOT_TOL 1e-9
+/* An adaptive step's cell is the one holding y + TF_CELL_NUDGE h f: the path's own cell when y lies
+ * on a knot line (a cut step ends within TF_KNOT_TOL h past it), and no other while the step
+ * length h |f| exceeds the cell width by less than 1e6 (lattice cells: 0.01-0.03 of the extent). */
+#define TF_CELL_NUDGE 1e-6
 #define TF_KNOT_NEWTON_IT 6  /* Newton steps for a knot crossing (2 suffice from the Hermite guess) */
 /* The adaptive controller (Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.4). */
 #define TF_SAFETY 0.9
@@ -200,9 +208,19 @@ void tf_spline_prepare(tf_spline *s)
 /* Value and partials of a bicubic spline at (x, y): out = S Sx Sy Sxx Sxy Syy for order 2,
  * followed by Sxxx Sxxy Sxyy Syyy for order 3. One interval search per axis, then Horner on the
  * cell's polynomial (tf_spline_prepare). */
+/* When set, every spline is evaluated on the polynomial of the cell holding this point rather than
+ * of the cell holding (x, y): one adaptive step, cut at the knot line it reaches, lies in one cell
+ * and takes all its stages from that cell's polynomial. The third partials jump at knot lines, and
+ * so does the variational equations' matrix A: a stage of a cut step evaluated just past the line,
+ * in the next cell, put an error of order h (A+ - A-) dz into dz/dchi0 at every crossing (measured
+ * on two-hills: 2.6e-5 relative at t = 0.9, not falling with the tolerance). Per thread, as the
+ * kernel's batches run on several. */
+static _Thread_local const double *tf_cell_of = NULL;
+
 static void tf_spline_jet(const tf_spline *s, double x, double y, int order, double *out)
 {
-    long lx = tf_interval_guess(s->tx, s->ntx, s->gx, x), ly = tf_interval_guess(s->ty, s->nty, s->gy, y);
+    double cx = tf_cell_of ? tf_cell_of[0] : x, cy = tf_cell_of ? tf_cell_of[1] : y;
+    long lx = tf_interval_guess(s->tx, s->ntx, s->gx, cx), ly = tf_interval_guess(s->ty, s->nty, s->gy, cy);
     const double *a = s->pp + 16 * ((lx - 3) * (s->nty - 7) + (ly - 3));
     double u = x - s->tx[lx], v = y - s->ty[ly];
     double P0[4], P1[4], P2[4], P3[4]; /* for each power of u: the polynomial in v and its v-derivatives */
@@ -275,13 +293,25 @@ static void tf_jet15(const double *j3, double *j)
     memcpy(j + 12, j3 + 22, 3 * sizeof(double)); /* v vx vy */
 }
 
-/* y = (x, y, chi, J[, dx, dy, dchi, dJ]/dchi0); f = dy/dt. With var, the variational equations
- * d/dt (dz/dchi0) = A (dx, dy, dchi)/dchi0, A = d(rhs)/d(x, y, chi) from the generated code. */
-static void tf_f(const tf_model *m, int var, const double *y, double *f)
+/* y = (x, y, chi, J[, dx, dy, dchi, dJ]/dchi0); f = dy/dt. vm = var | (mode << 1): with var, the
+ * variational equations d/dt (dz/dchi0) = A (dx, dy, dchi)/dchi0, A = d(rhs)/d(x, y, chi) from the
+ * generated code; mode (TF_BAND) the exterior penalty's piece (0: the max itself). */
+typedef int (*tf_generated)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+static void tf_f(const tf_model *m, int vm, const double *y, double *f)
 {
     double j3[TF_NJET3], w[TFG_SZ_W];
     const casadi_real *arg[4];
     casadi_real *res[2];
+    int var = vm & 1;
+    tf_generated rhs = tfg_rhs, vrhs = tfg_var;
+#if TF_BAND
+    switch (vm >> 1) {
+    case 1: rhs = tfg_rhs_in; vrhs = tfg_var_in; break;
+    case 2: rhs = tfg_rhs_pos; vrhs = tfg_var_pos; break;
+    case 3: rhs = tfg_rhs_neg; vrhs = tfg_var_neg; break;
+    default: break;
+    }
+#endif
     tf_fields(m, y[0], y[1], var ? 3 : 2, j3);
     arg[0] = y;
     arg[2] = &m->K;
@@ -291,13 +321,13 @@ static void tf_f(const tf_model *m, int var, const double *y, double *f)
         tf_jet15(j3, j15);
         arg[1] = j15;
         res[0] = f;
-        tfg_rhs(arg, res, 0, w, 0);
+        rhs(arg, res, 0, w, 0);
     } else {
         double A[12]; /* column-major 4 x 3 */
         arg[1] = j3;
         res[0] = f;
         res[1] = A;
-        tfg_var(arg, res, 0, w, 0);
+        vrhs(arg, res, 0, w, 0);
         for (int r = 0; r < 4; r++) f[4 + r] = A[r] * y[4] + A[r + 4] * y[5] + A[r + 8] * y[6];
     }
 }
@@ -359,17 +389,20 @@ typedef struct {
     long nfev;
     int knot_axis;    /* knot-line event (TF_KNOT): 0 for x, 1 for y */
     double knot, knot_dir; /* the knot line's coordinate and the direction of travel (+-1) */
+    int mode;         /* the exterior penalty's piece (TF_BAND): 0 the max (fixed step), 1 inside the
+                       * band |gamma| < max, 2 beyond +max, 3 below -max (adaptive, mode by mode) */
 } tf_ctx;
+#define TF_VM(c) ((c)->var | ((c)->mode << 1)) /* tf_f's vm for the context */
 
 /* One step of size h from (y, k1) with the chosen scheme, no error control. */
 static void tf_step(tf_ctx *c, const double *y, const double *k1, double h, double *yn)
 {
     if (c->o->scheme == TF_KUTTA_MERSON) {
-        tf_km_step(c->m, c->var, c->n, y, k1, h, yn);
+        tf_km_step(c->m, TF_VM(c), c->n, y, k1, h, yn);
         c->nfev += 4;
     } else {
         double K[6][TF_NY_MAX];
-        tf_dp_step(c->m, c->var, c->n, y, k1, h, yn, K);
+        tf_dp_step(c->m, TF_VM(c), c->n, y, k1, h, yn, K);
         c->nfev += 5;
     }
 }
@@ -379,11 +412,44 @@ static void tf_step(tf_ctx *c, const double *y, const double *k1, double h, doub
  * 0: g = (r - goal) . r_dot (closest approach); 1..4: leaving x >= xmin, x <= xmax, y >= ymin,
  * y <= ymax; TF_KNOT: crossing the knot line of the context (adaptive scheme on splines). */
 #define TF_KNOT 5
+#define TF_BAND_EDGE 6
+#if TF_BAND
+/* sin(gamma) at y (and its gradient in (x, y, chi) into grad, unless NULL), from tfg_band. */
+static double tf_band(const tf_model *m, const double *y, double *grad)
+{
+    double j3[TF_NJET3], j15[TF_NJET], w[TFG_SZ_W], s, ds[3];
+    const casadi_real *arg[4];
+    casadi_real *res[2];
+    tf_fields(m, y[0], y[1], 2, j3);
+    tf_jet15(j3, j15);
+    arg[0] = y; arg[1] = j15; arg[2] = &m->K; arg[3] = &m->V;
+    res[0] = &s; res[1] = ds;
+    tfg_band(arg, res, 0, w, 0);
+    if (grad) memcpy(grad, ds, sizeof ds);
+    return s;
+}
+
+/* The band event of the context's piece: >= 0 once the state has left it (inside the band:
+ * sin^2 gamma >= sin^2 max; beyond +max: sin gamma <= sin max; below -max: sin gamma >= -sin max). */
+static double tf_band_event(const tf_ctx *c, const double *y)
+{
+    double s = tf_band(c->m, y, NULL);
+    switch (c->mode) {
+    case 1: return s * s - TF_SIN_MAX * TF_SIN_MAX;
+    case 2: return TF_SIN_MAX - s;
+    case 3: return s + TF_SIN_MAX;
+    default: return -1.0;
+    }
+}
+#endif
 static double tf_event(const tf_ctx *c, int e, const double *y, const double *f)
 {
     const tf_model *m = c->m;
     switch (e) {
     case TF_KNOT: return c->knot_dir * (y[c->knot_axis] - c->knot);
+#if TF_BAND
+    case TF_BAND_EDGE: return tf_band_event(c, y);
+#endif
     case 0: return (y[0] - m->goal[0]) * f[0] + (y[1] - m->goal[1]) * f[1];
     case 1: return m->xmin - y[0];
     case 2: return y[0] - m->xmax;
@@ -392,14 +458,15 @@ static double tf_event(const tf_ctx *c, int e, const double *y, const double *f)
     }
 }
 
-/* Cubic Hermite dense output of the components 0, 1 (and their derivative) at s in [0, 1]. */
+/* Cubic Hermite dense output of the components 0, 1, 2 (x, y, chi; and their derivatives) at
+ * s in [0, 1]. */
 static void tf_hermite(const double *y0, const double *f0, const double *y1, const double *f1,
                        double h, double s, double *p, double *dp)
 {
     double s2 = s * s, s3 = s2 * s;
     double h00 = 2 * s3 - 3 * s2 + 1, h10 = s3 - 2 * s2 + s, h01 = -2 * s3 + 3 * s2, h11 = s3 - s2;
     double d00 = (6 * s2 - 6 * s) / h, d10 = 3 * s2 - 4 * s + 1, d01 = (-6 * s2 + 6 * s) / h, d11 = 3 * s2 - 2 * s;
-    for (int i = 0; i < 2; i++) {
+    for (int i = 0; i < 3; i++) {
         p[i] = h00 * y0[i] + h10 * h * f0[i] + h01 * y1[i] + h11 * h * f1[i];
         dp[i] = d00 * y0[i] + d10 * f0[i] + d01 * y1[i] + d11 * f1[i];
     }
@@ -408,7 +475,7 @@ static void tf_hermite(const double *y0, const double *f0, const double *y1, con
 static double tf_event_hermite(const tf_ctx *c, int e, const double *y0, const double *f0,
                                const double *y1, const double *f1, double h, double s)
 {
-    double p[2], dp[2];
+    double p[3], dp[3];
     tf_hermite(y0, f0, y1, f1, h, s, p, dp);
     return tf_event(c, e, p, dp);
 }
@@ -458,7 +525,7 @@ static double tf_locate(tf_ctx *c, int e, double t, const double *y0, const doub
     for (int it = 0; it < TF_EVENT_MAXIT; it++) {
         if (!(tau > lo && tau < hi)) tau = 0.5 * (lo + hi);
         tf_step(c, y0, f0, tau, yt);
-        tf_f(m, c->var, yt, ft);
+        tf_f(m, TF_VM(c), yt, ft);
         c->nfev += 1;
         double g = tf_event(c, e, yt, ft);
         if (crossed ? (g >= 0 && tau < best)
@@ -511,7 +578,7 @@ static double tf_knot_locate(tf_ctx *c, double t, const double *y, const double 
         tau = fmin(tau + margin, h);
         if (!(tau > 0)) break;
         tf_step(c, y, f, tau, ye);
-        tf_f(c->m, c->var, ye, fe);
+        tf_f(c->m, TF_VM(c), ye, fe);
         c->nfev += 1;
         double g = c->knot_dir * (ye[ax] - c->knot), dg = c->knot_dir * fe[ax];
         if (g >= 0 && g <= TF_KNOT_TOL * h * dg) return tau;
@@ -557,6 +624,56 @@ static int tf_knot_truncate(tf_ctx *c, double t, const double *y, const double *
     memcpy(f1, fk, c->n * sizeof(double));
     return 1;
 }
+
+#if TF_BAND
+/* The exterior penalty's band edge (Eq. 17 with w max(0, |gamma| - max)^2). The penalty is C^1 in
+ * the state: H_chichi and so chi_dot (Eq. 30) jump where |gamma| = max, and a step across that
+ * surface would lose the integrator's order (its error estimate, inflated by the jump, had the
+ * controller shrink the steps a thousandfold). The adaptive integrator therefore steps mode by
+ * mode: each step integrates one smooth piece (tf_f's mode), a step that leaves the piece is cut
+ * where it leaves (an event, located on true steps of the same piece), and the next one starts
+ * with the piece beyond. The piece of a state, from sin(gamma): */
+static int tf_band_mode(const tf_model *m, const double *y)
+{
+    double s = tf_band(m, y, NULL);
+    return s >= TF_SIN_MAX ? 2 : (s <= -TF_SIN_MAX ? 3 : 1);
+}
+
+/* Truncates the trial adaptive step (y, f) -> (y1, f1) of size *hs where it leaves the context's
+ * piece: returns 1 and replaces y1, f1, *hs (the first point found past the edge, within
+ * TF_KNOT_TOL h) if it leaves. */
+static int tf_band_truncate(tf_ctx *c, double t, const double *y, const double *f, double *y1,
+                            double *f1, double *hs)
+{
+    if (!(tf_band_event(c, y) < 0 && tf_band_event(c, y1) >= 0)) return 0;
+    double ye[TF_NY_MAX], fe[TF_NY_MAX];
+    *hs = tf_locate(c, TF_BAND_EDGE, t, y, f, y1, f1, *hs, ye, fe, 1, TF_KNOT_TOL * *hs);
+    memcpy(y1, ye, c->n * sizeof(double));
+    memcpy(f1, fe, c->n * sizeof(double));
+    return 1;
+}
+
+/* At an accepted step's end on the band edge: the context takes the piece beyond, f1 its rate, and
+ * the variational states (y[4..7] = d(x, y, chi, J)/d chi0) the jump of the flow's derivative at a
+ * transversal crossing of the surface s(z) = sin(gamma) = +-sin(max) (the saltation matrix):
+ * dz+ = dz- + (f+ - f-) (grad s . dz-) / (grad s . f-). */
+static void tf_band_switch(tf_ctx *c, double *y1, double *f1)
+{
+    double fm[TF_NY_MAX], grad[3];
+    memcpy(fm, f1, c->n * sizeof(double));
+    double s = tf_band(c->m, y1, grad);
+    c->mode = c->mode == 1 ? (s > 0 ? 2 : 3) : 1;
+    tf_f(c->m, TF_VM(c), y1, f1);
+    c->nfev += 1;
+    if (!c->var) return;
+    double den = grad[0] * fm[0] + grad[1] * fm[1] + grad[2] * fm[2];
+    double num = grad[0] * y1[4] + grad[1] * y1[5] + grad[2] * y1[6];
+    if (den == 0.0) return; /* tangential: no transversal crossing, no jump to take */
+    for (int i = 0; i < 4; i++) y1[4 + i] += (f1[i] - fm[i]) * num / den;
+    tf_f(c->m, TF_VM(c), y1, f1);
+    c->nfev += 1;
+}
+#endif
 
 /* ------------------------------------------------------------------ one trajectory */
 static int tf_finite(const double *v, int n)
@@ -616,11 +733,21 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
     y[2] = chi0;
     y[3] = 0.0;
     if (c.var) { y[4] = 0.0; y[5] = 0.0; y[6] = 1.0; y[7] = 0.0; }
-    tf_f(m, c.var, y, f);
+#if TF_BAND
+    if (o->scheme != TF_KUTTA_MERSON) c.mode = tf_band_mode(m, y);
+#endif
+    tf_f(m, TF_VM(&c), y, f);
     c.nfev = 1;
     if (!tf_store(buf, cap, count, width, t, y)) { status = TF_BUFFER_FULL; goto done; }
     if (!tf_finite(f, n)) { status = TF_FAILED; *reason = TF_NONFINITE; goto done; }
     while (status < 0) {
+#if TF_BAND
+        int band = 0;
+#endif
+#if !TF_F_EXACT || TF_M_KIND == 1
+        int knot_cut = 0;
+        double cell[2];
+#endif
         if (steps >= o->max_steps) { status = TF_FAILED; *reason = TF_MAXSTEPS; tend = t; break; }
         if (*o->stop) { status = TF_FAILED; *reason = TF_STOPPED; tend = t; break; }
         int last = 0;
@@ -637,9 +764,15 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
         } else {
             double K[6][TF_NY_MAX];
             if (hs <= TF_UNDERFLOW_ULPS * DBL_EPSILON * fabs(t)) { status = TF_FAILED; *reason = TF_UNDERFLOW; tend = t; break; }
-            tf_dp_step(m, c.var, n, y, f, hs, y1, K);
+#if !TF_F_EXACT || TF_M_KIND == 1
+            /* the step's cell: the one the path enters from y (y may lie on a knot line) */
+            cell[0] = y[0] + TF_CELL_NUDGE * hs * f[0];
+            cell[1] = y[1] + TF_CELL_NUDGE * hs * f[1];
+            tf_cell_of = cell;
+#endif
+            tf_dp_step(m, TF_VM(&c), n, y, f, hs, y1, K);
             c.nfev += 5;
-            if (tf_finite(y1, n)) { tf_f(m, c.var, y1, f1); c.nfev += 1; }
+            if (tf_finite(y1, n)) { tf_f(m, TF_VM(&c), y1, f1); c.nfev += 1; }
             else for (int i = 0; i < n; i++) f1[i] = NAN;
 #if !TF_F_EXACT || TF_M_KIND == 1
             /* A trial step across a knot line is cut at the line before its error is judged: the
@@ -649,8 +782,19 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
             if (tf_finite(y1, n) && tf_finite(f1, n) && tf_knot_truncate(&c, t, y, f, y1, f1, &hs)) {
                 tn = t + hs;
                 last = 0;
-                tf_dp_step(m, c.var, n, y, f, hs, y1, K); /* the located step again, with its stages */
-                tf_f(m, c.var, y1, f1);
+                knot_cut = 1;
+                tf_dp_step(m, TF_VM(&c), n, y, f, hs, y1, K); /* the located step again, with its stages */
+                tf_f(m, TF_VM(&c), y1, f1);
+                c.nfev += 6;
+            }
+#endif
+#if TF_BAND
+            band = c.mode && tf_finite(y1, n) && tf_finite(f1, n) && tf_band_truncate(&c, t, y, f, y1, f1, &hs);
+            if (band) {
+                tn = t + hs;
+                last = 0;
+                tf_dp_step(m, TF_VM(&c), n, y, f, hs, y1, K);
+                tf_f(m, TF_VM(&c), y1, f1);
                 c.nfev += 6;
             }
 #endif
@@ -669,10 +813,13 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
             double fac = err > 0 ? TF_SAFETY * pow(err, -0.2) : TF_FAC_MAX;
             if (err > 1.0) { h = hs * fmax(TF_FAC_MIN, fmin(1.0, fac)); steps++; continue; }
             h = hs * fmax(TF_FAC_MIN, fmin(TF_FAC_MAX, fac));
+#if TF_BAND
+            if (band) tf_band_switch(&c, y1, f1);
+#endif
         }
         steps++;
         if (o->scheme == TF_KUTTA_MERSON) {
-            if (tf_finite(y1, n)) tf_f(m, c.var, y1, f1);
+            if (tf_finite(y1, n)) tf_f(m, TF_VM(&c), y1, f1);
             else for (int i = 0; i < n; i++) f1[i] = NAN;
             c.nfev += 1;
         }
@@ -717,6 +864,10 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
             status = term == 0 ? TF_CLOSEST : TF_LEFT;
             break;
         }
+#if !TF_F_EXACT || TF_M_KIND == 1
+        tf_cell_of = NULL;
+        if (knot_cut) { tf_f(m, TF_VM(&c), y1, f1); c.nfev += 1; } /* the next step's first stage, in its own cell */
+#endif
         t = tn;
         memcpy(y, y1, sizeof y);
         memcpy(f, f1, sizeof f);
@@ -724,6 +875,7 @@ static int tf_trajectory(const tf_model *m, const tf_options *o, const double *s
         if (last) { status = TF_TIME; tend = t; }
     }
 done:
+    tf_cell_of = NULL;
     final[0] = tend;
     memcpy(final + 1, y, n * sizeof(double));
     *nfev = c.nfev;

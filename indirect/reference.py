@@ -21,6 +21,7 @@ derivatives S_xxx, S_yyy of a bicubic as such splines, and a start on a lattice 
 (0.1, 0.5)) lies on knot lines (see the README, "A CasADi defect", for a reproducer and the
 direct engine's way round it: :meth:`ocp.terrain.Surface.cell_table`).
 """
+import dataclasses
 import math
 
 import casadi as ca
@@ -31,6 +32,7 @@ from scipy.interpolate import NdBSpline
 from ocp import model, paper
 from ocp.brent import brentq
 from ocp.options import check_choice
+from ocp.variants import EXCESS_PIECES
 from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, LEGENDRE_FAILS,
                          LEGENDRE_MARGIN, STATUSES, Approach, Trajectory, check_stop_after, stop_count)
@@ -137,14 +139,22 @@ class ReferenceShooter(Shooter):
         self.extent = case.extent
         self.V = case.vmax  # V = V_max is optimal (Eqs. 26-28); Eq. (16) makes V a field instead
         self.T_ref = float(np.hypot(*(self.goal - self.start))) / case.max_speed
-        self._rhs = self._build_rhs()
         self._maps = {}
         self._partials = FieldPartials(case)
-        self._jac_jet = self._build_jet_jacobian()
+        # the right-hand side and its jet Jacobian for each piece of the running cost: None the case's
+        # own; with the exterior penalty also its smooth pieces (ocp.variants.Formulation.excess_mode),
+        # which the adaptive integrator takes one at a time between band events
+        modes = (None, 0, 1, -1) if case.formulation.has_kink else (None,)
+        self._pieces = {m: (self._build_rhs(m), self._build_jet_jacobian(m)) for m in modes}
+        self._rhs, self._jac_jet = self._pieces[None]
+        if case.formulation.has_kink:
+            self._band = model.band_edge_function(case.formulation)
+            self._sin_max = math.sin(case.formulation.excess_max)
 
     # ------------------------------------------------------------------ right-hand sides
-    def _build_rhs(self):
-        """MX Function z (4) -> z_dot (4) on the case's fields (exact spline through casadi.bspline)."""
+    def _build_rhs(self, mode=None):
+        """MX Function z (4) -> z_dot (4) on the case's fields (exact spline through casadi.bspline),
+        for the exterior penalty's piece ``mode``."""
         case = self.case
         fields = model.case_fields(case)
         X, Y, chi, J = (ca.MX.sym(n) for n in ("x", "y", "chi", "J"))
@@ -152,7 +162,7 @@ class ReferenceShooter(Shooter):
         g = ca.gradient(F, ca.vertcat(X, Y))
         Fx, Fy = g[0], g[1]
         u, v = fields.u(X, Y), fields.v(X, Y)
-        form = case.formulation
+        form = dataclasses.replace(case.formulation, excess_mode=mode)
         Va = model.speed(form, F, self.V)  # vmax or Eq. (16)
         xdot, ydot = model.velocity(Fx, Fy, chi, Va, u, v)  # Eqs. (11)-(12) + winds (Eq. 15)
         if self.heading_rate == "exact":
@@ -162,16 +172,17 @@ class ReferenceShooter(Shooter):
             chid = paper.heading_rate_printed(F, Fx, Fy, Hs[0, 0], Hs[0, 1], case.K, chi, self.V)  # Eq. (25)
         Ldot = model.running_cost(case.K, fields.M(X, Y), Fx, Fy, chi, form)[0]  # Eq. (17) + penalties
         z = ca.vertcat(X, Y, chi, J)
-        return ca.Function("reference_rhs", [z], [ca.vertcat(xdot, ydot, chid, Ldot)])
+        return ca.Function(f"reference_rhs_{EXCESS_PIECES.get(mode, 'case')}", [z], [ca.vertcat(xdot, ydot, chid, Ldot)])
 
-    def _build_jet_jacobian(self):
+    def _build_jet_jacobian(self, mode=None):
         """SX Function (state (3), jet (15)) -> (rhs (4), d rhs[:3]/d state (3x3), d rhs[:3]/d jet (3x15))."""
-        base = (model.euler_rhs_function(form=self.case.formulation) if self.heading_rate == "exact"
+        form = dataclasses.replace(self.case.formulation, excess_mode=mode)
+        base = (model.euler_rhs_function(form=form) if self.heading_rate == "exact"
                 else paper.paper_rhs_function())
         st = ca.SX.sym("state", 3)
         jet = ca.SX.sym("jet", len(model.JET_NAMES))
         out = base(st, jet, self.case.K, self.V)
-        return ca.Function("jet_jacobian", [st, jet],
+        return ca.Function(f"jet_jacobian_{EXCESS_PIECES.get(mode, 'case')}", [st, jet],
                            [out, ca.jacobian(out[:3], st), ca.jacobian(out[:3], jet)])
 
     def _mapped(self, fun, n):
@@ -180,20 +191,22 @@ class ReferenceShooter(Shooter):
             self._maps[key] = fun.map(n)
         return self._maps[key]
 
-    def rhs(self, z):
-        """z_dot for states z of shape (4,) or (4, N) (MX case-field function)."""
+    def rhs(self, z, mode=None):
+        """z_dot for states z of shape (4,) or (4, N) (MX case-field function; ``mode`` the exterior
+        penalty's piece, None the case's own running cost)."""
         z = np.asarray(z, float)
+        fun = self._pieces[mode][0]
         if z.ndim == 1:
-            return np.asarray(self._rhs(z), float).ravel()
-        return np.asarray(self._mapped(self._rhs, z.shape[1])(z), float)
+            return np.asarray(fun(z), float).ravel()
+        return np.asarray(self._mapped(fun, z.shape[1])(z), float)
 
-    def jacobian(self, z):
+    def jacobian(self, z, mode=None):
         """A = d(x_dot, y_dot, chi_dot)/d(x, y, chi) at states z (4, N): shape (N, 3, 3)."""
         z = np.asarray(z, float)
         z = z[:, None] if z.ndim == 1 else z
         n = z.shape[1]
         jet, grad = self._partials.jet_and_gradient(z[0], z[1])
-        _, Js, Jj = self._mapped(self._jac_jet, n)(z[:3], jet.T)
+        _, Js, Jj = self._mapped(self._pieces[mode][1], n)(z[:3], jet.T)
         # a mapped matrix output is the horizontal concatenation of the N blocks
         Js = np.asarray(Js, float).reshape(3, n, 3).transpose(1, 0, 2)
         Jj = np.asarray(Jj, float).reshape(3, n, len(model.JET_NAMES)).transpose(1, 0, 2)
@@ -201,10 +214,10 @@ class ReferenceShooter(Shooter):
         A[:, :, :2] += np.einsum("nij,njk->nik", Jj, grad)  # chain rule through the field jet
         return A
 
-    def _aug_rhs(self, Z):
+    def _aug_rhs(self, Z, mode=None):
         """Right-hand side of (z, w) with w' = A w (variational equations), Z of shape (7, N)."""
-        dz = self.rhs(Z[:4])
-        A = self.jacobian(Z[:4])
+        dz = self.rhs(Z[:4], mode)
+        A = self.jacobian(Z[:4], mode)
         dw = np.einsum("nij,jn->in", A, Z[4:7])
         return np.vstack([dz, dw])
 
@@ -304,17 +317,61 @@ class ReferenceShooter(Shooter):
 
     # ------------------------------------------------------------------ adaptive integrator
     def _shoot_adaptive(self, chi0, stop, variational, t_max, rtol, atol):
+        """One Euler solution by solve_ivp. With the exterior penalty, piece by piece: each call
+        integrates one smooth piece of the running cost and ends where the path leaves it (a band
+        event), where the next starts with the variational states' jump (:meth:`_band_switch`)."""
         z0 = np.concatenate([self.start, [chi0, 0.0], _VAR0 if variational else []])
         nfev = [0]
+        kink = self.case.formulation.has_kink
+        mode = self._band_mode(z0) if kink else None
+        t0, z, ts, Zs, app_t, app_z = 0.0, z0, [], [], [], []
+        while True:
+            try:
+                sol = self._solve_piece(mode, t0, z, stop - len(app_t) if stop else 0, variational, t_max,
+                                        rtol, atol, nfev)
+            except (ValueError, RuntimeError, ArithmeticError) as exc:  # solver failure is a result
+                return self._failed(chi0, z0, f"integration failed: {exc}")
+            ts.append(sol.t if not ts else sol.t[1:])
+            Zs.append(sol.y if not Zs else sol.y[:, 1:])
+            app_t += list(sol.t_events[0])
+            app_z += list(sol.y_events[0])
+            ended_on_band = kink and sol.status == 1 and sol.t_events[5].size and sol.t_events[5][-1] == sol.t[-1]
+            if not ended_on_band:
+                break
+            t0, z = float(sol.t[-1]), sol.y[:, -1].copy()
+            mode = self._band_switch(z, mode, variational)
+        t, Z = np.concatenate(ts), np.hstack(Zs)
+        if sol.status == -1 or not np.all(np.isfinite(Z)):
+            status, msg = "failed", f"integration failed: {sol.message}"
+        elif sol.status == 1:
+            if stop and len(app_t) >= stop and app_t[-1] == t[-1]:
+                status, msg = "closest", _stopped_message(stop)
+            else:
+                status, msg = "left-terrain", "left the terrain extent"
+        else:
+            status, msg = "time-limit", f"reached t_max = {t_max:g}"
+        approaches = []
+        for te, ze in zip(app_t, app_z):
+            zd = self.rhs(ze[:4])
+            approaches.append(Approach(float(te), float(ze[0]), float(ze[1]),
+                                       float(self._miss(ze, zd)), float(ze[3])))
+        return Trajectory(chi0=chi0, t=t, x=Z[0], y=Z[1], chi=Z[2], J=Z[3], status=status,
+                          message=msg, approaches=approaches,
+                          dxy_dchi0=Z[4:6].T.copy() if variational else None,
+                          dchi_dchi0=Z[6].copy() if variational else None, nfev=nfev[0],
+                          shooter=self)
 
+    def _solve_piece(self, mode, t0, z0, stop, variational, t_max, rtol, atol, nfev):
+        """solve_ivp from (t0, z0) on the piece ``mode`` (None: the case's own running cost), with
+        the closest-approach (ending at the ``stop``-th), boundary and, for a piece, band events."""
         def f(t, z):
             nfev[0] += 1
             if variational:
-                return self._aug_rhs(z[:, None]).ravel()
-            return self.rhs(z[:4])
+                return self._aug_rhs(z[:, None], mode).ravel()
+            return self.rhs(z[:4], mode)
 
         def closest(t, z):
-            return self._closest_g(z, self.rhs(z[:4]))
+            return self._closest_g(z, self.rhs(z[:4], mode))
         closest.terminal = int(stop) if stop else False  # scipy: ends at that many occurrences
         closest.direction = 1.0
         events = [closest]
@@ -324,32 +381,47 @@ class ReferenceShooter(Shooter):
             bnd.terminal = True
             bnd.direction = -1.0
             events.append(bnd)
-        try:
-            with np.errstate(all="ignore"):
-                sol = solve_ivp(f, (0.0, t_max), z0, method=ADAPTIVE_METHOD, rtol=rtol, atol=atol,
-                                events=events)
-        except (ValueError, RuntimeError, ArithmeticError) as exc:  # solver failure is a result
-            return self._failed(chi0, z0, f"integration failed: {exc}")
-        t, Z = sol.t, sol.y
-        if sol.status == -1 or not np.all(np.isfinite(Z)):
-            status, msg = "failed", f"integration failed: {sol.message}"
-        elif sol.status == 1:
-            if stop and sol.t_events[0].size >= stop and sol.t_events[0][-1] == t[-1]:
-                status, msg = "closest", _stopped_message(stop)
-            else:
-                status, msg = "left-terrain", "left the terrain extent"
-        else:
-            status, msg = "time-limit", f"reached t_max = {t_max:g}"
-        approaches = []
-        for te, ze in zip(sol.t_events[0], sol.y_events[0]):
-            zd = self.rhs(ze[:4])
-            approaches.append(Approach(float(te), float(ze[0]), float(ze[1]),
-                                       float(self._miss(ze, zd)), float(ze[3])))
-        return Trajectory(chi0=chi0, t=t, x=Z[0], y=Z[1], chi=Z[2], J=Z[3], status=status,
-                          message=msg, approaches=approaches,
-                          dxy_dchi0=Z[4:6].T.copy() if variational else None,
-                          dchi_dchi0=Z[6].copy() if variational else None, nfev=nfev[0],
-                          shooter=self)
+        if mode is not None:
+            def band(t, z):
+                return self._band_event(z, mode)
+            band.terminal = True
+            band.direction = 1.0
+            events.append(band)
+        with np.errstate(all="ignore"):
+            return solve_ivp(f, (t0, t_max), z0, method=ADAPTIVE_METHOD, rtol=rtol, atol=atol, events=events)
+
+    # ------------------------------------------------------------------ the exterior penalty's band
+    def _sin_gamma(self, z):
+        """sin(gamma) at state z and its gradient in (x, y, chi) (:func:`ocp.model.band_edge_function`
+        on the exact field jet)."""
+        jet, _ = self._partials.jet_and_gradient(z[0], z[1])
+        s, grad = self._band(z[:3], jet[0], self.case.K, self.V)
+        return float(s), np.asarray(grad, float).ravel()
+
+    def _band_mode(self, z):
+        """The piece holding state z: 0 inside the band, +1 beyond +gamma_max, -1 below -gamma_max."""
+        s, _ = self._sin_gamma(z)
+        return 1 if s >= self._sin_max else (-1 if s <= -self._sin_max else 0)
+
+    def _band_event(self, z, mode):
+        """>= 0 once the path has left the piece ``mode`` (as the kernel's tf_band_event)."""
+        s, _ = self._sin_gamma(z)
+        if mode == 0:
+            return s * s - self._sin_max ** 2
+        return self._sin_max - s if mode == 1 else s + self._sin_max
+
+    def _band_switch(self, z, mode, variational):
+        """The piece after ``mode`` at a band event in state z; the variational states z[4:7] take
+        the jump of a transversal crossing of the surface sin(gamma) = +-sin(gamma_max) (the
+        saltation matrix): w+ = w- + (f+ - f-) (grad s . w-) / (grad s . f-). Modifies z."""
+        s, grad = self._sin_gamma(z)
+        new = (1 if s > 0 else -1) if mode == 0 else 0
+        if variational:
+            fm, fp = self.rhs(z[:4], mode)[:3], self.rhs(z[:4], new)[:3]
+            den = grad @ fm
+            if den != 0.0:  # tangential: no transversal crossing, no jump to take
+                z[4:7] += (fp - fm) * (grad @ z[4:7]) / den
+        return new
 
     def _failed(self, chi0, z0, msg):
         return Trajectory(chi0=chi0, t=np.array([0.0]), x=z0[:1].copy(), y=z0[1:2].copy(),

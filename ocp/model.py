@@ -100,8 +100,9 @@ def running_cost(K, M, Fx, Fy, chi, form=BASE):
     with e = max(0, |gamma| - gamma_max) (zero inside the band),
     (w e^2)_chi = 2 w e sign(gamma) gamma_chi and
     (w e^2)_chichi = 2 w ([e > 0] gamma_chi^2 + e sign(gamma) gamma_chichi), which jumps at
-    |gamma| = gamma_max (L is C^1 there, not C^2). The heading term gives 2 w_h (chi - chi_ref)
-    and 2 w_h. For the base problem (no penalty) L_chi = L_chichi = 0."""
+    |gamma| = gamma_max (L is C^1 there, not C^2). ``form.excess_mode`` 0 or +-1 takes one
+    smooth piece instead (no term; e = +-gamma - gamma_max with sign(gamma) = +-1 and no max).
+    The heading term gives 2 w_h (chi - chi_ref) and 2 w_h. For the base problem (no penalty) L_chi = L_chichi = 0."""
     L = integrand(K, M)
     if not form.has_penalty:
         return L, 0.0, 0.0
@@ -117,13 +118,19 @@ def running_cost(K, M, Fx, Fy, chi, form=BASE):
             L = L + w * gam ** 2
             L_chi = L_chi + 2 * w * gam * g_chi
             L_cc = L_cc + 2 * w * (g_chi ** 2 + gam * g_cc)
-        if form.excess_weight > 0:
+        if form.excess_weight > 0 and form.excess_mode is None:
             w = form.excess_weight
             e = ca.fmax(0, ca.fabs(gam) - form.excess_max)
             sg = ca.sign(gam)
             L = L + w * e ** 2
             L_chi = L_chi + 2 * w * e * sg * g_chi
             L_cc = L_cc + 2 * w * (ca.if_else(e > 0, g_chi ** 2, 0) + e * sg * g_cc)
+        elif form.excess_weight > 0 and form.excess_mode != 0:  # one smooth piece beyond the band
+            w, sg = form.excess_weight, float(form.excess_mode)
+            e = sg * gam - form.excess_max
+            L = L + w * e ** 2
+            L_chi = L_chi + 2 * w * e * sg * g_chi
+            L_cc = L_cc + 2 * w * (g_chi ** 2 + e * sg * g_cc)
     if form.heading_weight > 0:
         w = form.heading_weight
         d = chi - form.heading_ref
@@ -312,6 +319,21 @@ def diagnostics_function(form=BASE):
     outs = _at_point([lam_x, lam_y, H, H_chi, Hcc, S, lam_dot[0], lam_dot[1]], X, Y)
     state = ca.vertcat(x, y, chi)
     return ca.Function("diagnostics", [state, jet, K, V], outs, list(DIAGNOSTICS_INPUTS), list(DIAGNOSTICS_OUTPUTS))
+
+
+def band_edge_function(form):
+    """``casadi.Function('band', [state, jet, K, V], [s, grad])`` for the exterior penalty of
+    ``form``: s = sin(gamma) (:func:`sin_flight_path`), whose levels +-sin(gamma_max) bound the band
+    |gamma| < gamma_max where the penalty is zero, and its gradient in (x, y, chi) through the
+    fields' jet (the terrain's second partials). K and V are unused: the layout of
+    :func:`diagnostics_function`, for the kernel's calls."""
+    x, y, chi, jet, K, V, X, Y = _jet_symbols()
+    fields = jet_fields(jet)
+    Fx, Fy = _terrain_gradient(fields, X, Y)
+    s, _ = sin_flight_path(Fx, Fy, chi)
+    grad = ca.vertcat(ca.jacobian(s, X), ca.jacobian(s, Y), ca.jacobian(s, chi))
+    s0, grad0 = _at_point([s, grad], X, Y)
+    return ca.Function("band", [ca.vertcat(x, y, chi), jet, K, V], [s0, grad0], list(DIAGNOSTICS_INPUTS), ["s", "grad"])
 
 
 def fields_jet(case, x, y):

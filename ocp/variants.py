@@ -31,6 +31,10 @@ _EXCESS = {"weight", "max"}
 _HEADING = {"weight", "ref"}
 
 
+# Formulation.excess_mode's smooth pieces of the exterior penalty and a name for each
+EXCESS_PIECES = {0: "in", 1: "pos", -1: "neg"}
+
+
 @dataclass(frozen=True)
 class Formulation:
     """Which variant of the problem a case poses (the defaults are the paper's base problem).
@@ -38,7 +42,12 @@ class Formulation:
     ``speed``: "max" or "energy" (:data:`SPEED_LAWS`); ``energy`` E and ``gravity`` g for
     "energy". ``flight_path``: the weight of gamma^2; ``excess_weight``, ``excess_max``: the
     exterior penalty w max(0, |gamma| - gamma_max)^2; ``heading_weight``, ``heading_ref``:
-    w (chi - chi_ref)^2. A weight of 0 is no penalty."""
+    w (chi - chi_ref)^2. A weight of 0 is no penalty.
+
+    ``excess_mode`` is not a case key: None (the case's own) writes the exterior penalty with its
+    max; 0, +1 and -1 are its smooth pieces, for an integrator that steps mode by mode between
+    band events (0 inside the band |gamma| < gamma_max, where the term is zero; +1 and -1 beyond
+    +gamma_max and below -gamma_max, where it is w (+-gamma - gamma_max)^2 with no max)."""
     speed: str = "max"
     energy: float | None = None
     gravity: float | None = None
@@ -47,6 +56,7 @@ class Formulation:
     excess_max: float | None = None
     heading_weight: float = 0.0
     heading_ref: float = 0.0
+    excess_mode: int | None = None
 
     @property
     def energy_speed(self):

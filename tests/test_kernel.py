@@ -11,6 +11,7 @@ from scipy.interpolate import NdBSpline
 from compare.judging import oracles
 from indirect import kernel as kmod
 from indirect.kernel import CompilerNotFoundError, EulerKernel
+from indirect.reference import ReferenceShooter
 from ocp import model, paper
 from ocp.case import load_case
 
@@ -223,6 +224,54 @@ def test_kutta_merson_is_fourth_order():
     errs = np.array(errs)
     orders = np.log2(errs[:-1] / errs[1:])
     assert np.all((orders > ORDER_BAND[0]) & (orders < ORDER_BAND[1])), orders
+
+
+# The adaptive integrator's variational states against central differences of the kernel's own end
+# states (tolerances 1e-13: their noise over the FD step 1e-6 is ~1e-7 of the scale) and against
+# the reference shooter's (scipy's DOP853 on NdBSpline's exact partials: an independent integration).
+ADAPTIVE_VAR_TOL = 1e-6  # relative to max |d(x, y, chi)/d chi0| at the end (measured: 3e-10 .. 1.2e-7)
+JUMPS = [("two-hills", {}),  # spline: the matrix A jumps at every knot line crossed
+         ("two-hills-flight-path-excess", {}),  # spline and the exterior penalty's band edges
+         ("two-hills-flight-path-excess", {"terrain.exact": True})]  # the band edges alone
+
+
+def _adaptive_end_sensitivity(shooter, chi0, t_end, **opts):
+    tr = shooter.shoot(chi0, variational=True, integrator="adaptive", stop_at_closest=False, t_max=t_end, **opts)
+    assert tr.status == "time-limit"
+    return tr, np.array([tr.dxy_dchi0[-1, 0], tr.dxy_dchi0[-1, 1], tr.dchi_dchi0[-1]])
+
+
+@pytest.mark.parametrize("name, over", JUMPS)
+def test_adaptive_variational_equations_across_knot_lines_and_the_band(name, over):
+    """d(x, y, chi)/d chi0 of the adaptive integrator where the right-hand side's Jacobian jumps
+    (third partials of the spline at knot lines) or the right-hand side itself does (chi_dot at
+    the exterior penalty's band edge, where the states take the saltation jump)."""
+    case = load_case(name, over)
+    k = EulerKernel(case)
+    opts = dict(integrator="adaptive", stop_at_closest=False, t_max=0.9, rtol=1e-13, atol=1e-13)
+    chi0, d = -0.05, VARIATIONAL_FD_STEP
+    tr, var = _adaptive_end_sensitivity(k, chi0, 0.9, rtol=1e-13, atol=1e-13)
+    p, m = k.shoot(chi0 + d, **opts), k.shoot(chi0 - d, **opts)
+    fd = np.array([p.x[-1] - m.x[-1], p.y[-1] - m.y[-1], p.chi[-1] - m.chi[-1]]) / (2 * d)
+    np.testing.assert_allclose(var, fd, rtol=0, atol=ADAPTIVE_VAR_TOL * np.abs(fd).max())
+    if case.formulation.has_kink:  # the path does cross the band's edge
+        band = model.band_edge_function(case.formulation)
+        jets = model.fields_jet(case, tr.x, tr.y)
+        sg = np.array([float(band(np.array([x, y, c]), j, case.K, case.vmax)[0])
+                       for x, y, c, j in zip(tr.x, tr.y, tr.chi, jets)])
+        outside = np.abs(sg) > np.sin(case.formulation.excess_max)
+        assert np.count_nonzero(np.diff(outside.astype(int))) >= 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, over", JUMPS)
+def test_adaptive_variational_equations_meet_the_reference_shooters(name, over):
+    """The same sensitivities from the reference shooter (which steps piece by piece across the
+    band and takes the same jump, integrated by scipy)."""
+    case = load_case(name, over)
+    _, var = _adaptive_end_sensitivity(EulerKernel(case), -0.05, 0.5, rtol=1e-13, atol=1e-13)
+    _, ref = _adaptive_end_sensitivity(ReferenceShooter(case), -0.05, 0.5)
+    np.testing.assert_allclose(var, ref, rtol=0, atol=ADAPTIVE_VAR_TOL * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("law", ["exact", "paper"])
