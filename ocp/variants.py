@@ -126,6 +126,17 @@ def _weight(table, key, prefix):
     return w
 
 
+def _subtable(penalties, name, allowed, form):
+    """The table ``penalties.<name>`` with its keys checked (None when absent)."""
+    if name not in penalties:
+        return None
+    t = penalties[name]
+    if not isinstance(t, dict):
+        raise CaseError(f"penalties.{name}", f"must be a table {form}")
+    check_options(t, allowed, what="key", error=CaseError, field_prefix=f"penalties.{name}.")
+    return t
+
+
 def parse_formulation(vehicle, penalties):
     """The :class:`Formulation` of a case file's ``[vehicle]`` table (its keys ``speed``,
     ``energy``, ``gravity``; the caller checks the others) and ``[penalties]`` table (or None).
@@ -152,21 +163,15 @@ def parse_formulation(vehicle, penalties):
     check_options(penalties, _PENALTIES, what="key", error=CaseError, field_prefix="penalties.")
     flight_path = _weight(penalties, "flight_path", "penalties.")
     excess_w, excess_max, heading_w, heading_ref = 0.0, None, 0.0, 0.0
-    if "flight_path_excess" in penalties:
-        t = penalties["flight_path_excess"]
-        if not isinstance(t, dict):
-            raise CaseError("penalties.flight_path_excess", "must be a table { weight = ..., max = ... }")
-        check_options(t, _EXCESS, what="key", error=CaseError, field_prefix="penalties.flight_path_excess.")
+    t = _subtable(penalties, "flight_path_excess", _EXCESS, "{ weight = ..., max = ... }")
+    if t is not None:
         excess_w = _weight(t, "weight", "penalties.flight_path_excess.")
         excess_max = _number(t, "max", "penalties.flight_path_excess.", required=True)
         if not 0 < excess_max < math.pi / 2:
             raise CaseError("penalties.flight_path_excess.max",
                             f"must be in (0, pi/2) rad (a flight-path angle), got {excess_max:g}")
-    if "heading" in penalties:
-        t = penalties["heading"]
-        if not isinstance(t, dict):
-            raise CaseError("penalties.heading", "must be a table { weight = ..., ref = ... }")
-        check_options(t, _HEADING, what="key", error=CaseError, field_prefix="penalties.heading.")
+    t = _subtable(penalties, "heading", _HEADING, "{ weight = ..., ref = ... }")
+    if t is not None:
         heading_w = _weight(t, "weight", "penalties.heading.")
         heading_ref = _number(t, "ref", "penalties.heading.", default=0.0)
     return Formulation(speed, energy, gravity, flight_path, excess_w, excess_max, heading_w, heading_ref)
