@@ -232,7 +232,7 @@ def case_section(result, figs, level="##", link_prefix=""):
     L += referee_lines(result)
     oracle = result.get("closed_form")
     if oracle:
-        L += ["Closed form: " + ", ".join(f"{k} = {v:.12g}" for k, v in oracle.items() if isinstance(v, float)), ""]
+        L += ["Closed form: " + ", ".join(f"{k} = {v:.12g}" for k, v in sorted(oracle.items()) if isinstance(v, float)), ""]
     for title, names in figs.items():
         names = [names] if isinstance(names, str) else names
         L += [f"![{title}]({link_prefix}{names[0]})" + "".join(

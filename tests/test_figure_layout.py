@@ -192,16 +192,20 @@ def test_figures_look_as_their_baselines(name, tmp_path):
 
 
 def test_a_key_too_long_for_its_figure_takes_more_columns_and_stays_on_the_sheet():
-    """A case with many extremals (and their direct minima): the paths figure's key gets as many
-    columns as it needs, and every one of its texts lies inside the figure."""
+    """A case with many extremals (and their direct minima): the paths figure draws the cheapest
+    MAX_DRAWN_EXTREMALS and names the rest in one key line; the key gets as many columns as it
+    needs, and every one of its texts lies inside the figure."""
     from compare.figures.base import key_artists, key_columns
+    from compare.figures.layers import MAX_DRAWN_EXTREMALS
     assert key_columns(10, 4.0) == 1 and key_columns(60, 4.0) == 3
     r = fake_result(name="many", n_ext=30, conj=(3, 7, 11, 19))
     fig = dict((stem, draw) for _, stem, draw in plotting.case_figures(r))["paths"]()
     fig.canvas.draw()
     box = fig.bbox
     _, texts = key_artists(fig)
-    assert len(texts) >= 30
+    words = [t.get_text() for t in texts]
+    assert sum(w.startswith("extremal ") for w in words) == MAX_DRAWN_EXTREMALS
+    assert any(w.startswith(f"{30 - MAX_DRAWN_EXTREMALS} more extremal(s) not drawn") for w in words), words
     for t in texts:
         e = t.get_window_extent()
         assert box.x0 <= e.x0 and e.x1 <= box.x1 + 1 and box.y0 <= e.y0 and e.y1 <= box.y1, t.get_text()

@@ -402,10 +402,22 @@ def halo(lw):
     return [patheffects.withStroke(linewidth=lw + 1.6, foreground="w", alpha=0.85)]
 
 
-def direct_drawn(result):
-    """(index, solution) of the direct solutions drawn: the converged ones with a path."""
+# Direct solutions drawn, at most: the cheapest this many converged ones (the rest: one key line)
+MAX_DRAWN_DIRECT = 10
+
+
+def direct_converged(result):
+    """(index, solution) of the converged direct solutions with a path."""
     return [(j, s) for j, s in enumerate((result.get("direct") or {}).get("solutions", []))
             if s.get("success") and s.get("path")]
+
+
+def direct_drawn(result):
+    """(index, solution) of the direct solutions drawn: the :data:`MAX_DRAWN_DIRECT` cheapest
+    converged ones with a path, in index order."""
+    ok = direct_converged(result)
+    keep = {j for j, _ in sorted(ok, key=lambda js: js[1]["J"])[:MAX_DRAWN_DIRECT]}
+    return [(j, s) for j, s in ok if j in keep]
 
 
 def direct_marker(result, j):

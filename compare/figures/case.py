@@ -13,11 +13,12 @@ from pathlib import Path
 import numpy as np
 
 from .base import (DPI, FORMATS, FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
-                   CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
+                   CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_converged, direct_drawn, direct_marker,
                    direct_matches, few_ticks, figure_data, file_names, halo, key_columns, legend, legend_width,
                    NoCollection, save, nondimensional, title, unit, value, Writer)
 from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
-from .layers import axes_inches, draw_extremals, extremal_labels, extremal_style, global_candidate, wind_label, wind_layer
+from .layers import (axes_inches, draw_extremals, drawn_extremals, extremal_labels, extremal_style,
+                     global_candidate, wind_label, wind_layer)
 
 __all__ = ["DPI", "FORMATS", "MAP_POINTS", "figure_data", "save", "paths_figure", "law_figure", "altitude_figure",
            "determinant_figures", "overlay_figure", "mesh_figure", "draw_case", "plot_indirect", "plot_direct",
@@ -126,6 +127,16 @@ def map_sheet(result, legend_labels, map_width=4.6, right=0.0, bold=()):
     return sheet, ax, cax, x_right
 
 
+def _undrawn_direct(result):
+    """The key line of the converged direct solutions :func:`direct_drawn` leaves out, or None."""
+    drawn = {j for j, _ in direct_drawn(result)}
+    rest = [s["J"] for j, s in direct_converged(result) if j not in drawn]
+    if not rest:
+        return None
+    return (f"{len(rest)} more direct minima not drawn, J = {value(result, 'cost', min(rest), '.6g')} to "
+            f"{value(result, 'cost', max(rest), '.6g')}")
+
+
 def _path_items(result):
     """The paths figure's key texts, in the order :func:`paths_figure` draws their handles (so
     the sheet can be sized before drawing); the indices of those in bold (the global candidate)."""
@@ -136,8 +147,8 @@ def _path_items(result):
         labels.append(f"fan: {len(ind['fan'])} Euler solutions")
     first = len(labels)
     labels += extremal_labels(result)
-    gc = global_candidate(result)
-    bold = (first + gc,) if gc is not None else ()
+    gc, drawn = global_candidate(result), drawn_extremals(result)
+    bold = (first + drawn.index(gc),) if gc in drawn else ()
     ref = result.get("referee") or {}
     if ref.get("path"):
         labels.append(f"referee geodesic: J = {value(result, 'cost', ref['J'], '.6g')} ({ref.get('global')})")
@@ -145,6 +156,9 @@ def _path_items(result):
     for j, s in direct_drawn(result):
         labels.append(f"direct {j}: J = {value(result, 'cost', s['J'], '.6g')}"
                       + (f" (extremal {match[j]})" if match.get(j) is not None else ""))
+    more = _undrawn_direct(result)
+    if more:
+        labels.append(more)
     if c.get("threats"):
         labels.append("threat dome: P > height/e inside")
     if wind_label(result):
@@ -200,6 +214,8 @@ def paths_figure(result, hillshade=True):
                         mfc="w" if match.get(j) is None else colour(match[j]), mew=0.9, ms=5.5,
                         markevery=((k % 3 + 0.5) * DIRECT_MARK_IN / 3 / diag, DIRECT_MARK_IN / diag), zorder=4)
         handles.append(ln)
+    if _undrawn_direct(result):
+        handles.append(Line2D([], [], ls="", marker=""))
     threats = c.get("threats") or []
     for t in threats:
         ax.add_patch(Circle((t["x"], t["y"]), math.sqrt(t["sigma2"]), fc=(0.55, 0.0, 0.0, 0.05), ec=THREAT_COLOUR,

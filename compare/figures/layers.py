@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .base import FONT, colour, EXTREMAL_COLOURS, halo, value
+from .base import FONT, colour, direct_drawn, EXTREMAL_COLOURS, halo, value
 
 WIND_COLOUR = "#00695c"  # dark teal at WIND_ALPHA: lighter than every path, apart from the slate fan
 WIND_ALPHA = 0.5
@@ -22,6 +22,10 @@ DENSE_SAMPLES = 256  # points by arc length of the path the samples are measured
 #   a 5-inch path, so a point's distance to the nearest of them exceeds that to the curve by < 0.01 in
 PHASE_DASH = 6.0  # points: each member of a coinciding group shows in turn for this long
 LABEL_GAP = 7.0  # points between the global candidate's path and its J label
+# Extremals drawn on a map: the cheapest this many, with the global candidate and every one a drawn
+# direct solution matched (its markers take that extremal's colour); the rest are one key line (their
+# count and J range; result.json has them). 46 paths over two hills (two-hills-energy) were a tangle.
+MAX_DRAWN_EXTREMALS = 10
 
 
 class ArrowKey:
@@ -103,6 +107,29 @@ def global_candidate(result):
     return min(minima, key=lambda i: exs[i]["J"]) if minima else None
 
 
+def drawn_extremals(result):
+    """Indices of the extremals a map draws (:data:`MAX_DRAWN_EXTREMALS`), ascending."""
+    exs = (result.get("indirect") or {}).get("extremals", [])
+    if len(exs) <= MAX_DRAWN_EXTREMALS:
+        return list(range(len(exs)))
+    keep = set(sorted(range(len(exs)), key=lambda i: exs[i]["J"])[:MAX_DRAWN_EXTREMALS])
+    gc = global_candidate(result)
+    keep |= {gc} if gc is not None else set()
+    shown = {j for j, _ in direct_drawn(result)}
+    keep |= {p["extremal"] for p in (result.get("comparison") or {}).get("pairs", [])
+             if p.get("extremal") is not None and p.get("index") in shown}
+    return sorted(keep)
+
+
+def _undrawn_label(result, drawn):
+    exs = (result.get("indirect") or {}).get("extremals", [])
+    rest = [exs[i]["J"] for i in range(len(exs)) if i not in set(drawn)]
+    if not rest:
+        return None
+    return (f"{len(rest)} more extremal(s) not drawn, J = {value(result, 'cost', min(rest), '.6g')} to "
+            f"{value(result, 'cost', max(rest), '.6g')} (result.json)")
+
+
 def extremal_style(i, e, candidate=False):
     """(line width, line style) of extremal i: the global candidate heavy and solid, a local
     minimum solid, dashed past a conjugate point; from the 13th on (the colours repeat) long-dash
@@ -123,9 +150,12 @@ def extremal_label(result, i, e, candidate=False):
 def extremal_labels(result):
     """The key's texts of :func:`draw_extremals`, in its order (to size the sheet first)."""
     exs = (result.get("indirect") or {}).get("extremals", [])
-    gc = global_candidate(result)
-    labels = [extremal_label(result, i, e, i == gc) for i, e in enumerate(exs)]
-    if any(e.get("conjugate") for e in exs):
+    gc, drawn = global_candidate(result), drawn_extremals(result)
+    labels = [extremal_label(result, i, exs[i], i == gc) for i in drawn]
+    more = _undrawn_label(result, drawn)
+    if more:
+        labels.append(more)
+    if any(exs[i].get("conjugate") for i in drawn):
         labels.append("conjugate point")
     return labels
 
@@ -179,14 +209,17 @@ def phase_style(k, n, lw):
 
 
 def draw_extremals(ax, result, zorder=3):
-    """Every indirect extremal on the map ``ax`` (styles of :func:`extremal_style`; members of a
+    """The indirect extremals of :func:`drawn_extremals` on the map ``ax`` (styles of :func:`extremal_style`; members of a
     coinciding group in dash phases, :func:`phase_style`), the conjugate points (X), and the
     global candidate's J written beside its path. Returns the key handles, in the order of
     :func:`extremal_labels`."""
     from matplotlib.lines import Line2D
-    exs = (result.get("indirect") or {}).get("extremals", [])
+    every = (result.get("indirect") or {}).get("extremals", [])
+    drawn = drawn_extremals(result)
+    exs = [every[i] for i in drawn]  # below, k is the place in drawn and drawn[k] the extremal's index
     gc = global_candidate(result)
-    styles = [extremal_style(i, e, i == gc) for i, e in enumerate(exs)]
+    gc = drawn.index(gc) if gc in drawn else None
+    styles = [extremal_style(drawn[k], e, k == gc) for k, e in enumerate(exs)]
     inches = [to_inches(ax, e["path"]["x"], e["path"]["y"]) for e in exs]
     keys, grouped, lift = list(styles), set(), [0.0] * len(exs)
     for g in coincident_groups(inches):  # each group's first local minimum (the candidate, if there)
@@ -204,16 +237,18 @@ def draw_extremals(ax, result, zorder=3):
     handles = []
     for i, e in enumerate(exs):
         lw, ls = styles[i]
-        ax.plot(e["path"]["x"], e["path"]["y"], color=colour(i), lw=lw, ls=ls, zorder=zorder + lift[i],
+        ax.plot(e["path"]["x"], e["path"]["y"], color=colour(drawn[i]), lw=lw, ls=ls, zorder=zorder + lift[i],
                 path_effects=[] if i in grouped else halo(lw))
-        handles.append(Line2D([], [], color=colour(i), lw=keys[i][0], ls=keys[i][1]))
+        handles.append(Line2D([], [], color=colour(drawn[i]), lw=keys[i][0], ls=keys[i][1]))
+    if _undrawn_label(result, drawn):
+        handles.append(Line2D([], [], ls="", marker=""))
     conj = [(i, e["conjugate"]) for i, e in enumerate(exs) if e.get("conjugate")]
     for i, cp in conj:
-        ax.plot(cp["x"], cp["y"], "X", color=colour(i), mec="k", mew=0.8, ms=9, zorder=zorder + 2)
+        ax.plot(cp["x"], cp["y"], "X", color=colour(drawn[i]), mec="k", mew=0.8, ms=9, zorder=zorder + 2)
     if conj:
         handles.append(Line2D([], [], ls="", marker="X", color="0.6", mec="k", mew=0.8, ms=9))
-    if gc is not None and gc < len(exs):
-        _label_path(ax, inches, gc, f"J = {value(result, 'cost', exs[gc]['J'], '.6g')}", colour(gc), zorder + 3)
+    if gc is not None:
+        _label_path(ax, inches, gc, f"J = {value(result, 'cost', exs[gc]['J'], '.6g')}", colour(drawn[gc]), zorder + 3)
     return handles
 
 
