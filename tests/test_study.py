@@ -198,3 +198,93 @@ def test_default_study_on_the_smooth_flank_case_reaches_theory(tmp_path):
         assert abs(o["path_geometric_order"] - o["path_theory"]) <= 0.3, (key, o["path_geometric_order"])
     assert all(r["same_minimum"] and r["ipopt"] == "solved" for r in st["rows"])
     assert not st["terrain"]["spline"] and "Remedy" not in (out / "study.md").read_text()
+
+
+def _brachistochrone(start=None):
+    """The shipped brachistochrone (Eq. 16 at K = 0 on a tilted plane: a cycloid, closed form in
+    compare.judging.oracles), its start moved when given (the oracle takes any two points)."""
+    import tomllib
+    from ocp.case import SHIPPED_DIR, parse_case
+    data = tomllib.loads((SHIPPED_DIR / "brachistochrone.toml").read_text())
+    if start is not None:
+        data["start"] = start
+    return parse_case(data)
+
+
+def test_the_straight_segment_is_exact_for_every_transcription_so_no_order_is_fitted():
+    """flight-path-plane (the penalty 0.5 gamma^2 on a plane, K = 0): the optimum is the straight
+    segment at constant heading, so x, y are linear in t and every transcription reproduces it:
+    each row's J is the closed form's to rounding (1e-12: IPOPT's tolerance 1e-11 on the scaled
+    cost; measured 0 to 7e-15 on N = 4-256), nothing lies 10x above the floor, and the study says
+    so instead of fitting an order. The study records the case's formulation."""
+    from compare.judging import oracles
+    from compare.study.convergence import run_study
+    from ocp.case import load_case
+    case = load_case("flight-path-plane")
+    st = run_study(case, transcriptions=["trapezoidal"], intervals=[4, 8, 16], cold_starts=False)
+    J = oracles.for_case(case)["J"]
+    assert all(abs(r["J"] - J) <= 1e-12 * J and r["same_minimum"] for r in st["rows"])
+    o = st["orders"][0]
+    assert o["J_order"] is None and "fewer than 3" in o["J_order_reason"]
+    f = st["formulation"]
+    assert f["variants"] == ["flight_path"] and f["penalties"] == {"flight_path": 0.5}
+    assert f["smooth_running_cost"] and f["kink"] is None and "0.5 gamma^2" in f["problem"]
+
+
+# The asymptotic ranges of the brachistochrone, per transcription: meshes coarse enough that the
+# high orders stay 10x above the floor (Legendre d = 3 is at 3.5e-10 by N = 8), each with at
+# least 3 meshes in the asymptotic range (measured: trapezoidal 1.97 over 8-128, Hermite-Simpson
+# 3.99 over 4-64, Legendre d = 3 5.83 over 3-8, Radau d = 3 5.09 over 3-16, d = 2 2.97 over 4-64)
+BRACHISTOCHRONE_MESHES = {("trapezoidal", None): [8, 16, 32, 64, 128], ("hermite-simpson", None): [4, 8, 16, 32, 64],
+                          ("legendre", 3): [3, 4, 6, 8, 12], ("radau", 3): [3, 4, 6, 8, 12, 16],
+                          ("radau", 2): [4, 8, 16, 32, 64]}
+THEORY_J = {("trapezoidal", None): 2, ("hermite-simpson", None): 4, ("legendre", 3): 6, ("radau", 3): 5,
+            ("radau", 2): 3}  # Hager (2000), Bonnans & Laurent-Varin (2006): 2, 4, 2d, 2d - 1
+ORDER_TOL = 0.3  # the flank study's tolerance: the asymptotic range's successive orders agree within
+#   ORDER_BAND = 0.3, so their least-squares slope lies within it; it still tells 2d - 1 from 2d
+
+
+@pytest.mark.slow
+def test_constant_energy_keeps_the_theory_orders_on_the_brachistochrone():
+    """Eq. (16) is smooth: on the brachistochrone every transcription reaches its theory order
+    of J (and of tf, where the literature gives one), within ORDER_TOL, the errors measured
+    against a truth that is the cycloid's closed-form time to 1e-12. The start is moved to
+    x = 0.3: the shipped case's ends lie at the same height, the cycloid is symmetric and Radau's
+    h^(2d - 1) term cancels (measured there: d = 3 5.97, d = 2 3.94, i.e. 2d, as on two-hills)."""
+    from compare.judging import oracles
+    from compare.study.convergence import run_study
+    case = _brachistochrone(start=[0.3, 0.1])
+    exact = oracles.for_case(case)
+    assert exact is not None and exact["J"] == exact["tf"]  # K = 0: J is the time
+    got = {}
+    for (t, d), Ns in BRACHISTOCHRONE_MESHES.items():
+        st = run_study(case, transcriptions=[t], degrees=[d or 3], intervals=Ns, cold_starts=False)
+        assert abs(st["truth"]["J"] - exact["J"]) <= 1e-12 * exact["J"]
+        assert st["formulation"]["variants"] == ["energy"] and st["formulation"]["smooth_running_cost"]
+        got[t, d] = st["orders"][0]
+    for key, pJ in THEORY_J.items():
+        o = got[key]
+        assert o["J_order"] is not None, (key, o["J_order_reason"])
+        assert abs(o["J_order"] - pJ) <= ORDER_TOL, (key, o["J_order"], o["J_N_range"])
+        if o["tf_theory"] is not None:
+            assert abs(o["tf_order"] - pJ) <= ORDER_TOL, (key, o["tf_order"])
+
+
+@pytest.mark.slow
+def test_the_truth_of_a_kinked_penalty_is_integrated_adaptively():
+    """two-hills-flight-path-excess (the exterior penalty, C^1 at |gamma| = 0.2): Kutta-Merson at
+    fixed steps integrates through the kink unaligned and its path is erratic (6.7e-3 of the
+    diagonal off at 20000 steps), so the truth's path comes from the adaptive integrator; its
+    own check, against rtol 1e-14, is then within 1e-8 of the diagonal (measured 3.6e-10) and its
+    J within 1e-10 (measured 1.4e-12): the floors are the truth's, not the fixed steps' 1.6e-4.
+    The study records the kink."""
+    from compare.study.convergence import Truth, floors_for, formulation_record
+    from ocp.case import load_case
+    case = load_case("two-hills-flight-path-excess")
+    truth = Truth(case)
+    ch = truth.checks
+    assert "path_change_at_2x_steps" not in ch and ch["path_change_at_rtol_1e-14"] < 1e-8
+    assert ch["J_fine_path_rel"] < 1e-10 and truth.to_json()["fine_path"]["integrator"] == "adaptive"
+    assert floors_for(ch)["J_error"] < 1e-9
+    f = formulation_record(case)
+    assert not f["smooth_running_cost"] and "C^1" in f["kink"] and f["variants"] == ["flight_path_excess"]

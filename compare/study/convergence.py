@@ -4,7 +4,8 @@ integrators, measured against the indirect engine's extremal.
 The truth is the indirect engine's global candidate (the cheapest extremal without a conjugate
 point; adaptive Dormand-Prince at rtol 1e-12, |miss| < 1e-10): its J, tf, chi(0), its path and
 costates (Eqs. 23-24) re-integrated on a fine Kutta-Merson grid (:data:`TRUTH_STEPS` steps per
-T_ref) so that they can be read at any time to ~1e-12 (cubic splines in t / tf). Its own
+T_ref; where the running cost has the exterior penalty's kink, by the adaptive integrator at
+:data:`TRUTH_KINK_RTOL`) so that they can be read at any time to ~1e-12 (cubic splines in t / tf). Its own
 accuracy is measured beside it (``truth.checks``): J re-solved at rtol 1e-14, the fine path
 against one at twice the steps, and the closed form where the case has one.
 
@@ -57,6 +58,13 @@ ADAPTIVE_RTOLS = (1e-4, 1e-6, 1e-8, 1e-10, 1e-12)  # the adaptive integrator's t
 TRUTH_STEPS = 20000  # Kutta-Merson steps per T_ref for the truth's path and costates: at h =
 #   5e-5 T_ref its error is ~1e-13 on smooth terrain (order 4) and ~1e-11 where a spline's
 #   third derivative jumps at knot lines (order 3 at each crossing); checked against 2x steps
+TRUTH_KINK_RTOL = 1e-13  # where the running cost has the exterior penalty's kink (C^1 only), the truth's
+#   path and costates come from the adaptive integrator at this tolerance instead: Kutta-Merson at fixed
+#   steps integrates through |gamma| = gamma_max unaligned and its error there is erratic, not O(h^4)
+#   (two-hills-flight-path-excess: the end 6.7e-3 of the diagonal off the adaptive path at 20000 steps,
+#   1.7e-5 at 2000, 4e-5 at 40000), while the adaptive one's step control shrinks its steps across the
+#   kink (to 6e-13 T_ref at rtol 1e-14): at 1e-13 its path is within 3.6e-10 of the diagonal and J
+#   within 1.4e-12 of rtol 1e-14's, the check it records ("path_change_at_rtol_1e-14")
 TRUTH_RTOL_CHECK = 1e-14  # the truth's J re-solved at this adaptive tolerance, for its accuracy
 NEAREST_NEWTON_STEPS = 6  # Newton steps to each node's nearest truth point: from s = t / tf (off by
 #   the path's timing error, <= 1e-2 on the coarsest default meshes) the step converges
@@ -81,7 +89,8 @@ def floors_for(truth_checks):
     error where that is larger (on a spline terrain its path is good to ~5e-10, not 1e-14)."""
     J_truth = max(v for v in (truth_checks.get("J_rel_change_at_rtol_1e-14"), truth_checks.get("J_fine_path_rel"),
                               0.0) if v is not None and math.isfinite(v))
-    path_truth = truth_checks.get("path_change_at_2x_steps") or 0.0
+    path_truth = (truth_checks.get("path_change_at_2x_steps") or truth_checks.get("path_change_at_rtol_1e-14")
+                  or 0.0)
     J_floor = max(FLOORS["J_error"], TRUTH_FLOOR_FACTOR * J_truth)
     J_rtol = truth_checks.get("J_rel_change_at_rtol_1e-14")  # the truth's J error proper; the fine path's J
     #   (J_fine_path_rel) bounds what the direct rows are compared with, not the indirect rows' J
@@ -165,8 +174,9 @@ class Truth:
         bis = e.checks.get("bisection") or {}
         self.bracket = tuple(bis.get("bracket") or (e.chi0 - 1e-2, e.chi0 + 1e-2))
         self.diagonal = case.diagonal
-        self._fine = self._fine_path(TRUTH_STEPS)
-        fine2 = self._fine_path(2 * TRUTH_STEPS)
+        self.kink = case.formulation.has_kink  # the fine path by the adaptive integrator (TRUTH_KINK_RTOL)
+        self._fine = self._fine_path(rtol=TRUTH_KINK_RTOL) if self.kink else self._fine_path(steps=TRUTH_STEPS)
+        fine2 = self._fine_path(rtol=TRUTH_RTOL_CHECK) if self.kink else self._fine_path(steps=2 * TRUTH_STEPS)
         s = np.linspace(0.0, 1.0, 2001)
         path_check = float(np.max(np.hypot(*(self.position(s) - self._position(fine2, s))))) / case.diagonal
         from indirect import roots
@@ -174,7 +184,8 @@ class Truth:
                              rtol=TRUTH_RTOL_CHECK)
         J_check = abs(tight.trajectory.J_final - self.J) / self.J if tight.success else math.nan
         o = oracles.for_case(case)
-        self.checks = {"J_rel_change_at_rtol_1e-14": J_check, "path_change_at_2x_steps": path_check,
+        self.checks = {"J_rel_change_at_rtol_1e-14": J_check,
+                       ("path_change_at_rtol_1e-14" if self.kink else "path_change_at_2x_steps"): path_check,
                        "J_fine_path_rel": abs(self._fine["J"] - self.J) / self.J,
                        "closed_form_J_rel": (abs(self.J - o["J"]) / o["J"]) if o and "J" in o else None}
 
@@ -183,9 +194,13 @@ class Truth:
         e = self.extremal
         return {**{k: np.asarray(e.path[k]) for k in ("t", "x", "y", "chi")}, "costates": e.costates}
 
-    def _fine_path(self, steps):
+    def _fine_path(self, steps=None, rtol=None):
+        """The truth re-integrated by Kutta-Merson at ``steps`` per T_ref, or by the adaptive
+        integrator at ``rtol`` (atol 1e-2 rtol), as cubic splines in t / tf."""
         from scipy.interpolate import CubicSpline
-        tr = self.shooter.shoot(self.chi0, integrator="kutta-merson", steps=steps, stop_after=self.approach + 1)
+        how = ({"integrator": "kutta-merson", "steps": steps} if rtol is None else
+               {"integrator": "adaptive", "rtol": rtol, "atol": 1e-2 * rtol})
+        tr = self.shooter.shoot(self.chi0, stop_after=self.approach + 1, **how)
         c = tr.conditions()["costates"]
         s = tr.t / tr.t[-1]
         return {"x": CubicSpline(s, tr.x), "y": CubicSpline(s, tr.y), "J": tr.J_final, "tf": tr.tf,
@@ -223,7 +238,9 @@ class Truth:
         e = self.extremal
         return {"J": self.J, "tf": self.tf, "chi0": self.chi0, "source": "indirect", "extremal": self.index,
                 "approach": self.approach, "miss": e.miss, "integrator": "adaptive", "rtol": 1e-12,
-                "truth_steps": TRUTH_STEPS, "checks": self.checks, "solve_time": self.solve_time,
+                "truth_steps": None if self.kink else TRUTH_STEPS, "checks": self.checks, "solve_time": self.solve_time,
+                "fine_path": ({"integrator": "adaptive", "rtol": TRUTH_KINK_RTOL} if self.kink else
+                              {"integrator": "kutta-merson", "steps": TRUTH_STEPS}),
                 "extremals_found": len(self.result.extremals)}
 
     def errors(self, sol):
@@ -403,7 +420,7 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=None
                         "intervals": meshes, "guess": "given path" if guess is not None else
                         "straight line, else the truth's path and costates", "time_repeats": TIME_REPEATS,
                         "match_path": DEFAULT.match_path, "solver": "ipopt"},
-            "floors": floors, "truth": truth.to_json(),
+            "formulation": formulation_record(case), "floors": floors, "truth": truth.to_json(),
             "terrain": {"spline": bool(splines), "knot_spacing": knots,
                         **(spline_note(rows) if splines else {})},
             "rows": rows, "orders": orders(rows, floors), "cold_starts": cold,
@@ -411,6 +428,27 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=None
             "indirect": {"rows": ind, "order": indirect_order(ind, floors), "bracket": list(truth.bracket),
                          "km_steps": list(KM_STEPS), "adaptive_rtols": list(ADAPTIVE_RTOLS)},
             "seconds": time.perf_counter() - t0}
+
+
+KINK_NOTE = (  # study.md's and study.json's word on the exterior penalty (measured: the README's Findings)
+    "The running cost holds the exterior penalty w max(0, |gamma| - gamma_max)^2 (ocp.variants), which is only C^1 in "
+    "gamma: its second derivative jumps where |gamma| crosses gamma_max, so the optimal heading's derivative jumps "
+    "there (the heading rate follows from H_chichi, which jumps with it) at points no mesh is aligned with. The "
+    "theory orders above assume a smooth solution; across such a point a transcription's local error is bounded by "
+    "the kink, not by its order, so the fitted orders here are the kink's, or there is no asymptotic range.")
+
+
+def formulation_record(case):
+    """The problem the study solved (study.json's ``formulation``): the variants in use
+    (:meth:`ocp.variants.Formulation.names`, empty for the paper's base problem), the case file's
+    own keys of its speed law and penalties, whether the running cost is smooth (the exterior
+    penalty is C^1 only: :data:`KINK_NOTE`), and the report's one-line Problem sentence (None for
+    the base problem)."""
+    from compare.report import formulation_line
+    form = case.formulation
+    return {"variants": form.names(), **form.to_dict(), "clearance": case.clearance,
+            "smooth_running_cost": not form.has_kink, "kink": KINK_NOTE if form.has_kink else None,
+            "problem": formulation_line(case.to_dict())}
 
 
 def spline_note(rows):

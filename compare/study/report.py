@@ -199,6 +199,15 @@ def _order_lines(study):
     return L
 
 
+def _formulation_lines(form):
+    """The problem solved: its Problem line (the base problem's none), and the kink's note; []
+    for a study.json written before the formulation was recorded."""
+    if not form:
+        return []
+    L = [form["problem"] or "Problem: the paper's base problem (V = V_max, L = (1-K) + K M).", ""]
+    return L + ([f"**The running cost is only C^1.** {form['kink']}", ""] if form["kink"] else [])
+
+
 def _cold_lines(cold):
     """The cold-start section (compare.study.cold), [] when the study ran without it."""
     if not cold:
@@ -230,15 +239,19 @@ def write_markdown(study, out_dir):
     L = [f"# Study: {study['case']['name']}", "",
          "Accuracy against cost of the direct transcriptions, measured against the indirect engine's "
          "extremal (the truth), and of the indirect integrators on the same extremal.", "",
+         *_formulation_lines(study.get("formulation")),
          "## The truth", "",
          f"The indirect engine's global candidate (extremal {tr['extremal']} of {tr['extremals_found']}, the "
          f"cheapest without a conjugate point): J* = {tr['J']:.15g}, tf* = {tr['tf']:.15g}, chi(0) = "
          f"{tr['chi0']:.15g} rad, refined by the adaptive integrator at rtol {tr['rtol']:g} to |miss| = "
-         f"{abs(tr['miss']):.2g}. Its path and costates (Eqs. 23-24) are re-integrated with "
-         f"{tr['truth_steps']} Kutta-Merson steps per T_ref and read at the direct nodes' t / tf by cubic splines.",
+         f"{abs(tr['miss']):.2g}. Its path and costates (Eqs. 23-24) are re-integrated "
+         + (f"with {tr['truth_steps']} Kutta-Merson steps per T_ref" if tr.get("truth_steps") else
+            f"by the adaptive integrator at rtol {tr['fine_path']['rtol']:g} (fixed steps lose their order "
+            "across the penalty's kink)") + " and read at the direct nodes' t / tf by cubic splines.",
          "", "Its own convergence check: J changes by "
          f"{_fmt(ch['J_rel_change_at_rtol_1e-14'])} (relative) re-solved at rtol 1e-14; the fine path by "
-         f"{_fmt(ch['path_change_at_2x_steps'])} of the diagonal at twice the steps (its J differs by "
+         + (f"{_fmt(ch['path_change_at_2x_steps'])} of the diagonal at twice the steps" if "path_change_at_2x_steps"
+            in ch else f"{_fmt(ch['path_change_at_rtol_1e-14'])} of the diagonal at rtol 1e-14") + " (its J differs by "
          f"{_fmt(ch['J_fine_path_rel'])})"
          + (f"; the closed form differs by {_fmt(ch['closed_form_J_rel'])}." if ch.get("closed_form_J_rel")
             is not None else "; the case has no closed form."), "",
