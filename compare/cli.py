@@ -375,7 +375,8 @@ BENCHES = (  # --engine name: (module, function, report file); "all" runs them i
     ("run", "compare.bench.commands", "run_bench", "bench-run.md"),
     ("sweep", "compare.bench.commands", "sweep_bench", "bench-sweep.md"),
     ("figures", "compare.bench.figures", "run", "bench-figures.md"),
-    ("study", "compare.bench.study", "run", "bench-study.md"))
+    ("study", "compare.bench.study", "run", "bench-study.md"),
+    ("variants", "compare.bench.variants", "run", "bench-variants.md"))
 
 
 def cmd_bench(args):
@@ -638,7 +639,8 @@ def build_parser():
     b.add_argument("--engine", default="all", choices=["all"] + [name for name, *_ in BENCHES] + ["referee"],
                    help="which benchmarks: indirect, direct (the engines), run (the whole check against the "
                         "import of the stack), sweep (100 goals, 2 workers), figures, study (the default study "
-                        "of two-hills-flank), referee; all: every one "
+                        "of two-hills-flank), variants (the whole check of two-hills beside each two-hills-* variant), "
+                        "referee; all: every one "
                         "(the referee's when agd/hfmpy are installed)")
     b.add_argument("--quick", action="store_true", help="fewer repeats and sizes")
     b.add_argument("--against", metavar="REV",
