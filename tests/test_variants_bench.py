@@ -23,7 +23,7 @@ def test_quick_variants_bench_writes_ratios_and_where_the_time_went(tmp_path):
     data = json.loads((tmp_path / "bench-variants.json").read_text())
     assert data == json.loads(json.dumps(out)) and data["schema_version"] == FORMAT_VERSION
     r = data["results"]
-    assert list(r["cases"]) == ["plane-k0", "flight-path-plane"] and r["target_ratio"] == 1.5
+    assert set(r["cases"]) == {"plane-k0", "flight-path-plane"} and r["base"] == "plane-k0" and r["target_ratio"] == 1.5
     base = statistics.median(r["cases"]["plane-k0"]["samples"])
     for n, v in r["cases"].items():
         assert v["ratio"] == pytest.approx(statistics.median(v["samples"]) / base)
