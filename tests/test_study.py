@@ -275,8 +275,8 @@ def test_the_truth_of_a_kinked_penalty_is_integrated_adaptively():
     """two-hills-flight-path-excess (the exterior penalty, C^1 at |gamma| = 0.2): Kutta-Merson at
     fixed steps integrates through the kink unaligned and its path is erratic (6.7e-3 of the
     diagonal off at 20000 steps), so the truth's path comes from the adaptive integrator; its
-    own check, against rtol 1e-14, is then within 1e-8 of the diagonal (measured 3.6e-10) and its
-    J within 1e-10 (measured 1.4e-12): the floors are the truth's, not the fixed steps' 1.6e-4.
+    own check, against rtol 1e-14, is then within 1e-8 of the diagonal (measured 5.0e-11) and its
+    J within 1e-10 (measured 1.0e-13): the floors are the truth's, not the fixed steps' 1.6e-4.
     The study records the kink."""
     from compare.study.convergence import Truth, floors_for, formulation_record
     from ocp.case import load_case

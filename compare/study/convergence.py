@@ -62,9 +62,9 @@ TRUTH_KINK_RTOL = 1e-13  # where the running cost has the exterior penalty's kin
 #   path and costates come from the adaptive integrator at this tolerance instead: Kutta-Merson at fixed
 #   steps integrates through |gamma| = gamma_max unaligned and its error there is erratic, not O(h^4)
 #   (two-hills-flight-path-excess: the end 6.7e-3 of the diagonal off the adaptive path at 20000 steps,
-#   1.7e-5 at 2000, 4e-5 at 40000), while the adaptive one's step control shrinks its steps across the
-#   kink (to 6e-13 T_ref at rtol 1e-14): at 1e-13 its path is within 3.6e-10 of the diagonal and J
-#   within 1.4e-12 of rtol 1e-14's, the check it records ("path_change_at_rtol_1e-14")
+#   1.7e-5 at 2000, 4e-5 at 40000), while the adaptive one steps mode by mode, its steps ending on the
+#   band's edges (indirect.kernel): at 1e-13 its path is within 5.0e-11 of the diagonal and J within
+#   1.0e-13 of rtol 1e-14's, the check it records ("path_change_at_rtol_1e-14")
 TRUTH_RTOL_CHECK = 1e-14  # the truth's J re-solved at this adaptive tolerance, for its accuracy
 NEAREST_NEWTON_STEPS = 6  # Newton steps to each node's nearest truth point: from s = t / tf (off by
 #   the path's timing error, <= 1e-2 on the coarsest default meshes) the step converges
@@ -197,13 +197,18 @@ class Truth:
     def _fine_path(self, steps=None, rtol=None):
         """The truth re-integrated by Kutta-Merson at ``steps`` per T_ref, or by the adaptive
         integrator at ``rtol`` (atol 1e-2 rtol), as cubic splines in t / tf."""
-        from scipy.interpolate import CubicSpline
+        from scipy.interpolate import CubicHermiteSpline, CubicSpline
         how = ({"integrator": "kutta-merson", "steps": steps} if rtol is None else
                {"integrator": "adaptive", "rtol": rtol, "atol": 1e-2 * rtol})
         tr = self.shooter.shoot(self.chi0, stop_after=self.approach + 1, **how)
         c = tr.conditions()["costates"]
         s = tr.t / tr.t[-1]
-        return {"x": CubicSpline(s, tr.x), "y": CubicSpline(s, tr.y), "J": tr.J_final, "tf": tr.tf,
+        # x, y by Hermite cubics on their rates (Eqs. 11-12): local, so a node where chi_dot jumps
+        # (the exterior penalty's band edge, where the adaptive steps end) bends no other interval
+        # as a C^2 spline through the nodes did (6.5e-8 of the diagonal near the edges)
+        rate = np.asarray(self.shooter.rhs(np.vstack([tr.x, tr.y, tr.chi, tr.J])), float) * tr.t[-1]
+        return {"x": CubicHermiteSpline(s, tr.x, rate[0]), "y": CubicHermiteSpline(s, tr.y, rate[1]),
+                "J": tr.J_final, "tf": tr.tf,
                 "lx": CubicSpline(s, np.asarray(c["lambda_x"])), "ly": CubicSpline(s, np.asarray(c["lambda_y"])),
                 "lam_abs_max": float(max(np.max(np.abs(c["lambda_x"])), np.max(np.abs(c["lambda_y"]))))}
 
