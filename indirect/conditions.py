@@ -118,14 +118,21 @@ def _loop_evaluator(lib_path, names):
     return evaluate
 
 
+COMPILED = cbuild.COMPILED  # the path checks' loop in C where a compiler is found; TFCHECK_COMPILED=0: CasADi maps
+
+
+def check_evaluator(form=BASE, compiled=None):
+    """How the path checks evaluate their two SX functions over nodes: with ``compiled`` (None:
+    :data:`COMPILED`), one C loop over the functions' generated C (:func:`_loop_evaluator`;
+    bitwise the SX functions' numbers, tested; one library for every case, remembered by
+    :func:`ocp.cbuild.memo_library`, so a run loads it without generating its source), else (or
+    where no compiler is found) CasADi maps of the SX functions."""
+    return _check_evaluator(form, COMPILED if compiled is None else bool(compiled))
+
+
 @functools.cache  # built (or loaded from the cache) once per process and formulation
-def _check_evaluator(form=BASE):
-    """How the path checks evaluate their two SX functions over nodes: one C loop over the
-    functions' generated C (:func:`_loop_evaluator`; bitwise the SX functions' numbers, tested;
-    one library for every case, remembered by :func:`ocp.cbuild.memo_library`, so a run loads it
-    without generating its source), else CasADi maps of the SX functions (no compiler, or
-    ``TFCHECK_COMPILED=0``)."""
-    if cbuild.COMPILED:
+def _check_evaluator(form, compiled):
+    if compiled:
         what = "the path checks' compiled code"
         inputs = "path checks loop" + ("" if form.is_base else f"; {form!r}")
         lib = cbuild.memo_library(inputs, "conditions",
@@ -162,7 +169,7 @@ def path_checks_many(case, shooter, trajs):
     chi, J = np.concatenate([tr.chi for tr in trajs]), np.concatenate([tr.J for tr in trajs])
     states = np.vstack([x, y, chi])
     jets = model.fields_jet(case, x, y)
-    d, Jl = _check_evaluator(case.formulation)(states, jets, case.K, case.vmax)
+    d, Jl = check_evaluator(case.formulation)(states, jets, case.K, case.vmax)
     zd = shooter.rhs(np.vstack([x, y, chi, J]))
     lam_dot = np.einsum("nij,jn->in", Jl, zd[:3])
     el_all = np.abs(lam_dot - np.vstack([d["lam_x_dot"], d["lam_y_dot"]]))  # Eq. (20)

@@ -121,7 +121,7 @@ _SIGNATURES = {
     "tf_struct_sizes": (None, [_L]),
     "tf_guard": (None, [_I]),
 }
-_STRUCTS = (_Spline, _Model, _Options)  # in the order tf_struct_sizes reports them
+STRUCTS = (_Spline, _Model, _Options)  # the C structures' ctypes mirrors, in the order tf_struct_sizes reports them
 
 
 def load_library(path):
@@ -132,13 +132,19 @@ def load_library(path):
     for name, (restype, argtypes) in _SIGNATURES.items():
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = restype, argtypes
-    sizes = np.zeros(len(_STRUCTS), np.int64)
+    check_struct_sizes(lib, path)
+    return lib
+
+
+def check_struct_sizes(lib, path, structs=STRUCTS):
+    """RuntimeError naming the first of ``structs`` (the ctypes mirrors, in the order the
+    library's ``tf_struct_sizes`` reports its C structures) whose size is not the C one."""
+    sizes = np.zeros(len(structs), np.int64)
     lib.tf_struct_sizes(_ptr(sizes, ctypes.c_long))
-    for struct, size in zip(_STRUCTS, sizes.tolist()):
+    for struct, size in zip(structs, sizes.tolist()):
         if ctypes.sizeof(struct) != size:
             raise RuntimeError(f"{path}: the C structure of {struct.__name__} has {size} bytes, its ctypes "
                                f"mirror in indirect/kernel.py {ctypes.sizeof(struct)}: they must be changed together")
-    return lib
 
 
 # ------------------------------------------------------------------ code generation

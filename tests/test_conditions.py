@@ -1,4 +1,4 @@
-"""The path checks' compiled loop (indirect.conditions._check_evaluator: CasADi's C of the
+"""The path checks' compiled loop (indirect.conditions.check_evaluator: CasADi's C of the
 diagnostics and costate-rate SX functions called node by node from one C loop) gives the CasADi
 maps' numbers bitwise, path_checks gives the same dict either way, and checking many paths at
 once gives each path's own dict."""
@@ -11,16 +11,11 @@ from indirect import conditions, search
 from indirect.kernel import EulerKernel
 from ocp import model
 from ocp.case import load_case
-from ocp.variants import BASE
-
-
-def _map_form(form=BASE):
-    return conditions._map_evaluator(*conditions._sx_check_functions(form))
 
 
 @pytest.mark.parametrize("name", ["two-hills", "two-hills-wind", "sphere"])
 def test_compiled_checks_are_the_sx_maps_bitwise(name):
-    compiled, sx = conditions._check_evaluator(), _map_form()
+    compiled, sx = conditions.check_evaluator(), conditions.check_evaluator(compiled=False)
     assert compiled.__qualname__.startswith("_loop_evaluator"), "no compiler here: the test needs gcc"
     case = load_case(name)
     rng = np.random.default_rng(4)
@@ -41,7 +36,7 @@ def test_path_checks_the_same_compiled_or_not(monkeypatch):
     k = EulerKernel(case)
     tr = k.shoot(0.8081473909)
     compiled = conditions.path_checks(case, k, tr)
-    monkeypatch.setattr(conditions, "_check_evaluator", _map_form)
+    monkeypatch.setattr(conditions, "COMPILED", False)
     assert conditions.path_checks(case, k, tr) == compiled
 
 

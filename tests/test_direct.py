@@ -252,7 +252,7 @@ def test_compiled_point_functions_give_the_same_solve_bitwise(name, opts, monkey
     points, and the whole solve the same iterates, multipliers and iteration count."""
     from ocp.direct import compiled, pointwise
     c = load_case(name)
-    pointwise._MODELS.clear()
+    pointwise.clear_models()
     P1 = DirectProblem(c, intervals=30, **opts)
     got = compiled.point_functions(P1.points)
     assert got is not None and all(a is b for a, b in zip(P1.points.derivative_functions(), got))
@@ -266,12 +266,12 @@ def test_compiled_point_functions_give_the_same_solve_bitwise(name, opts, monkey
             assert np.array_equal(np.asarray(a), np.asarray(b))
     s1 = P1.solve()
     monkeypatch.setattr(pointwise, "COMPILED", False)
-    pointwise._MODELS.clear()
+    pointwise.clear_models()
     P0 = DirectProblem(c, intervals=30, **opts)
     assert all(a is b for a, b in zip(P0.points.derivative_functions(), (P0.points.dq, P0.points.hq)))
     s0 = P0.solve()
     assert np.array_equal(s0.w, s1.w) and np.array_equal(s0.lam_g, s1.lam_g) and s0.iterations == s1.iterations
-    pointwise._MODELS.clear()
+    pointwise.clear_models()
 
 
 def test_defect_without_a_compiler_runs_the_mx_form(tmp_path, monkeypatch):
@@ -280,18 +280,21 @@ def test_defect_without_a_compiler_runs_the_mx_form(tmp_path, monkeypatch):
     from ocp.direct import compiled, pointwise
     monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
     monkeypatch.setenv("TFCHECK_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(compiled, "_LIBS", {})
-    pointwise._MODELS.clear()
-    c = load_case("two-hills")
-    P = DirectProblem(c, intervals=10)
-    assert compiled.kernel(P.points) is None and compiled.point_functions(P.points) is None
-    d, err = P.solve().defect_of()
-    ref = plain_rk4_defect(P, P.solve(), c.K)
-    assert np.all(np.abs(d - ref[0]) <= DEFECT_LOOP_RTOL * np.abs(ref[0]).max()) and np.isfinite(err)
-    for name in ("flat", "two-hills-wind"):  # a closed form, a wind: their expressions are code
-        points = DirectProblem(load_case(name), intervals=4).points
-        assert compiled.kernel(points) is None and compiled.point_functions(points) is None
-    pointwise._MODELS.clear()  # the next tests build their point models (and kernels) afresh
+    compiled.clear_libraries()
+    pointwise.clear_models()
+    try:
+        c = load_case("two-hills")
+        P = DirectProblem(c, intervals=10)
+        assert compiled.kernel(P.points) is None and compiled.point_functions(P.points) is None
+        d, err = P.solve().defect_of()
+        ref = plain_rk4_defect(P, P.solve(), c.K)
+        assert np.all(np.abs(d - ref[0]) <= DEFECT_LOOP_RTOL * np.abs(ref[0]).max()) and np.isfinite(err)
+        for name in ("flat", "two-hills-wind"):  # a closed form, a wind: their expressions are code
+            points = DirectProblem(load_case(name), intervals=4).points
+            assert compiled.kernel(points) is None and compiled.point_functions(points) is None
+    finally:  # the next tests load their libraries, and build their point models, afresh
+        compiled.clear_libraries()
+        pointwise.clear_models()
 
 
 def test_hamiltonian_vanishes_on_two_hills():

@@ -2,6 +2,7 @@
 independent value: scipy's evaluation of the same spline, the CasADi model functions, closed-form
 straight-line answers, the oracles of compare/judging/oracles.py, an adaptive reference solution, and
 finite differences of whole trajectories."""
+import ctypes
 import math
 
 import numpy as np
@@ -453,9 +454,11 @@ def test_every_exported_c_function_has_its_ctypes_signature_declared():
         assert len(argtypes) == params.count(",") + 1, name
 
 
-def test_a_struct_whose_size_differs_from_the_c_side_is_refused_at_load(hills, monkeypatch):
+def test_a_struct_whose_size_differs_from_the_c_side_is_refused_at_load(hills):
+    """load_library checks the mirrors (check_struct_sizes); two of them swapped differ."""
     k = EulerKernel(hills)
-    kmod.load_library(k.library_path)  # the mirrors agree with kernel.c
-    monkeypatch.setattr(kmod, "_STRUCTS", (kmod._Model, kmod._Spline, kmod._Options))
+    lib = kmod.load_library(k.library_path)  # the mirrors agree with kernel.c
+    spline_t, model_t, options_t = kmod.STRUCTS
+    assert ctypes.sizeof(spline_t) != ctypes.sizeof(model_t)  # so the swap below is a mismatch
     with pytest.raises(RuntimeError, match="the C structure of _Model has .* bytes, its ctypes mirror"):
-        kmod.load_library(k.library_path)
+        kmod.check_struct_sizes(lib, k.library_path, (model_t, spline_t, options_t))

@@ -187,7 +187,7 @@ def _engine_cold(case, N, fresh=True, **opts):
     """Build and solve from the straight line; ``fresh``: the case's per-point SX functions are
     built too (as for the first solve of a case), not taken from the cache."""
     if fresh:
-        pointwise._MODELS.clear()
+        pointwise.clear_models()
     P = DirectProblem(case, intervals=N, **opts)
     return P, P.solve()
 
@@ -202,7 +202,7 @@ def _solve_direct_bench(case, repeats):
         for n in (threads, 1):
             driver.THREADS = n
             try:
-                pointwise._MODELS.clear()
+                pointwise.clear_models()
                 t0 = time.perf_counter()
                 r = driver.solve_direct(case)
                 samples[n].append(time.perf_counter() - t0)

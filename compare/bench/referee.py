@@ -4,9 +4,8 @@
 solve_referee` at the default grid on the two-hill cases (target: about 2 s with an error
 estimate below 1e-5). Its sampling of the case on the fine grid (the spline's grid
 evaluation) is measured beside a plain baseline in the same run: the same fields sampled point by
-point (``Surface.jet`` at every node, as a first version would; the issue measured 2.5-4 s at
-801^2). The physical floor of the method is the fine grid's march itself (HFM's own
-``FMCPUTime`` plus ``StencilCPUTime``), reported beside.
+point (``Surface.jet`` at every node). The physical floor of the method is the fine grid's march
+itself (HFM's own ``FMCPUTime`` plus ``StencilCPUTime``), reported beside.
 
 Writes ``out_dir/bench-referee.json`` (sorted keys, machine and versions) and
 ``out_dir/bench-referee.md`` atomically. Timings on a shared machine are noisy: medians, with
@@ -45,7 +44,7 @@ def _hfm_floor(case, points):
     """HFM's own CPU time for the fine grid's march and stencils (s)."""
     grid = rm.aligned_grids(case, points)[-1]
     model, metric = rm.hfm_metric(rm.sample(case, grid))
-    out = R._run_hfm(model, metric, grid, grid.to_grid(*case.goal))
+    out = R.run_hfm(model, metric, grid, grid.to_grid(*case.goal))
     return float(out["FMCPUTime"] + out["StencilCPUTime"])
 
 

@@ -157,8 +157,9 @@ def _failed(status, detail, **kw):
     return RefereeResult(False, status, f"{STATUS_MESSAGES[status]}: {detail}", **kw)
 
 
-def _run_hfm(model, metric, grid, tip=None):
-    """One HFM solve in grid coordinates (seed = the start at (0, 0)); returns its output."""
+def run_hfm(model, metric, grid, tip=None):
+    """One HFM solve in grid coordinates (seed = the start at (0, 0)); returns its output (HFM's
+    dict: the values, geodesics to ``tip``, its own CPU times)."""
     from agd import Eikonal
     from agd.Eikonal import LibraryCall
     LibraryCall.binary_dir["FileHFM"] = None  # the hfmpy module, never FileHFM_binary_dir.txt in cwd
@@ -204,7 +205,7 @@ def solve_referee(case, grid=DEFAULT_GRID):
         timings[f"sample_{name}"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         try:
-            out = _run_hfm(model, metric, g, g.to_grid(*case.goal))
+            out = run_hfm(model, metric, g, g.to_grid(*case.goal))
         except Exception as exc:  # noqa: BLE001 -- a solver failure is a result
             return _failed(-3, f"on the {name} grid: {type(exc).__name__}: {exc}", grid=g.dims, timings=timings)
         timings[f"solve_{name}"] = time.perf_counter() - t0

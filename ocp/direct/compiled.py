@@ -125,6 +125,13 @@ _LOCK = threading.Lock()
 _P = ctypes.POINTER(ctypes.c_double)
 
 
+def clear_libraries():
+    """Forget the libraries this process loaded: the next :func:`kernel` or
+    :func:`point_functions` builds or loads each again, reading CC and TFCHECK_CACHE anew."""
+    with _LOCK:
+        _LIBS.clear()
+
+
 def kernel(points):
     """``tf_rk4`` of the point model's velocity as a Python callable
     ``(z0 (2, N), chi3 (3, m N), V3 (3, m N), hs) -> z (2, N)`` on the point model's surface, or

@@ -129,6 +129,13 @@ _MODELS = {}  # id(case) -> (case, {scaling: PointModel}): a case's SX functions
 MODEL_CACHE_CASES = 4  # cases kept (a sweep loads one case per job; a run keeps reusing one)
 
 
+def clear_models():
+    """Forget every case's point model: the next :func:`point_model` builds its SX functions
+    afresh (what a bench times as a case's first solve, and what a test needs after changing
+    what the build reads, such as COMPILED)."""
+    _MODELS.clear()
+
+
 def point_model(case, speed_control, origin, L_s, tf_scale):
     """The :class:`PointModel` of ``case`` for this scaling, shared by every mesh of the case."""
     entry = _MODELS.get(id(case))
