@@ -174,7 +174,7 @@ def interpolate_curve(x, Y, p=3):
     (p + 1 nonzeros a row at most) is solved by CasADi's sparse LU with partial pivoting
     (``csparse``, in the casadi wheel): a path has up to a few thousand nodes, where the row
     loop of :func:`solve_banded_totally_positive` costs 10-50 ms a curve against about 1 ms, and
-    ``scipy.linalg.solve_banded`` (LAPACK's gbsv, which it replaced) costs a run the import of
+    ``scipy.linalg.solve_banded`` (LAPACK's gbsv) would cost a run the import of
     scipy.linalg, 0.12-0.15 s with SciPy 1.18's array-API layer. Both solve to rounding: the
     judge's resampled two-hills paths agree to 1e-15 or better, except where two nodes lie
     within ~1e-12 of each other (an event located inside a step), which makes the matrix

@@ -127,9 +127,9 @@ class Surface:
         row is read by a linear interpolant over the cell index (:func:`cell_reader`: an
         integer index gives weights exactly 1 and 0, so the row itself, bitwise), which holds
         the table inside the function: MX constants are copied into the work vector at every
-        evaluation, and the 20 column gathers this replaced spent most of their time copying
-        the 1.5 MB table of a 101 x 101 lattice (measured at 300 points: 90 -> 36 us for the
-        whole lookup)."""
+        evaluation, so a lookup by 20 column gathers would spend most of its time copying the
+        1.5 MB table of a 101 x 101 lattice (measured at 300 points: 90 us a lookup that way,
+        36 us this way)."""
         n = X.size2()
         if n not in self._cell_readers:  # built once per surface and number of points (the index
             #   function took 2 ms to build under load, more than a whole lookup), then called

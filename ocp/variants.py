@@ -4,7 +4,7 @@ The base formulation flies at V = V_max (optimal by Eqs. 26-28) and minimises th
 (1-K) + K M of Eq. (17). The paper names, and leaves unpursued, two generalisations:
 
 * **constant specific energy** (Eq. 16): E = h + V^2 / 2g is held, so the airspeed follows the
-  terrain, V(x, y) = sqrt(2 g (E - F(x, y))), and is no longer a control;
+  terrain, V(x, y) = sqrt(2 g (E - F(x, y))), and is not a control;
 * **penalties** added to the integrand of Eq. (17) for "heading angle and flight-path angle
   constraints": w gamma^2 on the flight-path angle gamma of Eq. (14), its exterior form
   w max(0, |gamma| - gamma_max)^2 (zero inside the band, C^1 at its edges), and

@@ -338,7 +338,7 @@ def test_rerun_removes_the_earlier_runs_stale_files(tmp_path, no_engines):
     (d / "notes.txt").write_text("the user's own file")
     r = json.loads((d / "result.json").read_text())
     for e in r["indirect"]["extremals"]:
-        del e["checks"]["D"]  # no determinant any more
+        del e["checks"]["D"]  # a result without determinants: its figure is stale
     (d / "result.json").write_text(json.dumps(r))
     redraw(d, formats=("png",), dpi=DPI)
     names = {p.name for p in d.iterdir()}

@@ -50,9 +50,9 @@ PLANE_ON_A_LATTICE_COLUMN = {"terrain.exact": False, "terrain.slope_x": 0.0, "st
 @pytest.mark.slow  # a whole case end to end
 def test_run_on_a_lattice_column_of_a_gridded_plane():
     """A gridded (spline) plane flown along the lattice column x = 0.5: every collocation point
-    of the straight-line start sits on a knot line, where CasADi 3.8.2 aborted the whole run
-    (its degree-0 B-spline at a knot, reached by AD of the terrain gradient in IPOPT's Hessian;
-    the engine now evaluates the cell table, ocp.terrain.Surface.cell_table). Run in a child
+    of the straight-line start sits on a knot line, where CasADi 3.8.2 aborts a run that reaches
+    its degree-0 B-spline at a knot by AD of the terrain gradient in IPOPT's Hessian (the engine
+    evaluates the cell table, ocp.terrain.Surface.cell_table). Run in a child
     process, so that a regression reports instead of killing the test session. Both engines agree on the closed form of a
     plane at K = 0: J = tf = sqrt(dy^2 + (F_y dy)^2) / V."""
     code = f"""if 1:

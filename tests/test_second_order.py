@@ -1,5 +1,5 @@
-"""ocp.direct.second_order, the reduced Hessian in CasADi and NumPy, against the SciPy path it
-replaced (SuperLU, scipy.linalg.qr with pivoting, the generalized eigh) and its pieces against
+"""ocp.direct.second_order, the reduced Hessian in CasADi and NumPy, against the same steps in
+SciPy (SuperLU, scipy.linalg.qr with pivoting, the generalized eigh) and its pieces against
 SciPy's and LAPACK's own: the same eigenvalues to rounding, the same null-space dimension,
 count of negative eigenvalues and method."""
 import casadi as ca

@@ -14,7 +14,7 @@ from ocp.direct.sparse import CSC
 
 
 class ScipyCSC:
-    """The construction CSC replaced: scipy's csc_matrix of the triplets, canonical (duplicates
+    """An independent construction: scipy's csc_matrix of the triplets, canonical (duplicates
     summed, rows sorted), with CSC's interface, so the engine can be built either way."""
 
     def __init__(self, rows, cols, vals, shape):

@@ -83,7 +83,7 @@ def _nonuniform_spline():
 def test_direct_engine_hessian_evaluates_on_knot_lines():
     """IPOPT's exact Hessian of the direct engine evaluates with every collocation point on knot
     lines of both axes, where AD through casadi.bspline needs a degree-0 spline at a knot
-    (CasADi 3.8.2 aborts the process there; the engine's terrain is now the cell table, with no
+    (CasADi 3.8.2 aborts the process there; the engine's terrain is the cell table, with no
     B-spline at all). Run in a child process, so a regression reports instead of killing the
     test session; the Hessian is finite and equals its value one ulp above the knots (the knot
     search picks the cell above a knot, the B-spline's right-continuous convention: the third
