@@ -1,5 +1,5 @@
 """The engines at once (compare.run.run_engines), the direct engine's late starts
-(solve_direct's ``more_guesses``, one worker while they are computed) and its worker threads'
+(solve_direct's ``more_guesses``, computed while the workers solve the first starts) and its worker threads'
 shared problems (each built once, a solver per solve): each gives bitwise the result of running
 everything one after the other; failures stay results; an interrupt stops both engines."""
 import json
@@ -220,34 +220,3 @@ def test_one_problem_solved_by_two_threads_at_once(case):
     assert Q.built_solvers(False) == 2
 
 
-def test_refinement_levels_are_built_while_the_later_starts_are_awaited(case, monkeypatch):
-    """While more_guesses is awaited after the first starts are done (tfcheck run's idle worker
-    at the end of the indirect search), the worker builds the refinement levels ahead, N = 40
-    and 80 from N = 20 (max_intervals 80), each with a warm-start solver; every level is still
-    built once, and the result is bitwise that of the guesses given at once."""
-    from ocp.direct import transcription
-    _threads(monkeypatch, 2)
-    cold = multistart_guesses(case)
-    built, known, finest = [], threading.Event(), threading.Event()
-
-    class Counted(transcription.DirectProblem):
-        def __init__(self, *a, **k):
-            super().__init__(*a, **k)
-            built.append((self.N, known.is_set(), self))
-
-        def warm_solver(self):
-            slv = super().warm_solver()
-            if self.N == 80:
-                finest.set()
-            return slv
-
-    def more():
-        assert finest.wait(60)  # the finest level and its solver, built while this waits
-        known.set()
-        return cold[4:]
-    at_once = driver.solve_direct(case, guesses=cold, intervals=20, max_intervals=80)
-    monkeypatch.setattr(driver, "DirectProblem", Counted)
-    split = driver.solve_direct(case, guesses=cold[:4], more_guesses=more, intervals=20, max_intervals=80)
-    assert [(N, later) for N, later, _ in built] == [(20, False), (40, False), (80, False)]
-    assert all(p.built_solvers(True) >= 1 for N, _, p in built if N > 20)
-    assert _json(split.to_json()) == _json(at_once.to_json())

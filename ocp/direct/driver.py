@@ -10,7 +10,7 @@ from .guesses import multistart_guesses
 from ..curves import costate_gap, curve_distance, path_curve
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
-from .options import (TRANSCRIPTIONS, MERGE_J_REL, MERGE_PATH_REL, PREPARE_LEVELS, PROBLEM_OPTIONS,
+from .options import (TRANSCRIPTIONS, MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS,
                       REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS,
                       DirectTolerances, check_method)
 from .result import DirectResult, DirectSolution
@@ -188,38 +188,6 @@ def _refine(problems, sol, o):
     return cur, levels
 
 
-def _prepare(problems, o, stop):
-    """Build the first PREPARE_LEVELS refinement levels ahead, coarse to fine, each problem and
-    one warm-start solver (what :func:`_refine` asks for first at a level), until ``stop`` is
-    set. It is queued after the starts, so it runs when a worker has no start left to take:
-    after the first starts while ``more_guesses`` is awaited (in ``tfcheck run``, when the
-    indirect engine's search outlasts the cold starts; ``stop`` is set when the later starts
-    arrive), and after every start, beside the last ones on the other worker (``stop`` set when
-    every start is done, the levels the first call built found built); so it holds a worker
-    from a start for at most the build it is in. A level it built is the one a refinement would
-    have built (the problems are shared: bitwise the same results); a level no refinement
-    reaches is work done on a worker that would have waited. A build that raises stops it; the
-    refinement that needs the level meets the error itself."""
-    d, N = o["degree"], o["intervals"]
-    for _ in range(PREPARE_LEVELS):
-        if stop.is_set():
-            return
-        if o["refine_by"] == "intervals":
-            N *= 2
-            if N > o["max_intervals"]:
-                return
-        else:
-            d += 1
-            if d > o["max_degree"]:
-                return
-        try:
-            prob = problems.get(d, N)
-            if not stop.is_set():
-                prob.warm_solver()
-        except Exception:  # noqa: BLE001 -- raised again where the level is needed
-            return
-
-
 def _second_order(problems, levels):
     """The reduced-Hessian check on the finest converged level small enough for the dense
     linear algebra (REDUCED_HESSIAN_MAX_VARIABLES); the dict says which level was used."""
@@ -311,24 +279,11 @@ def solve_direct(case, *, more_guesses=None, **options):
             except Exception as exc:  # noqa: BLE001 -- one start's failure is a result, not the engine's
                 return DirectSolution.raised(_guess_label(g), exc, o)
         started = [workers.submit(solve, g) for g in guesses]
-        prepare = workers.pool is not None and o["refine"]  # levels built ahead: see _prepare
-        awaited, done = threading.Event(), threading.Event()  # the later starts known; every start done
-        if prepare and more_guesses is not None:
-            workers.submit(_prepare, problems, o, awaited)  # while the later starts are awaited
-        try:
-            if more_guesses is not None:  # waited for while a worker solves the first starts
-                try:
-                    later = _more(more_guesses)
-                finally:
-                    awaited.set()
-                guesses += later
-                started += [workers.submit(solve, g) for g in later]
-            if prepare:
-                workers.submit(_prepare, problems, o, done)  # beside the last starts
-            sols = [f.result() for f in started]
-        finally:
-            awaited.set()
-            done.set()
+        if more_guesses is not None:  # waited for while the workers solve the first starts
+            later = _more(more_guesses)
+            guesses += later
+            started += [workers.submit(solve, g) for g in later]
+        sols = [f.result() for f in started]
         attempts = [{"guess": s.guess, "status": s.status, "success": s.success, "J": s.J,
                      "iterations": s.iterations, "solve_time": s.solve_time} for s in sols]
         warnings = []

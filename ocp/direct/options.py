@@ -137,10 +137,6 @@ THREADS = max(1, int(os.environ.get("TFCHECK_THREADS", "0")) or min(2, os.cpu_co
 #   threads for independent starts and refinements (TFCHECK_THREADS=1: none); results are the
 #   same bitwise. They share the problems (each mesh's NLP built once, ocp.direct.driver._Problems),
 #   each solve with an IPOPT solver of its own. At most 2: measured on 2 cores only.
-PREPARE_LEVELS = 2  # refinement levels built ahead by a worker that has no start left to take
-#   (ocp.direct.driver._prepare): two-hills' 4 minima all refine through N = 100 and 200 and two
-#   of them to 400, and a level built ahead that no refinement reaches costs its build (N = 400:
-#   about 60 ms and 30 ms for its solver) on a core the indirect engine may be using
 
 # IPOPT return statuses that are a converged solution (the rest are failures, kept as results)
 SUCCESS_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
