@@ -496,6 +496,7 @@ def parse_case(data, name=None, base_dir=None, source=None):
 
 
 def _parse_case(data, name, base_dir, source):
+    """The case of ``data``, each part read and checked in turn (the first error found is raised)."""
     _check_keys(data, _TOP, "")
     cname = _get(data, "name", "", "str", default=name or "case")
     description = _get(data, "description", "", "str", default="")
@@ -506,6 +507,35 @@ def _parse_case(data, name, base_dir, source):
     goal = _get(data, "goal", "", "point", required=True)
     if tuple(goal) == tuple(start):
         raise CaseError("goal", f"{list(goal)} is the start: the problem has no flight to optimise")
+    veh, vmax, vmin = _vehicle(data)
+    form = parse_formulation(veh, data.get("penalties"))
+    clearance, clearance_h = _clearance(data)
+    terrain = _surface_spec(_get(data, "terrain", "", "table", required=True), "terrain.", base_dir)
+    extent = terrain.extent
+    for key, p in (("start", start), ("goal", goal)):
+        if not _inside(p, extent):
+            raise CaseError(key, f"{list(p)} is outside the terrain extent {[list(r) for r in extent]}")
+    check_separation(start, goal, extent)
+    warnings = goal_edge_warnings(goal, extent)
+    check_magnitude("vehicle.vmax", vmax)
+    check_magnitude("terrain.extent", max(abs(v) for r in extent for v in r))
+    threats = _domes(data.get("threats", []), "threats")
+    wind, wind_expr = _wind(data)
+    masking = _masking(data, base_dir, extent, start, goal)
+    fan = _fan(data)
+    tf_max = _tf_max(data, extent, vmax)
+    F, M = _composite_surfaces(terrain, masking, threats, clearance, clearance_h)
+    units = _units(_get(data, "units", "", "table", default=None), terrain)
+    case = Case(cname, K, start, goal, vmax, vmin, clearance, terrain, threats, wind, masking, fan,
+                float(tf_max), description, source, warnings, units, F=F, M=M, wind_u=wind_expr["u"],
+                wind_v=wind_expr["v"], formulation=form)
+    check_case_lattice(case)
+    return case
+
+
+def _vehicle(data):
+    """``(table, vmax, vmin)`` of [vehicle]: vmin the least airspeed (Eq. 7), or under Eq. (16)
+    the stall speed (0 for none)."""
     veh = _get(data, "vehicle", "", "table", required=True)
     _check_keys(veh, _VEHICLE, "vehicle.")
     vmax = _get(veh, "vmax", "vehicle.", "number", required=True)
@@ -519,66 +549,79 @@ def _parse_case(data, name, base_dir, source):
         vmin = _get(veh, "vmin", "vehicle.", "number", default=vmax)
         if not 0 < vmin <= vmax:
             raise CaseError("vehicle.vmin", f"must satisfy 0 < vmin <= vmax (Eq. 7), got vmin={vmin}, vmax={vmax}")
-    form = parse_formulation(veh, data.get("penalties"))
-    clearance_v = data.get("clearance", 0.0)
-    if isinstance(clearance_v, float) and not math.isfinite(clearance_v):
-        raise CaseError("clearance", f"must be finite, got {clearance_v!r}")
-    clearance_h = Expression(clearance_v, "clearance")  # h_c (Eq. 2): a number or a function of (x, y)
-    clearance = (float(clearance_v) if isinstance(clearance_v, (int, float)) and not isinstance(clearance_v, bool)
-                 else clearance_v)
-    terrain = _surface_spec(_get(data, "terrain", "", "table", required=True), "terrain.", base_dir)
-    extent = terrain.extent
-    for key, p in (("start", start), ("goal", goal)):
-        if not _inside(p, extent):
-            raise CaseError(key, f"{list(p)} is outside the terrain extent {[list(r) for r in extent]}")
-    check_separation(start, goal, extent)
-    warnings = goal_edge_warnings(goal, extent)
-    check_magnitude("vehicle.vmax", vmax)
-    check_magnitude("terrain.extent", max(abs(v) for r in extent for v in r))
-    threats = _domes(data.get("threats", []), "threats")
-    wind_t = _get(data, "wind", "", "table", default={})
-    _check_keys(wind_t, _WIND, "wind.")
-    wind = {}
-    wind_expr = {}
+    return veh, vmax, vmin
+
+
+def _clearance(data):
+    """``(clearance, h_c)``: the clearance as given (a float, or the expression's text) and h_c
+    (Eq. 2), an :class:`~ocp.expr.Expression` of (x, y)."""
+    value = data.get("clearance", 0.0)
+    if isinstance(value, float) and not math.isfinite(value):
+        raise CaseError("clearance", f"must be finite, got {value!r}")
+    h_c = Expression(value, "clearance")  # a number or a function of (x, y)
+    given = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+    return given, h_c
+
+
+def _wind(data):
+    """``(wind, expressions)`` of [wind]: each component as given (a float or the expression's
+    text) and as an :class:`~ocp.expr.Expression`, keyed "u" and "v"."""
+    table = _get(data, "wind", "", "table", default={})
+    _check_keys(table, _WIND, "wind.")
+    wind, expr = {}, {}
     for k in ("u", "v"):
-        v = wind_t.get(k, 0.0)
+        v = table.get(k, 0.0)
         e = Expression(v, f"wind.{k}")
         wind[k] = float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v
-        wind_expr[k] = e
-    masking = None
-    if "masking" in data:
-        masking = _surface_spec(_get(data, "masking", "", "table"), "masking.", base_dir,
-                                default_extent=extent)
-        for key, p in (("start", start), ("goal", goal)):
-            if not _inside(p, masking.extent):
-                raise CaseError("masking.extent", f"does not contain the {key} {list(p)}")
-    fan_t = _get(data, "fan", "", "table", default=None)
-    fan = None
-    if fan_t is not None:
-        _check_keys(fan_t, _FAN, "fan.")
-        fan = _get(fan_t, "headings", "fan.", "int", required=True)
-        if not 1 <= fan <= MAX_FAN_HEADINGS:
-            raise CaseError("fan.headings", f"must be in [1, {MAX_FAN_HEADINGS}] (each fan path is kept whole in "
-                                            f"result.json and drawn), got {fan}")
-    diag = extent_diagonal(extent)
+        expr[k] = e
+    return wind, expr
+
+
+def _masking(data, base_dir, extent, start, goal):
+    """The [masking] surface's spec (its extent the terrain's unless given; it must contain the
+    start and the goal), or None."""
+    if "masking" not in data:
+        return None
+    masking = _surface_spec(_get(data, "masking", "", "table"), "masking.", base_dir, default_extent=extent)
+    for key, p in (("start", start), ("goal", goal)):
+        if not _inside(p, masking.extent):
+            raise CaseError("masking.extent", f"does not contain the {key} {list(p)}")
+    return masking
+
+
+def _fan(data):
+    """[fan]'s number of headings, or None."""
+    table = _get(data, "fan", "", "table", default=None)
+    if table is None:
+        return None
+    _check_keys(table, _FAN, "fan.")
+    fan = _get(table, "headings", "fan.", "int", required=True)
+    if not 1 <= fan <= MAX_FAN_HEADINGS:
+        raise CaseError("fan.headings", f"must be in [1, {MAX_FAN_HEADINGS}] (each fan path is kept whole in "
+                                        f"result.json and drawn), got {fan}")
+    return fan
+
+
+def _tf_max(data, extent, vmax):
+    """tf_max, by default ten times the time to fly the extent's diagonal at vmax (a fixed scale
+    under Eq. 16)."""
     tf_max = _get(data, "tf_max", "", "number", default=None)
     if tf_max is None:
-        tf_max = 10.0 * diag / vmax  # ten times the time to fly the diagonal at vmax (a fixed scale under Eq. 16)
+        tf_max = 10.0 * extent_diagonal(extent) / vmax
     if tf_max <= 0:
         raise CaseError("tf_max", f"must be > 0, got {tf_max}")
+    return tf_max
 
-    # the composite terrain F = h_c + f + P (Eq. 4), one surface
+
+def _composite_surfaces(terrain, masking, threats, clearance, clearance_h):
+    """``(F, M)``: the composite terrain F = h_c + f + P (Eq. 4), one surface, and the masking
+    surface M (F itself without [masking])."""
     P = domes_expr(threats)
     h_c = (lambda x, y: clearance) if isinstance(clearance, float) else clearance_h
     add = (lambda x, y: h_c(x, y) + P(x, y)) if (threats or clearance) else None
     F = _build_surface(terrain, "F", "terrain", add)
     M = F if masking is None else _build_surface(masking, "M", "masking")
-    units = _units(_get(data, "units", "", "table", default=None), terrain)
-    case = Case(cname, K, start, goal, vmax, vmin, clearance, terrain, threats, wind, masking, fan,
-                float(tf_max), description, source, warnings, units, F=F, M=M, wind_u=wind_expr["u"],
-                wind_v=wind_expr["v"], formulation=form)
-    check_case_lattice(case)
-    return case
+    return F, M
 
 
 SHIPPED_DIR = Path(__file__).parent / "cases"
