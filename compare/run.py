@@ -23,7 +23,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ocp.io import atomic_write_text, encode_members, join_members
-from ocp.provenance import FORMAT_VERSION, provenance
+from ocp.provenance import stamp
 
 from .engines import ENGINE_RAISED, ENGINE_TIMED_OUT, ENGINES, RUN_COMPLETE, RUN_TIMED_OUT, run_status
 from compare.judging.judge import judge
@@ -369,8 +369,7 @@ def run_case(case, *, out_dir=None, tol=DEFAULT, engine_options=DEFAULT_ENGINES,
     if out_dir is not None:
         from .outdir import check_out_dir
         before = check_out_dir(out_dir, case.name)  # another case's run there: bad input, before any engine runs
-    result = RunResult({"schema_version": FORMAT_VERSION, "case": case.to_dict(), "provenance": provenance(),
-                        "tolerances": tol.to_dict(), **run_status(RUN_COMPLETE)})
+    result = RunResult(stamp({"case": case.to_dict(), "tolerances": tol.to_dict(), **run_status(RUN_COMPLETE)}))
     objects, geodesic = {}, None
     unseeded = options  # the search without the referee's seed, for its finding
     if ref_opts is not None:  # before the engines: its geodesic seeds the scan and starts the direct engine

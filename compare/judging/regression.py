@@ -15,7 +15,7 @@ from pathlib import Path
 from ocp.errors import CaseError
 from ocp.io import atomic_write_json, check_writable
 from ocp.options import check_options
-from ocp.provenance import BASELINE_OLDEST, FORMAT_VERSION, provenance
+from ocp.provenance import BASELINE_OLDEST, FORMAT_VERSION, stamp
 
 from .summary import REGRESSION_TOL, REGRESSION_TOL_OLD_NAMES, VERDICT_KEYS, compare_summaries, summarize
 
@@ -168,8 +168,7 @@ def check(results, baseline_path, update=False, tol=None, hashes=None):
     if update:
         old = read_baseline(p)["cases"] if p.exists() else {}
         old.update({r["case"]["name"]: entry(r, hashes.get(r["case"]["name"])) for r in results})
-        atomic_write_json(p, {"schema_version": FORMAT_VERSION, "provenance": provenance(), "tolerances": dict(tol),
-                              "cases": old})
+        atomic_write_json(p, stamp({"tolerances": dict(tol), "cases": old}))
         return [], []
     base = preflight([r["case"]["name"] for r in results], p,
                      engines=[e for e in ENGINES_OF_ENTRY if all(e in r for r in results)])

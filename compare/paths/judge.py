@@ -122,15 +122,15 @@ class Judgement:
         return head + f", at no minimum's cost ({near}; {_falls_text(fi)})"
 
     def to_json(self):
-        from ocp.provenance import FORMAT_VERSION, provenance
-        return {"schema_version": FORMAT_VERSION, "provenance": provenance(), "command": "judge",
-                "case": self.case, "path": {"source": self.source}, "tolerance": self.tol,
-                "verdict": self.verdict, "line": self.line(), "J": self.J, "J_error": self.J_error,
-                "retimed": self.retimed, "J_given_times": self.J_given_times, "gap": self.gap,
-                "global_optimum": self.global_optimum, "referee": self.referee,
-                "nearest_extremal": self.nearest_extremal, "falls_into": self.falls_into,
-                "local_minimum": self.local_minimum, "reasons": self.reasons, "warnings": self.warnings,
-                "feasibility": self.feasibility, "run": self.run, "timings": self.timings}
+        from ocp.provenance import stamp
+        return stamp({"command": "judge",
+                      "case": self.case, "path": {"source": self.source}, "tolerance": self.tol,
+                      "verdict": self.verdict, "line": self.line(), "J": self.J, "J_error": self.J_error,
+                      "retimed": self.retimed, "J_given_times": self.J_given_times, "gap": self.gap,
+                      "global_optimum": self.global_optimum, "referee": self.referee,
+                      "nearest_extremal": self.nearest_extremal, "falls_into": self.falls_into,
+                      "local_minimum": self.local_minimum, "reasons": self.reasons, "warnings": self.warnings,
+                      "feasibility": self.feasibility, "run": self.run, "timings": self.timings})
 
     def __repr__(self):
         return f"Judgement({self.line()!r})"

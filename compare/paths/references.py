@@ -86,7 +86,7 @@ def _errors(run, k, diag):
 def references(case, result):
     """The reference record of ``case`` from a run's ``result`` (module docstring), JSON-ready."""
     from indirect.conjugate import T_XTOL
-    from ocp.provenance import FORMAT_VERSION, provenance
+    from ocp.provenance import stamp
     from compare.judging.oracles import for_case
     run = run_sections(result)
     exs = (run.indirect or {}).get("extremals", [])
@@ -102,11 +102,11 @@ def references(case, result):
     conj = [{"extremal": i, "J": e["J"], "time": e["conjugate"]["time"], "x": e["conjugate"]["x"],
              "y": e["conjugate"]["y"], "time_tolerance": T_XTOL, "variational_rtol": ind_tol.get("variational_rtol")}
             for i, e in enumerate(exs) if e.get("conjugate")]
-    return {"schema_version": FORMAT_VERSION, "provenance": provenance(), "run_provenance": run.provenance,
-            "case": run.case, "verdict": run.verdict, "reasons": run.reasons, "tolerances": run.tolerances,
-            "global_optimum": minima[0] if minima and minima[0]["global"] else None, "minima": minima,
-            "conjugate_points": conj, "closed_form": for_case(case),
-            "units": {"length": "the case's length unit", "time": "the case's time unit (length / speed)"}}
+    return stamp({"run_provenance": run.provenance,
+                  "case": run.case, "verdict": run.verdict, "reasons": run.reasons, "tolerances": run.tolerances,
+                  "global_optimum": minima[0] if minima and minima[0]["global"] else None, "minima": minima,
+                  "conjugate_points": conj, "closed_form": for_case(case),
+                  "units": {"length": "the case's length unit", "time": "the case's time unit (length / speed)"}})
 
 
 def references_csv(record):

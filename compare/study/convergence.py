@@ -372,7 +372,7 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=None
     None: :func:`default_intervals` per transcription and degree. ``guess`` (a path dict)
     replaces the straight line and its fallback for every direct row. ``cold_starts``: the
     work-precision of the direct engine's own cold starts (:mod:`compare.study.cold`)."""
-    from ocp.provenance import FORMAT_VERSION, provenance
+    from ocp.provenance import stamp
     from compare.tolerances import DEFAULT
     transcriptions, degrees, intervals = check_options(
         list(TRANSCRIPTIONS if transcriptions is None else transcriptions), list(degrees),
@@ -398,19 +398,19 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=None
     splines = [S for S in (case.F, case.M) if S.kind == "spline"]
     knots = min((float(np.min(np.diff(np.unique(k)))) for S in splines for k in (S.tx, S.ty)), default=None)
     floors = floors_for(truth.checks)
-    return {"schema_version": FORMAT_VERSION, "case": case.to_dict(), "provenance": provenance(),
-            "options": {"transcriptions": list(transcriptions), "degrees": list(degrees),
-                        "intervals": meshes, "guess": "given path" if guess is not None else
-                        "straight line, else the truth's path and costates", "time_repeats": TIME_REPEATS,
-                        "match_path": DEFAULT.match_path, "solver": "ipopt"},
-            "floors": floors, "truth": truth.to_json(),
-            "terrain": {"spline": bool(splines), "knot_spacing": knots,
-                        **(spline_note(rows) if splines else {})},
-            "rows": rows, "orders": orders(rows, floors), "cold_starts": cold,
-            "asymptotic_rule": asymptotic_rule(),
-            "indirect": {"rows": ind, "order": indirect_order(ind, floors), "bracket": list(truth.bracket),
-                         "km_steps": list(KM_STEPS), "adaptive_rtols": list(ADAPTIVE_RTOLS)},
-            "seconds": time.perf_counter() - t0}
+    return stamp({"case": case.to_dict(),
+                  "options": {"transcriptions": list(transcriptions), "degrees": list(degrees),
+                              "intervals": meshes, "guess": "given path" if guess is not None else
+                              "straight line, else the truth's path and costates", "time_repeats": TIME_REPEATS,
+                              "match_path": DEFAULT.match_path, "solver": "ipopt"},
+                  "floors": floors, "truth": truth.to_json(),
+                  "terrain": {"spline": bool(splines), "knot_spacing": knots,
+                              **(spline_note(rows) if splines else {})},
+                  "rows": rows, "orders": orders(rows, floors), "cold_starts": cold,
+                  "asymptotic_rule": asymptotic_rule(),
+                  "indirect": {"rows": ind, "order": indirect_order(ind, floors), "bracket": list(truth.bracket),
+                               "km_steps": list(KM_STEPS), "adaptive_rtols": list(ADAPTIVE_RTOLS)},
+                  "seconds": time.perf_counter() - t0})
 
 
 def spline_note(rows):
