@@ -102,12 +102,15 @@ def _output_dir(path):
 
 
 def _int_in(lo, hi=None):
-    """An argparse type: an integer in [lo, hi] (hi None: no upper bound)."""
+    """An argparse type: an integer in [lo, hi] (hi None: no upper bound; lo None: any integer,
+    for a number whose range another check owns)."""
     def parse(text):
         try:
             v = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if lo is None:
+            return v
         if v < lo or (hi is not None and v > hi):
             raise argparse.ArgumentTypeError(
                 f"must be an integer {'>= ' + str(lo) if hi is None else f'in [{lo}, {hi}]'}, got {v}")
@@ -558,7 +561,7 @@ def _add_transcription(p):
                    help=f"direct engine: the transcription (default: {DEFAULT_TRANSCRIPTION})")
     p.add_argument("--collocation", dest="transcription", choices=list(TRANSCRIPTIONS), action=_Renamed,
                    new_name="--transcription", help=argparse.SUPPRESS)
-    p.add_argument("--degree", type=_int_in(1),
+    p.add_argument("--degree", type=_int_in(None),  # its range is check_method's, per transcription
                    help=f"direct engine: the degree of {' and '.join(WITH_DEGREE)} (the others have none), in "
                         f"[{DEGREES[0]}, {DEGREES[1]}] (default: {DEFAULT_DEGREE})")
 

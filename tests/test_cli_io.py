@@ -115,7 +115,7 @@ def test_json_bytes_of_a_real_run_are_those_of_the_writer_before():
     (("run", "two-hills", "--out", "OUT", "--intervals", "0"), "argument --intervals: must be an integer >= 1, got 0"),
     (("run", "two-hills", "--out", "OUT", "--degree", "9"), "--degree: must be an integer in [1, 7] for legendre, got 9"),
     (("run", "two-hills", "--out", "OUT", "--transcription", "radau", "--degree", "0"),
-     "argument --degree: must be an integer >= 1, got 0"),
+     "--degree: must be an integer in [1, 7] for radau, got 0"),
     (("run", "two-hills", "--out", "OUT", "--transcription", "trapezoidal", "--degree", "3"),
      "--degree: given (3), but trapezoidal has none (only legendre and radau take one)"),
     (("run", "two-hills", "--out", "OUT", "--transcription", "simpson"), "argument --transcription: invalid choice"),
