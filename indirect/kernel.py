@@ -77,7 +77,7 @@ _REASONS = {0: "", 1: "the state or its rate became non-finite",
             2: "the adaptive step size underflowed", 3: "the step budget was exhausted",
             4: "stopped by an interrupt",
             5: LEGENDRE_FAILS}
-_KERNEL_C = Path(__file__).with_name("kernel.c")
+KERNEL_C = Path(__file__).with_name("kernel.c")
 
 
 
@@ -109,7 +109,7 @@ def _ptr(a, ctype=ctypes.c_double):
 _D, _I, _L = (ctypes.POINTER(t) for t in (ctypes.c_double, ctypes.c_int, ctypes.c_long))
 _MODEL, _OPTIONS = ctypes.POINTER(_Model), ctypes.POINTER(_Options)
 # Every function of kernel.c that Python calls: (restype, argtypes), as declared there
-_SIGNATURES = {
+SIGNATURES = {
     "tf_spline_prepare": (None, [ctypes.POINTER(_Spline)]),
     "tf_run": (ctypes.c_int, [_MODEL, _OPTIONS, _D, ctypes.c_int, _D, _D, ctypes.c_long, _L, _L, _I, _I, _L,
                               _I, _D, _D]),
@@ -126,10 +126,10 @@ STRUCTS = (_Spline, _Model, _Options)  # the C structures' ctypes mirrors, in th
 
 def load_library(path):
     """The compiled kernel at ``path`` with every function's ``restype`` and ``argtypes``
-    declared (:data:`_SIGNATURES`), after checking that the C structures have the sizes of their
+    declared (:data:`SIGNATURES`), after checking that the C structures have the sizes of their
     ctypes mirrors (RuntimeError naming the first that differs)."""
     lib = ctypes.CDLL(str(path))
-    for name, (restype, argtypes) in _SIGNATURES.items():
+    for name, (restype, argtypes) in SIGNATURES.items():
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = restype, argtypes
     check_struct_sizes(lib, path)
@@ -203,7 +203,7 @@ def generate_source(case, heading_rate="exact"):
             f" CasADi {ca.__version__} */\n#define _POSIX_C_SOURCE 200809L\n"
             f"#define TF_F_EXACT {int(f_exact)}\n#define TF_M_KIND {m_kind}\n#define TFG_SZ_W {sz_w}\n"
             + (f"#define TF_LEGENDRE 1\n#define TF_LEGENDRE_MARGIN {LEGENDRE_MARGIN!r}\n" if form.has_penalty else ""))
-    return head + cg.dump() + "\n" + _KERNEL_C.read_text()
+    return head + cg.dump() + "\n" + KERNEL_C.read_text()
 
 
 def kernel_library(case, heading_rate="exact"):

@@ -19,7 +19,7 @@ _NAMES = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads6
           ("openblas_get_num_threads", "openblas_set_num_threads"))
 
 
-def _openblas_controls():
+def openblas_controls():
     """(get, set) function pairs of every OpenBLAS library mapped into this process."""
     try:
         with open("/proc/self/maps") as fh:
@@ -55,7 +55,7 @@ def single_threaded_blas():
     the last digits of a reduced-Hessian eigenvalue)."""
     with _LOCK:
         if _state["depth"] == 0:
-            controls = _openblas_controls()
+            controls = openblas_controls()
             _state["restore"] = [(put, get()) for get, put in controls]
             for _, put in controls:
                 put(1)

@@ -8,7 +8,7 @@ import tomllib
 import pytest
 
 from compare.cli import main
-from compare.sweep.runner import _progress, read_rows, run_sweep
+from compare.sweep.runner import read_rows, run_sweep, show_progress
 from conftest import BASE_CASE
 from ocp.case import SHIPPED_DIR, case_hash, load_case, shipped_cases
 
@@ -107,8 +107,8 @@ def test_progress_is_a_bar_on_a_terminal_and_one_line_per_job_in_a_log():
     row = {"key": "abc", "label": "flat K=0.5", "status": "done", "verdict": "agree"}
     log, tty = io.StringIO(), Tty()
     for done in (0, 1, 2):
-        _progress(done, 2, log, row if done else None)
-        _progress(done, 2, tty, row if done else None)
+        show_progress(done, 2, log, row if done else None)
+        show_progress(done, 2, tty, row if done else None)
     assert log.getvalue() == "1/2 flat K=0.5 (abc): agree\n2/2 flat K=0.5 (abc): agree\n"
     assert "\r" in tty.getvalue() and tty.getvalue().endswith("2/2\n")
 

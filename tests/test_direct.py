@@ -543,9 +543,9 @@ def test_assembled_derivatives_equal_casadi_ad_of_the_nlp(name, speed_control):
     p = np.array([P.case.K, 1.0])
     lam = np.random.default_rng(2).normal(size=P.ng)
     auto = ca.nlpsol("auto", "ipopt", P._nlp, {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
-    for ours, theirs, args in [(P._derivatives["grad_f"], "nlp_grad_f", (w, p)),
-                               (P._derivatives["jac_g"], "nlp_jac_g", (w, p)),
-                               (P._derivatives["hess_lag"], "nlp_hess_l", (w, p, 1.0, lam))]:
+    for ours, theirs, args in [(P.derivatives["grad_f"], "nlp_grad_f", (w, p)),
+                               (P.derivatives["jac_g"], "nlp_jac_g", (w, p)),
+                               (P.derivatives["hess_lag"], "nlp_hess_l", (w, p, 1.0, lam))]:
         a = [np.asarray(ca.densify(r)) for r in (ours(*args) if ours.n_out() > 1 else [ours(*args)])]
         b = [np.asarray(ca.densify(r)) for r in (auto.get_function(theirs)(*args) if ours.n_out() > 1
                                                  else [auto.get_function(theirs)(*args)])]

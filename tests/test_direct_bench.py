@@ -4,13 +4,13 @@ import json
 
 import pytest
 
-from compare.bench.direct import opti_naive_solve, run_bench, _case
+from compare.bench.direct import bench_case, opti_naive_solve, run_bench
 from ocp.provenance import FORMAT_VERSION
 
 
 def test_naive_baseline_solves_the_same_problem():
     from ocp.direct import DirectProblem
-    c = _case()
+    c = bench_case()
     J, iters, status = opti_naive_solve(c, 20)
     s = DirectProblem(c, intervals=20).solve()
     assert status == "Solve_Succeeded" and iters > 0

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from compare.figures import case as plotting
-from test_figures import fake_result, _windy
+from test_figures import fake_result, with_wind
 
 TOUCH_PX = 0.5  # texts may touch (their boxes include the line spacing): overlap beyond this fails
 LAYOUT_DPI = 100
@@ -77,7 +77,7 @@ def _representative():
     """Results that exercise every layout: threats, many extremals (two D(t) figures), wind,
     coinciding paths, the referee's geodesic, a case in km, s."""
     r1 = fake_result()
-    r2 = _windy(fake_result(name="windy", n_ext=13, conj=(1, 5, 12), threats=False))
+    r2 = with_wind(fake_result(name="windy", n_ext=13, conj=(1, 5, 12), threats=False))
     r3 = fake_result(name="coinciding", n_ext=4, conj=(1, 2, 3))
     for e in r3["indirect"]["extremals"][1:]:
         e["path"] = dict(r3["indirect"]["extremals"][1]["path"])

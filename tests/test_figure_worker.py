@@ -39,18 +39,18 @@ def test_a_dead_child_means_drawing_here(tmp_path):
     expected = figures.draw_case(result, here, ("png",), DPI)
     calls = []
     with FigureWorker() as worker:
-        worker._proc.kill()
-        worker._proc.wait()
+        worker.process.kill()
+        worker.process.wait()
         got = worker.draw_case(result, there, ("png",), DPI, meanwhile=lambda: calls.append(1))
         assert worker.fell_back == 1
-        assert worker._proc is None  # ended, not retried
+        assert worker.process is None  # ended, not retried
     assert got == expected
     assert _files(there) == _files(here)
 
 
 def test_leaving_on_an_error_ends_the_child():
     worker = FigureWorker()
-    proc = worker._proc
+    proc = worker.process
     try:
         with worker:
             raise KeyboardInterrupt

@@ -206,17 +206,17 @@ def test_determinant_strips_show_every_zero_crossing_on_a_symlog_scale():
     assert [t.get_text() for t in ax.get_yticklabels()][-2:] == ["extremal 1", "extremal 0"]
     # extremal 1 swings to 1e-3 of max|D| before its crossing: on the symmetric-log strip that
     # swing lies well outside the linear band, on both sides of the zero line, so it shows
-    floor = figure_checks._symlog_floor([e for e in r["indirect"]["extremals"]])
+    floor = figure_checks.symlog_floor([e for e in r["indirect"]["extremals"]])
     assert floor <= 1e-4
     y0 = figure_checks.DET_PANELS - 1 - 1
     y = curves[1].get_ydata() - y0
     t = np.asarray(curves[1].get_xdata())
-    band = figure_checks.STRIP * figure_checks._symlog(np.array([floor]), floor)[0]
+    band = figure_checks.STRIP * figure_checks.symlog(np.array([floor]), floor)[0]
     assert y[t < 0.45].max() > 2.5 * band and y[t > 0.55].min() < -2.5 * band
     assert np.abs(y).max() <= figure_checks.STRIP + 1e-12  # a strip stays in its row
     assert len([ln for ln in ax.get_lines() if ln.get_marker() == "X"]) == 2  # extremals 1 and 5
     assert "conjugate-point determinant D(t) (1 of 2)" in figs[0].texts[0].get_text()
-    assert figure_checks._symlog(np.array([-1.0, -floor, 0.0, floor, 1.0]), floor) == pytest.approx(
+    assert figure_checks.symlog(np.array([-1.0, -floor, 0.0, floor, 1.0]), floor) == pytest.approx(
         [-1.0, -1.0 / (1 - math.log10(floor)), 0.0, 1.0 / (1 - math.log10(floor)), 1.0])
 
 
@@ -499,7 +499,7 @@ def test_referee_figure_from_its_grids(tmp_path):
     assert names == ["referee.png", "referee.svg"] and all((tmp_path / n).stat().st_size > 0 for n in names)
 
 
-def _windy(r, u=lambda X, Y: 0.1 + 0.0 * X, v=lambda X, Y: 0.0 * X):
+def with_wind(r, u=lambda X, Y: 0.1 + 0.0 * X, v=lambda X, Y: 0.0 * X):
     x = (np.arange(5) + 0.5) / 5
     X, Y = np.meshgrid(x, x, indexing="ij")
     r["figure_data"]["wind"] = {"x": list(x), "y": list(x), "u": u(X, Y).tolist(), "v": v(X, Y).tolist()}
@@ -512,7 +512,7 @@ def test_wind_is_drawn_with_its_scale_in_the_key():
     text names at the quiver's own scale (inches per speed), so the key measures the arrows."""
     from matplotlib.quiver import Quiver
     from compare.figures import layers
-    r = _windy(fake_result(), u=lambda X, Y: 0.4 * Y, v=lambda X, Y: 0.1 + 0.0 * X)
+    r = with_wind(fake_result(), u=lambda X, Y: 0.4 * Y, v=lambda X, Y: 0.1 + 0.0 * X)
     fig = plotting.paths_figure(r)
     ax = _axes_by_label(fig)["x, downrange (km)"]
     (q,) = [c for c in ax.collections if isinstance(c, Quiver)]

@@ -221,7 +221,7 @@ def test_the_pytest_helper_s_documented_example_runs(two_hills, monkeypatch):
     from compare.paths.runs import read_run_folder
     from ocp.case import case_hash
     case, folder, _ = two_hills
-    monkeypatch.setitem(testing._RUNS, case_hash(case), read_run_folder(folder, case))
+    monkeypatch.setitem(testing.RUNS, case_hash(case), read_run_folder(folder, case))
     code = testing.__doc__.split("::\n", 1)[1].split("\n\n:func:", 1)[0]
     scope = {}
     exec(compile("\n".join(line[4:] for line in code.splitlines()), "testing-example", "exec"), scope)

@@ -446,10 +446,10 @@ def test_both_shooters_share_one_interface_and_one_rhs_shape(hills):
 
 def test_every_exported_c_function_has_its_ctypes_signature_declared():
     import re
-    src = kmod._KERNEL_C.read_text()
+    src = kmod.KERNEL_C.read_text()
     exported = set(re.findall(r"^(?:int|void|long|double) (tf_\w+)\(", src, re.M))  # not static
-    assert exported == set(kmod._SIGNATURES)
-    for name, (_, argtypes) in kmod._SIGNATURES.items():  # one ctypes type per C parameter
+    assert exported == set(kmod.SIGNATURES)
+    for name, (_, argtypes) in kmod.SIGNATURES.items():  # one ctypes type per C parameter
         params = re.search(rf"^(?:int|void|long|double) {name}\(([^)]*)\)", src, re.M).group(1)
         assert len(argtypes) == params.count(",") + 1, name
 

@@ -84,18 +84,18 @@ def test_structured_null_space_is_the_dense_qr_one(solved):
     p = np.array([P.case.K, 1.0])
     A = P.second_order_functions[1](sol.w, p)[1]
     active = np.zeros(P.layout.n, bool)
-    idx, Zi, nb = so._structured_null_space(P, A, active)
+    idx, Zi, nb = so.structured_null_space(P, A, active)
     assert np.array_equal(Zi[nb:], np.eye(Zi.shape[1])) and np.unique(idx).size == idx.size
     Z = np.zeros((P.layout.n, Zi.shape[1]))
     Z[idx] = Zi
-    Ad = so._dense(A)
+    Ad = so.dense_array(A)
     assert np.max(np.abs(Ad @ Z)) < 1e-12 * np.max(np.abs(Z)) * np.max(np.abs(Ad))
-    Q = so._dense_null_space(Ad, active)
+    Q = so.dense_null_space(Ad, active)
     assert Q.shape == Z.shape and np.max(np.abs(Q.T @ Q - np.eye(Q.shape[1]))) < 1e-13
     H = P.second_order_functions[0](sol.w, p, 1.0, sol.lam_g)
     H = H + ca.triu(H, False).T
-    ev_z = so.pencil_eigenvalues(Z.T @ so._symmetric_times(H, Z), Z.T @ Z)
-    ev_q = np.linalg.eigvalsh(Q.T @ so._symmetric_times(H, Q))
+    ev_z = so.pencil_eigenvalues(Z.T @ so.symmetric_times(H, Z), Z.T @ Z)
+    ev_q = np.linalg.eigvalsh(Q.T @ so.symmetric_times(H, Q))
     assert np.max(np.abs(ev_z - ev_q)) <= EIG_REL * np.max(np.abs(ev_q))
 
 
@@ -106,12 +106,12 @@ def test_a_state_at_a_bound_or_a_singular_block_takes_the_dense_path(solved):
     A = P.second_order_functions[1](sol.w, np.array([P.case.K, 1.0]))[1]
     active = np.zeros(P.layout.n, bool)
     active[P.layout.offsets["X"][0] + 7] = True
-    assert so._structured_null_space(P, A, active) is None
+    assert so.structured_null_space(P, A, active) is None
     a, _ = P.g_rows["bc"]
     singular = ca.mtimes(ca.diag(ca.DM(np.r_[np.ones(a), 0.0, 0.0, 1.0, 1.0])), A)  # start rows zeroed
-    assert so._structured_null_space(P, singular, np.zeros(P.layout.n, bool)) is None
-    Ad = so._dense(A)
-    Q = so._dense_null_space(Ad, active)
+    assert so.structured_null_space(P, singular, np.zeros(P.layout.n, bool)) is None
+    Ad = so.dense_array(A)
+    Q = so.dense_null_space(Ad, active)
     assert Q.shape[1] == P.layout.n - P.ng - 1 and np.max(np.abs(Ad @ Q)) < 1e-12 * np.max(np.abs(Ad))
 
 
@@ -166,9 +166,9 @@ def test_lu_solve_and_the_symmetric_product():
     assert np.diff(H.indptr)[0] > so.DENSE_ROW_ENTRIES
     Z = rng.normal(size=(n, k))
     ref = H @ Z
-    assert np.max(np.abs(so._symmetric_times(ca.DM(H), Z) - ref)) <= PIECE_REL * np.max(np.abs(ref))
+    assert np.max(np.abs(so.symmetric_times(ca.DM(H), Z) - ref)) <= PIECE_REL * np.max(np.abs(ref))
     Z[n - k:] = np.eye(k)  # the structured null space's form: its entries there are placed
     ref = H @ Z
-    assert np.max(np.abs(so._symmetric_times(ca.DM(H), Z, n - k) - ref)) <= PIECE_REL * np.max(np.abs(ref))
+    assert np.max(np.abs(so.symmetric_times(ca.DM(H), Z, n - k) - ref)) <= PIECE_REL * np.max(np.abs(ref))
     with pytest.raises(RuntimeError):
         so.lu_solve(ca.DM(sp.csc_matrix(np.diag([1.0, 0.0, 2.0]))), ca.DM(np.eye(3)))

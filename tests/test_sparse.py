@@ -112,7 +112,7 @@ def test_the_nlp_is_the_one_scipy_built(monkeypatch, name, speed_control):
     w, p = rng.uniform(0.1, 0.9, ours.layout.n), np.array([0.99, 0.9])
     lam = [0.7, rng.normal(size=ours.ng)]
     for key in ("grad_f", "jac_g", "hess_lag"):
-        f, g = ours._derivatives[key], ref._derivatives[key]
+        f, g = ours.derivatives[key], ref.derivatives[key]
         args = [w, p] + (lam if key == "hess_lag" else [])
         out_f, out_g = f.call(args), g.call(args)
         assert [_pattern(a) for a in out_f] == [_pattern(b) for b in out_g], key

@@ -104,7 +104,7 @@ def test_direct_engine_hessian_evaluates_on_knot_lines():
         on[0] = (kx[np.arange(on.shape[1]) % kx.size] - P.origin[0]) / P.L_s
         on[1] = (ky[(7 * np.arange(on.shape[1])) % ky.size] - P.origin[1]) / P.L_s
         lam = np.random.default_rng(0).normal(size=P.ng)
-        hess = P._derivatives["hess_lag"]
+        hess = P.derivatives["hess_lag"]
         def at(xc):
             b = dict(blk, Xc=xc)
             return hess(P.layout.pack(b), [case.K, 1.0], 1.0, lam).full()

@@ -9,14 +9,14 @@ from ocp import threads
 
 
 def _counts():
-    return [get() for get, _ in threads._openblas_controls()]
+    return [get() for get, _ in threads.openblas_controls()]
 
 
 def test_overlapping_blocks_keep_one_blas_thread_until_the_last_one_closes():
     """Thread A opens a block, B opens one, A closes its block while B is still inside: B must
     still run one BLAS thread (a per-block save and restore gave it A's saved, threaded count
     back), and after B closes the counts are those from before either block."""
-    controls = threads._openblas_controls()
+    controls = threads.openblas_controls()
     if not controls:
         pytest.skip("no OpenBLAS library loaded in this process")
     for _, put in controls:

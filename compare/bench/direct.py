@@ -69,7 +69,7 @@ def _median_time(fn, repeats):
     return t["median_s"], t["samples"], out
 
 
-def _case(spacing=None):
+def bench_case(spacing=None):
     return load_case(BENCH_CASE, None if spacing is None else {"terrain.spacing": spacing})
 
 
@@ -254,7 +254,7 @@ def run_bench(out_dir, quick=False):
     repeats = 2 if quick else 5
     Ns = (50, 100) if quick else (50, 100, 200, 400, 800)
     spacings = LATTICE_SPACINGS[1:3] if quick else LATTICE_SPACINGS
-    case = _case()
+    case = bench_case()
     res = {}
     # one solve, construction included
     runs = []  # each repeat's (problem, solution, seconds), for the split of every repeat
@@ -303,7 +303,7 @@ def run_bench(out_dir, quick=False):
     # growth with the terrain lattice
     rows = []
     for sp in spacings:
-        c = _case(sp)
+        c = bench_case(sp)
         med, _, (_, sl) = _median_time(lambda: _engine_cold(c, 100), repeats)
         b_med, _, b_out = _median_time(lambda: opti_naive_solve(c, 100), 1)
         rows.append({"spacing": sp, "lattice": [int(c.F.xg.size), int(c.F.yg.size)], "median_s": med,

@@ -9,7 +9,7 @@ from .base import (DET_PANELS, FONT, KEY_ROW, ROUNDING_ULPS, Sheet, colour, dire
                    legend, legend_width, log_axis, title, unit, value)
 
 
-def _symlog_floor(exs):
+def symlog_floor(exs):
     """The linear band of the D(t) panels: a decade below the smallest swing of D/max|D|
     before a sign change, so that every zero crossing shows (within [1e-8, 1e-2])."""
     swings = []
@@ -30,7 +30,7 @@ def _symlog_floor(exs):
 STRIP = 0.42  # half-height of a D(t) strip, in rows (0.5 would let neighbours touch)
 
 
-def _symlog(v, floor):
+def symlog(v, floor):
     """v in [-1, 1] mapped onto [-1, 1] on a symmetric-log scale: linear for |v| < floor (a band
     one decade wide), log10 beyond, so +-floor -> +-1/n and +-1 -> +-1 with n = decades + 1."""
     n = math.log10(1.0 / floor) + 1.0
@@ -58,7 +58,7 @@ def determinant_figures(result):
     from matplotlib.collections import LineCollection, PolyCollection
     from matplotlib.ticker import FixedLocator
     exs = _with_determinant(result)
-    floor = _symlog_floor([e for _, e in exs])
+    floor = symlog_floor([e for _, e in exs])
     decades = int(round(-math.log10(floor)))
     mid = 10.0 ** -(decades // 2)  # a faint guide line at +-mid in every strip
     tmax = max((e["tf"] for _, e in exs), default=1.0)
@@ -69,8 +69,8 @@ def determinant_figures(result):
         row_h, left, bottom, top = 0.62, 1.05, 0.5, 0.72
         sheet = Sheet(left + 6.2 + 1.75, bottom + n * row_h + top)
         ax = sheet.add(left, bottom, 6.2, n * row_h)
-        band = float(_symlog(np.array([floor]), floor)[0]) * STRIP
-        guide = float(_symlog(np.array([mid]), floor)[0]) * STRIP
+        band = float(symlog(np.array([floor]), floor)[0]) * STRIP
+        guide = float(symlog(np.array([mid]), floor)[0]) * STRIP
         rows = np.arange(n, dtype=float)  # each strip's grey band, dotted guides and zero line: three
         # collections across the axes, not four artists a strip (two-hills: the figure built in 15 ms instead of 31)
         across = ax.get_yaxis_transform()  # x in axes fractions, y in data
@@ -85,17 +85,17 @@ def determinant_figures(result):
             y0 = n - 1 - k  # the first extremal on top
             D = e["checks"]["D"]
             d = np.asarray(D["D"], float)
-            ax.plot(D["t"], y0 + STRIP * _symlog(d / max(float(np.abs(d).max()), 1e-300), floor),
+            ax.plot(D["t"], y0 + STRIP * symlog(d / max(float(np.abs(d).max()), 1e-300), floor),
                     color=colour(i), lw=1.5, zorder=2)
             cp = e.get("conjugate")
             if cp:
                 ax.plot(cp["time"], y0, "X", color=colour(i), mec="k", mew=0.8, ms=8, zorder=3)
             ax.text(1.01, (y0 + 0.5) / n, f"t = {value(result, 'time', cp['time'], '.4g')}" if cp else "none",
                     transform=ax.transAxes, va="center", ha="left", fontsize=FONT)
-        apart = (1.0 - float(_symlog(np.array([mid]), floor)[0])) * STRIP * row_h  # inches from +-mid to +-1
+        apart = (1.0 - float(symlog(np.array([mid]), floor)[0])) * STRIP * row_h  # inches from +-mid to +-1
         scale = (1.0, mid, -mid, -1.0) if apart >= 1.25 * (FONT - 2) / 72.0 else (1.0, -1.0)  # closer: they overlap
         for v in scale:  # the scale, once, beside the top strip, left of the axes: over no data
-            ax.text(-0.004, n - 1 + STRIP * float(_symlog(np.array([v]), floor)[0]), _tick(v), ha="right",
+            ax.text(-0.004, n - 1 + STRIP * float(symlog(np.array([v]), floor)[0]), _tick(v), ha="right",
                     va="center", fontsize=FONT - 2, color="0.35", transform=ax.get_yaxis_transform())
         ax.set_ylim(-0.5, n - 0.5)
         ax.set_xlim(0.0, tmax * 1.02)

@@ -64,6 +64,12 @@ class FigureWorker:
         except OSError:
             self._proc = None
 
+    @property
+    def process(self):
+        """The child process (a ``subprocess.Popen``), None once it has ended or where it could
+        not start (the figures are then drawn here)."""
+        return self._proc
+
     def draw_ahead(self, partial, out_dir, formats=("png",), dpi=None, stems=()):
         """Send the figures ``stems`` of ``partial`` (a result with the sections those figures
         read, and figure_data) to the child to draw now; the next :meth:`draw_case` in the same

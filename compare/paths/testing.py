@@ -27,15 +27,15 @@ from ocp.case import case_hash, load_case
 from .judge import DEFAULT_TOL, judge_path
 from .runs import run_sections
 
-_RUNS = {}  # case hash -> the engines' results on it, solved once per process
+RUNS = {}  # case hash -> the engines' results on it (RunSections), solved once per process or set from a stored run
 
 
 def _references(case):
     key = case_hash(case)
-    if key not in _RUNS:
+    if key not in RUNS:
         from compare.run import run_case
-        _RUNS[key] = run_sections(run_case(case, report_options=None))
-    return _RUNS[key]
+        RUNS[key] = run_sections(run_case(case, report_options=None))
+    return RUNS[key]
 
 
 def assert_near_optimal(case, path, tol=DEFAULT_TOL, run=None, allow_local=False):

@@ -303,7 +303,7 @@ def _append(jsonl, row):
         os.fsync(fh.fileno())
 
 
-def _progress(done, total, stream, row=None):
+def show_progress(done, total, stream, row=None):
     """A progress bar on a terminal; elsewhere (a log file, a pipe) one line per job that ends."""
     if stream is None:
         return
@@ -416,7 +416,7 @@ def _run_sweep(jobs, opts, out_dir, workers, progress, client, runner, retry, si
         kept = "" if retry or not failed else f", kept {len(failed)} failed (--no-retry)"
         progress.write(f"skipped {len(finished)} finished, retrying {len(failed) if retry else 0}{kept}\n")
     total, done = len(jobs), len(jobs) - len(todo)
-    _progress(done, total, progress)
+    show_progress(done, total, progress)
     runner = runner or run_job
     if client is not None:
         nthreads = sum(client.nthreads().values())
@@ -452,7 +452,7 @@ def _run_processes(todo, opts, out_dir, jsonl, workers, done, total, progress, r
                     continue
                 _append(jsonl, row)
                 done += 1
-                _progress(done, total, progress, row)
+                show_progress(done, total, progress, row)
             running = still
     finally:  # an interrupt (or any error) stops every child before it propagates
         for j in running:
@@ -480,7 +480,7 @@ def _run_dask(client, todo, opts, out_dir, jsonl, done, total, progress, runner,
                 atomic_write_text(out_dir / "jobs" / job["key"] / "result.json", text)
             _append(jsonl, row)
             done += 1
-            _progress(done, total, progress, row)
+            show_progress(done, total, progress, row)
     except BaseException:
         Event(stop, client=client).set()  # running tasks stop their children
         client.cancel(list(futures))

@@ -7,7 +7,7 @@ block A_s0 of the Jacobian on the states is a simulation's Jacobian), and the tw
 fix two more variables. So a basis B (all states and the two free variables that the goal rows
 depend on most, by column-pivoted QR of their reduced rows) makes A_B square and nonsingular, and
 Z = [-A_B^-1 A_N; I] spans the null space (one sparse LU of A_s0, CasADi's csparse with partial
-pivoting, and block elimination of the goal rows: :func:`_structured_null_space`). Z is not
+pivoting, and block elimination of the goal rows: :func:`structured_null_space`). Z is not
 orthonormal: the eigenvalues of the reduced Hessian with an orthonormal basis Q = Z R^-1 are
 those of the pencil (Z^T H Z, Z^T Z), which is what is solved, as LAPACK's sygv does (Cholesky
 Z^T Z = L L^T, then the symmetric eigenvalues of L^-1 Z^T H Z L^-T; the same numbers as the dense
@@ -62,15 +62,15 @@ def reduced_hessian(prob, sol, K=None):
     A = Afun(sol.w, p)[1]
     active = (np.abs(sol.w - prob.lbw) <= ACTIVE_BOUND_TOL) | (np.abs(sol.w - prob.ubw) <= ACTIVE_BOUND_TOL)
     with single_threaded_blas():
-        got = _structured_null_space(prob, A, active)
+        got = structured_null_space(prob, A, active)
         if got is not None:  # Z on the variables idx = (basis, rest) only: [Z_B; I]
             idx, Z, nb = got
             method, H = "structured", H[idx.tolist(), idx.tolist()]
         else:
-            Z, nb, method = _dense_null_space(_dense(A), active), None, "dense QR"
+            Z, nb, method = dense_null_space(dense_array(A), active), None, "dense QR"
         if Z.shape[1] == 0:
             return {"min_eig": None, "skipped": "no free directions"}
-        HZ = _symmetric_times(H, Z, nb)
+        HZ = symmetric_times(H, Z, nb)
         if nb is None:
             Hr, M = Z.T @ HZ, Z.T @ Z
         else:  # Z^T X = Z_B^T X_B + X_rest: a quarter fewer products
@@ -85,7 +85,7 @@ def reduced_hessian(prob, sol, K=None):
             "degree": prob.d, "null_space": method}
 
 
-def _structured_null_space(prob, A, active):
+def structured_null_space(prob, A, active):
     """The states-plus-two basis (module docstring) as (idx, Z, nb): Z (len(idx), k) spans the
     null space on the variables idx = (basis, rest), its first nb rows Z_B = -A_B^-1 A_N, the
     rest the identity (every other variable is at an active bound: its row of the full Z is 0);
@@ -128,7 +128,7 @@ def _structured_null_space(prob, A, active):
     return np.r_[states, free[e], free[r]], Z, ns + e.size
 
 
-def _dense_null_space(A, active):
+def dense_null_space(A, active):
     """An orthonormal null space of the active Jacobian [A; E] (E: the active bounds' rows): the
     trailing columns of the complete QR of its transpose (Householder, no pivoting: the active
     Jacobian has full row rank at a regular solution; if the diagonal of R says otherwise, the
@@ -151,7 +151,7 @@ def _linsol(name, sparsity):
         return ca.Linsol(name, LU_SOLVER, sparsity)
 
 
-def _dense(M):
+def dense_array(M):
     """A casadi.DM as a dense NumPy array, from its compressed columns (NumPy's conversion of a
     DM goes entry by entry: 40 ms for a 804 x 1103 Jacobian)."""
     s = M.sparsity()
@@ -178,7 +178,7 @@ def lu_solve(A, B):
     return out.T
 
 
-def _symmetric_times(H, Z, nb=None):
+def symmetric_times(H, Z, nb=None):
     """H @ Z for a symmetric sparse casadi.DM ``H`` (n, n) and a dense ``Z`` (n, k) whose rows
     from ``nb`` on (default: none) are the identity, as the structured null space's are. Row i
     of the product sums column i's entries (a column of H is its row) times the rows of Z they

@@ -291,6 +291,12 @@ class DirectProblem:
             return len(self._solvers[warm])
 
     @property
+    def derivatives(self):
+        """IPOPT's derivative functions of the NLP, ``{"grad_f", "jac_g", "hess_lag"}`` (CasADi
+        Functions, nlpsol's options), which every solver of this problem is built with."""
+        return self._derivatives
+
+    @property
     def solver(self):
         """An IPOPT solver (``casadi.nlpsol``) for cold starts from a guess: the one a solve
         uses when no other solve of this problem runs at once (so, called in one thread after
