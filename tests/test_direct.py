@@ -542,7 +542,7 @@ def test_assembled_derivatives_equal_casadi_ad_of_the_nlp(name, speed_control):
     w = w + 1e-3 * np.random.default_rng(1).normal(size=w.size)
     p = np.array([P.case.K, 1.0])
     lam = np.random.default_rng(2).normal(size=P.ng)
-    auto = ca.nlpsol("auto", "ipopt", P._nlp, {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
+    auto = ca.nlpsol("auto", "ipopt", P.nlp, {"ipopt": {"print_level": 0, "sb": "yes"}, "print_time": False})
     for ours, theirs, args in [(P.derivatives["grad_f"], "nlp_grad_f", (w, p)),
                                (P.derivatives["jac_g"], "nlp_jac_g", (w, p)),
                                (P.derivatives["hess_lag"], "nlp_hess_l", (w, p, 1.0, lam))]:

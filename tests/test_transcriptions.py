@@ -179,8 +179,8 @@ def test_linear_structure_reproduces_the_nlp(name, speed_control):
     assert g_rows == P.g_rows
     w = np.random.default_rng(1).uniform(0.1, 0.9, P.layout.n)
     p = np.array([c.K, 0.9])
-    f_nlp, g_nlp = (np.asarray(v).ravel() for v in ca.Function("fg", [P._nlp["x"], P._nlp["p"]],
-                                                                 [P._nlp["f"], P._nlp["g"]])(w, p))
+    f_nlp, g_nlp = (np.asarray(v).ravel() for v in ca.Function("fg", [P.nlp["x"], P.nlp["p"]],
+                                                                 [P.nlp["f"], P.nlp["g"]])(w, p))
     Z, tf = w[index], w[0] * P.tf_s
     V = (Z[:, 3] if speed_control else np.full(len(Z), p[1])) * c.vmax
     vel, L = (np.asarray(a) for a in P.dynamics.map(len(Z))(P.origin[0] + P.L_s * Z[:, 0],

@@ -175,7 +175,7 @@ def point_functions(points):
     """(dq, hq) of the point model compiled (``casadi.external``, the same inputs), or None
     (module docstring). q stays in CasADi: the NLP's f and g are built on it, and they must stay
     differentiable (IPOPT's interface differentiates them at set-up, and so does any nlpsol
-    built on ``DirectProblem._nlp`` without the engine's derivative functions)."""
+    built on ``DirectProblem.nlp`` without the engine's derivative functions)."""
     if not _covered(points):
         return None
     dq, hq = points.dq, points.hq

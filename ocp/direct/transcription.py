@@ -291,6 +291,11 @@ class DirectProblem:
             return len(self._solvers[warm])
 
     @property
+    def nlp(self):
+        """The NLP ``{"x", "p", "f", "g"}`` (CasADi MX) that every solver of this problem solves."""
+        return self._nlp
+
+    @property
     def derivatives(self):
         """IPOPT's derivative functions of the NLP, ``{"grad_f", "jac_g", "hess_lag"}`` (CasADi
         Functions, nlpsol's options), which every solver of this problem is built with."""
