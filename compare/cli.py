@@ -15,13 +15,14 @@ import signal
 import sys
 import warnings
 
-from indirect.options import HEADING_RATES, RenamedOptionWarning
+from indirect.options import DEFAULT_HEADING_RATE, HEADING_RATES, RenamedOptionWarning
 from ocp.direct.options import DEFAULT_DEGREE, DEFAULT_TRANSCRIPTION, DEGREES, PROBLEM_OPTIONS, TRANSCRIPTIONS, WITH_DEGREE
 from ocp.errors import CaseError
 
 from .engines import ENGINES, RUN_TIMED_OUT
 from compare.judging.verdicts import EXIT_DISAGREE, EXIT_INCONCLUSIVE
 from compare.sweep.jobs import EXECUTORS
+from compare.figures.options import DPI, DPI_RANGE, FORMATS
 from compare.referee.options import DEFAULT_GRID as REFEREE_DEFAULT_GRID, MIN_GRID as REFEREE_MIN_GRID, REPORT_CHOICES
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT, EXIT_TIMEOUT = 0, 1, 2, 4
@@ -177,8 +178,9 @@ def _report_options(args, worker=None):
 
 def _add_figure_options(p):
     p.add_argument("--figure-format", default="png", metavar="FMT[,FMT]",
-                   help="figure formats: png, svg, pdf, comma-separated")
-    p.add_argument("--dpi", type=int, default=None, help="resolution of PNG figures, in [20, 1200] (default: 150)")
+                   help=f"figure formats: {', '.join(FORMATS)}, comma-separated")
+    p.add_argument("--dpi", type=int, default=None,
+                   help=f"resolution of PNG figures, in [{DPI_RANGE[0]}, {DPI_RANGE[1]}] (default: {DPI})")
 
 
 def _exit_for(result, strict=False):
@@ -599,9 +601,9 @@ def build_parser():
                         "(e.g. K=0.5, goal=[0.9,0.2], terrain.stride=2); repeatable; recorded in result.json")
     r.add_argument("--out", required=True, metavar="DIR", help=OUT_HELP)
     r.add_argument("--engines", default=None,
-                   help="comma-separated: indirect, direct (default: indirect,direct) -- with --from-job, the job's")
+                   help=f"comma-separated: {', '.join(ENGINES)} (default: {','.join(ENGINES)}) -- with --from-job, the job's")
     r.add_argument("--heading-rate", default=None, choices=HEADING_RATES,
-                   help="indirect engine's chi_dot: the exact law or Eq. (25) as printed (default: exact)")
+                   help=f"indirect engine's chi_dot: the exact law or Eq. (25) as printed (default: {DEFAULT_HEADING_RATE})")
     _add_transcription(r)
     r.add_argument("--intervals", type=_int_in(1),
                    help=f"direct engine: intervals of the first mesh (default: {PROBLEM_OPTIONS['intervals']})")

@@ -115,8 +115,8 @@ class EngineOptions(_Options):
 
 @dataclass(frozen=True)
 class ReportOptions(_Options):
-    """``formats``: the figures' file formats (of :data:`compare.figures.base.FORMATS`, PNG first);
-    ``dpi``: PNG resolution (None: :data:`compare.figures.base.DPI`); ``worker``: a
+    """``formats``: the figures' file formats (of :data:`compare.figures.options.FORMATS`, PNG first);
+    ``dpi``: PNG resolution (None: :data:`compare.figures.options.DPI`); ``worker``: a
     :class:`compare.figures.worker.FigureWorker` drawing the figures in its child process (None:
     drawn in this one, the same files)."""
     FIELD = "report_options"
@@ -126,7 +126,7 @@ class ReportOptions(_Options):
     worker: object = None
 
     def __post_init__(self):
-        from compare.figures.base import check_dpi, check_formats
+        from compare.figures.options import check_dpi, check_formats
         object.__setattr__(self, "formats", check_formats(self.formats, f"{self.FIELD}.formats"))
         check_dpi(self.dpi, f"{self.FIELD}.dpi")
 

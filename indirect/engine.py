@@ -21,7 +21,7 @@ from ocp.options import check_choice, check_options
 
 from . import conjugate as cj
 from . import roots, search
-from .options import renamed
+from .options import DEFAULT_HEADING_RATE, renamed
 from .trajectory import DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, compute_conditions
 
 SHOOTERS = ("auto", "kernel", "reference")
@@ -31,7 +31,7 @@ EQ32_STEPS = 400  # Kutta-Merson steps per T_ref for the Eq. (32) runs (common t
 # them all, costates included, node by node)
 FAN_CONDITIONS = ("H_max_abs", "H_chi_max_abs", "euler_lagrange_max_abs", "H_chichi_min", "S_max")
 # solve_indirect's options and their defaults, the one table they are checked against
-OPTIONS = {"heading_rate": "exact", "integrator": "adaptive", "steps": DEFAULT_STEPS, "n_scan": search.DEFAULT_SCAN,
+OPTIONS = {"heading_rate": DEFAULT_HEADING_RATE, "integrator": "adaptive", "steps": DEFAULT_STEPS, "n_scan": search.DEFAULT_SCAN,
            "scan_integrator": "kutta-merson", "scan_steps": DEFAULT_STEPS, "shooter": "auto", "t_max": None,
            "fan": True, "bisection": True, "conjugate": True, "paper_delta": True,
            "approaches": search.DEFAULT_APPROACHES, "seed_headings": (),
@@ -57,7 +57,7 @@ class IndirectTolerances:
         return asdict(self)
 
 
-def make_shooter(case, heading_rate="exact", shooter="auto"):
+def make_shooter(case, heading_rate=DEFAULT_HEADING_RATE, shooter="auto"):
     """(shooter object, name, note): the compiled :class:`indirect.kernel.EulerKernel` when it
     imports and builds (``"auto"``, ``"kernel"``), else :class:`ReferenceShooter` (imported only
     then: it brings scipy.integrate and scipy.interpolate, which the kernel's runs do not need)."""

@@ -42,6 +42,7 @@ from ocp.cbuild import NATIVE_FLAG, CompilerNotFoundError  # noqa: F401 -- the e
 from ocp.options import check_choice
 from ocp.terrain import SPLINE_DEGREE
 
+from .options import DEFAULT_HEADING_RATE
 from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, LEGENDRE_FAILS,
                          LEGENDRE_MARGIN, STATUSES, Approach, Trajectory, check_stop_after, stop_count)
@@ -173,7 +174,7 @@ def _m_kind(case):
     return 1 if case.M.kind == "spline" else 2
 
 
-def generate_source(case, heading_rate="exact"):
+def generate_source(case, heading_rate=DEFAULT_HEADING_RATE):
     """The C translation unit of the kernel for ``case``: a configuration block, the CasADi C of
     the model functions, then ``kernel.c``. Returns the text (deterministic for a given case)."""
     form = case.formulation
@@ -206,7 +207,7 @@ def generate_source(case, heading_rate="exact"):
     return head + cg.dump() + "\n" + KERNEL_C.read_text()
 
 
-def kernel_library(case, heading_rate="exact"):
+def kernel_library(case, heading_rate=DEFAULT_HEADING_RATE):
     """:func:`build_library` of :func:`generate_source`, the source generated only when needed.
     A case whose terrain and masking enter as data (a spline F; M = F or a spline) and that has
     no wind has one source per heading-rate law, masking kind and formulation (whose constants,
@@ -256,7 +257,7 @@ class EulerKernel(Shooter):
 
     name = "kernel"
 
-    def __init__(self, case, heading_rate="exact"):
+    def __init__(self, case, heading_rate=DEFAULT_HEADING_RATE):
         check_choice(heading_rate, HEADING_RATES, "heading rate")
         self.case = case
         self.heading_rate = heading_rate

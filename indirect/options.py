@@ -5,7 +5,8 @@ and the one table of the indirect engine's renamed options (:func:`renamed`)."""
 import warnings
 
 INTEGRATORS = ("kutta-merson", "adaptive")  # the shooters' integrators (their option `integrator`)
-HEADING_RATES = ("exact", "paper")
+HEADING_RATES = ("exact", "paper")  # the heading-rate law: the exact one, or Eq. (25) as printed
+DEFAULT_HEADING_RATE = "exact"
 DEFAULT_STEPS = 100  # Kutta-Merson steps per T_ref = |goal - start| / vmax (the paper used ~70)
 DEFAULT_RTOL = 1e-12  # adaptive integrator: relative local error per step on (x, y, chi, J)
 DEFAULT_ATOL = 1e-14  # adaptive integrator: absolute local error per step on (x, y, chi, J)

@@ -31,6 +31,7 @@ from scipy.interpolate import NdBSpline
 from ocp import model, paper
 from ocp.brent import brentq
 from ocp.options import check_choice
+from .options import DEFAULT_HEADING_RATE
 from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, LEGENDRE_FAILS,
                          LEGENDRE_MARGIN, STATUSES, Approach, Trajectory, check_stop_after, stop_count)
@@ -128,7 +129,7 @@ class ReferenceShooter(Shooter):
 
     name = "reference"
 
-    def __init__(self, case, heading_rate="exact"):
+    def __init__(self, case, heading_rate=DEFAULT_HEADING_RATE):
         check_choice(heading_rate, HEADING_RATES, "heading rate")
         self.case = case
         self.heading_rate = heading_rate

@@ -23,6 +23,8 @@ import numpy as np
 
 from ocp.io import atomic_write_bytes
 
+from .options import DPI
+
 MAP_POINTS = 201  # the map's lattice, at most this many points a side: a 5-inch axes at 150 dpi is
 # 750 pixels, so 200 samples (bilinearly interpolated) are 3-4 pixels each, below what the eye
 # resolves on a smooth surface; the case's own lattice is used whenever it is no finer
@@ -31,9 +33,6 @@ CONTOUR_POINTS = 101  # contours are traced on every k-th map point, at most thi
 # two-hills (|F''| <= 40, |grad F| about 3) as 2e-4 of the extent, a tenth of a pixel; the
 # tracing cost grows with the lattice
 CONTOUR_LEVELS = 12  # about this many contour levels (rounded by MaxNLocator), shared with the colour bar
-DPI = 150  # default PNG resolution (--dpi)
-DPI_RANGE = (20, 1200)  # the resolutions accepted: below, text is unreadable; above, a figure is hundreds of MB
-FORMATS = ("png", "svg", "pdf")  # --figure-format choices
 ROUNDING_ULPS = 16  # the rounding floor of |H| / H_scale: H sums three terms of size <= H_scale,
 # each a few dozen flops, so its rounding error is a few eps (measured: <= 1.4 eps on two-hills);
 # 16 eps is drawn as the floor, values below it are rounding, not residuals
@@ -45,28 +44,6 @@ EXTREMAL_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:br
 THREAT_COLOUR = "darkred"  # with a hatch, apart from the red of an extremal
 FAN_COLOUR = "#6b7fa3"  # slate: lighter than every extremal, and apart from the black contours
 DIRECT_MARKERS = ("o", "s", "^", "D", "v", "P", "h", "<", ">", "p", "*", "X")
-
-
-def check_formats(formats, field):
-    """``formats`` (names, in any case, repeats allowed) as a tuple of :data:`FORMATS`, PNG first
-    when present; CaseError naming ``field`` for none or an unknown one."""
-    from ocp.errors import CaseError
-    fmts = [str(f).strip().lower() for f in ([formats] if isinstance(formats, str) else formats)]
-    bad = [f for f in fmts if f not in FORMATS]
-    if bad or not fmts:
-        what = f"unknown format {bad[0]!r}" if bad else "no format given"
-        raise CaseError(field, f"{what}: give one or more of {', '.join(FORMATS)}")
-    return tuple(sorted(dict.fromkeys(fmts), key=lambda f: f != "png"))
-
-
-def check_dpi(dpi, field):
-    """``dpi`` (an integer in :data:`DPI_RANGE`, or None for :data:`DPI`) as given; CaseError naming
-    ``field`` otherwise."""
-    from ocp.errors import CaseError
-    lo, hi = DPI_RANGE
-    if dpi is not None and (isinstance(dpi, bool) or not isinstance(dpi, int) or not lo <= dpi <= hi):
-        raise CaseError(field, f"must be an integer in [{lo}, {hi}], got {dpi!r}")
-    return dpi
 
 
 def colour(i):

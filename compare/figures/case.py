@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import (DPI, FORMATS, FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
+from .base import (FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
                    CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_drawn, direct_marker,
                    direct_matches, few_ticks, figure_data, file_names, halo, key_columns, legend, legend_width,
                    NoCollection, save, nondimensional, title, unit, value, Writer)
+from .options import DPI, FORMATS
 from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
 from .layers import axes_inches, draw_extremals, extremal_labels, extremal_style, global_candidate, wind_label, wind_layer
 

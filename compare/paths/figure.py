@@ -72,6 +72,6 @@ def judge_figure(case, judgement, given=None):
 
 def write_figure(case, judgement, out_dir, formats=("png",), dpi=None, given=None):
     """Draw and save the figure as ``out_dir/judge.<fmt>``; returns the file names."""
-    from compare.figures.base import DPI
+    from compare.figures.options import DPI
     return save(judge_figure(case, judgement, given), out_dir, STEM, formats, dpi or DPI)
 

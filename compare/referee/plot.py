@@ -3,7 +3,8 @@ geodesic to the goal and every indirect extremal (drawn from the result's JSON, 
 of its ``figure_data``, and the referee's grids, which result.json does not keep)."""
 import numpy as np
 
-from compare.figures.base import DPI, FONT, legend, save, title, unit, value
+from compare.figures.base import FONT, legend, save, title, unit, value
+from compare.figures.options import DPI
 from compare.figures.case import draw_geodesic, map_sheet, terrain_axes
 from compare.figures.layers import (axes_inches, draw_extremals, extremal_labels, global_candidate, to_inches, wind_label,
                                     wind_layer)
