@@ -370,21 +370,13 @@ def run_case(case, *, out_dir=None, tol=DEFAULT, engine_options=DEFAULT_ENGINES,
         from .outdir import check_out_dir
         before = check_out_dir(out_dir, case.name)  # another case's run there: bad input, before any engine runs
     result = RunResult(stamp({"case": case.to_dict(), "tolerances": tol.to_dict(), **run_status(RUN_COMPLETE)}))
-    objects, geodesic = {}, None
+    referee, geodesic = None, None
     unseeded = options  # the search without the referee's seed, for its finding
     if ref_opts is not None:  # before the engines: its geodesic seeds the scan and starts the direct engine
-        from compare.referee.solve import require_referee, solve_referee
-        require_referee()
-        t0 = time.perf_counter()
-        objects["referee"] = solve_referee(case, ref_opts.grid)
-        referee_s = time.perf_counter() - t0
-        if ref_opts.seed and objects["referee"].success:  # off by default: the judge stays independent
-            options = replace(options, indirect={**options.indirect,
-                                                 "seed_headings": objects["referee"].seed_headings()})
-            objects["referee"].seeded = True
-        result["referee"] = objects["referee"].to_json()
+        referee, options, referee_s = _run_referee(case, ref_opts, options)
+        result["referee"] = referee.to_json()
         if ref_opts.start_direct:
-            geodesic = objects["referee"].guess
+            geodesic = referee.guess
     if options.both:
         options = replace(options, direct={**refine_targets(tol), **options.direct})
     job = {"case": case, "options": options, "referee_path": geodesic}  # run_engines' arguments
@@ -420,34 +412,55 @@ def run_case(case, *, out_dir=None, tol=DEFAULT, engine_options=DEFAULT_ENGINES,
         result.update(verdict=None, verdicts=None, reasons=[], warnings=[], notes=[])
     if ref_opts is not None and result["status"] == RUN_COMPLETE and "indirect" in result:
         from compare.referee.verdict import judge_into
-        judge_into(result, objects["referee"], tol, case.diagonal,
+        judge_into(result, referee, tol, case.diagonal,
                    unseeded=lambda: run_indirect(case, **unseeded.indirect))
     if case.warnings:  # doubts about the case itself (a goal near the edge), before the engines'
         result["case_warnings"] = list(case.warnings)
         result["warnings"] = list(case.warnings) + result["warnings"]
     if out_dir is not None:
-        from compare.figures.base import figure_data
-        from compare.judging.oracles import for_case
-        from .outdir import remove_stale
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        result["figure_data"] = ahead.get("figure_data") or figure_data(case, result)
-        result["closed_form"] = for_case(case)  # the report's closed-form check, kept for --from
-        result["figures"] = {}
-        members = {}  # result.json member by member: the late ones are known only after the figures
-
-        def encode_early():
-            members.update(encode_members(result, [k for k in result if k not in _LATE_MEMBERS]))
-        if report is not None:
-            from .report import write_report
-            with _Phase(result["timings"], progress, "figures"):
-                result["figures"] = write_report(result, out_dir, report.formats, report.dpi,
-                                                 referee=objects.get("referee"), worker=report.worker,
-                                                 meanwhile=encode_early)
-        with _Phase(result["timings"], progress, "json"):
-            if not members:
-                encode_early()
-            members.update(encode_members(result, _LATE_MEMBERS))
-            atomic_write_text(out_dir / "result.json", join_members(members))
-        remove_stale(out_dir, before, result)
+        _write_run(result, case, Path(out_dir), before, report, referee, ahead.get("figure_data"), progress)
     return result
+
+
+def _run_referee(case, ref_opts, options):
+    """The global referee on ``case`` (CaseError when agd/hfmpy are missing): ``(its result,
+    the engine options, its seconds)``, the options with its geodesic's headings among the
+    indirect engine's seeds when ``ref_opts.seed`` asks and it succeeded."""
+    from compare.referee.solve import require_referee, solve_referee
+    require_referee()
+    t0 = time.perf_counter()
+    referee = solve_referee(case, ref_opts.grid)
+    seconds = time.perf_counter() - t0
+    if ref_opts.seed and referee.success:  # off by default: the judge stays independent
+        options = replace(options, indirect={**options.indirect, "seed_headings": referee.seed_headings()})
+        referee.seeded = True
+    return referee, options, seconds
+
+
+def _write_run(result, case, out_dir, before, report, referee, figure_data_ahead, progress):
+    """``out_dir/result.json`` and, with ``report``, the report and its figures; then the files
+    of the earlier run (``before``) that this one did not rewrite are removed. ``result`` gains
+    its figure data (``figure_data_ahead`` if the figures drawn ahead computed it), the closed
+    form and the figures' names."""
+    from compare.figures.base import figure_data
+    from compare.judging.oracles import for_case
+    from .outdir import remove_stale
+    out_dir.mkdir(parents=True, exist_ok=True)
+    result["figure_data"] = figure_data_ahead or figure_data(case, result)
+    result["closed_form"] = for_case(case)  # the report's closed-form check, kept for --from
+    result["figures"] = {}
+    members = {}  # result.json member by member: the late ones are known only after the figures
+
+    def encode_early():
+        members.update(encode_members(result, [k for k in result if k not in _LATE_MEMBERS]))
+    if report is not None:
+        from .report import write_report
+        with _Phase(result["timings"], progress, "figures"):
+            result["figures"] = write_report(result, out_dir, report.formats, report.dpi, referee=referee,
+                                             worker=report.worker, meanwhile=encode_early)
+    with _Phase(result["timings"], progress, "json"):
+        if not members:
+            encode_early()
+        members.update(encode_members(result, _LATE_MEMBERS))
+        atomic_write_text(out_dir / "result.json", join_members(members))
+    remove_stale(out_dir, before, result)
