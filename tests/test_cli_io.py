@@ -40,17 +40,17 @@ def test_json_is_sorted_and_finite(tmp_path):
     assert json.loads(p.read_text()) == {"a": [1.0, None], "b": None}
 
 
-def _finite_before(obj):
+def _finite_item_by_item(obj):
     """A plain pass over every item on its own: the reference the writer's batched pass is checked against."""
     import math
 
     import numpy as np
     if isinstance(obj, dict):
-        return {str(k): _finite_before(v) for k, v in obj.items()}
+        return {str(k): _finite_item_by_item(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_finite_before(v) for v in obj]
+        return [_finite_item_by_item(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _finite_before(obj.tolist())
+        return _finite_item_by_item(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         v = float(obj)
         return v if math.isfinite(v) else None
@@ -61,10 +61,10 @@ def _finite_before(obj):
     return obj
 
 
-def _bytes_before(obj, compact):
+def _bytes_item_by_item(obj, compact):
     if compact:
-        return json.dumps(_finite_before(obj), sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
-    return json.dumps(_finite_before(obj), sort_keys=True, indent=1, allow_nan=False) + "\n"
+        return json.dumps(_finite_item_by_item(obj), sort_keys=True, separators=(",", ":"), allow_nan=False) + "\n"
+    return json.dumps(_finite_item_by_item(obj), sort_keys=True, indent=1, allow_nan=False) + "\n"
 
 
 def _awkward():
@@ -84,24 +84,24 @@ def _awkward():
 
 
 @pytest.mark.parametrize("compact", [True, False])
-def test_json_bytes_are_those_of_the_writer_before(compact):
-    """The bulk pass over lists of plain numbers writes exactly what the item-by-item pass wrote,
+def test_json_bytes_are_those_of_an_item_by_item_writer(compact):
+    """The bulk pass over lists of plain numbers writes exactly what a pass over every item on its own writes,
     on every conversion it does (NaN/inf to null, NumPy scalars and arrays, tuples, keys)."""
     from ocp.io import dumps_json
     data = _awkward()
-    assert dumps_json(data, compact) == _bytes_before(data, compact)
+    assert dumps_json(data, compact) == _bytes_item_by_item(data, compact)
     out = json.loads(dumps_json(data, compact))
     assert out["with_nan"] == [1.0, None, 2.0] and out["arr2"] == [[1.0, 2.0], [None, 4.0]]
     assert out["np_scalars"] == [0.1, float(np.float32(0.1)), 7, True, None] and out["big_int"][0] == 10 ** 400
 
 
 @pytest.mark.slow  # a whole case: the result the writer is for
-def test_json_bytes_of_a_real_run_are_those_of_the_writer_before():
+def test_json_bytes_of_a_real_run_are_those_of_an_item_by_item_writer():
     from compare.run import run_case
     from ocp.io import dumps_json
     result = run_case(load_case("two-hills"), report_options=None)
     for compact in (True, False):
-        assert dumps_json(result, compact) == _bytes_before(result, compact)
+        assert dumps_json(result, compact) == _bytes_item_by_item(result, compact)
 
 
 @pytest.mark.parametrize("args, needle", [
