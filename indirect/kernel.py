@@ -44,6 +44,7 @@ from ocp.options import check_choice
 from ocp.terrain import SPLINE_DEGREE
 from ocp.variants import EXCESS_PIECES
 
+from .options import DEFAULT_HEADING_RATE
 from .shooter import Shooter
 from .trajectory import (DEFAULT_ATOL, DEFAULT_RTOL, DEFAULT_STEPS, HEADING_RATES, INTEGRATORS, LEGENDRE_FAILS,
                          LEGENDRE_MARGIN, STATUSES, Approach, Trajectory, check_stop_after, stop_count)
@@ -79,7 +80,7 @@ _REASONS = {0: "", 1: "the state or its rate became non-finite",
             2: "the adaptive step size underflowed", 3: "the step budget was exhausted",
             4: "stopped by an interrupt",
             5: LEGENDRE_FAILS}
-_KERNEL_C = Path(__file__).with_name("kernel.c")
+KERNEL_C = Path(__file__).with_name("kernel.c")
 
 
 
@@ -111,7 +112,7 @@ def _ptr(a, ctype=ctypes.c_double):
 _D, _I, _L = (ctypes.POINTER(t) for t in (ctypes.c_double, ctypes.c_int, ctypes.c_long))
 _MODEL, _OPTIONS = ctypes.POINTER(_Model), ctypes.POINTER(_Options)
 # Every function of kernel.c that Python calls: (restype, argtypes), as declared there
-_SIGNATURES = {
+SIGNATURES = {
     "tf_spline_prepare": (None, [ctypes.POINTER(_Spline)]),
     "tf_run": (ctypes.c_int, [_MODEL, _OPTIONS, _D, ctypes.c_int, _D, _D, ctypes.c_long, _L, _L, _I, _I, _L,
                               _I, _D, _D]),
@@ -123,24 +124,30 @@ _SIGNATURES = {
     "tf_struct_sizes": (None, [_L]),
     "tf_guard": (None, [_I]),
 }
-_STRUCTS = (_Spline, _Model, _Options)  # in the order tf_struct_sizes reports them
+STRUCTS = (_Spline, _Model, _Options)  # the C structures' ctypes mirrors, in the order tf_struct_sizes reports them
 
 
 def load_library(path):
     """The compiled kernel at ``path`` with every function's ``restype`` and ``argtypes``
-    declared (:data:`_SIGNATURES`), after checking that the C structures have the sizes of their
+    declared (:data:`SIGNATURES`), after checking that the C structures have the sizes of their
     ctypes mirrors (RuntimeError naming the first that differs)."""
     lib = ctypes.CDLL(str(path))
-    for name, (restype, argtypes) in _SIGNATURES.items():
+    for name, (restype, argtypes) in SIGNATURES.items():
         fn = getattr(lib, name)
         fn.restype, fn.argtypes = restype, argtypes
-    sizes = np.zeros(len(_STRUCTS), np.int64)
+    check_struct_sizes(lib, path)
+    return lib
+
+
+def check_struct_sizes(lib, path, structs=STRUCTS):
+    """RuntimeError naming the first of ``structs`` (the ctypes mirrors, in the order the
+    library's ``tf_struct_sizes`` reports its C structures) whose size is not the C one."""
+    sizes = np.zeros(len(structs), np.int64)
     lib.tf_struct_sizes(_ptr(sizes, ctypes.c_long))
-    for struct, size in zip(_STRUCTS, sizes.tolist()):
+    for struct, size in zip(structs, sizes.tolist()):
         if ctypes.sizeof(struct) != size:
             raise RuntimeError(f"{path}: the C structure of {struct.__name__} has {size} bytes, its ctypes "
                                f"mirror in indirect/kernel.py {ctypes.sizeof(struct)}: they must be changed together")
-    return lib
 
 
 # ------------------------------------------------------------------ code generation
@@ -169,7 +176,7 @@ def _m_kind(case):
     return 1 if case.M.kind == "spline" else 2
 
 
-def generate_source(case, heading_rate="exact"):
+def generate_source(case, heading_rate=DEFAULT_HEADING_RATE):
     """The C translation unit of the kernel for ``case``: a configuration block, the CasADi C of
     the model functions, then ``kernel.c``. Returns the text (deterministic for a given case)."""
     form = case.formulation
@@ -205,10 +212,10 @@ def generate_source(case, heading_rate="exact"):
             f"#define TF_F_EXACT {int(f_exact)}\n#define TF_M_KIND {m_kind}\n#define TFG_SZ_W {sz_w}\n"
             + (f"#define TF_LEGENDRE 1\n#define TF_LEGENDRE_MARGIN {LEGENDRE_MARGIN!r}\n" if form.has_penalty else "")
             + (f"#define TF_BAND 1\n#define TF_SIN_MAX {math.sin(form.excess_max)!r}\n" if form.has_kink else ""))
-    return head + cg.dump() + "\n" + _KERNEL_C.read_text()
+    return head + cg.dump() + "\n" + KERNEL_C.read_text()
 
 
-def kernel_library(case, heading_rate="exact"):
+def kernel_library(case, heading_rate=DEFAULT_HEADING_RATE):
     """:func:`build_library` of :func:`generate_source`, the source generated only when needed.
     A case whose terrain and masking enter as data (a spline F; M = F or a spline) and that has
     no wind has one source per heading-rate law, masking kind and formulation (whose constants,
@@ -258,7 +265,7 @@ class EulerKernel(Shooter):
 
     name = "kernel"
 
-    def __init__(self, case, heading_rate="exact"):
+    def __init__(self, case, heading_rate=DEFAULT_HEADING_RATE):
         check_choice(heading_rate, HEADING_RATES, "heading rate")
         self.case = case
         self.heading_rate = heading_rate

@@ -83,7 +83,7 @@ def _nonuniform_spline():
 def test_direct_engine_hessian_evaluates_on_knot_lines():
     """IPOPT's exact Hessian of the direct engine evaluates with every collocation point on knot
     lines of both axes, where AD through casadi.bspline needs a degree-0 spline at a knot
-    (CasADi 3.8.2 aborts the process there; the engine's terrain is now the cell table, with no
+    (CasADi 3.8.2 aborts the process there; the engine's terrain is the cell table, with no
     B-spline at all). Run in a child process, so a regression reports instead of killing the
     test session; the Hessian is finite and equals its value one ulp above the knots (the knot
     search picks the cell above a knot, the B-spline's right-continuous convention: the third
@@ -104,7 +104,7 @@ def test_direct_engine_hessian_evaluates_on_knot_lines():
         on[0] = (kx[np.arange(on.shape[1]) % kx.size] - P.origin[0]) / P.L_s
         on[1] = (ky[(7 * np.arange(on.shape[1])) % ky.size] - P.origin[1]) / P.L_s
         lam = np.random.default_rng(0).normal(size=P.ng)
-        hess = P._derivatives["hess_lag"]
+        hess = P.derivatives["hess_lag"]
         def at(xc):
             b = dict(blk, Xc=xc)
             return hess(P.layout.pack(b), [case.K, 1.0], 1.0, lam).full()
