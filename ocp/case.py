@@ -21,10 +21,11 @@ import numpy as np
 from . import dem
 from .errors import CaseError
 from .expr import Expression
-from .options import check_choice, check_options
+from .options import check_choice
 from .limits import (MAX_FAN_HEADINGS, check_case_lattice, check_finite, check_lattice_size, check_magnitude,
                      check_separation, extent_diagonal, goal_edge_warnings)
 from .terrain import Surface, lattice, sample_on_lattice
+from .tables import check_keys, table_value
 from .variants import BASE, Formulation, parse_formulation
 
 MIN_LATTICE_POINTS = 4  # a cubic spline needs at least 4 points per axis
@@ -47,64 +48,6 @@ METRES = {"m": 1.0, "km": 1000.0, "ft": 0.3048, "mi": 1609.344, "nmi": 1852.0}  
 UNIT_RTOL = 1e-9  # a declared unit and the DEM's agree when their sizes in metres differ by less (rounding)
 
 
-def _check_keys(table, allowed, prefix):
-    check_options(table, allowed, what="key", error=CaseError, field_prefix=prefix)
-
-
-def _get(table, key, prefix, kind, required=False, default=None):
-    fq = f"{prefix}{key}"
-    if key not in table:
-        if required:
-            raise CaseError(fq, "missing required field")
-        return default
-    v = table[key]
-    if isinstance(v, float) and not math.isfinite(v):  # TOML's inf and nan, wherever they are given
-        raise CaseError(fq, f"must be finite, got {v!r}")
-    if kind == "number":
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise CaseError(fq, f"must be a number, got {type(v).__name__} {v!r}")
-        if not math.isfinite(v):
-            raise CaseError(fq, f"must be finite, got {v!r}")
-        return float(v)
-    if kind == "int":
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise CaseError(fq, f"must be an integer, got {type(v).__name__} {v!r}")
-        return v
-    if kind == "bool":
-        if not isinstance(v, bool):
-            raise CaseError(fq, f"must be true or false, got {type(v).__name__} {v!r}")
-        return v
-    if kind == "str":
-        if not isinstance(v, str):
-            raise CaseError(fq, f"must be a string, got {type(v).__name__} {v!r}")
-        return v
-    if kind == "point":
-        if (not isinstance(v, list) or len(v) != 2
-                or any(isinstance(a, bool) or not isinstance(a, (int, float)) for a in v)):
-            raise CaseError(fq, f"must be a pair of numbers [x, y], got {v!r}")
-        if not all(math.isfinite(a) for a in v):
-            raise CaseError(fq, f"must be finite, got {v!r}")
-        return (float(v[0]), float(v[1]))
-    if kind == "table":
-        if not isinstance(v, dict):
-            raise CaseError(fq, f"must be a table, got {type(v).__name__}")
-        return v
-    if kind == "extent":
-        if (not isinstance(v, list) or len(v) != 2
-                or any(not isinstance(r, list) or len(r) != 2 for r in v)
-                or any(isinstance(a, bool) or not isinstance(a, (int, float)) for r in v for a in r)):
-            raise CaseError(fq, f"must be [[xmin, xmax], [ymin, ymax]], got {v!r}")
-        (x0, x1), (y0, y1) = v
-        if not all(math.isfinite(a) for a in (x0, x1, y0, y1)):
-            raise CaseError(fq, "must be finite")
-        if not x1 > x0:
-            raise CaseError(fq, f"x range is reversed or empty ([{x0}, {x1}])")
-        if not y1 > y0:
-            raise CaseError(fq, f"y range is reversed or empty ([{y0}, {y1}])")
-        return ((float(x0), float(x1)), (float(y0), float(y1)))
-    raise AssertionError(kind)
-
-
 def _domes(items, prefix):
     """Gaussian domes height*exp(-((x-x0)^2+(y-y0)^2)/sigma2) (hills of f, threats of P, Eq. 4)."""
     if not isinstance(items, list):
@@ -114,11 +57,11 @@ def _domes(items, prefix):
         p = f"{prefix}[{i}]."
         if not isinstance(d, dict):
             raise CaseError(p.rstrip("."), "must be a table {height, x, y, sigma2}")
-        _check_keys(d, _DOME, p)
-        h = _get(d, "height", p, "number", required=True)
-        x0 = _get(d, "x", p, "number", required=True)
-        y0 = _get(d, "y", p, "number", required=True)
-        s2 = _get(d, "sigma2", p, "number", required=True)
+        check_keys(d, _DOME, p)
+        h = table_value(d, "height", p, "number", required=True)
+        x0 = table_value(d, "x", p, "number", required=True)
+        y0 = table_value(d, "y", p, "number", required=True)
+        s2 = table_value(d, "sigma2", p, "number", required=True)
         if s2 <= 0:
             raise CaseError(f"{p}sigma2", f"must be > 0, got {s2}")
         out.append({"height": h, "x": x0, "y": y0, "sigma2": s2})
@@ -161,10 +104,10 @@ class SurfaceSpec:
 def _surface_spec(t, prefix, base_dir, default_extent=None):
     """The :class:`SurfaceSpec` of a [terrain] or [masking] table: a closed form sampled on a
     lattice (:func:`_analytic_spec`) or a gridded DEM (:func:`_grid_spec`)."""
-    _check_keys(t, _SURFACE, prefix)
-    kind = _get(t, "kind", prefix, "str", required=True)
+    check_keys(t, _SURFACE, prefix)
+    kind = table_value(t, "kind", prefix, "str", required=True)
     check_choice(kind, TERRAIN_KINDS, "kind", CaseError, f"{prefix}kind")
-    exact = _get(t, "exact", prefix, "bool", default=False)
+    exact = table_value(t, "exact", prefix, "bool", default=False)
     if kind in ANALYTIC_KINDS:
         return _analytic_spec(t, prefix, kind, exact, default_extent)
     return _grid_spec(t, prefix, kind, exact, base_dir)
@@ -173,7 +116,7 @@ def _surface_spec(t, prefix, base_dir, default_extent=None):
 def _analytic_spacing(t, prefix, extent):
     """The lattice spacing of a closed form (default: 1/100 of the shorter side), checked to give
     between MIN_LATTICE_POINTS and the lattice limit of points."""
-    spacing = _get(t, "spacing", prefix, "number", required=False, default=None)
+    spacing = table_value(t, "spacing", prefix, "number", required=False, default=None)
     if spacing is None:
         spacing = min(extent[0][1] - extent[0][0], extent[1][1] - extent[1][0]) / 100.0
     if spacing <= 0:
@@ -193,18 +136,18 @@ def _analytic_spacing(t, prefix, extent):
 def _closed_form(t, prefix, kind):
     """(params, f(x, y)) of an analytic kind; a key the kind does not use is bad input."""
     if kind == "gaussians":
-        base = _get(t, "base", prefix, "number", default=0.0)
+        base = table_value(t, "base", prefix, "number", default=0.0)
         hills = _domes(t.get("hills", []), f"{prefix}hills")
         dome = domes_expr(hills)
         params, closed = {"base": base, "hills": hills}, (lambda x, y, b=base, d=dome: b + d(x, y))
     elif kind == "plane":
-        base = _get(t, "base", prefix, "number", default=0.0)
-        sx = _get(t, "slope_x", prefix, "number", default=0.0)
-        sy = _get(t, "slope_y", prefix, "number", default=0.0)
+        base = table_value(t, "base", prefix, "number", default=0.0)
+        sx = table_value(t, "slope_x", prefix, "number", default=0.0)
+        sy = table_value(t, "slope_y", prefix, "number", default=0.0)
         params = {"base": base, "slope_x": sx, "slope_y": sy}
         closed = lambda x, y, b=base, a=sx, c=sy: b + a * x + c * y  # noqa: E731
     else:
-        text = _get(t, "expr", prefix, "str", required=True)
+        text = table_value(t, "expr", prefix, "str", required=True)
         params, closed = {"expr": text}, Expression(text, f"{prefix}expr")
     unused = set(t) - {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr"}
     if kind != "gaussians":
@@ -217,7 +160,7 @@ def _closed_form(t, prefix, kind):
 
 
 def _analytic_spec(t, prefix, kind, exact, default_extent):
-    extent = _get(t, "extent", prefix, "extent", required=default_extent is None) or default_extent
+    extent = table_value(t, "extent", prefix, "extent", required=default_extent is None) or default_extent
     spacing = _analytic_spacing(t, prefix, extent)
     params, closed = _closed_form(t, prefix, kind)
     return SurfaceSpec(kind, extent, spacing, exact, params, closed_form=closed)
@@ -228,17 +171,17 @@ def _read_lattice(t, prefix, kind, base_dir, nodata_value):
     NaN; ``field`` names where the data came from (``terrain.file`` or ``terrain.name``)."""
     field_of = lambda k: f"{prefix}{k}"  # noqa: E731
     if kind == "grid":
-        fname = _get(t, "file", prefix, "str", required=True)
+        fname = table_value(t, "file", prefix, "str", required=True)
         path = (Path(base_dir) / fname) if base_dir is not None else Path(fname)
-        origin = _get(t, "origin", prefix, "point", default=None)
-        spacing_npy = _get(t, "spacing", prefix, "number", default=None)
+        origin = table_value(t, "origin", prefix, "point", default=None)
+        spacing_npy = table_value(t, "spacing", prefix, "number", default=None)
         if spacing_npy is not None and spacing_npy <= 0:
             raise CaseError(field_of("spacing"), f"must be > 0, got {spacing_npy}")
         xg, yg, Z = dem.read_grid_file(path, field_of("file"), origin, spacing_npy, nodata_value)
         return xg, yg, Z, {"file": fname}, field_of("file")
-    name = _get(t, "name", prefix, "str", required=True)
-    lu = _get(t, "length_unit", prefix, "number", default=1000.0)
-    au = _get(t, "altitude_unit", prefix, "number", default=1000.0)
+    name = table_value(t, "name", prefix, "str", required=True)
+    lu = table_value(t, "length_unit", prefix, "number", default=1000.0)
+    au = table_value(t, "altitude_unit", prefix, "number", default=1000.0)
     for k, v in (("length_unit", lu), ("altitude_unit", au)):
         if v <= 0:
             raise CaseError(field_of(k), f"must be > 0, got {v}")
@@ -256,7 +199,7 @@ def _window(xg, yg, t, prefix, stride):
             raise CaseError(field_of("stride"), f"{stride} leaves {g.size} lattice points along {axis} "
                                                 f"(a cubic spline needs {MIN_LATTICE_POINTS})")
     data_extent = ((float(xg[ix[0]]), float(xg[ix[-1]])), (float(yg[iy[0]]), float(yg[iy[-1]])))
-    extent = _get(t, "extent", prefix, "extent", default=None)
+    extent = table_value(t, "extent", prefix, "extent", default=None)
     if extent is not None:  # crop the lattice to the requested window, which must lie inside the data
         tol = 1e-9 * max(abs(v) for r in data_extent for v in r)
         for axis, (a, b), (da, db) in zip("xy", extent, data_extent):
@@ -295,19 +238,19 @@ def _grid_spec(t, prefix, kind, exact, base_dir):
     field_of = lambda k: f"{prefix}{k}"  # noqa: E731
     if exact:
         raise CaseError(field_of("exact"), f"kind {kind!r} has no closed form; exact must be false")
-    scale_xy = _get(t, "scale_xy", prefix, "number", default=1.0)
-    scale_z = _get(t, "scale_z", prefix, "number", default=1.0)
-    offset_z = _get(t, "offset_z", prefix, "number", default=0.0)
+    scale_xy = table_value(t, "scale_xy", prefix, "number", default=1.0)
+    scale_z = table_value(t, "scale_z", prefix, "number", default=1.0)
+    offset_z = table_value(t, "offset_z", prefix, "number", default=0.0)
     for k, v in (("scale_xy", scale_xy), ("scale_z", scale_z)):
         if v <= 0:
             raise CaseError(field_of(k), f"must be > 0, got {v}")
-    policy = _get(t, "nodata", prefix, "str", default="error")
+    policy = table_value(t, "nodata", prefix, "str", default="error")
     check_choice(policy, NODATA_POLICIES, "nodata policy", CaseError, field_of("nodata"))
-    nodata_value = _get(t, "nodata_value", prefix, "number", default=None)
-    stride = _get(t, "stride", prefix, "int", default=1)
+    nodata_value = table_value(t, "nodata_value", prefix, "number", default=None)
+    stride = table_value(t, "stride", prefix, "int", default=1)
     if stride < 1:
         raise CaseError(field_of("stride"), f"must be >= 1, got {stride}")
-    smooth = _get(t, "smooth", prefix, "number", default=0.0)
+    smooth = table_value(t, "smooth", prefix, "number", default=0.0)
     if not smooth >= 0:
         raise CaseError(field_of("smooth"), f"must be >= 0 (a length), got {smooth}")
     xg, yg, Z, params, data_field = _read_lattice(t, prefix, kind, base_dir, nodata_value)
@@ -468,9 +411,9 @@ def _units(table, terrain):
     a declared name of known size (:data:`METRES`) must be the DEM's."""
     units = dict.fromkeys(UNIT_QUANTITIES)
     if table is not None:
-        _check_keys(table, set(UNIT_QUANTITIES), "units.")
+        check_keys(table, set(UNIT_QUANTITIES), "units.")
         for k in UNIT_QUANTITIES:
-            v = _get(table, k, "units.", "str", default=None)
+            v = table_value(table, k, "units.", "str", default=None)
             if v is not None and not (v.strip() and v.isprintable() and len(v) <= 24):
                 raise CaseError(f"units.{k}", f"must be a unit's name (1 to 24 printable characters), got {v!r}")
             units[k] = None if v is None else v.strip()
@@ -497,20 +440,20 @@ def parse_case(data, name=None, base_dir=None, source=None):
 
 def _parse_case(data, name, base_dir, source):
     """The case of ``data``, each part read and checked in turn (the first error found is raised)."""
-    _check_keys(data, _TOP, "")
-    cname = _get(data, "name", "", "str", default=name or "case")
-    description = _get(data, "description", "", "str", default="")
-    K = _get(data, "K", "", "number", required=True)
+    check_keys(data, _TOP, "")
+    cname = table_value(data, "name", "", "str", default=name or "case")
+    description = table_value(data, "description", "", "str", default="")
+    K = table_value(data, "K", "", "number", required=True)
     if not 0.0 <= K <= 1.0:
         raise CaseError("K", f"must satisfy 0 <= K <= 1 (Eq. 18), got {K}")
-    start = _get(data, "start", "", "point", required=True)
-    goal = _get(data, "goal", "", "point", required=True)
+    start = table_value(data, "start", "", "point", required=True)
+    goal = table_value(data, "goal", "", "point", required=True)
     if tuple(goal) == tuple(start):
         raise CaseError("goal", f"{list(goal)} is the start: the problem has no flight to optimise")
     veh, vmax, vmin = _vehicle(data)
     form = parse_formulation(veh, data.get("penalties"))
     clearance, clearance_h = _clearance(data)
-    terrain = _surface_spec(_get(data, "terrain", "", "table", required=True), "terrain.", base_dir)
+    terrain = _surface_spec(table_value(data, "terrain", "", "table", required=True), "terrain.", base_dir)
     extent = terrain.extent
     for key, p in (("start", start), ("goal", goal)):
         if not _inside(p, extent):
@@ -525,7 +468,7 @@ def _parse_case(data, name, base_dir, source):
     fan = _fan(data)
     tf_max = _tf_max(data, extent, vmax)
     F, M = _composite_surfaces(terrain, masking, threats, clearance, clearance_h)
-    units = _units(_get(data, "units", "", "table", default=None), terrain)
+    units = _units(table_value(data, "units", "", "table", default=None), terrain)
     case = Case(cname, K, start, goal, vmax, vmin, clearance, terrain, threats, wind, masking, fan,
                 float(tf_max), description, source, warnings, units, F=F, M=M, wind_u=wind_expr["u"],
                 wind_v=wind_expr["v"], formulation=form)
@@ -536,17 +479,17 @@ def _parse_case(data, name, base_dir, source):
 def _vehicle(data):
     """``(table, vmax, vmin)`` of [vehicle]: vmin the least airspeed (Eq. 7), or under Eq. (16)
     the stall speed (0 for none)."""
-    veh = _get(data, "vehicle", "", "table", required=True)
-    _check_keys(veh, _VEHICLE, "vehicle.")
-    vmax = _get(veh, "vmax", "vehicle.", "number", required=True)
+    veh = table_value(data, "vehicle", "", "table", required=True)
+    check_keys(veh, _VEHICLE, "vehicle.")
+    vmax = table_value(veh, "vmax", "vehicle.", "number", required=True)
     if vmax <= 0:
         raise CaseError("vehicle.vmax", f"must be > 0, got {vmax}")
     if veh.get("speed", "max") == "energy":  # Eq. (16): vmin, when given, is the stall speed; 0 for none
-        vmin = _get(veh, "vmin", "vehicle.", "number", default=0.0)
+        vmin = table_value(veh, "vmin", "vehicle.", "number", default=0.0)
         if "vmin" in veh and not vmin > 0:
             raise CaseError("vehicle.vmin", f"must be > 0 (the stall speed), got {vmin}")
     else:
-        vmin = _get(veh, "vmin", "vehicle.", "number", default=vmax)
+        vmin = table_value(veh, "vmin", "vehicle.", "number", default=vmax)
         if not 0 < vmin <= vmax:
             raise CaseError("vehicle.vmin", f"must satisfy 0 < vmin <= vmax (Eq. 7), got vmin={vmin}, vmax={vmax}")
     return veh, vmax, vmin
@@ -566,8 +509,8 @@ def _clearance(data):
 def _wind(data):
     """``(wind, expressions)`` of [wind]: each component as given (a float or the expression's
     text) and as an :class:`~ocp.expr.Expression`, keyed "u" and "v"."""
-    table = _get(data, "wind", "", "table", default={})
-    _check_keys(table, _WIND, "wind.")
+    table = table_value(data, "wind", "", "table", default={})
+    check_keys(table, _WIND, "wind.")
     wind, expr = {}, {}
     for k in ("u", "v"):
         v = table.get(k, 0.0)
@@ -582,7 +525,7 @@ def _masking(data, base_dir, extent, start, goal):
     start and the goal), or None."""
     if "masking" not in data:
         return None
-    masking = _surface_spec(_get(data, "masking", "", "table"), "masking.", base_dir, default_extent=extent)
+    masking = _surface_spec(table_value(data, "masking", "", "table"), "masking.", base_dir, default_extent=extent)
     for key, p in (("start", start), ("goal", goal)):
         if not _inside(p, masking.extent):
             raise CaseError("masking.extent", f"does not contain the {key} {list(p)}")
@@ -591,11 +534,11 @@ def _masking(data, base_dir, extent, start, goal):
 
 def _fan(data):
     """[fan]'s number of headings, or None."""
-    table = _get(data, "fan", "", "table", default=None)
+    table = table_value(data, "fan", "", "table", default=None)
     if table is None:
         return None
-    _check_keys(table, _FAN, "fan.")
-    fan = _get(table, "headings", "fan.", "int", required=True)
+    check_keys(table, _FAN, "fan.")
+    fan = table_value(table, "headings", "fan.", "int", required=True)
     if not 1 <= fan <= MAX_FAN_HEADINGS:
         raise CaseError("fan.headings", f"must be in [1, {MAX_FAN_HEADINGS}] (each fan path is kept whole in "
                                         f"result.json and drawn), got {fan}")
@@ -605,7 +548,7 @@ def _fan(data):
 def _tf_max(data, extent, vmax):
     """tf_max, by default ten times the time to fly the extent's diagonal at vmax (a fixed scale
     under Eq. 16)."""
-    tf_max = _get(data, "tf_max", "", "number", default=None)
+    tf_max = table_value(data, "tf_max", "", "number", default=None)
     if tf_max is None:
         tf_max = 10.0 * extent_diagonal(extent) / vmax
     if tf_max <= 0:

@@ -23,7 +23,8 @@ import math
 from dataclasses import dataclass
 
 from .errors import CaseError
-from .options import check_choice, check_options
+from .options import check_choice
+from .tables import check_keys, table_value
 
 SPEED_LAWS = ("max", "energy")  # V = vmax (Eqs. 26-28) | V = sqrt(2 g (E - F)) (Eq. 16)
 _PENALTIES = {"flight_path", "flight_path_excess", "heading"}
@@ -105,22 +106,8 @@ class Formulation:
 BASE = Formulation()
 
 
-def _number(table, key, prefix, default=None, required=False):
-    fq = f"{prefix}{key}"
-    if key not in table:
-        if required:
-            raise CaseError(fq, "missing required field")
-        return default
-    v = table[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise CaseError(fq, f"must be a number, got {type(v).__name__} {v!r}")
-    if not math.isfinite(v):
-        raise CaseError(fq, f"must be finite, got {v!r}")
-    return float(v)
-
-
 def _weight(table, key, prefix):
-    w = _number(table, key, prefix, default=0.0)
+    w = table_value(table, key, prefix, "number", default=0.0)
     if w < 0:
         raise CaseError(f"{prefix}{key}", f"must be >= 0 (a penalty's weight), got {w:g}")
     return w
@@ -133,7 +120,7 @@ def _subtable(penalties, name, allowed, form):
     t = penalties[name]
     if not isinstance(t, dict):
         raise CaseError(f"penalties.{name}", f"must be a table {form}")
-    check_options(t, allowed, what="key", error=CaseError, field_prefix=f"penalties.{name}.")
+    check_keys(t, allowed, f"penalties.{name}.")
     return t
 
 
@@ -148,8 +135,8 @@ def parse_formulation(vehicle, penalties):
     check_choice(speed, SPEED_LAWS, "speed law", error=CaseError, field="vehicle.speed")
     energy = gravity = None
     if speed == "energy":
-        energy = _number(vehicle, "energy", "vehicle.", required=True)
-        gravity = _number(vehicle, "gravity", "vehicle.", required=True)
+        energy = table_value(vehicle, "energy", "vehicle.", "number", required=True)
+        gravity = table_value(vehicle, "gravity", "vehicle.", "number", required=True)
         if gravity <= 0:
             raise CaseError("vehicle.gravity", f"must be > 0, got {gravity:g}")
     else:
@@ -160,18 +147,18 @@ def parse_formulation(vehicle, penalties):
         return Formulation(speed, energy, gravity)
     if not isinstance(penalties, dict):
         raise CaseError("penalties", f"must be a table, got {type(penalties).__name__}")
-    check_options(penalties, _PENALTIES, what="key", error=CaseError, field_prefix="penalties.")
+    check_keys(penalties, _PENALTIES, "penalties.")
     flight_path = _weight(penalties, "flight_path", "penalties.")
     excess_w, excess_max, heading_w, heading_ref = 0.0, None, 0.0, 0.0
     t = _subtable(penalties, "flight_path_excess", _EXCESS, "{ weight = ..., max = ... }")
     if t is not None:
         excess_w = _weight(t, "weight", "penalties.flight_path_excess.")
-        excess_max = _number(t, "max", "penalties.flight_path_excess.", required=True)
+        excess_max = table_value(t, "max", "penalties.flight_path_excess.", "number", required=True)
         if not 0 < excess_max < math.pi / 2:
             raise CaseError("penalties.flight_path_excess.max",
                             f"must be in (0, pi/2) rad (a flight-path angle), got {excess_max:g}")
     t = _subtable(penalties, "heading", _HEADING, "{ weight = ..., ref = ... }")
     if t is not None:
         heading_w = _weight(t, "weight", "penalties.heading.")
-        heading_ref = _number(t, "ref", "penalties.heading.", default=0.0)
+        heading_ref = table_value(t, "ref", "penalties.heading.", "number", default=0.0)
     return Formulation(speed, energy, gravity, flight_path, excess_w, excess_max, heading_w, heading_ref)
