@@ -10,7 +10,7 @@ from .guesses import multistart_guesses
 from ..curves import costate_gap, curve_distance, path_curve
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
-from .options import (TRANSCRIPTIONS, MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS,
+from .options import (EXCESS_PENALTY_FORMS, TRANSCRIPTIONS, MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS,
                       REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS,
                       DirectTolerances, check_method)
 from .result import DirectResult, DirectSolution
@@ -217,6 +217,7 @@ def checked_options(options):
     check_options(options, {**PROBLEM_OPTIONS, **SOLVE_OPTIONS}, "solve_direct")
     o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
     check_choice(o["refine_by"], REFINE_MODES, "refine_by")
+    check_choice(o["excess_penalty"], EXCESS_PENALTY_FORMS, "excess_penalty")
     o["degree"] = check_method(o["transcription"], o["degree"])  # None: the default (None for a fixed stencil)
     for opt, _ in REFINE_TARGETS:
         v = o[opt]
@@ -235,7 +236,8 @@ def solve_direct(case, *, more_guesses=None, **options):
     "radau", "trapezoidal" or "hermite-simpson": :data:`~ocp.direct.options.TRANSCRIPTIONS`),
     ``degree`` (legendre and radau only; None: the registry's default, 3), ``intervals`` (50,
     the first mesh), ``speed_control`` (False: V = vmax; True: V in [vmin, vmax] is a control),
-    ``guesses`` (None: the multi-start of
+    ``excess_penalty`` ("max" or "slack": how the NLP writes the exterior penalty,
+    :data:`~ocp.direct.options.EXCESS_PENALTY_FORMS`), ``guesses`` (None: the multi-start of
     :func:`multistart_guesses` -- the straight line, paths bent by ``bend_amounts`` ((0.15,
     0.3, 0.5) of |goal - start|) to each side, and by the largest amount bulging early and late
     (``skew_peaks``, (0.3, 0.7)); else a list of paths {t, x, y, chi[, V][, costates]},

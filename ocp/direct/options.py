@@ -149,7 +149,15 @@ RESULT_MESSAGES = {
     -1: "no start converged: the solutions listed are the last iterates of the failed solves",
 }
 
+# How the NLP writes the exterior penalty w max(0, |gamma| - max)^2: "max" (the C^1 max itself) or
+# "slack" (w s^2 with s >= +-gamma - max at every point: every function smooth, with 2 inequality
+# rows a point). Measured on two-hills-flight-path-excess: the same minima (J to 4e-13), but the
+# whole check 15.8 -> 42.9 s and 8 of 10 minima at the mesh cap against 6 of 8 (the cap is the
+# continuous problem's kink, which no smooth NLP removes), so the max is the default
+EXCESS_PENALTY_FORMS = ("max", "slack")
+
 PROBLEM_OPTIONS = {"transcription": DEFAULT_TRANSCRIPTION, "degree": None, "intervals": 50, "speed_control": False,
+                   "excess_penalty": EXCESS_PENALTY_FORMS[0],
                    "max_iter": IPOPT_MAX_ITER, "max_wall_time": IPOPT_MAX_WALL_TIME, "ipopt_tol": IPOPT_TOL,
                    "verbose": False,
                    "ipopt_options": None}

@@ -15,6 +15,12 @@ QR to rounding: measured 1e-15 relative on two-hills and the sphere). When a sta
 active bound (a path on the terrain's edge) or a factor is singular, the dense QR of the whole
 active Jacobian is used instead. Dense steps run with one BLAS thread (:mod:`ocp.threads`).
 
+With the exterior penalty's slack (:mod:`ocp.direct.pointwise`), g also has the inequality rows
+s_p - (+-gamma_p - gamma_max) >= 0. The null space is that of the equality rows and the active
+slack rows (:func:`_slack_rows`): the null space of the equality rows without the slack
+variables (which they do not contain), extended by s_p = -(row's other terms) for each active row
+and by a free direction for each slack whose rows are both inactive.
+
 Only CasADi and NumPy are used: SciPy's sparse and dense linear algebra (SuperLU, ``qr``,
 ``eigh``, ``null_space``), used here before, cost every run 0.15-0.2 s of imports (SciPy 1.18's
 array-API layer, see :mod:`ocp.direct.sparse`), more than the check itself (0.02-0.03 s at N = 100).
@@ -61,13 +67,22 @@ def reduced_hessian(prob, sol, K=None):
     H = Hu + ca.triu(Hu, False).T
     A = Afun(sol.w, p)[1]
     active = (np.abs(sol.w - prob.lbw) <= ACTIVE_BOUND_TOL) | (np.abs(sol.w - prob.ubw) <= ACTIVE_BOUND_TOL)
+    slack = _slack_rows(prob, sol, A) if prob.slack else None
+    left_out = active.copy()
+    if slack is not None:  # the equality rows first, the slack variables left out (added back below)
+        A = A[:prob.g_rows["slack"][0], :]
+        left_out[np.arange(*prob.layout.offsets["S"])] = True
     with single_threaded_blas():
-        got = structured_null_space(prob, A, active)
+        got = structured_null_space(prob, A, left_out)
         if got is not None:  # Z on the variables idx = (basis, rest) only: [Z_B; I]
             idx, Z, nb = got
+            if slack is not None:
+                idx, Z, nb = _with_slack(idx, Z, nb, *slack)
             method, H = "structured", H[idx.tolist(), idx.tolist()]
         else:
-            Z, nb, method = dense_null_space(dense_array(A), active), None, "dense QR"
+            Z, nb, method = dense_null_space(dense_array(A), left_out), None, "dense QR"
+            if slack is not None:
+                Z = _dense_with_slack(Z, *slack)
         if Z.shape[1] == 0:
             return {"min_eig": None, "skipped": "no free directions"}
         HZ = symmetric_times(H, Z, nb)
@@ -79,10 +94,54 @@ def reduced_hessian(prob, sol, K=None):
             M = ZB.T @ ZB
             M[np.diag_indices_from(M)] += 1.0
         ev = pencil_eigenvalues(0.5 * (Hr + Hr.T), M)
-    return {"min_eig": float(ev[0]), "max_eig": float(ev[-1]),
-            "rel_min_eig": float(ev[0] / np.max(np.abs(ev))), "n_negative": int(np.sum(ev < 0)),
-            "dim": int(Z.shape[1]), "active_bounds": int(active.sum()), "intervals": prob.N,
-            "degree": prob.d, "null_space": method}
+    out = {"min_eig": float(ev[0]), "max_eig": float(ev[-1]),
+           "rel_min_eig": float(ev[0] / np.max(np.abs(ev))), "n_negative": int(np.sum(ev < 0)),
+           "dim": int(Z.shape[1]), "active_bounds": int(active.sum()), "intervals": prob.N,
+           "degree": prob.d, "null_space": method}
+    if slack is not None:
+        out["active_slack_rows"] = int(slack[0].size)
+    return out
+
+
+def _slack_rows(prob, sol, A):
+    """The exterior penalty's slack rows s_p - (+-gamma_p - gamma_max) >= 0 (ocp.direct.pointwise)
+    at ``sol`` as (the slack variables of the active rows (k,), those rows' Jacobian (k, n)
+    without their s column, the free slack variables). A row is active when its value is within
+    ACTIVE_BOUND_TOL of 0, the variable bounds' rule (IPOPT's interior point ends ~1e-9 off an
+    active row; an inactive one is off by its point's band margin): an active row is an equality
+    of the null space, s_p = +-gamma_p - gamma_max, which fixes s_p (at most one row per point is
+    active, since gamma_max > 0); a slack whose two rows are inactive is a free direction (the
+    Hessian couples it to nothing: 2 w_e tf h w_p / J_s alone on its diagonal). Weakly active rows
+    (near the band edge, s_p and its multiplier both ~0) count as active when within the tolerance."""
+    a, b = prob.g_rows["slack"]
+    svars = np.arange(*prob.layout.offsets["S"])
+    rows = np.flatnonzero(prob.slack_rows(prob.layout.unpack(sol.w)).ravel(order="F") <= ACTIVE_BOUND_TOL)
+    fixed = svars[rows // 2]  # row 2 p + i of the block is point p's
+    Ar = dense_array(A[(a + rows).tolist(), :])
+    Ar[np.arange(rows.size), fixed] = 0.0  # the s column (its coefficient 1): the eliminated variable
+    return fixed, Ar, np.setdiff1d(svars, fixed)
+
+
+def _with_slack(idx, Z, nb, fixed, Ar, free):
+    """The structured null space (idx, Z, nb) of the equality rows, the slack variables left out,
+    extended by the slack (:func:`_slack_rows`): the rows of the fixed slacks, -Ar Z, join the
+    basis rows; each free slack adds a column of the identity. The rows from the new nb on are
+    again the identity."""
+    k, f = Z.shape[1], free.size
+    Zs = -(Ar[:, idx] @ Z)
+    out = np.zeros((nb + fixed.size + k + f, k + f))
+    out[:nb, :k], out[nb:nb + fixed.size, :k] = Z[:nb], Zs
+    out[nb + fixed.size:, :] = np.eye(k + f)
+    return np.r_[idx[:nb], fixed, idx[nb:], free], out, nb + fixed.size
+
+
+def _dense_with_slack(Z, fixed, Ar, free):
+    """The dense null space Z (n, k) of the equality rows (the slack variables at zero rows)
+    extended by the slack as :func:`_with_slack` does."""
+    Z = np.hstack([Z, np.zeros((Z.shape[0], free.size))])
+    Z[fixed] = -(Ar @ Z)
+    Z[free, Z.shape[1] - free.size + np.arange(free.size)] = 1.0
+    return Z
 
 
 def structured_null_space(prob, A, active):

@@ -55,8 +55,9 @@ import numpy as np
 
 from .guesses import as_path, straight_line_guess
 from ..interrupts import raised_after
-from ..options import check_options
-from .options import IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES, TF_LOWER_FRACTION, check_method
+from ..options import check_choice, check_options
+from .options import (EXCESS_PENALTY_FORMS, IPOPT_CONSTR_VIOL_TOL, PROBLEM_OPTIONS, SUCCESS_STATUSES,
+                      TF_LOWER_FRACTION, check_method)
 from .pointwise import Mapped, PointwiseNLP, point_model
 from .postprocess import make_solution
 from .result import DirectSolution
@@ -69,13 +70,17 @@ class _Layout:
     ``tf_s`` (1), ``X`` (2, N+1) the mesh-node states, ``Xc`` (2, N m) the states at each
     interval's own points (the collocation points; the Hermite-Simpson midpoints), ``U``
     (nu, N m) the controls there (chi, then V / vmax with speed control) and, for transcriptions
-    with controls at the nodes (trapezoidal, Hermite-Simpson), ``Un`` (nu, N+1)."""
+    with controls at the nodes (trapezoidal, Hermite-Simpson), ``Un`` (nu, N+1); with the exterior
+    penalty ``S`` (1, control points), its slack at each control point (in
+    :meth:`ocp.direct.schemes.Scheme.control_points` order)."""
 
-    def __init__(self, N, m, nu, node_controls=False):
+    def __init__(self, N, m, nu, node_controls=False, slack=False):
         self.N, self.m, self.nu = N, m, nu
         self.shapes = {"tf_s": (1, 1), "X": (2, N + 1), "Xc": (2, N * m), "U": (nu, N * m)}
         if node_controls:
             self.shapes["Un"] = (nu, N + 1)
+        if slack:  # the exterior penalty's slack at every control point, last (the other blocks stay where they are)
+            self.shapes["S"] = (1, N * m + (N + 1 if node_controls else 0))
         self.offsets, o = {}, 0
         for k, (r, c) in self.shapes.items():
             self.offsets[k] = (o, o + r * c)
@@ -151,10 +156,13 @@ class DirectProblem:
         if self.speed_control and case.formulation.energy_speed:
             raise ValueError('speed_control: with speed = "energy" V follows Eq. (16) and is not a control')
         self.nu = 2 if self.speed_control else 1
-        self.layout = _Layout(self.N, self.m, self.nu, self.tr.node_controls)
+        check_choice(o["excess_penalty"], EXCESS_PENALTY_FORMS, "excess_penalty")
+        self.excess_penalty = o["excess_penalty"]  # "slack" writes a case's exterior penalty (if any) as a slack
         t0 = time.perf_counter()
         self._scales()
         self._point_functions()
+        self.slack = self.points.slack  # the exterior penalty as a slack (ocp.direct.pointwise)
+        self.layout = _Layout(self.N, self.m, self.nu, self.tr.node_controls, self.slack)
         self._build_nlp()
         self.build_time = time.perf_counter() - t0
         self._lock = threading.Lock()  # guards the solver lists below
@@ -188,7 +196,8 @@ class DirectProblem:
         (Eq. 17) and the diagnostics H (Eq. 19), H_chi (Eq. 21), S (Eq. 27), H_chichi (Eq. 30),
         as SX algebra on the terrain's cell polynomials (or its closed form).
         ``self.dynamics.map(n)`` and ``self.diagnostics.map(n)`` evaluate them at n points."""
-        self.points = point_model(self.case, self.speed_control, self.origin, self.L_s, self.tf_s)
+        self.points = point_model(self.case, self.speed_control, self.origin, self.L_s, self.tf_s,
+                                  slack=self.excess_penalty == "slack")
         self.dynamics = Mapped(self.points, self.points.dynamics)
         self.diagnostics = Mapped(self.points, self.points.diagnostics)
 
@@ -202,6 +211,11 @@ class DirectProblem:
         h = 1.0 / N
         G, E, c, var_index, self.g_rows = tr.linear_structure(N, lay.offsets, self.nu, self.J_s)
         self.ng = G.shape[0]
+        if self.slack:  # each point's z ends with its slack; its two rows follow the linear ones
+            P = var_index.shape[0]
+            var_index = np.concatenate([var_index, lay.offsets["S"][0] + np.arange(P)[:, None]], axis=1)
+            self.g_rows["slack"] = (self.ng, self.ng + 2 * P)
+            self.ng += 2 * P
         core = PointwiseNLP(self.points, lay.n, var_index, lay.offsets["tf_s"][0], G, E, c, self.origin, self.L_s)
         self._nlp, self._derivatives = core.nlp, core.derivatives
         # bounds
@@ -218,11 +232,15 @@ class DirectProblem:
             if key in lay.shapes:
                 lbw[key] = np.repeat(np.array(lbu)[:, None], n, 1)
                 ubw[key] = np.repeat(np.array(ubu)[:, None], n, 1)
+        if self.slack:  # s free: s >= 0 holds at every minimum without a bound (pointwise.py)
+            lbw["S"], ubw["S"] = np.full(lay.shapes["S"], -np.inf), np.full(lay.shapes["S"], np.inf)
         self.lbw, self.ubw = lay.pack(lbw), lay.pack(ubw)
         self.lbg = np.zeros(self.ng)
         a, b = self.g_rows["bc"]
         self.lbg[a:b] = np.concatenate([self._scale_xy(case.start), self._scale_xy(case.goal)])
         self.ubg = self.lbg.copy()
+        if self.slack:
+            self.ubg[slice(*self.g_rows["slack"])] = np.inf  # s - (+-gamma - gamma_max) >= 0
         # time fractions of the nodes
         k = np.arange(N)
         self.tau_coll = ((k[:, None] + tr.tau_own[None, :]) * h).ravel()  # (N m,) own points in [0, 1]
@@ -365,6 +383,8 @@ class DirectProblem:
         if "Un" in lay.shapes:  # controls at the mesh nodes (trapezoidal, Hermite-Simpson)
             _, _, cn, vn = at(np.concatenate([self.tau_start, [1.0]]))
             blocks["Un"] = controls(cn, vn)
+        if self.slack:  # the slack's value at its minimum, s = max(0, |gamma| - gamma_max)
+            blocks["S"] = self.excess(blocks)
         w0 = lay.pack(blocks)
         return np.clip(w0, self.lbw, self.ubw), g["label"]
 
@@ -386,6 +406,8 @@ class DirectProblem:
         if "cont" in self.g_rows:
             parts.append((-lam(self.tau_start + 1.0 / N) * sc).reshape(-1, order="F"))
         parts.append(np.concatenate([-lam(np.array([0.0]))[:, 0] * sc, lam(np.array([1.0]))[:, 0] * sc]))
+        if self.slack:
+            parts.append(self._slack_multipliers(w0))
         lam_g0 = np.concatenate(parts)
         lam_x0 = np.zeros(self.layout.n)
         if self.speed_control:
@@ -403,6 +425,41 @@ class DirectProblem:
                 lx["U"][1] = mult
             lam_x0 = self.layout.pack(lx)
         return lam_g0, lam_x0
+
+    def excess(self, blk):
+        """max(0, |gamma| - gamma_max) (1, P) at the control points of the unpacked blocks."""
+        Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
+        chi = self.controls_at(blk)[0]
+        if "excess" not in self.mapped:
+            self.mapped["excess"] = Mapped(self.points, self.points.excess)
+        return np.asarray(self.mapped["excess"].map(chi.size)(Xp[0], Xp[1], chi)).reshape(1, -1)
+
+    def _slack_multipliers(self, w0):
+        """The slack rows' multipliers at w0 by stationarity in s (the row of the side s is on
+        takes it all): -tf h w_p 2 w_e s_p / J_s on s - (+-gamma - gamma_max), 0 on the other."""
+        blk = self.layout.unpack(w0)
+        tf = float(blk["tf_s"][0, 0]) * self.tf_s
+        sl = blk["S"][0]
+        lam = np.zeros((2, sl.size))
+        gam_pos = self._gamma(blk) >= 0
+        val = -tf * (1.0 / self.N) * self.tr.weights(self.N) * 2 * self.case.formulation.excess_weight * sl / self.J_s
+        lam[0] = np.where(gam_pos, val, 0.0)
+        lam[1] = np.where(gam_pos, 0.0, val)
+        return lam.reshape(-1, order="F")
+
+    def _gamma(self, blk):
+        """gamma (Eq. 14) at the control points of the unpacked blocks."""
+        Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
+        chi = self.controls_at(blk)[0]
+        if "smooth_cost" not in self.mapped:
+            self.mapped["smooth_cost"] = Mapped(self.points, self.points.smooth_cost)
+        return np.asarray(self.mapped["smooth_cost"].map(chi.size)(Xp[0], Xp[1], chi, self.case.K)[1]).ravel()
+
+    def slack_rows(self, blk):
+        """The slack rows' values (2, P) at the unpacked blocks: s - (gamma - gamma_max) and
+        s - (-gamma - gamma_max) at each control point (>= 0 when feasible)."""
+        gam, m, sl = self._gamma(blk), self.case.formulation.excess_max, blk["S"][0]
+        return np.vstack([sl - (gam - m), sl - (-gam - m)])
 
     def states_at_controls(self, blk):
         """The (scaled) states at every control point, in :meth:`Scheme.control_points` order."""
