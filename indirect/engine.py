@@ -147,7 +147,7 @@ class IndirectResult:
                 f"shooter={self.shooter!r}, heading_rate={self.heading_rate!r})")
 
     def to_json(self):
-        """The ``indirect`` section of ``result.json`` (the issue's schema, plus provenance of the run)."""
+        """The ``indirect`` section of ``result.json`` (the engine's fields, plus provenance of the run)."""
         return {"heading_rate": self.heading_rate,
                 "extremals": [e.to_json() for e in self.extremals],
                 "success": self.success, "status": self.status, "message": self.message,

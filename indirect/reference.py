@@ -18,7 +18,7 @@ right-hand side written on the field jet (:func:`ocp.model.euler_rhs_function` o
 ``casadi.bspline`` itself because CasADi 3.8.2 aborts the process ("double free or corruption")
 when it evaluates a degree-0 B-spline exactly at an interior knot, and AD gives the third
 derivatives S_xxx, S_yyy of a bicubic as such splines, and a start on a lattice point (two-hills'
-(0.1, 0.5)) lies on knot lines (see the README, "A CasADi defect", for a reproducer and the
+(0.1, 0.5)) lies on knot lines (see reports/casadi-defect.md for a reproducer and the
 direct engine's way round it: :meth:`ocp.terrain.Surface.cell_table`).
 """
 import dataclasses

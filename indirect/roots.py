@@ -18,7 +18,7 @@ from ocp import paper
 
 from .trajectory import DEFAULT_RTOL
 
-MISS_TOL = 1e-10  # length units: |miss| below which chi(0) hits the goal (the target)
+MISS_TOL = 1e-10  # length units: |miss| below which chi(0) hits the goal (the polish's target)
 CHI_XTOL = 1e-15  # rad: Brent's bracket-width tolerance (below it the miss is rounding noise)
 # rad: bracket width at which the scan integrator's Brent stops; its root only seeds the refinement
 # integrator's bracket (the fixed-step and adaptive roots differ by ~1e-8 rad at 100 steps per T_ref),

@@ -12,7 +12,7 @@ from indirect import conjugate as cj
 from compare.judging import oracles
 from tests.indirect_helpers import SHOOTERS, SHOOTERS_SLOW_REFERENCE, make_shooter
 
-LOCATION_TOL = 1e-6  # length units: conjugate point against the antipode (the target)
+LOCATION_TOL = 1e-6  # length units: conjugate point against the antipode (the engine's stated accuracy)
 J_TOL = 1e-6  # J at the conjugate point against pi
 # max |D_fd - D_var| / max |D_var| for central differences of step h in chi0: O(h^2) truncation
 # plus rounding / h. Measured: two-hills (bicubic spline, third partials jump at knots, so the

@@ -174,7 +174,7 @@ def test_a_bad_path_file_is_exit_2_with_one_line(name, tmp_path, capsys, monkeyp
 
 def test_judge_from_a_run_folder_solves_nothing(two_hills, tmp_path, capsys, monkeypatch):
     """``--from``: the stored run's results, no engine (both would raise); result.json with the
-    issue's fields and the figure; the summary line on stdout; exit code 5 for a local minimum."""
+    judge's fields (README, 'tfcheck judge') and the figure; the summary line on stdout; exit code 5 for a local minimum."""
     case, folder, result = two_hills
     def no_engines(*a, **k):
         raise AssertionError("an engine ran")

@@ -1,7 +1,8 @@
 """The README is a manual that stays true (as Dymos's test_readme does): every ```python block runs, each in a
 fresh interpreter from the repository's root, so none can go stale; a block whose code says "# aborts" (the CasADi
-defect's reproducer) must end the interpreter by a signal, as it claims. Every section the README links to exists,
-and it stays a manual: at most 545 lines, no issue numbers (the git log tells what was)."""
+defect's reproducer, on the page reports/casadi-defect.md the README links) must end the interpreter by a signal, as
+it claims. Every section the README links to exists,
+and it stays a manual: at most 530 lines, no issue numbers (the git log tells what was)."""
 import re
 import subprocess
 import sys
@@ -11,9 +12,10 @@ import pytest
 from conftest import ROOT
 
 TEXT = (ROOT / "README.md").read_text()
-BLOCKS = re.findall(r"^```python\n(.*?)^```$", TEXT, re.M | re.S)
+DEFECT = (ROOT / "reports" / "casadi-defect.md").read_text()  # the page the README links for the CasADi defect
+BLOCKS = re.findall(r"^```python\n(.*?)^```$", TEXT + DEFECT, re.M | re.S)
 RUNS_AN_ENGINE = ("solve_", "run_case", "judge_path", "assert_near_optimal")  # seconds each: the slow tier
-MAX_LINES = 545
+MAX_LINES = 530
 
 
 def github_anchor(heading):

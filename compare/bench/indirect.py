@@ -42,7 +42,7 @@ REPEATS = {False: 15, True: 5}  # timing repeats (full, quick)
 # steps on this case (the J errors of both are reported beside the timings).
 BASELINE_RTOL = 1e-8
 BASELINE_ATOL = 1e-10
-TARGETS_S = {"one_extremal": 1e-3, "fan_1000": 0.2, "all_extremals": 0.1}  # the issue's targets
+TARGETS_S = {"one_extremal": 1e-3, "fan_1000": 0.2, "all_extremals": 0.1}  # the targets each bench is judged against
 CONVERGENCE_STEPS = (25, 50, 100, 200, 400, 800)
 # On the spline the right-hand side is only Lipschitz across knot lines: the table goes further
 # to show how slowly and erratically the fixed-step error falls there.
@@ -169,7 +169,7 @@ def run(out_dir, quick=False):
         adaptive_refinement={"timing": ts_ad, "shots": res_ad.nshots,
                              "extremals": [{"chi0": h.chi0, "J": h.J, "miss": h.miss}
                                            for h in res_ad.extremals]},
-        # the plain baseline of the issue, solve_ivp per shot, scaled: the search's shots times
+        # the plain baseline, solve_ivp per shot, scaled: the search's shots times
         # the measured solve_ivp shot to the first closest approach (a lower bound: scan shots
         # run on to the third approach)
         baseline_solve_ivp_scaled={"median_s": res.nshots * tb["median_s"], "shots": res.nshots,

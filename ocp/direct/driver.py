@@ -127,10 +127,9 @@ class _Workers:
     are shared, each solve has a solver of its own: see _Problems) and every result is
     collected in the order of the starts and minima, never of completion, so the outcome is the
     same as one thread's, bitwise (tested); CasADi releases the GIL while IPOPT runs, so two
-    threads solve at once. Both workers solve while ``more_guesses`` is computed beside them:
-    keeping one idle then, for the indirect engine's core, gained nothing above the machine's
-    noise (tfcheck run two-hills' engines, 12 interleaved runs each on a loaded machine: median
-    13.6 s, IQR 3.2 s with one worker idle; 12.3 s, IQR 1.9 s without; the same minima)."""
+    threads solve at once. Both workers solve while ``more_guesses`` is computed beside them
+    (keeping one idle for the indirect engine's core gained nothing above the machine's noise:
+    two-hills' engines, interleaved runs, medians within their IQRs; the same minima)."""
 
     def __init__(self, threads):
         self.pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="direct") if threads > 1 else None

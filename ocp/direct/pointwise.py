@@ -43,7 +43,7 @@ base problem and every other variant have no slack: their functions are the ones
 
 The terrain's cell rows are selected by an MX knot search whose derivative is structurally zero
 (:meth:`ocp.terrain.Surface.cells_mx`): nothing in the NLP is a B-spline, so CasADi 3.8.2's
-abort on a degree-0 B-spline at a knot (README, "A CasADi defect") cannot arise.
+abort on a degree-0 B-spline at a knot (reports/casadi-defect.md) cannot arise.
 """
 import dataclasses
 

@@ -142,7 +142,7 @@ class DirectSolution:
                 "at_vmax": bool(np.min(V) >= self.vmax * (1 - SPEED_AT_BOUND_REL))}
 
     def to_json(self):
-        """The solution in the issue's schema (JSON-ready dict), with extra diagnostic fields."""
+        """The solution as result.json's ``direct.solutions`` entry (JSON-ready dict), with extra diagnostic fields."""
         d = {"J": self.J, "tf": self.tf, "success": self.success, "status": self.status,
              "message": self.message, "iterations": self.iterations, "solve_time": self.solve_time,
              "constraint_violation": self.constraint_violation, "transcription": self.transcription,
