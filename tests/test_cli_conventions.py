@@ -155,15 +155,23 @@ def test_an_interrupted_study_exits_130_and_writes_nothing(tmp_path):
     import subprocess
     import sys
     import time
-    p = subprocess.Popen([sys.executable, "-m", "compare.cli", "study", "two-hills-flank", "--out", str(tmp_path / "s")],
+    # fine meshes (the study takes about 19 s), interrupted once its first row has begun: the
+    # progress line on stderr says so, whatever the machine's speed
+    p = subprocess.Popen([sys.executable, "-m", "compare.cli", "study", "two-hills-flank", "--out", str(tmp_path / "s"),
+                          "--transcriptions", "legendre", "--intervals", "100,200,400,800"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.default_int_handler))
-    time.sleep(2.5)
+    seen = []
+    for line in p.stderr:  # blocks until the study prints its next line
+        seen.append(line)
+        if "legendre d=3 N=" in line:
+            break
     p.send_signal(signal.SIGINT)
     t0 = time.monotonic()
     out, err = p.communicate(timeout=30)
-    # handled, not swallowed: a swallowed interrupt would run the study on (about 5 s) or to the
-    # grace of compare.cli.INTERRUPT_GRACE_S (6 s); measured 0.03 s
+    err = "".join(seen) + err
+    # handled, not swallowed: a swallowed interrupt would run the study on (about 15 s more) or to
+    # the grace of compare.cli.INTERRUPT_GRACE_S (6 s); measured 0.03 s
     assert p.returncode == 130 and time.monotonic() - t0 < 4.0, err
     assert err.strip().splitlines()[-1] == "tfcheck: interrupted"
     assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
