@@ -14,7 +14,11 @@ tolerance, so the difference is resolved); ``unresolved`` (beyond tolerance, but
 engine's estimate is not within it either: its mesh cannot tell). The verdicts
 (:mod:`compare.judging.verdicts`) follow: ``global`` from the pair of the global candidate (the
 cheapest extremal without a conjugate point) and the direct engine's best solution, ``minima``
-from every pair and every minimum without a counterpart.
+from every pair and every minimum without a counterpart. A direct minimum without one whose |H|
+exceeds the tolerance (H = 0 along every extremal of the free-time problem, Eq. 22) is no evidence
+of a missed extremal: it makes the minima ``unresolved`` (``incomplete`` is kept for a minimum
+resolved as an extremal that the other engine lacks), and as the direct best the global verdict
+``inconclusive``.
 
 What may change the answer is a warning (the mesh cap reached, |H| over tolerance, IPOPT's
 acceptable-level stops, a start that raised, an extremal the direct engine cannot hold, a reduced
@@ -96,7 +100,12 @@ def _pair(k, sol, m, extremals, tol, L_ref, H_scale, curves):
     classed (see the module docstring) against the solution's own ``error_estimate``."""
     entry = {"index": k, "J": sol["J"], "extremal": m, "is_local_min": sol.get("is_local_min"),
              "error_estimate": sol.get("error_estimate"), "status": sol.get("status")}
-    if m is None:
+    if m is None:  # no extremal to compare with: is it one at all? H = 0 along every extremal (Eq. 22)
+        H = sol.get("hamiltonian_max_abs")
+        if H is not None and not float(H) / H_scale <= tol.hamiltonian:
+            entry["not_resolved"] = (f"max |H| = {float(H) / H_scale:.3g} > {tol.hamiltonian:.3g} (0 on an extremal) at "
+                                     f"N = {sol.get('intervals')}"
+                                     + ("" if sol.get("refine_converged", True) else ", its refinement stopped short"))
         return entry
     diff = compare_pair(sol, extremals[m], L_ref, curves)
     for h in ("hamiltonian_direct", "hamiltonian_indirect"):
@@ -189,6 +198,9 @@ def _global_verdict(failures, extremals, sols, pairs, gc, tol):
             f"extremal {cand} (J = {Jc:.10g}), are distinct minima whose costs differ by "
             f"{abs(Jb - Jc) / abs(Jc):.3g} (relative), within the resolution max(J_rel, the direct estimate) = "
             f"{max(tol.J_rel, est or 0.0):.3g}: the engines cannot tell which is global"])
+    if best.get("not_resolved"):  # no evidence it is a solution of the continuous problem at all
+        return verdict("inconclusive", [f"the direct engine's best solution (direct {best['index']}, J = {Jb:.10g}) has no "
+                                        f"indirect counterpart and is not resolved as an extremal: {best['not_resolved']}"])
     where = (f"matched to extremal {best['extremal']}" if best["extremal"] is not None
              else "with no indirect counterpart")
     found = ("; the direct engine also has the candidate" if cand_pair is not None
@@ -205,13 +217,19 @@ def _minima_verdict(failures, extremals, sols, pairs, holds):
         return verdict("disagree", differs)
     missing = []
     J_min = min(ex["J"] for ex in extremals)
+    not_extremals = []  # unmatched direct minima that are not resolved as extremals: no evidence either way
     for p in pairs:
         if p["extremal"] is None and p["is_local_min"] is not False:
             sol = sols[p["index"]]
             x, y = _midpoint(sol["path"])
             cheaper = " (cheaper than every extremal)" if sol["J"] < J_min else ""
-            missing.append(f"direct {p['index']} (J = {sol['J']:.10g}{cheaper}, through (x, y) = ({x:.4g}, {y:.4g}) "
-                           f"at half its length) is a minimum with no indirect extremal")
+            where = (f"direct {p['index']} (J = {sol['J']:.10g}{cheaper}, through (x, y) = ({x:.4g}, {y:.4g}) "
+                     f"at half its length)")
+            if p.get("not_resolved"):
+                not_extremals.append(f"{where} has no indirect extremal but is not resolved as one: "
+                                     f"{p['not_resolved']}")
+            else:
+                missing.append(f"{where} is a minimum with no indirect extremal")
     matched = {p["extremal"] for p in pairs if p["extremal"] is not None}
     for h in holds:
         ex = extremals[h["extremal"]]
@@ -223,7 +241,7 @@ def _minima_verdict(failures, extremals, sols, pairs, holds):
                            f"with no direct counterpart: the direct engine {went}")
     if missing:
         return verdict("incomplete", missing)
-    unresolved = _pair_lines(pairs, "unresolved")
+    unresolved = _pair_lines(pairs, "unresolved") + not_extremals
     if unresolved:
         return verdict("unresolved", unresolved)
     return verdict("matched")
