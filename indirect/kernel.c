@@ -205,18 +205,18 @@ void tf_spline_prepare(tf_spline *s)
         }
 }
 
-/* Value and partials of a bicubic spline at (x, y): out = S Sx Sy Sxx Sxy Syy for order 2,
- * followed by Sxxx Sxxy Sxyy Syyy for order 3. One interval search per axis, then Horner on the
- * cell's polynomial (tf_spline_prepare). */
 /* When set, every spline is evaluated on the polynomial of the cell holding this point rather than
  * of the cell holding (x, y): one adaptive step, cut at the knot line it reaches, lies in one cell
  * and takes all its stages from that cell's polynomial. The third partials jump at knot lines, and
  * so does the variational equations' matrix A: a stage of a cut step evaluated just past the line,
- * in the next cell, put an error of order h (A+ - A-) dz into dz/dchi0 at every crossing (measured
- * on two-hills: 2.6e-5 relative at t = 0.9, not falling with the tolerance). Per thread, as the
+ * in the next cell, would put an error of order h (A+ - A-) dz into dz/dchi0 at every crossing
+ * (on two-hills 2.6e-5 relative at t = 0.9, not falling with the tolerance). Per thread, as the
  * kernel's batches run on several. */
 static _Thread_local const double *tf_cell_of = NULL;
 
+/* Value and partials of a bicubic spline at (x, y): out = S Sx Sy Sxx Sxy Syy for order 2,
+ * followed by Sxxx Sxxy Sxyy Syyy for order 3. One interval search per axis, then Horner on the
+ * cell's polynomial (tf_spline_prepare). */
 static void tf_spline_jet(const tf_spline *s, double x, double y, int order, double *out)
 {
     double cx = tf_cell_of ? tf_cell_of[0] : x, cy = tf_cell_of ? tf_cell_of[1] : y;
@@ -254,8 +254,8 @@ static void tf_spline_jet(const tf_spline *s, double x, double y, int order, dou
 }
 
 /* ------------------------------------------------------------------ fields and right-hand side */
-static void tf_call2(int (*fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int),
-                     double x, double y, double *out, double *w)
+typedef int (*tf_generated)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+static void tf_call2(tf_generated fn, double x, double y, double *out, double *w)
 {
     const casadi_real *arg[2] = {&x, &y};
     casadi_real *res[1] = {out};
@@ -296,12 +296,20 @@ static void tf_jet15(const double *j3, double *j)
 /* y = (x, y, chi, J[, dx, dy, dchi, dJ]/dchi0); f = dy/dt. vm = var | (mode << 1): with var, the
  * variational equations d/dt (dz/dchi0) = A (dx, dy, dchi)/dchi0, A = d(rhs)/d(x, y, chi) from the
  * generated code; mode (TF_BAND) the exterior penalty's piece (0: the max itself). */
-typedef int (*tf_generated)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+/* A generated function of (state, jet of order 2, K, V) at the state y, its outputs into res:
+ * the right-hand side, H_chichi (tfg_hcc), sin(gamma) (tfg_band). */
+static void tf_call_on_jet(const tf_model *m, tf_generated fn, const double *y, casadi_real **res)
+{
+    double j3[TF_NJET3], j15[TF_NJET], w[TFG_SZ_W];
+    const casadi_real *arg[4] = {y, j15, &m->K, &m->V};
+    tf_fields(m, y[0], y[1], 2, j3);
+    tf_jet15(j3, j15);
+    fn(arg, res, 0, w, 0);
+}
+
 static void tf_f(const tf_model *m, int vm, const double *y, double *f)
 {
-    double j3[TF_NJET3], w[TFG_SZ_W];
-    const casadi_real *arg[4];
-    casadi_real *res[2];
+    casadi_real *res[2] = {f, NULL};
     int var = vm & 1;
     tf_generated rhs = tfg_rhs, vrhs = tfg_var;
 #if TF_BAND
@@ -312,20 +320,12 @@ static void tf_f(const tf_model *m, int vm, const double *y, double *f)
     default: break;
     }
 #endif
-    tf_fields(m, y[0], y[1], var ? 3 : 2, j3);
-    arg[0] = y;
-    arg[2] = &m->K;
-    arg[3] = &m->V;
     if (!var) {
-        double j15[TF_NJET];
-        tf_jet15(j3, j15);
-        arg[1] = j15;
-        res[0] = f;
-        rhs(arg, res, 0, w, 0);
+        tf_call_on_jet(m, rhs, y, res);
     } else {
-        double A[12]; /* column-major 4 x 3 */
-        arg[1] = j3;
-        res[0] = f;
+        double j3[TF_NJET3], w[TFG_SZ_W], A[12]; /* A column-major 4 x 3 */
+        const casadi_real *arg[4] = {y, j3, &m->K, &m->V};
+        tf_fields(m, y[0], y[1], 3, j3);
         res[1] = A;
         vrhs(arg, res, 0, w, 0);
         for (int r = 0; r < 4; r++) f[4 + r] = A[r] * y[4] + A[r + 4] * y[5] + A[r + 8] * y[6];
@@ -417,14 +417,9 @@ static void tf_step(tf_ctx *c, const double *y, const double *k1, double h, doub
 /* sin(gamma) at y (and its gradient in (x, y, chi) into grad, unless NULL), from tfg_band. */
 static double tf_band(const tf_model *m, const double *y, double *grad)
 {
-    double j3[TF_NJET3], j15[TF_NJET], w[TFG_SZ_W], s, ds[3];
-    const casadi_real *arg[4];
-    casadi_real *res[2];
-    tf_fields(m, y[0], y[1], 2, j3);
-    tf_jet15(j3, j15);
-    arg[0] = y; arg[1] = j15; arg[2] = &m->K; arg[3] = &m->V;
-    res[0] = &s; res[1] = ds;
-    tfg_band(arg, res, 0, w, 0);
+    double s, ds[3];
+    casadi_real *res[2] = {&s, ds};
+    tf_call_on_jet(m, tfg_band, y, res);
     if (grad) memcpy(grad, ds, sizeof ds);
     return s;
 }
@@ -699,14 +694,9 @@ static int tf_store(double *buf, long cap, long *count, int width, double t, con
  * divides by it, so an Euler solution cannot be continued where it reaches zero. */
 static double tf_hcc(const tf_model *m, const double *y)
 {
-    double j3[TF_NJET3], j15[TF_NJET], w[TFG_SZ_W], out;
-    const casadi_real *arg[4];
-    casadi_real *res[1];
-    tf_fields(m, y[0], y[1], 2, j3);
-    tf_jet15(j3, j15);
-    arg[0] = y; arg[1] = j15; arg[2] = &m->K; arg[3] = &m->V;
-    res[0] = &out;
-    tfg_hcc(arg, res, 0, w, 0);
+    double out;
+    casadi_real *res[1] = {&out};
+    tf_call_on_jet(m, tfg_hcc, y, res);
     return out;
 }
 #endif

@@ -147,7 +147,6 @@ class ReferenceShooter(Shooter):
         # which the adaptive integrator takes one at a time between band events
         modes = (None, 0, 1, -1) if case.formulation.has_kink else (None,)
         self._pieces = {m: (self._build_rhs(m), self._build_jet_jacobian(m)) for m in modes}
-        self._rhs, self._jac_jet = self._pieces[None]
         if case.formulation.has_kink:
             self._band = model.band_edge_function(case.formulation)
             self._sin_max = math.sin(case.formulation.excess_max)

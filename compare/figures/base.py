@@ -389,6 +389,15 @@ def direct_converged(result):
             if s.get("success") and s.get("path")]
 
 
+def undrawn_line(result, what, costs, where=""):
+    """The key line of what a map leaves out: "<n> more <what> not drawn, J = <min> to <max><where>"
+    for the costs ``costs`` of those left out; None when nothing is."""
+    if not costs:
+        return None
+    return (f"{len(costs)} more {what} not drawn, J = {value(result, 'cost', min(costs), '.6g')} to "
+            f"{value(result, 'cost', max(costs), '.6g')}{where}")
+
+
 def direct_drawn(result):
     """(index, solution) of the direct solutions drawn: the :data:`MAX_DRAWN_DIRECT` cheapest
     converged ones with a path, in index order."""

@@ -15,7 +15,7 @@ import numpy as np
 from .base import (FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
                    CONTOUR_LEVELS, CONTOUR_POINTS, Sheet, case_info, colour, direct_converged, direct_drawn, direct_marker,
                    direct_matches, few_ticks, figure_data, file_names, halo, key_columns, legend, legend_width,
-                   NoCollection, save, nondimensional, title, unit, value, Writer)
+                   NoCollection, save, nondimensional, title, undrawn_line, unit, value, Writer)
 from .options import DPI, FORMATS
 from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
 from .layers import (axes_inches, draw_extremals, drawn_extremals, extremal_labels, extremal_style,
@@ -131,11 +131,7 @@ def map_sheet(result, legend_labels, map_width=4.6, right=0.0, bold=()):
 def _undrawn_direct(result):
     """The key line of the converged direct solutions :func:`direct_drawn` leaves out, or None."""
     drawn = {j for j, _ in direct_drawn(result)}
-    rest = [s["J"] for j, s in direct_converged(result) if j not in drawn]
-    if not rest:
-        return None
-    return (f"{len(rest)} more direct minima not drawn, J = {value(result, 'cost', min(rest), '.6g')} to "
-            f"{value(result, 'cost', max(rest), '.6g')}")
+    return undrawn_line(result, "direct minima", [s["J"] for j, s in direct_converged(result) if j not in drawn])
 
 
 def _path_items(result):

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from .base import FONT, colour, direct_drawn, EXTREMAL_COLOURS, halo, value
+from .base import FONT, colour, direct_drawn, EXTREMAL_COLOURS, halo, undrawn_line, value
 
 WIND_COLOUR = "#00695c"  # dark teal at WIND_ALPHA: lighter than every path, apart from the slate fan
 WIND_ALPHA = 0.5
@@ -122,12 +122,8 @@ def drawn_extremals(result):
 
 
 def _undrawn_label(result, drawn):
-    exs = (result.get("indirect") or {}).get("extremals", [])
-    rest = [exs[i]["J"] for i in range(len(exs)) if i not in set(drawn)]
-    if not rest:
-        return None
-    return (f"{len(rest)} more extremal(s) not drawn, J = {value(result, 'cost', min(rest), '.6g')} to "
-            f"{value(result, 'cost', max(rest), '.6g')} (result.json)")
+    exs, shown = (result.get("indirect") or {}).get("extremals", []), set(drawn)
+    return undrawn_line(result, "extremal(s)", [e["J"] for i, e in enumerate(exs) if i not in shown], " (result.json)")
 
 
 def extremal_style(i, e, candidate=False):
