@@ -179,6 +179,10 @@ def check_case_options(case, heading_rate):
     """ValueError when ``heading_rate`` cannot solve ``case``: the printed Eq. (25) is the base
     problem's law (V = vmax, L = (1-K) + K F), with no terms for Eq. (16) or a penalty."""
     check_choice(heading_rate, HEADING_RATES, "heading rate")
+    if case.formulation.has_bounds:
+        raise ValueError(f"the indirect engine takes a bound only as a penalty: this case has hard bounds "
+                         f"({' and '.join(n for n in case.formulation.names() if n in ('flight_path_max', 'heading_bounds'))}); "
+                         f"solve their exterior penalty at growing weights (Formulation.penalty_form)")
     if heading_rate == "paper" and not case.formulation.is_base:
         raise ValueError(f"heading_rate 'paper' (Eq. 25 as printed) has no terms for this case's "
                          f"{' and '.join(case.formulation.names())}: use 'exact'")

@@ -26,13 +26,13 @@ from .limits import (MAX_FAN_HEADINGS, check_case_lattice, check_finite, check_l
                      check_separation, extent_diagonal, goal_edge_warnings)
 from .terrain import Surface, lattice, sample_on_lattice
 from .tables import check_keys, table_value
-from .variants import BASE, Formulation, parse_formulation
+from .variants import BASE, Formulation, parse_constraints, parse_formulation
 
 MIN_LATTICE_POINTS = 4  # a cubic spline needs at least 4 points per axis
 TERRAIN_KINDS = ("gaussians", "plane", "expression", "grid", "sample")
 ANALYTIC_KINDS = ("gaussians", "plane", "expression")
 _TOP = {"name", "description", "K", "start", "goal", "vehicle", "terrain", "clearance", "threats",
-        "wind", "fan", "masking", "tf_max", "units", "penalties"}
+        "wind", "fan", "masking", "tf_max", "units", "penalties", "constraints"}
 _VEHICLE = {"vmax", "vmin", "speed", "energy", "gravity"}
 _SURFACE = {"kind", "extent", "spacing", "exact", "base", "hills", "slope_x", "slope_y", "expr",
             "file", "origin", "scale_xy", "scale_z", "offset_z", "name", "length_unit",
@@ -348,8 +348,9 @@ class Case:
         if not self.formulation.is_base:
             form = self.formulation.to_dict()
             d["vehicle"].update({k: form[k] for k in ("speed", "energy", "gravity") if k in form})
-            if "penalties" in form:
-                d["penalties"] = form["penalties"]
+            for key in ("penalties", "constraints"):
+                if key in form:
+                    d[key] = form[key]
         if self.masking is not None:
             d["masking"] = self.masking.to_dict()
         if self.fan_headings is not None:
@@ -451,7 +452,7 @@ def _parse_case(data, name, base_dir, source):
     if tuple(goal) == tuple(start):
         raise CaseError("goal", f"{list(goal)} is the start: the problem has no flight to optimise")
     veh, vmax, vmin = _vehicle(data)
-    form = parse_formulation(veh, data.get("penalties"))
+    form = parse_constraints(parse_formulation(veh, data.get("penalties")), data.get("constraints"))
     clearance, clearance_h = _clearance(data)
     terrain = _surface_spec(table_value(data, "terrain", "", "table", required=True), "terrain.", base_dir)
     extent = terrain.extent

@@ -167,6 +167,55 @@ def check_energy(case):
                                         f"{math.sqrt(2.0 * form.gravity * head):.6g} < vmin = {case.vmin:g} at {where}")
 
 
+def feasible_headings(Fx, Fy, gamma_max):
+    """The headings chi in [0, 2 pi) with |gamma| <= gamma_max at a point of slope (Fx, Fy), as a
+    list of closed arcs (start, end), start < end, possibly running past 2 pi. With
+    sin(gamma) = A cos(chi) + B sin(chi) = R cos(chi - phi) (Eq. 14, as
+    :func:`ocp.model.sin_flight_path`: A = Fx / sqrt(1+Fx^2), B = -Fy / sqrt((1+Fx^2)(1+Fx^2+Fy^2))),
+    R = hypot(A, B) the sine of the steepest slope's angle: every heading when R <= sin(gamma_max),
+    else |cos(chi - phi)| <= sin(gamma_max) / R, the two arcs phi + [a, pi - a] + k pi,
+    a = acos(sin(gamma_max) / R), about the two level headings phi +- pi/2."""
+    A = Fx / math.sqrt(1 + Fx ** 2)
+    B = -Fy / math.sqrt((1 + Fx ** 2) * (1 + Fx ** 2 + Fy ** 2))
+    R, phi = math.hypot(A, B), math.atan2(B, A)
+    if R <= math.sin(gamma_max):
+        return [(0.0, 2 * math.pi)]
+    a = math.acos(math.sin(gamma_max) / R)
+    first = (phi + a) % (2 * math.pi)
+    return [(first + k * math.pi, first + k * math.pi + math.pi - 2 * a) for k in (0, 1)]
+
+
+def _meets(arcs, lo, hi):
+    """Whether [lo, hi] meets one of the arcs (taken modulo 2 pi)."""
+    for a, b in arcs:
+        k = math.floor((lo - b) / (2 * math.pi))  # the first shift of the arc that could end at or after lo
+        while a + 2 * math.pi * k <= hi:
+            if b + 2 * math.pi * k >= lo:
+                return True
+            k += 1
+    return False
+
+
+def check_bounds(case):
+    """The hard bounds of ``[constraints]`` (:func:`ocp.variants.parse_constraints`): at the start
+    and at the goal some heading in the heading interval keeps |gamma| <= flight_path_max (the
+    path leaves the start and reaches the goal with such a heading), else CaseError naming the
+    point, its slope and the headings that would."""
+    form = case.formulation
+    if form.flight_path_max is None or form.heading_bounds is None:
+        return  # with one bound alone, a level heading or any heading keeps it everywhere
+    lo, hi = form.heading_bounds
+    for key, p in (("start", case.start), ("goal", case.goal)):
+        jet = case.F.jet(p[0], p[1])
+        arcs = feasible_headings(float(jet[1]), float(jet[2]), form.flight_path_max)
+        if not _meets(arcs, lo, hi):
+            shown = ", ".join(f"[{a:.4g}, {b:.4g}]" for a, b in arcs)
+            raise CaseError("constraints.heading",
+                            f"no heading in [{lo:g}, {hi:g}] keeps |gamma| <= {form.flight_path_max:g} at the {key} "
+                            f"({p[0]:g}, {p[1]:g}), where the slope is (Fx, Fy) = ({float(jet[1]):.4g}, "
+                            f"{float(jet[2]):.4g}): the headings that do are {shown} (mod 2 pi)")
+
+
 def check_case_lattice(case):
     """Integrand (1-K) + K*M > 0 (Eq. 17; it is H_chichi, Eq. 31), the energy of Eq. (16)
     (:func:`check_energy`) and |wind| < V on the lattice."""
@@ -175,6 +224,7 @@ def check_case_lattice(case):
     if M is not case.F:
         check_surface_magnitudes(M, "masking")
     check_energy(case)
+    check_bounds(case)
     L = (1.0 - case.K) + case.K * M.Z
     i, j = np.unravel_index(np.argmin(L), L.shape)
     if L[i, j] <= POSITIVITY_MARGIN:

@@ -156,6 +156,8 @@ class DirectProblem:
         if self.speed_control and case.formulation.energy_speed:
             raise ValueError('speed_control: with speed = "energy" V follows Eq. (16) and is not a control')
         self.nu = 2 if self.speed_control else 1
+        if case.formulation.has_bounds:
+            raise ValueError("the direct engine does not take the hard bounds of [constraints] yet")
         check_choice(o["excess_penalty"], EXCESS_PENALTY_FORMS, "excess_penalty")
         self.excess_penalty = o["excess_penalty"]  # "slack" writes a case's exterior penalty (if any) as a slack
         t0 = time.perf_counter()
