@@ -56,8 +56,8 @@ class _Options:
 def _engine_check(name, options, where):
     """``options`` of engine ``name`` checked by the engine's own table, without solving
     (ValueError there: CaseError naming ``where``)."""
-    if name == "indirect":
-        from indirect.engine import checked_options
+    if name == "indirect":  # solve_indirect's options, and the penalty continuation's on a bounded case
+        from indirect.continuation import checked_options
     else:
         from ocp.direct.driver import checked_options
     try:

@@ -94,6 +94,46 @@ def _sub(result, key):
     return ((result.get("verdicts") or {}).get(key) or {}).get("verdict") or "-"
 
 
+def continuation_lines(result):
+    """The penalty continuation of a bounded case (the indirect section's ``continuation``): each
+    followed family's J(w) and largest violation per weight, its extrapolation to the bound, and
+    the junction and costate reports of the judge's ``bounded`` comparison; [] for other cases."""
+    cont = (result.get("indirect") or {}).get("continuation")
+    if not cont:
+        return []
+    ws = cont["weights"]
+    L = [f"Penalty continuation of |gamma| <= {cont['flight_path_max']:g} rad: the extremals of "
+         f"w max(0, |gamma| - {cont['flight_path_max']:g})^2 at w = " + ", ".join(f"{w:g}" for w in ws)
+         + f", followed from weight to weight (the extrapolation's tolerance {cont['tol']:.1e}, relative; "
+         f"the extremals above are those at w = {ws[-1]:g}).", "",
+         "| family | w | J(w) | tf | chi(0) rad | max (abs(gamma) - max) rad | arcs beyond the bound (t) |",
+         "|---|---|---|---|---|---|---|"]
+    for f in cont["families"]:
+        for m in f["members"]:
+            arcs = ", ".join(f"{'+' if a['side'] > 0 else '-'}[{a['t_start']:.5g}, {a['t_end']:.5g}]" for a in m["arcs"])
+            L.append(f"| {f['index']} | {m['weight']:g} | {m['J']:.12g} | {m['tf']:.10g} | {m['chi0']:.8g} | "
+                     f"{m['max_violation']:.3e} | {arcs or 'none'} |")
+    L.append("")
+    for f in cont["families"]:
+        ex = f.get("extrapolation")
+        if ex is None:
+            L.append(f"- family {f['index']}: born at w = {f['born']:g}"
+                     + (f", lost at w = {f['lost']:g}" if f.get("lost") is not None else "") + ", not extrapolated")
+        elif ex["resolved"]:
+            L.append(f"- family {f['index']}: J_con = {ex['estimate']:.12g} +- {ex['error']:.2g} (Richardson in 1/w; "
+                     f"observed orders " + ", ".join(f"{p:.3g}" for p in ex["orders"] if p is not None) + ")")
+        else:
+            L.append(f"- family {f['index']}: extrapolation unresolved: {ex['reason']}")
+    for p in ((result.get("comparison") or {}).get("bounded") or {}).get("pairs", []):
+        js = ", ".join(f"w = {j['weight']:g}: {_fmt(j['distance'], '.2e')}" for j in p["junctions"])
+        L.append(f"- direct {p['index']} vs family {p['family']}: {p['J_line']}; junction times against the penalty "
+                 f"arcs {js or 'none'}; costate gap away from the junctions "
+                 f"{_fmt(p['costate_gap_away_from_junctions'], '.2e')}, multiplier gap "
+                 f"{_fmt(p['multiplier_gap_away_from_junctions'], '.2e')}")
+    L.append("")
+    return L
+
+
 def case_summary_row(result, link=None, referee=False):
     """One line of the verdict table (``referee``: with the global referee's column)."""
     c = result["case"]
@@ -210,6 +250,7 @@ def case_section(result, figs, level="##", link_prefix=""):
             L.append(f"| {i} | {e['chi0']:.10g} | {e['J']:.12g} | {e['tf']:.12g} | {e['miss']:.1e} | "
                      f"{_fmt(e.get('local_min'))} | {cs} |")
         L.append("")
+        L += continuation_lines(result)
     dr = result.get("direct")
     if dr is not None:
         L += [f"Direct engine: {dr.get('message', '') or 'ok'}", "",

@@ -22,6 +22,7 @@ from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
 
+from ocp.errors import CaseError
 from ocp.io import atomic_write_text, encode_members, join_members
 from ocp.provenance import stamp
 
@@ -85,9 +86,34 @@ def _engine_failure(exc):
 
 
 def run_indirect(case, **options):
-    """The indirect engine's JSON section (:func:`indirect.solve_indirect` with ``options``)."""
+    """The indirect engine's JSON section (:func:`indirect.solve_indirect` with ``options``); on a
+    case with hard bounds, the penalty continuation's (:func:`indirect.continuation.solve_continuation`,
+    stopped by the Richardson extrapolation of :mod:`compare.judging.extrapolation`), whose
+    ``kind`` is "continuation"."""
+    if case.formulation.has_bounds:
+        from compare.judging.extrapolation import richardson
+        from indirect.continuation import solve_continuation
+        return solve_continuation(case, extrapolate=richardson, **options).to_json()
     from indirect.engine import solve_indirect
     return solve_indirect(case, **options).to_json()
+
+
+CONTINUATION_TOL_FRACTION = 0.1  # the continuation stops when its extrapolation's relative error bar is
+#   below this fraction of the judge's J_rel: the bar then takes at most a tenth of the verdict's tolerance
+
+
+def continuation_options(case, tol, indirect):
+    """The indirect engine's options for ``case``: on a bounded case the continuation's ``tol``
+    from the judge's J_rel (unless given); on any other, CaseError if a continuation option is
+    given (they apply to a bounded case only)."""
+    from indirect.continuation import OPTIONS
+    given = sorted(set(indirect) & set(OPTIONS))
+    if not case.formulation.has_bounds:
+        if given:
+            raise CaseError("engine_options.indirect", f"{', '.join(given)}: the penalty continuation's options apply "
+                                                       f"only to a case with hard bounds ([constraints])")
+        return indirect
+    return {"tol": CONTINUATION_TOL_FRACTION * tol.J_rel, **indirect}
 
 
 def run_direct(case, warm_paths=(), referee_path=None, **options):
@@ -324,9 +350,14 @@ def _judge_into(result, tol, case, curves):
         verdicts = {"global": verdict("inconclusive", why), "minima": verdict("inconclusive", why)}
         result.update(verdicts=verdicts, verdict="inconclusive", reasons=why, warnings=[], notes=[])
         return
-    cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale, curves,
-                terrain_kind=case.terrain.kind)
-    result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
+    if result["indirect"].get("kind") == "continuation":
+        from compare.judging.bounded import judge_bounded
+        cmp = judge_bounded(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale, curves)
+        result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate", "bounded")}
+    else:
+        cmp = judge(result["indirect"], result["direct"], tol, case.diagonal, case.hamiltonian_scale, curves,
+                    terrain_kind=case.terrain.kind)
+        result["comparison"] = {k: cmp[k] for k in ("flags", "pairs", "global_candidate")}
     result.update({k: cmp[k] for k in ("verdict", "verdicts", "reasons", "warnings", "notes")})
 
 
@@ -379,6 +410,8 @@ def run_case(case, *, out_dir=None, tol=DEFAULT, engine_options=DEFAULT_ENGINES,
             geodesic = referee.guess
     if options.both:
         options = replace(options, direct={**refine_targets(tol), **options.direct})
+    if "indirect" in options.engines:
+        options = replace(options, indirect=continuation_options(case, tol, options.indirect))
     job = {"case": case, "options": options, "referee_path": geodesic}  # run_engines' arguments
     curves = Curves()  # the judge's resampled paths
     ahead = {}  # the figure data of the figures drawn ahead

@@ -34,8 +34,10 @@ from .engine import checked_options as checked_indirect_options
 from .engine import solve_indirect
 from .search import wrap_heading
 
-DEFAULT_WEIGHTS = (10.0, 100.0, 1e3, 1e4, 1e5, 1e6)  # a decade apart: Richardson's ratio 10 keeps the
-#   table's gain on the values' error near 1 (1.2 over four weights)
+DEFAULT_WEIGHTS = (10.0, 100.0, 1e3, 1e4, 1e5)  # a decade apart: Richardson's ratio 10 keeps the
+#   table's gain on the values' error near 1 (1.2 over four weights). Not beyond 1e5: at 1e6 the
+#   penalty's band is so stiff that the shots miss their 1e-10 target on some families (two-hills
+#   K = 0: two of four lost) and J(1e6) leaves the 1/w sequence by 5e-10 relative (K = 0.99)
 DEFAULT_TOL = 1e-7  # relative error bar of the extrapolated J_con at which the sequence stops: a tenth
 #   of the judge's J_rel (1e-6), so that the bar takes at most a tenth of the verdict's tolerance
 FOLLOW_PATH = 2e-2  # path distance / extent diagonal within which an extremal continues a family: the
@@ -47,6 +49,9 @@ J_NOISE_REL = 1e-10  # relative error of one J(w) the extrapolation carries: the
 #   forms to 1e-12 (README); the kink's pieces and the goal tolerance (|miss| < 1e-10) allow 100x that
 EDGE_TOL = 1e-12  # rad: |gamma| - gamma_max within this is on the band's edge (the adaptive integrator
 #   ends its steps there: measured 1e-14 at those nodes), neither inside nor beyond
+SEED_OFFSETS = (-1e-2, -3e-3, 3e-3, 1e-2)  # rad: headings either side of each family's chi(0) join the next
+#   weight's scan, so that the moved root is bracketed (measured steps of chi(0): 3e-3 rad a decade
+#   at most on two-hills; the scan's own headings are 1 degree, 1.7e-2 rad, apart)
 MIN_WEIGHTS = 3  # the extrapolation's order check needs three values
 # What the continuation runs at every weight unless the caller says otherwise: neither the fan nor
 # Fig. 2's bisection count nor Eq. (32) bears on the continuation
@@ -301,13 +306,13 @@ def solve_continuation(case, weights=DEFAULT_WEIGHTS, tol=DEFAULT_TOL, max_weigh
     record = {"weights": own["weights"], "tol": own["tol"], "max_weights": max_weights, "indirect": dict(opts)}
     record["indirect"]["seed_headings"] = [float(c) for c in record["indirect"].get("seed_headings", ())]
 
-    def result(status, weights_done, steps, families, best, ex, final, timings, detail=""):
+    def result(status, weights_done, steps, families, best, ex, final, final_case, timings, detail=""):
         msg = STATUS_MESSAGES[status] + (f": {detail}" if detail else "")
         return ContinuationResult(status == RESOLVED, status, msg, form.flight_path_max, weights_done, steps,
                                   families, best, ex, final, own["tol"], record, timings, final_case)
     if form.heading_bounds is not None:
         lo, hi = form.heading_bounds
-        return result(NOT_COMPARABLE, [], [], [], None, None, None, {},
+        return result(NOT_COMPARABLE, [], [], [], None, None, None, None, {},
                       f"chi in [{lo:g}, {hi:g}] rad; the direct engine's answer has no indirect counterpart")
     diag = case.diagonal
     families, steps, done, timings = [], [], [], {}
@@ -318,7 +323,7 @@ def solve_continuation(case, weights=DEFAULT_WEIGHTS, tol=DEFAULT_TOL, max_weigh
     for weight in own["weights"]:
         t0 = time.perf_counter()
         alive = [f.index for f in families if f.lost is None]
-        seeds = user_seeds + tuple(families[fi].last.chi0 for fi in alive)
+        seeds = user_seeds + tuple(families[fi].last.chi0 + d for fi in alive for d in SEED_OFFSETS)
         cw = replace(case, formulation=form.penalty_form(weight))
         r = solve_indirect(cw, seed_headings=seeds, **opts)
         if not r.success:
@@ -327,7 +332,7 @@ def solve_continuation(case, weights=DEFAULT_WEIGHTS, tol=DEFAULT_TOL, max_weigh
                 families[fi].lost = weight
             status = NO_EXTREMAL if not done else LOST_ALL
             timings["total"] = time.perf_counter() - t_all
-            return result(status, done, steps, families, best, ex, final, timings, f"at w = {weight:g}: {r.message}")
+            return result(status, done, steps, families, best, ex, final, final_case, timings, f"at w = {weight:g}: {r.message}")
         members = []
         for i, e in enumerate(r.extremals):
             exc, side = excess(cw, e.path, form.flight_path_max)
@@ -370,4 +375,4 @@ def solve_continuation(case, weights=DEFAULT_WEIGHTS, tol=DEFAULT_TOL, max_weigh
                                       f"at w = {done[-1]:g}")
     else:
         status, detail = RESOLVED, f"J_con = {ex.estimate:.12g} +- {ex.error:.3g} after w = {done[-1]:g}"
-    return result(status, done, steps, families, best, ex, final, timings, detail)
+    return result(status, done, steps, families, best, ex, final, final_case, timings, detail)

@@ -11,9 +11,10 @@ from ocp.provenance import FORMAT_VERSION
 
 def test_the_variants_of_two_hills_are_the_shipped_ones():
     """The shipped variants on two-hills' terrain: constant energy at K = 0.99 and K = 0, the
-    flight-path penalty and its exterior form; two-hills' other cases (k0, flank, threat, wind)
-    pose the base problem and are not timed."""
+    flight-path penalty, its hard bound at K = 0.99 and K = 0 and its exterior form; two-hills'
+    other cases (k0, flank, threat, wind) pose the base problem and are not timed."""
     assert bench.variant_cases() == ["two-hills-energy", "two-hills-energy-k0", "two-hills-flight-path",
+                                     "two-hills-flight-path-bound", "two-hills-flight-path-bound-k0",
                                      "two-hills-flight-path-excess"]
 
 
