@@ -102,6 +102,8 @@ def continuation_lines(result):
     if not cont:
         return []
     ws = cont["weights"]
+    if not ws:  # not comparable, or no weight solved: the engine's message (above) says why
+        return []
     L = [f"Penalty continuation of |gamma| <= {cont['flight_path_max']:g} rad: the extremals of "
          f"w max(0, |gamma| - {cont['flight_path_max']:g})^2 at w = " + ", ".join(f"{w:g}" for w in ws)
          + f", followed from weight to weight (the extrapolation's tolerance {cont['tol']:.1e}, relative; "

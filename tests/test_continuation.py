@@ -232,15 +232,24 @@ def test_a_not_comparable_section_is_inconclusive():
     assert cmp["verdict"] == "inconclusive" and "not comparable" in cmp["verdicts"]["global"]["reasons"][0]
 
 
+def test_tfcheck_run_on_a_heading_bounded_case_is_inconclusive_not_a_crash(tmp_path):
+    from compare.run import run_case
+    r = run_case(load_case(CASE, {"constraints.heading": [-1.5, 1.5]}), out_dir=tmp_path)
+    assert r["verdict"] == "inconclusive" and r["indirect"]["status"] == NOT_COMPARABLE
+    assert r["verdicts"]["global"]["reasons"][0].startswith("not comparable")
+    assert "not comparable" in (tmp_path / "report.md").read_text()
+
+
 @pytest.mark.slow
-def test_run_case_on_a_bounded_case_runs_the_continuation(cont):
+def test_run_case_on_a_bounded_case_runs_the_continuation(cont, tmp_path):
     """The harness's indirect section is the continuation's, stopped at the judge's J_rel / 10
     (compare.run.CONTINUATION_TOL_FRACTION), which this case meets at w = 1e4: the same numbers
     as the fixture's run over those weights."""
     from compare.run import run_case
-    r = run_case(CASE, engine_options={"engines": ["indirect"]}, report_options=None)
+    r = run_case(CASE, engine_options={"engines": ["indirect"]}, out_dir=tmp_path)
     c = r["indirect"]["continuation"]
     assert r["indirect"]["kind"] == "continuation" and r["indirect"]["status"] == RESOLVED
     assert c["tol"] == pytest.approx(DEFAULT.J_rel / 10) and c["weights"] == list(WEIGHTS)
     assert c["extrapolation"]["estimate"] == cont.extrapolation.estimate
     assert [e["J"] for e in r["indirect"]["extremals"]] == [e.J for e in cont.final.extremals]
+    assert "Penalty continuation of |gamma| <= 0.2 rad" in (tmp_path / "report.md").read_text()

@@ -75,7 +75,9 @@ def _lower_bound(J_pen, J_d, e_d_rel, J_rel):
 def junction_distances(direct_arcs, family):
     """For each weight of ``family`` (JSON), the largest |t| between each direct arc's ends and the
     nearest exceedance arc of the same side at that weight: {weight, distance, arcs} (distance None
-    when a direct arc has no penalty arc of its side there)."""
+    when a direct arc has no penalty arc of its side there); [] when the direct solution has no arc."""
+    if not direct_arcs:
+        return []
     out = []
     for m in family["members"]:
         worst = 0.0
@@ -184,7 +186,8 @@ def _pair(k, sol, m, extremals, families, tol, H_scale):
                  bounded={"index": k, "family": extremals[m].get("family"), "J_class": cls, "J_line": line,
                           "direct_arcs": arcs, "junctions": junction_distances(arcs, fam),
                           "costate_gap_away_from_junctions": lam_gap, "multiplier_gap_away_from_junctions": mu_gap,
-                          "tf_direct": sol["tf"], "tf_penalty": extremals[m]["tf"]})
+                          "tf_direct": sol["tf"], "tf_penalty": extremals[m]["tf"],
+                          "max_violation_between_points": (sol.get("bounds") or {}).get("max_violation_between_points")})
     return entry
 
 
