@@ -5,6 +5,7 @@ The headings that keep the flight-path bound at a point against a brute-force sc
 sin(gamma) (Eq. 14, ocp.model.sin_flight_path) over 20001 headings; bad input as one line naming
 the field; the penalty form that replaces the bound; the indirect engine refusing a bound it can
 only take as a penalty."""
+import dataclasses
 import math
 
 import casadi as ca
@@ -12,9 +13,11 @@ import numpy as np
 import pytest
 
 from conftest import BASE_CASE
+from compare.judging.oracles import for_case
 from indirect.engine import check_case_options
 from ocp import model
 from ocp.case import load_case
+from ocp.direct import DirectProblem
 from ocp.errors import CaseError
 from ocp.limits import feasible_headings
 from ocp.variants import Formulation
@@ -107,3 +110,105 @@ def test_the_indirect_engine_refuses_a_hard_bound(write_case):
     case = load_case(write_case(CONSTRAINED))
     with pytest.raises(ValueError, match="only as a penalty"):
         check_case_options(case, "exact")
+
+
+# ---------------------------------------------------------------- the direct engine's hard bounds
+J_TOL = 1e-9  # IPOPT's tolerance (1e-11 scaled) leaves J within ~1e-10 of the NLP's minimum
+
+
+def _v_path(case, T):
+    """The path up the plane of flight-path-bound-plane at exactly the bound: heading +alpha for
+    the first half of T, -alpha for the second (cos(alpha) = sin(gamma_max) / sin(theta))."""
+    s, gm = case.terrain.params["slope_x"], case.formulation.flight_path_max
+    alpha = math.acos(math.sin(gm) * math.sqrt(1 + s * s) / s)
+    t = np.linspace(0.0, T, 401)
+    chi = np.where(t < T / 2, alpha, -alpha)
+    xd, yd = np.cos(chi) / math.sqrt(1 + s * s), -np.sin(chi)  # Eqs. (11)-(12) on the plane
+    cum = lambda v: np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])  # noqa: E731
+    return {"t": t, "x": case.start[0] + cum(xd), "y": case.start[1] + cum(yd), "chi": chi, "label": "V"}
+
+
+def test_the_bounded_plane_is_flown_at_the_bound_in_its_closed_form_time():
+    """J = dF / (V sin gamma_max) (oracles.flight_path_bound_plane_k0) from the two-heading path,
+    whose corner falls on a mesh node at even N; at odd N the corner falls inside an interval,
+    where no control polynomial has it: J is then above, and the bound is broken between the
+    points. Every discrete path is bounded below by the closed form at any N: on this plane
+    x_dot = cos(chi) / sqrt(1 + s^2) <= sin(gamma_max) / s wherever sin(gamma) <= sin(gamma_max),
+    so tf >= s dx / sin(gamma_max) for the quadrature of x_dot too."""
+    case = load_case("flight-path-bound-plane")
+    T = for_case(case)["J"]
+    assert for_case(case)["unique"] is False
+    guess = _v_path(case, T)
+    even = DirectProblem(case, intervals=50).solve(guess=guess)
+    assert even.success and abs(even.J - T) < J_TOL
+    assert even.bounds["max_violation_between_points"] < 1e-9
+    assert [a["side"] for a in even.bounds["arcs"]] == [1] and even.bounds["arcs"][0]["t_start"] == 0.0
+    odd = DirectProblem(case, intervals=51).solve(guess=guess)
+    assert odd.success and odd.J > T + 1e-4 and odd.bounds["max_violation_between_points"] > 1e-2
+    straight = DirectProblem(case, intervals=20).solve()
+    assert straight.success and straight.J >= T - J_TOL
+
+
+def _two_hills_bounded(write_case, gmax=0.2, heading=None):
+    text = (BASE_CASE.replace("K = 0.5", "K = 0.99")
+            .replace("hills = [ { height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 } ]",
+                     "hills = [ { height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 },\n"
+                     "          { height = 0.4, x = 0.35, y = 0.75, sigma2 = 0.02 } ]")
+            .replace("spacing = 0.05", "spacing = 0.01"))
+    text += f"[constraints]\nflight_path_max = {gmax!r}\n" + (f"heading = {list(heading)!r}\n" if heading else "")
+    return load_case(write_case(text, name=f"b{gmax}.toml"))
+
+
+def _around_the_hill(case):
+    from ocp.direct.guesses import multistart_guesses
+    return next(g for g in multistart_guesses(case) if g["label"] == "bent -0.5")
+
+
+def test_the_flight_path_multiplier_is_the_sensitivity_of_J_to_the_bound(write_case):
+    """dJ / d(gamma_max) = -integral of mu_gamma dt (the sensitivity theorem; ocp.direct.bounds),
+    the integral by the scheme's own quadrature, against a central difference of J in gamma_max
+    (step 1e-4: truncation ~ 1e-8 J''', and IPOPT's J ~1e-10 over 2e-4 is 5e-7)."""
+    case = _two_hills_bounded(write_case)
+    pen = dataclasses.replace(case, formulation=case.formulation.penalty_form(100.0))
+    start = DirectProblem(pen, intervals=50).solve(guess=_around_the_hill(case))
+    prob = DirectProblem(case, intervals=50)
+    sol = prob.solve(guess=start)
+    assert sol.success
+    order = np.argsort(prob.tau_ctrl, kind="stable")
+    quad = sol.tf / prob.N * prob.tr.weights(prob.N)[order]
+    dJ = -float(np.sum(quad * np.asarray(sol.bounds["multipliers"]["gamma"])))
+    d = 1e-4
+    J = []
+    for g in (0.2 + d, 0.2 - d):
+        moved = dataclasses.replace(case, formulation=dataclasses.replace(case.formulation, flight_path_max=g))
+        J.append(DirectProblem(moved, intervals=50).solve(guess=sol).J)
+    assert abs((J[0] - J[1]) / (2 * d) - dJ) < 1e-5 * abs(dJ)
+    # the arcs: a climb at +gamma_max, then a descent at -gamma_max
+    assert [a["side"] for a in sol.bounds["arcs"]] == [1, -1]
+    assert np.all(np.asarray(sol.bounds["multipliers"]["gamma"]) >= 0)
+
+
+def test_the_heading_multiplier_is_the_sensitivity_of_J_to_the_bound():
+    """chi <= 0.5 on two-hills (its path around the hill turns to 0.81 rad): the bound holds on an
+    arc from t = 0, and dJ / d(chi_hi) = -integral of the multiplier density (ocp.direct.bounds)
+    against a central difference of J (step 1e-4); the second-order check fixes the strongly
+    active chi and finds a strict minimum on the rest."""
+    base = load_case("two-hills")
+    free = DirectProblem(base, intervals=50).solve(guess=_around_the_hill(base))
+    assert free.success and free.path["chi"].max() > 0.7
+
+    def bounded(hi):
+        return dataclasses.replace(base, formulation=dataclasses.replace(base.formulation, heading_bounds=(-3.0, hi)))
+    prob = DirectProblem(bounded(0.5), intervals=50)
+    sol = prob.solve(guess=free, second_order=True)
+    assert sol.success and np.max(prob.controls_at(prob.layout.unpack(sol.w))[0]) <= 0.5 + 1e-9
+    arcs = sol.bounds["heading_arcs"]
+    assert len(arcs) == 1 and arcs[0]["side"] == 1 and arcs[0]["t_start"] == 0.0
+    order = np.argsort(prob.tau_ctrl, kind="stable")
+    quad = sol.tf / prob.N * prob.tr.weights(prob.N)[order]
+    dJ = -float(np.sum(quad * np.asarray(sol.bounds["heading_multipliers"]["chi"])))
+    d = 1e-4
+    J = [DirectProblem(bounded(0.5 + s * d), intervals=50).solve(guess=sol).J for s in (1, -1)]
+    assert abs((J[0] - J[1]) / (2 * d) - dJ) < 1e-5 * abs(dJ)
+    rh = sol.reduced_hessian
+    assert rh["min_eig"] > 0 and rh["active_bounds"] == arcs[0]["points"]

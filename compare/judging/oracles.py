@@ -136,6 +136,12 @@ def for_case(case):
         p = case.terrain.params
         return flight_path_plane_k0(case.start, case.goal, case.vmax, p["slope_x"], p["slope_y"],
                                     form.flight_path)
+    if n == "flight-path-bound-plane":
+        if case.K != 0 or form.energy_speed or form.names() != ["flight_path_max"] or not plain_plane:
+            return None
+        p = case.terrain.params
+        return flight_path_bound_plane_k0(case.start, case.goal, case.vmax, p["slope_x"], p["slope_y"],
+                                          form.flight_path_max)
     if not form.is_base or _ORACLE_K.get(n, case.K) != case.K:
         return None
     if n == "flat":
@@ -235,3 +241,18 @@ def flight_path_plane_k0(start, goal, V, slope_x, slope_y, w):
     gam = math.asin(dF / d)
     tf = d / V
     return {"J": (1 + w * gam ** 2) * tf, "tf": tf}
+
+
+def flight_path_bound_plane_k0(start, goal, V, slope_x, slope_y, gamma_max):
+    """K = 0 (J = tf) with the hard bound |gamma| <= gamma_max on the plane F = b + sx x + sy y:
+    the plane unrolls, and the straight segment (length |d| in space) climbs at
+    sin(gamma*) = dF / |d|. If |gamma*| <= gamma_max it is optimal, tf = |d| / V. Else every path
+    gains dF at the rate h_dot = V sin(gamma) <= V sin(gamma_max) (Eqs. 13-14), so
+    tf >= |dF| / (V sin(gamma_max)), and that time is flown by any path that climbs at exactly
+    gamma_max and ends at the goal (two headings at +-alpha from the fall line,
+    cos(alpha) = sin(gamma_max) / sin(theta), in any order: the optimum is not unique, J is)."""
+    dx, dy = goal[0] - start[0], goal[1] - start[1]
+    dF = slope_x * dx + slope_y * dy
+    d = math.sqrt(dx ** 2 + dy ** 2 + dF ** 2)
+    tf = max(d, abs(dF) / math.sin(gamma_max)) / V
+    return {"J": tf, "tf": tf, "unique": abs(dF) / d <= math.sin(gamma_max)}

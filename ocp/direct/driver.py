@@ -3,6 +3,7 @@ the starts that reached one minimum, refines each distinct minimum's mesh and ch
 order."""
 import threading
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 
@@ -10,9 +11,9 @@ from .guesses import multistart_guesses
 from ..curves import costate_gap, curve_distance, path_curve
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
-from .options import (EXCESS_PENALTY_FORMS, TRANSCRIPTIONS, MERGE_J_REL, MERGE_PATH_REL, PROBLEM_OPTIONS,
-                      REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES, SOLVE_OPTIONS, THREADS,
-                      DirectTolerances, check_method)
+from .options import (BOUND_START_WEIGHT, BOUND_STARTS, EXCESS_PENALTY_FORMS, TRANSCRIPTIONS, MERGE_J_REL,
+                      MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES,
+                      SOLVE_OPTIONS, THREADS, DirectTolerances, check_method)
 from .result import DirectResult, DirectSolution
 from .transcription import DirectProblem
 
@@ -217,6 +218,7 @@ def checked_options(options):
     o = {**PROBLEM_OPTIONS, **SOLVE_OPTIONS, **options}
     check_choice(o["refine_by"], REFINE_MODES, "refine_by")
     check_choice(o["excess_penalty"], EXCESS_PENALTY_FORMS, "excess_penalty")
+    check_choice(o["bound_start"], BOUND_STARTS, "bound_start")
     o["degree"] = check_method(o["transcription"], o["degree"])  # None: the default (None for a fixed stencil)
     for opt, _ in REFINE_TARGETS:
         v = o[opt]
@@ -236,7 +238,10 @@ def solve_direct(case, *, more_guesses=None, **options):
     ``degree`` (legendre and radau only; None: the registry's default, 3), ``intervals`` (50,
     the first mesh), ``speed_control`` (False: V = vmax; True: V in [vmin, vmax] is a control),
     ``excess_penalty`` ("max" or "slack": how the NLP writes the exterior penalty,
-    :data:`~ocp.direct.options.EXCESS_PENALTY_FORMS`), ``guesses`` (None: the multi-start of
+    :data:`~ocp.direct.options.EXCESS_PENALTY_FORMS`), ``bound_start`` ("penalty": with a hard
+    flight-path bound each start solves the exterior penalty at
+    :data:`~ocp.direct.options.BOUND_START_WEIGHT` first; "guess": the bounded problem from the
+    guess itself), ``guesses`` (None: the multi-start of
     :func:`multistart_guesses` -- the straight line, paths bent by ``bend_amounts`` ((0.15,
     0.3, 0.5) of |goal - start|) to each side, and by the largest amount bulging early and late
     (``skew_peaks``, (0.3, 0.7)); else a list of paths {t, x, y, chi[, V][, costates]},
@@ -272,10 +277,24 @@ def solve_direct(case, *, more_guesses=None, **options):
     # threads of CasADi's OpenBLAS (under MUMPS) only spun beside them (tfcheck run two-hills: the
     # same result bitwise, 0.2 s less CPU)
     with single_threaded_blas(), _Workers(THREADS) as workers:
+        penalised = None  # the problems of the penalty that begins each start of a bounded case
+        if case.formulation.flight_path_max is not None and o["bound_start"] == "penalty":
+            penalised = _Problems(replace(case, formulation=case.formulation.penalty_form(BOUND_START_WEIGHT)),
+                                  prob_opts)
+
         def solve(g):
             """One start: a start that raises (a guess the problem cannot take, an error in a
-            build) is a failed attempt with the exception as its message, and the others run."""
+            build) is a failed attempt with the exception as its message, and the others run.
+            With a flight-path bound and ``bound_start="penalty"``, the start solves the
+            exterior penalty first and the bounded problem from its minimum (from the guess
+            itself if the penalty's solve failed)."""
             try:
+                if penalised is not None:
+                    first = penalised.get(o["degree"], o["intervals"]).solve(guess=g)
+                    if first.success:
+                        sol = problems.get(o["degree"], o["intervals"]).solve(guess=first)
+                        sol.guess = f"{_guess_label(g)} through the penalty at w = {BOUND_START_WEIGHT:g}"
+                        return sol
                 return problems.get(o["degree"], o["intervals"]).solve(guess=g)
             except Exception as exc:  # noqa: BLE001 -- one start's failure is a result, not the engine's
                 return DirectSolution.raised(_guess_label(g), exc, o)

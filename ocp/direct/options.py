@@ -88,6 +88,10 @@ MERGE_J_REL = 1e-5  # two converged solves are one minimum if their J agree to t
 MERGE_PATH_REL = 1e-3  # ... and their paths (resampled on t / tf) to this fraction of the diagonal
 ACTIVE_BOUND_TOL = 1e-7  # a variable bound is active in the second-order check when the scaled
 #   variable is this close to it (IPOPT's interior point stays ~1e-9 off an active bound)
+STRONGLY_ACTIVE_REL = 1e-6  # a hard bound is strongly active in the second-order check when its
+#   multiplier exceeds this fraction of the bound's largest. Measured (two-hills-flight-path-bound,
+#   N = 100): IPOPT ends with the inactive rows' multipliers at 1e-12 to 1e-8 of the largest, the
+#   active ones' above 1e-2 but for one junction point's 1e-4
 RANK_TOL = 1e-10  # relative cut (on |diag R| or singular values) for the rank of the active Jacobian
 REDUCED_HESSIAN_MAX_VARIABLES = 1200  # the second-order check runs on the finest refinement
 #   level with at most this many variables (N = 100 at d = 3): the level it has always used, so
@@ -156,6 +160,17 @@ RESULT_MESSAGES = {
 # continuous problem's kink, which no smooth NLP removes), so the max is the default
 EXCESS_PENALTY_FORMS = ("max", "slack")
 
+# How each start of a problem with the hard bound |gamma| <= flight_path_max begins: "penalty" (solve
+# the exterior-penalty problem at BOUND_START_WEIGHT from the guess first, then the bounded one from
+# its minimum, with its costates) or "guess" (the bounded problem from the guess itself). Measured on
+# two-hills (K = 0.99, bound 0.2 rad), the default multi-start: the same two resolved minima
+# (J = 1.0615482449186 and 1.3634744610629, to 1e-13) in 24.6 s against 34.5 s; from the straight
+# line at N = 50, 23 iterations after the penalty's own against 442
+BOUND_STARTS = ("penalty", "guess")
+BOUND_START_WEIGHT = 100.0  # the exterior penalty's weight of a "penalty" start: its minima exceed
+#   the bound by ~1e-2 rad (two-hills), near enough for IPOPT's warm start, and it is solved as
+#   fast as the base problem (10 and 1000 were not faster on two-hills)
+
 PROBLEM_OPTIONS = {"transcription": DEFAULT_TRANSCRIPTION, "degree": None, "intervals": 50, "speed_control": False,
                    "excess_penalty": EXCESS_PENALTY_FORMS[0],
                    "max_iter": IPOPT_MAX_ITER, "max_wall_time": IPOPT_MAX_WALL_TIME, "ipopt_tol": IPOPT_TOL,
@@ -164,7 +179,7 @@ PROBLEM_OPTIONS = {"transcription": DEFAULT_TRANSCRIPTION, "degree": None, "inte
 SOLVE_OPTIONS = {"guesses": None, "bend_amounts": BEND_AMOUNTS, "skew_peaks": SKEW_PEAKS, "refine": True,
                  "refine_tol": REFINE_TOL, "refine_by": "intervals",
                  "max_intervals": REFINE_MAX_INTERVALS, "max_degree": REFINE_MAX_DEGREE,
-                 "second_order": True,
+                 "second_order": True, "bound_start": BOUND_STARTS[0],
                  # more refinement targets, each on the change between two levels (None: not a
                  # target): tf, the path (/ the extent's diagonal), the costates (/ max |lambda|),
                  # and max |H| (/ the integrand's size); the harness sets them to its tolerances

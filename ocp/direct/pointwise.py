@@ -41,6 +41,14 @@ multipliers and H, H_chi (with the physical L, max included) mean what they did;
 second-order check takes the active rows as equalities (:mod:`ocp.direct.second_order`). The
 base problem and every other variant have no slack: their functions are the ones they were.
 
+The hard bound |gamma| <= gamma_max (``[constraints] flight_path_max``) is one more row of q at
+every point, q_b = sin(gamma) (:func:`ocp.model.sin_flight_path`, Eq. 14), after the linear rows
+of g with bounds -sin(gamma_max) <= q_b <= sin(gamma_max) (sin is increasing on (-pi/2, pi/2), so
+this is the bound on gamma itself; the sine keeps the row free of asin, and its derivatives of
+cos and sin alone). A problem has the slack's rows or the bound's row, never both (a case takes
+the flight-path bound as a constraint or as the exterior penalty, :func:`ocp.variants.parse_constraints`).
+The heading bounds are bounds on the chi variables (:class:`ocp.direct.transcription.DirectProblem`).
+
 The terrain's cell rows are selected by an MX knot search whose derivative is structurally zero
 (:meth:`ocp.terrain.Surface.cells_mx`): nothing in the NLP is a B-spline, so CasADi 3.8.2's
 abort on a degree-0 B-spline at a knot (reports/casadi-defect.md) cannot arise.
@@ -69,8 +77,8 @@ class PointModel:
     same velocity alone ``velocity(x, y, chi, V, *rows) -> xy_dot`` and
     ``diagnostics(x, y, chi, V, K, lambda_x, lambda_y, *rows) -> (H, H_chi, S, H_chichi)``
     (Eqs. 19, 21, 27, 30). Scaled (the NLP): ``q(z, tf_s, K, Vfix, *rows, scaling)`` (nq,): nq = 3,
-    or 5 with the exterior penalty's slack (:attr:`slack`; then z ends with s and q with its two
-    rows: module docstring), ``dq``
+    5 with the exterior penalty's slack (:attr:`slack`; then z ends with s and q with its two
+    rows: module docstring), 4 with the flight-path bound (:attr:`bound`; q ends with sin gamma), ``dq``
     with the same inputs giving q and its Jacobian (nq, nz + 1) in v = (z, tf_s), and
     ``hq(z, tf_s, K, Vfix, *rows, mu, scaling)``, the upper triangle of the Hessian of mu . q in v
     (the entries :attr:`triu`, row-major); ``scaling`` is :attr:`scaling` (origin x, origin y,
@@ -112,9 +120,13 @@ class PointModel:
             self.gamma = ca.asin(model.sin_flight_path(Fx, Fy, chi)[0])  # Eq. (14)
             self.excess = ca.Function("excess", [x, y, chi] + rows,
                                       [ca.fmax(0, ca.fabs(self.gamma) - form.excess_max)])
+        self.bound = form.flight_path_max is not None  # the row sin(gamma) of the hard bound
+        if self.bound:
+            self.sin_gamma = ca.Function("sin_gamma", [x, y, chi] + rows,
+                                         [model.sin_flight_path(Fx, Fy, chi)[0]])  # Eq. (14)
         self.nz = (4 if self.speed_control else 3) + int(self.slack)
         self.nrows = len(rows)
-        self.nq = 5 if self.slack else 3  # q_v (2), q_L, and the slack's two rows
+        self.nq = 5 if self.slack else (4 if self.bound else 3)  # q_v (2), q_L, the slack's two rows or the bound's
         self.cache = {}  # functions derived from these (the defect's RK4 per N and substeps), kept
         self.triu = np.triu_indices(self.nz + 1)
         sc = ca.SX.sym("scaling", 5)  # origin x, origin y, L_s, tf_scale, vmax: inputs, not constants,
@@ -136,6 +148,8 @@ class PointModel:
             Ls, gam = self.smooth_cost(*xyz, K, *rows)
             q = ca.vertcat(tf * vel / L_s, tf * (Ls + form.excess_weight * sl ** 2),
                            sl - (gam - form.excess_max), sl - (-gam - form.excess_max))
+        elif self.bound:  # q_b = sin(gamma), bounded by +-sin(gamma_max) (module docstring)
+            q = ca.vertcat(tf * vel / L_s, tf * Lz, self.sin_gamma(*xyz, *rows))
         else:
             q = ca.vertcat(tf * vel / L_s, tf * Lz)
         ins = [z, tfv, K, Vfix] + rows
@@ -206,7 +220,7 @@ class PointwiseNLP:
 
     def __init__(self, pm, n, var_index, tf_index, G, E, c, origin, L_s):
         P, nz = var_index.shape
-        nq, ng0 = pm.nq, G.shape[0]  # with the slack, its 2 P rows follow the ng0 linear ones
+        nq, ng0 = pm.nq, G.shape[0]  # the slack's 2 P rows or the bound's P rows follow the ng0 linear ones
         ng = ng0 + (nq - 3) * P
         W, p = ca.MX.sym("x", n), ca.MX.sym("p", 2)
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)

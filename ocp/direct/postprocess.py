@@ -11,6 +11,7 @@ import casadi as ca
 import numpy as np
 
 from . import compiled as compiled_code
+from .bounds import bounds_report
 from .options import COMPILED, DEFECT_SUBSTEPS
 from .result import DirectSolution
 
@@ -56,7 +57,7 @@ def make_solution(prob, w, lam_g, lam_x, K, success, status, message, iters, sol
         intervals=N, speed_control=prob.speed_control, path=path, costates=costates,
         hamiltonian=H[order], h_chi=H_chi[order], switching=S[order], h_chichi=H_cc[order],
         defect_of=lambda: a_posteriori_defect(prob, X, chi[ic].T, V[ic].T, tf, K), vmax=case.vmax,
-        guess=label, w=w, lam_g=lam_g, lam_x=lam_x)
+        guess=label, w=w, lam_g=lam_g, lam_x=lam_x, bounds=bounds_report(prob, blk, lam_g, lam_x, tf))
 
 
 def collocation_path(prob, X, Xc, chi, V, tf):

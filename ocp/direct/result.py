@@ -26,7 +26,8 @@ class DirectSolution:
     (``defect_of``: a callable returning (defect, RK4 error estimate); about 30-60 ms at N = 100,
     most of a warm re-solve's time, so the solves whose defect nobody reads -- multi-start
     attempts, warm starts -- never pay it). ``mesh`` is the refinement table (one dict per level).
-    ``status`` is IPOPT's return status.
+    ``status`` is IPOPT's return status. ``bounds``: with hard bounds, their multipliers, active
+    arcs and the check between the control points (:func:`ocp.direct.bounds.bounds_report`), else None.
     """
     J: float
     tf: float
@@ -55,6 +56,7 @@ class DirectSolution:
     w: np.ndarray = field(default=None, repr=False)
     lam_g: np.ndarray = field(default=None, repr=False)
     lam_x: np.ndarray = field(default=None, repr=False)
+    bounds: dict | None = None
 
     def __repr__(self):
         return (f"DirectSolution(J={self.J:.10g}, tf={self.tf:.10g}, success={self.success}, "
@@ -161,6 +163,8 @@ class DirectSolution:
              "mesh": [dict(m) for m in self.mesh]}
         if self.speed_control:
             d["speed"] = self.speed
+        if self.bounds is not None:
+            d["bounds"] = self.bounds
         return d
 
 

@@ -21,6 +21,13 @@ slack rows (:func:`_slack_rows`): the null space of the equality rows without th
 variables (which they do not contain), extended by s_p = -(row's other terms) for each active row
 and by a free direction for each slack whose rows are both inactive.
 
+With hard bounds (``[constraints]``), the null space is that of the equality rows and the
+strongly active bounds alone (multiplier above STRONGLY_ACTIVE_REL of the largest): the rows
+sin(gamma_p) = +-sin(gamma_max) join the goal rows in the block elimination, a heading bound fixes
+its chi. A weakly active bound (near a junction, multiplier ~0) is left free: the subspace is then
+larger than the critical cone, so a positive reduced Hessian is still sufficient for a strict
+local minimum (Nocedal & Wright, Thm. 12.6), only more demanding.
+
 Only CasADi and NumPy are used: SciPy's sparse and dense linear algebra (SuperLU, ``qr``,
 ``eigh``, ``null_space``), used here before, cost every run 0.15-0.2 s of imports (SciPy 1.18's
 array-API layer, see :mod:`ocp.direct.sparse`), more than the check itself (0.02-0.03 s at N = 100).
@@ -31,7 +38,7 @@ import casadi as ca
 import numpy as np
 
 from ..threads import single_threaded_blas
-from .options import ACTIVE_BOUND_TOL, RANK_TOL, REDUCED_HESSIAN_MAX_VARIABLES
+from .options import ACTIVE_BOUND_TOL, RANK_TOL, REDUCED_HESSIAN_MAX_VARIABLES, STRONGLY_ACTIVE_REL
 
 LU_SOLVER = "csparse"  # CasADi's sparse LU for the null space: two-hills at N = 100, the 802 x 802
 #   simulation block and its 301 right-hand sides in 3-4 ms (SuperLU's two factorizations and
@@ -67,13 +74,24 @@ def reduced_hessian(prob, sol, K=None):
     H = Hu + ca.triu(Hu, False).T
     A = Afun(sol.w, p)[1]
     active = (np.abs(sol.w - prob.lbw) <= ACTIVE_BOUND_TOL) | (np.abs(sol.w - prob.ubw) <= ACTIVE_BOUND_TOL)
+    if prob.heading_bounds is not None:  # a heading bound joins the null space when strongly active
+        chi_vars = _chi_variables(prob)
+        active[chi_vars] &= _strong(sol.lam_x[chi_vars])
     slack = _slack_rows(prob, sol, A) if prob.slack else None
+    extra = ()
+    if prob.bound:  # the equality rows and the strongly active rows of the flight-path bound
+        a, b = prob.g_rows["bound"]
+        lam = sol.lam_g[a:b]
+        sg = prob.sin_gamma(prob.layout.unpack(sol.w))
+        on = (np.abs(np.abs(sg) - prob.ubg[a]) <= ACTIVE_BOUND_TOL) & _strong(lam)
+        A = A[list(range(a)) + (a + np.flatnonzero(on)).tolist(), :]
+        extra = tuple(range(a, A.shape[0]))
     left_out = active.copy()
     if slack is not None:  # the equality rows first, the slack variables left out (added back below)
         A = A[:prob.g_rows["slack"][0], :]
         left_out[np.arange(*prob.layout.offsets["S"])] = True
     with single_threaded_blas():
-        got = structured_null_space(prob, A, left_out)
+        got = structured_null_space(prob, A, left_out, extra)
         if got is not None:  # Z on the variables idx = (basis, rest) only: [Z_B; I]
             idx, Z, nb = got
             if slack is not None:
@@ -100,7 +118,26 @@ def reduced_hessian(prob, sol, K=None):
            "degree": prob.d, "null_space": method}
     if slack is not None:
         out["active_slack_rows"] = int(slack[0].size)
+    if prob.bound:
+        out["strongly_active_bound_rows"] = len(extra)
     return out
+
+
+def _strong(lam):
+    """Which multipliers of a bound's rows (or variables) are strongly active: above
+    STRONGLY_ACTIVE_REL times their largest (none when all are zero)."""
+    lam = np.abs(np.asarray(lam, float))
+    top = float(np.max(lam)) if lam.size else 0.0
+    return lam > STRONGLY_ACTIVE_REL * top if top > 0 else np.zeros(lam.size, bool)
+
+
+def _chi_variables(prob):
+    """The decision-vector indices of every chi (the first row of U, and of Un)."""
+    off = prob.layout.offsets
+    out = [np.arange(*off["U"])[::prob.nu]]
+    if "Un" in off:
+        out.append(np.arange(*off["Un"])[::prob.nu])
+    return np.concatenate(out)
 
 
 def _slack_rows(prob, sol, A):
@@ -144,12 +181,13 @@ def _dense_with_slack(Z, fixed, Ar, free):
     return Z
 
 
-def structured_null_space(prob, A, active):
+def structured_null_space(prob, A, active, extra=()):
     """The states-plus-two basis (module docstring) as (idx, Z, nb): Z (len(idx), k) spans the
     null space on the variables idx = (basis, rest), its first nb rows Z_B = -A_B^-1 A_N, the
     rest the identity (every other variable is at an active bound: its row of the full Z is 0);
     None when a state is at an active bound or a factor is singular. ``A``: the Jacobian
-    (casadi.DM).
+    (casadi.DM); ``extra``: its rows beyond the transcription's (the strongly active rows of the
+    flight-path bound), eliminated with the goal rows.
 
     One sparse LU, of the simulation block A_s0 (start, collocation and continuity rows on the
     states): W = A_s0^-1 A_sf, the states' response to every free variable f; the goal rows
@@ -162,7 +200,7 @@ def structured_null_space(prob, A, active):
         return None
     free = np.setdiff1d(np.flatnonzero(~active), states)  # tf, the controls not at a bound
     a, b = prob.g_rows["bc"]
-    goal = np.arange(a + 2, b).tolist()
+    goal = np.arange(a + 2, b).tolist() + list(extra)
     sim = np.setdiff1d(np.arange(A.shape[0]), goal).tolist()
     st, fr = states.tolist(), free.tolist()
     try:

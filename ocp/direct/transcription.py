@@ -156,14 +156,14 @@ class DirectProblem:
         if self.speed_control and case.formulation.energy_speed:
             raise ValueError('speed_control: with speed = "energy" V follows Eq. (16) and is not a control')
         self.nu = 2 if self.speed_control else 1
-        if case.formulation.has_bounds:
-            raise ValueError("the direct engine does not take the hard bounds of [constraints] yet")
         check_choice(o["excess_penalty"], EXCESS_PENALTY_FORMS, "excess_penalty")
         self.excess_penalty = o["excess_penalty"]  # "slack" writes a case's exterior penalty (if any) as a slack
         t0 = time.perf_counter()
         self._scales()
         self._point_functions()
         self.slack = self.points.slack  # the exterior penalty as a slack (ocp.direct.pointwise)
+        self.bound = self.points.bound  # the row sin(gamma) of |gamma| <= flight_path_max (ocp.direct.pointwise)
+        self.heading_bounds = case.formulation.heading_bounds  # (lo, hi) on every chi variable, or None
         self.layout = _Layout(self.N, self.m, self.nu, self.tr.node_controls, self.slack)
         self._build_nlp()
         self.build_time = time.perf_counter() - t0
@@ -218,6 +218,10 @@ class DirectProblem:
             var_index = np.concatenate([var_index, lay.offsets["S"][0] + np.arange(P)[:, None]], axis=1)
             self.g_rows["slack"] = (self.ng, self.ng + 2 * P)
             self.ng += 2 * P
+        if self.bound:  # each point's sin(gamma) row follows the linear ones
+            P = var_index.shape[0]
+            self.g_rows["bound"] = (self.ng, self.ng + P)
+            self.ng += P
         core = PointwiseNLP(self.points, lay.n, var_index, lay.offsets["tf_s"][0], G, E, c, self.origin, self.L_s)
         self._nlp, self._derivatives = core.nlp, core.derivatives
         # bounds
@@ -228,8 +232,9 @@ class DirectProblem:
         lbw["tf_s"], ubw["tf_s"] = self.tf_lb / self.tf_s, case.tf_max / self.tf_s
         lbw["X"], ubw["X"] = np.repeat(lo[:, None], N + 1, 1), np.repeat(hi[:, None], N + 1, 1)
         lbw["Xc"], ubw["Xc"] = np.repeat(lo[:, None], N * m, 1), np.repeat(hi[:, None], N * m, 1)
-        lbu = [-np.inf] + ([case.vmin / case.vmax] if self.speed_control else [])
-        ubu = [np.inf] + ([1.0] if self.speed_control else [])
+        chi_lo, chi_hi = self.heading_bounds or (-np.inf, np.inf)  # [constraints] heading, as it is
+        lbu = [chi_lo] + ([case.vmin / case.vmax] if self.speed_control else [])
+        ubu = [chi_hi] + ([1.0] if self.speed_control else [])
         for key, n in (("U", N * m), ("Un", N + 1)):
             if key in lay.shapes:
                 lbw[key] = np.repeat(np.array(lbu)[:, None], n, 1)
@@ -243,6 +248,10 @@ class DirectProblem:
         self.ubg = self.lbg.copy()
         if self.slack:
             self.ubg[slice(*self.g_rows["slack"])] = np.inf  # s - (+-gamma - gamma_max) >= 0
+        if self.bound:  # -sin(gamma_max) <= sin(gamma) <= sin(gamma_max)
+            a, b = self.g_rows["bound"]
+            self.lbg[a:b], self.ubg[a:b] = -math.sin(case.formulation.flight_path_max), math.sin(
+                case.formulation.flight_path_max)
         # time fractions of the nodes
         k = np.arange(N)
         self.tau_coll = ((k[:, None] + tr.tau_own[None, :]) * h).ravel()  # (N m,) own points in [0, 1]
@@ -343,7 +352,10 @@ class DirectProblem:
     def _unwrap_heading(self, w):
         """The NLP only sees cos(chi) and sin(chi), so IPOPT may return single headings shifted
         by multiples of 2 pi; unwrap them along the time-ordered collocation points (and put
-        chi(t_01) in (-pi, pi]). The multipliers are unchanged by this shift."""
+        chi(t_01) in (-pi, pi]). The multipliers are unchanged by this shift. With heading bounds
+        chi is what the bounds hold, as it is (a shift could leave them)."""
+        if self.heading_bounds is not None:
+            return np.array(w, float)
         blk = self.layout.unpack(np.array(w, float))
         if "Un" not in blk:
             chi = np.unwrap(blk["U"][0])
@@ -410,6 +422,8 @@ class DirectProblem:
         parts.append(np.concatenate([-lam(np.array([0.0]))[:, 0] * sc, lam(np.array([1.0]))[:, 0] * sc]))
         if self.slack:
             parts.append(self._slack_multipliers(w0))
+        if self.bound:  # the bound's rows start inactive: zero multipliers
+            parts.append(np.zeros(self.g_rows["bound"][1] - self.g_rows["bound"][0]))
         lam_g0 = np.concatenate(parts)
         lam_x0 = np.zeros(self.layout.n)
         if self.speed_control:
@@ -462,6 +476,18 @@ class DirectProblem:
         s - (-gamma - gamma_max) at each control point (>= 0 when feasible)."""
         gam, m, sl = self._gamma(blk), self.case.formulation.excess_max, blk["S"][0]
         return np.vstack([sl - (gam - m), sl - (-gam - m)])
+
+    def sin_gamma(self, blk):
+        """sin(gamma) (Eq. 14) at the control points of the unpacked blocks (the bound's rows)."""
+        Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
+        chi = self.controls_at(blk)[0]
+        return np.asarray(self.mapped_sin_gamma(chi.size)(Xp[0], Xp[1], chi)).ravel()
+
+    def mapped_sin_gamma(self, n):
+        """sin(gamma) (Eq. 14) at n points as one Function of physical (x, y, chi) rows (1, n)."""
+        if "sin_gamma" not in self.mapped:
+            self.mapped["sin_gamma"] = Mapped(self.points, self.points.sin_gamma)
+        return self.mapped["sin_gamma"].map(n)
 
     def states_at_controls(self, blk):
         """The (scaled) states at every control point, in :meth:`Scheme.control_points` order."""
