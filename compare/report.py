@@ -166,10 +166,42 @@ def formulation_line(case):
     if "heading" in pen:
         t = pen["heading"]
         parts.append(f"{t['weight']:g} (chi - {t['ref']:g})^2 added to the integrand of Eq. (17)")
+    con = case.get("constraints") or {}
+    if "flight_path_max" in con:
+        parts.append(f"the hard bound |gamma| <= {con['flight_path_max']:g}")
+    if "heading" in con:
+        parts.append(f"the hard bound chi in [{con['heading'][0]:g}, {con['heading'][1]:g}] rad")
     if not parts:
         return None
     return ("Problem: the paper's with " + "; ".join(parts)
-            + (" (gamma the flight-path angle of Eq. 14, rad)." if pen else "."))
+            + (" (gamma the flight-path angle of Eq. 14, rad)." if pen or "flight_path_max" in con else "."))
+
+
+def bounds_lines(result):
+    """The direct solutions' hard bounds (ocp.direct.bounds): each arc on a bound with its
+    junction times and their error bars, dJ/d(bound) from the multiplier (the sensitivity
+    theorem) and the largest excess between the control points; [] without bounds."""
+    sols = [(j, s) for j, s in enumerate((result.get("direct") or {}).get("solutions", [])) if s.get("bounds")]
+    if not sols:
+        return []
+    L = ["Direct solutions on their bounds (t of each junction +- its error bar, half the gap between the control "
+         "points either side; dJ/d(bound) from the bound's multiplier, the sensitivity theorem):", "",
+         "| solution | bound | arcs (side: t_start .. t_end) | dJ/d(bound) | max excess between points (rad) |",
+         "|---|---|---|---|---|"]
+    for j, s in sols:
+        b = s["bounds"]
+        rows = []
+        if "arcs" in b:
+            rows.append(("|gamma| <= max", b["arcs"], f"{b['dJ_dbound']:.6g}",
+                         _fmt(b.get("max_violation_between_points"), ".1e")))
+        if "heading_arcs" in b:
+            d = b["heading_dJ_dbound"]
+            rows.append(("chi in [lo, hi]", b["heading_arcs"], f"lo: {d['lo']:.6g}, hi: {d['hi']:.6g}", "n/a"))
+        for name, arcs, sens, excess in rows:
+            text = "; ".join(f"{'+' if a['side'] > 0 else '-'}: {a['t_start']:.5g} +- {a['t_start_err']:.1g} .. "
+                             f"{a['t_end']:.5g} +- {a['t_end_err']:.1g}" for a in arcs) or "none"
+            L.append(f"| {j} | {name} | {text} | {sens} | {excess} |")
+    return L + [""]
 
 
 def case_section(result, figs, level="##", link_prefix=""):
@@ -219,6 +251,7 @@ def case_section(result, figs, level="##", link_prefix=""):
             L.append(f"| {j} | {s['J']:.12g} | {s['tf']:.12g} | {s.get('status')} | {s.get('iterations')} | "
                      f"{_fmt(s.get('reduced_hessian_min_eig'), '.3g')} | {_fmt(s.get('hamiltonian_max_abs'), '.2e')} |")
         L.append("")
+    L += bounds_lines(result)
     pairs = (result.get("comparison") or {}).get("pairs", [])
     if pairs:
         L += ["| direct solution | matched extremal | dJ rel | dtf rel | path dist / L | costate rel | within tol |",

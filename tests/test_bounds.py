@@ -165,8 +165,8 @@ def _around_the_hill(case):
 
 
 def test_the_flight_path_multiplier_is_the_sensitivity_of_J_to_the_bound(write_case):
-    """dJ / d(gamma_max) = -integral of mu_gamma dt (the sensitivity theorem; ocp.direct.bounds),
-    the integral by the scheme's own quadrature, against a central difference of J in gamma_max
+    """dJ / d(gamma_max) = -integral of mu_gamma dt (the sensitivity theorem; ocp.direct.bounds's
+    dJ_dbound, the integral by the scheme's own quadrature), against a central difference of J in gamma_max
     (step 1e-4: truncation ~ 1e-8 J''', and IPOPT's J ~1e-10 over 2e-4 is 5e-7)."""
     case = _two_hills_bounded(write_case)
     pen = dataclasses.replace(case, formulation=case.formulation.penalty_form(100.0))
@@ -174,9 +174,7 @@ def test_the_flight_path_multiplier_is_the_sensitivity_of_J_to_the_bound(write_c
     prob = DirectProblem(case, intervals=50)
     sol = prob.solve(guess=start)
     assert sol.success
-    order = np.argsort(prob.tau_ctrl, kind="stable")
-    quad = sol.tf / prob.N * prob.tr.weights(prob.N)[order]
-    dJ = -float(np.sum(quad * np.asarray(sol.bounds["multipliers"]["gamma"])))
+    dJ = sol.bounds["dJ_dbound"]
     d = 1e-4
     J = []
     for g in (0.2 + d, 0.2 - d):
@@ -204,11 +202,35 @@ def test_the_heading_multiplier_is_the_sensitivity_of_J_to_the_bound():
     assert sol.success and np.max(prob.controls_at(prob.layout.unpack(sol.w))[0]) <= 0.5 + 1e-9
     arcs = sol.bounds["heading_arcs"]
     assert len(arcs) == 1 and arcs[0]["side"] == 1 and arcs[0]["t_start"] == 0.0
-    order = np.argsort(prob.tau_ctrl, kind="stable")
-    quad = sol.tf / prob.N * prob.tr.weights(prob.N)[order]
-    dJ = -float(np.sum(quad * np.asarray(sol.bounds["heading_multipliers"]["chi"])))
+    dJ = sol.bounds["heading_dJ_dbound"]["hi"]
+    assert sol.bounds["heading_dJ_dbound"]["lo"] == 0.0  # chi = -3 is never reached
     d = 1e-4
     J = [DirectProblem(bounded(0.5 + s * d), intervals=50).solve(guess=sol).J for s in (1, -1)]
     assert abs((J[0] - J[1]) / (2 * d) - dJ) < 1e-5 * abs(dJ)
     rh = sol.reduced_hessian
     assert rh["min_eig"] > 0 and rh["active_bounds"] == arcs[0]["points"]
+
+
+def test_the_bounds_figure_draws_the_bound_the_angle_and_the_arcs():
+    """bound_figure from a result's JSON: gamma(t) of the solution as given, the bound at
+    +-gamma_max, the arcs shaded over their junction times; chi(t) under its bounds."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from compare.figures.bounds import bound_figure
+    t = np.linspace(0.0, 1.0, 21)
+    gam = np.clip(0.5 * np.sin(2 * np.pi * t), -0.2, 0.2)
+    arcs = [{"side": 1, "t_start": 0.07, "t_end": 0.43, "t_start_err": 0.02, "t_end_err": 0.02, "points": 7}]
+    sol = {"J": 1.5, "tf": 1.0, "success": True, "path": {"t": t.tolist(), "x": t.tolist(), "y": t.tolist(),
+                                                          "chi": (0.3 * t).tolist()},
+           "bounds": {"flight_path_max": 0.2, "arcs": arcs, "flight_path": {"t": t.tolist(), "gamma": gam.tolist()},
+                      "heading": [-1.0, 1.0], "heading_arcs": []}}
+    result = {"case": {"name": "synthetic", "constraints": {"flight_path_max": 0.2, "heading": [-1.0, 1.0]}},
+              "direct": {"solutions": [sol]}}
+    fig = bound_figure(result)
+    ax_g, ax_c = sorted(fig.axes, key=lambda a: -a.get_position().y0)
+    lines = ax_g.get_lines()
+    assert np.allclose(lines[0].get_ydata(), gam)
+    assert sorted(round(float(ln.get_ydata()[0]), 12) for ln in lines[1:]) == [-0.2, 0.2]
+    spans = [p for p in ax_g.patches]
+    assert len(spans) == 1 and np.allclose(spans[0].get_x(), 0.07) and np.allclose(spans[0].get_width(), 0.36)
+    assert sorted(float(ln.get_ydata()[0]) for ln in ax_c.get_lines()[1:]) == [-1.0, 1.0]

@@ -17,6 +17,7 @@ from .base import (FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
                    direct_matches, few_ticks, figure_data, file_names, halo, key_columns, legend, legend_width,
                    NoCollection, save, nondimensional, title, undrawn_line, unit, value, Writer)
 from .options import DPI, FORMATS
+from .bounds import ARC_LINE, arcs_on_path, bound_figure, bounded
 from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
 from .layers import (axes_inches, draw_extremals, drawn_extremals, extremal_labels, extremal_style,
                      global_candidate, wind_label, wind_layer)
@@ -153,6 +154,8 @@ def _path_items(result):
     for j, s in direct_drawn(result):
         labels.append(f"direct {j}: J = {value(result, 'cost', s['J'], '.6g')}"
                       + (f" (extremal {match[j]})" if match.get(j) is not None else ""))
+    if _arc_pieces(result):
+        labels.append(f"on a bound: direct {_arc_owner(result)}")
     more = _undrawn_direct(result)
     if more:
         labels.append(more)
@@ -161,6 +164,19 @@ def _path_items(result):
     if wind_label(result):
         labels.append(wind_label(result))
     return labels, bold
+
+
+def _arc_owner(result):
+    """The index of the cheapest drawn direct solution with bounds (whose arcs the map marks), or None."""
+    rows = bounded(result)
+    return min(rows, key=lambda js: js[1]["J"])[0] if rows else None
+
+
+def _arc_pieces(result):
+    """The pieces of the cheapest bounded direct solution's path on its bounds (flight path and heading)."""
+    rows = dict(bounded(result))
+    j = _arc_owner(result)
+    return [] if j is None else arcs_on_path(rows[j], "arcs") + arcs_on_path(rows[j], "heading_arcs")
 
 
 DIRECT_MARK_IN = 0.36  # inches between a direct solution's markers along its path; each solution's
@@ -211,6 +227,11 @@ def paths_figure(result, hillshade=True):
                         mfc="w" if match.get(j) is None else colour(match[j]), mew=0.9, ms=5.5,
                         markevery=((k % 3 + 0.5) * DIRECT_MARK_IN / 3 / diag, DIRECT_MARK_IN / diag), zorder=4)
         handles.append(ln)
+    arcs = _arc_pieces(result)
+    for x, y in arcs:
+        ax.plot(x, y, zorder=3.5, **ARC_LINE)
+    if arcs:
+        handles.append(Line2D([], [], **ARC_LINE))
     if _undrawn_direct(result):
         handles.append(Line2D([], [], ls="", marker=""))
     threats = c.get("threats") or []
@@ -322,6 +343,8 @@ def case_figures(result):
                      "determinant" + (f"-{k + 1}" if k else ""), lambda k=k: det(k)))
     if (result.get("comparison") or {}).get("pairs"):
         plan.append(("costates and Hamiltonian", "overlay", lambda: overlay_figure(result)))
+    if bounded(result):
+        plan.append(("flight path and heading under the bounds", "bounds", lambda: bound_figure(result)))
     if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
         plan.append(("direct mesh convergence", "mesh", lambda: mesh_figure(result)))
     return plan

@@ -70,14 +70,18 @@ def _sin_gamma_between(prob, blk):
 
 def bounds_report(prob, blk, lam_g, lam_x, tf):
     """The bounds at a solution of ``prob`` (its unpacked blocks, IPOPT's multipliers, its tf):
-    ``{"flight_path_max", "arcs", "multipliers": {"t", "gamma"}, "max_violation_between_points",
-    "heading", "heading_arcs", "heading_multipliers": {"t", "chi"}}`` with the keys of the bounds
-    the problem has (module docstring); None without bounds."""
+    ``{"flight_path_max", "arcs", "multipliers": {"t", "gamma"}, "flight_path": {"t", "gamma"}
+    (gamma itself at the control points, rad), "max_violation_between_points",
+    "dJ_dbound", "heading", "heading_arcs", "heading_multipliers": {"t", "chi"},
+    "heading_dJ_dbound": {"lo", "hi"}}`` with the keys of the bounds the problem has (module
+    docstring; ``dJ_dbound`` the sensitivity of J to the bound, by the scheme's own quadrature of
+    the multiplier); None without bounds."""
     form = prob.case.formulation
     if not form.has_bounds:
         return None
     order = np.argsort(prob.tau_ctrl, kind="stable")
     t = prob.tau_ctrl[order] * tf
+    quad = tf * (1.0 / prob.N) * prob.tr.weights(prob.N)  # the scheme's quadrature of a point function
     out = {}
     if prob.bound:
         gmax = form.flight_path_max
@@ -88,12 +92,16 @@ def bounds_report(prob, blk, lam_g, lam_x, tf):
         between = np.arcsin(np.clip(np.abs(_sin_gamma_between(prob, blk)), 0.0, 1.0)) - gmax
         out.update(flight_path_max=gmax, arcs=arcs(t, side[order], tf),
                    multipliers={"t": t.tolist(), "gamma": np.abs(mu[order]).tolist()},
-                   max_violation_between_points=float(max(0.0, np.max(between))))
+                   flight_path={"t": t.tolist(), "gamma": np.arcsin(sg[order]).tolist()},
+                   max_violation_between_points=float(max(0.0, np.max(between))),
+                   dJ_dbound=-float(np.sum(quad * np.abs(mu))))
     if prob.heading_bounds is not None:
         lo, hi = prob.heading_bounds
         chi = prob.controls_at(blk)[0]
         side = np.where(chi >= hi - ACTIVE_BOUND_TOL, 1, np.where(chi <= lo + ACTIVE_BOUND_TOL, -1, 0))
-        zeta = prob.controls_at(prob.layout.unpack(np.asarray(lam_x, float)))[0]
+        zeta = multiplier_density(prob, prob.controls_at(prob.layout.unpack(np.asarray(lam_x, float)))[0], tf)
+        out.update(heading_dJ_dbound={"lo": float(np.sum(quad * np.abs(zeta) * (side < 0))),
+                                      "hi": -float(np.sum(quad * np.abs(zeta) * (side > 0)))})
         out.update(heading=[lo, hi], heading_arcs=arcs(t, side[order], tf),
-                   heading_multipliers={"t": t.tolist(), "chi": np.abs(multiplier_density(prob, zeta, tf)[order]).tolist()})
+                   heading_multipliers={"t": t.tolist(), "chi": np.abs(zeta[order]).tolist()})
     return out

@@ -168,8 +168,10 @@ EXCESS_PENALTY_FORMS = ("max", "slack")
 # line at N = 50, 23 iterations after the penalty's own against 442
 BOUND_STARTS = ("penalty", "guess")
 BOUND_START_WEIGHT = 100.0  # the exterior penalty's weight of a "penalty" start: its minima exceed
-#   the bound by ~1e-2 rad (two-hills), near enough for IPOPT's warm start, and it is solved as
-#   fast as the base problem (10 and 1000 were not faster on two-hills)
+#   the bound by 1.8e-3 rad (two-hills, N = 100; 1.5e-2 at w = 10), near enough for IPOPT's warm
+#   start. Measured there (the
+#   default multi-start, the same best two minima to 1e-10 at every weight): w = 10 28.6 s and
+#   7 minima, 100 23.3 s and 5, 1000 55.3 s and 10 (more starts end in minima of their own)
 
 PROBLEM_OPTIONS = {"transcription": DEFAULT_TRANSCRIPTION, "degree": None, "intervals": 50, "speed_control": False,
                    "excess_penalty": EXCESS_PENALTY_FORMS[0],
