@@ -234,3 +234,21 @@ def test_the_bounds_figure_draws_the_bound_the_angle_and_the_arcs():
     spans = [p for p in ax_g.patches]
     assert len(spans) == 1 and np.allclose(spans[0].get_x(), 0.07) and np.allclose(spans[0].get_width(), 0.36)
     assert sorted(float(ln.get_ydata()[0]) for ln in ax_c.get_lines()[1:]) == [-1.0, 1.0]
+
+
+def test_the_bounded_minimum_is_the_same_from_the_guess_and_through_the_penalty(write_case):
+    """Around the hill (the multi-start's 'bent -0.5'), the bounded NLP from the guess itself and
+    from the exterior penalty's minimum at BOUND_START_WEIGHT (the default start) reach one
+    minimum: J to IPOPT's tolerance, below which the penalty's J lies (a path that keeps the bound
+    pays no penalty, so J_pen(w) <= J_con for every w)."""
+    from ocp.direct.options import BOUND_START_WEIGHT
+    case = _two_hills_bounded(write_case)
+    pen = dataclasses.replace(case, formulation=case.formulation.penalty_form(BOUND_START_WEIGHT))
+    guess = _around_the_hill(case)
+    prob = DirectProblem(case, intervals=50)
+    direct = prob.solve(guess=guess)
+    first = DirectProblem(pen, intervals=50).solve(guess=guess)
+    through = prob.solve(guess=first)
+    assert direct.success and through.success and first.success
+    assert abs(direct.J - through.J) < J_TOL
+    assert first.J < through.J
