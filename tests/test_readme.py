@@ -15,7 +15,8 @@ TEXT = (ROOT / "README.md").read_text()
 DEFECT = (ROOT / "reports" / "casadi-defect.md").read_text()  # the page the README links for the CasADi defect
 BLOCKS = re.findall(r"^```python\n(.*?)^```$", TEXT + DEFECT, re.M | re.S)
 RUNS_AN_ENGINE = ("solve_", "run_case", "judge_path", "assert_near_optimal")  # seconds each: the slow tier
-MAX_LINES = 530
+MAX_LINES = 560  # a manual of about 500 lines for the base problem and its variants, plus the hard bounds'
+#   keys, direct rows, continuation and verdict (about 40 more)
 
 
 def github_anchor(heading):
