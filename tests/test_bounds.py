@@ -5,6 +5,7 @@ The headings that keep the flight-path bound at a point against a brute-force sc
 sin(gamma) (Eq. 14, ocp.model.sin_flight_path) over 20001 headings; bad input as one line naming
 the field; the penalty form that replaces the bound; the indirect engine refusing a bound it can
 only take as a penalty."""
+import dataclasses
 import math
 
 import casadi as ca
@@ -12,9 +13,11 @@ import numpy as np
 import pytest
 
 from conftest import BASE_CASE
+from compare.judging.oracles import for_case
 from indirect.engine import check_case_options
 from ocp import model
 from ocp.case import load_case
+from ocp.direct import DirectProblem
 from ocp.errors import CaseError
 from ocp.limits import feasible_headings
 from ocp.variants import Formulation
@@ -107,3 +110,145 @@ def test_the_indirect_engine_refuses_a_hard_bound(write_case):
     case = load_case(write_case(CONSTRAINED))
     with pytest.raises(ValueError, match="only as a penalty"):
         check_case_options(case, "exact")
+
+
+# ---------------------------------------------------------------- the direct engine's hard bounds
+J_TOL = 1e-9  # IPOPT's tolerance (1e-11 scaled) leaves J within ~1e-10 of the NLP's minimum
+
+
+def _v_path(case, T):
+    """The path up the plane of flight-path-bound-plane at exactly the bound: heading +alpha for
+    the first half of T, -alpha for the second (cos(alpha) = sin(gamma_max) / sin(theta))."""
+    s, gm = case.terrain.params["slope_x"], case.formulation.flight_path_max
+    alpha = math.acos(math.sin(gm) * math.sqrt(1 + s * s) / s)
+    t = np.linspace(0.0, T, 401)
+    chi = np.where(t < T / 2, alpha, -alpha)
+    xd, yd = np.cos(chi) / math.sqrt(1 + s * s), -np.sin(chi)  # Eqs. (11)-(12) on the plane
+    cum = lambda v: np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])  # noqa: E731
+    return {"t": t, "x": case.start[0] + cum(xd), "y": case.start[1] + cum(yd), "chi": chi, "label": "V"}
+
+
+def test_the_bounded_plane_is_flown_at_the_bound_in_its_closed_form_time():
+    """J = dF / (V sin gamma_max) (oracles.flight_path_bound_plane_k0) from the two-heading path,
+    whose corner falls on a mesh node at even N; at odd N the corner falls inside an interval,
+    where no control polynomial has it: J is then above, and the bound is broken between the
+    points. Every discrete path is bounded below by the closed form at any N: on this plane
+    x_dot = cos(chi) / sqrt(1 + s^2) <= sin(gamma_max) / s wherever sin(gamma) <= sin(gamma_max),
+    so tf >= s dx / sin(gamma_max) for the quadrature of x_dot too."""
+    case = load_case("flight-path-bound-plane")
+    T = for_case(case)["J"]
+    assert for_case(case)["unique"] is False
+    guess = _v_path(case, T)
+    even = DirectProblem(case, intervals=50).solve(guess=guess)
+    assert even.success and abs(even.J - T) < J_TOL
+    assert even.bounds["max_violation_between_points"] < 1e-9
+    assert [a["side"] for a in even.bounds["arcs"]] == [1] and even.bounds["arcs"][0]["t_start"] == 0.0
+    odd = DirectProblem(case, intervals=51).solve(guess=guess)
+    assert odd.success and odd.J > T + 1e-4 and odd.bounds["max_violation_between_points"] > 1e-2
+    straight = DirectProblem(case, intervals=20).solve()
+    assert straight.success and straight.J >= T - J_TOL
+
+
+def _two_hills_bounded(write_case, gmax=0.2, heading=None):
+    text = (BASE_CASE.replace("K = 0.5", "K = 0.99")
+            .replace("hills = [ { height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 } ]",
+                     "hills = [ { height = 0.6, x = 0.5, y = 0.45, sigma2 = 0.03 },\n"
+                     "          { height = 0.4, x = 0.35, y = 0.75, sigma2 = 0.02 } ]")
+            .replace("spacing = 0.05", "spacing = 0.01"))
+    text += f"[constraints]\nflight_path_max = {gmax!r}\n" + (f"heading = {list(heading)!r}\n" if heading else "")
+    return load_case(write_case(text, name=f"b{gmax}.toml"))
+
+
+def _around_the_hill(case):
+    from ocp.direct.guesses import multistart_guesses
+    return next(g for g in multistart_guesses(case) if g["label"] == "bent -0.5")
+
+
+def test_the_flight_path_multiplier_is_the_sensitivity_of_J_to_the_bound(write_case):
+    """dJ / d(gamma_max) = -integral of mu_gamma dt (the sensitivity theorem; ocp.direct.bounds's
+    dJ_dbound, the integral by the scheme's own quadrature), against a central difference of J in gamma_max
+    (step 1e-4: truncation ~ 1e-8 J''', and IPOPT's J ~1e-10 over 2e-4 is 5e-7)."""
+    case = _two_hills_bounded(write_case)
+    pen = dataclasses.replace(case, formulation=case.formulation.penalty_form(100.0))
+    start = DirectProblem(pen, intervals=50).solve(guess=_around_the_hill(case))
+    prob = DirectProblem(case, intervals=50)
+    sol = prob.solve(guess=start)
+    assert sol.success
+    dJ = sol.bounds["dJ_dbound"]
+    d = 1e-4
+    J = []
+    for g in (0.2 + d, 0.2 - d):
+        moved = dataclasses.replace(case, formulation=dataclasses.replace(case.formulation, flight_path_max=g))
+        J.append(DirectProblem(moved, intervals=50).solve(guess=sol).J)
+    assert abs((J[0] - J[1]) / (2 * d) - dJ) < 1e-5 * abs(dJ)
+    # the arcs: a climb at +gamma_max, then a descent at -gamma_max
+    assert [a["side"] for a in sol.bounds["arcs"]] == [1, -1]
+    assert np.all(np.asarray(sol.bounds["multipliers"]["gamma"]) >= 0)
+
+
+def test_the_heading_multiplier_is_the_sensitivity_of_J_to_the_bound():
+    """chi <= 0.5 on two-hills (its path around the hill turns to 0.81 rad): the bound holds on an
+    arc from t = 0, and dJ / d(chi_hi) = -integral of the multiplier density (ocp.direct.bounds)
+    against a central difference of J (step 1e-4); the second-order check fixes the strongly
+    active chi and finds a strict minimum on the rest."""
+    base = load_case("two-hills")
+    free = DirectProblem(base, intervals=50).solve(guess=_around_the_hill(base))
+    assert free.success and free.path["chi"].max() > 0.7
+
+    def bounded(hi):
+        return dataclasses.replace(base, formulation=dataclasses.replace(base.formulation, heading_bounds=(-3.0, hi)))
+    prob = DirectProblem(bounded(0.5), intervals=50)
+    sol = prob.solve(guess=free, second_order=True)
+    assert sol.success and np.max(prob.controls_at(prob.layout.unpack(sol.w))[0]) <= 0.5 + 1e-9
+    arcs = sol.bounds["heading_arcs"]
+    assert len(arcs) == 1 and arcs[0]["side"] == 1 and arcs[0]["t_start"] == 0.0
+    dJ = sol.bounds["heading_dJ_dbound"]["hi"]
+    assert sol.bounds["heading_dJ_dbound"]["lo"] == 0.0  # chi = -3 is never reached
+    d = 1e-4
+    J = [DirectProblem(bounded(0.5 + s * d), intervals=50).solve(guess=sol).J for s in (1, -1)]
+    assert abs((J[0] - J[1]) / (2 * d) - dJ) < 1e-5 * abs(dJ)
+    rh = sol.reduced_hessian
+    assert rh["min_eig"] > 0 and rh["active_bounds"] == arcs[0]["points"]
+
+
+def test_the_bounds_figure_draws_the_bound_the_angle_and_the_arcs():
+    """bound_figure from a result's JSON: gamma(t) of the solution as given, the bound at
+    +-gamma_max, the arcs shaded over their junction times; chi(t) under its bounds."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from compare.figures.bounds import bound_figure
+    t = np.linspace(0.0, 1.0, 21)
+    gam = np.clip(0.5 * np.sin(2 * np.pi * t), -0.2, 0.2)
+    arcs = [{"side": 1, "t_start": 0.07, "t_end": 0.43, "t_start_err": 0.02, "t_end_err": 0.02, "points": 7}]
+    sol = {"J": 1.5, "tf": 1.0, "success": True, "path": {"t": t.tolist(), "x": t.tolist(), "y": t.tolist(),
+                                                          "chi": (0.3 * t).tolist()},
+           "bounds": {"flight_path_max": 0.2, "arcs": arcs, "flight_path": {"t": t.tolist(), "gamma": gam.tolist()},
+                      "heading": [-1.0, 1.0], "heading_arcs": []}}
+    result = {"case": {"name": "synthetic", "constraints": {"flight_path_max": 0.2, "heading": [-1.0, 1.0]}},
+              "direct": {"solutions": [sol]}}
+    fig = bound_figure(result)
+    ax_g, ax_c = sorted(fig.axes, key=lambda a: -a.get_position().y0)
+    lines = ax_g.get_lines()
+    assert np.allclose(lines[0].get_ydata(), gam)
+    assert sorted(round(float(ln.get_ydata()[0]), 12) for ln in lines[1:]) == [-0.2, 0.2]
+    spans = [p for p in ax_g.patches]
+    assert len(spans) == 1 and np.allclose(spans[0].get_x(), 0.07) and np.allclose(spans[0].get_width(), 0.36)
+    assert sorted(float(ln.get_ydata()[0]) for ln in ax_c.get_lines()[1:]) == [-1.0, 1.0]
+
+
+def test_the_bounded_minimum_is_the_same_from_the_guess_and_through_the_penalty(write_case):
+    """Around the hill (the multi-start's 'bent -0.5'), the bounded NLP from the guess itself and
+    from the exterior penalty's minimum at BOUND_START_WEIGHT (the default start) reach one
+    minimum: J to IPOPT's tolerance, below which the penalty's J lies (a path that keeps the bound
+    pays no penalty, so J_pen(w) <= J_con for every w)."""
+    from ocp.direct.options import BOUND_START_WEIGHT
+    case = _two_hills_bounded(write_case)
+    pen = dataclasses.replace(case, formulation=case.formulation.penalty_form(BOUND_START_WEIGHT))
+    guess = _around_the_hill(case)
+    prob = DirectProblem(case, intervals=50)
+    direct = prob.solve(guess=guess)
+    first = DirectProblem(pen, intervals=50).solve(guess=guess)
+    through = prob.solve(guess=first)
+    assert direct.success and through.success and first.success
+    assert abs(direct.J - through.J) < J_TOL
+    assert first.J < through.J
