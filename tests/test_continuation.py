@@ -161,10 +161,11 @@ def _direct(section, J_rel_est, J_shift=0.0, families=None):
         if not e["local_min"] or (families is not None and f["index"] not in families):
             continue
         J_con = f["extrapolation"]["estimate"]
+        arcs = [{**a, "t_start_err": 0.0, "t_end_err": 0.0} for a in f["members"][-1]["arcs"]]
         sols.append({"success": True, "J": J_con * (1 + J_shift), "tf": e["tf"], "path": e["path"],
                      "costates": e["costates"], "error_estimate": {"J_rel": J_rel_est}, "is_local_min": True,
                      "hamiltonian_max_abs": 0.0, "status": "Solve_Succeeded",
-                     "bounds": {"flight_path_max": cont["flight_path_max"], "arcs": f["members"][-1]["arcs"],
+                     "bounds": {"flight_path_max": cont["flight_path_max"], "arcs": arcs,
                                 "multipliers": {"t": e["penalty"]["t"], "gamma": e["penalty"]["multiplier"]},
                                 "max_violation_between_points": 0.0}})
     return {"success": True, "status": 0, "solutions": sols, "warm_starts": []}
@@ -193,6 +194,20 @@ def test_the_verdict_agrees_within_the_bars(section):
     assert f"family {wide[0]}:" in minima["reasons"][0] and "error bar" in minima["reasons"][0]
     pair = cmp["bounded"]["pairs"][0]
     assert pair["costate_gap_away_from_junctions"] == 0.0 and pair["junctions"][-1]["distance"] == 0.0
+
+
+def test_junction_times_beyond_their_error_bars_are_noted_not_judged(section):
+    """Direct arcs ending 4e-3 earlier than the penalty's with error bars of 5e-4 (what two-hills'
+    direct solutions show: their active points are found by slack, and the slack grows as the
+    multiplier falls to 0 at the junction): a note naming the distance, the verdicts unchanged."""
+    d = _direct(section, 1e-9)
+    sol = d["solutions"][0]
+    sol["bounds"]["arcs"] = [{**a, "t_end": a["t_end"] - 4e-3, "t_start_err": 5e-4, "t_end_err": 5e-4}
+                             for a in sol["bounds"]["arcs"]]
+    cmp = _judge(section, d)
+    assert cmp["verdicts"]["global"]["verdict"] == "agree"
+    assert cmp["bounded"]["pairs"][0]["junctions"][-1]["distance"] == pytest.approx(4e-3, rel=1e-9)
+    assert len(cmp["notes"]) == 1 and "junction times lie up to 0.004" in cmp["notes"][0]
 
 
 def test_the_verdict_disagrees_beyond_the_bars(section):

@@ -73,23 +73,52 @@ def _lower_bound(J_pen, J_d, e_d_rel, J_rel):
 
 
 def junction_distances(direct_arcs, family):
-    """For each weight of ``family`` (JSON), the largest |t| between each direct arc's ends and the
-    nearest exceedance arc of the same side at that weight: {weight, distance, arcs} (distance None
-    when a direct arc has no penalty arc of its side there); [] when the direct solution has no arc."""
+    """For each weight of ``family`` (JSON): the largest distance in t from each end of each of its
+    exceedance arcs to the nearest direct junction of the same side and kind (start to start, end to
+    end), {weight, distance, arcs} (distance None when a side has no direct arc); [] when the direct
+    solution has no arc. Nearest, not paired: a direct arc broken into pieces near its ends (points
+    whose slack exceeds the active tolerance while the multiplier is still positive) leaves pieces
+    that no penalty arc matches, and ``arcs`` beside the direct count shows it."""
     if not direct_arcs:
         return []
     out = []
     for m in family["members"]:
         worst = 0.0
-        for a in direct_arcs:
-            same = [b for b in m["arcs"] if b["side"] == a["side"]]
+        for b in m["arcs"]:
+            same = [a for a in direct_arcs if a["side"] == b["side"]]
             if not same:
                 worst = None
                 break
-            d = min(max(abs(b["t_start"] - a["t_start"]), abs(b["t_end"] - a["t_end"])) for b in same)
-            worst = max(worst, d)
+            worst = max(worst, min(abs(a["t_start"] - b["t_start"]) for a in same),
+                        min(abs(a["t_end"] - b["t_end"]) for a in same))
         out.append({"weight": m["weight"], "distance": worst, "arcs": len(m["arcs"])})
     return out
+
+
+def junction_note(pair):
+    """A note when the junction times at the largest weight differ by more than the direct arcs'
+    error bars plus the penalty arcs' last change (their own error): what was shown, not a verdict."""
+    js = [j for j in pair["junctions"] if j["distance"] is not None]
+    if not js or not pair["direct_arcs"]:
+        return None
+    bar = max(max(a["t_start_err"], a["t_end_err"]) for a in pair["direct_arcs"])
+    last, moved = js[-1]["distance"], pair.get("penalty_arc_change") or 0.0
+    if last <= bar + moved:
+        return None
+    return (f"direct {pair['index']} vs family {pair['family']}: the junction times lie up to {last:.3g} from the "
+            f"penalty arcs' at w = {js[-1]['weight']:g}, beyond the direct error bars ({bar:.2g}) and the penalty "
+            f"arcs' last change ({moved:.2g}); {len(pair['direct_arcs'])} direct arc(s) against {js[-1]['arcs']}")
+
+
+def arc_change(family):
+    """The largest move of an exceedance arc's end between the family's last two weights (None when
+    fewer than two weights or the arc counts differ): the penalty junctions' own error estimate."""
+    if len(family["members"]) < 2:
+        return None
+    a, b = family["members"][-2]["arcs"], family["members"][-1]["arcs"]
+    if len(a) != len(b):
+        return None
+    return max((max(abs(x["t_start"] - y["t_start"]), abs(x["t_end"] - y["t_end"])) for x, y in zip(a, b)), default=0.0)
 
 
 def _away(s, junctions, tf):
@@ -160,8 +189,9 @@ def judge_bounded(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
     v, reasons = headline(verdicts)
     bounded = {"flight_path_max": cont.get("flight_path_max"), "weights": cont.get("weights"),
                "extrapolation": ex_best, "pairs": [p["bounded"] for p in pairs if p.get("bounded")]}
+    notes = [n for n in (junction_note(p) for p in bounded["pairs"]) if n]
     return Comparison(verdict=v, reasons=reasons, verdicts=verdicts, warnings=list(direct.get("warnings") or []),
-                      notes=[], flags={}, pairs=pairs, global_candidate=gc, bounded=bounded)
+                      notes=notes, flags={}, pairs=pairs, global_candidate=gc, bounded=bounded)
 
 
 def _pair(k, sol, m, extremals, families, tol, H_scale):
@@ -185,6 +215,7 @@ def _pair(k, sol, m, extremals, families, tol, H_scale):
     entry.update(family=extremals[m].get("family"), J_class=cls, J_line=line,
                  bounded={"index": k, "family": extremals[m].get("family"), "J_class": cls, "J_line": line,
                           "direct_arcs": arcs, "junctions": junction_distances(arcs, fam),
+                          "penalty_arc_change": arc_change(fam),
                           "costate_gap_away_from_junctions": lam_gap, "multiplier_gap_away_from_junctions": mu_gap,
                           "tf_direct": sol["tf"], "tf_penalty": extremals[m]["tf"],
                           "max_violation_between_points": (sol.get("bounds") or {}).get("max_violation_between_points")})
