@@ -52,6 +52,10 @@ EDGE_TOL = 1e-12  # rad: |gamma| - gamma_max within this is on the band's edge (
 SEED_OFFSETS = (-1e-2, -3e-3, 3e-3, 1e-2)  # rad: headings either side of each family's chi(0) join the next
 #   weight's scan, so that the moved root is bracketed (measured steps of chi(0): 3e-3 rad a decade
 #   at most on two-hills; the scan's own headings are 1 degree, 1.7e-2 rad, apart)
+RETRY_OFFSETS = (-1e-3, 1e-3)  # rad: a family without a successor is sought once more with these about
+#   its chi(0) among the seeds: at w >= 1e4 the shots' miss nears its noise floor and whether the search
+#   accepts a bracket depends on where the scan puts its ends (two-hills K = 0, w = 1e4: the extremal
+#   at J = 1.29917 found or not as the seeds move by 1e-10 rad; a bracket 2e-3 wide around it holds)
 MIN_WEIGHTS = 3  # the extrapolation's order check needs three values
 # What the continuation runs at every weight unless the caller says otherwise: neither the fan nor
 # Fig. 2's bisection count nor Eq. (32) bears on the continuation
@@ -112,7 +116,8 @@ class Family:
 @dataclass
 class WeightSolve:
     """One weight's solve: its status and message (:func:`solve_indirect`'s), the extremals found,
-    the families continued, started and lost there, and its seconds."""
+    the families continued, started and lost there, its seconds, and the families without a
+    successor at the first try, for which the weight was solved again (:data:`RETRY_OFFSETS`)."""
     weight: float
     status: int
     message: str
@@ -121,6 +126,7 @@ class WeightSolve:
     started: list
     lost: list
     seconds: float
+    retried: list = field(default_factory=list)
 
 
 @dataclass
@@ -243,11 +249,11 @@ def checked_options(options):
     return o, rest
 
 
-def _follow(families, alive, members, curves, diag, weight):
-    """Match this weight's ``members`` (:class:`Member`, with ``curves`` their paths resampled)
-    to the ``alive`` families (chi(0) within :data:`FOLLOW_CHI0` and path within
-    :data:`FOLLOW_PATH`, one to one, nearest first), setting each one's ``moved``; an unmatched
-    member starts a family, an unmatched family is lost. Returns (continued, started, lost)."""
+def _match(families, alive, members, curves, diag):
+    """Which of this weight's ``members`` (:class:`Member`, with ``curves`` their paths resampled)
+    continue which ``alive`` families: chi(0) within :data:`FOLLOW_CHI0` and path within
+    :data:`FOLLOW_PATH`, one to one, nearest first. Returns ({member: (family, path distance /
+    diagonal)}, the families without a successor)."""
     cands = []
     for fi in alive:
         last, prev = families[fi].last, path_curve(families[fi].path)
@@ -261,19 +267,34 @@ def _follow(families, alive, members, curves, diag, weight):
         if fi not in taken_f and i not in taken_m:
             taken_f.add(fi)
             taken_m[i] = (fi, d)
+    return taken_m, [fi for fi in alive if fi not in taken_f]
+
+
+def _apply(families, members, taken, lost, weight):
+    """Append each member to the family it continues (setting its ``moved``) or to a new one, mark
+    the ``lost`` families; returns (continued, started)."""
     started = []
     for i, m in enumerate(members):
-        if i in taken_m:
-            fi, m.moved = taken_m[i]
+        if i in taken:
+            fi, m.moved = taken[i]
         else:
             fi = len(families)
             families.append(Family(fi, born=weight))
             started.append(fi)
         families[fi].members.append(m)
-    lost = [fi for fi in alive if fi not in taken_f]
     for fi in lost:
         families[fi].lost = weight
-    return sorted(taken_f), started, lost
+    return sorted(fi for fi, _ in taken.values()), started
+
+
+def _members(cw, r, weight, gamma_max):
+    """(the :class:`Member` of each extremal of ``r``, their paths resampled for matching)."""
+    members = []
+    for i, e in enumerate(r.extremals):
+        exc, side = excess(cw, e.path, gamma_max)
+        members.append(Member(weight, float(e.J), float(e.tf), float(e.chi0), e.local_min, float(np.max(exc)),
+                              exceedance_arcs(e.path["t"], exc, side), None, i))
+    return members, [path_curve(e.path) for e in r.extremals]
 
 
 def _best(families, weight):
@@ -327,26 +348,31 @@ def solve_continuation(case, weights=DEFAULT_WEIGHTS, tol=DEFAULT_TOL, max_weigh
         cw = replace(case, formulation=form.penalty_form(weight))
         r = solve_indirect(cw, seed_headings=seeds, **opts)
         if not r.success:
-            steps.append(WeightSolve(weight, r.status, r.message, 0, [], [], alive, time.perf_counter() - t0))
+            steps.append(WeightSolve(weight, r.status, r.message, 0, [], [], alive, time.perf_counter() - t0, []))
             for fi in alive:
                 families[fi].lost = weight
             status = NO_EXTREMAL if not done else LOST_ALL
             timings["total"] = time.perf_counter() - t_all
             return result(status, done, steps, families, best, ex, final, final_case, timings, f"at w = {weight:g}: {r.message}")
-        members = []
-        for i, e in enumerate(r.extremals):
-            exc, side = excess(cw, e.path, form.flight_path_max)
-            members.append(Member(weight, float(e.J), float(e.tf), float(e.chi0), e.local_min, float(np.max(exc)),
-                                  exceedance_arcs(e.path["t"], exc, side), None, i))
-        continued, started, lost = _follow(families, alive, members, [path_curve(e.path) for e in r.extremals],
-                                           diag, weight)
+        members, curves = _members(cw, r, weight, form.flight_path_max)
+        taken, lost = _match(families, alive, members, curves, diag)
+        retried = list(lost)
+        if lost:  # once more, the lost families' chi(0) closely seeded: the search near the miss's noise floor
+            retry = solve_indirect(cw, seed_headings=seeds + tuple(families[fi].last.chi0 + d for fi in lost
+                                                                   for d in RETRY_OFFSETS), **opts)
+            if retry.success:
+                m2, c2 = _members(cw, retry, weight, form.flight_path_max)
+                t2, l2 = _match(families, alive, m2, c2, diag)
+                if len(l2) < len(lost):
+                    r, members, taken, lost = retry, m2, t2, l2
+        continued, started = _apply(families, members, taken, lost, weight)
         for f in families:  # each family keeps its newest path, to follow it further
             if f.last.weight == weight:
                 f.path = r.extremals[f.last.extremal].path
         done.append(weight)
         final, final_case = r, cw
         steps.append(WeightSolve(weight, r.status, r.message, len(r.extremals), continued, started, lost,
-                                 time.perf_counter() - t0))
+                                 time.perf_counter() - t0, retried))
         best = _best(families, weight)
         if extrapolate is None or best is None:
             continue
