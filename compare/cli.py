@@ -328,8 +328,11 @@ def _say_result(name, result, out, report=True):
         if w not in result.get("case_warnings", []):  # those were said before the run
             sys.stderr.write(f"  warning: {w}\n")
     if result.get("notes"):
-        sys.stderr.write(f"  notes: {len(result['notes'])} (extremals with conjugate points and what the direct "
-                         f"engine does started on them: result.json 'notes'" + (", report.md" if report else "") + ")\n")
+        what = ("junction times of the direct arcs against the penalty's"
+                if (result.get("indirect") or {}).get("kind") == "continuation" else
+                "extremals with conjugate points and what the direct engine does started on them")
+        sys.stderr.write(f"  notes: {len(result['notes'])} ({what}: result.json 'notes'"
+                         + (", report.md" if report else "") + ")\n")
     print(f"result: {out / 'result.json'}")
     if report:
         print(f"report: {out / 'report.md'}")

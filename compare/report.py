@@ -106,8 +106,9 @@ def continuation_lines(result):
         return []
     L = [f"Penalty continuation of |gamma| <= {cont['flight_path_max']:g} rad: the extremals of "
          f"w max(0, |gamma| - {cont['flight_path_max']:g})^2 at w = " + ", ".join(f"{w:g}" for w in ws)
-         + f", followed from weight to weight (the extrapolation's tolerance {cont['tol']:.1e}, relative; "
-         f"the extremals above are those at w = {ws[-1]:g}).", "",
+         + ", followed from weight to weight (tolerances: "
+         + ", ".join(f"{k} = {v:g}" for k, v in sorted((cont.get("tolerances") or {"tol": cont["tol"]}).items()))
+         + f"; the extremals above are those at w = {ws[-1]:g}).", "",
          "| family | w | J(w) | tf | chi(0) rad | max (abs(gamma) - max) rad | arcs beyond the bound (t) |",
          "|---|---|---|---|---|---|---|"]
     for f in cont["families"]:

@@ -177,7 +177,9 @@ class ContinuationResult:
                                  "best_family": self.best_family, "families": [f.to_json() for f in self.families],
                                  "steps": [asdict(s) for s in self.steps],
                                  "extrapolation": None if ex is None else ex.to_json(),
-                                 "options": self.options, "timings": self.timings})
+                                 "options": self.options, "timings": self.timings,
+                                 "tolerances": {"tol": self.tol, "follow_path": FOLLOW_PATH, "follow_chi0": FOLLOW_CHI0,
+                                                "J_noise_rel": J_NOISE_REL, "edge_tol": EDGE_TOL}})
         return out
 
 

@@ -5,25 +5,25 @@ the bound |gamma| <= gamma_max of the paper's "direct state-control variable con
 minimum J(w) approaches the bounded minimum J_con from below (a path that keeps the bound pays no
 penalty, so J(w) <= J_con) as
 
-    J(w) = J_con - c1 h - c2 h^2 - ...,   h = 1/w,                                    (1)
+    J(w) = J_con - c1 h - c2 h^2 - ...,   h = 1/w,                                   (R1)
 
 (the violation, and so the gap, fall as 1/w: measured on two-hills, where successive
 differences fall tenfold per decade of w). Richardson extrapolation in h fits the polynomial of
-(1) through the points and evaluates it at h = 0: Neville's table
+(R1) through the points and evaluates it at h = 0: Neville's table
 
-    T[i][0] = J(w_i),   T[i][k] = T[i][k-1] + (T[i][k-1] - T[i-1][k-1]) h_i / (h_{i-k} - h_i),   (2)
+    T[i][0] = J(w_i),   T[i][k] = T[i][k-1] + (T[i][k-1] - T[i-1][k-1]) h_i / (h_{i-k} - h_i),  (R2)
 
 whose diagonal T[i][i] uses the first i + 1 weights. The estimate is the last diagonal entry; its
 error bar is the change of the diagonal when the last weight was added, |T[n][n] - T[n-1][n-1]|,
 or the values' own error carried through the table (the sum of the magnitudes of its weights on
 the values, the Lagrange basis at h = 0), whichever is larger.
 
-**The assumption** behind the bar: the points are in the asymptotic range of (1), where each
+**The assumption** behind the bar: the points are in the asymptotic range of (R1), where each
 diagonal entry is far closer to J_con than the one before, so the last change bounds the error
 of the newest. It is checked, not assumed: the values must be monotone in w (every difference of
 one sign), and the last two differences must fall as h does, the observed order
 p = ln(d_i / d_{i+1}) / ln(e_i) within :data:`ORDER_TOL` of 1, with d_i = J(w_{i+1}) - J(w_i)
-and e_i = (h_i - h_{i+1}) / (h_{i+1} - h_{i+2}) the ratio (1) gives to first order (the weight
+and e_i = (h_i - h_{i+1}) / (h_{i+1} - h_{i+2}) the ratio (R1) gives to first order (the weight
 ratio for weights in geometric progression). A sequence failing either is ``unresolved`` with the
 reason: the table is kept, no estimate is claimed.
 """
@@ -43,7 +43,7 @@ class Extrapolation:
     """The Richardson extrapolation of J(w) to h = 1/w = 0 (see the module docstring).
     ``resolved``: the assumption held and ``estimate`` (J_con) and ``error`` (its absolute error
     bar) are given; otherwise both are None and ``reason`` says why. ``weights``, ``values``: the
-    points; ``table``: the rows of Eq. (2), row i holding T[i][0..i]; ``differences``: d_i;
+    points; ``table``: the rows of (R2), row i holding T[i][0..i]; ``differences``: d_i;
     ``orders``: the observed orders p_i (None where a difference is zero); ``noise``: the values'
     absolute error used; ``amplification``: the table's gain on it."""
     resolved: bool
@@ -73,7 +73,7 @@ class Extrapolation:
 
 
 def neville_table(h, values):
-    """Rows of Eq. (2) for the abscissae ``h`` (distinct) and ``values``: row i holds T[i][0..i],
+    """Rows of (R2) for the abscissae ``h`` (distinct) and ``values``: row i holds T[i][0..i],
     T[i][k] the value at 0 of the polynomial of degree k through points i-k..i."""
     table = []
     for i, v in enumerate(values):
@@ -87,7 +87,7 @@ def neville_table(h, values):
 
 def amplification(h):
     """Sum over the points of |l_j(0)|, l_j the Lagrange basis on ``h``: how much the last
-    diagonal entry of Eq. (2) can magnify an error of the values (1 for one point)."""
+    diagonal entry of (R2) can magnify an error of the values (1 for one point)."""
     total = 0.0
     for j, hj in enumerate(h):
         lj = 1.0
@@ -112,7 +112,7 @@ def observed_orders(h, values):
 
 def richardson(weights, values, noise=0.0):
     """The :class:`Extrapolation` of J(w) (``values`` at the increasing, positive ``weights``) to
-    w = infinity under Eq. (1). ``noise``: the absolute error of each value (the solver's), carried
+    w = infinity under (R1). ``noise``: the absolute error of each value (the solver's), carried
     into the error bar. Differences within twice ``noise`` of zero are below what the values
     resolve: the sequence has converged to its own error when the last one is (then the bar is the
     carried noise). ValueError on weights that are not increasing and positive or lengths that
@@ -139,7 +139,7 @@ def richardson(weights, values, noise=0.0):
     signs = {math.copysign(1.0, x) for x in d if abs(x) > floor}
     if len(signs) > 1:
         out.reason = ("J(w) is not monotone in w (its differences " + ", ".join(f"{x:.3g}" for x in d)
-                      + " change sign): not the approach of Eq. (1)")
+                      + " change sign): not the approach of J_con - c1/w - c2/w^2 - ...")
         return out
     out.amplification = amplification(h)
     carried = out.amplification * noise
