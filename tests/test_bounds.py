@@ -252,3 +252,26 @@ def test_the_bounded_minimum_is_the_same_from_the_guess_and_through_the_penalty(
     assert direct.success and through.success and first.success
     assert abs(direct.J - through.J) < J_TOL
     assert first.J < through.J
+
+
+@pytest.mark.slow
+def test_the_direct_engine_finds_the_bounded_minimum_around_the_hill(write_case):
+    """solve_direct on two-hills with |gamma| <= 0.2 (K = 0.99): the cheapest minimum is the path
+    around the hill with a climb and a descent on the bound, its refinement converged, a strict
+    local minimum on the null space of the strongly active bounds, and above the exterior
+    penalty's minima at every weight (J_pen(w) <= J_con); its J agrees with the penalty's
+    extrapolation in 1/w from w = 100 and 1000 (Richardson, exact for a gap c / w) to the
+    extrapolation's own size, |J_pen(1000) - J_pen(100)| / 9 * 0.1."""
+    from ocp.direct import solve_direct
+    case = _two_hills_bounded(write_case)
+    res = solve_direct(case)
+    best = res.solutions[0]
+    assert best.refine_converged and best.is_local_min
+    assert [a["side"] for a in best.bounds["arcs"]] == [1, -1]
+    J_pen = []
+    for w in (100.0, 1000.0):
+        pen = dataclasses.replace(case, formulation=case.formulation.penalty_form(w))
+        J_pen.append(DirectProblem(pen, intervals=200).solve(guess=best).J)
+    assert J_pen[0] < J_pen[1] < best.J
+    richardson = J_pen[1] + (J_pen[1] - J_pen[0]) / 9.0
+    assert abs(best.J - richardson) < 0.1 * (J_pen[1] - J_pen[0])
