@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from .errors import CaseError
+from .model import sin_flight_path
 
 # The positivity of (1-K) + K*M (Eq. 31: H_chichi = that integrand) and the wind bound
 # |w| < vmax are checked on the lattice; values within this margin of the bound are rejected too.
@@ -175,8 +176,7 @@ def feasible_headings(Fx, Fy, gamma_max):
     R = hypot(A, B) the sine of the steepest slope's angle: every heading when R <= sin(gamma_max),
     else |cos(chi - phi)| <= sin(gamma_max) / R, the two arcs phi + [a, pi - a] + k pi,
     a = acos(sin(gamma_max) / R), about the two level headings phi +- pi/2."""
-    A = Fx / math.sqrt(1 + Fx ** 2)
-    B = -Fy / math.sqrt((1 + Fx ** 2) * (1 + Fx ** 2 + Fy ** 2))
+    A, B = (float(v) for v in sin_flight_path(Fx, Fy, 0.0))  # (sin gamma, its chi-derivative) at chi = 0
     R, phi = math.hypot(A, B), math.atan2(B, A)
     if R <= math.sin(gamma_max):
         return [(0.0, 2 * math.pi)]
