@@ -443,14 +443,20 @@ def cmd_study(args):
         parse_list(args.degrees, "--degrees", int) if args.degrees else list(DEFAULT_DEGREES),
         parse_list(args.intervals, "--intervals", int) if args.intervals else None)
     case = load_case(args.case)
+    fmt = lambda v: "none" if v is None else f"{v:.2f}"  # noqa: E731
+    if case.formulation.has_bounds:  # no indirect truth: the direct engine's own fine-mesh reference
+        from compare.study.bounded import check_bounded_options, run_bounded_study
+        check_bounded_options(opts[2])
+        run, second = run_bounded_study, lambda o: f"successive-difference order {fmt(o['difference']['order'])}"
+    else:
+        run, second = run_study, lambda o: f"path order {fmt(o['path_order'])} (theory {o['path_theory']})"
     out = _output_dir(args.out)
-    study = run_study(case, *opts, progress=sys.stderr)
+    study = run(case, *opts, progress=sys.stderr)
     write_study(study, out)
     for o in study["orders"]:
         d = "" if o["degree"] is None else f" d={o['degree']}"
-        fmt = lambda v: "none" if v is None else f"{v:.2f}"  # noqa: E731
         sys.stderr.write(f"  {o['transcription']}{d}: J order {fmt(o['J_order'])} (theory {o['J_theory']}), "
-                         f"path order {fmt(o['path_order'])} (theory {o['path_theory']})\n")
+                         f"{second(o)}\n")
     print(f"study: {out / 'study.md'}")
     return EXIT_OK
 
@@ -666,7 +672,8 @@ def build_parser():
     s.add_argument("--threaded-workers", action="store_true",
                    help="let each of several workers use every core (default: one BLAS/kernel thread each)")
     st = add("study", "accuracy against cost of the direct transcriptions and the indirect integrators, "
-                      "against the indirect truth: study.json, study.md and figures")
+                      "against the indirect truth (on a case with hard bounds: against the direct engine's own "
+                      "solution on a much finer mesh): study.json, study.md and figures")
     st.add_argument("case", metavar="CASE", help=CASE_HELP)
     st.add_argument("--out", required=True, metavar="DIR",
                     help="output folder (created if missing) for study.json, study.md and the PNGs")

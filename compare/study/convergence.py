@@ -145,7 +145,7 @@ def parse_list(text, what, kind=str):
     return out
 
 
-def _methods(transcriptions, degrees):
+def study_methods(transcriptions, degrees):
     """(transcription, degree or None) pairs: one per degree for collocation, one otherwise."""
     return [(t, d) for t in transcriptions for d in (degrees if t in WITH_DEGREE else (None,))]
 
@@ -350,15 +350,11 @@ def orders(rows, floors=None):
     ``*_order_reason``), beside theory (:mod:`compare.study.orders`), from the rows that
     :func:`compare.study.orders.counted` accepts, above ``floors`` (default :data:`FLOORS` and their tf and geometric
     counterparts)."""
-    from ocp.direct.schemes import theory_orders
-    from .orders import asymptotic_range, counted, successive_orders, theory
+    from .orders import asymptotic_range, method_rows, successive_orders
     fl = floors_for({}) if floors is None else floors
     out = []
-    for t, d in dict.fromkeys((r["transcription"], r["degree"]) for r in rows):
-        sel = sorted((r for r in rows if (r["transcription"], r["degree"]) == (t, d)), key=lambda r: r["intervals"])
-        N = [r["intervals"] for r in sel]
-        ok = [counted(r) for r in sel]
-        th = theory(t, d, *theory_orders(t, d))
+    for m in method_rows(rows):
+        t, d, sel, N, ok, th = m.transcription, m.degree, m.rows, m.N, m.counted, m.theory
         entry = {"transcription": t, "degree": d, "rows_excluded": ok.count(False),
                  "tf_theory_source": th["tf_source"], "costate_theory_source": th["costate_source"],
                  "successive": [{"N": [a, b]} for a, b in zip(N, N[1:])]}
@@ -405,7 +401,7 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=None
     truth = Truth(case)
     rows = []
     meshes = {}
-    for t, d in _methods(transcriptions, degrees):
+    for t, d in study_methods(transcriptions, degrees):
         meshes[t if d is None else f"{t} d={d}"] = Ns = list(intervals or default_intervals(t, d))
         for N in Ns:
             say(f"  {t}{'' if d is None else f' d={d}'} N={N}")
@@ -416,7 +412,7 @@ def run_study(case, transcriptions=None, degrees=DEFAULT_DEGREES, intervals=None
     if cold_starts:
         from .cold import cold_start_study
         say("  cold starts ...")
-        cold = cold_start_study(case, truth, _methods(transcriptions, degrees), meshes)
+        cold = cold_start_study(case, truth, study_methods(transcriptions, degrees), meshes)
     splines = [S for S in (case.F, case.M) if S.kind == "spline"]
     knots = min((float(np.min(np.diff(np.unique(k)))) for S in splines for k in (S.tx, S.ty)), default=None)
     floors = floors_for(truth.checks)
@@ -484,10 +480,15 @@ def asymptotic_rule():
 
 
 def write_study(study, out_dir):
-    """``study.json`` (atomic, sorted keys), ``study.md`` and its figures in ``out_dir``."""
+    """``study.json`` (atomic, sorted keys), ``study.md`` and its figures in ``out_dir``: those of
+    :mod:`compare.study.report`, or of :mod:`compare.study.bounded_report` for a bounded case's
+    study (``kind`` "bounded", :func:`compare.study.bounded.run_bounded_study`)."""
     from pathlib import Path
     from ocp.io import atomic_write_json
-    from .report import write_markdown
+    if study.get("kind") == "bounded":
+        from .bounded_report import write_bounded_markdown as write_markdown
+    else:
+        from .report import write_markdown
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     study["figures"] = write_markdown(study, out_dir)

@@ -36,6 +36,7 @@ points, [3]); costates as the study reads them (:mod:`ocp.direct.schemes`).
     4 and 2).
 """
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -64,6 +65,29 @@ def ipopt_outcome(status):
 def counted(row):
     """Whether a study row enters the fits: IPOPT solved it to its tolerance, on the truth's minimum."""
     return ipopt_outcome(row["status"]) == "solved" and bool(row["same_minimum"])
+
+
+@dataclass
+class MethodRows:
+    """One transcription's (and degree's) rows of a study, sorted by N, with their N, whether each
+    is :func:`counted`, and the theory orders (:func:`theory`)."""
+    transcription: str
+    degree: object
+    rows: list
+    N: list
+    counted: list
+    theory: dict
+
+
+def method_rows(rows):
+    """The study's rows grouped by (transcription, degree), in the order first seen (:class:`MethodRows`)."""
+    from ocp.direct.schemes import theory_orders
+    out = []
+    for t, d in dict.fromkeys((r["transcription"], r["degree"]) for r in rows):
+        sel = sorted((r for r in rows if (r["transcription"], r["degree"]) == (t, d)), key=lambda r: r["intervals"])
+        out.append(MethodRows(t, d, sel, [r["intervals"] for r in sel], [counted(r) for r in sel],
+                              theory(t, d, *theory_orders(t, d))))
+    return out
 
 
 def successive_orders(N, err):
