@@ -13,7 +13,8 @@ error bar. Such rows are *below the floor* and stay out of the fitted orders.
 Every row is one :class:`ocp.direct.DirectProblem` solve (transcription, degree, N) from the best
 minimum's path and costates (``start``; by default the cheapest minimum of
 :func:`ocp.direct.solve_direct` on :data:`START_INTERVALS` intervals without refinement: on
-two-hills-flight-path-bound the straight line ends in zig-zag minima with J ~ 4). A row whose
+two-hills-flight-path-bound the straight line ends in a zig-zag minimum, J = 3.73 at Legendre d = 3,
+N = 50). A row whose
 path is further than the judge's ``match_path`` from the reference's, as curves, is on another
 minimum (``same_minimum`` false) and is not fitted. Errors:
 
@@ -24,9 +25,10 @@ A junction is an arc's end inside (0, tf) on the flight-path bound (:func:`fligh
 control point is on the arc when its slack gamma_max - |gamma| is below :data:`ARC_SLACK`. The
 junction lies between the arc's last point and the first point off it, where the off-arc slack,
 extrapolated linearly from that point and the next, reaches 0. gamma leaves the bound linearly
-there (chi is continuous, its rate jumps), so the extrapolation's error is O(h^2), not the
-midpoint's O(h). (:func:`ocp.direct.bounds.arcs` uses that midpoint with the engine's
-ACTIVE_BOUND_TOL; it is recorded as ``engine_arcs``.) A row's arcs are matched to the reference's
+there (chi is continuous, its rate jumps), so the extrapolation adds O(h^2) to the discrete
+solution's own error at the junction, where the midpoint between the points would add O(h).
+(:func:`ocp.direct.bounds.arcs` takes that midpoint, with the engine's ACTIVE_BOUND_TOL; the
+study records it as ``engine_arcs``.) A row's arcs are matched to the reference's
 (:func:`match_junctions`): by side and overlap, with the outer ends of the matched arcs as its
 junctions.
 
@@ -45,6 +47,7 @@ import numpy as np
 
 from ocp.errors import CaseError
 
+
 @dataclass(frozen=True)
 class ReferenceMesh:
     """The reference's method and mesh: a transcription, its degree (None without one), N."""
@@ -58,8 +61,9 @@ REFERENCE_MESH = ReferenceMesh("hermite-simpson", None, 1600)  # measured on two
 #   changes 4.3e-10 between them, 1.4 s at 1600). Legendre d = 3 and Radau d = 3 reach only IPOPT's
 #   acceptable level above N = 400, with J rising by 5.6e-10, 9.1e-10, 1.7e-9 per doubling from 400 to
 #   3200 (Legendre), so a finer mesh of theirs is no better reference. Its error bar is from N / 2.
-REFERENCE_FINER = 4  # every row's N is at most the reference's N / this: the reference's own
-#   error (order >= 2 in h) is then at most 1/16 of what it would be on the finest row's mesh
+REFERENCE_FINER = 4  # every row's N is at most the reference's N / this: at the order >= 2 that
+#   Hermite-Simpson's successive differences show there (2.27, 2.90 from N = 50), the reference's own
+#   error is then at most 1/16 of what it would be on the finest row's mesh
 START_INTERVALS = 50  # the mesh on which the best minimum is searched (solve_direct, no refinement;
 #   11 starts, each through the exterior penalty)
 DEFAULT_MESHES = {"trapezoidal": (25, 50, 100, 200, 400)}  # order ~2: still 1e-6 at N = 400
@@ -93,7 +97,8 @@ ARC_SLACK = 1e-5  # rad: a control point is on the flight-path bound when gamma_
 #   to 0 and the complementarity mu slack ~ its barrier parameter holds the slack up: the engine's
 #   ACTIVE_BOUND_TOL of 1e-7 splits the reference's two arcs into 27 there); off an arc the slack grows
 #   at ~1.2 rad per unit time, so a point this close lies within ~1e-5 of the junction in t, below
-#   every row's point spacing (>= 8e-4 at trapezoidal N = 400)
+#   every row's point spacing (>= 3.9e-4: Radau d = 3 at N = 400, whose points across an interval's
+#   start are 0.155 h apart)
 
 
 def flight_path_arcs(sol):
