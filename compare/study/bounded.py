@@ -22,13 +22,13 @@ minimum (``same_minimum`` false) and is not fitted. Errors:
     junction error = |t_j - t_j,ref| / tf_ref  for each junction j of the reference's arcs.
 
 A junction is an arc's end inside (0, tf) on the flight-path bound (:func:`flight_path_arcs`). A
-control point is on the arc when its slack gamma_max - |gamma| is below :data:`ARC_SLACK`. The
-junction lies between the arc's last point and the first point off it, where the off-arc slack,
-extrapolated linearly from that point and the next, reaches 0. gamma leaves the bound linearly
-there (chi is continuous, its rate jumps), so the extrapolation adds O(h^2) to the discrete
-solution's own error at the junction, where the midpoint between the points would add O(h).
-(:func:`ocp.direct.bounds.arcs` takes that midpoint, with the engine's ACTIVE_BOUND_TOL; the
-study records it as ``engine_arcs``.) A row's arcs are matched to the reference's
+control point is on the arc when its slack gamma_max - |gamma| is below the engine's
+:data:`ocp.direct.bounds.ARC_SLACK`. The junction lies between the arc's last point and the first
+point off it, where the off-arc slack, extrapolated linearly from that point and the next, reaches
+0. gamma leaves the bound linearly there (chi is continuous, its rate jumps), so the extrapolation
+adds O(h^2) to the discrete solution's own error at the junction, where the midpoint between the
+points would add O(h) (:func:`ocp.direct.bounds.arcs` takes that midpoint; the study records the
+engine's arcs as ``engine_arcs``). A row's arcs are matched to the reference's
 (:func:`match_junctions`): by side and overlap, with the outer ends of the matched arcs as its
 junctions.
 
@@ -91,23 +91,18 @@ def check_bounded_options(intervals, reference=REFERENCE_MESH):
 
 
 # ------------------------------------------------------------------------------ junctions
-ARC_SLACK = 1e-5  # rad: a control point is on the flight-path bound when gamma_max - |gamma| is below
-#   this. Measured on two-hills-flight-path-bound (Hermite-Simpson, N = 200 and 1600): on an arc
-#   IPOPT's interior point leaves 1e-9 to 5e-7 rad (largest near a junction, where the multiplier falls
-#   to 0 and the complementarity mu slack ~ its barrier parameter holds the slack up: the engine's
-#   ACTIVE_BOUND_TOL of 1e-7 splits the reference's two arcs into 27 there); off an arc the slack grows
-#   at ~1.2 rad per unit time, so a point this close lies within ~1e-5 of the junction in t, below
-#   every row's point spacing (>= 3.9e-4: Radau d = 3 at N = 400, whose points across an interval's
-#   start are 0.155 h apart)
+def _arc_slack():
+    from ocp.direct.bounds import ARC_SLACK
+    return ARC_SLACK
 
 
 def flight_path_arcs(sol):
-    """The arcs of a solution on its flight-path bound, by :data:`ARC_SLACK`, each junction inside
+    """The arcs of a solution on its flight-path bound, by the engine's ARC_SLACK, each junction inside
     (0, tf) placed where the slack of the first two points off the arc, extrapolated linearly,
     reaches 0 (gamma leaves the bound linearly: chi is continuous at a junction, its rate jumps),
     kept between the arc's last point and the first point off it (``bracket``). [] without a
     flight-path bound."""
-    from ocp.direct.bounds import arcs
+    from ocp.direct.bounds import ARC_SLACK, arcs
     b = sol.bounds or {}
     if "flight_path" not in b:
         return []
@@ -387,6 +382,6 @@ def run_bounded_study(case, transcriptions, degrees, intervals=None, start=None,
                               "match_path": DEFAULT.match_path, "solver": "ipopt",
                               "start": {"label": start_label or "given path", "J": getattr(start, "J", None),
                                         "intervals": getattr(start, "intervals", None)},
-                              "reference_finer": REFERENCE_FINER, "arc_slack": ARC_SLACK},
+                              "reference_finer": REFERENCE_FINER, "arc_slack": _arc_slack()},
                   "reference": ref.to_json(), "floors": fl, "rows": rows, "orders": bounded_orders(rows, fl),
                   "asymptotic_rule": asymptotic_rule(), "seconds": time.perf_counter() - t0})

@@ -15,16 +15,22 @@ per unit gamma it is mu cos(gamma) (d sin(gamma) / d gamma). The multipliers rep
 sensitivity theorem, dJ / d(gamma_max) = -integral of mu_gamma over the time on the bound
 (tested against a finite difference of J in gamma_max).
 
-Arcs: maximal runs of time-ordered control points where a bound is active (within
-ACTIVE_BOUND_TOL of it, the second-order check's rule); a junction lies between an arc's first
+Arcs: maximal runs of time-ordered control points on a bound (within ARC_SLACK of it: IPOPT's
+interior point leaves the points near a junction further off than the second-order check's
+ACTIVE_BOUND_TOL, :mod:`ocp.direct.options`, which would split one arc into many); a junction lies between an arc's first
 (last) point and the inactive point before (after) it, so its time is the midpoint with half the
 gap as its error bar (an arc that begins at t = 0 or ends at tf has that end exactly)."""
-import math
-
 import numpy as np
 
-from .options import ACTIVE_BOUND_TOL
 
+ARC_SLACK = 1e-5  # rad: a control point is on a bound (an arc's) when its distance from it, gamma_max - |gamma|
+#   or chi's from lo or hi, is below this. Measured on two-hills-flight-path-bound (Hermite-Simpson, N = 200 and 1600): on an arc
+#   IPOPT's interior point leaves 1e-9 to 5e-7 rad (largest near a junction, where the multiplier falls
+#   to 0 and the complementarity mu slack ~ its barrier parameter holds the slack up: the second-order
+#   check's ACTIVE_BOUND_TOL of 1e-7 split the reference's two arcs into 27 there); off an arc the slack grows
+#   at ~1.2 rad per unit time, so a point this close lies within ~1e-5 of the junction in t, below
+#   every row's point spacing (>= 3.9e-4: Radau d = 3 at N = 400, whose points across an interval's
+#   start are 0.155 h apart)
 BETWEEN_POINTS = 8  # points per interval where the bound is checked between the control points
 #   (at s = (j + 1/2) / 8 of each interval, with the control polynomial of chi and the positions
 #   interpolated by the same polynomial through the states at the control points)
@@ -88,17 +94,18 @@ def bounds_report(prob, blk, lam_g, lam_x, tf):
         sg = prob.sin_gamma(blk)
         a, b = prob.g_rows["bound"]
         mu = multiplier_density(prob, lam_g[a:b], tf) * np.sqrt(np.clip(1.0 - sg ** 2, 0.0, None))
-        side = np.where(sg >= math.sin(gmax) - ACTIVE_BOUND_TOL, 1, np.where(sg <= -math.sin(gmax) + ACTIVE_BOUND_TOL, -1, 0))
+        gam = np.arcsin(sg)
+        side = np.where(gmax - np.abs(gam) < ARC_SLACK, np.sign(gam), 0).astype(int)
         between = np.arcsin(np.clip(np.abs(_sin_gamma_between(prob, blk)), 0.0, 1.0)) - gmax
         out.update(flight_path_max=gmax, arcs=arcs(t, side[order], tf),
                    multipliers={"t": t.tolist(), "gamma": np.abs(mu[order]).tolist()},
-                   flight_path={"t": t.tolist(), "gamma": np.arcsin(sg[order]).tolist()},
+                   flight_path={"t": t.tolist(), "gamma": gam[order].tolist()},
                    max_violation_between_points=float(max(0.0, np.max(between))),
                    dJ_dbound=-float(np.sum(quad * np.abs(mu))))
     if prob.heading_bounds is not None:
         lo, hi = prob.heading_bounds
         chi = prob.controls_at(blk)[0]
-        side = np.where(chi >= hi - ACTIVE_BOUND_TOL, 1, np.where(chi <= lo + ACTIVE_BOUND_TOL, -1, 0))
+        side = np.where(hi - chi < ARC_SLACK, 1, np.where(chi - lo < ARC_SLACK, -1, 0))
         zeta = multiplier_density(prob, prob.controls_at(prob.layout.unpack(np.asarray(lam_x, float)))[0], tf)
         out.update(heading_dJ_dbound={"lo": float(np.sum(quad * np.abs(zeta) * (side < 0))),
                                       "hi": -float(np.sum(quad * np.abs(zeta) * (side > 0)))})
