@@ -197,9 +197,9 @@ def test_the_verdict_agrees_within_the_bars(section):
 
 
 def test_junction_times_beyond_their_error_bars_are_noted_not_judged(section):
-    """Direct arcs ending 4e-3 earlier than the penalty's with error bars of 5e-4 (what two-hills'
-    direct solutions show: their active points are found by slack, and the slack grows as the
-    multiplier falls to 0 at the junction): a note naming the distance, the verdicts unchanged."""
+    """Direct arcs ending 4e-3 earlier than the penalty's with error bars of 5e-4 (what an arc
+    rule by a slack too tight for the interior point's gives near a junction, where the multiplier
+    falls to 0): a note naming the distance, the verdicts unchanged."""
     d = _direct(section, 1e-9)
     sol = d["solutions"][0]
     sol["bounds"]["arcs"] = [{**a, "t_end": a["t_end"] - 4e-3, "t_start_err": 5e-4, "t_end_err": 5e-4}
