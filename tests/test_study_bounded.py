@@ -4,7 +4,6 @@ flight-path angle whose junction is known, the closed-form plane (J exact at eve
 reference's error bar against an independent extrapolation, bad input, and the command end to end."""
 import json
 import math
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -16,7 +15,7 @@ from compare.study.bounded import (ReferenceMesh, bounded_orders, flight_path_ar
                                    match_junctions, run_bounded_study, solve_reference)
 from ocp.case import load_case
 
-BOUNDED_CASE = Path(__file__).parent / "data" / "two-hills-flight-path-bound.toml"
+BOUNDED_CASE = "two-hills-flight-path-bound"  # the shipped case
 J_TOL = 1e-9  # IPOPT's tolerance (1e-11 scaled) leaves J within ~1e-10 of the NLP's minimum (test_bounds)
 
 
@@ -120,7 +119,7 @@ def test_the_closed_form_plane_has_zero_error_at_every_even_N_and_no_order():
 ])
 def test_bad_input_on_a_bounded_case_is_one_line_and_exit_2(tmp_path, capsys, args, needle):
     out = tmp_path / "study"
-    assert main(["study", str(BOUNDED_CASE), "--out", str(out), *args]) == 2
+    assert main(["study", BOUNDED_CASE, "--out", str(out), *args]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and needle in err and "Traceback" not in err
     assert not out.exists()
@@ -148,7 +147,7 @@ def test_the_bounded_study_end_to_end(tmp_path):
     saying whose the reference is, both figures; the trapezoid keeps its order 2 through the
     junctions (its successive orders 2.00-2.03 there); the four junctions of two arcs."""
     out = tmp_path / "s"
-    assert main(["study", str(BOUNDED_CASE), "--out", str(out), "--transcriptions", "trapezoidal,legendre"]) == 0
+    assert main(["study", BOUNDED_CASE, "--out", str(out), "--transcriptions", "trapezoidal,legendre"]) == 0
     text = (out / "study.json").read_text()
     st = json.loads(text)
     from ocp.provenance import FORMAT_VERSION
