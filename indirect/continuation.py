@@ -56,6 +56,8 @@ RETRY_OFFSETS = (-1e-3, 1e-3)  # rad: a family without a successor is sought onc
 #   its chi(0) among the seeds: at w >= 1e4 the shots' miss nears its noise floor and whether the search
 #   accepts a bracket depends on where the scan puts its ends (two-hills K = 0, w = 1e4: the extremal
 #   at J = 1.29917 found or not as the seeds move by 1e-10 rad; a bracket 2e-3 wide around it holds)
+FLIGHT_PATH_SAMPLES = 201  # times a member's gamma(t) is kept at (for the figures: 1/200 of tf apart,
+#   finer than a figure's line can show; 201 x 8 bytes a member)
 MIN_WEIGHTS = 3  # the extrapolation's order check needs three values
 # What the continuation runs at every weight unless the caller says otherwise: neither the fan nor
 # Fig. 2's bisection count nor Eq. (32) bears on the continuation
@@ -78,7 +80,9 @@ class Member:
     (rad), ``local_min`` (no conjugate point), ``max_violation`` (rad: max over the path of
     |gamma| - gamma_max, negative when it keeps the bound), ``arcs`` (where |gamma| > gamma_max:
     dicts {side: +1 or -1, t_start, t_end}), ``moved`` (path distance / diagonal from the family's
-    previous member; None for the first) and ``extremal`` (its index in that weight's result)."""
+    previous member; None for the first), ``extremal`` (its index in that weight's result) and
+    ``flight_path`` {t, gamma}: gamma (rad, signed) at :data:`FLIGHT_PATH_SAMPLES` times evenly
+    spaced over [0, tf], interpolated between the path's nodes (for the figures)."""
     weight: float
     J: float
     tf: float
@@ -88,6 +92,7 @@ class Member:
     arcs: list
     moved: float | None
     extremal: int
+    flight_path: dict = field(default=None, repr=False)  # {t, gamma}: gamma (rad) along the path, for figures
 
 
 @dataclass
@@ -294,8 +299,11 @@ def _members(cw, r, weight, gamma_max):
     members = []
     for i, e in enumerate(r.extremals):
         exc, side = excess(cw, e.path, gamma_max)
+        t = np.asarray(e.path["t"], float)
+        ts = np.linspace(t[0], t[-1], FLIGHT_PATH_SAMPLES)
         members.append(Member(weight, float(e.J), float(e.tf), float(e.chi0), e.local_min, float(np.max(exc)),
-                              exceedance_arcs(e.path["t"], exc, side), None, i))
+                              exceedance_arcs(e.path["t"], exc, side), None, i,
+                              {"t": ts.tolist(), "gamma": np.interp(ts, t, side * (exc + gamma_max)).tolist()}))
     return members, [path_curve(e.path) for e in r.extremals]
 
 

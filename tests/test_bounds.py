@@ -275,3 +275,25 @@ def test_the_direct_engine_finds_the_bounded_minimum_around_the_hill(write_case)
     assert J_pen[0] < J_pen[1] < best.J
     richardson = J_pen[1] + (J_pen[1] - J_pen[0]) / 9.0
     assert abs(best.J - richardson) < 0.1 * (J_pen[1] - J_pen[0])
+
+
+def test_the_continuation_figure_draws_J_the_gap_and_the_violation_against_one_over_w():
+    """continuation_figure from a result's JSON: J_pen(w) at 1/w as given, the gap to the estimate
+    J_con - J_pen(w) and the largest violation on log-log axes, each with its slope-1 line through
+    the first point (the 1/w law the continuation converges by)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    from compare.figures.bounds import continuation_figure
+    w = np.array([10.0, 100.0, 1000.0])
+    J_con, c = 2.0, 0.05
+    members = [{"weight": float(x), "J": J_con - c / x, "max_violation": 0.3 / x, "flight_path": None} for x in w]
+    fam = {"index": 0, "members": members, "extrapolation": {"estimate": J_con, "error": 1e-9}}
+    result = {"case": {"name": "synthetic"}, "indirect": {"continuation": {"families": [fam], "best_family": 0}},
+              "direct": {"solutions": [{"J": J_con + 1e-9, "success": True}]}}
+    fig = continuation_figure(result)
+    a, b, v = sorted(fig.axes, key=lambda ax: ax.get_position().x0)
+    assert np.allclose(a.get_lines()[0].get_xdata(), 1 / w) and np.allclose(a.get_lines()[0].get_ydata(), J_con - c / w)
+    gap = b.get_lines()[0]
+    assert np.allclose(gap.get_ydata(), c / w) and b.get_xscale() == "log" and b.get_yscale() == "log"
+    slope = v.get_lines()[1]
+    assert np.allclose(slope.get_ydata(), 0.3 / w)  # the slope-1 line through the first point is the data itself

@@ -17,7 +17,7 @@ from .base import (FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
                    direct_matches, few_ticks, figure_data, file_names, halo, key_columns, legend, legend_width,
                    NoCollection, save, nondimensional, title, undrawn_line, unit, value, Writer)
 from .options import DPI, FORMATS
-from .bounds import ARC_LINE, arcs_on_path, bound_figure, bounded
+from .bounds import ARC_LINE, arcs_on_path, bound_figure, bounded, continuation_figure, penalty_family
 from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
 from .layers import (axes_inches, draw_extremals, drawn_extremals, extremal_labels, extremal_style,
                      global_candidate, wind_label, wind_layer)
@@ -345,6 +345,9 @@ def case_figures(result):
         plan.append(("costates and Hamiltonian", "overlay", lambda: overlay_figure(result)))
     if bounded(result):
         plan.append(("flight path and heading under the bounds", "bounds", lambda: bound_figure(result)))
+    fam = penalty_family(result)
+    if fam is not None and len(fam["members"]) >= 2:
+        plan.append(("penalty continuation against the bound", "continuation", lambda: continuation_figure(result)))
     if any(any(m.get("rel_change") for m in s.get("mesh") or []) for s in (result.get("direct") or {}).get("solutions", [])):
         plan.append(("direct mesh convergence", "mesh", lambda: mesh_figure(result)))
     return plan
