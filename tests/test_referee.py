@@ -431,3 +431,11 @@ def test_referee_unavailable_for_a_heading_dependent_cost():
     """No agd needed: the penalties are refused before any grid is built."""
     r = solve_referee(load_case("flight-path-plane"), grid=101)
     assert not r.success and r.status == -5 and r.message.startswith("unavailable, heading-dependent cost")
+
+
+def test_referee_unavailable_for_hard_bounds():
+    """No agd needed: a case with [constraints] is refused before any grid is built (the eikonal
+    value of the unbounded problem is below the bounded optimum: flight-path-bound-plane's
+    straight segment, 0.825, against J = 1.007, would 'refute' the true optimum)."""
+    r = solve_referee(load_case("flight-path-bound-plane"), grid=101)
+    assert not r.success and r.status == -6 and r.message.startswith("unavailable, hard bounds")

@@ -52,7 +52,7 @@ SEED_SPREAD = (-2e-2, -1e-2, 0.0, 1e-2, 2e-2)  # rad about that heading: the sca
 STATUS_MESSAGES = {0: "solved on three grids", -1: "the referee's packages are missing",
                    -2: "no metric: the wind is too strong for the vehicle somewhere", -3: "the eikonal solver failed",
                    -4: "the goal was not reached",
-                   -5: "unavailable, heading-dependent cost"}
+                   -5: "unavailable, heading-dependent cost", -6: "unavailable, hard bounds"}
 
 
 def referee_available():
@@ -185,6 +185,9 @@ def solve_referee(case, grid=DEFAULT_GRID):
     if case.formulation.has_penalty:
         return _failed(-5, f"the running cost depends on the heading ({', '.join(case.formulation.names())} "
                            f"penalty): no isotropic metric on the surface, which the eikonal solver needs")
+    if case.formulation.has_bounds:
+        return _failed(-6, f"the case has hard bounds ({', '.join(case.formulation.names())}): the eikonal solver's "
+                           f"paths may take any heading, so its value is no bound on the bounded problem's")
     ok, why = referee_available()
     if not ok:
         return _failed(-1, why)
