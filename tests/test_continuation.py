@@ -241,6 +241,20 @@ def test_a_family_without_a_direct_minimum_is_incomplete(section):
     assert cmp["verdicts"]["minima"]["verdict"] == "incomplete"
 
 
+def test_a_lost_family_is_no_missing_minimum(section):
+    """A family lost between two weights (its last J(w) short of the bound's) is no evidence of a
+    bounded minimum the direct engine missed: the minima are unresolved, not incomplete."""
+    import copy
+    lost = copy.deepcopy(section)
+    best = lost["continuation"]["best_family"]
+    for f in lost["continuation"]["families"]:
+        if f["index"] != best:
+            f["lost"] = f["members"][-1]["weight"]
+    cmp = _judge(lost, _direct(lost, 1e-9, families={best}))
+    assert cmp["verdicts"]["minima"]["verdict"] == "unresolved"
+    assert any("was lost at w =" in r for r in cmp["verdicts"]["minima"]["reasons"])
+
+
 def test_a_not_comparable_section_is_inconclusive():
     r = solve_continuation(load_case(CASE, {"constraints.heading": [-1.5, 1.5]}), extrapolate=richardson).to_json()
     cmp = judge_bounded(r, {"success": True, "status": 0, "solutions": []}, DEFAULT, 1.4, 1.0)

@@ -182,7 +182,7 @@ def judge_bounded(indirect, direct, tol, L_ref, H_scale=1.0, curves=None):
         k = min(range(len(sols)), key=lambda i: sols[i]["J"])
         gc.update(direct_best=k, direct_best_J=sols[k]["J"])
     verdicts = {"global": _global(failures, pairs, gc, ex_best, sols, tol),
-                "minima": _minima(failures, pairs, extremals, sols)}
+                "minima": _minima(failures, pairs, extremals, sols, families)}
     if pairs and gc["direct_best"] is not None:
         gc["direct_best_is_it"] = bool(pairs[gc["direct_best"]]["extremal"] == cand
                                        and verdicts["global"]["verdict"] == "agree")
@@ -254,17 +254,21 @@ def _global(failures, pairs, gc, ex_best, sols, tol):
                                 f"{gc['family']}: {line}"])
 
 
-def _minima(failures, pairs, extremals, sols):
+def _minima(failures, pairs, extremals, sols, families):
     if failures:
         return verdict("inconclusive", failures)
     differs = [f"direct {p['index']} vs family {p['family']}: {p['J_line']}" for p in pairs if p.get("J_class") == "differs"]
     if differs:
         return verdict("disagree", differs)
     matched = {p["extremal"] for p in pairs if p["extremal"] is not None}
+    lost = {i: (families.get(e.get("family")) or {}).get("lost") for i, e in enumerate(extremals)}
     missing = [f"family {e.get('family')} (J(w) = {e['J']:.10g} at the largest weight, chi(0) = {e['chi0']:.6g} rad) is a "
                f"minimum with no direct counterpart" for i, e in enumerate(extremals)
-               if e.get("local_min") and i not in matched]
-    unresolved = []
+               if e.get("local_min") and i not in matched and lost[i] is None]
+    # a family lost on the way is no evidence of a bounded minimum: its J(w) stops short of the bound
+    unresolved = [f"family {e.get('family')} was lost at w = {lost[i]:g} (its last J(w) = {e['J']:.10g}): it shows "
+                  f"no minimum of the bounded problem" for i, e in enumerate(extremals)
+                  if e.get("local_min") and i not in matched and lost[i] is not None]
     for p in pairs:
         if p["extremal"] is None and p["is_local_min"] is not False:
             line = f"direct {p['index']} (J = {p['J']:.10g}) has no followed extremal"
