@@ -72,3 +72,22 @@ def test_tfcheck_report_writes_the_references(tmp_path):
     run_report([load_case("flat")], tmp_path)
     rec, _ = _read(tmp_path / "references", "flat")
     assert rec["case"]["name"] == "flat" and rec["global_optimum"] is not None
+
+
+def test_a_bounded_case_references_the_direct_bounded_minimum_not_a_penalty_extremal():
+    """On a case with hard bounds the extremals are the exterior penalty's (J below the bounded
+    optimum): the reference is the direct engine's best bounded solution, its error bar the
+    difference to the continuation's J_con, and none where the global verdict does not agree."""
+    from compare.paths.references import references
+    path = {"t": [0.0, 0.5, 1.0], "x": [0.1, 0.5, 0.9], "y": [0.5, 0.4, 0.45], "chi": [0.1, 0.0, -0.1]}
+    sol = {"J": 1.0615482449, "tf": 1.0166, "path": path, "costates": None, "bounds": {"arcs": []}}
+    penalty = {"J": 1.0615474760, "tf": 1.0165, "chi0": 0.83, "local_min": True, "path": path}
+    result = {"case": {"name": "b"}, "indirect": {"extremals": [penalty]}, "direct": {"solutions": [sol]},
+              "comparison": {"global_candidate": {"extremal": 0, "J": 1.06154824462, "J_error": 2.8e-8, "direct_best": 0}},
+              "verdicts": {"global": {"verdict": "agree"}}, "verdict": "agree", "reasons": []}
+    case = load_case("two-hills-flight-path-bound")
+    g = references(case, result)["global_optimum"]
+    assert g["J"] == sol["J"] and g["extremal"] is None and abs(g["J_error"] - 2.8e-8) < 1e-12
+    result["verdicts"]["global"]["verdict"] = "inconclusive"
+    rec = references(case, result)
+    assert rec["global_optimum"] is None and rec["minima"] == []

@@ -9,7 +9,9 @@ For each case, from a complete run of both engines (:func:`compare.run.run_case`
   costates lambda_x, lambda_y (Eqs. 23-24) at those times), ``minima`` (every extremal without a
   conjugate point, the global one first, each as above), ``conjugate_points`` (every extremal with
   one: where and when), ``closed_form`` (the shipped closed-form cases' answer, else null), the
-  run's ``verdict`` and the harness's ``tolerances``;
+  run's ``verdict`` and the harness's ``tolerances``. A case with hard bounds has as its one
+  minimum the direct engine's bounded best where the global verdict agrees (the extremals are the
+  exterior penalty's), its error bar from the penalty continuation's J_con, and none otherwise;
 * ``<case>.csv``: every minimum's samples, one a line, columns :data:`CSV_COLUMNS` (``minimum``
   indexes ``minima``; ``global`` is 1 on the global optimum's rows).
 
@@ -83,12 +85,39 @@ def _errors(run, k, diag):
                                               "counterpart)"}
 
 
+def _bounded_minima(run, global_verdict):
+    """The minima of a case with hard bounds: the indirect engine's extremals are those of the
+    exterior penalty (the continuation), none a minimum of the bounded problem, so the reference
+    is the direct engine's best bounded solution where the global verdict agrees, its error bar
+    the difference to the continuation's extrapolated J_con or that extrapolation's own bar,
+    whichever is larger (two independent methods); none otherwise."""
+    if global_verdict != "agree":
+        return []
+    gc = (run.comparison or {}).get("global_candidate") or {}
+    sol = run.direct["solutions"][gc["direct_best"]]
+    path, lam = sample_by_arclength(sol["path"], sol.get("costates"))
+    err = max(abs(sol["J"] - gc["J"]), gc.get("J_error") or 0.0)
+    return [{"extremal": None, "direct": gc["direct_best"], "global": True, "J": sol["J"], "tf": sol["tf"],
+             "chi0": sol["path"]["chi"][0], "J_error": err, "tf_error": None, "path_error": None, "direct_J": sol["J"],
+             "error_source": "the direct engine's bounded minimum against the penalty continuation's extrapolated "
+                             f"J_con = {gc['J']:.12g} +- {gc.get('J_error') or 0.0:.2g} (two independent methods)",
+             "bounds": sol.get("bounds", {}).get("arcs"), "path": path, "costates": lam}]
+
+
 def references(case, result):
     """The reference record of ``case`` from a run's ``result`` (module docstring), JSON-ready."""
     from indirect.conjugate import T_XTOL
     from ocp.provenance import stamp
     from compare.judging.oracles import for_case
     run = run_sections(result)
+    if case.formulation.has_bounds:
+        data = result.to_json() if hasattr(result, "to_json") else result
+        minima = _bounded_minima(run, ((data.get("verdicts") or {}).get("global") or {}).get("verdict"))
+        return stamp({"run_provenance": run.provenance, "case": run.case, "verdict": run.verdict,
+                      "reasons": run.reasons, "tolerances": run.tolerances,
+                      "global_optimum": minima[0] if minima else None, "minima": minima, "conjugate_points": [],
+                      "closed_form": for_case(case),
+                      "units": {"length": "the case's length unit", "time": "the case's time unit (length / speed)"}})
     exs = (run.indirect or {}).get("extremals", [])
     gc = ((run.comparison or {}).get("global_candidate") or {}).get("extremal")
     order = ([gc] if gc is not None else []) + [i for i, e in enumerate(exs) if e.get("local_min") and i != gc]
