@@ -576,3 +576,18 @@ def test_threads_change_nothing(name, monkeypatch):
         monkeypatch.setattr(driver, "THREADS", threads)
         out.append(json.dumps(_without_times(driver.solve_direct(case).to_json()), sort_keys=True))
     assert out[0] == out[1]
+
+
+def test_a_refinement_whose_hamiltonian_stalls_stops():
+    """The stall rule (ocp.direct.driver._stalled, REFINE_STALL_RATIO = 2): max |H| above its
+    target and not halved over two refinements stops the refinement; an extremal's |H| falling
+    at order 1 (by 4 over two doublings) or a met target does not; without a |H| target, never."""
+    from ocp.direct.driver import _stalled
+    rows = lambda H: [{"success": True, "hamiltonian_rel": h} for h in H]  # noqa: E731
+    o = {"refine_hamiltonian_tol": 1e-5}
+    assert _stalled(rows([1.6, 0.84, 1.5]), o)  # a zig-zag over the hill (two-hills-flight-path-bound)
+    assert not _stalled(rows([4e-3, 2e-3, 1e-3]), o)  # order 1: 4x over two doublings
+    assert not _stalled(rows([1e-4, 9e-5, 9e-6]), o)
+    assert not _stalled(rows([2e-5, 2e-5, 9e-6]), o)  # the target met
+    assert not _stalled(rows([1.6, 1.5]), o)  # two levels: no two refinements to compare
+    assert not _stalled(rows([1.6, 0.84, 1.5]), {"refine_hamiltonian_tol": None})

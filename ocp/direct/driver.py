@@ -12,7 +12,8 @@ from ..curves import costate_gap, curve_distance, path_curve
 from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
 from .options import (BOUND_START_WEIGHT, BOUND_STARTS, EXCESS_PENALTY_FORMS, TRANSCRIPTIONS, MERGE_J_REL,
-                      MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, RESULT_MESSAGES,
+                      MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, REFINE_STALL_RATIO,
+                      RESULT_MESSAGES,
                       SOLVE_OPTIONS, THREADS, DirectTolerances, check_method)
 from .result import DirectResult, DirectSolution
 from .transcription import DirectProblem
@@ -159,7 +160,8 @@ def _refine(problems, sol, o):
     from the previous level's path, until the change between two levels meets every target of
     :data:`REFINE_TARGETS` that is set (|dJ| / |J| < refine_tol always). Returns the finest
     converged solution, with the convergence table in ``mesh`` and ``refine_converged`` set,
-    and the list of converged levels (coarse to fine)."""
+    and the list of converged levels (coarse to fine). A refinement whose max |H| stalls above its
+    target (:func:`_stalled`) stops there, its last row marked ``stalled``, unconverged."""
     case = problems.case
     curves = {}  # id -> arc-length curve of the levels (kept alive in ``levels``, so no id is reused)
     mesh = [_mesh_row(sol, None, case)]
@@ -183,9 +185,20 @@ def _refine(problems, sol, o):
         if _met(row, o):
             converged = True
             break
+        if _stalled(mesh, o):
+            row["stalled"] = True
+            break
     cur.mesh, cur.refine_converged = mesh, converged
     cur.guess = sol.guess
     return cur, levels
+
+
+def _stalled(mesh, o):
+    """Whether a refinement with a max |H| target (``refine_hamiltonian_tol``) has stalled: the
+    target unmet and max |H| not fallen by REFINE_STALL_RATIO over the last two levels."""
+    tol = o.get("refine_hamiltonian_tol")
+    H = [m["hamiltonian_rel"] for m in mesh if m.get("success")]
+    return tol is not None and len(H) >= 3 and H[-1] > tol and H[-1] > H[-3] / REFINE_STALL_RATIO
 
 
 def _second_order(problems, levels):

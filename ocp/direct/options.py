@@ -80,6 +80,12 @@ IPOPT_MAX_WALL_TIME = 60.0  # seconds per solve (IPOPT's max_wall_time; status
 #   jacksboro 1.76 s, jacksboro-smooth 1.94 s, two-hills 0.89 s; this is 30 times the slowest
 REFINE_TOL = 1e-8  # mesh refinement stops when |J_N - J_{N/2}| / |J_N| falls below this
 REFINE_MAX_INTERVALS = 800  # mesh refinement never goes beyond this many intervals
+REFINE_STALL_RATIO = 2.0  # with a max |H| target, the refinement stops as stalled when max |H| (its
+#   target unmet) has not fallen by this factor over the last two refinements (an order below 1/2).
+#   Measured over every shipped case's report: the minima matched to an extremal fall by 3.3 to 140
+#   over two doublings (the kinked exterior penalty's and the bounds' included), and the rule stops
+#   only minima with no extremal whose |H| stays at 0.5-4 (two-hills-flight-path-excess's three,
+#   the bounded cases' zig-zags over the hill: 34 s of two-hills-flight-path-bound's 43 s of direct CPU)
 REFINE_MAX_DEGREE = DEGREES[1]  # refinement by degree never goes beyond this degree
 TF_LOWER_FRACTION = 0.5  # tf >= this fraction of |goal - start| / (vmax + max wind): the true
 #   minimum time is at least |d| / (vmax + max wind) (the horizontal air speed is <= V), so
