@@ -99,8 +99,7 @@ def bound_figure(result):
     what = " and ".join(([f"|gamma| <= {gmax:g} rad"] if gmax is not None else [])
                         + ([f"chi in [{heading[0]:g}, {heading[1]:g}] rad"] if heading else []))
     name = (result.get("case") or {}).get("name", "")
-    title(top_ax, f"{name}: the cheapest direct solution" + (" and the penalty's" if members else "")
-          + f" under {what}")
+    title(top_ax, f"{name}: under {what}")
     handles += [Line2D([], [], **BOUND_STYLE), Patch(fc=ARC_SHADE, ec="none")]
     if more:
         handles.append(Line2D([], [], ls="", marker=""))
