@@ -32,6 +32,13 @@ from .timing import summary
 
 BASE_CASE = "two-hills"
 TARGET_RATIO = 1.5  # the goal: a variant's whole check within 1.5x of the base case's, same terrain, same run
+BOUNDED_TARGET_RATIO = 3.0  # a case with hard bounds (the penalty continuation's weights counted): within 3x
+
+
+def target_ratio(case):
+    """The whole check's target ratio to the base case for ``case``: :data:`BOUNDED_TARGET_RATIO`
+    with hard bounds, else :data:`TARGET_RATIO`."""
+    return BOUNDED_TARGET_RATIO if case.formulation.has_bounds else TARGET_RATIO
 REPEATS = {False: 5, True: 1}  # (full, quick)
 
 
@@ -76,13 +83,14 @@ def run(out_dir, quick=False, base=BASE_CASE, cases=None):
                 walls[n].append(_wall(THIS.command(["run", n, "--out", str(folder)]), tmp, THIS.env)[0])
                 works[n] = work(json.loads((folder / "result.json").read_text()))
     b = statistics.median(walls[base])
-    res = {"base": base, "target_ratio": TARGET_RATIO, "cases": {}}
+    res = {"base": base, "target_ratio": TARGET_RATIO, "bounded_target_ratio": BOUNDED_TARGET_RATIO, "cases": {}}
     for n in names:
         s = summary(walls[n])
         ratio = s["median_s"] / b
-        res["cases"][n] = {"command": f"tfcheck run {n} --out D", "variants": load_case(n).formulation.names(), **s,
+        case = load_case(n)
+        res["cases"][n] = {"command": f"tfcheck run {n} --out D", "variants": case.formulation.names(), **s,
                            "ratio": ratio, "ratio_per_repeat": [w / x for w, x in zip(walls[n], walls[base])],
-                           "meets_target": ratio <= TARGET_RATIO, "work": works[n]}
+                           "target": target_ratio(case), "meets_target": ratio <= target_ratio(case), "work": works[n]}
     out = _envelope("variants", quick, res)
     write_bench(out_dir, "bench-variants", out, markdown(out))
     return out
@@ -93,14 +101,17 @@ def markdown(b):
     base = r["cases"][r["base"]]
     L = [f"# Variants' whole check against {r['base']}", "",
          f"{machine_line(b)}; {base['repeats']} interleaved repeats. {b['note']}.", "",
-         f"Target: a variant's whole check within {r['target_ratio']:g}x of the base case's.", "",
+         f"Target: a variant's whole check within {r['target_ratio']:g}x of the base case's "
+         f"({r.get('bounded_target_ratio', r['target_ratio']):g}x with hard bounds, the penalty continuation's weights "
+         "counted).", "",
          "| command | variants | median | min - max | IQR | ratio to the base | per repeat | target |",
          "|---|---|---|---|---|---|---|---|"]
     for n, v in r["cases"].items():
         L.append(f"| `{v['command']}` | {', '.join(v['variants']) or 'base'} | {v['median_s']:.2f} s | "
                  f"{v['min_s']:.2f} - {v['max_s']:.2f} s | {v['iqr_s']:.2f} s | {v['ratio']:.2f}x | "
                  f"{', '.join(f'{x:.2f}' for x in v['ratio_per_repeat'])} | "
-                 + ("-" if n == r["base"] else "met" if v["meets_target"] else "missed") + " |")
+                 + ("-" if n == r["base"] else ("met" if v["meets_target"] else "missed")
+                    + f" ({v.get('target', r['target_ratio']):g}x)") + " |")
     L += ["", "## Where the time goes (the last repeat's result.json)", "",
           "| case | indirect s | direct s | indirect: build, search, bisection, conjugate, checks s | extremals "
           "| direct starts (warm) | starts' IPOPT s | minima refined | levels (by N) | levels' IPOPT s |",
