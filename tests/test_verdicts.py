@@ -115,16 +115,18 @@ def test_a_search_that_misses_a_minimum_makes_the_minima_incomplete():
 
 @pytest.mark.slow  # a whole case
 def test_a_direct_minimum_that_is_no_extremal_makes_the_minima_unresolved_not_incomplete():
-    """two-hills-flight-path-excess: three direct minima (J = 3.598, 3.649, 3.817) have no
-    indirect extremal, but |H| reaches about 2 along them at the mesh cap (an extremal has H = 0,
-    Eq. 22; the tolerance is 1e-5 of the integrand): no evidence of an extremal the scan missed.
-    The minima are "unresolved", each line naming its |H|; the matched ones agree."""
+    """two-hills-flight-path-excess: three direct minima (J = 3.613, 3.650, 3.811) have no
+    indirect extremal, but |H| stays about 2 along them until their refinement stalls at N = 200
+    (an extremal has H = 0, Eq. 22; the tolerance is 1e-5 of the integrand): no evidence of an
+    extremal the scan missed. The minima are "unresolved", each line naming its |H|; the matched
+    ones agree."""
     from compare.run import run_case
     r = run_case("two-hills-flight-path-excess", report_options=None)
     assert r.verdict == "agree" and r.verdicts.global_.verdict == "agree"
     assert r.verdicts.minima.verdict == "unresolved", r.verdicts.minima.reasons
     lines = [m for m in r.verdicts.minima.reasons if "is not resolved as one: max |H| = " in m]
-    assert [m.split(" (J = ")[1][:5] for m in lines] == ["3.598", "3.649", "3.816"]
+    assert [m.split(" (J = ")[1][:5] for m in lines] == ["3.612", "3.649", "3.811"]
+    assert all("N = 200" in m for m in lines), lines
     assert all(float(m.split("max |H| = ")[1].split(" ")[0]) > 1.0 for m in lines)
     assert not any("is a minimum with no indirect extremal" in m for m in r.verdicts.minima.reasons)
 

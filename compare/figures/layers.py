@@ -139,8 +139,12 @@ def extremal_style(i, e, candidate=False):
 
 
 def extremal_label(result, i, e, candidate=False):
+    """Extremal i's key text; on a bounded case (the indirect section a penalty continuation) its J
+    is the penalty's at the largest weight, and the key says so."""
     tag = ", global candidate" if candidate else "" if e.get("local_min") else ", conjugate pt"
-    return f"extremal {i}: J = {value(result, 'cost', e['J'], '.6g')}{tag}"
+    weights = (((result.get("indirect") or {}).get("continuation")) or {}).get("weights") or []
+    at = f"(w = {weights[-1]:g})" if weights else ""
+    return f"{'penalty ' if weights else ''}extremal {i}: J{at} = {value(result, 'cost', e['J'], '.6g')}{tag}"
 
 
 def extremal_labels(result):
