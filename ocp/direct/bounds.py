@@ -39,7 +39,7 @@ BETWEEN_POINTS = 8  # points per interval where the bound is checked between the
 def multiplier_density(prob, nu, tf):
     """mu(t_p) = nu_p J_s / (tf h w_p) at every control point (module docstring) from the NLP
     multipliers ``nu`` (one per control point, :meth:`Scheme.control_points` order)."""
-    return np.asarray(nu, float) * prob.J_s / (tf * (1.0 / prob.N) * prob.tr.weights(prob.N))
+    return np.asarray(nu, float) * prob.J_s / prob.point_quadrature(tf)
 
 
 def arcs(t, side, t_end):
@@ -68,10 +68,9 @@ def _sin_gamma_between(prob, blk):
     s = (np.arange(BETWEEN_POINTS) + 0.5) / BETWEEN_POINTS
     W = prob.tr.control_weights(s)  # (BETWEEN_POINTS, q)
     ic = prob.tr.interval_controls(prob.N)  # (N, q)
-    Xp = prob.origin[:, None] + prob.L_s * prob.states_at_controls(blk)
-    chi = prob.controls_at(blk)[0]
+    Xp, chi = prob.positions_at_controls(blk), prob.controls_at(blk)[0]
     x, y, c = ((W @ v[ic].T).T.ravel() for v in (Xp[0], Xp[1], chi))
-    return np.asarray(prob.mapped_sin_gamma(x.size)(x, y, c)).ravel()
+    return np.asarray(prob.point_function("sin_gamma").map(x.size)(x, y, c)).ravel()
 
 
 def bounds_report(prob, blk, lam_g, lam_x, tf):
@@ -87,7 +86,7 @@ def bounds_report(prob, blk, lam_g, lam_x, tf):
         return None
     order = np.argsort(prob.tau_ctrl, kind="stable")
     t = prob.tau_ctrl[order] * tf
-    quad = tf * (1.0 / prob.N) * prob.tr.weights(prob.N)  # the scheme's quadrature of a point function
+    quad = prob.point_quadrature(tf)
     out = {}
     if prob.bound:
         gmax = form.flight_path_max

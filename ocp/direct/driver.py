@@ -13,8 +13,7 @@ from ..options import check_choice, check_options
 from ..threads import single_threaded_blas
 from .options import (BOUND_START_WEIGHT, BOUND_STARTS, EXCESS_PENALTY_FORMS, TRANSCRIPTIONS, MERGE_J_REL,
                       MERGE_PATH_REL, PROBLEM_OPTIONS, REDUCED_HESSIAN_MAX_VARIABLES, REFINE_MODES, REFINE_STALL_RATIO,
-                      RESULT_MESSAGES,
-                      SOLVE_OPTIONS, THREADS, DirectTolerances, check_method)
+                      RESULT_MESSAGES, SOLVE_OPTIONS, THREADS, DirectTolerances, check_method)
 from .result import DirectResult, DirectSolution
 from .transcription import DirectProblem
 

@@ -132,12 +132,8 @@ def _strong(lam):
 
 
 def _chi_variables(prob):
-    """The decision-vector indices of every chi (the first row of U, and of Un)."""
-    off = prob.layout.offsets
-    out = [np.arange(*off["U"])[::prob.nu]]
-    if "Un" in off:
-        out.append(np.arange(*off["Un"])[::prob.nu])
-    return np.concatenate(out)
+    """The decision-vector indices of every chi: the layout's own blocks unpacked from the indices."""
+    return prob.controls_at(prob.layout.unpack(np.arange(prob.layout.n, dtype=float)))[0].astype(int)
 
 
 def _slack_rows(prob, sol, A):

@@ -428,13 +428,13 @@ class DirectProblem:
         lam_x0 = np.zeros(self.layout.n)
         if self.speed_control:
             blk = self.layout.unpack(w0)
-            Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
+            Xp = self.positions_at_controls(blk)
             tf = float(blk["tf_s"][0, 0]) * self.tf_s
             chi, V = self.controls_at(blk)
             S = np.asarray(self.diagnostics.map(lam_c.shape[1])(Xp[0], Xp[1], chi, V * self.case.vmax,
                                                                 K, lam_c[0], lam_c[1])[2]).ravel()
             lx = self.layout.unpack(lam_x0)
-            mult = -tf * (1.0 / N) * self.tr.weights(N) * self.case.vmax * S / self.J_s
+            mult = -self.point_quadrature(tf) * self.case.vmax * S / self.J_s
             if "Un" in lx:
                 lx["Un"][1], lx["U"][1] = mult[:N + 1], mult[N + 1:]
             else:
@@ -444,11 +444,8 @@ class DirectProblem:
 
     def excess(self, blk):
         """max(0, |gamma| - gamma_max) (1, P) at the control points of the unpacked blocks."""
-        Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
-        chi = self.controls_at(blk)[0]
-        if "excess" not in self.mapped:
-            self.mapped["excess"] = Mapped(self.points, self.points.excess)
-        return np.asarray(self.mapped["excess"].map(chi.size)(Xp[0], Xp[1], chi)).reshape(1, -1)
+        Xp, chi = self.positions_at_controls(blk), self.controls_at(blk)[0]
+        return np.asarray(self.point_function("excess").map(chi.size)(Xp[0], Xp[1], chi)).reshape(1, -1)
 
     def _slack_multipliers(self, w0):
         """The slack rows' multipliers at w0 by stationarity in s (the row of the side s is on
@@ -458,18 +455,15 @@ class DirectProblem:
         sl = blk["S"][0]
         lam = np.zeros((2, sl.size))
         gam_pos = self._gamma(blk) >= 0
-        val = -tf * (1.0 / self.N) * self.tr.weights(self.N) * 2 * self.case.formulation.excess_weight * sl / self.J_s
+        val = -self.point_quadrature(tf) * 2 * self.case.formulation.excess_weight * sl / self.J_s
         lam[0] = np.where(gam_pos, val, 0.0)
         lam[1] = np.where(gam_pos, 0.0, val)
         return lam.reshape(-1, order="F")
 
     def _gamma(self, blk):
         """gamma (Eq. 14) at the control points of the unpacked blocks."""
-        Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
-        chi = self.controls_at(blk)[0]
-        if "smooth_cost" not in self.mapped:
-            self.mapped["smooth_cost"] = Mapped(self.points, self.points.smooth_cost)
-        return np.asarray(self.mapped["smooth_cost"].map(chi.size)(Xp[0], Xp[1], chi, self.case.K)[1]).ravel()
+        Xp, chi = self.positions_at_controls(blk), self.controls_at(blk)[0]
+        return np.asarray(self.point_function("smooth_cost").map(chi.size)(Xp[0], Xp[1], chi, self.case.K)[1]).ravel()
 
     def slack_rows(self, blk):
         """The slack rows' values (2, P) at the unpacked blocks: s - (gamma - gamma_max) and
@@ -479,15 +473,24 @@ class DirectProblem:
 
     def sin_gamma(self, blk):
         """sin(gamma) (Eq. 14) at the control points of the unpacked blocks (the bound's rows)."""
-        Xp = self.origin[:, None] + self.L_s * self.states_at_controls(blk)
-        chi = self.controls_at(blk)[0]
-        return np.asarray(self.mapped_sin_gamma(chi.size)(Xp[0], Xp[1], chi)).ravel()
+        Xp, chi = self.positions_at_controls(blk), self.controls_at(blk)[0]
+        return np.asarray(self.point_function("sin_gamma").map(chi.size)(Xp[0], Xp[1], chi)).ravel()
 
-    def mapped_sin_gamma(self, n):
-        """sin(gamma) (Eq. 14) at n points as one Function of physical (x, y, chi) rows (1, n)."""
-        if "sin_gamma" not in self.mapped:
-            self.mapped["sin_gamma"] = Mapped(self.points, self.points.sin_gamma)
-        return self.mapped["sin_gamma"].map(n)
+    def point_function(self, name):
+        """The point model's physical function ``name`` (``excess``, ``smooth_cost``, ``sin_gamma``:
+        :class:`~ocp.direct.pointwise.PointModel`) as a :class:`~ocp.direct.pointwise.Mapped`, kept."""
+        if name not in self.mapped:
+            self.mapped[name] = Mapped(self.points, getattr(self.points, name))
+        return self.mapped[name]
+
+    def positions_at_controls(self, blk):
+        """The physical positions (2, P) at every control point of the unpacked blocks."""
+        return self.origin[:, None] + self.L_s * self.states_at_controls(blk)
+
+    def point_quadrature(self, tf):
+        """tf h w_p (P,): the scheme's quadrature weight of each control point in time units, so
+        that the integral of a point function u is sum_p w u_p (:meth:`Scheme.weights`)."""
+        return tf * (1.0 / self.N) * self.tr.weights(self.N)
 
     def states_at_controls(self, blk):
         """The (scaled) states at every control point, in :meth:`Scheme.control_points` order."""
