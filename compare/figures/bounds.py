@@ -19,6 +19,12 @@ def bounded(result):
     return [(j, s) for j, s in direct_drawn(result) if s.get("bounds")]
 
 
+def cheapest_bounded(result):
+    """(index, solution) of the cheapest of :func:`bounded` (whose arcs the figures mark), or None."""
+    rows = bounded(result)
+    return min(rows, key=lambda js: js[1]["J"]) if rows else None
+
+
 def _shade_arcs(ax, arcs):
     for a in arcs:
         ax.axvspan(a["t_start"], a["t_end"], color=ARC_SHADE, lw=0, zorder=0)
@@ -49,7 +55,7 @@ def bound_figure(result):
     con = (result.get("case") or {}).get("constraints") or {}
     gmax, heading = con.get("flight_path_max"), con.get("heading")
     panels = [p for p, on in (("gamma", gmax is not None), ("chi", heading is not None)) if on]
-    best = min(every, key=lambda js: js[1]["J"]) if every else None
+    best = cheapest_bounded(result)
     rows = [best] if best else []  # the cheapest alone: minima of other durations would crowd its time axis
     labels = [f"direct {j}: J = {value(result, 'cost', s['J'], '.8g')}"
               + (f" (extremal {match[j]})" if match.get(j) is not None else "") for j, s in rows]

@@ -17,7 +17,7 @@ from .base import (FONT, MAP_POINTS, FAN_COLOUR, THREAT_COLOUR,
                    direct_matches, few_ticks, figure_data, file_names, halo, key_columns, legend, legend_width,
                    NoCollection, save, nondimensional, title, undrawn_line, unit, value, Writer)
 from .options import DPI, FORMATS
-from .bounds import ARC_LINE, arcs_on_path, bound_figure, bounded, continuation_figure, penalty_family
+from .bounds import ARC_LINE, arcs_on_path, bound_figure, bounded, cheapest_bounded, continuation_figure, penalty_family
 from .checks import determinant_count, determinant_figures, mesh_figure, overlay_figure
 from .layers import (axes_inches, draw_extremals, drawn_extremals, extremal_labels, extremal_style,
                      global_candidate, wind_label, wind_layer)
@@ -155,7 +155,7 @@ def _path_items(result):
         labels.append(f"direct {j}: J = {value(result, 'cost', s['J'], '.6g')}"
                       + (f" (extremal {match[j]})" if match.get(j) is not None else ""))
     if _arc_pieces(result):
-        labels.append(f"on a bound: direct {_arc_owner(result)}")
+        labels.append(f"on a bound: direct {cheapest_bounded(result)[0]}")
     more = _undrawn_direct(result)
     if more:
         labels.append(more)
@@ -166,17 +166,10 @@ def _path_items(result):
     return labels, bold
 
 
-def _arc_owner(result):
-    """The index of the cheapest drawn direct solution with bounds (whose arcs the map marks), or None."""
-    rows = bounded(result)
-    return min(rows, key=lambda js: js[1]["J"])[0] if rows else None
-
-
 def _arc_pieces(result):
     """The pieces of the cheapest bounded direct solution's path on its bounds (flight path and heading)."""
-    rows = dict(bounded(result))
-    j = _arc_owner(result)
-    return [] if j is None else arcs_on_path(rows[j], "arcs") + arcs_on_path(rows[j], "heading_arcs")
+    best = cheapest_bounded(result)
+    return [] if best is None else arcs_on_path(best[1], "arcs") + arcs_on_path(best[1], "heading_arcs")
 
 
 DIRECT_MARK_IN = 0.36  # inches between a direct solution's markers along its path; each solution's

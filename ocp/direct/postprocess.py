@@ -23,7 +23,7 @@ def make_solution(prob, w, lam_g, lam_x, K, success, status, message, iters, sol
     blk = lay.unpack(w)
     tf = float(blk["tf_s"][0, 0] * prob.tf_s)
     X = prob.origin[:, None] + prob.L_s * blk["X"]
-    Xp = prob.origin[:, None] + prob.L_s * prob.states_at_controls(blk)  # at the control points
+    Xp = prob.positions_at_controls(blk)
     chi, Vs = prob.controls_at(blk)
     V = Vs * case.vmax if prob.speed_control else np.full(chi.size, case.vmax)
     vel, L = (np.asarray(a) for a in prob.dynamics.map(chi.size)(Xp[0], Xp[1], chi, V, K))
